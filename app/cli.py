@@ -1,0 +1,18 @@
+"""The ``tourpref`` console script: the core subcommands plus ``serve`` and ``simulate``."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+from core.cli import main as core_main
+
+#: App-side modules that contribute subcommands (each exposes ``add_parser``).
+APP_COMMAND_MODULES: tuple[str, ...] = ()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return core_main(argv, extra_modules=APP_COMMAND_MODULES)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

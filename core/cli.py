@@ -1,0 +1,36 @@
+"""The science half of the ``tourpref`` command line: ``bench`` and ``experiment``.
+
+Each subcommand lives next to the code it drives and exposes ``add_parser(subparsers)``; the parser's
+``func`` default runs it and returns the process exit code. ``app.cli`` adds ``serve`` and ``simulate``.
+Bad flags end with argparse's usage message and exit code 2, naming the flag.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+from typing import Sequence
+
+#: Modules that contribute subcommands, in the order they appear in ``--help``.
+COMMAND_MODULES = ("core.bench", "core.experiment")
+
+
+def build_parser(extra_modules: Sequence[str] = ()) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="tourpref",
+        description="Learn what a scientist values from choices between robot-fleet tours.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in (*COMMAND_MODULES, *extra_modules):
+        importlib.import_module(name).add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None, extra_modules: Sequence[str] = ()) -> int:
+    parser = build_parser(extra_modules)
+    args = parser.parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
