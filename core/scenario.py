@@ -399,8 +399,8 @@ def load_regions(
 
 
 def _read_geojson(source: str | Path | Mapping[str, Any]) -> Any:
-    if isinstance(source, Mapping):
-        return source
+    if not isinstance(source, (str, Path)):
+        return source  # already-parsed JSON (an upload); its shape is checked by the caller
     path = Path(source)
     if not path.is_file():
         raise ScenarioError(f"{path}: no such file")
