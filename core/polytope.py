@@ -1,0 +1,237 @@
+"""The cut polyhedron P(Q): the weight simplex intersected with the user's cuts (paper Section IV; SPEC 2-3).
+
+Weights live on the probability simplex ``{w >= 0, sum(w) = 1}`` over the ``D = n * |Gamma|`` basis functions.
+A choice "T_a preferred over T_b" adds the cut ``d . w >= 0`` with ``d = phi(T_a) - phi(T_b)``.
+
+Public API::
+
+    P = Polytope(dim, cuts)            # cuts: sequence of feature-difference vectors d (d . w >= 0)
+    P.feasible()                       # is P(Q) non-empty?
+    P.minimize(c)                      # argmin_{w in P} c . w (HiGHS LP), or None if P is empty
+    P.chebyshev_centre()               # (centre, radius) inside the simplex's affine hull, or None if empty
+    P.sample(n, rng)                   # n points uniform in P by hit-and-run (Smith 1984)
+    P.probable_regions(N, p, rng)      # Algorithm 2's ProbableRegions: independent cut flips, empty ones skipped
+    P.consistent()                     # a non-empty polytope from a maximal consistent subset of the cuts
+
+Emptiness (SPEC section 3). A noisy person can answer inconsistently, so P(Q) may be empty. Nothing here raises
+on an empty polytope: ``minimize`` and ``chebyshev_centre`` return ``None``, ``probable_regions`` skips empty
+regions, and :meth:`Polytope.consistent` gives the polytope of a maximal consistent subset of the cuts (taken
+newest first, so the latest answers win), which the learner uses for its estimate and its queries.
+
+Geometry. Distances in the Chebyshev centre and hit-and-run are measured inside the hyperplane
+``sum(w) = 1``: every constraint normal is projected onto ``{x : sum(x) = 0}`` first, so a radius is a true
+in-simplex distance and a cut parallel to the all-ones vector (``d . w`` constant on the simplex) is handled
+exactly (always satisfied, or it empties the polytope).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from scipy.optimize import linprog
+
+#: Cuts with a projected norm below this carry no direction on the simplex.
+_TINY = 1e-12
+#: A polytope whose Chebyshev radius is below this is treated as having no interior (a cut through it is not valid).
+RADIUS_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Region:
+    """One probable region of Algorithm 2: the polytope, its probability and which cuts were flipped."""
+
+    polytope: "Polytope"
+    probability: float
+    flipped: np.ndarray
+
+
+class Polytope:
+    """``P(Q) = {w : w >= 0, sum(w) = 1, d_k . w >= 0 for every cut d_k}``."""
+
+    def __init__(self, dim: int, cuts: Sequence[Sequence[float]] | np.ndarray = ()) -> None:
+        self.dim = int(dim)
+        if self.dim < 1:
+            raise ValueError(f"dimension must be at least 1, got {dim}")
+        arr = np.asarray(cuts, dtype=float)
+        if arr.size == 0:
+            arr = np.zeros((0, self.dim))
+        arr = arr.reshape(-1, self.dim) if arr.ndim != 2 else arr
+        if arr.shape[1] != self.dim:
+            raise ValueError(f"cuts have {arr.shape[1]} entries, the weight space has {self.dim}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError("cuts must be finite numbers")
+        self.cuts = arr
+        self._centre: tuple[np.ndarray, float] | None | bool = False  # False = not computed yet
+
+    def __len__(self) -> int:
+        return len(self.cuts)
+
+    def with_cut(self, d: Sequence[float]) -> "Polytope":
+        return Polytope(self.dim, np.vstack([self.cuts, np.asarray(d, dtype=float).reshape(1, self.dim)]))
+
+    # -- constraints as G w >= 0 (rows: simplex facets e_k, then cuts) --------------------------------------
+    def _normals(self) -> np.ndarray:
+        return np.vstack([np.eye(self.dim), self.cuts])
+
+    def contains(self, w: Sequence[float], tol: float = 1e-9) -> bool:
+        w = np.asarray(w, dtype=float)
+        scale = max(1.0, float(np.abs(self.cuts).max(initial=0.0)))
+        return bool(
+            np.all(w >= -tol) and abs(w.sum() - 1) <= 1e-6 and np.all(self.cuts @ w >= -tol * scale)
+        )
+
+    # -- linear programs ------------------------------------------------------------------------------------
+    def minimize(self, c: Sequence[float]) -> np.ndarray | None:
+        """``argmin_{w in P} c . w`` by HiGHS (a vertex of P, Lemma 3 of the paper), or ``None`` if P is empty."""
+        c = np.asarray(c, dtype=float).reshape(self.dim)
+        res = linprog(
+            c,
+            A_ub=-self.cuts if len(self.cuts) else None,
+            b_ub=np.zeros(len(self.cuts)) if len(self.cuts) else None,
+            A_eq=np.ones((1, self.dim)),
+            b_eq=[1.0],
+            bounds=(0, None),
+            method="highs",
+        )
+        if res.status != 0:
+            return None
+        return _clean(res.x)
+
+    def chebyshev_centre(self) -> tuple[np.ndarray, float] | None:
+        """The centre and radius of the largest ball (within ``sum(w) = 1``) inside P, or ``None`` if P is empty.
+
+        This is the weight estimate shown to users (SPEC section 3). Radius 0 means P has no interior.
+        """
+        if self._centre is not False:
+            return self._centre  # type: ignore[return-value]
+        D = self.dim
+        G = self._normals()
+        proj = G - G.mean(axis=1, keepdims=True)  # normals projected onto {sum = 0}
+        norms = np.linalg.norm(proj, axis=1)
+        # Cuts constant on the simplex: d . w = d_0 for every w. Satisfied or fatal, no ball constraint.
+        flat = norms < _TINY * np.maximum(1.0, np.abs(G).max(axis=1))
+        if np.any(flat & (G.mean(axis=1) < -_TINY)):
+            self._centre = None
+            return None
+        keep = ~flat
+        # variables (w, r): maximise r  s.t.  -G w + |proj G| r <= 0,  sum w = 1,  w free (w >= 0 is in G).
+        A = np.hstack([-G[keep], norms[keep, None]])
+        c = np.zeros(D + 1)
+        c[-1] = -1.0
+        res = linprog(
+            c, A_ub=A, b_ub=np.zeros(A.shape[0]),
+            A_eq=np.hstack([np.ones((1, D)), np.zeros((1, 1))]), b_eq=[1.0],
+            bounds=[(None, None)] * D + [(0, 1.0)], method="highs",
+        )
+        if res.status != 0:
+            self._centre = None
+            return None
+        w = _clean(res.x[:D])
+        self._centre = (w, float(max(res.x[-1], 0.0)))
+        return self._centre
+
+    def feasible(self) -> bool:
+        """Is P non-empty (possibly a single point)?"""
+        return self.chebyshev_centre() is not None
+
+    def has_interior(self) -> bool:
+        cc = self.chebyshev_centre()
+        return cc is not None and cc[1] > RADIUS_TOL
+
+    def width(self, d: Sequence[float]) -> tuple[float, float] | None:
+        """``(min, max)`` of ``d . w`` over P: a cut ``d`` is valid iff min < 0 < max (Lemma 1), None if empty."""
+        d = np.asarray(d, dtype=float)
+        lo = self.minimize(d)
+        hi = self.minimize(-d)
+        if lo is None or hi is None:
+            return None
+        return float(d @ lo), float(d @ hi)
+
+    # -- sampling -------------------------------------------------------------------------------------------
+    def sample(
+        self, n: int, rng: np.random.Generator, *, burn: int | None = None, thin: int = 2,
+        start: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """``n`` points approximately uniform in P by hit-and-run (Smith 1984), started at the Chebyshev centre.
+
+        Returns an ``(n, dim)`` array; an empty P gives shape ``(0, dim)``, a P without interior repeats its
+        centre. Directions are Gaussian, projected onto ``sum = 0`` so every point stays on the simplex.
+        """
+        if start is None:
+            cc = self.chebyshev_centre()
+            if cc is None:
+                return np.zeros((0, self.dim))
+            x, radius = cc
+            if radius <= RADIUS_TOL:
+                return np.repeat(x[None], n, axis=0)
+        else:
+            x = np.asarray(start, dtype=float)
+        G = self._normals()
+        burn = 5 * self.dim if burn is None else burn
+        total = burn + n * thin
+        dirs = rng.standard_normal((total, self.dim))
+        dirs -= dirs.mean(axis=1, keepdims=True)
+        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+        us = rng.random(total)
+        out = np.empty((n, self.dim))
+        gx = G @ x
+        k = 0
+        for t in range(total):
+            u = dirs[t]
+            gu = G @ u
+            # constraints g.(x + s u) >= 0  <=>  s * gu >= -gx
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = -gx / gu
+            pos = gu > 1e-14
+            neg = gu < -1e-14
+            lo = ratio[pos].max(initial=-np.inf)
+            hi = ratio[neg].min(initial=np.inf)
+            lo, hi = min(lo, 0.0), max(hi, 0.0)
+            if np.isfinite(lo) and np.isfinite(hi) and hi > lo:
+                s = lo + us[t] * (hi - lo)
+                x = x + s * u
+                gx = gx + s * gu
+            if t >= burn and (t - burn) % thin == thin - 1:
+                out[k] = x
+                k += 1
+        return np.clip(out, 0.0, None)
+
+    # -- Algorithm 2 ----------------------------------------------------------------------------------------
+    def probable_regions(self, N: int, p: float = 0.8, rng: np.random.Generator | None = None) -> list[Region]:
+        """Algorithm 2's ProbableRegions(Q, N): N draws that flip each cut independently with probability 1 - p.
+
+        A draw's probability is ``prod p (kept) * (1 - p) (flipped)``. Empty regions are skipped, so fewer
+        than N regions may come back (possibly none, when every draw is empty).
+        """
+        rng = np.random.default_rng() if rng is None else rng
+        K = len(self.cuts)
+        out: list[Region] = []
+        for _ in range(int(N)):
+            flips = rng.random(K) < (1.0 - p)
+            signs = np.where(flips, -1.0, 1.0)
+            prob = float(np.prod(np.where(flips, 1.0 - p, p)))
+            poly = Polytope(self.dim, self.cuts * signs[:, None])
+            if poly.feasible():
+                out.append(Region(poly, prob, flips))
+        return out
+
+    def consistent(self) -> "Polytope":
+        """A non-empty polytope: this one if it has an interior, else the cuts kept newest first while the
+        polytope keeps an interior (a maximal consistent subset; SPEC section 3's emptiness handling)."""
+        if self.has_interior() or len(self.cuts) == 0:
+            return self
+        kept: list[np.ndarray] = []
+        for d in self.cuts[::-1]:
+            trial = Polytope(self.dim, np.array(kept + [d]))
+            if trial.has_interior():
+                kept.append(d)
+        return Polytope(self.dim, np.array(kept[::-1]) if kept else np.zeros((0, self.dim)))
+
+
+def _clean(w: np.ndarray) -> np.ndarray:
+    """Clip LP round-off (tiny negatives) and renormalise onto the simplex."""
+    w = np.clip(np.asarray(w, dtype=float), 0.0, None)
+    s = w.sum()
+    return w / s if s > 0 else np.full(w.size, 1.0 / w.size)

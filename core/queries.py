@@ -1,0 +1,420 @@
+"""Query generation for learning from choice (paper Section IV, Algorithm 2; SPEC sections 3-4).
+
+Contract (stable; the web app codes against it)
+------------------------------------------------
+The learner state is plain, JSON-serialisable data::
+
+    state = start(scenario, method="default", seed=0, solver="default")   # T_curr = GTOP(w = 1)
+    query = propose(scenario, state)             # -> Query; query.converged means nothing informative is left
+    state = record(scenario, state, query, choice)   # choice 0: the user keeps T_curr, 1: prefers T_new
+    w_hat = estimate(state)                      # weight estimate shown to users (Chebyshev centre)
+    blob = state.to_dict(); state = LearnerState.from_dict(blob)   # store / rebuild exactly
+
+* ``propose`` never mutates the state and is a pure function of ``(scenario, state, solver)``: its randomness
+  comes from ``numpy.random.default_rng([state.seed, state.step])``, so a rebuilt state proposes the identical
+  query. Planner calls use ``seed=0``, so a plan depends only on its weights (this also makes them cacheable).
+* A query's two options never have identical features: if a generator finds only such options it proposes
+  something else (see each generator), and when nothing is left the returned query has ``converged=True``
+  and ``new is None``. Recording a converged query is an error.
+* ``record`` returns a new state: the answer is appended, the cut ``phi(preferred) - phi(other)`` is added
+  (never a zero cut; SPEC section 2), the preferred tours become ``T_curr`` and ``step`` advances by one.
+* Inconsistent answers never make the loop fail: generators work on probable regions (which skip empty
+  polyhedra) or on :meth:`core.polytope.Polytope.consistent`, which always gives a non-empty polytope.
+* The final answer of a session is ``state.current`` (T_curr).
+
+Generators are registered by name (``GENERATORS``, :func:`register`, :func:`get`), like APReL's query
+optimisers. Each one maps a :class:`Context` to a list of :class:`Candidate` plans with scores; the common
+driver keeps the best-scoring candidate whose features differ from ``phi(T_curr)``.
+
+``max-regret``
+    The paper's Algorithm 2: N = 10 probable regions (each cut kept with P(c) = 0.8), for each the LP
+    ``w_j = argmin_{w in P_j} phi(T_curr) . w`` (Problem 5, the max-regret upper bound), ``T_j = GTOP(w_j)``,
+    score ``P(P_j) (phi(T_j) - phi(T_curr)) . w_j``.
+``max-regret-deterministic``
+    Section IV-A: N = 1, no flips, the LP over P(Q) itself. If ``T_new`` equals ``T_curr`` it has converged
+    (Proposition 1: with an exact GTOP solver T_curr is then optimal).
+``random-uniform``
+    ``w_new`` uniform on the simplex, ignoring the cuts.
+``random-posterior``
+    One probable region, ``w_new = argmin d . w`` for ``d`` uniform in ``[-1, 1]^D``.
+``information-gain``
+    N = 10 Random-Posterior candidates scored by the mutual information of Biyik et al. 2019 (CoRL,
+    "Asking Easy Questions", Eq. 4) over M = 300 hit-and-run samples of one probable region, Boltzmann
+    likelihood with beta = 20.
+``default``
+    The project's learner (see :func:`_default`): expected improvement over the current polytope, with
+    candidate weights mixing the max-regret LP vertex with interior points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from . import planner
+from .features import features
+from .polytope import Polytope
+from .scenario import Scenario
+from .users import BETA
+
+#: Probability that a recorded cut is correct (Algorithm 2, Section V-A).
+P_CUT = 0.8
+#: Probable regions per max-regret query (Section V-A).
+N_REGIONS = 10
+#: Weight samples for information gain (Section V-B).
+M_SAMPLES = 300
+#: Attempts for the random generators to find a plan that differs from T_curr before reporting convergence.
+RANDOM_TRIES = 10
+#: Two feature vectors closer than this are the same tours as far as any reward can tell.
+FEATURE_ATOL = 1e-9
+
+
+# -- state and queries ---------------------------------------------------------------------------------------
+@dataclass
+class LearnerState:
+    """Everything a learning session needs, as plain data (lists, numbers, strings)."""
+
+    method: str
+    seed: int
+    solver: str
+    dim: int
+    current: list[list[int]]
+    cuts: list[list[float]] = field(default_factory=list)
+    answers: list[dict[str, Any]] = field(default_factory=list)
+    step: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "method": self.method, "seed": int(self.seed), "solver": self.solver, "dim": int(self.dim),
+            "current": [[int(v) for v in t] for t in self.current],
+            "cuts": [[float(x) for x in c] for c in self.cuts],
+            "answers": [dict(a) for a in self.answers],
+            "step": int(self.step),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "LearnerState":
+        try:
+            return cls(
+                method=str(data["method"]), seed=int(data["seed"]), solver=str(data["solver"]),
+                dim=int(data["dim"]), current=[[int(v) for v in t] for t in data["current"]],
+                cuts=[[float(x) for x in c] for c in data.get("cuts", [])],
+                answers=[dict(a) for a in data.get("answers", [])], step=int(data.get("step", 0)),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"not a learner state: {exc}") from None
+
+    def tours(self) -> tuple[np.ndarray, ...]:
+        return tuple(np.asarray(t, dtype=np.int64) for t in self.current)
+
+    def polytope(self) -> Polytope:
+        return Polytope(self.dim, np.asarray(self.cuts, dtype=float).reshape(-1, self.dim))
+
+
+@dataclass(frozen=True)
+class Query:
+    """Two options for the user: ``current`` (T_curr) and ``new`` (T_new), or a convergence report."""
+
+    method: str
+    step: int
+    current: tuple[np.ndarray, ...]
+    new: tuple[np.ndarray, ...] | None
+    phi_current: np.ndarray
+    phi_new: np.ndarray | None
+    w_new: np.ndarray | None
+    score: float = 0.0
+    converged: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        as_list = lambda a: None if a is None else [float(x) for x in a]  # noqa: E731
+        return {
+            "method": self.method, "step": self.step, "converged": self.converged, "score": float(self.score),
+            "current": [[int(v) for v in t] for t in self.current],
+            "new": None if self.new is None else [[int(v) for v in t] for t in self.new],
+            "phi_current": as_list(self.phi_current), "phi_new": as_list(self.phi_new),
+            "w_new": as_list(self.w_new),
+        }
+
+
+@dataclass(frozen=True)
+class Candidate:
+    w: np.ndarray
+    tours: tuple[np.ndarray, ...]
+    phi: np.ndarray
+    score: float
+
+
+class Context:
+    """What a generator sees: the scenario, state, its random stream and a (cached) planner."""
+
+    def __init__(self, scenario: Scenario, state: LearnerState, solver: str, cache: dict | None) -> None:
+        self.scenario = scenario
+        self.state = state
+        self.solver = solver
+        self.rng = np.random.default_rng([int(state.seed), int(state.step)])
+        self.cache = {} if cache is None else cache
+        self.current = state.tours()
+        self.phi_current = features(scenario, self.current)
+        self.polytope = state.polytope()
+        self.dim = state.dim
+
+    def plan(self, w: np.ndarray) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
+        """GTOP(w) with the session's solver; memoised on the exact weights."""
+        w = np.asarray(w, dtype=float)
+        key = (self.solver, w.tobytes())
+        hit = self.cache.get(key)
+        if hit is None:
+            p = planner.solve(self.scenario, w, solver=self.solver, seed=0)
+            hit = (p.tours, p.features(self.scenario))
+            self.cache[key] = hit
+        return hit
+
+    def candidate(self, w: np.ndarray, score_fn: Callable[[np.ndarray, np.ndarray], float]) -> Candidate:
+        tours, phi = self.plan(w)
+        return Candidate(np.asarray(w, dtype=float), tours, phi, float(score_fn(w, phi)))
+
+    def differs(self, phi: np.ndarray) -> bool:
+        return not np.allclose(phi, self.phi_current, atol=FEATURE_ATOL, rtol=0)
+
+    def flip_draws(self, n: int, p: float = P_CUT) -> list[tuple[Polytope, float]]:
+        """``n`` probable regions as (polytope, probability), emptiness not checked (an LP on an empty one
+        returns None, which the caller skips: one LP instead of two)."""
+        cuts = self.polytope.cuts
+        out = []
+        for _ in range(n):
+            flips = self.rng.random(len(cuts)) < (1.0 - p)
+            prob = float(np.prod(np.where(flips, 1.0 - p, p)))
+            out.append((Polytope(self.dim, cuts * np.where(flips, -1.0, 1.0)[:, None]), prob))
+        return out
+
+
+Generator = Callable[[Context], list[Candidate]]
+GENERATORS: dict[str, Generator] = {}
+
+
+def register(name: str) -> Callable[[Generator], Generator]:
+    """Register a query generator under ``name``."""
+
+    def deco(fn: Generator) -> Generator:
+        GENERATORS[name] = fn
+        return fn
+
+    return deco
+
+
+def get(name: str) -> Generator:
+    try:
+        return GENERATORS[name]
+    except KeyError:
+        raise ValueError(f"unknown query method {name!r}; choose one of {sorted(GENERATORS)}") from None
+
+
+# -- the loop ------------------------------------------------------------------------------------------------
+def start(scenario: Scenario, method: str = "default", seed: int = 0, solver: str = "default") -> LearnerState:
+    """A fresh session: ``T_curr = GTOP(w = 1)`` (SPEC section 3)."""
+    get(method)
+    plan = planner.solve(scenario, np.ones(scenario.n_features), solver=solver, seed=0)
+    return LearnerState(
+        method=method, seed=int(seed), solver=solver, dim=scenario.n_features,
+        current=[[int(v) for v in t] for t in plan.tours],
+    )
+
+
+def propose(
+    scenario: Scenario, state: LearnerState, solver: str | None = None, *, cache: dict | None = None
+) -> Query:
+    """The next query of ``state.method``; ``converged=True`` when no option differing from T_curr is found."""
+    if state.dim != scenario.n_features:
+        raise ValueError(f"state has {state.dim} features, the scenario {scenario.n_features}")
+    ctx = Context(scenario, state, solver or state.solver, cache)
+    cands = [c for c in get(state.method)(ctx) if ctx.differs(c.phi)]
+    if not cands:
+        return Query(state.method, state.step, ctx.current, None, ctx.phi_current, None, None, 0.0, True)
+    best = max(cands, key=lambda c: c.score)
+    return Query(state.method, state.step, ctx.current, best.tours, ctx.phi_current, best.phi, best.w, best.score)
+
+
+def record(scenario: Scenario, state: LearnerState, query: Query, choice: int) -> LearnerState:
+    """Apply the user's answer (0 keeps T_curr, 1 takes T_new) and return the next state."""
+    if query.converged or query.new is None:
+        raise ValueError("cannot record an answer to a converged query")
+    if choice not in (0, 1):
+        raise ValueError(f"choice must be 0 (keep current) or 1 (take new), got {choice!r}")
+    if query.step != state.step:
+        raise ValueError(f"query is for step {query.step}, the state is at step {state.step}")
+    phi_c = features(scenario, query.current)
+    phi_n = features(scenario, query.new)
+    d = (phi_n - phi_c) if choice == 1 else (phi_c - phi_n)
+    cuts = list(state.cuts)
+    informative = bool(np.any(np.abs(d) > FEATURE_ATOL))
+    if informative:
+        cuts.append([float(x) for x in d])
+    current = [[int(v) for v in t] for t in (query.new if choice == 1 else query.current)]
+    answers = list(state.answers) + [{
+        "step": state.step, "choice": int(choice), "cut": informative,
+        "phi_current": [float(x) for x in phi_c], "phi_new": [float(x) for x in phi_n],
+    }]
+    return LearnerState(state.method, state.seed, state.solver, state.dim, current, cuts, answers, state.step + 1)
+
+
+def estimate(state: LearnerState) -> np.ndarray:
+    """The weight estimate shown to users: the Chebyshev centre of the (consistent) polytope."""
+    cc = state.polytope().consistent().chebyshev_centre()
+    assert cc is not None  # consistent() is never empty
+    return cc[0]
+
+
+# -- generators ----------------------------------------------------------------------------------------------
+def _regret(ctx: Context) -> Callable[[np.ndarray, np.ndarray], float]:
+    return lambda w, phi: float((phi - ctx.phi_current) @ w)
+
+
+@register("max-regret")
+def _max_regret(ctx: Context, n: int = N_REGIONS, p: float = P_CUT) -> list[Candidate]:
+    """Algorithm 2 with N probable regions and static P(c)."""
+    out = []
+    for poly, prob in ctx.flip_draws(n, p):
+        w = poly.minimize(ctx.phi_current)
+        if w is None:
+            continue  # empty probable region: skipped, as in Algorithm 2
+        out.append(ctx.candidate(w, lambda w, phi: prob * float((phi - ctx.phi_current) @ w)))
+    if not out:  # every draw empty: fall back to the consistent polytope
+        w = ctx.polytope.consistent().minimize(ctx.phi_current)
+        if w is not None:
+            out.append(ctx.candidate(w, _regret(ctx)))
+    return out
+
+
+@register("max-regret-deterministic")
+def _max_regret_deterministic(ctx: Context) -> list[Candidate]:
+    """Section IV-A: one LP over P(Q) (its consistent part if a noisy answer emptied it)."""
+    w = ctx.polytope.consistent().minimize(ctx.phi_current)
+    return [] if w is None else [ctx.candidate(w, _regret(ctx))]
+
+
+def _first_differing(ctx: Context, draw: Callable[[], np.ndarray | None]) -> list[Candidate]:
+    for _ in range(RANDOM_TRIES):
+        w = draw()
+        if w is None:
+            continue
+        c = ctx.candidate(w, lambda w, phi: 0.0)
+        if ctx.differs(c.phi):
+            return [c]
+    return []
+
+
+@register("random-uniform")
+def _random_uniform(ctx: Context) -> list[Candidate]:
+    return _first_differing(ctx, lambda: ctx.rng.dirichlet(np.ones(ctx.dim)))
+
+
+def _random_direction_weight(ctx: Context) -> np.ndarray | None:
+    poly, _ = ctx.flip_draws(1)[0]
+    return poly.minimize(ctx.rng.uniform(-1.0, 1.0, ctx.dim))
+
+
+@register("random-posterior")
+def _random_posterior(ctx: Context) -> list[Candidate]:
+    return _first_differing(ctx, lambda: _random_direction_weight(ctx))
+
+
+def mutual_information(phi_a: np.ndarray, phi_b: np.ndarray, samples: np.ndarray, beta: float = BETA) -> float:
+    """Biyik et al. 2019, Eq. 4, for a pairwise query (a, b) and M weight samples (bits)::
+
+        (1/M) sum_w sum_q P(q | w) log2( M P(q | w) / sum_w' P(q | w') )
+    """
+    z = beta * (samples @ (np.asarray(phi_b) - np.asarray(phi_a)))
+    pa = np.exp(-np.logaddexp(0.0, z))  # P(choose a | w)
+    P = np.stack([pa, 1.0 - pa])  # (2, M)
+    M = samples.shape[0]
+    tot = P.sum(axis=1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        terms = np.where(P > 0, P * np.log2(M * P / tot), 0.0)
+    return float(terms.sum() / M)
+
+
+@register("information-gain")
+def _information_gain(ctx: Context) -> list[Candidate]:
+    poly, _ = ctx.flip_draws(1)[0]
+    if not poly.feasible():
+        poly = ctx.polytope.consistent()
+    samples = poly.sample(M_SAMPLES, ctx.rng)
+    out = []
+    for _ in range(N_REGIONS):
+        w = _random_direction_weight(ctx)
+        if w is None:
+            continue
+        out.append(ctx.candidate(w, lambda w, phi: mutual_information(ctx.phi_current, phi, samples)))
+    return out
+
+
+#: Samples the default learner scores its candidates on.
+DEFAULT_SAMPLES = 200
+#: Mixing coefficients between the max-regret LP vertex and the Chebyshev centre.
+DEFAULT_MIX = (1.0, 0.5, 0.25, 0.0)
+#: Extra candidates drawn from the sample set.
+DEFAULT_SAMPLE_CANDIDATES = 4
+
+
+@register("default")
+def _default(ctx: Context) -> list[Candidate]:
+    """The project's learner: expected improvement over the polytope of consistent answers.
+
+    Why: the paper's LP optimum is a vertex of P(Q) that puts all weight on one or two basis functions, so
+    T_new chases a single region, the user rejects it and the cut removes only that corner. Here candidate
+    weights are the max-regret vertex mixed with the polytope's Chebyshev centre (the current estimate),
+    the centre itself, the mean of uniform samples and a few of the samples; each candidate's tours are
+    scored by the regret they really imply, averaged over the polytope: ``E_w[max(0, (phi(T) -
+    phi(T_curr)) . w)]`` over hit-and-run samples w. A proposal that is likely better for most plausible users
+    is likely accepted (the tours improve) and, when rejected, its cut removes much of the polytope. When
+    nothing differs from T_curr the paper's probable-region candidates are the fallback.
+    """
+    poly = ctx.polytope.consistent()
+    cc = poly.chebyshev_centre()
+    assert cc is not None
+    centre = cc[0]
+    samples = poly.sample(DEFAULT_SAMPLES, ctx.rng)
+    vertex = poly.minimize(ctx.phi_current)
+    weights = [centre, samples.mean(axis=0)]
+    if vertex is not None:
+        weights += [lam * vertex + (1 - lam) * centre for lam in DEFAULT_MIX if lam > 0]
+    pick = ctx.rng.choice(len(samples), size=min(DEFAULT_SAMPLE_CANDIDATES, len(samples)), replace=False)
+    weights += [samples[i] for i in pick]
+
+    def expected_improvement(w: np.ndarray, phi: np.ndarray) -> float:
+        return float(np.maximum((samples @ (phi - ctx.phi_current)), 0.0).mean())
+
+    out = [ctx.candidate(w, expected_improvement) for w in weights]
+    if not any(ctx.differs(c.phi) for c in out):
+        out = _max_regret(ctx)
+    return out
+
+
+# -- richer-input baselines (fixed weights from w*; SPEC section 4) -----------------------------------------
+def baseline_weights(name: str, scenario: Scenario, w_star: np.ndarray) -> np.ndarray:
+    """The fixed weights of a richer-input baseline: ``decay``, ``ranking-decay``, ``reward``, ``reward-decay``."""
+    n, G = scenario.n_regions, len(scenario.gammas)
+    W = np.asarray(w_star, dtype=float).reshape(n, G)
+    region_w = W.sum(axis=1)
+    decay = W.argmax(axis=1)
+    out = np.zeros((n, G))
+    if name == "decay":
+        out[np.arange(n), decay] = 1.0
+    elif name == "ranking-decay":
+        # rank 1 (largest weight) gets n, rank n gets 1; stable order so ties are deterministic
+        order = np.argsort(-region_w, kind="stable")
+        score = np.empty(n)
+        score[order] = np.arange(n, 0, -1)
+        out[np.arange(n), decay] = score
+    elif name == "reward":
+        out[:] = region_w[:, None]
+    elif name == "reward-decay":
+        out = W.copy()
+    else:
+        raise ValueError(f"unknown baseline {name!r}; choose one of {sorted(BASELINES)}")
+    return out.reshape(-1)
+
+
+BASELINES: tuple[str, ...] = ("decay", "ranking-decay", "reward", "reward-decay")

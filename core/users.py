@@ -1,0 +1,123 @@
+"""Simulated users and the user design of the paper's Section V-A (SPEC section 5).
+
+Public API::
+
+    w_star = design_weights(scenario, sigma, p, rng)     # hidden weights of one simulated user
+    USER_TYPES                                           # the 8 (sigma, p) settings, named "s0.5-uniform", ...
+    user = DeterministicUser(w_star) | BoltzmannUser(w_star, beta=20, seed=...)
+    user.choose(phi_current, phi_new) -> 0 (keeps T_curr) or 1 (prefers T_new)
+    BoltzmannUser.probability(phi_1, phi_2, w, beta)      # P(choose T_1), Definition 2 of the paper
+
+Every draw comes from a ``numpy.random.Generator`` seeded by the caller, so a trial is reproducible.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from .scenario import Scenario
+
+#: The paper's noisy-user expertise (Section V-A).
+BETA = 20.0
+
+#: The decay preference vectors p over Gamma = (0.001, 0.5, 1) and their names.
+DECAY_PRIORS: dict[str, tuple[float, float, float]] = {
+    "uniform": (1 / 3, 1 / 3, 1 / 3),
+    "step": (0.7, 0.2, 0.1),
+    "linear": (0.1, 0.2, 0.7),
+    "submodular": (0.2, 0.7, 0.1),
+}
+#: Standard deviations of the distance-correlated region weight.
+SIGMAS: tuple[float, ...] = (0.5, 10.0)
+
+
+@dataclass(frozen=True)
+class UserType:
+    """One of the 8 user settings: weight noise ``sigma`` and decay probabilities ``p``."""
+
+    name: str
+    sigma: float
+    p: tuple[float, float, float]
+
+
+USER_TYPES: dict[str, UserType] = {
+    f"s{s:g}-{pname}": UserType(f"s{s:g}-{pname}", s, p) for s in SIGMAS for pname, p in DECAY_PRIORS.items()
+}
+
+
+def region_distances(scenario: Scenario) -> np.ndarray:
+    """``d_i``: depot-to-region-centre distance divided by the largest one (so ``d`` lies in [0, 1])."""
+    centres = scenario.region_centres()
+    # Distances through the scenario's own metric (haversine or Euclidean) from the start depot.
+    from .scenario import distance_matrix
+
+    nodes = np.vstack([scenario.start[None], centres])
+    d = distance_matrix(nodes, geographic=scenario.geographic)[0, 1:]
+    top = d.max()
+    return d / top if top > 0 else np.zeros_like(d)
+
+
+def design_weights(
+    scenario: Scenario, sigma: float, p: Sequence[float], rng: np.random.Generator
+) -> np.ndarray:
+    """Hidden weights ``w*`` (SPEC section 5): region weight ``|N(d_i^2, sigma)|``, one decay per region drawn
+    with probabilities ``p``, zero on the region's other decays, normalised to sum 1."""
+    p = np.asarray(p, dtype=float)
+    G = len(scenario.gammas)
+    if p.shape != (G,) or np.any(p < 0) or not np.isclose(p.sum(), 1.0):
+        raise ValueError(f"p must be {G} probabilities summing to 1, got {p.tolist()}")
+    d = region_distances(scenario)
+    region_w = np.abs(rng.normal(d**2, sigma))
+    decay = rng.choice(G, size=scenario.n_regions, p=p)
+    w = np.zeros((scenario.n_regions, G))
+    w[np.arange(scenario.n_regions), decay] = region_w
+    w = w.reshape(-1)
+    s = w.sum()
+    return w / s if s > 0 else np.full(w.size, 1.0 / w.size)
+
+
+def decays_of(scenario: Scenario, w_star: np.ndarray) -> np.ndarray:
+    """Index of the one decay each region's hidden weight uses (argmax over its Gamma block)."""
+    return np.asarray(w_star).reshape(scenario.n_regions, len(scenario.gammas)).argmax(axis=1)
+
+
+def region_weights(scenario: Scenario, w_star: np.ndarray) -> np.ndarray:
+    """Each region's total hidden weight ``w*_i``."""
+    return np.asarray(w_star).reshape(scenario.n_regions, len(scenario.gammas)).sum(axis=1)
+
+
+@dataclass
+class DeterministicUser:
+    """Definition 1: prefers the option with the larger ``R(., w*)``; ties go to T_curr (SPEC section 5)."""
+
+    w_star: np.ndarray
+
+    def choose(self, phi_current: np.ndarray, phi_new: np.ndarray) -> int:
+        return int(float(np.asarray(phi_new) @ self.w_star) > float(np.asarray(phi_current) @ self.w_star))
+
+
+@dataclass
+class BoltzmannUser:
+    """Definition 2: ``P(choose T_1) = 1 / (1 + exp(beta (phi(T_2) - phi(T_1)) . w*))``."""
+
+    w_star: np.ndarray
+    beta: float = BETA
+    seed: int | np.random.SeedSequence = 0
+    rng: np.random.Generator = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.rng = np.random.default_rng(self.seed)
+
+    @staticmethod
+    def probability(phi_1: np.ndarray, phi_2: np.ndarray, w: np.ndarray, beta: float = BETA) -> float:
+        """Probability that the user picks option 1 over option 2."""
+        z = beta * float((np.asarray(phi_2) - np.asarray(phi_1)) @ np.asarray(w))
+        # Numerically stable logistic: 1 / (1 + e^z).
+        return float(np.exp(-np.logaddexp(0.0, z)))
+
+    def choose(self, phi_current: np.ndarray, phi_new: np.ndarray) -> int:
+        p_new = self.probability(phi_new, phi_current, self.w_star, self.beta)
+        return int(self.rng.random() < p_new)
