@@ -84,7 +84,10 @@ def solve(scenario: Scenario, w: np.ndarray, solver: str = "default", *, seed: i
 
 
 def check_feasible(scenario: Scenario, tours: Sequence[np.ndarray]) -> None:
-    """Raise ``AssertionError`` unless the tours respect budgets, access sets and visit vertices at most once."""
+    """Raise ``AssertionError`` unless the tours respect budgets, access sets and visit vertices at most once.
+
+    An empty tour (the robot is not used) is always feasible.
+    """
     assert len(tours) == scenario.n_robots, f"{len(tours)} tours for {scenario.n_robots} robots"
     lengths = tour_lengths(scenario, tours)
     for k, t in enumerate(tours):
@@ -92,7 +95,9 @@ def check_feasible(scenario: Scenario, tours: Sequence[np.ndarray]) -> None:
         assert len(np.unique(t)) == len(t), f"robot {k} visits a vertex twice"
         assert np.all((t >= 0) & (t < scenario.n_points)), f"robot {k} visits a node that is not a location"
         assert np.all(scenario.access[k, t]), f"robot {k} visits a location outside its vertex set"
-        assert lengths[k] <= scenario.budgets[k] * (1 + BUDGET_RTOL) + 1e-9, (
+        # An empty tour is a robot that stays put: feasible even when start -> end alone exceeds its budget
+        # (Chao's TOP instances with best-known value 0 have no other feasible tour).
+        assert t.size == 0 or lengths[k] <= scenario.budgets[k] * (1 + BUDGET_RTOL) + 1e-9, (
             f"robot {k}: length {lengths[k]} exceeds budget {scenario.budgets[k]}"
         )
 
@@ -176,5 +181,570 @@ def greedy(scenario: Scenario, w: np.ndarray, *, seed: int = 0, order: Sequence[
     return tours
 
 
-# The default solver is the local search of core.planner_ls once it lands; until then, the greedy.
-SOLVERS.setdefault("default", greedy)
+
+
+# -- local search over the whole fleet -------------------------------------------------------------------------
+#: Improvements smaller than this (relative) are treated as ties, so float noise never makes the search cycle.
+_EPS = 1e-9
+
+#: Upper-triangle masks ``j >= i + 2`` for the vectorised 2-opt, cached by tour size.
+_TRIU2: dict[int, np.ndarray] = {}
+
+
+def _triu2(n: int) -> np.ndarray:
+    m = _TRIU2.get(n)
+    if m is None:
+        m = _TRIU2[n] = np.triu(np.ones((n, n), dtype=bool), k=2)
+    return m
+
+
+class _Fleet:
+    """Mutable fleet state for the local search: tours, lengths, fleet visit counts, per-robot membership.
+
+    The objective is the submodular reward: it depends on the tours only through the fleet's visit counts
+    ``psi``, so the marginal value of one more visit of region ``i`` is ``gain[i, psi_i]`` and the value of a
+    robot's last visit there is ``gain[i, psi_i - 1]`` (the gain rows are non-increasing). Every move is
+    evaluated for all candidates at once with numpy ``(positions x candidates)`` arrays; the only Python
+    loops are over robots and over accepted moves. Distances must be symmetric (Euclidean, haversine).
+    """
+
+    def __init__(self, scenario: Scenario, gain: np.ndarray, tours: Sequence[Sequence[int]]) -> None:
+        self.d = np.asarray(scenario.dist)
+        self.s, self.t = scenario.start_node, scenario.end_node
+        self.region = scenario.point_region
+        self.gain = gain
+        self.cum = np.hstack([np.zeros((gain.shape[0], 1)), np.cumsum(gain, axis=1)])
+        self.access = scenario.access
+        self.m = scenario.n_robots
+        self.limit = scenario.budgets * (1 + BUDGET_RTOL) + 1e-12
+        self.tours: list[list[int]] = [[] for _ in range(self.m)]
+        self.len = np.zeros(self.m)
+        self.on = np.zeros((self.m, scenario.n_points), dtype=bool)
+        self.psi = np.zeros(scenario.n_regions, dtype=np.int64)
+        self._ins: list[tuple[np.ndarray, np.ndarray, np.ndarray] | None] = [None] * self.m
+        for k, t in enumerate(tours):
+            self.set_tour(k, [int(v) for v in t])
+
+    # -- bookkeeping ------------------------------------------------------------------------------------------
+    def seq(self, k: int) -> np.ndarray:
+        return np.array([self.s, *self.tours[k], self.t], dtype=np.int64)
+
+    def set_tour(self, k: int, tour: list[int]) -> None:
+        old = self.tours[k]
+        if old:
+            np.subtract.at(self.psi, self.region[old], 1)
+            self.on[k, old] = False
+        self.tours[k] = tour
+        if tour:
+            np.add.at(self.psi, self.region[tour], 1)
+            self.on[k, tour] = True
+        seq = self.seq(k)
+        # Recomputed from scratch (not from move deltas) so the stored length is exactly what is reported.
+        self.len[k] = float(self.d[seq[:-1], seq[1:]].sum())
+        self._ins[k] = None
+
+    def value(self) -> float:
+        return float(self.cum[np.arange(self.psi.size), self.psi].sum())
+
+    def snapshot(self) -> list[list[int]]:
+        return [list(t) for t in self.tours]
+
+    def restore(self, tours: list[list[int]]) -> None:
+        for k, t in enumerate(tours):
+            self.set_tour(k, list(t))
+
+    def next_gain(self) -> np.ndarray:
+        """``(L,)`` reward of one more visit at each location, given the fleet's current counts."""
+        return self.gain[self.region, self.psi[self.region]]
+
+    def insertion_costs(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cheapest insertion of every location robot ``k`` may still visit: (candidates, position, cost).
+
+        Cached until tour ``k`` changes: the costs do not depend on the other robots.
+        """
+        hit = self._ins[k]
+        if hit is None:
+            cand = np.flatnonzero(self.access[k] & ~self.on[k])
+            seq = self.seq(k)
+            a, b = seq[:-1], seq[1:]
+            extra = self.d[a[:, None], cand] + self.d[cand[:, None], b].T - self.d[a, b][:, None]
+            pos = extra.argmin(axis=0) if cand.size else np.empty(0, dtype=np.int64)
+            hit = self._ins[k] = (cand, pos, extra[pos, np.arange(cand.size)])
+        return hit
+
+    # -- moves that raise the reward --------------------------------------------------------------------------
+    def insert(self, dirty: set[int], rng: np.random.Generator | None = None, noise: float = 0.0) -> bool:
+        """Cheapest insertions, best reward / extra length ratio over the whole fleet first, while any fits.
+
+        With ``rng`` the ratios are multiplied by uniform noise in ``[1 - noise, 1 + noise]`` (diversification
+        for the iterated local search; the descent itself inserts without noise).
+        """
+        changed = False
+        while True:
+            g_all = self.next_gain()
+            best_ratio, best = -np.inf, None
+            for k in range(self.m):
+                cand, pos, cost = self.insertion_costs(k)
+                if not cand.size:
+                    continue
+                g = g_all[cand]
+                ok = (g > 0) & (self.len[k] + cost <= self.limit[k])
+                if not ok.any():
+                    continue
+                ratio = np.where(ok, g / np.maximum(cost, 1e-12), -np.inf)
+                if rng is not None:
+                    ratio = ratio * rng.uniform(1 - noise, 1 + noise, size=ratio.size)
+                j = int(ratio.argmax())
+                if ratio[j] > best_ratio:
+                    best_ratio, best = float(ratio[j]), (k, int(pos[j]), int(cand[j]))
+            if best is None:
+                return changed
+            k, p, v = best
+            tour = self.tours[k].copy()
+            tour.insert(p, v)
+            self.set_tour(k, tour)
+            dirty.add(k)
+            changed = True
+
+    def replace(self, dirty: set[int]) -> bool:
+        """Best swap of a visited vertex for an unvisited one (same robot) that raises the reward and fits.
+
+        The unvisited vertex goes to its cheapest position in the tour without the removed one: the
+        cheapest of the merged edge and of the three cheapest original edges, two of which may touch the
+        removed vertex.
+        """
+        best_delta, best = _EPS * max(1.0, abs(self.value())), None
+        g_all = self.next_gain()
+        for k in range(self.m):
+            tour = self.tours[k]
+            if not tour:
+                continue
+            cand, _, _ = self.insertion_costs(k)
+            if not cand.size:
+                continue
+            seq = self.seq(k)
+            a, b = seq[:-1], seq[1:]
+            d = self.d
+            ins = d[a[:, None], cand] + d[cand[:, None], b].T - d[a, b][:, None]  # (edges, cand)
+            n_e = ins.shape[0]
+            top = min(3, n_e)
+            idx3 = np.argpartition(ins, top - 1, axis=0)[:top] if n_e > top else np.broadcast_to(np.arange(n_e)[:, None], (n_e, cand.size))
+            val3 = np.take_along_axis(ins, idx3, axis=0)
+            p = np.arange(1, len(seq) - 1)  # positions of the inner vertices in seq
+            u = seq[p]
+            prev, nxt = seq[p - 1], seq[p + 1]
+            rem = d[prev, u] + d[u, nxt] - d[prev, nxt]
+            # edges p - 1 and p touch u: exclude them
+            excl = (idx3[None] == (p - 1)[:, None, None]) | (idx3[None] == p[:, None, None])
+            other = np.where(excl, np.inf, val3[None]).min(axis=1)  # (P, cand)
+            merged = d[prev[:, None], cand] + d[cand[:, None], nxt].T - d[prev, nxt][:, None]
+            cost = np.minimum(other, merged)
+            new_len = self.len[k] - rem[:, None] + cost
+            ru, rc = self.region[u], self.region[cand]
+            same = ru[:, None] == rc[None, :]
+            loss = self.gain[ru, self.psi[ru] - 1]
+            gv = np.where(same, self.gain[rc[None, :], self.psi[rc][None, :] - 1], g_all[cand][None, :])
+            delta = np.where(new_len <= self.limit[k], gv - loss[:, None], -np.inf)
+            i, j = np.unravel_index(int(delta.argmax()), delta.shape)
+            if delta[i, j] > best_delta:
+                best_delta, best = float(delta[i, j]), (k, int(i), int(cand[j]))
+        if best is None:
+            return False
+        k, i, v = best
+        tour = self.tours[k].copy()
+        del tour[i]
+        self.set_tour(k, tour)
+        cand, pos, _ = self.insertion_costs(k)
+        p = int(pos[np.searchsorted(cand, v)])
+        tour = self.tours[k].copy()
+        tour.insert(p, v)
+        self.set_tour(k, tour)
+        dirty.add(k)
+        return True
+
+    def drop_useless(self, dirty: set[int]) -> bool:
+        """Remove visits whose region's last visit adds nothing (zero gain): same reward, shorter tours.
+
+        Visits are dropped one at a time, re-reading the count, so a region keeps every visit that counts.
+        """
+        changed = False
+        for k in range(self.m):
+            tour = self.tours[k]
+            r = self.region[tour]
+            if not tour or np.all(self.gain[r, self.psi[r] - 1] > 0):
+                continue
+            keep = []
+            for v in tour:
+                rv = self.region[v]
+                if self.gain[rv, self.psi[rv] - 1] <= 0:
+                    self.psi[rv] -= 1  # dropped; set_tour below recounts from the kept list
+                else:
+                    keep.append(v)
+            self.psi += np.bincount(self.region[tour], minlength=self.psi.size) - np.bincount(self.region[keep] if keep else np.empty(0, dtype=np.int64), minlength=self.psi.size)
+            self.set_tour(k, keep)
+            dirty.add(k)
+            changed = True
+        return changed
+
+    # -- moves that keep the reward and shorten the fleet ------------------------------------------------------
+    def shorten(self, k: int) -> bool:
+        """2-opt (Croes 1958) and or-opt (Or 1976, segments of 1-3, both orientations) to a local optimum."""
+        changed = False
+        d = self.d
+        while True:
+            seq = self.seq(k)
+            n = len(seq)
+            if n < 4:
+                return changed
+            a, b = seq[:-1], seq[1:]
+            e = d[a, b]
+            tol = _EPS * max(1.0, self.len[k])
+            # 2-opt: replace edges (a_i, b_i), (a_j, b_j) by (a_i, a_j), (b_i, b_j), reversing b_i..a_j.
+            delta = d[a[:, None], a] + d[b[:, None], b] - e[:, None] - e[None, :]
+            delta = np.where(_triu2(n - 1), delta, 0.0)
+            ij = int(delta.argmin())
+            best2 = float(delta.flat[ij])
+            # or-opt: move seq[p .. p+L-1] between seq[q], seq[q+1] elsewhere, possibly reversed.
+            best_or, arg_or = 0.0, None
+            q = np.arange(n - 1)
+            for L in (1, 2, 3):
+                if n - 2 < L + 0:
+                    break
+                p = np.arange(1, n - L)
+                first, last, prev, nxt = seq[p], seq[p + L - 1], seq[p - 1], seq[p + L]
+                rem = d[prev, first] + d[last, nxt] - d[prev, nxt]
+                fwd = d[a[:, None], first] + d[last[:, None], b].T - e[:, None]
+                rev = d[a[:, None], last] + d[first[:, None], b].T - e[:, None]
+                ins = np.minimum(fwd, rev)
+                valid = (q[:, None] < (p - 1)[None, :]) | (q[:, None] > (p + L - 1)[None, :])
+                dl = np.where(valid, ins - rem[None, :], 0.0)
+                j = int(dl.argmin())
+                if dl.flat[j] < best_or:
+                    qi, pi = np.unravel_index(j, dl.shape)
+                    best_or, arg_or = float(dl.flat[j]), (L, int(p[pi]), int(q[qi]), bool(rev[qi, pi] < fwd[qi, pi]))
+            if min(best2, best_or) >= -tol:
+                return changed
+            s = seq.tolist()
+            if best2 <= best_or:
+                i, j = divmod(ij, n - 1)
+                s[i + 1 : j + 1] = s[i + 1 : j + 1][::-1]
+            else:
+                L, p0, q0, reverse = arg_or  # type: ignore[misc]
+                seg = s[p0 : p0 + L]
+                if reverse:
+                    seg = seg[::-1]
+                rest = s[:p0] + s[p0 + L :]
+                at = q0 + 1 if q0 < p0 else q0 + 1 - L
+                s = rest[:at] + seg + rest[at:]
+            self.set_tour(k, s[1:-1])
+            changed = True
+
+    def move_between(self, dirty: set[int]) -> bool:
+        """Best relocation of a vertex to another robot, or exchange of two robots' vertices, that shortens
+        the fleet's total length and keeps both tours within budget (frees budget for later insertions)."""
+        d = self.d
+        best_delta, best = 0.0, None
+        seqs = [self.seq(k) for k in range(self.m)]
+        for k in range(self.m):
+            if not self.tours[k]:
+                continue
+            sk = seqs[k]
+            p = np.arange(1, len(sk) - 1)
+            u, prev, nxt = sk[p], sk[p - 1], sk[p + 1]
+            rem = d[prev, u] + d[u, nxt] - d[prev, nxt]
+            tol = _EPS * max(1.0, float(self.len.sum()))
+            for l in range(self.m):
+                if l == k:
+                    continue
+                sl = seqs[l]
+                a, b = sl[:-1], sl[1:]
+                movable = self.access[l, u] & ~self.on[l, u]
+                if movable.any():
+                    # relocate u from k into l
+                    ins = (d[a[:, None], u] + d[u[:, None], b].T - d[a, b][:, None]).min(axis=0)
+                    delta = np.where(movable & (self.len[l] + ins <= self.limit[l]), ins - rem, np.inf)
+                    i = int(delta.argmin())
+                    if delta[i] < best_delta - tol:
+                        best_delta, best = float(delta[i]), ("move", k, l, int(i), None)
+                if l > k and self.tours[l]:
+                    # exchange u (in k) and v (in l), each taking the other's place
+                    q = np.arange(1, len(sl) - 1)
+                    v, lprev, lnxt = sl[q], sl[q - 1], sl[q + 1]
+                    ok = (self.access[k][v][None, :] & ~self.on[k][v][None, :]) & (self.access[l][u] & ~self.on[l][u])[:, None]
+                    if not ok.any():
+                        continue
+                    dk = d[prev[:, None], v] + d[v[:, None], nxt].T - (d[prev, u] + d[u, nxt])[:, None]
+                    dl_ = d[u[:, None], lprev] + d[u[:, None], lnxt] - (d[lprev, v] + d[v, lnxt])[None, :]
+                    fits = ok & (self.len[k] + dk <= self.limit[k]) & (self.len[l] + dl_ <= self.limit[l])
+                    tot = np.where(fits, dk + dl_, np.inf)
+                    ij = int(tot.argmin())
+                    if tot.flat[ij] < best_delta - tol:
+                        i, j = np.unravel_index(ij, tot.shape)
+                        best_delta, best = float(tot.flat[ij]), ("swap", k, l, int(i), int(j))
+        if best is None:
+            return False
+        kind, k, l, i, j = best
+        tk = self.tours[k].copy()
+        if kind == "move":
+            v = tk.pop(i)
+            self.set_tour(k, tk)
+            cand, pos, _ = self.insertion_costs(l)
+            tl = self.tours[l].copy()
+            tl.insert(int(pos[np.searchsorted(cand, v)]), v)
+            self.set_tour(l, tl)
+        else:
+            tl = self.tours[l].copy()
+            tk[i], tl[j] = tl[j], tk[i]
+            self.set_tour(k, tk)
+            self.set_tour(l, tl)
+        dirty.update((k, l))
+        return True
+
+    # -- the descent ----------------------------------------------------------------------------------------------
+    def descend(self) -> None:
+        """Apply improving moves until none is left: a local optimum for all the neighbourhoods above.
+
+        Each accepted move raises the reward, or keeps it and shortens a tour, so the descent terminates.
+        """
+        dirty = set(range(self.m))
+        self.drop_useless(dirty)
+        while True:
+            for k in sorted(dirty):
+                self.shorten(k)
+            dirty.clear()
+            if self.insert(dirty):
+                continue
+            if self.replace(dirty) or self.move_between(dirty):
+                continue
+            return
+
+    def perturb(self, rng: np.random.Generator, strength: int, noise: float, reseed: float) -> None:
+        """Remove a random run of ``strength`` consecutive vertices from every tour (Vansteenwegen et al. 2009),
+        then refill with noisy cheapest insertions so the search does not rebuild the same tours."""
+        dirty: set[int] = set()
+        for k in range(self.m):
+            tour = self.tours[k]
+            if not tour:
+                continue
+            size = min(strength, len(tour))
+            at = int(rng.integers(0, len(tour) - size + 1))
+            self.set_tour(k, tour[:at] + tour[at + size :])
+        if reseed > 0 and rng.random() < reseed:
+            # Rebuild one robot's tour around a random seed vertex: moves the search to other areas, which a
+            # ratio-driven refill alone rarely does when budgets are tight.
+            k = int(rng.integers(self.m))
+            self.set_tour(k, [])
+            cand, _, cost = self.insertion_costs(k)
+            ok = cand[(self.next_gain()[cand] > 0) & (self.len[k] + cost <= self.limit[k])]
+            if ok.size:
+                self.set_tour(k, [int(rng.choice(ok))])
+        if noise > 0:
+            self.insert(dirty, rng, noise)
+
+
+def _better(value: float, length: float, best_value: float, best_length: float) -> bool:
+    tol = _EPS * max(1.0, abs(best_value))
+    return value > best_value + tol or (value >= best_value - tol and length < best_length * (1 - _EPS))
+
+
+@register_solver("local")
+def local(scenario: Scenario, w: np.ndarray, *, seed: int = 0, **_: object) -> list[np.ndarray]:
+    """Fast mode: the paper's greedy, then one descent of the fleet local search to a local optimum.
+
+    Deterministic (``seed`` unused). Neighbourhoods: 2-opt and or-opt within tours, cheapest insertion of
+    unvisited vertices, replacement of a visited vertex by an unvisited one, relocation and exchange of
+    vertices between robots, and removal of visits with zero marginal reward.
+    """
+    fleet = _Fleet(scenario, gain_table(scenario, w), greedy(scenario, w))
+    fleet.descend()
+    return [np.asarray(t, dtype=np.int64) for t in fleet.tours]
+
+
+@register_solver("ils")
+def ils(
+    scenario: Scenario,
+    w: np.ndarray,
+    *,
+    seed: int = 0,
+    iterations: int = 300,
+    time_limit: float | None = None,
+    max_strength: int | None = None,
+    restart_every: int = 50,
+    noise: float = 0.3,
+    reseed: float = 0.1,
+    **_: object,
+) -> list[np.ndarray]:
+    """Iterated local search (Lourenco, Martin & Stuetzle 2003) over the fleet, started from the greedy.
+
+    Each iteration perturbs the current solution by removing a random run of consecutive vertices from every
+    tour (the shake of Vansteenwegen et al., Comput. Oper. Res. 2009, with a random start), and descends with
+    :meth:`_Fleet.descend`. The run length grows by one after every iteration that does not improve the best
+    solution and drops back to 1 when it improves or exceeds ``max_strength`` (default: a third of the longest
+    tour, at least 1). After ``restart_every`` non-improving iterations the search restarts from the best.
+
+    Options: ``iterations`` (the budget; deterministic for a given ``seed``), ``time_limit`` in seconds (an
+    extra cap, which makes the result depend on the machine when it binds).
+    """
+    import time
+
+    t0 = time.perf_counter()
+    fleet = _Fleet(scenario, gain_table(scenario, w), greedy(scenario, w))
+    fleet.descend()
+    best, best_val, best_len = fleet.snapshot(), fleet.value(), float(fleet.len.sum())
+    rng = np.random.default_rng(seed)
+    cap = max_strength or max(2, scenario.n_points // (3 * scenario.n_robots))
+    strength, stale = 1, 0
+    for _it in range(int(iterations)):
+        if time_limit is not None and time.perf_counter() - t0 >= time_limit:
+            break
+        fleet.perturb(rng, strength, noise, reseed)
+        fleet.descend()
+        val, length = fleet.value(), float(fleet.len.sum())
+        if _better(val, length, best_val, best_len):
+            best, best_val, best_len = fleet.snapshot(), val, length
+            strength, stale = 1, 0
+        else:
+            stale += 1
+            strength = strength + 1 if strength < cap else 1
+            if restart_every and stale % restart_every == 0:
+                fleet.restore(best)
+    return [np.asarray(t, dtype=np.int64) for t in best]
+
+
+SOLVERS["default"] = ils
+
+
+# -- exact reference: a MILP solved by HiGHS ---------------------------------------------------------------------
+#: Largest instance ``exact`` accepts by default: robot-vertex copies (sum of the access sets).
+EXACT_MAX_VERTICES = 30
+
+
+@register_solver("exact")
+def exact(
+    scenario: Scenario,
+    w: np.ndarray,
+    *,
+    seed: int = 0,
+    max_vertices: int = EXACT_MAX_VERTICES,
+    time_limit: float = 120.0,
+    **_: object,
+) -> list[np.ndarray]:
+    """Optimal tours from a mixed-integer program solved with scipy's HiGHS ``milp`` (small instances only).
+
+    Per robot ``k``: binaries ``x_k(a, b)`` on the arcs of the directed graph start -> V_k -> end (no arc into
+    the start or out of the end), visit binaries ``y_k(v)``, one arc out of the start and one into the end,
+    in-degree = out-degree = ``y_k(v)``, the budget on the arc lengths, and Miller-Tucker-Zemlin order
+    variables against subtours (Miller, Tucker & Zemlin, J. ACM 1960). The concave per-region reward is
+    linearised with ordered visit-count variables ``0 <= z(i, c) <= 1``, ``sum_c z(i, c) = psi_i``, objective
+    ``sum gain[i, c] z(i, c)``: the gain rows are non-increasing, so an optimal ``z`` fills the counts in
+    order and the objective equals R(T, w) exactly.
+
+    Raises ``ValueError`` when the instance has more than ``max_vertices`` robot-vertex copies and
+    ``RuntimeError`` when HiGHS does not prove optimality within ``time_limit`` seconds.
+    """
+    from scipy.optimize import Bounds, LinearConstraint, milp
+    from scipy.sparse import coo_matrix
+
+    copies = int(scenario.access.sum())
+    if copies > max_vertices:
+        raise ValueError(
+            f"exact: the instance has {copies} robot-vertex copies ({scenario.n_points} locations, "
+            f"{scenario.n_robots} robots); the MILP reference is limited to {max_vertices} "
+            "(about 15 locations with 2 robots); pass max_vertices= to override"
+        )
+    d = np.asarray(scenario.dist)
+    s, t = scenario.start_node, scenario.end_node
+    gain = gain_table(scenario, w)
+    region = scenario.point_region
+    m = scenario.n_robots
+    tours: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * m
+    # A robot whose budget does not even cover start -> end stays put (empty tour).
+    usable = [k for k in range(m) if d[s, t] <= scenario.budgets[k] * (1 + BUDGET_RTOL) + 1e-12]
+
+    cols_cost: list[float] = []  # objective coefficients (to minimise)
+    lb: list[float] = []
+    ub: list[float] = []
+    integ: list[int] = []
+
+    def var(cost: float, lo: float, hi: float, integer: bool) -> int:
+        cols_cost.append(cost)
+        lb.append(lo)
+        ub.append(hi)
+        integ.append(int(integer))
+        return len(cols_cost) - 1
+
+    rows: list[tuple[dict[int, float], float, float]] = []
+    budget_rows: list[int] = []
+    arcs: dict[int, list[tuple[int, int, int]]] = {}
+    yvar: dict[tuple[int, int], int] = {}
+    for k in usable:
+        V = np.flatnonzero(scenario.access[k]).tolist()
+        nk = len(V)
+        arc_list = [(s, t)] + [(s, v) for v in V] + [(v, t) for v in V] + [(a, b) for a in V for b in V if a != b]
+        xs = [(a, b, var(0.0, 0, 1, True)) for a, b in arc_list]
+        arcs[k] = xs
+        for v in V:
+            yvar[k, v] = var(0.0, 0, 1, True)
+        order = {v: var(0.0, 1, max(nk, 1), False) for v in V}
+        out_s = {j: 1.0 for a, _, j in xs if a == s}
+        in_t = {j: 1.0 for _, b, j in xs if b == t}
+        rows.append((out_s, 1, 1))
+        rows.append((in_t, 1, 1))
+        for v in V:
+            rin = {j: 1.0 for _, b, j in xs if b == v}
+            rout = {j: 1.0 for a, _, j in xs if a == v}
+            rin[yvar[k, v]] = -1.0
+            rout[yvar[k, v]] = -1.0
+            rows.append((rin, 0, 0))
+            rows.append((rout, 0, 0))
+        budget_rows.append(len(rows))
+        rows.append(({j: float(d[a, b]) for a, b, j in xs}, -np.inf, float(scenario.budgets[k])))
+        for a, b, j in xs:
+            if a != s and b != t:  # MTZ: order[b] >= order[a] + 1 when arc (a, b) is used
+                rows.append(({order[a]: 1.0, order[b]: -1.0, j: float(nk)}, -np.inf, float(nk - 1)))
+    for i in range(scenario.n_regions):
+        ys = [j for (k, v), j in yvar.items() if region[v] == i]
+        if not ys:
+            continue
+        zs = [var(-float(gain[i, c]), 0, 1, False) for c in range(len(ys))]
+        rows.append(({**{j: -1.0 for j in ys}, **{z: 1.0 for z in zs}}, 0, 0))
+    if not usable:
+        return tours
+
+    r_idx, c_idx, vals, lo_r, hi_r = [], [], [], [], []
+    for r, (coef, lo, hi) in enumerate(rows):
+        for j, a in coef.items():
+            r_idx.append(r)
+            c_idx.append(j)
+            vals.append(a)
+        lo_r.append(lo)
+        hi_r.append(hi)
+    n_var = len(cols_cost)
+    A = coo_matrix((vals, (r_idx, c_idx)), shape=(len(rows), n_var)).tocsr()
+    lo_arr, hi_arr = np.array(lo_r, dtype=float), np.array(hi_r, dtype=float)
+    for attempt in range(4):
+        res = milp(
+            c=np.array(cols_cost), constraints=LinearConstraint(A, lo_arr, hi_arr), integrality=np.array(integ),
+            bounds=Bounds(np.array(lb), np.array(ub)), options={"time_limit": float(time_limit), "mip_rel_gap": 0.0},
+        )
+        if res.status != 0 or res.x is None:
+            raise RuntimeError(f"exact: HiGHS did not prove optimality ({res.message})")
+        x = res.x
+        out: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * m
+        over = 0.0
+        for k in usable:
+            succ = {a: b for a, b, j in arcs[k] if x[j] > 0.5}
+            tour, node = [], succ.get(s, t)
+            while node != t and len(tour) <= scenario.n_points:
+                tour.append(node)
+                node = succ[node]
+            out[k] = np.asarray(tour, dtype=np.int64)
+            nodes = [s, *tour, t]
+            length = float(d[nodes[:-1], nodes[1:]].sum())
+            over = max(over, length - float(scenario.budgets[k]) * (1 + BUDGET_RTOL))
+        if over <= 0:
+            return out
+        # HiGHS's tolerances let a rounded tour overrun its budget by a hair: tighten and solve again.
+        hi_arr = hi_arr.copy()
+        hi_arr[budget_rows] -= 2 * over
+    raise RuntimeError("exact: could not obtain tours within budget from the MILP solution")
