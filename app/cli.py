@@ -7,7 +7,7 @@ from typing import Sequence
 from core.cli import main as core_main
 
 #: App-side modules that contribute subcommands (each exposes ``add_parser``).
-APP_COMMAND_MODULES: tuple[str, ...] = ()
+APP_COMMAND_MODULES: tuple[str, ...] = ("app.serve", "app.simulate", "app.bench")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,0 +1,176 @@
+"""The scenarios sessions can use: built-ins rebuilt by name, uploads rebuilt from their stored GeoJSON.
+
+An uploaded scenario is stored as the GeoJSON it came with, its depot and the seed that placed its
+observation vertices, so :func:`core.scenario.from_geojson` rebuilds it exactly (same vertices, same
+distances) after a restart or on another worker. Rebuilt scenarios are cached per process: rows never change,
+so the cache is derived data, not session state.
+
+Uploads are checked for size, number of regions and number of coordinates *before* any geometry work
+(issue 5: a huge upload must not stall the server); everything else is :mod:`core.scenario`'s validation,
+whose :class:`~core.scenario.ScenarioError` messages name the feature at fault and become 422 answers.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import secrets
+import threading
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+import shapely
+from shapely.geometry import mapping, shape
+
+from core import scenario as S
+
+from .config import Settings
+
+#: Display geometry: regions simplified to this tolerance in degrees (about 30 m) and rounded to 5 decimals
+#: (about 1 m). Planning never uses it; it keeps the pages light (GBR polygons have thousands of points).
+DISPLAY_TOLERANCE_DEG = 0.0003
+DISPLAY_DECIMALS = 5
+
+
+class UploadTooLarge(Exception):
+    """An upload over the configured limits (answered 413 before any geometry work)."""
+
+
+@dataclass(frozen=True)
+class Builtin:
+    key: str
+    title: str
+    build: Callable[..., S.Scenario]
+    available: Callable[[], bool]
+
+
+BUILTINS: dict[str, Builtin] = {
+    "demo": Builtin("demo", "Cairns demo (built-in)", S.demo, lambda: True),
+    "gbr17": Builtin("gbr17", "Great Barrier Reef, 17 zones (Cardwell depot)", S.gbr17, lambda: S.GBR_17.is_file()),
+}
+
+
+def available_builtins() -> list[Builtin]:
+    return [b for b in BUILTINS.values() if b.available()]
+
+
+def count_coordinates(geometry: Any, limit: int) -> int:
+    """Number of positions in a GeoJSON geometry's ``coordinates``, stopping once over ``limit``.
+
+    Iterative (an adversarial nesting depth cannot exhaust the stack).
+    """
+    n = 0
+    stack = [geometry.get("coordinates") if isinstance(geometry, Mapping) else None]
+    while stack:
+        c = stack.pop()
+        if isinstance(c, list):
+            if c and not isinstance(c[0], list):
+                n += 1
+                if n > limit:
+                    return n
+            else:
+                stack.extend(c)
+    return n
+
+
+def precheck_upload(data: Any, settings: Settings) -> None:
+    """Cheap structural limits, before :func:`core.scenario.from_geojson` does any geometry."""
+    if not isinstance(data, Mapping) or data.get("type") != "FeatureCollection":
+        raise S.ScenarioError("expected a GeoJSON FeatureCollection (an object with \"type\": \"FeatureCollection\")")
+    feats = data.get("features")
+    if not isinstance(feats, list):
+        raise S.ScenarioError("the FeatureCollection needs a 'features' list")
+    if len(feats) > settings.max_regions:
+        raise UploadTooLarge(f"{len(feats)} regions uploaded; at most {settings.max_regions} are allowed")
+    total = 0
+    for k, f in enumerate(feats):
+        if isinstance(f, Mapping):
+            total += count_coordinates(f.get("geometry"), settings.max_coordinates - total)
+            if total > settings.max_coordinates:
+                raise UploadTooLarge(
+                    f"the regions have more than {settings.max_coordinates} coordinates (limit reached at feature {k})"
+                )
+
+
+def parse_depot(value: Any) -> list[float]:
+    """``[lon, lat]`` as two finite floats in range, or a ScenarioError naming what is wrong."""
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise S.ScenarioError("depot must be [longitude, latitude]: a list of two numbers")
+    out = []
+    for label, v in zip(("longitude", "latitude"), value):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise S.ScenarioError(f"depot {label} must be a number, got {v!r}")
+        if not math.isfinite(v):
+            raise S.ScenarioError(f"depot {label} must be a finite number")
+        out.append(float(v))
+    S.check_lonlat(np.array([out]), "depot")
+    return out
+
+
+def build_upload(data: Mapping[str, Any], depot: Sequence[float], *, name: str, seed: int, settings: Settings) -> S.Scenario:
+    """Validate and build an uploaded scenario (1 robot; sessions choose their fleet). Raises on bad input."""
+    precheck_upload(data, settings)
+    dep = parse_depot(depot)
+    return S.from_geojson(dict(data), dep, robots=1, seed=seed, name=name, max_regions=settings.max_regions)
+
+
+def new_scenario_id() -> str:
+    return "u-" + secrets.token_hex(6)
+
+
+def display_regions(scenario: S.Scenario) -> dict[str, Any]:
+    """The regions as GeoJSON for maps and for the API: simplified and rounded (see DISPLAY_TOLERANCE_DEG)."""
+    fc = S.regions_geojson(scenario)
+    for f in fc["features"]:
+        g = f["geometry"]
+        if g["type"] in ("Polygon", "MultiPolygon"):
+            geom = shapely.simplify(shape(g), DISPLAY_TOLERANCE_DEG, preserve_topology=True)
+            geom = shapely.set_precision(geom, 10**-DISPLAY_DECIMALS)
+            if not geom.is_empty:
+                f["geometry"] = json.loads(json.dumps(mapping(geom)))  # tuples -> lists
+    return fc
+
+
+class Catalog:
+    """Builds scenarios from rows and caches them (per process; rows are immutable)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._base: dict[str, S.Scenario] = {}
+        self._fleet: dict[tuple, S.Scenario] = {}
+        self._display: dict[str, dict[str, Any]] = {}
+
+    def base(self, row: Any) -> S.Scenario:
+        """The scenario of a ``ScenarioRow`` with its default fleet (1 robot, the paper's budget rule)."""
+        hit = self._base.get(row.id)
+        if hit is None:
+            if row.kind == "builtin":
+                hit = BUILTINS[row.builtin].build(robots=1, seed=row.seed)
+            else:
+                hit = S.from_geojson(row.geojson, row.depot, robots=1, seed=row.seed, name=row.name)
+            with self._lock:
+                self._base[row.id] = hit
+        return hit
+
+    def for_fleet(self, row: Any, robots: int, budgets: Sequence[float]) -> S.Scenario:
+        key = (row.id, int(robots), tuple(float(b) for b in budgets))
+        hit = self._fleet.get(key)
+        if hit is None:
+            hit = self.base(row).with_fleet(robots, list(key[2]))
+            hit.dist  # computed once per cached scenario  # noqa: B018
+            with self._lock:
+                self._fleet[key] = hit
+        return hit
+
+    def display(self, row: Any) -> dict[str, Any]:
+        hit = self._display.get(row.id)
+        if hit is None:
+            hit = display_regions(self.base(row))
+            with self._lock:
+                self._display[row.id] = hit
+        return hit
+
+    def default_budget(self, row: Any) -> float:
+        """The paper's budget: twice the distance from the depot to the furthest vertex (metres)."""
+        return 2.0 * self.base(row).furthest_vertex_distance()

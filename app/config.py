@@ -1,0 +1,90 @@
+"""Settings from the environment (documented in the README and docs/app.md).
+
+=========================  =============================================  ==========================================
+variable                   default                                        meaning
+=========================  =============================================  ==========================================
+``TOURPREF_DATA_DIR``      ``./data`` under the working directory         where the SQLite file lives
+``TOURPREF_DATABASE_URL``  ``sqlite:///<data dir>/tourpref.sqlite3``      any SQLAlchemy URL (SQLite or PostgreSQL)
+``TOURPREF_ADMIN_TOKEN``   unset: admin disabled                          bearer token of ``/api/v1/admin/*``
+``TOURPREF_MAP_TILES``     ``none`` (works offline)                       a folium tile name or URL for a basemap
+``TOURPREF_MAX_UPLOAD``    ``2000000`` (bytes)                            largest accepted scenario upload
+``TOURPREF_SOLVER``        ``greedy``                                     GTOP solver of new sessions
+=========================  =============================================  ==========================================
+
+Settings are read once into a frozen :class:`Settings`; the app never reads the environment after start.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping
+
+#: The project root: templates/, static/, migrations/ and alembic.ini sit here (next to app/).
+ROOT = Path(__file__).resolve().parent.parent
+
+
+class SettingsError(ValueError):
+    """A setting in the environment has a value the app cannot use; the message names the variable."""
+
+
+@dataclass(frozen=True)
+class Settings:
+    data_dir: Path
+    database_url: str
+    admin_token: str | None = None
+    map_tiles: str | None = None
+    max_upload_bytes: int = 2_000_000
+    #: The paper's greedy (Algorithm 1) answers in milliseconds; the slower solvers are a session option.
+    solver: str = "greedy"
+    #: Caps on uploaded scenarios, checked before any geometry work (issue 5: bounded computation).
+    max_regions: int = 100
+    max_coordinates: int = 50_000
+    #: Caps on what a session may ask for.
+    max_robots: int = 8
+    max_questions: int = 100
+
+    @classmethod
+    def from_env(cls, environ: Mapping[str, str] | None = None) -> "Settings":
+        env = os.environ if environ is None else environ
+        data_dir = Path(env.get("TOURPREF_DATA_DIR") or "data")
+        if not data_dir.is_absolute():
+            data_dir = Path.cwd() / data_dir
+        url = env.get("TOURPREF_DATABASE_URL") or f"sqlite:///{data_dir / 'tourpref.sqlite3'}"
+        token = env.get("TOURPREF_ADMIN_TOKEN") or None
+        tiles = env.get("TOURPREF_MAP_TILES") or None
+        if tiles is not None and tiles.lower() == "none":
+            tiles = None
+        raw = env.get("TOURPREF_MAX_UPLOAD") or "2000000"
+        try:
+            max_upload = int(raw)
+        except ValueError:
+            raise SettingsError(f"TOURPREF_MAX_UPLOAD must be a number of bytes, got {raw!r}") from None
+        if max_upload < 1000:
+            raise SettingsError(f"TOURPREF_MAX_UPLOAD must be at least 1000 bytes, got {max_upload}")
+        solver = env.get("TOURPREF_SOLVER") or "greedy"
+        from core.planner import SOLVERS
+
+        if solver not in SOLVERS:
+            raise SettingsError(f"TOURPREF_SOLVER={solver!r} is not a solver; choose one of {sorted(SOLVERS)}")
+        return cls(data_dir=data_dir, database_url=url, admin_token=token, map_tiles=tiles,
+                   max_upload_bytes=max_upload, solver=solver)
+
+    @property
+    def is_sqlite(self) -> bool:
+        return self.database_url.startswith("sqlite")
+
+    def __repr__(self) -> str:  # never print the admin token (issue 5)
+        hidden = "set" if self.admin_token else "unset"
+        return f"Settings(data_dir={str(self.data_dir)!r}, database_url={_redact(self.database_url)!r}, admin_token={hidden})"
+
+
+def _redact(url: str) -> str:
+    """A database URL without its password, for logs."""
+    if "@" in url and "://" in url:
+        scheme, rest = url.split("://", 1)
+        cred, host = rest.rsplit("@", 1)
+        user = cred.split(":", 1)[0]
+        return f"{scheme}://{user}:***@{host}"
+    return url

@@ -1,0 +1,131 @@
+"""The app's one conversion of core tours to the outside world: GeoJSON, GPX waypoints and CSV weights.
+
+Core tours are integer arrays of location indices per robot with the depots implicit (core.planner). Here they
+become a GeoJSON FeatureCollection: one ``LineString`` per robot (depot -> visits -> depot, lon/lat) carrying its
+length and budget in metres and the visited vertices, plus a ``Point`` for the depot. The API returns exactly
+this and :mod:`app.maps` draws exactly this, so what a script reads is what the scientist saw.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import xml.etree.ElementTree as ET
+from typing import Any, Sequence
+
+import numpy as np
+
+from core.features import tour_lengths, visit_counts
+from core.scenario import Scenario
+
+#: Distinct robot colours (colour-blind-friendly order); the app allows at most this many robots.
+ROBOT_COLOURS = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2")
+
+
+def tours_geojson(scenario: Scenario, tours: Sequence[Sequence[int]]) -> dict[str, Any]:
+    """A FeatureCollection of the fleet's tours (see module docstring)."""
+    arrs = [np.asarray(t, dtype=np.int64).reshape(-1) for t in tours]
+    lengths = tour_lengths(scenario, arrs)
+    feats: list[dict[str, Any]] = []
+    for k, t in enumerate(arrs):
+        coords = [scenario.start.tolist(), *scenario.points[t].tolist(), scenario.end.tolist()]
+        feats.append({
+            "type": "Feature",
+            "geometry": {"type": "LineString", "coordinates": coords},
+            "properties": {
+                "kind": "tour",
+                "robot": k + 1,
+                "colour": ROBOT_COLOURS[k % len(ROBOT_COLOURS)],
+                "length_m": round(float(lengths[k]), 1),
+                "budget_m": round(float(scenario.budgets[k]), 1),
+                "vertices": [int(v) for v in t],
+                "regions": [int(scenario.point_region[v]) for v in t],
+            },
+        })
+    feats.append({
+        "type": "Feature",
+        "geometry": {"type": "Point", "coordinates": scenario.start.tolist()},
+        "properties": {"kind": "depot"},
+    })
+    return {"type": "FeatureCollection", "features": feats}
+
+
+def tours_from_geojson(fc: dict[str, Any]) -> list[list[int]]:
+    """The per-robot vertex lists back from :func:`tours_geojson` output."""
+    tours = [f for f in fc["features"] if f["properties"].get("kind") == "tour"]
+    tours.sort(key=lambda f: f["properties"]["robot"])
+    return [list(f["properties"]["vertices"]) for f in tours]
+
+
+def visits_per_region(scenario: Scenario, tours: Sequence[Sequence[int]]) -> list[dict[str, Any]]:
+    """``psi`` as a list of ``{region, name, visits, vertices}`` (vertices = how many the region has)."""
+    psi = visit_counts(scenario, [np.asarray(t, dtype=np.int64) for t in tours])
+    sizes = np.bincount(scenario.point_region, minlength=scenario.n_regions)
+    return [
+        {"region": i, "name": r.name, "visits": int(psi[i]), "vertices": int(sizes[i])}
+        for i, r in enumerate(scenario.regions)
+    ]
+
+
+def feature_list(scenario: Scenario, phi: Sequence[float]) -> list[dict[str, Any]]:
+    """phi(T) as ``[{region, gamma, value}]`` in core's region-major order, so a script can compute R(T, w)."""
+    return [
+        {"region": name, "gamma": g, "value": float(v)}
+        for (name, g), v in zip(scenario.feature_labels(), phi, strict=True)
+    ]
+
+
+def weights_table(scenario: Scenario, w: Sequence[float]) -> list[dict[str, Any]]:
+    """The learned weights per (region, decay), region-major."""
+    return [
+        {"region_index": i // len(scenario.gammas), "region": name, "gamma": g, "weight": float(v)}
+        for i, ((name, g), v) in enumerate(zip(scenario.feature_labels(), w, strict=True))
+    ]
+
+
+def region_importance(scenario: Scenario, w: Sequence[float]) -> np.ndarray:
+    """A region's importance: the sum of its weights over the decays (the weights sum to 1 overall)."""
+    return np.asarray(w, dtype=float).reshape(scenario.n_regions, len(scenario.gammas)).sum(axis=1)
+
+
+def weights_csv(scenario: Scenario, w: Sequence[float]) -> str:
+    buf = io.StringIO()
+    out = csv.writer(buf, lineterminator="\n")
+    out.writerow(["region_index", "region", "gamma", "weight"])
+    for row in weights_table(scenario, w):
+        out.writerow([row["region_index"], row["region"], row["gamma"], f"{row['weight']:.10g}"])
+    return buf.getvalue()
+
+
+def tours_gpx(scenario: Scenario, tours: Sequence[Sequence[int]], name: str) -> str:
+    """GPX 1.1: every visited vertex as a waypoint (named by robot, order and region) and one route per robot.
+
+    Waypoints are what a field team loads into a handheld; the routes keep the visiting order.
+    """
+    ns = "http://www.topografix.com/GPX/1/1"
+    gpx = ET.Element("gpx", {"version": "1.1", "creator": "TourPref", "xmlns": ns})
+    meta = ET.SubElement(gpx, "metadata")
+    ET.SubElement(meta, "name").text = name
+    if scenario.metadata.get("attribution"):
+        ET.SubElement(meta, "copyright", {"author": str(scenario.metadata["attribution"])})
+
+    def point(tag: str, parent: ET.Element, lonlat: Sequence[float], label: str, desc: str | None = None) -> None:
+        el = ET.SubElement(parent, tag, {"lat": f"{lonlat[1]:.7f}", "lon": f"{lonlat[0]:.7f}"})
+        ET.SubElement(el, "name").text = label
+        if desc:
+            ET.SubElement(el, "desc").text = desc
+
+    point("wpt", gpx, scenario.start, "Depot")
+    for k, t in enumerate(tours):
+        for j, v in enumerate(t):
+            region = scenario.regions[int(scenario.point_region[v])].name
+            point("wpt", gpx, scenario.points[v], f"R{k + 1}-{j + 1:02d}", region)
+    for k, t in enumerate(tours):
+        rte = ET.SubElement(gpx, "rte")
+        ET.SubElement(rte, "name").text = f"Robot {k + 1}"
+        point("rtept", rte, scenario.start, "Depot")
+        for j, v in enumerate(t):
+            point("rtept", rte, scenario.points[v], f"R{k + 1}-{j + 1:02d}")
+        point("rtept", rte, scenario.end, "Depot")
+    ET.indent(gpx)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(gpx, encoding="unicode") + "\n"

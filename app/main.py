@@ -1,0 +1,110 @@
+"""The FastAPI application: ``create_app(settings)`` migrates the database, then serves the API and pages.
+
+Start-up runs ``alembic upgrade head`` on the configured database (under a lock, so several workers starting
+together migrate once), inserts the built-in scenarios, and mounts the static files: ``/static`` (the app's
+CSS and JS) and ``/vendor/leaflet`` (Leaflet from the XStatic-Leaflet package, so maps need no internet).
+"""
+
+from __future__ import annotations
+
+import fcntl
+import logging
+from contextlib import asynccontextmanager, contextmanager
+from pathlib import Path
+from typing import AsyncIterator, Iterator
+
+import xstatic.pkg.leaflet as xleaflet
+from alembic import command
+from alembic.config import Config
+from fastapi import FastAPI, Request
+from fastapi.responses import JSONResponse
+from fastapi.staticfiles import StaticFiles
+from fastapi.templating import Jinja2Templates
+from sqlalchemy.engine import make_url
+
+from .config import ROOT, Settings
+from .db import make_engine, make_sessionmaker
+from .services import Service, ServiceError, Unauthorized
+
+log = logging.getLogger("tourpref")
+
+
+@contextmanager
+def _migration_lock(settings: Settings) -> Iterator[None]:
+    """An exclusive file lock next to a SQLite file (PostgreSQL takes an advisory lock in migrations/env.py)."""
+    url = make_url(settings.database_url)
+    if url.get_backend_name() != "sqlite" or not url.database or url.database == ":memory:":
+        yield
+        return
+    lock = Path(url.database).with_suffix(".migrate.lock")
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock, "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def migrate(settings: Settings) -> None:
+    """``alembic upgrade head`` on the settings' database."""
+    cfg = Config(str(ROOT / "alembic.ini"))
+    cfg.set_main_option("script_location", str(ROOT / "migrations"))
+    cfg.attributes["database_url"] = settings.database_url
+    with _migration_lock(settings):
+        command.upgrade(cfg, "head")
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = settings or Settings.from_env()
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    migrate(settings)
+    engine = make_engine(settings.database_url)
+    service = Service(settings, make_sessionmaker(engine))
+    service.ensure_builtins()
+
+    @asynccontextmanager
+    async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
+        yield
+        engine.dispose()
+
+    app = FastAPI(
+        lifespan=lifespan,
+        title="TourPref",
+        version="1",
+        summary="Learn what a scientist values from choices between robot-fleet tours.",
+        description="Sessions ask pairs of tour sets; answers are recorded through `/api/v1`. "
+        "Every session endpoint needs the session's bearer token; admin endpoints the admin token.",
+    )
+    app.state.settings = settings
+    app.state.service = service
+    app.state.engine = engine
+    app.state.templates = Jinja2Templates(directory=str(ROOT / "templates"))  # autoescape on for .html
+
+    @app.exception_handler(ServiceError)
+    async def _service_error(_request: Request, exc: ServiceError) -> JSONResponse:
+        headers = {"WWW-Authenticate": "Bearer"} if isinstance(exc, Unauthorized) else None
+        return JSONResponse({"detail": exc.message}, status_code=exc.status, headers=headers)
+
+    @app.middleware("http")
+    async def _headers(request: Request, call_next):  # noqa: ANN001, ANN202
+        response = await call_next(request)
+        response.headers.setdefault("X-Content-Type-Options", "nosniff")
+        response.headers.setdefault("Referrer-Policy", "no-referrer")
+        response.headers.setdefault("X-Frame-Options", "DENY")
+        return response
+
+    from .routes import api, pages
+
+    app.include_router(api.router)
+    app.include_router(pages.router)
+    app.mount("/static", StaticFiles(directory=str(ROOT / "static")), name="static")
+    app.mount("/vendor/leaflet", StaticFiles(directory=xleaflet.BASE_DIR), name="leaflet")
+
+    log.info("TourPref ready: %r", settings)
+    return app
+
+
+def create_app_from_env() -> FastAPI:
+    """Factory for ``uvicorn --factory app.main:create_app_from_env`` (settings from the environment)."""
+    return create_app(Settings.from_env())

@@ -1,0 +1,124 @@
+"""The database schema (SQLAlchemy 2.0 declarative models; Alembic owns the DDL in ``migrations/``).
+
+A session is data, never process memory (docs/design.md): its scenario, fleet, method, seed, every question
+shown (with both options) and every answer in order. ``sessions.state`` is the learner state after the last
+active answer, a cache that spares a replay; the answers with their queries are the truth, and each answer
+keeps the state it produced so an undo goes back one step without recomputing.
+
+Concurrency: ``sessions.revision`` counts state changes (answers and undos). A query is asked at one revision
+(``UNIQUE(session_id, revision)``: two workers that compute the next pair at once store one), and an answer is
+accepted only by a compare-and-set ``UPDATE ... WHERE revision = <the query's revision>``, so a stale,
+repeated or concurrent ``query_id`` records nothing (409).
+"""
+
+from __future__ import annotations
+
+from datetime import datetime, timezone
+from typing import Any
+
+from sqlalchemy import JSON, DateTime, ForeignKey, Integer, String, Text, TypeDecorator, UniqueConstraint
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+
+
+def utcnow() -> datetime:
+    return datetime.now(timezone.utc)
+
+
+class UTCDateTime(TypeDecorator):
+    """A timezone-aware UTC timestamp on every backend (SQLite stores it naive; we put the zone back)."""
+
+    impl = DateTime(timezone=True)
+    cache_ok = True
+
+    def process_bind_param(self, value: datetime | None, dialect: Any) -> datetime | None:
+        if value is not None and value.tzinfo is not None:
+            value = value.astimezone(timezone.utc)
+            if dialect.name == "sqlite":
+                value = value.replace(tzinfo=None)
+        return value
+
+    def process_result_value(self, value: datetime | None, dialect: Any) -> datetime | None:
+        if value is not None and value.tzinfo is None:
+            value = value.replace(tzinfo=timezone.utc)
+        return value
+
+
+class Base(DeclarativeBase):
+    pass
+
+
+class ScenarioRow(Base):
+    """A scenario sessions can use: a built-in (rebuilt by name) or an upload (GeoJSON + depot + seed)."""
+
+    __tablename__ = "scenarios"
+
+    id: Mapped[str] = mapped_column(String(40), primary_key=True)
+    kind: Mapped[str] = mapped_column(String(16))  # "builtin" | "upload"
+    builtin: Mapped[str | None] = mapped_column(String(32), nullable=True)
+    name: Mapped[str] = mapped_column(String(200))
+    geojson: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    depot: Mapped[list | None] = mapped_column(JSON, nullable=True)
+    seed: Mapped[int] = mapped_column(Integer, default=0)
+    n_regions: Mapped[int] = mapped_column(Integer)
+    n_points: Mapped[int] = mapped_column(Integer)
+    attribution: Mapped[str | None] = mapped_column(Text, nullable=True)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class SessionRow(Base):
+    """One elicitation session. ``token_hash`` is the SHA-256 of the bearer token (the token is never stored)."""
+
+    __tablename__ = "sessions"
+
+    id: Mapped[str] = mapped_column(String(40), primary_key=True)
+    token_hash: Mapped[str] = mapped_column(String(64))
+    scenario_id: Mapped[str] = mapped_column(ForeignKey("scenarios.id"), index=True)
+    label: Mapped[str | None] = mapped_column(String(200), nullable=True)
+    robots: Mapped[int] = mapped_column(Integer)
+    budgets: Mapped[list] = mapped_column(JSON)
+    questions: Mapped[int] = mapped_column(Integer)
+    user_model: Mapped[str] = mapped_column(String(16))  # "deterministic" | "noisy"
+    method: Mapped[str] = mapped_column(String(64))
+    solver: Mapped[str] = mapped_column(String(64))
+    seed: Mapped[int] = mapped_column(Integer)
+    status: Mapped[str] = mapped_column(String(16), default="active")  # "active" | "done" | "converged"
+    revision: Mapped[int] = mapped_column(Integer, default=0)
+    answered: Mapped[int] = mapped_column(Integer, default=0)
+    state: Mapped[dict] = mapped_column(JSON)
+    initial_state: Mapped[dict] = mapped_column(JSON)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)
+
+    scenario: Mapped[ScenarioRow] = relationship(lazy="joined")
+
+
+class QueryRow(Base):
+    """A question shown: both options (tours as GeoJSON, lengths, features) and which side is the incumbent."""
+
+    __tablename__ = "queries"
+    __table_args__ = (UniqueConstraint("session_id", "revision", name="uq_queries_session_revision"),)
+
+    id: Mapped[str] = mapped_column(String(40), primary_key=True)  # the public query_id
+    session_id: Mapped[str] = mapped_column(ForeignKey("sessions.id", ondelete="CASCADE"), index=True)
+    k: Mapped[int] = mapped_column(Integer)  # question number, 1-based
+    revision: Mapped[int] = mapped_column(Integer)
+    incumbent_side: Mapped[str] = mapped_column(String(1))  # "A" | "B"
+    options: Mapped[dict] = mapped_column(JSON)  # {"A": {...}, "B": {...}} as the API returns them
+    payload: Mapped[dict] = mapped_column(JSON)  # the core query, enough for core to record the answer
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class AnswerRow(Base):
+    """An answer in order; ``undone_at`` is set (the row kept) when the person undoes it."""
+
+    __tablename__ = "answers"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    session_id: Mapped[str] = mapped_column(ForeignKey("sessions.id", ondelete="CASCADE"), index=True)
+    query_id: Mapped[str] = mapped_column(ForeignKey("queries.id", ondelete="CASCADE"), unique=True)
+    k: Mapped[int] = mapped_column(Integer)
+    choice: Mapped[str] = mapped_column(String(1))  # "A" | "B" as clicked
+    preferred: Mapped[str] = mapped_column(String(10))  # "incumbent" | "new"
+    state_after: Mapped[dict] = mapped_column(JSON)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    undone_at: Mapped[datetime | None] = mapped_column(UTCDateTime, nullable=True)

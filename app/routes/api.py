@@ -1,0 +1,151 @@
+"""The REST API, versioned under ``/api/v1`` (issue 4). Thin: parse, authenticate, call :mod:`app.services`.
+
+Errors are ``{"detail": "<message>"}`` with the status of the :class:`~app.services.ServiceError` raised.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, Depends, Header, Query, Request
+from fastapi.responses import JSONResponse, PlainTextResponse
+
+from .. import schemas
+from ..services import BadInput, Service, SessionRow, TooLarge, session_summary
+
+router = APIRouter(prefix="/api/v1")
+
+_ERRORS = {
+    401: {"model": schemas.Message, "description": "token missing"},
+    404: {"model": schemas.Message, "description": "no such session for this token"},
+}
+
+
+def service(request: Request) -> Service:
+    return request.app.state.service
+
+
+def bearer(authorization: Annotated[str | None, Header()] = None) -> str | None:
+    if authorization and authorization[:7].lower() == "bearer ":
+        return authorization[7:].strip() or None
+    return None
+
+
+def session_for(session_id: str, svc: Service = Depends(service), token: str | None = Depends(bearer)) -> SessionRow:
+    return svc.authenticate(session_id, token)
+
+
+Svc = Annotated[Service, Depends(service)]
+Sess = Annotated[SessionRow, Depends(session_for)]
+
+
+# -- scenarios -----------------------------------------------------------------------------------------------
+@router.get("/scenarios", response_model=list[schemas.ScenarioOut], tags=["scenarios"])
+def list_scenarios(svc: Svc) -> list[dict[str, Any]]:
+    """Built-in scenarios (the GBR one only while its data is present) and uploads."""
+    return [svc.scenario_info(r) for r in svc.list_scenarios()]
+
+
+@router.get("/scenarios/{scenario_id}", response_model=schemas.ScenarioDetail, tags=["scenarios"])
+def get_scenario(scenario_id: str, svc: Svc) -> dict[str, Any]:
+    """Regions (display GeoJSON), every observation vertex and the depot: enough to rebuild it exactly."""
+    return svc.scenario_info(svc.scenario_row(scenario_id), detail=True)
+
+
+async def read_json_body(request: Request, limit: int) -> Any:
+    """The request body as JSON, refusing more than ``limit`` bytes before reading them all (413)."""
+    declared = request.headers.get("content-length")
+    if declared is not None and declared.isdigit() and int(declared) > limit:
+        raise TooLarge(f"the upload is {int(declared)} bytes; at most {limit} bytes are accepted")
+    body = bytearray()
+    async for chunk in request.stream():
+        body += chunk
+        if len(body) > limit:
+            raise TooLarge(f"the upload is larger than {limit} bytes")
+    if not body.strip():
+        raise BadInput("the request body is empty: send a GeoJSON FeatureCollection with a 'depot'")
+    try:
+        return json.loads(body)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise BadInput(f"the body is not valid JSON ({exc})") from None
+
+
+@router.post(
+    "/scenarios", status_code=201, response_model=schemas.ScenarioOut, tags=["scenarios"],
+    openapi_extra={"requestBody": {"required": True, "content": {"application/json": {
+        "schema": schemas.ScenarioUpload.model_json_schema()}}}},
+    responses={413: {"model": schemas.Message}, 422: {"model": schemas.Message}},
+)
+async def create_scenario(request: Request, svc: Svc) -> dict[str, Any]:
+    """Upload regions: a GeoJSON FeatureCollection with ``depot: [lon, lat]`` (optional ``name``, ``seed``)."""
+    data = await read_json_body(request, svc.settings.max_upload_bytes)
+    if not isinstance(data, dict):
+        raise BadInput("expected a JSON object: a GeoJSON FeatureCollection with a 'depot' [lon, lat]")
+    if "depot" not in data:
+        raise BadInput("'depot' is missing: give the depot as [longitude, latitude]")
+    row = svc.create_scenario(data, data.get("depot"), name=data.get("name"), seed=data.get("seed"))
+    return svc.scenario_info(row)
+
+
+# -- sessions ------------------------------------------------------------------------------------------------
+@router.post("/sessions", status_code=201, response_model=schemas.SessionCreated, tags=["sessions"])
+def create_session(body: schemas.SessionCreate, svc: Svc) -> dict[str, Any]:
+    """Start a session; the returned token is needed (``Authorization: Bearer``) for everything about it."""
+    sess, token = svc.create_session(
+        body.scenario_id, robots=body.robots, questions=body.questions, user_model=body.user_model,
+        budgets=body.budgets, method=body.method, solver=body.solver, seed=body.seed, label=body.label,
+    )
+    out = session_summary(sess)
+    out["token"] = token
+    return out
+
+
+@router.get("/sessions/{session_id}", tags=["sessions"], responses=_ERRORS)
+def get_session(sess: Sess) -> dict[str, Any]:
+    """The session's settings and progress."""
+    return session_summary(sess)
+
+
+@router.get("/sessions/{session_id}/query", response_model=schemas.QueryOut | schemas.DoneOut, tags=["sessions"],
+            responses=_ERRORS)
+def get_query(sess: Sess, svc: Svc) -> dict[str, Any]:
+    """The current question (the same one until it is answered), or ``{done: true}``."""
+    cur = svc.current(sess)
+    if cur.done:
+        return {"done": True, "status": cur.session.status, "answered": cur.session.answered}
+    q = cur.query
+    return {"done": False, "query_id": q.id, "question": q.k, "of": cur.session.questions,
+            "incumbent": q.incumbent_side, "options": q.options}
+
+
+@router.post("/sessions/{session_id}/answers", status_code=201, response_model=schemas.AnswerOut, tags=["sessions"],
+             responses={**_ERRORS, 409: {"model": schemas.Message, "description": "stale or repeated query_id"}})
+def post_answer(body: schemas.AnswerIn, sess: Sess, svc: Svc) -> dict[str, Any]:
+    """Record the choice for ``query_id``; a stale or repeated ``query_id`` gets 409 and records nothing."""
+    after = svc.answer(sess, body.query_id, body.choice)
+    return {"recorded": True, "question": after.answered, "answered": after.answered, "status": after.status}
+
+
+@router.post("/sessions/{session_id}/undo", tags=["sessions"], responses=_ERRORS)
+def post_undo(sess: Sess, svc: Svc) -> dict[str, Any]:
+    """Take back the last answer."""
+    return session_summary(svc.undo(sess))
+
+
+@router.get("/sessions/{session_id}/result", tags=["sessions"], responses=_ERRORS)
+def get_result(sess: Sess, svc: Svc) -> dict[str, Any]:
+    """Learned weights per region and decay, the final tours (T_curr) and the answers so far."""
+    return svc.result(sess)
+
+
+# -- admin ---------------------------------------------------------------------------------------------------
+@router.get("/admin/export", tags=["admin"], responses={401: {"model": schemas.Message}, 403: {"model": schemas.Message}})
+def admin_export(svc: Svc, token: str | None = Depends(bearer),
+                 format: Literal["json", "csv"] = Query("json")) -> Any:  # noqa: A002 (the issue's name)
+    """Every session's learned weights, answers and timestamps (``Authorization: Bearer <admin token>``)."""
+    svc.check_admin(token)
+    if format == "csv":
+        return PlainTextResponse(svc.export_csv(), media_type="text/csv; charset=utf-8",
+                                 headers={"Content-Disposition": 'attachment; filename="tourpref-export.csv"'})
+    return JSONResponse({"sessions": svc.export()})

@@ -1,0 +1,358 @@
+"""The HTML pages: start, question, result, resume and admin. Thin: forms in, :mod:`app.services` calls, templates out.
+
+A browser holds a session's token in an HttpOnly cookie scoped to the session's URL (``/s/<id>``), set when the
+session starts, so the session URL resumes where it stopped. Another browser resumes by entering the session
+key (shown on the pages) once. Forms post and redirect (303), so a reload never answers twice; a stale form
+(a double click, an old tab) gets the 409 of the service and a notice on the current question instead.
+Every text is escaped by Jinja2's autoescape; map labels by :mod:`app.maps`.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from fastapi import APIRouter, Form, Request, UploadFile
+from fastapi.responses import HTMLResponse, PlainTextResponse, RedirectResponse, Response
+
+from core import planner, queries
+
+from .. import geo, maps
+from ..services import (METHOD_FOR_USER_MODEL, Conflict, Service, ServiceError, SessionRow, TooLarge,
+                        Unauthorized, BadInput)
+
+router = APIRouter(include_in_schema=False)
+
+SESSION_COOKIE = "tourpref_session"
+ADMIN_COOKIE = "tourpref_admin"
+
+NOTICES = {
+    "stale": "That answer was for a question that is no longer current (a double click, or another tab); "
+             "nothing was recorded. Here is the current question.",
+    "undone": "Your last answer was taken back.",
+    "nothing": "There is no answer to undo.",
+    "finished": "This session is finished.",
+}
+
+
+def _svc(request: Request) -> Service:
+    return request.app.state.service
+
+
+def _render(request: Request, name: str, status: int = 200, **ctx: Any) -> HTMLResponse:
+    settings = request.app.state.settings
+    ctx.setdefault("attribution", None)
+    return request.app.state.templates.TemplateResponse(
+        request, name, {"admin_enabled": bool(settings.admin_token), **ctx}, status_code=status
+    )
+
+
+def _session(request: Request, session_id: str) -> SessionRow:
+    return _svc(request).authenticate(session_id, request.cookies.get(SESSION_COOKIE))
+
+
+def _resume_page(request: Request, session_id: str, exc: ServiceError, **ctx: Any) -> HTMLResponse:
+    return _render(request, "resume.html", status=exc.status, session_id=session_id, message=exc.message, **ctx)
+
+
+def _set_session_cookie(response: Response, session_id: str, token: str) -> None:
+    response.set_cookie(SESSION_COOKIE, token, path=f"/s/{session_id}", httponly=True, samesite="lax",
+                        max_age=60 * 60 * 24 * 365)
+
+
+# -- start page ----------------------------------------------------------------------------------------------
+def _start_context(request: Request, **extra: Any) -> dict[str, Any]:
+    svc = _svc(request)
+    scenarios = [svc.scenario_info(r) for r in svc.list_scenarios()]
+    return {
+        "scenarios": scenarios,
+        "selected": request.query_params.get("scenario") or (scenarios[0]["id"] if scenarios else None),
+        "methods": sorted(queries.GENERATORS),
+        "solvers": sorted(planner.SOLVERS),
+        "default_solver": svc.settings.solver,
+        "auto_methods": METHOD_FOR_USER_MODEL,
+        "max_robots": svc.settings.max_robots,
+        "max_questions": svc.settings.max_questions,
+        "max_upload": svc.settings.max_upload_bytes,
+        "form": {},
+        **extra,
+    }
+
+
+@router.get("/", response_class=HTMLResponse)
+def start_page(request: Request) -> HTMLResponse:
+    return _render(request, "start.html", **_start_context(request))
+
+
+def _parse_budgets(text: str) -> list[float] | None:
+    """Budgets in km from the form: empty (paper rule), one number for all robots, or one per robot."""
+    text = text.strip()
+    if not text:
+        return None
+    try:
+        km = [float(x) for x in text.replace(";", ",").split(",") if x.strip()]
+    except ValueError:
+        raise BadInput(f"budget must be a number of km, or numbers separated by commas; got {text!r}") from None
+    return [k * 1000.0 for k in km]
+
+
+@router.post("/start")
+def start_session(
+    request: Request,
+    scenario_id: str = Form(...),
+    robots: str = Form("2"),
+    budget_km: str = Form(""),
+    questions: str = Form("10"),
+    user_model: str = Form("noisy"),
+    method: str = Form(""),
+    solver: str = Form(""),
+    label: str = Form(""),
+) -> Response:
+    svc = _svc(request)
+    form = {"scenario_id": scenario_id, "robots": robots, "budget_km": budget_km, "questions": questions,
+            "user_model": user_model, "method": method, "solver": solver, "label": label}
+    try:
+        try:
+            n_robots, n_questions = int(robots), int(questions)
+        except ValueError:
+            raise BadInput("robots and questions must be whole numbers") from None
+        if len(label) > 200:
+            raise BadInput("the note may have at most 200 characters")
+        sess, token = svc.create_session(
+            scenario_id, robots=n_robots, questions=n_questions, user_model=user_model,
+            budgets=_parse_budgets(budget_km), method=method or None, solver=solver or None,
+            label=label.strip() or None,
+        )
+    except ServiceError as exc:
+        ctx = _start_context(request, error=exc.message, form=form)
+        ctx["selected"] = scenario_id
+        return _render(request, "start.html", status=exc.status, **ctx)
+    resp = RedirectResponse(f"/s/{sess.id}", status_code=303)
+    _set_session_cookie(resp, sess.id, token)
+    return resp
+
+
+@router.post("/upload")
+async def upload_scenario(
+    request: Request,
+    file: UploadFile,
+    depot_lon: str = Form(""),
+    depot_lat: str = Form(""),
+    name: str = Form(""),
+) -> Response:
+    svc = _svc(request)
+    limit = svc.settings.max_upload_bytes
+    form = {"depot_lon": depot_lon, "depot_lat": depot_lat, "name": name}
+    try:
+        declared = request.headers.get("content-length", "")
+        if declared.isdigit() and int(declared) > limit + 100_000:  # the form fields' overhead on top
+            raise TooLarge(f"the upload is larger than {limit} bytes")
+        raw = await file.read(limit + 1)
+        if len(raw) > limit:
+            raise TooLarge(f"the file is larger than {limit} bytes")
+        if not raw.strip():
+            raise BadInput("the file is empty: choose a GeoJSON file of regions")
+        try:
+            data = json.loads(raw)
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise BadInput(f"the file is not valid JSON ({exc})") from None
+        try:
+            depot = [float(depot_lon), float(depot_lat)]
+        except ValueError:
+            raise BadInput("place the depot: longitude and latitude must be numbers (click the map)") from None
+        row = svc.create_scenario(data, depot, name=name.strip() or (file.filename or None))
+    except ServiceError as exc:
+        ctx = _start_context(request, upload_error=exc.message, upload_form=form)
+        return _render(request, "start.html", status=exc.status, **ctx)
+    return RedirectResponse(f"/?scenario={row.id}", status_code=303)
+
+
+# -- question page -------------------------------------------------------------------------------------------
+@router.get("/s/{session_id}", response_class=HTMLResponse)
+def question_page(request: Request, session_id: str, notice: str | None = None) -> Response:
+    svc = _svc(request)
+    try:
+        sess = _session(request, session_id)
+    except ServiceError as exc:
+        return _resume_page(request, session_id, exc)
+    cur = svc.current(sess)
+    if cur.done:
+        return RedirectResponse(f"/s/{session_id}/result", status_code=303)
+    scen = svc.scenario_of(cur.session)
+    regions = svc.catalog.display(cur.session.scenario)
+    tiles = svc.settings.map_tiles
+    points = scen.points.tolist()
+    q = cur.query
+    options = []
+    for side in ("A", "B"):
+        opt = q.options[side]
+        robots = [
+            {"robot": k + 1, "colour": geo.ROBOT_COLOURS[k % len(geo.ROBOT_COLOURS)], "length_km": l / 1000,
+             "budget_km": b / 1000, "share": (l / b if b > 0 else 0.0)}
+            for k, (l, b) in enumerate(zip(opt["lengths_m"], opt["budgets_m"]))
+        ]
+        options.append({"side": side, "map": maps.render(regions, opt["tours"], points=points, tiles=tiles),
+                         "robots": robots, "visited": sum(v["visits"] for v in opt["visits"])})
+    visits = [
+        {"name": a["name"], "vertices": a["vertices"], "A": a["visits"], "B": b["visits"]}
+        for a, b in zip(q.options["A"]["visits"], q.options["B"]["visits"])
+    ]
+    return _render(
+        request, "question.html", session=cur.session, query=q, options=options, visits=visits,
+        scenario_name=cur.session.scenario.name, attribution=cur.session.scenario.attribution,
+        notice=NOTICES.get(notice or ""), token=request.cookies.get(SESSION_COOKIE),
+    )
+
+
+@router.post("/s/{session_id}/answer")
+def answer_form(request: Request, session_id: str, query_id: str = Form(...), choice: str = Form(...)) -> Response:
+    svc = _svc(request)
+    try:
+        sess = _session(request, session_id)
+    except ServiceError as exc:
+        return _resume_page(request, session_id, exc)
+    try:
+        svc.answer(sess, query_id, choice)
+    except Conflict:
+        return RedirectResponse(f"/s/{session_id}?notice=stale", status_code=303)
+    except ServiceError as exc:
+        return PlainTextResponse(exc.message, status_code=exc.status)
+    return RedirectResponse(f"/s/{session_id}", status_code=303)
+
+
+@router.post("/s/{session_id}/undo")
+def undo_form(request: Request, session_id: str) -> Response:
+    svc = _svc(request)
+    try:
+        sess = _session(request, session_id)
+    except ServiceError as exc:
+        return _resume_page(request, session_id, exc)
+    try:
+        svc.undo(sess)
+    except Conflict:
+        return RedirectResponse(f"/s/{session_id}?notice=nothing", status_code=303)
+    return RedirectResponse(f"/s/{session_id}?notice=undone", status_code=303)
+
+
+@router.post("/s/{session_id}/resume")
+def resume_form(request: Request, session_id: str, key: str = Form("")) -> Response:
+    try:
+        _svc(request).authenticate(session_id, key.strip())
+    except ServiceError as exc:
+        return _resume_page(request, session_id, exc)
+    resp = RedirectResponse(f"/s/{session_id}", status_code=303)
+    _set_session_cookie(resp, session_id, key.strip())
+    return resp
+
+
+# -- result page ---------------------------------------------------------------------------------------------
+@router.get("/s/{session_id}/result", response_class=HTMLResponse)
+def result_page(request: Request, session_id: str) -> Response:
+    svc = _svc(request)
+    try:
+        sess = _session(request, session_id)
+    except ServiceError as exc:
+        return _resume_page(request, session_id, exc)
+    res = svc.result(sess)
+    regions = svc.catalog.display(sess.scenario)
+    importance = [r["importance"] for r in res["importance"]]
+    top = max(importance) if importance else 0.0
+    gammas = sorted({w["gamma"] for w in res["weights"]})
+    by_region: dict[int, dict[float, float]] = {}
+    for w in res["weights"]:
+        by_region.setdefault(w["region_index"], {})[w["gamma"]] = w["weight"]
+    bars = sorted(
+        ({"name": r["region"], "importance": r["importance"], "share": (r["importance"] / top if top > 0 else 0),
+          "colour": maps.importance_colour(r["importance"], top),
+          "decays": [by_region[i].get(g, 0.0) for g in gammas]}
+         for i, r in enumerate(res["importance"])),
+        key=lambda b: -b["importance"],
+    )
+    robots = [
+        {"robot": k + 1, "colour": geo.ROBOT_COLOURS[k % len(geo.ROBOT_COLOURS)], "length_km": l / 1000,
+         "budget_km": b / 1000}
+        for k, (l, b) in enumerate(zip(res["lengths_m"], res["budgets_m"]))
+    ]
+    the_map = maps.render(regions, res["tours"], importance=importance, tiles=svc.settings.map_tiles)
+    return _render(
+        request, "result.html", session=sess, result=res, bars=bars, gammas=gammas, robots=robots, map=the_map,
+        scenario_name=sess.scenario.name, attribution=sess.scenario.attribution,
+        token=request.cookies.get(SESSION_COOKIE),
+    )
+
+
+DOWNLOADS = {
+    "weights.json": "application/json",
+    "weights.csv": "text/csv; charset=utf-8",
+    "tours.geojson": "application/geo+json",
+    "tours.gpx": "application/gpx+xml",
+}
+
+
+@router.get("/s/{session_id}/download/{name}")
+def download(request: Request, session_id: str, name: str) -> Response:
+    svc = _svc(request)
+    if name not in DOWNLOADS:
+        return PlainTextResponse(f"no download named {name!r}; choose one of {sorted(DOWNLOADS)}", status_code=404)
+    try:
+        sess = _session(request, session_id)
+    except ServiceError as exc:
+        return PlainTextResponse(exc.message, status_code=exc.status)
+    scen = svc.scenario_of(sess)
+    state = queries.LearnerState.from_dict(sess.state)
+    if name.startswith("weights"):
+        w = svc.weights(sess)
+        body = (geo.weights_csv(scen, w) if name.endswith(".csv") else
+                json.dumps({"session": sess.id, "scenario": sess.scenario.name, "method": sess.method,
+                            "answered": sess.answered, "attribution": sess.scenario.attribution,
+                            "weights": geo.weights_table(scen, w)}, indent=2))
+    elif name == "tours.geojson":
+        fc = geo.tours_geojson(scen, state.tours())
+        if sess.scenario.attribution:
+            fc["attribution"] = sess.scenario.attribution
+        body = json.dumps(fc, indent=2)
+    else:
+        body = geo.tours_gpx(scen, state.tours(), f"TourPref session {sess.id}: {sess.scenario.name}")
+    filename = f"tourpref-{sess.id}-{name}"
+    return Response(body, media_type=DOWNLOADS[name], headers={"Content-Disposition": f'attachment; filename="{filename}"'})
+
+
+# -- admin page ----------------------------------------------------------------------------------------------
+@router.get("/admin", response_class=HTMLResponse)
+def admin_page(request: Request) -> Response:
+    svc = _svc(request)
+    try:
+        svc.check_admin(request.cookies.get(ADMIN_COOKIE))
+    except ServiceError as exc:
+        return _render(request, "admin.html", status=exc.status, message=exc.message,
+                       disabled=not svc.settings.admin_token, sessions=None)
+    return _render(request, "admin.html", sessions=svc.all_sessions(), message=None, disabled=False)
+
+
+@router.post("/admin/login")
+def admin_login(request: Request, token: str = Form("")) -> Response:
+    svc = _svc(request)
+    try:
+        svc.check_admin(token.strip())
+    except ServiceError as exc:
+        return _render(request, "admin.html", status=exc.status, message=exc.message,
+                       disabled=not svc.settings.admin_token, sessions=None)
+    resp = RedirectResponse("/admin", status_code=303)
+    resp.set_cookie(ADMIN_COOKIE, token.strip(), path="/admin", httponly=True, samesite="strict")
+    return resp
+
+
+@router.get("/admin/export.{fmt}")
+def admin_export_page(request: Request, fmt: str) -> Response:
+    svc = _svc(request)
+    try:
+        svc.check_admin(request.cookies.get(ADMIN_COOKIE))
+    except ServiceError as exc:
+        return PlainTextResponse(exc.message, status_code=exc.status)
+    if fmt == "csv":
+        return Response(svc.export_csv(), media_type="text/csv; charset=utf-8",
+                        headers={"Content-Disposition": 'attachment; filename="tourpref-export.csv"'})
+    if fmt == "json":
+        return Response(json.dumps({"sessions": svc.export()}, indent=2), media_type="application/json",
+                        headers={"Content-Disposition": 'attachment; filename="tourpref-export.json"'})
+    return PlainTextResponse("export format must be json or csv", status_code=404)

@@ -1,0 +1,479 @@
+"""Elicitation sessions: the app's only caller of the learning loop in :mod:`core.queries`.
+
+Routes stay thin and call this module; it turns database rows into core objects and back. The rules:
+
+* Every answer is one transaction that begins with a compare-and-set on ``sessions.revision`` (see
+  :mod:`app.models`), so a stale, repeated or concurrent ``query_id`` records nothing and gets 409.
+* The next query is computed from the stored learner state (``propose`` is a pure function of it) and stored
+  at the session's revision; two requests that compute it at once store one, the other reads it back.
+* Nothing about a session lives in this process: any worker, before or after a restart, serves any session.
+* Bearer tokens come from :mod:`secrets`; only their SHA-256 is stored and it is compared in constant time.
+  An unknown session id and a wrong token give the same answer, so ids cannot be probed.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import hmac
+import io
+import secrets
+from dataclasses import dataclass
+from datetime import datetime
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from sqlalchemy import select, update
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session, sessionmaker
+
+from core import planner, queries
+from core.features import features, tour_lengths
+from core.scenario import Scenario, ScenarioError
+
+from . import geo
+from .catalog import BUILTINS, Catalog, UploadTooLarge, available_builtins, build_upload, new_scenario_id
+from .config import Settings
+from .db import transaction
+from .models import AnswerRow, QueryRow, ScenarioRow, SessionRow, utcnow
+
+#: How the learner is chosen when a session names no method: the paper's algorithm for each user model
+#: (Section IV-A for a deterministic person, Algorithm 2 with N = 10 probable regions for a noisy one).
+METHOD_FOR_USER_MODEL = {"deterministic": "max-regret-deterministic", "noisy": "max-regret"}
+USER_MODELS = tuple(METHOD_FOR_USER_MODEL)
+
+#: Same message for an unknown id and a wrong token (ids cannot be probed).
+NOT_FOUND = "no such session for this token"
+
+
+class ServiceError(Exception):
+    """An error with an HTTP status and a message for the person or script that caused it."""
+
+    status = 400
+
+    def __init__(self, message: str) -> None:
+        super().__init__(message)
+        self.message = message
+
+
+class BadInput(ServiceError):
+    status = 422
+
+
+class TooLarge(ServiceError):
+    status = 413
+
+
+class NotFound(ServiceError):
+    status = 404
+
+
+class Unauthorized(ServiceError):
+    status = 401
+
+
+class Conflict(ServiceError):
+    status = 409
+
+
+class AdminDisabled(ServiceError):
+    status = 403
+
+
+def hash_token(token: str) -> str:
+    return hashlib.sha256(token.encode("utf-8", "surrogatepass")).hexdigest()
+
+
+#: Compared against when the session id does not exist, so both cases cost the same.
+_DUMMY_HASH = hash_token(secrets.token_urlsafe(24))
+
+
+@dataclass(frozen=True)
+class CurrentQuery:
+    """What the question page and ``GET /query`` show: the stored query row, or done."""
+
+    session: SessionRow
+    query: QueryRow | None
+
+    @property
+    def done(self) -> bool:
+        return self.query is None
+
+
+class Service:
+    """Sessions and scenarios on one database. One instance per app; holds no session state."""
+
+    def __init__(self, settings: Settings, factory: sessionmaker[Session], catalog: Catalog | None = None) -> None:
+        self.settings = settings
+        self.factory = factory
+        self.catalog = catalog or Catalog()
+
+    # -- scenarios -------------------------------------------------------------------------------------------
+    def ensure_builtins(self) -> None:
+        """Insert a row for each available built-in scenario (idempotent; safe with several workers)."""
+        for b in available_builtins():
+            with self.factory() as db:
+                if db.get(ScenarioRow, b.key) is not None:
+                    continue
+            scen = b.build(robots=1, seed=0)
+            row = ScenarioRow(
+                id=b.key, kind="builtin", builtin=b.key, name=b.title, geojson=None, depot=scen.start.tolist(),
+                seed=0, n_regions=scen.n_regions, n_points=scen.n_points,
+                attribution=scen.metadata.get("attribution"),
+            )
+            try:
+                with transaction(self.factory) as db:
+                    db.add(row)
+            except IntegrityError:
+                pass  # another worker inserted it first
+
+    def list_scenarios(self) -> list[ScenarioRow]:
+        """Available built-ins first (GBR only while its data is present), then uploads, newest first."""
+        live = {b.key for b in available_builtins()}
+        with self.factory() as db:
+            rows = db.scalars(select(ScenarioRow).order_by(ScenarioRow.created_at.desc())).all()
+        builtins = sorted((r for r in rows if r.kind == "builtin" and r.builtin in live), key=lambda r: list(BUILTINS).index(r.builtin))
+        return builtins + [r for r in rows if r.kind == "upload"]
+
+    def scenario_row(self, scenario_id: str) -> ScenarioRow:
+        with self.factory() as db:
+            row = db.get(ScenarioRow, scenario_id)
+        if row is None or (row.kind == "builtin" and not BUILTINS[row.builtin].available()):
+            raise NotFound(f"no scenario with id {scenario_id!r}")
+        return row
+
+    def create_scenario(self, data: Any, depot: Any, *, name: str | None = None, seed: int | None = None) -> ScenarioRow:
+        """Validate an upload and store it; nothing is stored when any check fails."""
+        if not isinstance(data, Mapping):
+            raise BadInput("expected a JSON object: a GeoJSON FeatureCollection with a 'depot' [lon, lat]")
+        if name is not None and (not isinstance(name, str) or len(name) > 200):
+            raise BadInput("name must be a text of at most 200 characters")
+        if seed is None:
+            seed = 0
+        if isinstance(seed, bool) or not isinstance(seed, int) or not (0 <= seed < 2**31):
+            raise BadInput("seed must be an integer in [0, 2^31)")
+        geojson = {k: v for k, v in data.items() if k not in ("depot", "name", "seed")}
+        label = (name or "").strip() or "Uploaded regions"
+        try:
+            scen = build_upload(geojson, depot, name=label, seed=seed, settings=self.settings)
+        except UploadTooLarge as exc:
+            raise TooLarge(str(exc)) from None
+        except ScenarioError as exc:
+            raise BadInput(str(exc)) from None
+        row = ScenarioRow(
+            id=new_scenario_id(), kind="upload", builtin=None, name=label, geojson=geojson,
+            depot=scen.start.tolist(), seed=seed, n_regions=scen.n_regions, n_points=scen.n_points,
+            attribution=None,
+        )
+        with transaction(self.factory) as db:
+            db.add(row)
+        return row
+
+    def scenario_info(self, row: ScenarioRow, *, detail: bool = False) -> dict[str, Any]:
+        base = self.catalog.base(row)
+        out: dict[str, Any] = {
+            "id": row.id, "name": row.name, "kind": row.kind, "regions": row.n_regions, "vertices": row.n_points,
+            "depot": [float(x) for x in base.start], "default_budget_m": round(self.catalog.default_budget(row), 1),
+            "attribution": row.attribution, "gammas": list(base.gammas),
+        }
+        if detail:
+            out["region_names"] = base.region_names
+            out["regions_geojson"] = self.catalog.display(row)
+            out["points"] = [[float(x), float(y), int(r)] for (x, y), r in zip(base.points, base.point_region)]
+            out["seed"] = row.seed
+        return out
+
+    # -- sessions --------------------------------------------------------------------------------------------
+    def create_session(
+        self,
+        scenario_id: str,
+        *,
+        robots: int,
+        questions: int,
+        user_model: str,
+        budgets: Sequence[float] | None = None,
+        method: str | None = None,
+        solver: str | None = None,
+        seed: int | None = None,
+        label: str | None = None,
+    ) -> tuple[SessionRow, str]:
+        """A new session and its bearer token (returned once, stored only as a hash)."""
+        s = self.settings
+        if not (1 <= robots <= s.max_robots):
+            raise BadInput(f"robots must be between 1 and {s.max_robots}, got {robots}")
+        if not (1 <= questions <= s.max_questions):
+            raise BadInput(f"questions must be between 1 and {s.max_questions}, got {questions}")
+        if user_model not in USER_MODELS:
+            raise BadInput(f"user_model must be one of {list(USER_MODELS)}, got {user_model!r}")
+        method = method or METHOD_FOR_USER_MODEL[user_model]
+        if method not in queries.GENERATORS:
+            raise BadInput(f"unknown method {method!r}; choose one of {sorted(queries.GENERATORS)}")
+        solver = solver or s.solver
+        if solver not in planner.SOLVERS:
+            raise BadInput(f"unknown solver {solver!r}; choose one of {sorted(planner.SOLVERS)}")
+        if seed is None:
+            seed = secrets.randbelow(2**31)
+        row = self.scenario_row(scenario_id)
+        if budgets is None or len(budgets) == 0:
+            budgets = [self.catalog.default_budget(row)] * robots
+        elif len(budgets) == 1:
+            budgets = list(budgets) * robots
+        if len(budgets) != robots:
+            raise BadInput(f"{len(budgets)} budgets given for {robots} robots (give one, or one per robot)")
+        if any(not np.isfinite(b) or b <= 0 for b in budgets):
+            raise BadInput("every budget must be a positive number of metres")
+        scen = self.catalog.for_fleet(row, robots, budgets)
+        state = queries.start(scen, method=method, seed=seed, solver=solver).to_dict()
+        token = secrets.token_urlsafe(24)
+        sess = SessionRow(
+            id=secrets.token_hex(8), token_hash=hash_token(token), scenario_id=row.id, label=label or None,
+            robots=robots, budgets=[float(b) for b in budgets], questions=questions, user_model=user_model,
+            method=method, solver=solver, seed=seed, status="active", revision=0, answered=0,
+            state=state, initial_state=state,
+        )
+        with transaction(self.factory) as db:
+            db.add(sess)
+        return self.load(sess.id), token
+
+    def load(self, session_id: str) -> SessionRow:
+        with self.factory() as db:
+            row = db.get(SessionRow, session_id)
+        if row is None:
+            raise NotFound(NOT_FOUND)
+        return row
+
+    def authenticate(self, session_id: str, token: str | None) -> SessionRow:
+        """The session if ``token`` is its bearer token; the same NotFound for a wrong id or a wrong token."""
+        if not token:
+            raise Unauthorized("this session needs its token: send 'Authorization: Bearer <token>'")
+        with self.factory() as db:
+            row = db.get(SessionRow, session_id) if len(session_id) <= 40 else None
+        ok = hmac.compare_digest(hash_token(token), row.token_hash if row is not None else _DUMMY_HASH)
+        if row is None or not ok:
+            raise NotFound(NOT_FOUND)
+        return row
+
+    def scenario_of(self, sess: SessionRow) -> Scenario:
+        return self.catalog.for_fleet(sess.scenario, sess.robots, sess.budgets)
+
+    # -- the learning loop -----------------------------------------------------------------------------------
+    def current(self, sess: SessionRow) -> CurrentQuery:
+        """The question to show now, computing and storing it when the session has none at its revision."""
+        for _ in range(5):  # a concurrent answer may move the revision on while we compute; then go again
+            sess = self.load(sess.id)
+            if sess.status != "active":
+                return CurrentQuery(sess, None)
+            with self.factory() as db:
+                q = db.scalar(select(QueryRow).where(QueryRow.session_id == sess.id, QueryRow.revision == sess.revision))
+            if q is not None:
+                return CurrentQuery(sess, q)
+            scen = self.scenario_of(sess)
+            proposal = queries.propose(scen, queries.LearnerState.from_dict(sess.state))
+            if proposal.converged:
+                # Nothing informative is left to ask (SPEC section 3): the session ends early.
+                with transaction(self.factory) as db:
+                    db.execute(
+                        update(SessionRow)
+                        .where(SessionRow.id == sess.id, SessionRow.revision == sess.revision)
+                        .values(status="converged", updated_at=utcnow())
+                    )
+                continue
+            try:
+                with transaction(self.factory) as db:
+                    db.add(self._query_row(scen, sess, proposal))
+            except IntegrityError:
+                pass  # another request stored this revision's query first: read it back
+        raise Conflict("the session is changing too quickly; ask again")
+
+    def _query_row(self, scen: Scenario, sess: SessionRow, proposal: queries.Query) -> QueryRow:
+        # Which side shows the incumbent is drawn from the session seed, so a rebuilt session shows the same.
+        rng = np.random.default_rng([int(sess.seed), int(proposal.step), 0x51DE])
+        incumbent = "A" if rng.random() < 0.5 else "B"
+        other = "B" if incumbent == "A" else "A"
+        options = {
+            incumbent: self._option(scen, proposal.current, proposal.phi_current),
+            other: self._option(scen, proposal.new, proposal.phi_new),
+        }
+        return QueryRow(
+            id=secrets.token_hex(8), session_id=sess.id, k=sess.answered + 1, revision=sess.revision,
+            incumbent_side=incumbent, options={"A": options["A"], "B": options["B"]}, payload=proposal.to_dict(),
+        )
+
+    @staticmethod
+    def _option(scen: Scenario, tours: Sequence[np.ndarray], phi: np.ndarray) -> dict[str, Any]:
+        fc = geo.tours_geojson(scen, tours)
+        return {
+            "tours": fc,
+            "lengths_m": [f["properties"]["length_m"] for f in fc["features"] if f["properties"]["kind"] == "tour"],
+            "budgets_m": [round(float(b), 1) for b in scen.budgets],
+            "visits": geo.visits_per_region(scen, tours),
+            "features": geo.feature_list(scen, phi),
+        }
+
+    def answer(self, sess: SessionRow, query_id: str, choice: str) -> SessionRow:
+        """Record ``choice`` ("A" or "B") for ``query_id``: one transaction, or 409 and nothing recorded."""
+        if choice not in ("A", "B"):
+            raise BadInput(f"choice must be \"A\" or \"B\", got {choice!r}")
+        with self.factory() as db:
+            q = db.get(QueryRow, query_id) if isinstance(query_id, str) and len(query_id) <= 40 else None
+        sess = self.load(sess.id)
+        if q is None or q.session_id != sess.id:
+            raise Conflict(f"query_id {query_id!r} was not asked in this session; GET the current query")
+        if sess.status != "active":
+            raise Conflict("this session is finished; no more answers are taken (undo the last answer to change it)")
+        if q.revision != sess.revision:
+            raise Conflict(f"query_id {query_id!r} is not the current question (already answered or undone)")
+        scen = self.scenario_of(sess)
+        state = queries.LearnerState.from_dict(sess.state)
+        pick = 0 if choice == q.incumbent_side else 1  # core: 0 keeps T_curr, 1 takes T_new
+        new_state = queries.record(scen, state, _query_from_payload(q.payload), pick).to_dict()
+        answered = sess.answered + 1
+        status = "done" if answered >= sess.questions else "active"
+        try:
+            with transaction(self.factory) as db:
+                # The compare-and-set comes first: it takes the write lock and decides who wins a race.
+                res = db.execute(
+                    update(SessionRow)
+                    .where(SessionRow.id == sess.id, SessionRow.revision == q.revision)
+                    .values(revision=q.revision + 1, answered=answered, state=new_state, status=status,
+                            updated_at=utcnow())
+                )
+                if res.rowcount != 1:
+                    raise Conflict(f"query_id {query_id!r} is not the current question (already answered)")
+                db.add(AnswerRow(session_id=sess.id, query_id=q.id, k=q.k, choice=choice,
+                                 preferred="incumbent" if pick == 0 else "new", state_after=new_state))
+        except IntegrityError:
+            raise Conflict(f"query_id {query_id!r} was already answered") from None
+        return self.load(sess.id)
+
+    def undo(self, sess: SessionRow) -> SessionRow:
+        """Take back the last answer: the session returns to the state before it (the answer row is kept)."""
+        sess = self.load(sess.id)
+        active = self.answers(sess)
+        if not active:
+            raise Conflict("there is no answer to undo")
+        last = active[-1]
+        previous = active[-2].state_after if len(active) > 1 else sess.initial_state
+        with transaction(self.factory) as db:
+            res = db.execute(
+                update(SessionRow)
+                .where(SessionRow.id == sess.id, SessionRow.revision == sess.revision)
+                .values(revision=sess.revision + 1, answered=sess.answered - 1, state=previous, status="active",
+                        updated_at=utcnow())
+            )
+            if res.rowcount != 1:
+                raise Conflict("the session changed meanwhile; reload and undo again")
+            db.execute(update(AnswerRow).where(AnswerRow.id == last.id).values(undone_at=utcnow()))
+        return self.load(sess.id)
+
+    def answers(self, sess: SessionRow, *, include_undone: bool = False) -> list[AnswerRow]:
+        with self.factory() as db:
+            stmt = select(AnswerRow).where(AnswerRow.session_id == sess.id)
+            if not include_undone:
+                stmt = stmt.where(AnswerRow.undone_at.is_(None))
+            return list(db.scalars(stmt.order_by(AnswerRow.id)).all())
+
+    # -- results ---------------------------------------------------------------------------------------------
+    def weights(self, sess: SessionRow) -> np.ndarray:
+        """The learned estimate: core's Chebyshev centre of the polytope of (consistent) answers."""
+        return queries.estimate(queries.LearnerState.from_dict(sess.state))
+
+    def result(self, sess: SessionRow) -> dict[str, Any]:
+        scen = self.scenario_of(sess)
+        state = queries.LearnerState.from_dict(sess.state)
+        w = self.weights(sess)
+        imp = geo.region_importance(scen, w)
+        tours = state.tours()
+        return {
+            "id": sess.id,
+            "status": sess.status,
+            "scenario_id": sess.scenario_id,
+            "method": sess.method,
+            "user_model": sess.user_model,
+            "answered": sess.answered,
+            "questions": sess.questions,
+            "weights": geo.weights_table(scen, w),
+            "importance": [{"region": r.name, "importance": float(v)} for r, v in zip(scen.regions, imp)],
+            "tours": geo.tours_geojson(scen, tours),
+            "lengths_m": [round(float(x), 1) for x in tour_lengths(scen, tours)],
+            "budgets_m": [round(float(b), 1) for b in scen.budgets],
+            "visits": geo.visits_per_region(scen, tours),
+            "features": geo.feature_list(scen, features(scen, tours)),
+            "answers": [_answer_dict(a) for a in self.answers(sess)],
+            "attribution": sess.scenario.attribution,
+        }
+
+    # -- admin -----------------------------------------------------------------------------------------------
+    def check_admin(self, token: str | None) -> None:
+        expected = self.settings.admin_token
+        if not expected:
+            raise AdminDisabled("admin is disabled: no TOURPREF_ADMIN_TOKEN is configured on this server")
+        if not token or not hmac.compare_digest(hash_token(token), hash_token(expected)):
+            raise Unauthorized("admin routes need 'Authorization: Bearer <admin token>'")
+
+    def all_sessions(self) -> list[SessionRow]:
+        with self.factory() as db:
+            return list(db.scalars(select(SessionRow).order_by(SessionRow.created_at)).all())
+
+    def export(self) -> list[dict[str, Any]]:
+        """Every session: settings, learned weights, answers with timestamps (undone ones marked)."""
+        out = []
+        for sess in self.all_sessions():
+            scen = self.scenario_of(sess)
+            out.append({
+                "id": sess.id, "label": sess.label, "scenario_id": sess.scenario_id, "scenario": sess.scenario.name,
+                "robots": sess.robots, "budgets_m": sess.budgets, "questions": sess.questions,
+                "user_model": sess.user_model, "method": sess.method, "solver": sess.solver, "seed": sess.seed,
+                "status": sess.status, "answered": sess.answered,
+                "created_at": _iso(sess.created_at), "updated_at": _iso(sess.updated_at),
+                "weights": geo.weights_table(scen, self.weights(sess)),
+                "answers": [_answer_dict(a) for a in self.answers(sess, include_undone=True)],
+            })
+        return out
+
+    def export_csv(self) -> str:
+        """The export in long form: one row per answer and one per learned weight, tagged by ``record``."""
+        cols = ["session_id", "label", "scenario_id", "method", "user_model", "status", "session_created_at",
+                "record", "question", "query_id", "choice", "preferred", "answered_at", "undone_at",
+                "region", "gamma", "weight"]
+        buf = io.StringIO()
+        out = csv.writer(buf, lineterminator="\n")
+        out.writerow(cols)
+        for s in self.export():
+            head = [s["id"], s["label"] or "", s["scenario_id"], s["method"], s["user_model"], s["status"], s["created_at"]]
+            for a in s["answers"]:
+                out.writerow(head + ["answer", a["question"], a["query_id"], a["choice"], a["preferred"],
+                                     a["answered_at"], a["undone_at"] or "", "", "", ""])
+            for w in s["weights"]:
+                out.writerow(head + ["weight", "", "", "", "", "", "", w["region"], w["gamma"], f"{w['weight']:.10g}"])
+        return buf.getvalue()
+
+
+def _iso(t: datetime | None) -> str | None:
+    return None if t is None else t.isoformat().replace("+00:00", "Z")
+
+
+def _answer_dict(a: AnswerRow) -> dict[str, Any]:
+    return {"question": a.k, "query_id": a.query_id, "choice": a.choice, "preferred": a.preferred,
+            "answered_at": _iso(a.created_at), "undone_at": _iso(a.undone_at)}
+
+
+def _query_from_payload(p: Mapping[str, Any]) -> queries.Query:
+    """core's Query back from :meth:`core.queries.Query.to_dict` (stored with the question)."""
+    arr = lambda x: None if x is None else np.asarray(x, dtype=float)  # noqa: E731
+    tours = lambda ts: None if ts is None else tuple(np.asarray(t, dtype=np.int64) for t in ts)  # noqa: E731
+    return queries.Query(
+        method=p["method"], step=int(p["step"]), current=tours(p["current"]), new=tours(p["new"]),
+        phi_current=arr(p["phi_current"]), phi_new=arr(p["phi_new"]), w_new=arr(p["w_new"]),
+        score=float(p.get("score", 0.0)), converged=bool(p.get("converged", False)),
+    )
+
+
+def session_summary(sess: SessionRow) -> dict[str, Any]:
+    return {
+        "id": sess.id, "scenario_id": sess.scenario_id, "label": sess.label, "robots": sess.robots,
+        "budgets_m": sess.budgets, "questions": sess.questions, "user_model": sess.user_model,
+        "method": sess.method, "solver": sess.solver, "seed": sess.seed, "status": sess.status,
+        "answered": sess.answered, "created_at": _iso(sess.created_at), "updated_at": _iso(sess.updated_at),
+    }
+

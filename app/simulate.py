@@ -1,0 +1,152 @@
+"""``tourpref simulate``: a simulated scientist (SPEC section 5) answering through the REST API.
+
+The client knows nothing the server does not publish: it reads the scenario's observation vertices from
+``GET /api/v1/scenarios/{id}``, draws its hidden weights ``w*`` with :func:`core.users.design_weights`, starts
+a session, and answers each query from the options' features (``{region, gamma, value}``) with the
+deterministic or the Boltzmann user. It prints the reward ratio ``R(T_curr, w*) / R(T*, w*)`` after every
+answer (SPEC section 6; ``T* = GTOP(w*)`` with the session's solver, planned locally) and the final one.
+Standard library HTTP only, so it runs wherever ``core`` does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+import urllib.error
+import urllib.request
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from core import planner, users
+from core.scenario import Region, Scenario, build
+
+
+class ApiError(RuntimeError):
+    pass
+
+
+@dataclass
+class Client:
+    """A tiny JSON client for ``/api/v1`` (one bearer token at a time)."""
+
+    url: str
+    token: str | None = None
+    timeout: float = 60.0
+    latencies: list[float] = field(default_factory=list)
+
+    def call(self, method: str, path: str, body: Any = None) -> Any:
+        data = None if body is None else json.dumps(body).encode()
+        req = urllib.request.Request(self.url.rstrip("/") + path, data=data, method=method)
+        req.add_header("Accept", "application/json")
+        if data is not None:
+            req.add_header("Content-Type", "application/json")
+        if self.token:
+            req.add_header("Authorization", f"Bearer {self.token}")
+        t0 = time.perf_counter()
+        try:
+            with urllib.request.urlopen(req, timeout=self.timeout) as resp:
+                out = json.loads(resp.read() or b"null")
+        except urllib.error.HTTPError as exc:
+            detail = exc.read().decode("utf-8", "replace")
+            raise ApiError(f"{method} {path}: HTTP {exc.code}: {detail}") from None
+        except urllib.error.URLError as exc:
+            raise ApiError(f"{method} {path}: cannot reach {self.url} ({exc.reason})") from None
+        finally:
+            self.latencies.append(time.perf_counter() - t0)
+        return out
+
+
+def scenario_from_api(detail: dict[str, Any], budgets: list[float]) -> Scenario:
+    """The server's scenario rebuilt from its published vertices (exact: no re-sampling)."""
+    pts = np.asarray([p[:2] for p in detail["points"]], dtype=float)
+    owner = np.asarray([int(p[2]) for p in detail["points"]], dtype=np.int64)
+    regions = [Region(name=n) for n in detail["region_names"]]
+    return build(detail["name"], regions, pts, owner, detail["depot"], robots=len(budgets), budget=budgets,
+                 gammas=detail["gammas"], geographic=True)
+
+
+def phi_of(option: dict[str, Any]) -> np.ndarray:
+    return np.asarray([f["value"] for f in option["features"]], dtype=float)
+
+
+def run_session(
+    url: str,
+    *,
+    user_type: str,
+    questions: int,
+    scenario_id: str = "demo",
+    robots: int = 2,
+    user_model: str = "noisy",
+    method: str | None = None,
+    seed: int = 0,
+    out: Any = print,
+) -> dict[str, Any]:
+    """One simulated session through the API; returns ratios per answer and the session id."""
+    if user_type not in users.USER_TYPES:
+        raise ValueError(f"unknown user type {user_type!r}; choose one of {sorted(users.USER_TYPES)}")
+    ut = users.USER_TYPES[user_type]
+    client = Client(url)
+    body: dict[str, Any] = {"scenario_id": scenario_id, "robots": robots, "questions": questions,
+                            "user_model": user_model, "seed": seed}
+    if method:
+        body["method"] = method
+    created = client.call("POST", "/api/v1/sessions", body)
+    client.token = created["token"]
+    scen = scenario_from_api(client.call("GET", f"/api/v1/scenarios/{scenario_id}"), created["budgets_m"])
+    rng = np.random.default_rng([seed, 0x5EED])
+    w_star = users.design_weights(scen, ut.sigma, ut.p, rng)
+    user = (users.DeterministicUser(w_star) if user_model == "deterministic"
+            else users.BoltzmannUser(w_star, seed=int(rng.integers(2**31))))
+    best = planner.solve(scen, w_star, solver=created["solver"], seed=0).reward
+    ratios: list[float] = []
+    sid = created["id"]
+    out(f"session {sid}: {scen.name}, {robots} robots, method {created['method']}, user {user_type} ({user_model})")
+    while True:
+        q = client.call("GET", f"/api/v1/sessions/{sid}/query")
+        if q.get("done"):
+            break
+        inc = q["incumbent"]
+        new = "B" if inc == "A" else "A"
+        phi_c, phi_n = phi_of(q["options"][inc]), phi_of(q["options"][new])
+        if not ratios:
+            ratios.append(float(phi_c @ w_star) / best if best > 0 else 1.0)
+            out(f"  answers  0: reward ratio {ratios[-1]:.3f}")
+        pick = user.choose(phi_c, phi_n)
+        client.call("POST", f"/api/v1/sessions/{sid}/answers", {"query_id": q["query_id"], "choice": new if pick else inc})
+        ratios.append(float((phi_n if pick else phi_c) @ w_star) / best if best > 0 else 1.0)
+        out(f"  answers {q['question']:2d}: chose {'new' if pick else 'current'} -> reward ratio {ratios[-1]:.3f}")
+    res = client.call("GET", f"/api/v1/sessions/{sid}/result")
+    final = float(np.asarray([f["value"] for f in res["features"]]) @ w_star) / best if best > 0 else 1.0
+    out(f"final reward ratio {final:.3f} after {res['answered']} answers ({res['status']})")
+    return {"session": sid, "ratios": ratios, "final": final, "answered": res["answered"],
+            "latencies": client.latencies}
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("simulate", help="a simulated scientist answering through the REST API")
+    p.add_argument("--url", required=True, help="the server, e.g. http://127.0.0.1:8000")
+    p.add_argument("--user-type", default="s0.5-uniform", choices=sorted(users.USER_TYPES),
+                   help="one of the 8 user types of SPEC section 5 (default s0.5-uniform)")
+    p.add_argument("--questions", type=int, default=10, help="questions to answer (default 10)")
+    p.add_argument("--scenario", default="demo", help="scenario id from GET /api/v1/scenarios (default demo)")
+    p.add_argument("--robots", type=int, default=2)
+    p.add_argument("--user-model", choices=("deterministic", "noisy"), default="noisy")
+    p.add_argument("--method", default=None, help="query generator (default: the server's choice for the user model)")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    if args.questions < 1:
+        print("tourpref simulate: --questions must be at least 1")
+        return 2
+    try:
+        run_session(args.url, user_type=args.user_type, questions=args.questions, scenario_id=args.scenario,
+                    robots=args.robots, user_model=args.user_model, method=args.method, seed=args.seed)
+    except ApiError as exc:
+        print(f"tourpref simulate: {exc}")
+        return 1
+    return 0

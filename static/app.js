@@ -1,0 +1,67 @@
+// TourPref pages: keys A/B, the busy indicator, and the depot picker of the upload form. No framework.
+(function () {
+  "use strict";
+  var busy = document.getElementById("busy");
+
+  function showBusy() {
+    if (busy) busy.hidden = false;
+    document.querySelectorAll("form.choose button, form[action$='/undo'] button").forEach(function (b) { b.disabled = true; });
+  }
+
+  // Any answer or undo form shows the indicator while the server computes the next pair.
+  document.querySelectorAll("form.choose, form[action$='/undo']").forEach(function (f) {
+    f.addEventListener("submit", function (ev) {
+      if (f.dataset.sent) { ev.preventDefault(); return; }  // one submission per page
+      f.dataset.sent = "1";
+      showBusy();
+    });
+  });
+
+  // Keys A and B choose (not while typing, not with modifiers).
+  document.addEventListener("keydown", function (ev) {
+    if (ev.ctrlKey || ev.metaKey || ev.altKey) return;
+    var t = ev.target;
+    if (t && (t.tagName === "INPUT" || t.tagName === "TEXTAREA" || t.tagName === "SELECT" || t.isContentEditable)) return;
+    var key = (ev.key || "").toLowerCase();
+    var form = document.querySelector("form.choose[data-key='" + key + "']");
+    if (!form) return;
+    ev.preventDefault();
+    if (form.requestSubmit) form.requestSubmit(); else form.submit();
+  });
+
+  // Upload form: preview the chosen regions and place the depot by clicking the map.
+  var file = document.getElementById("upload-file");
+  var mapDiv = document.getElementById("upload-map");
+  if (file && mapDiv && window.L) {
+    var map = null, layer = null, marker = null;
+    var lon = document.getElementById("depot-lon"), lat = document.getElementById("depot-lat");
+    function place(latlng) {
+      lon.value = latlng.lng.toFixed(5);
+      lat.value = latlng.lat.toFixed(5);
+      if (marker) marker.setLatLng(latlng);
+      else marker = L.circleMarker(latlng, { radius: 7, color: "#000", weight: 2, fillColor: "#ffd700", fillOpacity: 1 }).addTo(map);
+    }
+    file.addEventListener("change", function () {
+      var f = file.files && file.files[0];
+      if (!f) return;
+      var reader = new FileReader();
+      reader.onload = function () {
+        var data;
+        try { data = JSON.parse(reader.result); } catch (e) { return; }  // the server explains bad files
+        mapDiv.hidden = false;
+        if (!map) {
+          map = L.map(mapDiv);
+          map.on("click", function (e) { place(e.latlng); });
+        }
+        if (layer) map.removeLayer(layer);
+        try {
+          layer = L.geoJSON(data, { style: { color: "#34495e", weight: 1, fillColor: "#8da0b3", fillOpacity: 0.5 } }).addTo(map);
+          var b = layer.getBounds();
+          if (b.isValid()) map.fitBounds(b.pad(0.1));
+        } catch (e) { /* not drawable: the server will name the problem */ }
+        if (lon.value && lat.value && isFinite(+lon.value) && isFinite(+lat.value)) place(L.latLng(+lat.value, +lon.value));
+      };
+      reader.readAsText(f);
+    });
+  }
+})();
