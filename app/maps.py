@@ -79,8 +79,8 @@ def render(
     ``regions`` is :func:`core.scenario.regions_geojson` output, ``tours`` is :func:`app.geo.tours_geojson`
     output, ``importance`` (one value per region) colours the regions (result page).
     """
-    m = folium.Map(tiles=tiles, control_scale=True, zoom_control=True,
-                   prefer_canvas=False)
+    # zoomSnap 0.25: fit the regions closely instead of jumping a whole zoom level out.
+    m = folium.Map(tiles=tiles, control_scale=True, zoom_control=True, zoomSnap=0.25, zoomDelta=0.5)
     # Leaflet comes from the page (static files), not folium's CDN links; no glyphicon CSS (no icon markers).
     m.default_js = []
     m.default_css = []
@@ -104,12 +104,15 @@ def render(
     for p in points or ():
         folium.CircleMarker((p[1], p[0]), radius=2, color="#555", weight=1, fill=True, fill_opacity=0.8).add_to(m)
     if tours is not None:
+        n_tours = sum(1 for f in tours["features"] if f["properties"].get("kind") == "tour")
         for f in tours["features"]:
             props = f["properties"]
             if props.get("kind") == "tour":
                 line = [(c[1], c[0]) for c in f["geometry"]["coordinates"]]
                 tip = f"Robot {props['robot']}: {props['length_m'] / 1000:.1f} km of {props['budget_m'] / 1000:.1f} km"
-                folium.PolyLine(line, color=props["colour"], weight=3, opacity=0.9,
+                # Earlier robots are drawn wider (and underneath), so two robots on one route show both colours.
+                width = 3 + 3 * (n_tours - props["robot"])
+                folium.PolyLine(line, color=props["colour"], weight=width, opacity=0.9,
                                 tooltip=folium.Tooltip(js_html_text(tip))).add_to(m)
                 for c in line[1:-1]:
                     folium.CircleMarker(c, radius=4, color=props["colour"], weight=2, fill=True,

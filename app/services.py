@@ -319,10 +319,10 @@ class Service:
         sess = self.load(sess.id)
         if q is None or q.session_id != sess.id:
             raise Conflict(f"query_id {query_id!r} was not asked in this session; GET the current query")
-        if sess.status != "active":
-            raise Conflict("this session is finished; no more answers are taken (undo the last answer to change it)")
         if q.revision != sess.revision:
             raise Conflict(f"query_id {query_id!r} is not the current question (already answered or undone)")
+        if sess.status != "active":
+            raise Conflict("this session is finished; no more answers are taken (undo the last answer to change it)")
         scen = self.scenario_of(sess)
         state = queries.LearnerState.from_dict(sess.state)
         pick = 0 if choice == q.incumbent_side else 1  # core: 0 keeps T_curr, 1 takes T_new

@@ -1,0 +1,117 @@
+"""A real TourPref server for the app tests: uvicorn in a subprocess on a free port, a temporary SQLite file.
+
+``Server.restart()`` stops the process (SIGKILL by default: nothing gets a chance to flush) and starts a new
+one on the same data folder, which is how the tests check that sessions live in the database only.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Iterator
+
+import httpx
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+ADMIN_TOKEN = "test-admin-token-7f3a"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Server:
+    def __init__(self, data_dir: Path, env: dict[str, str] | None = None) -> None:
+        self.data_dir = data_dir
+        # Hermetic: no TOURPREF_* setting leaks in from the outer environment.
+        base = {k: v for k, v in os.environ.items() if not k.startswith("TOURPREF_")}
+        self.env = {**base, "TOURPREF_DATA_DIR": str(data_dir), **(env or {})}
+        self.proc: subprocess.Popen | None = None
+        self.port = 0
+        self.log = data_dir / "server.log"
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    def start(self, timeout: float = 60.0) -> "Server":
+        self.port = free_port()
+        log = open(self.log, "a")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "uvicorn", "--factory", "app.main:create_app_from_env",
+             "--host", "127.0.0.1", "--port", str(self.port), "--log-level", "warning"],
+            cwd=ROOT, env=self.env, stdout=log, stderr=subprocess.STDOUT,
+        )
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"server exited with {self.proc.returncode}:\n{self.log.read_text()}")
+            try:
+                if httpx.get(self.url + "/api/v1/scenarios", timeout=2).status_code == 200:
+                    return self
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.1)
+        self.stop()
+        raise RuntimeError(f"server did not answer within {timeout} s:\n{self.log.read_text()}")
+
+    def stop(self, sig: int = signal.SIGTERM) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.proc = None
+
+    def restart(self, sig: int = signal.SIGKILL) -> "Server":
+        self.stop(sig)
+        return self.start()
+
+    def client(self, token: str | None = None) -> httpx.Client:
+        headers = {"Authorization": f"Bearer {token}"} if token else {}
+        return httpx.Client(base_url=self.url, headers=headers, timeout=60)
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    """One server per test module, admin enabled."""
+    srv = Server(tmp_path_factory.mktemp("tourpref"), {"TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN}).start()
+    yield srv
+    srv.stop()
+
+
+@pytest.fixture
+def fresh_server(tmp_path: Path) -> Iterator[Server]:
+    """A server of its own (for restarts and for counting everything stored)."""
+    srv = Server(tmp_path, {"TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN}).start()
+    yield srv
+    srv.stop()
+
+
+def admin_export(srv: Server) -> dict:
+    r = srv.client(ADMIN_TOKEN).get("/api/v1/admin/export")
+    assert r.status_code == 200, r.text
+    return r.json()
+
+
+def small_upload(name: str = "Test reef", depot=(146.0, -18.0), **extra) -> dict:
+    """Three square regions near (146, -18) and a point region."""
+    def square(x: float, y: float, d: float = 0.05) -> dict:
+        return {"type": "Polygon", "coordinates": [[[x, y], [x + d, y], [x + d, y + d], [x, y + d], [x, y]]]}
+
+    feats = [
+        {"type": "Feature", "properties": {"name": f"{name} {i}"}, "geometry": square(146.0 + 0.1 * i, -18.1 + 0.05 * i)}
+        for i in range(3)
+    ]
+    feats.append({"type": "Feature", "properties": {"name": "Buoy"}, "geometry": {"type": "Point", "coordinates": [146.2, -17.9]}})
+    return {"type": "FeatureCollection", "features": feats, "depot": list(depot), **extra}

@@ -1,0 +1,330 @@
+"""The REST API (app/routes/api.py) on a real uvicorn server with a temporary SQLite file."""
+
+from __future__ import annotations
+
+import json
+import math
+import sqlite3
+import threading
+
+import numpy as np
+import pytest
+
+from app.simulate import scenario_from_api
+from core import queries
+from core.features import features, tour_length
+
+from .conftest import ADMIN_TOKEN, Server, admin_export, small_upload
+
+
+def new_session(srv: Server, **body) -> tuple[dict, object]:
+    body = {"scenario_id": "demo", "robots": 2, "questions": 3, "user_model": "deterministic", "seed": 5, **body}
+    r = srv.client().post("/api/v1/sessions", json=body)
+    assert r.status_code == 201, r.text
+    created = r.json()
+    return created, srv.client(created["token"])
+
+
+def local_scenario(srv: Server, created: dict):
+    detail = srv.client().get(f"/api/v1/scenarios/{created['scenario_id']}").json()
+    return scenario_from_api(detail, created["budgets_m"])
+
+
+def answer_all(client, sid: str, pick=lambda q: "A") -> list[dict]:
+    shown = []
+    while True:
+        q = client.get(f"/api/v1/sessions/{sid}/query").json()
+        if q["done"]:
+            return shown
+        r = client.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": q["query_id"], "choice": pick(q)})
+        assert r.status_code == 201, r.text
+        shown.append(q)
+
+
+def test_full_session_matches_core_replay(server: Server) -> None:
+    created, client = new_session(server, questions=4, user_model="deterministic")
+    sid = created["id"]
+    scen = local_scenario(server, created)
+    assert created["method"] == "max-regret-deterministic" and created["robots"] == 2
+
+    # Replay the same session through core alone, step by step, and compare every question with the server's.
+    state = queries.start(scen, method=created["method"], seed=created["seed"], solver=created["solver"])
+    rng = np.random.default_rng(1)
+    sent = []
+    for k in range(1, 5):
+        q = client.get(f"/api/v1/sessions/{sid}/query").json()
+        assert q["done"] is False and q["question"] == k and q["of"] == 4
+        assert client.get(f"/api/v1/sessions/{sid}/query").json()["query_id"] == q["query_id"]  # stable until answered
+        expect = queries.propose(scen, state)
+        inc, new = q["incumbent"], "B" if q["incumbent"] == "A" else "A"
+        for side, tours_expected in ((inc, expect.current), (new, expect.new)):
+            opt = q["options"][side]
+            lines = [f for f in opt["tours"]["features"] if f["properties"]["kind"] == "tour"]
+            tours = [f["properties"]["vertices"] for f in lines]
+            assert tours == [list(map(int, t)) for t in tours_expected]
+            for f, t, budget in zip(lines, tours, opt["budgets_m"]):
+                coords = f["geometry"]["coordinates"]
+                assert coords[0] == coords[-1] == scen.start.tolist()  # closed tours from the depot
+                assert coords[1:-1] == scen.points[t].tolist()
+                assert f["properties"]["length_m"] == pytest.approx(tour_length(scen, np.array(t, dtype=int)), abs=0.1)
+                assert f["properties"]["length_m"] <= budget + 0.1
+            phi = [x["value"] for x in opt["features"]]
+            assert phi == pytest.approx(features(scen, [np.array(t, dtype=int) for t in tours]).tolist())
+            assert [(x["region"], x["gamma"]) for x in opt["features"]] == scen.feature_labels()
+        choice = "A" if rng.random() < 0.5 else "B"
+        r = client.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": q["query_id"], "choice": choice})
+        assert r.status_code == 201 and r.json()["answered"] == k
+        state = queries.record(scen, state, expect, 0 if choice == inc else 1)
+        sent.append((q["query_id"], choice))
+
+    assert client.get(f"/api/v1/sessions/{sid}/query").json() == {"done": True, "status": "done", "answered": 4}
+    res = client.get(f"/api/v1/sessions/{sid}/result").json()
+    assert [(a["query_id"], a["choice"]) for a in res["answers"]] == sent
+    assert [w["weight"] for w in res["weights"]] == pytest.approx(queries.estimate(state).tolist(), abs=1e-9)
+    assert sum(w["weight"] for w in res["weights"]) == pytest.approx(1.0)
+    final = [f["properties"]["vertices"] for f in res["tours"]["features"] if f["properties"]["kind"] == "tour"]
+    assert final == state.current
+    # A repeated (already answered) query_id after the end: 409, nothing recorded.
+    r = client.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": sent[-1][0], "choice": "B"})
+    assert r.status_code == 409 and "query_id" in r.json()["detail"]
+    assert len(client.get(f"/api/v1/sessions/{sid}/result").json()["answers"]) == 4
+
+
+def test_stale_query_id_gets_409_and_records_nothing(server: Server) -> None:
+    created, client = new_session(server, questions=5)
+    sid = created["id"]
+    q1 = client.get(f"/api/v1/sessions/{sid}/query").json()
+    assert client.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": q1["query_id"], "choice": "A"}).status_code == 201
+    for qid in (q1["query_id"], "0000000000000000"):  # repeated, and never asked
+        r = client.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": qid, "choice": "B"})
+        assert r.status_code == 409, r.text
+    assert client.get(f"/api/v1/sessions/{sid}").json()["answered"] == 1
+    # Undo goes back one question; the undone question's id is stale now, the re-asked one is new.
+    q2 = client.get(f"/api/v1/sessions/{sid}/query").json()
+    assert client.post(f"/api/v1/sessions/{sid}/undo").json()["answered"] == 0
+    again = client.get(f"/api/v1/sessions/{sid}/query").json()
+    assert again["question"] == 1 and again["query_id"] not in (q1["query_id"], q2["query_id"])
+    assert again["options"] == q1["options"]  # the same pair: propose is a pure function of the state
+    assert client.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": q2["query_id"], "choice": "A"}).status_code == 409
+    res = client.get(f"/api/v1/sessions/{sid}/result").json()
+    assert res["answers"] == [] and res["answered"] == 0
+    assert client.post(f"/api/v1/sessions/{sid}/undo").status_code == 409  # nothing left to undo
+
+
+def test_concurrent_double_submit_stores_one_answer(server: Server) -> None:
+    created, client = new_session(server, questions=3)
+    sid = created["id"]
+    q = client.get(f"/api/v1/sessions/{sid}/query").json()
+    codes: list[int] = []
+    barrier = threading.Barrier(4)
+
+    def submit() -> None:
+        with server.client(created["token"]) as c:
+            barrier.wait()
+            codes.append(c.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": q["query_id"], "choice": "B"}).status_code)
+
+    threads = [threading.Thread(target=submit) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert sorted(codes) == [201, 409, 409, 409]
+    assert len(client.get(f"/api/v1/sessions/{sid}/result").json()["answers"]) == 1
+
+
+def test_session_continues_after_server_restart(fresh_server: Server) -> None:
+    srv = fresh_server
+    up = srv.client().post("/api/v1/scenarios", json=small_upload(seed=11))
+    assert up.status_code == 201, up.text
+    scenario_id = up.json()["id"]
+    before = srv.client().get(f"/api/v1/scenarios/{scenario_id}").json()
+    created, client = new_session(srv, scenario_id=scenario_id, questions=4, user_model="noisy", robots=1)
+    sid, token = created["id"], created["token"]
+    for _ in range(2):
+        q = client.get(f"/api/v1/sessions/{sid}/query").json()
+        assert client.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": q["query_id"], "choice": "B"}).status_code == 201
+    pending = client.get(f"/api/v1/sessions/{sid}/query").json()
+    answers_before = client.get(f"/api/v1/sessions/{sid}/result").json()["answers"]
+
+    srv.restart()  # SIGKILL, then a new process on the same SQLite file
+    client = srv.client(token)
+    assert srv.client().get(f"/api/v1/scenarios/{scenario_id}").json() == before  # rebuilt exactly
+    q = client.get(f"/api/v1/sessions/{sid}/query").json()
+    assert q["question"] == 3 and q["query_id"] == pending["query_id"] and q["options"] == pending["options"]
+    assert client.get(f"/api/v1/sessions/{sid}/result").json()["answers"] == answers_before
+    shown = answer_all(client, sid, pick=lambda q: "A")
+    assert [s["question"] for s in shown] == [3, 4]
+    res = client.get(f"/api/v1/sessions/{sid}/result").json()
+    assert [a["question"] for a in res["answers"]] == [1, 2, 3, 4] and res["status"] == "done"
+
+
+def test_tokens_are_isolated_between_sessions(server: Server) -> None:
+    a, client_a = new_session(server)
+    b, client_b = new_session(server)
+    qb = client_b.get(f"/api/v1/sessions/{b['id']}/query").json()
+    unknown = "f" * 16
+    wrong = []
+    for method, path, body in (
+        ("GET", f"/api/v1/sessions/{b['id']}", None),
+        ("GET", f"/api/v1/sessions/{b['id']}/query", None),
+        ("POST", f"/api/v1/sessions/{b['id']}/answers", {"query_id": qb["query_id"], "choice": "A"}),
+        ("POST", f"/api/v1/sessions/{b['id']}/undo", None),
+        ("GET", f"/api/v1/sessions/{b['id']}/result", None),
+    ):
+        r = client_a.request(method, path, json=body)
+        r_unknown = client_a.request(method, path.replace(b["id"], unknown), json=body)
+        assert r.status_code == 404 and (r.status_code, r.json()) == (r_unknown.status_code, r_unknown.json())
+        r_none = server.client().request(method, path, json=body)
+        assert r_none.status_code == 401 and r_none.headers["www-authenticate"] == "Bearer"
+        wrong.append(r.json()["detail"])
+    assert server.client().get(f"/api/v1/sessions/{b['id']}", headers={"Authorization": f"Basic {b['token']}"}).status_code == 401
+    assert client_a.get(f"/api/v1/admin/export").status_code == 401  # a session token is not an admin token
+    # b is untouched and still answers to its own token.
+    assert client_b.get(f"/api/v1/sessions/{b['id']}").json()["answered"] == 0
+    assert client_b.get(f"/api/v1/sessions/{b['id']}/query").json()["query_id"] == qb["query_id"]
+    assert client_a.get(f"/api/v1/sessions/{a['id']}").status_code == 200
+
+
+def test_admin_export_json_and_csv(fresh_server: Server) -> None:
+    srv = fresh_server
+    created, client = new_session(srv, questions=2, label="Dr. <Reef> & co")
+    answer_all(client, created["id"], pick=lambda q: "B")
+    assert srv.client().get("/api/v1/admin/export").status_code == 401
+    assert srv.client("not-the-token").get("/api/v1/admin/export?format=csv").status_code == 401
+    data = admin_export(srv)
+    (s,) = [x for x in data["sessions"] if x["id"] == created["id"]]
+    assert s["label"] == "Dr. <Reef> & co" and s["status"] == "done" and s["answered"] == 2
+    assert [a["choice"] for a in s["answers"]] == ["B", "B"] and all(a["answered_at"].endswith("Z") for a in s["answers"])
+    assert sum(w["weight"] for w in s["weights"]) == pytest.approx(1.0) and len(s["weights"]) == 8 * 3
+    r = srv.client(ADMIN_TOKEN).get("/api/v1/admin/export", params={"format": "csv"})
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/csv")
+    import csv
+    import io
+
+    rows = list(csv.DictReader(io.StringIO(r.text)))
+    assert [row["choice"] for row in rows if row["record"] == "answer"] == ["B", "B"]
+    weights = [float(row["weight"]) for row in rows if row["record"] == "weight"]
+    assert weights == pytest.approx([w["weight"] for w in s["weights"]])
+    assert srv.client(ADMIN_TOKEN).get("/api/v1/admin/export", params={"format": "xml"}).status_code == 422
+    assert ADMIN_TOKEN not in srv.log.read_text()
+
+
+def test_admin_disabled_without_token(tmp_path) -> None:
+    srv = Server(tmp_path).start()
+    try:
+        r = srv.client("anything").get("/api/v1/admin/export")
+        assert r.status_code == 403 and "TOURPREF_ADMIN_TOKEN" in r.json()["detail"]
+    finally:
+        srv.stop()
+
+
+BAD_SESSIONS = [
+    ({}, "scenario_id"),
+    ({"scenario_id": "demo", "robots": "two"}, "robots"),
+    ({"scenario_id": "demo", "robots": 0}, "robots"),
+    ({"scenario_id": "demo", "robots": 99}, "robots"),
+    ({"scenario_id": "demo", "questions": 0}, "questions"),
+    ({"scenario_id": "demo", "questions": 10_000}, "questions"),
+    ({"scenario_id": "demo", "user_model": "psychic"}, "user_model"),
+    ({"scenario_id": "demo", "method": "oracle"}, "method"),
+    ({"scenario_id": "demo", "solver": "magic"}, "solver"),
+    ({"scenario_id": "demo", "robots": 2, "budgets": [1000, 2000, 3000]}, "budgets"),
+    ({"scenario_id": "demo", "budgets": [-5]}, "budget"),
+    ({"scenario_id": "demo", "seed": -1}, "seed"),
+    ({"scenario_id": "demo", "colour": "red"}, "colour"),
+    ({"scenario_id": "nope"}, "scenario"),
+]
+
+
+@pytest.mark.parametrize("body,named", BAD_SESSIONS)
+def test_bad_session_bodies_are_4xx_with_a_message(fresh_server_module: Server, body: dict, named: str) -> None:
+    srv = fresh_server_module
+    before = len(admin_export(srv)["sessions"])
+    r = srv.client().post("/api/v1/sessions", json=body)
+    assert r.status_code in (404, 422), r.text
+    assert named in json.dumps(r.json()["detail"])
+    assert len(admin_export(srv)["sessions"]) == before
+
+
+def test_bad_answer_bodies(fresh_server_module: Server) -> None:
+    srv = fresh_server_module
+    created, client = new_session(srv)
+    sid = created["id"]
+    q = client.get(f"/api/v1/sessions/{sid}/query").json()
+    for body, named in (({"query_id": q["query_id"], "choice": "C"}, "choice"), ({"choice": "A"}, "query_id"),
+                        ({"query_id": q["query_id"], "choice": "A", "extra": 1}, "extra")):
+        r = client.post(f"/api/v1/sessions/{sid}/answers", json=body)
+        assert r.status_code == 422 and named in json.dumps(r.json()["detail"])
+    r = client.post(f"/api/v1/sessions/{sid}/answers", content=b"{not json", headers={"Content-Type": "application/json"})
+    assert r.status_code == 422
+    assert client.get(f"/api/v1/sessions/{sid}").json()["answered"] == 0
+    assert client.get(f"/api/v1/sessions/{sid}/query").json()["query_id"] == q["query_id"]
+
+
+def _square(x: float, y: float) -> dict:
+    return {"type": "Polygon", "coordinates": [[[x, y], [x + 0.1, y], [x + 0.1, y + 0.1], [x, y + 0.1], [x, y]]]}
+
+
+def _fc(*geoms: dict, **extra) -> dict:
+    return {"type": "FeatureCollection", "depot": [146.0, -18.0], **extra,
+            "features": [{"type": "Feature", "properties": {"name": f"r{i}"}, "geometry": g} for i, g in enumerate(geoms)]}
+
+
+BAD_UPLOADS = [
+    (b"", 422, "empty"),
+    (b"{\"type\": ", 422, "not valid JSON"),
+    (b"[1, 2]", 422, "JSON object"),
+    (json.dumps({"type": "Feature", "depot": [146, -18]}).encode(), 422, "FeatureCollection"),
+    (json.dumps({k: v for k, v in _fc(_square(146, -18)).items() if k != "depot"}).encode(), 422, "depot"),
+    (json.dumps(_fc(_square(146, -18), depot=[146.0])).encode(), 422, "depot"),
+    (json.dumps(_fc(_square(146, -18), depot=[400.0, -18.0])).encode(), 422, "longitude"),
+    (json.dumps(_fc(_square(146, -18), depot=["east", -18.0])).encode(), 422, "depot"),
+    (json.dumps(_fc()).encode(), 422, "no features"),
+    (json.dumps(_fc({"type": "LineString", "coordinates": [[146, -18], [146.1, -18]]})).encode(), 422, "LineString"),
+    (json.dumps(_fc({"type": "Polygon", "coordinates": [[[146, -18], [146.1, -18], [146.2, -18], [146, -18]]]})).encode(), 422, "feature 0"),
+    (json.dumps(_fc({"type": "Polygon", "coordinates": [[[146, 95], [146.1, 95], [146.1, 95.1], [146, 95]]]})).encode(), 422, "latitude"),
+    (json.dumps(_fc({"type": "Point", "coordinates": ["a", "b"]})).encode(), 422, "feature 0"),
+    (json.dumps(_fc(_square(146, -18)))[:-1].encode() + b', "seed": -3}', 422, "seed"),
+    (json.dumps(_fc(_square(146, -18))).replace("-18.0]", "NaN]", 1).encode(), 422, "finite"),
+    (json.dumps(_fc(*[_square(146 + 0.001 * i, -18) for i in range(101)])).encode(), 413, "regions"),
+    (json.dumps(_fc({"type": "Polygon", "coordinates": [[[146 + 1e-6 * i, -18 + 1e-6 * (i % 2)] for i in range(60_000)]]})).encode(), 413, "coordinates"),
+    (b" " * 2_000_001, 413, "bytes"),
+]
+
+
+@pytest.mark.parametrize("body,status,named", BAD_UPLOADS, ids=[f"{i}-{b[2]}" for i, b in enumerate(BAD_UPLOADS)])
+def test_bad_uploads_are_4xx_and_store_nothing(fresh_server_module: Server, body: bytes, status: int, named: str) -> None:
+    srv = fresh_server_module
+    before = srv.client().get("/api/v1/scenarios").json()
+    r = srv.client().post("/api/v1/scenarios", content=body, headers={"Content-Type": "application/json"})
+    assert r.status_code == status, r.text
+    assert named.lower() in r.json()["detail"].lower()
+    assert srv.client().get("/api/v1/scenarios").json() == before
+    db = sqlite3.connect(srv.data_dir / "tourpref.sqlite3")
+    assert db.execute("select count(*) from scenarios where kind = 'upload'").fetchone()[0] == sum(
+        1 for s in before if s["kind"] == "upload")
+    db.close()
+
+
+def test_upload_then_session_on_it(fresh_server_module: Server) -> None:
+    srv = fresh_server_module
+    r = srv.client().post("/api/v1/scenarios", json=small_upload(name="Lagoon", seed=3))
+    assert r.status_code == 201, r.text
+    info = r.json()
+    assert info["regions"] == 4 and info["kind"] == "upload" and info["depot"] == [146.0, -18.0]
+    assert info["id"] in [s["id"] for s in srv.client().get("/api/v1/scenarios").json()]
+    detail = srv.client().get(f"/api/v1/scenarios/{info['id']}").json()
+    assert detail["region_names"] == ["Lagoon 0", "Lagoon 1", "Lagoon 2", "Buoy"]
+    assert len(detail["points"]) == info["vertices"] and all(math.isfinite(c) for p in detail["points"] for c in p)
+    created, client = new_session(srv, scenario_id=info["id"], robots=3, budgets=[40_000], questions=2)
+    assert created["budgets_m"] == [40_000.0] * 3
+    shown = answer_all(client, created["id"])
+    assert shown and all(l <= 40_000.1 for q in shown for o in q["options"].values() for l in o["lengths_m"])
+
+
+@pytest.fixture(scope="module")
+def fresh_server_module(tmp_path_factory: pytest.TempPathFactory):
+    """A server for this module's counting tests (nothing else writes to it)."""
+    srv = Server(tmp_path_factory.mktemp("counting"), {"TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN}).start()
+    yield srv
+    srv.stop()
