@@ -21,6 +21,7 @@ Solvers:
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import Callable, Protocol, Sequence
 
@@ -633,15 +634,20 @@ def exact(
 
     Per robot ``k``: binaries ``x_k(a, b)`` on the arcs of the directed graph start -> V_k -> end (no arc into
     the start or out of the end), visit binaries ``y_k(v)``, one arc out of the start and one into the end,
-    in-degree = out-degree = ``y_k(v)``, the budget on the arc lengths, and Miller-Tucker-Zemlin order
-    variables against subtours (Miller, Tucker & Zemlin, J. ACM 1960). The concave per-region reward is
-    linearised with ordered visit-count variables ``0 <= z(i, c) <= 1``, ``sum_c z(i, c) = psi_i``, objective
-    ``sum gain[i, c] z(i, c)``: the gain rows are non-increasing, so an optimal ``z`` fills the counts in
-    order and the objective equals R(T, w) exactly.
+    in-degree = out-degree = ``y_k(v)``, and the budget on the arc lengths. Subtours are cut off by the
+    generalized subtour elimination constraints of orienteering (Fischetti, Salazar-Gonzalez & Toth,
+    INFORMS J. Comput. 1998): ``x_k(S) <= y_k(S) - y_k(u)`` for a vertex set ``S`` and ``u`` in ``S``; the
+    two-vertex ones are in the model from the start, larger ones are added for every subtour a solution
+    shows and the program is solved again (a few rounds on small instances; far faster than MTZ orders).
+    The concave per-region reward is linearised with ordered visit-count variables ``0 <= z(i, c) <= 1``,
+    ``sum_c z(i, c) = psi_i``, objective ``sum gain[i, c] z(i, c)``: the gain rows are non-increasing, so an
+    optimal ``z`` fills the counts in order and the objective equals R(T, w) exactly.
 
     Raises ``ValueError`` when the instance has more than ``max_vertices`` robot-vertex copies and
-    ``RuntimeError`` when HiGHS does not prove optimality within ``time_limit`` seconds.
+    ``RuntimeError`` when HiGHS does not prove optimality within ``time_limit`` seconds (over all rounds).
     """
+    import time
+
     from scipy.optimize import Bounds, LinearConstraint, milp
     from scipy.sparse import coo_matrix
 
@@ -652,99 +658,98 @@ def exact(
             f"{scenario.n_robots} robots); the MILP reference is limited to {max_vertices} "
             "(about 15 locations with 2 robots); pass max_vertices= to override"
         )
+    t0 = time.perf_counter()
     d = np.asarray(scenario.dist)
     s, t = scenario.start_node, scenario.end_node
     gain = gain_table(scenario, w)
     region = scenario.point_region
     m = scenario.n_robots
-    tours: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * m
+    out: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * m
     # A robot whose budget does not even cover start -> end stays put (empty tour).
     usable = [k for k in range(m) if d[s, t] <= scenario.budgets[k] * (1 + BUDGET_RTOL) + 1e-12]
+    if not usable:
+        return out
 
-    cols_cost: list[float] = []  # objective coefficients (to minimise)
-    lb: list[float] = []
-    ub: list[float] = []
+    cost: list[float] = []  # objective coefficients (minimised)
     integ: list[int] = []
 
-    def var(cost: float, lo: float, hi: float, integer: bool) -> int:
-        cols_cost.append(cost)
-        lb.append(lo)
-        ub.append(hi)
+    def var(c: float, integer: bool) -> int:
+        cost.append(c)
         integ.append(int(integer))
-        return len(cols_cost) - 1
+        return len(cost) - 1
 
     rows: list[tuple[dict[int, float], float, float]] = []
     budget_rows: list[int] = []
-    arcs: dict[int, list[tuple[int, int, int]]] = {}
+    xj: dict[int, dict[tuple[int, int], int]] = {}
     yvar: dict[tuple[int, int], int] = {}
     for k in usable:
         V = np.flatnonzero(scenario.access[k]).tolist()
-        nk = len(V)
         arc_list = [(s, t)] + [(s, v) for v in V] + [(v, t) for v in V] + [(a, b) for a in V for b in V if a != b]
-        xs = [(a, b, var(0.0, 0, 1, True)) for a, b in arc_list]
-        arcs[k] = xs
+        xk = xj[k] = {arc: var(0.0, True) for arc in arc_list}
         for v in V:
-            yvar[k, v] = var(0.0, 0, 1, True)
-        order = {v: var(0.0, 1, max(nk, 1), False) for v in V}
-        out_s = {j: 1.0 for a, _, j in xs if a == s}
-        in_t = {j: 1.0 for _, b, j in xs if b == t}
-        rows.append((out_s, 1, 1))
-        rows.append((in_t, 1, 1))
+            yvar[k, v] = var(0.0, True)
+        rows.append(({j: 1.0 for (a, _), j in xk.items() if a == s}, 1, 1))
+        rows.append(({j: 1.0 for (_, b), j in xk.items() if b == t}, 1, 1))
         for v in V:
-            rin = {j: 1.0 for _, b, j in xs if b == v}
-            rout = {j: 1.0 for a, _, j in xs if a == v}
-            rin[yvar[k, v]] = -1.0
-            rout[yvar[k, v]] = -1.0
-            rows.append((rin, 0, 0))
-            rows.append((rout, 0, 0))
+            rows.append(({**{j: 1.0 for (_, b), j in xk.items() if b == v}, yvar[k, v]: -1.0}, 0, 0))
+            rows.append(({**{j: 1.0 for (a, _), j in xk.items() if a == v}, yvar[k, v]: -1.0}, 0, 0))
         budget_rows.append(len(rows))
-        rows.append(({j: float(d[a, b]) for a, b, j in xs}, -np.inf, float(scenario.budgets[k])))
-        for a, b, j in xs:
-            if a != s and b != t:  # MTZ: order[b] >= order[a] + 1 when arc (a, b) is used
-                rows.append(({order[a]: 1.0, order[b]: -1.0, j: float(nk)}, -np.inf, float(nk - 1)))
+        rows.append(({j: float(d[a, b]) for (a, b), j in xk.items()}, -np.inf, float(scenario.budgets[k])))
+        for a, b in itertools.combinations(V, 2):  # |S| = 2 subtour cuts
+            rows.append(({xk[a, b]: 1.0, xk[b, a]: 1.0, yvar[k, a]: -1.0}, -np.inf, 0.0))
     for i in range(scenario.n_regions):
         ys = [j for (k, v), j in yvar.items() if region[v] == i]
-        if not ys:
-            continue
-        zs = [var(-float(gain[i, c]), 0, 1, False) for c in range(len(ys))]
-        rows.append(({**{j: -1.0 for j in ys}, **{z: 1.0 for z in zs}}, 0, 0))
-    if not usable:
-        return tours
+        if ys:
+            zs = [var(-float(gain[i, c]), False) for c in range(len(ys))]
+            rows.append(({**{j: -1.0 for j in ys}, **{z: 1.0 for z in zs}}, 0, 0))
+    n_var = len(cost)
+    ub = np.ones(n_var)
 
-    r_idx, c_idx, vals, lo_r, hi_r = [], [], [], [], []
-    for r, (coef, lo, hi) in enumerate(rows):
-        for j, a in coef.items():
-            r_idx.append(r)
-            c_idx.append(j)
-            vals.append(a)
-        lo_r.append(lo)
-        hi_r.append(hi)
-    n_var = len(cols_cost)
-    A = coo_matrix((vals, (r_idx, c_idx)), shape=(len(rows), n_var)).tocsr()
-    lo_arr, hi_arr = np.array(lo_r, dtype=float), np.array(hi_r, dtype=float)
-    for attempt in range(4):
+    while True:
+        left = time_limit - (time.perf_counter() - t0)
+        r_idx = [r for r, (coef, _, _) in enumerate(rows) for _ in coef]
+        c_idx = [j for coef, _, _ in rows for j in coef]
+        vals = [a for coef, _, _ in rows for a in coef.values()]
+        A = coo_matrix((vals, (r_idx, c_idx)), shape=(len(rows), n_var)).tocsr()
+        lo = np.array([r[1] for r in rows], dtype=float)
+        hi = np.array([r[2] for r in rows], dtype=float)
         res = milp(
-            c=np.array(cols_cost), constraints=LinearConstraint(A, lo_arr, hi_arr), integrality=np.array(integ),
-            bounds=Bounds(np.array(lb), np.array(ub)), options={"time_limit": float(time_limit), "mip_rel_gap": 0.0},
+            c=np.array(cost), constraints=LinearConstraint(A, lo, hi), integrality=np.array(integ),
+            bounds=Bounds(np.zeros(n_var), ub), options={"time_limit": max(left, 0.01), "mip_rel_gap": 0.0},
         )
         if res.status != 0 or res.x is None:
             raise RuntimeError(f"exact: HiGHS did not prove optimality ({res.message})")
         x = res.x
-        out: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * m
+        cuts = 0
         over = 0.0
         for k in usable:
-            succ = {a: b for a, b, j in arcs[k] if x[j] > 0.5}
-            tour, node = [], succ.get(s, t)
-            while node != t and len(tour) <= scenario.n_points:
+            succ = {a: b for (a, b), j in xj[k].items() if x[j] > 0.5}
+            tour, node = [], succ[s]
+            while node != t:
                 tour.append(node)
                 node = succ[node]
             out[k] = np.asarray(tour, dtype=np.int64)
             nodes = [s, *tour, t]
-            length = float(d[nodes[:-1], nodes[1:]].sum())
-            over = max(over, length - float(scenario.budgets[k]) * (1 + BUDGET_RTOL))
+            over = max(over, float(d[nodes[:-1], nodes[1:]].sum()) - float(scenario.budgets[k]) * (1 + BUDGET_RTOL))
+            # Vertices with an arc that the start -> end path does not reach lie on subtours.
+            rest = set(succ) - {s, *tour}
+            while rest:
+                cyc, node = [], next(iter(rest))
+                while node in rest:
+                    rest.discard(node)
+                    cyc.append(node)
+                    node = succ[node]
+                for kk in usable:  # the same set is a subtour candidate for every robot holding it
+                    if all((kk, v) in yvar for v in cyc):
+                        inside = {xj[kk][a, b]: 1.0 for a in cyc for b in cyc if a != b}
+                        for u in cyc:
+                            rows.append(({**inside, **{yvar[kk, v]: -1.0 for v in cyc if v != u}}, -np.inf, 0.0))
+                            cuts += 1
+        if cuts:
+            continue
         if over <= 0:
             return out
         # HiGHS's tolerances let a rounded tour overrun its budget by a hair: tighten and solve again.
-        hi_arr = hi_arr.copy()
-        hi_arr[budget_rows] -= 2 * over
-    raise RuntimeError("exact: could not obtain tours within budget from the MILP solution")
+        for r in budget_rows:
+            coef, lo_r, hi_r = rows[r]
+            rows[r] = (coef, lo_r, hi_r - 2 * over)
