@@ -95,7 +95,7 @@ def render(
         else:
             fills[i], label = REGION_FILL, name
         # The label is escaped here because folium's GeoJsonTooltip writes it into innerHTML as it is.
-        feats.append({"type": "Feature", "id": i, "geometry": f["geometry"], "properties": {"label": html.escape(label)}})
+        feats.append({"type": "Feature", "id": i, "geometry": f["geometry"], "properties": {"label": js_html_text(label)}})
     folium.GeoJson(
         {"type": "FeatureCollection", "features": feats},
         style_function=lambda f: {"color": "#34495e", "weight": 1, "fillColor": fills[int(f["id"])], "fillOpacity": 0.55},

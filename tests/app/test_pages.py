@@ -1,0 +1,175 @@
+"""The HTML pages (app/routes/pages.py) over HTTP on a real server: forms, cookies, downloads, escaping, admin."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import re
+import xml.etree.ElementTree as ET
+
+import httpx
+import pytest
+
+from core import scenario as S
+
+from .conftest import ADMIN_TOKEN, Server, small_upload
+
+HOSTILE = '<script>alert("x")</script>${alert(1)}`'
+HOSTILE_LABEL = "<img src=x onerror=alert(2)>"
+
+
+def browser(srv: Server) -> httpx.Client:
+    return httpx.Client(base_url=srv.url, timeout=60, follow_redirects=False)
+
+
+def start(c: httpx.Client, **form) -> str:
+    form = {"scenario_id": "demo", "robots": "2", "questions": "3", "user_model": "noisy", **form}
+    r = c.post("/start", data=form)
+    assert r.status_code == 303, r.text
+    assert r.headers["location"].startswith("/s/")
+    cookie = r.headers["set-cookie"]
+    assert "HttpOnly" in cookie and "Path=/s/" in cookie and "samesite=lax" in cookie.lower()
+    return r.headers["location"]
+
+
+def current_form(html: str) -> str:
+    return re.search(r'name="query_id" value="([0-9a-f]+)"', html).group(1)
+
+
+def test_start_page_offers_builtins_and_gbr_only_with_its_data(server: Server) -> None:
+    html = httpx.get(server.url + "/").text
+    assert 'value="demo"' in html and "Upload" in html
+    assert ('value="gbr17"' in html) == S.GBR_17.is_file()
+    if S.GBR_17.is_file():
+        assert S.GBR_ATTRIBUTION in html
+
+
+def test_question_flow_with_undo_stale_notice_and_result(server: Server) -> None:
+    c = browser(server)
+    url = start(c, questions="3", label="Field trip")
+    page = c.get(url)
+    assert page.status_code == 200
+    html = page.text
+    assert "Question 1 of 3" in html and html.count('class="folium-map"') == 2
+    assert 'data-testid="choose-A"' in html and 'data-testid="choose-B"' in html
+    assert "Field trip" in html and "/vendor/leaflet/leaflet.js" in html and "cdn" not in html.lower()
+    q1 = current_form(html)
+    assert c.post(url + "/answer", data={"query_id": q1, "choice": "A"}).headers["location"] == url
+    html = c.get(url).text
+    assert "Question 2 of 3" in html
+    # The same form posted again (a double click, an old tab): nothing recorded, a notice instead.
+    r = c.post(url + "/answer", data={"query_id": q1, "choice": "B"})
+    assert r.headers["location"] == url + "?notice=stale"
+    html = c.get(r.headers["location"]).text
+    assert "Question 2 of 3" in html and "nothing was recorded" in html
+    # Undo returns to question 1.
+    assert c.post(url + "/undo").headers["location"] == url + "?notice=undone"
+    html = c.get(url).text
+    assert "Question 1 of 3" in html
+    for _ in range(3):
+        html = c.get(url).text
+        c.post(url + "/answer", data={"query_id": current_form(html), "choice": "B"})
+    r = c.get(url)
+    assert r.status_code == 303 and r.headers["location"] == url + "/result"
+    html = c.get(url + "/result").text
+    assert "What you value" in html and html.count('class="folium-map"') == 1
+    assert 'data-testid="importance-chart"' in html and html.count("<li><span class=\"bar-label\">") == 8
+
+
+def test_downloads(server: Server) -> None:
+    c = browser(server)
+    url = start(c, questions="1")
+    c.post(url + "/answer", data={"query_id": current_form(c.get(url).text), "choice": "B"})
+    w = c.get(url + "/download/weights.json")
+    assert w.status_code == 200 and "attachment" in w.headers["content-disposition"]
+    weights = json.loads(w.text)["weights"]
+    assert len(weights) == 8 * 3 and sum(x["weight"] for x in weights) == pytest.approx(1.0)
+    rows = list(csv.DictReader(io.StringIO(c.get(url + "/download/weights.csv").text)))
+    assert [float(r["weight"]) for r in rows] == pytest.approx([x["weight"] for x in weights], rel=1e-8)
+    fc = json.loads(c.get(url + "/download/tours.geojson").text)
+    tours = [f for f in fc["features"] if f["properties"]["kind"] == "tour"]
+    assert len(tours) == 2
+    gpx = ET.fromstring(c.get(url + "/download/tours.gpx").content)
+    ns = {"g": "http://www.topografix.com/GPX/1/1"}
+    visited = sum(len(t["properties"]["vertices"]) for t in tours)
+    assert len(gpx.findall("g:wpt", ns)) == visited + 1  # + the depot
+    assert len(gpx.findall("g:rte", ns)) == 2
+    assert c.get(url + "/download/secrets.txt").status_code == 404
+    assert httpx.get(server.url + url + "/download/weights.json").status_code == 401  # no cookie
+
+
+def test_session_url_needs_its_cookie_and_resumes_with_the_key(server: Server) -> None:
+    c = browser(server)
+    url = start(c)
+    other = browser(server)
+    r = other.get(url)
+    assert r.status_code == 401 and "Session key" in r.text
+    key = re.search(r'data-testid="session-key">([^<]+)<', c.get(url).text).group(1)
+    assert other.post(url + "/resume", data={"key": "wrong"}).status_code == 404
+    r = other.post(url + "/resume", data={"key": key})
+    assert r.status_code == 303
+    assert "Question 1 of 3" in other.get(url).text
+
+
+def test_user_text_is_escaped_on_every_page(server: Server) -> None:
+    c = browser(server)
+    r = c.post("/upload", data={"depot_lon": "146.0", "depot_lat": "-18.0", "name": HOSTILE},
+               files={"file": ("r.geojson", json.dumps(small_upload(name=HOSTILE)), "application/geo+json")})
+    assert r.status_code == 303, r.text
+    scenario_id = r.headers["location"].split("scenario=")[1]
+    pages = [c.get(r.headers["location"]).text]
+    url = start(c, scenario_id=scenario_id, robots="1", questions="1", label=HOSTILE_LABEL)
+    pages.append(c.get(url).text)
+    c.post(url + "/answer", data={"query_id": current_form(pages[-1]), "choice": "A"})
+    pages.append(c.get(url + "/result").text)
+    for html in pages:
+        assert '<script>alert("x")' not in html and "<img src=x" not in html
+        for script in re.findall(r"<script>(.*?)</script>", html, flags=re.S):
+            assert "${alert" not in script  # folium tooltips are template literals: no live ${...}
+    assert "&lt;script&gt;alert(&#34;x&#34;)&lt;/script&gt;" in pages[0]
+    assert "&lt;img src=x onerror=alert(2)&gt;" in pages[1]
+
+
+def test_bad_upload_form_shows_message_and_stores_nothing(server: Server) -> None:
+    before = httpx.get(server.url + "/api/v1/scenarios").json()
+    c = browser(server)
+    cases = [
+        ({"depot_lon": "146", "depot_lat": "-18"}, b"this is not json", "not valid JSON"),
+        ({"depot_lon": "", "depot_lat": ""}, json.dumps(small_upload()).encode(), "depot"),
+        ({"depot_lon": "146", "depot_lat": "-18"}, json.dumps({"type": "FeatureCollection", "features": []}).encode(), "no features"),
+        ({"depot_lon": "146", "depot_lat": "-18"}, b"", "empty"),
+    ]
+    for form, content, message in cases:
+        r = c.post("/upload", data=form, files={"file": ("x.geojson", content, "application/json")})
+        assert r.status_code == 422, r.text
+        assert message in r.text and 'data-testid="upload-error"' in r.text
+    assert httpx.get(server.url + "/api/v1/scenarios").json() == before
+
+
+def test_bad_start_form_shows_message(server: Server) -> None:
+    c = browser(server)
+    r = c.post("/start", data={"scenario_id": "demo", "robots": "two", "questions": "3", "user_model": "noisy"})
+    assert r.status_code == 422 and "whole numbers" in r.text
+    r = c.post("/start", data={"scenario_id": "demo", "robots": "2", "budget_km": "far", "questions": "3", "user_model": "noisy"})
+    assert r.status_code == 422 and "budget" in r.text
+
+
+def test_admin_page(server: Server, tmp_path) -> None:
+    c = browser(server)
+    start(c, label="Admin check <b>")
+    r = c.get("/admin")
+    assert r.status_code == 401 and "Admin token" in r.text
+    assert c.post("/admin/login", data={"token": "nope"}).status_code == 401
+    r = c.post("/admin/login", data={"token": ADMIN_TOKEN})
+    assert r.status_code == 303
+    html = c.get("/admin").text
+    assert "Admin check &lt;b&gt;" in html and ADMIN_TOKEN not in html
+    assert json.loads(c.get("/admin/export.json").text)["sessions"]
+    assert c.get("/admin/export.csv").text.startswith("session_id,")
+    disabled = Server(tmp_path).start()
+    try:
+        r = httpx.get(disabled.url + "/admin")
+        assert r.status_code == 403 and "admin is disabled" in r.text
+    finally:
+        disabled.stop()
