@@ -1,0 +1,69 @@
+"""Simulated users (SPEC section 5): the user design and the two answer models."""
+
+import numpy as np
+import pytest
+
+from core.scenario import synthetic
+from core.users import (USER_TYPES, BoltzmannUser, DeterministicUser, decays_of, design_weights,
+                        region_distances)
+
+
+@pytest.fixture(scope="module")
+def sc():
+    return synthetic(12, robots=2, seed=4)
+
+
+def test_eight_user_types():
+    assert len(USER_TYPES) == 8
+    assert {t.sigma for t in USER_TYPES.values()} == {0.5, 10.0}
+    assert {t.p for t in USER_TYPES.values()} == {(1 / 3, 1 / 3, 1 / 3), (.7, .2, .1), (.1, .2, .7), (.2, .7, .1)}
+
+
+def test_design_shape_normalisation_and_one_decay_per_region(sc):
+    for ut in USER_TYPES.values():
+        w = design_weights(sc, ut.sigma, ut.p, np.random.default_rng(1))
+        assert w.shape == (sc.n_features,) and np.all(w >= 0) and w.sum() == pytest.approx(1.0)
+        W = w.reshape(sc.n_regions, 3)
+        assert np.all((W > 0).sum(axis=1) <= 1)
+
+
+def test_design_is_seeded_and_follows_decay_probabilities(sc):
+    a = design_weights(sc, 0.5, (0.7, 0.2, 0.1), np.random.default_rng(7))
+    b = design_weights(sc, 0.5, (0.7, 0.2, 0.1), np.random.default_rng(7))
+    assert np.array_equal(a, b)
+    rng = np.random.default_rng(0)
+    counts = np.bincount(np.concatenate([decays_of(sc, design_weights(sc, 0.5, (0.1, 0.2, 0.7), rng))
+                                         for _ in range(300)]), minlength=3)
+    assert np.allclose(counts / counts.sum(), (0.1, 0.2, 0.7), atol=0.03)
+
+
+def test_small_sigma_correlates_weight_with_distance(sc):
+    d = region_distances(sc)
+    assert d.max() == pytest.approx(1.0) and d.min() >= 0
+    rng = np.random.default_rng(0)
+    W = np.mean([design_weights(sc, 0.5, (1 / 3, 1 / 3, 1 / 3), rng).reshape(-1, 3).sum(1) for _ in range(400)], 0)
+    assert np.corrcoef(W, d)[0, 1] > 0.5
+
+
+def test_boltzmann_probability_formula():
+    w = np.array([0.5, 0.25, 0.25])
+    p1, p2 = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+    expected = 1 / (1 + np.exp(20 * (p2 - p1) @ w))
+    assert BoltzmannUser.probability(p1, p2, w) == pytest.approx(expected)
+    assert BoltzmannUser.probability(p1, p1, w) == pytest.approx(0.5)
+    assert BoltzmannUser.probability(p1 * 1e4, p2, w) == pytest.approx(1.0)  # no overflow
+
+
+def test_boltzmann_answers_match_the_probability():
+    w = np.array([0.5, 0.25, 0.25])
+    cur, new = np.array([0, 1.0, 0]), np.array([1.0, 0, 0])
+    u = BoltzmannUser(w, beta=4.0, seed=3)
+    share = np.mean([u.choose(cur, new) for _ in range(20000)])
+    assert share == pytest.approx(BoltzmannUser.probability(new, cur, w, 4.0), abs=0.01)
+
+
+def test_deterministic_user_prefers_higher_reward_and_ties_keep_current():
+    u = DeterministicUser(np.array([0.2, 0.8]))
+    assert u.choose(np.array([1.0, 0]), np.array([0, 1.0])) == 1
+    assert u.choose(np.array([0, 1.0]), np.array([1.0, 0])) == 0
+    assert u.choose(np.array([1.0, 1.0]), np.array([1.0, 1.0])) == 0
