@@ -112,4 +112,4 @@ def test_solvers_on_a_chao_instance_are_feasible_and_score_what_they_report():
         P.check_feasible(scen, plan.tours)
         visited = np.concatenate(plan.tours)
         assert len(np.unique(visited)) == len(visited)  # gamma = 0: no location twice across the fleet
-        assert top.score(scen, list(plan.tours)) == pytest.approx(plan.reward) > 0
+        assert plan.reward > 0 and top.score(scen, list(plan.tours)) == pytest.approx(plan.reward)
