@@ -29,8 +29,9 @@ def free_port() -> int:
 
 
 class Server:
-    def __init__(self, data_dir: Path, env: dict[str, str] | None = None) -> None:
+    def __init__(self, data_dir: Path, env: dict[str, str] | None = None, workers: int = 1) -> None:
         self.data_dir = data_dir
+        self.workers = workers  # uvicorn worker processes (> 1: a supervisor and its children)
         # Hermetic: no TOURPREF_* setting leaks in from the outer environment.
         base = {k: v for k, v in os.environ.items() if not k.startswith("TOURPREF_")}
         self.env = {**base, "TOURPREF_DATA_DIR": str(data_dir), **(env or {})}
@@ -47,8 +48,10 @@ class Server:
         log = open(self.log, "a")
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "uvicorn", "--factory", "app.main:create_app_from_env",
-             "--host", "127.0.0.1", "--port", str(self.port), "--log-level", "warning"],
+             "--host", "127.0.0.1", "--port", str(self.port), "--log-level", "warning",
+             *(["--workers", str(self.workers)] if self.workers > 1 else [])],
             cwd=ROOT, env=self.env, stdout=log, stderr=subprocess.STDOUT,
+            start_new_session=True,  # its own process group: stop() signals the workers too
         )
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
@@ -65,13 +68,21 @@ class Server:
 
     def stop(self, sig: int = signal.SIGTERM) -> None:
         if self.proc is not None and self.proc.poll() is None:
-            self.proc.send_signal(sig)
+            self._signal_group(sig)
             try:
                 self.proc.wait(timeout=20)
             except subprocess.TimeoutExpired:
-                self.proc.kill()
+                self._signal_group(signal.SIGKILL)
                 self.proc.wait()
+        if self.proc is not None and sig == signal.SIGKILL:
+            self._signal_group(signal.SIGKILL)  # worker children outlive a killed supervisor otherwise
         self.proc = None
+
+    def _signal_group(self, sig: int) -> None:
+        try:
+            os.killpg(self.proc.pid, sig)
+        except ProcessLookupError:
+            pass
 
     def restart(self, sig: int = signal.SIGKILL) -> "Server":
         self.stop(sig)
