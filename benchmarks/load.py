@@ -1,0 +1,302 @@
+"""Load benchmark (issue 5): simulated scientists answering in parallel through a real uvicorn server.
+
+    .venv/bin/python -m benchmarks.load                      # 50 users x 20 questions, SQLite, 1 worker
+    .venv/bin/python -m benchmarks.load --database postgresql --workers 2
+    .venv/bin/python -m benchmarks.load --url http://127.0.0.1:8000 --database-url sqlite:///data/tourpref.sqlite3
+
+Each user is a thread with its own HTTP connection: it starts a session on the demo scenario, then asks for
+the next pair (``GET .../query``) and answers it (``POST .../answers``) as a Boltzmann user (SPEC section 5)
+with hidden weights of its own, until the session is done. The benchmark prints throughput and latency
+percentiles per request kind, then checks, straight from the database, that every acknowledged answer is
+stored exactly once and nothing else is, and that every session's learned weights equal a replay of its
+answers through ``core`` alone (``core.queries`` start / propose / record with the session's method, seed
+and solver, on the scenario rebuilt from ``GET /api/v1/scenarios/{id}``).
+
+``run_load`` and ``verify`` are also what ``tests/reliability/test_load.py`` runs (10 users x 5 questions).
+Traffic goes to 127.0.0.1 only unless ``--url`` names another server.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import threading
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+import sqlalchemy as sa
+
+from app.simulate import phi_of, scenario_from_api
+from core import queries, users
+
+
+@dataclass
+class UserRun:
+    """What one simulated user saw and did."""
+
+    index: int
+    created: dict[str, Any] | None = None
+    #: Every question shown, in order, with the choice acknowledged (201) for it.
+    answered: list[tuple[dict[str, Any], str]] = field(default_factory=list)
+    final: dict[str, Any] | None = None  # the session's GET .../result at the end
+    latencies: dict[str, list[float]] = field(default_factory=lambda: {"create": [], "query": [], "answer": []})
+    statuses: Counter = field(default_factory=Counter)
+    error: str | None = None
+
+
+@dataclass
+class LoadReport:
+    users: int
+    questions: int
+    wall_s: float
+    runs: list[UserRun]
+
+    @property
+    def statuses(self) -> Counter:
+        total: Counter = Counter()
+        for r in self.runs:
+            total.update(r.statuses)
+        return total
+
+    @property
+    def server_errors(self) -> int:
+        return sum(n for code, n in self.statuses.items() if code >= 500)
+
+    @property
+    def answers(self) -> int:
+        return sum(len(r.answered) for r in self.runs)
+
+    @property
+    def requests(self) -> int:
+        return sum(self.statuses.values())
+
+    def latencies(self, kind: str) -> list[float]:
+        return [x for r in self.runs for x in r.latencies[kind]]
+
+    def lines(self) -> list[str]:
+        out = [
+            f"{self.users} users x {self.questions} questions: {self.answers} answers, {self.requests} requests "
+            f"in {self.wall_s:.2f} s",
+            f"throughput: {self.answers / self.wall_s:.1f} answers/s, {self.requests / self.wall_s:.1f} requests/s",
+            "status codes: " + ", ".join(f"{c}: {n}" for c, n in sorted(self.statuses.items())),
+        ]
+        for kind, what in (("create", "POST /sessions"), ("query", "GET  .../query (computes the next pair)"),
+                           ("answer", "POST .../answers")):
+            xs = np.asarray(self.latencies(kind)) * 1000
+            if xs.size:
+                p50, p95, p99 = np.percentile(xs, [50, 95, 99])
+                out.append(f"latency {what}: n={xs.size} p50 {p50:.1f} ms, p95 {p95:.1f} ms, p99 {p99:.1f} ms, "
+                           f"max {xs.max():.1f} ms")
+        return out
+
+
+def _user(base_url: str, run: UserRun, questions: int, scenario_id: str, robots: int, user_model: str,
+          seed: int, timeout: float, barrier: threading.Barrier | None) -> None:
+    """One simulated scientist, start to finish (the thread body)."""
+    with httpx.Client(base_url=base_url, timeout=timeout) as http:
+
+        def call(kind: str, method: str, path: str, body: Any = None) -> httpx.Response:
+            t0 = time.perf_counter()
+            r = http.request(method, path, json=body)
+            run.latencies[kind].append(time.perf_counter() - t0)
+            run.statuses[r.status_code] += 1
+            return r
+
+        try:
+            detail = http.get(f"/api/v1/scenarios/{scenario_id}").json()
+            if barrier is not None:
+                barrier.wait()  # every user starts at once
+            r = call("create", "POST", "/api/v1/sessions", {
+                "scenario_id": scenario_id, "robots": robots, "questions": questions, "user_model": user_model,
+                "seed": seed, "label": f"load user {run.index}"})
+            if r.status_code != 201:
+                run.error = f"POST /sessions: {r.status_code} {r.text[:200]}"
+                return
+            run.created = r.json()
+            http.headers["Authorization"] = f"Bearer {run.created['token']}"
+            sid = run.created["id"]
+            scen = scenario_from_api(detail, run.created["budgets_m"])
+            rng = np.random.default_rng([seed, 0x10AD])
+            w_star = users.design_weights(scen, 0.5, (1 / 3, 1 / 3, 1 / 3), rng)
+            person = users.BoltzmannUser(w_star, seed=int(rng.integers(2**31)))
+            while True:
+                r = call("query", "GET", f"/api/v1/sessions/{sid}/query")
+                if r.status_code != 200:
+                    run.error = f"GET query: {r.status_code} {r.text[:200]}"
+                    return
+                q = r.json()
+                if q["done"]:
+                    break
+                inc = q["incumbent"]
+                new = "B" if inc == "A" else "A"
+                pick = person.choose(phi_of(q["options"][inc]), phi_of(q["options"][new]))
+                choice = new if pick else inc
+                r = call("answer", "POST", f"/api/v1/sessions/{sid}/answers", {"query_id": q["query_id"], "choice": choice})
+                if r.status_code != 201:
+                    run.error = f"POST answers: {r.status_code} {r.text[:200]}"
+                    return
+                run.answered.append((q, choice))
+            run.final = http.get(f"/api/v1/sessions/{sid}/result").json()
+        except Exception as exc:  # noqa: BLE001 (reported, never swallowed: verify() fails on it)
+            run.error = f"{type(exc).__name__}: {exc}"
+
+
+def run_load(base_url: str, users_n: int, questions: int, *, scenario_id: str = "demo", robots: int = 2,
+             user_model: str = "noisy", seed: int = 0, timeout: float = 120.0) -> LoadReport:
+    """``users_n`` simulated users answering ``questions`` questions each, all in parallel."""
+    runs = [UserRun(i) for i in range(users_n)]
+    barrier = threading.Barrier(users_n + 1)
+    threads = [threading.Thread(target=_user, args=(base_url, run, questions, scenario_id, robots, user_model,
+                                                    seed * 100_003 + run.index, timeout, barrier), daemon=True)
+               for run in runs]
+    for t in threads:
+        t.start()
+    barrier.wait()
+    t0 = time.perf_counter()
+    for t in threads:
+        t.join()
+    return LoadReport(users_n, questions, time.perf_counter() - t0, runs)
+
+
+def replay(detail: dict[str, Any], run: UserRun) -> tuple[queries.LearnerState, bool]:
+    """The session of ``run`` replayed through core alone; also whether core says it converged."""
+    c = run.created
+    scen = scenario_from_api(detail, c["budgets_m"])
+    state = queries.start(scen, method=c["method"], seed=c["seed"], solver=c["solver"])
+    for shown, choice in run.answered:
+        q = queries.propose(scen, state)
+        assert not q.converged, f"session {c['id']}: core converged where the server asked question {shown['question']}"
+        new = "B" if shown["incumbent"] == "A" else "A"
+        for side, tours in ((shown["incumbent"], q.current), (new, q.new)):
+            got = [f["properties"]["vertices"] for f in shown["options"][side]["tours"]["features"]
+                   if f["properties"]["kind"] == "tour"]
+            assert got == [[int(v) for v in t] for t in tours], f"session {c['id']}: question {shown['question']} differs from core"
+        state = queries.record(scen, state, q, 0 if choice == shown["incumbent"] else 1)
+    converged = len(run.answered) < c["questions"] and queries.propose(scen, state).converged
+    return state, converged
+
+
+@dataclass
+class Verdict:
+    sessions: int
+    answers_acknowledged: int
+    answers_stored: int
+    max_weight_difference: float
+    problems: list[str]
+
+
+def verify(report: LoadReport, database_url: str, detail: dict[str, Any]) -> Verdict:
+    """Check the database and the learned weights against what the users were told (see module docstring)."""
+    problems = [f"user {r.index}: {r.error}" for r in report.runs if r.error]
+    if report.server_errors:
+        problems.append(f"{report.server_errors} responses were 5xx")
+    engine = sa.create_engine(database_url)
+    try:
+        with engine.connect() as conn:
+            stored = conn.execute(sa.text(
+                "SELECT a.session_id, a.query_id, a.choice, a.k FROM answers a WHERE a.undone_at IS NULL ORDER BY a.id"
+            )).all()
+            sessions = dict(conn.execute(sa.text("SELECT id, answered FROM sessions")).all())
+    finally:
+        engine.dispose()
+    by_session: dict[str, list[tuple[str, str, int]]] = {}
+    for sid, qid, choice, k in stored:
+        by_session.setdefault(sid, []).append((qid, choice, k))
+    ours = {r.created["id"]: r for r in report.runs if r.created}
+    extra = set(by_session) - set(ours)
+    if extra:
+        problems.append(f"answers stored for sessions no user started: {sorted(extra)}")
+    worst = 0.0
+    for sid, run in ours.items():
+        want = [(q["query_id"], choice, q["question"]) for q, choice in run.answered]
+        if by_session.get(sid, []) != want:
+            problems.append(f"session {sid}: stored answers {by_session.get(sid)} != acknowledged {want}")
+        if sessions.get(sid) != len(want):
+            problems.append(f"session {sid}: sessions.answered = {sessions.get(sid)}, acknowledged {len(want)}")
+        if run.final is None:
+            continue
+        state, converged = replay(detail, run)
+        w_core = queries.estimate(state)
+        w_server = np.asarray([w["weight"] for w in run.final["weights"]])
+        worst = max(worst, float(np.max(np.abs(w_core - w_server))))
+        if not np.array_equal(w_core, w_server):
+            problems.append(f"session {sid}: learned weights differ from the core replay by "
+                            f"{np.max(np.abs(w_core - w_server)):.3g}")
+        expected_status = "done" if len(run.answered) == run.created["questions"] else ("converged" if converged else "?")
+        if run.final["status"] != expected_status:
+            problems.append(f"session {sid}: status {run.final['status']!r}, core replay says {expected_status!r}")
+    return Verdict(len(ours), report.answers, len(stored), worst, problems)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.load", description=__doc__.split("\n\n")[0])
+    p.add_argument("--users", type=int, default=50)
+    p.add_argument("--questions", type=int, default=20)
+    p.add_argument("--user-model", choices=("noisy", "deterministic"), default="noisy")
+    p.add_argument("--robots", type=int, default=2)
+    p.add_argument("--workers", type=int, default=1, help="uvicorn worker processes of the started server")
+    p.add_argument("--database", choices=("sqlite", "postgresql"), default="sqlite",
+                   help="sqlite: a file in a temporary folder; postgresql: a throw-away server (tests/postgres.py)")
+    p.add_argument("--url", default=None, help="an already running server instead of starting one")
+    p.add_argument("--database-url", default=None, help="with --url: its database, for the stored-answer checks")
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    if args.users < 1 or args.questions < 1:
+        p.error("--users and --questions must be at least 1")
+    if args.url and not args.database_url:
+        p.error("--url needs --database-url (the checks count the answers in the database)")
+
+    from tests.app.conftest import Server  # the tests' real-server harness (uvicorn subprocess)
+
+    pg = srv = None
+    tmp = tempfile.TemporaryDirectory(prefix="tourpref-load-")
+    try:
+        if args.url:
+            base, db_url = args.url, args.database_url
+        else:
+            if args.database == "postgresql":
+                from tests.postgres import PostgresServer, find_bin_dir
+
+                bin_dir = find_bin_dir()
+                if bin_dir is None:
+                    print("PostgreSQL is not installed (scripts/test installs Debian's postgresql)")
+                    return 2
+                pg = PostgresServer(bin_dir).start()
+                db_url = pg.url()
+            else:
+                db_url = f"sqlite:///{Path(tmp.name) / 'tourpref.sqlite3'}"
+            srv = Server(Path(tmp.name), {"TOURPREF_DATABASE_URL": db_url}, workers=args.workers).start()
+            base = srv.url
+        detail = httpx.get(f"{base}/api/v1/scenarios/demo", timeout=30).json()
+        print(f"server {base}  database {args.database if not args.url else db_url.split(':')[0]}  "
+              f"workers {args.workers}  users {args.users}  questions {args.questions}  "
+              f"user model {args.user_model}  robots {args.robots}", flush=True)
+        report = run_load(base, args.users, args.questions, robots=args.robots, user_model=args.user_model,
+                          seed=args.seed)
+        for line in report.lines():
+            print(line)
+        t0 = time.perf_counter()
+        verdict = verify(report, db_url, detail)
+        print(f"stored answers: {verdict.answers_stored} (acknowledged {verdict.answers_acknowledged}) in "
+              f"{verdict.sessions} sessions; largest |w_server - w_core replay| = {verdict.max_weight_difference:.3g} "
+              f"(checked in {time.perf_counter() - t0:.1f} s)")
+        for line in verdict.problems:
+            print("PROBLEM:", line)
+        print("OK" if not verdict.problems else f"{len(verdict.problems)} problems")
+        return 0 if not verdict.problems else 1
+    finally:
+        if srv is not None:
+            srv.stop()
+        if pg is not None:
+            pg.stop()
+        tmp.cleanup()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
