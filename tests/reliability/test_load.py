@@ -1,0 +1,33 @@
+"""Load (issue 5), the small version of ``python -m benchmarks.load``: 10 users x 5 questions in parallel.
+
+Through a real uvicorn server on SQLite and on PostgreSQL: no 5xx, every acknowledged answer stored exactly
+once (counted in the database), and every session's learned weights identical to a replay of its answers
+through ``core`` alone. The figures (throughput, latency percentiles) are the benchmark's job, not asserted.
+"""
+
+from __future__ import annotations
+
+import httpx
+
+from benchmarks.load import run_load, verify
+
+from .conftest import Backend
+
+USERS, QUESTIONS = 10, 5
+
+
+def test_parallel_users_store_every_answer_once_and_match_core(backend: Backend, make_server) -> None:
+    srv = make_server(backend)
+    report = run_load(srv.url, USERS, QUESTIONS, user_model="noisy", seed=7)
+    assert report.server_errors == 0, report.statuses
+    assert [r.error for r in report.runs] == [None] * USERS
+    detail = httpx.get(f"{srv.url}/api/v1/scenarios/demo").json()
+    verdict = verify(report, backend.url, detail)
+    assert verdict.problems == []
+    assert verdict.sessions == USERS
+    # Every user answered until its session ended (done, or converged early with core agreeing).
+    assert all(r.final["status"] in ("done", "converged") for r in report.runs)
+    assert verdict.answers_stored == verdict.answers_acknowledged == sum(len(r.answered) for r in report.runs) > 0
+    assert backend.scalar("SELECT count(*) FROM answers") == verdict.answers_stored
+    assert backend.scalar("SELECT count(*) FROM sessions") == USERS
+    assert backend.scalar("SELECT count(DISTINCT query_id) FROM answers") == verdict.answers_stored
