@@ -222,13 +222,15 @@ class _Fleet:
         self.len = np.zeros(self.m)
         self.on = np.zeros((self.m, scenario.n_points), dtype=bool)
         self.psi = np.zeros(scenario.n_regions, dtype=np.int64)
-        self._ins: list[tuple[np.ndarray, np.ndarray, np.ndarray] | None] = [None] * self.m
+        self._ins: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None] = [None] * self.m
+        self._seq: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * self.m
         for k, t in enumerate(tours):
             self.set_tour(k, [int(v) for v in t])
 
     # -- bookkeeping ------------------------------------------------------------------------------------------
     def seq(self, k: int) -> np.ndarray:
-        return np.array([self.s, *self.tours[k], self.t], dtype=np.int64)
+        """Tour ``k`` with its depots, as an array (cached until the tour changes; do not modify)."""
+        return self._seq[k]
 
     def set_tour(self, k: int, tour: list[int]) -> None:
         old = self.tours[k]
@@ -239,7 +241,7 @@ class _Fleet:
         if tour:
             np.add.at(self.psi, self.region[tour], 1)
             self.on[k, tour] = True
-        seq = self.seq(k)
+        seq = self._seq[k] = np.array([self.s, *tour, self.t], dtype=np.int64)
         # Recomputed from scratch (not from move deltas) so the stored length is exactly what is reported.
         self.len[k] = float(self.d[seq[:-1], seq[1:]].sum())
         self._ins[k] = None
@@ -258,11 +260,9 @@ class _Fleet:
         """``(L,)`` reward of one more visit at each location, given the fleet's current counts."""
         return self.gain[self.region, self.psi[self.region]]
 
-    def insertion_costs(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Cheapest insertion of every location robot ``k`` may still visit: (candidates, position, cost).
-
-        Cached until tour ``k`` changes: the costs do not depend on the other robots.
-        """
+    def insertion_costs(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Insertion of every location robot ``k`` may still visit: (candidates, cheapest position, its cost,
+        the ``(edges, candidates)`` cost matrix). Cached until tour ``k`` changes (no other robot matters)."""
         hit = self._ins[k]
         if hit is None:
             cand = np.flatnonzero(self.access[k] & ~self.on[k])
@@ -270,7 +270,7 @@ class _Fleet:
             a, b = seq[:-1], seq[1:]
             extra = self.d[a[:, None], cand] + self.d[cand[:, None], b].T - self.d[a, b][:, None]
             pos = extra.argmin(axis=0) if cand.size else np.empty(0, dtype=np.int64)
-            hit = self._ins[k] = (cand, pos, extra[pos, np.arange(cand.size)])
+            hit = self._ins[k] = (cand, pos, extra[pos, np.arange(cand.size)], extra)
         return hit
 
     # -- moves that raise the reward --------------------------------------------------------------------------
@@ -285,7 +285,7 @@ class _Fleet:
             g_all = self.next_gain()
             best_ratio, best = -np.inf, None
             for k in range(self.m):
-                cand, pos, cost = self.insertion_costs(k)
+                cand, pos, cost, _ = self.insertion_costs(k)
                 if not cand.size:
                     continue
                 g = g_all[cand]
@@ -320,13 +320,11 @@ class _Fleet:
             tour = self.tours[k]
             if not tour:
                 continue
-            cand, _, _ = self.insertion_costs(k)
+            cand, _, _, ins = self.insertion_costs(k)  # ins: (edges, cand)
             if not cand.size:
                 continue
             seq = self.seq(k)
-            a, b = seq[:-1], seq[1:]
             d = self.d
-            ins = d[a[:, None], cand] + d[cand[:, None], b].T - d[a, b][:, None]  # (edges, cand)
             n_e = ins.shape[0]
             top = min(3, n_e)
             idx3 = np.argpartition(ins, top - 1, axis=0)[:top] if n_e > top else np.broadcast_to(np.arange(n_e)[:, None], (n_e, cand.size))
@@ -355,7 +353,7 @@ class _Fleet:
         tour = self.tours[k].copy()
         del tour[i]
         self.set_tour(k, tour)
-        cand, pos, _ = self.insertion_costs(k)
+        cand, pos, _, _ = self.insertion_costs(k)
         p = int(pos[np.searchsorted(cand, v)])
         tour = self.tours[k].copy()
         tour.insert(p, v)
@@ -489,7 +487,7 @@ class _Fleet:
         if kind == "move":
             v = tk.pop(i)
             self.set_tour(k, tk)
-            cand, pos, _ = self.insertion_costs(l)
+            cand, pos, _, _ = self.insertion_costs(l)
             tl = self.tours[l].copy()
             tl.insert(int(pos[np.searchsorted(cand, v)]), v)
             self.set_tour(l, tl)
@@ -535,7 +533,7 @@ class _Fleet:
             # ratio-driven refill alone rarely does when budgets are tight.
             k = int(rng.integers(self.m))
             self.set_tour(k, [])
-            cand, _, cost = self.insertion_costs(k)
+            cand, _, cost, _ = self.insertion_costs(k)
             ok = cand[(self.next_gain()[cand] > 0) & (self.len[k] + cost <= self.limit[k])]
             if ok.size:
                 self.set_tour(k, [int(rng.choice(ok))])
