@@ -1,10 +1,216 @@
-"""``tourpref bench-app``: latency from answer to next pair, and the question page's weight (placeholder)."""
+"""``tourpref bench-app``: time from an answer to the next pair, and the weight of the question page.
+
+It starts the real app (uvicorn in a subprocess, a temporary SQLite file unless ``--url`` names a running
+server), runs simulated sessions through the REST API and measures, for every answer, the wall time from
+sending ``POST /answers`` to having the next ``GET /query`` (the next pair) back: what a scientist waits for
+after a click. The first query of a session (which includes planning ``T_curr = GTOP(1)``) is reported
+separately. Then it loads one question page and every file it links, and prints their bytes as sent (gzip)
+and uncompressed. Figures are printed, never asserted; on a shared machine read them with their spread.
+
+Issue 4's target: p95 <= 150 ms on the 17-zone GBR scenario, 2 robots, max-regret with N = 10.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
+import re
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from core import users
+
+from .config import ROOT
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class _Server:
+    """The app on uvicorn in a subprocess with its own data folder."""
+
+    def __init__(self, data_dir: Path, solver: str | None) -> None:
+        self.port = _free_port()
+        env = {k: v for k, v in os.environ.items() if not k.startswith("TOURPREF_")}
+        env["TOURPREF_DATA_DIR"] = str(data_dir)
+        if solver:
+            env["TOURPREF_SOLVER"] = solver
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "uvicorn", "--factory", "app.main:create_app_from_env", "--host", "127.0.0.1",
+             "--port", str(self.port), "--log-level", "warning"],
+            cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        )
+        import httpx
+
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"server exited: {self.proc.stderr.read().decode()}")
+            try:
+                if httpx.get(self.url + "/api/v1/scenarios", timeout=2).status_code == 200:
+                    return
+            except httpx.HTTPError:
+                time.sleep(0.1)
+        raise RuntimeError("server did not start within 60 s")
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    def stop(self) -> None:
+        self.proc.terminate()
+        self.proc.wait(timeout=20)
+
+
+def _percentile(xs: list[float], q: float) -> float:
+    return float(np.percentile(np.asarray(xs), q))
+
+
+def measure_latency(url: str, *, scenario: str, robots: int, method: str, sessions: int, answers: int,
+                    user_type: str, seed: int, think: float = 0.0) -> dict[str, list[float]]:
+    """Answer-to-next-pair times (seconds) over ``sessions`` x ``answers`` answers of a Boltzmann user.
+
+    ``think`` seconds pass between seeing a pair and answering it (a person comparing two maps). Each session
+    is then replayed through core alone in this process (``propose`` on the same states): the baseline that
+    shows how much of the latency is the learning step itself, on this machine at this moment.
+    """
+    import httpx
+
+    from core import queries
+
+    from .simulate import phi_of, scenario_from_api
+
+    out: dict[str, list[float]] = {"next_pair": [], "post": [], "get": [], "first": [], "core": []}
+    ut = users.USER_TYPES[user_type]
+    with httpx.Client(base_url=url, timeout=120) as c:
+        detail = None
+        for s in range(sessions):
+            created = c.post("/api/v1/sessions", json={"scenario_id": scenario, "robots": robots, "questions": answers,
+                                                       "user_model": "noisy", "method": method, "seed": seed + s})
+            created.raise_for_status()
+            created = created.json()
+            auth = {"Authorization": f"Bearer {created['token']}"}
+            if detail is None:
+                detail = c.get(f"/api/v1/scenarios/{scenario}").json()
+            scen = scenario_from_api(detail, created["budgets_m"])
+            rng = np.random.default_rng([seed, s])
+            user = users.BoltzmannUser(users.design_weights(scen, ut.sigma, ut.p, rng), seed=seed + s)
+            sid = created["id"]
+            t0 = time.perf_counter()
+            q = c.get(f"/api/v1/sessions/{sid}/query", headers=auth).json()
+            out["first"].append(time.perf_counter() - t0)
+            picks = []
+            while not q["done"]:
+                inc = q["incumbent"]
+                new = "B" if inc == "A" else "A"
+                pick = user.choose(phi_of(q["options"][inc]), phi_of(q["options"][new]))
+                picks.append(pick)
+                if think > 0:
+                    time.sleep(think)
+                t0 = time.perf_counter()
+                r = c.post(f"/api/v1/sessions/{sid}/answers", headers=auth,
+                           json={"query_id": q["query_id"], "choice": new if pick else inc})
+                r.raise_for_status()
+                t1 = time.perf_counter()
+                q = c.get(f"/api/v1/sessions/{sid}/query", headers=auth).json()
+                t2 = time.perf_counter()
+                if not q["done"]:
+                    out["next_pair"].append(t2 - t0)
+                    out["post"].append(t1 - t0)
+                    out["get"].append(t2 - t1)
+            state = queries.start(scen, method=created["method"], seed=created["seed"], solver=created["solver"])
+            for k, pick in enumerate(picks):
+                t0 = time.perf_counter()
+                proposal = queries.propose(scen, state)
+                if k > 0:
+                    out["core"].append(time.perf_counter() - t0)
+                state = queries.record(scen, state, proposal, pick)
+    return out
+
+
+def page_weight(url: str, *, scenario: str, robots: int, method: str) -> list[tuple[str, int, int]]:
+    """(path, bytes sent with gzip, bytes uncompressed) of a question page and everything it links."""
+    import httpx
+
+    with httpx.Client(base_url=url, timeout=120, headers={"Accept-Encoding": "gzip"}) as c:
+        r = c.post("/start", data={"scenario_id": scenario, "robots": str(robots), "questions": "10",
+                                   "user_model": "noisy", "method": method}, follow_redirects=True)
+        r.raise_for_status()
+        rows = []
+
+        def weigh(path: str, resp: httpx.Response) -> None:
+            rows.append((path, resp.num_bytes_downloaded, len(resp.content)))  # on the wire / decoded
+
+        weigh(r.url.path, r)
+        for ref in re.findall(r'(?:src|href)="(/(?:static|vendor)/[^"]+)"', r.text):
+            weigh(ref, c.get(ref))
+        # Leaflet's images are fetched only when used (markers / layer control); the pages use neither.
+    return rows
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench-app", help="web app latency and page weight")
-    p.set_defaults(func=lambda args: 0)
+    p = sub.add_parser("bench-app", help="web app: answer-to-next-pair latency and question page weight")
+    p.add_argument("--url", help="a running server (default: start one with a temporary SQLite file)")
+    p.add_argument("--scenario", default="gbr17", help="scenario id (default gbr17, the 17 GBR zones)")
+    p.add_argument("--robots", type=int, default=2)
+    p.add_argument("--method", default="max-regret", help="query generator (default max-regret, N = 10)")
+    p.add_argument("--solver", default=None, help="TOURPREF_SOLVER of the started server (default: the app's)")
+    p.add_argument("--sessions", type=int, default=5)
+    p.add_argument("--answers", type=int, default=20, help="answers per session")
+    p.add_argument("--user-type", default="s0.5-uniform", choices=sorted(users.USER_TYPES))
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--think", type=float, nargs="*", default=[0.0, 1.0],
+                   help="seconds between seeing a pair and answering; one run per value (default 0 and 1)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.sessions < 1 or args.answers < 2:
+        print("tourpref bench-app: --sessions must be >= 1 and --answers >= 2")
+        return 2
+    tmp = None
+    server = None
+    url = args.url
+    try:
+        if url is None:
+            tmp = tempfile.TemporaryDirectory(prefix="tourpref-bench-")
+            server = _Server(Path(tmp.name), args.solver)
+            url = server.url
+        ms = lambda xs: [1000 * x for x in xs]  # noqa: E731
+        for think in args.think:
+            t = measure_latency(url, scenario=args.scenario, robots=args.robots, method=args.method,
+                                sessions=args.sessions, answers=args.answers, user_type=args.user_type,
+                                seed=args.seed, think=think)
+            print(f"answer -> next pair: scenario {args.scenario}, {args.robots} robots, method {args.method}, "
+                  f"{args.sessions} sessions x {args.answers} answers, think time {think:g} s "
+                  f"({len(t['next_pair'])} samples)")
+            for key, label in (("next_pair", "POST answer + GET next query"), ("post", "  POST answer"),
+                               ("get", "  GET next query"), ("first", "first query of a session"),
+                               ("core", "baseline: core propose alone")):
+                xs = ms(t[key])
+                print(f"  {label:30s} median {statistics.median(xs):7.1f} ms   p95 {_percentile(xs, 95):7.1f} ms"
+                      f"   max {max(xs):7.1f} ms")
+            p95 = _percentile(ms(t["next_pair"]), 95)
+            print(f"  target p95 <= 150 ms: {'met' if p95 <= 150 else 'NOT met'} ({p95:.1f} ms)")
+        rows = page_weight(url, scenario=args.scenario, robots=args.robots, method=args.method)
+        print("question page weight (bytes sent with gzip / uncompressed):")
+        for path, sent, raw in rows:
+            print(f"  {path:40s} {sent:9d} {raw:10d}")
+        print(f"  {'total':40s} {sum(r[1] for r in rows):9d} {sum(r[2] for r in rows):10d}")
+    finally:
+        if server is not None:
+            server.stop()
+        if tmp is not None:
+            tmp.cleanup()
+    return 0
+

@@ -9,6 +9,7 @@ variable                   default                                        meanin
 ``TOURPREF_MAP_TILES``     ``none`` (works offline)                       a folium tile name or URL for a basemap
 ``TOURPREF_MAX_UPLOAD``    ``2000000`` (bytes)                            largest accepted scenario upload
 ``TOURPREF_SOLVER``        ``greedy``                                     GTOP solver of new sessions
+``TOURPREF_PREFETCH``      ``1``                                          ``0``: no next queries computed ahead
 =========================  =============================================  ==========================================
 
 Settings are read once into a frozen :class:`Settings`; the app never reads the environment after start.
@@ -38,6 +39,8 @@ class Settings:
     max_upload_bytes: int = 2_000_000
     #: The paper's greedy (Algorithm 1) answers in milliseconds; the slower solvers are a session option.
     solver: str = "greedy"
+    #: Compute both possible next queries while a question is shown (app.services.Prefetch).
+    prefetch: bool = True
     #: Caps on uploaded scenarios, checked before any geometry work (issue 5: bounded computation).
     max_regions: int = 100
     max_coordinates: int = 50_000
@@ -68,8 +71,11 @@ class Settings:
 
         if solver not in SOLVERS:
             raise SettingsError(f"TOURPREF_SOLVER={solver!r} is not a solver; choose one of {sorted(SOLVERS)}")
+        raw = (env.get("TOURPREF_PREFETCH") or "1").strip().lower()
+        if raw not in ("0", "1", "true", "false", "yes", "no", "on", "off"):
+            raise SettingsError(f"TOURPREF_PREFETCH must be 0 or 1, got {raw!r}")
         return cls(data_dir=data_dir, database_url=url, admin_token=token, map_tiles=tiles,
-                   max_upload_bytes=max_upload, solver=solver)
+                   max_upload_bytes=max_upload, solver=solver, prefetch=raw in ("1", "true", "yes", "on"))
 
     @property
     def is_sqlite(self) -> bool:

@@ -17,6 +17,7 @@ import xstatic.pkg.leaflet as xleaflet
 from alembic import command
 from alembic.config import Config
 from fastapi import FastAPI, Request
+from fastapi.middleware.gzip import GZipMiddleware
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 from fastapi.templating import Jinja2Templates
@@ -66,6 +67,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
         yield
+        service.prefetch.close()
         engine.dispose()
 
     app = FastAPI(
@@ -76,6 +78,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         description="Sessions ask pairs of tour sets; answers are recorded through `/api/v1`. "
         "Every session endpoint needs the session's bearer token; admin endpoints the admin token.",
     )
+    # Pages carry the region polygons twice (two maps); gzip cuts what the browser downloads several-fold.
+    app.add_middleware(GZipMiddleware, minimum_size=1000)
     app.state.settings = settings
     app.state.service = service
     app.state.engine = engine

@@ -20,7 +20,7 @@ import numpy as np
 
 #: Fill of a region on the question maps, and the colour ramp of learned importance on the result map.
 REGION_FILL = "#8da0b3"
-IMPORTANCE_RAMP = ((0xF7, 0xFB, 0xFF), (0x08, 0x30, 0x6B))  # light -> dark blue
+IMPORTANCE_RAMP = ((0xFF, 0xF3, 0xB0), (0x08, 0x30, 0x6B))  # pale yellow -> dark blue
 
 
 @dataclass(frozen=True)
@@ -66,6 +66,15 @@ def _bounds(regions: dict[str, Any], tours: dict[str, Any] | None) -> list[list[
     return [[min(ys), min(xs)], [max(ys), max(xs)]]
 
 
+def _points_layer(lonlats: Sequence[Sequence[float]], style: dict[str, Any]) -> folium.GeoJson:
+    """One GeoJSON layer of circle markers at ``lonlats``."""
+    fc = {"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {}, "geometry": {"type": "Point", "coordinates": [float(c[0]), float(c[1])]}}
+        for c in lonlats
+    ]}
+    return folium.GeoJson(fc, marker=folium.CircleMarker(), style_function=lambda _f: style)
+
+
 def render(
     regions: dict[str, Any],
     tours: dict[str, Any] | None,
@@ -101,22 +110,24 @@ def render(
         style_function=lambda f: {"color": "#34495e", "weight": 1, "fillColor": fills[int(f["id"])], "fillOpacity": 0.55},
         tooltip=folium.GeoJsonTooltip(fields=["label"], labels=False),
     ).add_to(m)
-    for p in points or ():
-        folium.CircleMarker((p[1], p[0]), radius=2, color="#555", weight=1, fill=True, fill_opacity=0.8).add_to(m)
+    # Few folium elements, many features: folium renders a Jinja template per element (about 1 ms each), so
+    # points are one GeoJSON layer each (all observation points; each robot's visits), never one per point.
+    if points:
+        _points_layer(points, {"radius": 2, "color": "#555", "weight": 1, "fillColor": "#555", "fillOpacity": 0.8}).add_to(m)
     if tours is not None:
         n_tours = sum(1 for f in tours["features"] if f["properties"].get("kind") == "tour")
         for f in tours["features"]:
             props = f["properties"]
             if props.get("kind") == "tour":
-                line = [(c[1], c[0]) for c in f["geometry"]["coordinates"]]
+                coords = f["geometry"]["coordinates"]
                 tip = f"Robot {props['robot']}: {props['length_m'] / 1000:.1f} km of {props['budget_m'] / 1000:.1f} km"
                 # Earlier robots are drawn wider (and underneath), so two robots on one route show both colours.
                 width = 3 + 3 * (n_tours - props["robot"])
-                folium.PolyLine(line, color=props["colour"], weight=width, opacity=0.9,
+                folium.PolyLine([(c[1], c[0]) for c in coords], color=props["colour"], weight=width, opacity=0.9,
                                 tooltip=folium.Tooltip(js_html_text(tip))).add_to(m)
-                for c in line[1:-1]:
-                    folium.CircleMarker(c, radius=4, color=props["colour"], weight=2, fill=True,
-                                        fill_color="#ffffff", fill_opacity=1).add_to(m)
+                if len(coords) > 2:
+                    _points_layer(coords[1:-1], {"radius": 4, "color": props["colour"], "weight": 2,
+                                                 "fillColor": "#ffffff", "fillOpacity": 1}).add_to(m)
             elif props.get("kind") == "depot":
                 lon, lat = f["geometry"]["coordinates"]
                 folium.CircleMarker((lat, lon), radius=7, color="#000", weight=2, fill=True, fill_color="#ffd700",

@@ -5,7 +5,7 @@ Unknown fields are rejected (``extra="forbid"``) so a misspelt field is a 422 na
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -47,13 +47,15 @@ class ScenarioDetail(ScenarioOut):
 
 class SessionCreate(Strict):
     scenario_id: str = Field(max_length=40)
-    robots: int = Field(2, ge=1)
-    questions: int = Field(10, ge=1)
+    # strict: true, 2.0 or "2" are type errors (422), not silently taken as numbers (issue 5)
+    robots: int = Field(2, ge=1, strict=True)
+    questions: int = Field(10, ge=1, strict=True)
     user_model: Literal["deterministic", "noisy"] = "noisy"
-    seed: int | None = Field(None, ge=0, lt=2**31)
+    seed: int | None = Field(None, ge=0, lt=2**31, strict=True)
     method: str | None = Field(None, max_length=64, description="a query generator of core.queries.GENERATORS")
     solver: str | None = Field(None, max_length=64, description="a GTOP solver of core.planner.SOLVERS")
-    budgets: list[float] | None = Field(None, description="metres: one for every robot, or one per robot")
+    budgets: list[Annotated[float, Field(strict=True)]] | None = Field(
+        None, description="metres: one for every robot, or one per robot")
     label: str | None = Field(None, max_length=200, description="a note shown on the pages and in the export")
 
 

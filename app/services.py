@@ -17,10 +17,14 @@ import csv
 import hashlib
 import hmac
 import io
+import json
 import secrets
+import threading
+from collections import OrderedDict
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from datetime import datetime
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 from sqlalchemy import select, update
@@ -44,6 +48,9 @@ USER_MODELS = tuple(METHOD_FOR_USER_MODEL)
 
 #: Same message for an unknown id and a wrong token (ids cannot be probed).
 NOT_FOUND = "no such session for this token"
+
+#: Longest budget a robot may have, in metres: twice round the Earth (larger is a typo, not a survey).
+MAX_BUDGET_M = 80_000_000.0
 
 
 class ServiceError(Exception):
@@ -100,6 +107,58 @@ class CurrentQuery:
         return self.query is None
 
 
+class Prefetch:
+    """Next queries computed ahead, while the person looks at the current pair (a cache, not session state).
+
+    When a question is shown, the two states its answers can lead to are known, and ``propose`` is a pure
+    function of the state (core.queries), so both possible next queries are computed in one background
+    thread. The answer then finds its next pair ready; without a hit (another worker, a restart, a job not
+    started yet) the query is computed on demand exactly as before. Keys are the scenario's fleet key plus a
+    hash of the canonical state JSON, so a hit is the identical query.
+    """
+
+    def __init__(self, enabled: bool, max_entries: int = 256) -> None:
+        self.enabled = enabled
+        self.max_entries = max_entries
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tourpref-prefetch") if enabled else None
+        self._futures: OrderedDict[str, Future] = OrderedDict()
+        self._lock = threading.Lock()
+
+    @staticmethod
+    def key(fleet_key: tuple, state: Mapping[str, Any]) -> str:
+        blob = json.dumps([list(map(str, fleet_key)), state], sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(blob.encode()).hexdigest()
+
+    def schedule(self, key: str, compute: Callable[[], queries.Query]) -> None:
+        if self._pool is None:
+            return
+        with self._lock:
+            if key in self._futures:
+                return
+            # Under load (many sessions answering at once) speculation would only compete with real work:
+            # at most one question's pair of next queries is pending per process.
+            if sum(not f.done() for f in self._futures.values()) >= 2:
+                return
+            self._futures[key] = self._pool.submit(compute)
+            while len(self._futures) > self.max_entries:
+                self._futures.popitem(last=False)[1].cancel()
+
+    def take(self, key: str) -> queries.Query | None:
+        """The prefetched query, waiting if it is being computed; None if absent or not started yet."""
+        with self._lock:
+            fut = self._futures.pop(key, None)
+        if fut is None or fut.cancel():  # cancel() succeeds only for a job still queued: compute inline
+            return None
+        try:
+            return fut.result()
+        except Exception:  # a failed prefetch is recomputed on demand, where the error surfaces properly
+            return None
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+
+
 class Service:
     """Sessions and scenarios on one database. One instance per app; holds no session state."""
 
@@ -107,6 +166,7 @@ class Service:
         self.settings = settings
         self.factory = factory
         self.catalog = catalog or Catalog()
+        self.prefetch = Prefetch(settings.prefetch)
 
     # -- scenarios -------------------------------------------------------------------------------------------
     def ensure_builtins(self) -> None:
@@ -222,6 +282,8 @@ class Service:
             raise BadInput(f"{len(budgets)} budgets given for {robots} robots (give one, or one per robot)")
         if any(not np.isfinite(b) or b <= 0 for b in budgets):
             raise BadInput("every budget must be a positive number of metres")
+        if any(b > MAX_BUDGET_M for b in budgets):
+            raise BadInput(f"every budget must be at most {MAX_BUDGET_M:.0f} metres (twice round the Earth)")
         scen = self.catalog.for_fleet(row, robots, budgets)
         state = queries.start(scen, method=method, seed=seed, solver=solver).to_dict()
         token = secrets.token_urlsafe(24)
@@ -266,9 +328,12 @@ class Service:
             with self.factory() as db:
                 q = db.scalar(select(QueryRow).where(QueryRow.session_id == sess.id, QueryRow.revision == sess.revision))
             if q is not None:
+                self._prefetch_next(sess, q)
                 return CurrentQuery(sess, q)
             scen = self.scenario_of(sess)
-            proposal = queries.propose(scen, queries.LearnerState.from_dict(sess.state))
+            proposal = self.prefetch.take(self.prefetch.key(self._fleet_key(sess), sess.state))
+            if proposal is None:
+                proposal = queries.propose(scen, queries.LearnerState.from_dict(sess.state))
             if proposal.converged:
                 # Nothing informative is left to ask (SPEC section 3): the session ends early.
                 with transaction(self.factory) as db:
@@ -278,12 +343,31 @@ class Service:
                         .values(status="converged", updated_at=utcnow())
                     )
                 continue
+            row = self._query_row(scen, sess, proposal)
             try:
                 with transaction(self.factory) as db:
-                    db.add(self._query_row(scen, sess, proposal))
+                    db.add(row)
             except IntegrityError:
-                pass  # another request stored this revision's query first: read it back
+                continue  # another request stored this revision's query first: read it back
+            self._prefetch_next(sess, row)
+            return CurrentQuery(sess, row)
         raise Conflict("the session is changing too quickly; ask again")
+
+    @staticmethod
+    def _fleet_key(sess: SessionRow) -> tuple:
+        return (sess.scenario_id, sess.robots, *sess.budgets)
+
+    def _prefetch_next(self, sess: SessionRow, q: QueryRow) -> None:
+        """Compute, in the background, the next query for each of the two answers ``q`` can get."""
+        if not self.prefetch.enabled or sess.answered + 1 >= sess.questions:
+            return
+        scen = self.scenario_of(sess)
+        state = queries.LearnerState.from_dict(sess.state)
+        query = _query_from_payload(q.payload)
+        for pick in (0, 1):
+            after = queries.record(scen, state, query, pick)
+            self.prefetch.schedule(self.prefetch.key(self._fleet_key(sess), after.to_dict()),
+                                   lambda after=after: queries.propose(scen, after))
 
     def _query_row(self, scen: Scenario, sess: SessionRow, proposal: queries.Query) -> QueryRow:
         # Which side shows the incumbent is drawn from the session seed, so a rebuilt session shows the same.

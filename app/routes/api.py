@@ -65,10 +65,35 @@ async def read_json_body(request: Request, limit: int) -> Any:
             raise TooLarge(f"the upload is larger than {limit} bytes")
     if not body.strip():
         raise BadInput("the request body is empty: send a GeoJSON FeatureCollection with a 'depot'")
+    return parse_json(body, "body")
+
+
+#: Deepest nesting of arrays and objects accepted in an upload (GeoJSON needs about 8; issue 5).
+MAX_JSON_DEPTH = 32
+
+
+def parse_json(raw: bytes | bytearray, what: str) -> Any:
+    """``raw`` as JSON, or BadInput naming the problem; also refuses nesting deeper than MAX_JSON_DEPTH.
+
+    The depth limit matters: Python's parser recurses once per level, so ``[[[[...`` a few thousand deep
+    would end in a RecursionError (a 500) here or later, when the stored JSON is written out again.
+    """
     try:
-        return json.loads(body)
+        data = json.loads(raw)
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise BadInput(f"the body is not valid JSON ({exc})") from None
+        raise BadInput(f"the {what} is not valid JSON ({exc})") from None
+    except RecursionError:
+        raise BadInput(f"the {what} nests arrays or objects too deeply (at most {MAX_JSON_DEPTH} levels)") from None
+    stack = [(data, 1)]
+    while stack:  # iterative: the check itself cannot run out of stack
+        node, depth = stack.pop()
+        children = node.values() if isinstance(node, dict) else node if isinstance(node, list) else ()
+        for child in children:
+            if isinstance(child, (dict, list)):
+                if depth + 1 > MAX_JSON_DEPTH:
+                    raise BadInput(f"the {what} nests arrays or objects too deeply (at most {MAX_JSON_DEPTH} levels)")
+                stack.append((child, depth + 1))
+    return data
 
 
 @router.post(
@@ -109,14 +134,15 @@ def get_session(sess: Sess) -> dict[str, Any]:
 
 @router.get("/sessions/{session_id}/query", response_model=schemas.QueryOut | schemas.DoneOut, tags=["sessions"],
             responses=_ERRORS)
-def get_query(sess: Sess, svc: Svc) -> dict[str, Any]:
+def get_query(sess: Sess, svc: Svc) -> JSONResponse:
     """The current question (the same one until it is answered), or ``{done: true}``."""
     cur = svc.current(sess)
     if cur.done:
-        return {"done": True, "status": cur.session.status, "answered": cur.session.answered}
+        return JSONResponse({"done": True, "status": cur.session.status, "answered": cur.session.answered})
     q = cur.query
-    return {"done": False, "query_id": q.id, "question": q.k, "of": cur.session.questions,
-            "incumbent": q.incumbent_side, "options": q.options}
+    # Returned as built (the schema documents it): validating the stored GeoJSON again costs milliseconds.
+    return JSONResponse({"done": False, "query_id": q.id, "question": q.k, "of": cur.session.questions,
+                         "incumbent": q.incumbent_side, "options": q.options})
 
 
 @router.post("/sessions/{session_id}/answers", status_code=201, response_model=schemas.AnswerOut, tags=["sessions"],

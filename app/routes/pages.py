@@ -18,6 +18,7 @@ from fastapi.responses import HTMLResponse, PlainTextResponse, RedirectResponse,
 from core import planner, queries
 
 from .. import geo, maps
+from .api import parse_json
 from ..services import (METHOD_FOR_USER_MODEL, Conflict, Service, ServiceError, SessionRow, TooLarge,
                         Unauthorized, BadInput)
 
@@ -152,10 +153,7 @@ async def upload_scenario(
             raise TooLarge(f"the file is larger than {limit} bytes")
         if not raw.strip():
             raise BadInput("the file is empty: choose a GeoJSON file of regions")
-        try:
-            data = json.loads(raw)
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise BadInput(f"the file is not valid JSON ({exc})") from None
+        data = parse_json(raw, "file")
         try:
             depot = [float(depot_lon), float(depot_lat)]
         except ValueError:
