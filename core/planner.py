@@ -281,29 +281,30 @@ class _Fleet:
         for the iterated local search; the descent itself inserts without noise).
         """
         changed = False
+        parts = [self.insertion_costs(k) for k in range(self.m)]
+        robot_of = [np.full(p[0].size, k) for k, p in enumerate(parts)]
         while True:
-            g_all = self.next_gain()
-            best_ratio, best = -np.inf, None
-            for k in range(self.m):
-                cand, pos, cost, _ = self.insertion_costs(k)
-                if not cand.size:
-                    continue
-                g = g_all[cand]
-                ok = (g > 0) & (self.len[k] + cost <= self.limit[k])
-                if not ok.any():
-                    continue
-                ratio = np.where(ok, g / np.maximum(cost, 1e-12), -np.inf)
-                if rng is not None:
-                    ratio = ratio * rng.uniform(1 - noise, 1 + noise, size=ratio.size)
-                j = int(ratio.argmax())
-                if ratio[j] > best_ratio:
-                    best_ratio, best = float(ratio[j]), (k, int(pos[j]), int(cand[j]))
-            if best is None:
+            # All robots' candidates in one array, so each insertion costs a handful of numpy calls.
+            cand = np.concatenate([p[0] for p in parts])
+            if not cand.size:
                 return changed
-            k, p, v = best
+            cost = np.concatenate([p[2] for p in parts])
+            robot = np.concatenate(robot_of)
+            g = self.next_gain()[cand]
+            ok = (g > 0) & (cost <= (self.limit - self.len)[robot])
+            if not ok.any():
+                return changed
+            ratio = np.where(ok, g / np.maximum(cost, 1e-12), -np.inf)
+            if rng is not None:
+                ratio = ratio * rng.uniform(1 - noise, 1 + noise, size=ratio.size)
+            j = int(ratio.argmax())
+            k = int(robot[j])
+            p = int(np.concatenate([q[1] for q in parts])[j])
             tour = self.tours[k].copy()
-            tour.insert(p, v)
+            tour.insert(p, int(cand[j]))
             self.set_tour(k, tour)
+            parts[k] = self.insertion_costs(k)
+            robot_of[k] = np.full(parts[k][0].size, k)
             dirty.add(k)
             changed = True
 
@@ -571,18 +572,27 @@ def ils(
     restart_every: int = 50,
     noise: float = 0.3,
     reseed: float = 0.1,
+    accept: float | None = 0.035,
     **_: object,
 ) -> list[np.ndarray]:
     """Iterated local search (Lourenco, Martin & Stuetzle 2003) over the fleet, started from the greedy.
 
-    Each iteration perturbs the current solution by removing a random run of consecutive vertices from every
-    tour (the shake of Vansteenwegen et al., Comput. Oper. Res. 2009, with a random start), and descends with
-    :meth:`_Fleet.descend`. The run length grows by one after every iteration that does not improve the best
-    solution and drops back to 1 when it improves or exceeds ``max_strength`` (default: a third of the longest
-    tour, at least 1). After ``restart_every`` non-improving iterations the search restarts from the best.
+    Start: the paper's greedy, then :meth:`_Fleet.descend` (the ``local`` solver). Each iteration perturbs
+    the current solution and descends again:
 
-    Options: ``iterations`` (the budget; deterministic for a given ``seed``), ``time_limit`` in seconds (an
-    extra cap, which makes the result depend on the machine when it binds).
+    - remove a random run of ``strength`` consecutive vertices from every tour (the shake of Vansteenwegen,
+      Souffriau, Vanden Berghe & Van Oudheusden, Comput. Oper. Res. 2009, with a random start);
+    - with probability ``reseed``, empty one random robot's tour and restart it from one random vertex;
+    - refill by cheapest insertion with the reward / length ratios multiplied by uniform noise in
+      ``[1 - noise, 1 + noise]``, so the refill does not rebuild the tours just removed.
+
+    ``strength`` grows by one after each iteration that does not improve the best solution and returns to 1
+    on an improvement or past ``max_strength`` (default: locations / (3 x robots), at least 2). The search
+    continues from the new local optimum unless it is more than ``accept`` (relative) worse than the best or
+    ``restart_every`` iterations passed without improvement; then it continues from the best.
+
+    Options: ``iterations`` (the budget; the result is deterministic for a given ``seed``) and
+    ``time_limit`` in seconds (an extra cap; when it binds the result depends on the machine's speed).
     """
     import time
 
@@ -605,7 +615,7 @@ def ils(
         else:
             stale += 1
             strength = strength + 1 if strength < cap else 1
-            if restart_every and stale % restart_every == 0:
+            if (restart_every and stale % restart_every == 0) or (accept is not None and val < best_val * (1 - accept)):
                 fleet.restore(best)
     return [np.asarray(t, dtype=np.int64) for t in best]
 
