@@ -39,12 +39,13 @@ def _free_port() -> int:
 class _Server:
     """The app on uvicorn in a subprocess with its own data folder."""
 
-    def __init__(self, data_dir: Path, solver: str | None) -> None:
+    def __init__(self, data_dir: Path, solver: str | None, prefetch: bool = True) -> None:
         self.port = _free_port()
         env = {k: v for k, v in os.environ.items() if not k.startswith("TOURPREF_")}
         env["TOURPREF_DATA_DIR"] = str(data_dir)
         if solver:
             env["TOURPREF_SOLVER"] = solver
+        env["TOURPREF_PREFETCH"] = "1" if prefetch else "0"
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "uvicorn", "--factory", "app.main:create_app_from_env", "--host", "127.0.0.1",
              "--port", str(self.port), "--log-level", "warning"],
@@ -165,6 +166,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robots", type=int, default=2)
     p.add_argument("--method", default="max-regret", help="query generator (default max-regret, N = 10)")
     p.add_argument("--solver", default=None, help="TOURPREF_SOLVER of the started server (default: the app's)")
+    p.add_argument("--no-prefetch", action="store_true", help="start the server with TOURPREF_PREFETCH=0")
     p.add_argument("--sessions", type=int, default=5)
     p.add_argument("--answers", type=int, default=20, help="answers per session")
     p.add_argument("--user-type", default="s0.5-uniform", choices=sorted(users.USER_TYPES))
@@ -184,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         if url is None:
             tmp = tempfile.TemporaryDirectory(prefix="tourpref-bench-")
-            server = _Server(Path(tmp.name), args.solver)
+            server = _Server(Path(tmp.name), args.solver, prefetch=not args.no_prefetch)
             url = server.url
         ms = lambda xs: [1000 * x for x in xs]  # noqa: E731
         for think in args.think:
@@ -192,7 +194,8 @@ def run(args: argparse.Namespace) -> int:
                                 sessions=args.sessions, answers=args.answers, user_type=args.user_type,
                                 seed=args.seed, think=think)
             print(f"answer -> next pair: scenario {args.scenario}, {args.robots} robots, method {args.method}, "
-                  f"{args.sessions} sessions x {args.answers} answers, think time {think:g} s "
+                  f"{args.sessions} sessions x {args.answers} answers, think time {think:g} s, "
+                  f"prefetch {'off' if args.no_prefetch else 'on'} "
                   f"({len(t['next_pair'])} samples)")
             for key, label in (("next_pair", "POST answer + GET next query"), ("post", "  POST answer"),
                                ("get", "  GET next query"), ("first", "first query of a session"),

@@ -25,9 +25,13 @@ from sqlalchemy.engine import make_url
 
 from .config import ROOT, Settings
 from .db import make_engine, make_sessionmaker
+from .limits import BodyLimit
 from .services import Service, ServiceError, Unauthorized
 
 log = logging.getLogger("tourpref")
+
+#: Room for a multipart form's fields and boundaries on top of the largest accepted upload file.
+UPLOAD_FORM_OVERHEAD = 100_000
 
 
 @contextmanager
@@ -80,6 +84,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     # Pages carry the region polygons twice (two maps); gzip cuts what the browser downloads several-fold.
     app.add_middleware(GZipMiddleware, minimum_size=1000)
+    # Bodies over the upload limit (plus a form's fields) get 413 before any parsing (issue 5).
+    app.add_middleware(BodyLimit, limit=settings.max_upload_bytes + UPLOAD_FORM_OVERHEAD)
     app.state.settings = settings
     app.state.service = service
     app.state.engine = engine

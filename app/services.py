@@ -113,8 +113,9 @@ class Prefetch:
     When a question is shown, the two states its answers can lead to are known, and ``propose`` is a pure
     function of the state (core.queries), so both possible next queries are computed in one background
     thread. The answer then finds its next pair ready; without a hit (another worker, a restart, a job not
-    started yet) the query is computed on demand exactly as before. Keys are the scenario's fleet key plus a
-    hash of the canonical state JSON, so a hit is the identical query.
+    started yet) the query is computed on demand exactly as before. Keys are
+    (session, query, answer): the state after an answer to a stored query is fixed, so a hit is the identical
+    query that would have been computed on demand.
     """
 
     def __init__(self, enabled: bool, max_entries: int = 256) -> None:
@@ -125,9 +126,9 @@ class Prefetch:
         self._lock = threading.Lock()
 
     @staticmethod
-    def key(fleet_key: tuple, state: Mapping[str, Any]) -> str:
-        blob = json.dumps([list(map(str, fleet_key)), state], sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(blob.encode()).hexdigest()
+    def key(session_id: str, query_id: str, took_new: bool) -> str:
+        """The state after answering a stored query is fixed by (session, query, answer): a cheap exact key."""
+        return f"{session_id}:{query_id}:{int(took_new)}"
 
     def schedule(self, key: str, compute: Callable[[], queries.Query]) -> None:
         if self._pool is None:
@@ -331,7 +332,13 @@ class Service:
                 self._prefetch_next(sess, q)
                 return CurrentQuery(sess, q)
             scen = self.scenario_of(sess)
-            proposal = self.prefetch.take(self.prefetch.key(self._fleet_key(sess), sess.state))
+            proposal = None
+            if self.prefetch.enabled and sess.answered:
+                with self.factory() as db:
+                    last = db.scalar(select(AnswerRow).where(AnswerRow.session_id == sess.id, AnswerRow.undone_at.is_(None))
+                                     .order_by(AnswerRow.id.desc()).limit(1))
+                if last is not None:  # the state is the one this answer produced (also after an undo)
+                    proposal = self.prefetch.take(Prefetch.key(sess.id, last.query_id, last.preferred == "new"))
             if proposal is None:
                 proposal = queries.propose(scen, queries.LearnerState.from_dict(sess.state))
             if proposal.converged:
@@ -353,21 +360,21 @@ class Service:
             return CurrentQuery(sess, row)
         raise Conflict("the session is changing too quickly; ask again")
 
-    @staticmethod
-    def _fleet_key(sess: SessionRow) -> tuple:
-        return (sess.scenario_id, sess.robots, *sess.budgets)
-
     def _prefetch_next(self, sess: SessionRow, q: QueryRow) -> None:
         """Compute, in the background, the next query for each of the two answers ``q`` can get."""
         if not self.prefetch.enabled or sess.answered + 1 >= sess.questions:
             return
         scen = self.scenario_of(sess)
-        state = queries.LearnerState.from_dict(sess.state)
-        query = _query_from_payload(q.payload)
+        state_dict = sess.state
+
+        def job(pick: int) -> queries.Query:
+            # record() here is the same call answer() makes, on the same stored data: the same next state.
+            state = queries.LearnerState.from_dict(state_dict)
+            after = queries.record(scen, state, _query_from_payload(q.payload), pick)
+            return queries.propose(scen, after)
+
         for pick in (0, 1):
-            after = queries.record(scen, state, query, pick)
-            self.prefetch.schedule(self.prefetch.key(self._fleet_key(sess), after.to_dict()),
-                                   lambda after=after: queries.propose(scen, after))
+            self.prefetch.schedule(Prefetch.key(sess.id, q.id, bool(pick)), lambda pick=pick: job(pick))
 
     def _query_row(self, scen: Scenario, sess: SessionRow, proposal: queries.Query) -> QueryRow:
         # Which side shows the incumbent is drawn from the session seed, so a rebuilt session shows the same.
