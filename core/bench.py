@@ -321,18 +321,21 @@ def bench_gtop(args: argparse.Namespace) -> int:
     print(f"{scen.name}: {scen.n_points} vertices, {scen.n_regions} regions, {scen.n_robots} robots, "
           f"budget {scen.budgets[0] / 1000:.1f} km each; {args.runs} solves per solver with random weights")
     base = [planner.solve(scen, w, "greedy").reward for w in weights]
-    print(f"{'solver':<10}{'median ms':>11}{'p95 ms':>9}{'max ms':>9}{'reward / greedy':>17}")
+    # Wall-clock times include waiting for a core on a shared machine; CPU time (this process) does not.
+    print(f"{'solver':<10}{'median ms':>11}{'p95 ms':>9}{'max ms':>9}{'median CPU ms':>15}{'reward / greedy':>17}")
     for s in args.solver:
         planner.solve(scen, weights[0], s)  # warm-up: imports, caches
-        ms, rewards = [], []
+        ms, cpu, rewards = [], [], []
         for w in weights:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             plan = planner.solve(scen, w, s, seed=args.seed)
             ms.append(1e3 * (time.perf_counter() - t0))
+            cpu.append(1e3 * (time.process_time() - c0))
             planner.check_feasible(scen, plan.tours)
             rewards.append(plan.reward)
         ratio = statistics.fmean(r / b for r, b in zip(rewards, base) if b > 0)
-        print(f"{s:<10}{statistics.median(ms):>11.2f}{float(np.percentile(ms, 95)):>9.2f}{max(ms):>9.2f}{ratio:>17.4f}")
+        print(f"{s:<10}{statistics.median(ms):>11.2f}{float(np.percentile(ms, 95)):>9.2f}{max(ms):>9.2f}"
+              f"{statistics.median(cpu):>15.2f}{ratio:>17.4f}")
     return 0
 
 
