@@ -48,6 +48,12 @@ class Backend:
         with self.engine.connect() as conn:
             return {t: conn.execute(sa.text(f"SELECT count(*) FROM {t}")).scalar() for t in TABLES}
 
+    @property
+    def sqlite_path(self) -> str:
+        """The SQLite file (sqlite backend only)."""
+        assert self.name == "sqlite"
+        return sa.engine.make_url(self.url).database
+
     def dispose(self) -> None:
         if self._engine is not None:
             self._engine.dispose()
