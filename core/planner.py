@@ -199,6 +199,22 @@ def _triu2(n: int) -> np.ndarray:
     return m
 
 
+_SEGMENTS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _segments(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Start positions and lengths (1-3) of every or-opt segment of inner vertices in a sequence of ``n``."""
+    hit = _SEGMENTS.get(n)
+    if hit is None:
+        ps, ls = [], []
+        for L in (1, 2, 3):
+            p = np.arange(1, n - L)
+            ps.append(p)
+            ls.append(np.full(p.size, L))
+        hit = _SEGMENTS[n] = (np.concatenate(ps), np.concatenate(ls))
+    return hit
+
+
 class _Fleet:
     """Mutable fleet state for the local search: tours, lengths, fleet visit counts, per-robot membership.
 
@@ -404,24 +420,20 @@ class _Fleet:
             delta = np.where(_triu2(n - 1), delta, 0.0)
             ij = int(delta.argmin())
             best2 = float(delta.flat[ij])
-            # or-opt: move seq[p .. p+L-1] between seq[q], seq[q+1] elsewhere, possibly reversed.
-            best_or, arg_or = 0.0, None
-            q = np.arange(n - 1)
-            for L in (1, 2, 3):
-                if n - 2 < L + 0:
-                    break
-                p = np.arange(1, n - L)
-                first, last, prev, nxt = seq[p], seq[p + L - 1], seq[p - 1], seq[p + L]
-                rem = d[prev, first] + d[last, nxt] - d[prev, nxt]
-                fwd = d[a[:, None], first] + d[last[:, None], b].T - e[:, None]
-                rev = d[a[:, None], last] + d[first[:, None], b].T - e[:, None]
-                ins = np.minimum(fwd, rev)
-                valid = (q[:, None] < (p - 1)[None, :]) | (q[:, None] > (p + L - 1)[None, :])
-                dl = np.where(valid, ins - rem[None, :], 0.0)
-                j = int(dl.argmin())
-                if dl.flat[j] < best_or:
-                    qi, pi = np.unravel_index(j, dl.shape)
-                    best_or, arg_or = float(dl.flat[j]), (L, int(p[pi]), int(q[qi]), bool(rev[qi, pi] < fwd[qi, pi]))
+            # or-opt: move seq[p .. p+L-1] between seq[q], seq[q+1] elsewhere, possibly reversed; all segment
+            # lengths L = 1..3 in one (edges x segments) array.
+            P_, L_ = _segments(n)
+            first, last, prev, nxt = seq[P_], seq[P_ + L_ - 1], seq[P_ - 1], seq[P_ + L_]
+            rem = d[prev, first] + d[last, nxt] - d[prev, nxt]
+            fwd = d[a[:, None], first] + d[last[:, None], b].T - e[:, None]
+            rev = d[a[:, None], last] + d[first[:, None], b].T - e[:, None]
+            q = np.arange(n - 1)[:, None]
+            valid = (q < P_ - 1) | (q > P_ + L_ - 1)
+            dl = np.where(valid, np.minimum(fwd, rev) - rem, 0.0)
+            j = int(dl.argmin())
+            best_or = float(dl.flat[j])
+            qi, pi = divmod(j, dl.shape[1])
+            arg_or = (int(L_[pi]), int(P_[pi]), int(qi), bool(rev[qi, pi] < fwd[qi, pi]))
             if min(best2, best_or) >= -tol:
                 return changed
             s = seq.tolist()
@@ -429,7 +441,7 @@ class _Fleet:
                 i, j = divmod(ij, n - 1)
                 s[i + 1 : j + 1] = s[i + 1 : j + 1][::-1]
             else:
-                L, p0, q0, reverse = arg_or  # type: ignore[misc]
+                L, p0, q0, reverse = arg_or
                 seg = s[p0 : p0 + L]
                 if reverse:
                     seg = seg[::-1]
