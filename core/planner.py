@@ -262,6 +262,32 @@ class _Fleet:
         self.len[k] = float(self.d[seq[:-1], seq[1:]].sum())
         self._ins[k] = None
 
+    def insert_vertex(self, k: int, p: int, v: int) -> None:
+        """Insert location ``v`` at position ``p`` of tour ``k``, updating the caches incrementally.
+
+        Same result as :meth:`set_tour` with the longer tour (the length is still summed afresh), but the
+        insertion-cost matrix only loses ``v``'s column and swaps the split edge's row for two new rows.
+        """
+        hit = self._ins[k]
+        seq = self._seq[k]
+        a, b = int(seq[p]), int(seq[p + 1])
+        self.tours[k].insert(p, v)
+        self.psi[self.region[v]] += 1
+        self.on[k, v] = True
+        seq = self._seq[k] = np.insert(seq, p + 1, v)
+        self.len[k] = float(self.d[seq[:-1], seq[1:]].sum())
+        if hit is None:
+            return
+        cand, _, _, extra = hit
+        keep = cand != v
+        cand = cand[keep]
+        d = self.d
+        r1 = d[a, cand] + d[cand, v] - d[a, v]
+        r2 = d[v, cand] + d[cand, b] - d[v, b]
+        extra = np.vstack([extra[:p, keep], r1, r2, extra[p + 1 :, keep]])
+        pos = extra.argmin(axis=0) if cand.size else np.empty(0, dtype=np.int64)
+        self._ins[k] = (cand, pos, extra[pos, np.arange(cand.size)], extra)
+
     def value(self) -> float:
         return float(self.cum[np.arange(self.psi.size), self.psi].sum())
 
@@ -316,9 +342,7 @@ class _Fleet:
             j = int(ratio.argmax())
             k = int(robot[j])
             p = int(np.concatenate([q[1] for q in parts])[j])
-            tour = self.tours[k].copy()
-            tour.insert(p, int(cand[j]))
-            self.set_tour(k, tour)
+            self.insert_vertex(k, p, int(cand[j]))
             parts[k] = self.insertion_costs(k)
             robot_of[k] = np.full(parts[k][0].size, k)
             dirty.add(k)
@@ -371,10 +395,7 @@ class _Fleet:
         del tour[i]
         self.set_tour(k, tour)
         cand, pos, _, _ = self.insertion_costs(k)
-        p = int(pos[np.searchsorted(cand, v)])
-        tour = self.tours[k].copy()
-        tour.insert(p, v)
-        self.set_tour(k, tour)
+        self.insert_vertex(k, int(pos[np.searchsorted(cand, v)]), v)
         dirty.add(k)
         return True
 
@@ -501,9 +522,7 @@ class _Fleet:
             v = tk.pop(i)
             self.set_tour(k, tk)
             cand, pos, _, _ = self.insertion_costs(l)
-            tl = self.tours[l].copy()
-            tl.insert(int(pos[np.searchsorted(cand, v)]), v)
-            self.set_tour(l, tl)
+            self.insert_vertex(l, int(pos[np.searchsorted(cand, v)]), v)
         else:
             tl = self.tours[l].copy()
             tk[i], tl[j] = tl[j], tk[i]
