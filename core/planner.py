@@ -17,6 +17,23 @@ Solvers:
     over; each single-robot step is the generalized cost-benefit greedy of Zhang & Vorobeychik (AAAI 2016):
     repeatedly insert the vertex with the best marginal reward / marginal length ratio at its cheapest
     position while the budget holds, then keep the better of that tour and the best single-vertex tour.
+
+``local`` (fast mode, a few ms on the 17-zone scenario)
+    The greedy, then one descent of the fleet local search (:class:`_Fleet`) to a local optimum: 2-opt and
+    or-opt within tours, cheapest insertion, replacement of a visited vertex by an unvisited one, relocation
+    and exchange between robots, dropping visits worth nothing. Deterministic.
+
+``ils`` = ``default``
+    Iterated local search from the ``local`` result (:func:`ils`). Options ``iterations=`` (default 300;
+    deterministic per ``seed``) and ``time_limit=`` (seconds, an extra cap). ``iterations=10`` to ``30`` is a
+    middle setting between ``local`` and the full search.
+
+``exact``
+    A MILP solved by HiGHS (:func:`exact`) for small instances (up to ``EXACT_MAX_VERTICES`` robot-vertex
+    copies by default); the reference the tests check the heuristics against.
+
+Every solver returns tours within budget (``BUDGET_RTOL``), each location at most once per robot, only
+locations in the robot's access set, and empty tours for robots that cannot reach the end depot.
 """
 
 from __future__ import annotations
