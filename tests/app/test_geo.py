@@ -1,0 +1,78 @@
+"""app/geo.py: the one conversion of core tours to GeoJSON, GPX and CSV."""
+
+from __future__ import annotations
+
+import csv
+import io
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from app import geo
+from core import scenario as S
+from core.features import features, tour_lengths
+from core.planner import solve
+
+NS = {"g": "http://www.topografix.com/GPX/1/1"}
+
+
+@pytest.fixture(scope="module")
+def scen() -> S.Scenario:
+    return S.demo(robots=2)
+
+
+@pytest.fixture(scope="module")
+def tours(scen):
+    return solve(scen, np.ones(scen.n_features), solver="greedy").tours
+
+
+def test_tours_geojson_round_trip_and_lengths(scen, tours) -> None:
+    fc = geo.tours_geojson(scen, tours)
+    lines = [f for f in fc["features"] if f["properties"]["kind"] == "tour"]
+    assert [f["properties"]["robot"] for f in lines] == [1, 2]
+    assert geo.tours_from_geojson(fc) == [list(map(int, t)) for t in tours]
+    for f, t, length in zip(lines, tours, tour_lengths(scen, tours)):
+        coords = np.asarray(f["geometry"]["coordinates"])
+        assert np.allclose(coords[0], scen.start) and np.allclose(coords[-1], scen.end)
+        assert np.allclose(coords[1:-1], scen.points[t])
+        assert f["properties"]["length_m"] == pytest.approx(length, abs=0.05)
+        assert [scen.point_region[v] for v in t] == f["properties"]["regions"]
+    (depot,) = [f for f in fc["features"] if f["properties"]["kind"] == "depot"]
+    assert depot["geometry"]["coordinates"] == scen.start.tolist()
+    assert len({f["properties"]["colour"] for f in lines}) == 2
+
+
+def test_visits_and_features_follow_core(scen, tours) -> None:
+    visits = geo.visits_per_region(scen, tours)
+    psi = np.bincount(scen.point_region[np.concatenate(tours)], minlength=scen.n_regions)
+    assert [v["visits"] for v in visits] == psi.tolist()
+    phi = features(scen, tours)
+    fl = geo.feature_list(scen, phi)
+    assert [f["value"] for f in fl] == phi.tolist()
+    assert [(f["region"], f["gamma"]) for f in fl] == scen.feature_labels()
+
+
+def test_weights_csv_and_importance(scen) -> None:
+    w = np.random.default_rng(0).dirichlet(np.ones(scen.n_features))
+    rows = list(csv.DictReader(io.StringIO(geo.weights_csv(scen, w))))
+    assert len(rows) == scen.n_features
+    assert [float(r["weight"]) for r in rows] == pytest.approx(w.tolist(), rel=1e-9)
+    imp = geo.region_importance(scen, w)
+    assert imp.sum() == pytest.approx(1.0)
+    assert imp[0] == pytest.approx(w[: len(scen.gammas)].sum())
+
+
+def test_gpx_waypoints_routes_and_escaping(scen, tours) -> None:
+    text = geo.tours_gpx(scen, tours, "Survey <A&B>")
+    root = ET.fromstring(text)  # well-formed despite the <, & in the name
+    assert root.find("g:metadata/g:name", NS).text == "Survey <A&B>"
+    wpts = root.findall("g:wpt", NS)
+    assert len(wpts) == 1 + sum(len(t) for t in tours)
+    first = wpts[1]
+    v = int(tours[0][0])
+    assert float(first.get("lon")) == pytest.approx(scen.points[v, 0], abs=1e-7)
+    assert float(first.get("lat")) == pytest.approx(scen.points[v, 1], abs=1e-7)
+    assert first.find("g:desc", NS).text == scen.regions[scen.point_region[v]].name
+    rtes = root.findall("g:rte", NS)
+    assert [len(r.findall("g:rtept", NS)) for r in rtes] == [len(t) + 2 for t in tours]

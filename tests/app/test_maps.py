@@ -1,0 +1,54 @@
+"""app/maps.py: folium maps from the API's GeoJSON, offline, with user text escaped."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from app import geo, maps
+from app.catalog import display_regions
+from core import scenario as S
+from core.planner import solve
+
+
+def test_js_html_text_neutralises_html_and_template_literals() -> None:
+    out = maps.js_html_text('<b onclick="x">${alert(1)}`\\')
+    for bad in ("<", ">", '"', "${", "`", "\\"):
+        assert bad not in out
+    assert out.startswith("&lt;b onclick=&quot;x&quot;&gt;")
+
+
+def test_importance_colour_ramp_is_monotone() -> None:
+    cols = [maps.importance_colour(v, 1.0) for v in np.linspace(0, 1, 6)]
+    rgb = [tuple(int(c[i:i + 2], 16) for i in (1, 3, 5)) for c in cols]
+    assert rgb[0] == maps.IMPORTANCE_RAMP[0] and rgb[-1] == maps.IMPORTANCE_RAMP[1]
+    assert all(sum(a) > sum(b) for a, b in zip(rgb, rgb[1:]))  # darker as importance grows
+    assert maps.importance_colour(5.0, 0.0) == cols[0]  # no information: the lightest
+
+
+def test_render_draws_every_layer_and_loads_nothing_from_outside() -> None:
+    scen = S.demo(robots=2)
+    tours = solve(scen, np.ones(scen.n_features), solver="greedy").tours
+    parts = maps.render(display_regions(scen), geo.tours_geojson(scen, tours), points=scen.points.tolist(),
+                        importance=list(np.linspace(0, 1, scen.n_regions)))
+    assert 'class="folium-map"' in parts.html
+    assert "http://" not in parts.script and "https://" not in parts.script  # no tiles, no CDN
+    assert parts.script.count("L.polyline(") == 2
+    for colour in geo.ROBOT_COLOURS[:2]:
+        assert colour in parts.script
+    assert maps.importance_colour(1.0, 1.0) in parts.script
+
+
+def test_hostile_region_name_is_escaped_in_the_script() -> None:
+    hostile = '</script><script>alert(1)</script>${alert(2)}'
+    fc = {"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"index": 0, "name": hostile},
+          "geometry": {"type": "Polygon", "coordinates": [[[146, -18], [146.1, -18], [146.1, -17.9], [146, -18]]]}}]}
+    parts = maps.render(fc, None)
+    assert "</script>" not in parts.script and "<script>" not in parts.script
+    assert "${alert" not in parts.script
+
+
+def test_tiles_setting_adds_a_basemap() -> None:
+    scen = S.demo()
+    parts = maps.render(display_regions(scen), None, tiles="OpenStreetMap")
+    assert "L.tileLayer(" in parts.script
+    assert "L.tileLayer(" not in maps.render(display_regions(scen), None).script

@@ -1,0 +1,49 @@
+"""app/simulate.py: a simulated scientist answering through the REST API of a real server."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from app.cli import main
+from app.simulate import run_session
+
+from .conftest import Server
+
+
+def test_deterministic_user_never_loses_reward_and_reports_the_final_tours(server: Server) -> None:
+    lines: list[str] = []
+    out = run_session(server.url, user_type="s0.5-linear", questions=5, scenario_id="demo", robots=2,
+                      user_model="deterministic", seed=4, out=lines.append)
+    ratios = out["ratios"]
+    assert len(ratios) == out["answered"] + 1 and out["answered"] >= 1
+    # Definition 1: the deterministic user keeps whichever option has more reward, so T_curr never gets worse.
+    assert all(b >= a - 1e-12 for a, b in zip(ratios, ratios[1:]))
+    assert out["final"] == pytest.approx(ratios[-1])
+    assert 0 < out["final"] <= 1.5
+    assert lines[-1].startswith("final reward ratio")
+
+
+def test_command_line(server: Server, capsys) -> None:
+    assert main(["simulate", "--url", server.url, "--user-type", "s10-step", "--questions", "2", "--seed", "1"]) == 0
+    printed = capsys.readouterr().out
+    assert "final reward ratio" in printed and "s10-step" in printed
+    assert main(["simulate", "--url", server.url, "--scenario", "nope", "--questions", "2"]) == 1
+    assert "HTTP 404" in capsys.readouterr().out
+
+
+def test_unreachable_server_is_a_clear_error(capsys) -> None:
+    assert main(["simulate", "--url", "http://127.0.0.1:9", "--questions", "1"]) == 1
+    assert "cannot reach" in capsys.readouterr().out
+
+
+def test_bench_app_prints_its_figures(server: Server, capsys) -> None:
+    assert main(["bench-app", "--url", server.url, "--scenario", "demo", "--sessions", "1", "--answers", "3",
+                 "--think", "0"]) == 0
+    printed = capsys.readouterr().out
+    for needle in ("POST answer + GET next query", "median", "p95", "baseline: core propose alone",
+                   "question page weight", "/vendor/leaflet/leaflet.js", "total"):
+        assert needle in printed
+    total = [line for line in printed.splitlines() if line.strip().startswith("total")][0].split()
+    assert int(total[1]) < int(total[2])  # gzip makes the page lighter on the wire
+    assert np.isfinite(float(printed.split("median")[1].split("ms")[0]))
