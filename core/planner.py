@@ -651,12 +651,13 @@ def ils(
     rng = np.random.default_rng(seed)
     cap = max_strength or max(2, scenario.n_points // (3 * scenario.n_robots))
     strength, stale = 1, 0
-    t_loop = time.perf_counter()
-    for it in range(int(iterations)):
+    longest, last = 0.0, time.perf_counter()
+    for _it in range(int(iterations)):
         if time_limit is not None:
             now = time.perf_counter()
-            # Stop when the next iteration, at the mean pace so far, would end past the limit.
-            if now - t0 + (now - t_loop) / max(it, 1) > time_limit:
+            longest, last = max(longest, now - last), now
+            # Stop when one more iteration as long as the longest so far would end past the limit.
+            if now - t0 + longest > time_limit:
                 break
         fleet.perturb(rng, strength, noise, reseed)
         fleet.descend()
