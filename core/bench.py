@@ -2,14 +2,15 @@
 
 Subcommands:
 
-``bench top DIR --reference FILE [--solver NAMES] [--time-limit S] [--iterations N] [--every K] [--sets 4,5,6,7] --json OUT``
+``bench top DIR --reference FILE [--solver NAMES] [--time-limit S] [--cpu-time-limit S] [--iterations N] [--every K] [--sets 4,5,6,7] --json OUT``
     The Chao, Golden & Wasil (1996) team orienteering instances under ``DIR`` (searched recursively for
     ``p<set>.<m>.<letter>.txt``), read with :mod:`core.top`. Per set the files are sorted by (vehicles, letter)
     and every ``K``-th is kept, starting with the first. ``NAMES`` is a comma-separated list of planner
     solvers and/or ``vroom`` (the pyvroom peer, optional extra ``bench``). Per instance: the routes (vertex
     indices in file order, start and end included; a robot that is not used has an empty route), score,
     reference value, gap = (reference - score) / reference (instances with reference > 0; negative = better
-    than the table), seconds. The summary gives mean/median/max gap and seconds per solver.
+    than the table), wall-clock seconds and CPU seconds of this process (on a shared machine the wall time
+    includes waiting for a core). The summary gives mean/median/max gap and seconds per solver.
 
 ``bench gtop [--runs N] [--robots M] [--solver NAMES]``
     One GTOP solve of the 17-zone GBR scenario (depot Cardwell) with random weights, repeated: median and
@@ -94,6 +95,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--solver", type=_names, default=["default"], metavar="NAMES",
                    help="comma-separated solvers: planner solvers and/or 'vroom' (default: default)")
     t.add_argument("--time-limit", type=_seconds, default=None, metavar="S", help="per-instance cap in seconds for solvers that take one")
+    t.add_argument("--cpu-time-limit", type=_seconds, default=None, metavar="S",
+                   help="per-instance cap in CPU seconds of this process (robust on a shared machine)")
     t.add_argument("--iterations", type=_positive_int, default=None, metavar="N", help="iteration budget for the iterated local search")
     t.add_argument("--every", type=_positive_int, default=1, metavar="K", help="keep every K-th instance of each set (default 1)")
     t.add_argument("--sets", type=_int_list, default=None, metavar="LIST", help="comma-separated set numbers, e.g. 4,5,6,7")
@@ -158,13 +161,16 @@ def find_instances(root: Path, *, sets: Sequence[int] | None = None, every: int 
 
 
 def solve_top(scen: Scenario, w: np.ndarray, solver: str, *, seed: int = 0, time_limit: float | None = None,
-              iterations: int | None = None, exploration: int = 5) -> list[np.ndarray]:
+              cpu_time_limit: float | None = None, iterations: int | None = None,
+              exploration: int = 5) -> list[np.ndarray]:
     """Tours (location indices) of one TOP instance by a planner solver or by the vroom peer."""
     if solver == "vroom":
         return vroom_tours(scen, w, exploration=exploration, time_limit=time_limit)
     opts: dict[str, Any] = {}
     if time_limit is not None:
         opts["time_limit"] = time_limit
+    if cpu_time_limit is not None:
+        opts["cpu_time_limit"] = cpu_time_limit
     if iterations is not None:
         opts["iterations"] = iterations
     return list(planner.solve(scen, w, solver, seed=seed, **opts).tours)
@@ -231,23 +237,24 @@ def bench_top(args: argparse.Namespace) -> int:
                                "vehicles": scen.n_robots, "tmax": float(scen.budgets[0]), "reference": ref, "results": {}}
         line = f"{f.name:<14}{'-' if ref is None else f'{ref:g}':>7}"
         for s in args.solver:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             try:
                 tours = solve_top(scen, w, s, seed=args.seed, time_limit=args.time_limit,
-                                  iterations=args.iterations, exploration=args.vroom_exploration)
-                secs = time.perf_counter() - t0
+                                  cpu_time_limit=args.cpu_time_limit, iterations=args.iterations,
+                                  exploration=args.vroom_exploration)
+                secs, cpu = time.perf_counter() - t0, time.process_time() - c0
                 planner.check_feasible(scen, tours)
                 feasible = True
             except AssertionError as exc:
                 feasible, why = False, str(exc)
             except (ValueError, RuntimeError) as exc:  # e.g. the exact MILP refusing a big instance
-                secs = time.perf_counter() - t0
+                secs, cpu = time.perf_counter() - t0, time.process_time() - c0
                 tours, feasible, why = [np.empty(0, dtype=np.int64)] * scen.n_robots, False, str(exc)
             score = top.score(scen, tours) if feasible else 0.0
             gap = (ref - score) / ref if ref is not None and ref > 0 else None
             res = {
                 "routes": [top.file_route(scen, t) if len(t) else [] for t in tours],
-                "score": score, "gap": gap, "seconds": secs, "feasible": feasible,
+                "score": score, "gap": gap, "seconds": secs, "cpu_seconds": cpu, "feasible": feasible,
                 "lengths": [float(x) if len(t) else 0.0 for x, t in zip(planner.tour_lengths(scen, tours), tours)],
             }
             if not feasible:
@@ -261,7 +268,8 @@ def bench_top(args: argparse.Namespace) -> int:
     out = {
         "command": shlex.join(["tourpref", *sys.argv[1:]]) if sys.argv[1:2] == ["bench"] else None,
         "settings": {"dir": str(args.dir), "reference": str(args.reference), "solvers": args.solver,
-                     "time_limit": args.time_limit, "iterations": args.iterations, "every": args.every,
+                     "time_limit": args.time_limit, "cpu_time_limit": args.cpu_time_limit,
+                     "iterations": args.iterations, "every": args.every,
                      "sets": args.sets, "seed": args.seed, "vroom_exploration": args.vroom_exploration},
         "instances": rows,
         "summary": summary,
@@ -276,6 +284,7 @@ def bench_top(args: argparse.Namespace) -> int:
 def _summary(results: list[dict[str, Any]]) -> dict[str, Any]:
     gaps = [r["gap"] for r in results if r["gap"] is not None]
     secs = [r["seconds"] for r in results]
+    cpu = [r["cpu_seconds"] for r in results]
     return {
         "instances": len(results),
         "with_reference": len(gaps),
@@ -288,6 +297,8 @@ def _summary(results: list[dict[str, Any]]) -> dict[str, Any]:
         "mean_seconds": statistics.fmean(secs),
         "median_seconds": statistics.median(secs),
         "max_seconds": max(secs),
+        "mean_cpu_seconds": statistics.fmean(cpu),
+        "max_cpu_seconds": max(cpu),
     }
 
 
@@ -296,13 +307,14 @@ def summary_table(summary: dict[str, dict[str, Any]]) -> str:
     def pct(x: float | None) -> str:
         return "-" if x is None else f"{100 * x:.2f}%"
 
-    lines = ["| solver | instances (ref > 0) | mean gap | median gap | max gap | = ref | > ref | infeasible | mean s | median s | max s |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| solver | instances (ref > 0) | mean gap | median gap | max gap | = ref | > ref | infeasible "
+             "| mean s | median s | max s | mean CPU s | max CPU s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for s, v in summary.items():
         lines.append(
             f"| {s} | {v['instances']} ({v['with_reference']}) | {pct(v['mean_gap'])} | {pct(v['median_gap'])} | "
             f"{pct(v['max_gap'])} | {v['matched']} | {v['beat']} | {v['infeasible']} | {v['mean_seconds']:.3f} | "
-            f"{v['median_seconds']:.3f} | {v['max_seconds']:.3f} |"
+            f"{v['median_seconds']:.3f} | {v['max_seconds']:.3f} | {v['mean_cpu_seconds']:.3f} | {v['max_cpu_seconds']:.3f} |"
         )
     return "\n".join(lines)
 

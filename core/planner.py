@@ -616,6 +616,7 @@ def ils(
     seed: int = 0,
     iterations: int = 300,
     time_limit: float | None = None,
+    cpu_time_limit: float | None = None,
     max_strength: int | None = None,
     restart_every: int = 50,
     noise: float = 0.3,
@@ -639,26 +640,32 @@ def ils(
     continues from the new local optimum unless it is more than ``accept`` (relative) worse than the best or
     ``restart_every`` iterations passed without improvement; then it continues from the best.
 
-    Options: ``iterations`` (the budget; the result is deterministic for a given ``seed``) and
-    ``time_limit`` in seconds (an extra cap; when it binds the result depends on the machine's speed).
+    Options: ``iterations`` (the budget; the result is deterministic for a given ``seed``), ``time_limit``
+    (wall-clock seconds) and ``cpu_time_limit`` (CPU seconds of this process, which do not count time spent
+    waiting for a core on a shared machine): extra caps; when one binds the result depends on the machine.
     """
     import time
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     fleet = _Fleet(scenario, gain_table(scenario, w), greedy(scenario, w))
     fleet.descend()
     best, best_val, best_len = fleet.snapshot(), fleet.value(), float(fleet.len.sum())
     rng = np.random.default_rng(seed)
     cap = max_strength or max(2, scenario.n_points // (3 * scenario.n_robots))
     strength, stale = 1, 0
-    longest, last = 0.0, time.perf_counter()
+    caps = [(clock, clock_start, limit) for clock, clock_start, limit in
+            ((time.perf_counter, t0, time_limit), (time.process_time, c0, cpu_time_limit)) if limit is not None]
+    longest = [0.0] * len(caps)
+    last = [clock() for clock, _, _ in caps]
     for _it in range(int(iterations)):
-        if time_limit is not None:
-            now = time.perf_counter()
-            longest, last = max(longest, now - last), now
+        stop = False
+        for i, (clock, start, limit) in enumerate(caps):
+            now = clock()
+            longest[i], last[i] = max(longest[i], now - last[i]), now
             # Stop when one more iteration as long as the longest so far would end past the limit.
-            if now - t0 + longest > time_limit:
-                break
+            stop |= now - start + longest[i] > limit
+        if stop:
+            break
         fleet.perturb(rng, strength, noise, reseed)
         fleet.descend()
         val, length = fleet.value(), float(fleet.len.sum())

@@ -159,9 +159,11 @@ def test_unknown_solver_and_bad_weights_are_rejected():
 def test_zero_time_limit_still_returns_a_feasible_local_optimum():
     scen = S.synthetic(10, robots=2, seed=5, budget_factor=1.0)
     w = np.random.default_rng(5).uniform(size=scen.n_features)
-    plan = P.solve(scen, w, "ils", time_limit=0.0)
-    P.check_feasible(scen, plan.tours)
-    assert plan.reward >= P.solve(scen, w, "local").reward - 1e-12
+    local = P.solve(scen, w, "local").reward
+    for cap in ({"time_limit": 0.0}, {"cpu_time_limit": 0.0}):
+        plan = P.solve(scen, w, "ils", **cap)
+        P.check_feasible(scen, plan.tours)
+        assert plan.reward == pytest.approx(local)  # no iteration ran: the descent from the greedy
 
 
 @needs_gbr
