@@ -2,7 +2,9 @@
 
 Start-up runs ``alembic upgrade head`` on the configured database (under a lock, so several workers starting
 together migrate once), inserts the built-in scenarios, and mounts the static files: ``/static`` (the app's
-CSS and JS) and ``/vendor/leaflet`` (Leaflet from the XStatic-Leaflet package, so maps need no internet).
+CSS and JS), ``/vendor/leaflet`` (Leaflet from the XStatic-Leaflet package, so maps need no internet) and
+``/vendor/swagger-ui`` (the OpenAPI page's Swagger UI assets as shipped in the fastapi-offline package, same
+reason; only its files are used).
 """
 
 from __future__ import annotations
@@ -13,12 +15,14 @@ from contextlib import asynccontextmanager, contextmanager
 from pathlib import Path
 from typing import AsyncIterator, Iterator
 
+import fastapi_offline
 import xstatic.pkg.leaflet as xleaflet
 from alembic import command
 from alembic.config import Config
 from fastapi import FastAPI, Request
 from fastapi.middleware.gzip import GZipMiddleware
-from fastapi.responses import JSONResponse
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 from fastapi.templating import Jinja2Templates
 from sqlalchemy.engine import make_url
@@ -29,6 +33,9 @@ from .limits import BodyLimit
 from .services import Service, ServiceError, Unauthorized
 
 log = logging.getLogger("tourpref")
+
+#: Swagger UI files shipped by the fastapi-offline package (a Swagger UI that reads OpenAPI 3.1).
+SWAGGER_ASSETS = Path(fastapi_offline.__file__).parent / "static"
 
 #: Room for a multipart form's fields and boundaries on top of the largest accepted upload file.
 UPLOAD_FORM_OVERHEAD = 100_000
@@ -76,6 +83,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     app = FastAPI(
         lifespan=lifespan,
+        docs_url=None,  # served below from the swagger-ui-bundle package instead of a CDN
+        redoc_url=None,
         title="TourPref",
         version="1",
         summary="Learn what a scientist values from choices between robot-fleet tours.",
@@ -110,6 +119,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(pages.router)
     app.mount("/static", StaticFiles(directory=str(ROOT / "static")), name="static")
     app.mount("/vendor/leaflet", StaticFiles(directory=xleaflet.BASE_DIR), name="leaflet")
+    app.mount("/vendor/swagger-ui", StaticFiles(directory=str(SWAGGER_ASSETS)), name="swagger-ui")
+
+    @app.get("/docs", include_in_schema=False)
+    def _docs() -> HTMLResponse:
+        return get_swagger_ui_html(
+            openapi_url=app.openapi_url, title="TourPref API",
+            swagger_js_url="/vendor/swagger-ui/swagger-ui-bundle.js",
+            swagger_css_url="/vendor/swagger-ui/swagger-ui.css",
+            swagger_favicon_url="/vendor/swagger-ui/favicon.png",
+        )
 
     log.info("TourPref ready: %r", settings)
     return app

@@ -328,3 +328,15 @@ def fresh_server_module(tmp_path_factory: pytest.TempPathFactory):
     srv = Server(tmp_path_factory.mktemp("counting"), {"TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN}).start()
     yield srv
     srv.stop()
+
+
+def test_openapi_documents_every_endpoint(server: Server) -> None:
+    spec = server.client().get("/openapi.json").json()
+    paths = set(spec["paths"])
+    assert {"/api/v1/scenarios", "/api/v1/scenarios/{scenario_id}", "/api/v1/sessions",
+            "/api/v1/sessions/{session_id}/query", "/api/v1/sessions/{session_id}/answers",
+            "/api/v1/sessions/{session_id}/undo", "/api/v1/sessions/{session_id}/result",
+            "/api/v1/admin/export"} <= paths
+    assert not any(p.startswith("/s/") or p == "/" for p in paths)  # pages stay out of the API docs
+    body = spec["paths"]["/api/v1/scenarios"]["post"]["requestBody"]["content"]["application/json"]["schema"]
+    assert "depot" in body["properties"] and "depot" in body["required"]

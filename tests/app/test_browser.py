@@ -148,3 +148,13 @@ def test_hostile_region_names_render_as_text(server: Server, page, tmp_path: Pat
     page.keyboard.press("a")
     page.wait_for_selector("[data-testid=result-title]")
     assert page.problems == []  # no alert dialog, no script error
+
+
+def test_openapi_page_renders_offline(server: Server, page) -> None:
+    outside: list[str] = []
+    page.on("request", lambda r: outside.append(r.url) if not r.url.startswith((server.url, "data:")) else None)
+    page.goto(server.url + "/docs")
+    page.wait_for_selector(".swagger-ui .info .title")
+    assert "TourPref" in page.inner_text(".swagger-ui .info .title")
+    page.wait_for_selector(".opblock-summary-path[data-path='/api/v1/sessions/{session_id}/answers']")
+    assert outside == [] and page.problems == []
