@@ -44,6 +44,18 @@ class Server:
         return f"http://127.0.0.1:{self.port}"
 
     def start(self, timeout: float = 60.0) -> "Server":
+        for _ in range(3):  # a free port can be taken by another process before uvicorn binds it: try another
+            offset = self.log.stat().st_size if self.log.exists() else 0
+            try:
+                return self._start(timeout)
+            except RuntimeError:
+                with open(self.log, errors="replace") as fh:
+                    fh.seek(offset)
+                    if "address already in use" not in fh.read().lower():
+                        raise
+        return self._start(timeout)
+
+    def _start(self, timeout: float) -> "Server":
         self.port = free_port()
         log = open(self.log, "a")
         self.proc = subprocess.Popen(
