@@ -17,7 +17,6 @@ import csv
 import hashlib
 import hmac
 import io
-import json
 import secrets
 import threading
 from collections import OrderedDict

@@ -19,8 +19,7 @@ from core import planner, queries
 
 from .. import geo, maps
 from .api import parse_json
-from ..services import (METHOD_FOR_USER_MODEL, Conflict, Service, ServiceError, SessionRow, TooLarge,
-                        Unauthorized, BadInput)
+from ..services import METHOD_FOR_USER_MODEL, BadInput, Conflict, Service, ServiceError, SessionRow, TooLarge
 
 router = APIRouter(include_in_schema=False)
 

@@ -178,7 +178,7 @@ def test_tokens_are_isolated_between_sessions(server: Server) -> None:
         assert r_none.status_code == 401 and r_none.headers["www-authenticate"] == "Bearer"
         wrong.append(r.json()["detail"])
     assert server.client().get(f"/api/v1/sessions/{b['id']}", headers={"Authorization": f"Basic {b['token']}"}).status_code == 401
-    assert client_a.get(f"/api/v1/admin/export").status_code == 401  # a session token is not an admin token
+    assert client_a.get("/api/v1/admin/export").status_code == 401  # a session token is not an admin token
     # b is untouched and still answers to its own token.
     assert client_b.get(f"/api/v1/sessions/{b['id']}").json()["answered"] == 0
     assert client_b.get(f"/api/v1/sessions/{b['id']}/query").json()["query_id"] == qb["query_id"]

@@ -1,0 +1,99 @@
+"""app/services.py in process: prefetched queries are the on-demand ones, undo, convergence, the prefetch cap."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+
+from app.config import Settings
+from app.db import make_engine, make_sessionmaker
+from app.main import migrate
+from app.services import Conflict, Prefetch, Service
+from core import queries
+
+
+def make_service(tmp_path, **env) -> Service:
+    settings = Settings.from_env({"TOURPREF_DATA_DIR": str(tmp_path), **env})
+    migrate(settings)
+    svc = Service(settings, make_sessionmaker(make_engine(settings.database_url)))
+    svc.ensure_builtins()
+    return svc
+
+
+def wait_idle(svc: Service) -> None:
+    deadline = time.monotonic() + 60
+    while any(not f.done() for f in list(svc.prefetch._futures.values())) and time.monotonic() < deadline:
+        time.sleep(0.01)
+
+
+def test_prefetched_queries_are_the_ones_computed_on_demand(tmp_path) -> None:
+    svc = make_service(tmp_path)
+    hits: list[bool] = []
+    take = svc.prefetch.take
+    svc.prefetch.take = lambda key: (lambda q: (hits.append(q is not None), q)[1])(take(key))
+    sess, _ = svc.create_session("demo", robots=2, questions=6, user_model="noisy", seed=9)
+    scen = svc.scenario_of(sess)
+    picks = ["A", "B", "B", "A", "B"]
+    for k, choice in enumerate(picks):
+        cur = svc.current(sess)
+        expected = queries.propose(scen, queries.LearnerState.from_dict(cur.session.state)).to_dict()
+        assert cur.query.payload == expected
+        wait_idle(svc)
+        sess = svc.answer(cur.session, cur.query.id, choice)
+        if k == 2:
+            sess = svc.undo(sess)  # back one step: the last active answer's key still names the state
+            cur = svc.current(sess)
+            assert cur.query.payload == queries.propose(scen, queries.LearnerState.from_dict(cur.session.state)).to_dict()
+            wait_idle(svc)
+            sess = svc.answer(cur.session, cur.query.id, choice)
+    assert sum(hits) >= 4  # every answer after the first found its next query computed ahead
+
+
+def test_prefetch_disabled_computes_the_same_session(tmp_path) -> None:
+    on = make_service(tmp_path / "on")
+    off = make_service(tmp_path / "off", TOURPREF_PREFETCH="0")
+    assert off.prefetch.enabled is False
+    shown = []
+    for svc in (on, off):
+        sess, _ = svc.create_session("demo", robots=2, questions=4, user_model="deterministic", seed=2)
+        seq = []
+        while not (cur := svc.current(sess)).done:
+            seq.append((cur.query.incumbent_side, cur.query.options))
+            wait_idle(svc)
+            sess = svc.answer(cur.session, cur.query.id, "B")
+        shown.append(seq)
+    assert shown[0] == shown[1] and len(shown[0]) == 4
+
+
+def test_a_session_with_nothing_to_ask_converges(tmp_path) -> None:
+    svc = make_service(tmp_path)
+    one_point = {"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"name": "Only"}, "geometry": {"type": "Point", "coordinates": [146.1, -18.0]}}]}
+    row = svc.create_scenario(one_point, [146.0, -18.0], name="one")
+    sess, _ = svc.create_session(row.id, robots=1, questions=5, user_model="deterministic")
+    cur = svc.current(sess)
+    assert cur.done and cur.session.status == "converged"
+    with pytest.raises(Conflict):
+        svc.undo(cur.session)
+
+
+def test_prefetch_keeps_at_most_one_pair_pending() -> None:
+    pf = Prefetch(enabled=True)
+    release = threading.Event()
+    ran: list[str] = []
+
+    def job(name: str):
+        def run():
+            release.wait(10)
+            ran.append(name)
+        return run
+
+    for name in ("a", "b", "c", "d"):
+        pf.schedule(name, job(name))
+    assert set(pf._futures) == {"a", "b"}  # c and d skipped while a and b are pending
+    release.set()
+    pf.take("a")
+    assert pf.take("c") is None
+    pf.close()
