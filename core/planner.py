@@ -248,9 +248,12 @@ class _Fleet:
         self.region = scenario.point_region
         self.gain = gain
         self.cum = np.hstack([np.zeros((gain.shape[0], 1)), np.cumsum(gain, axis=1)])
-        self.access = scenario.access
         self.m = scenario.n_robots
         self.limit = scenario.budgets * (1 + BUDGET_RTOL) + 1e-12
+        # A location that start -> v -> end alone does not fit can be in no tour (the distances are a metric):
+        # dropping it from the candidates is exact and makes every move cheaper under tight budgets.
+        reach = self.d[self.s, : scenario.n_points] + self.d[: scenario.n_points, self.t]
+        self.access = scenario.access & (reach[None, :] <= self.limit[:, None])
         self.tours: list[list[int]] = [[] for _ in range(self.m)]
         self.len = np.zeros(self.m)
         self.on = np.zeros((self.m, scenario.n_points), dtype=bool)
