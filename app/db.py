@@ -24,11 +24,42 @@ from sqlalchemy.orm import Session, sessionmaker
 SQLITE_BUSY_TIMEOUT_MS = 10_000
 
 
+def unstorable_text(value: object) -> bool:
+    """Text no backend stores as given: NUL (PostgreSQL refuses it) or an unpaired surrogate (not UTF-8)."""
+    if not isinstance(value, str):
+        return False
+    if "\x00" in value:
+        return True
+    try:
+        value.encode("utf-8")
+    except UnicodeEncodeError:
+        return True
+    return False
+
+
+def _reject_unstorable_text(_conn, _cursor, _statement, parameters, _context, _executemany) -> None:  # noqa: ANN001
+    """Every statement's text parameters, checked before they reach the driver (issue 5: hostile input).
+
+    JSON can carry ``\u0000`` and lone ``\ud800`` escapes into any text field, path or form; PostgreSQL (and
+    any UTF-8 encoder) fails on them with a driver error, a 500. Here they become a 422 naming the problem,
+    on every backend alike, whichever route the text came through.
+    """
+    rows = parameters if isinstance(parameters, (list, tuple)) and parameters and isinstance(parameters[0], (dict, list, tuple)) else [parameters]
+    for row in rows:
+        values = row.values() if isinstance(row, dict) else row or ()
+        if any(unstorable_text(v) for v in values):
+            from .services import BadInput  # services imports this module
+
+            raise BadInput("text must not contain NUL characters (\\u0000) or unpaired surrogates (\\ud800-\\udfff)")
+
+
 def make_engine(url: str) -> Engine:
     """An engine for ``url``; for SQLite the parent folder is created and the pragmas above are set."""
     parsed = make_url(url)
     if parsed.get_backend_name() != "sqlite":
-        return create_engine(url, pool_pre_ping=True)
+        engine = create_engine(url, pool_pre_ping=True)
+        event.listen(engine, "before_cursor_execute", _reject_unstorable_text)
+        return engine
     if parsed.database and parsed.database != ":memory:":
         Path(parsed.database).parent.mkdir(parents=True, exist_ok=True)
     engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": SQLITE_BUSY_TIMEOUT_MS / 1000})
@@ -47,6 +78,7 @@ def make_engine(url: str) -> Engine:
     def _on_begin(conn) -> None:  # noqa: ANN001
         conn.exec_driver_sql("BEGIN")
 
+    event.listen(engine, "before_cursor_execute", _reject_unstorable_text)
     return engine
 
 

@@ -20,6 +20,7 @@ import xstatic.pkg.leaflet as xleaflet
 from alembic import command
 from alembic.config import Config
 from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.gzip import GZipMiddleware
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import HTMLResponse, JSONResponse
@@ -29,6 +30,7 @@ from sqlalchemy.engine import make_url
 
 from .config import ROOT, Settings
 from .db import make_engine, make_sessionmaker
+from .errors import AsciiJSONResponse, validation_error
 from .limits import BodyLimit
 from .services import Service, ServiceError, Unauthorized
 
@@ -100,10 +102,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.engine = engine
     app.state.templates = Jinja2Templates(directory=str(ROOT / "templates"))  # autoescape on for .html
 
+    app.add_exception_handler(RequestValidationError, validation_error)
+
     @app.exception_handler(ServiceError)
     async def _service_error(_request: Request, exc: ServiceError) -> JSONResponse:
         headers = {"WWW-Authenticate": "Bearer"} if isinstance(exc, Unauthorized) else None
-        return JSONResponse({"detail": exc.message}, status_code=exc.status, headers=headers)
+        return AsciiJSONResponse({"detail": exc.message}, status_code=exc.status, headers=headers)
 
     @app.middleware("http")
     async def _headers(request: Request, call_next):  # noqa: ANN001, ANN202

@@ -12,6 +12,7 @@ from fastapi import APIRouter, Depends, Header, Query, Request
 from fastapi.responses import JSONResponse, PlainTextResponse
 
 from .. import schemas
+from ..db import unstorable_text
 from ..services import BadInput, Service, SessionRow, TooLarge, session_summary
 
 router = APIRouter(prefix="/api/v1")
@@ -88,6 +89,11 @@ def parse_json(raw: bytes | bytearray, what: str) -> Any:
     while stack:  # iterative: the check itself cannot run out of stack
         node, depth = stack.pop()
         children = node.values() if isinstance(node, dict) else node if isinstance(node, list) else ()
+        texts = [c for c in (*(node.keys() if isinstance(node, dict) else ()), *children) if isinstance(c, str)]
+        if depth == 1 and isinstance(node, str):
+            texts.append(node)
+        if any(unstorable_text(t) for t in texts):  # names end up in pages, JSON answers and the database
+            raise BadInput(f"the {what} has text with a NUL character (\\u0000) or an unpaired surrogate (\\ud800-\\udfff)")
         for child in children:
             if isinstance(child, (dict, list)):
                 if depth + 1 > MAX_JSON_DEPTH:
