@@ -104,8 +104,10 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
     base = dict(user_type=spec.user_type, trial=spec.trial, tstar_reward=r_star)
     for method in spec.methods:
         if method in queries.BASELINES:
+            # Richer-input baselines are planned with the T* solver: Reward+Decay is then T* itself (ratio 1).
             w = queries.baseline_weights(method, sc, w_star)
-            r = float(features(sc, planner.solve(sc, w, solver=spec.solver, seed=0).tours) @ w_star)
+            plan = tstar if method == "reward-decay" else planner.solve(sc, w, solver=spec.tstar_solver, seed=0)
+            r = float(features(sc, plan.tours) @ w_star)
             rows += [dict(base, method=method, answers=k, reward=r, ratio=r / r_star, converged=False)
                      for k in range(spec.answers + 1)]
             continue
@@ -341,8 +343,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scenario-seed", type=int, default=0, help="vertex placement seed for --regions")
     p.add_argument("--workers", type=_positive_int, default=1, help="local worker processes")
     p.add_argument("--dask", metavar="ADDRESS", help="submit trials to an existing Dask scheduler instead")
-    p.add_argument("--solver", default="default", help="GTOP solver for queries and baselines")
-    p.add_argument("--tstar-solver", default="default", help="GTOP solver for T* (the strongest available)")
+    p.add_argument("--solver", default=queries.QUERY_SOLVER, help="GTOP solver of the learners' queries (fast mode)")
+    p.add_argument("--tstar-solver", default="default", help="GTOP solver for T* and the richer-input baselines (the strongest available)")
     p.add_argument("--out", metavar="DIR", required=True, help="output directory (created)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=main, _parser=p)

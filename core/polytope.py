@@ -235,3 +235,42 @@ def _clean(w: np.ndarray) -> np.ndarray:
     w = np.clip(np.asarray(w, dtype=float), 0.0, None)
     s = w.sum()
     return w / s if s > 0 else np.full(w.size, 1.0 / w.size)
+
+
+def posterior_samples(
+    dim: int, cuts: Sequence[Sequence[float]] | np.ndarray, beta: float, n: int, rng: np.random.Generator,
+    *, steps: int = 40, start: np.ndarray | None = None,
+) -> np.ndarray:
+    """``n`` weights from the soft posterior ``p(w) ~ prod_k sigmoid(beta d_k . w)`` on the simplex.
+
+    The Boltzmann likelihood of every recorded answer (Definition 2 of the paper) with a uniform prior on the
+    simplex, sampled by ``n`` independent Metropolis chains whose proposals are hit-and-run moves on the simplex
+    (symmetric, so the Metropolis ratio is the likelihood ratio). Unlike the hard polytope this is never empty
+    and a wrong answer only down-weights the weights it contradicts. ``start`` (default: the simplex centre)
+    seeds every chain; ``steps`` moves per chain.
+    """
+    cuts = np.asarray(cuts, dtype=float).reshape(-1, dim)
+    x = np.tile(np.full(dim, 1.0 / dim) if start is None else np.asarray(start, dtype=float), (n, 1))
+
+    def loglik(w: np.ndarray) -> np.ndarray:
+        if len(cuts) == 0:
+            return np.zeros(len(w))
+        return -np.logaddexp(0.0, -beta * (w @ cuts.T)).sum(axis=1)
+
+    ll = loglik(x)
+    for _ in range(steps):
+        u = rng.standard_normal((n, dim))
+        u -= u.mean(axis=1, keepdims=True)
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        # chord of the simplex through x along u: x + t u >= 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = -x / u
+        lo = np.where(u > 0, r, -np.inf).max(axis=1)
+        hi = np.where(u < 0, r, np.inf).min(axis=1)
+        t = lo + rng.random(n) * (hi - lo)
+        y = np.clip(x + t[:, None] * u, 0.0, None)
+        y /= y.sum(axis=1, keepdims=True)
+        lly = loglik(y)
+        acc = np.log(rng.random(n)) < lly - ll
+        x[acc], ll[acc] = y[acc], lly[acc]
+    return x

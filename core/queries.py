@@ -55,7 +55,7 @@ import numpy as np
 
 from . import planner
 from .features import features
-from .polytope import Polytope
+from .polytope import Polytope, posterior_samples
 from .scenario import Scenario
 from .users import BETA
 
@@ -160,13 +160,16 @@ class Context:
         self.polytope = state.polytope()
         self.dim = state.dim
 
-    def plan(self, w: np.ndarray) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
-        """GTOP(w) with the session's solver; memoised on the exact weights."""
+    def plan(
+        self, w: np.ndarray, solver: str | None = None, **options: Any
+    ) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
+        """GTOP(w) with the session's solver (or ``solver``); memoised on the exact weights."""
         w = np.asarray(w, dtype=float)
-        key = (self.solver, w.tobytes())
+        solver = solver or self.solver
+        key = (solver, tuple(sorted(options.items())), w.tobytes())
         hit = self.cache.get(key)
         if hit is None:
-            p = planner.solve(self.scenario, w, solver=self.solver, seed=0)
+            p = planner.solve(self.scenario, w, solver=solver, seed=0, **options)
             hit = (p.tours, p.features(self.scenario))
             self.cache[key] = hit
         return hit
@@ -212,8 +215,13 @@ def get(name: str) -> Generator:
 
 
 # -- the loop ------------------------------------------------------------------------------------------------
-def start(scenario: Scenario, method: str = "default", seed: int = 0, solver: str = "default") -> LearnerState:
-    """A fresh session: ``T_curr = GTOP(w = 1)`` (SPEC section 3)."""
+#: The planner queries use unless told otherwise: the fast mode (greedy + one local-search descent). A
+#: query of ``default`` plans about 15 candidates, so the ~0.5 s iterated local search would be too slow.
+QUERY_SOLVER = "local"
+
+
+def start(scenario: Scenario, method: str = "default", seed: int = 0, solver: str = QUERY_SOLVER) -> LearnerState:
+    """A fresh session: ``T_curr = GTOP(w = 1)`` (SPEC section 3), planned by ``solver`` (kept in the state)."""
     get(method)
     plan = planner.solve(scenario, np.ones(scenario.n_features), solver=solver, seed=0)
     return LearnerState(
@@ -350,45 +358,70 @@ def _information_gain(ctx: Context) -> list[Candidate]:
     return out
 
 
-#: Samples the default learner scores its candidates on.
-DEFAULT_SAMPLES = 200
-#: Mixing coefficients between the max-regret LP vertex and the Chebyshev centre.
-DEFAULT_MIX = (1.0, 0.5, 0.25, 0.0)
-#: Extra candidates drawn from the sample set.
-DEFAULT_SAMPLE_CANDIDATES = 4
+#: Tunable knobs of the default learner (module-level so experiments can report them).
+DEFAULT_CONFIG: dict[str, Any] = {
+    "samples": 200,             # soft-posterior weight samples (Metropolis chains) the candidates are scored on
+    "steps": 40,                # Metropolis hit-and-run moves per chain
+    "posterior": 6,             # candidates planned for single posterior samples (Thompson-style)
+    "uniform": 8,               # candidates planned for uniform simplex weights (diverse, like random-uniform)
+    "mix": (0.5,),              # max-regret LP vertex of the consistent polytope mixed with the posterior mean
+    "score": "mean",            # "mean": E[gain], "ei": E[max(0, gain)], "pi": P(gain > 0)
+    "polish": ("ils", {"iterations": 30}),  # re-plan the chosen weights with a stronger solver (None: off)
+}
 
 
 @register("default")
 def _default(ctx: Context) -> list[Candidate]:
-    """The project's learner: expected improvement over the polytope of consistent answers.
+    """The project's learner: Bayesian expected gain over a soft posterior, candidates from interior points.
 
-    Why: the paper's LP optimum is a vertex of P(Q) that puts all weight on one or two basis functions, so
-    T_new chases a single region, the user rejects it and the cut removes only that corner. Here candidate
-    weights are the max-regret vertex mixed with the polytope's Chebyshev centre (the current estimate),
-    the centre itself, the mean of uniform samples and a few of the samples; each candidate's tours are
-    scored by the regret they really imply, averaged over the polytope: ``E_w[max(0, (phi(T) -
-    phi(T_curr)) . w)]`` over hit-and-run samples w. A proposal that is likely better for most plausible users
-    is likely accepted (the tours improve) and, when rejected, its cut removes much of the polytope. When
-    nothing differs from T_curr the paper's probable-region candidates are the fallback.
+    Why (measured on the 17-zone scenario, docs/experiments.md): the paper's LP optimum is a vertex of P(Q)
+    with all weight on one or two basis functions, so T_new chases a single region, the user rejects it and
+    the reward ratio stays at its initial value. Here:
+
+    * the belief is the soft posterior of the Boltzmann user model (uniform prior on the simplex, likelihood
+      of every answer with beta = 20; :func:`core.polytope.posterior_samples`), so contradictory answers only
+      down-weight weights instead of emptying a polytope;
+    * candidate weights are the posterior mean, a few posterior samples, the LP vertex mixed with the mean and
+      uniform simplex weights (the diversity that makes random-uniform a strong baseline);
+    * each candidate's tours are scored by the gain they really imply, ``E_w[(phi(T) - phi(T_curr)) . w]``
+      over the posterior samples (``DEFAULT_CONFIG['score']``): a proposal that is better for most plausible
+      users is likely accepted (the tours improve) and, when rejected, removes much posterior mass;
+    * the chosen weights are re-planned with a stronger solver (``polish``), because the fast planner alone
+      reaches only about 0.93 of T* even with the true weights;
+    * when nothing differs from T_curr the paper's probable regions are the fallback.
     """
-    poly = ctx.polytope.consistent()
-    cc = poly.chebyshev_centre()
-    assert cc is not None
-    centre = cc[0]
-    samples = poly.sample(DEFAULT_SAMPLES, ctx.rng)
-    vertex = poly.minimize(ctx.phi_current)
-    weights = [centre, samples.mean(axis=0)]
-    if vertex is not None:
-        weights += [lam * vertex + (1 - lam) * centre for lam in DEFAULT_MIX if lam > 0]
-    pick = ctx.rng.choice(len(samples), size=min(DEFAULT_SAMPLE_CANDIDATES, len(samples)), replace=False)
-    weights += [samples[i] for i in pick]
+    cfg = DEFAULT_CONFIG
+    samples = posterior_samples(ctx.dim, ctx.polytope.cuts, BETA, int(cfg["samples"]), ctx.rng,
+                                steps=int(cfg["steps"]))
+    mean = samples.mean(axis=0)
+    weights = [mean]
+    if cfg["mix"]:
+        vertex = ctx.polytope.consistent().minimize(ctx.phi_current)
+        if vertex is not None:
+            weights += [lam * vertex + (1 - lam) * mean for lam in cfg["mix"]]
+    k = min(int(cfg["posterior"]), len(samples))
+    weights += [samples[i] for i in ctx.rng.choice(len(samples), size=k, replace=False)]
+    weights += list(ctx.rng.dirichlet(np.ones(ctx.dim), size=int(cfg.get("uniform", 0))))
+    kind = cfg["score"]
 
-    def expected_improvement(w: np.ndarray, phi: np.ndarray) -> float:
-        return float(np.maximum((samples @ (phi - ctx.phi_current)), 0.0).mean())
+    def score(w: np.ndarray, phi: np.ndarray) -> float:
+        gain = samples @ (phi - ctx.phi_current)
+        if kind == "ei":
+            return float(np.maximum(gain, 0.0).mean())
+        if kind == "pi":
+            return float((gain > 0).mean()) + 1e-3 * float(gain.mean())
+        return float(gain.mean())
 
-    out = [ctx.candidate(w, expected_improvement) for w in weights]
-    if not any(ctx.differs(c.phi) for c in out):
-        out = _max_regret(ctx)
+    out = [ctx.candidate(w, score) for w in weights]
+    diff = [c for c in out if ctx.differs(c.phi)]
+    if not diff:
+        return _max_regret(ctx)
+    if cfg.get("polish"):
+        best = max(diff, key=lambda c: c.score)
+        name, opts = cfg["polish"]
+        tours, phi = ctx.plan(best.w, solver=name, **opts)
+        if ctx.differs(phi) and score(best.w, phi) >= best.score:
+            out.append(Candidate(best.w, tours, phi, score(best.w, phi) + 1e-12))
     return out
 
 
