@@ -12,7 +12,7 @@ Subcommands:
     than the table), wall-clock seconds and CPU seconds of this process (on a shared machine the wall time
     includes waiting for a core). The summary gives mean/median/max gap and seconds per solver.
 
-``bench gtop [--runs N] [--robots M] [--solver NAMES]``
+``bench gtop [--runs N] [--robots M] [--solver NAMES] [--iterations N]``
     One GTOP solve of the 17-zone GBR scenario (depot Cardwell) with random weights, repeated: median and
     95th-percentile milliseconds and the mean reward relative to the greedy, per solver.
 
@@ -110,6 +110,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--robots", type=_positive_int, default=2)
     g.add_argument("--solver", type=_names, default=["greedy", "local", "default"], metavar="NAMES")
     g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--iterations", type=_positive_int, default=None, metavar="N",
+                   help="iteration budget passed to the solvers (the iterated local search uses it)")
     g.add_argument("--data", type=Path, default=None, metavar="GEOJSON", help="the 17-zone file (default: shared data folder)")
     g.set_defaults(func=_run(bench_gtop))
 
@@ -333,6 +335,7 @@ def bench_gtop(args: argparse.Namespace) -> int:
     print(f"{scen.name}: {scen.n_points} vertices, {scen.n_regions} regions, {scen.n_robots} robots, "
           f"budget {scen.budgets[0] / 1000:.1f} km each; {args.runs} solves per solver with random weights")
     base = [planner.solve(scen, w, "greedy").reward for w in weights]
+    opts: dict[str, Any] = {} if args.iterations is None else {"iterations": args.iterations}
     # Wall-clock times include waiting for a core on a shared machine; CPU time (this process) does not.
     print(f"{'solver':<10}{'median ms':>11}{'p95 ms':>9}{'max ms':>9}{'median CPU ms':>15}{'reward / greedy':>17}")
     for s in args.solver:
@@ -340,7 +343,7 @@ def bench_gtop(args: argparse.Namespace) -> int:
         ms, cpu, rewards = [], [], []
         for w in weights:
             t0, c0 = time.perf_counter(), time.process_time()
-            plan = planner.solve(scen, w, s, seed=args.seed)
+            plan = planner.solve(scen, w, s, seed=args.seed, **opts)
             ms.append(1e3 * (time.perf_counter() - t0))
             cpu.append(1e3 * (time.process_time() - c0))
             planner.check_feasible(scen, plan.tours)
