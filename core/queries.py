@@ -362,8 +362,8 @@ def _information_gain(ctx: Context) -> list[Candidate]:
 DEFAULT_CONFIG: dict[str, Any] = {
     "samples": 200,             # soft-posterior weight samples (Metropolis chains) the candidates are scored on
     "steps": 40,                # Metropolis hit-and-run moves per chain
-    "posterior": 6,             # candidates planned for single posterior samples (Thompson-style)
-    "uniform": 8,               # candidates planned for uniform simplex weights (diverse, like random-uniform)
+    "posterior": 4,             # candidates planned for single posterior samples (Thompson-style)
+    "uniform": 6,               # candidates planned for uniform simplex weights (diverse, like random-uniform)
     "mix": (0.5,),              # max-regret LP vertex of the consistent polytope mixed with the posterior mean
     "score": "mean",            # "mean": E[gain], "ei": E[max(0, gain)], "pi": P(gain > 0)
     "polish": ("ils", {"iterations": 30}),  # re-plan the chosen weights with a stronger solver (None: off)
