@@ -430,14 +430,14 @@ class _Fleet:
             r = self.region[tour]
             if not tour or np.all(self.gain[r, self.psi[r] - 1] > 0):
                 continue
+            psi = self.psi.copy()
             keep = []
             for v in tour:
                 rv = self.region[v]
-                if self.gain[rv, self.psi[rv] - 1] <= 0:
-                    self.psi[rv] -= 1  # dropped; set_tour below recounts from the kept list
+                if self.gain[rv, psi[rv] - 1] <= 0:
+                    psi[rv] -= 1  # dropped: the region's remaining visits are read with one fewer
                 else:
                     keep.append(v)
-            self.psi += np.bincount(self.region[tour], minlength=self.psi.size) - np.bincount(self.region[keep] if keep else np.empty(0, dtype=np.int64), minlength=self.psi.size)
             self.set_tour(k, keep)
             dirty.add(k)
             changed = True

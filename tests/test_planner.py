@@ -176,3 +176,19 @@ def test_gbr17_two_robots_all_solvers_feasible():
         P.check_feasible(scen, plan.tours)
         rewards[name] = plan.reward
     assert rewards["greedy"] <= rewards["local"] + 1e-12 <= rewards["ils"] + 2e-12
+
+
+def test_descent_drops_visits_worth_nothing():
+    """Two robots at one location under gamma = 0: the second visit earns nothing and is dropped."""
+    from core.features import gain_table
+
+    pts = np.array([[1.0, 0.0], [2.0, 0.0], [1.0, 1.0]])
+    scen = S.build("dup", [S.Region(f"r{i}") for i in range(3)], pts, [0, 1, 2], [0.0, 0.0], robots=2,
+                   budget=4.5, gammas=(0.0,), geographic=False)
+    w = np.array([1.0, 0.0, 0.5])  # region 1 is worth nothing
+    fleet = P._Fleet(scen, gain_table(scen, w), [[0, 1], [0]])
+    fleet.descend()
+    visited = sorted(v for t in fleet.tours for v in t)
+    assert visited.count(0) == 1 and 1 not in visited
+    assert fleet.value() == pytest.approx(reward(scen, [np.array(t, dtype=np.int64) for t in fleet.tours], w))
+    P.check_feasible(scen, [np.array(t, dtype=np.int64) for t in fleet.tours])
