@@ -139,6 +139,30 @@ def measure_latency(url: str, *, scenario: str, robots: int, method: str, sessio
     return out
 
 
+def measure_pages(url: str, *, scenario: str, robots: int, method: str, answers: int, think: float,
+                  seed: int) -> list[float]:
+    """The browser's view of the same wait: POST the answer form, follow the 303, get the question page."""
+    import httpx
+
+    times = []
+    with httpx.Client(base_url=url, timeout=120) as c:
+        r = c.post("/start", data={"scenario_id": scenario, "robots": str(robots), "questions": str(answers),
+                                   "user_model": "noisy", "method": method}, follow_redirects=True)
+        r.raise_for_status()
+        page_url = r.url.path
+        rng = np.random.default_rng(seed)
+        for _ in range(answers - 1):
+            qid = re.search(r'name="query_id" value="([0-9a-f]+)"', r.text).group(1)
+            if think > 0:
+                time.sleep(think)
+            t0 = time.perf_counter()
+            r = c.post(page_url + "/answer", data={"query_id": qid, "choice": "AB"[int(rng.integers(2))]},
+                       follow_redirects=True)
+            times.append(time.perf_counter() - t0)
+            r.raise_for_status()
+    return times
+
+
 def page_weight(url: str, *, scenario: str, robots: int, method: str) -> list[tuple[str, int, int]]:
     """(path, bytes sent with gzip, bytes uncompressed) of a question page and everything it links."""
     import httpx
@@ -205,6 +229,10 @@ def run(args: argparse.Namespace) -> int:
                       f"   max {max(xs):7.1f} ms")
             p95 = _percentile(ms(t["next_pair"]), 95)
             print(f"  target p95 <= 150 ms: {'met' if p95 <= 150 else 'NOT met'} ({p95:.1f} ms)")
+            pages = ms(measure_pages(url, scenario=args.scenario, robots=args.robots, method=args.method,
+                                     answers=args.answers, think=think, seed=args.seed))
+            print(f"  {'pages: POST form + question page':30s} median {statistics.median(pages):7.1f} ms   "
+                  f"p95 {_percentile(pages, 95):7.1f} ms   max {max(pages):7.1f} ms   (1 session, two folium maps)")
         rows = page_weight(url, scenario=args.scenario, robots=args.robots, method=args.method)
         print("question page weight (bytes sent with gzip / uncompressed):")
         for path, sent, raw in rows:

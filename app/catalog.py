@@ -66,6 +66,9 @@ def count_coordinates(geometry: Any, limit: int) -> int:
         c = stack.pop()
         if isinstance(c, list):
             if c and not isinstance(c[0], list):
+                # A position is 2 or 3 JSON numbers; true/false or "146.1" would be coerced silently later.
+                if len(c) not in (2, 3) or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in c):
+                    raise ValueError(f"a position must be [longitude, latitude] numbers, got {json.dumps(c)[:80]}")
                 n += 1
                 if n > limit:
                     return n
@@ -86,7 +89,10 @@ def precheck_upload(data: Any, settings: Settings) -> None:
     total = 0
     for k, f in enumerate(feats):
         if isinstance(f, Mapping):
-            total += count_coordinates(f.get("geometry"), settings.max_coordinates - total)
+            try:
+                total += count_coordinates(f.get("geometry"), settings.max_coordinates - total)
+            except ValueError as exc:
+                raise S.ScenarioError(f"feature {k}: {exc}") from None
             if total > settings.max_coordinates:
                 raise UploadTooLarge(
                     f"the regions have more than {settings.max_coordinates} coordinates (limit reached at feature {k})"

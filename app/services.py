@@ -17,10 +17,14 @@ import csv
 import hashlib
 import hmac
 import io
+import logging
+import multiprocessing
+import os
 import secrets
 import threading
+import time
 from collections import OrderedDict
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass
 from datetime import datetime
 from typing import Any, Callable, Mapping, Sequence
@@ -39,6 +43,8 @@ from .catalog import BUILTINS, Catalog, UploadTooLarge, available_builtins, buil
 from .config import Settings
 from .db import transaction
 from .models import AnswerRow, QueryRow, ScenarioRow, SessionRow, utcnow
+
+log = logging.getLogger("tourpref")
 
 #: How the learner is chosen when a session names no method: the paper's algorithm for each user model
 #: (Section IV-A for a deterministic person, Algorithm 2 with N = 10 probable regions for a noisy one).
@@ -111,16 +117,22 @@ class Prefetch:
 
     When a question is shown, the two states its answers can lead to are known, and ``propose`` is a pure
     function of the state (core.queries), so both possible next queries are computed in one background
-    thread. The answer then finds its next pair ready; without a hit (another worker, a restart, a job not
+    process. The answer then finds its next pair ready; without a hit (another worker, a restart, a job not
     started yet) the query is computed on demand exactly as before. Keys are
     (session, query, answer): the state after an answer to a stored query is fixed, so a hit is the identical
     query that would have been computed on demand.
     """
 
-    def __init__(self, enabled: bool, max_entries: int = 256) -> None:
+    def __init__(self, enabled: bool, max_entries: int = 256, *, process: bool = True) -> None:
         self.enabled = enabled
         self.max_entries = max_entries
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tourpref-prefetch") if enabled else None
+        self._pool: Executor | None = None
+        if enabled:
+            # A process of its own, so speculative work never holds this process's GIL while a request
+            # waits for it (a thread did: answers got slower when nobody paused between questions).
+            self._pool = (ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                                              initializer=_watch_parent, initargs=(os.getpid(),))
+                          if process else ThreadPoolExecutor(max_workers=1, thread_name_prefix="tourpref-prefetch"))
         self._futures: OrderedDict[str, Future] = OrderedDict()
         self._lock = threading.Lock()
 
@@ -129,7 +141,8 @@ class Prefetch:
         """The state after answering a stored query is fixed by (session, query, answer): a cheap exact key."""
         return f"{session_id}:{query_id}:{int(took_new)}"
 
-    def schedule(self, key: str, compute: Callable[[], queries.Query]) -> None:
+    def schedule(self, key: str, fn: Callable[..., queries.Query], *args: Any) -> None:
+        """Run ``fn(*args)`` (picklable: it may run in another process) unless ``key`` is known or busy."""
         if self._pool is None:
             return
         with self._lock:
@@ -139,7 +152,14 @@ class Prefetch:
             # at most one question's pair of next queries is pending per process.
             if sum(not f.done() for f in self._futures.values()) >= 2:
                 return
-            self._futures[key] = self._pool.submit(compute)
+            try:
+                self._futures[key] = self._pool.submit(fn, *args)
+            except Exception:  # noqa: BLE001 - a broken pool only costs the speed-up: compute on demand
+                log.warning("prefetch unavailable; next queries are computed on demand", exc_info=True)
+                self._pool.shutdown(wait=False, cancel_futures=True)
+                self._pool = None
+                self.enabled = False
+                return
             while len(self._futures) > self.max_entries:
                 self._futures.popitem(last=False)[1].cancel()
 
@@ -285,6 +305,10 @@ class Service:
         if any(b > MAX_BUDGET_M for b in budgets):
             raise BadInput(f"every budget must be at most {MAX_BUDGET_M:.0f} metres (twice round the Earth)")
         scen = self.catalog.for_fleet(row, robots, budgets)
+        reach = scen.dist[scen.start_node, : scen.n_points] + scen.dist[: scen.n_points, scen.end_node]
+        if float(reach.min()) > float(scen.budgets.max()) * (1 + planner.BUDGET_RTOL):
+            raise BadInput(f"no robot can reach any observation point: the nearest one is {reach.min() / 1000:.1f} km "
+                           f"there and back, the largest budget is {scen.budgets.max() / 1000:.1f} km")
         state = queries.start(scen, method=method, seed=seed, solver=solver).to_dict()
         token = secrets.token_urlsafe(24)
         sess = SessionRow(
@@ -364,16 +388,8 @@ class Service:
         if not self.prefetch.enabled or sess.answered + 1 >= sess.questions:
             return
         scen = self.scenario_of(sess)
-        state_dict = sess.state
-
-        def job(pick: int) -> queries.Query:
-            # record() here is the same call answer() makes, on the same stored data: the same next state.
-            state = queries.LearnerState.from_dict(state_dict)
-            after = queries.record(scen, state, _query_from_payload(q.payload), pick)
-            return queries.propose(scen, after)
-
         for pick in (0, 1):
-            self.prefetch.schedule(Prefetch.key(sess.id, q.id, bool(pick)), lambda pick=pick: job(pick))
+            self.prefetch.schedule(Prefetch.key(sess.id, q.id, bool(pick)), _next_query, scen, sess.state, q.payload, pick)
 
     def _query_row(self, scen: Scenario, sess: SessionRow, proposal: queries.Query) -> QueryRow:
         # Which side shows the incumbent is drawn from the session seed, so a rebuilt session shows the same.
@@ -546,6 +562,23 @@ def _iso(t: datetime | None) -> str | None:
 def _answer_dict(a: AnswerRow) -> dict[str, Any]:
     return {"question": a.k, "query_id": a.query_id, "choice": a.choice, "preferred": a.preferred,
             "answered_at": _iso(a.created_at), "undone_at": _iso(a.undone_at)}
+
+
+def _watch_parent(parent: int) -> None:
+    """In the prefetch process: exit when the server that started it is gone (even after a SIGKILL)."""
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="tourpref-parent-watch", daemon=True).start()
+
+
+def _next_query(scen: Scenario, state: Mapping[str, Any], payload: Mapping[str, Any], pick: int) -> queries.Query:
+    """The query after answering ``payload`` with ``pick``: the same record() call answer() makes, then propose."""
+    after = queries.record(scen, queries.LearnerState.from_dict(dict(state)), _query_from_payload(payload), pick)
+    return queries.propose(scen, after)
 
 
 def _query_from_payload(p: Mapping[str, Any]) -> queries.Query:

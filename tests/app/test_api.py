@@ -230,6 +230,7 @@ BAD_SESSIONS = [
     ({"scenario_id": "demo", "solver": "magic"}, "solver"),
     ({"scenario_id": "demo", "robots": 2, "budgets": [1000, 2000, 3000]}, "budgets"),
     ({"scenario_id": "demo", "budgets": [-5]}, "budget"),
+    ({"scenario_id": "demo", "budgets": [10.0]}, "no robot can reach"),
     ({"scenario_id": "demo", "seed": -1}, "seed"),
     ({"scenario_id": "demo", "colour": "red"}, "colour"),
     ({"scenario_id": "nope"}, "scenario"),

@@ -80,7 +80,7 @@ def test_a_session_with_nothing_to_ask_converges(tmp_path) -> None:
 
 
 def test_prefetch_keeps_at_most_one_pair_pending() -> None:
-    pf = Prefetch(enabled=True)
+    pf = Prefetch(enabled=True, process=False)  # jobs below are closures: a thread runs them
     release = threading.Event()
     ran: list[str] = []
 
