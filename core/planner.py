@@ -356,10 +356,10 @@ class _Fleet:
             ok = (g > 0) & (cost <= (self.limit - self.len)[robot])
             if not ok.any():
                 return changed
-            ratio = np.where(ok, g / np.maximum(cost, 1e-12), -np.inf)
+            ratio = g / np.maximum(cost, 1e-12)
             if rng is not None:
                 ratio = ratio * rng.uniform(1 - noise, 1 + noise, size=ratio.size)
-            j = int(ratio.argmax())
+            j = int(np.where(ok, ratio, -np.inf).argmax())
             k = int(robot[j])
             p = int(np.concatenate([q[1] for q in parts])[j])
             self.insert_vertex(k, p, int(cand[j]))
@@ -649,6 +649,10 @@ def ils(
     """
     import time
 
+    if not 0.0 <= noise < 1.0:
+        raise ValueError(f"ils: noise must lie in [0, 1), got {noise}")
+    if not 0.0 <= reseed <= 1.0:
+        raise ValueError(f"ils: reseed is a probability in [0, 1], got {reseed}")
     t0, c0 = time.perf_counter(), time.process_time()
     fleet = _Fleet(scenario, gain_table(scenario, w), greedy(scenario, w))
     fleet.descend()
