@@ -295,11 +295,44 @@ def _max_regret(ctx: Context, n: int = N_REGIONS, p: float = P_CUT) -> list[Cand
     return out
 
 
+#: A cut whose regret at its own weights is below this does not remove them (Lemma 1: not a valid cut).
+REGRET_TOL = 1e-9
+#: Interior samples the deterministic method tries when the LP vertex gives no valid cut.
+DETERMINISTIC_SAMPLES = 5
+
+
 @register("max-regret-deterministic")
 def _max_regret_deterministic(ctx: Context) -> list[Candidate]:
-    """Section IV-A: one LP over P(Q) (its consistent part if a noisy answer emptied it)."""
-    w = ctx.polytope.consistent().minimize(ctx.phi_current)
-    return [] if w is None else [ctx.candidate(w, _regret(ctx))]
+    """Section IV-A: ``w_new = argmin_{w in P(Q)} phi(T_curr) . w`` (its consistent part if a noisy answer
+    emptied it), ``T_new = GTOP(w_new)``.
+
+    If ``T_new`` has no regret at ``w_new`` the cut is not valid (Lemma 1): the user keeps ``T_curr``, the cut
+    does not remove ``w_new`` and the same query would repeat forever. The method then tries the midpoint of
+    the vertex and the Chebyshev centre, the centre and a few uniform samples of P(Q), and reports
+    convergence when ``T_curr`` has no regret at any of them.
+    """
+    poly = ctx.polytope.consistent()
+    vertex = poly.minimize(ctx.phi_current)
+    cc = poly.chebyshev_centre()
+    if vertex is None or cc is None:
+        return []
+    tries = [vertex, 0.5 * (vertex + cc[0]), cc[0]]
+    seen = []
+    for w in tries + list(poly.sample(DETERMINISTIC_SAMPLES, ctx.rng)):
+        c = ctx.candidate(w, _regret(ctx))
+        if c.score > REGRET_TOL and ctx.differs(c.phi):
+            return [c]
+        seen.append(c.phi)
+    # Alternating maximisation of Problem (4) (convex in w, Lemma 3): for every tour set seen so far, the
+    # weights in P where it beats T_curr most; GTOP there has at least that regret.
+    seen += [np.asarray(a[key]) for a in ctx.state.answers for key in ("phi_current", "phi_new")]
+    for phi in seen:
+        w = poly.minimize(ctx.phi_current - phi)
+        if w is not None and float((phi - ctx.phi_current) @ w) > REGRET_TOL:
+            c = ctx.candidate(w, _regret(ctx))
+            if c.score > REGRET_TOL and ctx.differs(c.phi):
+                return [c]
+    return []
 
 
 def _first_differing(ctx: Context, draw: Callable[[], np.ndarray | None]) -> list[Candidate]:
@@ -360,11 +393,11 @@ def _information_gain(ctx: Context) -> list[Candidate]:
 
 #: Tunable knobs of the default learner (module-level so experiments can report them).
 DEFAULT_CONFIG: dict[str, Any] = {
-    "samples": 200,             # soft-posterior weight samples (Metropolis chains) the candidates are scored on
-    "steps": 40,                # Metropolis hit-and-run moves per chain
+    "samples": 120,             # soft-posterior weight samples (Metropolis chains) the candidates are scored on
+    "steps": 30,                # Metropolis hit-and-run moves per chain
     "posterior": 4,             # candidates planned for single posterior samples (Thompson-style)
     "uniform": 6,               # candidates planned for uniform simplex weights (diverse, like random-uniform)
-    "mix": (0.5,),              # max-regret LP vertex of the consistent polytope mixed with the posterior mean
+    "mix": (0.5,),              # max-regret LP vertex of one probable region mixed with the posterior mean
     "score": "mean",            # "mean": E[gain], "ei": E[max(0, gain)], "pi": P(gain > 0)
     "polish": ("ils", {"iterations": 30}),  # re-plan the chosen weights with a stronger solver (None: off)
 }
@@ -396,7 +429,8 @@ def _default(ctx: Context) -> list[Candidate]:
     mean = samples.mean(axis=0)
     weights = [mean]
     if cfg["mix"]:
-        vertex = ctx.polytope.consistent().minimize(ctx.phi_current)
+        # one probable region's LP (one LP; an empty region just skips the mix)
+        vertex = ctx.flip_draws(1)[0][0].minimize(ctx.phi_current)
         if vertex is not None:
             weights += [lam * vertex + (1 - lam) * mean for lam in cfg["mix"]]
     k = min(int(cfg["posterior"]), len(samples))
