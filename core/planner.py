@@ -294,17 +294,17 @@ class _Fleet:
         self.tours[k].insert(p, v)
         self.psi[self.region[v]] += 1
         self.on[k, v] = True
-        seq = self._seq[k] = np.insert(seq, p + 1, v)
+        seq = self._seq[k] = np.concatenate((seq[: p + 1], (v,), seq[p + 1 :]))
         self.len[k] = float(self.d[seq[:-1], seq[1:]].sum())
         if hit is None:
             return
         cand, _, _, extra = hit
-        keep = cand != v
-        cand = cand[keep]
         d = self.d
         r1 = d[a, cand] + d[cand, v] - d[a, v]
         r2 = d[v, cand] + d[cand, b] - d[v, b]
-        extra = np.vstack([extra[:p, keep], r1, r2, extra[p + 1 :, keep]])
+        keep = cand != v
+        cand = cand[keep]
+        extra = np.concatenate((extra[:p], r1[None], r2[None], extra[p + 1 :]))[:, keep]
         pos = extra.argmin(axis=0) if cand.size else np.empty(0, dtype=np.int64)
         self._ins[k] = (cand, pos, extra[pos, np.arange(cand.size)], extra)
 
@@ -344,27 +344,29 @@ class _Fleet:
         """
         changed = False
         parts = [self.insertion_costs(k) for k in range(self.m)]
-        robot_of = [np.full(p[0].size, k) for k, p in enumerate(parts)]
         while True:
             # All robots' candidates in one array, so each insertion costs a handful of numpy calls.
-            cand = np.concatenate([p[0] for p in parts])
+            sizes = [q[0].size for q in parts]
+            cand = np.concatenate([q[0] for q in parts])
             if not cand.size:
                 return changed
-            cost = np.concatenate([p[2] for p in parts])
-            robot = np.concatenate(robot_of)
-            g = self.next_gain()[cand]
-            ok = (g > 0) & (cost <= (self.limit - self.len)[robot])
+            slack = np.repeat(self.limit - self.len, sizes)
+            cost = np.concatenate([q[2] for q in parts])
+            r = self.region[cand]
+            g = self.gain[r, self.psi[r]]
+            ok = (g > 0) & (cost <= slack)
             if not ok.any():
                 return changed
             ratio = g / np.maximum(cost, 1e-12)
             if rng is not None:
                 ratio = ratio * rng.uniform(1 - noise, 1 + noise, size=ratio.size)
             j = int(np.where(ok, ratio, -np.inf).argmax())
-            k = int(robot[j])
-            p = int(np.concatenate([q[1] for q in parts])[j])
-            self.insert_vertex(k, p, int(cand[j]))
+            for k, size in enumerate(sizes):  # which robot's block holds j
+                if j < size:
+                    break
+                j -= size
+            self.insert_vertex(k, int(parts[k][1][j]), int(parts[k][0][j]))
             parts[k] = self.insertion_costs(k)
-            robot_of[k] = np.full(parts[k][0].size, k)
             dirty.add(k)
             changed = True
 
