@@ -1,0 +1,239 @@
+"""Query generators and the learner state (paper Section IV, SPEC sections 2-4)."""
+
+import itertools
+import json
+
+import numpy as np
+import pytest
+
+from core import planner, queries
+from core.features import basis, features
+from core.planner import register_solver
+from core.polytope import Polytope
+from core.scenario import synthetic
+from core.users import BoltzmannUser, DeterministicUser, USER_TYPES, design_weights
+
+LEARNERS = sorted(queries.GENERATORS)
+
+
+# -- an exact GTOP by enumeration for tiny single-robot instances (test oracle) ----------------------------------
+_EXACT: dict[int, tuple[np.ndarray, list[tuple[int, ...]]]] = {}
+
+
+def _feasible_visit_sets(sc):
+    """Every visit-count vector psi a budget-feasible tour can reach, with one shortest tour for it (Held-Karp)."""
+    key = id(sc)
+    if key in _EXACT:
+        return _EXACT[key]
+    L, D = sc.n_points, sc.dist
+    s, e = sc.start_node, sc.end_node
+    best: dict[tuple[int, int], tuple[float, tuple[int, ...]]] = {}
+    for v in range(L):
+        best[(1 << v, v)] = (D[s, v], (v,))
+    for mask in range(1, 1 << L):
+        for v in range(L):
+            if (mask, v) not in best:
+                continue
+            length, path = best[(mask, v)]
+            for u in range(L):
+                if mask & (1 << u):
+                    continue
+                cand = (length + D[v, u], path + (u,))
+                k = (mask | (1 << u), u)
+                if k not in best or cand[0] < best[k][0]:
+                    best[k] = cand
+    by_psi: dict[tuple[int, ...], tuple[int, ...]] = {(0,) * sc.n_regions: ()}
+    for (mask, v), (length, path) in best.items():
+        if length + D[v, e] <= sc.budgets[0] * (1 + 1e-9):
+            psi = tuple(np.bincount(sc.point_region[list(path)], minlength=sc.n_regions))
+            by_psi.setdefault(psi, path)
+    psis = np.array(list(by_psi))
+    phis = basis(psis, sc.gammas).reshape(len(psis), -1)
+    _EXACT[key] = (phis, list(by_psi.values()))
+    return _EXACT[key]
+
+
+@register_solver("test-exact")
+def _exact(sc, w, *, seed=0, **_):
+    phis, tours = _feasible_visit_sets(sc)
+    return [np.asarray(tours[int(np.argmax(phis @ w))], dtype=np.int64)]
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    return [synthetic(4, robots=1, seed=s, vertices=(1, 3), budget_factor=1.6) for s in range(6)]
+
+
+@pytest.fixture(scope="module")
+def small():
+    return synthetic(8, robots=2, seed=1)
+
+
+def _user_w(sc, seed, kind="s10-uniform"):
+    ut = USER_TYPES[kind]
+    return design_weights(sc, ut.sigma, ut.p, np.random.default_rng(seed))
+
+
+@queries.register("test-exact-max-regret")
+def _exact_max_regret(ctx):
+    """Problem (4) solved exactly on a tiny instance: every feasible visit vector, its best weights in P by LP."""
+    phis, _ = _feasible_visit_sets(ctx.scenario)
+    poly = ctx.polytope
+    best = None
+    for phi in phis:
+        w = poly.minimize(ctx.phi_current - phi)
+        if w is None:
+            continue
+        regret = float((phi - ctx.phi_current) @ w)
+        if regret > 1e-9 and (best is None or regret > best[0]):
+            best = (regret, w)
+    return [] if best is None else [ctx.candidate(best[1], lambda w, phi: float((phi - ctx.phi_current) @ w))]
+
+
+def _deterministic_loop(sc, method, w_star, seed):
+    state = queries.start(sc, method, seed=seed, solver="test-exact")
+    user = DeterministicUser(w_star)
+    rewards = [features(sc, state.tours()) @ w_star]
+    for _ in range(300):
+        q = queries.propose(sc, state)
+        if q.converged:
+            return state, rewards
+        state = queries.record(sc, state, q, user.choose(q.phi_current, q.phi_new))
+        rewards.append(features(sc, state.tours()) @ w_star)
+    raise AssertionError(f"{method} did not converge in 300 answers")
+
+
+def _tiny_users(tiny):
+    for sc in tiny:
+        for seed in range(4):
+            yield sc, seed, _user_w(sc, seed, "s10-uniform" if seed % 2 else "s0.5-linear")
+
+
+def test_exact_max_regret_loop_reaches_the_optimum(tiny):
+    """Proposition 1: when Problem (4)'s optimum is no valid cut, T_curr is optimal (exact GTOP, exact (4))."""
+    for sc, seed, w_star in _tiny_users(tiny):
+        opt = planner.solve(sc, w_star, solver="test-exact").reward
+        state, rewards = _deterministic_loop(sc, "test-exact-max-regret", w_star, seed)
+        assert rewards[-1] == pytest.approx(opt, abs=1e-9)
+        assert np.all(np.asarray(state.cuts).reshape(-1, w_star.size) @ w_star >= -1e-12)
+
+
+def test_lp_bound_max_regret_converges_without_losing_reward(tiny):
+    """The paper's LP upper bound (Problem 5) in place of (4): the loop ends and T_curr never gets worse."""
+    reached = 0
+    for sc, seed, w_star in _tiny_users(tiny):
+        opt = planner.solve(sc, w_star, solver="test-exact").reward
+        _, rewards = _deterministic_loop(sc, "max-regret-deterministic", w_star, seed)
+        assert np.all(np.diff(rewards) >= -1e-12)
+        assert rewards[-1] <= opt + 1e-9
+        reached += rewards[-1] >= opt - 1e-9
+    assert reached >= 12  # of 24: the bound is not exact, but usually enough (docs/experiments.md)
+
+
+@pytest.mark.parametrize("method", ["max-regret-deterministic", "max-regret", "default"])
+def test_every_cut_holds_for_a_deterministic_users_weights(small, method):
+    w_star = _user_w(small, 3)
+    state = queries.start(small, method, seed=5, solver="greedy")
+    user = DeterministicUser(w_star)
+    for _ in range(8):
+        q = queries.propose(small, state)
+        if q.converged:
+            break
+        state = queries.record(small, state, q, user.choose(q.phi_current, q.phi_new))
+    assert len(state.cuts) > 0
+    assert np.all(np.asarray(state.cuts).reshape(-1, w_star.size) @ w_star >= -1e-12)
+    assert Polytope(small.n_features, state.cuts).contains(w_star)
+
+
+@pytest.mark.parametrize("method", LEARNERS)
+def test_generators_return_differing_options_or_convergence(small, method):
+    w_star = _user_w(small, 1)
+    state = queries.start(small, method, seed=2, solver="greedy")
+    user = BoltzmannUser(w_star, seed=9)
+    asked = 0
+    for _ in range(5):
+        q = queries.propose(small, state)
+        if q.converged:
+            assert q.new is None
+            break
+        assert q.new is not None and len(q.new) == small.n_robots
+        assert not np.allclose(features(small, q.new), features(small, q.current))
+        planner.check_feasible(small, q.new)
+        state = queries.record(small, state, q, user.choose(q.phi_current, q.phi_new))
+        asked += 1
+    assert state.step == asked
+
+
+@pytest.mark.parametrize("method", LEARNERS)
+def test_noisy_path_survives_contradictory_answers(small, method):
+    state = queries.start(small, method, seed=4, solver="greedy")
+    q = queries.propose(small, state)
+    if q.converged:
+        pytest.skip("converged at once")
+    # The user answers both ways (contradictory), then once more: the polytope has no interior.
+    s1 = queries.record(small, state, q, 1)
+    s2 = queries.LearnerState.from_dict({**s1.to_dict(), "step": state.step})
+    s2 = queries.record(small, s2, q, 0)
+    assert not s2.polytope().has_interior()
+    for _ in range(3):
+        q2 = queries.propose(small, s2)
+        w = queries.estimate(s2)
+        assert np.all(w >= 0) and w.sum() == pytest.approx(1.0)
+        if q2.converged:
+            break
+        s2 = queries.record(small, s2, q2, 1)
+
+
+@pytest.mark.parametrize("method", LEARNERS)
+def test_state_round_trip_gives_the_identical_next_query(small, method):
+    w_star = _user_w(small, 6)
+    state = queries.start(small, method, seed=11, solver="greedy")
+    user = BoltzmannUser(w_star, seed=1)
+    for _ in range(3):
+        q = queries.propose(small, state)
+        if q.converged:
+            break
+        state = queries.record(small, state, q, user.choose(q.phi_current, q.phi_new))
+    rebuilt = queries.LearnerState.from_dict(json.loads(json.dumps(state.to_dict())))
+    a, b = queries.propose(small, state), queries.propose(small, rebuilt)
+    assert a.to_dict() == b.to_dict()
+
+
+def test_record_adds_the_cut_of_the_preferred_option(small):
+    state = queries.start(small, "random-uniform", seed=0, solver="greedy")
+    q = queries.propose(small, state)
+    keep = queries.record(small, state, q, 0)
+    take = queries.record(small, state, q, 1)
+    d = features(small, q.new) - features(small, q.current)
+    assert np.allclose(keep.cuts[-1], -d) and np.allclose(take.cuts[-1], d)
+    assert keep.current == state.current and take.current == [list(t) for t in q.new]
+    assert keep.step == take.step == state.step + 1
+    with pytest.raises(ValueError, match="choice"):
+        queries.record(small, state, q, 2)
+    with pytest.raises(ValueError, match="step"):
+        queries.record(small, keep, q, 0)
+    with pytest.raises(ValueError, match="unknown query method"):
+        queries.start(small, "nope")
+
+
+def test_mutual_information_prefers_a_query_that_splits_the_samples():
+    rng = np.random.default_rng(0)
+    samples = rng.dirichlet(np.ones(2), size=300)
+    a = np.array([0.0, 0.0])
+    split = np.array([1.0, -1.0])  # half the samples prefer each option
+    agree = np.array([1.0, 1.0])  # every sample prefers it: no information
+    assert queries.mutual_information(a, split, samples) > 5 * queries.mutual_information(a, agree, samples)
+    assert 0 <= queries.mutual_information(a, split, samples) <= 1
+
+
+def test_richer_input_baselines(small):
+    w_star = _user_w(small, 2)
+    W = w_star.reshape(small.n_regions, 3)
+    dec = queries.baseline_weights("decay", small, w_star).reshape(-1, 3)
+    assert np.array_equal(dec.argmax(1), W.argmax(1)) and np.all(dec.sum(1) == 1)
+    rk = queries.baseline_weights("ranking-decay", small, w_star).reshape(-1, 3).sum(1)
+    assert sorted(rk) == list(range(1, small.n_regions + 1))
+    assert rk[np.argmax(W.sum(1))] == small.n_regions
+    rw = queries.baseline_weights("reward", small, w_star).reshape(-1, 3)
+    assert np.allclose(rw, W.sum(1, keepdims=True))
+    assert np.array_equal(queries.baseline_weights("reward-decay", small, w_star), w_star)
