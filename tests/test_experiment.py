@@ -1,0 +1,82 @@
+"""``tourpref experiment``: outputs, reproducibility across local processes and a Dask cluster, bad flags."""
+
+import csv
+import json
+
+import pytest
+
+from core.cli import main
+
+FAST = ["--synthetic", "5", "--robots", "2", "--user-types", "s0.5-uniform,s10-linear", "--trials", "2",
+        "--answers", "3", "--methods", "default,random-uniform,max-regret,decay,reward-decay",
+        "--solver", "greedy", "--tstar-solver", "local", "--seed", "7", "--quiet"]
+
+
+def _rows(path):
+    with open(path / "results.csv") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial")
+    assert main(["experiment", *FAST, "--out", str(out)]) == 0
+    return out
+
+
+def test_outputs(serial):
+    rows = _rows(serial)
+    # 5 methods x 2 user types x 2 trials x 4 answer counts
+    assert len(rows) == 5 * 2 * 2 * 4
+    assert {r["method"] for r in rows} == {"default", "random-uniform", "max-regret", "decay", "reward-decay"}
+    assert all(float(r["ratio"]) > 0 for r in rows)
+    # Reward+Decay is T* itself: ratio 1 by construction
+    assert all(float(r["ratio"]) == pytest.approx(1.0) for r in rows if r["method"] == "reward-decay")
+    # every learner starts from the same w = 1 tours in a trial
+    for t in ("0", "1"):
+        start = {r["ratio"] for r in rows if r["answers"] == "0" and r["trial"] == t and r["user_type"] == "s10-linear"
+                 and r["method"] in ("default", "random-uniform", "max-regret")}
+        assert len(start) == 1
+    s = json.loads((serial / "summary.json").read_text())
+    per_k = s["methods"]["default"]
+    assert [p["answers"] for p in per_k] == [0, 1, 2, 3] and all(p["n"] == 4 for p in per_k)
+    lo, hi = per_k[3]["ci95"]
+    assert lo <= per_k[3]["mean"] <= hi
+    assert 0 <= s["calibration"]["share"] <= 1 and s["calibration"]["queries"] > 0
+    assert s["run"]["wall_time_s"] > 0 and "default" in s["query_time"]
+    assert (serial / "reward_ratio.png").stat().st_size > 1000
+
+
+def test_reproducible_with_local_workers(serial, tmp_path):
+    assert main(["experiment", *FAST, "--workers", "2", "--out", str(tmp_path)]) == 0
+    assert _rows(tmp_path) == _rows(serial)
+
+
+def test_dask_cluster_gives_the_same_results(serial, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
+        assert main(["experiment", *FAST, "--dask", c.scheduler_address, "--out", str(tmp_path)]) == 0
+    assert _rows(tmp_path) == _rows(serial)
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--methods", "default,nope"], "--methods"),
+    (["--user-types", "s3-uniform"], "--user-types"),
+    (["--trials", "0"], "--trials"),
+    (["--budget-factor", "-1"], "--budget-factor"),
+    (["--solver", "magic"], "--solver"),
+    (["--regions", "missing.geojson", "--depot", "146,-18"], "--regions"),
+    (["--regions", "x.geojson"], "--depot"),
+    (["--synthetic", "5", "--depot", "146,-18"], "--depot"),
+    (["--synthetic", "5", "--regions", "x.geojson"], "not allowed"),
+    (["--depot", "146"], "--depot"),
+])
+def test_bad_flags_exit_2_naming_the_flag(flags, message, tmp_path, capsys):
+    args = ["experiment", "--out", str(tmp_path / "o"), *flags]
+    if "--synthetic" not in flags and "--regions" not in flags:
+        args += ["--synthetic", "5"]
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "o" / "results.csv").exists()
