@@ -7,7 +7,8 @@ switched off so SQLAlchemy's ``BEGIN`` is what opens a transaction: every write 
 :mod:`app.services` starts its transaction with a write, which takes SQLite's write lock at once and waits
 for it within the busy timeout (a read-then-write transaction could fail instead on a stale snapshot).
 
-Any other SQLAlchemy URL (PostgreSQL: ``postgresql+psycopg://user:pw@host/db``) is used as given.
+Any other SQLAlchemy URL (PostgreSQL: ``postgresql+psycopg://user:pw@host/db``) is used as given, except that
+``postgresql://`` and ``postgres://`` get the installed psycopg driver (:func:`normalise_url`).
 """
 
 from __future__ import annotations
@@ -53,8 +54,18 @@ def _reject_unstorable_text(_conn, _cursor, _statement, parameters, _context, _e
             raise BadInput("text must not contain NUL characters (\\u0000) or unpaired surrogates (\\ud800-\\udfff)")
 
 
+def normalise_url(url: str) -> str:
+    """``postgres://`` and ``postgresql://`` (what hosting services hand out) as ``postgresql+psycopg://``:
+    SQLAlchemy's default PostgreSQL driver is psycopg2, which is not installed; psycopg (3) is."""
+    for prefix in ("postgres://", "postgresql://"):
+        if url.startswith(prefix):
+            return "postgresql+psycopg://" + url[len(prefix):]
+    return url
+
+
 def make_engine(url: str) -> Engine:
     """An engine for ``url``; for SQLite the parent folder is created and the pragmas above are set."""
+    url = normalise_url(url)
     parsed = make_url(url)
     if parsed.get_backend_name() != "sqlite":
         engine = create_engine(url, pool_pre_ping=True)
