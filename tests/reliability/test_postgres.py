@@ -1,0 +1,144 @@
+"""The app on PostgreSQL (issue 5: beyond one machine), on the real server of ``tests/postgres.py``.
+
+The API, fault, load, security and hostile-input tests already run on PostgreSQL too (``backend``); this
+module covers what only PostgreSQL has: the URL forms, the migrated schema, several servers migrating one
+database at once, a password that never reaches a log, and a clear failure when the database is unreachable.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import httpx
+import sqlalchemy as sa
+
+from tests.app.conftest import Server
+from tests.postgres import free_port
+
+from .conftest import Backend
+
+
+def _session_round(srv: Server) -> dict:
+    """Start a session, answer it to the end, return its result (everything through the API)."""
+    created = httpx.post(srv.url + "/api/v1/sessions", json={"scenario_id": "demo", "robots": 2, "questions": 3,
+                                                              "user_model": "noisy", "seed": 4}).json()
+    auth = {"Authorization": f"Bearer {created['token']}"}
+    while True:
+        q = httpx.get(srv.url + f"/api/v1/sessions/{created['id']}/query", headers=auth).json()
+        if q["done"]:
+            break
+        r = httpx.post(srv.url + f"/api/v1/sessions/{created['id']}/answers", headers=auth,
+                       json={"query_id": q["query_id"], "choice": "B"})
+        assert r.status_code == 201, r.text
+    return httpx.get(srv.url + f"/api/v1/sessions/{created['id']}/result", headers=auth).json()
+
+
+def test_plain_postgresql_urls_use_the_installed_driver(postgres, tmp_path) -> None:
+    """``postgresql://`` and ``postgres://`` (no driver named) work: psycopg 3 is used, not psycopg2."""
+    url = postgres.url()
+    plain = url.replace("postgresql+psycopg://", "postgresql://")
+    results = []
+    for i, form in enumerate((plain, plain.replace("postgresql://", "postgres://"))):
+        d = tmp_path / f"s{i}"
+        d.mkdir()
+        srv = Server(d, {"TOURPREF_DATABASE_URL": form}).start()
+        try:
+            results.append(_session_round(srv))
+        finally:
+            srv.stop()
+    assert [r["answered"] for r in results] == [3, 3]
+    assert results[0]["weights"] == results[1]["weights"]  # same seed, same answers: the same learning
+    engine = sa.create_engine(url)
+    try:
+        with engine.connect() as conn:
+            assert conn.execute(sa.text("SELECT count(*) FROM sessions")).scalar() == 2
+            assert conn.execute(sa.text("SELECT version_num FROM alembic_version")).scalar() == "0001"
+    finally:
+        engine.dispose()
+
+
+def test_schema_on_postgresql_has_the_constraints_that_make_answers_unique(postgres, make_server) -> None:
+    backend = Backend("postgresql", postgres.url())
+    make_server(backend)  # migrates the empty database
+    insp = sa.inspect(backend.engine)
+    assert set(insp.get_table_names()) >= {"scenarios", "sessions", "queries", "answers", "alembic_version"}
+    uniques = {tuple(u["column_names"]) for u in insp.get_unique_constraints("queries")}
+    assert ("session_id", "revision") in uniques  # one question per session state
+    answer_uniques = {tuple(u["column_names"]) for u in insp.get_unique_constraints("answers")}
+    answer_indexes = {tuple(i["column_names"]) for i in insp.get_indexes("answers") if i["unique"]}
+    assert ("query_id",) in answer_uniques | answer_indexes  # one answer per question
+    fks = {fk["referred_table"] for fk in insp.get_foreign_keys("answers")}
+    assert fks == {"sessions", "queries"}
+    backend.dispose()
+
+
+def test_servers_starting_together_migrate_once(postgres, tmp_path) -> None:
+    """Three servers on one fresh database, started at once: the advisory lock lets one migrate."""
+    url = postgres.url()
+    servers = []
+    for i in range(3):
+        d = tmp_path / f"s{i}"
+        d.mkdir()
+        servers.append(Server(d, {"TOURPREF_DATABASE_URL": url}))
+    errors: list[BaseException] = []
+
+    def start(s: Server) -> None:
+        try:
+            s.start()
+        except BaseException as exc:  # noqa: BLE001 (reported below)
+            errors.append(exc)
+
+    threads = [threading.Thread(target=start, args=(s,)) for s in servers]
+    try:
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        assert errors == []
+        # Every server serves the same database: a session made on one is answered on the others.
+        created = httpx.post(servers[0].url + "/api/v1/sessions", json={"scenario_id": "demo", "questions": 2}).json()
+        auth = {"Authorization": f"Bearer {created['token']}"}
+        for s in servers[1:]:
+            q = httpx.get(s.url + f"/api/v1/sessions/{created['id']}/query", headers=auth).json()
+            assert httpx.post(s.url + f"/api/v1/sessions/{created['id']}/answers", headers=auth,
+                              json={"query_id": q["query_id"], "choice": "A"}).status_code == 201
+        assert httpx.get(servers[0].url + f"/api/v1/sessions/{created['id']}", headers=auth).json()["status"] == "done"
+    finally:
+        for s in servers:
+            s.stop()
+    engine = sa.create_engine(url)
+    try:
+        with engine.connect() as conn:
+            assert conn.execute(sa.text("SELECT count(*) FROM alembic_version")).scalar() == 1
+            assert conn.execute(sa.text("SELECT count(*) FROM scenarios WHERE kind = 'builtin'")).scalar() >= 1
+            assert conn.execute(sa.text("SELECT count(*) FROM scenarios WHERE id = 'demo'")).scalar() == 1
+    finally:
+        engine.dispose()
+
+
+def test_database_password_never_reaches_the_log(postgres, tmp_path) -> None:
+    # The throw-away server trusts local connections, so any password is accepted: it only has to stay hidden.
+    password = "pw-never-logged-5d1c"
+    url = sa.engine.make_url(postgres.url()).set(password=password).render_as_string(hide_password=False)
+    srv = Server(tmp_path, {"TOURPREF_DATABASE_URL": url, "TOURPREF_ADMIN_TOKEN": "admin-for-export"}).start()
+    try:
+        _session_round(srv)
+        export = httpx.get(srv.url + "/api/v1/admin/export", headers={"Authorization": "Bearer admin-for-export"})
+        assert export.status_code == 200 and password not in export.text
+    finally:
+        srv.stop()
+    assert password not in srv.log.read_text()
+
+
+def test_an_unreachable_database_fails_at_start_with_a_message(tmp_path) -> None:
+    url = f"postgresql://tourpref:secret-pw-77@127.0.0.1:{free_port()}/nothing"
+    srv = Server(tmp_path, {"TOURPREF_DATABASE_URL": url})
+    try:
+        srv.start(timeout=60)
+        raise AssertionError("the server started without its database")
+    except RuntimeError as exc:
+        text = str(exc)
+    finally:
+        srv.stop()
+    assert "server exited" in text and "connection" in text.lower() and "127.0.0.1" in text
+    assert "secret-pw-77" not in text
