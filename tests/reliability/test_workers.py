@@ -1,0 +1,176 @@
+"""Several server processes on one database give the same results as one (issue 5): sessions live in the
+database only, so it does not matter which process serves which request.
+
+* ``uvicorn --workers 2``: each session's requests alternate between a connection held by one worker process
+  and one held by the other (which process owns a connection is read from ``/proc``), on SQLite and
+  PostgreSQL; every question and the learned weights equal those of the same sessions on one process.
+* Two separate servers on one database, every request of a session sent to the other server than the last.
+"""
+
+from __future__ import annotations
+
+import http.client
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from tests.app.conftest import Server
+
+from .conftest import Backend, make_backend, server_on
+
+SEEDS = (11, 12)
+QUESTIONS = 4
+
+
+class Conn:
+    """One keep-alive HTTP/1.1 connection (http.client: its socket's port tells which process serves it)."""
+
+    def __init__(self, port: int) -> None:
+        self.http = http.client.HTTPConnection("127.0.0.1", port, timeout=60)
+        self.http.connect()
+        self.call("GET", "/api/v1/scenarios")  # accepted and answered: owned by one worker now
+
+    @property
+    def local_port(self) -> int:
+        return self.http.sock.getsockname()[1]
+
+    def call(self, method: str, path: str, body: Any = None, token: str | None = None) -> tuple[int, Any]:
+        headers = {"Content-Type": "application/json"} if body is not None else {}
+        if token:
+            headers["Authorization"] = f"Bearer {token}"
+        self.http.request(method, path, body=None if body is None else json.dumps(body), headers=headers)
+        r = self.http.getresponse()
+        return r.status, json.loads(r.read() or b"null")
+
+    def close(self) -> None:
+        self.http.close()
+
+
+def _socket_inodes(pid: int) -> set[int]:
+    out = set()
+    for fd in Path(f"/proc/{pid}/fd").iterdir():
+        try:
+            target = os.readlink(fd)
+        except OSError:
+            continue
+        if target.startswith("socket:["):
+            out.add(int(target[8:-1]))
+    return out
+
+
+def _descendants(pid: int) -> list[int]:
+    kids = [int(x) for x in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    return kids + [g for k in kids for g in _descendants(k)]
+
+
+def owner_of(srv: Server, conn: Conn) -> int:
+    """The pid of the server process holding the server side of ``conn``."""
+    inode = None
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        for line in Path(table).read_text().splitlines()[1:]:
+            f = line.split()
+            local_port, remote_port = int(f[1].rsplit(":", 1)[1], 16), int(f[2].rsplit(":", 1)[1], 16)
+            if local_port == srv.port and remote_port == conn.local_port:
+                inode = int(f[9])
+    assert inode is not None, "connection not found in /proc/net/tcp"
+    owners = [p for p in [srv.proc.pid, *_descendants(srv.proc.pid)] if inode in _socket_inodes(p)]
+    assert len(owners) == 1, owners
+    return owners[0]
+
+
+def chooser(seed: int):
+    w = np.random.default_rng(seed).random(24)
+
+    def choose(q: dict[str, Any]) -> str:
+        phi = {s: np.asarray([f["value"] for f in q["options"][s]["features"]]) for s in "AB"}
+        return "A" if phi["A"] @ w >= phi["B"] @ w else "B"
+
+    return choose
+
+
+def run_sessions(conns_for_step) -> dict[int, dict[str, Any]]:
+    """For each seed a session answered to the end; step k of a session uses ``conns_for_step(k)``."""
+    out = {}
+    for seed in SEEDS:
+        choose = chooser(seed)
+        step = 0
+        status, created = conns_for_step(step).call("POST", "/api/v1/sessions", {
+            "scenario_id": "demo", "robots": 2, "questions": QUESTIONS, "user_model": "noisy", "seed": seed})
+        assert status == 201, created
+        sid, token = created["id"], created["token"]
+        shown = []
+        while True:
+            step += 1
+            status, q = conns_for_step(step).call("GET", f"/api/v1/sessions/{sid}/query", token=token)
+            assert status == 200, q
+            if q["done"]:
+                break
+            shown.append((q["question"], q["incumbent"], q["options"]))
+            step += 1
+            status, a = conns_for_step(step).call("POST", f"/api/v1/sessions/{sid}/answers",
+                                                  {"query_id": q["query_id"], "choice": choose(q)}, token=token)
+            assert status == 201, a
+        step += 1
+        status, res = conns_for_step(step).call("GET", f"/api/v1/sessions/{sid}/result", token=token)
+        assert status == 200
+        out[seed] = {"shown": shown, "weights": [w["weight"] for w in res["weights"]],
+                     "answers": [(a["question"], a["choice"]) for a in res["answers"]], "status": res["status"]}
+    return out
+
+
+_REFERENCE: dict[str, dict[int, dict[str, Any]]] = {}
+
+
+@pytest.fixture
+def reference(backend: Backend, request: pytest.FixtureRequest, tmp_path: Path) -> dict[int, dict[str, Any]]:
+    """The sessions on a single server process (its own fresh database of the same kind; once per kind)."""
+    if backend.name in _REFERENCE:
+        return _REFERENCE[backend.name]
+    ref_backend = make_backend(backend.name, request, tmp_path / "ref")
+    (tmp_path / "ref").mkdir(exist_ok=True)
+    srv = server_on(ref_backend, tmp_path / "ref").start()
+    conn = Conn(srv.port)
+    try:
+        _REFERENCE[backend.name] = run_sessions(lambda step: conn)
+        return _REFERENCE[backend.name]
+    finally:
+        conn.close()
+        srv.stop()
+        ref_backend.dispose()
+
+
+def test_two_uvicorn_workers_give_the_same_results_as_one(backend: Backend, make_server, reference) -> None:
+    srv = make_server(backend, workers=2)
+    by_worker: dict[int, Conn] = {}
+    opened = []
+    for _ in range(60):  # open connections until both worker processes hold one
+        c = Conn(srv.port)
+        opened.append(c)
+        by_worker.setdefault(owner_of(srv, c), c)
+        if len(by_worker) == 2:
+            break
+    assert len(by_worker) == 2, "the second worker never accepted a connection"
+    first, second = by_worker.values()
+    try:
+        got = run_sessions(lambda step: first if step % 2 == 0 else second)  # every step on the other worker
+        assert {owner_of(srv, first), owner_of(srv, second)} == set(by_worker)  # still the same two workers
+    finally:
+        for c in opened:
+            c.close()
+    assert got == reference
+    assert backend.scalar("SELECT count(*) FROM answers") == sum(len(r["answers"]) for r in got.values())
+
+
+def test_two_servers_on_one_database_alternate_requests(backend: Backend, make_server, reference) -> None:
+    a, b = make_server(backend), make_server(backend)
+    ca, cb = Conn(a.port), Conn(b.port)
+    try:
+        got = run_sessions(lambda step: ca if step % 2 == 0 else cb)
+    finally:
+        ca.close()
+        cb.close()
+    assert got == reference
