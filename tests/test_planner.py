@@ -105,8 +105,8 @@ def test_distinct_start_and_end_are_used():
     for name in (*HEURISTICS, "exact"):
         plan = P.solve(scen, w, name)
         P.check_feasible(scen, plan.tours)
-        # start -> (5, +-1) -> (9, 0) -> end is 2 * hypot(5, 1) ... too long for both of region a; one of
-        # them plus region b fits (about 10.4), and it is the best tour.
+        # Both region-a points and the region-b point need 12.2 > 11; one region-a point, then (9, 0), then
+        # the end needs 10.2 and is the best tour (the end depot at (10, 0) is what makes it short).
         assert len(plan.tours[0]) == 2 and 2 in plan.tours[0], name
         assert plan.lengths[0] == pytest.approx(np.hypot(5, 1) + np.hypot(4, 1) + 1.0)
 
