@@ -142,3 +142,31 @@ def test_an_unreachable_database_fails_at_start_with_a_message(tmp_path) -> None
         srv.stop()
     assert "server exited" in text and "connection" in text.lower() and "127.0.0.1" in text
     assert "secret-pw-77" not in text
+
+
+def test_compose_postgres_profile_points_the_app_at_its_database() -> None:
+    """docker-compose.yml's ``postgres`` profile (not run here: no Docker): the app variant's URL names the
+    compose database with the installed driver and credentials, waits for it, and leaves SQLite the default."""
+    import re
+
+    import yaml
+
+    from tests.app.conftest import ROOT
+
+    compose = yaml.safe_load((ROOT / "docker-compose.yml").read_text())
+    services = compose["services"]
+    assert "profiles" not in services["tourpref"]  # plain `docker compose up`: SQLite, as before
+    assert "sqlite" in services["tourpref"]["environment"]["TOURPREF_DATABASE_URL"]
+    pg, app = services["postgres"], services["tourpref-pg"]
+    assert pg["profiles"] == app["profiles"] == ["postgres"]
+    assert "ports" not in pg  # the database stays inside the compose network
+    env = pg["environment"]
+    url = re.sub(r"\$\{TOURPREF_PG_PASSWORD:-([^}]*)\}", r"\1", app["environment"]["TOURPREF_DATABASE_URL"])
+    parsed = sa.engine.make_url(url)
+    assert parsed.drivername == "postgresql+psycopg" and parsed.host == "postgres" and parsed.port == 5432
+    assert (parsed.username, parsed.database) == (env["POSTGRES_USER"], env["POSTGRES_DB"])
+    assert parsed.password == re.sub(r"\$\{TOURPREF_PG_PASSWORD:-([^}]*)\}", r"\1", env["POSTGRES_PASSWORD"])
+    assert app["depends_on"]["postgres"]["condition"] == "service_healthy"
+    assert "--workers" in app["command"]  # several workers: what PostgreSQL is for
+    assert all(p.startswith("127.0.0.1:") for p in app["ports"])
+    assert pg["volumes"][0].split(":")[0] in compose["volumes"]
