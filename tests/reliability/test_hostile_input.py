@@ -246,12 +246,17 @@ def test_unknown_ids_and_tokens(hostile_server, sid: str, token: str | None, rou
 
 
 # -- the pages ---------------------------------------------------------------------------------------------------
-FORM_VALUE = st.one_of(TEXT, NUMBERS.map(str), st.just(""))
+def browser_text(s: str) -> str:
+    """What a browser can send in a form: UTF-8, so no lone surrogates."""
+    return s.encode("utf-8", "replace").decode("utf-8")
+
+
+FORM_VALUE = st.one_of(TEXT, NUMBERS.map(str), st.just("")).map(browser_text)
 
 
 @SETTINGS
 @given(form=st.fixed_dictionaries({}, optional={
-    "scenario_id": st.one_of(TEXT.filter(lambda t: t.strip() not in ("demo", "gbr17")), st.just("demo")),
+    "scenario_id": st.one_of(TEXT.map(browser_text).filter(lambda t: t.strip() not in ("demo", "gbr17")), st.just("demo")),
     "robots": FORM_VALUE, "questions": FORM_VALUE, "budget_km": FORM_VALUE, "user_model": FORM_VALUE,
     "method": FORM_VALUE, "solver": FORM_VALUE, "label": FORM_VALUE}), broken=st.sampled_from(
     ["scenario_id", "robots", "questions", "budget_km", "user_model", "method", "solver", "label"]))
