@@ -76,6 +76,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     engine = make_engine(settings.database_url)
     service = Service(settings, make_sessionmaker(engine))
     service.ensure_builtins()
+    service.prefetch.warm()
 
     @asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:

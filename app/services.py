@@ -51,6 +51,9 @@ log = logging.getLogger("tourpref")
 METHOD_FOR_USER_MODEL = {"deterministic": "max-regret-deterministic", "noisy": "max-regret"}
 USER_MODELS = tuple(METHOD_FOR_USER_MODEL)
 
+#: A client answering faster than this after a question is shown is a script: no prefetch for it (seconds).
+PREFETCH_MIN_THINK_S = 0.3
+
 #: Same message for an unknown id and a wrong token (ids cannot be probed).
 NOT_FOUND = "no such session for this token"
 
@@ -163,10 +166,19 @@ class Prefetch:
             while len(self._futures) > self.max_entries:
                 self._futures.popitem(last=False)[1].cancel()
 
+    def warm(self) -> None:
+        """Start the prefetch process now (a spawn imports numpy and scipy: about a second), not on first use."""
+        if self._pool is not None:
+            self._pool.submit(_warm)
+
     def take(self, key: str) -> queries.Query | None:
         """The prefetched query, waiting if it is being computed; None if absent or not started yet."""
         with self._lock:
             fut = self._futures.pop(key, None)
+            # The other answer's next query is useless now: drop it before it takes a core (if not started).
+            sibling = self._futures.pop(key[:-1] + ("0" if key.endswith("1") else "1"), None)
+        if sibling is not None:
+            sibling.cancel()
         if fut is None or fut.cancel():  # cancel() succeeds only for a job still queued: compute inline
             return None
         try:
@@ -352,16 +364,13 @@ class Service:
             with self.factory() as db:
                 q = db.scalar(select(QueryRow).where(QueryRow.session_id == sess.id, QueryRow.revision == sess.revision))
             if q is not None:
-                self._prefetch_next(sess, q)
+                self._prefetch_next(sess, q, self._last_answer(sess) if self.prefetch.enabled and sess.answered else None)
                 return CurrentQuery(sess, q)
             scen = self.scenario_of(sess)
             proposal = None
-            if self.prefetch.enabled and sess.answered:
-                with self.factory() as db:
-                    last = db.scalar(select(AnswerRow).where(AnswerRow.session_id == sess.id, AnswerRow.undone_at.is_(None))
-                                     .order_by(AnswerRow.id.desc()).limit(1))
-                if last is not None:  # the state is the one this answer produced (also after an undo)
-                    proposal = self.prefetch.take(Prefetch.key(sess.id, last.query_id, last.preferred == "new"))
+            last = self._last_answer(sess) if self.prefetch.enabled and sess.answered else None
+            if last is not None:  # the state is the one this answer produced (also after an undo)
+                proposal = self.prefetch.take(Prefetch.key(sess.id, last[0].query_id, last[0].preferred == "new"))
             if proposal is None:
                 proposal = queries.propose(scen, queries.LearnerState.from_dict(sess.state))
             if proposal.converged:
@@ -379,13 +388,29 @@ class Service:
                     db.add(row)
             except IntegrityError:
                 continue  # another request stored this revision's query first: read it back
-            self._prefetch_next(sess, row)
+            self._prefetch_next(sess, row, last)
             return CurrentQuery(sess, row)
         raise Conflict("the session is changing too quickly; ask again")
 
-    def _prefetch_next(self, sess: SessionRow, q: QueryRow) -> None:
-        """Compute, in the background, the next query for each of the two answers ``q`` can get."""
+    def _last_answer(self, sess: SessionRow) -> tuple[AnswerRow, datetime] | None:
+        """The last active answer and when its question was stored."""
+        with self.factory() as db:
+            row = db.execute(
+                select(AnswerRow, QueryRow.created_at).join(QueryRow, QueryRow.id == AnswerRow.query_id)
+                .where(AnswerRow.session_id == sess.id, AnswerRow.undone_at.is_(None))
+                .order_by(AnswerRow.id.desc()).limit(1)
+            ).first()
+        return None if row is None else (row[0], row[1])
+
+    def _prefetch_next(self, sess: SessionRow, q: QueryRow, last: tuple[AnswerRow, datetime] | None) -> None:
+        """Compute, in the background, the next query for each of the two answers ``q`` can get.
+
+        Only for a client that pauses: if the last answer came within PREFETCH_MIN_THINK_S of its question
+        (a script), speculation could not finish in time and would only take a core from real work.
+        """
         if not self.prefetch.enabled or sess.answered + 1 >= sess.questions:
+            return
+        if last is not None and (last[0].created_at - last[1]).total_seconds() < PREFETCH_MIN_THINK_S:
             return
         scen = self.scenario_of(sess)
         for pick in (0, 1):
@@ -562,6 +587,10 @@ def _iso(t: datetime | None) -> str | None:
 def _answer_dict(a: AnswerRow) -> dict[str, Any]:
     return {"question": a.k, "query_id": a.query_id, "choice": a.choice, "preferred": a.preferred,
             "answered_at": _iso(a.created_at), "undone_at": _iso(a.undone_at)}
+
+
+def _warm() -> None:
+    """Nothing: importing this module in the prefetch process is the work."""
 
 
 def _watch_parent(parent: int) -> None:

@@ -10,7 +10,7 @@ import pytest
 from app.config import Settings
 from app.db import make_engine, make_sessionmaker
 from app.main import migrate
-from app.services import Conflict, Prefetch, Service
+from app.services import PREFETCH_MIN_THINK_S, Conflict, Prefetch, Service
 from core import queries
 
 
@@ -41,14 +41,28 @@ def test_prefetched_queries_are_the_ones_computed_on_demand(tmp_path) -> None:
         expected = queries.propose(scen, queries.LearnerState.from_dict(cur.session.state)).to_dict()
         assert cur.query.payload == expected
         wait_idle(svc)
+        time.sleep(PREFETCH_MIN_THINK_S)  # a person looking at the maps
         sess = svc.answer(cur.session, cur.query.id, choice)
         if k == 2:
             sess = svc.undo(sess)  # back one step: the last active answer's key still names the state
             cur = svc.current(sess)
             assert cur.query.payload == queries.propose(scen, queries.LearnerState.from_dict(cur.session.state)).to_dict()
             wait_idle(svc)
+            time.sleep(PREFETCH_MIN_THINK_S)
             sess = svc.answer(cur.session, cur.query.id, choice)
     assert sum(hits) >= 4  # every answer after the first found its next query computed ahead
+
+
+def test_no_prefetch_for_a_client_that_never_pauses(tmp_path) -> None:
+    svc = make_service(tmp_path)
+    sess, _ = svc.create_session("demo", robots=2, questions=6, user_model="noisy", seed=9)
+    scheduled = []
+    schedule = svc.prefetch.schedule
+    svc.prefetch.schedule = lambda key, *a: (scheduled.append(key), schedule(key, *a))
+    for _ in range(4):
+        cur = svc.current(sess)
+        sess = svc.answer(cur.session, cur.query.id, "A")
+    assert len(scheduled) == 2  # only for the first question, before anything was known about the client
 
 
 def test_prefetch_disabled_computes_the_same_session(tmp_path) -> None:
