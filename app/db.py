@@ -13,7 +13,8 @@ Any other SQLAlchemy URL (PostgreSQL: ``postgresql+psycopg://user:pw@host/db``) 
 
 from __future__ import annotations
 
-from contextlib import contextmanager
+import threading
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 from typing import Iterator
 
@@ -22,7 +23,7 @@ from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session, sessionmaker
 
 #: How long a SQLite writer waits for the lock before giving up, in milliseconds.
-SQLITE_BUSY_TIMEOUT_MS = 10_000
+SQLITE_BUSY_TIMEOUT_MS = 30_000
 
 
 def unstorable_text(value: object) -> bool:
@@ -90,6 +91,7 @@ def make_engine(url: str) -> Engine:
         conn.exec_driver_sql("BEGIN")
 
     event.listen(engine, "before_cursor_execute", _reject_unstorable_text)
+    engine.tourpref_write_lock = threading.RLock()  # see transaction()
     return engine
 
 
@@ -99,7 +101,16 @@ def make_sessionmaker(engine: Engine) -> sessionmaker[Session]:
 
 @contextmanager
 def transaction(factory: sessionmaker[Session]) -> Iterator[Session]:
-    """One unit of work: commit on success, roll back on any exception."""
-    with factory() as db:
-        with db.begin():
-            yield db
+    """One unit of work: commit on success, roll back on any exception.
+
+    On SQLite the process's write transactions also take turns on a lock (every transaction here begins with
+    a write, and SQLite has one writer at a time anyway): SQLite's busy handler is not first-come first-served,
+    so with dozens of threads in each of several worker processes polling for the file lock, one writer could
+    lose for longer than the busy timeout ("database is locked", a 500, seen in the 2-worker load benchmark).
+    Queued on the lock, at most one writer per process polls.
+    """
+    lock = getattr(factory.kw.get("bind"), "tourpref_write_lock", None)
+    with lock if lock is not None else nullcontext():
+        with factory() as db:
+            with db.begin():
+                yield db

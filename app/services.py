@@ -38,7 +38,7 @@ from core import planner, queries
 from core.features import features, tour_lengths
 from core.scenario import Scenario, ScenarioError
 
-from . import geo
+from . import geo, maps
 from .catalog import BUILTINS, Catalog, UploadTooLarge, available_builtins, build_upload, new_scenario_id
 from .config import Settings
 from .db import transaction
@@ -144,7 +144,7 @@ class Prefetch:
         """The state after answering a stored query is fixed by (session, query, answer): a cheap exact key."""
         return f"{session_id}:{query_id}:{int(took_new)}"
 
-    def schedule(self, key: str, fn: Callable[..., queries.Query], *args: Any) -> None:
+    def schedule(self, key: str, fn: Callable[..., Any], *args: Any) -> None:
         """Run ``fn(*args)`` (picklable: it may run in another process) unless ``key`` is known or busy."""
         if self._pool is None:
             return
@@ -171,7 +171,7 @@ class Prefetch:
         if self._pool is not None:
             self._pool.submit(_warm)
 
-    def take(self, key: str) -> queries.Query | None:
+    def take(self, key: str) -> "NextPair | None":
         """The prefetched query, waiting if it is being computed; None if absent or not started yet."""
         with self._lock:
             fut = self._futures.pop(key, None)
@@ -199,6 +199,8 @@ class Service:
         self.factory = factory
         self.catalog = catalog or Catalog()
         self.prefetch = Prefetch(settings.prefetch)
+        self._rendered: OrderedDict[str, dict[str, maps.MapParts]] = OrderedDict()
+        self._render_lock = threading.Lock()
 
     # -- scenarios -------------------------------------------------------------------------------------------
     def ensure_builtins(self) -> None:
@@ -367,13 +369,13 @@ class Service:
                 self._prefetch_next(sess, q, self._last_answer(sess) if self.prefetch.enabled and sess.answered else None)
                 return CurrentQuery(sess, q)
             scen = self.scenario_of(sess)
-            proposal = None
             last = self._last_answer(sess) if self.prefetch.enabled and sess.answered else None
+            pair = None
             if last is not None:  # the state is the one this answer produced (also after an undo)
-                proposal = self.prefetch.take(Prefetch.key(sess.id, last[0].query_id, last[0].preferred == "new"))
-            if proposal is None:
-                proposal = queries.propose(scen, queries.LearnerState.from_dict(sess.state))
-            if proposal.converged:
+                pair = self.prefetch.take(Prefetch.key(sess.id, last[0].query_id, last[0].preferred == "new"))
+            if pair is None:
+                pair = build_pair(scen, sess.seed, queries.propose(scen, queries.LearnerState.from_dict(sess.state)))
+            if pair.proposal.converged:
                 # Nothing informative is left to ask (SPEC section 3): the session ends early.
                 with transaction(self.factory) as db:
                     db.execute(
@@ -382,12 +384,14 @@ class Service:
                         .values(status="converged", updated_at=utcnow())
                     )
                 continue
-            row = self._query_row(scen, sess, proposal)
+            row = self._query_row(sess, pair)
             try:
                 with transaction(self.factory) as db:
                     db.add(row)
             except IntegrityError:
                 continue  # another request stored this revision's query first: read it back
+            if pair.maps is not None:
+                self._remember_maps(row.id, pair.maps)
             self._prefetch_next(sess, row, last)
             return CurrentQuery(sess, row)
         raise Conflict("the session is changing too quickly; ask again")
@@ -414,32 +418,29 @@ class Service:
             return
         scen = self.scenario_of(sess)
         for pick in (0, 1):
-            self.prefetch.schedule(Prefetch.key(sess.id, q.id, bool(pick)), _next_query, scen, sess.state, q.payload, pick)
+            self.prefetch.schedule(Prefetch.key(sess.id, q.id, bool(pick)), _next_pair, scen, sess.seed, sess.state,
+                                   q.payload, pick, self.catalog.display(sess.scenario), self.settings.map_tiles)
 
-    def _query_row(self, scen: Scenario, sess: SessionRow, proposal: queries.Query) -> QueryRow:
-        # Which side shows the incumbent is drawn from the session seed, so a rebuilt session shows the same.
-        rng = np.random.default_rng([int(sess.seed), int(proposal.step), 0x51DE])
-        incumbent = "A" if rng.random() < 0.5 else "B"
-        other = "B" if incumbent == "A" else "A"
-        options = {
-            incumbent: self._option(scen, proposal.current, proposal.phi_current),
-            other: self._option(scen, proposal.new, proposal.phi_new),
-        }
+    def _query_row(self, sess: SessionRow, pair: "NextPair") -> QueryRow:
         return QueryRow(
             id=secrets.token_hex(8), session_id=sess.id, k=sess.answered + 1, revision=sess.revision,
-            incumbent_side=incumbent, options={"A": options["A"], "B": options["B"]}, payload=proposal.to_dict(),
+            incumbent_side=pair.incumbent, options=pair.options, payload=pair.proposal.to_dict(),
         )
 
-    @staticmethod
-    def _option(scen: Scenario, tours: Sequence[np.ndarray], phi: np.ndarray) -> dict[str, Any]:
-        fc = geo.tours_geojson(scen, tours)
-        return {
-            "tours": fc,
-            "lengths_m": [f["properties"]["length_m"] for f in fc["features"] if f["properties"]["kind"] == "tour"],
-            "budgets_m": [round(float(b), 1) for b in scen.budgets],
-            "visits": geo.visits_per_region(scen, tours),
-            "features": geo.feature_list(scen, phi),
-        }
+    def question_maps(self, sess: SessionRow, q: QueryRow) -> dict[str, maps.MapParts]:
+        """Both options' maps: rendered ahead by the prefetch process, or now (and kept for reloads)."""
+        hit = self._rendered.get(q.id)
+        if hit is None:
+            hit = render_maps(self.catalog.display(sess.scenario), q.options, self.scenario_of(sess).points.tolist(),
+                              self.settings.map_tiles)
+            self._remember_maps(q.id, hit)
+        return hit
+
+    def _remember_maps(self, query_id: str, parts: dict[str, maps.MapParts]) -> None:
+        with self._render_lock:
+            self._rendered[query_id] = parts
+            while len(self._rendered) > 64:
+                self._rendered.popitem(last=False)
 
     def answer(self, sess: SessionRow, query_id: str, choice: str) -> SessionRow:
         """Record ``choice`` ("A" or "B") for ``query_id``: one transaction, or 409 and nothing recorded."""
@@ -604,10 +605,55 @@ def _watch_parent(parent: int) -> None:
     threading.Thread(target=watch, name="tourpref-parent-watch", daemon=True).start()
 
 
-def _next_query(scen: Scenario, state: Mapping[str, Any], payload: Mapping[str, Any], pick: int) -> queries.Query:
-    """The query after answering ``payload`` with ``pick``: the same record() call answer() makes, then propose."""
+@dataclass(frozen=True)
+class NextPair:
+    """A proposal with its two options as the API returns them, and (when rendered ahead) their maps."""
+
+    proposal: queries.Query
+    incumbent: str = "A"
+    options: dict[str, Any] | None = None
+    maps: dict[str, maps.MapParts] | None = None
+
+
+def build_pair(scen: Scenario, seed: int, proposal: queries.Query) -> NextPair:
+    """The options of a proposal; which side shows the incumbent is drawn from the session seed and the step,
+    so a rebuilt session shows the same."""
+    if proposal.converged:
+        return NextPair(proposal)
+    rng = np.random.default_rng([int(seed), int(proposal.step), 0x51DE])
+    incumbent = "A" if rng.random() < 0.5 else "B"
+    other = "B" if incumbent == "A" else "A"
+    options = {incumbent: _option(scen, proposal.current, proposal.phi_current),
+               other: _option(scen, proposal.new, proposal.phi_new)}
+    return NextPair(proposal, incumbent, {"A": options["A"], "B": options["B"]})
+
+
+def _option(scen: Scenario, tours: Sequence[np.ndarray], phi: np.ndarray) -> dict[str, Any]:
+    fc = geo.tours_geojson(scen, tours)
+    return {
+        "tours": fc,
+        "lengths_m": [f["properties"]["length_m"] for f in fc["features"] if f["properties"]["kind"] == "tour"],
+        "budgets_m": [round(float(b), 1) for b in scen.budgets],
+        "visits": geo.visits_per_region(scen, tours),
+        "features": geo.feature_list(scen, phi),
+    }
+
+
+def render_maps(regions: dict[str, Any], options: Mapping[str, Any], points: list, tiles: str | None) -> dict[str, maps.MapParts]:
+    """The question page's two maps, drawn from the options' GeoJSON."""
+    return {side: maps.render(regions, options[side]["tours"], points=points, tiles=tiles) for side in ("A", "B")}
+
+
+def _next_pair(scen: Scenario, seed: int, state: Mapping[str, Any], payload: Mapping[str, Any], pick: int,
+               regions: dict[str, Any], tiles: str | None) -> NextPair:
+    """In the prefetch process: the pair after answering ``payload`` with ``pick`` (the same record() call
+    answer() makes, then propose), its options and their maps."""
     after = queries.record(scen, queries.LearnerState.from_dict(dict(state)), _query_from_payload(payload), pick)
-    return queries.propose(scen, after)
+    pair = build_pair(scen, seed, queries.propose(scen, after))
+    if pair.options is None:
+        return pair
+    return NextPair(pair.proposal, pair.incumbent, pair.options,
+                    render_maps(regions, pair.options, scen.points.tolist(), tiles))
 
 
 def _query_from_payload(p: Mapping[str, Any]) -> queries.Query:

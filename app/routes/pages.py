@@ -175,11 +175,8 @@ def question_page(request: Request, session_id: str, notice: str | None = None) 
     cur = svc.current(sess)
     if cur.done:
         return RedirectResponse(f"/s/{session_id}/result", status_code=303)
-    scen = svc.scenario_of(cur.session)
-    regions = svc.catalog.display(cur.session.scenario)
-    tiles = svc.settings.map_tiles
-    points = scen.points.tolist()
     q = cur.query
+    parts = svc.question_maps(cur.session, q)
     options = []
     for side in ("A", "B"):
         opt = q.options[side]
@@ -188,7 +185,7 @@ def question_page(request: Request, session_id: str, notice: str | None = None) 
              "budget_km": b / 1000, "share": (l / b if b > 0 else 0.0)}
             for k, (l, b) in enumerate(zip(opt["lengths_m"], opt["budgets_m"]))
         ]
-        options.append({"side": side, "map": maps.render(regions, opt["tours"], points=points, tiles=tiles),
+        options.append({"side": side, "map": parts[side],
                          "robots": robots, "visited": sum(v["visits"] for v in opt["visits"])})
     visits = [
         {"name": a["name"], "vertices": a["vertices"], "A": a["visits"], "B": b["visits"]}

@@ -40,6 +40,12 @@ def test_prefetched_queries_are_the_ones_computed_on_demand(tmp_path) -> None:
         cur = svc.current(sess)
         expected = queries.propose(scen, queries.LearnerState.from_dict(cur.session.state)).to_dict()
         assert cur.query.payload == expected
+        if k > 0:  # the maps of a prefetched pair were rendered ahead too, from the options now stored
+            ahead = svc._rendered[cur.query.id]
+            assert set(ahead) == {"A", "B"} and all('class="folium-map"' in m.html for m in ahead.values())
+            for side in "AB":
+                line = cur.query.options[side]["tours"]["features"][0]["geometry"]["coordinates"]
+                assert all(f"[{lat}, {lon}]" in ahead[side].script for lon, lat in line)  # the stored tours
         wait_idle(svc)
         time.sleep(PREFETCH_MIN_THINK_S)  # a person looking at the maps
         sess = svc.answer(cur.session, cur.query.id, choice)
