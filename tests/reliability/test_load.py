@@ -1,6 +1,6 @@
 """Load (issue 5), the small version of ``python -m benchmarks.load``: 10 users x 5 questions in parallel.
 
-Through a real uvicorn server on SQLite and on PostgreSQL: no 5xx, every acknowledged answer stored exactly
+Through a real uvicorn server (one worker process, and two) on SQLite and on PostgreSQL: no 5xx, every acknowledged answer stored exactly
 once (counted in the database), and every session's learned weights identical to a replay of its answers
 through ``core`` alone. The figures (throughput, latency percentiles) are the benchmark's job, not asserted.
 """
@@ -8,6 +8,7 @@ through ``core`` alone. The figures (throughput, latency percentiles) are the be
 from __future__ import annotations
 
 import httpx
+import pytest
 
 from benchmarks.load import run_load, verify
 
@@ -16,8 +17,9 @@ from .conftest import Backend
 USERS, QUESTIONS = 10, 5
 
 
-def test_parallel_users_store_every_answer_once_and_match_core(backend: Backend, make_server) -> None:
-    srv = make_server(backend)
+@pytest.mark.parametrize("workers", [1, 2])
+def test_parallel_users_store_every_answer_once_and_match_core(backend: Backend, make_server, workers: int) -> None:
+    srv = make_server(backend, workers=workers)
     report = run_load(srv.url, USERS, QUESTIONS, user_model="noisy", seed=7)
     assert report.server_errors == 0, report.statuses
     assert [r.error for r in report.runs] == [None] * USERS
