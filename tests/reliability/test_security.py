@@ -104,6 +104,9 @@ def test_one_sessions_token_cannot_read_answer_or_export_another(backend: Backen
         absent = as_a.request(method, path.format(missing), json=body)
         assert wrong.status_code == absent.status_code == 404
         assert wrong.json() == absent.json()  # ids cannot be probed
+        # Without any token: 401 for both, with the same body.
+        bare, bare_absent = (httpx.request(method, srv.url + path.format(x), json=body) for x in (b["id"], missing))
+        assert bare.status_code == bare_absent.status_code == 401 and bare.json() == bare_absent.json()
     # The pages, with A's cookie on B's URLs: the same page as for an id that does not exist.
     cookie_a = {"tourpref_session": a["token"]}
     pages = [("GET", "/s/{}", None), ("GET", "/s/{}/result", None), ("POST", "/s/{}/undo", None),
@@ -116,6 +119,9 @@ def test_one_sessions_token_cannot_read_answer_or_export_another(backend: Backen
             assert wrong.status_code == absent.status_code == 404
             assert wrong.text.replace(b["id"], "ID") == absent.text.replace(missing, "ID")
             assert b["token"] not in wrong.text
+            bare, bare_absent = (httpx.request(method, srv.url + path.format(x), data=form) for x in (b["id"], missing))
+            assert bare.status_code == bare_absent.status_code == 401
+            assert bare.text.replace(b["id"], "ID") == bare_absent.text.replace(missing, "ID")
     # A session token is not an admin token.
     assert as_a.get("/api/v1/admin/export").status_code == 401
     assert as_a.get("/api/v1/admin/export?format=csv").status_code == 401
