@@ -54,6 +54,9 @@ USER_MODELS = tuple(METHOD_FOR_USER_MODEL)
 #: A client answering faster than this after a question is shown is a script: no prefetch for it (seconds).
 PREFETCH_MIN_THINK_S = 0.3
 
+#: Longest wait for a prefetch job that has been handed to the prefetch process (seconds).
+TAKE_TIMEOUT_S = 0.25
+
 #: Same message for an unknown id and a wrong token (ids cannot be probed).
 NOT_FOUND = "no such session for this token"
 
@@ -166,10 +169,18 @@ class Prefetch:
             while len(self._futures) > self.max_entries:
                 self._futures.popitem(last=False)[1].cancel()
 
-    def warm(self) -> None:
-        """Start the prefetch process now (a spawn imports numpy and scipy: about a second), not on first use."""
-        if self._pool is not None:
-            self._pool.submit(_warm)
+    def warm(self, timeout: float = 60.0) -> None:
+        """Start the prefetch process now and wait until it has imported the app (about a second), so the
+        first question's prefetch never waits behind the start-up."""
+        if self._pool is None:
+            return
+        try:
+            self._pool.submit(_warm).result(timeout=timeout)
+        except Exception:  # noqa: BLE001 - no prefetch process: everything is computed on demand
+            log.warning("prefetch process did not start; next queries are computed on demand", exc_info=True)
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
+            self.enabled = False
 
     def take(self, key: str) -> "NextPair | None":
         """The prefetched query, waiting if it is being computed; None if absent or not started yet."""
@@ -182,8 +193,10 @@ class Prefetch:
         if fut is None or fut.cancel():  # cancel() succeeds only for a job still queued: compute inline
             return None
         try:
-            return fut.result()
-        except Exception:  # a failed prefetch is recomputed on demand, where the error surfaces properly
+            # A job handed to the process is "running" even while it waits there behind another one: wait a
+            # bounded time for it, then compute inline rather than stall the person.
+            return fut.result(timeout=TAKE_TIMEOUT_S)
+        except Exception:  # a failed or late prefetch is recomputed on demand (errors surface there)
             return None
 
     def close(self) -> None:
