@@ -46,9 +46,11 @@ from .models import AnswerRow, QueryRow, ScenarioRow, SessionRow, utcnow
 
 log = logging.getLogger("tourpref")
 
-#: How the learner is chosen when a session names no method: the paper's algorithm for each user model
-#: (Section IV-A for a deterministic person, Algorithm 2 with N = 10 probable regions for a noisy one).
-METHOD_FOR_USER_MODEL = {"deterministic": "max-regret-deterministic", "noisy": "max-regret"}
+#: How the learner is chosen when a session names no method. A noisy person (the usual case) gets the
+#: project's learner, ``default``: it models Boltzmann noise and, unlike the paper's max-regret, keeps
+#: improving on the GBR scenario (docs/experiments.md). A deterministic person gets the paper's Section IV-A
+#: method, whose Proposition 1 is about exactly that user. Any generator can be named explicitly.
+METHOD_FOR_USER_MODEL = {"deterministic": "max-regret-deterministic", "noisy": "default"}
 USER_MODELS = tuple(METHOD_FOR_USER_MODEL)
 
 #: A client answering faster than this after a question is shown is a script: no prefetch for it (seconds).

@@ -37,6 +37,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from . import planner, top
+from .cli import positive_float, positive_int
 from .scenario import Scenario, ScenarioError
 
 #: Scale from Chao's float distances to the integer durations vroom needs (1/1000 of a distance unit).
@@ -48,24 +49,6 @@ class BenchError(Exception):
 
 
 # -- argument types ------------------------------------------------------------------------------------------
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return v
-
-
-def _seconds(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"the time limit must be a positive number of seconds, got {text!r}")
-    return v
 
 
 def _int_list(text: str) -> list[int]:
@@ -94,11 +77,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--reference", type=Path, required=True, metavar="FILE", help="best-known values, '<file> <value>' per line")
     t.add_argument("--solver", type=_names, default=["default"], metavar="NAMES",
                    help="comma-separated solvers: planner solvers and/or 'vroom' (default: default)")
-    t.add_argument("--time-limit", type=_seconds, default=None, metavar="S", help="per-instance cap in seconds for solvers that take one")
-    t.add_argument("--cpu-time-limit", type=_seconds, default=None, metavar="S",
+    t.add_argument("--time-limit", type=positive_float, default=None, metavar="S", help="per-instance cap in seconds for solvers that take one")
+    t.add_argument("--cpu-time-limit", type=positive_float, default=None, metavar="S",
                    help="per-instance cap in CPU seconds of this process (robust on a shared machine)")
-    t.add_argument("--iterations", type=_positive_int, default=None, metavar="N", help="iteration budget for the iterated local search")
-    t.add_argument("--every", type=_positive_int, default=1, metavar="K", help="keep every K-th instance of each set (default 1)")
+    t.add_argument("--iterations", type=positive_int, default=None, metavar="N", help="iteration budget for the iterated local search")
+    t.add_argument("--every", type=positive_int, default=1, metavar="K", help="keep every K-th instance of each set (default 1)")
     t.add_argument("--sets", type=_int_list, default=None, metavar="LIST", help="comma-separated set numbers, e.g. 4,5,6,7")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--vroom-exploration", type=int, choices=range(1, 6), default=5, metavar="1-5", help="vroom exploration level (default 5)")
@@ -106,19 +89,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     t.set_defaults(func=_run(bench_top))
 
     g = bsub.add_parser("gtop", help="median time of one GTOP solve on the 17-zone GBR scenario")
-    g.add_argument("--runs", type=_positive_int, default=50, help="solves per solver, each with new random weights (default 50)")
-    g.add_argument("--robots", type=_positive_int, default=2)
+    g.add_argument("--runs", type=positive_int, default=50, help="solves per solver, each with new random weights (default 50)")
+    g.add_argument("--robots", type=positive_int, default=2)
     g.add_argument("--solver", type=_names, default=["greedy", "local", "default"], metavar="NAMES")
     g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--iterations", type=_positive_int, default=None, metavar="N",
+    g.add_argument("--iterations", type=positive_int, default=None, metavar="N",
                    help="iteration budget passed to the solvers (the iterated local search uses it)")
     g.add_argument("--data", type=Path, default=None, metavar="GEOJSON", help="the 17-zone file (default: shared data folder)")
     g.set_defaults(func=_run(bench_gtop))
 
     e = bsub.add_parser("exact", help="heuristics against the exact MILP on random small instances")
-    e.add_argument("--instances", type=_positive_int, default=20)
-    e.add_argument("--points", type=_positive_int, default=10, help="locations per instance (default 10)")
-    e.add_argument("--robots", type=_positive_int, default=2)
+    e.add_argument("--instances", type=positive_int, default=20)
+    e.add_argument("--points", type=positive_int, default=10, help="locations per instance (default 10)")
+    e.add_argument("--robots", type=positive_int, default=2)
     e.add_argument("--solver", type=_names, default=["greedy", "local", "default"], metavar="NAMES")
     e.add_argument("--seed", type=int, default=0)
     e.set_defaults(func=_run(bench_exact))

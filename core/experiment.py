@@ -34,6 +34,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from . import planner, queries
+from .cli import nonneg_int, positive_float, positive_int
 from .features import features
 from .scenario import GBR_17, CARDWELL, Scenario, ScenarioError, from_geojson, synthetic
 from .users import BETA, USER_TYPES, BoltzmannUser, DeterministicUser, design_weights
@@ -290,34 +291,6 @@ def _depot(text: str) -> tuple[float, float]:
     return lon, lat
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
-    return v
-
-
-def _nonneg_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {v}")
-    return v
-
-
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return v
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -328,20 +301,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     src = p.add_mutually_exclusive_group()
     src.add_argument("--regions", metavar="FILE", help="GeoJSON regions of interest (needs --depot)")
-    src.add_argument("--synthetic", metavar="N", type=_positive_int, help="N random regions, a new instance per trial")
+    src.add_argument("--synthetic", metavar="N", type=positive_int, help="N random regions, a new instance per trial")
     p.add_argument("--depot", metavar="LON,LAT", type=_depot, help="depot for --regions (default Cardwell for GBR)")
-    p.add_argument("--robots", type=_positive_int, help="fleet size (default 2, or 4 with --synthetic)")
-    p.add_argument("--budget-factor", type=_positive_float, default=2.0,
+    p.add_argument("--robots", type=positive_int, help="fleet size (default 2, or 4 with --synthetic)")
+    p.add_argument("--budget-factor", type=positive_float, default=2.0,
                    help="budget = factor x distance to the furthest vertex (paper: 2)")
     p.add_argument("--user-types", default="all", help=f"comma list of {', '.join(USER_TYPES)} or 'all'")
-    p.add_argument("--trials", type=_positive_int, default=25, help="trials per user type (paper: 25)")
-    p.add_argument("--answers", type=_nonneg_int, default=20, help="answers per trial (paper: 20)")
+    p.add_argument("--trials", type=positive_int, default=25, help="trials per user type (paper: 25)")
+    p.add_argument("--answers", type=nonneg_int, default=20, help="answers per trial (paper: 20)")
     p.add_argument("--methods", default="all",
                    help=f"comma list of {', '.join(sorted(set(queries.GENERATORS) | set(queries.BASELINES)))} or 'all'")
     p.add_argument("--user", choices=("boltzmann", "deterministic"), default="boltzmann", help="simulated user model")
     p.add_argument("--seed", type=int, default=0, help="master seed (runs are reproducible from it)")
     p.add_argument("--scenario-seed", type=int, default=0, help="vertex placement seed for --regions")
-    p.add_argument("--workers", type=_positive_int, default=1, help="local worker processes")
+    p.add_argument("--workers", type=positive_int, default=1, help="local worker processes")
     p.add_argument("--dask", metavar="ADDRESS", help="submit trials to an existing Dask scheduler instead")
     p.add_argument("--solver", default=queries.QUERY_SOLVER, help="GTOP solver of the learners' queries (fast mode)")
     p.add_argument("--tstar-solver", default="default", help="GTOP solver for T* and the richer-input baselines (the strongest available)")
