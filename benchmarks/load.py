@@ -97,7 +97,7 @@ class LoadReport:
 
 
 def _user(base_url: str, run: UserRun, questions: int, scenario_id: str, robots: int, user_model: str,
-          seed: int, timeout: float, barrier: threading.Barrier | None) -> None:
+          learner: str, seed: int, timeout: float, barrier: threading.Barrier | None) -> None:
     """One simulated scientist, start to finish (the thread body)."""
     with httpx.Client(base_url=base_url, timeout=timeout) as http:
 
@@ -114,7 +114,7 @@ def _user(base_url: str, run: UserRun, questions: int, scenario_id: str, robots:
                 barrier.wait()  # every user starts at once
             r = call("create", "POST", "/api/v1/sessions", {
                 "scenario_id": scenario_id, "robots": robots, "questions": questions, "user_model": user_model,
-                "seed": seed, "label": f"load user {run.index}"})
+                "method": learner, "seed": seed, "label": f"load user {run.index}"})
             if r.status_code != 201:
                 run.error = f"POST /sessions: {r.status_code} {r.text[:200]}"
                 return
@@ -148,12 +148,13 @@ def _user(base_url: str, run: UserRun, questions: int, scenario_id: str, robots:
 
 
 def run_load(base_url: str, users_n: int, questions: int, *, scenario_id: str = "demo", robots: int = 2,
-             user_model: str = "noisy", seed: int = 0, timeout: float = 120.0) -> LoadReport:
+             user_model: str = "noisy", method: str = "max-regret", seed: int = 0,
+             timeout: float = 120.0) -> LoadReport:
     """``users_n`` simulated users answering ``questions`` questions each, all in parallel."""
     runs = [UserRun(i) for i in range(users_n)]
     barrier = threading.Barrier(users_n + 1)
     threads = [threading.Thread(target=_user, args=(base_url, run, questions, scenario_id, robots, user_model,
-                                                    seed * 100_003 + run.index, timeout, barrier), daemon=True)
+                                                    method, seed * 100_003 + run.index, timeout, barrier), daemon=True)
                for run in runs]
     for t in threads:
         t.start()
@@ -240,6 +241,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--questions", type=int, default=20)
     p.add_argument("--user-model", choices=("noisy", "deterministic"), default="noisy")
     p.add_argument("--robots", type=int, default=2)
+    p.add_argument("--method", default="max-regret",
+                   help="query generator of every session (default max-regret, N = 10, as in the figures of docs/reliability.md)")
     p.add_argument("--workers", type=int, default=1, help="uvicorn worker processes of the started server")
     p.add_argument("--database", choices=("sqlite", "postgresql"), default="sqlite",
                    help="sqlite: a file in a temporary folder; postgresql: a throw-away server (tests/postgres.py)")
@@ -277,7 +280,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"server {base}  database {args.database if not args.url else db_url.split(':')[0]}  "
               f"workers {args.workers}  users {args.users}  questions {args.questions}  "
               f"user model {args.user_model}  robots {args.robots}", flush=True)
-        report = run_load(base, args.users, args.questions, robots=args.robots, user_model=args.user_model,
+        report = run_load(base, args.users, args.questions, robots=args.robots, user_model=args.user_model, method=args.method,
                           seed=args.seed)
         for line in report.lines():
             print(line)
