@@ -473,7 +473,7 @@ class Service:
         scen = self.scenario_of(sess)
         state = queries.LearnerState.from_dict(sess.state)
         pick = 0 if choice == q.incumbent_side else 1  # core: 0 keeps T_curr, 1 takes T_new
-        new_state = queries.record(scen, state, _query_from_payload(q.payload), pick).to_dict()
+        new_state = queries.record(scen, state, queries.Query.from_dict(dict(q.payload)), pick).to_dict()
         answered = sess.answered + 1
         status = "done" if answered >= sess.questions else "active"
         try:
@@ -663,23 +663,12 @@ def _next_pair(scen: Scenario, seed: int, state: Mapping[str, Any], payload: Map
                regions: dict[str, Any], tiles: str | None) -> NextPair:
     """In the prefetch process: the pair after answering ``payload`` with ``pick`` (the same record() call
     answer() makes, then propose), its options and their maps."""
-    after = queries.record(scen, queries.LearnerState.from_dict(dict(state)), _query_from_payload(payload), pick)
+    after = queries.record(scen, queries.LearnerState.from_dict(dict(state)), queries.Query.from_dict(dict(payload)), pick)
     pair = build_pair(scen, seed, queries.propose(scen, after))
     if pair.options is None:
         return pair
     return NextPair(pair.proposal, pair.incumbent, pair.options,
                     render_maps(regions, pair.options, scen.points.tolist(), tiles))
-
-
-def _query_from_payload(p: Mapping[str, Any]) -> queries.Query:
-    """core's Query back from :meth:`core.queries.Query.to_dict` (stored with the question)."""
-    arr = lambda x: None if x is None else np.asarray(x, dtype=float)  # noqa: E731
-    tours = lambda ts: None if ts is None else tuple(np.asarray(t, dtype=np.int64) for t in ts)  # noqa: E731
-    return queries.Query(
-        method=p["method"], step=int(p["step"]), current=tours(p["current"]), new=tours(p["new"]),
-        phi_current=arr(p["phi_current"]), phi_new=arr(p["phi_new"]), w_new=arr(p["w_new"]),
-        score=float(p.get("score", 0.0)), converged=bool(p.get("converged", False)),
-    )
 
 
 def session_summary(sess: SessionRow) -> dict[str, Any]:

@@ -137,6 +137,17 @@ class Query:
             "w_new": as_list(self.w_new),
         }
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "Query":
+        """The inverse of :meth:`to_dict` (a query stored with the question it was shown as)."""
+        arr = lambda x: None if x is None else np.asarray(x, dtype=float)  # noqa: E731
+        tours = lambda ts: None if ts is None else tuple(np.asarray(t, dtype=np.int64) for t in ts)  # noqa: E731
+        return cls(
+            method=d["method"], step=int(d["step"]), current=tours(d["current"]), new=tours(d["new"]),
+            phi_current=arr(d["phi_current"]), phi_new=arr(d["phi_new"]), w_new=arr(d["w_new"]),
+            score=float(d.get("score", 0.0)), converged=bool(d.get("converged", False)),
+        )
+
 
 @dataclass(frozen=True)
 class Candidate:

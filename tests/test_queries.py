@@ -197,6 +197,11 @@ def test_state_round_trip_gives_the_identical_next_query(small, method):
     rebuilt = queries.LearnerState.from_dict(json.loads(json.dumps(state.to_dict())))
     a, b = queries.propose(small, state), queries.propose(small, rebuilt)
     assert a.to_dict() == b.to_dict()
+    # A stored query, read back, records the same answer as the original (what the app does after a restart).
+    stored = queries.Query.from_dict(json.loads(json.dumps(a.to_dict())))
+    assert stored.to_dict() == a.to_dict()
+    if not a.converged:
+        assert queries.record(small, state, stored, 1).to_dict() == queries.record(small, state, a, 1).to_dict()
 
 
 def test_record_adds_the_cut_of_the_preferred_option(small):

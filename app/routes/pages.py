@@ -164,14 +164,21 @@ async def upload_scenario(
     return RedirectResponse(f"/?scenario={row.id}", status_code=303)
 
 
+def _open_session(request: Request, session_id: str) -> SessionRow | Response:
+    """The session of a page request, or the resume page (asking for the key) when it cannot be opened."""
+    try:
+        return _session(request, session_id)
+    except ServiceError as exc:
+        return _resume_page(request, session_id, exc)
+
+
 # -- question page -------------------------------------------------------------------------------------------
 @router.get("/s/{session_id}", response_class=HTMLResponse)
 def question_page(request: Request, session_id: str, notice: str | None = None) -> Response:
     svc = _svc(request)
-    try:
-        sess = _session(request, session_id)
-    except ServiceError as exc:
-        return _resume_page(request, session_id, exc)
+    sess = _open_session(request, session_id)
+    if isinstance(sess, Response):
+        return sess
     cur = svc.current(sess)
     if cur.done:
         return RedirectResponse(f"/s/{session_id}/result", status_code=303)
@@ -201,10 +208,9 @@ def question_page(request: Request, session_id: str, notice: str | None = None) 
 @router.post("/s/{session_id}/answer")
 def answer_form(request: Request, session_id: str, query_id: str = Form(...), choice: str = Form(...)) -> Response:
     svc = _svc(request)
-    try:
-        sess = _session(request, session_id)
-    except ServiceError as exc:
-        return _resume_page(request, session_id, exc)
+    sess = _open_session(request, session_id)
+    if isinstance(sess, Response):
+        return sess
     try:
         svc.answer(sess, query_id, choice)
     except Conflict:
@@ -217,10 +223,9 @@ def answer_form(request: Request, session_id: str, query_id: str = Form(...), ch
 @router.post("/s/{session_id}/undo")
 def undo_form(request: Request, session_id: str) -> Response:
     svc = _svc(request)
-    try:
-        sess = _session(request, session_id)
-    except ServiceError as exc:
-        return _resume_page(request, session_id, exc)
+    sess = _open_session(request, session_id)
+    if isinstance(sess, Response):
+        return sess
     try:
         svc.undo(sess)
     except Conflict:
@@ -243,10 +248,9 @@ def resume_form(request: Request, session_id: str, key: str = Form("")) -> Respo
 @router.get("/s/{session_id}/result", response_class=HTMLResponse)
 def result_page(request: Request, session_id: str) -> Response:
     svc = _svc(request)
-    try:
-        sess = _session(request, session_id)
-    except ServiceError as exc:
-        return _resume_page(request, session_id, exc)
+    sess = _open_session(request, session_id)
+    if isinstance(sess, Response):
+        return sess
     res = svc.result(sess)
     regions = svc.catalog.display(sess.scenario)
     importance = [r["importance"] for r in res["importance"]]
