@@ -57,7 +57,7 @@ from . import planner
 from .features import features
 from .polytope import Polytope, posterior_samples
 from .scenario import Scenario
-from .users import BETA
+from .users import BETA, decays_of, region_weights
 
 #: Probability that a recorded cut is correct (Algorithm 2, Section V-A).
 P_CUT = 0.8
@@ -474,9 +474,8 @@ def _default(ctx: Context) -> list[Candidate]:
 def baseline_weights(name: str, scenario: Scenario, w_star: np.ndarray) -> np.ndarray:
     """The fixed weights of a richer-input baseline: ``decay``, ``ranking-decay``, ``reward``, ``reward-decay``."""
     n, G = scenario.n_regions, len(scenario.gammas)
-    W = np.asarray(w_star, dtype=float).reshape(n, G)
-    region_w = W.sum(axis=1)
-    decay = W.argmax(axis=1)
+    region_w = region_weights(scenario, w_star)
+    decay = decays_of(scenario, w_star)
     out = np.zeros((n, G))
     if name == "decay":
         out[np.arange(n), decay] = 1.0
@@ -489,7 +488,7 @@ def baseline_weights(name: str, scenario: Scenario, w_star: np.ndarray) -> np.nd
     elif name == "reward":
         out[:] = region_w[:, None]
     elif name == "reward-decay":
-        out = W.copy()
+        out = np.asarray(w_star, dtype=float).reshape(n, G).copy()
     else:
         raise ValueError(f"unknown baseline {name!r}; choose one of {sorted(BASELINES)}")
     return out.reshape(-1)
