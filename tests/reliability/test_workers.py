@@ -9,6 +9,8 @@ database only, so it does not matter which process serves which request.
 
 from __future__ import annotations
 
+import time
+
 import http.client
 import json
 import os
@@ -147,12 +149,15 @@ def test_two_uvicorn_workers_give_the_same_results_as_one(backend: Backend, make
     srv = make_server(backend, workers=2)
     by_worker: dict[int, Conn] = {}
     opened = []
-    for _ in range(60):  # open connections until both worker processes hold one
+    # Open connections until both worker processes hold one. Both accept from one shared socket, so while the
+    # second worker is still starting (imports, its prefetch process) the first takes every connection: keep
+    # trying for a while, with a pause, instead of a fixed number of immediate attempts.
+    deadline = time.monotonic() + 60
+    while len(by_worker) < 2 and time.monotonic() < deadline:
         c = Conn(srv.port)
         opened.append(c)
-        by_worker.setdefault(owner_of(srv, c), c)
-        if len(by_worker) == 2:
-            break
+        if by_worker.setdefault(owner_of(srv, c), c) is not c:
+            time.sleep(0.2)
     assert len(by_worker) == 2, "the second worker never accepted a connection"
     first, second = by_worker.values()
     try:
