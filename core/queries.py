@@ -55,7 +55,8 @@ import numpy as np
 
 from . import planner
 from .features import features
-from .polytope import Polytope, posterior_samples
+from .polytope import Polytope
+from .posterior import decay_samples, simplex_samples
 from .scenario import Scenario
 from .users import BETA, decays_of, region_weights
 
@@ -402,71 +403,99 @@ def _information_gain(ctx: Context) -> list[Candidate]:
     return out
 
 
-#: Tunable knobs of the default learner (module-level so experiments can report them).
+#: Knobs of the default learner (module-level so experiments can report them; docs/experiments.md measures them).
 DEFAULT_CONFIG: dict[str, Any] = {
-    "samples": 120,             # soft-posterior weight samples (Metropolis chains) the candidates are scored on
-    "steps": 30,                # Metropolis hit-and-run moves per chain
-    "posterior": 4,             # candidates planned for single posterior samples (Thompson-style)
-    "uniform": 6,               # candidates planned for uniform simplex weights (diverse, like random-uniform)
-    "mix": (0.5,),              # max-regret LP vertex of one probable region mixed with the posterior mean
-    "score": "mean",            # "mean": E[gain], "ei": E[max(0, gain)], "pi": P(gain > 0)
-    "polish": ("ils", {"iterations": 30}),  # re-plan the chosen weights with a stronger solver (None: off)
+    "prior": "decay",       # "decay": one decay per region (paper Sec. V-A); "simplex": uniform on all weights
+    "shared": 1.0,          # decay prior: Dirichlet concentration of a person's decay shares (None: independent)
+    "samples": 300,         # posterior weight samples (Markov chains) the candidates are scored on
+    "steps": 200,           # MCMC rounds per chain
+    "thompson": 20,         # candidates planned for single posterior samples, besides the posterior mean
+    "info": 0.02,           # weight of the query's mutual information (bits, Biyik et al. 2019)
+    "lookahead": 2.0,       # weight of the one-step lookahead value over the candidate pool
+    "polish": ("ils", {"iterations": 30}),  # re-plan the best candidates with a stronger solver (None: off)
+    "polish_top": 2,        # how many candidates are polished
 }
 
 
 @register("default")
 def _default(ctx: Context) -> list[Candidate]:
-    """The project's learner: Bayesian expected gain over a soft posterior, candidates from interior points.
+    """The project's learner: Bayesian, over a soft posterior with the paper's one-decay-per-region user model.
 
     Why (measured on the 17-zone scenario, docs/experiments.md): the paper's LP optimum is a vertex of P(Q)
     with all weight on one or two basis functions, so T_new chases a single region, the user rejects it and
     the reward ratio stays at its initial value. Here:
 
-    * the belief is the soft posterior of the Boltzmann user model (uniform prior on the simplex, likelihood
-      of every answer with beta = 20; :func:`core.polytope.posterior_samples`), so contradictory answers only
-      down-weight weights instead of emptying a polytope;
-    * candidate weights are the posterior mean, a few posterior samples, the LP vertex mixed with the mean and
-      uniform simplex weights (the diversity that makes random-uniform a strong baseline);
-    * each candidate's tours are scored by the gain they really imply, ``E_w[(phi(T) - phi(T_curr)) . w]``
-      over the posterior samples (``DEFAULT_CONFIG['score']``): a proposal that is better for most plausible
-      users is likely accepted (the tours improve) and, when rejected, removes much posterior mass;
-    * the chosen weights are re-planned with a stronger solver (``polish``), because the fast planner alone
-      reaches only about 0.93 of T* even with the true weights;
+    * the belief is the posterior of the Boltzmann user model (:mod:`core.posterior`), so contradictory
+      answers only down-weight weights instead of emptying a polytope. Its prior is the paper's model of a
+      scientist (Section V-A): each region's value follows one decay, with a person's decay shares unknown
+      but shared across regions (``DEFAULT_CONFIG['prior']``, ``'shared'``);
+    * candidate tours are planned for the posterior mean (the Bayes plan: the reward is linear in ``w``, so
+      the tours with the best expected reward are those for the mean weights) and for single posterior
+      samples (Thompson-style diversity); the best two are re-planned with the iterated local search,
+      because the fast planner alone reaches only about 0.93 of T* even with the true weights;
+    * a candidate's score is the improvement the answer brings in expectation, ``E_w[g P(accept | w)]`` with
+      ``g = (phi(T) - phi(T_curr)) . w`` and the Boltzmann acceptance, plus a small mutual-information term
+      and a one-step lookahead (:func:`_lookahead`): how much better the best candidate of the pool is
+      expected to be once the answer is known. A rejected query then still pays if it tells the pool apart;
     * when nothing differs from T_curr the paper's probable regions are the fallback.
     """
     cfg = DEFAULT_CONFIG
-    samples = posterior_samples(ctx.dim, ctx.polytope.cuts, BETA, int(cfg["samples"]), ctx.rng,
-                                steps=int(cfg["steps"]))
-    mean = samples.mean(axis=0)
-    weights = [mean]
-    if cfg["mix"]:
-        # one probable region's LP (one LP; an empty region just skips the mix)
-        vertex = ctx.flip_draws(1)[0][0].minimize(ctx.phi_current)
-        if vertex is not None:
-            weights += [lam * vertex + (1 - lam) * mean for lam in cfg["mix"]]
-    k = min(int(cfg["posterior"]), len(samples))
-    weights += [samples[i] for i in ctx.rng.choice(len(samples), size=k, replace=False)]
-    weights += list(ctx.rng.dirichlet(np.ones(ctx.dim), size=int(cfg.get("uniform", 0))))
-    kind = cfg["score"]
+    n, steps = int(cfg["samples"]), int(cfg["steps"])
+    if cfg["prior"] == "decay":
+        samples = decay_samples(ctx.scenario.n_regions, len(ctx.scenario.gammas), ctx.polytope.cuts, BETA, n,
+                                ctx.rng, steps=steps, shared=cfg["shared"])
+    elif cfg["prior"] == "simplex":
+        samples = simplex_samples(ctx.dim, ctx.polytope.cuts, BETA, n, ctx.rng, steps=steps)
+    else:
+        raise ValueError(f"DEFAULT_CONFIG['prior'] must be 'decay' or 'simplex', got {cfg['prior']!r}")
+    k = min(int(cfg["thompson"]), len(samples))
+    weights = [samples.mean(axis=0)] + [samples[i] for i in ctx.rng.choice(len(samples), size=k, replace=False)]
 
-    def score(w: np.ndarray, phi: np.ndarray) -> float:
+    def score(phi: np.ndarray) -> float:
         gain = samples @ (phi - ctx.phi_current)
-        if kind == "ei":
-            return float(np.maximum(gain, 0.0).mean())
-        if kind == "pi":
-            return float((gain > 0).mean()) + 1e-3 * float(gain.mean())
-        return float(gain.mean())
+        value = float((gain * _accept(gain)).mean())
+        return value + float(cfg["info"]) * mutual_information(ctx.phi_current, phi, samples)
 
-    out = [ctx.candidate(w, score) for w in weights]
-    diff = [c for c in out if ctx.differs(c.phi)]
-    if not diff:
+    out = [ctx.candidate(w, lambda w, phi: score(phi)) for w in weights]
+    ranked = sorted((c for c in out if ctx.differs(c.phi)), key=lambda c: -c.score)
+    if not ranked:
         return _max_regret(ctx)
-    if cfg.get("polish"):
-        best = max(diff, key=lambda c: c.score)
+    if cfg["polish"]:
         name, opts = cfg["polish"]
-        tours, phi = ctx.plan(best.w, solver=name, **opts)
-        if ctx.differs(phi) and score(best.w, phi) >= best.score:
-            out.append(Candidate(best.w, tours, phi, score(best.w, phi) + 1e-12))
+        for best in ranked[: int(cfg["polish_top"])]:
+            tours, phi = ctx.plan(best.w, solver=name, **opts)
+            if ctx.differs(phi):
+                out.append(Candidate(best.w, tours, phi, score(phi)))
+    return _lookahead(ctx, out, samples, float(cfg["lookahead"]))
+
+
+def _accept(gain: np.ndarray, beta: float = BETA) -> np.ndarray:
+    """P(a Boltzmann user takes T_new) for each weight sample's gain (stable logistic)."""
+    return np.exp(-np.logaddexp(0.0, -beta * gain))
+
+
+def _lookahead(ctx: Context, cands: list[Candidate], samples: np.ndarray, lam: float) -> list[Candidate]:
+    """Add ``lam`` x the knowledge gradient of each candidate to its score.
+
+    For a query (T_curr, T_c), both answers reweight the posterior samples by their Boltzmann likelihood; the
+    knowledge gradient is ``E_answer[max_j E[R(T_j) | answer]] - max_j E[R(T_j)]`` over the pool ``T_j``
+    (the candidates and T_curr): the value of what the answer teaches about which tours to propose next.
+    It is never negative; it is zero when no answer could change which tours look best.
+    """
+    if lam == 0 or not cands:
+        return cands
+    phis = np.stack([ctx.phi_current] + [c.phi for c in cands])
+    values = samples @ phis.T  # (samples, pool)
+    now = float(values.mean(axis=0).max())
+    out = []
+    for c in cands:
+        p_new = _accept(samples @ (c.phi - ctx.phi_current))
+        kg = 0.0
+        for lik in (p_new, 1.0 - p_new):
+            total = float(lik.sum())
+            if total > 0:
+                kg += total / len(lik) * float((lik @ values / total).max())
+        out.append(Candidate(c.w, c.tours, c.phi, c.score + lam * (kg - now)))
     return out
 
 
