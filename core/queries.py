@@ -42,8 +42,9 @@ driver keeps the best-scoring candidate whose features differ from ``phi(T_curr)
     "Asking Easy Questions", Eq. 4) over M = 300 hit-and-run samples of one probable region, Boltzmann
     likelihood with beta = 20.
 ``default``
-    The project's learner (see :func:`_default`): expected improvement over the current polytope, with
-    candidate weights mixing the max-regret LP vertex with interior points.
+    The project's learner (see :func:`_default`): a Bayesian posterior with the paper's one-decay-per-region
+    user model (:mod:`core.posterior`), candidates planned for the posterior mean and posterior samples, each
+    scored by its expected improvement under Boltzmann acceptance plus a one-step lookahead.
 """
 
 from __future__ import annotations

@@ -242,3 +242,36 @@ def test_richer_input_baselines(small):
     rw = queries.baseline_weights("reward", small, w_star).reshape(-1, 3)
     assert np.allclose(rw, W.sum(1, keepdims=True))
     assert np.array_equal(queries.baseline_weights("reward-decay", small, w_star), w_star)
+
+
+def test_default_learns_from_a_noisy_user(small):
+    """8 answers of a Boltzmann user take the default learner's tours close to T* (the ILS plan for w*)."""
+    first, last = [], []
+    for seed in range(4):
+        ut = list(USER_TYPES.values())[2 * seed]
+        w_star = design_weights(small, ut.sigma, ut.p, np.random.default_rng(seed))
+        r_star = planner.solve(small, w_star, solver="default").reward
+        state = queries.start(small, "default", seed=seed, solver="greedy")
+        user = BoltzmannUser(w_star, seed=seed)
+        first.append(features(small, state.tours()) @ w_star / r_star)
+        for _ in range(8):
+            q = queries.propose(small, state)
+            assert not q.converged
+            state = queries.record(small, state, q, user.choose(q.phi_current, q.phi_new))
+        last.append(features(small, state.tours()) @ w_star / r_star)
+    assert np.mean(first) < 0.7  # the w = 1 tours are far from T* for these users
+    assert np.mean(last) >= 0.95
+
+
+def test_lookahead_values_what_an_answer_teaches():
+    """The knowledge gradient is >= 0, and 0 when every weight sample agrees on the best tours."""
+    from types import SimpleNamespace
+
+    rng = np.random.default_rng(1)
+    ctx = SimpleNamespace(phi_current=np.zeros(2))
+    pool = [queries.Candidate(np.ones(2) / 2, (), np.array(phi), 0.0) for phi in ([1.0, 0.0], [0.0, 1.0])]
+    spread = rng.dirichlet(np.ones(2), size=400)  # either option could be the better one
+    kg = [c.score for c in queries._lookahead(ctx, pool, spread, 1.0)]
+    assert min(kg) > 1e-3
+    agree = np.tile([0.2, 0.8], (400, 1))  # every sample: the second option is best, whatever the answer
+    assert np.allclose([c.score for c in queries._lookahead(ctx, pool, agree, 1.0)], 0.0, atol=1e-12)

@@ -1,0 +1,96 @@
+"""The soft posterior samplers of the default learner (core/posterior.py), checked against importance sampling."""
+
+import numpy as np
+import pytest
+
+from core.posterior import decay_samples, simplex_samples
+
+BETA = 20.0
+
+
+def _loglik(w, cuts):
+    return -np.logaddexp(0.0, -BETA * (w @ cuts.T)).sum(axis=1)
+
+
+def _decay_prior_draws(R, G, n, rng, shared):
+    """Exact draws of the one-decay-per-region prior (the reference the chains are compared to)."""
+    v = rng.dirichlet(np.ones(R), size=n)
+    if shared is None:
+        c = rng.integers(G, size=(n, R))
+    else:
+        p = rng.dirichlet(np.full(G, shared), size=n)
+        c = np.array([[rng.choice(G, p=pi) for _ in range(R)] for pi in p])
+    w = np.zeros((n, R, G))
+    w[np.arange(n)[:, None], np.arange(R)[None, :], c] = v
+    return w.reshape(n, R * G)
+
+
+def _weighted_mean(draws, cuts):
+    ll = _loglik(draws, cuts)
+    p = np.exp(ll - ll.max())
+    return (p[:, None] * draws).sum(0) / p.sum()
+
+
+@pytest.fixture(scope="module")
+def cuts():
+    # Three answers of a person on 3 regions x 3 decays, feature differences of the size tours produce.
+    rng = np.random.default_rng(4)
+    return rng.normal(0.0, 0.15, size=(3, 9))
+
+
+@pytest.mark.parametrize("shared", [None, 1.0])
+def test_decay_chains_match_importance_sampling(cuts, shared):
+    rng = np.random.default_rng(0)
+    ref = _weighted_mean(_decay_prior_draws(3, 3, 60_000, rng, shared), cuts)
+    got = decay_samples(3, 3, cuts, BETA, 4000, np.random.default_rng(1), steps=60, shared=shared)
+    assert np.abs(got.mean(0) - ref).max() < 0.02
+    # The posterior moved away from the prior mean (1/9 everywhere), so the check has teeth.
+    assert np.abs(ref - 1 / 9).max() > 0.05
+
+
+def test_simplex_chains_match_importance_sampling(cuts):
+    rng = np.random.default_rng(2)
+    ref = _weighted_mean(rng.dirichlet(np.ones(9), size=200_000), cuts)
+    got = simplex_samples(9, cuts, BETA, 4000, np.random.default_rng(3), steps=150)
+    assert np.abs(got.mean(0) - ref).max() < 0.012
+    assert np.abs(ref - 1 / 9).max() > 0.03
+
+
+def test_decay_samples_put_weight_on_one_decay_per_region(cuts):
+    w = decay_samples(3, 3, cuts, BETA, 500, np.random.default_rng(5), steps=20).reshape(500, 3, 3)
+    assert np.all((w > 0).sum(axis=2) <= 1)
+    assert np.allclose(w.sum(axis=(1, 2)), 1.0) and np.all(w >= 0)
+
+
+def test_without_answers_the_samples_are_prior_draws():
+    w = decay_samples(4, 3, np.zeros((0, 12)), BETA, 3000, np.random.default_rng(6), shared=1.0)
+    # Symmetric prior: every basis function carries weight 1/12 on average.
+    assert np.abs(w.mean(0) - 1 / 12).max() < 0.01
+    s = simplex_samples(12, [], BETA, 3000, np.random.default_rng(7))
+    assert np.abs(s.mean(0) - 1 / 12).max() < 0.01
+
+
+def test_shared_decay_shares_generalise_across_regions():
+    """Answers saying regions 0-2 value repeat visits linearly make region 3's linear decay likelier too."""
+    R, G = 4, 3
+    cuts = []
+    for i in range(3):
+        d = np.zeros((R, G))
+        d[i] = (0.0, 0.0, 0.6)  # a tour with more visits to region i is preferred only under gamma = 1
+        d[i, 0] = -0.3
+        cuts.append(d.reshape(-1))
+    cuts = np.array(cuts)
+    rng = np.random.default_rng(8)
+    shared = decay_samples(R, G, cuts, BETA, 3000, rng, steps=80, shared=1.0).reshape(-1, R, G)
+    indep = decay_samples(R, G, cuts, BETA, 3000, rng, steps=80, shared=None).reshape(-1, R, G)
+    p_linear = lambda w: float((w[:, 3].argmax(1) == 2)[w[:, 3].sum(1) > 0].mean())  # noqa: E731
+    assert p_linear(shared) > p_linear(indep) + 0.1
+    assert abs(p_linear(indep) - 1 / 3) < 0.05
+
+
+def test_contradictory_answers_keep_the_samples_on_the_simplex():
+    d = np.random.default_rng(9).normal(size=(1, 6))
+    cuts = np.vstack([d, -d, d])
+    for w in (decay_samples(2, 3, cuts, BETA, 200, np.random.default_rng(0)),
+              simplex_samples(6, cuts, BETA, 200, np.random.default_rng(0))):
+        assert np.all(np.isfinite(w)) and np.all(w >= 0) and np.allclose(w.sum(1), 1.0)
