@@ -16,6 +16,12 @@ Subcommands:
     One GTOP solve of the 17-zone GBR scenario (depot Cardwell) with random weights, repeated: median and
     95th-percentile milliseconds and the mean reward relative to the greedy, per solver.
 
+``bench queries [--methods NAMES] [--sessions N] [--answers K] [--data GEOJSON]``
+    The time of one query (``core.queries.propose``) on the 17-zone GBR scenario, per learning method: ``N``
+    simulated Boltzmann users (one per user type in turn) answer ``K`` queries each; median, 90th percentile
+    and max milliseconds, wall-clock and CPU, and the reward ratio after the last answer (against ``T*`` of
+    the ``default`` solver), so a faster method is not mistaken for an equally good one.
+
 ``bench exact [--instances N] [--points P] [--robots M]``
     The heuristics against the exact MILP on random small instances: how close they get, how often optimal.
 
@@ -97,6 +103,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="iteration budget passed to the solvers (the iterated local search uses it)")
     g.add_argument("--data", type=Path, default=None, metavar="GEOJSON", help="the 17-zone file (default: shared data folder)")
     g.set_defaults(func=_run(bench_gtop))
+
+    q = bsub.add_parser("queries", help="median time of one query per learning method on the 17-zone GBR scenario")
+    q.add_argument("--methods", type=_names, default=["default", "max-regret"], metavar="NAMES",
+                   help="comma-separated query methods (default: default,max-regret)")
+    q.add_argument("--sessions", type=positive_int, default=8, help="simulated users per method (default 8)")
+    q.add_argument("--answers", type=positive_int, default=20, help="answers per session (default 20)")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--data", type=Path, default=None, metavar="GEOJSON", help="the 17-zone file (default: shared data folder)")
+    q.set_defaults(func=_run(bench_queries))
 
     e = bsub.add_parser("exact", help="heuristics against the exact MILP on random small instances")
     e.add_argument("--instances", type=positive_int, default=20)
@@ -334,6 +349,48 @@ def bench_gtop(args: argparse.Namespace) -> int:
         ratio = statistics.fmean(r / b for r, b in zip(rewards, base) if b > 0)
         print(f"{s:<10}{statistics.median(ms):>11.2f}{float(np.percentile(ms, 95)):>9.2f}{max(ms):>9.2f}"
               f"{statistics.median(cpu):>15.2f}{ratio:>17.4f}")
+    return 0
+
+
+# -- bench queries -------------------------------------------------------------------------------------------
+def bench_queries(args: argparse.Namespace) -> int:
+    from . import queries
+    from .features import features
+    from .scenario import GBR_17, gbr17
+    from .users import USER_TYPES, BoltzmannUser, design_weights
+
+    for m in args.methods:
+        if m not in queries.GENERATORS:
+            raise BenchError(f"unknown query method {m!r}; choose from {', '.join(sorted(queries.GENERATORS))}")
+    path = args.data or GBR_17
+    if not Path(path).is_file():
+        raise BenchError(f"{path}: the 17-zone GBR file is not there (pass --data)")
+    scen = gbr17(path=path)
+    types = list(USER_TYPES.values())
+    users = []
+    for i in range(args.sessions):
+        ut = types[i % len(types)]
+        w = design_weights(scen, ut.sigma, ut.p, np.random.default_rng([args.seed, i]))
+        users.append((w, planner.solve(scen, w, "default", seed=0).reward))
+    print(f"{scen.name}: {scen.n_regions} regions, {scen.n_robots} robots; {args.sessions} Boltzmann users x "
+          f"{args.answers} answers per method, queries planned with {queries.QUERY_SOLVER!r}")
+    print(f"{'method':<26}{'queries':>8}{'median ms':>11}{'p90 ms':>9}{'max ms':>9}{'median CPU ms':>15}{'ratio':>8}")
+    for m in args.methods:
+        ms, cpu, ratios = [], [], []
+        for i, (w, r_star) in enumerate(users):
+            state = queries.start(scen, m, seed=args.seed + i)
+            user = BoltzmannUser(w, seed=[args.seed, i])
+            for _ in range(args.answers):
+                t0, c0 = time.perf_counter(), time.process_time()
+                q = queries.propose(scen, state)
+                ms.append(1e3 * (time.perf_counter() - t0))
+                cpu.append(1e3 * (time.process_time() - c0))
+                if q.converged:
+                    break
+                state = queries.record(scen, state, q, user.choose(q.phi_current, q.phi_new))
+            ratios.append(float(features(scen, state.tours()) @ w) / r_star)
+        print(f"{m:<26}{len(ms):>8}{statistics.median(ms):>11.1f}{float(np.percentile(ms, 90)):>9.1f}{max(ms):>9.1f}"
+              f"{statistics.median(cpu):>15.1f}{statistics.fmean(ratios):>8.3f}")
     return 0
 
 
