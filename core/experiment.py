@@ -86,10 +86,27 @@ class TrialSpec:
     tstar_solver: str
     user: str = "boltzmann"
     beta: float = BETA
+    #: Overrides of ``queries.DEFAULT_CONFIG`` as (key, JSON text) pairs, for ablations of the default learner.
+    default_options: tuple[tuple[str, str], ...] = ()
 
 
 def run_trial(spec: TrialSpec) -> dict[str, Any]:
     """Run one simulated user through every method. Returns rows, timings and calibration counts."""
+    saved = dict(queries.DEFAULT_CONFIG)
+    queries.DEFAULT_CONFIG.update({k: _option_value(v) for k, v in spec.default_options})
+    try:
+        return _run_trial(spec)
+    finally:
+        queries.DEFAULT_CONFIG.clear()
+        queries.DEFAULT_CONFIG.update(saved)
+
+
+def _option_value(text: str) -> Any:
+    value = json.loads(text)
+    return tuple(value) if isinstance(value, list) else value
+
+
+def _run_trial(spec: TrialSpec) -> dict[str, Any]:
     ss = np.random.SeedSequence(spec.seed, spawn_key=(spec.type_index, spec.trial))
     s_weights, s_scen, s_learn, s_user, s_calib = ss.spawn(5)
     scen_seed = int(s_scen.generate_state(1)[0]) if spec.scenario.synthetic is not None else None
@@ -293,6 +310,18 @@ def _depot(text: str) -> tuple[float, float]:
 
 
 
+def _default_option(text: str) -> tuple[str, str]:
+    key, sep, value = text.partition("=")
+    if not sep or key not in queries.DEFAULT_CONFIG:
+        raise argparse.ArgumentTypeError(
+            f"--default-option must be KEY=JSON with KEY one of {', '.join(queries.DEFAULT_CONFIG)}, got {text!r}")
+    try:
+        json.loads(value)
+    except json.JSONDecodeError:
+        raise argparse.ArgumentTypeError(f"--default-option {key}: {value!r} is not JSON (strings need quotes)") from None
+    return key, value
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "experiment", help="reproduce the paper's experiments (reward ratio vs answers)",
@@ -318,6 +347,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dask", metavar="ADDRESS", help="submit trials to an existing Dask scheduler instead")
     p.add_argument("--solver", default=queries.QUERY_SOLVER, help="GTOP solver of the learners' queries (fast mode)")
     p.add_argument("--tstar-solver", default="default", help="GTOP solver for T* and the richer-input baselines (the strongest available)")
+    p.add_argument("--default-option", metavar="KEY=JSON", type=_default_option, action="append", default=[],
+                   help="override one knob of the default learner (queries.DEFAULT_CONFIG), e.g. "
+                   "'prior=\"simplex\"' or lookahead=0; repeatable, for ablations")
     p.add_argument("--out", metavar="DIR", required=True, help="output directory (created)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=main, _parser=p)
@@ -366,7 +398,7 @@ def main(args: argparse.Namespace) -> int:
         parser.error(f"--out: cannot create {out}: {exc}")
     specs = [
         TrialSpec(sspec, t, list(USER_TYPES).index(t), i, args.seed, tuple(methods), args.answers,
-                  args.solver, args.tstar_solver, args.user)
+                  args.solver, args.tstar_solver, args.user, default_options=tuple(args.default_option))
         for t in types for i in range(args.trials)
     ]
     t0 = time.perf_counter()
@@ -380,7 +412,8 @@ def main(args: argparse.Namespace) -> int:
         "robots": robots, "budget_factor": args.budget_factor, "user_types": types, "trials": args.trials,
         "answers": args.answers, "user": args.user, "seed": args.seed, "solver": args.solver,
         "tstar_solver": args.tstar_solver, "workers": args.workers, "dask": args.dask,
-        "wall_time_s": wall, "cpu_count": os.cpu_count(), "default_config": _jsonable(queries.DEFAULT_CONFIG),
+        "wall_time_s": wall, "cpu_count": os.cpu_count(), "default_config": _jsonable(
+            {**queries.DEFAULT_CONFIG, **{k: _option_value(v) for k, v in args.default_option}}),
     }
     write_csv(results, out / "results.csv")
     (out / "summary.json").write_text(json.dumps(summary, indent=1))

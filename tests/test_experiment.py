@@ -59,6 +59,22 @@ def test_dask_cluster_gives_the_same_results(serial, tmp_path):
     assert _rows(tmp_path) == _rows(serial)
 
 
+def test_default_option_changes_the_default_learner_only(serial, tmp_path):
+    """An ablation knob reaches the trials (also in worker processes) and is recorded in summary.json."""
+    assert main(["experiment", *FAST, "--workers", "2", "--default-option", 'prior="simplex"',
+                 "--default-option", "lookahead=0", "--out", str(tmp_path)]) == 0
+    base, ablated = _rows(serial), _rows(tmp_path)
+    key = lambda r: (r["method"], r["user_type"], r["trial"], r["answers"])  # noqa: E731
+    other = {key(r): r["ratio"] for r in base if r["method"] != "default"}
+    assert {key(r): r["ratio"] for r in ablated if r["method"] != "default"} == other
+    assert [r["ratio"] for r in ablated if r["method"] == "default"] != [r["ratio"] for r in base if r["method"] == "default"]
+    cfg = json.loads((tmp_path / "summary.json").read_text())["run"]["default_config"]
+    assert cfg["prior"] == "simplex" and cfg["lookahead"] == 0
+    from core import queries
+
+    assert queries.DEFAULT_CONFIG["prior"] == "decay"  # the parent process is left as it was
+
+
 @pytest.mark.parametrize("flags, message", [
     (["--methods", "default,nope"], "--methods"),
     (["--user-types", "s3-uniform"], "--user-types"),
@@ -70,6 +86,8 @@ def test_dask_cluster_gives_the_same_results(serial, tmp_path):
     (["--synthetic", "5", "--depot", "146,-18"], "--depot"),
     (["--synthetic", "5", "--regions", "x.geojson"], "not allowed"),
     (["--depot", "146"], "--depot"),
+    (["--default-option", "nope=1"], "--default-option"),
+    (["--default-option", "prior=simplex"], "not JSON"),
 ])
 def test_bad_flags_exit_2_naming_the_flag(flags, message, tmp_path, capsys):
     args = ["experiment", "--out", str(tmp_path / "o"), *flags]
