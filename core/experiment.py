@@ -11,7 +11,7 @@ seed and the user's answers, which use the same stream for every method so metho
 Results do not depend on ``--workers`` or ``--dask``.
 
 Outputs in ``--out``: ``results.csv`` (one row per method, user type, trial and answer count),
-``summary.json`` (mean and 95% interval per method per answer count, the initial ratio, the share of the
+``table.md`` (the docs table), ``summary.json`` (mean and 95% interval per method per answer count, the initial ratio, the share of the
 initial shortfall closed, how often a method's tours beat T*, the calibration figure, query times and the
 run time) and ``reward_ratio.png`` (Figure 3 style).
 """
@@ -420,6 +420,7 @@ def main(args: argparse.Namespace) -> int:
     title = (f"{summary['run']['scenario']}, {robots} robots, budget {args.budget_factor:g}x furthest vertex, "
              f"{len(types)} user types x {args.trials} trials")
     plot(summary, out / "reward_ratio.png", title)
+    (out / "table.md").write_text(markdown_table(summary) + "\n")
     print(format_table(summary, args.answers))
     print(f"wall time {wall:.1f} s; calibration {summary['calibration']['share']:.3f} "
           f"({summary['calibration']['agree']}/{summary['calibration']['queries']}); wrote {out}")
@@ -428,6 +429,24 @@ def main(args: argparse.Namespace) -> int:
 
 def _jsonable(obj: Any) -> Any:
     return json.loads(json.dumps(obj, default=list))
+
+
+def markdown_table(summary: dict[str, Any]) -> str:
+    """The docs table: mean +- 95% half-interval per method at k = 0, 2, 5, 10, 20 answers, the share of the
+    initial shortfall closed after 5 and 20 and how often a method's tours beat T* after the last answer."""
+    answers = max(p["answers"] for per_k in summary["methods"].values() for p in per_k)
+    ks = [k for k in (0, 2, 5, 10, 20) if k < answers] + [answers]
+    lines = ["| method | " + " | ".join(f"k={k}" for k in ks) + f" | closed@5 | closed@{ks[-1]} | beat T* (k={ks[-1]}) |",
+             "|---" * (len(ks) + 4) + "|"]
+    for m, per_k in summary["methods"].items():
+        fixed = m in queries.BASELINES
+        cells = [f"{p['mean']:.3f} ± {(p['ci95'][1] - p['ci95'][0]) / 2:.3f}" for p in (per_k[k] for k in ks)]
+        if fixed:
+            cells = cells[:1] + ["″"] * (len(cells) - 1)
+        closed = summary["shortfall_closed"][m]
+        c5, cl = closed.get("5", float("nan")), closed.get(str(ks[-1]), float("nan"))
+        lines.append(f"| {m} | " + " | ".join(cells) + f" | {c5:.2f} | {cl:.2f} | {per_k[ks[-1]]['beat_tstar']:.2f} |")
+    return "\n".join(lines)
 
 
 def format_table(summary: dict[str, Any], answers: int) -> str:

@@ -45,6 +45,10 @@ def test_outputs(serial):
     assert 0 <= s["calibration"]["share"] <= 1 and s["calibration"]["queries"] > 0
     assert s["run"]["wall_time_s"] > 0 and "default" in s["query_time"]
     assert (serial / "reward_ratio.png").stat().st_size > 1000
+    table = (serial / "table.md").read_text().splitlines()
+    assert table[0].startswith("| method | k=0 | k=2 | k=3 |") and len(table) == 2 + 5
+    row = next(line for line in table if line.startswith("| default |"))
+    assert f"{per_k[3]['mean']:.3f}" in row
 
 
 def test_reproducible_with_local_workers(serial, tmp_path):
