@@ -106,13 +106,20 @@ def _option_value(text: str) -> Any:
     return tuple(value) if isinstance(value, list) else value
 
 
-def _run_trial(spec: TrialSpec) -> dict[str, Any]:
+def trial_user(spec: TrialSpec) -> tuple[Scenario, np.ndarray, tuple[np.random.SeedSequence, ...]]:
+    """The scenario and hidden weights ``w*`` of one trial, and the seed streams of its learner, user answers
+    and calibration queries (all from ``SeedSequence(seed, spawn_key=(type index, trial))``)."""
     ss = np.random.SeedSequence(spec.seed, spawn_key=(spec.type_index, spec.trial))
     s_weights, s_scen, s_learn, s_user, s_calib = ss.spawn(5)
     scen_seed = int(s_scen.generate_state(1)[0]) if spec.scenario.synthetic is not None else None
     sc = spec.scenario.build(scen_seed)
     ut = USER_TYPES[spec.user_type]
     w_star = design_weights(sc, ut.sigma, ut.p, np.random.default_rng(s_weights))
+    return sc, w_star, (s_learn, s_user, s_calib)
+
+
+def _run_trial(spec: TrialSpec) -> dict[str, Any]:
+    sc, w_star, (s_learn, s_user, s_calib) = trial_user(spec)
     tstar = planner.solve(sc, w_star, solver=spec.tstar_solver, seed=0)
     r_star = float(tstar.reward)
     learn_seed = int(s_learn.generate_state(1)[0])

@@ -1,0 +1,98 @@
+"""How much the reward ratios of an experiment run depend on the T* solver's seed.
+
+``tourpref experiment`` computes ``T* = GTOP(w*)`` once per trial with the ``--tstar-solver`` (the iterated
+local search, seed 0). A ratio above 1 means that solve was weak for that ``w*``. This rebuilds every trial's
+``w*`` from the run's seed (``core.experiment.trial_user``), checks that seed 0 reproduces the stored T*
+reward, solves again with seeds 1..K-1, and prints every method's mean ratio against the stored T* and
+against the best of the K seeds.
+
+    .venv/bin/python -m benchmarks.tstar_check /tmp/runs/gbr_f2 --seeds 4 --workers 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+from collections import defaultdict
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from core import planner
+from core.experiment import ScenarioSpec, TrialSpec, trial_user
+from core.scenario import CARDWELL, GBR_17
+from core.users import USER_TYPES
+
+KS = (0, 2, 5, 10, 20)
+
+
+def _spec(run: dict, user_type: str, trial: int) -> TrialSpec:
+    name = run["scenario"]
+    synthetic = int(name.split("-")[1].split()[0]) if name.startswith("synthetic-") else None
+    scen = ScenarioSpec(None if synthetic else str(GBR_17), None if synthetic else CARDWELL, synthetic,
+                        run["robots"], run["budget_factor"], 0)
+    return TrialSpec(scen, user_type, list(USER_TYPES).index(user_type), trial, run["seed"], (), 0,
+                     run["solver"], run["tstar_solver"])
+
+
+def _tstar_rewards(job: tuple[TrialSpec, int]) -> list[float]:
+    spec, seeds = job
+    sc, w_star, _ = trial_user(spec)
+    return [planner.solve(sc, w_star, spec.tstar_solver, seed=s).reward for s in range(seeds)]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run", type=Path, help="an experiment --out folder (results.csv, summary.json)")
+    ap.add_argument("--seeds", type=int, default=4, help="T* solves per trial, seeds 0..K-1 (default 4)")
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args()
+    try:
+        run = json.loads((args.run / "summary.json").read_text())["run"]
+        rows = list(csv.DictReader((args.run / "results.csv").open()))
+    except (OSError, KeyError, json.JSONDecodeError) as exc:
+        ap.error(f"{args.run}: not an experiment output folder ({exc})")
+    if args.seeds < 2:
+        ap.error("--seeds must be >= 2")
+    if not run["scenario"].startswith("synthetic-") and not GBR_17.is_file():
+        ap.error(f"the 17-zone GBR data is absent ({GBR_17})")
+    trials = sorted({(r["user_type"], int(r["trial"])) for r in rows})
+    stored = {(r["user_type"], int(r["trial"])): float(r["tstar_reward"]) for r in rows}
+    with ProcessPoolExecutor(args.workers) as pool:
+        solved = dict(zip(trials, pool.map(_tstar_rewards, [(_spec(run, t, i), args.seeds) for t, i in trials])))
+    worst = max(abs(solved[k][0] - stored[k]) / stored[k] for k in trials)
+    if worst > 1e-9:
+        raise SystemExit(f"seed 0 does not reproduce the stored T* (relative difference {worst:.2e})")
+    best = {k: max(v) for k, v in solved.items()}
+    gain = np.array([best[k] / stored[k] for k in trials])
+    print(f"{args.run}: {len(trials)} trials; best of {args.seeds} T* seeds beats seed 0 in "
+          f"{int((gain > 1 + 1e-9).sum())} (median gain {np.median(gain[gain > 1 + 1e-9]) - 1 if (gain > 1 + 1e-9).any() else 0:.3f}, "
+          f"max {gain.max() - 1:.3f})")
+    ks = [k for k in KS if k <= run["answers"]]
+    by = defaultdict(list)
+    for r in rows:
+        key = (r["user_type"], int(r["trial"]))
+        by[(r["method"], int(r["answers"]))].append((float(r["ratio"]), float(r["reward"]) / best[key]))
+    print(f"{'method':<18}" + "".join(f"{'k=' + str(k) + ' stored/best':>22}" for k in ks) + f"{'>1 at k=' + str(ks[-1]):>12}")
+    for m in dict.fromkeys(r["method"] for r in rows):
+        cells = ""
+        for k in ks:
+            a = np.array(by[(m, k)])
+            cells += f"{a[:, 0].mean():>14.3f} / {a[:, 1].mean():.3f}"
+        last = np.array(by[(m, ks[-1])])[:, 1]
+        cells += f"{(last > 1 + 1e-9).mean():>12.2f}"
+        print(f"{m:<18}{cells}")
+    r0 = np.mean([b for (m, k), v in by.items() if k == 0 and m == "default" for _, b in v])
+    for m in ("default",):
+        for k in (5, ks[-1]):
+            mk = np.mean([b for _, b in by[(m, k)]])
+            print(f"{m}: share of the initial shortfall closed after {k} against the best T*: "
+                  f"{(mk - r0) / (1 - r0):.2f}" if not math.isclose(r0, 1) else "")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
