@@ -13,8 +13,10 @@ Two priors, both on the probability simplex of weights:
 ``decay_samples``
     The paper's model of a scientist (Section V-A): every region's value follows *one* decay, so
     ``w_ij = v_i`` for the region's decay ``j = c_i`` and 0 for the other decays, with ``v`` uniform on the
-    simplex of regions and each ``c_i`` uniform on Gamma. The sampler works on ``(v, c)``, a space of
-    ``n`` continuous and ``n`` discrete variables instead of ``n |Gamma|`` continuous ones.
+    simplex of regions. The decays ``c_i`` are drawn from a person's decay proportions ``p ~ Dirichlet(shared)``
+    (integrated out, so what the answers say about some regions' decays carries over to the others), or
+    independently uniform on Gamma with ``shared=None``. The sampler works on ``(v, c)``: ``n`` continuous and
+    ``n`` discrete variables instead of ``n |Gamma|`` continuous ones.
 
 Both run ``n`` independent Markov chains vectorised in numpy: Metropolis with hit-and-run proposals on the
 simplex (symmetric for the uniform prior, so the acceptance ratio is the likelihood ratio) and, for the decay
