@@ -432,12 +432,14 @@ def _default(ctx: Context) -> list[Candidate]:
       but shared across regions (``DEFAULT_CONFIG['prior']``, ``'shared'``);
     * candidate tours are planned for the posterior mean (the Bayes plan: the reward is linear in ``w``, so
       the tours with the best expected reward are those for the mean weights) and for single posterior
-      samples (Thompson-style diversity); the best two are re-planned with the iterated local search,
-      because the fast planner alone reaches only about 0.93 of T* even with the true weights;
+      samples (Thompson-style diversity); the best two are re-planned with the iterated local search
+      (the fast planner alone reaches about 0.93 of T* even with the true weights);
     * a candidate's score is the improvement the answer brings in expectation, ``E_w[g P(accept | w)]`` with
       ``g = (phi(T) - phi(T_curr)) . w`` and the Boltzmann acceptance, plus a small mutual-information term
       and a one-step lookahead (:func:`_lookahead`): how much better the best candidate of the pool is
-      expected to be once the answer is known. A rejected query then still pays if it tells the pool apart;
+      expected to be once the answer is known. A rejected query then still pays if it tells the pool apart.
+      The ablation in docs/experiments.md shows the prior carries the gain; the polish and the lookahead made
+      no difference there that 48 users can show;
     * when nothing differs from T_curr the paper's probable regions are the fallback.
     """
     cfg = DEFAULT_CONFIG
