@@ -207,6 +207,7 @@ def test_self_contradicting_person_never_gets_a_5xx(backend: Backend, make_serve
     sid, auth = created["id"], {"Authorization": f"Bearer {created['token']}"}
     detail = httpx.get(f"{srv.url}/api/v1/scenarios/demo").json()
     run = UserRun(0, created=created)
+    given: list[np.ndarray] = []  # the cuts this person's answers made
     with httpx.Client(base_url=srv.url, headers=auth, timeout=60) as c:
         while True:
             r = c.get(Q.format(sid))
@@ -217,9 +218,16 @@ def test_self_contradicting_person_never_gets_a_5xx(backend: Backend, make_serve
             inc = q["incumbent"]
             new = "B" if inc == "A" else "A"
             phi = {s: np.asarray([f["value"] for f in q["options"][s]["features"]]) for s in "AB"}
-            # Three answers for more visits, then for fewer: a person changing their mind (cuts that contradict).
+            # Three answers for more visits, then for fewer: a person changing their mind. Once an answer can
+            # leave no weights that agree with every answer so far, the person gives that one.
             more = phi[new].sum() > phi[inc].sum()
             choice = new if more == (q["question"] <= 3) else inc
+            for option in (new, inc):
+                other = inc if option == new else new
+                if not Polytope(len(phi[option]), given + [phi[option] - phi[other]]).has_interior():
+                    choice = option
+                    break
+            given.append(phi[choice] - phi[inc if choice == new else new])
             r = c.post(A.format(sid), json={"query_id": q["query_id"], "choice": choice})
             assert r.status_code == 201, r.text
             run.answered.append((q, choice))
