@@ -52,9 +52,7 @@ def one_user(job: tuple[str, int, int, int]) -> dict[str, list[float]]:
     r_star = planner.solve(scen, w_star, "default", seed=0).reward
     out = {}
     for name, (method, options) in VARIANTS.items():
-        saved = dict(queries.DEFAULT_CONFIG)
-        queries.DEFAULT_CONFIG.update(options)
-        try:
+        with queries.default_options(**options):
             state = queries.start(scen, method, seed=index)
             user = BoltzmannUser(w_star, seed=[seed, index, 1])
             ratios = [float(features(scen, state.tours()) @ w_star) / r_star]
@@ -63,9 +61,6 @@ def one_user(job: tuple[str, int, int, int]) -> dict[str, list[float]]:
                 if not q.converged:
                     state = queries.record(scen, state, q, user.choose(q.phi_current, q.phi_new))
                 ratios.append(float(features(scen, state.tours()) @ w_star) / r_star)
-        finally:
-            queries.DEFAULT_CONFIG.clear()
-            queries.DEFAULT_CONFIG.update(saved)
         out[name] = ratios
     return out
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import math
 from collections import defaultdict
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -85,12 +84,11 @@ def main() -> int:
         last = np.array(by[(m, ks[-1])])[:, 1]
         cells += f"{(last > 1 + 1e-9).mean():>12.2f}"
         print(f"{m:<18}{cells}")
-    r0 = np.mean([b for (m, k), v in by.items() if k == 0 and m == "default" for _, b in v])
-    for m in ("default",):
-        for k in (5, ks[-1]):
-            mk = np.mean([b for _, b in by[(m, k)]])
-            print(f"{m}: share of the initial shortfall closed after {k} against the best T*: "
-                  f"{(mk - r0) / (1 - r0):.2f}" if not math.isclose(r0, 1) else "")
+    r0 = np.mean([b for _, b in by[("default", 0)]])
+    if r0 < 1:
+        for k in sorted({min(5, ks[-1]), ks[-1]}):
+            mk = np.mean([b for _, b in by[("default", k)]])
+            print(f"default: share of the initial shortfall closed after {k} against the best T*: {(mk - r0) / (1 - r0):.2f}")
     return 0
 
 

@@ -92,13 +92,8 @@ class TrialSpec:
 
 def run_trial(spec: TrialSpec) -> dict[str, Any]:
     """Run one simulated user through every method. Returns rows, timings and calibration counts."""
-    saved = dict(queries.DEFAULT_CONFIG)
-    queries.DEFAULT_CONFIG.update({k: _option_value(v) for k, v in spec.default_options})
-    try:
+    with queries.default_options(**{k: _option_value(v) for k, v in spec.default_options}):
         return _run_trial(spec)
-    finally:
-        queries.DEFAULT_CONFIG.clear()
-        queries.DEFAULT_CONFIG.update(saved)
 
 
 def _option_value(text: str) -> Any:

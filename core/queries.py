@@ -49,8 +49,9 @@ driver keeps the best-scoring candidate whose features differ from ``phi(T_curr)
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -416,6 +417,21 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "polish": ("ils", {"iterations": 30}),  # re-plan the best candidates with a stronger solver (None: off)
     "polish_top": 2,        # how many candidates are polished
 }
+
+
+@contextmanager
+def default_options(**overrides: Any) -> Iterator[dict[str, Any]]:
+    """Run a block with some knobs of the default learner changed (ablations); restored afterwards."""
+    unknown = set(overrides) - set(DEFAULT_CONFIG)
+    if unknown:
+        raise ValueError(f"unknown default-learner option(s) {sorted(unknown)}; choose from {list(DEFAULT_CONFIG)}")
+    saved = dict(DEFAULT_CONFIG)
+    DEFAULT_CONFIG.update(overrides)
+    try:
+        yield DEFAULT_CONFIG
+    finally:
+        DEFAULT_CONFIG.clear()
+        DEFAULT_CONFIG.update(saved)
 
 
 @register("default")

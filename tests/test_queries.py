@@ -1,6 +1,5 @@
 """Query generators and the learner state (paper Section IV, SPEC sections 2-4)."""
 
-import itertools
 import json
 
 import numpy as np
