@@ -274,3 +274,14 @@ def test_lookahead_values_what_an_answer_teaches():
     assert min(kg) > 1e-3
     agree = np.tile([0.2, 0.8], (400, 1))  # every sample: the second option is best, whatever the answer
     assert np.allclose([c.score for c in queries._lookahead(ctx, pool, agree, 1.0)], 0.0, atol=1e-12)
+
+
+def test_default_options_change_knobs_for_a_block_only():
+    before = dict(queries.DEFAULT_CONFIG)
+    with queries.default_options(prior="simplex", lookahead=0) as cfg:
+        assert cfg["prior"] == "simplex" and queries.DEFAULT_CONFIG["lookahead"] == 0
+    assert queries.DEFAULT_CONFIG == before
+    with pytest.raises(ValueError, match="unknown default-learner option"):
+        with queries.default_options(nope=1):
+            pass
+    assert queries.DEFAULT_CONFIG == before
