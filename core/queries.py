@@ -380,8 +380,7 @@ def mutual_information(phi_a: np.ndarray, phi_b: np.ndarray, samples: np.ndarray
 
         (1/M) sum_w sum_q P(q | w) log2( M P(q | w) / sum_w' P(q | w') )
     """
-    z = beta * (samples @ (np.asarray(phi_b) - np.asarray(phi_a)))
-    pa = np.exp(-np.logaddexp(0.0, z))  # P(choose a | w)
+    pa = _accept(samples @ (np.asarray(phi_a) - np.asarray(phi_b)), beta)  # P(choose a | w)
     P = np.stack([pa, 1.0 - pa])  # (2, M)
     M = samples.shape[0]
     tot = P.sum(axis=1, keepdims=True)
