@@ -434,6 +434,20 @@ def default_options(**overrides: Any) -> Iterator[dict[str, Any]]:
         DEFAULT_CONFIG.update(saved)
 
 
+def posterior_samples(scenario: Scenario, cuts: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """The default learner's belief: weight samples (rows) from the posterior of ``DEFAULT_CONFIG['prior']``
+    given the recorded ``cuts`` (Boltzmann likelihood, beta = 20)."""
+    cfg = DEFAULT_CONFIG
+    n, steps = int(cfg["samples"]), int(cfg["steps"])
+    cuts = np.asarray(cuts, dtype=float).reshape(-1, scenario.n_features)
+    if cfg["prior"] == "decay":
+        return decay_samples(scenario.n_regions, len(scenario.gammas), cuts, BETA, n, rng, steps=steps,
+                             shared=cfg["shared"])
+    if cfg["prior"] == "simplex":
+        return simplex_samples(scenario.n_features, cuts, BETA, n, rng, steps=steps)
+    raise ValueError(f"DEFAULT_CONFIG['prior'] must be 'decay' or 'simplex', got {cfg['prior']!r}")
+
+
 @register("default")
 def _default(ctx: Context) -> list[Candidate]:
     """The project's learner: Bayesian, over a soft posterior with the paper's one-decay-per-region user model.
@@ -461,14 +475,7 @@ def _default(ctx: Context) -> list[Candidate]:
     * when nothing differs from T_curr the paper's probable regions are the fallback.
     """
     cfg = DEFAULT_CONFIG
-    n, steps = int(cfg["samples"]), int(cfg["steps"])
-    if cfg["prior"] == "decay":
-        samples = decay_samples(ctx.scenario.n_regions, len(ctx.scenario.gammas), ctx.polytope.cuts, BETA, n,
-                                ctx.rng, steps=steps, shared=cfg["shared"])
-    elif cfg["prior"] == "simplex":
-        samples = simplex_samples(ctx.dim, ctx.polytope.cuts, BETA, n, ctx.rng, steps=steps)
-    else:
-        raise ValueError(f"DEFAULT_CONFIG['prior'] must be 'decay' or 'simplex', got {cfg['prior']!r}")
+    samples = posterior_samples(ctx.scenario, ctx.polytope.cuts, ctx.rng)
     k = min(int(cfg["thompson"]), len(samples))
     mean = samples.mean(axis=0)
     picks = [samples[i] for i in ctx.rng.choice(len(samples), size=k, replace=False)]

@@ -285,3 +285,28 @@ def test_default_options_change_knobs_for_a_block_only():
         with queries.default_options(nope=1):
             pass
     assert queries.DEFAULT_CONFIG == before
+
+
+def test_posterior_samples_follow_the_configured_prior_and_the_answers(small):
+    """The default learner's belief: one decay per region under the decay prior, dense under the simplex
+    prior, and in both the answers of a deterministic user move the belief towards them."""
+    w_star = _user_w(small, 3)
+    state = queries.start(small, "random-uniform", seed=3, solver="greedy")
+    user = DeterministicUser(w_star)
+    for _ in range(4):
+        q = queries.propose(small, state)
+        state = queries.record(small, state, q, user.choose(q.phi_current, q.phi_new))
+    cuts = state.polytope().cuts
+    assert len(cuts) >= 3
+    for prior in ("decay", "simplex"):
+        with queries.default_options(prior=prior, samples=200, steps=100):
+            w = queries.posterior_samples(small, cuts, np.random.default_rng(0))
+            w0 = queries.posterior_samples(small, cuts[:0], np.random.default_rng(0))
+        assert w.shape == (200, small.n_features) and np.allclose(w.sum(axis=1), 1.0) and np.all(w >= 0)
+        nonzero = (w.reshape(200, small.n_regions, -1) > 0).sum(axis=2)
+        if prior == "decay":
+            assert np.all(nonzero == 1)
+        else:
+            assert np.all(nonzero == len(small.gammas))
+        agree, agree0 = (w @ cuts.T > 0).mean(axis=0), (w0 @ cuts.T > 0).mean(axis=0)
+        assert np.all(agree >= agree0 - 0.05) and agree.mean() > agree0.mean() + 0.1, (agree, agree0)

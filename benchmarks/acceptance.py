@@ -1,0 +1,118 @@
+"""Why the first answers are hard: is the default learner's belief calibrated, and what limits T_curr after k?
+
+Runs the experiment's design users (the same ``trial_user`` streams as ``tourpref experiment --seed S``) through
+the default learner and prints, per answer k:
+
+* ``P(acc) pred`` the learner's predicted probability that the user takes the proposed tours (the mean Boltzmann
+  acceptance over its posterior samples) next to ``taken``, the share actually taken: a calibrated belief gives
+  equal columns;
+* ``E[g] pred`` the predicted gain of the proposal over T_curr next to ``g true`` (reward under ``w*`` divided by
+  the T* reward);
+* ``T_curr`` the reward ratio of T_curr after the answer, and, after answer k, ``mean plan`` the ratio of the
+  tours planned for the learner's posterior mean (ILS-30, and ILS-300 as T* is): what the learner believes is
+  best, given what it knows.
+
+With ``--variant`` a default-learner option is changed (``KEY=JSON``, as ``tourpref experiment
+--default-option``), so the same users can be compared with and without it.
+
+    .venv/bin/python -m benchmarks.acceptance --synthetic 20 --trials 8 --answers 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from core import experiment, planner, queries
+from core.features import features
+from core.scenario import CARDWELL, GBR_17
+from core.users import USER_TYPES, BoltzmannUser
+
+COLUMNS = ("pacc", "taken", "eg", "g", "curr", "mean30", "mean300")
+
+
+def one_user(job: tuple[experiment.TrialSpec, dict, int]) -> dict[str, list[float]]:
+    spec, options, answers = job
+    sc, w_star, (s_learn, s_user, _) = experiment.trial_user(spec)
+    r_star = planner.solve(sc, w_star, solver="default", seed=0).reward
+    ratio = lambda phi: float(phi @ w_star) / r_star  # noqa: E731
+    out: dict[str, list[float]] = {c: [] for c in COLUMNS}
+    with queries.default_options(**options):
+        state = queries.start(sc, "default", seed=int(s_learn.generate_state(1)[0]))
+        user = BoltzmannUser(w_star, seed=int(s_user.generate_state(1)[0]))
+        cache: dict = {}
+        for k in range(answers):
+            q = queries.propose(sc, state, cache=cache)
+            if q.converged:
+                break
+            # The belief the proposal was scored on, re-drawn with its own stream (same posterior, other chains).
+            samples = queries.posterior_samples(sc, state.polytope().cuts, np.random.default_rng([k, 99]))
+            gain = samples @ (q.phi_new - q.phi_current)
+            choice = user.choose(q.phi_current, q.phi_new)
+            state = queries.record(sc, state, q, choice)
+            after = queries.posterior_samples(sc, state.polytope().cuts, np.random.default_rng([k, 98])).mean(axis=0)
+            out["pacc"].append(float(queries._accept(gain).mean()))
+            out["taken"].append(float(choice))
+            out["eg"].append(float(gain.mean()) / r_star)
+            out["g"].append(ratio(q.phi_new) - ratio(q.phi_current))
+            out["curr"].append(ratio(features(sc, state.tours())))
+            for col, its in (("mean30", 30), ("mean300", 300)):
+                out[col].append(ratio(planner.solve(sc, after, solver="ils", seed=0, iterations=its).features(sc)))
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--synthetic", type=int, default=None, metavar="N", help="N random regions (default: 17 GBR zones)")
+    ap.add_argument("--budget-factor", type=float, default=2.0)
+    ap.add_argument("--trials", type=int, default=4, help="users per user type (default 4)")
+    ap.add_argument("--answers", type=int, default=5)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--variant", action="append", default=[], metavar="KEY=JSON",
+                    help="a default-learner option to change (repeatable)")
+    args = ap.parse_args()
+    if args.trials < 1 or args.answers < 1 or args.workers < 1:
+        ap.error("--trials, --answers and --workers must be >= 1")
+    options = {}
+    for text in args.variant:
+        key, sep, value = text.partition("=")
+        if not sep or key not in queries.DEFAULT_CONFIG:
+            ap.error(f"--variant {text!r}: expected KEY=JSON with KEY one of {list(queries.DEFAULT_CONFIG)}")
+        try:
+            value = json.loads(value)
+        except json.JSONDecodeError as exc:
+            ap.error(f"--variant {text!r}: the value is not JSON ({exc})")
+        options[key] = tuple(value) if isinstance(value, list) else value
+    if args.synthetic is None and not GBR_17.is_file():
+        ap.error(f"the 17-zone GBR data is absent ({GBR_17}); use --synthetic N")
+    robots = 2 if args.synthetic is None else 4
+    ss = experiment.ScenarioSpec(None if args.synthetic else str(GBR_17), None if args.synthetic else CARDWELL,
+                                 args.synthetic, robots, args.budget_factor, 0)
+    specs = [experiment.TrialSpec(ss, t, ti, i, args.seed, ("default",), args.answers, "local", "default")
+             for ti, t in enumerate(USER_TYPES) for i in range(args.trials)]
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(args.workers) as pool:
+        res = list(pool.map(one_user, [(s, options, args.answers) for s in specs]))
+    n = len(res)
+    print(f"{n} users, default learner{' with ' + json.dumps(options) if options else ''}; "
+          f"means over users (± 95% half-interval, normal)")
+    print(f"{'k':>3}{'P(acc) pred':>13}{'taken':>8}{'E[g] pred':>11}{'g true':>9}{'T_curr':>15}"
+          f"{'mean plan ILS-30':>19}{'ILS-300':>9}")
+    for k in range(args.answers):
+        col = {c: np.array([r[c][k] for r in res if len(r[c]) > k]) for c in COLUMNS}
+        half = 1.96 * col["curr"].std(ddof=1) / math.sqrt(len(col["curr"])) if len(col["curr"]) > 1 else float("nan")
+        print(f"{k + 1:>3}{col['pacc'].mean():>13.3f}{col['taken'].mean():>8.3f}{col['eg'].mean():>11.3f}"
+              f"{col['g'].mean():>9.3f}{col['curr'].mean():>9.3f} ±{half:.3f}{col['mean30'].mean():>19.3f}"
+              f"{col['mean300'].mean():>9.3f}")
+    print(f"wall time {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
