@@ -411,7 +411,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "samples": 300,         # posterior weight samples (Markov chains) the candidates are scored on
     "steps": 200,           # MCMC rounds per chain
     "thompson": 20,         # candidates planned for single posterior samples, besides the posterior mean
-    "tempered": (0.3, 0.6), # and for mean + t (sample - mean) for each t and each of those samples
+    "tempered": (),         # and for mean + t (sample - mean), each t, each sample (off: no consistent gain)
     "info": 0.02,           # weight of the query's mutual information (bits, Biyik et al. 2019)
     "lookahead": 2.0,       # weight of the one-step lookahead value over the candidate pool
     "polish": ("ils", {"iterations": 30}),  # re-plan the best candidates with a stronger solver (None: off)
@@ -461,10 +461,10 @@ def _default(ctx: Context) -> list[Candidate]:
       scientist (Section V-A): each region's value follows one decay, with a person's decay shares unknown
       but shared across regions (``DEFAULT_CONFIG['prior']``, ``'shared'``);
     * candidate tours are planned for the posterior mean (the Bayes plan: the reward is linear in ``w``, so
-      the tours with the best expected reward are those for the mean weights), for single posterior
-      samples (Thompson-style diversity) and for points between the mean and those samples (tempered
-      Thompson: a sample's own tours are usually rejected, see docs/experiments.md, while a tempered one
-      keeps its direction at lower risk); the best two are re-planned with the iterated local search
+      the tours with the best expected reward are those for the mean weights) and for single posterior
+      samples (Thompson-style diversity); optionally (``tempered``) also for points between the mean and
+      those samples, which docs/experiments.md measures: no consistent gain for 40 % more time, so off. The
+      best two are re-planned with the iterated local search
       (the fast planner alone reaches about 0.93 of T* even with the true weights);
     * a candidate's score is the improvement the answer brings in expectation, ``E_w[g P(accept | w)]`` with
       ``g = (phi(T) - phi(T_curr)) . w`` and the Boltzmann acceptance, plus a small mutual-information term
@@ -479,8 +479,8 @@ def _default(ctx: Context) -> list[Candidate]:
     k = min(int(cfg["thompson"]), len(samples))
     mean = samples.mean(axis=0)
     picks = [samples[i] for i in ctx.rng.choice(len(samples), size=k, replace=False)]
-    # Tempered Thompson candidates: a sample's tours are often a long shot (most of the posterior says the user
-    # will reject them); plans for points between the mean and a sample keep the sample's direction with less risk.
+    # Tempered Thompson candidates (off by default): a sample's tours are usually a long shot (most of the
+    # posterior says the user rejects them); a point between the mean and a sample keeps its direction at less risk.
     weights = [mean] + picks + [mean + float(t) * (x - mean) for t in cfg["tempered"] for x in picks]
 
     def score(phi: np.ndarray) -> float:

@@ -310,3 +310,16 @@ def test_posterior_samples_follow_the_configured_prior_and_the_answers(small):
             assert np.all(nonzero == len(small.gammas))
         agree, agree0 = (w @ cuts.T > 0).mean(axis=0), (w0 @ cuts.T > 0).mean(axis=0)
         assert np.all(agree >= agree0 - 0.05) and agree.mean() > agree0.mean() + 0.1, (agree, agree0)
+
+
+def test_default_with_tempered_candidates_still_proposes_valid_queries(small):
+    """The measured-but-off option (docs/experiments.md) keeps the generator contract."""
+    w_star = _user_w(small, 5)
+    user = BoltzmannUser(w_star, seed=5)
+    with queries.default_options(tempered=(0.3, 0.6), samples=100, steps=50):
+        state = queries.start(small, "default", seed=5, solver="greedy")
+        for _ in range(3):
+            q = queries.propose(small, state)
+            assert not q.converged and not np.allclose(q.phi_new, q.phi_current)
+            state = queries.record(small, state, q, user.choose(q.phi_current, q.phi_new))
+    assert len(state.cuts) == 3
