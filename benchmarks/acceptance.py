@@ -74,21 +74,12 @@ def main() -> int:
     ap.add_argument("--answers", type=int, default=5)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--variant", action="append", default=[], metavar="KEY=JSON",
+    ap.add_argument("--variant", action="append", default=[], metavar="KEY=JSON", type=experiment._default_option,
                     help="a default-learner option to change (repeatable)")
     args = ap.parse_args()
     if args.trials < 1 or args.answers < 1 or args.workers < 1:
         ap.error("--trials, --answers and --workers must be >= 1")
-    options = {}
-    for text in args.variant:
-        key, sep, value = text.partition("=")
-        if not sep or key not in queries.DEFAULT_CONFIG:
-            ap.error(f"--variant {text!r}: expected KEY=JSON with KEY one of {list(queries.DEFAULT_CONFIG)}")
-        try:
-            value = json.loads(value)
-        except json.JSONDecodeError as exc:
-            ap.error(f"--variant {text!r}: the value is not JSON ({exc})")
-        options[key] = tuple(value) if isinstance(value, list) else value
+    options = {key: experiment._option_value(value) for key, value in args.variant}
     if args.synthetic is None and not GBR_17.is_file():
         ap.error(f"the 17-zone GBR data is absent ({GBR_17}); use --synthetic N")
     robots = 2 if args.synthetic is None else 4
