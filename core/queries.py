@@ -463,7 +463,7 @@ def _default(ctx: Context) -> list[Candidate]:
     * candidate tours are planned for the posterior mean (the Bayes plan: the reward is linear in ``w``, so
       the tours with the best expected reward are those for the mean weights) and for single posterior
       samples (Thompson-style diversity); optionally (``tempered``) also for points between the mean and
-      those samples, which docs/experiments.md measures: no consistent gain for 40 % more time, so off. The
+      those samples, which docs/experiments.md measures: no consistent gain for 1.5x the query time, so off. The
       best two are re-planned with the iterated local search
       (the fast planner alone reaches about 0.93 of T* even with the true weights);
     * a candidate's score is the improvement the answer brings in expectation, ``E_w[g P(accept | w)]`` with
