@@ -46,7 +46,8 @@ def main() -> int:
         raise SystemExit("merge_runs: the two runs do not hold the same trials (user types, trials or T* differ)")
     replaced = sorted({r["method"] for r in new})
     rows = [r for r in base if r["method"] not in replaced] + new
-    methods = list(dict.fromkeys(r["method"] for r in base)) + [m for m in replaced if m not in {r["method"] for r in base}]
+    base_methods = list(dict.fromkeys(r["method"] for r in base))
+    methods = base_methods + [m for m in replaced if m not in base_methods]
     answers = max(r["answers"] for r in rows)
     summary = experiment.summarise([{"rows": rows, "query_times": {}, "calibration": (0, 0)}], methods, answers)
     args.out.mkdir(parents=True, exist_ok=True)
