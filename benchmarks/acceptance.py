@@ -74,12 +74,12 @@ def main() -> int:
     ap.add_argument("--answers", type=int, default=5)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--variant", action="append", default=[], metavar="KEY=JSON", type=experiment._default_option,
+    ap.add_argument("--variant", action="append", default=[], metavar="KEY=JSON", type=experiment.parse_default_option,
                     help="a default-learner option to change (repeatable)")
     args = ap.parse_args()
     if args.trials < 1 or args.answers < 1 or args.workers < 1:
         ap.error("--trials, --answers and --workers must be >= 1")
-    options = {key: experiment._option_value(value) for key, value in args.variant}
+    options = {key: experiment.option_value(value) for key, value in args.variant}
     if args.synthetic is None and not GBR_17.is_file():
         ap.error(f"the 17-zone GBR data is absent ({GBR_17}); use --synthetic N")
     robots = 2 if args.synthetic is None else 4

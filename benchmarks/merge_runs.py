@@ -11,26 +11,15 @@ the identical T* reward, so the same users and the same T*), then writes `result
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
 
 from core import experiment
 
-INT_COLS, FLOAT_COLS = ("trial", "answers"), ("ratio", "reward", "tstar_reward")
-
-
 def read_rows(run: Path) -> list[dict]:
-    path = run / "results.csv"
-    if not path.is_file():
-        raise SystemExit(f"merge_runs: {path} does not exist")
-    rows = []
-    with path.open(newline="") as fh:
-        for r in csv.DictReader(fh):
-            r.update({c: int(r[c]) for c in INT_COLS})
-            r.update({c: float(r[c]) for c in FLOAT_COLS})
-            r["converged"] = r["converged"] == "True"
-            rows.append(r)
-    return rows
+    try:
+        return experiment.read_csv(run / "results.csv")
+    except (OSError, ValueError) as exc:
+        raise SystemExit(f"merge_runs: {exc}") from None
 
 
 def main() -> int:

@@ -12,7 +12,6 @@ against the best of the K seeds.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 from collections import defaultdict
 from concurrent.futures import ProcessPoolExecutor
@@ -21,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from core import planner
-from core.experiment import ScenarioSpec, TrialSpec, trial_user
+from core.experiment import ScenarioSpec, TrialSpec, read_csv, trial_user
 from core.scenario import CARDWELL, GBR_17
 from core.users import USER_TYPES
 
@@ -51,15 +50,15 @@ def main() -> int:
     args = ap.parse_args()
     try:
         run = json.loads((args.run / "summary.json").read_text())["run"]
-        rows = list(csv.DictReader((args.run / "results.csv").open()))
-    except (OSError, KeyError, json.JSONDecodeError) as exc:
+        rows = read_csv(args.run / "results.csv")
+    except (OSError, KeyError, ValueError) as exc:
         ap.error(f"{args.run}: not an experiment output folder ({exc})")
     if args.seeds < 2:
         ap.error("--seeds must be >= 2")
     if not run["scenario"].startswith("synthetic-") and not GBR_17.is_file():
         ap.error(f"the 17-zone GBR data is absent ({GBR_17})")
-    trials = sorted({(r["user_type"], int(r["trial"])) for r in rows})
-    stored = {(r["user_type"], int(r["trial"])): float(r["tstar_reward"]) for r in rows}
+    trials = sorted({(r["user_type"], r["trial"]) for r in rows})
+    stored = {(r["user_type"], r["trial"]): r["tstar_reward"] for r in rows}
     with ProcessPoolExecutor(args.workers) as pool:
         solved = dict(zip(trials, pool.map(_tstar_rewards, [(_spec(run, t, i), args.seeds) for t, i in trials])))
     worst = max(abs(solved[k][0] - stored[k]) / stored[k] for k in trials)
@@ -73,8 +72,8 @@ def main() -> int:
     ks = [k for k in KS if k <= run["answers"]]
     by = defaultdict(list)
     for r in rows:
-        key = (r["user_type"], int(r["trial"]))
-        by[(r["method"], int(r["answers"]))].append((float(r["ratio"]), float(r["reward"]) / best[key]))
+        key = (r["user_type"], r["trial"])
+        by[(r["method"], r["answers"])].append((r["ratio"], r["reward"] / best[key]))
     print(f"{'method':<18}" + "".join(f"{'k=' + str(k) + ' stored/best':>22}" for k in ks) + f"{'>1 at k=' + str(ks[-1]):>12}")
     for m in dict.fromkeys(r["method"] for r in rows):
         cells = ""

@@ -92,11 +92,11 @@ class TrialSpec:
 
 def run_trial(spec: TrialSpec) -> dict[str, Any]:
     """Run one simulated user through every method. Returns rows, timings and calibration counts."""
-    with queries.default_options(**{k: _option_value(v) for k, v in spec.default_options}):
+    with queries.default_options(**{k: option_value(v) for k, v in spec.default_options}):
         return _run_trial(spec)
 
 
-def _option_value(text: str) -> Any:
+def option_value(text: str) -> Any:
     value = json.loads(text)
     return tuple(value) if isinstance(value, list) else value
 
@@ -285,14 +285,34 @@ def _colour(m: str) -> str:
     return palette.get(m, "C9")
 
 
+CSV_COLUMNS = ("method", "user_type", "trial", "answers", "ratio", "reward", "tstar_reward", "converged")
+
+
 def write_csv(results: Iterable[dict[str, Any]], path: Path) -> None:
-    cols = ["method", "user_type", "trial", "answers", "ratio", "reward", "tstar_reward", "converged"]
     with path.open("w", newline="") as fh:
-        wr = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
+        wr = csv.DictWriter(fh, fieldnames=CSV_COLUMNS, extrasaction="ignore")
         wr.writeheader()
         for res in results:
             for r in res["rows"]:
                 wr.writerow(r)
+
+
+def read_csv(path: Path) -> list[dict[str, Any]]:
+    """The rows of a ``results.csv`` written by :func:`write_csv`, typed as they were written."""
+    with Path(path).open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        missing = set(CSV_COLUMNS) - set(reader.fieldnames or ())
+        if missing:
+            raise ValueError(f"{path}: not a results.csv, missing columns {sorted(missing)}")
+        rows = []
+        for line, r in enumerate(reader, start=2):
+            try:
+                rows.append(dict(r, trial=int(r["trial"]), answers=int(r["answers"]), ratio=float(r["ratio"]),
+                                 reward=float(r["reward"]), tstar_reward=float(r["tstar_reward"]),
+                                 converged=r["converged"] == "True"))
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"{path}, line {line}: not a results.csv row ({exc})") from None
+    return rows
 
 
 # -- CLI -------------------------------------------------------------------------------------------------------
@@ -312,7 +332,7 @@ def _depot(text: str) -> tuple[float, float]:
 
 
 
-def _default_option(text: str) -> tuple[str, str]:
+def parse_default_option(text: str) -> tuple[str, str]:
     key, sep, value = text.partition("=")
     if not sep or key not in queries.DEFAULT_CONFIG:
         raise argparse.ArgumentTypeError(
@@ -349,7 +369,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dask", metavar="ADDRESS", help="submit trials to an existing Dask scheduler instead")
     p.add_argument("--solver", default=queries.QUERY_SOLVER, help="GTOP solver of the learners' queries (fast mode)")
     p.add_argument("--tstar-solver", default="default", help="GTOP solver for T* and the richer-input baselines (the strongest available)")
-    p.add_argument("--default-option", metavar="KEY=JSON", type=_default_option, action="append", default=[],
+    p.add_argument("--default-option", metavar="KEY=JSON", type=parse_default_option, action="append", default=[],
                    help="override one knob of the default learner (queries.DEFAULT_CONFIG), e.g. "
                    "'prior=\"simplex\"' or lookahead=0; repeatable, for ablations")
     p.add_argument("--out", metavar="DIR", required=True, help="output directory (created)")
@@ -415,7 +435,7 @@ def main(args: argparse.Namespace) -> int:
         "answers": args.answers, "user": args.user, "seed": args.seed, "solver": args.solver,
         "tstar_solver": args.tstar_solver, "workers": args.workers, "dask": args.dask,
         "wall_time_s": wall, "cpu_count": os.cpu_count(), "default_config": _jsonable(
-            {**queries.DEFAULT_CONFIG, **{k: _option_value(v) for k, v in args.default_option}}),
+            {**queries.DEFAULT_CONFIG, **{k: option_value(v) for k, v in args.default_option}}),
     }
     write_csv(results, out / "results.csv")
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
