@@ -1,0 +1,239 @@
+"""How far could a learner get after k answers? Question trees of a clairvoyant learner, on the experiments' users.
+
+Every learner of SPEC section 3 asks "T_curr or T_new?" and keeps the preferred tours as T_curr. For a given
+scenario a learner (its seed fixed) is a binary tree of questions: after k answers it has asked at most
+``2^k - 1`` different proposals, and T_curr is one of them or the start tours T0 (the w = 1 plan). This
+benchmark builds such trees for a learner that knows more than any real one, on the experiment's own user
+design (SPEC section 5, the 8 user types in equal shares), and reports their mean reward ratio after k answers:
+
+* users are drawn in two halves; the candidate tours (the pool) are T0 and the ``T*`` of every user of the
+  first half (the experiments' strongest solver, ILS-300): perfect plans for plausible people;
+* **best set of 2^k tours**: the mean over the held-out half of the best tour in a set of 2^k pool tours
+  (greedy facility location on the first half, starting from {T0}). Any learner's T_curr after k answers lies
+  in its tree's 2^k tours, so a set's value bounds every tree built from it; greedy selection and a finite
+  pool can miss better sets, so this is an estimate of that bound, not a proof;
+* **tree**: the questions of a clairvoyant learner that knows the user *population* exactly (the first half,
+  with their rewards for every pool tour), but not which person it is asking. At each node its belief is
+  exact: the users who can have reached it, weighted by the probability of the answers so far. The tours
+  planned (ILS-300) for their mean weights, the Bayes plan, join the pool, and the question is the pool tour
+  with the largest expected improvement; "two-step" rescores the 20 best by the best next question after
+  either answer. Deterministic users take the better option; Boltzmann users (beta = 20) are
+  routed through the tree with the probability of each answer, so the figures are exact expectations;
+* the figures are for the held-out half: people the tree was not built on, as the learner meets them.
+
+The tree is a reference, not a learner: it asks the default learner's kind of question (expected improvement,
+Bayes plans) with the true prior instead of the decay prior, an exact posterior instead of MCMC, and hundreds
+of ILS-300 plans of plausible people instead of about 20 fast ones. A target above the tree's figures asks for
+more than a better-informed Bayesian can get from one question at a time.
+
+    .venv/bin/python -m benchmarks.query_tree_bound --users 100                     # 17 GBR zones, budget 2x
+    .venv/bin/python -m benchmarks.query_tree_bound --synthetic 20 --instances 6 --users 25
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from concurrent.futures import ProcessPoolExecutor
+from typing import Callable
+
+import numpy as np
+
+from core import experiment, planner
+from core.features import features
+from core.scenario import CARDWELL, GBR_17
+from core.users import BETA, USER_TYPES, design_weights
+
+#: Answer counts reported (the tree after k answers holds 2^k tours).
+DEPTHS = (0, 1, 2, 3, 4, 5)
+#: The users the trees are built for and evaluated on: deterministic, and Boltzmann with the experiments' beta.
+BETAS: dict[str, float | None] = {"det": None, "noisy": BETA, "noisy2": BETA}
+#: The trees reported and their lookahead (0: myopic; M: two steps over the M best proposals).
+TREES: dict[str, int] = {"det": 0, "noisy": 0, "noisy2": 20}
+
+
+def _user_tours(job: tuple[experiment.ScenarioSpec, int | None, np.ndarray]) -> np.ndarray:
+    """Features of the experiment's T* (ILS-300, seed 0) for one user's weights."""
+    spec, scen_seed, w = job
+    sc = spec.build(scen_seed)
+    return planner.solve(sc, w, solver="default", seed=0).features(sc)
+
+
+def greedy_cover(ratios: np.ndarray, first: int, size: int) -> list[int]:
+    """Columns of ``ratios`` (users x tours) chosen greedily to maximise the mean over users of the row maximum,
+    starting from column ``first``; ``size`` columns in all."""
+    chosen = [first]
+    best = ratios[:, first].copy()
+    while len(chosen) < min(size, ratios.shape[1]):
+        value = np.maximum(best[:, None], ratios).mean(axis=0)
+        value[chosen] = -np.inf
+        c = int(np.argmax(value))
+        chosen.append(c)
+        best = np.maximum(best, ratios[:, c])
+    return chosen
+
+
+def question_tree(
+    W: np.ndarray, r_star: np.ndarray, pool: np.ndarray, depth: int, beta: float | None, lookahead: int = 0,
+    plan: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> tuple[list[int], np.ndarray]:
+    """A clairvoyant learner's question tree: it knows the users as a population (rows of ``W``, their weights,
+    and ``r_star``, their T* rewards) but not which one it is asking. At every node (T_curr = pool row ``c``;
+    each user reaches it with probability ``mass``) it proposes the pool tour with the best expected
+    improvement of the ratio over the users there, ``sum_u mass_u P_u(take t) (ratio_u(t) - ratio_u(c))``; a
+    user takes ``t`` if its reward is larger (``beta=None``, ties keep T_curr) or with the Boltzmann
+    probability. With ``plan`` (weights -> features), the tours planned for the mean weights of the users at
+    the node (the Bayes plan of its exact posterior) join the pool first. With ``lookahead=M`` the ``M`` best
+    proposals are rescored by adding the best expected improvement of the next question after either answer.
+
+    Returns the proposals, as rows of the returned pool (``pool`` plus the planned tours), in breadth-first
+    (heap) order: node i's children are 2i + 1 (kept) and 2i + 2 (taken)."""
+    pool = np.array(pool, dtype=float)
+    reward = W @ pool.T
+    proposals = []
+    level = [(0, np.ones(len(W)))]  # (T_curr row, probability of reaching the node) per node
+
+    def gains(c: int, mass: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p = _take(reward, c, beta)
+        g = (mass[:, None] * p * (reward - reward[:, [c]]) / r_star[:, None]).sum(axis=0)
+        g[c] = -np.inf
+        return g, p
+
+    for _ in range(depth):
+        nxt = []
+        for c, mass in level:
+            if plan is not None and mass.sum() > 0:
+                phi = plan(mass @ W / mass.sum())
+                if not np.any(np.all(np.isclose(pool, phi, rtol=0, atol=1e-9), axis=1)):
+                    pool = np.vstack([pool, phi])
+                    reward = np.hstack([reward, (W @ phi)[:, None]])
+            g, p = gains(c, mass)
+            t = int(np.argmax(g))
+            if lookahead:
+                best = -np.inf
+                for cand in np.argsort(-g)[:lookahead]:
+                    kept = mass * (1 - p[:, cand])
+                    after_kept = float((kept[:, None] * p * (reward - reward[:, [c]]) / r_star[:, None]).sum(0).max())
+                    total = g[cand] + after_kept + gains(int(cand), mass * p[:, cand])[0].max()
+                    if total > best:
+                        best, t = total, int(cand)
+            proposals.append(t)
+            nxt += [(c, mass * (1 - p[:, t])), (t, mass * p[:, t])]
+        level = nxt
+    return proposals, pool
+
+
+def _take(reward: np.ndarray, c: int, beta: float | None) -> np.ndarray:
+    """P(user takes each pool tour over tour ``c``), users x pool."""
+    diff = reward - reward[:, [c]]
+    if beta is None:
+        return (diff > 0).astype(float)
+    return np.exp(-np.logaddexp(0.0, -beta * diff))
+
+
+def tree_value(proposals: list[int], W: np.ndarray, r_star: np.ndarray, pool: np.ndarray, beta: float | None,
+               depth: int) -> np.ndarray:
+    """Each user's expected ratio of T_curr after ``depth`` answers, routed through the tree (exact over the
+    Boltzmann answers: every path weighted by its probability)."""
+    reward = W @ np.asarray(pool).T
+    level = [(0, np.ones(len(W)))]
+    it = iter(proposals)
+    for _ in range(depth):
+        nxt = []
+        for c, mass in level:
+            t = next(it)
+            p = _take(reward, c, beta)[:, t]
+            nxt += [(c, mass * (1 - p)), (t, mass * p)]
+        level = nxt
+    return sum(mass * reward[:, c] for c, mass in level) / r_star
+
+
+def instance(spec: experiment.ScenarioSpec, scen_seed: int | None, users: int, seed: int, workers: int,
+             instance_index: int) -> dict[str, np.ndarray]:
+    """Per depth k and column of the table, the held-out users' ratios for one scenario."""
+    sc = spec.build(scen_seed)
+    ws = []
+    for t_index, ut in enumerate(USER_TYPES.values()):
+        for i in range(2 * users):
+            rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(instance_index, t_index, i)))
+            ws.append(design_weights(sc, ut.sigma, ut.p, rng))
+    W = np.array(ws)
+    jobs = [(spec, scen_seed, w) for w in W]
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as ex:
+            phis = np.array(list(ex.map(_user_tours, jobs, chunksize=4)))
+    else:
+        phis = np.array([_user_tours(j) for j in jobs])
+    r_star = np.einsum("ij,ij->i", W, phis)
+    # First half of every type selects, second half evaluates.
+    idx = np.arange(len(W)).reshape(len(USER_TYPES), 2 * users)
+    sel, ev = idx[:, :users].ravel(), idx[:, users:].ravel()
+    t0 = planner.solve(sc, np.ones(sc.n_features), solver="local", seed=0)  # queries.start's T0
+    pool = np.vstack([features(sc, t0.tours)[None], phis[sel]])  # row 0 is T0
+    order = greedy_cover((W[sel] @ pool.T) / r_star[sel, None], 0, 2 ** max(DEPTHS))
+    ev_ratios = (W[ev] @ pool.T) / r_star[ev, None]
+    plan = lambda w: planner.solve(sc, w, solver="default", seed=0).features(sc)  # noqa: E731  (as T*)
+    out: dict[str, np.ndarray] = {}
+    trees = {name: question_tree(W[sel], r_star[sel], pool, max(DEPTHS), BETAS[name], look, plan)
+             for name, look in TREES.items()}
+    for k in DEPTHS:
+        out[f"set{k}"] = ev_ratios[:, order[: 2 ** k]].max(axis=1)
+        for name, (props, tree_pool) in trees.items():
+            out[f"{name}{k}"] = tree_value(props, W[ev], r_star[ev], tree_pool, BETAS[name], k)
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--synthetic", type=int, default=None, metavar="N", help="N random regions (default: 17 GBR zones)")
+    ap.add_argument("--robots", type=int, default=None, help="default: 2 (GBR), 4 (synthetic), as the experiments")
+    ap.add_argument("--budget-factor", type=float, default=2.0)
+    ap.add_argument("--instances", type=int, default=1, help="synthetic scenarios, each with its own users")
+    ap.add_argument("--users", type=int, default=50, help="users per type in each half (default 50)")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args()
+    for name in ("instances", "users", "workers"):
+        if getattr(args, name) < 1:
+            ap.error(f"--{name} must be at least 1, got {getattr(args, name)}")
+    if args.budget_factor <= 0:
+        ap.error(f"--budget-factor must be positive, got {args.budget_factor}")
+    if args.synthetic is None and args.instances != 1:
+        ap.error("--instances is for --synthetic scenarios (the GBR zones are one scenario)")
+    if args.synthetic is None and not GBR_17.exists():
+        ap.error(f"the GBR zones are not at {GBR_17}; use --synthetic N")
+    robots = args.robots or (2 if args.synthetic is None else 4)
+    spec = experiment.ScenarioSpec(
+        None if args.synthetic else str(GBR_17), None if args.synthetic else CARDWELL, args.synthetic, robots,
+        args.budget_factor, 0,
+    )
+    t_start = time.perf_counter()
+    parts = []
+    for j in range(args.instances):
+        scen_seed = None
+        if args.synthetic is not None:  # a new random instance per j, like the experiment's trials
+            scen_seed = int(np.random.SeedSequence(args.seed, spawn_key=(j,)).generate_state(1)[0])
+        parts.append(instance(spec, scen_seed, args.users, args.seed, args.workers, j))
+    res = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+    what = f"{args.synthetic} random regions x {args.instances} instances" if args.synthetic else "17 GBR zones"
+    n_half = len(res["set0"])
+    print(f"{what}, {robots} robots, budget {args.budget_factor:g}x; {n_half} users select, {n_half} held out; "
+          f"{time.perf_counter() - t_start:.0f} s")
+    r0 = float(res["set0"].mean())
+    cols = (("set", "best set of 2^k tours"), ("det", "tree, deterministic users"), ("noisy", "tree, Boltzmann users"),
+            ("noisy2", "two-step tree, Boltzmann users"))
+    print("| answers k | " + " | ".join(f"{title} (closed)" for _, title in cols) + " |")
+    print("|---|" + "---|" * len(cols))
+    for k in DEPTHS:
+        cells = []
+        for key, _ in cols:
+            b = res[f"{key}{k}"]
+            ci = 1.96 * b.std(ddof=1) / math.sqrt(len(b))
+            cells.append(f"{b.mean():.3f} ± {ci:.3f} ({(b.mean() - r0) / (1 - r0):.2f})")
+        print(f"| {k} | " + " | ".join(cells) + " |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

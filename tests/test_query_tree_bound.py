@@ -1,0 +1,66 @@
+"""The question-tree benchmark: greedy set cover, the clairvoyant tree and its exact evaluation."""
+
+from itertools import combinations
+
+import numpy as np
+
+from benchmarks.query_tree_bound import greedy_cover, question_tree, tree_value
+
+
+def test_greedy_cover_starts_at_first_and_its_second_pick_is_the_best_pair():
+    rng = np.random.default_rng(3)
+    ratios = rng.random((40, 9))
+    chosen = greedy_cover(ratios, 0, 4)
+    assert chosen[0] == 0 and len(set(chosen)) == 4
+    best_pair = max(range(1, 9), key=lambda c: np.maximum(ratios[:, 0], ratios[:, c]).mean())
+    assert chosen[1] == best_pair
+    # Greedy never beats the exhaustive optimum over sets of the same size that contain column 0.
+    opt = max(ratios[:, [0, *rest]].max(axis=1).mean() for rest in combinations(range(1, 9), 3))
+    assert ratios[:, chosen].max(axis=1).mean() <= opt + 1e-12
+
+
+def test_deterministic_tree_routes_each_user_to_the_best_tour_on_its_path():
+    # 4 users; pool column 0 is T0 (0.5 for everyone), column u+1 is user u's favourite (1.0), others 0.6.
+    value = np.full((4, 5), 0.6)
+    value[:, 0] = 0.5
+    value[np.arange(4), np.arange(1, 5)] = 1.0
+    W, r_star, pool = np.eye(4), np.ones(4), value.T  # users' rewards W @ pool.T are ``value``, T* rewards 1
+    tree, tree_pool = question_tree(W, r_star, pool, depth=2, beta=None)
+    assert len(tree) == 3 and np.array_equal(tree_pool, pool)
+    # Each path sees two proposals, so at most two users find their favourite ones: every other user ends at 0.6.
+    got = tree_value(tree, W, r_star, tree_pool, None, 2)
+    assert np.allclose(np.sort(got), [0.6, 0.6, 1.0, 1.0])
+    assert np.allclose(tree_value(tree, W, r_star, tree_pool, None, 0), 0.5)
+
+
+def test_planned_tours_join_the_pool_and_are_proposed_when_best():
+    # Two users who both value dimension 2, which no pool tour offers; the plan for their mean weight does.
+    W = np.array([[0.2, 0.0, 0.8], [0.0, 0.2, 0.8]])
+    pool = np.array([[1.0, 1.0, 0.0], [2.0, 0.0, 0.0]])
+    plan = lambda w: np.array([0.0, 0.0, 3.0]) if w[2] > 0.5 else pool[0]  # noqa: E731
+    tree, tree_pool = question_tree(W, np.ones(2), pool, depth=1, beta=None, plan=plan)
+    assert len(tree_pool) == 3 and tree == [2]
+
+
+def test_boltzmann_evaluation_is_the_expectation_over_answers():
+    rng = np.random.default_rng(0)
+    reward = rng.random((6, 7))
+    value = reward / reward.max(axis=1, keepdims=True)
+    beta = 5.0
+    W, r_star, pool = np.eye(6), reward.max(axis=1), reward.T
+    tree, _ = question_tree(W, r_star, pool, depth=3, beta=beta)
+    exact = tree_value(tree, W, r_star, pool, beta, 3)
+    # Monte Carlo: walk each user down the tree with sampled Boltzmann answers.
+    runs = 20000
+    total = np.zeros(len(value))
+    for u in range(len(value)):
+        for _ in range(runs // 10):
+            c, node = 0, 0
+            for _ in range(3):
+                t = tree[node]
+                p = 1.0 / (1.0 + np.exp(-beta * (reward[u, t] - reward[u, c])))
+                took = rng.random() < p
+                node = 2 * node + 1 + int(took)
+                c = t if took else c
+            total[u] += value[u, c]
+    assert np.allclose(total / (runs // 10), exact, atol=0.02)
