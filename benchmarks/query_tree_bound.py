@@ -40,7 +40,7 @@ from typing import Callable
 
 import numpy as np
 
-from core import experiment, planner
+from core import experiment, planner, queries
 from core.features import features
 from core.scenario import CARDWELL, GBR_17
 from core.users import BETA, USER_TYPES, design_weights
@@ -125,11 +125,11 @@ def question_tree(
 
 
 def _take(reward: np.ndarray, c: int, beta: float | None) -> np.ndarray:
-    """P(user takes each pool tour over tour ``c``), users x pool."""
+    """P(user takes each pool tour over tour ``c``), users x pool: the learner's own Boltzmann formula."""
     diff = reward - reward[:, [c]]
     if beta is None:
         return (diff > 0).astype(float)
-    return np.exp(-np.logaddexp(0.0, -beta * diff))
+    return queries._accept(diff, beta)
 
 
 def tree_value(proposals: list[int], W: np.ndarray, r_star: np.ndarray, pool: np.ndarray, beta: float | None,
