@@ -95,8 +95,9 @@ def question_tree(
     level = [(0, np.ones(len(W)))]  # (T_curr row, probability of reaching the node) per node
 
     def gains(c: int, mass: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        p = _take(reward, c, beta)
-        g = (mass[:, None] * p * (reward - reward[:, [c]]) / r_star[:, None]).sum(axis=0)
+        diff = reward - reward[:, [c]]
+        p = _take(diff, beta)
+        g = (mass[:, None] * p * diff / r_star[:, None]).sum(axis=0)
         g[c] = -np.inf
         return g, p
 
@@ -124,9 +125,9 @@ def question_tree(
     return proposals, pool
 
 
-def _take(reward: np.ndarray, c: int, beta: float | None) -> np.ndarray:
-    """P(user takes each pool tour over tour ``c``), users x pool: the learner's own Boltzmann formula."""
-    diff = reward - reward[:, [c]]
+def _take(diff: np.ndarray, beta: float | None) -> np.ndarray:
+    """P(a user takes a proposal whose reward exceeds T_curr's by ``diff``): the learner's own Boltzmann formula,
+    or the deterministic user's strict preference (ties keep T_curr)."""
     if beta is None:
         return (diff > 0).astype(float)
     return queries._accept(diff, beta)
@@ -143,7 +144,7 @@ def tree_value(proposals: list[int], W: np.ndarray, r_star: np.ndarray, pool: np
         nxt = []
         for c, mass in level:
             t = next(it)
-            p = _take(reward, c, beta)[:, t]
+            p = _take(reward[:, t] - reward[:, c], beta)
             nxt += [(c, mass * (1 - p)), (t, mass * p)]
         level = nxt
     return sum(mass * reward[:, c] for c, mass in level) / r_star
@@ -169,8 +170,8 @@ def instance(spec: experiment.ScenarioSpec, scen_seed: int | None, users: int, s
     # First half of every type selects, second half evaluates.
     idx = np.arange(len(W)).reshape(len(USER_TYPES), 2 * users)
     sel, ev = idx[:, :users].ravel(), idx[:, users:].ravel()
-    t0 = planner.solve(sc, np.ones(sc.n_features), solver="local", seed=0)  # queries.start's T0
-    pool = np.vstack([features(sc, t0.tours)[None], phis[sel]])  # row 0 is T0
+    t0 = queries.start(sc).tours()  # every learner's first T_curr
+    pool = np.vstack([features(sc, t0)[None], phis[sel]])  # row 0 is T0
     order = greedy_cover((W[sel] @ pool.T) / r_star[sel, None], 0, 2 ** max(DEPTHS))
     ev_ratios = (W[ev] @ pool.T) / r_star[ev, None]
     plan = lambda w: planner.solve(sc, w, solver="default", seed=0).features(sc)  # noqa: E731  (as T*)
