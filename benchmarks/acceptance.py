@@ -56,7 +56,7 @@ def one_user(job: tuple[experiment.TrialSpec, dict, int]) -> dict[str, list[floa
             choice = user.choose(q.phi_current, q.phi_new)
             state = queries.record(sc, state, q, choice)
             after = queries.posterior_samples(sc, state.polytope().cuts, np.random.default_rng([k, 98])).mean(axis=0)
-            out["pacc"].append(float(queries._accept(gain).mean()))
+            out["pacc"].append(float(queries.accept_probability(gain).mean()))
             out["taken"].append(float(choice))
             out["eg"].append(float(gain.mean()) / r_star)
             out["g"].append(ratio(q.phi_new) - ratio(q.phi_current))

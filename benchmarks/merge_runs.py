@@ -15,6 +15,7 @@ from pathlib import Path
 
 from core import experiment
 
+
 def read_rows(run: Path) -> list[dict]:
     try:
         return experiment.read_csv(run / "results.csv")

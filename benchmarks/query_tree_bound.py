@@ -130,7 +130,7 @@ def _take(diff: np.ndarray, beta: float | None) -> np.ndarray:
     or the deterministic user's strict preference (ties keep T_curr)."""
     if beta is None:
         return (diff > 0).astype(float)
-    return queries._accept(diff, beta)
+    return queries.accept_probability(diff, beta)
 
 
 def tree_value(proposals: list[int], W: np.ndarray, r_star: np.ndarray, pool: np.ndarray, beta: float | None,

@@ -380,7 +380,7 @@ def mutual_information(phi_a: np.ndarray, phi_b: np.ndarray, samples: np.ndarray
 
         (1/M) sum_w sum_q P(q | w) log2( M P(q | w) / sum_w' P(q | w') )
     """
-    pa = _accept(samples @ (np.asarray(phi_a) - np.asarray(phi_b)), beta)  # P(choose a | w)
+    pa = accept_probability(samples @ (np.asarray(phi_a) - np.asarray(phi_b)), beta)  # P(choose a | w)
     P = np.stack([pa, 1.0 - pa])  # (2, M)
     M = samples.shape[0]
     tot = P.sum(axis=1, keepdims=True)
@@ -485,7 +485,7 @@ def _default(ctx: Context) -> list[Candidate]:
 
     def score(phi: np.ndarray) -> float:
         gain = samples @ (phi - ctx.phi_current)
-        value = float((gain * _accept(gain)).mean())
+        value = float((gain * accept_probability(gain)).mean())
         return value + float(cfg["info"]) * mutual_information(ctx.phi_current, phi, samples)
 
     out = [ctx.candidate(w, lambda w, phi: score(phi)) for w in weights]
@@ -501,7 +501,7 @@ def _default(ctx: Context) -> list[Candidate]:
     return _lookahead(ctx, out, samples, float(cfg["lookahead"]))
 
 
-def _accept(gain: np.ndarray, beta: float = BETA) -> np.ndarray:
+def accept_probability(gain: np.ndarray, beta: float = BETA) -> np.ndarray:
     """P(a Boltzmann user takes T_new) for each weight sample's gain (stable logistic)."""
     return np.exp(-np.logaddexp(0.0, -beta * gain))
 
@@ -521,7 +521,7 @@ def _lookahead(ctx: Context, cands: list[Candidate], samples: np.ndarray, lam: f
     now = float(values.mean(axis=0).max())
     out = []
     for c in cands:
-        p_new = _accept(samples @ (c.phi - ctx.phi_current))
+        p_new = accept_probability(samples @ (c.phi - ctx.phi_current))
         kg = 0.0
         for lik in (p_new, 1.0 - p_new):
             total = float(lik.sum())
