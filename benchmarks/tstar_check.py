@@ -1,10 +1,10 @@
 """How much the reward ratios of an experiment run depend on the T* solver's seed.
 
 ``tourpref experiment`` computes ``T* = GTOP(w*)`` once per trial with the ``--tstar-solver`` (the iterated
-local search, seed 0). A ratio above 1 means that solve was weak for that ``w*``. This rebuilds every trial's
-``w*`` from the run's seed (``core.experiment.trial_user``), checks that seed 0 reproduces the stored T*
-reward, solves again with seeds 1..K-1, and prints every method's mean ratio against the stored T* and
-against the best of the K seeds.
+local search), the best of ``--tstar-seeds`` S runs (seeds 0..S-1; runs made before that option: S = 1). A ratio
+above 1 means that solve was weak for that ``w*``. This rebuilds every trial's ``w*`` from the run's seed
+(``core.experiment.trial_user``), checks that seeds 0..S-1 reproduce the stored T* reward, solves with seeds up
+to K-1, and prints every method's mean ratio against the stored T* and against the best of the K seeds.
 
     .venv/bin/python -m benchmarks.tstar_check /tmp/runs/gbr_f2 --seeds 4 --workers 2
 """
@@ -53,20 +53,21 @@ def main() -> int:
         rows = read_csv(args.run / "results.csv")
     except (OSError, KeyError, ValueError) as exc:
         ap.error(f"{args.run}: not an experiment output folder ({exc})")
-    if args.seeds < 2:
-        ap.error("--seeds must be >= 2")
+    used = int(run.get("tstar_seeds", 1))
+    if args.seeds <= used:
+        ap.error(f"--seeds must exceed the {used} seed(s) the run's T* already used")
     if not run["scenario"].startswith("synthetic-") and not GBR_17.is_file():
         ap.error(f"the 17-zone GBR data is absent ({GBR_17})")
     trials = sorted({(r["user_type"], r["trial"]) for r in rows})
     stored = {(r["user_type"], r["trial"]): r["tstar_reward"] for r in rows}
     with ProcessPoolExecutor(args.workers) as pool:
         solved = dict(zip(trials, pool.map(_tstar_rewards, [(_spec(run, t, i), args.seeds) for t, i in trials])))
-    worst = max(abs(solved[k][0] - stored[k]) / stored[k] for k in trials)
+    worst = max(abs(max(solved[k][:used]) - stored[k]) / stored[k] for k in trials)
     if worst > 1e-9:
-        raise SystemExit(f"seed 0 does not reproduce the stored T* (relative difference {worst:.2e})")
+        raise SystemExit(f"seeds 0..{used - 1} do not reproduce the stored T* (relative difference {worst:.2e})")
     best = {k: max(v) for k, v in solved.items()}
     gain = np.array([best[k] / stored[k] for k in trials])
-    print(f"{args.run}: {len(trials)} trials; best of {args.seeds} T* seeds beats seed 0 in "
+    print(f"{args.run}: {len(trials)} trials; best of {args.seeds} T* seeds beats the stored T* ({used} seed(s)) in "
           f"{int((gain > 1 + 1e-9).sum())} (median gain {np.median(gain[gain > 1 + 1e-9]) - 1 if (gain > 1 + 1e-9).any() else 0:.3f}, "
           f"max {gain.max() - 1:.3f})")
     ks = [k for k in KS if k <= run["answers"]]

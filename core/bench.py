@@ -31,6 +31,7 @@ Exit code 2 with a message naming the problem for bad flags, missing directories
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import math
 import shlex
@@ -222,11 +223,8 @@ def bench_top(args: argparse.Namespace) -> int:
         raise BenchError(f"{args.json.parent}: the folder for --json does not exist")
     reference = top.read_reference(args.reference)
     files = find_instances(args.dir, sets=args.sets, every=args.every)
-    if "vroom" in args.solver:
-        try:
-            import vroom  # noqa: F401
-        except ImportError:
-            raise BenchError("the vroom peer needs pyvroom: pip install '.[bench]'") from None
+    if "vroom" in args.solver and importlib.util.find_spec("vroom") is None:
+        raise BenchError("the vroom peer needs pyvroom: pip install '.[bench]'")
     rows = []
     header = f"{'instance':<14}{'ref':>7}" + "".join(f"{s[:16]:>26}" for s in args.solver)
     print(header)

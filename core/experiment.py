@@ -1,9 +1,9 @@
 """``tourpref experiment``: the paper's Section V experiments (SPEC section 6).
 
 One *trial* is one simulated user (a user type and an index): it draws ``w*`` (SPEC section 5), computes
-``T* = GTOP(w*)`` once with the strongest solver (``--tstar-solver``), then runs every learning method for
-``--answers`` answers of a Boltzmann user (beta = 20) and evaluates every richer-input baseline. The reward
-ratio after ``k`` answers is ``R(T_curr, w*) / R(T*, w*)``.
+``T* = GTOP(w*)`` once with the strongest solver (``--tstar-solver``, the best of ``--tstar-seeds`` runs),
+then runs every learning method for ``--answers`` answers of a Boltzmann user (beta = 20) and evaluates every
+richer-input baseline. The reward ratio after ``k`` answers is ``R(T_curr, w*) / R(T*, w*)``.
 
 Reproducibility: every random stream of a trial comes from ``SeedSequence(seed, spawn_key=(user type index,
 trial index))``: the user's weights, the scenario (synthetic runs draw one instance per trial), the learner
@@ -43,6 +43,9 @@ LEARNERS: tuple[str, ...] = ("default", "max-regret", "information-gain", "rando
 ALL_METHODS: tuple[str, ...] = LEARNERS + queries.BASELINES
 #: Random queries per trial for the calibration figure (SPEC section 5).
 CALIBRATION_QUERIES = 20
+#: Runs of the T* solver per trial (seeds 0, 1, ...), the best kept: one iterated local search sometimes stalls
+#: well below another seed (docs/experiments.md, "How good is T*?"). The richer-input baselines get the same.
+TSTAR_SEEDS = 4
 
 
 @dataclass(frozen=True)
@@ -88,6 +91,7 @@ class TrialSpec:
     beta: float = BETA
     #: Overrides of ``queries.DEFAULT_CONFIG`` as (key, JSON text) pairs, for ablations of the default learner.
     default_options: tuple[tuple[str, str], ...] = ()
+    tstar_seeds: int = TSTAR_SEEDS
 
 
 def run_trial(spec: TrialSpec) -> dict[str, Any]:
@@ -115,7 +119,7 @@ def trial_user(spec: TrialSpec) -> tuple[Scenario, np.ndarray, tuple[np.random.S
 
 def _run_trial(spec: TrialSpec) -> dict[str, Any]:
     sc, w_star, (s_learn, s_user, s_calib) = trial_user(spec)
-    tstar = planner.solve(sc, w_star, solver=spec.tstar_solver, seed=0)
+    tstar = planner.best_of(sc, w_star, spec.tstar_solver, seeds=spec.tstar_seeds)
     r_star = float(tstar.reward)
     learn_seed = int(s_learn.generate_state(1)[0])
     user_seed = int(s_user.generate_state(1)[0])
@@ -126,7 +130,8 @@ def _run_trial(spec: TrialSpec) -> dict[str, Any]:
         if method in queries.BASELINES:
             # Richer-input baselines are planned with the T* solver: Reward+Decay is then T* itself (ratio 1).
             w = queries.baseline_weights(method, sc, w_star)
-            plan = tstar if method == "reward-decay" else planner.solve(sc, w, solver=spec.tstar_solver, seed=0)
+            plan = (tstar if method == "reward-decay"
+                    else planner.best_of(sc, w, spec.tstar_solver, seeds=spec.tstar_seeds))
             r = float(features(sc, plan.tours) @ w_star)
             rows += [dict(base, method=method, answers=k, reward=r, ratio=r / r_star, converged=False)
                      for k in range(spec.answers + 1)]
@@ -369,6 +374,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dask", metavar="ADDRESS", help="submit trials to an existing Dask scheduler instead")
     p.add_argument("--solver", default=queries.QUERY_SOLVER, help="GTOP solver of the learners' queries (fast mode)")
     p.add_argument("--tstar-solver", default="default", help="GTOP solver for T* and the richer-input baselines (the strongest available)")
+    p.add_argument("--tstar-seeds", type=positive_int, default=TSTAR_SEEDS,
+                   help=f"runs of --tstar-solver per plan (seeds 0..N-1), the best kept "
+                   f"(default {TSTAR_SEEDS}; 1: seed 0 only)")
     p.add_argument("--default-option", metavar="KEY=JSON", type=parse_default_option, action="append", default=[],
                    help="override one knob of the default learner (queries.DEFAULT_CONFIG), e.g. "
                    "'prior=\"simplex\"' or lookahead=0; repeatable, for ablations")
@@ -420,7 +428,8 @@ def main(args: argparse.Namespace) -> int:
         parser.error(f"--out: cannot create {out}: {exc}")
     specs = [
         TrialSpec(sspec, t, list(USER_TYPES).index(t), i, args.seed, tuple(methods), args.answers,
-                  args.solver, args.tstar_solver, args.user, default_options=tuple(args.default_option))
+                  args.solver, args.tstar_solver, args.user, default_options=tuple(args.default_option),
+                  tstar_seeds=args.tstar_seeds)
         for t in types for i in range(args.trials)
     ]
     t0 = time.perf_counter()
@@ -433,7 +442,7 @@ def main(args: argparse.Namespace) -> int:
         "regions": len(sc.regions), "vertices": sc.n_points if args.synthetic is None else None,
         "robots": robots, "budget_factor": args.budget_factor, "user_types": types, "trials": args.trials,
         "answers": args.answers, "user": args.user, "seed": args.seed, "solver": args.solver,
-        "tstar_solver": args.tstar_solver, "workers": args.workers, "dask": args.dask,
+        "tstar_solver": args.tstar_solver, "tstar_seeds": args.tstar_seeds, "workers": args.workers, "dask": args.dask,
         "wall_time_s": wall, "cpu_count": os.cpu_count(), "default_config": _jsonable(
             {**queries.DEFAULT_CONFIG, **{k: option_value(v) for k, v in args.default_option}}),
     }

@@ -4,6 +4,7 @@ Public API::
 
     plan = solve(scenario, w, solver="default", seed=0)   # -> Plan
     plan.tours, plan.lengths, plan.reward
+    plan = best_of(scenario, w, solver="default", seeds=4)   # multi-start: the best of seeds 0..3
 
 Every solver plans the fleet for feature weights ``w`` (length ``n * |Gamma|``, ``w >= 0``). All of them use
 the same data: the scenario's distance matrix and the marginal-gain table of :func:`core.features.gain_table`,
@@ -99,6 +100,23 @@ def solve(scenario: Scenario, w: np.ndarray, solver: str = "default", *, seed: i
         reward=float(features(scenario, tours) @ w),
         solver=solver,
     )
+
+
+def best_of(scenario: Scenario, w: np.ndarray, solver: str = "default", *, seeds: int = 1, **options: object) -> Plan:
+    """The best of ``seeds`` independent runs of ``solver`` (seeds ``0 .. seeds - 1``), by reward.
+
+    A multi-start for a randomised solver: one iterated local search now and then stalls in a local optimum
+    some 20 % below what another seed finds for the same weights (docs/experiments.md, "How good is T*?").
+    Ties keep the lowest seed, so ``seeds=1`` is ``solve(..., seed=0)`` and more seeds never give a worse plan.
+    """
+    if int(seeds) < 1:
+        raise ValueError(f"seeds must be at least 1, got {seeds}")
+    best = solve(scenario, w, solver, seed=0, **options)
+    for s in range(1, int(seeds)):
+        plan = solve(scenario, w, solver, seed=s, **options)
+        if plan.reward > best.reward * (1 + _EPS) + _EPS:
+            best = plan
+    return best
 
 
 def check_feasible(scenario: Scenario, tours: Sequence[np.ndarray]) -> None:

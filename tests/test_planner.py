@@ -120,6 +120,30 @@ def test_ils_is_deterministic_for_a_seed():
     assert a.reward == b.reward
 
 
+def test_best_of_seeds_is_the_best_single_run_and_one_seed_is_seed_zero():
+    """Multi-start: the plan of the seed with the largest reward (the lowest such seed), never worse than
+    any single run; ``seeds=1`` is ``solve(seed=0)``. Searched over instances until the seeds disagree, so
+    the test also shows that the choice matters."""
+    disagree = False
+    for inst in range(12):
+        scen = S.synthetic(12, robots=2, seed=inst, budget_factor=1.2)
+        w = np.random.default_rng(inst).uniform(size=scen.n_features) ** 4  # sparse-ish weights stall the ILS
+        runs = [P.solve(scen, w, "ils", seed=s, iterations=15) for s in range(4)]
+        best = P.best_of(scen, w, "ils", seeds=4, iterations=15)
+        top = max(r.reward for r in runs)
+        first = next(r for r in runs if r.reward >= top * (1 - 1e-9) - 1e-9)
+        assert best.reward == pytest.approx(top, rel=1e-9)
+        assert all(np.array_equal(x, y) for x, y in zip(best.tours, first.tours))
+        one = P.best_of(scen, w, "ils", seeds=1, iterations=15)
+        assert all(np.array_equal(x, y) for x, y in zip(one.tours, runs[0].tours))
+        disagree |= top > runs[0].reward * (1 + 1e-9)
+        if disagree:
+            break
+    assert disagree, "no instance where another seed beats seed 0: the test shows nothing"
+    with pytest.raises(ValueError, match="seeds must be at least 1"):
+        P.best_of(scen, w, "ils", seeds=0)
+
+
 def test_second_visit_worth_nothing_with_gamma_zero():
     """With the step function gamma = 0 (TOP), no solver keeps two robots at one location."""
     scen = S.synthetic(6, robots=3, seed=2, budget_factor=3.0)
