@@ -215,7 +215,10 @@ class Service:
         self.catalog = catalog or Catalog()
         self.prefetch = Prefetch(settings.prefetch)
         self._rendered: OrderedDict[str, dict[str, maps.MapParts]] = OrderedDict()
-        self._render_lock = threading.Lock()
+        self._cache_lock = threading.Lock()
+        # The default learner's estimate is a posterior mean (~0.15 s of MCMC on the 17 zones); a session's
+        # state changes only with its revision, so (id, revision) identifies it for result pages and exports.
+        self._estimates: OrderedDict[tuple[str, int], np.ndarray] = OrderedDict()
 
     # -- scenarios -------------------------------------------------------------------------------------------
     def ensure_builtins(self) -> None:
@@ -452,7 +455,7 @@ class Service:
         return hit
 
     def _remember_maps(self, query_id: str, parts: dict[str, maps.MapParts]) -> None:
-        with self._render_lock:
+        with self._cache_lock:
             self._rendered[query_id] = parts
             while len(self._rendered) > 64:
                 self._rendered.popitem(last=False)
@@ -522,8 +525,18 @@ class Service:
 
     # -- results ---------------------------------------------------------------------------------------------
     def weights(self, sess: SessionRow) -> np.ndarray:
-        """The learned estimate: core's Chebyshev centre of the polytope of (consistent) answers."""
-        return queries.estimate(queries.LearnerState.from_dict(sess.state))
+        """The learned estimate (``core.queries.estimate``: the default learner's posterior mean, the paper's
+        methods' Chebyshev centre), memoised per session revision."""
+        key = (sess.id, int(sess.revision))
+        with self._cache_lock:
+            hit = self._estimates.get(key)
+        if hit is None:
+            hit = queries.estimate(self.scenario_of(sess), queries.LearnerState.from_dict(sess.state))
+            with self._cache_lock:
+                self._estimates[key] = hit
+                while len(self._estimates) > 1024:
+                    self._estimates.popitem(last=False)
+        return hit.copy()
 
     def result(self, sess: SessionRow) -> dict[str, Any]:
         scen = self.scenario_of(sess)

@@ -223,7 +223,7 @@ def verify(report: LoadReport, database_url: str, detail: dict[str, Any]) -> Ver
         if run.final is None:
             continue
         state, converged = replay(detail, run)
-        w_core = queries.estimate(state)
+        w_core = queries.estimate(scenario_from_api(detail, run.created["budgets_m"]), state)
         w_server = np.asarray([w["weight"] for w in run.final["weights"]])
         worst = max(worst, float(np.max(np.abs(w_core - w_server))))
         if not np.array_equal(w_core, w_server):

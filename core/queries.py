@@ -7,7 +7,7 @@ The learner state is plain, JSON-serialisable data::
     state = start(scenario, method="default", seed=0, solver="default")   # T_curr = GTOP(w = 1)
     query = propose(scenario, state)             # -> Query; query.converged means nothing informative is left
     state = record(scenario, state, query, choice)   # choice 0: the user keeps T_curr, 1: prefers T_new
-    w_hat = estimate(state)                      # weight estimate shown to users (Chebyshev centre)
+    w_hat = estimate(scenario, state)            # weight estimate shown to users and exported
     blob = state.to_dict(); state = LearnerState.from_dict(blob)   # store / rebuild exactly
 
 * ``propose`` never mutates the state and is a pure function of ``(scenario, state, solver)``: its randomness
@@ -281,8 +281,27 @@ def record(scenario: Scenario, state: LearnerState, query: Query, choice: int) -
     return LearnerState(state.method, state.seed, state.solver, state.dim, current, cuts, answers, state.step + 1)
 
 
-def estimate(state: LearnerState) -> np.ndarray:
-    """The weight estimate shown to users: the Chebyshev centre of the (consistent) polytope."""
+#: Spawn key of the random stream behind ``estimate`` (apart from the query streams ``[seed, step]``).
+ESTIMATE_STREAM = 1
+
+
+def estimate(scenario: Scenario, state: LearnerState) -> np.ndarray:
+    """The weight estimate shown to users and exported: the point estimate of the session learner's belief.
+
+    * ``default``: the posterior mean (:func:`posterior_samples`), the weights the learner itself plans its
+      best tours for. Its random stream comes from the state (seed, step), so a rebuilt state gives the
+      identical estimate.
+    * every other method: the Chebyshev centre of the consistent polytope (SPEC section 3), the paper's belief.
+
+    Why not the Chebyshev centre for ``default`` too (docs/experiments.md, "Which weights to export"): with noisy
+    answers the consistent polytope keeps the newest cuts that agree, not the most probable weights; on the 17
+    zones GTOP for the centre after 20 answers reached 0.921 of ``T*``, GTOP for the posterior mean 0.986.
+    """
+    if state.dim != scenario.n_features:
+        raise ValueError(f"state has {state.dim} features, the scenario {scenario.n_features}")
+    if state.method == "default":
+        rng = np.random.default_rng([int(state.seed), int(state.step), ESTIMATE_STREAM])
+        return posterior_samples(scenario, state.polytope().cuts, rng).mean(axis=0)
     cc = state.polytope().consistent().chebyshev_centre()
     assert cc is not None  # consistent() is never empty
     return cc[0]

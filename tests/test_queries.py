@@ -176,7 +176,7 @@ def test_noisy_path_survives_contradictory_answers(small, method):
     assert not s2.polytope().has_interior()
     for _ in range(3):
         q2 = queries.propose(small, s2)
-        w = queries.estimate(s2)
+        w = queries.estimate(small, s2)
         assert np.all(w >= 0) and w.sum() == pytest.approx(1.0)
         if q2.converged:
             break
@@ -260,6 +260,35 @@ def test_default_learns_from_a_noisy_user(small):
         last.append(features(small, state.tours()) @ w_star / r_star)
     assert np.mean(first) < 0.7  # the w = 1 tours are far from T* for these users
     assert np.mean(last) >= 0.95
+
+
+def test_default_estimate_plans_what_the_person_values_and_is_rebuilt_exactly(small):
+    """The weights shown and exported for a default session are its posterior mean: GTOP for them collects
+    what the person values (on average >= 0.95 of T* after 12 noisy answers, 8 users, one per type), more than
+    GTOP for the Chebyshev centre of the consistent polytope that the paper's methods show; a rebuilt state
+    gives the identical estimate; other methods show that centre."""
+    est, centre = [], []
+    for seed, ut in enumerate(USER_TYPES.values()):
+        w_star = design_weights(small, ut.sigma, ut.p, np.random.default_rng(seed))
+        r_star = planner.solve(small, w_star, solver="default").reward
+        state = queries.start(small, "default", seed=seed, solver="greedy")
+        user = BoltzmannUser(w_star, seed=seed)
+        for _ in range(12):
+            q = queries.propose(small, state)
+            state = queries.record(small, state, q, user.choose(q.phi_current, q.phi_new))
+        w = queries.estimate(small, state)
+        assert np.all(w >= 0) and w.sum() == pytest.approx(1.0)
+        rebuilt = queries.LearnerState.from_dict(json.loads(json.dumps(state.to_dict())))
+        assert queries.estimate(small, rebuilt).tolist() == w.tolist()
+        cc = state.polytope().consistent().chebyshev_centre()[0]
+        value = lambda v: features(small, planner.solve(small, v, "default").tours) @ w_star / r_star  # noqa: E731
+        est.append(value(w))
+        centre.append(value(cc))
+        paper = queries.LearnerState.from_dict({**state.to_dict(), "method": "max-regret"})
+        assert queries.estimate(small, paper).tolist() == cc.tolist()
+    assert np.mean(est) >= 0.95 and np.mean(est) > np.mean(centre)
+    with pytest.raises(ValueError, match="features"):
+        queries.estimate(synthetic(3, robots=1, seed=0), state)
 
 
 def test_lookahead_values_what_an_answer_teaches():

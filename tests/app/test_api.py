@@ -80,7 +80,7 @@ def test_full_session_matches_core_replay(server: Server) -> None:
     assert client.get(f"/api/v1/sessions/{sid}/query").json() == {"done": True, "status": "done", "answered": 4}
     res = client.get(f"/api/v1/sessions/{sid}/result").json()
     assert [(a["query_id"], a["choice"]) for a in res["answers"]] == sent
-    assert [w["weight"] for w in res["weights"]] == pytest.approx(queries.estimate(state).tolist(), abs=1e-9)
+    assert [w["weight"] for w in res["weights"]] == pytest.approx(queries.estimate(scen, state).tolist(), abs=1e-9)
     assert sum(w["weight"] for w in res["weights"]) == pytest.approx(1.0)
     final = [f["properties"]["vertices"] for f in res["tours"]["features"] if f["properties"]["kind"] == "tour"]
     assert final == state.current

@@ -21,7 +21,7 @@ import httpx
 import numpy as np
 import pytest
 
-from benchmarks.load import UserRun, replay
+from benchmarks.load import UserRun, replay, scenario_from_api
 from core import queries
 from core.polytope import Polytope
 
@@ -143,7 +143,8 @@ def test_sigkill_mid_session_loses_no_acknowledged_answer(backend: Backend, make
         state, _ = replay(detail, run)
         res = httpx.get(f"{srv.url}/api/v1/sessions/{sid}/result",
                         headers={"Authorization": f"Bearer {u.created['token']}"}).json()
-        assert [w["weight"] for w in res["weights"]] == queries.estimate(state).tolist()
+        scen = scenario_from_api(detail, run.created["budgets_m"])
+        assert [w["weight"] for w in res["weights"]] == queries.estimate(scen, state).tolist()
         assert check_consistent(backend, sid) == res["answered"] == len(u.acked)
 
 
@@ -243,7 +244,8 @@ def test_self_contradicting_person_never_gets_a_5xx(backend: Backend, make_serve
     assert res["status"] == ("done" if len(run.answered) == created["questions"] else "converged")
     assert converged == (res["status"] == "converged")
     w = np.asarray([x["weight"] for x in res["weights"]])
-    assert w.tolist() == queries.estimate(state).tolist() and np.all(np.isfinite(w)) and w.sum() == pytest.approx(1)
+    scen = scenario_from_api(detail, created["budgets_m"])
+    assert w.tolist() == queries.estimate(scen, state).tolist() and np.all(np.isfinite(w)) and w.sum() == pytest.approx(1)
 
 
 def _raw_request(port: int, head: bytes, body: bytes = b"", timeout: float = 20) -> bytes:

@@ -1,0 +1,91 @@
+"""Which weights to show and export: how good are the tours planned for a session's weight estimate?
+
+A scientist's learned weights leave the app (``/admin/export``, ``weights.json``) to plan the fleet. For simulated
+users of the experiment design answering the ``default`` learner's questions, this prints after k answers the
+reward ratio (against ``T*``, the best of four ILS-300 seeds) of ``T_curr`` and of the ILS-300 tours planned for
+three estimates: the Chebyshev centre of the consistent polytope (the paper's methods' estimate, SPEC section 3),
+the mean of 300 uniform samples of it (SPEC's alternative), and the default learner's posterior mean (what
+``queries.estimate`` returns for it), with the cosine of each estimate to ``w*``.
+
+    .venv/bin/python -m benchmarks.estimates --trials 4 --workers 2
+    .venv/bin/python -m benchmarks.estimates --synthetic 20 --trials 4 --workers 2
+"""
+
+from __future__ import annotations
+
+import argparse
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from core import experiment, planner, queries
+from core.cli import positive_int
+from core.features import features
+from core.scenario import CARDWELL, GBR_17
+from core.users import USER_TYPES, BoltzmannUser
+
+KS = (2, 5, 10, 20)
+COLUMNS = ("T_curr", "centre", "uniform mean", "posterior mean")
+
+
+def _trial(job: tuple[experiment.ScenarioSpec, str, int, int]) -> dict[str, float]:
+    sspec, user_type, trial, seed = job
+    spec = experiment.TrialSpec(sspec, user_type, list(USER_TYPES).index(user_type), trial, seed, ("default",),
+                                max(KS), queries.QUERY_SOLVER, "default")
+    sc, w_star, (s_learn, s_user, _) = experiment.trial_user(spec)
+    r_star = planner.best_of(sc, w_star, "default", seeds=experiment.TSTAR_SEEDS).reward
+    ratio = lambda tours: float(features(sc, tours) @ w_star) / r_star  # noqa: E731
+    cosine = lambda w: float(w @ w_star / np.linalg.norm(w) / np.linalg.norm(w_star))  # noqa: E731
+    state = queries.start(sc, "default", seed=int(s_learn.generate_state(1)[0]))
+    user = BoltzmannUser(w_star, seed=int(s_user.generate_state(1)[0]))
+    out: dict[str, float] = {}
+    cache: dict = {}
+    for k in range(1, max(KS) + 1):
+        q = queries.propose(sc, state, cache=cache)
+        if q.converged:
+            break  # never seen for default; the rows after it stay missing (NaN means)
+        state = queries.record(sc, state, q, user.choose(q.phi_current, q.phi_new))
+        if k not in KS:
+            continue
+        poly = state.polytope().consistent()
+        centre = poly.chebyshev_centre()[0]
+        uniform = poly.sample(300, np.random.default_rng([k, 12])).mean(axis=0)
+        posterior = queries.estimate(sc, state)
+        out[f"T_curr{k}"] = ratio(state.tours())
+        for name, w in (("centre", centre), ("uniform mean", uniform), ("posterior mean", posterior)):
+            out[f"{name}{k}"] = ratio(planner.solve(sc, w, "default").tours)
+            out[f"cos {name}{k}"] = cosine(w)
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--synthetic", type=positive_int, metavar="N", help="N random regions (default: the 17 GBR zones)")
+    ap.add_argument("--budget-factor", type=float, default=2.0)
+    ap.add_argument("--trials", type=positive_int, default=4, help="users per user type (default 4)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workers", type=positive_int, default=2)
+    args = ap.parse_args()
+    if args.budget_factor <= 0:
+        ap.error("--budget-factor must be positive")
+    if args.synthetic is None and not GBR_17.is_file():
+        ap.error(f"the 17-zone GBR data is absent ({GBR_17}); use --synthetic N")
+    gbr = args.synthetic is None
+    sspec = experiment.ScenarioSpec(str(GBR_17) if gbr else None, CARDWELL if gbr else None, args.synthetic,
+                                    2 if gbr else 4, args.budget_factor, 0)
+    jobs = [(sspec, t, i, args.seed) for t in USER_TYPES for i in range(args.trials)]
+    with ProcessPoolExecutor(args.workers) as pool:
+        res = list(pool.map(_trial, jobs))
+    half = lambda v: 1.96 * np.nanstd(v, ddof=1) / np.sqrt(np.sum(~np.isnan(v)))  # noqa: E731
+    print(f"{len(res)} users; ratio of the tours (ILS-300) planned for each estimate, mean +- 95 %; cosine to w*")
+    print(f"{'k':>3}" + "".join(f"{c:>18}" for c in COLUMNS) + "".join(f"{'cos ' + c:>20}" for c in COLUMNS[1:]))
+    for k in KS:
+        col = lambda key: np.array([r.get(f"{key}{k}", np.nan) for r in res])  # noqa: E731
+        cells = "".join(f"{np.nanmean(col(c)):>11.3f} ±{half(col(c)):.3f}" for c in COLUMNS)
+        cells += "".join(f"{np.nanmean(col('cos ' + c)):>20.3f}" for c in COLUMNS[1:])
+        print(f"{k:>3}{cells}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
