@@ -75,6 +75,7 @@ def test_question_flow_with_undo_stale_notice_and_result(server: Server) -> None
     html = c.get(url + "/result").text
     assert "What you value" in html and html.count('class="folium-map"') == 1
     assert 'data-testid="importance-chart"' in html and html.count("<li><span class=\"bar-label\">") == 8
+    assert "method default" in html and "the average of the weights your" in html  # posterior mean, not a centre
 
 
 def test_downloads(server: Server) -> None:
