@@ -31,7 +31,7 @@ import numpy as np
 from core import experiment, planner, queries
 from core.features import features
 from core.scenario import CARDWELL, GBR_17
-from core.users import USER_TYPES, BoltzmannUser
+from core.users import USER_TYPES
 
 COLUMNS = ("pacc", "taken", "eg", "g", "curr", "mean30", "mean300")
 
@@ -43,8 +43,7 @@ def one_user(job: tuple[experiment.TrialSpec, dict, int]) -> dict[str, list[floa
     ratio = lambda phi: float(phi @ w_star) / r_star  # noqa: E731
     out: dict[str, list[float]] = {c: [] for c in COLUMNS}
     with queries.default_options(**options):
-        state = queries.start(sc, "default", seed=int(s_learn.generate_state(1)[0]))
-        user = BoltzmannUser(w_star, seed=int(s_user.generate_state(1)[0]))
+        state, user = experiment.start_session(spec, sc, w_star, s_learn, s_user, "default")
         cache: dict = {}
         for k in range(answers):
             q = queries.propose(sc, state, cache=cache)

@@ -22,7 +22,7 @@ from core import experiment, planner, queries
 from core.cli import positive_int
 from core.features import features
 from core.scenario import CARDWELL, GBR_17
-from core.users import USER_TYPES, BoltzmannUser
+from core.users import USER_TYPES
 
 KS = (2, 5, 10, 20)
 COLUMNS = ("T_curr", "centre", "uniform mean", "posterior mean")
@@ -33,11 +33,10 @@ def _trial(job: tuple[experiment.ScenarioSpec, str, int, int]) -> dict[str, floa
     spec = experiment.TrialSpec(sspec, user_type, list(USER_TYPES).index(user_type), trial, seed, ("default",),
                                 max(KS), queries.QUERY_SOLVER, "default")
     sc, w_star, (s_learn, s_user, _) = experiment.trial_user(spec)
-    r_star = planner.best_of(sc, w_star, "default", seeds=experiment.TSTAR_SEEDS).reward
+    r_star = experiment.strongest_plan(spec, sc, w_star).reward
     ratio = lambda tours: float(features(sc, tours) @ w_star) / r_star  # noqa: E731
     cosine = lambda w: float(w @ w_star / np.linalg.norm(w) / np.linalg.norm(w_star))  # noqa: E731
-    state = queries.start(sc, "default", seed=int(s_learn.generate_state(1)[0]))
-    user = BoltzmannUser(w_star, seed=int(s_user.generate_state(1)[0]))
+    state, user = experiment.start_session(spec, sc, w_star, s_learn, s_user, "default")
     out: dict[str, float] = {}
     cache: dict = {}
     for k in range(1, max(KS) + 1):

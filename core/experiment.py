@@ -117,12 +117,28 @@ def trial_user(spec: TrialSpec) -> tuple[Scenario, np.ndarray, tuple[np.random.S
     return sc, w_star, (s_learn, s_user, s_calib)
 
 
+def strongest_plan(spec: TrialSpec, sc: Scenario, w: np.ndarray) -> planner.Plan:
+    """GTOP(w) as a trial plans ``T*`` and the richer-input baselines: the best of ``spec.tstar_seeds`` runs of
+    ``spec.tstar_solver``."""
+    return planner.best_of(sc, w, spec.tstar_solver, seeds=spec.tstar_seeds)
+
+
+def start_session(
+    spec: TrialSpec, sc: Scenario, w_star: np.ndarray, s_learn: np.random.SeedSequence,
+    s_user: np.random.SeedSequence, method: str,
+) -> tuple[queries.LearnerState, Any]:
+    """A trial's learner state for ``method`` and its simulated user, seeded from the trial's streams (every
+    method of a trial gets the same learner seed and the same answers stream)."""
+    state = queries.start(sc, method, seed=int(s_learn.generate_state(1)[0]), solver=spec.solver)
+    if spec.user == "deterministic":
+        return state, DeterministicUser(w_star)
+    return state, BoltzmannUser(w_star, beta=spec.beta, seed=int(s_user.generate_state(1)[0]))
+
+
 def _run_trial(spec: TrialSpec) -> dict[str, Any]:
     sc, w_star, (s_learn, s_user, s_calib) = trial_user(spec)
-    tstar = planner.best_of(sc, w_star, spec.tstar_solver, seeds=spec.tstar_seeds)
+    tstar = strongest_plan(spec, sc, w_star)
     r_star = float(tstar.reward)
-    learn_seed = int(s_learn.generate_state(1)[0])
-    user_seed = int(s_user.generate_state(1)[0])
     rows: list[dict[str, Any]] = []
     qtimes: dict[str, list[float]] = {}
     base = dict(user_type=spec.user_type, trial=spec.trial, tstar_reward=r_star)
@@ -130,17 +146,12 @@ def _run_trial(spec: TrialSpec) -> dict[str, Any]:
         if method in queries.BASELINES:
             # Richer-input baselines are planned with the T* solver: Reward+Decay is then T* itself (ratio 1).
             w = queries.baseline_weights(method, sc, w_star)
-            plan = (tstar if method == "reward-decay"
-                    else planner.best_of(sc, w, spec.tstar_solver, seeds=spec.tstar_seeds))
+            plan = tstar if method == "reward-decay" else strongest_plan(spec, sc, w)
             r = float(features(sc, plan.tours) @ w_star)
             rows += [dict(base, method=method, answers=k, reward=r, ratio=r / r_star, converged=False)
                      for k in range(spec.answers + 1)]
             continue
-        state = queries.start(sc, method, seed=learn_seed, solver=spec.solver)
-        if spec.user == "deterministic":
-            user: Any = DeterministicUser(w_star)
-        else:
-            user = BoltzmannUser(w_star, beta=spec.beta, seed=user_seed)
+        state, user = start_session(spec, sc, w_star, s_learn, s_user, method)
         cache: dict = {}
         r = float(features(sc, state.tours()) @ w_star)
         rows.append(dict(base, method=method, answers=0, reward=r, ratio=r / r_star, converged=False))
