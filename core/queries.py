@@ -24,7 +24,9 @@ The learner state is plain, JSON-serialisable data::
 
 Generators are registered by name (``GENERATORS``, :func:`register`, :func:`get`), like APReL's query
 optimisers. Each one maps a :class:`Context` to a list of :class:`Candidate` plans with scores; the common
-driver keeps the best-scoring candidate whose features differ from ``phi(T_curr)``.
+driver keeps the best-scoring candidate whose features differ from ``phi(T_curr)``. A generator may register
+the point estimate of its belief with it (``ESTIMATORS``, used by :func:`estimate`); the others get the
+Chebyshev centre.
 
 ``max-regret``
     The paper's Algorithm 2: N = 10 probable regions (each cut kept with P(c) = 0.8), for each the LP
@@ -208,14 +210,19 @@ class Context:
 
 
 Generator = Callable[[Context], list[Candidate]]
+#: The point estimate of a learner's belief (shown to users and exported), a pure function of its state.
+Estimator = Callable[[Scenario, "LearnerState"], np.ndarray]
 GENERATORS: dict[str, Generator] = {}
+ESTIMATORS: dict[str, Estimator] = {}
 
 
-def register(name: str) -> Callable[[Generator], Generator]:
-    """Register a query generator under ``name``."""
+def register(name: str, estimate: Estimator | None = None) -> Callable[[Generator], Generator]:
+    """Register a query generator under ``name``, with the estimate of its belief (default: the Chebyshev
+    centre of the consistent polytope, SPEC section 3)."""
 
     def deco(fn: Generator) -> Generator:
         GENERATORS[name] = fn
+        ESTIMATORS[name] = estimate or _chebyshev_estimate
         return fn
 
     return deco
@@ -286,22 +293,20 @@ ESTIMATE_STREAM = 1
 
 
 def estimate(scenario: Scenario, state: LearnerState) -> np.ndarray:
-    """The weight estimate shown to users and exported: the point estimate of the session learner's belief.
+    """The weight estimate shown to users and exported: the point estimate of the session learner's belief,
+    as registered with its generator (:func:`register`).
 
-    * ``default``: the posterior mean (:func:`posterior_samples`), the weights the learner itself plans its
-      best tours for. Its random stream comes from the state (seed, step), so a rebuilt state gives the
-      identical estimate.
+    * ``default``: the posterior mean (:func:`_posterior_mean`);
     * every other method: the Chebyshev centre of the consistent polytope (SPEC section 3), the paper's belief.
-
-    Why not the Chebyshev centre for ``default`` too (docs/experiments.md, "Which weights to export"): with noisy
-    answers the consistent polytope keeps the newest cuts that agree, not the most probable weights; on the 17
-    zones GTOP for the centre after 20 answers reached 0.921 of ``T*``, GTOP for the posterior mean 0.986.
     """
     if state.dim != scenario.n_features:
         raise ValueError(f"state has {state.dim} features, the scenario {scenario.n_features}")
-    if state.method == "default":
-        rng = np.random.default_rng([int(state.seed), int(state.step), ESTIMATE_STREAM])
-        return posterior_samples(scenario, state.polytope().cuts, rng).mean(axis=0)
+    get(state.method)
+    return ESTIMATORS[state.method](scenario, state)
+
+
+def _chebyshev_estimate(scenario: Scenario, state: LearnerState) -> np.ndarray:
+    """The Chebyshev centre of the consistent polytope (SPEC section 3)."""
     cc = state.polytope().consistent().chebyshev_centre()
     assert cc is not None  # consistent() is never empty
     return cc[0]
@@ -467,7 +472,19 @@ def posterior_samples(scenario: Scenario, cuts: np.ndarray, rng: np.random.Gener
     raise ValueError(f"DEFAULT_CONFIG['prior'] must be 'decay' or 'simplex', got {cfg['prior']!r}")
 
 
-@register("default")
+def _posterior_mean(scenario: Scenario, state: LearnerState) -> np.ndarray:
+    """The default learner's estimate: its posterior mean, the weights it plans its own best tours for. The
+    random stream comes from the state (seed, step), so a rebuilt state gives the identical estimate.
+
+    Why not the Chebyshev centre (docs/experiments.md, "Which weights to export"): with noisy answers the
+    consistent polytope keeps the newest cuts that agree, not the most probable weights; on the 17 zones GTOP
+    for the centre after 20 answers reached 0.921 of ``T*``, GTOP for the posterior mean 0.986.
+    """
+    rng = np.random.default_rng([int(state.seed), int(state.step), ESTIMATE_STREAM])
+    return posterior_samples(scenario, state.polytope().cuts, rng).mean(axis=0)
+
+
+@register("default", estimate=_posterior_mean)
 def _default(ctx: Context) -> list[Candidate]:
     """The project's learner: Bayesian, over a soft posterior with the paper's one-decay-per-region user model.
 

@@ -289,6 +289,28 @@ def test_default_estimate_plans_what_the_person_values_and_is_rebuilt_exactly(sm
     assert np.mean(est) >= 0.95 and np.mean(est) > np.mean(centre)
     with pytest.raises(ValueError, match="features"):
         queries.estimate(synthetic(3, robots=1, seed=0), state)
+    with pytest.raises(ValueError, match="unknown query method 'nope'"):
+        queries.estimate(small, queries.LearnerState.from_dict({**state.to_dict(), "method": "nope"}))
+
+
+def test_a_generator_registers_the_estimate_of_its_belief(small):
+    """``register(name, estimate=...)`` is what ``estimate`` returns for sessions of that method; without one a
+    generator's sessions show the Chebyshev centre of the consistent polytope."""
+    fixed = np.full(small.n_features, 1.0 / small.n_features)
+    try:
+        queries.register("test-own", estimate=lambda sc, st: fixed)(queries.GENERATORS["random-uniform"])
+        queries.register("test-plain")(queries.GENERATORS["random-uniform"])
+        state = queries.start(small, "test-own", seed=3, solver="greedy")
+        q = queries.propose(small, state)
+        state = queries.record(small, state, q, 1)
+        assert queries.estimate(small, state) is fixed
+        plain = queries.LearnerState.from_dict({**state.to_dict(), "method": "test-plain"})
+        cc = plain.polytope().consistent().chebyshev_centre()[0]
+        assert queries.estimate(small, plain).tolist() == cc.tolist() and not np.allclose(cc, fixed)
+    finally:
+        for name in ("test-own", "test-plain"):
+            queries.GENERATORS.pop(name, None)
+            queries.ESTIMATORS.pop(name, None)
 
 
 def test_lookahead_values_what_an_answer_teaches():
