@@ -8,6 +8,8 @@ the default learner and prints, per answer k:
   equal columns;
 * ``E[g] pred`` the predicted gain of the proposal over T_curr next to ``g true`` (reward under ``w*`` divided by
   the T* reward);
+* ``E[dT] pred`` the change of T_curr the learner expects from the answer (``E[g P(accept)]`` over its belief,
+  the expected-improvement part of its score) next to ``dT true``, the change that happened (ratio units);
 * ``T_curr`` the reward ratio of T_curr after the answer, and, after answer k, ``mean plan`` the ratio of the
   tours planned for the learner's posterior mean (ILS-30, and ILS-300 as T* is): what the learner believes is
   best, given what it knows.
@@ -33,7 +35,7 @@ from core.features import features
 from core.scenario import CARDWELL, GBR_17
 from core.users import USER_TYPES
 
-COLUMNS = ("pacc", "taken", "eg", "g", "curr", "mean30", "mean300")
+COLUMNS = ("pacc", "taken", "eg", "g", "edt", "dt", "curr", "mean30", "mean300")
 
 
 def one_user(job: tuple[experiment.TrialSpec, dict, int]) -> dict[str, list[float]]:
@@ -59,6 +61,8 @@ def one_user(job: tuple[experiment.TrialSpec, dict, int]) -> dict[str, list[floa
             out["taken"].append(float(choice))
             out["eg"].append(float(gain.mean()) / r_star)
             out["g"].append(ratio(q.phi_new) - ratio(q.phi_current))
+            out["edt"].append(float((gain * queries.accept_probability(gain)).mean()) / r_star)
+            out["dt"].append(ratio(features(sc, state.tours())) - ratio(q.phi_current))
             out["curr"].append(ratio(features(sc, state.tours())))
             for col, its in (("mean30", 30), ("mean300", 300)):
                 out[col].append(ratio(planner.solve(sc, after, solver="ils", seed=0, iterations=its).features(sc)))
@@ -92,13 +96,14 @@ def main() -> int:
     n = len(res)
     print(f"{n} users, default learner{' with ' + json.dumps(options) if options else ''}; "
           f"means over users (± 95% half-interval, normal)")
-    print(f"{'k':>3}{'P(acc) pred':>13}{'taken':>8}{'E[g] pred':>11}{'g true':>9}{'T_curr':>15}"
-          f"{'mean plan ILS-30':>19}{'ILS-300':>9}")
+    print(f"{'k':>3}{'P(acc) pred':>13}{'taken':>8}{'E[g] pred':>11}{'g true':>9}{'E[dT] pred':>12}{'dT true':>9}"
+          f"{'T_curr':>15}{'mean plan ILS-30':>19}{'ILS-300':>9}")
     for k in range(args.answers):
         col = {c: np.array([r[c][k] for r in res if len(r[c]) > k]) for c in COLUMNS}
         half = 1.96 * col["curr"].std(ddof=1) / math.sqrt(len(col["curr"])) if len(col["curr"]) > 1 else float("nan")
         print(f"{k + 1:>3}{col['pacc'].mean():>13.3f}{col['taken'].mean():>8.3f}{col['eg'].mean():>11.3f}"
-              f"{col['g'].mean():>9.3f}{col['curr'].mean():>9.3f} ±{half:.3f}{col['mean30'].mean():>19.3f}"
+              f"{col['g'].mean():>9.3f}{col['edt'].mean():>12.4f}{col['dt'].mean():>9.4f}"
+              f"{col['curr'].mean():>9.3f} ±{half:.3f}{col['mean30'].mean():>19.3f}"
               f"{col['mean300'].mean():>9.3f}")
     print(f"wall time {time.perf_counter() - t0:.0f} s")
     return 0
