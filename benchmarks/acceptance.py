@@ -61,9 +61,10 @@ def one_user(job: tuple[experiment.TrialSpec, dict, int]) -> dict[str, list[floa
             out["taken"].append(float(choice))
             out["eg"].append(float(gain.mean()) / r_star)
             out["g"].append(ratio(q.phi_new) - ratio(q.phi_current))
+            now = ratio(features(sc, state.tours()))
             out["edt"].append(float((gain * queries.accept_probability(gain)).mean()) / r_star)
-            out["dt"].append(ratio(features(sc, state.tours())) - ratio(q.phi_current))
-            out["curr"].append(ratio(features(sc, state.tours())))
+            out["dt"].append(now - ratio(q.phi_current))
+            out["curr"].append(now)
             for col, its in (("mean30", 30), ("mean300", 300)):
                 out[col].append(ratio(planner.solve(sc, after, solver="ils", seed=0, iterations=its).features(sc)))
     return out
