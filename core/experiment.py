@@ -24,6 +24,7 @@ import json
 import math
 import os
 import sys
+import textwrap
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -286,7 +287,7 @@ def plot(summary: dict[str, Any], path: Path, title: str) -> None:
             ax.fill_between(ks, lo, hi, alpha=0.15, color=_colour(m))
     ax.set_xlabel("answers")
     ax.set_ylabel("reward ratio R(T_curr, w*) / R(T*, w*)")
-    ax.set_title(title, fontsize=9)
+    ax.set_title(textwrap.fill(title, 80), fontsize=9)  # the synthetic runs' title is wider than the axes
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2, loc="lower right")
     fig.tight_layout()
