@@ -62,7 +62,7 @@ def one_user(job: tuple[experiment.TrialSpec, dict, int]) -> dict[str, list[floa
             out["eg"].append(float(gain.mean()) / r_star)
             out["g"].append(ratio(q.phi_new) - ratio(q.phi_current))
             now = ratio(features(sc, state.tours()))
-            out["edt"].append(float((gain * queries.accept_probability(gain)).mean()) / r_star)
+            out["edt"].append(queries.expected_improvement(gain) / r_star)
             out["dt"].append(now - ratio(q.phi_current))
             out["curr"].append(now)
             for col, its in (("mean30", 30), ("mean300", 300)):

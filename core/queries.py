@@ -521,7 +521,7 @@ def _default(ctx: Context) -> list[Candidate]:
 
     def score(phi: np.ndarray) -> float:
         gain = samples @ (phi - ctx.phi_current)
-        value = float((gain * accept_probability(gain)).mean())
+        value = expected_improvement(gain)
         return value + float(cfg["info"]) * mutual_information(ctx.phi_current, phi, samples)
 
     out = [ctx.candidate(w, lambda w, phi: score(phi)) for w in weights]
@@ -540,6 +540,12 @@ def _default(ctx: Context) -> list[Candidate]:
 def accept_probability(gain: np.ndarray, beta: float = BETA) -> np.ndarray:
     """P(a Boltzmann user takes T_new) for each weight sample's gain (stable logistic)."""
     return np.exp(-np.logaddexp(0.0, -beta * gain))
+
+
+def expected_improvement(gain: np.ndarray, beta: float = BETA) -> float:
+    """The change of T_curr a query is expected to bring, ``E_w[g P(accept | w)]``, from the gains ``g`` of its
+    T_new over T_curr under each weight sample: a proposal only pays if the user takes it."""
+    return float((gain * accept_probability(gain, beta)).mean())
 
 
 def _lookahead(ctx: Context, cands: list[Candidate], samples: np.ndarray, lam: float) -> list[Candidate]:
