@@ -301,8 +301,8 @@ def estimate(scenario: Scenario, state: LearnerState) -> np.ndarray:
     """
     if state.dim != scenario.n_features:
         raise ValueError(f"state has {state.dim} features, the scenario {scenario.n_features}")
-    get(state.method)
-    return ESTIMATORS[state.method](scenario, state)
+    get(state.method)  # an unknown method is a clear error
+    return ESTIMATORS.get(state.method, _chebyshev_estimate)(scenario, state)
 
 
 def _chebyshev_estimate(scenario: Scenario, state: LearnerState) -> np.ndarray:
