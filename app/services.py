@@ -553,6 +553,7 @@ class Service:
             "answered": sess.answered,
             "questions": sess.questions,
             "weights": geo.weights_table(scen, w),
+            "estimate": queries.estimate_kind(sess.method),
             "importance": [{"region": r.name, "importance": float(v)} for r, v in zip(scen.regions, imp)],
             "tours": geo.tours_geojson(scen, tours),
             "lengths_m": [round(float(x), 1) for x in tour_lengths(scen, tours)],
@@ -587,6 +588,7 @@ class Service:
                 "status": sess.status, "answered": sess.answered,
                 "created_at": _iso(sess.created_at), "updated_at": _iso(sess.updated_at),
                 "weights": geo.weights_table(scen, self.weights(sess)),
+                "estimate": queries.estimate_kind(sess.method),
                 "answers": [_answer_dict(a) for a in self.answers(sess, include_undone=True)],
             })
         return out

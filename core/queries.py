@@ -292,6 +292,23 @@ def record(scenario: Scenario, state: LearnerState, query: Query, choice: int) -
 ESTIMATE_STREAM = 1
 
 
+def _estimator(kind: str) -> Callable[[Estimator], Estimator]:
+    """Tag an estimator with the name of the estimate it returns (shown on result pages and in exports)."""
+
+    def deco(fn: Estimator) -> Estimator:
+        fn.kind = kind  # type: ignore[attr-defined]
+        return fn
+
+    return deco
+
+
+def estimate_kind(method: str) -> str:
+    """Which estimate :func:`estimate` returns for sessions of ``method``: ``"posterior-mean"``,
+    ``"chebyshev-centre"``, or ``"custom"`` for an untagged estimator."""
+    get(method)
+    return str(getattr(ESTIMATORS.get(method, _chebyshev_estimate), "kind", "custom"))
+
+
 def estimate(scenario: Scenario, state: LearnerState) -> np.ndarray:
     """The weight estimate shown to users and exported: the point estimate of the session learner's belief,
     as registered with its generator (:func:`register`).
@@ -305,6 +322,7 @@ def estimate(scenario: Scenario, state: LearnerState) -> np.ndarray:
     return ESTIMATORS.get(state.method, _chebyshev_estimate)(scenario, state)
 
 
+@_estimator("chebyshev-centre")
 def _chebyshev_estimate(scenario: Scenario, state: LearnerState) -> np.ndarray:
     """The Chebyshev centre of the consistent polytope (SPEC section 3)."""
     cc = state.polytope().consistent().chebyshev_centre()
@@ -472,6 +490,7 @@ def posterior_samples(scenario: Scenario, cuts: np.ndarray, rng: np.random.Gener
     raise ValueError(f"DEFAULT_CONFIG['prior'] must be 'decay' or 'simplex', got {cfg['prior']!r}")
 
 
+@_estimator("posterior-mean")
 def _posterior_mean(scenario: Scenario, state: LearnerState) -> np.ndarray:
     """The default learner's estimate: its posterior mean, the weights it plans its own best tours for. The
     random stream comes from the state (seed, step), so a rebuilt state gives the identical estimate.

@@ -307,6 +307,8 @@ def test_a_generator_registers_the_estimate_of_its_belief(small):
         plain = queries.LearnerState.from_dict({**state.to_dict(), "method": "test-plain"})
         cc = plain.polytope().consistent().chebyshev_centre()[0]
         assert queries.estimate(small, plain).tolist() == cc.tolist() and not np.allclose(cc, fixed)
+        assert [queries.estimate_kind(m) for m in ("test-own", "test-plain", "default", "max-regret")] == [
+            "custom", "chebyshev-centre", "posterior-mean", "chebyshev-centre"]
     finally:
         for name in ("test-own", "test-plain"):
             queries.GENERATORS.pop(name, None)

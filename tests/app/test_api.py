@@ -81,6 +81,7 @@ def test_full_session_matches_core_replay(server: Server) -> None:
     res = client.get(f"/api/v1/sessions/{sid}/result").json()
     assert [(a["query_id"], a["choice"]) for a in res["answers"]] == sent
     assert [w["weight"] for w in res["weights"]] == pytest.approx(queries.estimate(scen, state).tolist(), abs=1e-9)
+    assert res["estimate"] == "chebyshev-centre"  # the paper's deterministic method shows the polytope's centre
     assert sum(w["weight"] for w in res["weights"]) == pytest.approx(1.0)
     final = [f["properties"]["vertices"] for f in res["tours"]["features"] if f["properties"]["kind"] == "tour"]
     assert final == state.current
@@ -196,6 +197,7 @@ def test_admin_export_json_and_csv(fresh_server: Server) -> None:
     assert s["label"] == "Dr. <Reef> & co" and s["status"] == "done" and s["answered"] == 2
     assert [a["choice"] for a in s["answers"]] == ["B", "B"] and all(a["answered_at"].endswith("Z") for a in s["answers"])
     assert sum(w["weight"] for w in s["weights"]) == pytest.approx(1.0) and len(s["weights"]) == 8 * 3
+    assert s["method"] == "max-regret-deterministic" and s["estimate"] == "chebyshev-centre"  # says which estimate
     r = srv.client(ADMIN_TOKEN).get("/api/v1/admin/export", params={"format": "csv"})
     assert r.status_code == 200 and r.headers["content-type"].startswith("text/csv")
     import csv

@@ -145,6 +145,7 @@ def test_sigkill_mid_session_loses_no_acknowledged_answer(backend: Backend, make
                         headers={"Authorization": f"Bearer {u.created['token']}"}).json()
         scen = scenario_from_api(detail, run.created["budgets_m"])
         assert [w["weight"] for w in res["weights"]] == queries.estimate(scen, state).tolist()
+        assert res["estimate"] == queries.estimate_kind(state.method)
         assert check_consistent(backend, sid) == res["answered"] == len(u.acked)
 
 
