@@ -594,10 +594,13 @@ class Service:
         return out
 
     def export_csv(self) -> str:
-        """The export in long form: one row per answer and one per learned weight, tagged by ``record``."""
+        """The export in long form: one row per answer and one per learned weight, tagged by ``record``.
+
+        ``estimate`` (which point estimate the weights are, as in the JSON export) is the last column, so the
+        columns before it keep the positions they had before it was added."""
         cols = ["session_id", "label", "scenario_id", "method", "user_model", "status", "session_created_at",
                 "record", "question", "query_id", "choice", "preferred", "answered_at", "undone_at",
-                "region", "gamma", "weight"]
+                "region", "gamma", "weight", "estimate"]
         buf = io.StringIO()
         out = csv.writer(buf, lineterminator="\n")
         out.writerow(cols)
@@ -605,9 +608,10 @@ class Service:
             head = [s["id"], s["label"] or "", s["scenario_id"], s["method"], s["user_model"], s["status"], s["created_at"]]
             for a in s["answers"]:
                 out.writerow(head + ["answer", a["question"], a["query_id"], a["choice"], a["preferred"],
-                                     a["answered_at"], a["undone_at"] or "", "", "", ""])
+                                     a["answered_at"], a["undone_at"] or "", "", "", "", s["estimate"]])
             for w in s["weights"]:
-                out.writerow(head + ["weight", "", "", "", "", "", "", w["region"], w["gamma"], f"{w['weight']:.10g}"])
+                out.writerow(head + ["weight", "", "", "", "", "", "", w["region"], w["gamma"], f"{w['weight']:.10g}",
+                                     s["estimate"]])
         return buf.getvalue()
 
 
