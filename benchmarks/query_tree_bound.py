@@ -53,11 +53,11 @@ BETAS: dict[str, float | None] = {"det": None, "noisy": BETA, "noisy2": BETA}
 TREES: dict[str, int] = {"det": 0, "noisy": 0, "noisy2": 20}
 
 
-def _user_tours(job: tuple[experiment.ScenarioSpec, int | None, np.ndarray]) -> np.ndarray:
-    """Features of the experiment's T* (ILS-300, seed 0) for one user's weights."""
-    spec, scen_seed, w = job
+def _user_tours(job: tuple[experiment.ScenarioSpec, int | None, np.ndarray, int]) -> np.ndarray:
+    """Features of the experiment's T* for one user's weights: the best of ``seeds`` ILS-300 runs."""
+    spec, scen_seed, w, seeds = job
     sc = spec.build(scen_seed)
-    return planner.solve(sc, w, solver="default", seed=0).features(sc)
+    return planner.best_of(sc, w, "default", seeds=seeds).features(sc)
 
 
 def greedy_cover(ratios: np.ndarray, first: int, size: int) -> list[int]:
@@ -151,7 +151,7 @@ def tree_value(proposals: list[int], W: np.ndarray, r_star: np.ndarray, pool: np
 
 
 def instance(spec: experiment.ScenarioSpec, scen_seed: int | None, users: int, seed: int, workers: int,
-             instance_index: int) -> dict[str, np.ndarray]:
+             instance_index: int, tstar_seeds: int = 1) -> dict[str, np.ndarray]:
     """Per depth k and column of the table, the held-out users' ratios for one scenario."""
     sc = spec.build(scen_seed)
     ws = []
@@ -160,7 +160,7 @@ def instance(spec: experiment.ScenarioSpec, scen_seed: int | None, users: int, s
             rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(instance_index, t_index, i)))
             ws.append(design_weights(sc, ut.sigma, ut.p, rng))
     W = np.array(ws)
-    jobs = [(spec, scen_seed, w) for w in W]
+    jobs = [(spec, scen_seed, w, tstar_seeds) for w in W]
     if workers > 1:
         with ProcessPoolExecutor(workers) as ex:
             phis = np.array(list(ex.map(_user_tours, jobs, chunksize=4)))
@@ -174,7 +174,7 @@ def instance(spec: experiment.ScenarioSpec, scen_seed: int | None, users: int, s
     pool = np.vstack([features(sc, t0)[None], phis[sel]])  # row 0 is T0
     order = greedy_cover((W[sel] @ pool.T) / r_star[sel, None], 0, 2 ** max(DEPTHS))
     ev_ratios = (W[ev] @ pool.T) / r_star[ev, None]
-    plan = lambda w: planner.solve(sc, w, solver="default", seed=0).features(sc)  # noqa: E731  (as T*)
+    plan = lambda w: planner.best_of(sc, w, "default", seeds=tstar_seeds).features(sc)  # noqa: E731  (as T*)
     out: dict[str, np.ndarray] = {}
     trees = {name: question_tree(W[sel], r_star[sel], pool, max(DEPTHS), BETAS[name], look, plan)
              for name, look in TREES.items()}
@@ -194,10 +194,13 @@ def main() -> int:
     ap.add_argument("--users", type=int, default=50, help="users per type in each half (default 50)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--tstar-seeds", type=int, default=1,
+                    help="T* (every user's, and the Bayes plans) as the best of this many ILS-300 seeds, as the "
+                         "experiment's --tstar-seeds (default 1, the documented figures)")
     args = ap.parse_args()
-    for name in ("instances", "users", "workers"):
+    for name in ("instances", "users", "workers", "tstar_seeds"):
         if getattr(args, name) < 1:
-            ap.error(f"--{name} must be at least 1, got {getattr(args, name)}")
+            ap.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
     if args.budget_factor <= 0:
         ap.error(f"--budget-factor must be positive, got {args.budget_factor}")
     if args.synthetic is None and args.instances != 1:
@@ -215,12 +218,12 @@ def main() -> int:
         scen_seed = None
         if args.synthetic is not None:  # a new random instance per j, like the experiment's trials
             scen_seed = int(np.random.SeedSequence(args.seed, spawn_key=(j,)).generate_state(1)[0])
-        parts.append(instance(spec, scen_seed, args.users, args.seed, args.workers, j))
+        parts.append(instance(spec, scen_seed, args.users, args.seed, args.workers, j, args.tstar_seeds))
     res = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
     what = f"{args.synthetic} random regions x {args.instances} instances" if args.synthetic else "17 GBR zones"
     n_half = len(res["set0"])
     print(f"{what}, {robots} robots, budget {args.budget_factor:g}x; {n_half} users select, {n_half} held out; "
-          f"{time.perf_counter() - t_start:.0f} s")
+          f"T* best of {args.tstar_seeds} ILS-300 seed(s); {time.perf_counter() - t_start:.0f} s")
     r0 = float(res["set0"].mean())
     cols = (("set", "best set of 2^k tours"), ("det", "tree, deterministic users"), ("noisy", "tree, Boltzmann users"),
             ("noisy2", "two-step tree, Boltzmann users"))

@@ -3,8 +3,9 @@
 from itertools import combinations
 
 import numpy as np
+import pytest
 
-from benchmarks.query_tree_bound import greedy_cover, question_tree, tree_value
+from benchmarks.query_tree_bound import greedy_cover, main, question_tree, tree_value
 
 
 def test_greedy_cover_starts_at_first_and_its_second_pick_is_the_best_pair():
@@ -64,3 +65,11 @@ def test_boltzmann_evaluation_is_the_expectation_over_answers():
                 c = t if took else c
             total[u] += value[u, c]
     assert np.allclose(total / (runs // 10), exact, atol=0.02)
+
+
+@pytest.mark.parametrize("flag", ["--tstar-seeds", "--users", "--workers"])
+def test_a_count_below_one_is_a_clear_error_before_any_work(flag, monkeypatch, capsys):
+    monkeypatch.setattr("sys.argv", ["query_tree_bound", "--synthetic", "4", flag, "0"])
+    with pytest.raises(SystemExit) as exc:
+        main()
+    assert exc.value.code == 2 and f"{flag} must be at least 1, got 0" in capsys.readouterr().err
