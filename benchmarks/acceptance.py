@@ -60,10 +60,10 @@ def one_user(job: tuple[experiment.TrialSpec, dict, int]) -> dict[str, list[floa
             out["pacc"].append(float(queries.accept_probability(gain).mean()))
             out["taken"].append(float(choice))
             out["eg"].append(float(gain.mean()) / r_star)
-            out["g"].append(ratio(q.phi_new) - ratio(q.phi_current))
-            now = ratio(features(sc, state.tours()))
+            before, now = ratio(q.phi_current), ratio(features(sc, state.tours()))
+            out["g"].append(ratio(q.phi_new) - before)
             out["edt"].append(queries.expected_improvement(gain) / r_star)
-            out["dt"].append(now - ratio(q.phi_current))
+            out["dt"].append(now - before)
             out["curr"].append(now)
             for col, its in (("mean30", 30), ("mean300", 300)):
                 out[col].append(ratio(planner.solve(sc, after, solver="ils", seed=0, iterations=its).features(sc)))

@@ -305,8 +305,14 @@ def _estimator(kind: str) -> Callable[[Estimator], Estimator]:
 def estimate_kind(method: str) -> str:
     """Which estimate :func:`estimate` returns for sessions of ``method``: ``"posterior-mean"``,
     ``"chebyshev-centre"``, or ``"custom"`` for an untagged estimator."""
+    return str(getattr(_estimator_of(method), "kind", "custom"))
+
+
+def _estimator_of(method: str) -> Estimator:
+    """The estimator registered with ``method``'s generator; the centre for one put into ``GENERATORS`` without
+    :func:`register`. An unknown method is a clear error."""
     get(method)
-    return str(getattr(ESTIMATORS.get(method, _chebyshev_estimate), "kind", "custom"))
+    return ESTIMATORS.get(method, _chebyshev_estimate)
 
 
 def estimate(scenario: Scenario, state: LearnerState) -> np.ndarray:
@@ -318,8 +324,7 @@ def estimate(scenario: Scenario, state: LearnerState) -> np.ndarray:
     """
     if state.dim != scenario.n_features:
         raise ValueError(f"state has {state.dim} features, the scenario {scenario.n_features}")
-    get(state.method)  # an unknown method is a clear error
-    return ESTIMATORS.get(state.method, _chebyshev_estimate)(scenario, state)
+    return _estimator_of(state.method)(scenario, state)
 
 
 @_estimator("chebyshev-centre")
