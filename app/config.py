@@ -67,7 +67,7 @@ class Settings:
         if max_upload < 1000:
             raise SettingsError(f"TOURPREF_MAX_UPLOAD must be at least 1000 bytes, got {max_upload}")
         solver = env.get("TOURPREF_SOLVER") or "greedy"
-        from core.planner import SOLVERS
+        from core.planning import SOLVERS
 
         if solver not in SOLVERS:
             raise SettingsError(f"TOURPREF_SOLVER={solver!r} is not a solver; choose one of {sorted(SOLVERS)}")

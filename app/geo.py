@@ -1,6 +1,6 @@
 """The app's one conversion of core tours to the outside world: GeoJSON, GPX waypoints and CSV weights.
 
-Core tours are integer arrays of location indices per robot with the depots implicit (core.planner). Here they
+Core tours are integer arrays of location indices per robot with the depots implicit (core.planning). Here they
 become a GeoJSON FeatureCollection: one ``LineString`` per robot (depot -> visits -> depot, lon/lat) carrying its
 length and budget in metres and the visited vertices, plus a ``Point`` for the depot. The API returns exactly
 this and :mod:`app.maps` draws exactly this, so what a script reads is what the scientist saw.

@@ -53,7 +53,7 @@ class SessionCreate(Strict):
     user_model: Literal["deterministic", "noisy"] = "noisy"
     seed: int | None = Field(None, ge=0, lt=2**31, strict=True)
     method: str | None = Field(None, max_length=64, description="a query generator of core.queries.GENERATORS")
-    solver: str | None = Field(None, max_length=64, description="a GTOP solver of core.planner.SOLVERS")
+    solver: str | None = Field(None, max_length=64, description="a GTOP solver of core.planning.SOLVERS")
     budgets: list[Annotated[float, Field(strict=True)]] | None = Field(
         None, description="metres: one for every robot, or one per robot")
     label: str | None = Field(None, max_length=200, description="a note shown on the pages and in the export")

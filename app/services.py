@@ -34,7 +34,7 @@ from sqlalchemy import select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
-from core import planner, queries
+from core import planning, queries
 from core.features import features, tour_lengths
 from core.scenario import Scenario, ScenarioError
 
@@ -321,8 +321,8 @@ class Service:
         if method not in queries.GENERATORS:
             raise BadInput(f"unknown method {method!r}; choose one of {sorted(queries.GENERATORS)}")
         solver = solver or s.solver
-        if solver not in planner.SOLVERS:
-            raise BadInput(f"unknown solver {solver!r}; choose one of {sorted(planner.SOLVERS)}")
+        if solver not in planning.SOLVERS:
+            raise BadInput(f"unknown solver {solver!r}; choose one of {sorted(planning.SOLVERS)}")
         if seed is None:
             seed = secrets.randbelow(2**31)
         row = self.scenario_row(scenario_id)
@@ -338,7 +338,7 @@ class Service:
             raise BadInput(f"every budget must be at most {MAX_BUDGET_M:.0f} metres (twice round the Earth)")
         scen = self.catalog.for_fleet(row, robots, budgets)
         reach = scen.dist[scen.start_node, : scen.n_points] + scen.dist[: scen.n_points, scen.end_node]
-        if float(reach.min()) > float(scen.budgets.max()) * (1 + planner.BUDGET_RTOL):
+        if float(reach.min()) > float(scen.budgets.max()) * (1 + planning.BUDGET_RTOL):
             raise BadInput(f"no robot can reach any observation point: the nearest one is {reach.min() / 1000:.1f} km "
                            f"there and back, the largest budget is {scen.budgets.max() / 1000:.1f} km")
         state = queries.start(scen, method=method, seed=seed, solver=solver).to_dict()

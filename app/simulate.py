@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from core import planner, users
+from core import planning, users
 from core.scenario import Region, Scenario, build
 
 
@@ -100,7 +100,7 @@ def run_session(
     w_star = users.design_weights(scen, ut.sigma, ut.p, rng)
     user = (users.DeterministicUser(w_star) if user_model == "deterministic"
             else users.BoltzmannUser(w_star, seed=int(rng.integers(2**31))))
-    best = planner.solve(scen, w_star, solver=created["solver"], seed=0).reward
+    best = planning.solve(scen, w_star, solver=created["solver"], seed=0).reward
     ratios: list[float] = []
     sid = created["id"]
     out(f"session {sid}: {scen.name}, {robots} robots, method {created['method']}, user {user_type} ({user_model})")

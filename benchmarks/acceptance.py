@@ -30,7 +30,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from core import experiment, planner, queries
+from core import experiment, planning, queries
 from core.features import features
 from core.scenario import CARDWELL, GBR_17
 from core.users import USER_TYPES
@@ -41,7 +41,7 @@ COLUMNS = ("pacc", "taken", "eg", "g", "edt", "dt", "curr", "mean30", "mean300")
 def one_user(job: tuple[experiment.TrialSpec, dict, int]) -> dict[str, list[float]]:
     spec, options, answers = job
     sc, w_star, (s_learn, s_user, _) = experiment.trial_user(spec)
-    r_star = planner.solve(sc, w_star, solver="default", seed=0).reward
+    r_star = planning.solve(sc, w_star, solver="default", seed=0).reward
     ratio = lambda phi: float(phi @ w_star) / r_star  # noqa: E731
     out: dict[str, list[float]] = {c: [] for c in COLUMNS}
     with queries.default_options(**options):
@@ -66,7 +66,7 @@ def one_user(job: tuple[experiment.TrialSpec, dict, int]) -> dict[str, list[floa
             out["dt"].append(now - before)
             out["curr"].append(now)
             for col, its in (("mean30", 30), ("mean300", 300)):
-                out[col].append(ratio(planner.solve(sc, after, solver="ils", seed=0, iterations=its).features(sc)))
+                out[col].append(ratio(planning.solve(sc, after, solver="ils", seed=0, iterations=its).features(sc)))
     return out
 
 

@@ -18,7 +18,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from core import experiment, planner, queries
+from core import experiment, planning, queries
 from core.cli import positive_int
 from core.features import features
 from core.scenario import CARDWELL, GBR_17
@@ -52,7 +52,7 @@ def _trial(job: tuple[experiment.ScenarioSpec, str, int, int]) -> dict[str, floa
         posterior = queries.estimate(sc, state)
         out[f"T_curr{k}"] = ratio(state.tours())
         for name, w in (("centre", centre), ("uniform mean", uniform), ("posterior mean", posterior)):
-            out[f"{name}{k}"] = ratio(planner.solve(sc, w, "default").tours)
+            out[f"{name}{k}"] = ratio(planning.solve(sc, w, "default").tours)
             out[f"cos {name}{k}"] = cosine(w)
     return out
 

@@ -21,7 +21,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from core import planner, queries
+from core import planning, queries
 from core.features import features
 from core.scenario import GBR_17, gbr17
 from core.users import BoltzmannUser, design_weights
@@ -49,7 +49,7 @@ def one_user(job: tuple[str, int, int, int]) -> dict[str, list[float]]:
     kind, index, seed, answers = job
     scen = gbr17()
     w_star = hidden_weights(kind, scen, np.random.default_rng([seed, index]))
-    r_star = planner.solve(scen, w_star, "default", seed=0).reward
+    r_star = planning.solve(scen, w_star, "default", seed=0).reward
     out = {}
     for name, (method, options) in VARIANTS.items():
         with queries.default_options(**options):

@@ -40,7 +40,7 @@ from typing import Callable
 
 import numpy as np
 
-from core import experiment, planner, queries
+from core import experiment, planning, queries
 from core.features import features
 from core.scenario import CARDWELL, GBR_17
 from core.users import BETA, USER_TYPES, design_weights
@@ -57,7 +57,7 @@ def _user_tours(job: tuple[experiment.ScenarioSpec, int | None, np.ndarray, int]
     """Features of the experiment's T* for one user's weights: the best of ``seeds`` ILS-300 runs."""
     spec, scen_seed, w, seeds = job
     sc = spec.build(scen_seed)
-    return planner.best_of(sc, w, "default", seeds=seeds).features(sc)
+    return planning.best_of(sc, w, "default", seeds=seeds).features(sc)
 
 
 def greedy_cover(ratios: np.ndarray, first: int, size: int) -> list[int]:
@@ -174,7 +174,7 @@ def instance(spec: experiment.ScenarioSpec, scen_seed: int | None, users: int, s
     pool = np.vstack([features(sc, t0)[None], phis[sel]])  # row 0 is T0
     order = greedy_cover((W[sel] @ pool.T) / r_star[sel, None], 0, 2 ** max(DEPTHS))
     ev_ratios = (W[ev] @ pool.T) / r_star[ev, None]
-    plan = lambda w: planner.best_of(sc, w, "default", seeds=tstar_seeds).features(sc)  # noqa: E731  (as T*)
+    plan = lambda w: planning.best_of(sc, w, "default", seeds=tstar_seeds).features(sc)  # noqa: E731  (as T*)
     out: dict[str, np.ndarray] = {}
     trees = {name: question_tree(W[sel], r_star[sel], pool, max(DEPTHS), BETAS[name], look, plan)
              for name, look in TREES.items()}

@@ -2,7 +2,7 @@
 
 A vertex ``v`` can be in a feasible tour only if start -> v -> end fits the budget (triangle inequality), so
 restricting every robot to those vertices loses nothing; when few remain, the exact MILP of
-:func:`core.planner.exact` solves the instance. Used for instances where no solver reaches the table value.
+:func:`core.planning.exact` solves the instance. Used for instances where no solver reaches the table value.
 
     .venv/bin/python benchmarks/top_exact_small.py ../shared/data/top/chao/Set5/p5.3.e.txt --reference ../shared/data/top/chao_bks.txt
 """
@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core import planner, top
+from core import planning, top
 
 
 def main() -> int:
@@ -27,11 +27,11 @@ def main() -> int:
     scen, w = top.load(args.instance)
     d = scen.dist
     single = d[scen.start_node, : scen.n_points] + d[: scen.n_points, scen.end_node]
-    reach = single <= scen.budgets[0] * (1 + planner.BUDGET_RTOL)
+    reach = single <= scen.budgets[0] * (1 + planning.BUDGET_RTOL)
     small = scen.with_fleet(access=np.broadcast_to(reach, scen.access.shape))
     t0 = time.perf_counter()
-    plan = planner.solve(small, w, "exact", max_vertices=args.max_vertices)
-    planner.check_feasible(scen, plan.tours)
+    plan = planning.solve(small, w, "exact", max_vertices=args.max_vertices)
+    planning.check_feasible(scen, plan.tours)
     ref = top.read_reference(args.reference).get(args.instance.name) if args.reference else None
     print(f"{args.instance.name}: {int(reach.sum())} of {scen.n_points} vertices reachable, {scen.n_robots} robots, "
           f"tmax {scen.budgets[0]:g}")

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core import planner
+from core import planning
 from core.experiment import ScenarioSpec, TrialSpec, read_csv, trial_user
 from core.scenario import CARDWELL, GBR_17
 from core.users import USER_TYPES
@@ -39,7 +39,7 @@ def _spec(run: dict, user_type: str, trial: int) -> TrialSpec:
 def _tstar_rewards(job: tuple[TrialSpec, int]) -> list[float]:
     spec, seeds = job
     sc, w_star, _ = trial_user(spec)
-    return [planner.solve(sc, w_star, spec.tstar_solver, seed=s).reward for s in range(seeds)]
+    return [planning.solve(sc, w_star, spec.tstar_solver, seed=s).reward for s in range(seeds)]
 
 
 def main() -> int:

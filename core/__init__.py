@@ -4,7 +4,7 @@ Modules follow the paper's concepts:
 
 - :mod:`core.scenario`   depot, regions, observation vertices, fleet, distances, loaders
 - :mod:`core.features`   visit counts psi, basis functions r_ij, features phi(T), reward R(T, w)
-- :mod:`core.planner`    GTOP solvers (the paper's greedy Algorithm 1, the default local search, an exact MILP)
+- :mod:`core.planning`    GTOP solvers (the paper's greedy Algorithm 1, the default local search, an exact MILP)
 - :mod:`core.polytope`   the cut polyhedron and its linear programs
 - :mod:`core.queries`    query generators registered by name
 - :mod:`core.users`      simulated users

@@ -43,8 +43,9 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from . import planner, top
+from . import planning, top
 from .cli import positive_float, positive_int
+from .features import tour_lengths
 from .scenario import Scenario, ScenarioError
 
 #: Scale from Chao's float distances to the integer durations vroom needs (1/1000 of a distance unit).
@@ -135,7 +136,7 @@ def _run(fn: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespac
 
 
 def _check_solvers(names: Sequence[str], extra: Sequence[str] = ()) -> None:
-    known = sorted({*planner.SOLVERS, *extra})
+    known = sorted({*planning.SOLVERS, *extra})
     for n in names:
         if n not in known:
             raise BenchError(f"unknown solver {n!r}; choose from {', '.join(known)}")
@@ -174,7 +175,7 @@ def solve_top(scen: Scenario, w: np.ndarray, solver: str, *, seed: int = 0, time
         opts["cpu_time_limit"] = cpu_time_limit
     if iterations is not None:
         opts["iterations"] = iterations
-    return list(planner.solve(scen, w, solver, seed=seed, **opts).tours)
+    return list(planning.solve(scen, w, solver, seed=seed, **opts).tours)
 
 
 def vroom_tours(scen: Scenario, w: np.ndarray, *, exploration: int = 5, time_limit: float | None = None) -> list[np.ndarray]:
@@ -241,9 +242,9 @@ def bench_top(args: argparse.Namespace) -> int:
                                   cpu_time_limit=args.cpu_time_limit, iterations=args.iterations,
                                   exploration=args.vroom_exploration)
                 secs, cpu = time.perf_counter() - t0, time.process_time() - c0
-                planner.check_feasible(scen, tours)
+                planning.check_feasible(scen, tours)
                 feasible = True
-            except AssertionError as exc:
+            except planning.InfeasiblePlan as exc:
                 feasible, why = False, str(exc)
             except (ValueError, RuntimeError) as exc:  # e.g. the exact MILP refusing a big instance
                 secs, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -253,7 +254,7 @@ def bench_top(args: argparse.Namespace) -> int:
             res = {
                 "routes": [top.file_route(scen, t) if len(t) else [] for t in tours],
                 "score": score, "gap": gap, "seconds": secs, "cpu_seconds": cpu, "feasible": feasible,
-                "lengths": [float(x) if len(t) else 0.0 for x, t in zip(planner.tour_lengths(scen, tours), tours)],
+                "lengths": [float(x) if len(t) else 0.0 for x, t in zip(tour_lengths(scen, tours), tours)],
             }
             if not feasible:
                 res["error"] = why
@@ -330,19 +331,19 @@ def bench_gtop(args: argparse.Namespace) -> int:
     weights = [rng.uniform(size=scen.n_features) for _ in range(args.runs)]
     print(f"{scen.name}: {scen.n_points} vertices, {scen.n_regions} regions, {scen.n_robots} robots, "
           f"budget {scen.budgets[0] / 1000:.1f} km each; {args.runs} solves per solver with random weights")
-    base = [planner.solve(scen, w, "greedy").reward for w in weights]
+    base = [planning.solve(scen, w, "greedy").reward for w in weights]
     opts: dict[str, Any] = {} if args.iterations is None else {"iterations": args.iterations}
     # Wall-clock times include waiting for a core on a shared machine; CPU time (this process) does not.
     print(f"{'solver':<10}{'median ms':>11}{'p95 ms':>9}{'max ms':>9}{'median CPU ms':>15}{'reward / greedy':>17}")
     for s in args.solver:
-        planner.solve(scen, weights[0], s)  # warm-up: imports, caches
+        planning.solve(scen, weights[0], s)  # warm-up: imports, caches
         ms, cpu, rewards = [], [], []
         for w in weights:
             t0, c0 = time.perf_counter(), time.process_time()
-            plan = planner.solve(scen, w, s, seed=args.seed, **opts)
+            plan = planning.solve(scen, w, s, seed=args.seed, **opts)
             ms.append(1e3 * (time.perf_counter() - t0))
             cpu.append(1e3 * (time.process_time() - c0))
-            planner.check_feasible(scen, plan.tours)
+            planning.check_feasible(scen, plan.tours)
             rewards.append(plan.reward)
         ratio = statistics.fmean(r / b for r, b in zip(rewards, base) if b > 0)
         print(f"{s:<10}{statistics.median(ms):>11.2f}{float(np.percentile(ms, 95)):>9.2f}{max(ms):>9.2f}"
@@ -369,7 +370,7 @@ def bench_queries(args: argparse.Namespace) -> int:
     for i in range(args.sessions):
         ut = types[i % len(types)]
         w = design_weights(scen, ut.sigma, ut.p, np.random.default_rng([args.seed, i]))
-        users.append((w, planner.solve(scen, w, "default", seed=0).reward))
+        users.append((w, planning.solve(scen, w, "default", seed=0).reward))
     print(f"{scen.name}: {scen.n_regions} regions, {scen.n_robots} robots; {args.sessions} Boltzmann users x "
           f"{args.answers} answers per method, queries planned with {queries.QUERY_SOLVER!r}")
     print(f"{'method':<26}{'queries':>8}{'median ms':>11}{'p90 ms':>9}{'max ms':>9}{'median CPU ms':>15}{'ratio':>8}")
@@ -415,12 +416,12 @@ def bench_exact(args: argparse.Namespace) -> int:
         scen, w = random_small(args.seed + i, args.points, args.robots)
         t0 = time.perf_counter()
         try:
-            opt = planner.solve(scen, w, "exact", max_vertices=max(planner.EXACT_MAX_VERTICES, int(scen.access.sum())))
+            opt = planning.solve(scen, w, "exact", max_vertices=max(planning.EXACT_MAX_VERTICES, int(scen.access.sum())))
         except ValueError as exc:
             raise BenchError(str(exc)) from None
         exact_s.append(time.perf_counter() - t0)
         for s in args.solver:
-            r = planner.solve(scen, w, s, seed=args.seed).reward
+            r = planning.solve(scen, w, s, seed=args.seed).reward
             if r > opt.reward + 1e-9:
                 raise BenchError(f"{s} beat the exact optimum on instance {i} ({r} > {opt.reward}): a bug")
             ratios[s].append(r / opt.reward if opt.reward > 0 else 1.0)

@@ -34,7 +34,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from . import planner, queries
+from . import planning, queries
 from .cli import nonneg_int, positive_float, positive_int
 from .features import features
 from .scenario import GBR_17, CARDWELL, Scenario, ScenarioError, from_geojson, synthetic
@@ -118,10 +118,10 @@ def trial_user(spec: TrialSpec) -> tuple[Scenario, np.ndarray, tuple[np.random.S
     return sc, w_star, (s_learn, s_user, s_calib)
 
 
-def strongest_plan(spec: TrialSpec, sc: Scenario, w: np.ndarray) -> planner.Plan:
+def strongest_plan(spec: TrialSpec, sc: Scenario, w: np.ndarray) -> planning.Plan:
     """GTOP(w) as a trial plans ``T*`` and the richer-input baselines: the best of ``spec.tstar_seeds`` runs of
     ``spec.tstar_solver``."""
-    return planner.best_of(sc, w, spec.tstar_solver, seeds=spec.tstar_seeds)
+    return planning.best_of(sc, w, spec.tstar_solver, seeds=spec.tstar_seeds)
 
 
 def start_session(
@@ -173,7 +173,7 @@ def _run_trial(spec: TrialSpec) -> dict[str, Any]:
     rng = np.random.default_rng(s_calib)
     agree = total = 0
     for _ in range(CALIBRATION_QUERIES):
-        a, b = (planner.solve(sc, rng.dirichlet(np.ones(sc.n_features)), solver=spec.solver, seed=0) for _ in range(2))
+        a, b = (planning.solve(sc, rng.dirichlet(np.ones(sc.n_features)), solver=spec.solver, seed=0) for _ in range(2))
         fa, fb = features(sc, a.tours), features(sc, b.tours)
         ra, rb = float(fa @ w_star), float(fb @ w_star)
         if math.isclose(ra, rb, rel_tol=0, abs_tol=1e-12):
@@ -406,8 +406,8 @@ def main(args: argparse.Namespace) -> int:
     if args.synthetic is not None and args.depot is not None:
         parser.error("--depot only applies to --regions")
     for flag, name in (("--solver", args.solver), ("--tstar-solver", args.tstar_solver)):
-        if name not in planner.SOLVERS:
-            parser.error(f"{flag}: unknown solver {name!r}; choose one of {', '.join(sorted(planner.SOLVERS))}")
+        if name not in planning.SOLVERS:
+            parser.error(f"{flag}: unknown solver {name!r}; choose one of {', '.join(sorted(planning.SOLVERS))}")
     methods = list(ALL_METHODS) if args.methods == "all" else _csv_list(args.methods)
     known = set(queries.GENERATORS) | set(queries.BASELINES)
     bad = [m for m in methods if m not in known]

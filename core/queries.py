@@ -57,7 +57,7 @@ from typing import Any, Callable, Iterator
 
 import numpy as np
 
-from . import planner
+from . import planning
 from .features import features
 from .polytope import Polytope
 from .posterior import decay_samples, simplex_samples
@@ -185,7 +185,7 @@ class Context:
         key = (solver, tuple(sorted(options.items())), w.tobytes())
         hit = self.cache.get(key)
         if hit is None:
-            p = planner.solve(self.scenario, w, solver=solver, seed=0, **options)
+            p = planning.solve(self.scenario, w, solver=solver, seed=0, **options)
             hit = (p.tours, p.features(self.scenario))
             self.cache[key] = hit
         return hit
@@ -244,7 +244,7 @@ QUERY_SOLVER = "local"
 def start(scenario: Scenario, method: str = "default", seed: int = 0, solver: str = QUERY_SOLVER) -> LearnerState:
     """A fresh session: ``T_curr = GTOP(w = 1)`` (SPEC section 3), planned by ``solver`` (kept in the state)."""
     get(method)
-    plan = planner.solve(scenario, np.ones(scenario.n_features), solver=solver, seed=0)
+    plan = planning.solve(scenario, np.ones(scenario.n_features), solver=solver, seed=0)
     return LearnerState(
         method=method, seed=int(seed), solver=solver, dim=scenario.n_features,
         current=[[int(v) for v in t] for t in plan.tours],

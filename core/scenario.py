@@ -567,6 +567,62 @@ def gbr17(
     )
 
 
+#: All 161 Marine National Park (Green) zones of the GBR Marine Park zoning (shared data, read by path).
+GREEN_ZONES = SHARED_DATA / "gbr" / "green_zones.geojson"
+#: Townsville, the depot of the reef-scale scenarios (the Green Zones nearest it).
+TOWNSVILLE = (146.82, -19.26)
+
+
+def nearest_features(source: str | Path | Mapping[str, Any], point: Sequence[float], n: int) -> dict[str, Any]:
+    """The ``n`` features of a GeoJSON FeatureCollection nearest to ``point`` (lon, lat), nearest first.
+
+    Nearness is the great-circle distance from ``point`` to each feature's centroid (of its repaired polygon
+    if the stored one is invalid); ties keep the file's order. Fewer than ``n`` features: all of them.
+    """
+    import shapely
+    from shapely.geometry import shape
+
+    data = _read_geojson(source)
+    feats = data.get("features") if isinstance(data, Mapping) else None
+    if not isinstance(feats, list):
+        raise ScenarioError("expected a GeoJSON FeatureCollection with a 'features' list")
+    if int(n) < 1:
+        raise ScenarioError(f"the number of regions must be at least 1, got {n}")
+    here = _pair(point, "point")
+    centres = []
+    for k, feat in enumerate(feats):
+        try:
+            geom = shape(feat["geometry"])
+            if not geom.is_valid:
+                geom = shapely.make_valid(geom)
+            c = geom.centroid
+            centres.append((c.x, c.y))
+        except Exception as exc:  # malformed geometry: name the feature
+            raise ScenarioError(f"feature {k}: geometry without a centroid ({exc})") from None
+    dist = haversine(here[None, :], np.asarray(centres, dtype=float))
+    order = np.argsort(dist, kind="stable")[: int(n)]
+    return {"type": "FeatureCollection", "features": [feats[i] for i in order]}
+
+
+def green_zones(
+    n: int, *, robots: int = 4, budget_km: float = 1500.0, seed: int = 0, path: str | Path | None = None,
+    depot: Sequence[float] = TOWNSVILLE,
+) -> Scenario:
+    """The ``n`` GBR Green Zones nearest Townsville (or ``depot``), with ``robots`` robots of ``budget_km`` each:
+    the reef-scale scenarios of ``tourpref bench scale``. Raises :class:`FileNotFoundError` without the data."""
+    p = Path(path) if path is not None else GREEN_ZONES
+    if not p.is_file():
+        raise FileNotFoundError(f"GBR Green Zones not found at {p}")
+    regions = nearest_features(p, depot, n)
+    return from_geojson(
+        regions, depot, robots=robots, budget=float(budget_km) * 1000.0, seed=seed,
+        name=f"GBR Green Zones nearest ({depot[0]:g}, {depot[1]:g}), {len(regions['features'])} zones",
+        name_property="PERMIT_DES",
+        metadata={"source": "Great Barrier Reef Marine Park zoning, Marine National Park (Green) zones",
+                  "attribution": GBR_ATTRIBUTION, "license": "CC BY 4.0"},
+    )
+
+
 DEMO_FILE = "demo_cairns.geojson"
 
 

@@ -98,9 +98,9 @@ def test_default_option_changes_the_default_learner_only(serial, tmp_path):
 
 
 def test_tstar_is_the_best_of_its_seeds_for_every_trial(tmp_path):
-    """T* (and the richer-input baselines) come from ``planner.best_of`` over ``--tstar-seeds`` ILS runs: per
+    """T* (and the richer-input baselines) come from ``planning.best_of`` over ``--tstar-seeds`` ILS runs: per
     trial, the stored T* reward is the best of those seeds, and more seeds never lower it."""
-    from core import planner
+    from core import planning
     from core.experiment import ScenarioSpec, TrialSpec, read_csv, trial_user
     from core.users import USER_TYPES
 
@@ -119,7 +119,7 @@ def test_tstar_is_the_best_of_its_seeds_for_every_trial(tmp_path):
     better = False
     for (t, i), r_star in stored[3].items():
         sc, w, _ = trial_user(TrialSpec(scen, t, list(USER_TYPES).index(t), i, 5, (), 0, "local", "ils"))
-        runs = [planner.solve(sc, w, "ils", seed=s).reward for s in range(3)]
+        runs = [planning.solve(sc, w, "ils", seed=s).reward for s in range(3)]
         assert r_star == pytest.approx(max(runs), rel=1e-12)
         assert stored[1][(t, i)] == pytest.approx(runs[0], rel=1e-12)
         better |= max(runs) > runs[0] * (1 + 1e-9)

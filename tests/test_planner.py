@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from core import planner as P
+from core import planning as P
 from core import scenario as S
 from core.features import reward, tour_length
 
@@ -204,15 +204,17 @@ def test_gbr17_two_robots_all_solvers_feasible():
 
 def test_descent_drops_visits_worth_nothing():
     """Two robots at one location under gamma = 0: the second visit earns nothing and is dropped."""
-    from core.features import gain_table
+    from core.planning import _compiled, local_search as LS
 
     pts = np.array([[1.0, 0.0], [2.0, 0.0], [1.0, 1.0]])
     scen = S.build("dup", [S.Region(f"r{i}") for i in range(3)], pts, [0, 1, 2], [0.0, 0.0], robots=2,
                    budget=4.5, gammas=(0.0,), geographic=False)
     w = np.array([1.0, 0.0, 0.5])  # region 1 is worth nothing
-    fleet = P._Fleet(scen, gain_table(scen, w), [[0, 1], [0]])
-    fleet.descend()
-    visited = sorted(v for t in fleet.tours for v in t)
+    prob = _compiled.problem(scen, w)
+    fleet = LS.new_fleet(prob, *LS.pack([[0, 1], [0]], scen.n_points))
+    LS.descend(prob, fleet, LS.NO_RNG)
+    tours = LS.tours_of(fleet)
+    visited = sorted(int(v) for t in tours for v in t)
     assert visited.count(0) == 1 and 1 not in visited
-    assert fleet.value() == pytest.approx(reward(scen, [np.array(t, dtype=np.int64) for t in fleet.tours], w))
-    P.check_feasible(scen, [np.array(t, dtype=np.int64) for t in fleet.tours])
+    assert LS.value(prob, fleet) == pytest.approx(reward(scen, tours, w))
+    P.check_feasible(scen, tours)

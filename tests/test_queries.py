@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from core import planner, queries
+from core import planning, queries
 from core.features import basis, features
-from core.planner import register_solver
+from core.planning import register_solver
 from core.polytope import Polytope
 from core.scenario import synthetic
 from core.users import BoltzmannUser, DeterministicUser, USER_TYPES, design_weights
@@ -111,7 +111,7 @@ def _tiny_users(tiny):
 def test_exact_max_regret_loop_reaches_the_optimum(tiny):
     """Proposition 1: when Problem (4)'s optimum is no valid cut, T_curr is optimal (exact GTOP, exact (4))."""
     for sc, seed, w_star in _tiny_users(tiny):
-        opt = planner.solve(sc, w_star, solver="test-exact").reward
+        opt = planning.solve(sc, w_star, solver="test-exact").reward
         state, rewards = _deterministic_loop(sc, "test-exact-max-regret", w_star, seed)
         assert rewards[-1] == pytest.approx(opt, abs=1e-9)
         assert np.all(np.asarray(state.cuts).reshape(-1, w_star.size) @ w_star >= -1e-12)
@@ -121,7 +121,7 @@ def test_lp_bound_max_regret_converges_without_losing_reward(tiny):
     """The paper's LP upper bound (Problem 5) in place of (4): the loop ends and T_curr never gets worse."""
     reached = 0
     for sc, seed, w_star in _tiny_users(tiny):
-        opt = planner.solve(sc, w_star, solver="test-exact").reward
+        opt = planning.solve(sc, w_star, solver="test-exact").reward
         _, rewards = _deterministic_loop(sc, "max-regret-deterministic", w_star, seed)
         assert np.all(np.diff(rewards) >= -1e-12)
         assert rewards[-1] <= opt + 1e-9
@@ -157,7 +157,7 @@ def test_generators_return_differing_options_or_convergence(small, method):
             break
         assert q.new is not None and len(q.new) == small.n_robots
         assert not np.allclose(features(small, q.new), features(small, q.current))
-        planner.check_feasible(small, q.new)
+        planning.check_feasible(small, q.new)
         state = queries.record(small, state, q, user.choose(q.phi_current, q.phi_new))
         asked += 1
     assert state.step == asked
@@ -249,7 +249,7 @@ def test_default_learns_from_a_noisy_user(small):
     for seed in range(4):
         ut = list(USER_TYPES.values())[2 * seed]
         w_star = design_weights(small, ut.sigma, ut.p, np.random.default_rng(seed))
-        r_star = planner.solve(small, w_star, solver="default").reward
+        r_star = planning.solve(small, w_star, solver="default").reward
         state = queries.start(small, "default", seed=seed, solver="greedy")
         user = BoltzmannUser(w_star, seed=seed)
         first.append(features(small, state.tours()) @ w_star / r_star)
@@ -270,7 +270,7 @@ def test_default_estimate_plans_what_the_person_values_and_is_rebuilt_exactly(sm
     est, centre = [], []
     for seed, ut in enumerate(USER_TYPES.values()):
         w_star = design_weights(small, ut.sigma, ut.p, np.random.default_rng(seed))
-        r_star = planner.solve(small, w_star, solver="default").reward
+        r_star = planning.solve(small, w_star, solver="default").reward
         state = queries.start(small, "default", seed=seed, solver="greedy")
         user = BoltzmannUser(w_star, seed=seed)
         for _ in range(12):
@@ -281,7 +281,7 @@ def test_default_estimate_plans_what_the_person_values_and_is_rebuilt_exactly(sm
         rebuilt = queries.LearnerState.from_dict(json.loads(json.dumps(state.to_dict())))
         assert queries.estimate(small, rebuilt).tolist() == w.tolist()
         cc = state.polytope().consistent().chebyshev_centre()[0]
-        value = lambda v: features(small, planner.solve(small, v, "default").tours) @ w_star / r_star  # noqa: E731
+        value = lambda v: features(small, planning.solve(small, v, "default").tours) @ w_star / r_star  # noqa: E731
         est.append(value(w))
         centre.append(value(cc))
         paper = queries.LearnerState.from_dict({**state.to_dict(), "method": "max-regret"})

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core import planner as P
+from core import planning as P
 from core import top
 from core.scenario import SHARED_DATA, ScenarioError
 

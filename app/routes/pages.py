@@ -15,7 +15,7 @@ from typing import Any
 from fastapi import APIRouter, Form, Request, UploadFile
 from fastapi.responses import HTMLResponse, PlainTextResponse, RedirectResponse, Response
 
-from core import planner, queries
+from core import planning, queries
 
 from .. import geo, maps
 from .api import parse_json
@@ -68,7 +68,7 @@ def _start_context(request: Request, **extra: Any) -> dict[str, Any]:
         "scenarios": scenarios,
         "selected": request.query_params.get("scenario") or (scenarios[0]["id"] if scenarios else None),
         "methods": sorted(queries.GENERATORS),
-        "solvers": sorted(planner.SOLVERS),
+        "solvers": sorted(planning.SOLVERS),
         "default_solver": svc.settings.solver,
         "auto_methods": METHOD_FOR_USER_MODEL,
         "max_robots": svc.settings.max_robots,

@@ -12,7 +12,7 @@ import pytest
 from app import geo
 from core import scenario as S
 from core.features import features, tour_lengths
-from core.planner import solve
+from core.planning import solve
 
 NS = {"g": "http://www.topografix.com/GPX/1/1"}
 

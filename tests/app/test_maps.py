@@ -7,7 +7,7 @@ import numpy as np
 from app import geo, maps
 from app.catalog import display_regions
 from core import scenario as S
-from core.planner import solve
+from core.planning import solve
 
 
 def test_js_html_text_neutralises_html_and_template_literals() -> None:

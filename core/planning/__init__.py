@@ -1,0 +1,69 @@
+"""GTOP solvers (paper Section III-B, Algorithm 1), registered by name and compiled with numba.
+
+Public API::
+
+    plan = solve(scenario, w, solver="default", seed=0)   # -> Plan
+    plan.tours, plan.lengths, plan.reward
+    plan = best_of(scenario, w, solver="default", seeds=4)   # multi-start: the best of seeds 0..3
+    check_feasible(scenario, plan.tours)                    # raises InfeasiblePlan
+    warm_up()                                               # compile (or load) every kernel now
+
+Every solver plans the fleet for feature weights ``w`` (length ``n * |Gamma|``, ``w >= 0``) from the same
+data: the scenario's distance matrix and the marginal-gain table of :func:`core.features.gain_table`, so the
+reward of inserting a vertex of region ``i`` when the fleet already visits it ``c`` times is ``gain[i, c]``.
+
+``greedy`` (:mod:`.greedy`)
+    The paper's Algorithm 1: robots planned one after another, the visit counts of earlier robots carried
+    over; each single-robot step is the generalized cost-benefit greedy of Zhang & Vorobeychik (AAAI 2016).
+``local`` (:mod:`.local_search`)
+    The greedy, then one descent of the fleet local search to a local optimum: 2-opt and or-opt within
+    tours, cheapest insertion, replacement of a visited vertex by an unvisited one, relocation and exchange
+    between robots, dropping visits worth nothing. Deterministic.
+``ils`` = ``default`` (:mod:`.ils`)
+    Iterated local search from the ``local`` result. Options ``iterations=`` (default 300; deterministic per
+    ``seed``), ``time_limit=`` / ``cpu_time_limit=`` (seconds, extra caps).
+``exact`` (:mod:`.exact`)
+    A MILP solved by HiGHS for small instances (up to ``EXACT_MAX_VERTICES`` reachable robot-vertex copies
+    by default); the reference the tests check the heuristics against.
+
+Every solver returns tours within budget (``BUDGET_RTOL``), each location at most once per robot, only
+locations in the robot's access set, and empty tours for robots that cannot reach the end depot.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import exact, greedy, ils, local_search
+from ._compiled import BUDGET_RTOL
+from .exact import EXACT_MAX_VERTICES
+from .plan import SOLVERS, InfeasiblePlan, Plan, Solver, best_of, check_feasible, register_solver, solve
+
+# The submodules keep their names (core.planning.greedy is the module); the registry holds the solvers.
+register_solver("greedy", greedy.greedy)
+register_solver("local", local_search.local)
+register_solver("ils", ils.ils)
+register_solver("default", ils.ils)
+register_solver("exact", exact.exact)
+
+__all__ = [
+    "BUDGET_RTOL", "EXACT_MAX_VERTICES", "SOLVERS", "InfeasiblePlan", "Plan", "Solver", "best_of",
+    "check_feasible", "register_solver", "solve", "warm_up",
+]
+
+
+def warm_up() -> None:
+    """Compile every planning kernel now (or load it from numba's on-disk cache), so no request waits.
+
+    Solves a tiny scenario with each compiled solver, with and without a time cap; a server calls this
+    before it accepts its first request.
+    """
+    from ..scenario import Region, build
+
+    pts = np.array([[1.0, 0.0], [2.0, 1.0], [0.0, 2.0], [1.5, 1.5]])
+    scen = build("warm-up", [Region("a"), Region("b")], pts, [0, 1, 0, 1], [0.0, 0.0], robots=2,
+                 budget=6.0, geographic=False)
+    w = np.linspace(0.2, 1.0, scen.n_features)
+    for name in ("greedy", "local", "ils"):
+        solve(scen, w, name, iterations=3)
+    solve(scen, w, "ils", iterations=3, time_limit=10.0)

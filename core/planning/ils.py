@@ -1,0 +1,200 @@
+"""Iterated local search over the fleet (Lourenco, Martin & Stuetzle 2003), started from Algorithm 1.
+
+Start: the paper's greedy (:mod:`core.planning.greedy`), then one descent of the fleet local search
+(:mod:`core.planning.local_search`; that much is the ``local`` solver). Each iteration perturbs the current
+solution and descends again:
+
+- remove a random run of ``strength`` consecutive vertices from every tour (the shake of Vansteenwegen,
+  Souffriau, Vanden Berghe & Van Oudheusden, Comput. Oper. Res. 2009, with a random start);
+- with probability ``reseed``, empty one random robot's tour and restart it from one random vertex;
+- refill by cheapest insertion with the reward / length ratios multiplied by uniform noise in
+  ``[1 - noise, 1 + noise]``, so the refill does not rebuild the tours just removed.
+
+``strength`` grows by one after each iteration that does not improve the best solution and returns to 1 on
+an improvement or past ``max_strength``. The search continues from the new local optimum unless it is more
+than ``accept`` (relative) worse than the best, or ``restart_every`` iterations passed without improvement;
+then it continues from the best. The whole loop runs compiled; wall-clock and CPU caps are checked between
+batches of iterations.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable, Sequence
+
+import numpy as np
+from numba import njit
+
+from ..scenario import Scenario
+from ._compiled import EPS, JIT, Problem, pairwise_sum, problem
+from .greedy import greedy_arrays
+from .local_search import NO_RNG, Fleet, descend, ensure_insertions, insert, new_fleet, set_tour, value
+
+
+@njit(**JIT)
+def better(val: float, length: float, best_val: float, best_len: float) -> bool:
+    """A higher reward, or the same reward on a shorter fleet (both up to :data:`EPS`)."""
+    tol = EPS * max(1.0, abs(best_val))
+    return val > best_val + tol or (val >= best_val - tol and length < best_len * (1 - EPS))
+
+
+@njit(**JIT)
+def perturb(p: Problem, f: Fleet, rng: np.random.Generator, strength: int, noise: float, reseed: float) -> None:
+    """Remove a random run of ``strength`` consecutive vertices from every tour, maybe restart one robot from a
+    random vertex, then refill with noisy cheapest insertions."""
+    m, L = p.access.shape
+    dirty = np.zeros(m, dtype=np.bool_)
+    for k in range(m):
+        cnt = f.n[k] - 2
+        if cnt == 0:
+            continue
+        size = min(strength, cnt)
+        at = rng.integers(0, cnt - size + 1)
+        j = 0
+        for i in range(cnt):
+            if not at <= i < at + size:
+                f.tmp[j] = f.seq[k, i + 1]
+                j += 1
+        set_tour(p, f, k, f.tmp, j)
+    if reseed > 0 and rng.random() < reseed:
+        # Rebuild one robot's tour around a random seed vertex: moves the search to other areas, which a
+        # ratio-driven refill alone rarely does when budgets are tight.
+        k = rng.integers(0, m)
+        set_tour(p, f, k, f.tmp, 0)
+        ensure_insertions(p, f, k)
+        ok = np.empty(L, dtype=np.int64)
+        cnt = 0
+        for v in range(L):
+            if p.access[k, v] and not f.on[k, v]:
+                r = p.region[v]
+                if p.gain[r, f.psi[r]] > 0 and f.length[k] + f.ins_cost[k, v] <= p.limit[k]:
+                    ok[cnt] = v
+                    cnt += 1
+        if cnt:
+            f.tmp[0] = ok[rng.integers(0, cnt)]
+            set_tour(p, f, k, f.tmp, 1)
+    if noise > 0:
+        insert(p, f, dirty, rng, noise)
+
+
+@njit(**JIT)
+def snapshot(f: Fleet, seq: np.ndarray, n: np.ndarray) -> None:
+    seq[:, :] = f.seq
+    n[:] = f.n
+
+
+@njit(**JIT)
+def restore(p: Problem, f: Fleet, seq: np.ndarray, n: np.ndarray) -> None:
+    for k in range(n.size):
+        cnt = n[k] - 2
+        for i in range(cnt):
+            f.tmp[i] = seq[k, i + 1]
+        set_tour(p, f, k, f.tmp, cnt)
+
+
+@njit(**JIT)
+def iterate(
+    p: Problem, f: Fleet, rng: np.random.Generator, iterations: int, cap: int, restart_every: int, noise: float,
+    reseed: float, accept: float, best_seq: np.ndarray, best_n: np.ndarray, counters: np.ndarray,
+    best: np.ndarray,
+) -> None:
+    """``iterations`` ILS iterations. The search state between calls: the fleet, the best tours
+    (``best_seq``, ``best_n``), ``counters = [strength, stale]`` and ``best = [reward, length]``;
+    ``accept < 0`` switches the acceptance threshold off, ``restart_every = 0`` the periodic restart."""
+    m = f.n.size
+    strength, stale = counters[0], counters[1]
+    best_val, best_len = best[0], best[1]
+    for _ in range(iterations):
+        perturb(p, f, rng, strength, noise, reseed)
+        descend(p, f, rng)
+        val = value(p, f)
+        length = pairwise_sum(f.length, 0, m)
+        if better(val, length, best_val, best_len):
+            snapshot(f, best_seq, best_n)
+            best_val, best_len = val, length
+            strength, stale = 1, 0
+        else:
+            stale += 1
+            strength = strength + 1 if strength < cap else 1
+            if (restart_every > 0 and stale % restart_every == 0) or (accept >= 0 and val < best_val * (1 - accept)):
+                restore(p, f, best_seq, best_n)
+    counters[0], counters[1] = strength, stale
+    best[0], best[1] = best_val, best_len
+
+
+Clock = tuple[Callable[[], float], float, float]
+
+
+def search(
+    p: Problem, f: Fleet, *, seed: int, iterations: int, cap: int, restart_every: int, noise: float, reseed: float,
+    accept: float | None, caps: Sequence[Clock] = (),
+) -> tuple[np.ndarray, np.ndarray]:
+    """Run the iterated local search from the fleet's current (locally optimal) tours; the best tours found
+    as ``(seq, n)`` arrays.
+
+    Without ``caps`` all ``iterations`` run in one compiled call and the result depends only on ``seed``.
+    Each cap is ``(clock, clock at the start, limit)`` (wall-clock or CPU seconds); iterations then run in
+    batches that double while they are short, and the search stops before a batch that, at the slowest rate
+    seen so far, would end past a cap; the result then depends on the machine.
+    """
+    best_seq, best_n = f.seq.copy(), f.n.copy()
+    counters = np.array([1, 0], dtype=np.int64)
+    best = np.array([value(p, f), float(f.length.sum())])
+    rng = np.random.default_rng(seed)
+    acc = -1.0 if accept is None else float(accept)
+    args = (cap, restart_every, noise, reseed, acc, best_seq, best_n, counters, best)
+    if not caps:
+        iterate(p, f, rng, int(iterations), *args)
+        return best_seq, best_n
+    left, batch, slowest = int(iterations), 1, 0.0
+    while left > 0:
+        now = [clock() for clock, _, _ in caps]
+        room = min(limit - (t - start) for t, (_, start, limit) in zip(now, caps))
+        if slowest > 0:
+            batch = min(batch, int(room / slowest))
+        if batch < 1 or room <= 0:
+            break
+        batch = min(batch, left)
+        iterate(p, f, rng, batch, *args)
+        spent = max(clock() - t for t, (clock, _, _) in zip(now, caps))
+        slowest = max(slowest, spent / batch)
+        left -= batch
+        if spent < 2e-3:
+            batch *= 2
+    return best_seq, best_n
+
+
+def ils(
+    scenario: Scenario,
+    w: np.ndarray,
+    *,
+    seed: int = 0,
+    iterations: int = 300,
+    time_limit: float | None = None,
+    cpu_time_limit: float | None = None,
+    max_strength: int | None = None,
+    restart_every: int = 50,
+    noise: float = 0.3,
+    reseed: float = 0.1,
+    accept: float | None = 0.035,
+    **_: object,
+) -> list[np.ndarray]:
+    """The ``ils`` (= ``default``) solver: greedy, descent, then ``iterations`` ILS iterations (module docstring).
+
+    ``max_strength`` defaults to locations / (3 x robots), at least 2. ``time_limit`` (wall-clock seconds)
+    and ``cpu_time_limit`` (CPU seconds of this process, which do not count time spent waiting for a core on
+    a shared machine) are extra caps, counted from the call; when one binds the result depends on the machine.
+    """
+    if not 0.0 <= noise < 1.0:
+        raise ValueError(f"ils: noise must lie in [0, 1), got {noise}")
+    if not 0.0 <= reseed <= 1.0:
+        raise ValueError(f"ils: reseed is a probability in [0, 1], got {reseed}")
+    caps = [(clock, clock(), float(limit)) for clock, limit in
+            ((time.perf_counter, time_limit), (time.process_time, cpu_time_limit)) if limit is not None]
+    prob = problem(scenario, w)
+    f = new_fleet(prob, *greedy_arrays(scenario, prob.gain))
+    descend(prob, f, NO_RNG)
+    cap = max_strength or max(2, scenario.n_points // (3 * scenario.n_robots))
+    seq, n = search(prob, f, seed=seed, iterations=iterations, cap=int(cap), restart_every=int(restart_every or 0),
+                    noise=float(noise), reseed=float(reseed), accept=accept, caps=caps)
+    return [seq[k, 1 : n[k] - 1].copy() for k in range(scenario.n_robots)]

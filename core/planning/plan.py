@@ -1,0 +1,105 @@
+"""Plans, the solver registry, and the feasibility check every returned plan satisfies."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Protocol, Sequence
+
+import numpy as np
+
+from ..features import features, tour_lengths
+from ..scenario import Scenario
+from ._compiled import BUDGET_RTOL, EPS
+
+
+class InfeasiblePlan(ValueError):
+    """Tours that break a budget, an access set or the visit-once rule; the message says which and where."""
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A set of tours, one per robot, with its lengths and reward under the weights it was planned for."""
+
+    tours: tuple[np.ndarray, ...]
+    lengths: np.ndarray
+    reward: float
+    solver: str
+
+    def features(self, scenario: Scenario) -> np.ndarray:
+        return features(scenario, self.tours)
+
+
+class Solver(Protocol):
+    def __call__(self, scenario: Scenario, w: np.ndarray, *, seed: int = 0, **options: object) -> list[np.ndarray]: ...
+
+
+SOLVERS: dict[str, Solver] = {}
+
+
+def register_solver(name: str, fn: Solver | None = None) -> Callable[[Solver], Solver]:
+    """Register a solver under ``name`` so experiments, the CLI and the app pick it by string."""
+
+    def deco(f: Solver) -> Solver:
+        SOLVERS[name] = f
+        return f
+
+    if fn is not None:
+        deco(fn)
+    return deco
+
+
+def solve(scenario: Scenario, w: np.ndarray, solver: str = "default", *, seed: int = 0, **options: object) -> Plan:
+    """Plan the fleet's tours for weights ``w`` with the named solver."""
+    try:
+        fn = SOLVERS[solver]
+    except KeyError:
+        raise ValueError(f"unknown solver {solver!r}; choose one of {sorted(SOLVERS)}") from None
+    w = np.asarray(w, dtype=float).reshape(-1)
+    if w.shape != (scenario.n_features,):
+        raise ValueError(f"w has {w.size} entries, the scenario has {scenario.n_features} features")
+    if np.any(w < 0) or not np.all(np.isfinite(w)):
+        raise ValueError("weights must be finite and non-negative")
+    tours = [np.asarray(t, dtype=np.int64) for t in fn(scenario, w, seed=seed, **options)]
+    return Plan(
+        tours=tuple(tours),
+        lengths=tour_lengths(scenario, tours),
+        reward=float(features(scenario, tours) @ w),
+        solver=solver,
+    )
+
+
+def best_of(scenario: Scenario, w: np.ndarray, solver: str = "default", *, seeds: int = 1, **options: object) -> Plan:
+    """The best of ``seeds`` independent runs of ``solver`` (seeds ``0 .. seeds - 1``), by reward.
+
+    A multi-start for a randomised solver: one iterated local search can stall in a local optimum well
+    below what another seed finds for the same weights. Ties keep the lowest seed, so ``seeds=1`` is
+    ``solve(..., seed=0)`` and more seeds never give a worse plan.
+    """
+    if int(seeds) < 1:
+        raise ValueError(f"seeds must be at least 1, got {seeds}")
+    best = solve(scenario, w, solver, seed=0, **options)
+    for s in range(1, int(seeds)):
+        plan = solve(scenario, w, solver, seed=s, **options)
+        if plan.reward > best.reward * (1 + EPS) + EPS:
+            best = plan
+    return best
+
+
+def check_feasible(scenario: Scenario, tours: Sequence[np.ndarray]) -> None:
+    """Raise :class:`InfeasiblePlan` unless the tours respect budgets, access sets and visit every location
+    at most once per robot. An empty tour (the robot is not used) is always feasible."""
+    if len(tours) != scenario.n_robots:
+        raise InfeasiblePlan(f"{len(tours)} tours for {scenario.n_robots} robots")
+    for k, t in enumerate(tours):
+        t = np.asarray(t, dtype=np.int64).reshape(-1)
+        if not np.all((t >= 0) & (t < scenario.n_points)):
+            raise InfeasiblePlan(f"robot {k} visits a node that is not a location")
+        if len(np.unique(t)) != len(t):
+            raise InfeasiblePlan(f"robot {k} visits a location twice")
+        if not np.all(scenario.access[k, t]):
+            raise InfeasiblePlan(f"robot {k} visits a location outside its vertex set")
+        # An empty tour is a robot that stays put: feasible even when start -> end alone exceeds its budget
+        # (Chao's TOP instances with best-known value 0 have no other feasible tour).
+        length = float(tour_lengths(scenario, [t])[0])
+        if t.size and length > scenario.budgets[k] * (1 + BUDGET_RTOL) + 1e-9:
+            raise InfeasiblePlan(f"robot {k}: length {length} exceeds budget {scenario.budgets[k]}")
