@@ -7,7 +7,11 @@ after a click. The first query of a session (which includes planning ``T_curr = 
 separately. Then it loads one question page and every file it links, and prints their bytes as sent (gzip)
 and uncompressed. Figures are printed, never asserted; on a shared machine read them with their spread.
 
-Issue 4's target: p95 <= 150 ms on the 17-zone GBR scenario, 2 robots, max-regret with N = 10.
+``--green-zones N`` first uploads the N GBR Green Zones nearest Townsville (the reef-scale maps of
+``tourpref bench scale``) through ``POST /api/v1/scenarios`` and runs the sessions on that upload, with
+``--budget-km`` per robot: the question time a scientist with a big map sees.
+
+The target for the 17-zone GBR scenario (2 robots, max-regret with N = 10): p95 <= 150 ms.
 """
 
 from __future__ import annotations
@@ -53,7 +57,7 @@ class _Server:
         )
         import httpx
 
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 300  # a fresh install compiles the kernels first
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
                 raise RuntimeError(f"server exited: {self.proc.stderr.read().decode()}")
@@ -62,7 +66,7 @@ class _Server:
                     return
             except httpx.HTTPError:
                 time.sleep(0.1)
-        raise RuntimeError("server did not start within 60 s")
+        raise RuntimeError("server did not start within 300 s")
 
     @property
     def url(self) -> str:
@@ -77,8 +81,23 @@ def _percentile(xs: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(xs), q))
 
 
+def upload_green_zones(url: str, n: int, path: Path | None = None) -> str:
+    """Upload the ``n`` Green Zones nearest Townsville; the new scenario's id."""
+    import httpx
+
+    from core.scenario import GREEN_ZONES, TOWNSVILLE, nearest_features
+
+    fc = nearest_features(path or GREEN_ZONES, TOWNSVILLE, n)
+    body = {**fc, "depot": list(TOWNSVILLE), "name": f"{n} Green Zones nearest Townsville"}
+    r = httpx.post(url + "/api/v1/scenarios", json=body, timeout=300)
+    if r.status_code != 201:
+        raise RuntimeError(f"upload of {n} Green Zones refused: {r.status_code} {r.text[:300]}")
+    return r.json()["id"]
+
+
 def measure_latency(url: str, *, scenario: str, robots: int, method: str, sessions: int, answers: int,
-                    user_type: str, seed: int, think: float = 0.0) -> dict[str, list[float]]:
+                    user_type: str, seed: int, think: float = 0.0,
+                    budgets: list[float] | None = None) -> dict[str, list[float]]:
     """Answer-to-next-pair times (seconds) over ``sessions`` x ``answers`` answers of a Boltzmann user.
 
     ``think`` seconds pass between seeing a pair and answering it (a person comparing two maps). Each session
@@ -96,8 +115,11 @@ def measure_latency(url: str, *, scenario: str, robots: int, method: str, sessio
     with httpx.Client(base_url=url, timeout=120) as c:
         detail = None
         for s in range(sessions):
-            created = c.post("/api/v1/sessions", json={"scenario_id": scenario, "robots": robots, "questions": answers,
-                                                       "user_model": "noisy", "method": method, "seed": seed + s})
+            body = {"scenario_id": scenario, "robots": robots, "questions": answers, "user_model": "noisy",
+                    "method": method, "seed": seed + s}
+            if budgets:
+                body["budgets"] = budgets
+            created = c.post("/api/v1/sessions", json=body)
             created.raise_for_status()
             created = created.json()
             auth = {"Authorization": f"Bearer {created['token']}"}
@@ -197,6 +219,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--think", type=float, nargs="*", default=[0.0, 1.0],
                    help="seconds between seeing a pair and answering; one run per value (default 0 and 1)")
+    p.add_argument("--green-zones", type=int, default=None, metavar="N",
+                   help="upload the N GBR Green Zones nearest Townsville and use them (needs the shared data)")
+    p.add_argument("--budget-km", type=float, default=None, metavar="KM",
+                   help="every robot's budget in km (default: the app's, twice the furthest vertex)")
+    p.add_argument("--no-pages", action="store_true", help="skip the page timings and the page weight")
     p.set_defaults(func=run)
 
 
@@ -204,6 +231,13 @@ def run(args: argparse.Namespace) -> int:
     if args.sessions < 1 or args.answers < 2:
         print("tourpref bench-app: --sessions must be >= 1 and --answers >= 2")
         return 2
+    if args.green_zones is not None and args.green_zones < 1:
+        print("tourpref bench-app: --green-zones must be at least 1")
+        return 2
+    if args.budget_km is not None and not (args.budget_km > 0):
+        print("tourpref bench-app: --budget-km must be a positive number")
+        return 2
+    budgets = None if args.budget_km is None else [args.budget_km * 1000.0]
     tmp = None
     server = None
     url = args.url
@@ -212,11 +246,13 @@ def run(args: argparse.Namespace) -> int:
             tmp = tempfile.TemporaryDirectory(prefix="tourpref-bench-")
             server = _Server(Path(tmp.name), args.solver, prefetch=not args.no_prefetch)
             url = server.url
+        if args.green_zones is not None:
+            args.scenario = upload_green_zones(url, args.green_zones)
         ms = lambda xs: [1000 * x for x in xs]  # noqa: E731
         for think in args.think:
             t = measure_latency(url, scenario=args.scenario, robots=args.robots, method=args.method,
                                 sessions=args.sessions, answers=args.answers, user_type=args.user_type,
-                                seed=args.seed, think=think)
+                                seed=args.seed, think=think, budgets=budgets)
             print(f"answer -> next pair: scenario {args.scenario}, {args.robots} robots, method {args.method}, "
                   f"{args.sessions} sessions x {args.answers} answers, think time {think:g} s, "
                   f"prefetch {'off' if args.no_prefetch else 'on'} "
@@ -227,17 +263,18 @@ def run(args: argparse.Namespace) -> int:
                 xs = ms(t[key])
                 print(f"  {label:30s} median {statistics.median(xs):7.1f} ms   p95 {_percentile(xs, 95):7.1f} ms"
                       f"   max {max(xs):7.1f} ms")
-            p95 = _percentile(ms(t["next_pair"]), 95)
-            print(f"  target p95 <= 150 ms: {'met' if p95 <= 150 else 'NOT met'} ({p95:.1f} ms)")
+            if args.no_pages:
+                continue
             pages = ms(measure_pages(url, scenario=args.scenario, robots=args.robots, method=args.method,
                                      answers=args.answers, think=think, seed=args.seed))
             print(f"  {'pages: POST form + question page':30s} median {statistics.median(pages):7.1f} ms   "
                   f"p95 {_percentile(pages, 95):7.1f} ms   max {max(pages):7.1f} ms   (1 session, two folium maps)")
-        rows = page_weight(url, scenario=args.scenario, robots=args.robots, method=args.method)
-        print("question page weight (bytes sent with gzip / uncompressed):")
-        for path, sent, raw in rows:
-            print(f"  {path:40s} {sent:9d} {raw:10d}")
-        print(f"  {'total':40s} {sum(r[1] for r in rows):9d} {sum(r[2] for r in rows):10d}")
+        if not args.no_pages:
+            rows = page_weight(url, scenario=args.scenario, robots=args.robots, method=args.method)
+            print("question page weight (bytes sent with gzip / uncompressed):")
+            for path, sent, raw in rows:
+                print(f"  {path:40s} {sent:9d} {raw:10d}")
+            print(f"  {'total':40s} {sum(r[1] for r in rows):9d} {sum(r[2] for r in rows):10d}")
     finally:
         if server is not None:
             server.stop()

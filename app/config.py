@@ -7,8 +7,8 @@ variable                   default                                        meanin
 ``TOURPREF_DATABASE_URL``  ``sqlite:///<data dir>/tourpref.sqlite3``      any SQLAlchemy URL (SQLite or PostgreSQL)
 ``TOURPREF_ADMIN_TOKEN``   unset: admin disabled                          bearer token of ``/api/v1/admin/*``
 ``TOURPREF_MAP_TILES``     ``none`` (works offline)                       a folium tile name or URL for a basemap
-``TOURPREF_MAX_UPLOAD``    ``2000000`` (bytes)                            largest accepted scenario upload
-``TOURPREF_SOLVER``        ``greedy``                                     GTOP solver of new sessions
+``TOURPREF_MAX_UPLOAD``    ``8000000`` (bytes)                            largest accepted scenario upload
+``TOURPREF_SOLVER``        ``local``                                      GTOP solver of new sessions
 ``TOURPREF_PREFETCH``      ``1``                                          ``0``: no next queries computed ahead
 =========================  =============================================  ==========================================
 
@@ -26,6 +26,13 @@ from typing import Mapping
 ROOT = Path(__file__).resolve().parent.parent
 
 
+#: Caps on uploaded scenarios, checked before any geometry work (bounded computation). 500 regions is three
+#: times the whole GBR Green Zones file (161 zones, 46 000 coordinates); docs/app.md gives the question time.
+MAX_REGIONS = 500
+MAX_COORDINATES = 250_000
+MAX_UPLOAD_BYTES = 8_000_000
+
+
 class SettingsError(ValueError):
     """A setting in the environment has a value the app cannot use; the message names the variable."""
 
@@ -36,14 +43,14 @@ class Settings:
     database_url: str
     admin_token: str | None = None
     map_tiles: str | None = None
-    max_upload_bytes: int = 2_000_000
-    #: The paper's greedy (Algorithm 1) answers in milliseconds; the slower solvers are a session option.
-    solver: str = "greedy"
+    max_upload_bytes: int = MAX_UPLOAD_BYTES
+    #: The fast mode (the paper's greedy, then one local-search descent): the planner the experiments' learners
+    #: use, a few ms per plan on the 17 zones; ``greedy`` (Algorithm 1 alone) and the others are a session option.
+    solver: str = "local"
     #: Compute both possible next queries while a question is shown (app.services.Prefetch).
     prefetch: bool = True
-    #: Caps on uploaded scenarios, checked before any geometry work (issue 5: bounded computation).
-    max_regions: int = 100
-    max_coordinates: int = 50_000
+    max_regions: int = MAX_REGIONS
+    max_coordinates: int = MAX_COORDINATES
     #: Caps on what a session may ask for.
     max_robots: int = 8
     max_questions: int = 100
@@ -59,14 +66,14 @@ class Settings:
         tiles = env.get("TOURPREF_MAP_TILES") or None
         if tiles is not None and tiles.lower() == "none":
             tiles = None
-        raw = env.get("TOURPREF_MAX_UPLOAD") or "2000000"
+        raw = env.get("TOURPREF_MAX_UPLOAD") or str(MAX_UPLOAD_BYTES)
         try:
             max_upload = int(raw)
         except ValueError:
             raise SettingsError(f"TOURPREF_MAX_UPLOAD must be a number of bytes, got {raw!r}") from None
         if max_upload < 1000:
             raise SettingsError(f"TOURPREF_MAX_UPLOAD must be at least 1000 bytes, got {max_upload}")
-        solver = env.get("TOURPREF_SOLVER") or "greedy"
+        solver = env.get("TOURPREF_SOLVER") or "local"
         from core.planning import SOLVERS
 
         if solver not in SOLVERS:

@@ -28,6 +28,8 @@ from fastapi.staticfiles import StaticFiles
 from fastapi.templating import Jinja2Templates
 from sqlalchemy.engine import make_url
 
+import core
+
 from .config import ROOT, Settings
 from .db import make_engine, make_sessionmaker
 from .errors import AsciiJSONResponse, validation_error
@@ -76,6 +78,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     engine = make_engine(settings.database_url)
     service = Service(settings, make_sessionmaker(engine))
     service.ensure_builtins()
+    # Compile (or load) the planning and posterior kernels before the first request, then start the prefetch
+    # process, which loads them from the cache just written.
+    core.warm_up()
     service.prefetch.warm()
 
     @asynccontextmanager

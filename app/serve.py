@@ -30,6 +30,13 @@ def run(args: argparse.Namespace) -> int:
     if args.workers < 1:
         print(f"tourpref serve: --workers must be at least 1, got {args.workers}")
         return 2
+    import time
+
+    import core
+
+    t0 = time.perf_counter()
+    core.warm_up()  # once here, so every worker loads the compiled kernels from the cache
+    print(f"TourPref: planning kernels ready in {time.perf_counter() - t0:.1f} s", flush=True)
     print(f"TourPref on http://{args.host}:{args.port}  database: {settings!r}", flush=True)
     uvicorn.run("app.main:create_app_from_env", factory=True, host=args.host, port=args.port,
                 workers=args.workers, log_level="info")

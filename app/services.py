@@ -625,7 +625,10 @@ def _answer_dict(a: AnswerRow) -> dict[str, Any]:
 
 
 def _warm() -> None:
-    """Nothing: importing this module in the prefetch process is the work."""
+    """In the prefetch process: import the app and load the compiled kernels (compiled by the server first)."""
+    import core
+
+    core.warm_up()
 
 
 def _watch_parent(parent: int) -> None:

@@ -51,12 +51,12 @@ def one_user(job: tuple[experiment.TrialSpec, dict, int]) -> dict[str, list[floa
             q = queries.propose(sc, state, cache=cache)
             if q.converged:
                 break
-            # The belief the proposal was scored on, re-drawn with its own stream (same posterior, other chains).
-            samples = queries.posterior_samples(sc, state.polytope().cuts, np.random.default_rng([k, 99]))
+            # The belief the proposal was scored on, drawn with another seed (same posterior, other particles).
+            samples = queries.posterior_samples(sc, state.polytope().cuts, 99)
             gain = samples @ (q.phi_new - q.phi_current)
             choice = user.choose(q.phi_current, q.phi_new)
             state = queries.record(sc, state, q, choice)
-            after = queries.posterior_samples(sc, state.polytope().cuts, np.random.default_rng([k, 98])).mean(axis=0)
+            after = queries.posterior_samples(sc, state.polytope().cuts, 98).mean(axis=0)
             out["pacc"].append(float(queries.accept_probability(gain).mean()))
             out["taken"].append(float(choice))
             out["eg"].append(float(gain.mean()) / r_star)

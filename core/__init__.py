@@ -1,4 +1,4 @@
-"""TourPref core: the science of Wilde, Sadeghi & Smith (RA-L 2022), in numpy/scipy only.
+"""TourPref core: the science of Wilde, Sadeghi & Smith (RA-L 2022), in numpy/scipy with numba kernels.
 
 Modules follow the paper's concepts:
 
@@ -6,9 +6,24 @@ Modules follow the paper's concepts:
 - :mod:`core.features`   visit counts psi, basis functions r_ij, features phi(T), reward R(T, w)
 - :mod:`core.planning`    GTOP solvers (the paper's greedy Algorithm 1, the default local search, an exact MILP)
 - :mod:`core.polytope`   the cut polyhedron and its linear programs
+- :mod:`core.posterior`  the default learner's Bayesian posterior (sequential Monte Carlo)
 - :mod:`core.queries`    query generators registered by name
 - :mod:`core.users`      simulated users
 - :mod:`core.experiment` the experiment runner
 
 Nothing here imports a web framework or a database: ``app`` depends on ``core``, never the reverse.
 """
+
+
+def warm_up() -> None:
+    """Compile (or load from the on-disk cache, :mod:`core._jit`) every numba kernel of ``core``, so the first
+    question a server answers does not wait for compilation. Tens of seconds on a fresh install, about a
+    second once the cache exists."""
+    import numpy as np
+
+    from . import planning, posterior
+
+    planning.warm_up()
+    cuts = np.array([[0.2, -0.1, 0.0, -0.05, 0.1, 0.0]])
+    posterior.sample("decay", 2, 3, cuts, 20.0, 8, 0, moves=2)
+    posterior.sample("simplex", 6, 1, cuts, 20.0, 8, 0, moves=2, shared=None)

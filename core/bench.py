@@ -25,6 +25,9 @@ Subcommands:
 ``bench exact [--instances N] [--points P] [--robots M]``
     The heuristics against the exact MILP on random small instances: how close they get, how often optimal.
 
+``bench scale [--sizes 17,40,80,161] [--robots 2,4] [--budgets-km 400,1500] ...``
+    Solve and question times on the GBR Green Zones nearest Townsville, by map size (:mod:`core.bench_scale`).
+
 Exit code 2 with a message naming the problem for bad flags, missing directories or files.
 """
 
@@ -122,6 +125,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--solver", type=_names, default=["greedy", "local", "default"], metavar="NAMES")
     e.add_argument("--seed", type=int, default=0)
     e.set_defaults(func=_run(bench_exact))
+
+    from . import bench_scale
+
+    bench_scale.add_parser(bsub).set_defaults(func=_run(bench_scale.run))
 
 
 def _run(fn: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:

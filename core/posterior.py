@@ -8,9 +8,9 @@ contradicts.
 
 Two priors, both on the probability simplex of weights:
 
-``simplex_samples``
+``"simplex"``
     Uniform on the simplex of all ``n |Gamma|`` basis weights.
-``decay_samples``
+``"decay"``
     The paper's model of a scientist (Section V-A): every region's value follows *one* decay, so
     ``w_ij = v_i`` for the region's decay ``j = c_i`` and 0 for the other decays, with ``v`` uniform on the
     simplex of regions. The decays ``c_i`` are drawn from a person's decay proportions ``p ~ Dirichlet(shared)``
@@ -18,111 +18,338 @@ Two priors, both on the probability simplex of weights:
     independently uniform on Gamma with ``shared=None``. The sampler works on ``(v, c)``: ``n`` continuous and
     ``n`` discrete variables instead of ``n |Gamma|`` continuous ones.
 
-Both run ``n`` independent Markov chains vectorised in numpy: Metropolis with hit-and-run proposals on the
-simplex (symmetric for the uniform prior, so the acceptance ratio is the likelihood ratio) and, for the decay
-prior, a Gibbs update of one region's decay per chain and step.
+The posterior is a set of equally weighted particles, updated answer by answer with sequential Monte Carlo
+(resample-move; Chopin, Biometrika 2002; Del Moral, Doucet & Jasra, JRSS-B 2006): the particles of the
+previous answer are reweighted by the new cut's likelihood, tempered in steps that keep the effective sample
+size at half the particles (the exponent found by bisection), resampled (systematic) and moved by
+``moves`` rounds of a Markov kernel that leaves the tempered posterior invariant: Metropolis with
+hit-and-run proposals on the simplex (symmetric for the uniform prior, so the acceptance ratio is the
+likelihood ratio) and, for the decay prior, a Gibbs update of one random region's decay. The kernels are
+compiled (:mod:`core._jit`); each answer costs a few kernel calls instead of a sampler restarted from the
+prior, and :class:`ParticleCache` keeps the particles of recent answer sequences so the next question of a
+session starts from them.
 """
 
 from __future__ import annotations
 
-from typing import Sequence
+import hashlib
+import threading
+from typing import NamedTuple, Sequence
 
 import numpy as np
+from numba import njit
+
+from ._jit import JIT
+
+#: The effective sample size each tempering step keeps (a share of the particles).
+ESS_SHARE = 0.5
 
 
-def _loglik(scores: np.ndarray, beta: float) -> np.ndarray:
-    """Sum over the last axis of ``log sigmoid(beta s)`` (stable)."""
-    return -np.logaddexp(0.0, -beta * scores).sum(axis=-1)
+# -- compiled kernels ------------------------------------------------------------------------------------------------
+@njit(**JIT)
+def _logsig(x: float) -> float:
+    """``log sigmoid(x)`` without overflow."""
+    if x >= 0:
+        return -np.log1p(np.exp(-x))
+    return x - np.log1p(np.exp(x))
 
 
-def _hit_and_run(x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """One hit-and-run proposal per row of ``x`` (points of the simplex): a uniform point of the chord of the
-    simplex through ``x`` along a random zero-sum direction."""
-    n, dim = x.shape
-    u = rng.standard_normal((n, dim))
-    u -= u.mean(axis=1, keepdims=True)
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = -x / u
-    lo = np.where(u > 0, r, -np.inf).max(axis=1)
-    hi = np.where(u < 0, r, np.inf).min(axis=1)
-    t = lo + rng.random(n) * (hi - lo)
-    y = np.clip(x + t[:, None] * u, 0.0, None)
-    return y / y.sum(axis=1, keepdims=True)
+@njit(**JIT)
+def _hit_and_run(x: np.ndarray, y: np.ndarray, u: np.ndarray, rng: np.random.Generator) -> None:
+    """A uniform point ``y`` of the chord of the simplex through ``x`` along a random zero-sum direction."""
+    n = x.size
+    mean = 0.0
+    for r in range(n):
+        u[r] = rng.standard_normal()
+        mean += u[r]
+    mean /= n
+    norm = 0.0
+    for r in range(n):
+        u[r] -= mean
+        norm += u[r] * u[r]
+    norm = np.sqrt(norm)
+    lo, hi = -np.inf, np.inf
+    for r in range(n):
+        u[r] /= norm
+        if u[r] > 0:
+            lo = max(lo, -x[r] / u[r])
+        elif u[r] < 0:
+            hi = min(hi, -x[r] / u[r])
+    t = lo + rng.random() * (hi - lo)
+    total = 0.0
+    for r in range(n):
+        y[r] = max(x[r] + t * u[r], 0.0)
+        total += y[r]
+    for r in range(n):
+        y[r] /= total
 
 
-def simplex_samples(
-    dim: int, cuts: Sequence[Sequence[float]] | np.ndarray, beta: float, n: int, rng: np.random.Generator,
-    *, steps: int = 40,
-) -> np.ndarray:
-    """``n`` weights (rows) from the posterior with a uniform prior on the ``dim``-simplex; each chain starts
-    at an independent prior draw and makes ``steps`` Metropolis hit-and-run moves."""
-    cuts = np.asarray(cuts, dtype=float).reshape(-1, dim)
-    x = rng.dirichlet(np.ones(dim), size=n)
-    if len(cuts) == 0:
-        return x
-    ll = _loglik(x @ cuts.T, beta)
-    for _ in range(steps):
-        y = _hit_and_run(x, rng)
-        lly = _loglik(y @ cuts.T, beta)
-        acc = np.log(rng.random(n)) < lly - ll
-        x[acc], ll[acc] = y[acc], lly[acc]
-    return x
+@njit(**JIT)
+def decay_moves(v: np.ndarray, c: np.ndarray, cuts: np.ndarray, temp: np.ndarray, beta: float, shared: float,
+                steps: int, rng: np.random.Generator) -> None:
+    """``steps`` rounds of (Gibbs update of one random region's decay, Metropolis hit-and-run move of the
+    region weights) on every particle ``(v[i], c[i])``, invariant for the decay prior times
+    ``prod_k sigmoid(beta d_k . w) ** temp[k]``. ``cuts`` is ``(K, n_regions, n_gammas)``; ``shared <= 0``
+    means independent uniform decays."""
+    N, R = v.shape
+    K, _, G = cuts.shape
+    s = np.empty(K)
+    sy = np.empty(K)
+    y = np.empty(R)
+    u = np.empty(R)
+    logp = np.empty(G)
+    counts = np.empty(G)
+    for i in range(N):
+        vi, ci = v[i], c[i]
+        for k in range(K):
+            acc = 0.0
+            for r in range(R):
+                acc += vi[r] * cuts[k, r, ci[r]]
+            s[k] = acc
+        ll = 0.0
+        for k in range(K):
+            ll += temp[k] * _logsig(beta * s[k])
+        counts[:] = 0.0
+        for r in range(R):
+            counts[ci[r]] += 1.0
+        for _ in range(steps):
+            # Gibbs: region r's decay from its exact conditional; with `shared` a person's decay shares are
+            # integrated out (Dirichlet-multinomial), so decays seen in other regions make the same decay likelier.
+            r = rng.integers(0, R)
+            cur = ci[r]
+            w = vi[r]
+            top = -np.inf
+            for g in range(G):
+                lg = 0.0
+                for k in range(K):
+                    lg += temp[k] * _logsig(beta * (s[k] + w * (cuts[k, r, g] - cuts[k, r, cur])))
+                if shared > 0:
+                    lg += np.log(counts[g] - (1.0 if g == cur else 0.0) + shared)
+                logp[g] = lg
+                top = max(top, lg)
+            total = 0.0
+            for g in range(G):
+                logp[g] = np.exp(logp[g] - top)
+                total += logp[g]
+            pick = rng.random() * total
+            g = 0
+            while g < G - 1 and pick >= logp[g]:
+                pick -= logp[g]
+                g += 1
+            if g != cur:
+                for k in range(K):
+                    s[k] += w * (cuts[k, r, g] - cuts[k, r, cur])
+                counts[cur] -= 1.0
+                counts[g] += 1.0
+                ci[r] = g
+                ll = 0.0
+                for k in range(K):
+                    ll += temp[k] * _logsig(beta * s[k])
+            # Metropolis hit-and-run on the region weights, decays fixed.
+            _hit_and_run(vi, y, u, rng)
+            lly = 0.0
+            for k in range(K):
+                acc = 0.0
+                for q in range(R):
+                    acc += y[q] * cuts[k, q, ci[q]]
+                sy[k] = acc
+                lly += temp[k] * _logsig(beta * acc)
+            if np.log(rng.random()) < lly - ll:
+                vi[:] = y
+                s[:] = sy
+                ll = lly
 
 
-def decay_samples(
-    n_regions: int, n_gammas: int, cuts: Sequence[Sequence[float]] | np.ndarray, beta: float, n: int,
-    rng: np.random.Generator, *, steps: int = 40, shared: float | None = 1.0,
-) -> np.ndarray:
-    """``n`` weights (rows, region-major like :func:`core.features.features`) from the posterior with the
-    one-decay-per-region prior; each chain starts at an independent prior draw and makes ``steps`` rounds of
-    (Gibbs update of one random region's decay, Metropolis hit-and-run move of the region weights)."""
-    R, G = n_regions, n_gammas
-    cuts = np.asarray(cuts, dtype=float).reshape(-1, R, G)  # (K, R, G)
-    v = rng.dirichlet(np.ones(R), size=n)
+@njit(**JIT)
+def simplex_moves(x: np.ndarray, cuts: np.ndarray, temp: np.ndarray, beta: float, steps: int,
+                  rng: np.random.Generator) -> None:
+    """``steps`` Metropolis hit-and-run moves of every particle ``x[i]``, invariant for the uniform prior on
+    the simplex times ``prod_k sigmoid(beta d_k . x) ** temp[k]``; ``cuts`` is ``(K, D)``."""
+    N, D = x.shape
+    K = cuts.shape[0]
+    y = np.empty(D)
+    u = np.empty(D)
+    for i in range(N):
+        xi = x[i]
+        ll = 0.0
+        for k in range(K):
+            ll += temp[k] * _logsig(beta * np.dot(cuts[k], xi))
+        for _ in range(steps):
+            _hit_and_run(xi, y, u, rng)
+            lly = 0.0
+            for k in range(K):
+                lly += temp[k] * _logsig(beta * np.dot(cuts[k], y))
+            if np.log(rng.random()) < lly - ll:
+                xi[:] = y
+                ll = lly
+
+
+# -- particles and the sequential update ------------------------------------------------------------------------------
+class Particles(NamedTuple):
+    """Equally weighted posterior draws: region weights ``v`` and decays ``c`` (decay prior), or full weights
+    ``v`` with ``c`` empty (simplex prior)."""
+
+    v: np.ndarray
+    c: np.ndarray
+
+    def weights(self, n_gammas: int) -> np.ndarray:
+        """The particles as weight vectors (rows), region-major like :func:`core.features.features`."""
+        if self.c.size == 0:
+            return self.v.copy()
+        N, R = self.v.shape
+        w = np.zeros((N, R, n_gammas))
+        w[np.arange(N)[:, None], np.arange(R)[None, :], self.c] = self.v
+        return w.reshape(N, R * n_gammas)
+
+
+def _logsig_np(x: np.ndarray) -> np.ndarray:
+    return -np.logaddexp(0.0, -x)
+
+
+def prior_particles(prior: str, n_regions: int, n_gammas: int, n: int, rng: np.random.Generator,
+                    shared: float | None) -> Particles:
+    """``n`` independent draws of the prior."""
+    if prior == "simplex":
+        return Particles(rng.dirichlet(np.ones(n_regions * n_gammas), size=n), np.empty((0, 0), dtype=np.int64))
+    v = rng.dirichlet(np.ones(n_regions), size=n)
     if shared is None:
-        c = rng.integers(G, size=(n, R))
+        c = rng.integers(n_gammas, size=(n, n_regions))
     else:
-        p0 = rng.dirichlet(np.full(G, shared), size=n)
-        c = (p0.cumsum(axis=1)[:, None, :] < rng.random((n, R))[:, :, None]).sum(axis=2).clip(max=G - 1)
-    rows = np.arange(n)
+        p0 = rng.dirichlet(np.full(n_gammas, shared), size=n)
+        c = (p0.cumsum(axis=1)[:, None, :] < rng.random((n, n_regions))[:, :, None]).sum(axis=2).clip(max=n_gammas - 1)
+    return Particles(np.ascontiguousarray(v), np.ascontiguousarray(c, dtype=np.int64))
 
-    def weights(v: np.ndarray, c: np.ndarray) -> np.ndarray:
-        w = np.zeros((len(v), R, G))
-        w[np.arange(len(v))[:, None], np.arange(R)[None, :], c] = v
-        return w.reshape(len(v), R * G)
 
-    if len(cuts) == 0:
-        return weights(v, c)
-    # Dc[chain, k, i] = d_k[i, c_i]: each cut's coefficient on region i under the chain's decays, so that
-    # d_k . w = sum_i v_i Dc[., k, i] without building w at every step.
-    Dc = cuts[:, np.arange(R)[None, :], c].transpose(1, 0, 2)  # (n, K, R)
-    s = (Dc @ v[:, :, None])[:, :, 0]
-    ll = _loglik(s, beta)
-    for _ in range(steps):
-        # Gibbs: region i's decay from its exact conditional (G likelihood evaluations); with ``shared`` the
-        # decay probabilities of a person are integrated out (Dirichlet-multinomial), so decays seen in other
-        # regions make the same decay likelier here.
-        i = rng.integers(R, size=n)
-        vi = v[rows, i]
-        Di = cuts[:, i, :].transpose(1, 0, 2)  # (n, K, G)
-        base = s - vi[:, None] * Dc[rows, :, i]
-        s_all = base[:, None, :] + vi[:, None, None] * Di.transpose(0, 2, 1)  # (n, G, K)
-        logp = _loglik(s_all, beta)  # (n, G)
-        ll_all = logp
-        if shared is not None:
-            counts = (c[:, :, None] == np.arange(G)).sum(axis=1) - (np.arange(G) == c[rows, i][:, None])
-            logp = logp + np.log(counts + shared)
-        p = np.exp(logp - logp.max(axis=1, keepdims=True))
-        g = (p.cumsum(axis=1) < rng.random(n)[:, None] * p.sum(axis=1, keepdims=True)).sum(axis=1).clip(max=G - 1)
-        c[rows, i] = g
-        Dc[rows, :, i] = Di[rows, :, g]
-        s = s_all[rows, g]
-        ll = ll_all[rows, g]
-        # Metropolis hit-and-run on the region weights, decays fixed.
-        y = _hit_and_run(v, rng)
-        sy = (Dc @ y[:, :, None])[:, :, 0]
-        lly = _loglik(sy, beta)
-        acc = np.log(rng.random(n)) < lly - ll
-        v[acc], s[acc], ll[acc] = y[acc], sy[acc], lly[acc]
-    return weights(v, c)
+def _systematic(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Systematic resampling: indices of ``len(weights)`` particles drawn in proportion to ``weights``."""
+    n = weights.size
+    edges = np.cumsum(weights / weights.sum())
+    edges[-1] = 1.0
+    return np.searchsorted(edges, (rng.random() + np.arange(n)) / n, side="right").clip(max=n - 1)
+
+
+def _ess(logw: np.ndarray) -> float:
+    w = np.exp(logw - logw.max())
+    return float(w.sum() ** 2 / (w @ w))
+
+
+def add_cut(parts: Particles, cuts: np.ndarray, n_gammas: int, beta: float, rng: np.random.Generator, *,
+            moves: int, shared: float | None) -> Particles:
+    """The particles after the last row of ``cuts`` (all cuts so far, the new one last) was answered.
+
+    The new cut's likelihood enters in tempered steps: each takes the largest exponent increment that keeps
+    the effective sample size at :data:`ESS_SHARE` of the particles (at least a small step), then resamples
+    and moves the particles ``moves`` rounds under the posterior tempered so far.
+    """
+    cuts = np.asarray(cuts, dtype=float)
+    K = len(cuts)
+    N = len(parts.v)
+    simplex = parts.c.size == 0
+    v, c = parts.v.copy(), parts.c.copy()
+    R = v.shape[1] if not simplex else 0
+    kernel_cuts = cuts if simplex else np.ascontiguousarray(cuts.reshape(K, R, n_gammas))
+    new = cuts[-1] if simplex else kernel_cuts[-1]
+    lam = 0.0
+    while lam < 1.0:
+        score = v @ new if simplex else (v * new[np.arange(R)[None, :], c]).sum(axis=1)
+        ll = _logsig_np(beta * score)
+        if _ess((1.0 - lam) * ll) >= ESS_SHARE * N:
+            step = 1.0 - lam
+        else:
+            lo, hi = 0.0, 1.0 - lam
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                if _ess(mid * ll) >= ESS_SHARE * N:
+                    lo = mid
+                else:
+                    hi = mid
+            step = max(lo, 1e-3)
+        logw = step * ll
+        idx = _systematic(np.exp(logw - logw.max()), rng)
+        v = np.ascontiguousarray(v[idx])
+        c = np.ascontiguousarray(c[idx]) if not simplex else c
+        lam = min(1.0, lam + step)
+        temp = np.ones(K)
+        temp[-1] = lam
+        if simplex:
+            simplex_moves(v, kernel_cuts, temp, beta, moves, rng)
+        else:
+            decay_moves(v, c, kernel_cuts, temp, beta, -1.0 if shared is None else float(shared), moves, rng)
+    return Particles(v, c)
+
+
+def sample(prior: str, n_regions: int, n_gammas: int, cuts: Sequence[Sequence[float]] | np.ndarray, beta: float,
+           n: int, seed: int, *, moves: int = 20, shared: float | None = 1.0,
+           cache: "ParticleCache | None" = None) -> np.ndarray:
+    """``n`` weights (rows) from the posterior given the ``cuts`` in the order they were answered.
+
+    The particles after cut ``j`` come from those after cut ``j - 1`` with the random stream
+    ``default_rng([seed, j])`` (prior draws: ``j = 0``), so the result is a function of ``(seed, cuts)`` and
+    the settings alone; ``cache`` only saves recomputing the particles of a prefix of ``cuts`` seen before.
+    """
+    D = n_regions * n_gammas
+    cuts = np.asarray(cuts, dtype=float).reshape(-1, D)
+    if prior not in ("decay", "simplex"):
+        raise ValueError(f"prior must be 'decay' or 'simplex', got {prior!r}")
+    settings = (prior, n_regions, n_gammas, float(beta), int(n), int(seed), int(moves), shared)
+    start, parts = 0, None
+    if cache is not None:
+        start, parts = cache.longest_prefix(settings, cuts)
+    if parts is None:
+        start = 0
+        parts = prior_particles(prior, n_regions, n_gammas, int(n), np.random.default_rng([int(seed), 0]), shared)
+        if cache is not None:
+            cache.put(settings, cuts[:0], parts)
+    for j in range(start + 1, len(cuts) + 1):
+        parts = add_cut(parts, cuts[:j], n_gammas, beta, np.random.default_rng([int(seed), j]), moves=moves,
+                        shared=shared)
+        if cache is not None:
+            cache.put(settings, cuts[:j], parts)
+    return parts.weights(n_gammas)
+
+
+def decay_samples(n_regions: int, n_gammas: int, cuts: Sequence[Sequence[float]] | np.ndarray, beta: float, n: int,
+                  seed: int, *, moves: int = 20, shared: float | None = 1.0) -> np.ndarray:
+    """Posterior draws under the one-decay-per-region prior (:func:`sample` without a cache)."""
+    return sample("decay", n_regions, n_gammas, cuts, beta, n, seed, moves=moves, shared=shared)
+
+
+def simplex_samples(dim: int, cuts: Sequence[Sequence[float]] | np.ndarray, beta: float, n: int, seed: int, *,
+                    moves: int = 20) -> np.ndarray:
+    """Posterior draws under the uniform prior on the ``dim``-simplex (:func:`sample` without a cache)."""
+    return sample("simplex", dim, 1, cuts, beta, n, seed, moves=moves, shared=None)
+
+
+class ParticleCache:
+    """The particles of recently seen answer sequences, the least recently used dropped past ``max_bytes``.
+
+    Keys are a hash of the settings and the cut prefix, so a session's next question finds the particles
+    of its previous answers; the values are never modified after they are stored. Thread-safe.
+    """
+
+    def __init__(self, max_bytes: int = 64 * 2**20) -> None:
+        from cachetools import LRUCache
+
+        self._lru: LRUCache = LRUCache(maxsize=max_bytes, getsizeof=lambda p: p.v.nbytes + p.c.nbytes + 64)
+        self._lock = threading.Lock()
+
+    @staticmethod
+    def _key(settings: tuple, cuts: np.ndarray) -> bytes:
+        h = hashlib.sha1(repr(settings).encode())
+        h.update(np.ascontiguousarray(cuts, dtype=float).tobytes())
+        return h.digest()
+
+    def put(self, settings: tuple, cuts: np.ndarray, parts: Particles) -> None:
+        for a in parts:
+            a.setflags(write=False)
+        with self._lock:
+            self._lru[self._key(settings, cuts)] = parts
+
+    def longest_prefix(self, settings: tuple, cuts: np.ndarray) -> tuple[int, Particles | None]:
+        """The longest prefix ``cuts[:j]`` with stored particles, as ``(j, particles)``; ``(0, None)`` if none."""
+        for j in range(len(cuts), -1, -1):
+            with self._lock:
+                hit = self._lru.get(self._key(settings, cuts[:j]))
+            if hit is not None:
+                return j, hit
+        return 0, None

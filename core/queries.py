@@ -60,7 +60,8 @@ import numpy as np
 from . import planning
 from .features import features
 from .polytope import Polytope
-from .posterior import decay_samples, simplex_samples
+from . import posterior
+from .posterior import ParticleCache
 from .scenario import Scenario
 from .users import BETA, decays_of, region_weights
 
@@ -288,10 +289,6 @@ def record(scenario: Scenario, state: LearnerState, query: Query, choice: int) -
     return LearnerState(state.method, state.seed, state.solver, state.dim, current, cuts, answers, state.step + 1)
 
 
-#: Spawn key of the random stream behind ``estimate`` (apart from the query streams ``[seed, step]``).
-ESTIMATE_STREAM = 1
-
-
 def _estimator(kind: str) -> Callable[[Estimator], Estimator]:
     """Tag an estimator with the name of the estimate it returns (shown on result pages and in exports)."""
 
@@ -455,8 +452,8 @@ def _information_gain(ctx: Context) -> list[Candidate]:
 DEFAULT_CONFIG: dict[str, Any] = {
     "prior": "decay",       # "decay": one decay per region (paper Sec. V-A); "simplex": uniform on all weights
     "shared": 1.0,          # decay prior: Dirichlet concentration of a person's decay shares (None: independent)
-    "samples": 300,         # posterior weight samples (Markov chains) the candidates are scored on
-    "steps": 200,           # MCMC rounds per chain
+    "samples": 300,         # posterior particles the candidates are scored on
+    "moves": 20,            # Markov moves of every particle per tempering step of an answer (core.posterior)
     "thompson": 20,         # candidates planned for single posterior samples, besides the posterior mean
     "tempered": (),         # and for mean + t (sample - mean), each t, each sample (off: no consistent gain)
     "info": 0.02,           # weight of the query's mutual information (bits, Biyik et al. 2019)
@@ -481,18 +478,22 @@ def default_options(**overrides: Any) -> Iterator[dict[str, Any]]:
         DEFAULT_CONFIG.update(saved)
 
 
-def posterior_samples(scenario: Scenario, cuts: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+#: Particles of recent answer sequences, shared by every session of the process: the next question of a session
+#: continues from its previous answers' particles (the cache only saves work, see core.posterior.sample).
+PARTICLES = ParticleCache(max_bytes=64 * 2**20)
+
+
+def posterior_samples(scenario: Scenario, cuts: np.ndarray, seed: int) -> np.ndarray:
     """The default learner's belief: weight samples (rows) from the posterior of ``DEFAULT_CONFIG['prior']``
-    given the recorded ``cuts`` (Boltzmann likelihood, beta = 20)."""
+    given the recorded ``cuts`` in answer order (Boltzmann likelihood, beta = 20), a function of ``(seed, cuts)``."""
     cfg = DEFAULT_CONFIG
-    n, steps = int(cfg["samples"]), int(cfg["steps"])
     cuts = np.asarray(cuts, dtype=float).reshape(-1, scenario.n_features)
-    if cfg["prior"] == "decay":
-        return decay_samples(scenario.n_regions, len(scenario.gammas), cuts, BETA, n, rng, steps=steps,
-                             shared=cfg["shared"])
-    if cfg["prior"] == "simplex":
-        return simplex_samples(scenario.n_features, cuts, BETA, n, rng, steps=steps)
-    raise ValueError(f"DEFAULT_CONFIG['prior'] must be 'decay' or 'simplex', got {cfg['prior']!r}")
+    prior = cfg["prior"]
+    if prior not in ("decay", "simplex"):
+        raise ValueError(f"DEFAULT_CONFIG['prior'] must be 'decay' or 'simplex', got {prior!r}")
+    R, G = (scenario.n_regions, len(scenario.gammas)) if prior == "decay" else (scenario.n_features, 1)
+    return posterior.sample(prior, R, G, cuts, BETA, int(cfg["samples"]), int(seed), moves=int(cfg["moves"]),
+                            shared=cfg["shared"] if prior == "decay" else None, cache=PARTICLES)
 
 
 @_estimator("posterior-mean")
@@ -504,8 +505,7 @@ def _posterior_mean(scenario: Scenario, state: LearnerState) -> np.ndarray:
     consistent polytope keeps the newest cuts that agree, not the most probable weights; on the 17 zones GTOP
     for the centre after 20 answers reached 0.921 of ``T*``, GTOP for the posterior mean 0.986.
     """
-    rng = np.random.default_rng([int(state.seed), int(state.step), ESTIMATE_STREAM])
-    return posterior_samples(scenario, state.polytope().cuts, rng).mean(axis=0)
+    return posterior_samples(scenario, state.polytope().cuts, state.seed).mean(axis=0)
 
 
 @register("default", estimate=_posterior_mean)
@@ -535,7 +535,7 @@ def _default(ctx: Context) -> list[Candidate]:
     * when nothing differs from T_curr the paper's probable regions are the fallback.
     """
     cfg = DEFAULT_CONFIG
-    samples = posterior_samples(ctx.scenario, ctx.polytope.cuts, ctx.rng)
+    samples = posterior_samples(ctx.scenario, ctx.polytope.cuts, ctx.state.seed)
     k = min(int(cfg["thompson"]), len(samples))
     mean = samples.mean(axis=0)
     picks = [samples[i] for i in ctx.rng.choice(len(samples), size=k, replace=False)]

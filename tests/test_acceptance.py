@@ -15,7 +15,7 @@ def test_one_user_records_what_each_answer_changed(trial):
     ss = experiment.ScenarioSpec(None, None, 5, 1, 2.0, 0)
     user_type = list(USER_TYPES)[trial]
     spec = experiment.TrialSpec(ss, user_type, trial, trial, 0, ("default",), 4, "local", "default")
-    out = one_user((spec, {"samples": 60, "steps": 40}, 4))
+    out = one_user((spec, {"samples": 60, "moves": 5}, 4))
     assert set(out) == set(COLUMNS) and len({len(v) for v in out.values()}) == 1
     curr, dt = np.array(out["curr"]), np.array(out["dt"])
     before = curr - dt

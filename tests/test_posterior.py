@@ -1,9 +1,10 @@
-"""The soft posterior samplers of the default learner (core/posterior.py), checked against importance sampling."""
+"""The soft posterior of the default learner (core/posterior.py): its sequential Monte Carlo particles checked
+against importance sampling from the prior, its cache against recomputation."""
 
 import numpy as np
 import pytest
 
-from core.posterior import decay_samples, simplex_samples
+from core.posterior import ParticleCache, decay_samples, sample, simplex_samples
 
 BETA = 20.0
 
@@ -42,7 +43,7 @@ def cuts():
 def test_decay_chains_match_importance_sampling(cuts, shared):
     rng = np.random.default_rng(0)
     ref = _weighted_mean(_decay_prior_draws(3, 3, 60_000, rng, shared), cuts)
-    got = decay_samples(3, 3, cuts, BETA, 4000, np.random.default_rng(1), steps=60, shared=shared)
+    got = decay_samples(3, 3, cuts, BETA, 4000, 1, shared=shared)
     assert np.abs(got.mean(0) - ref).max() < 0.02
     # The posterior moved away from the prior mean (1/9 everywhere), so the check has teeth.
     assert np.abs(ref - 1 / 9).max() > 0.05
@@ -51,22 +52,22 @@ def test_decay_chains_match_importance_sampling(cuts, shared):
 def test_simplex_chains_match_importance_sampling(cuts):
     rng = np.random.default_rng(2)
     ref = _weighted_mean(rng.dirichlet(np.ones(9), size=200_000), cuts)
-    got = simplex_samples(9, cuts, BETA, 4000, np.random.default_rng(3), steps=150)
+    got = simplex_samples(9, cuts, BETA, 4000, 3)
     assert np.abs(got.mean(0) - ref).max() < 0.012
     assert np.abs(ref - 1 / 9).max() > 0.03
 
 
 def test_decay_samples_put_weight_on_one_decay_per_region(cuts):
-    w = decay_samples(3, 3, cuts, BETA, 500, np.random.default_rng(5), steps=20).reshape(500, 3, 3)
+    w = decay_samples(3, 3, cuts, BETA, 500, 5, moves=5).reshape(500, 3, 3)
     assert np.all((w > 0).sum(axis=2) <= 1)
     assert np.allclose(w.sum(axis=(1, 2)), 1.0) and np.all(w >= 0)
 
 
 def test_without_answers_the_samples_are_prior_draws():
-    w = decay_samples(4, 3, np.zeros((0, 12)), BETA, 3000, np.random.default_rng(6), shared=1.0)
+    w = decay_samples(4, 3, np.zeros((0, 12)), BETA, 3000, 6, shared=1.0)
     # Symmetric prior: every basis function carries weight 1/12 on average.
     assert np.abs(w.mean(0) - 1 / 12).max() < 0.01
-    s = simplex_samples(12, [], BETA, 3000, np.random.default_rng(7))
+    s = simplex_samples(12, [], BETA, 3000, 7)
     assert np.abs(s.mean(0) - 1 / 12).max() < 0.01
 
 
@@ -80,9 +81,8 @@ def test_shared_decay_shares_generalise_across_regions():
         d[i, 0] = -0.3
         cuts.append(d.reshape(-1))
     cuts = np.array(cuts)
-    rng = np.random.default_rng(8)
-    shared = decay_samples(R, G, cuts, BETA, 3000, rng, steps=80, shared=1.0).reshape(-1, R, G)
-    indep = decay_samples(R, G, cuts, BETA, 3000, rng, steps=80, shared=None).reshape(-1, R, G)
+    shared = decay_samples(R, G, cuts, BETA, 3000, 8, shared=1.0).reshape(-1, R, G)
+    indep = decay_samples(R, G, cuts, BETA, 3000, 9, shared=None).reshape(-1, R, G)
     p_linear = lambda w: float((w[:, 3].argmax(1) == 2)[w[:, 3].sum(1) > 0].mean())  # noqa: E731
     assert p_linear(shared) > p_linear(indep) + 0.1
     assert abs(p_linear(indep) - 1 / 3) < 0.05
@@ -91,6 +91,35 @@ def test_shared_decay_shares_generalise_across_regions():
 def test_contradictory_answers_keep_the_samples_on_the_simplex():
     d = np.random.default_rng(9).normal(size=(1, 6))
     cuts = np.vstack([d, -d, d])
-    for w in (decay_samples(2, 3, cuts, BETA, 200, np.random.default_rng(0)),
-              simplex_samples(6, cuts, BETA, 200, np.random.default_rng(0))):
+    for w in (decay_samples(2, 3, cuts, BETA, 200, 0), simplex_samples(6, cuts, BETA, 200, 0)):
         assert np.all(np.isfinite(w)) and np.all(w >= 0) and np.allclose(w.sum(1), 1.0)
+
+
+def test_many_answers_match_importance_sampling():
+    """Twelve answers, each one reweighting, resampling and moving the particles: the particle mean still
+    matches importance sampling from the prior (where one long chain of updates could drift)."""
+    rng = np.random.default_rng(11)
+    w_true = np.zeros((3, 3))
+    w_true[[0, 1, 2], [2, 0, 1]] = (0.5, 0.3, 0.2)
+    cuts = rng.normal(0.0, 0.12, size=(12, 9))
+    cuts *= np.sign(cuts @ w_true.reshape(-1))[:, None]  # answers of a person who agrees with w_true
+    ref = _weighted_mean(_decay_prior_draws(3, 3, 300_000, np.random.default_rng(12), 1.0), cuts)
+    got = decay_samples(3, 3, cuts, BETA, 4000, 13, shared=1.0)
+    assert np.abs(got.mean(0) - ref).max() < 0.02
+    assert np.abs(ref - 1 / 9).max() > 0.1
+
+
+def test_the_cache_only_saves_work():
+    """Particles continued from a cached prefix are the particles computed from scratch, bit for bit, and a
+    prefix's particles do not depend on the answers after it."""
+    cuts = np.random.default_rng(14).normal(0.0, 0.15, size=(5, 12))
+    cache = ParticleCache()
+    direct = sample("decay", 4, 3, cuts, BETA, 300, 2)
+    for k in (2, 3, 5):  # a session answering one question after another
+        step = sample("decay", 4, 3, cuts[:k], BETA, 300, 2, cache=cache)
+        np.testing.assert_array_equal(step, sample("decay", 4, 3, cuts[:k], BETA, 300, 2))
+    np.testing.assert_array_equal(step, direct)
+    other = sample("decay", 4, 3, np.vstack([cuts[:3], -cuts[3:]]), BETA, 300, 2, cache=cache)
+    assert not np.array_equal(other, direct)
+    np.testing.assert_array_equal(sample("decay", 4, 3, cuts[:3], BETA, 300, 2, cache=cache),
+                                  sample("decay", 4, 3, cuts[:3], BETA, 300, 2))

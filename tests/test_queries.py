@@ -352,9 +352,9 @@ def test_posterior_samples_follow_the_configured_prior_and_the_answers(small):
     cuts = state.polytope().cuts
     assert len(cuts) >= 3
     for prior in ("decay", "simplex"):
-        with queries.default_options(prior=prior, samples=200, steps=100):
-            w = queries.posterior_samples(small, cuts, np.random.default_rng(0))
-            w0 = queries.posterior_samples(small, cuts[:0], np.random.default_rng(0))
+        with queries.default_options(prior=prior, samples=200, moves=10):
+            w = queries.posterior_samples(small, cuts, 0)
+            w0 = queries.posterior_samples(small, cuts[:0], 0)
         assert w.shape == (200, small.n_features) and np.allclose(w.sum(axis=1), 1.0) and np.all(w >= 0)
         nonzero = (w.reshape(200, small.n_regions, -1) > 0).sum(axis=2)
         if prior == "decay":
@@ -369,7 +369,7 @@ def test_default_with_tempered_candidates_still_proposes_valid_queries(small):
     """The measured-but-off option (docs/experiments.md) keeps the generator contract."""
     w_star = _user_w(small, 5)
     user = BoltzmannUser(w_star, seed=5)
-    with queries.default_options(tempered=(0.3, 0.6), samples=100, steps=50):
+    with queries.default_options(tempered=(0.3, 0.6), samples=100, moves=5):
         state = queries.start(small, "default", seed=5, solver="greedy")
         for _ in range(3):
             q = queries.propose(small, state)

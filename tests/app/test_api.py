@@ -10,6 +10,7 @@ import threading
 import numpy as np
 import pytest
 
+from app.config import MAX_COORDINATES, MAX_REGIONS, MAX_UPLOAD_BYTES
 from app.simulate import scenario_from_api
 from core import queries
 from core.features import features, tour_length
@@ -291,9 +292,9 @@ BAD_UPLOADS = [
     (json.dumps(_fc({"type": "Point", "coordinates": ["a", "b"]})).encode(), 422, "feature 0"),
     (json.dumps(_fc(_square(146, -18)))[:-1].encode() + b', "seed": -3}', 422, "seed"),
     (json.dumps(_fc(_square(146, -18))).replace("-18.0]", "NaN]", 1).encode(), 422, "finite"),
-    (json.dumps(_fc(*[_square(146 + 0.001 * i, -18) for i in range(101)])).encode(), 413, "regions"),
-    (json.dumps(_fc({"type": "Polygon", "coordinates": [[[146 + 1e-6 * i, -18 + 1e-6 * (i % 2)] for i in range(60_000)]]})).encode(), 413, "coordinates"),
-    (b" " * 2_000_001, 413, "bytes"),
+    (json.dumps(_fc(*[_square(146 + 0.0001 * i, -18) for i in range(MAX_REGIONS + 1)])).encode(), 413, "regions"),
+    (json.dumps(_fc({"type": "Polygon", "coordinates": [[[146 + 1e-7 * i, -18 + 1e-7 * (i % 2)] for i in range(MAX_COORDINATES + 10)]]})).encode(), 413, "coordinates"),
+    (b" " * (MAX_UPLOAD_BYTES + 1), 413, "bytes"),
 ]
 
 
@@ -321,10 +322,11 @@ def test_upload_then_session_on_it(fresh_server_module: Server) -> None:
     detail = srv.client().get(f"/api/v1/scenarios/{info['id']}").json()
     assert detail["region_names"] == ["Lagoon 0", "Lagoon 1", "Lagoon 2", "Buoy"]
     assert len(detail["points"]) == info["vertices"] and all(math.isfinite(c) for p in detail["points"] for c in p)
-    created, client = new_session(srv, scenario_id=info["id"], robots=3, budgets=[40_000], questions=2)
-    assert created["budgets_m"] == [40_000.0] * 3
+    # 30 km each: the fleet cannot visit everything, so there is something to ask (at 40 km every robot can).
+    created, client = new_session(srv, scenario_id=info["id"], robots=3, budgets=[30_000], questions=2)
+    assert created["budgets_m"] == [30_000.0] * 3
     shown = answer_all(client, created["id"])
-    assert shown and all(l <= 40_000.1 for q in shown for o in q["options"].values() for l in o["lengths_m"])
+    assert shown and all(l <= 30_000.1 for q in shown for o in q["options"].values() for l in o["lengths_m"])
 
 
 @pytest.fixture(scope="module")

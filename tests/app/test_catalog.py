@@ -32,7 +32,7 @@ def test_precheck_limits(settings) -> None:
     feats = small_upload()["features"]
     catalog.precheck_upload({"type": "FeatureCollection", "features": feats}, settings)
     with pytest.raises(catalog.UploadTooLarge, match="regions"):
-        catalog.precheck_upload({"type": "FeatureCollection", "features": feats * 30}, settings)
+        catalog.precheck_upload({"type": "FeatureCollection", "features": feats * (settings.max_regions // len(feats) + 1)}, settings)
     big = {"type": "Polygon", "coordinates": [[[0.0, 0.0]] * (settings.max_coordinates + 1)]}
     with pytest.raises(catalog.UploadTooLarge, match="coordinates"):
         catalog.precheck_upload({"type": "FeatureCollection", "features": [{"type": "Feature", "geometry": big}]}, settings)

@@ -14,7 +14,7 @@ def test_defaults_follow_the_readme(tmp_path, monkeypatch) -> None:
     s = Settings.from_env({})
     assert s.data_dir == tmp_path / "data"
     assert s.database_url == f"sqlite:///{tmp_path / 'data' / 'tourpref.sqlite3'}"
-    assert s.admin_token is None and s.map_tiles is None and s.prefetch and s.solver == "greedy"
+    assert s.admin_token is None and s.map_tiles is None and s.prefetch and s.solver == "local"
 
 
 def test_environment_overrides() -> None:

@@ -21,6 +21,7 @@ import httpx
 import numpy as np
 import pytest
 
+from app.config import MAX_COORDINATES, MAX_REGIONS, MAX_UPLOAD_BYTES
 from benchmarks.load import UserRun, replay, scenario_from_api
 from core import queries
 from core.polytope import Polytope
@@ -286,10 +287,10 @@ def test_huge_uploads_are_refused_before_any_heavy_work(backend: Backend, make_s
         assert resp.startswith(b"HTTP/1.1 413"), (path, resp[:300])
         assert b"bytes" in resp
         assert time.monotonic() - t0 < 15  # not the socket timeout (a bound, not a speed claim)
-    # 2. A streamed body with no declared length: cut off once over the limit (2 MB by default).
+    # 2. A streamed body with no declared length: cut off once over the limit.
     def stream():
         yield b'{"type": "FeatureCollection", "features": ['
-        for _ in range(400):
+        for _ in range(MAX_UPLOAD_BYTES // 10_000 + 2):
             yield b" " * 10_000
     r = httpx.post(srv.url + "/api/v1/scenarios", content=stream(), headers={"Content-Type": "application/json"})
     assert r.status_code == 413 and "bytes" in r.json()["detail"]
@@ -302,11 +303,11 @@ def test_huge_uploads_are_refused_before_any_heavy_work(backend: Backend, make_s
         return {"type": "FeatureCollection", "depot": [146.0, -18.0],
                 "features": [{"type": "Feature", "properties": {}, "geometry": g} for g in geoms]}
 
-    ring = [[146 + 1e-6 * i, -18 + 1e-6 * (i % 2)] for i in range(50_001)]
+    ring = [[146 + 1e-7 * i, -18 + 1e-7 * (i % 2)] for i in range(MAX_COORDINATES + 1)]
     cases = [
-        (fc([square(146 + 0.002 * i) for i in range(101)]), 413, "regions"),
+        (fc([square(146 + 0.002 * i) for i in range(MAX_REGIONS + 1)]), 413, "regions"),
         (fc([{"type": "Polygon", "coordinates": [ring + [ring[0]]]}]), 413, "coordinates"),
-        (fc([{"type": "MultiPoint", "coordinates": [[146.1, -18]] * 50_001}]), 413, "coordinates"),
+        (fc([{"type": "MultiPoint", "coordinates": [[146.1, -18]] * (MAX_COORDINATES + 1)}]), 413, "coordinates"),
         (b'{"type": "FeatureCollection", "depot": [146, -18], "features": ' + b"[" * 50_000 + b"]" * 50_000 + b"}",
          422, "deeply"),
     ]
@@ -317,10 +318,10 @@ def test_huge_uploads_are_refused_before_any_heavy_work(backend: Backend, make_s
         assert r.status_code == status, r.text[:300]
         assert word in r.json()["detail"]
     # The same limits on the browser's upload form.
-    big = json.dumps(fc([square(146 + 0.002 * i) for i in range(101)])).encode()
+    big = json.dumps(fc([square(146 + 0.002 * i) for i in range(MAX_REGIONS + 1)])).encode()
     r = httpx.post(srv.url + "/upload", files={"file": ("big.geojson", big)}, data={"depot_lon": "146", "depot_lat": "-18"})
-    assert r.status_code == 413 and "at most 100 are allowed" in r.text
-    r = httpx.post(srv.url + "/upload", files={"file": ("huge.geojson", b" " * 2_000_001)},
+    assert r.status_code == 413 and f"at most {MAX_REGIONS} are allowed" in r.text
+    r = httpx.post(srv.url + "/upload", files={"file": ("huge.geojson", b" " * (MAX_UPLOAD_BYTES + 1))},
                    data={"depot_lon": "146", "depot_lat": "-18"})
     assert r.status_code == 413
     # Sessions asking for a huge computation.

@@ -18,6 +18,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from app.config import MAX_REGIONS
 from tests.app.conftest import ADMIN_TOKEN, Server, small_upload
 
 from .conftest import Backend, server_on
@@ -110,7 +111,7 @@ def bad_uploads(draw, defects: tuple[str, ...] = UPLOAD_DEFECTS) -> bytes:
         data["seed"] = draw(st.one_of(st.integers(max_value=-1), st.integers(min_value=2**31), st.floats(allow_nan=True).filter(lambda f: f != int(f) if math.isfinite(f) else True),
                                       TEXT, st.booleans(), st.lists(SCALARS, max_size=2)))
     elif kind == "many":  # huge collections: more regions than allowed
-        n = draw(st.integers(101, 300))
+        n = draw(st.integers(MAX_REGIONS + 1, MAX_REGIONS + 100))
         data["features"] = [feats[3]] * n
     elif kind == "ring":  # a region that is not a polygon (too few or collinear vertices)
         feats[0]["geometry"]["coordinates"] = [draw(st.sampled_from([[[146, -18], [146, -18]], [[146, -18], [146.1, -18], [146.2, -18], [146, -18]]]))]

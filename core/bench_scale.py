@@ -1,0 +1,167 @@
+"""``tourpref bench scale``: how solve and question times grow with the map, on the real reef.
+
+The scenarios are the GBR Green Zones nearest Townsville (:func:`core.scenario.green_zones`, depot at
+146.82 E, 19.26 S): ``--sizes`` regions (default 17, 40, 80 and all 161), fleets of ``--robots`` robots
+(default 2 and 4) with ``--budgets-km`` each (default 400 and 1500 km). For every combination it prints one
+row of a Markdown table:
+
+* ``greedy``, ``local`` and ILS-30 (``ils`` with 30 iterations): the median time of one solve over
+  ``--solves`` uniform random weight vectors;
+* for each of ``--methods`` (default ``default`` and ``max-regret``): the median and 95th percentile of one
+  question (``core.queries.propose``, the learner's whole step, planner ``local``) over ``--users`` simulated
+  Boltzmann users of the experiments' design answering ``--questions`` questions each; the first question
+  of a session is included.
+
+All kernels are compiled before the first timing (:func:`core.warm_up`). Times are wall-clock on this
+machine; run on an idle machine and compare rows of the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import planning, queries
+from .scenario import GREEN_ZONES, TOWNSVILLE, ScenarioError, green_zones
+from .users import USER_TYPES, BoltzmannUser, design_weights
+
+SOLVERS: tuple[tuple[str, str, dict[str, Any]], ...] = (
+    ("greedy", "greedy", {}), ("local", "local", {}), ("ILS-30", "ils", {"iterations": 30}))
+
+
+def _int_list(text: str) -> list[int]:
+    try:
+        out = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated positive integers, got {text!r}") from None
+    if not out or min(out) < 1:
+        raise argparse.ArgumentTypeError(f"expected comma-separated positive integers, got {text!r}")
+    return out
+
+
+def _float_list(text: str) -> list[float]:
+    try:
+        out = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated positive numbers, got {text!r}") from None
+    if not out or not all(x > 0 and np.isfinite(x) for x in out):
+        raise argparse.ArgumentTypeError(f"expected comma-separated positive numbers, got {text!r}")
+    return out
+
+
+def add_parser(bsub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    from .cli import positive_int
+
+    s = bsub.add_parser("scale", help="solve and question times on the Green Zones nearest Townsville, by size")
+    s.add_argument("--sizes", type=_int_list, default=[17, 40, 80, 161], metavar="LIST",
+                   help="numbers of regions (default 17,40,80,161)")
+    s.add_argument("--robots", type=_int_list, default=[2, 4], metavar="LIST", help="fleet sizes (default 2,4)")
+    s.add_argument("--budgets-km", type=_float_list, default=[400.0, 1500.0], metavar="LIST",
+                   help="budget of every robot in km (default 400,1500)")
+    s.add_argument("--solves", type=positive_int, default=20, help="random weight vectors per solver (default 20)")
+    s.add_argument("--methods", default="default,max-regret", metavar="NAMES",
+                   help="query methods timed (default default,max-regret; 'none' for solvers only)")
+    s.add_argument("--users", type=positive_int, default=2, help="simulated users per method (default 2)")
+    s.add_argument("--questions", type=positive_int, default=10, help="questions per user (default 10)")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--data", type=Path, default=GREEN_ZONES, metavar="GEOJSON",
+                   help="the Green Zones file (default: the shared data folder)")
+    s.add_argument("--json", type=Path, default=None, metavar="OUT", help="also write every timing here")
+    return s
+
+
+def _median_ms(xs: list[float]) -> float:
+    return 1e3 * statistics.median(xs)
+
+
+def _p95_ms(xs: list[float]) -> float:
+    return 1e3 * float(np.percentile(xs, 95))
+
+
+def solve_times(sc: Any, solves: int, seed: int) -> dict[str, list[float]]:
+    rng = np.random.default_rng(seed)
+    weights = [rng.uniform(size=sc.n_features) for _ in range(solves)]
+    out: dict[str, list[float]] = {}
+    for label, name, opts in SOLVERS:
+        ts = []
+        for w in weights:
+            t0 = time.perf_counter()
+            planning.solve(sc, w, name, **opts)
+            ts.append(time.perf_counter() - t0)
+        out[label] = ts
+    return out
+
+
+def question_times(sc: Any, method: str, users: int, questions: int, seed: int) -> list[float]:
+    """Seconds per ``propose`` over ``users`` simulated people answering ``questions`` questions each."""
+    types = list(USER_TYPES.values())
+    ts = []
+    for u in range(users):
+        ut = types[u % len(types)]
+        w_star = design_weights(sc, ut.sigma, ut.p, np.random.default_rng([seed, u]))
+        user = BoltzmannUser(w_star, seed=[seed, u])
+        state = queries.start(sc, method, seed=seed + u)
+        for _ in range(questions):
+            t0 = time.perf_counter()
+            q = queries.propose(sc, state)
+            ts.append(time.perf_counter() - t0)
+            if q.converged:
+                break
+            state = queries.record(sc, state, q, user.choose(q.phi_current, q.phi_new))
+    return ts
+
+
+def run(args: argparse.Namespace) -> int:
+    import core
+
+    from .bench import BenchError
+
+    methods = [] if args.methods.strip() == "none" else [m.strip() for m in args.methods.split(",") if m.strip()]
+    for m in methods:
+        if m not in queries.GENERATORS:
+            raise BenchError(f"unknown query method {m!r}; choose from {', '.join(sorted(queries.GENERATORS))}")
+    if not args.data.is_file():
+        raise BenchError(f"{args.data}: the Green Zones file is not there (pass --data)")
+    if args.json is not None and not args.json.parent.is_dir():
+        raise BenchError(f"{args.json.parent}: the folder for --json does not exist")
+    core.warm_up()
+    head = "| regions | vertices | robots | km | greedy ms | local ms | ILS-30 ms |"
+    rule = "|---|---|---|---|---|---|---|"
+    for m in methods:
+        head += f" {m} median ms | {m} p95 ms |"
+        rule += "---|---|"
+    print(f"GBR Green Zones nearest Townsville {TOWNSVILLE}; {args.solves} solves per solver, "
+          f"{args.users} users x {args.questions} questions per method")
+    print(head)
+    print(rule, flush=True)
+    rows = []
+    for n in args.sizes:
+        for m_ in args.robots:
+            for km in args.budgets_km:
+                try:
+                    sc = green_zones(n, robots=m_, budget_km=km, path=args.data)
+                except ScenarioError as exc:
+                    raise BenchError(str(exc)) from None
+                st = solve_times(sc, args.solves, args.seed)
+                row: dict[str, Any] = {"regions": sc.n_regions, "vertices": sc.n_points, "robots": m_, "km": km,
+                                       "solve_s": st, "question_s": {}}
+                line = (f"| {sc.n_regions} | {sc.n_points} | {m_} | {km:g} | " +
+                        " | ".join(f"{_median_ms(st[label]):.2f}" for label, _, _ in SOLVERS) + " |")
+                for method in methods:
+                    qt = question_times(sc, method, args.users, args.questions, args.seed)
+                    row["question_s"][method] = qt
+                    line += f" {_median_ms(qt):.1f} | {_p95_ms(qt):.1f} |"
+                rows.append(row)
+                print(line, flush=True)
+    if args.json is not None:
+        args.json.write_text(json.dumps({"settings": {k: (str(v) if isinstance(v, Path) else v)
+                                                      for k, v in vars(args).items() if k != "func"},
+                                         "rows": rows}, indent=1), encoding="utf-8")
+        print(f"\nwrote {args.json}")
+    return 0
