@@ -9,6 +9,9 @@ COPY templates templates
 COPY static static
 COPY migrations migrations
 RUN pip install --no-cache-dir -e .
+# Compile the planning and posterior kernels into the image (core/__pycache__/numba-<source hash>), so a
+# container's first start loads them instead of compiling.
+RUN python -c "import core; core.warm_up()"
 ENV TOURPREF_DATA_DIR=/data
 VOLUME /data
 EXPOSE 8000

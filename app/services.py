@@ -216,7 +216,7 @@ class Service:
         self.prefetch = Prefetch(settings.prefetch)
         self._rendered: OrderedDict[str, dict[str, maps.MapParts]] = OrderedDict()
         self._cache_lock = threading.Lock()
-        # The default learner's estimate is a posterior mean (~0.15 s of MCMC on the 17 zones); a session's
+        # The default learner's estimate is a posterior mean (sequential Monte Carlo over its answers); a session's
         # state changes only with its revision, so (id, revision) identifies it for result pages and exports.
         self._estimates: OrderedDict[tuple[str, int], np.ndarray] = OrderedDict()
 

@@ -1,4 +1,4 @@
-"""Load benchmark (issue 5): simulated scientists answering in parallel through a real uvicorn server.
+"""Load benchmark: simulated scientists answering in parallel through a real uvicorn server.
 
     .venv/bin/python -m benchmarks.load                      # 50 users x 20 questions, SQLite, 1 worker
     .venv/bin/python -m benchmarks.load --database postgresql --workers 2
@@ -249,11 +249,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--url", default=None, help="an already running server instead of starting one")
     p.add_argument("--database-url", default=None, help="with --url: its database, for the stored-answer checks")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--green-zones", type=int, default=None, metavar="N",
+                   help="upload the N GBR Green Zones nearest Townsville and run every session on them "
+                        "(default: the built-in demo scenario)")
     args = p.parse_args(argv)
     if args.users < 1 or args.questions < 1:
         p.error("--users and --questions must be at least 1")
     if args.url and not args.database_url:
         p.error("--url needs --database-url (the checks count the answers in the database)")
+    if args.green_zones is not None and args.green_zones < 1:
+        p.error("--green-zones must be at least 1")
 
     from tests.app.conftest import Server  # the tests' real-server harness (uvicorn subprocess)
 
@@ -276,12 +281,18 @@ def main(argv: list[str] | None = None) -> int:
                 db_url = f"sqlite:///{Path(tmp.name) / 'tourpref.sqlite3'}"
             srv = Server(Path(tmp.name), {"TOURPREF_DATABASE_URL": db_url}, workers=args.workers).start()
             base = srv.url
-        detail = httpx.get(f"{base}/api/v1/scenarios/demo", timeout=30).json()
+        scenario_id = "demo"
+        if args.green_zones is not None:
+            from app.bench import upload_green_zones
+
+            scenario_id = upload_green_zones(base, args.green_zones)
+        detail = httpx.get(f"{base}/api/v1/scenarios/{scenario_id}", timeout=30).json()
         print(f"server {base}  database {args.database if not args.url else db_url.split(':')[0]}  "
               f"workers {args.workers}  users {args.users}  questions {args.questions}  "
-              f"user model {args.user_model}  robots {args.robots}", flush=True)
-        report = run_load(base, args.users, args.questions, robots=args.robots, user_model=args.user_model, method=args.method,
-                          seed=args.seed)
+              f"user model {args.user_model}  robots {args.robots}  method {args.method}  "
+              f"scenario {detail['name']} ({detail['regions']} regions)", flush=True)
+        report = run_load(base, args.users, args.questions, scenario_id=scenario_id, robots=args.robots,
+                          user_model=args.user_model, method=args.method, seed=args.seed)
         for line in report.lines():
             print(line)
         t0 = time.perf_counter()

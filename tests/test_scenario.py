@@ -192,3 +192,25 @@ def test_all_161_green_zones_load_with_the_four_invalid_polygons_repaired():
     for i in invalid:
         assert shape(regions[i].geometry).is_valid
         assert np.any(owner == i)
+
+
+def test_nearest_features_are_sorted_by_distance_to_the_point():
+    def square(x: float) -> dict:
+        return {"type": "Feature", "properties": {"name": f"at {x}"},
+                "geometry": {"type": "Polygon", "coordinates": [[[x, 0], [x + 0.1, 0], [x + 0.1, 0.1], [x, 0.1], [x, 0]]]}}
+
+    fc = {"type": "FeatureCollection", "features": [square(x) for x in (3.0, -1.0, 0.5, 2.0)]}
+    got = S.nearest_features(fc, (0.0, 0.0), 3)
+    assert [f["properties"]["name"] for f in got["features"]] == ["at 0.5", "at -1.0", "at 2.0"]
+    assert len(S.nearest_features(fc, (0.0, 0.0), 10)["features"]) == 4
+    with pytest.raises(S.ScenarioError, match="at least 1"):
+        S.nearest_features(fc, (0.0, 0.0), 0)
+
+
+@needs_green_zones
+def test_green_zones_nearest_townsville():
+    sc = S.green_zones(40, robots=4, budget_km=1500)
+    assert sc.n_regions == 40 and sc.n_robots == 4 and np.allclose(sc.budgets, 1.5e6)
+    assert np.allclose(sc.start, S.TOWNSVILLE)
+    whole = S.green_zones(500, robots=2, budget_km=400)
+    assert whole.n_regions == 161  # the whole file
