@@ -27,8 +27,8 @@ JIT = {"cache": True, "nogil": True}
 
 _HERE = Path(__file__).resolve().parent
 #: The files that define kernels (relative to ``core``); their text decides the cache folder.
-KERNEL_SOURCES = ("_jit.py", "posterior.py", "planning/_compiled.py", "planning/greedy.py",
-                  "planning/local_search.py", "planning/ils.py")
+KERNEL_SOURCES = ("_jit.py", "posterior.py", "planning/_compiled.py", "planning/greedy.py", "planning/fleet.py",
+                  "planning/tour_moves.py", "planning/local_search.py", "planning/ils.py")
 
 
 def source_hash() -> str:
@@ -50,6 +50,16 @@ def _writable(path: Path) -> bool:
         return False
 
 
+def _prune_siblings(path: Path) -> None:
+    """Remove the caches of earlier kernel sources next to ``path`` (they can never be used again)."""
+    import shutil
+
+    prefix = path.name.rsplit("-", 1)[0] + "-"
+    for other in path.parent.glob(prefix + "*"):
+        if other != path and other.is_dir():
+            shutil.rmtree(other, ignore_errors=True)
+
+
 def cache_dir() -> Path:
     """Where the kernels' machine code is cached (created if needed)."""
     tag = source_hash()
@@ -60,6 +70,7 @@ def cache_dir() -> Path:
                 Path(tempfile.gettempdir()) / f"tourpref-numba-{tag}"]
     for path in options:
         if _writable(path):
+            _prune_siblings(path)
             return path
     raise RuntimeError(f"no writable folder for the compiled kernels' cache (tried {', '.join(map(str, options))})")
 

@@ -84,13 +84,28 @@ def _hit_and_run(x: np.ndarray, y: np.ndarray, u: np.ndarray, rng: np.random.Gen
         y[r] /= total
 
 
+def cut_structure(cuts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Which regions each cut involves and which cuts each region is in, as CSR index arrays
+    ``(cut_ptr, cut_regions, region_ptr, region_cuts)``. A cut compares two tours, so it involves only the
+    regions whose visit counts differ: on big maps a small share of them."""
+    K, R, _ = cuts.shape
+    touched = np.any(cuts != 0.0, axis=2)  # (K, R)
+    cut_ptr = np.concatenate([[0], np.cumsum(touched.sum(axis=1))]).astype(np.int64)
+    cut_regions = np.nonzero(touched)[1].astype(np.int64)
+    region_ptr = np.concatenate([[0], np.cumsum(touched.sum(axis=0))]).astype(np.int64)
+    region_cuts = np.nonzero(touched.T)[1].astype(np.int64)
+    return cut_ptr, cut_regions, region_ptr, region_cuts
+
+
 @njit(**JIT)
-def decay_moves(v: np.ndarray, c: np.ndarray, cuts: np.ndarray, temp: np.ndarray, beta: float, shared: float,
+def decay_moves(v: np.ndarray, c: np.ndarray, cuts: np.ndarray, cut_ptr: np.ndarray, cut_regions: np.ndarray,
+                region_ptr: np.ndarray, region_cuts: np.ndarray, temp: np.ndarray, beta: float, shared: float,
                 steps: int, rng: np.random.Generator) -> None:
     """``steps`` rounds of (Gibbs update of one random region's decay, Metropolis hit-and-run move of the
     region weights) on every particle ``(v[i], c[i])``, invariant for the decay prior times
-    ``prod_k sigmoid(beta d_k . w) ** temp[k]``. ``cuts`` is ``(K, n_regions, n_gammas)``; ``shared <= 0``
-    means independent uniform decays."""
+    ``prod_k sigmoid(beta d_k . w) ** temp[k]``. ``cuts`` is ``(K, n_regions, n_gammas)``, with the index
+    arrays of :func:`cut_structure`, so that each update reads only the cut entries that are not zero;
+    ``shared <= 0`` means independent uniform decays."""
     N, R = v.shape
     K, _, G = cuts.shape
     s = np.empty(K)
@@ -101,27 +116,29 @@ def decay_moves(v: np.ndarray, c: np.ndarray, cuts: np.ndarray, temp: np.ndarray
     counts = np.empty(G)
     for i in range(N):
         vi, ci = v[i], c[i]
-        for k in range(K):
-            acc = 0.0
-            for r in range(R):
-                acc += vi[r] * cuts[k, r, ci[r]]
-            s[k] = acc
         ll = 0.0
         for k in range(K):
-            ll += temp[k] * _logsig(beta * s[k])
+            acc = 0.0
+            for j in range(cut_ptr[k], cut_ptr[k + 1]):
+                r = cut_regions[j]
+                acc += vi[r] * cuts[k, r, ci[r]]
+            s[k] = acc
+            ll += temp[k] * _logsig(beta * acc)
         counts[:] = 0.0
         for r in range(R):
             counts[ci[r]] += 1.0
         for _ in range(steps):
-            # Gibbs: region r's decay from its exact conditional; with `shared` a person's decay shares are
-            # integrated out (Dirichlet-multinomial), so decays seen in other regions make the same decay likelier.
+            # Gibbs: region r's decay from its exact conditional (only the cuts involving r depend on it);
+            # with `shared` a person's decay shares are integrated out (Dirichlet-multinomial), so decays seen
+            # in other regions make the same decay likelier.
             r = rng.integers(0, R)
             cur = ci[r]
             w = vi[r]
             top = -np.inf
             for g in range(G):
                 lg = 0.0
-                for k in range(K):
+                for j in range(region_ptr[r], region_ptr[r + 1]):
+                    k = region_cuts[j]
                     lg += temp[k] * _logsig(beta * (s[k] + w * (cuts[k, r, g] - cuts[k, r, cur])))
                 if shared > 0:
                     lg += np.log(counts[g] - (1.0 if g == cur else 0.0) + shared)
@@ -137,20 +154,21 @@ def decay_moves(v: np.ndarray, c: np.ndarray, cuts: np.ndarray, temp: np.ndarray
                 pick -= logp[g]
                 g += 1
             if g != cur:
-                for k in range(K):
+                for j in range(region_ptr[r], region_ptr[r + 1]):
+                    k = region_cuts[j]
+                    old = s[k]
                     s[k] += w * (cuts[k, r, g] - cuts[k, r, cur])
+                    ll += temp[k] * (_logsig(beta * s[k]) - _logsig(beta * old))
                 counts[cur] -= 1.0
                 counts[g] += 1.0
                 ci[r] = g
-                ll = 0.0
-                for k in range(K):
-                    ll += temp[k] * _logsig(beta * s[k])
             # Metropolis hit-and-run on the region weights, decays fixed.
             _hit_and_run(vi, y, u, rng)
             lly = 0.0
             for k in range(K):
                 acc = 0.0
-                for q in range(R):
+                for j in range(cut_ptr[k], cut_ptr[k + 1]):
+                    q = cut_regions[j]
                     acc += y[q] * cuts[k, q, ci[q]]
                 sy[k] = acc
                 lly += temp[k] * _logsig(beta * acc)
@@ -249,6 +267,7 @@ def add_cut(parts: Particles, cuts: np.ndarray, n_gammas: int, beta: float, rng:
     R = v.shape[1] if not simplex else 0
     kernel_cuts = cuts if simplex else np.ascontiguousarray(cuts.reshape(K, R, n_gammas))
     new = cuts[-1] if simplex else kernel_cuts[-1]
+    structure = None if simplex else cut_structure(kernel_cuts)
     lam = 0.0
     while lam < 1.0:
         score = v @ new if simplex else (v * new[np.arange(R)[None, :], c]).sum(axis=1)
@@ -274,7 +293,7 @@ def add_cut(parts: Particles, cuts: np.ndarray, n_gammas: int, beta: float, rng:
         if simplex:
             simplex_moves(v, kernel_cuts, temp, beta, moves, rng)
         else:
-            decay_moves(v, c, kernel_cuts, temp, beta, -1.0 if shared is None else float(shared), moves, rng)
+            decay_moves(v, c, kernel_cuts, *structure, temp, beta, -1.0 if shared is None else float(shared), moves, rng)
     return Particles(v, c)
 
 

@@ -191,12 +191,32 @@ class Context:
             self.cache[key] = hit
         return hit
 
+    def plan_many(self, ws: list[np.ndarray]) -> list[tuple[tuple[np.ndarray, ...], np.ndarray]]:
+        """:meth:`plan` for several weight vectors with the session's solver, the ones not memoised yet
+        planned in one call (:func:`core.planning.solve_many`): the same plans, less overhead."""
+        ws = [np.asarray(w, dtype=float) for w in ws]
+        keys = [(self.solver, (), w.tobytes()) for w in ws]
+        todo = [i for i, k in enumerate(keys) if k not in self.cache]
+        fresh: dict[bytes, int] = {}
+        for i in todo:
+            fresh.setdefault(keys[i][2], i)  # equal weights are planned once
+        order = list(fresh.values())
+        for i, p in zip(order, planning.solve_many(self.scenario, [ws[i] for i in order], self.solver, seed=0)):
+            self.cache[keys[i]] = (p.tours, p.features(self.scenario))
+        return [self.cache[k] for k in keys]
+
     def candidate(self, w: np.ndarray, score_fn: Callable[[np.ndarray, np.ndarray], float]) -> Candidate:
         tours, phi = self.plan(w)
         return Candidate(np.asarray(w, dtype=float), tours, phi, float(score_fn(w, phi)))
 
+    def candidates(self, ws: list[np.ndarray], score_fn: Callable[[np.ndarray, np.ndarray], float]) -> list[Candidate]:
+        """:meth:`candidate` for several weight vectors, planned together."""
+        return [Candidate(np.asarray(w, dtype=float), tours, phi, float(score_fn(w, phi)))
+                for w, (tours, phi) in zip(ws, self.plan_many(ws))]
+
     def differs(self, phi: np.ndarray) -> bool:
-        return not np.allclose(phi, self.phi_current, atol=FEATURE_ATOL, rtol=0)
+        # not allclose(phi, phi_current, atol, rtol=0), written out: it runs for every candidate
+        return bool(np.max(np.abs(np.asarray(phi) - self.phi_current), initial=0.0) > FEATURE_ATOL)
 
     def flip_draws(self, n: int, p: float = P_CUT) -> list[tuple[Polytope, float]]:
         """``n`` probable regions as (polytope, probability), emptiness not checked (an LP on an empty one
@@ -340,12 +360,15 @@ def _regret(ctx: Context) -> Callable[[np.ndarray, np.ndarray], float]:
 @register("max-regret")
 def _max_regret(ctx: Context, n: int = N_REGIONS, p: float = P_CUT) -> list[Candidate]:
     """Algorithm 2 with N probable regions and static P(c)."""
-    out = []
+    ws, probs = [], []
     for poly, prob in ctx.flip_draws(n, p):
         w = poly.minimize(ctx.phi_current)
         if w is None:
             continue  # empty probable region: skipped, as in Algorithm 2
-        out.append(ctx.candidate(w, lambda w, phi: prob * float((phi - ctx.phi_current) @ w)))
+        ws.append(w)
+        probs.append(prob)
+    out = [Candidate(w, tours, phi, prob * float((phi - ctx.phi_current) @ w))
+           for w, prob, (tours, phi) in zip(ws, probs, ctx.plan_many(ws))]
     if not out:  # every draw empty: fall back to the consistent polytope
         w = ctx.polytope.consistent().minimize(ctx.phi_current)
         if w is not None:
@@ -439,13 +462,8 @@ def _information_gain(ctx: Context) -> list[Candidate]:
     if not poly.feasible():
         poly = ctx.polytope.consistent()
     samples = poly.sample(M_SAMPLES, ctx.rng)
-    out = []
-    for _ in range(N_REGIONS):
-        w = _random_direction_weight(ctx)
-        if w is None:
-            continue
-        out.append(ctx.candidate(w, lambda w, phi: mutual_information(ctx.phi_current, phi, samples)))
-    return out
+    ws = [w for w in (_random_direction_weight(ctx) for _ in range(N_REGIONS)) if w is not None]
+    return ctx.candidates(ws, lambda w, phi: mutual_information(ctx.phi_current, phi, samples))
 
 
 #: Knobs of the default learner (module-level so experiments can report them; docs/experiments.md measures them).
@@ -548,7 +566,7 @@ def _default(ctx: Context) -> list[Candidate]:
         value = expected_improvement(gain)
         return value + float(cfg["info"]) * mutual_information(ctx.phi_current, phi, samples)
 
-    out = [ctx.candidate(w, lambda w, phi: score(phi)) for w in weights]
+    out = ctx.candidates(weights, lambda w, phi: score(phi))
     ranked = sorted((c for c in out if ctx.differs(c.phi)), key=lambda c: -c.score)
     if not ranked:
         return _max_regret(ctx)

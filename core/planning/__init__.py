@@ -5,6 +5,7 @@ Public API::
     plan = solve(scenario, w, solver="default", seed=0)   # -> Plan
     plan.tours, plan.lengths, plan.reward
     plan = best_of(scenario, w, solver="default", seeds=4)   # multi-start: the best of seeds 0..3
+    plans = solve_many(scenario, [w1, w2, ...], solver="local")  # one compiled call for greedy / local
     check_feasible(scenario, plan.tours)                    # raises InfeasiblePlan
     warm_up()                                               # compile (or load) every kernel now
 
@@ -37,7 +38,8 @@ import numpy as np
 from . import exact, greedy, ils, local_search
 from ._compiled import BUDGET_RTOL
 from .exact import EXACT_MAX_VERTICES
-from .plan import SOLVERS, InfeasiblePlan, Plan, Solver, best_of, check_feasible, register_solver, solve
+from .plan import (BATCHED, SOLVERS, InfeasiblePlan, Plan, Solver, best_of, check_feasible, register_solver, solve,
+                   solve_many)
 
 # The submodules keep their names (core.planning.greedy is the module); the registry holds the solvers.
 register_solver("greedy", greedy.greedy)
@@ -45,10 +47,12 @@ register_solver("local", local_search.local)
 register_solver("ils", ils.ils)
 register_solver("default", ils.ils)
 register_solver("exact", exact.exact)
+BATCHED["greedy"] = lambda scenario, ws: local_search.plan_many(scenario, ws, descent=False)
+BATCHED["local"] = local_search.plan_many
 
 __all__ = [
     "BUDGET_RTOL", "EXACT_MAX_VERTICES", "SOLVERS", "InfeasiblePlan", "Plan", "Solver", "best_of",
-    "check_feasible", "register_solver", "solve", "warm_up",
+    "check_feasible", "register_solver", "solve", "solve_many", "warm_up",
 ]
 
 
@@ -67,3 +71,5 @@ def warm_up() -> None:
     for name in ("greedy", "local", "ils"):
         solve(scen, w, name, iterations=3)
     solve(scen, w, "ils", iterations=3, time_limit=10.0)
+    solve_many(scen, [w, w[::-1]], "local")
+    solve_many(scen, [w, w[::-1]], "greedy")

@@ -31,7 +31,8 @@ from numba import njit
 from ..scenario import Scenario
 from ._compiled import EPS, JIT, Problem, pairwise_sum, problem
 from .greedy import greedy_arrays
-from .local_search import NO_RNG, Fleet, descend, ensure_insertions, insert, new_fleet, set_tour, value
+from .fleet import NO_RNG, Fleet, ensure_insertions, new_fleet, set_tour, value
+from .local_search import descend, insert
 
 
 @njit(**JIT)

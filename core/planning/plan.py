@@ -48,24 +48,50 @@ def register_solver(name: str, fn: Solver | None = None) -> Callable[[Solver], S
     return deco
 
 
-def solve(scenario: Scenario, w: np.ndarray, solver: str = "default", *, seed: int = 0, **options: object) -> Plan:
-    """Plan the fleet's tours for weights ``w`` with the named solver."""
+def _solver(solver: str) -> Solver:
     try:
-        fn = SOLVERS[solver]
+        return SOLVERS[solver]
     except KeyError:
         raise ValueError(f"unknown solver {solver!r}; choose one of {sorted(SOLVERS)}") from None
+
+
+def _weights(scenario: Scenario, w: np.ndarray) -> np.ndarray:
     w = np.asarray(w, dtype=float).reshape(-1)
     if w.shape != (scenario.n_features,):
         raise ValueError(f"w has {w.size} entries, the scenario has {scenario.n_features} features")
     if np.any(w < 0) or not np.all(np.isfinite(w)):
         raise ValueError("weights must be finite and non-negative")
-    tours = [np.asarray(t, dtype=np.int64) for t in fn(scenario, w, seed=seed, **options)]
-    return Plan(
-        tours=tuple(tours),
-        lengths=tour_lengths(scenario, tours),
-        reward=float(features(scenario, tours) @ w),
-        solver=solver,
-    )
+    return w
+
+
+def _plan(scenario: Scenario, w: np.ndarray, tours: Sequence[np.ndarray], solver: str) -> Plan:
+    tours = [np.asarray(t, dtype=np.int64) for t in tours]
+    return Plan(tours=tuple(tours), lengths=tour_lengths(scenario, tours),
+                reward=float(features(scenario, tours) @ w), solver=solver)
+
+
+def solve(scenario: Scenario, w: np.ndarray, solver: str = "default", *, seed: int = 0, **options: object) -> Plan:
+    """Plan the fleet's tours for weights ``w`` with the named solver."""
+    fn = _solver(solver)
+    w = _weights(scenario, w)
+    return _plan(scenario, w, fn(scenario, w, seed=seed, **options), solver)
+
+
+#: Solvers with a batch kernel: many weight vectors planned in one compiled call (see :func:`solve_many`).
+BATCHED: dict[str, Callable[..., list[list[np.ndarray]]]] = {}
+
+
+def solve_many(scenario: Scenario, weights: Sequence[np.ndarray] | np.ndarray, solver: str = "default", *,
+               seed: int = 0, **options: object) -> list[Plan]:
+    """``[solve(scenario, w, solver, seed=seed, **options) for w in weights]``, the same plans, with one
+    compiled call for the solvers that have a batch kernel (``greedy``, ``local``): a learner that plans
+    twenty candidates per question saves the per-call overhead."""
+    fn = _solver(solver)
+    ws = [_weights(scenario, w) for w in weights]
+    batch = BATCHED.get(solver)
+    if batch is None or options or not ws:
+        return [_plan(scenario, w, fn(scenario, w, seed=seed, **options), solver) for w in ws]
+    return [_plan(scenario, w, tours, solver) for w, tours in zip(ws, batch(scenario, ws))]
 
 
 def best_of(scenario: Scenario, w: np.ndarray, solver: str = "default", *, seeds: int = 1, **options: object) -> Plan:

@@ -140,3 +140,20 @@ def test_check_feasible_names_what_is_wrong():
     hetero = scen.with_fleet(access=np.array([[False] * 6, [True] * 6]))
     with pytest.raises(P.InfeasiblePlan, match="outside its vertex set"):
         P.check_feasible(hetero, ok)
+
+
+@pytest.mark.parametrize("solver", ["greedy", "local", "ils"])
+def test_solve_many_gives_the_plans_of_solve(solver):
+    """One kernel call for many weight vectors (greedy, local) or a loop (the others): the same plans."""
+    for seed in range(6):
+        scen, _ = random_instance(300 + seed, n_points=25, robots=1 + seed % 3, n_regions=6, hetero=seed % 2 == 0)
+        rng = np.random.default_rng(seed)
+        ws = [rng.uniform(size=scen.n_features) ** 2 for _ in range(5)] + [np.zeros(scen.n_features)]
+        many = P.solve_many(scen, ws, solver, iterations=5) if solver == "ils" else P.solve_many(scen, ws, solver)
+        for w, plan in zip(ws, many):
+            one = P.solve(scen, w, solver, iterations=5) if solver == "ils" else P.solve(scen, w, solver)
+            assert all(np.array_equal(a, b) for a, b in zip(plan.tours, one.tours))
+            assert plan.reward == one.reward
+    assert P.solve_many(scen, [], "local") == []
+    with pytest.raises(ValueError, match="non-negative"):
+        P.solve_many(scen, [ws[0], -ws[0]], "local")
