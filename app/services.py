@@ -375,8 +375,12 @@ class Service:
         return self.catalog.for_fleet(sess.scenario, sess.robots, sess.budgets)
 
     # -- the learning loop -----------------------------------------------------------------------------------
-    def current(self, sess: SessionRow) -> CurrentQuery:
-        """The question to show now, computing and storing it when the session has none at its revision."""
+    def current(self, sess: SessionRow, *, browser: bool = False) -> CurrentQuery:
+        """The question to show now, computing and storing it when the session has none at its revision.
+
+        ``browser``: the question page asks (a person will look at the maps), so the next queries are computed
+        ahead from the first question on; an API client gets that only once it has paused before answering.
+        """
         for _ in range(5):  # a concurrent answer may move the revision on while we compute; then go again
             sess = self.load(sess.id)
             if sess.status != "active":
@@ -384,7 +388,8 @@ class Service:
             with self.factory() as db:
                 q = db.scalar(select(QueryRow).where(QueryRow.session_id == sess.id, QueryRow.revision == sess.revision))
             if q is not None:
-                self._prefetch_next(sess, q, self._last_answer(sess) if self.prefetch.enabled and sess.answered else None)
+                self._prefetch_next(sess, q, self._last_answer(sess) if self.prefetch.enabled and sess.answered else None,
+                                    browser)
                 return CurrentQuery(sess, q)
             scen = self.scenario_of(sess)
             last = self._last_answer(sess) if self.prefetch.enabled and sess.answered else None
@@ -410,7 +415,7 @@ class Service:
                 continue  # another request stored this revision's query first: read it back
             if pair.maps is not None:
                 self._remember_maps(row.id, pair.maps)
-            self._prefetch_next(sess, row, last)
+            self._prefetch_next(sess, row, last, browser)
             return CurrentQuery(sess, row)
         raise Conflict("the session is changing too quickly; ask again")
 
@@ -424,13 +429,17 @@ class Service:
             ).first()
         return None if row is None else (row[0], row[1])
 
-    def _prefetch_next(self, sess: SessionRow, q: QueryRow, last: tuple[AnswerRow, datetime] | None) -> None:
+    def _prefetch_next(self, sess: SessionRow, q: QueryRow, last: tuple[AnswerRow, datetime] | None,
+                       browser: bool = False) -> None:
         """Compute, in the background, the next query for each of the two answers ``q`` can get.
 
         Only for a client that pauses: if the last answer came within PREFETCH_MIN_THINK_S of its question
-        (a script), speculation could not finish in time and would only take a core from real work.
+        (a script), speculation could not finish in time and would only take a core from real work. Before
+        the first answer nothing is known about an API client, so only the question page speculates then.
         """
         if not self.prefetch.enabled or sess.answered + 1 >= sess.questions:
+            return
+        if last is None and not browser:
             return
         if last is not None and (last[0].created_at - last[1]).total_seconds() < PREFETCH_MIN_THINK_S:
             return

@@ -179,7 +179,7 @@ def question_page(request: Request, session_id: str, notice: str | None = None) 
     sess = _open_session(request, session_id)
     if isinstance(sess, Response):
         return sess
-    cur = svc.current(sess)
+    cur = svc.current(sess, browser=True)
     if cur.done:
         return RedirectResponse(f"/s/{session_id}/result", status_code=303)
     q = cur.query

@@ -37,7 +37,7 @@ def test_prefetched_queries_are_the_ones_computed_on_demand(tmp_path) -> None:
     scen = svc.scenario_of(sess)
     picks = ["A", "B", "B", "A", "B"]
     for k, choice in enumerate(picks):
-        cur = svc.current(sess)
+        cur = svc.current(sess, browser=True)  # the question page: a person looks at the maps
         expected = queries.propose(scen, queries.LearnerState.from_dict(cur.session.state)).to_dict()
         assert cur.query.payload == expected
         if k > 0:  # the maps of a prefetched pair were rendered ahead too, from the options now stored
@@ -51,7 +51,7 @@ def test_prefetched_queries_are_the_ones_computed_on_demand(tmp_path) -> None:
         sess = svc.answer(cur.session, cur.query.id, choice)
         if k == 2:
             sess = svc.undo(sess)  # back one step: the last active answer's key still names the state
-            cur = svc.current(sess)
+            cur = svc.current(sess, browser=True)
             assert cur.query.payload == queries.propose(scen, queries.LearnerState.from_dict(cur.session.state)).to_dict()
             wait_idle(svc)
             time.sleep(PREFETCH_MIN_THINK_S)
@@ -68,7 +68,12 @@ def test_no_prefetch_for_a_client_that_never_pauses(tmp_path) -> None:
     for _ in range(4):
         cur = svc.current(sess)
         sess = svc.answer(cur.session, cur.query.id, "A")
-    assert len(scheduled) == 2  # only for the first question, before anything was known about the client
+    assert scheduled == []  # an API client that answers at once gets no speculation, not even at the start
+    cur = svc.current(sess, browser=True)
+    assert len(scheduled) == 0  # nor once it has shown it does not pause, even on the page
+    other, _ = svc.create_session("demo", robots=2, questions=6, user_model="noisy", seed=10)
+    svc.current(other, browser=True)
+    assert len(scheduled) == 2  # the page's first question: both possible next queries are computed ahead
 
 
 def test_prefetch_disabled_computes_the_same_session(tmp_path) -> None:
