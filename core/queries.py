@@ -470,7 +470,7 @@ def _information_gain(ctx: Context) -> list[Candidate]:
 DEFAULT_CONFIG: dict[str, Any] = {
     "prior": "decay",       # "decay": one decay per region (paper Sec. V-A); "simplex": uniform on all weights
     "shared": 1.0,          # decay prior: Dirichlet concentration of a person's decay shares (None: independent)
-    "samples": 300,         # posterior particles the candidates are scored on
+    "samples": 600,         # posterior particles the candidates are scored on
     "moves": 20,            # Markov moves of every particle per tempering step of an answer (core.posterior)
     "thompson": 20,         # candidates planned for single posterior samples, besides the posterior mean
     "tempered": (),         # and for mean + t (sample - mean), each t, each sample (off: no consistent gain)
