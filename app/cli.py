@@ -11,6 +11,9 @@ APP_COMMAND_MODULES: tuple[str, ...] = ("app.serve", "app.simulate", "app.bench"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    import core
+
+    core.one_blas_thread()
     return core_main(argv, extra_modules=APP_COMMAND_MODULES)
 
 

@@ -79,7 +79,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     service = Service(settings, make_sessionmaker(engine))
     service.ensure_builtins()
     # Compile (or load) the planning and posterior kernels before the first request, then start the prefetch
-    # process, which loads them from the cache just written.
+    # process, which loads them from the cache just written. Requests run side by side: one BLAS thread each.
+    core.one_blas_thread()
     core.warm_up()
     service.prefetch.warm()
 

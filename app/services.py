@@ -637,6 +637,7 @@ def _warm() -> None:
     """In the prefetch process: import the app and load the compiled kernels (compiled by the server first)."""
     import core
 
+    core.one_blas_thread()
     core.warm_up()
 
 

@@ -27,3 +27,16 @@ def warm_up() -> None:
     cuts = np.array([[0.2, -0.1, 0.0, -0.05, 0.1, 0.0]])
     posterior.sample("decay", 2, 3, cuts, 20.0, 8, 0, moves=2)
     posterior.sample("simplex", 6, 1, cuts, 20.0, 8, 0, moves=2, shared=None)
+
+
+def one_blas_thread() -> None:
+    """Limit numpy's BLAS to one thread in this process.
+
+    A query multiplies matrices of a few hundred rows, where BLAS threads only spin: measured on the 17 zones,
+    they doubled the CPU time of a question (50 ms for 25 ms of wall time) and take the core that a
+    concurrent request or another experiment worker needs. Servers, experiment workers and the command line
+    call this; a library user keeps numpy's own setting.
+    """
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1, user_api="blas")

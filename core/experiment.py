@@ -204,7 +204,9 @@ def run(
                     out[index[fut.key]] = fut.result()
                     bar.update()
         elif workers > 1:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
+            from . import one_blas_thread
+
+            with ProcessPoolExecutor(max_workers=workers, initializer=one_blas_thread) as pool:
                 futs = {pool.submit(run_trial, s): i for i, s in enumerate(specs)}
                 for fut in as_completed(futs):
                     out[futs[fut]] = fut.result()
