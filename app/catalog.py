@@ -139,9 +139,14 @@ def display_regions(scenario: S.Scenario) -> dict[str, Any]:
 
 
 class Catalog:
-    """Builds scenarios from rows and caches them (per process; rows are immutable)."""
+    """Builds scenarios from rows and caches them (per process; rows are immutable).
 
-    def __init__(self) -> None:
+    ``load_geojson(scenario_id)`` fetches an upload's GeoJSON when a scenario is first built in this process
+    (the column is deferred, so rows arrive without it); without it the row's own attribute is read.
+    """
+
+    def __init__(self, load_geojson: Callable[[str], Any] | None = None) -> None:
+        self._load_geojson = load_geojson
         self._lock = threading.Lock()
         self._base: dict[str, S.Scenario] = {}
         self._fleet: dict[tuple, S.Scenario] = {}
@@ -154,7 +159,8 @@ class Catalog:
             if row.kind == "builtin":
                 hit = BUILTINS[row.builtin].build(robots=1, seed=row.seed)
             else:
-                hit = S.from_geojson(row.geojson, row.depot, robots=1, seed=row.seed, name=row.name)
+                data = self._load_geojson(row.id) if self._load_geojson is not None else row.geojson
+                hit = S.from_geojson(data, row.depot, robots=1, seed=row.seed, name=row.name)
             with self._lock:
                 self._base[row.id] = hit
         return hit

@@ -56,7 +56,9 @@ class ScenarioRow(Base):
     kind: Mapped[str] = mapped_column(String(16))  # "builtin" | "upload"
     builtin: Mapped[str | None] = mapped_column(String(32), nullable=True)
     name: Mapped[str] = mapped_column(String(200))
-    geojson: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    # Loaded only when asked for (app.catalog): a session row joins its scenario, and an upload of the whole
+    # reef is a megabyte of JSON that every request would otherwise decode.
+    geojson: Mapped[dict | None] = mapped_column(JSON, nullable=True, deferred=True)
     depot: Mapped[list | None] = mapped_column(JSON, nullable=True)
     seed: Mapped[int] = mapped_column(Integer, default=0)
     n_regions: Mapped[int] = mapped_column(Integer)

@@ -212,7 +212,7 @@ class Service:
     def __init__(self, settings: Settings, factory: sessionmaker[Session], catalog: Catalog | None = None) -> None:
         self.settings = settings
         self.factory = factory
-        self.catalog = catalog or Catalog()
+        self.catalog = catalog or Catalog(load_geojson=self._scenario_geojson)
         self.prefetch = Prefetch(settings.prefetch)
         self._rendered: OrderedDict[str, dict[str, maps.MapParts]] = OrderedDict()
         self._cache_lock = threading.Lock()
@@ -238,6 +238,10 @@ class Service:
                     db.add(row)
             except IntegrityError:
                 pass  # another worker inserted it first
+
+    def _scenario_geojson(self, scenario_id: str) -> Any:
+        with self.factory() as db:
+            return db.scalar(select(ScenarioRow.geojson).where(ScenarioRow.id == scenario_id))
 
     def list_scenarios(self) -> list[ScenarioRow]:
         """Available built-ins first (GBR only while its data is present), then uploads, newest first."""
