@@ -6,7 +6,7 @@ distances) after a restart or on another worker. Rebuilt scenarios are cached pe
 so the cache is derived data, not session state.
 
 Uploads are checked for size, number of regions and number of coordinates *before* any geometry work
-(issue 5: a huge upload must not stall the server); everything else is :mod:`core.scenario`'s validation,
+(a huge upload must not stall the server); everything else is :mod:`core.scenario`'s validation,
 whose :class:`~core.scenario.ScenarioError` messages name the feature at fault and become 422 answers.
 """
 

@@ -88,7 +88,7 @@ class Settings:
     def is_sqlite(self) -> bool:
         return self.database_url.startswith("sqlite")
 
-    def __repr__(self) -> str:  # never print the admin token (issue 5)
+    def __repr__(self) -> str:  # never print the admin token
         hidden = "set" if self.admin_token else "unset"
         return f"Settings(data_dir={str(self.data_dir)!r}, database_url={_redact(self.database_url)!r}, admin_token={hidden})"
 
