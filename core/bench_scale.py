@@ -12,6 +12,9 @@ row of a Markdown table:
   Boltzmann users of the experiments' design answering ``--questions`` questions each; the first question
   of a session is included.
 
+``--synthetic`` replaces the reef by random regions (:func:`core.scenario.synthetic`, geographic, in a
+600 km square around the depot): maps larger than the reef, up to the app's 500-region cap.
+
 All kernels are compiled before the first timing (:func:`core.warm_up`). Times are wall-clock on this
 machine; run on an idle machine and compare rows of the same run.
 """
@@ -28,7 +31,10 @@ from typing import Any
 import numpy as np
 
 from . import planning, queries
-from .scenario import GREEN_ZONES, TOWNSVILLE, ScenarioError, green_zones
+from .scenario import GREEN_ZONES, TOWNSVILLE, ScenarioError, green_zones, synthetic
+
+#: Side of the square the ``--synthetic`` regions are drawn in (km).
+SYNTHETIC_EXTENT_KM = 600.0
 from .users import USER_TYPES, BoltzmannUser, design_weights
 
 SOLVERS: tuple[tuple[str, str, dict[str, Any]], ...] = (
@@ -72,6 +78,8 @@ def add_parser(bsub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--data", type=Path, default=GREEN_ZONES, metavar="GEOJSON",
                    help="the Green Zones file (default: the shared data folder)")
+    s.add_argument("--synthetic", action="store_true",
+                   help="random regions in a 600 km square instead of the Green Zones (maps beyond 161 regions)")
     s.add_argument("--json", type=Path, default=None, metavar="OUT", help="also write every timing here")
     return s
 
@@ -126,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
     for m in methods:
         if m not in queries.GENERATORS:
             raise BenchError(f"unknown query method {m!r}; choose from {', '.join(sorted(queries.GENERATORS))}")
-    if not args.data.is_file():
+    if not args.synthetic and not args.data.is_file():
         raise BenchError(f"{args.data}: the Green Zones file is not there (pass --data)")
     if args.json is not None and not args.json.parent.is_dir():
         raise BenchError(f"{args.json.parent}: the folder for --json does not exist")
@@ -136,8 +144,9 @@ def run(args: argparse.Namespace) -> int:
     for m in methods:
         head += f" {m} median ms | {m} p95 ms |"
         rule += "---|---|"
-    print(f"GBR Green Zones nearest Townsville {TOWNSVILLE}; {args.solves} solves per solver, "
-          f"{args.users} users x {args.questions} questions per method")
+    where = (f"random regions in a {SYNTHETIC_EXTENT_KM:g} km square" if args.synthetic
+             else f"GBR Green Zones nearest Townsville {TOWNSVILLE}")
+    print(f"{where}; {args.solves} solves per solver, {args.users} users x {args.questions} questions per method")
     print(head)
     print(rule, flush=True)
     rows = []
@@ -145,7 +154,11 @@ def run(args: argparse.Namespace) -> int:
         for m_ in args.robots:
             for km in args.budgets_km:
                 try:
-                    sc = green_zones(n, robots=m_, budget_km=km, path=args.data)
+                    if args.synthetic:
+                        sc = synthetic(n, robots=m_, seed=args.seed, geographic=True, extent=SYNTHETIC_EXTENT_KM,
+                                       centre=TOWNSVILLE).with_fleet(budgets=km * 1000.0)
+                    else:
+                        sc = green_zones(n, robots=m_, budget_km=km, path=args.data)
                 except ScenarioError as exc:
                     raise BenchError(str(exc)) from None
                 st = solve_times(sc, args.solves, args.seed)
