@@ -42,7 +42,8 @@ def one_blas_thread() -> None:
     # BLAS libraries loaded from now on (numpy's, scipy's) read the variable; those loaded already are limited.
     for var in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
         os.environ.setdefault(var, "1")
-    import numpy  # noqa: F401  (loads numpy's BLAS so that the limit below reaches it)
+    import numpy  # loads numpy's BLAS, so that the limit below reaches it
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(limits=1, user_api="blas")
+    del numpy

@@ -98,6 +98,22 @@ def cut_structure(cuts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
 
 
 @njit(**JIT)
+def _decay_scores(x: np.ndarray, c: np.ndarray, cuts: np.ndarray, cut_ptr: np.ndarray, cut_regions: np.ndarray,
+                  temp: np.ndarray, beta: float, s: np.ndarray) -> float:
+    """Every cut's score ``d_k . w`` of region weights ``x`` with decays ``c`` into ``s``; the tempered
+    log-likelihood ``sum_k temp_k log sigmoid(beta s_k)``."""
+    ll = 0.0
+    for k in range(cuts.shape[0]):
+        acc = 0.0
+        for j in range(cut_ptr[k], cut_ptr[k + 1]):
+            r = cut_regions[j]
+            acc += x[r] * cuts[k, r, c[r]]
+        s[k] = acc
+        ll += temp[k] * _logsig(beta * acc)
+    return ll
+
+
+@njit(**JIT)
 def decay_moves(v: np.ndarray, c: np.ndarray, cuts: np.ndarray, cut_ptr: np.ndarray, cut_regions: np.ndarray,
                 region_ptr: np.ndarray, region_cuts: np.ndarray, temp: np.ndarray, beta: float, shared: float,
                 steps: int, rng: np.random.Generator) -> None:
@@ -116,14 +132,7 @@ def decay_moves(v: np.ndarray, c: np.ndarray, cuts: np.ndarray, cut_ptr: np.ndar
     counts = np.empty(G)
     for i in range(N):
         vi, ci = v[i], c[i]
-        ll = 0.0
-        for k in range(K):
-            acc = 0.0
-            for j in range(cut_ptr[k], cut_ptr[k + 1]):
-                r = cut_regions[j]
-                acc += vi[r] * cuts[k, r, ci[r]]
-            s[k] = acc
-            ll += temp[k] * _logsig(beta * acc)
+        ll = _decay_scores(vi, ci, cuts, cut_ptr, cut_regions, temp, beta, s)
         counts[:] = 0.0
         for r in range(R):
             counts[ci[r]] += 1.0
@@ -164,14 +173,7 @@ def decay_moves(v: np.ndarray, c: np.ndarray, cuts: np.ndarray, cut_ptr: np.ndar
                 ci[r] = g
             # Metropolis hit-and-run on the region weights, decays fixed.
             _hit_and_run(vi, y, u, rng)
-            lly = 0.0
-            for k in range(K):
-                acc = 0.0
-                for j in range(cut_ptr[k], cut_ptr[k + 1]):
-                    q = cut_regions[j]
-                    acc += y[q] * cuts[k, q, ci[q]]
-                sy[k] = acc
-                lly += temp[k] * _logsig(beta * acc)
+            lly = _decay_scores(y, ci, cuts, cut_ptr, cut_regions, temp, beta, sy)
             if np.log(rng.random()) < lly - ll:
                 vi[:] = y
                 s[:] = sy

@@ -264,11 +264,12 @@ def test_default_learns_from_a_noisy_user(small):
 
 def test_default_estimate_plans_what_the_person_values_and_is_rebuilt_exactly(small):
     """The weights shown and exported for a default session are its posterior mean: GTOP for them collects
-    what the person values (on average >= 0.95 of T* after 12 noisy answers, 8 users, one per type), more than
+    what the person values (on average >= 0.95 of T* after 12 noisy answers, 16 users, two per type), more than
     GTOP for the Chebyshev centre of the consistent polytope that the paper's methods show; a rebuilt state
-    gives the identical estimate; other methods show that centre."""
+    gives the identical estimate; other methods show that centre. (With the first 8 users alone the two tie
+    at 0.973: the difference needs the second 8.)"""
     est, centre = [], []
-    for seed, ut in enumerate(USER_TYPES.values()):
+    for seed, ut in enumerate(list(USER_TYPES.values()) * 2):
         w_star = design_weights(small, ut.sigma, ut.p, np.random.default_rng(seed))
         r_star = planning.solve(small, w_star, solver="default").reward
         state = queries.start(small, "default", seed=seed, solver="greedy")

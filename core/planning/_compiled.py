@@ -191,3 +191,35 @@ def path_length(d: np.ndarray, seq: np.ndarray, n: int, buf: np.ndarray) -> floa
     for i in range(n - 1):
         buf[i] = d[seq[i], seq[i + 1]]
     return pairwise_sum(buf, 0, n - 1)
+
+
+@njit(**JIT)
+def cheapest_edge(d: np.ndarray, seq: np.ndarray, n: int, c: int) -> tuple[int, float]:
+    """The edge of ``seq[:n]`` where inserting ``c`` adds the least length (lowest index on ties)."""
+    best, at = np.inf, 0
+    for e in range(n - 1):
+        a, b = seq[e], seq[e + 1]
+        x = (d[a, c] + d[c, b]) - d[a, b]
+        if x < best:
+            best, at = x, e
+    return at, best
+
+
+@njit(**JIT)
+def edge_after_insertion(d: np.ndarray, seq: np.ndarray, n: int, c: int, q: int, cq: float, e: int, a: int, v: int,
+                         b: int) -> tuple[int, float]:
+    """``c``'s cheapest edge of ``seq[:n]`` after ``v`` went into edge ``e`` = (a, b), from its cheapest edge
+    ``q`` (extra length ``cq``) before: only edge ``e`` changed, into (a, v) at ``e`` and (v, b) at ``e + 1``,
+    and the later edges moved up by one, so the old best competes with the two new edges (lowest index on
+    ties), unless the old best was ``e`` itself; then every edge is tried."""
+    if q == e:
+        return cheapest_edge(d, seq, n, c)
+    if q > e:
+        q += 1
+    c1 = (d[a, c] + d[c, v]) - d[a, v]
+    if c1 < cq or (c1 == cq and e < q):
+        cq, q = c1, e
+    c2 = (d[v, c] + d[c, b]) - d[v, b]
+    if c2 < cq or (c2 == cq and e + 1 < q):
+        cq, q = c2, e + 1
+    return q, cq

@@ -17,7 +17,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 from numba import njit
 
-from ._compiled import JIT, Problem, pairwise_sum, path_length
+from ._compiled import JIT, Problem, cheapest_edge, edge_after_insertion, pairwise_sum, path_length
 
 #: The descent draws no random numbers; its kernels take a generator so they compile once for both uses.
 NO_RNG = np.random.default_rng(0)
@@ -127,18 +127,6 @@ def value(p: Problem, f: Fleet) -> float:
 
 
 @njit(**JIT)
-def cheapest_edge(d: np.ndarray, seq: np.ndarray, n: int, c: int) -> tuple[int, float]:
-    """The edge of ``seq[:n]`` where inserting ``c`` adds the least length (lowest index on ties)."""
-    best, at = np.inf, 0
-    for e in range(n - 1):
-        a, b = seq[e], seq[e + 1]
-        x = (d[a, c] + d[c, b]) - d[a, b]
-        if x < best:
-            best, at = x, e
-    return at, best
-
-
-@njit(**JIT)
 def ensure_insertions(p: Problem, f: Fleet, k: int) -> None:
     """Bring robot ``k``'s insertion table up to date."""
     if f.ins_valid[k]:
@@ -154,9 +142,7 @@ def ensure_insertions(p: Problem, f: Fleet, k: int) -> None:
 def insert_vertex(p: Problem, f: Fleet, k: int, e: int, v: int) -> None:
     """Insert location ``v`` into edge ``e`` of tour ``k`` (between ``seq[e]`` and ``seq[e + 1]``).
 
-    A valid insertion table stays valid: only edge ``e`` changed, into ``(a, v)`` at ``e`` and ``(v, b)`` at
-    ``e + 1``, and the later edges moved up by one, so each location compares its old cheapest edge with
-    the two new ones, unless its cheapest edge was ``e`` itself.
+    A valid insertion table stays valid, updated in O(1) per location (:func:`edge_after_insertion`).
     """
     d, seq = p.d, f.seq[k]
     n = f.n[k]
@@ -177,20 +163,7 @@ def insert_vertex(p: Problem, f: Fleet, k: int, e: int, v: int) -> None:
     for c in range(f.on.shape[1]):
         if not p.access[k, c] or f.on[k, c]:
             continue
-        q = f.ins_pos[k, c]
-        if q == e:
-            f.ins_pos[k, c], f.ins_cost[k, c] = cheapest_edge(d, seq, n, c)
-            continue
-        cq = f.ins_cost[k, c]
-        if q > e:
-            q += 1
-        c1 = (d[a, c] + d[c, v]) - d[a, v]
-        if c1 < cq or (c1 == cq and e < q):
-            cq, q = c1, e
-        c2 = (d[v, c] + d[c, b]) - d[v, b]
-        if c2 < cq or (c2 == cq and e + 1 < q):
-            cq, q = c2, e + 1
-        f.ins_pos[k, c], f.ins_cost[k, c] = q, cq
+        f.ins_pos[k, c], f.ins_cost[k, c] = edge_after_insertion(d, seq, n, c, f.ins_pos[k, c], f.ins_cost[k, c], e, a, v, b)
 
 
 

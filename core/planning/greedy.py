@@ -21,19 +21,7 @@ from numba import njit
 
 from ..features import gain_table
 from ..scenario import Scenario
-from ._compiled import BUDGET_RTOL, JIT
-
-
-@njit(**JIT)
-def _cheapest_edge(d: np.ndarray, seq: np.ndarray, n: int, c: int) -> tuple[int, float]:
-    """The edge of ``seq[:n]`` where inserting ``c`` adds the least length (lowest index on ties)."""
-    best, at = np.inf, 0
-    for e in range(n - 1):
-        a, b = seq[e], seq[e + 1]
-        x = (d[a, c] + d[c, b]) - d[a, b]
-        if x < best:
-            best, at = x, e
-    return at, best
+from ._compiled import BUDGET_RTOL, JIT, edge_after_insertion
 
 
 @njit(**JIT)
@@ -82,22 +70,8 @@ def gcb_single(
         for j in range(bj, alive - 1):
             cand[j], pos[j], cost[j] = cand[j + 1], pos[j + 1], cost[j + 1]
         alive -= 1
-        # Only edge p = (a, b) changed, into (a, v) at p and (v, b) at p + 1; later edges moved up by one.
         for j in range(alive):
-            c, q = cand[j], pos[j]
-            if q == p:
-                pos[j], cost[j] = _cheapest_edge(d, seq, n, c)
-                continue
-            cq = cost[j]
-            if q > p:
-                q += 1
-            c1 = (d[a, c] + d[c, v]) - d[a, v]
-            if c1 < cq or (c1 == cq and p < q):
-                cq, q = c1, p
-            c2 = (d[v, c] + d[c, b]) - d[v, b]
-            if c2 < cq or (c2 == cq and p + 1 < q):
-                cq, q = c2, p + 1
-            pos[j], cost[j] = q, cq
+            pos[j], cost[j] = edge_after_insertion(d, seq, n, cand[j], pos[j], cost[j], p, a, v, b)
     # Generalized cost-benefit: compare with the best single vertex (its guarantee needs this step).
     total = 0.0
     cnt = psi0.copy()

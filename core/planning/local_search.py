@@ -38,47 +38,44 @@ __all__ = ["NO_RNG", "Fleet", "descend", "local", "new_fleet", "pack", "plan_man
 
 # -- moves that raise the reward ----------------------------------------------------------------------------------
 @njit(**JIT)
+def _best_insertion(p: Problem, f: Fleet, rng: np.random.Generator, noise: float) -> tuple[int, int]:
+    """The (robot, location) of the best reward / extra length ratio among the insertions that fit and add
+    reward, ratios multiplied by a uniform draw in ``[1 - noise, 1 + noise]`` when ``noise > 0`` (one draw
+    per candidate, in the order of the candidates, whether it fits or not); ``(-1, -1)`` if none fits."""
+    m, L = p.access.shape
+    best, bk, bv = -np.inf, -1, -1
+    for k in range(m):
+        slack = p.limit[k] - f.length[k]
+        for v in range(L):
+            if p.access[k, v] and not f.on[k, v]:
+                r = p.region[v]
+                g = p.gain[r, f.psi[r]]
+                c = f.ins_cost[k, v]
+                ratio = g / max(c, 1e-12)
+                if noise > 0:
+                    ratio = ratio * rng.uniform(1.0 - noise, 1.0 + noise)
+                if g > 0 and c <= slack and ratio > best:
+                    best, bk, bv = ratio, k, v
+    return bk, bv
+
+
+@njit(**JIT)
 def insert(p: Problem, f: Fleet, dirty: np.ndarray, rng: np.random.Generator, noise: float) -> bool:
     """Cheapest insertions, best reward / extra length ratio over the whole fleet first, while any fits.
 
     With ``noise > 0`` every ratio is multiplied by a uniform draw in ``[1 - noise, 1 + noise]`` (the
-    diversification of the iterated local search; the descent itself inserts without noise).
+    diversification of the iterated local search; the descent itself inserts without noise). The draws are
+    made only when some insertion fits, so a search that ends draws nothing more.
     """
-    m, L = p.access.shape
     changed = False
-    for k in range(m):
+    for k in range(p.access.shape[0]):
         ensure_insertions(p, f, k)
     while True:
-        any_ok = False
-        best, bk, bv = -np.inf, -1, -1
-        for k in range(m):
-            slack = p.limit[k] - f.length[k]
-            for v in range(L):
-                if p.access[k, v] and not f.on[k, v]:
-                    r = p.region[v]
-                    g = p.gain[r, f.psi[r]]
-                    c = f.ins_cost[k, v]
-                    if g > 0 and c <= slack:
-                        any_ok = True
-                        if noise <= 0:
-                            ratio = g / max(c, 1e-12)
-                            if ratio > best:
-                                best, bk, bv = ratio, k, v
-        if not any_ok:
+        bk, bv = _best_insertion(p, f, rng, 0.0)
+        if bk < 0:
             return changed
         if noise > 0:
-            # One draw per candidate, in the order of the candidates, whether it fits or not.
-            for k in range(m):
-                slack = p.limit[k] - f.length[k]
-                for v in range(L):
-                    if p.access[k, v] and not f.on[k, v]:
-                        r = p.region[v]
-                        g = p.gain[r, f.psi[r]]
-                        c = f.ins_cost[k, v]
-                        ratio = g / max(c, 1e-12)
-                        ratio = ratio * rng.uniform(1.0 - noise, 1.0 + noise)
-                        if g > 0 and c <= slack and ratio > best:
-                            best, bk, bv = ratio, k, v
+            bk, bv = _best_insertion(p, f, rng, noise)
         insert_vertex(p, f, bk, f.ins_pos[bk, bv], bv)
         dirty[bk] = True
         changed = True
@@ -298,42 +295,22 @@ def move_between(p: Problem, f: Fleet, dirty: np.ndarray) -> bool:
                 continue
             nl = f.n[l]
             sl = f.seq[l]
-            movable = False
+            # relocate u from k into l: its cheapest insertion is in l's insertion table
+            ensure_insertions(p, f, l)
+            bd, bd_i = np.inf, 0
             for pi in range(1, nk - 1):
-                u = sk[pi]
+                u, prev, nxt = sk[pi], sk[pi - 1], sk[pi + 1]
+                delta = np.inf
                 if p.access[l, u] and not f.on[l, u]:
-                    movable = True
-                    break
-            if movable:
-                # relocate u from k into l: its cheapest insertion is in l's insertion table
-                ensure_insertions(p, f, l)
-                bd, bd_i = np.inf, 0
-                for pi in range(1, nk - 1):
-                    u, prev, nxt = sk[pi], sk[pi - 1], sk[pi + 1]
-                    delta = np.inf
-                    if p.access[l, u] and not f.on[l, u]:
-                        ins = f.ins_cost[l, u]
-                        if f.length[l] + ins <= p.limit[l]:
-                            delta = ins - ((d[prev, u] + d[u, nxt]) - d[prev, nxt])
-                    if delta < bd:
-                        bd, bd_i = delta, pi - 1
-                if bd < best_delta - tol:
-                    best_delta, kind, bk, bl, bi, bj = bd, 0, k, l, bd_i, -1
+                    ins = f.ins_cost[l, u]
+                    if f.length[l] + ins <= p.limit[l]:
+                        delta = ins - ((d[prev, u] + d[u, nxt]) - d[prev, nxt])
+                if delta < bd:
+                    bd, bd_i = delta, pi - 1
+            if bd < best_delta - tol:
+                best_delta, kind, bk, bl, bi, bj = bd, 0, k, l, bd_i, -1
             if l > k and nl > 2:
                 # exchange u (in k) and v (in l), each taking the other's place
-                any_ok = False
-                for pi in range(1, nk - 1):
-                    u = sk[pi]
-                    if p.access[l, u] and not f.on[l, u]:
-                        for qi in range(1, nl - 1):
-                            v = sl[qi]
-                            if p.access[k, v] and not f.on[k, v]:
-                                any_ok = True
-                                break
-                    if any_ok:
-                        break
-                if not any_ok:
-                    continue
                 bt, bt_i, bt_j = np.inf, 0, 0
                 for pi in range(1, nk - 1):
                     u, prev, nxt = sk[pi], sk[pi - 1], sk[pi + 1]
