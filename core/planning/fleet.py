@@ -168,7 +168,8 @@ def insert_vertex(p: Problem, f: Fleet, k: int, e: int, v: int) -> None:
 
 
 @njit(**JIT)
-def _fleet_like(m: int, L: int, R: int) -> Fleet:
+def blank_fleet(m: int, L: int, R: int) -> Fleet:
+    """An empty fleet state for ``m`` robots, ``L`` locations and ``R`` regions (allocated inside a kernel)."""
     return Fleet(
         np.zeros((m, L + 2), dtype=np.int64), np.full(m, 2, dtype=np.int64), np.zeros(m),
         np.zeros((m, L), dtype=np.bool_), np.zeros(R, dtype=np.int64), np.zeros(m, dtype=np.bool_),

@@ -2,8 +2,9 @@
 
 The objective is the submodular reward: it depends on the tours only through the fleet's visit counts
 ``psi``, so the marginal value of one more visit of region ``i`` is ``gain[i, psi_i]`` and the value of a
-robot's last visit there is ``gain[i, psi_i - 1]`` (the gain rows are non-increasing). The neighbourhoods,
-each searched for its best move (best improvement):
+robot's last visit there is ``gain[i, psi_i - 1]`` (the gain rows are non-increasing). The neighbourhoods
+(the fleet's are searched for their best move; within a tour, :mod:`core.planning.tour_moves` takes the
+best move around one node at a time and confirms the optimum exhaustively):
 
 - 2-opt (Croes 1958) and or-opt (Or 1976; segments of 1-3 vertices, both orientations) within a tour;
 - cheapest insertion of an unvisited vertex, the best reward / extra length ratio over the fleet first;
@@ -28,7 +29,7 @@ from numba import njit
 
 from ..scenario import Scenario
 from ._compiled import EPS, JIT, Problem, pairwise_sum, problem
-from .fleet import (NO_RNG, Fleet, _fleet_like, ensure_insertions, insert_vertex, load, new_fleet, pack,
+from .fleet import (NO_RNG, Fleet, blank_fleet, ensure_insertions, insert_vertex, load, new_fleet, pack,
                     remove_at, set_tour, tours_of, value)
 from .greedy import greedy_arrays, greedy_fleet
 from .tour_moves import shorten
@@ -402,7 +403,7 @@ def plan_batch(p0: Problem, greedy_access: np.ndarray, gains: np.ndarray, cums: 
         if not descent:
             continue
         p = Problem(p0.d, p0.region, gains[b], cums[b], p0.access, p0.limit, p0.nbr, p0.s, p0.t)
-        f = _fleet_like(m, L, R)
+        f = blank_fleet(m, L, R)
         load(p, f, tours[b], counts[b])
         descend(p, f, rng)
         for k in range(m):
