@@ -58,14 +58,25 @@ def test_upload_is_rebuilt_exactly_from_its_stored_parts(settings) -> None:
 
 
 def test_display_regions_are_light_and_keep_every_region() -> None:
+    """Simplified for display: never more vertices than the regions have, far fewer for real coastlines
+    (the 17 GBR zones, when the shared data is there), and within the display tolerance of the real shape.
+    The demo's regions are already simple hexagons: nothing to drop, and rounding may lengthen their JSON."""
     scen = S.gbr17() if S.GBR_17.is_file() else S.demo()
     import json
+
+    import shapely
+    from shapely.geometry import shape
 
     full = S.regions_geojson(scen)
     shown = catalog.display_regions(scen)
     assert [f["properties"] for f in shown["features"]] == [f["properties"] for f in full["features"]]
-    assert len(json.dumps(shown)) <= len(json.dumps(full))
-    from shapely.geometry import shape
+
+    def vertices(fc: dict) -> int:
+        return sum(len(shapely.get_coordinates(shape(f["geometry"]))) for f in fc["features"])
+
+    assert vertices(shown) <= vertices(full)
+    if S.GBR_17.is_file():
+        assert vertices(shown) < vertices(full) / 4 and len(json.dumps(shown)) < len(json.dumps(full)) / 4
 
     for f, g in zip(full["features"], shown["features"]):
         if f["geometry"]["type"] in ("Polygon", "MultiPolygon"):
