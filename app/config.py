@@ -31,6 +31,11 @@ ROOT = Path(__file__).resolve().parent.parent
 MAX_REGIONS = 500
 MAX_COORDINATES = 250_000
 MAX_UPLOAD_BYTES = 8_000_000
+#: Caps on what a session may ask for (the API's schema states them too).
+MAX_ROBOTS = 8
+MAX_QUESTIONS = 100
+#: Longest budget a robot may have, in metres: twice round the Earth (larger is a typo, not a survey).
+MAX_BUDGET_M = 80_000_000.0
 
 
 class SettingsError(ValueError):
@@ -52,8 +57,8 @@ class Settings:
     max_regions: int = MAX_REGIONS
     max_coordinates: int = MAX_COORDINATES
     #: Caps on what a session may ask for.
-    max_robots: int = 8
-    max_questions: int = 100
+    max_robots: int = MAX_ROBOTS
+    max_questions: int = MAX_QUESTIONS
 
     @classmethod
     def from_env(cls, environ: Mapping[str, str] | None = None) -> "Settings":
@@ -74,10 +79,10 @@ class Settings:
         if max_upload < 1000:
             raise SettingsError(f"TOURPREF_MAX_UPLOAD must be at least 1000 bytes, got {max_upload}")
         solver = env.get("TOURPREF_SOLVER") or "local"
-        from core.planning import SOLVERS
+        from core.planning import INTERACTIVE
 
-        if solver not in SOLVERS:
-            raise SettingsError(f"TOURPREF_SOLVER={solver!r} is not a solver; choose one of {sorted(SOLVERS)}")
+        if solver not in INTERACTIVE:
+            raise SettingsError(f"TOURPREF_SOLVER={solver!r} is not a session solver; choose one of {sorted(INTERACTIVE)}")
         raw = (env.get("TOURPREF_PREFETCH") or "1").strip().lower()
         if raw not in ("0", "1", "true", "false", "yes", "no", "on", "off"):
             raise SettingsError(f"TOURPREF_PREFETCH must be 0 or 1, got {raw!r}")

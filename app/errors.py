@@ -1,9 +1,14 @@
-"""Error responses that cannot fail themselves (issue 5: hostile input never gets a 5xx).
+"""Error responses: one shape for every 4xx, and responses that cannot fail themselves.
+
+Every error the API answers is :class:`app.schemas.Error`: ``{"detail": "<one readable line>", "errors": [...]}``,
+where ``errors`` lists the fields at fault (``loc``, ``msg``, ``type``) when the request failed validation and is
+empty otherwise. The same shape comes from request validation, from :class:`app.services.ServiceError` and from
+Starlette's own errors (unknown path, wrong method), so a client parses one thing.
 
 FastAPI's default 422 handler echoes the offending input, and Starlette encodes JSON as UTF-8 without
 escaping: an input holding a lone surrogate (``"\\ud800"`` is valid JSON) makes the *error response* raise
 ``UnicodeEncodeError``, a 500; one holding ``Infinity`` cannot be written as strict JSON. These responses
-escape everything outside ASCII and write non-finite numbers as strings instead.
+escape everything outside ASCII, write non-finite numbers as strings and do not echo the input.
 """
 
 from __future__ import annotations
@@ -13,9 +18,9 @@ import math
 from typing import Any
 
 from fastapi import Request
-from fastapi.encoders import jsonable_encoder
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 
 class AsciiJSONResponse(JSONResponse):
@@ -37,7 +42,58 @@ def _finite(value: Any) -> Any:
     return value
 
 
+#: How many field errors the one-line ``detail`` of a 422 names (all are in ``errors``).
+DETAIL_ERRORS = 3
+
+
+def error_body(detail: str, errors: list[dict[str, Any]] | None = None) -> dict[str, Any]:
+    """The body of every 4xx answer (:class:`app.schemas.Error`)."""
+    return {"detail": detail, "errors": errors or []}
+
+
+def _field_errors(exc: RequestValidationError) -> list[dict[str, Any]]:
+    out = []
+    for e in exc.errors():
+        loc = [p if isinstance(p, int) else str(p) for p in e.get("loc", ())]
+        out.append({"loc": loc, "msg": str(e.get("msg", "invalid")), "type": str(e.get("type", "value_error"))})
+    return out
+
+
 async def validation_error(_request: Request, exc: RequestValidationError) -> AsciiJSONResponse:
-    """FastAPI's 422 body (``{"detail": [errors]}``), rendered safely."""
-    return AsciiJSONResponse({"detail": jsonable_encoder(exc.errors(), custom_encoder={bytes: lambda b: b.decode("utf-8", "replace")})},
-                             status_code=422)
+    """422 for a request that does not match its schema: every field at fault, and one line naming the first."""
+    errors = _field_errors(exc)
+    parts = [f"{'.'.join(map(str, e['loc'])) or 'request'}: {e['msg']}" for e in errors[:DETAIL_ERRORS]]
+    more = f" (and {len(errors) - DETAIL_ERRORS} more)" if len(errors) > DETAIL_ERRORS else ""
+    return AsciiJSONResponse(error_body("; ".join(parts) + more or "the request is not valid", errors), status_code=422)
+
+
+def allowed_methods(request: Request) -> list[str]:
+    """Every method some route serves at this request's path (Starlette's 405 names only the first route's)."""
+    from starlette.routing import Match
+
+    methods: set[str] = set()
+    scope = {**request.scope, "method": "GET"}
+    for route in request.app.router.routes:
+        if getattr(route, "methods", None) and route.matches(scope)[0] != Match.NONE:
+            methods |= route.methods
+    return sorted(methods)
+
+
+async def http_error(request: Request, exc: StarletteHTTPException) -> Response:
+    """Starlette's errors (no such path 404, wrong method 405, an unreadable body) in the one error shape.
+
+    A 405's ``Allow`` lists every method served at the path: a path with a GET and a POST route is two routes.
+
+    FastAPI answers 400 "There was an error parsing the body" when a JSON body is not even text (bytes that
+    are not UTF-8); that is malformed JSON like any other, so it is a 422 here, as the schema documents.
+    """
+    status = exc.status_code
+    detail = str(exc.detail)
+    if status == 400 and detail == "There was an error parsing the body":
+        status, detail = 422, "the body is not valid JSON (it is not UTF-8 text)"
+    headers = dict(exc.headers or {})
+    if status == 405:
+        headers["Allow"] = ", ".join(allowed_methods(request))
+    if status < 400:
+        return Response(status_code=status, headers=headers)
+    return AsciiJSONResponse(error_body(detail), status_code=status, headers=headers)

@@ -18,7 +18,7 @@ Send = Callable[[Message], Awaitable[None]]
 
 
 class BodyLimit:
-    """ASGI middleware: request bodies over ``limit`` bytes get ``413 {"detail": ...}``."""
+    """ASGI middleware: request bodies over ``limit`` bytes get ``413 {"detail": ..., "errors": []}`` (the one error shape)."""
 
     def __init__(self, app: Callable[[Scope, Receive, Send], Awaitable[None]], limit: int) -> None:
         self.app = app
@@ -55,7 +55,7 @@ class BodyLimit:
 
     @staticmethod
     async def _refuse(send: Send, detail: str) -> None:
-        payload = json.dumps({"detail": detail}).encode()
+        payload = json.dumps({"detail": detail, "errors": []}).encode()  # app.schemas.Error
         await send({"type": "http.response.start", "status": 413, "headers": [
             (b"content-type", b"application/json"), (b"content-length", str(len(payload)).encode()),
             (b"connection", b"close")]})

@@ -27,12 +27,13 @@ from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 from fastapi.templating import Jinja2Templates
 from sqlalchemy.engine import make_url
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 import core
 
 from .config import ROOT, Settings
 from .db import make_engine, make_sessionmaker
-from .errors import AsciiJSONResponse, validation_error
+from .errors import AsciiJSONResponse, error_body, http_error, validation_error
 from .limits import BodyLimit
 from .services import Service, ServiceError, Unauthorized
 
@@ -110,11 +111,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.templates = Jinja2Templates(directory=str(ROOT / "templates"))  # autoescape on for .html
 
     app.add_exception_handler(RequestValidationError, validation_error)
+    app.add_exception_handler(StarletteHTTPException, http_error)
 
     @app.exception_handler(ServiceError)
     async def _service_error(_request: Request, exc: ServiceError) -> JSONResponse:
         headers = {"WWW-Authenticate": "Bearer"} if isinstance(exc, Unauthorized) else None
-        return AsciiJSONResponse({"detail": exc.message}, status_code=exc.status, headers=headers)
+        return AsciiJSONResponse(error_body(exc.message), status_code=exc.status, headers=headers)
 
     @app.middleware("http")
     async def _headers(request: Request, call_next):  # noqa: ANN001, ANN202

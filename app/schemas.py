@@ -1,6 +1,9 @@
-"""Request and response bodies of the REST API (pydantic; they make FastAPI's OpenAPI page at /docs).
+"""Request and response bodies of the REST API (pydantic; they make FastAPI's OpenAPI document at /docs).
 
-Unknown fields are rejected (``extra="forbid"``) so a misspelt field is a 422 naming it, not silently ignored.
+The OpenAPI document is the contract: every constraint the service enforces that JSON Schema can state is in
+these models (bounds, lengths, enums, the fleet rule), so a request the schema admits is refused only for what
+no schema can say (an upload's polygon that does not enclose any area, a budget too short to reach any region
+of that scenario). Unknown fields are rejected (``extra="forbid"``) so a misspelt field is a 422 naming it.
 """
 
 from __future__ import annotations
@@ -9,21 +12,89 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from core import planning, queries
+
+from .config import MAX_BUDGET_M, MAX_QUESTIONS, MAX_REGIONS, MAX_ROBOTS
+
+#: Robots of a session that names none.
+DEFAULT_ROBOTS = 2
+#: Text that every backend stores as given: no NUL character (PostgreSQL refuses it).
+NO_NUL = r"^[^\u0000]*$"
+
+
+class ErrorItem(BaseModel):
+    loc: list[str | int] = Field(description="where: e.g. ['body', 'budgets', 0]")
+    msg: str
+    type: str
+
+
+class Error(BaseModel):
+    """Every 4xx answer: one line for a person, and the fields at fault when the request failed validation."""
+
+    detail: str = Field(description="what is wrong, in one line")
+    errors: list[ErrorItem] = Field(description="request validation: each field at fault (empty otherwise)")
+
 
 class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
-class ScenarioUpload(BaseModel):
-    """A GeoJSON FeatureCollection of regions (Polygon, MultiPolygon or Point features) plus the depot."""
+# -- scenarios -------------------------------------------------------------------------------------------------
+def _position() -> dict[str, Any]:
+    return {"type": "array", "minItems": 2, "maxItems": 3,
+            "prefixItems": [{"type": "number", "minimum": -180, "maximum": 180},
+                            {"type": "number", "minimum": -90, "maximum": 90}, {"type": "number"}]}
 
-    model_config = ConfigDict(extra="allow")
 
-    type: Literal["FeatureCollection"]
-    features: list[dict[str, Any]]
-    depot: list[float] = Field(description="[longitude, latitude] of the depot every tour starts and ends at")
-    name: str | None = Field(None, max_length=200)
-    seed: int | None = Field(None, ge=0, lt=2**31, description="places the observation vertices (default 0)")
+def _polygon() -> dict[str, Any]:
+    ring = {"type": "array", "minItems": 4, "items": _position(), "description": "a closed ring: first = last position"}
+    return {"type": "array", "minItems": 1, "items": ring}
+
+
+def _geometry(kind: str, coordinates: dict[str, Any]) -> dict[str, Any]:
+    return {"type": "object", "required": ["type", "coordinates"],
+            "properties": {"type": {"const": kind}, "coordinates": coordinates}}
+
+
+def _depot() -> dict[str, Any]:
+    return {"type": "array", "minItems": 2, "maxItems": 2, "description": "[longitude, latitude] of the depot",
+            "prefixItems": [{"type": "number", "minimum": -180, "maximum": 180},
+                            {"type": "number", "minimum": -90, "maximum": 90}]}
+
+
+def scenario_upload_schema() -> dict[str, Any]:
+    """JSON Schema of ``POST /api/v1/scenarios``: a GeoJSON FeatureCollection (RFC 7946) plus the depot.
+
+    The route reads the body itself (size and nesting are checked before parsing), so this schema documents
+    it. What it cannot state: a polygon must enclose some area (self-intersections are repaired, a ring that
+    collapses to a line is refused), and the regions and coordinates together stay within the upload limits.
+    """
+    feature = {
+        "type": "object", "required": ["type", "geometry"],
+        "properties": {
+            "type": {"const": "Feature"},
+            "properties": {"type": ["object", "null"], "description": "'name' names the region"},
+            "geometry": {"anyOf": [  # disjoint by "type"; anyOf is much cheaper to generate than oneOf
+                _geometry("Point", _position()),
+                _geometry("MultiPoint", {"type": "array", "minItems": 1, "items": _position()}),
+                _geometry("Polygon", _polygon()),
+                _geometry("MultiPolygon", {"type": "array", "minItems": 1, "items": _polygon()}),
+            ]},
+        },
+    }
+    return {
+        "title": "ScenarioUpload", "type": "object", "required": ["type", "features", "depot"],
+        "description": "GeoJSON FeatureCollection of regions (Polygon, MultiPolygon, Point or MultiPoint features) "
+                       "plus the depot every tour starts and ends at",
+        "properties": {
+            "type": {"const": "FeatureCollection"},
+            "features": {"type": "array", "minItems": 1, "maxItems": MAX_REGIONS, "items": feature},
+            "depot": _depot(),
+            "name": {"type": ["string", "null"], "maxLength": 200, "pattern": NO_NUL},
+            "seed": {"type": ["integer", "null"], "minimum": 0, "maximum": 2**31 - 1,
+                     "description": "places the observation vertices (default 0)"},
+        },
+    }
 
 
 class ScenarioOut(BaseModel):
@@ -45,24 +116,56 @@ class ScenarioDetail(ScenarioOut):
     seed: int
 
 
+# -- sessions --------------------------------------------------------------------------------------------------
+def _fleet_rule(schema: dict[str, Any]) -> None:
+    """``budgets`` is absent, empty, one budget for every robot, or one per robot (JSON Schema ties the two)."""
+
+    def budgets(k: int) -> dict[str, Any]:
+        return {"anyOf": [{"type": "null"}, {"type": "array", "maxItems": 1},
+                          {"type": "array", "minItems": k, "maxItems": k}]}
+
+    branches: list[dict[str, Any]] = [
+        {"required": ["robots"], "properties": {"robots": {"const": k}, "budgets": budgets(k)}}
+        for k in range(1, MAX_ROBOTS + 1)
+    ]
+    branches.append({"not": {"required": ["robots"]}, "properties": {"budgets": budgets(DEFAULT_ROBOTS)}})
+    schema["anyOf"] = branches
+
+
+def _names(registry: Any) -> Any:
+    """The registry's names as the field's enum, read when the schema is built (strategies register by name)."""
+    def extra(schema: dict[str, Any]) -> None:
+        for option in schema.get("anyOf", [schema]):
+            if option.get("type") == "string":
+                option["enum"] = sorted(registry)
+    return extra
+
+
 class SessionCreate(Strict):
-    scenario_id: str = Field(max_length=40)
-    # strict: true, 2.0 or "2" are type errors (422), not silently taken as numbers (issue 5)
-    robots: int = Field(2, ge=1, strict=True)
-    questions: int = Field(10, ge=1, strict=True)
+    model_config = ConfigDict(extra="forbid", json_schema_extra=_fleet_rule)
+
+    scenario_id: str = Field(max_length=40, description="a scenario of GET /api/v1/scenarios (404 if none)")
+    # strict: true, 2.0 or "2" are type errors (422), not silently taken as numbers
+    robots: int = Field(DEFAULT_ROBOTS, ge=1, le=MAX_ROBOTS, strict=True)
+    questions: int = Field(10, ge=1, le=MAX_QUESTIONS, strict=True)
     user_model: Literal["deterministic", "noisy"] = "noisy"
     seed: int | None = Field(None, ge=0, lt=2**31, strict=True)
-    method: str | None = Field(None, max_length=64, description="a query generator of core.queries.GENERATORS")
-    solver: str | None = Field(None, max_length=64, description="a GTOP solver of core.planning.SOLVERS")
-    budgets: list[Annotated[float, Field(strict=True)]] | None = Field(
-        None, description="metres: one for every robot, or one per robot")
-    label: str | None = Field(None, max_length=200, description="a note shown on the pages and in the export")
+    method: str | None = Field(None, max_length=64, json_schema_extra=_names(queries.GENERATORS),
+                               description="a query generator (default: by user_model)")
+    solver: str | None = Field(None, max_length=64, json_schema_extra=_names(planning.INTERACTIVE),
+                               description="a GTOP solver (default: the server's)")
+    budgets: list[Annotated[float, Field(strict=True, gt=0, le=MAX_BUDGET_M)]] | None = Field(
+        None, max_length=MAX_ROBOTS,
+        description="metres: none (the scenario's default), one for every robot, or one per robot; 422 if no "
+                    "robot could reach any region of the scenario")
+    label: str | None = Field(None, max_length=200, pattern=NO_NUL,
+                              description="a note shown on the pages and in the export")
 
 
-class SessionCreated(BaseModel):
+class SessionOut(BaseModel):
     id: str
-    token: str = Field(description="send as 'Authorization: Bearer <token>' for everything about this session")
     scenario_id: str
+    label: str | None
     robots: int
     budgets_m: list[float]
     questions: int
@@ -70,6 +173,14 @@ class SessionCreated(BaseModel):
     method: str
     solver: str
     seed: int
+    status: Literal["active", "done", "converged"] = Field(description="converged: the learner cannot ask a more informative question")
+    answered: int
+    created_at: str | None
+    updated_at: str | None
+
+
+class SessionCreated(SessionOut):
+    token: str = Field(description="send as 'Authorization: Bearer <token>' for everything about this session")
 
 
 class Option(BaseModel):
@@ -96,7 +207,7 @@ class DoneOut(BaseModel):
 
 
 class AnswerIn(Strict):
-    query_id: str = Field(max_length=64)
+    query_id: str = Field(max_length=64, description="from GET .../query; a stale or repeated one gets 409")
     choice: Literal["A", "B"]
 
 
@@ -107,5 +218,31 @@ class AnswerOut(BaseModel):
     status: str
 
 
-class Message(BaseModel):
-    detail: str
+class Weight(BaseModel):
+    region: str
+    gamma: float
+    weight: float
+
+
+class ResultOut(BaseModel):
+    id: str
+    status: str
+    scenario_id: str
+    method: str
+    user_model: str
+    answered: int
+    questions: int
+    weights: list[Weight]
+    estimate: str = Field(description="which point estimate the weights are")
+    importance: list[dict[str, Any]]
+    tours: dict[str, Any] = Field(description="GeoJSON FeatureCollection of the final tours (T_curr)")
+    lengths_m: list[float]
+    budgets_m: list[float]
+    visits: list[dict[str, Any]]
+    features: list[dict[str, Any]]
+    answers: list[dict[str, Any]]
+    attribution: str | None
+
+
+class ExportOut(BaseModel):
+    sessions: list[dict[str, Any]] = Field(description="every session: settings, learned weights, answers")

@@ -40,7 +40,7 @@ from core.scenario import Scenario, ScenarioError
 
 from . import geo, maps
 from .catalog import BUILTINS, Catalog, UploadTooLarge, available_builtins, build_upload, new_scenario_id
-from .config import Settings
+from .config import MAX_BUDGET_M, Settings
 from .db import transaction
 from .models import AnswerRow, QueryRow, ScenarioRow, SessionRow, utcnow
 
@@ -62,8 +62,6 @@ TAKE_TIMEOUT_S = 0.25
 #: Same message for an unknown id and a wrong token (ids cannot be probed).
 NOT_FOUND = "no such session for this token"
 
-#: Longest budget a robot may have, in metres: twice round the Earth (larger is a typo, not a survey).
-MAX_BUDGET_M = 80_000_000.0
 
 
 class ServiceError(Exception):
@@ -325,8 +323,8 @@ class Service:
         if method not in queries.GENERATORS:
             raise BadInput(f"unknown method {method!r}; choose one of {sorted(queries.GENERATORS)}")
         solver = solver or s.solver
-        if solver not in planning.SOLVERS:
-            raise BadInput(f"unknown solver {solver!r}; choose one of {sorted(planning.SOLVERS)}")
+        if solver not in planning.INTERACTIVE:
+            raise BadInput(f"unknown solver {solver!r}; sessions plan with one of {sorted(planning.INTERACTIVE)}")
         if seed is None:
             seed = secrets.randbelow(2**31)
         row = self.scenario_row(scenario_id)

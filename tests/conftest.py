@@ -1,8 +1,27 @@
-"""Shared test fixtures. Tests that need ../shared/data skip with a reason when it is absent."""
+"""Shared test fixtures. Tests that need ../shared/data skip with a reason when it is absent.
+
+Tools the test command installs (Debian's chromium and postgresql, the test extra's packages) are different:
+on a developer's machine a missing one skips its tests with a reason, but under ``CI=true`` it fails them, so
+a CI run that could not install something is red instead of green without having tested it.
+"""
 
 from __future__ import annotations
 
+import os
+
 import pytest
+
+#: True under CI (``CI=true``, as CI services set it): a missing installed tool is then a failure.
+IN_CI = os.environ.get("CI", "").strip().lower() in ("1", "true", "yes")
+
+
+def require_tool(available: bool, reason: str) -> None:
+    """Skip (on a developer's machine) or fail (under CI) the calling test when a tool is missing."""
+    if available:
+        return
+    if IN_CI:
+        pytest.fail(f"{reason}; under CI=true this is a failure, not a skip (the test command installs it)")
+    pytest.skip(reason)
 
 from core import scenario as S
 
@@ -24,7 +43,7 @@ def postgres():
     else:
         bin_dir = find_bin_dir()
         if bin_dir is None:
-            pytest.skip("PostgreSQL server binaries not found (scripts/test installs Debian's postgresql as root)")
+            require_tool(False, "PostgreSQL server binaries not found (scripts/test installs Debian's postgresql as root)")
         server = PostgresServer(bin_dir).start()
     yield server
     server.stop()

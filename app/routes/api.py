@@ -1,6 +1,9 @@
-"""The REST API, versioned under ``/api/v1`` (issue 4). Thin: parse, authenticate, call :mod:`app.services`.
+"""The REST API, versioned under ``/api/v1``. Thin: parse, authenticate, call :mod:`app.services`.
 
-Errors are ``{"detail": "<message>"}`` with the status of the :class:`~app.services.ServiceError` raised.
+Every 4xx is :class:`app.schemas.Error` with the status of the :class:`~app.services.ServiceError` raised, and
+each operation documents every status it can return. The OpenAPI links say how a client walks a session: the
+``id`` and ``token`` of ``POST /sessions`` open every session operation, ``query_id`` of ``GET .../query``
+answers it, an upload's ``id`` starts sessions on it.
 """
 
 from __future__ import annotations
@@ -15,12 +18,35 @@ from .. import schemas
 from ..db import unstorable_text
 from ..services import BadInput, Service, SessionRow, TooLarge, session_summary
 
-router = APIRouter(prefix="/api/v1")
+# Operation ids are the function names: the OpenAPI links below and generated clients refer to them.
+router = APIRouter(prefix="/api/v1", generate_unique_id_function=lambda route: route.name)
 
-_ERRORS = {
-    401: {"model": schemas.Message, "description": "token missing"},
-    404: {"model": schemas.Message, "description": "no such session for this token"},
+def _errors(*codes: int) -> dict[int | str, dict[str, Any]]:
+    """OpenAPI ``responses`` for these error statuses, all with the one error body."""
+    return {code: {"model": schemas.Error, "description": ERROR_MEANING[code]} for code in codes}
+
+
+ERROR_MEANING = {
+    401: "no bearer token, or not the right one for this route",
+    403: "admin is disabled on this server (no admin token configured)",
+    404: "no such resource (for sessions: no such session for this token, so ids cannot be probed)",
+    409: "the request conflicts with the session's state (a stale or repeated query_id, nothing to undo)",
+    413: "the body is larger than the upload limit",
+    422: "the request is not valid: the body, a parameter or a value the scenario cannot take",
 }
+
+#: Every session operation takes the session from ``id`` and the token from ``token`` of ``POST /sessions``.
+_SESSION = {"session_id": "$response.body#/id", "header.authorization": "Bearer {$response.body#/token}"}
+#: ...and, from one session operation to the next, the same session and token as the request had.
+_SAME_SESSION = {"session_id": "$request.path.session_id", "header.authorization": "$request.header.authorization"}
+
+
+def _links(params: dict[str, str], **targets: str) -> dict[str, Any]:
+    """OpenAPI links from a response to the operations ``targets`` (link name -> operationId)."""
+    return {name: {"operationId": op, "parameters": params} for name, op in targets.items()}
+
+
+_SESSION_OPS = {"GetSession": "get_session", "GetQuery": "get_query", "Undo": "post_undo", "GetResult": "get_result"}
 
 
 def service(request: Request) -> Service:
@@ -42,13 +68,18 @@ Sess = Annotated[SessionRow, Depends(session_for)]
 
 
 # -- scenarios -----------------------------------------------------------------------------------------------
-@router.get("/scenarios", response_model=list[schemas.ScenarioOut], tags=["scenarios"])
+@router.get("/scenarios", response_model=list[schemas.ScenarioOut], tags=["scenarios"],
+            responses={200: {"links": {"GetScenario": {"operationId": "get_scenario",
+                                                       "parameters": {"scenario_id": "$response.body#/0/id"}},
+                                       "CreateSession": {"operationId": "create_session",
+                                                         "requestBody": {"scenario_id": "$response.body#/0/id"}}}}})
 def list_scenarios(svc: Svc) -> list[dict[str, Any]]:
     """Built-in scenarios (the GBR one only while its data is present) and uploads."""
     return [svc.scenario_info(r) for r in svc.list_scenarios()]
 
 
-@router.get("/scenarios/{scenario_id}", response_model=schemas.ScenarioDetail, tags=["scenarios"])
+@router.get("/scenarios/{scenario_id}", response_model=schemas.ScenarioDetail, tags=["scenarios"],
+            responses=_errors(404))
 def get_scenario(scenario_id: str, svc: Svc) -> dict[str, Any]:
     """Regions (display GeoJSON), every observation vertex and the depot: enough to rebuild it exactly."""
     return svc.scenario_info(svc.scenario_row(scenario_id), detail=True)
@@ -105,8 +136,11 @@ def parse_json(raw: bytes | bytearray, what: str) -> Any:
 @router.post(
     "/scenarios", status_code=201, response_model=schemas.ScenarioOut, tags=["scenarios"],
     openapi_extra={"requestBody": {"required": True, "content": {"application/json": {
-        "schema": schemas.ScenarioUpload.model_json_schema()}}}},
-    responses={413: {"model": schemas.Message}, 422: {"model": schemas.Message}},
+        "schema": schemas.scenario_upload_schema()}}}},
+    responses={201: {"links": {"GetScenario": {"operationId": "get_scenario", "parameters": {"scenario_id": "$response.body#/id"}},
+                               "CreateSession": {"operationId": "create_session",
+                                                 "requestBody": {"scenario_id": "$response.body#/id"}}}},
+               **_errors(413, 422)},
 )
 async def create_scenario(request: Request, svc: Svc) -> dict[str, Any]:
     """Upload regions: a GeoJSON FeatureCollection with ``depot: [lon, lat]`` (optional ``name``, ``seed``)."""
@@ -120,7 +154,8 @@ async def create_scenario(request: Request, svc: Svc) -> dict[str, Any]:
 
 
 # -- sessions ------------------------------------------------------------------------------------------------
-@router.post("/sessions", status_code=201, response_model=schemas.SessionCreated, tags=["sessions"])
+@router.post("/sessions", status_code=201, response_model=schemas.SessionCreated, tags=["sessions"],
+             responses={201: {"links": _links(_SESSION, **_SESSION_OPS)}, **_errors(404, 422)})
 def create_session(body: schemas.SessionCreate, svc: Svc) -> dict[str, Any]:
     """Start a session; the returned token is needed (``Authorization: Bearer``) for everything about it."""
     sess, token = svc.create_session(
@@ -132,14 +167,16 @@ def create_session(body: schemas.SessionCreate, svc: Svc) -> dict[str, Any]:
     return out
 
 
-@router.get("/sessions/{session_id}", tags=["sessions"], responses=_ERRORS)
+@router.get("/sessions/{session_id}", response_model=schemas.SessionOut, tags=["sessions"], responses=_errors(401, 404))
 def get_session(sess: Sess) -> dict[str, Any]:
     """The session's settings and progress."""
     return session_summary(sess)
 
 
 @router.get("/sessions/{session_id}/query", response_model=schemas.QueryOut | schemas.DoneOut, tags=["sessions"],
-            responses=_ERRORS)
+            responses={200: {"links": {"Answer": {"operationId": "post_answer", "parameters": _SAME_SESSION,
+                                                  "requestBody": {"query_id": "$response.body#/query_id"}}}},
+                       **_errors(401, 404)})
 def get_query(sess: Sess, svc: Svc) -> JSONResponse:
     """The current question (the same one until it is answered), or ``{done: true}``."""
     cur = svc.current(sess)
@@ -152,27 +189,32 @@ def get_query(sess: Sess, svc: Svc) -> JSONResponse:
 
 
 @router.post("/sessions/{session_id}/answers", status_code=201, response_model=schemas.AnswerOut, tags=["sessions"],
-             responses={**_ERRORS, 409: {"model": schemas.Message, "description": "stale or repeated query_id"}})
+             responses={201: {"links": _links(_SAME_SESSION, **_SESSION_OPS)}, **_errors(401, 404, 409, 422)})
 def post_answer(body: schemas.AnswerIn, sess: Sess, svc: Svc) -> dict[str, Any]:
     """Record the choice for ``query_id``; a stale or repeated ``query_id`` gets 409 and records nothing."""
     after = svc.answer(sess, body.query_id, body.choice)
     return {"recorded": True, "question": after.answered, "answered": after.answered, "status": after.status}
 
 
-@router.post("/sessions/{session_id}/undo", tags=["sessions"], responses=_ERRORS)
+@router.post("/sessions/{session_id}/undo", response_model=schemas.SessionOut, tags=["sessions"],
+             responses={200: {"links": _links(_SAME_SESSION, GetQuery="get_query")}, **_errors(401, 404, 409)})
 def post_undo(sess: Sess, svc: Svc) -> dict[str, Any]:
     """Take back the last answer."""
     return session_summary(svc.undo(sess))
 
 
-@router.get("/sessions/{session_id}/result", tags=["sessions"], responses=_ERRORS)
+@router.get("/sessions/{session_id}/result", response_model=schemas.ResultOut, tags=["sessions"],
+            responses=_errors(401, 404))
 def get_result(sess: Sess, svc: Svc) -> dict[str, Any]:
     """Learned weights per region and decay, the final tours (T_curr) and the answers so far."""
     return svc.result(sess)
 
 
 # -- admin ---------------------------------------------------------------------------------------------------
-@router.get("/admin/export", tags=["admin"], responses={401: {"model": schemas.Message}, 403: {"model": schemas.Message}})
+@router.get("/admin/export", tags=["admin"], response_model=schemas.ExportOut,
+            responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}},
+                             "description": "JSON (format=json) or CSV in long form (format=csv)"},
+                       **_errors(401, 403, 422)})
 def admin_export(svc: Svc, token: str | None = Depends(bearer),
                  format: Literal["json", "csv"] = Query("json")) -> Any:  # noqa: A002 (the issue's name)
     """Every session's learned weights, answers and timestamps (``Authorization: Bearer <admin token>``)."""

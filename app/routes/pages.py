@@ -68,7 +68,7 @@ def _start_context(request: Request, **extra: Any) -> dict[str, Any]:
         "scenarios": scenarios,
         "selected": request.query_params.get("scenario") or (scenarios[0]["id"] if scenarios else None),
         "methods": sorted(queries.GENERATORS),
-        "solvers": sorted(planning.SOLVERS),
+        "solvers": sorted(planning.INTERACTIVE),
         "default_solver": svc.settings.solver,
         "auto_methods": METHOD_FOR_USER_MODEL,
         "max_robots": svc.settings.max_robots,

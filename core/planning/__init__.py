@@ -50,8 +50,13 @@ register_solver("exact", exact.exact)
 BATCHED["greedy"] = lambda scenario, ws: local_search.plan_many(scenario, ws, descent=False)
 BATCHED["local"] = local_search.plan_many
 
+#: Solvers that plan any instance in bounded time, so an interactive session may use them. ``exact`` is the
+#: MILP reference for small instances: it refuses more than EXACT_MAX_VERTICES robot-vertex copies and may run
+#: for minutes before it proves optimality.
+INTERACTIVE = ("greedy", "local", "ils", "default")
+
 __all__ = [
-    "BUDGET_RTOL", "EXACT_MAX_VERTICES", "SOLVERS", "InfeasiblePlan", "Plan", "Solver", "best_of",
+    "BUDGET_RTOL", "EXACT_MAX_VERTICES", "INTERACTIVE", "SOLVERS", "InfeasiblePlan", "Plan", "Solver", "best_of",
     "check_feasible", "register_solver", "solve", "solve_many", "warm_up",
 ]
 

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.conftest import require_tool
+
 from .conftest import Server, small_upload
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -19,12 +21,11 @@ ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-f
         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 SHOTS = Path(os.environ.get("TOURPREF_SCREENSHOTS", "")) if os.environ.get("TOURPREF_SCREENSHOTS") else None
 
-pytestmark = pytest.mark.skipif(not CHROMIUM.is_file(), reason=f"Debian's chromium is not installed at {CHROMIUM}")
-
-
 @pytest.fixture(scope="module")
 def browser():
     from playwright.sync_api import sync_playwright
+
+    require_tool(CHROMIUM.is_file(), f"Debian's chromium is not installed at {CHROMIUM}")
 
     with sync_playwright() as p:
         b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)

@@ -23,6 +23,7 @@ import pytest
 from app.config import Settings
 from app.main import create_app
 from tests.app.conftest import ADMIN_TOKEN, ROOT, free_port, small_upload
+from tests.conftest import require_tool
 
 from .conftest import Backend
 
@@ -210,14 +211,12 @@ def test_no_path_from_user_input_reaches_the_file_system(backend: Backend, make_
             assert not (base / (evil + suffix)).resolve().exists()
 
 
-needs_chromium = pytest.mark.skipif(not CHROMIUM.is_file(), reason=f"Debian's chromium is not installed at {CHROMIUM}")
-
-
-@needs_chromium
 def test_hostile_names_render_as_text_in_the_browser(backend: Backend, make_server) -> None:
     """Region, scenario and session texts (and a hostile session id in the URL) on the question, result,
     resume and admin pages: shown literally, never run (complements tests/app/test_browser.py)."""
     from playwright.sync_api import sync_playwright
+
+    require_tool(CHROMIUM.is_file(), f"Debian's chromium is not installed at {CHROMIUM}")
 
     srv = make_server(backend)
     up = httpx.post(srv.url + "/api/v1/scenarios", json={**small_upload(name=HOSTILE), "name": HOSTILE})
