@@ -109,7 +109,8 @@ def run_contract(base_url: str, admin_token: str, *, max_time: int, workers: int
                "--report", "har", "--report-dir", reports, *(["--seed", str(seed)] if seed is not None else []),
                *(extra or [])]
         t0 = time.perf_counter()
-        proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=max_time + 600)
+        # cwd: schemathesis keeps a crash cache in its working directory; the temporary folder takes it.
+        proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=max_time + 600, cwd=reports)
         seconds = time.perf_counter() - t0
         har = next(Path(reports).glob("har-*.json"), None)
         statuses = har_statuses(har, openapi) if har is not None else {}
