@@ -10,17 +10,27 @@ variable                   default                                        meanin
 ``TOURPREF_MAX_UPLOAD``    ``8000000`` (bytes)                            largest accepted scenario upload
 ``TOURPREF_SOLVER``        ``local``                                      GTOP solver of new sessions
 ``TOURPREF_PREFETCH``      ``1``                                          ``0``: no next queries computed ahead
+``TOURPREF_HOST``          ``127.0.0.1``                                  address ``tourpref serve`` binds
+``TOURPREF_PORT``          ``8000``                                       port ``tourpref serve`` binds (1..65535)
 =========================  =============================================  ==========================================
 
 Settings are read once into a frozen :class:`Settings`; the app never reads the environment after start.
+``Settings.from_env`` is the one place the environment is read; ``Settings(...)`` with keyword arguments takes
+exactly those values and the defaults, so a test's settings are the same whatever the shell around it exports.
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping
+from typing import Any, Mapping
+
+from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic.fields import FieldInfo
+from pydantic_core import ErrorDetails
+from pydantic_settings import BaseSettings, EnvSettingsSource, PydanticBaseSettingsSource, SettingsConfigDict
+from sqlalchemy.engine import make_url
+from sqlalchemy.exc import ArgumentError
 
 #: The project root: templates/, static/, migrations/ and alembic.ini sit here (next to app/).
 ROOT = Path(__file__).resolve().parent.parent
@@ -32,23 +42,77 @@ MAX_REGIONS = 500
 MAX_COORDINATES = 250_000
 MAX_UPLOAD_BYTES = 8_000_000
 
+ENV_PREFIX = "TOURPREF_"
+
+#: Fields that are not settings of the environment: fixed caps, only ever set by keyword (in tests).
+NOT_FROM_ENV = frozenset({"max_regions", "max_coordinates", "max_robots", "max_questions"})
+
+#: What a good value of each variable looks like, for the one-line errors of :meth:`Settings.from_env`.
+EXPECTED = {
+    "data_dir": "a folder path",
+    "max_upload_bytes": "a number of bytes, at least 1000",
+    "prefetch": "0 or 1 (or true/false, yes/no, on/off)",
+    "port": "an integer in 1..65535",
+    "host": "an address to bind, such as 127.0.0.1 or 0.0.0.0",
+}
+
 
 class SettingsError(ValueError):
     """A setting in the environment has a value the app cannot use; the message names the variable."""
 
 
-@dataclass(frozen=True)
-class Settings:
-    data_dir: Path
-    database_url: str
+class _MappingEnvSource(EnvSettingsSource):
+    """pydantic-settings' environment source, reading a given mapping instead of ``os.environ``.
+
+    ``_load_env_vars`` is the hook pydantic-settings itself overrides for ``.env`` files; the prefix, the
+    aliases and the conversion of each value stay the library's own.
+    """
+
+    def __init__(self, settings_cls: type[BaseSettings], environ: Mapping[str, str]) -> None:
+        self._environ = environ
+        super().__init__(settings_cls)
+
+    def _load_env_vars(self) -> Mapping[str, str | None]:
+        # As the library prepares os.environ: names folded to lower case, empty values dropped (env_ignore_empty).
+        return {(k if self.case_sensitive else k.lower()): v for k, v in self._environ.items()
+                if not (self.env_ignore_empty and v == "")}
+
+    def get_field_value(self, field: FieldInfo, field_name: str) -> tuple[Any, str, bool]:
+        if field_name in NOT_FROM_ENV:
+            return None, field_name, False
+        return super().get_field_value(field, field_name)
+
+
+def _absolute(path: Path) -> Path:
+    """A relative data folder is taken relative to the working directory at start, as the README says."""
+    return path if path.is_absolute() else Path.cwd() / path
+
+
+class Settings(BaseSettings):
+    """The app's settings; built by :meth:`from_env` (the environment) or with keyword arguments (tests)."""
+
+    model_config = SettingsConfigDict(
+        env_prefix=ENV_PREFIX,
+        env_ignore_empty=True,  # an exported but empty variable means "unset", as before (TOURPREF_ADMIN_TOKEN=)
+        frozen=True,
+        extra="forbid",  # a misspelt keyword in a test is an error, not a silently ignored setting
+        populate_by_name=True,  # max_upload_bytes= works as a keyword beside its variable TOURPREF_MAX_UPLOAD
+    )
+
+    data_dir: Path = Field(Path("data"), validate_default=True)
+    #: Derived from ``data_dir`` when not given (see ``_default_database_url``).
+    database_url: str = ""
     admin_token: str | None = None
     map_tiles: str | None = None
-    max_upload_bytes: int = MAX_UPLOAD_BYTES
+    max_upload_bytes: int = Field(MAX_UPLOAD_BYTES, ge=1000, validation_alias="TOURPREF_MAX_UPLOAD")
     #: The fast mode (the paper's greedy, then one local-search descent): the planner the experiments' learners
     #: use, a few ms per plan on the 17 zones; ``greedy`` (Algorithm 1 alone) and the others are a session option.
     solver: str = "local"
     #: Compute both possible next queries while a question is shown (app.services.Prefetch).
     prefetch: bool = True
+    #: Where ``tourpref serve`` listens (its ``--host``/``--port`` flags override these).
+    host: str = Field("127.0.0.1", min_length=1)
+    port: int = Field(8000, ge=1, le=65535)
     max_regions: int = MAX_REGIONS
     max_coordinates: int = MAX_COORDINATES
     #: Caps on what a session may ask for.
@@ -56,48 +120,118 @@ class Settings:
     max_questions: int = 100
 
     @classmethod
+    def settings_customise_sources(
+        cls, settings_cls: type[BaseSettings], init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource, dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        # Keyword arguments only: the environment is read by from_env alone (see the module docstring).
+        return (init_settings,)
+
+    @classmethod
     def from_env(cls, environ: Mapping[str, str] | None = None) -> "Settings":
-        env = os.environ if environ is None else environ
-        data_dir = Path(env.get("TOURPREF_DATA_DIR") or "data")
-        if not data_dir.is_absolute():
-            data_dir = Path.cwd() / data_dir
-        url = env.get("TOURPREF_DATABASE_URL") or f"sqlite:///{data_dir / 'tourpref.sqlite3'}"
-        token = env.get("TOURPREF_ADMIN_TOKEN") or None
-        tiles = env.get("TOURPREF_MAP_TILES") or None
-        if tiles is not None and tiles.lower() == "none":
-            tiles = None
-        raw = env.get("TOURPREF_MAX_UPLOAD") or str(MAX_UPLOAD_BYTES)
+        """The settings of ``environ`` (default: ``os.environ``).
+
+        A bad value raises :class:`SettingsError` with one line per bad variable, naming it and its value.
+        """
+        source = _MappingEnvSource(cls, os.environ if environ is None else environ)
         try:
-            max_upload = int(raw)
-        except ValueError:
-            raise SettingsError(f"TOURPREF_MAX_UPLOAD must be a number of bytes, got {raw!r}") from None
-        if max_upload < 1000:
-            raise SettingsError(f"TOURPREF_MAX_UPLOAD must be at least 1000 bytes, got {max_upload}")
-        solver = env.get("TOURPREF_SOLVER") or "local"
-        from core.planning import SOLVERS
+            return cls(**source())
+        except ValidationError as exc:
+            raise SettingsError("\n".join(_explain(e) for e in exc.errors())) from None
 
-        if solver not in SOLVERS:
-            raise SettingsError(f"TOURPREF_SOLVER={solver!r} is not a solver; choose one of {sorted(SOLVERS)}")
-        raw = (env.get("TOURPREF_PREFETCH") or "1").strip().lower()
-        if raw not in ("0", "1", "true", "false", "yes", "no", "on", "off"):
-            raise SettingsError(f"TOURPREF_PREFETCH must be 0 or 1, got {raw!r}")
-        return cls(data_dir=data_dir, database_url=url, admin_token=token, map_tiles=tiles,
-                   max_upload_bytes=max_upload, solver=solver, prefetch=raw in ("1", "true", "yes", "on"))
+    # -- validation ------------------------------------------------------------------------------------------
+    @model_validator(mode="before")
+    @classmethod
+    def _default_database_url(cls, data: Any) -> Any:
+        """Without a database URL, the SQLite file in the data folder."""
+        if isinstance(data, dict) and not data.get("database_url"):
+            raw = data.get("data_dir") or "data"
+            if isinstance(raw, (str, Path)):  # anything else is refused by the data_dir field itself
+                data = {**data, "database_url": f"sqlite:///{_absolute(Path(raw)) / 'tourpref.sqlite3'}"}
+        return data
 
+    @field_validator("data_dir")
+    @classmethod
+    def _data_dir_absolute(cls, value: Path) -> Path:
+        return _absolute(value)
+
+    @field_validator("database_url")
+    @classmethod
+    def _database_url_parses(cls, value: str) -> str:
+        try:
+            make_url(value)
+        except ArgumentError:
+            raise ValueError("not a database URL") from None
+        return value
+
+    @field_validator("admin_token")
+    @classmethod
+    def _empty_token_disables(cls, value: str | None) -> str | None:
+        return value or None
+
+    @field_validator("map_tiles")
+    @classmethod
+    def _none_tiles(cls, value: str | None) -> str | None:
+        return None if not value or value.lower() == "none" else value
+
+    @field_validator("solver")
+    @classmethod
+    def _known_solver(cls, value: str) -> str:
+        from core.planning import SOLVERS  # here, not at import: migrations/env.py imports this module
+
+        if value not in SOLVERS:
+            raise ValueError(f"one of {sorted(SOLVERS)}")
+        return value
+
+    @field_validator("prefetch", mode="before")
+    @classmethod
+    def _strip_flag(cls, value: Any) -> Any:
+        return value.strip() if isinstance(value, str) else value
+
+    # -- use -------------------------------------------------------------------------------------------------
     @property
     def is_sqlite(self) -> bool:
         return self.database_url.startswith("sqlite")
 
-    def __repr__(self) -> str:  # never print the admin token
-        hidden = "set" if self.admin_token else "unset"
-        return f"Settings(data_dir={str(self.data_dir)!r}, database_url={_redact(self.database_url)!r}, admin_token={hidden})"
+    def __repr__(self) -> str:  # never print the admin token or the database password
+        parts = []
+        for name in type(self).model_fields:
+            if name == "admin_token":
+                parts.append(f"admin_token={'set' if self.admin_token else 'unset'}")
+            elif name == "database_url":
+                parts.append(f"database_url={make_url(self.database_url).render_as_string(hide_password=True)!r}")
+            elif name not in NOT_FROM_ENV:
+                value = getattr(self, name)
+                parts.append(f"{name}={str(value) if isinstance(value, Path) else value!r}")
+        return f"Settings({', '.join(parts)})"
+
+    __str__ = __repr__  # pydantic's own str() would list every field, the token too
 
 
-def _redact(url: str) -> str:
-    """A database URL without its password, for logs."""
-    if "@" in url and "://" in url:
-        scheme, rest = url.split("://", 1)
-        cred, host = rest.rsplit("@", 1)
-        user = cred.split(":", 1)[0]
-        return f"{scheme}://{user}:***@{host}"
-    return url
+def env_name(field: str) -> str:
+    """The environment variable of a Settings field (``max_upload_bytes`` -> ``TOURPREF_MAX_UPLOAD``)."""
+    info = Settings.model_fields.get(field)
+    alias = info.validation_alias if info is not None else None
+    return alias if isinstance(alias, str) else ENV_PREFIX + field.upper()
+
+
+def _explain(error: ErrorDetails) -> str:
+    """One line for one pydantic error: the variable, what it must be, and the value it had."""
+    key = str(error["loc"][0]) if error["loc"] else ""
+    # pydantic reports a field by its alias when the value came in under it (TOURPREF_MAX_UPLOAD).
+    field = next((f for f in Settings.model_fields if env_name(f) == key), key)
+    name = env_name(field)
+    if name == env_name("database_url"):
+        # The value is not repeated: a URL that does not parse may still hold a password.
+        return (f"{name} must be a SQLAlchemy database URL such as sqlite:////path/to/file.sqlite3 or "
+                f"postgresql+psycopg://user:password@host/db (the value given is not shown: it may hold a password)")
+    if name == env_name("admin_token"):
+        return f"{name} must be text"
+    if error["type"] == "extra_forbidden":
+        return f"{key!r} is not a setting"
+    if error["type"] == "value_error":
+        expected = str(error.get("ctx", {}).get("error", error["msg"]))
+    else:
+        expected = EXPECTED.get(field, error["msg"].lower())
+    return f"{name} must be {expected}, got {error['input']!r}"
