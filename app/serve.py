@@ -1,15 +1,20 @@
-"""``tourpref serve``: the web app on uvicorn, settings from the environment (app/config.py)."""
+"""``tourpref serve``: the web app on uvicorn, settings from the environment (app/config.py).
+
+The environment is read in :func:`run` only, never while the parser is built: every subcommand's parser is
+built on each ``tourpref`` call, so a bad ``TOURPREF_PORT`` must not stop ``tourpref experiment`` (or
+``--help``), and ``serve`` reports it as one line, like any other bad setting.
+"""
 
 from __future__ import annotations
 
 import argparse
-import os
+import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("serve", help="the web app (settings: TOURPREF_DATABASE_URL, TOURPREF_DATA_DIR, TOURPREF_ADMIN_TOKEN)")
-    p.add_argument("--host", default=os.environ.get("TOURPREF_HOST", "127.0.0.1"), help="address to bind (default 127.0.0.1)")
-    p.add_argument("--port", type=int, default=int(os.environ.get("TOURPREF_PORT", "8000")), help="port (default 8000)")
+    p.add_argument("--host", default=None, help="address to bind (default: TOURPREF_HOST, else 127.0.0.1)")
+    p.add_argument("--port", type=int, default=None, help="port (default: TOURPREF_PORT, else 8000)")
     p.add_argument("--workers", type=int, default=1, help="uvicorn worker processes (sessions live in the database)")
     p.set_defaults(func=run)
 
@@ -22,13 +27,16 @@ def run(args: argparse.Namespace) -> int:
     try:
         settings = Settings.from_env()
     except SettingsError as exc:
-        print(f"tourpref serve: {exc}")
+        for line in str(exc).splitlines():
+            print(f"tourpref serve: {line}", file=sys.stderr)
         return 2
-    if not (0 < args.port < 65536):
-        print(f"tourpref serve: --port must be in 1..65535, got {args.port}")
+    host = settings.host if args.host is None else args.host
+    port = settings.port if args.port is None else args.port
+    if not (0 < port < 65536):
+        print(f"tourpref serve: --port must be in 1..65535, got {port}", file=sys.stderr)
         return 2
     if args.workers < 1:
-        print(f"tourpref serve: --workers must be at least 1, got {args.workers}")
+        print(f"tourpref serve: --workers must be at least 1, got {args.workers}", file=sys.stderr)
         return 2
     import time
 
@@ -37,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     core.warm_up()  # once here, so every worker loads the compiled kernels from the cache
     print(f"TourPref: planning kernels ready in {time.perf_counter() - t0:.1f} s", flush=True)
-    print(f"TourPref on http://{args.host}:{args.port}  database: {settings!r}", flush=True)
-    uvicorn.run("app.main:create_app_from_env", factory=True, host=args.host, port=args.port,
+    print(f"TourPref on http://{host}:{port}  settings: {settings!r}", flush=True)
+    uvicorn.run("app.main:create_app_from_env", factory=True, host=host, port=port,
                 workers=args.workers, log_level="info")
     return 0
