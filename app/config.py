@@ -1,18 +1,20 @@
 """Settings from the environment (documented in the README and docs/app.md).
 
-=========================  =============================================  ==========================================
-variable                   default                                        meaning
-=========================  =============================================  ==========================================
-``TOURPREF_DATA_DIR``      ``./data`` under the working directory         where the SQLite file lives
-``TOURPREF_DATABASE_URL``  ``sqlite:///<data dir>/tourpref.sqlite3``      any SQLAlchemy URL (SQLite or PostgreSQL)
-``TOURPREF_ADMIN_TOKEN``   unset: admin disabled                          bearer token of ``/api/v1/admin/*``
-``TOURPREF_MAP_TILES``     ``none`` (works offline)                       a folium tile name or URL for a basemap
-``TOURPREF_MAX_UPLOAD``    ``8000000`` (bytes)                            largest accepted scenario upload
-``TOURPREF_SOLVER``        ``local``                                      GTOP solver of new sessions
-``TOURPREF_PREFETCH``      ``1``                                          ``0``: no next queries computed ahead
-``TOURPREF_HOST``          ``127.0.0.1``                                  address ``tourpref serve`` binds
-``TOURPREF_PORT``          ``8000``                                       port ``tourpref serve`` binds (1..65535)
-=========================  =============================================  ==========================================
+===========================  =========================================  ===============================================
+variable                     default                                    meaning
+===========================  =========================================  ===============================================
+``TOURPREF_DATA_DIR``        ``./data`` under the working directory     where the SQLite file lives
+``TOURPREF_DATABASE_URL``    ``sqlite:///<data dir>/tourpref.sqlite3``  any SQLAlchemy URL (SQLite or PostgreSQL)
+``TOURPREF_ADMIN_TOKEN``     unset: admin disabled                      bearer token of ``/api/v1/admin/*``
+``TOURPREF_MAP_TILES``       ``none`` (works offline)                   a folium tile name or URL for a basemap
+``TOURPREF_MAX_UPLOAD``      ``8000000`` (bytes)                        largest accepted scenario upload
+``TOURPREF_SOLVER``          ``local``                                  GTOP solver of new sessions
+``TOURPREF_PREFETCH``        ``1``                                      ``0``: no next queries computed ahead
+``TOURPREF_HOST``            ``127.0.0.1``                              address ``tourpref serve`` binds
+``TOURPREF_PORT``            ``8000``                                   port ``tourpref serve`` binds (1..65535)
+``TOURPREF_RATE_SESSIONS``   ``120/minute``                             new sessions per client address and process
+``TOURPREF_RATE_SCENARIOS``  ``60/minute``                              scenario uploads per client address and process
+===========================  =========================================  ===============================================
 
 Settings are read once into a frozen :class:`Settings`; the app never reads the environment after start.
 ``Settings.from_env`` is the one place the environment is read; ``Settings(...)`` with keyword arguments takes
@@ -23,9 +25,11 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Annotated, Any, Mapping
 
-from pydantic import Field, ValidationError, field_validator, model_validator
+import limits
+from limits import RateLimitItem
+from pydantic import Field, PlainValidator, ValidationError, field_validator, model_validator
 from pydantic.fields import FieldInfo
 from pydantic_core import ErrorDetails
 from pydantic_settings import BaseSettings, EnvSettingsSource, PydanticBaseSettingsSource, SettingsConfigDict
@@ -43,6 +47,16 @@ MAX_COORDINATES = 250_000
 MAX_UPLOAD_BYTES = 8_000_000
 
 ENV_PREFIX = "TOURPREF_"
+
+#: Rate limits per client address (app/ratelimit.py). 120 new sessions a minute lets a workshop of 50 behind
+#: one NAT address all start within the same minute, twice over (a second tab, a retry), and the load
+#: benchmark's 50 users start theirs at once; 60 uploads a minute lets each of them upload a map of their own.
+#: A script in a loop is stopped within a second or two either way.
+DEFAULT_RATE_SESSIONS = "120/minute"
+DEFAULT_RATE_SCENARIOS = "60/minute"
+#: Spellings of "no limit" in a TOURPREF_RATE_* variable.
+RATE_OFF = ("0", "off", "none")
+RATE_EXPECTED = "a rate such as 120/minute or 10 per second (0 or off: no limit)"
 
 #: Fields that are not settings of the environment: fixed caps, only ever set by keyword (in tests).
 NOT_FROM_ENV = frozenset({"max_regions", "max_coordinates", "max_robots", "max_questions"})
@@ -83,6 +97,38 @@ class _MappingEnvSource(EnvSettingsSource):
         return super().get_field_value(field, field_name)
 
 
+def parse_rate(value: object) -> RateLimitItem | None:
+    """A rate-limit setting: one rate in the notation of ``limits.parse`` (``120/minute``, ``10 per 5 seconds``),
+    or ``0``/``off``/``none`` for no limit (None)."""
+    if value is None or isinstance(value, RateLimitItem):
+        return value
+    text = value.strip() if isinstance(value, str) else ""
+    if text.lower() in RATE_OFF and text:
+        return None
+    # limits.parse reads only the first of "1/second;100/minute": refuse the rest rather than ignore it.
+    if not text or any(sep in text for sep in ",;|"):
+        raise ValueError(RATE_EXPECTED)
+    try:
+        rate = limits.parse(text)
+    except ValueError:
+        raise ValueError(RATE_EXPECTED) from None
+    if rate.amount < 1:  # "0/minute" would refuse everything; "0" or "off" is how to say "no limit"
+        raise ValueError(RATE_EXPECTED)
+    return rate
+
+
+def describe_rate(rate: RateLimitItem | None) -> str:
+    """``3 per minute``, ``10 per 5 seconds``, or ``off``: for messages, docs and the settings repr."""
+    if rate is None:
+        return "off"
+    unit = rate.GRANULARITY.name
+    return f"{rate.amount} per {unit}" if rate.multiples == 1 else f"{rate.amount} per {rate.multiples} {unit}s"
+
+
+#: A rate-limit field: parsed when the settings are built, so a bad value stops the start, not a request.
+Rate = Annotated[RateLimitItem | None, PlainValidator(parse_rate)]
+
+
 def _absolute(path: Path) -> Path:
     """A relative data folder is taken relative to the working directory at start, as the README says."""
     return path if path.is_absolute() else Path.cwd() / path
@@ -113,6 +159,10 @@ class Settings(BaseSettings):
     #: Where ``tourpref serve`` listens (its ``--host``/``--port`` flags override these).
     host: str = Field("127.0.0.1", min_length=1)
     port: int = Field(8000, ge=1, le=65535)
+    #: New sessions (API and start form) and scenario uploads (API and upload form) per client address, per
+    #: process (app/ratelimit.py); None: no limit.
+    rate_sessions: Rate = Field(DEFAULT_RATE_SESSIONS, validate_default=True)
+    rate_scenarios: Rate = Field(DEFAULT_RATE_SCENARIOS, validate_default=True)
     max_regions: int = MAX_REGIONS
     max_coordinates: int = MAX_COORDINATES
     #: Caps on what a session may ask for.
@@ -201,6 +251,8 @@ class Settings(BaseSettings):
                 parts.append(f"admin_token={'set' if self.admin_token else 'unset'}")
             elif name == "database_url":
                 parts.append(f"database_url={make_url(self.database_url).render_as_string(hide_password=True)!r}")
+            elif name.startswith("rate_"):
+                parts.append(f"{name}={describe_rate(getattr(self, name))!r}")
             elif name not in NOT_FROM_ENV:
                 value = getattr(self, name)
                 parts.append(f"{name}={str(value) if isinstance(value, Path) else value!r}")

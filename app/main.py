@@ -34,6 +34,7 @@ from .config import ROOT, Settings
 from .db import make_engine, make_sessionmaker
 from .errors import AsciiJSONResponse, validation_error
 from .limits import BodyLimit
+from .ratelimit import RateLimited, RateLimiter
 from .services import Service, ServiceError, Unauthorized
 
 log = logging.getLogger("tourpref")
@@ -107,13 +108,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.service = service
     app.state.engine = engine
+    app.state.rate_limiter = RateLimiter()  # per process: docs/app.md, "Rate limits"
     app.state.templates = Jinja2Templates(directory=str(ROOT / "templates"))  # autoescape on for .html
 
     app.add_exception_handler(RequestValidationError, validation_error)
 
     @app.exception_handler(ServiceError)
     async def _service_error(_request: Request, exc: ServiceError) -> JSONResponse:
-        headers = {"WWW-Authenticate": "Bearer"} if isinstance(exc, Unauthorized) else None
+        headers = {"WWW-Authenticate": "Bearer"} if isinstance(exc, Unauthorized) else {}
+        if isinstance(exc, RateLimited):
+            headers.update(exc.headers)
         return AsciiJSONResponse({"detail": exc.message}, status_code=exc.status, headers=headers)
 
     @app.middleware("http")

@@ -14,6 +14,11 @@ and solver, on the scenario rebuilt from ``GET /api/v1/scenarios/{id}``).
 
 ``run_load`` and ``verify`` are also what ``tests/reliability/test_load.py`` runs (10 users x 5 questions).
 Traffic goes to 127.0.0.1 only unless ``--url`` names another server.
+
+Every user starts its session from 127.0.0.1 in the same second (``--users 50``: 50 sessions at once, one
+scenario upload with ``--green-zones``). That is within the default rate limits (120 sessions and 60 uploads a
+minute per address, app/ratelimit.py), but the server started here runs with the limits off, so that any
+``--users`` measures the app rather than the limiter; a server given with ``--url`` keeps its own limits.
 """
 
 from __future__ import annotations
@@ -34,6 +39,10 @@ import sqlalchemy as sa
 
 from app.simulate import phi_of, scenario_from_api
 from core import queries, users
+
+
+#: The started server's rate limits: off (see the module docstring).
+LIMITS_OFF = {"TOURPREF_RATE_SESSIONS": "off", "TOURPREF_RATE_SCENARIOS": "off"}
 
 
 @dataclass
@@ -279,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
                 db_url = pg.url()
             else:
                 db_url = f"sqlite:///{Path(tmp.name) / 'tourpref.sqlite3'}"
-            srv = Server(Path(tmp.name), {"TOURPREF_DATABASE_URL": db_url}, workers=args.workers).start()
+            srv = Server(Path(tmp.name), {"TOURPREF_DATABASE_URL": db_url, **LIMITS_OFF}, workers=args.workers).start()
             base = srv.url
         scenario_id = "demo"
         if args.green_zones is not None:
@@ -288,7 +297,8 @@ def main(argv: list[str] | None = None) -> int:
             scenario_id = upload_green_zones(base, args.green_zones)
         detail = httpx.get(f"{base}/api/v1/scenarios/{scenario_id}", timeout=30).json()
         print(f"server {base}  database {args.database if not args.url else db_url.split(':')[0]}  "
-              f"workers {args.workers}  users {args.users}  questions {args.questions}  "
+              f"workers {args.workers}  rate limits {'its own' if args.url else 'off'}  "
+              f"users {args.users}  questions {args.questions}  "
               f"user model {args.user_model}  robots {args.robots}  method {args.method}  "
               f"scenario {detail['name']} ({detail['regions']} regions)", flush=True)
         report = run_load(base, args.users, args.questions, scenario_id=scenario_id, robots=args.robots,

@@ -13,6 +13,7 @@ from fastapi.responses import JSONResponse, PlainTextResponse
 
 from .. import schemas
 from ..db import unstorable_text
+from ..ratelimit import limit_scenarios, limit_sessions
 from ..services import BadInput, Service, SessionRow, TooLarge, session_summary
 
 router = APIRouter(prefix="/api/v1")
@@ -21,6 +22,16 @@ _ERRORS = {
     401: {"model": schemas.Message, "description": "token missing"},
     404: {"model": schemas.Message, "description": "no such session for this token"},
 }
+
+
+def rate_limited(setting: str) -> dict[int | str, dict[str, Any]]:
+    """The OpenAPI answer of a rate-limited route (app/ratelimit.py)."""
+    return {429: {
+        "model": schemas.Message,
+        "description": f"too many from this client address for `{setting}`; nothing was created",
+        "headers": {"Retry-After": {"description": "whole seconds until one more is accepted (at least 1)",
+                                    "schema": {"type": "integer", "minimum": 1}}},
+    }}
 
 
 def service(request: Request) -> Service:
@@ -106,7 +117,8 @@ def parse_json(raw: bytes | bytearray, what: str) -> Any:
     "/scenarios", status_code=201, response_model=schemas.ScenarioOut, tags=["scenarios"],
     openapi_extra={"requestBody": {"required": True, "content": {"application/json": {
         "schema": schemas.ScenarioUpload.model_json_schema()}}}},
-    responses={413: {"model": schemas.Message}, 422: {"model": schemas.Message}},
+    responses={413: {"model": schemas.Message}, 422: {"model": schemas.Message}, **rate_limited("TOURPREF_RATE_SCENARIOS")},
+    dependencies=[Depends(limit_scenarios)],
 )
 async def create_scenario(request: Request, svc: Svc) -> dict[str, Any]:
     """Upload regions: a GeoJSON FeatureCollection with ``depot: [lon, lat]`` (optional ``name``, ``seed``)."""
@@ -120,7 +132,8 @@ async def create_scenario(request: Request, svc: Svc) -> dict[str, Any]:
 
 
 # -- sessions ------------------------------------------------------------------------------------------------
-@router.post("/sessions", status_code=201, response_model=schemas.SessionCreated, tags=["sessions"])
+@router.post("/sessions", status_code=201, response_model=schemas.SessionCreated, tags=["sessions"],
+             responses=rate_limited("TOURPREF_RATE_SESSIONS"), dependencies=[Depends(limit_sessions)])
 def create_session(body: schemas.SessionCreate, svc: Svc) -> dict[str, Any]:
     """Start a session; the returned token is needed (``Authorization: Bearer``) for everything about it."""
     sess, token = svc.create_session(

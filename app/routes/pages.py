@@ -4,6 +4,8 @@ A browser holds a session's token in an HttpOnly cookie scoped to the session's 
 session starts, so the session URL resumes where it stopped. Another browser resumes by entering the session
 key (shown on the pages) once. Forms post and redirect (303), so a reload never answers twice; a stale form
 (a double click, an old tab) gets the 409 of the service and a notice on the current question instead.
+The start and upload forms count against the same per-address rate limits as the API (app/ratelimit.py);
+over one, the start page comes back (429, ``Retry-After``) with the message and what was typed.
 Every text is escaped by Jinja2's autoescape; map labels by :mod:`app.maps`.
 """
 
@@ -19,6 +21,7 @@ from core import planning, queries
 
 from .. import geo, maps
 from .api import parse_json
+from ..ratelimit import RateLimited, limit_scenarios, limit_sessions
 from ..services import METHOD_FOR_USER_MODEL, BadInput, Conflict, Service, ServiceError, SessionRow, TooLarge
 
 router = APIRouter(include_in_schema=False)
@@ -39,12 +42,18 @@ def _svc(request: Request) -> Service:
     return request.app.state.service
 
 
-def _render(request: Request, name: str, status: int = 200, **ctx: Any) -> HTMLResponse:
+def _render(request: Request, name: str, status: int = 200, headers: dict[str, str] | None = None,
+            **ctx: Any) -> HTMLResponse:
     settings = request.app.state.settings
     ctx.setdefault("attribution", None)
     return request.app.state.templates.TemplateResponse(
-        request, name, {"admin_enabled": bool(settings.admin_token), **ctx}, status_code=status
+        request, name, {"admin_enabled": bool(settings.admin_token), **ctx}, status_code=status, headers=headers
     )
+
+
+def _error_headers(exc: ServiceError) -> dict[str, str] | None:
+    """Retry-After on a rate-limited form, as on the API."""
+    return exc.headers if isinstance(exc, RateLimited) else None
 
 
 def _session(request: Request, session_id: str) -> SessionRow:
@@ -112,6 +121,7 @@ def start_session(
     form = {"scenario_id": scenario_id, "robots": robots, "budget_km": budget_km, "questions": questions,
             "user_model": user_model, "method": method, "solver": solver, "label": label}
     try:
+        limit_sessions(request)  # first: over the limit, nothing else is looked at
         try:
             n_robots, n_questions = int(robots), int(questions)
         except ValueError:
@@ -126,7 +136,7 @@ def start_session(
     except ServiceError as exc:
         ctx = _start_context(request, error=exc.message, form=form)
         ctx["selected"] = scenario_id
-        return _render(request, "start.html", status=exc.status, **ctx)
+        return _render(request, "start.html", status=exc.status, headers=_error_headers(exc), **ctx)
     resp = RedirectResponse(f"/s/{sess.id}", status_code=303)
     _set_session_cookie(resp, sess.id, token)
     return resp
@@ -144,6 +154,7 @@ async def upload_scenario(
     limit = svc.settings.max_upload_bytes
     form = {"depot_lon": depot_lon, "depot_lat": depot_lat, "name": name}
     try:
+        limit_scenarios(request)
         declared = request.headers.get("content-length", "")
         if declared.isdigit() and int(declared) > limit + 100_000:  # the form fields' overhead on top
             raise TooLarge(f"the upload is larger than {limit} bytes")
@@ -160,7 +171,7 @@ async def upload_scenario(
         row = svc.create_scenario(data, depot, name=name.strip() or (file.filename or None))
     except ServiceError as exc:
         ctx = _start_context(request, upload_error=exc.message, upload_form=form)
-        return _render(request, "start.html", status=exc.status, **ctx)
+        return _render(request, "start.html", status=exc.status, headers=_error_headers(exc), **ctx)
     return RedirectResponse(f"/?scenario={row.id}", status_code=303)
 
 

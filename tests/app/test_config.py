@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -99,3 +100,32 @@ def test_fixed_caps_are_not_environment_settings() -> None:
     s = Settings.from_env({"TOURPREF_MAX_REGIONS": "3", "TOURPREF_MAX_ROBOTS": "1000"})
     assert s.max_regions == 500 and s.max_robots == 8
     assert Settings(data_dir=Path("/srv/x"), max_regions=3).max_regions == 3  # tests may still lower them
+
+
+def test_rate_limits_parse_with_limits_and_off_disables() -> None:
+    s = Settings.from_env({})
+    assert (s.rate_sessions.amount, s.rate_sessions.get_expiry()) == (120, 60)
+    assert (s.rate_scenarios.amount, s.rate_scenarios.get_expiry()) == (60, 60)
+    s = Settings.from_env({"TOURPREF_RATE_SESSIONS": "3/minute", "TOURPREF_RATE_SCENARIOS": "10 per 5 seconds"})
+    assert (s.rate_sessions.amount, s.rate_sessions.get_expiry()) == (3, 60)
+    assert (s.rate_scenarios.amount, s.rate_scenarios.get_expiry()) == (10, 5)
+    assert "rate_sessions='3 per minute'" in repr(s) and "rate_scenarios='10 per 5 seconds'" in repr(s)
+    for off in ("0", "off", "OFF", "none"):
+        assert Settings.from_env({"TOURPREF_RATE_SESSIONS": off}).rate_sessions is None
+    assert Settings(data_dir=Path("/srv/x"), rate_scenarios="off", rate_sessions="2/hour").rate_sessions.amount == 2
+
+
+@pytest.mark.parametrize("bad", ["lots", "0/minute", "-1/minute", "3/fortnight", "1/second;100/minute", "3 / "])
+def test_a_bad_rate_names_the_variable_and_the_value(bad: str) -> None:
+    with pytest.raises(SettingsError) as exc:
+        Settings.from_env({"TOURPREF_RATE_SCENARIOS": bad})
+    assert str(exc.value) == (f"TOURPREF_RATE_SCENARIOS must be a rate such as 120/minute or 10 per second "
+                              f"(0 or off: no limit), got {bad!r}")
+
+
+def test_every_environment_setting_is_documented() -> None:
+    from app.config import NOT_FROM_ENV, ROOT, env_name
+
+    documented = set(re.findall(r"`(TOURPREF_[A-Z_]+)`", (ROOT / "docs" / "app.md").read_text()))
+    names = {env_name(f) for f in Settings.model_fields if f not in NOT_FROM_ENV}
+    assert names <= documented, names - documented

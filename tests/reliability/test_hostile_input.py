@@ -164,7 +164,10 @@ def bad_sessions(draw) -> Any:
 @pytest.fixture(scope="module")
 def hostile_server(module_backend: Backend, tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Server, Backend, dict]]:
     """One server per backend, with one session whose first question has been asked (for the answer routes)."""
-    srv = server_on(module_backend, tmp_path_factory.mktemp("hostile")).start()
+    # Rate limits off: hypothesis sends far more uploads a minute than the default allows from one address,
+    # and every one of them must reach the checks under test, not the limiter (tests/app/test_ratelimit.py).
+    srv = server_on(module_backend, tmp_path_factory.mktemp("hostile"), TOURPREF_RATE_SESSIONS="off",
+                    TOURPREF_RATE_SCENARIOS="off").start()
     created = httpx.post(srv.url + "/api/v1/sessions", json=valid_session()).json()
     q = httpx.get(srv.url + f"/api/v1/sessions/{created['id']}/query",
                   headers={"Authorization": f"Bearer {created['token']}"}).json()
