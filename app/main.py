@@ -35,6 +35,7 @@ from .config import ROOT, Settings
 from .db import make_engine, make_sessionmaker
 from .errors import AsciiJSONResponse, error_body, http_error, validation_error
 from .limits import BodyLimit
+from .ratelimit import RateLimited, RateLimiter
 from .services import Service, ServiceError, Unauthorized
 
 log = logging.getLogger("tourpref")
@@ -108,6 +109,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.service = service
     app.state.engine = engine
+    app.state.rate_limiter = RateLimiter()  # per process: docs/app.md, "Rate limits"
     app.state.templates = Jinja2Templates(directory=str(ROOT / "templates"))  # autoescape on for .html
 
     app.add_exception_handler(RequestValidationError, validation_error)
@@ -115,7 +117,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @app.exception_handler(ServiceError)
     async def _service_error(_request: Request, exc: ServiceError) -> JSONResponse:
-        headers = {"WWW-Authenticate": "Bearer"} if isinstance(exc, Unauthorized) else None
+        headers = {"WWW-Authenticate": "Bearer"} if isinstance(exc, Unauthorized) else {}
+        if isinstance(exc, RateLimited):
+            headers.update(exc.headers)
         return AsciiJSONResponse(error_body(exc.message), status_code=exc.status, headers=headers)
 
     @app.middleware("http")

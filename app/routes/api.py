@@ -16,6 +16,7 @@ from fastapi.responses import JSONResponse, PlainTextResponse
 
 from .. import schemas
 from ..db import unstorable_text
+from ..ratelimit import limit_scenarios, limit_sessions
 from ..services import BadInput, Service, SessionRow, TooLarge, session_summary
 
 # Operation ids are the function names: the OpenAPI links below and generated clients refer to them.
@@ -47,6 +48,16 @@ def _links(params: dict[str, str], **targets: str) -> dict[str, Any]:
 
 
 _SESSION_OPS = {"GetSession": "get_session", "GetQuery": "get_query", "Undo": "post_undo", "GetResult": "get_result"}
+
+
+def rate_limited(setting: str) -> dict[int | str, dict[str, Any]]:
+    """The OpenAPI answer of a rate-limited route (app/ratelimit.py)."""
+    return {429: {
+        "model": schemas.Error,
+        "description": f"too many from this client address for `{setting}`; nothing was created",
+        "headers": {"Retry-After": {"description": "whole seconds until one more is accepted (at least 1)",
+                                    "schema": {"type": "integer", "minimum": 1}}},
+    }}
 
 
 def service(request: Request) -> Service:
@@ -140,7 +151,8 @@ def parse_json(raw: bytes | bytearray, what: str) -> Any:
     responses={201: {"links": {"GetScenario": {"operationId": "get_scenario", "parameters": {"scenario_id": "$response.body#/id"}},
                                "CreateSession": {"operationId": "create_session",
                                                  "requestBody": {"scenario_id": "$response.body#/id"}}}},
-               **_errors(413, 422)},
+               **_errors(413, 422), **rate_limited("TOURPREF_RATE_SCENARIOS")},
+    dependencies=[Depends(limit_scenarios)],
 )
 async def create_scenario(request: Request, svc: Svc) -> dict[str, Any]:
     """Upload regions: a GeoJSON FeatureCollection with ``depot: [lon, lat]`` (optional ``name``, ``seed``)."""
@@ -155,7 +167,9 @@ async def create_scenario(request: Request, svc: Svc) -> dict[str, Any]:
 
 # -- sessions ------------------------------------------------------------------------------------------------
 @router.post("/sessions", status_code=201, response_model=schemas.SessionCreated, tags=["sessions"],
-             responses={201: {"links": _links(_SESSION, **_SESSION_OPS)}, **_errors(404, 422)})
+             responses={201: {"links": _links(_SESSION, **_SESSION_OPS)}, **_errors(404, 422),
+                        **rate_limited("TOURPREF_RATE_SESSIONS")},
+             dependencies=[Depends(limit_sessions)])
 def create_session(body: schemas.SessionCreate, svc: Svc) -> dict[str, Any]:
     """Start a session; the returned token is needed (``Authorization: Bearer``) for everything about it."""
     sess, token = svc.create_session(
