@@ -63,7 +63,7 @@ def test_the_fourth_session_from_one_address_is_refused_and_creates_nothing(limi
         assert r.status_code == 429 and r.headers["content-type"].startswith("application/json")
         wait = retry_after(r)
         assert r.json() == {"detail": f"too many new sessions from your address: at most 3 per minute are "
-                                      f"accepted; try again in {wait} s"}
+                                      f"accepted; try again in {wait} s", "errors": []}
         # The start form shares the budget: the start page again, with the message and what was typed.
         page = c.post("/start", data=START_FORM)
         assert page.status_code == 429 and page.headers["content-type"].startswith("text/html")
@@ -157,7 +157,7 @@ def test_openapi_documents_429_with_retry_after_on_the_limited_routes(limited: S
     spec = httpx.get(limited.url + "/openapi.json").json()
     for path in ("/api/v1/sessions", "/api/v1/scenarios"):
         answer = spec["paths"][path]["post"]["responses"]["429"]
-        assert answer["content"]["application/json"]["schema"] == {"$ref": "#/components/schemas/Message"}
+        assert answer["content"]["application/json"]["schema"] == {"$ref": "#/components/schemas/Error"}
         assert answer["headers"]["Retry-After"]["schema"] == {"type": "integer", "minimum": 1}
         assert "429" not in spec["paths"][path].get("get", {}).get("responses", {})
     assert all("429" not in op["responses"] for p, ops in spec["paths"].items() for m, op in ops.items()
