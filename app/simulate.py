@@ -5,19 +5,17 @@ The client knows nothing the server does not publish: it reads the scenario's ob
 a session, and answers each query from the options' features (``{region, gamma, value}``) with the
 deterministic or the Boltzmann user. It prints the reward ratio ``R(T_curr, w*) / R(T*, w*)`` after every
 answer (SPEC section 6; ``T* = GTOP(w*)`` with the session's solver, planned locally) and the final one.
-Standard library HTTP only, so it runs wherever ``core`` does.
+HTTP through httpx, the package's one HTTP client (``tourpref bench-app`` and the load benchmark use it too).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import time
-import urllib.error
-import urllib.request
 from dataclasses import dataclass, field
 from typing import Any
 
+import httpx
 import numpy as np
 
 from core import planning, users
@@ -38,25 +36,19 @@ class Client:
     latencies: list[float] = field(default_factory=list)
 
     def call(self, method: str, path: str, body: Any = None) -> Any:
-        data = None if body is None else json.dumps(body).encode()
-        req = urllib.request.Request(self.url.rstrip("/") + path, data=data, method=method)
-        req.add_header("Accept", "application/json")
-        if data is not None:
-            req.add_header("Content-Type", "application/json")
+        headers = {"Accept": "application/json"}
         if self.token:
-            req.add_header("Authorization", f"Bearer {self.token}")
+            headers["Authorization"] = f"Bearer {self.token}"
         t0 = time.perf_counter()
         try:
-            with urllib.request.urlopen(req, timeout=self.timeout) as resp:
-                out = json.loads(resp.read() or b"null")
-        except urllib.error.HTTPError as exc:
-            detail = exc.read().decode("utf-8", "replace")
-            raise ApiError(f"{method} {path}: HTTP {exc.code}: {detail}") from None
-        except urllib.error.URLError as exc:
-            raise ApiError(f"{method} {path}: cannot reach {self.url} ({exc.reason})") from None
+            r = httpx.request(method, self.url.rstrip("/") + path, json=body, headers=headers, timeout=self.timeout)
+        except httpx.HTTPError as exc:
+            raise ApiError(f"{method} {path}: cannot reach {self.url} ({exc})") from None
         finally:
             self.latencies.append(time.perf_counter() - t0)
-        return out
+        if r.status_code >= 400:
+            raise ApiError(f"{method} {path}: HTTP {r.status_code}: {r.text}")
+        return r.json() if r.content else None
 
 
 def scenario_from_api(detail: dict[str, Any], budgets: list[float]) -> Scenario:

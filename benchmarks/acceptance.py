@@ -44,29 +44,29 @@ def one_user(job: tuple[experiment.TrialSpec, dict, int]) -> dict[str, list[floa
     r_star = planning.solve(sc, w_star, solver="default", seed=0).reward
     ratio = lambda phi: float(phi @ w_star) / r_star  # noqa: E731
     out: dict[str, list[float]] = {c: [] for c in COLUMNS}
-    with queries.default_options(**options):
-        state, user = experiment.start_session(spec, sc, w_star, s_learn, s_user, "default")
-        cache: dict = {}
-        for k in range(answers):
-            q = queries.propose(sc, state, cache=cache)
-            if q.converged:
-                break
-            # The belief the proposal was scored on, drawn with another seed (same posterior, other particles).
-            samples = queries.posterior_samples(sc, state.polytope().cuts, 99)
-            gain = samples @ (q.phi_new - q.phi_current)
-            choice = user.choose(q.phi_current, q.phi_new)
-            state = queries.record(sc, state, q, choice)
-            after = queries.posterior_samples(sc, state.polytope().cuts, 98).mean(axis=0)
-            out["pacc"].append(float(queries.accept_probability(gain).mean()))
-            out["taken"].append(float(choice))
-            out["eg"].append(float(gain.mean()) / r_star)
-            before, now = ratio(q.phi_current), ratio(features(sc, state.tours()))
-            out["g"].append(ratio(q.phi_new) - before)
-            out["edt"].append(queries.expected_improvement(gain) / r_star)
-            out["dt"].append(now - before)
-            out["curr"].append(now)
-            for col, its in (("mean30", 30), ("mean300", 300)):
-                out[col].append(ratio(planning.solve(sc, after, solver="ils", seed=0, iterations=its).features(sc)))
+    opts = queries.DEFAULT_OPTIONS.replace(**options)
+    state, user = experiment.start_session(spec, sc, w_star, s_learn, s_user, "default")
+    cache: dict = {}
+    for k in range(answers):
+        q = queries.propose(sc, state, cache=cache, options=opts)
+        if q.converged:
+            break
+        # The belief the proposal was scored on, drawn with another seed (same posterior, other particles).
+        samples = queries.posterior_samples(sc, state.polytope().cuts, 99, opts)
+        gain = samples @ (q.phi_new - q.phi_current)
+        choice = user.choose(q.phi_current, q.phi_new)
+        state = queries.record(sc, state, q, choice)
+        after = queries.posterior_samples(sc, state.polytope().cuts, 98, opts).mean(axis=0)
+        out["pacc"].append(float(queries.accept_probability(gain).mean()))
+        out["taken"].append(float(choice))
+        out["eg"].append(float(gain.mean()) / r_star)
+        before, now = ratio(q.phi_current), ratio(features(sc, state.tours()))
+        out["g"].append(ratio(q.phi_new) - before)
+        out["edt"].append(queries.expected_improvement(gain) / r_star)
+        out["dt"].append(now - before)
+        out["curr"].append(now)
+        for col, its in (("mean30", 30), ("mean300", 300)):
+            out[col].append(ratio(planning.solve(sc, after, solver="ils", seed=0, iterations=its).features(sc)))
     return out
 
 

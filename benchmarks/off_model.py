@@ -52,15 +52,15 @@ def one_user(job: tuple[str, int, int, int]) -> dict[str, list[float]]:
     r_star = planning.solve(scen, w_star, "default", seed=0).reward
     out = {}
     for name, (method, options) in VARIANTS.items():
-        with queries.default_options(**options):
-            state = queries.start(scen, method, seed=index)
-            user = BoltzmannUser(w_star, seed=[seed, index, 1])
-            ratios = [float(features(scen, state.tours()) @ w_star) / r_star]
-            for _ in range(answers):
-                q = queries.propose(scen, state)
-                if not q.converged:
-                    state = queries.record(scen, state, q, user.choose(q.phi_current, q.phi_new))
-                ratios.append(float(features(scen, state.tours()) @ w_star) / r_star)
+        opts = queries.DEFAULT_OPTIONS.replace(**options)
+        state = queries.start(scen, method, seed=index)
+        user = BoltzmannUser(w_star, seed=[seed, index, 1])
+        ratios = [float(features(scen, state.tours()) @ w_star) / r_star]
+        for _ in range(answers):
+            q = queries.propose(scen, state, options=opts)
+            if not q.converged:
+                state = queries.record(scen, state, q, user.choose(q.phi_current, q.phi_new))
+            ratios.append(float(features(scen, state.tours()) @ w_star) / r_star)
         out[name] = ratios
     return out
 

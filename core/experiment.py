@@ -90,15 +90,19 @@ class TrialSpec:
     tstar_solver: str
     user: str = "boltzmann"
     beta: float = BETA
-    #: Overrides of ``queries.DEFAULT_CONFIG`` as (key, JSON text) pairs, for ablations of the default learner.
+    #: Overrides of ``queries.DEFAULT_OPTIONS`` as (key, JSON text) pairs, for ablations of the default learner.
     default_options: tuple[tuple[str, str], ...] = ()
     tstar_seeds: int = TSTAR_SEEDS
 
 
 def run_trial(spec: TrialSpec) -> dict[str, Any]:
     """Run one simulated user through every method. Returns rows, timings and calibration counts."""
-    with queries.default_options(**{k: option_value(v) for k, v in spec.default_options}):
-        return _run_trial(spec)
+    return _run_trial(spec, learner_options(spec.default_options))
+
+
+def learner_options(overrides: Sequence[tuple[str, str]]) -> queries.DefaultOptions:
+    """The default learner's options with ``(key, JSON text)`` overrides applied."""
+    return queries.DEFAULT_OPTIONS.replace(**{k: option_value(v) for k, v in overrides})
 
 
 def option_value(text: str) -> Any:
@@ -136,7 +140,7 @@ def start_session(
     return state, BoltzmannUser(w_star, beta=spec.beta, seed=int(s_user.generate_state(1)[0]))
 
 
-def _run_trial(spec: TrialSpec) -> dict[str, Any]:
+def _run_trial(spec: TrialSpec, options: queries.DefaultOptions) -> dict[str, Any]:
     sc, w_star, (s_learn, s_user, s_calib) = trial_user(spec)
     tstar = strongest_plan(spec, sc, w_star)
     r_star = float(tstar.reward)
@@ -161,7 +165,7 @@ def _run_trial(spec: TrialSpec) -> dict[str, Any]:
         for k in range(1, spec.answers + 1):
             if not converged:
                 t0 = time.perf_counter()
-                q = queries.propose(sc, state, cache=cache)
+                q = queries.propose(sc, state, cache=cache, options=options)
                 times.append(time.perf_counter() - t0)
                 if q.converged:
                     converged = True
@@ -353,9 +357,10 @@ def _depot(text: str) -> tuple[float, float]:
 
 def parse_default_option(text: str) -> tuple[str, str]:
     key, sep, value = text.partition("=")
-    if not sep or key not in queries.DEFAULT_CONFIG:
+    names = list(queries.DEFAULT_OPTIONS.to_dict())
+    if not sep or key not in names:
         raise argparse.ArgumentTypeError(
-            f"--default-option must be KEY=JSON with KEY one of {', '.join(queries.DEFAULT_CONFIG)}, got {text!r}")
+            f"--default-option must be KEY=JSON with KEY one of {', '.join(names)}, got {text!r}")
     try:
         json.loads(value)
     except json.JSONDecodeError:
@@ -392,7 +397,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help=f"runs of --tstar-solver per plan (seeds 0..N-1), the best kept "
                    f"(default {TSTAR_SEEDS}; 1: seed 0 only)")
     p.add_argument("--default-option", metavar="KEY=JSON", type=parse_default_option, action="append", default=[],
-                   help="override one knob of the default learner (queries.DEFAULT_CONFIG), e.g. "
+                   help="override one knob of the default learner (queries.DefaultOptions), e.g. "
                    "'prior=\"simplex\"' or lookahead=0; repeatable, for ablations")
     p.add_argument("--out", metavar="DIR", required=True, help="output directory (created)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -458,7 +463,7 @@ def main(args: argparse.Namespace) -> int:
         "answers": args.answers, "user": args.user, "seed": args.seed, "solver": args.solver,
         "tstar_solver": args.tstar_solver, "tstar_seeds": args.tstar_seeds, "workers": args.workers, "dask": args.dask,
         "wall_time_s": wall, "cpu_count": os.cpu_count(), "default_config": _jsonable(
-            {**queries.DEFAULT_CONFIG, **{k: option_value(v) for k, v in args.default_option}}),
+            learner_options(args.default_option).to_dict()),
     }
     write_csv(results, out / "results.csv")
     (out / "summary.json").write_text(json.dumps(summary, indent=1))

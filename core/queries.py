@@ -51,9 +51,9 @@ Chebyshev centre.
 
 from __future__ import annotations
 
-from contextlib import contextmanager
+import dataclasses
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterator
+from typing import Any, Callable
 
 import numpy as np
 
@@ -166,10 +166,12 @@ class Candidate:
 class Context:
     """What a generator sees: the scenario, state, its random stream and a (cached) planner."""
 
-    def __init__(self, scenario: Scenario, state: LearnerState, solver: str, cache: dict | None) -> None:
+    def __init__(self, scenario: Scenario, state: LearnerState, solver: str, cache: dict | None,
+                 options: "DefaultOptions | None" = None) -> None:
         self.scenario = scenario
         self.state = state
         self.solver = solver
+        self.options = DEFAULT_OPTIONS if options is None else options
         self.rng = np.random.default_rng([int(state.seed), int(state.step)])
         self.cache = {} if cache is None else cache
         self.current = state.tours()
@@ -232,7 +234,7 @@ class Context:
 
 Generator = Callable[[Context], list[Candidate]]
 #: The point estimate of a learner's belief (shown to users and exported), a pure function of its state.
-Estimator = Callable[[Scenario, "LearnerState"], np.ndarray]
+Estimator = Callable[[Scenario, "LearnerState", "DefaultOptions"], np.ndarray]
 GENERATORS: dict[str, Generator] = {}
 ESTIMATORS: dict[str, Estimator] = {}
 
@@ -273,12 +275,14 @@ def start(scenario: Scenario, method: str = "default", seed: int = 0, solver: st
 
 
 def propose(
-    scenario: Scenario, state: LearnerState, solver: str | None = None, *, cache: dict | None = None
+    scenario: Scenario, state: LearnerState, solver: str | None = None, *, cache: dict | None = None,
+    options: DefaultOptions | None = None,
 ) -> Query:
-    """The next query of ``state.method``; ``converged=True`` when no option differing from T_curr is found."""
+    """The next query of ``state.method``; ``converged=True`` when no option differing from T_curr is found.
+    ``options`` are the default learner's knobs (:data:`DEFAULT_OPTIONS` unless given)."""
     if state.dim != scenario.n_features:
         raise ValueError(f"state has {state.dim} features, the scenario {scenario.n_features}")
-    ctx = Context(scenario, state, solver or state.solver, cache)
+    ctx = Context(scenario, state, solver or state.solver, cache, options)
     cands = [c for c in get(state.method)(ctx) if ctx.differs(c.phi)]
     if not cands:
         return Query(state.method, state.step, ctx.current, None, ctx.phi_current, None, None, 0.0, True)
@@ -332,7 +336,7 @@ def _estimator_of(method: str) -> Estimator:
     return ESTIMATORS.get(method, _chebyshev_estimate)
 
 
-def estimate(scenario: Scenario, state: LearnerState) -> np.ndarray:
+def estimate(scenario: Scenario, state: LearnerState, options: DefaultOptions | None = None) -> np.ndarray:
     """The weight estimate shown to users and exported: the point estimate of the session learner's belief,
     as registered with its generator (:func:`register`).
 
@@ -341,11 +345,11 @@ def estimate(scenario: Scenario, state: LearnerState) -> np.ndarray:
     """
     if state.dim != scenario.n_features:
         raise ValueError(f"state has {state.dim} features, the scenario {scenario.n_features}")
-    return _estimator_of(state.method)(scenario, state)
+    return _estimator_of(state.method)(scenario, state, DEFAULT_OPTIONS if options is None else options)
 
 
 @_estimator("chebyshev-centre")
-def _chebyshev_estimate(scenario: Scenario, state: LearnerState) -> np.ndarray:
+def _chebyshev_estimate(scenario: Scenario, state: LearnerState, options: DefaultOptions | None = None) -> np.ndarray:
     """The Chebyshev centre of the consistent polytope (SPEC section 3)."""
     cc = state.polytope().consistent().chebyshev_centre()
     assert cc is not None  # consistent() is never empty
@@ -466,34 +470,43 @@ def _information_gain(ctx: Context) -> list[Candidate]:
     return ctx.candidates(ws, lambda w, phi: mutual_information(ctx.phi_current, phi, samples))
 
 
-#: Knobs of the default learner (module-level so experiments can report them; docs/experiments.md measures them).
-DEFAULT_CONFIG: dict[str, Any] = {
-    "prior": "decay",       # "decay": one decay per region (paper Sec. V-A); "simplex": uniform on all weights
-    "shared": 1.0,          # decay prior: Dirichlet concentration of a person's decay shares (None: independent)
-    "samples": 600,         # posterior particles the candidates are scored on
-    "moves": 20,            # Markov moves of every particle per tempering step of an answer (core.posterior)
-    "thompson": 20,         # candidates planned for single posterior samples, besides the posterior mean
-    "tempered": (),         # and for mean + t (sample - mean), each t, each sample (off: no consistent gain)
-    "info": 0.02,           # weight of the query's mutual information (bits, Biyik et al. 2019)
-    "lookahead": 2.0,       # weight of the one-step lookahead value over the candidate pool
-    "polish": ("ils", {"iterations": 30}),  # re-plan the best candidates with a stronger solver (None: off)
-    "polish_top": 2,        # how many candidates are polished
-}
+@dataclass(frozen=True)
+class DefaultOptions:
+    """Knobs of the default learner (docs/experiments.md measures them). Immutable and passed explicitly
+    (``propose(..., options=)``, ``estimate(..., options=)``), so trials running side by side in one process
+    cannot change each other's learner; :meth:`replace` makes a variant for an ablation."""
+
+    prior: str = "decay"        # "decay": one decay per region (paper Sec. V-A); "simplex": uniform on all weights
+    shared: float | None = 1.0  # decay prior: Dirichlet concentration of a person's decay shares (None: independent)
+    samples: int = 600          # posterior particles the candidates are scored on
+    moves: int = 20             # Markov moves of every particle per tempering step of an answer (core.posterior)
+    thompson: int = 20          # candidates planned for single posterior samples, besides the posterior mean
+    tempered: tuple[float, ...] = ()  # and for mean + t (sample - mean), each t, each sample (off: no consistent gain)
+    info: float = 0.02          # weight of the query's mutual information (bits, Biyik et al. 2019)
+    lookahead: float = 2.0      # weight of the one-step lookahead value over the candidate pool
+    polish: tuple[str, dict[str, Any]] | None = ("ils", {"iterations": 30})  # re-plan the best candidates (None: off)
+    polish_top: int = 2         # how many candidates are polished
+
+    def __post_init__(self) -> None:
+        if self.prior not in ("decay", "simplex"):
+            raise ValueError(f"default-learner option prior must be 'decay' or 'simplex', got {self.prior!r}")
+        if int(self.samples) < 1 or int(self.moves) < 0 or int(self.thompson) < 0 or int(self.polish_top) < 0:
+            raise ValueError("default-learner options samples >= 1, moves, thompson and polish_top >= 0 are needed")
+
+    def replace(self, **overrides: Any) -> "DefaultOptions":
+        """These options with some knobs changed; an unknown knob is a clear error."""
+        names = [f.name for f in dataclasses.fields(self)]
+        unknown = set(overrides) - set(names)
+        if unknown:
+            raise ValueError(f"unknown default-learner option(s) {sorted(unknown)}; choose from {names}")
+        return dataclasses.replace(self, **overrides)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
 
 
-@contextmanager
-def default_options(**overrides: Any) -> Iterator[dict[str, Any]]:
-    """Run a block with some knobs of the default learner changed (ablations); restored afterwards."""
-    unknown = set(overrides) - set(DEFAULT_CONFIG)
-    if unknown:
-        raise ValueError(f"unknown default-learner option(s) {sorted(unknown)}; choose from {list(DEFAULT_CONFIG)}")
-    saved = dict(DEFAULT_CONFIG)
-    DEFAULT_CONFIG.update(overrides)
-    try:
-        yield DEFAULT_CONFIG
-    finally:
-        DEFAULT_CONFIG.clear()
-        DEFAULT_CONFIG.update(saved)
+#: The default learner as shipped.
+DEFAULT_OPTIONS = DefaultOptions()
 
 
 #: Particles of recent answer sequences, shared by every session of the process: the next question of a session
@@ -501,21 +514,19 @@ def default_options(**overrides: Any) -> Iterator[dict[str, Any]]:
 PARTICLES = ParticleCache(max_bytes=64 * 2**20)
 
 
-def posterior_samples(scenario: Scenario, cuts: np.ndarray, seed: int) -> np.ndarray:
-    """The default learner's belief: weight samples (rows) from the posterior of ``DEFAULT_CONFIG['prior']``
-    given the recorded ``cuts`` in answer order (Boltzmann likelihood, beta = 20), a function of ``(seed, cuts)``."""
-    cfg = DEFAULT_CONFIG
+def posterior_samples(scenario: Scenario, cuts: np.ndarray, seed: int,
+                      options: DefaultOptions = DEFAULT_OPTIONS) -> np.ndarray:
+    """The default learner's belief: weight samples (rows) from the posterior of ``options.prior`` given the
+    recorded ``cuts`` in answer order (Boltzmann likelihood, beta = 20), a function of ``(seed, cuts, options)``."""
     cuts = np.asarray(cuts, dtype=float).reshape(-1, scenario.n_features)
-    prior = cfg["prior"]
-    if prior not in ("decay", "simplex"):
-        raise ValueError(f"DEFAULT_CONFIG['prior'] must be 'decay' or 'simplex', got {prior!r}")
+    prior = options.prior
     R, G = (scenario.n_regions, len(scenario.gammas)) if prior == "decay" else (scenario.n_features, 1)
-    return posterior.sample(prior, R, G, cuts, BETA, int(cfg["samples"]), int(seed), moves=int(cfg["moves"]),
-                            shared=cfg["shared"] if prior == "decay" else None, cache=PARTICLES)
+    return posterior.sample(prior, R, G, cuts, BETA, int(options.samples), int(seed), moves=int(options.moves),
+                            shared=options.shared if prior == "decay" else None, cache=PARTICLES)
 
 
 @_estimator("posterior-mean")
-def _posterior_mean(scenario: Scenario, state: LearnerState) -> np.ndarray:
+def _posterior_mean(scenario: Scenario, state: LearnerState, options: DefaultOptions = DEFAULT_OPTIONS) -> np.ndarray:
     """The default learner's estimate: its posterior mean, the weights it plans its own best tours for. The
     random stream comes from the state (seed, step), so a rebuilt state gives the identical estimate.
 
@@ -523,7 +534,7 @@ def _posterior_mean(scenario: Scenario, state: LearnerState) -> np.ndarray:
     consistent polytope keeps the newest cuts that agree, not the most probable weights; on the 17 zones GTOP
     for the centre after 20 answers reached 0.921 of ``T*``, GTOP for the posterior mean 0.986.
     """
-    return posterior_samples(scenario, state.polytope().cuts, state.seed).mean(axis=0)
+    return posterior_samples(scenario, state.polytope().cuts, state.seed, options).mean(axis=0)
 
 
 @register("default", estimate=_posterior_mean)
@@ -537,7 +548,7 @@ def _default(ctx: Context) -> list[Candidate]:
     * the belief is the posterior of the Boltzmann user model (:mod:`core.posterior`), so contradictory
       answers only down-weight weights instead of emptying a polytope. Its prior is the paper's model of a
       scientist (Section V-A): each region's value follows one decay, with a person's decay shares unknown
-      but shared across regions (``DEFAULT_CONFIG['prior']``, ``'shared'``);
+      but shared across regions (``DefaultOptions.prior``, ``.shared``);
     * candidate tours are planned for the posterior mean (the Bayes plan: the reward is linear in ``w``, so
       the tours with the best expected reward are those for the mean weights) and for single posterior
       samples (Thompson-style diversity); optionally (``tempered``) also for points between the mean and
@@ -552,31 +563,31 @@ def _default(ctx: Context) -> list[Candidate]:
       no difference there that 48 users can show;
     * when nothing differs from T_curr the paper's probable regions are the fallback.
     """
-    cfg = DEFAULT_CONFIG
-    samples = posterior_samples(ctx.scenario, ctx.polytope.cuts, ctx.state.seed)
-    k = min(int(cfg["thompson"]), len(samples))
+    cfg = ctx.options
+    samples = posterior_samples(ctx.scenario, ctx.polytope.cuts, ctx.state.seed, cfg)
+    k = min(int(cfg.thompson), len(samples))
     mean = samples.mean(axis=0)
     picks = [samples[i] for i in ctx.rng.choice(len(samples), size=k, replace=False)]
     # Tempered Thompson candidates (off by default): a sample's tours are usually a long shot (most of the
     # posterior says the user rejects them); a point between the mean and a sample keeps its direction at less risk.
-    weights = [mean] + picks + [mean + float(t) * (x - mean) for t in cfg["tempered"] for x in picks]
+    weights = [mean] + picks + [mean + float(t) * (x - mean) for t in cfg.tempered for x in picks]
 
     def score(phi: np.ndarray) -> float:
         gain = samples @ (phi - ctx.phi_current)
         value = expected_improvement(gain)
-        return value + float(cfg["info"]) * mutual_information(ctx.phi_current, phi, samples)
+        return value + float(cfg.info) * mutual_information(ctx.phi_current, phi, samples)
 
     out = ctx.candidates(weights, lambda w, phi: score(phi))
     ranked = sorted((c for c in out if ctx.differs(c.phi)), key=lambda c: -c.score)
     if not ranked:
         return _max_regret(ctx)
-    if cfg["polish"]:
-        name, opts = cfg["polish"]
-        for best in ranked[: int(cfg["polish_top"])]:
+    if cfg.polish:
+        name, opts = cfg.polish
+        for best in ranked[: int(cfg.polish_top)]:
             tours, phi = ctx.plan(best.w, solver=name, **opts)
             if ctx.differs(phi):
                 out.append(Candidate(best.w, tours, phi, score(phi)))
-    return _lookahead(ctx, out, samples, float(cfg["lookahead"]))
+    return _lookahead(ctx, out, samples, float(cfg.lookahead))
 
 
 def accept_probability(gain: np.ndarray, beta: float = BETA) -> np.ndarray:

@@ -92,9 +92,6 @@ def test_default_option_changes_the_default_learner_only(serial, tmp_path):
     assert [r["ratio"] for r in ablated if r["method"] == "default"] != [r["ratio"] for r in base if r["method"] == "default"]
     cfg = json.loads((tmp_path / "summary.json").read_text())["run"]["default_config"]
     assert cfg["prior"] == "simplex" and cfg["lookahead"] == 0
-    from core import queries
-
-    assert queries.DEFAULT_CONFIG["prior"] == "decay"  # the parent process is left as it was
 
 
 def test_tstar_is_the_best_of_its_seeds_for_every_trial(tmp_path):

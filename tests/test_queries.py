@@ -299,7 +299,7 @@ def test_a_generator_registers_the_estimate_of_its_belief(small):
     generator's sessions show the Chebyshev centre of the consistent polytope."""
     fixed = np.full(small.n_features, 1.0 / small.n_features)
     try:
-        queries.register("test-own", estimate=lambda sc, st: fixed)(queries.GENERATORS["random-uniform"])
+        queries.register("test-own", estimate=lambda sc, st, opts: fixed)(queries.GENERATORS["random-uniform"])
         queries.register("test-plain")(queries.GENERATORS["random-uniform"])
         state = queries.start(small, "test-own", seed=3, solver="greedy")
         q = queries.propose(small, state)
@@ -330,15 +330,45 @@ def test_lookahead_values_what_an_answer_teaches():
     assert np.allclose([c.score for c in queries._lookahead(ctx, pool, agree, 1.0)], 0.0, atol=1e-12)
 
 
-def test_default_options_change_knobs_for_a_block_only():
-    before = dict(queries.DEFAULT_CONFIG)
-    with queries.default_options(prior="simplex", lookahead=0) as cfg:
-        assert cfg["prior"] == "simplex" and queries.DEFAULT_CONFIG["lookahead"] == 0
-    assert queries.DEFAULT_CONFIG == before
+def test_default_options_are_replaced_not_changed():
+    variant = queries.DEFAULT_OPTIONS.replace(prior="simplex", lookahead=0)
+    assert variant.prior == "simplex" and variant.lookahead == 0 and queries.DEFAULT_OPTIONS.prior == "decay"
     with pytest.raises(ValueError, match="unknown default-learner option"):
-        with queries.default_options(nope=1):
-            pass
-    assert queries.DEFAULT_CONFIG == before
+        queries.DEFAULT_OPTIONS.replace(nope=1)
+    with pytest.raises(ValueError, match="prior must be"):
+        queries.DEFAULT_OPTIONS.replace(prior="flat")
+
+
+def test_learners_with_different_options_run_side_by_side_in_threads(small):
+    """Two trials in threads of one process (a Dask worker) each get their own learner's options: the
+    questions equal those of the same learners run one after the other."""
+    import threading
+
+    variants = {"decay": queries.DEFAULT_OPTIONS.replace(samples=150, moves=5),
+                "simplex": queries.DEFAULT_OPTIONS.replace(prior="simplex", samples=150, moves=5, lookahead=0)}
+
+    def session(name: str, out: dict) -> None:
+        state = queries.start(small, "default", seed=11, solver="greedy")
+        user = BoltzmannUser(_user_w(small, 7), seed=7)
+        phis = []
+        for _ in range(3):
+            q = queries.propose(small, state, options=variants[name])
+            phis.append(q.phi_new)
+            state = queries.record(small, state, q, user.choose(q.phi_current, q.phi_new))
+        out[name] = np.array(phis)
+
+    alone: dict = {}
+    for name in variants:
+        session(name, alone)
+    assert not np.allclose(alone["decay"], alone["simplex"])  # the options matter, so the test can fail
+    together: dict = {}
+    threads = [threading.Thread(target=session, args=(name, together)) for name in variants]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for name in variants:
+        assert np.allclose(together[name], alone[name]), name
 
 
 def test_posterior_samples_follow_the_configured_prior_and_the_answers(small):
@@ -353,9 +383,9 @@ def test_posterior_samples_follow_the_configured_prior_and_the_answers(small):
     cuts = state.polytope().cuts
     assert len(cuts) >= 3
     for prior in ("decay", "simplex"):
-        with queries.default_options(prior=prior, samples=200, moves=10):
-            w = queries.posterior_samples(small, cuts, 0)
-            w0 = queries.posterior_samples(small, cuts[:0], 0)
+        opts = queries.DEFAULT_OPTIONS.replace(prior=prior, samples=200, moves=10)
+        w = queries.posterior_samples(small, cuts, 0, opts)
+        w0 = queries.posterior_samples(small, cuts[:0], 0, opts)
         assert w.shape == (200, small.n_features) and np.allclose(w.sum(axis=1), 1.0) and np.all(w >= 0)
         nonzero = (w.reshape(200, small.n_regions, -1) > 0).sum(axis=2)
         if prior == "decay":
@@ -370,10 +400,10 @@ def test_default_with_tempered_candidates_still_proposes_valid_queries(small):
     """The measured-but-off option (docs/experiments.md) keeps the generator contract."""
     w_star = _user_w(small, 5)
     user = BoltzmannUser(w_star, seed=5)
-    with queries.default_options(tempered=(0.3, 0.6), samples=100, moves=5):
-        state = queries.start(small, "default", seed=5, solver="greedy")
-        for _ in range(3):
-            q = queries.propose(small, state)
-            assert not q.converged and not np.allclose(q.phi_new, q.phi_current)
-            state = queries.record(small, state, q, user.choose(q.phi_current, q.phi_new))
+    opts = queries.DEFAULT_OPTIONS.replace(tempered=(0.3, 0.6), samples=100, moves=5)
+    state = queries.start(small, "default", seed=5, solver="greedy")
+    for _ in range(3):
+        q = queries.propose(small, state, options=opts)
+        assert not q.converged and not np.allclose(q.phi_new, q.phi_current)
+        state = queries.record(small, state, q, user.choose(q.phi_current, q.phi_new))
     assert len(state.cuts) == 3

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -157,3 +159,18 @@ def test_solve_many_gives_the_plans_of_solve(solver):
     assert P.solve_many(scen, [], "local") == []
     with pytest.raises(ValueError, match="non-negative"):
         P.solve_many(scen, [ws[0], -ws[0]], "local")
+
+
+def test_check_feasible_raises_under_python_O():
+    """Not an assert: ``python -O`` strips asserts, and an infeasible plan must never pass as feasible."""
+    import subprocess
+    import sys
+
+    code = ("import numpy as np; from core import planning as P; from tests.planning.instances import random_instance\n"
+            "scen, _ = random_instance(1, n_points=6, robots=2, hetero=False, budget=(15.0, 15.1))\n"
+            "try:\n    P.check_feasible(scen, [np.array([0, 0]), np.array([], dtype=np.int64)])\n"
+            "except P.InfeasiblePlan as exc:\n    print('refused:', exc)\nelse:\n    print('accepted')\n")
+    out = subprocess.run([sys.executable, "-O", "-c", code], capture_output=True, text=True, timeout=300,
+                         cwd=Path(__file__).resolve().parents[2])
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith("refused:") and "twice" in out.stdout, out.stdout
