@@ -152,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
         finally:
             if srv is not None:
                 srv.stop()
-    if args.show:
+    if args.show or report.errors or report.failures:
         print(report.output)
     for line in report.lines():
         print(line)
