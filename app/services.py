@@ -17,6 +17,7 @@ import csv
 import hashlib
 import hmac
 import io
+import json
 import logging
 import multiprocessing
 import os
@@ -65,6 +66,10 @@ NOT_FOUND = "no such session for this token"
 #: Longest budget a robot may have, in metres: twice round the Earth (larger is a typo, not a survey).
 MAX_BUDGET_M = 80_000_000.0
 
+#: The files a session's tours are exported as, by format name, with their media types. The result page's
+#: downloads and ``GET /api/v1/sessions/{id}/tours`` both come from :meth:`Service.tours_file`.
+TOUR_MEDIA_TYPES: dict[str, str] = {"geojson": "application/geo+json", "gpx": "application/gpx+xml"}
+
 
 class ServiceError(Exception):
     """An error with an HTTP status and a message for the person or script that caused it."""
@@ -106,6 +111,15 @@ def hash_token(token: str) -> str:
 
 #: Compared against when the session id does not exist, so both cases cost the same.
 _DUMMY_HASH = hash_token(secrets.token_urlsafe(24))
+
+
+@dataclass(frozen=True)
+class TourFile:
+    """A session's tours as a file: its text, its media type and the name a download saves it under."""
+
+    body: str
+    media_type: str
+    filename: str
 
 
 @dataclass(frozen=True)
@@ -576,6 +590,26 @@ class Service:
             "answers": [_answer_dict(a) for a in self.answers(sess)],
             "attribution": sess.scenario.attribution,
         }
+
+    def tours_file(self, sess: SessionRow, fmt: str) -> TourFile:
+        """The session's current best tours (T_curr, the ones its result shows) as a GeoJSON or GPX file.
+
+        ``geojson``: :func:`app.geo.tours_geojson` (a ``LineString`` per robot from the depot and back, and
+        the depot ``Point``), with the scenario's attribution when it has one. ``gpx``: GPX 1.1 from
+        :func:`app.geo.tours_gpx` (a waypoint per visited vertex and one route per robot).
+        """
+        if fmt not in TOUR_MEDIA_TYPES:
+            raise BadInput(f"format must be one of {sorted(TOUR_MEDIA_TYPES)}, got {fmt!r}")
+        scen = self.scenario_of(sess)
+        tours = queries.LearnerState.from_dict(sess.state).tours()
+        if fmt == "geojson":
+            fc = geo.tours_geojson(scen, tours)
+            if sess.scenario.attribution:
+                fc["attribution"] = sess.scenario.attribution
+            body = json.dumps(fc, indent=2)
+        else:
+            body = geo.tours_gpx(scen, tours, f"TourPref session {sess.id}: {sess.scenario.name}")
+        return TourFile(body, TOUR_MEDIA_TYPES[fmt], f"tourpref-{sess.id}-tours.{fmt}")
 
     # -- admin -----------------------------------------------------------------------------------------------
     def check_admin(self, token: str | None) -> None:

@@ -9,7 +9,7 @@ import json
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Depends, Header, Query, Request
-from fastapi.responses import JSONResponse, PlainTextResponse
+from fastapi.responses import JSONResponse, PlainTextResponse, Response
 
 from .. import schemas
 from ..db import unstorable_text
@@ -169,6 +169,27 @@ def post_undo(sess: Sess, svc: Svc) -> dict[str, Any]:
 def get_result(sess: Sess, svc: Svc) -> dict[str, Any]:
     """Learned weights per region and decay, the final tours (T_curr) and the answers so far."""
     return svc.result(sess)
+
+
+#: The 200 answer of ``GET .../tours``: a file in either format (documented per media type).
+_TOURS_CONTENT = {
+    "application/geo+json": {"schema": {
+        "type": "object", "description": "A FeatureCollection: one LineString per robot (depot, visits, depot; "
+        "properties robot, length_m, budget_m, vertices, regions) and the depot Point."}},
+    "application/gpx+xml": {"schema": {
+        "type": "string", "description": "GPX 1.1: a waypoint per visited vertex and one <rte> per robot."}},
+}
+
+
+@router.get("/sessions/{session_id}/tours", tags=["sessions"], response_class=Response,
+            responses={200: {"description": "the session's current best tours", "content": _TOURS_CONTENT},
+                       **_ERRORS})  # 422 (a format other than geojson or gpx): FastAPI documents its body
+def get_tours(sess: Sess, svc: Svc,
+              format: Literal["geojson", "gpx"] = Query("geojson")) -> Response:  # noqa: A002 (as in admin export)
+    """The current best tours (T_curr, as in the result) as GeoJSON or GPX 1.1: the result page's downloads."""
+    tf = svc.tours_file(sess, format)
+    return Response(tf.body, media_type=tf.media_type,
+                    headers={"Content-Disposition": f'attachment; filename="{tf.filename}"'})
 
 
 # -- admin ---------------------------------------------------------------------------------------------------

@@ -19,7 +19,8 @@ from core import planning, queries
 
 from .. import geo, maps
 from .api import parse_json
-from ..services import METHOD_FOR_USER_MODEL, BadInput, Conflict, Service, ServiceError, SessionRow, TooLarge
+from ..services import (METHOD_FOR_USER_MODEL, TOUR_MEDIA_TYPES, BadInput, Conflict, Service, ServiceError,
+                        SessionRow, TooLarge)
 
 router = APIRouter(include_in_schema=False)
 
@@ -282,8 +283,7 @@ def result_page(request: Request, session_id: str) -> Response:
 DOWNLOADS = {
     "weights.json": "application/json",
     "weights.csv": "text/csv; charset=utf-8",
-    "tours.geojson": "application/geo+json",
-    "tours.gpx": "application/gpx+xml",
+    **{f"tours.{fmt}": media for fmt, media in TOUR_MEDIA_TYPES.items()},
 }
 
 
@@ -296,21 +296,16 @@ def download(request: Request, session_id: str, name: str) -> Response:
         sess = _session(request, session_id)
     except ServiceError as exc:
         return PlainTextResponse(exc.message, status_code=exc.status)
+    if name.startswith("tours."):
+        tf = svc.tours_file(sess, name.removeprefix("tours."))  # the same file as GET /api/v1/.../tours
+        return Response(tf.body, media_type=tf.media_type,
+                        headers={"Content-Disposition": f'attachment; filename="{tf.filename}"'})
     scen = svc.scenario_of(sess)
-    state = queries.LearnerState.from_dict(sess.state)
-    if name.startswith("weights"):
-        w = svc.weights(sess)
-        body = (geo.weights_csv(scen, w) if name.endswith(".csv") else
-                json.dumps({"session": sess.id, "scenario": sess.scenario.name, "method": sess.method,
-                            "answered": sess.answered, "attribution": sess.scenario.attribution,
-                            "weights": geo.weights_table(scen, w)}, indent=2))
-    elif name == "tours.geojson":
-        fc = geo.tours_geojson(scen, state.tours())
-        if sess.scenario.attribution:
-            fc["attribution"] = sess.scenario.attribution
-        body = json.dumps(fc, indent=2)
-    else:
-        body = geo.tours_gpx(scen, state.tours(), f"TourPref session {sess.id}: {sess.scenario.name}")
+    w = svc.weights(sess)
+    body = (geo.weights_csv(scen, w) if name.endswith(".csv") else
+            json.dumps({"session": sess.id, "scenario": sess.scenario.name, "method": sess.method,
+                        "answered": sess.answered, "attribution": sess.scenario.attribution,
+                        "weights": geo.weights_table(scen, w)}, indent=2))
     filename = f"tourpref-{sess.id}-{name}"
     return Response(body, media_type=DOWNLOADS[name], headers={"Content-Disposition": f'attachment; filename="{filename}"'})
 

@@ -172,6 +172,7 @@ def test_tokens_are_isolated_between_sessions(server: Server) -> None:
         ("POST", f"/api/v1/sessions/{b['id']}/answers", {"query_id": qb["query_id"], "choice": "A"}),
         ("POST", f"/api/v1/sessions/{b['id']}/undo", None),
         ("GET", f"/api/v1/sessions/{b['id']}/result", None),
+        ("GET", f"/api/v1/sessions/{b['id']}/tours?format=gpx", None),
     ):
         r = client_a.request(method, path, json=body)
         r_unknown = client_a.request(method, path.replace(b["id"], unknown), json=body)
@@ -343,7 +344,7 @@ def test_openapi_documents_every_endpoint(server: Server) -> None:
     assert {"/api/v1/scenarios", "/api/v1/scenarios/{scenario_id}", "/api/v1/sessions",
             "/api/v1/sessions/{session_id}/query", "/api/v1/sessions/{session_id}/answers",
             "/api/v1/sessions/{session_id}/undo", "/api/v1/sessions/{session_id}/result",
-            "/api/v1/admin/export"} <= paths
+            "/api/v1/sessions/{session_id}/tours", "/api/v1/admin/export"} <= paths
     assert not any(p.startswith("/s/") or p == "/" for p in paths)  # pages stay out of the API docs
     body = spec["paths"]["/api/v1/scenarios"]["post"]["requestBody"]["content"]["application/json"]["schema"]
     assert "depot" in body["properties"] and "depot" in body["required"]
