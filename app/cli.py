@@ -1,4 +1,4 @@
-"""The ``tourpref`` console script: the core subcommands plus ``serve`` and ``simulate``."""
+"""The ``tourpref`` console script: the core subcommands plus ``serve``, ``simulate``, ``bench-app`` and ``db``."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from typing import Sequence
 from core.cli import main as core_main
 
 #: App-side modules that contribute subcommands (each exposes ``add_parser``).
-APP_COMMAND_MODULES: tuple[str, ...] = ("app.serve", "app.simulate", "app.bench")
+APP_COMMAND_MODULES: tuple[str, ...] = ("app.serve", "app.simulate", "app.bench", "app.backup")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
