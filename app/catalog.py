@@ -3,7 +3,8 @@
 An uploaded scenario is stored as the GeoJSON it came with, its depot and the seed that placed its
 observation vertices, so :func:`core.scenario.from_geojson` rebuilds it exactly (same vertices, same
 distances) after a restart or on another worker. Rebuilt scenarios are cached per process: rows never change,
-so the cache is derived data, not session state.
+so the cache is derived data, not session state. Each cache is an LRU bounded by the memory its entries are
+estimated to take (``*_CACHE_BYTES`` below): an evicted scenario is simply rebuilt on its next use.
 
 Uploads are checked for size, number of regions and number of coordinates *before* any geometry work
 (a huge upload must not stall the server); everything else is :mod:`core.scenario`'s validation,
@@ -17,10 +18,11 @@ import math
 import secrets
 import threading
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Hashable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 import shapely
+from cachetools import LRUCache
 from shapely.geometry import mapping, shape
 
 from core import scenario as S
@@ -31,6 +33,23 @@ from .config import Settings
 #: (about 1 m). Planning never uses it; it keeps the pages light (GBR polygons have thousands of points).
 DISPLAY_TOLERANCE_DEG = 0.0003
 DISPLAY_DECIMALS = 5
+
+#: Bound of the fleet cache, in estimated bytes (:func:`fleet_nbytes`). An entry is one distinct (scenario,
+#: robots, budgets), so a client varying budgets adds one per session. It holds its own distance matrix,
+#: 8 (L + 2)^2 bytes for L vertices: 5 kB on the demo, 20 kB on the 17 GBR zones, 19 MB for the 1545 vertices
+#: of 500 regions (the upload cap), whose rebuild costs about half a second. 256 MiB keeps 13 of the largest
+#: fleets, or over ten thousand GBR-sized ones.
+FLEET_CACHE_BYTES = 256 * 2**20
+
+#: Bound of the base-scenario cache (:func:`base_nbytes`): one entry per scenario row, its regions (about
+#: 128 bytes per polygon position as Python tuples) and its distance matrix: 0.5 MB for the 17 GBR zones, up
+#: to about 50 MB for an upload at the caps (250 000 positions, 500 regions). Listing the scenarios builds
+#: every row's entry, so this is generous: 128 MiB holds a few hundred uploads the size of the GBR zones.
+BASE_CACHE_BYTES = 128 * 2**20
+
+#: Bound of the display-GeoJSON cache (:func:`display_nbytes`): simplified regions, about 160 bytes per
+#: position as Python lists (84 kB for the 17 GBR zones); one entry per scenario shown on a page.
+DISPLAY_CACHE_BYTES = 32 * 2**20
 
 
 class UploadTooLarge(Exception):
@@ -138,49 +157,112 @@ def display_regions(scenario: S.Scenario) -> dict[str, Any]:
     return fc
 
 
+def geometry_positions(geometry: Any) -> int:
+    """Positions in a GeoJSON geometry mapping, its coordinates as lists or as tuples (shapely's ``mapping``).
+
+    Iterative, like :func:`count_coordinates`, but it only counts: the geometry was validated when it was built.
+    """
+    n = 0
+    stack = [geometry.get("coordinates") if isinstance(geometry, Mapping) else None]
+    while stack:
+        c = stack.pop()
+        if isinstance(c, (list, tuple)) and c:
+            if isinstance(c[0], (list, tuple)):
+                stack.extend(c)
+            else:
+                n += 1
+    return n
+
+
+def fleet_nbytes(scenario: S.Scenario) -> int:
+    """Estimated memory of a cached fleet scenario: its distance matrix (computed before it is cached), node
+    and access arrays, and about 2 kB of objects. Its regions are the base scenario's, not counted again.
+    Measured with tracemalloc: 7 kB on the demo, 22 kB on the 17 GBR zones, both within 10 % of this."""
+    nodes = scenario.n_points + 2
+    return 8 * nodes * nodes + 16 * nodes + scenario.access.size + 2048
+
+
+def base_nbytes(scenario: S.Scenario) -> int:
+    """Estimated memory of a cached base scenario: what a fleet holds (its distance matrix counted before it is
+    computed: the default budget computes it the first time the scenario is listed), plus its regions'
+    geometry (about 128 bytes per position as tuples of floats, 512 per region for the rest). Measured with
+    tracemalloc, distance matrix included: 21 kB for the demo, 0.47 MB for the 17 GBR zones, both within about
+    10 % of this."""
+    regions = sum(128 * geometry_positions(r.geometry) + 512 for r in scenario.regions)
+    return fleet_nbytes(scenario) + regions
+
+
+def display_nbytes(fc: Mapping[str, Any]) -> int:
+    """Estimated memory of display GeoJSON: about 160 bytes per position as lists of floats and 1 kB per
+    feature (tracemalloc: 15 kB for the demo, 84 kB for the 17 GBR zones, both within about 10 % of this)."""
+    return sum(160 * geometry_positions(f.get("geometry")) + 1024 for f in fc["features"])
+
+
+class _Sized(NamedTuple):
+    """A cache entry with its estimated size, computed once outside the lock (it walks the geometry)."""
+
+    value: Any
+    nbytes: int
+
+
+def _bytes_cache(maxsize: int) -> LRUCache:
+    return LRUCache(maxsize, getsizeof=lambda entry: entry.nbytes)
+
+
 class Catalog:
     """Builds scenarios from rows and caches them (per process; rows are immutable).
 
     ``load_geojson(scenario_id)`` fetches an upload's GeoJSON when a scenario is first built in this process
     (the column is deferred, so rows arrive without it); without it the row's own attribute is read.
+
+    The caches are cachetools LRUs bounded in estimated bytes (``*_CACHE_BYTES``). They are not thread-safe and
+    a lookup reorders them, so every access holds the lock; building a missing entry does not (two requests
+    may build the same one; both results are equal and the second replaces the first).
     """
 
     def __init__(self, load_geojson: Callable[[str], Any] | None = None) -> None:
         self._load_geojson = load_geojson
         self._lock = threading.Lock()
-        self._base: dict[str, S.Scenario] = {}
-        self._fleet: dict[tuple, S.Scenario] = {}
-        self._display: dict[str, dict[str, Any]] = {}
+        self._base = _bytes_cache(BASE_CACHE_BYTES)  # row id -> _Sized(Scenario)
+        self._fleet = _bytes_cache(FLEET_CACHE_BYTES)  # (row id, robots, budgets) -> _Sized(Scenario)
+        self._display = _bytes_cache(DISPLAY_CACHE_BYTES)  # row id -> _Sized(GeoJSON dict)
+
+    def _get(self, cache: LRUCache, key: Hashable) -> Any:
+        with self._lock:
+            entry = cache.get(key)
+        return None if entry is None else entry.value
+
+    def _put(self, cache: LRUCache, key: Hashable, value: Any, nbytes: int) -> None:
+        with self._lock:
+            if nbytes <= cache.maxsize:  # one entry larger than the whole cache is used once, never cached
+                cache[key] = _Sized(value, nbytes)
 
     def base(self, row: Any) -> S.Scenario:
         """The scenario of a ``ScenarioRow`` with its default fleet (1 robot, the paper's budget rule)."""
-        hit = self._base.get(row.id)
+        hit = self._get(self._base, row.id)
         if hit is None:
             if row.kind == "builtin":
                 hit = BUILTINS[row.builtin].build(robots=1, seed=row.seed)
             else:
                 data = self._load_geojson(row.id) if self._load_geojson is not None else row.geojson
                 hit = S.from_geojson(data, row.depot, robots=1, seed=row.seed, name=row.name)
-            with self._lock:
-                self._base[row.id] = hit
+            self._put(self._base, row.id, hit, base_nbytes(hit))
         return hit
 
     def for_fleet(self, row: Any, robots: int, budgets: Sequence[float]) -> S.Scenario:
         key = (row.id, int(robots), tuple(float(b) for b in budgets))
-        hit = self._fleet.get(key)
+        hit = self._get(self._fleet, key)
         if hit is None:
             hit = self.base(row).with_fleet(robots, list(key[2]))
             hit.dist  # computed once per cached scenario  # noqa: B018
-            with self._lock:
-                self._fleet[key] = hit
+            self._put(self._fleet, key, hit, fleet_nbytes(hit))
         return hit
 
     def display(self, row: Any) -> dict[str, Any]:
-        hit = self._display.get(row.id)
+        hit = self._get(self._display, row.id)
         if hit is None:
             hit = display_regions(self.base(row))
-            with self._lock:
-                self._display[row.id] = hit
+            self._put(self._display, row.id, hit, display_nbytes(hit))
         return hit
 
     def default_budget(self, row: Any) -> float:

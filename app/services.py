@@ -24,13 +24,13 @@ import os
 import secrets
 import threading
 import time
-from collections import OrderedDict
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass
 from datetime import datetime
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
+from cachetools import LRUCache
 from sqlalchemy import select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
@@ -59,6 +59,23 @@ PREFETCH_MIN_THINK_S = 0.3
 
 #: Longest wait for a prefetch job that has been handed to the prefetch process (seconds).
 TAKE_TIMEOUT_S = 0.25
+
+#: Prefetch jobs kept per process, by count (a job's size is unknown until it finishes). A finished job holds
+#: its NextPair (options GeoJSON and both maps: about 95 kB on the 17 GBR zones, up to several MB for uploads
+#: near the caps) until its answer takes it; a person who never answers leaves two behind. 64 is two jobs for
+#: each of 32 people thinking at once on one process; past that the oldest job is cancelled and its query,
+#: if it is ever needed, computed on demand.
+PREFETCH_CACHE_SIZE = 64
+
+#: Bound of the rendered-maps cache, in characters of map HTML and script (:func:`maps_nbytes`): the maps of
+#: a question are kept from when its query is stored (or first shown) so a reload draws nothing again. A
+#: question's pair is 47 kB on the demo and 85 kB on the 17 GBR zones, up to several MB for uploads near the
+#: caps: 16 MiB holds about 190 GBR questions, far more than the ones on screen in one process.
+RENDERED_CACHE_BYTES = 16 * 2**20
+
+#: Learned estimates kept, by count: one per (session, revision), a vector of 3 weights per region, at most
+#: 12 kB (500 regions), so 1024 take at most about 12 MB. Result pages and exports read them repeatedly.
+ESTIMATE_CACHE_SIZE = 1024
 
 #: Same message for an unknown id and a wrong token (ids cannot be probed).
 NOT_FOUND = "no such session for this token"
@@ -134,6 +151,20 @@ class CurrentQuery:
         return self.query is None
 
 
+def maps_nbytes(parts: Mapping[str, maps.MapParts]) -> int:
+    """Estimated memory of a question's rendered maps: their text (one byte a character: folium writes ASCII)."""
+    return sum(len(m.html) + len(m.script) + 256 for m in parts.values())
+
+
+class _Jobs(LRUCache):
+    """Prefetch futures by key; a job pushed out by newer ones is cancelled (a queued job then never runs)."""
+
+    def popitem(self) -> tuple[str, Future]:
+        key, fut = super().popitem()
+        fut.cancel()
+        return key, fut
+
+
 class Prefetch:
     """Next queries computed ahead, while the person looks at the current pair (a cache, not session state).
 
@@ -145,7 +176,7 @@ class Prefetch:
     query that would have been computed on demand.
     """
 
-    def __init__(self, enabled: bool, max_entries: int = 256, *, process: bool = True) -> None:
+    def __init__(self, enabled: bool, max_entries: int = PREFETCH_CACHE_SIZE, *, process: bool = True) -> None:
         self.enabled = enabled
         self.max_entries = max_entries
         self._pool: Executor | None = None
@@ -155,7 +186,7 @@ class Prefetch:
             self._pool = (ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
                                               initializer=_watch_parent, initargs=(os.getpid(),))
                           if process else ThreadPoolExecutor(max_workers=1, thread_name_prefix="tourpref-prefetch"))
-        self._futures: OrderedDict[str, Future] = OrderedDict()
+        self._futures: _Jobs = _Jobs(max_entries)  # not thread-safe: always under self._lock
         self._lock = threading.Lock()
 
     @staticmethod
@@ -175,15 +206,14 @@ class Prefetch:
             if sum(not f.done() for f in self._futures.values()) >= 2:
                 return
             try:
-                self._futures[key] = self._pool.submit(fn, *args)
+                fut = self._pool.submit(fn, *args)
             except Exception:  # noqa: BLE001 - a broken pool only costs the speed-up: compute on demand
                 log.warning("prefetch unavailable; next queries are computed on demand", exc_info=True)
                 self._pool.shutdown(wait=False, cancel_futures=True)
                 self._pool = None
                 self.enabled = False
                 return
-            while len(self._futures) > self.max_entries:
-                self._futures.popitem(last=False)[1].cancel()
+            self._futures[key] = fut  # past max_entries the oldest job is cancelled and dropped (_Jobs)
 
     def warm(self, timeout: float = 60.0) -> None:
         """Start the prefetch process now and wait until it has imported the app (about a second), so the
@@ -228,11 +258,12 @@ class Service:
         self.factory = factory
         self.catalog = catalog or Catalog(load_geojson=self._scenario_geojson)
         self.prefetch = Prefetch(settings.prefetch)
-        self._rendered: OrderedDict[str, dict[str, maps.MapParts]] = OrderedDict()
+        # cachetools LRUs are not thread-safe (a lookup reorders them): every access holds _cache_lock.
+        self._rendered: LRUCache[str, dict[str, maps.MapParts]] = LRUCache(RENDERED_CACHE_BYTES, getsizeof=maps_nbytes)
         self._cache_lock = threading.Lock()
         # The default learner's estimate is a posterior mean (sequential Monte Carlo over its answers); a session's
         # state changes only with its revision, so (id, revision) identifies it for result pages and exports.
-        self._estimates: OrderedDict[tuple[str, int], np.ndarray] = OrderedDict()
+        self._estimates: LRUCache[tuple[str, int], np.ndarray] = LRUCache(ESTIMATE_CACHE_SIZE)
 
     # -- scenarios -------------------------------------------------------------------------------------------
     def ensure_builtins(self) -> None:
@@ -474,7 +505,8 @@ class Service:
 
     def question_maps(self, sess: SessionRow, q: QueryRow) -> dict[str, maps.MapParts]:
         """Both options' maps: rendered ahead by the prefetch process, or now (and kept for reloads)."""
-        hit = self._rendered.get(q.id)
+        with self._cache_lock:
+            hit = self._rendered.get(q.id)
         if hit is None:
             hit = render_maps(self.catalog.display(sess.scenario), q.options, self.scenario_of(sess).points.tolist(),
                               self.settings.map_tiles)
@@ -482,10 +514,10 @@ class Service:
         return hit
 
     def _remember_maps(self, query_id: str, parts: dict[str, maps.MapParts]) -> None:
+        nbytes = maps_nbytes(parts)
         with self._cache_lock:
-            self._rendered[query_id] = parts
-            while len(self._rendered) > 64:
-                self._rendered.popitem(last=False)
+            if nbytes <= self._rendered.maxsize:  # maps larger than the whole cache are drawn again on a reload
+                self._rendered[query_id] = parts
 
     def answer(self, sess: SessionRow, query_id: str, choice: str) -> SessionRow:
         """Record ``choice`` ("A" or "B") for ``query_id``: one transaction, or 409 and nothing recorded."""
@@ -561,8 +593,6 @@ class Service:
             hit = queries.estimate(self.scenario_of(sess), queries.LearnerState.from_dict(sess.state))
             with self._cache_lock:
                 self._estimates[key] = hit
-                while len(self._estimates) > 1024:
-                    self._estimates.popitem(last=False)
         return hit.copy()
 
     def result(self, sess: SessionRow) -> dict[str, Any]:
