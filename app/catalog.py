@@ -105,16 +105,26 @@ def precheck_upload(data: Any, settings: Settings) -> None:
         raise S.ScenarioError("the FeatureCollection needs a 'features' list")
     if len(feats) > settings.max_regions:
         raise UploadTooLarge(f"{len(feats)} regions uploaded; at most {settings.max_regions} are allowed")
-    total = 0
+    total = vertices = 0
     for k, f in enumerate(feats):
         if isinstance(f, Mapping):
+            geometry = f.get("geometry")
             try:
-                total += count_coordinates(f.get("geometry"), settings.max_coordinates - total)
+                n = count_coordinates(geometry, settings.max_coordinates - total)
             except ValueError as exc:
                 raise S.ScenarioError(f"feature {k}: {exc}") from None
+            total += n
             if total > settings.max_coordinates:
                 raise UploadTooLarge(
                     f"the regions have more than {settings.max_coordinates} coordinates (limit reached at feature {k})"
+                )
+            # Every Point position is an observation vertex; a polygon gets at most VERTICES_PER_REGION[1].
+            is_points = isinstance(geometry, Mapping) and geometry.get("type") in ("Point", "MultiPoint")
+            vertices += n if is_points else S.VERTICES_PER_REGION[1]
+            if vertices > settings.max_vertices:
+                raise UploadTooLarge(
+                    f"the regions would have more than {settings.max_vertices} observation vertices (limit reached "
+                    f"at feature {k}; every Point position is one, a polygon has up to {S.VERTICES_PER_REGION[1]})"
                 )
 
 

@@ -44,6 +44,9 @@ ROOT = Path(__file__).resolve().parent.parent
 #: times the whole GBR Green Zones file (161 zones, 46 000 coordinates); docs/app.md gives the question time.
 MAX_REGIONS = 500
 MAX_COORDINATES = 250_000
+#: Observation vertices per upload: every Point / MultiPoint position is one, a polygon gets up to five. The
+#: distance matrix grows with their square (2 500 vertices: 50 MB), so this bounds a scenario's memory.
+MAX_VERTICES = 2_500
 MAX_UPLOAD_BYTES = 8_000_000
 #: Caps on what a session may ask for (the API's schema states them too).
 MAX_ROBOTS = 8
@@ -64,7 +67,7 @@ RATE_OFF = ("0", "off", "none")
 RATE_EXPECTED = "a rate such as 120/minute or 10 per second (0 or off: no limit)"
 
 #: Fields that are not settings of the environment: fixed caps, only ever set by keyword (in tests).
-NOT_FROM_ENV = frozenset({"max_regions", "max_coordinates", "max_robots", "max_questions"})
+NOT_FROM_ENV = frozenset({"max_regions", "max_coordinates", "max_vertices", "max_robots", "max_questions"})
 
 #: What a good value of each variable looks like, for the one-line errors of :meth:`Settings.from_env`.
 EXPECTED = {
@@ -170,6 +173,7 @@ class Settings(BaseSettings):
     rate_scenarios: Rate = Field(DEFAULT_RATE_SCENARIOS, validate_default=True)
     max_regions: int = MAX_REGIONS
     max_coordinates: int = MAX_COORDINATES
+    max_vertices: int = MAX_VERTICES
     #: Caps on what a session may ask for.
     max_robots: int = MAX_ROBOTS
     max_questions: int = MAX_QUESTIONS

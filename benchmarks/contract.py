@@ -36,6 +36,12 @@ ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "tests" / "contract" / "schemathesis.toml"
 SCHEMATHESIS = Path(sys.executable).with_name("schemathesis")
 
+#: The server of a contract run: admin on, no prefetch (the cases are scripts, not people looking at maps), and
+#: no rate limits: thousands of creations a minute from one address are the fuzzer's job here (the limits and
+#: their documented 429 are tested in tests/app/test_ratelimit.py).
+CONTRACT_SERVER_ENV = {"TOURPREF_ADMIN_TOKEN": "contract-admin-token", "TOURPREF_PREFETCH": "0",
+                       "TOURPREF_RATE_SESSIONS": "off", "TOURPREF_RATE_SCENARIOS": "off"}
+
 
 @dataclass
 class ContractReport:
@@ -138,15 +144,15 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--max-time and --workers must be at least 1")
     if args.url and not args.admin_token:
         p.error("--url needs --admin-token (the run exercises the admin export too)")
-    from tests.app.conftest import ADMIN_TOKEN, Server
+    from tests.app.conftest import Server
 
     with tempfile.TemporaryDirectory() as tmp:
         srv = None
         if args.url:
             base, token = args.url.rstrip("/"), args.admin_token
         else:
-            srv = Server(Path(tmp), {"TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN}).start(timeout=300)
-            base, token = srv.url, ADMIN_TOKEN
+            srv = Server(Path(tmp), CONTRACT_SERVER_ENV).start(timeout=300)
+            base, token = srv.url, CONTRACT_SERVER_ENV["TOURPREF_ADMIN_TOKEN"]
         try:
             report = run_contract(base, token, max_time=args.max_time, workers=args.workers, seed=args.seed)
         finally:

@@ -47,7 +47,8 @@ def _links(params: dict[str, str], **targets: str) -> dict[str, Any]:
     return {name: {"operationId": op, "parameters": params} for name, op in targets.items()}
 
 
-_SESSION_OPS = {"GetSession": "get_session", "GetQuery": "get_query", "Undo": "post_undo", "GetResult": "get_result"}
+_SESSION_OPS = {"GetSession": "get_session", "GetQuery": "get_query", "Undo": "post_undo", "GetResult": "get_result",
+                "GetTours": "get_tours"}
 
 
 def rate_limited(setting: str) -> dict[int | str, dict[str, Any]]:
@@ -236,7 +237,7 @@ _TOURS_CONTENT = {
 
 @router.get("/sessions/{session_id}/tours", tags=["sessions"], response_class=Response,
             responses={200: {"description": "the session's current best tours", "content": _TOURS_CONTENT},
-                       **_ERRORS})  # 422 (a format other than geojson or gpx): FastAPI documents its body
+                       **_errors(401, 404, 422)})
 def get_tours(sess: Sess, svc: Svc,
               format: Literal["geojson", "gpx"] = Query("geojson")) -> Response:  # noqa: A002 (as in admin export)
     """The current best tours (T_curr, as in the result) as GeoJSON or GPX 1.1: the result page's downloads."""

@@ -40,7 +40,9 @@ def point_upload(n: int, seed: int) -> dict:
 
 @pytest.fixture(scope="module")
 def app(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[FastAPI, TestClient]]:
-    settings = Settings.from_env({"TOURPREF_DATA_DIR": str(tmp_path_factory.mktemp("caches")), "TOURPREF_PREFETCH": "0"})
+    # Rate limits off: 1,000 sessions from one address in a minute is the point here, not an attack.
+    settings = Settings.from_env({"TOURPREF_DATA_DIR": str(tmp_path_factory.mktemp("caches")), "TOURPREF_PREFETCH": "0",
+                                  "TOURPREF_RATE_SESSIONS": "off"})
     application = create_app(settings)
     with TestClient(application) as client:
         yield application, client

@@ -97,14 +97,16 @@ def test_a_bad_format_is_a_422_naming_it(answered) -> None:
     for fmt in ("kml", "GPX", ""):
         r = client.get(TOURS.format(created["id"]), params={"format": fmt})
         assert r.status_code == 422, r.text
-        (err,) = r.json()["detail"]
+        body = r.json()
+        (err,) = body["errors"]
         assert err["loc"] == ["query", "format"] and "geojson" in err["msg"] and "gpx" in err["msg"]
+        assert body["detail"].startswith("query.format:")
 
 
 def test_openapi_documents_both_media_types_and_the_errors(server: Server) -> None:
     op = server.client().get("/openapi.json").json()["paths"]["/api/v1/sessions/{session_id}/tours"]["get"]
     assert set(op["responses"]["200"]["content"]) == {"application/geo+json", "application/gpx+xml"}
     assert {"401", "404", "422"} <= set(op["responses"])
-    assert op["responses"]["401"]["content"]["application/json"]["schema"] == {"$ref": "#/components/schemas/Message"}
+    assert op["responses"]["401"]["content"]["application/json"]["schema"] == {"$ref": "#/components/schemas/Error"}
     (fmt,) = [p for p in op["parameters"] if p["name"] == "format"]
     assert fmt["schema"]["enum"] == ["geojson", "gpx"]

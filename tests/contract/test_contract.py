@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from benchmarks.contract import SCHEMATHESIS, run_contract
-from tests.app.conftest import ADMIN_TOKEN, Server
+from benchmarks.contract import CONTRACT_SERVER_ENV, SCHEMATHESIS, run_contract
+from tests.app.conftest import Server
 from tests.conftest import require_tool
 
 #: Seconds of generated cases; long enough for every phase to run and the stateful phase to walk the links.
@@ -19,9 +19,9 @@ BUDGET_S = 60
 
 def test_schemathesis_finds_nothing(tmp_path: Path) -> None:
     require_tool(SCHEMATHESIS.exists(), "schemathesis is not installed (the test extra)")
-    srv = Server(tmp_path, {"TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN, "TOURPREF_PREFETCH": "0"}).start(timeout=300)
+    srv = Server(tmp_path, CONTRACT_SERVER_ENV).start(timeout=300)
     try:
-        report = run_contract(srv.url, ADMIN_TOKEN, max_time=BUDGET_S, workers=1)
+        report = run_contract(srv.url, CONTRACT_SERVER_ENV["TOURPREF_ADMIN_TOKEN"], max_time=BUDGET_S, workers=1)
     finally:
         srv.stop()
     summary = "\n".join(report.lines()) + "\n" + report.output[-6000:]

@@ -21,7 +21,7 @@ import httpx
 import numpy as np
 import pytest
 
-from app.config import MAX_COORDINATES, MAX_REGIONS, MAX_UPLOAD_BYTES
+from app.config import MAX_COORDINATES, MAX_REGIONS, MAX_UPLOAD_BYTES, MAX_VERTICES
 from benchmarks.load import UserRun, replay, scenario_from_api
 from core import queries
 from core.polytope import Polytope
@@ -308,6 +308,11 @@ def test_huge_uploads_are_refused_before_any_heavy_work(backend: Backend, make_s
         (fc([square(146 + 0.002 * i) for i in range(MAX_REGIONS + 1)]), 413, "regions"),
         (fc([{"type": "Polygon", "coordinates": [ring + [ring[0]]]}]), 413, "coordinates"),
         (fc([{"type": "MultiPoint", "coordinates": [[146.1, -18]] * (MAX_COORDINATES + 1)}]), 413, "coordinates"),
+        # Few coordinates, but each a vertex: a distance matrix of this many squared would exhaust memory.
+        (fc([{"type": "MultiPoint", "coordinates": [[146 + 1e-4 * i, -18] for i in range(MAX_VERTICES + 1)]}]), 413,
+         "observation vertices"),
+        (fc([{"type": "MultiPoint", "coordinates": [[146 + 1e-4 * i, -18] for i in range(MAX_VERTICES - 500)]}]
+            + [square(147 + 0.002 * i) for i in range(101)]), 413, "observation vertices"),  # 2000 + 101 x 5
         (b'{"type": "FeatureCollection", "depot": [146, -18], "features": ' + b"[" * 50_000 + b"]" * 50_000 + b"}",
          422, "deeply"),
     ]
