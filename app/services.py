@@ -42,7 +42,7 @@ from core.scenario import Scenario, ScenarioError
 from . import geo, maps
 from .catalog import BUILTINS, Catalog, UploadTooLarge, available_builtins, build_upload, new_scenario_id
 from .config import MAX_BUDGET_M, Settings
-from .db import transaction
+from .db import transaction, unstorable_text
 from .models import AnswerRow, QueryRow, ScenarioRow, SessionRow, utcnow
 
 log = logging.getLogger("tourpref")
@@ -295,6 +295,8 @@ class Service:
         return builtins + [r for r in rows if r.kind == "upload"]
 
     def scenario_row(self, scenario_id: str) -> ScenarioRow:
+        if unstorable_text(scenario_id):  # no row can have this id: not found, like any other unknown id
+            raise NotFound(f"no scenario with id {scenario_id!r}")
         with self.factory() as db:
             row = db.get(ScenarioRow, scenario_id)
         if row is None or (row.kind == "builtin" and not BUILTINS[row.builtin].available()):
@@ -412,7 +414,8 @@ class Service:
         if not token:
             raise Unauthorized("this session needs its token: send 'Authorization: Bearer <token>'")
         with self.factory() as db:
-            row = db.get(SessionRow, session_id) if len(session_id) <= 40 else None
+            # An id no row can have (too long, or text no backend stores) is simply not found.
+            row = db.get(SessionRow, session_id) if len(session_id) <= 40 and not unstorable_text(session_id) else None
         ok = hmac.compare_digest(hash_token(token), row.token_hash if row is not None else _DUMMY_HASH)
         if row is None or not ok:
             raise NotFound(NOT_FOUND)
@@ -522,7 +525,8 @@ class Service:
         if choice not in ("A", "B"):
             raise BadInput(f"choice must be \"A\" or \"B\", got {choice!r}")
         with self.factory() as db:
-            q = db.get(QueryRow, query_id) if isinstance(query_id, str) and len(query_id) <= 40 else None
+            q = (db.get(QueryRow, query_id) if isinstance(query_id, str) and len(query_id) <= 40
+                 and not unstorable_text(query_id) else None)
         sess = self.load(sess.id)
         if q is None or q.session_id != sess.id:
             raise Conflict(f"query_id {query_id!r} was not asked in this session; GET the current query")

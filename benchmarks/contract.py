@@ -1,7 +1,7 @@
 """API contract run: schemathesis against a real uvicorn server, every check, the stateful phase included.
 
-    .venv/bin/python -m benchmarks.contract                          # 150 s, 2 schemathesis workers
-    .venv/bin/python -m benchmarks.contract --max-time 600 --workers 2
+    .venv/bin/python -m benchmarks.contract                          # 150 s, one schemathesis worker
+    .venv/bin/python -m benchmarks.contract --max-time 600
     .venv/bin/python -m benchmarks.contract --url http://127.0.0.1:8000 --admin-token TOKEN
 
 The server gets a fresh SQLite folder (unless ``--url`` names one already running) and one session with the
@@ -134,7 +134,9 @@ def run_contract(base_url: str, admin_token: str, *, max_time: int, workers: int
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.contract", description=__doc__.split("\n\n")[0])
     p.add_argument("--max-time", type=int, default=150, help="schemathesis time budget in seconds (default 150)")
-    p.add_argument("--workers", type=int, default=2, help="schemathesis workers (default 2)")
+    # One worker: with threads, hypothesis (under Python 3.11) now and then fails with "AST constructor recursion
+    # depth mismatch" while describing a strategy, a fault of the tool, not the API; more workers were not faster.
+    p.add_argument("--workers", type=int, default=1, help="schemathesis workers (default 1)")
     p.add_argument("--seed", type=int, default=None, help="schemathesis seed (default: random)")
     p.add_argument("--url", default=None, help="a running server instead of a fresh one")
     p.add_argument("--admin-token", default=None, help="its admin token (with --url)")

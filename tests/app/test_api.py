@@ -348,3 +348,19 @@ def test_openapi_documents_every_endpoint(server: Server) -> None:
     assert not any(p.startswith("/s/") or p == "/" for p in paths)  # pages stay out of the API docs
     body = spec["paths"]["/api/v1/scenarios"]["post"]["requestBody"]["content"]["application/json"]["schema"]
     assert "depot" in body["properties"] and "depot" in body["required"]
+
+
+def test_ids_no_row_can_have_are_simply_not_found(server: Server) -> None:
+    """A NUL character in an id (a valid JSON escape the database guard refuses to store) is an unknown id:
+    404 for a session or scenario, 409 for a query_id, as the schema documents for unknown ids, not a 422."""
+    created, client = new_session(server)
+    sid = created["id"]
+    headers = {"Content-Type": "application/json"}
+    raw = b'{"choice": "A", "query_id": "ab\\ud8af\\udccfcd\\u0000"}'
+    r = client.post(f"/api/v1/sessions/{sid}/answers", content=raw, headers=headers)
+    assert r.status_code == 409 and "was not asked" in r.json()["detail"], r.text
+    r = client.post("/api/v1/sessions", content=b'{"scenario_id": "de\\u0000mo"}', headers=headers)
+    assert r.status_code == 404 and "no scenario" in r.json()["detail"], r.text
+    assert client.get("/api/v1/sessions/ab%00cd").status_code == 404
+    assert client.get("/api/v1/scenarios/ab%00cd").status_code == 404
+    assert client.get(f"/api/v1/sessions/{sid}").json()["answered"] == 0
