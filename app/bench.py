@@ -85,7 +85,7 @@ def upload_green_zones(url: str, n: int, path: Path | None = None) -> str:
     """Upload the ``n`` Green Zones nearest Townsville; the new scenario's id."""
     import httpx
 
-    from core.scenario import GREEN_ZONES, TOWNSVILLE, nearest_features
+    from core.io.geojson import GREEN_ZONES, TOWNSVILLE, nearest_features
 
     fc = nearest_features(path or GREEN_ZONES, TOWNSVILLE, n)
     body = {**fc, "depot": list(TOWNSVILLE), "name": f"{n} Green Zones nearest Townsville"}
@@ -106,7 +106,7 @@ def measure_latency(url: str, *, scenario: str, robots: int, method: str, sessio
     """
     import httpx
 
-    from core import queries
+    from core import learning as queries
 
     from .simulate import phi_of, scenario_from_api
 

@@ -1,7 +1,7 @@
 """The scenarios sessions can use: built-ins rebuilt by name, uploads rebuilt from their stored GeoJSON.
 
 An uploaded scenario is stored as the GeoJSON it came with, its depot and the seed that placed its
-observation vertices, so :func:`core.scenario.from_geojson` rebuilds it exactly (same vertices, same
+observation vertices, so :func:`core.io.geojson.from_geojson` rebuilds it exactly (same vertices, same
 distances) after a restart or on another worker. Rebuilt scenarios are cached per process: rows never change,
 so the cache is derived data, not session state. Each cache is an LRU bounded by the memory its entries are
 estimated to take (``*_CACHE_BYTES`` below): an evicted scenario is simply rebuilt on its next use.
@@ -26,6 +26,7 @@ from cachetools import LRUCache
 from shapely.geometry import mapping, shape
 
 from core import scenario as S
+from core.io import geojson as G
 
 from .config import Settings
 
@@ -65,8 +66,8 @@ class Builtin:
 
 
 BUILTINS: dict[str, Builtin] = {
-    "demo": Builtin("demo", "Cairns demo (built-in)", S.demo, lambda: True),
-    "gbr17": Builtin("gbr17", "Great Barrier Reef, 17 zones (Cardwell depot)", S.gbr17, lambda: S.GBR_17.is_file()),
+    "demo": Builtin("demo", "Cairns demo (built-in)", G.demo, lambda: True),
+    "gbr17": Builtin("gbr17", "Great Barrier Reef, 17 zones (Cardwell depot)", G.gbr17, lambda: G.GBR_17.is_file()),
 }
 
 
@@ -97,7 +98,7 @@ def count_coordinates(geometry: Any, limit: int) -> int:
 
 
 def precheck_upload(data: Any, settings: Settings) -> None:
-    """Cheap structural limits, before :func:`core.scenario.from_geojson` does any geometry."""
+    """Cheap structural limits, before :func:`core.io.geojson.from_geojson` does any geometry."""
     if not isinstance(data, Mapping) or data.get("type") != "FeatureCollection":
         raise S.ScenarioError("expected a GeoJSON FeatureCollection (an object with \"type\": \"FeatureCollection\")")
     feats = data.get("features")
@@ -147,7 +148,7 @@ def build_upload(data: Mapping[str, Any], depot: Sequence[float], *, name: str, 
     """Validate and build an uploaded scenario (1 robot; sessions choose their fleet). Raises on bad input."""
     precheck_upload(data, settings)
     dep = parse_depot(depot)
-    return S.from_geojson(dict(data), dep, robots=1, seed=seed, name=name, max_regions=settings.max_regions)
+    return G.from_geojson(dict(data), dep, robots=1, seed=seed, name=name, max_regions=settings.max_regions)
 
 
 def new_scenario_id() -> str:
@@ -156,7 +157,7 @@ def new_scenario_id() -> str:
 
 def display_regions(scenario: S.Scenario) -> dict[str, Any]:
     """The regions as GeoJSON for maps and for the API: simplified and rounded (see DISPLAY_TOLERANCE_DEG)."""
-    fc = S.regions_geojson(scenario)
+    fc = G.regions_geojson(scenario)
     for f in fc["features"]:
         g = f["geometry"]
         if g["type"] in ("Polygon", "MultiPolygon"):
@@ -255,7 +256,7 @@ class Catalog:
                 hit = BUILTINS[row.builtin].build(robots=1, seed=row.seed)
             else:
                 data = self._load_geojson(row.id) if self._load_geojson is not None else row.geojson
-                hit = S.from_geojson(data, row.depot, robots=1, seed=row.seed, name=row.name)
+                hit = G.from_geojson(data, row.depot, robots=1, seed=row.seed, name=row.name)
             self._put(self._base, row.id, hit, base_nbytes(hit))
         return hit
 

@@ -85,7 +85,7 @@ def render(
 ) -> MapParts:
     """A map of the regions, optionally the observation vertices, a fleet's tours and region importance.
 
-    ``regions`` is :func:`core.scenario.regions_geojson` output, ``tours`` is :func:`app.geo.tours_geojson`
+    ``regions`` is :func:`core.io.geojson.regions_geojson` output, ``tours`` is :func:`app.geo.tours_geojson`
     output, ``importance`` (one value per region) colours the regions (result page).
     """
     # zoomSnap 0.25: fit the regions closely instead of jumping a whole zoom level out.

@@ -12,7 +12,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from core import planning, queries
+from core import learning as queries, planning
 
 from .config import MAX_BUDGET_M, MAX_QUESTIONS, MAX_REGIONS, MAX_ROBOTS
 
@@ -52,24 +52,8 @@ def _polygon() -> dict[str, Any]:
 
 
 def _geometry(kind: str, coordinates: dict[str, Any]) -> dict[str, Any]:
-    return _foreign_members({"type": "object", "required": ["type", "coordinates"],
-                             "properties": {"type": {"const": kind}, "coordinates": coordinates}})
-
-
-def _json_value(depth: int = 3) -> dict[str, Any]:
-    """Any JSON value whose keys and strings have no NUL character (the database refuses it), spelled out to
-    ``depth`` levels of nesting; deeper values are any JSON (the service checks them all the same)."""
-    if depth == 0:
-        return {}
-    inner = _json_value(depth - 1)
-    return {"anyOf": [{"type": "string", "pattern": NO_NUL}, {"type": ["number", "boolean", "null"]},
-                      {"type": "array", "items": inner},
-                      {"type": "object", "propertyNames": {"pattern": NO_NUL}, "additionalProperties": inner}]}
-
-
-def _foreign_members(schema: dict[str, Any]) -> dict[str, Any]:
-    """GeoJSON objects may carry members of any name (RFC 7946 section 6.1): without NUL, like everything stored."""
-    return {**schema, "propertyNames": {"pattern": NO_NUL}, "additionalProperties": _json_value(2)}
+    return {"type": "object", "required": ["type", "coordinates"],
+            "properties": {"type": {"const": kind}, "coordinates": coordinates}}
 
 
 def _depot() -> dict[str, Any]:
@@ -85,12 +69,11 @@ def scenario_upload_schema() -> dict[str, Any]:
     it. What it cannot state: a polygon must enclose some area (self-intersections are repaired, a ring that
     collapses to a line is refused), and the regions and coordinates together stay within the upload limits.
     """
-    feature = _foreign_members({
+    feature = {
         "type": "object", "required": ["type", "geometry"],
         "properties": {
             "type": {"const": "Feature"},
-            "properties": {"type": ["object", "null"], "description": "'name' names the region",
-                           "propertyNames": {"pattern": NO_NUL}, "additionalProperties": _json_value()},
+            "properties": {"type": ["object", "null"], "description": "'name' names the region"},
             "geometry": {"anyOf": [  # disjoint by "type"; anyOf is much cheaper to generate than oneOf
                 _geometry("Point", _position()),
                 _geometry("MultiPoint", {"type": "array", "minItems": 1, "items": _position()}),
@@ -98,8 +81,8 @@ def scenario_upload_schema() -> dict[str, Any]:
                 _geometry("MultiPolygon", {"type": "array", "minItems": 1, "items": _polygon()}),
             ]},
         },
-    })
-    return _foreign_members({
+    }
+    return {
         "title": "ScenarioUpload", "type": "object", "required": ["type", "features", "depot"],
         "description": "GeoJSON FeatureCollection of regions (Polygon, MultiPolygon, Point or MultiPoint features) "
                        "plus the depot every tour starts and ends at",
@@ -111,7 +94,7 @@ def scenario_upload_schema() -> dict[str, Any]:
             "seed": {"type": ["integer", "null"], "minimum": 0, "maximum": 2**31 - 1,
                      "description": "places the observation vertices (default 0)"},
         },
-    })
+    }
 
 
 class ScenarioOut(BaseModel):

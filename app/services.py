@@ -35,7 +35,7 @@ from sqlalchemy import select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
-from core import planning, queries
+from core import learning as queries, planning
 from core.features import features, tour_lengths
 from core.scenario import Scenario, ScenarioError
 

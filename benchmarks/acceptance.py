@@ -30,39 +30,42 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from core import experiment, planning, queries
+from core import learning, planning
+from core.experiments.runner import parse_default_option
+from core.experiments.trial import ScenarioSpec, TrialSpec, option_value, start_session, trial_user
 from core.features import features
-from core.scenario import CARDWELL, GBR_17
-from core.users import USER_TYPES
+from core.io.geojson import CARDWELL, GBR_17
+from core.learning import bayes
+from core.users import USER_TYPES, accept_probability
 
 COLUMNS = ("pacc", "taken", "eg", "g", "edt", "dt", "curr", "mean30", "mean300")
 
 
-def one_user(job: tuple[experiment.TrialSpec, dict, int]) -> dict[str, list[float]]:
+def one_user(job: tuple[TrialSpec, dict, int]) -> dict[str, list[float]]:
     spec, options, answers = job
-    sc, w_star, (s_learn, s_user, _) = experiment.trial_user(spec)
+    sc, w_star, (s_learn, s_user, _) = trial_user(spec)
     r_star = planning.solve(sc, w_star, solver="default", seed=0).reward
     ratio = lambda phi: float(phi @ w_star) / r_star  # noqa: E731
     out: dict[str, list[float]] = {c: [] for c in COLUMNS}
-    opts = queries.DEFAULT_OPTIONS.replace(**options)
-    state, user = experiment.start_session(spec, sc, w_star, s_learn, s_user, "default")
+    opts = bayes.DEFAULT_OPTIONS.replace(**options)
+    state, user = start_session(spec, sc, w_star, s_learn, s_user, "default")
     cache: dict = {}
     for k in range(answers):
-        q = queries.propose(sc, state, cache=cache, options=opts)
+        q = learning.propose(sc, state, cache=cache, options=opts)
         if q.converged:
             break
         # The belief the proposal was scored on, drawn with another seed (same posterior, other particles).
-        samples = queries.posterior_samples(sc, state.polytope().cuts, 99, opts)
+        samples = bayes.posterior_samples(sc, state.polytope().cuts, 99, opts)
         gain = samples @ (q.phi_new - q.phi_current)
         choice = user.choose(q.phi_current, q.phi_new)
-        state = queries.record(sc, state, q, choice)
-        after = queries.posterior_samples(sc, state.polytope().cuts, 98, opts).mean(axis=0)
-        out["pacc"].append(float(queries.accept_probability(gain).mean()))
+        state = learning.record(sc, state, q, choice)
+        after = bayes.posterior_samples(sc, state.polytope().cuts, 98, opts).mean(axis=0)
+        out["pacc"].append(float(accept_probability(gain).mean()))
         out["taken"].append(float(choice))
         out["eg"].append(float(gain.mean()) / r_star)
         before, now = ratio(q.phi_current), ratio(features(sc, state.tours()))
         out["g"].append(ratio(q.phi_new) - before)
-        out["edt"].append(queries.expected_improvement(gain) / r_star)
+        out["edt"].append(bayes.expected_improvement(gain) / r_star)
         out["dt"].append(now - before)
         out["curr"].append(now)
         for col, its in (("mean30", 30), ("mean300", 300)):
@@ -78,18 +81,18 @@ def main() -> int:
     ap.add_argument("--answers", type=int, default=5)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--variant", action="append", default=[], metavar="KEY=JSON", type=experiment.parse_default_option,
+    ap.add_argument("--variant", action="append", default=[], metavar="KEY=JSON", type=parse_default_option,
                     help="a default-learner option to change (repeatable)")
     args = ap.parse_args()
     if args.trials < 1 or args.answers < 1 or args.workers < 1:
         ap.error("--trials, --answers and --workers must be >= 1")
-    options = {key: experiment.option_value(value) for key, value in args.variant}
+    options = {key: option_value(value) for key, value in args.variant}
     if args.synthetic is None and not GBR_17.is_file():
         ap.error(f"the 17-zone GBR data is absent ({GBR_17}); use --synthetic N")
     robots = 2 if args.synthetic is None else 4
-    ss = experiment.ScenarioSpec(None if args.synthetic else str(GBR_17), None if args.synthetic else CARDWELL,
+    ss = ScenarioSpec(None if args.synthetic else str(GBR_17), None if args.synthetic else CARDWELL,
                                  args.synthetic, robots, args.budget_factor, 0)
-    specs = [experiment.TrialSpec(ss, t, ti, i, args.seed, ("default",), args.answers, "local", "default")
+    specs = [TrialSpec(ss, t, ti, i, args.seed, ("default",), args.answers, "local", "default")
              for ti, t in enumerate(USER_TYPES) for i in range(args.trials)]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:

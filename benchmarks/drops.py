@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from core.experiment import read_csv
-from core.queries import BASELINES
+from core.experiments.report import read_csv
+from core.learning.baselines import BASELINES
 
 #: A ratio change below this is round-off, not a drop.
 TOL = 1e-9

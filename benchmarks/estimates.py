@@ -5,7 +5,7 @@ users of the experiment design answering the ``default`` learner's questions, th
 reward ratio (against ``T*``, the best of four ILS-300 seeds) of ``T_curr`` and of the ILS-300 tours planned for
 three estimates: the Chebyshev centre of the consistent polytope (the paper's methods' estimate, SPEC section 3),
 the mean of 300 uniform samples of it (SPEC's alternative), and the default learner's posterior mean (what
-``queries.estimate`` returns for it), with the cosine of each estimate to ``w*``.
+``learning.estimate`` returns for it), with the cosine of each estimate to ``w*``.
 
     .venv/bin/python -m benchmarks.estimates --trials 4 --workers 2
     .venv/bin/python -m benchmarks.estimates --synthetic 20 --trials 4 --workers 2
@@ -18,38 +18,39 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from core import experiment, planning, queries
+from core import learning, planning
 from core.cli import positive_int
+from core.experiments.trial import ScenarioSpec, TrialSpec, start_session, strongest_plan, trial_user
 from core.features import features
-from core.scenario import CARDWELL, GBR_17
+from core.io.geojson import CARDWELL, GBR_17
 from core.users import USER_TYPES
 
 KS = (2, 5, 10, 20)
 COLUMNS = ("T_curr", "centre", "uniform mean", "posterior mean")
 
 
-def _trial(job: tuple[experiment.ScenarioSpec, str, int, int]) -> dict[str, float]:
+def _trial(job: tuple[ScenarioSpec, str, int, int]) -> dict[str, float]:
     sspec, user_type, trial, seed = job
-    spec = experiment.TrialSpec(sspec, user_type, list(USER_TYPES).index(user_type), trial, seed, ("default",),
-                                max(KS), queries.QUERY_SOLVER, "default")
-    sc, w_star, (s_learn, s_user, _) = experiment.trial_user(spec)
-    r_star = experiment.strongest_plan(spec, sc, w_star).reward
+    spec = TrialSpec(sspec, user_type, list(USER_TYPES).index(user_type), trial, seed, ("default",),
+                                max(KS), learning.QUERY_SOLVER, "default")
+    sc, w_star, (s_learn, s_user, _) = trial_user(spec)
+    r_star = strongest_plan(spec, sc, w_star).reward
     ratio = lambda tours: float(features(sc, tours) @ w_star) / r_star  # noqa: E731
     cosine = lambda w: float(w @ w_star / np.linalg.norm(w) / np.linalg.norm(w_star))  # noqa: E731
-    state, user = experiment.start_session(spec, sc, w_star, s_learn, s_user, "default")
+    state, user = start_session(spec, sc, w_star, s_learn, s_user, "default")
     out: dict[str, float] = {}
     cache: dict = {}
     for k in range(1, max(KS) + 1):
-        q = queries.propose(sc, state, cache=cache)
+        q = learning.propose(sc, state, cache=cache)
         if q.converged:
             break  # never seen for default; the rows after it stay missing (NaN means)
-        state = queries.record(sc, state, q, user.choose(q.phi_current, q.phi_new))
+        state = learning.record(sc, state, q, user.choose(q.phi_current, q.phi_new))
         if k not in KS:
             continue
         poly = state.polytope().consistent()
         centre = poly.chebyshev_centre()[0]
         uniform = poly.sample(300, np.random.default_rng([k, 12])).mean(axis=0)
-        posterior = queries.estimate(sc, state)
+        posterior = learning.estimate(sc, state)
         out[f"T_curr{k}"] = ratio(state.tours())
         for name, w in (("centre", centre), ("uniform mean", uniform), ("posterior mean", posterior)):
             out[f"{name}{k}"] = ratio(planning.solve(sc, w, "default").tours)
@@ -70,7 +71,7 @@ def main() -> int:
     if args.synthetic is None and not GBR_17.is_file():
         ap.error(f"the 17-zone GBR data is absent ({GBR_17}); use --synthetic N")
     gbr = args.synthetic is None
-    sspec = experiment.ScenarioSpec(str(GBR_17) if gbr else None, CARDWELL if gbr else None, args.synthetic,
+    sspec = ScenarioSpec(str(GBR_17) if gbr else None, CARDWELL if gbr else None, args.synthetic,
                                     2 if gbr else 4, args.budget_factor, 0)
     jobs = [(sspec, t, i, args.seed) for t in USER_TYPES for i in range(args.trials)]
     with ProcessPoolExecutor(args.workers) as pool:

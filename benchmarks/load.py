@@ -9,7 +9,7 @@ the next pair (``GET .../query``) and answers it (``POST .../answers``) as a Bol
 with hidden weights of its own, until the session is done. The benchmark prints throughput and latency
 percentiles per request kind, then checks, straight from the database, that every acknowledged answer is
 stored exactly once and nothing else is, and that every session's learned weights equal a replay of its
-answers through ``core`` alone (``core.queries`` start / propose / record with the session's method, seed
+answers through ``core`` alone (``core.learning`` start / propose / record with the session's method, seed
 and solver, on the scenario rebuilt from ``GET /api/v1/scenarios/{id}``).
 
 ``run_load`` and ``verify`` are also what ``tests/reliability/test_load.py`` runs (10 users x 5 questions).
@@ -38,7 +38,7 @@ import numpy as np
 import sqlalchemy as sa
 
 from app.simulate import phi_of, scenario_from_api
-from core import queries, users
+from core import learning, users
 
 
 #: The started server's rate limits: off (see the module docstring).
@@ -174,21 +174,21 @@ def run_load(base_url: str, users_n: int, questions: int, *, scenario_id: str = 
     return LoadReport(users_n, questions, time.perf_counter() - t0, runs)
 
 
-def replay(detail: dict[str, Any], run: UserRun) -> tuple[queries.LearnerState, bool]:
+def replay(detail: dict[str, Any], run: UserRun) -> tuple[learning.LearnerState, bool]:
     """The session of ``run`` replayed through core alone; also whether core says it converged."""
     c = run.created
     scen = scenario_from_api(detail, c["budgets_m"])
-    state = queries.start(scen, method=c["method"], seed=c["seed"], solver=c["solver"])
+    state = learning.start(scen, method=c["method"], seed=c["seed"], solver=c["solver"])
     for shown, choice in run.answered:
-        q = queries.propose(scen, state)
+        q = learning.propose(scen, state)
         assert not q.converged, f"session {c['id']}: core converged where the server asked question {shown['question']}"
         new = "B" if shown["incumbent"] == "A" else "A"
         for side, tours in ((shown["incumbent"], q.current), (new, q.new)):
             got = [f["properties"]["vertices"] for f in shown["options"][side]["tours"]["features"]
                    if f["properties"]["kind"] == "tour"]
             assert got == [[int(v) for v in t] for t in tours], f"session {c['id']}: question {shown['question']} differs from core"
-        state = queries.record(scen, state, q, 0 if choice == shown["incumbent"] else 1)
-    converged = len(run.answered) < c["questions"] and queries.propose(scen, state).converged
+        state = learning.record(scen, state, q, 0 if choice == shown["incumbent"] else 1)
+    converged = len(run.answered) < c["questions"] and learning.propose(scen, state).converged
     return state, converged
 
 
@@ -232,7 +232,7 @@ def verify(report: LoadReport, database_url: str, detail: dict[str, Any]) -> Ver
         if run.final is None:
             continue
         state, converged = replay(detail, run)
-        w_core = queries.estimate(scenario_from_api(detail, run.created["budgets_m"]), state)
+        w_core = learning.estimate(scenario_from_api(detail, run.created["budgets_m"]), state)
         w_server = np.asarray([w["weight"] for w in run.final["weights"]])
         worst = max(worst, float(np.max(np.abs(w_core - w_server))))
         if not np.array_equal(w_core, w_server):

@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-
-from core import experiment
+from core.experiments.report import markdown_table, plot, read_csv, summarise, write_csv
 
 
 def read_rows(run: Path) -> list[dict]:
     try:
-        return experiment.read_csv(run / "results.csv")
+        return read_csv(run / "results.csv")
     except (OSError, ValueError) as exc:
         raise SystemExit(f"merge_runs: {exc}") from None
 
@@ -39,12 +38,12 @@ def main() -> int:
     base_methods = list(dict.fromkeys(r["method"] for r in base))
     methods = base_methods + [m for m in replaced if m not in base_methods]
     answers = max(r["answers"] for r in rows)
-    summary = experiment.summarise([{"rows": rows, "query_times": {}, "calibration": (0, 0)}], methods, answers)
+    summary = summarise([{"rows": rows, "query_times": {}, "calibration": (0, 0)}], methods, answers)
     args.out.mkdir(parents=True, exist_ok=True)
-    experiment.write_csv([{"rows": rows}], args.out / "results.csv")
-    (args.out / "table.md").write_text(experiment.markdown_table(summary))
-    experiment.plot(summary, args.out / "reward_ratio.png", args.title)
-    print(experiment.markdown_table(summary))
+    write_csv([{"rows": rows}], args.out / "results.csv")
+    (args.out / "table.md").write_text(markdown_table(summary))
+    plot(summary, args.out / "reward_ratio.png", args.title)
+    print(markdown_table(summary))
     print(f"{len(tstar(base))} trials; methods {replaced} from {args.new}, the rest from {args.base}; wrote {args.out}")
     return 0
 

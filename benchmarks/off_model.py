@@ -21,9 +21,10 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from core import planning, queries
+from core import learning, planning
 from core.features import features
-from core.scenario import GBR_17, gbr17
+from core.io.geojson import GBR_17, gbr17
+from core.learning import bayes
 from core.users import BoltzmannUser, design_weights
 
 VARIANTS: dict[str, tuple[str, dict]] = {
@@ -52,14 +53,14 @@ def one_user(job: tuple[str, int, int, int]) -> dict[str, list[float]]:
     r_star = planning.solve(scen, w_star, "default", seed=0).reward
     out = {}
     for name, (method, options) in VARIANTS.items():
-        opts = queries.DEFAULT_OPTIONS.replace(**options)
-        state = queries.start(scen, method, seed=index)
+        opts = bayes.DEFAULT_OPTIONS.replace(**options)
+        state = learning.start(scen, method, seed=index)
         user = BoltzmannUser(w_star, seed=[seed, index, 1])
         ratios = [float(features(scen, state.tours()) @ w_star) / r_star]
         for _ in range(answers):
-            q = queries.propose(scen, state, options=opts)
+            q = learning.propose(scen, state, options=opts)
             if not q.converged:
-                state = queries.record(scen, state, q, user.choose(q.phi_current, q.phi_new))
+                state = learning.record(scen, state, q, user.choose(q.phi_current, q.phi_new))
             ratios.append(float(features(scen, state.tours()) @ w_star) / r_star)
         out[name] = ratios
     return out

@@ -40,10 +40,11 @@ from typing import Callable
 
 import numpy as np
 
-from core import experiment, planning, queries
+from core import learning, planning
+from core.experiments.trial import ScenarioSpec
 from core.features import features
-from core.scenario import CARDWELL, GBR_17
-from core.users import BETA, USER_TYPES, design_weights
+from core.io.geojson import CARDWELL, GBR_17
+from core.users import BETA, USER_TYPES, accept_probability, design_weights
 
 #: Answer counts reported (the tree after k answers holds 2^k tours).
 DEPTHS = (0, 1, 2, 3, 4, 5)
@@ -53,7 +54,7 @@ BETAS: dict[str, float | None] = {"det": None, "noisy": BETA, "noisy2": BETA}
 TREES: dict[str, int] = {"det": 0, "noisy": 0, "noisy2": 20}
 
 
-def _user_tours(job: tuple[experiment.ScenarioSpec, int | None, np.ndarray, int]) -> np.ndarray:
+def _user_tours(job: tuple[ScenarioSpec, int | None, np.ndarray, int]) -> np.ndarray:
     """Features of the experiment's T* for one user's weights: the best of ``seeds`` ILS-300 runs."""
     spec, scen_seed, w, seeds = job
     sc = spec.build(scen_seed)
@@ -130,7 +131,7 @@ def _take(diff: np.ndarray, beta: float | None) -> np.ndarray:
     or the deterministic user's strict preference (ties keep T_curr)."""
     if beta is None:
         return (diff > 0).astype(float)
-    return queries.accept_probability(diff, beta)
+    return accept_probability(diff, beta)
 
 
 def tree_value(proposals: list[int], W: np.ndarray, r_star: np.ndarray, pool: np.ndarray, beta: float | None,
@@ -150,7 +151,7 @@ def tree_value(proposals: list[int], W: np.ndarray, r_star: np.ndarray, pool: np
     return sum(mass * reward[:, c] for c, mass in level) / r_star
 
 
-def instance(spec: experiment.ScenarioSpec, scen_seed: int | None, users: int, seed: int, workers: int,
+def instance(spec: ScenarioSpec, scen_seed: int | None, users: int, seed: int, workers: int,
              instance_index: int, tstar_seeds: int = 1) -> dict[str, np.ndarray]:
     """Per depth k and column of the table, the held-out users' ratios for one scenario."""
     sc = spec.build(scen_seed)
@@ -170,7 +171,7 @@ def instance(spec: experiment.ScenarioSpec, scen_seed: int | None, users: int, s
     # First half of every type selects, second half evaluates.
     idx = np.arange(len(W)).reshape(len(USER_TYPES), 2 * users)
     sel, ev = idx[:, :users].ravel(), idx[:, users:].ravel()
-    t0 = queries.start(sc).tours()  # every learner's first T_curr
+    t0 = learning.start(sc).tours()  # every learner's first T_curr
     pool = np.vstack([features(sc, t0)[None], phis[sel]])  # row 0 is T0
     order = greedy_cover((W[sel] @ pool.T) / r_star[sel, None], 0, 2 ** max(DEPTHS))
     ev_ratios = (W[ev] @ pool.T) / r_star[ev, None]
@@ -208,7 +209,7 @@ def main() -> int:
     if args.synthetic is None and not GBR_17.exists():
         ap.error(f"the GBR zones are not at {GBR_17}; use --synthetic N")
     robots = args.robots or (2 if args.synthetic is None else 4)
-    spec = experiment.ScenarioSpec(
+    spec = ScenarioSpec(
         None if args.synthetic else str(GBR_17), None if args.synthetic else CARDWELL, args.synthetic, robots,
         args.budget_factor, 0,
     )

@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from core import planning, top
+from core import planning
+from core.io import top
 
 
 def main() -> int:

@@ -3,7 +3,7 @@
 ``tourpref experiment`` computes ``T* = GTOP(w*)`` once per trial with the ``--tstar-solver`` (the iterated
 local search), the best of ``--tstar-seeds`` S runs (seeds 0..S-1; runs made before that option: S = 1). A ratio
 above 1 means that solve was weak for that ``w*``. This rebuilds every trial's ``w*`` from the run's seed
-(``core.experiment.trial_user``), checks that seeds 0..S-1 reproduce the stored T* reward, solves with seeds up
+(``core.experiments.trial.trial_user``), checks that seeds 0..S-1 reproduce the stored T* reward, solves with seeds up
 to K-1, and prints every method's mean ratio against the stored T* and against the best of the K seeds.
 
     .venv/bin/python -m benchmarks.tstar_check /tmp/runs/gbr_f2 --seeds 4 --workers 2
@@ -20,8 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from core import planning
-from core.experiment import ScenarioSpec, TrialSpec, read_csv, trial_user
-from core.scenario import CARDWELL, GBR_17
+from core.experiments.report import read_csv
+from core.experiments.trial import ScenarioSpec, TrialSpec, trial_user
+from core.io.geojson import CARDWELL, GBR_17
 from core.users import USER_TYPES
 
 KS = (0, 2, 5, 10, 20)

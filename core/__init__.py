@@ -2,14 +2,14 @@
 
 Modules follow the paper's concepts:
 
-- :mod:`core.scenario`   depot, regions, observation vertices, fleet, distances, loaders
-- :mod:`core.features`   visit counts psi, basis functions r_ij, features phi(T), reward R(T, w)
+- :mod:`core.scenario`    depot, regions, observation vertices, fleet, distances, synthetic scenarios
+- :mod:`core.io`          scenarios read from files: GeoJSON regions and the built-in scenarios, Chao TOP instances
+- :mod:`core.features`    visit counts psi, basis functions r_ij, features phi(T)
 - :mod:`core.planning`    GTOP solvers (the paper's greedy Algorithm 1, the default local search, an exact MILP)
-- :mod:`core.polytope`   the cut polyhedron and its linear programs
-- :mod:`core.posterior`  the default learner's Bayesian posterior (sequential Monte Carlo)
-- :mod:`core.queries`    query generators registered by name
-- :mod:`core.users`      simulated users
-- :mod:`core.experiment` the experiment runner
+- :mod:`core.learning`    the learning loop and its learners registered by name: the cut polyhedron, the
+  paper's learners, the default learner's Bayesian posterior, the richer-input baselines
+- :mod:`core.users`       simulated users
+- :mod:`core.experiments` the experiment runner; :mod:`core.bench` the solver and query benchmarks
 
 Nothing here imports a web framework or a database: ``app`` depends on ``core``, never the reverse.
 """
@@ -21,7 +21,8 @@ def warm_up() -> None:
     second once the cache exists."""
     import numpy as np
 
-    from . import planning, posterior
+    from . import planning
+    from .learning import posterior
 
     planning.warm_up()
     cuts = np.array([[0.2, -0.1, 0.0, -0.05, 0.1, 0.0]])

@@ -27,7 +27,7 @@ JIT = {"cache": True, "nogil": True}
 
 _HERE = Path(__file__).resolve().parent
 #: The files that define kernels (relative to ``core``); their text decides the cache folder.
-KERNEL_SOURCES = ("_jit.py", "posterior.py", "planning/_compiled.py", "planning/greedy.py", "planning/fleet.py",
+KERNEL_SOURCES = ("_jit.py", "learning/posterior.py", "planning/_compiled.py", "planning/greedy.py", "planning/fleet.py",
                   "planning/tour_moves.py", "planning/local_search.py", "planning/ils.py")
 
 

@@ -13,7 +13,7 @@ import math
 from typing import Sequence
 
 #: Modules that contribute subcommands, in the order they appear in ``--help``.
-COMMAND_MODULES = ("core.bench", "core.experiment")
+COMMAND_MODULES = ("core.bench", "core.experiments.runner")
 
 
 # -- argument types shared by every subcommand (argparse turns ArgumentTypeError into "usage ... exit 2") ----

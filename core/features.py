@@ -1,4 +1,4 @@
-"""Submodular basis functions, features and reward (paper Section III; SPEC section 1).
+"""Submodular basis functions, features and reward (paper Section III).
 
 For region ``i`` visited ``psi_i`` times and decay ``gamma_j``::
 
@@ -42,11 +42,6 @@ def basis(psi: np.ndarray, gammas: Sequence[float]) -> np.ndarray:
 def features(scenario: Scenario, tours: Tours) -> np.ndarray:
     """``phi(T)``, length ``n * |Gamma|``."""
     return basis(visit_counts(scenario, tours), scenario.gammas).reshape(-1)
-
-
-def reward(scenario: Scenario, tours: Tours, w: np.ndarray) -> float:
-    """``R(T, w) = phi(T) . w``."""
-    return float(features(scenario, tours) @ np.asarray(w, dtype=float))
 
 
 def gain_table(scenario: Scenario, w: np.ndarray, max_count: int | None = None) -> np.ndarray:

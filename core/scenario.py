@@ -8,7 +8,7 @@ Vertices and robots. The paper gives every robot ``k`` its own copy set ``V_k`` 
 visit, so a vertex encodes (location, robot). Here a location is stored once (``points``) and
 ``access[k, v]`` says whether robot ``k`` holds a copy of location ``v``. A homogeneous fleet has
 ``access`` all true. Two robots visiting the same location visit two distinct vertices, and both visits
-count in ``psi`` (SPEC section 1).
+count in ``psi``.
 
 Node numbering used by every distance matrix in ``core``: locations ``0 .. L-1``, then the start depot
 ``L`` and the end depot ``L + 1`` (equal to the start for the paper's closed tours; different for the Chao
@@ -17,16 +17,16 @@ TOP instances).
 Distances. Planar scenarios use Euclidean distance. Geographic scenarios (lon/lat in degrees) use the
 great-circle (haversine) distance in metres on a sphere of radius 6 371 008.8 m, everywhere: planner,
 reported tour lengths and maps.
+
+Scenarios read from files live in :mod:`core.io` (GeoJSON regions and the built-in GBR and demo scenarios in
+:mod:`core.io.geojson`, the Chao TOP benchmark in :mod:`core.io.top`); :func:`synthetic` draws random ones.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from importlib import resources
-from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -194,7 +194,7 @@ class Scenario:
         return tuple(np.flatnonzero(self.point_region == i) for i in range(self.n_regions))
 
     def region_centres(self) -> np.ndarray:
-        """``(n, 2)`` mean location of each region's vertices (the user design of SPEC section 5)."""
+        """``(n, 2)`` mean location of each region's vertices (the simulated users' weights fall off with the distance between these)."""
         sums = np.zeros((self.n_regions, 2))
         np.add.at(sums, self.point_region, self.points)
         counts = np.bincount(self.point_region, minlength=self.n_regions)[:, None]
@@ -226,7 +226,7 @@ class Scenario:
     def with_budget_factor(self, factor: float = 2.0) -> "Scenario":
         """Every robot's budget set to ``factor`` times the distance to the furthest vertex.
 
-        ``factor = 2`` is the paper's rule (Section V-A); ``factor = 1`` is the tighter variant of issue 3.
+        ``factor = 2`` is the paper's rule (Section V-A); ``factor = 1`` is a tighter variant.
         """
         if not (factor > 0 and math.isfinite(factor)):
             raise ScenarioError(f"budget factor must be a positive number, got {factor}")
@@ -287,8 +287,8 @@ def build(
     robots = int(robots)
     if robots < 1:
         raise ScenarioError(f"robots must be at least 1, got {robots}")
-    depot_xy = _pair(depot, "depot")
-    end_xy = depot_xy if end is None else _pair(end, "end")
+    depot_xy = as_pair(depot, "depot")
+    end_xy = depot_xy if end is None else as_pair(end, "end")
     scen = Scenario(
         name=name,
         regions=tuple(regions),
@@ -307,7 +307,7 @@ def build(
     return scen.with_fleet(robots, budget, scen.access)
 
 
-def _pair(value: Sequence[float], label: str) -> np.ndarray:
+def as_pair(value: Sequence[float], label: str) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
@@ -317,171 +317,6 @@ def _pair(value: Sequence[float], label: str) -> np.ndarray:
     return arr
 
 
-# -- GeoJSON ------------------------------------------------------------------------------------------------
-_NAME_KEYS = ("name", "Name", "NAME_LONG", "PERMIT_DES", "NAME", "title", "id")
-
-
-def load_regions(
-    source: str | Path | Mapping[str, Any],
-    *,
-    seed: int = 0,
-    vertices: tuple[int, int] = VERTICES_PER_REGION,
-    name_property: str | None = None,
-    max_regions: int | None = None,
-) -> tuple[list[Region], np.ndarray, np.ndarray]:
-    """Read regions of interest from a GeoJSON FeatureCollection and place observation vertices.
-
-    Polygon and MultiPolygon features get ``vertices[0]..vertices[1]`` vertices (the count drawn per region)
-    placed uniformly at random inside the polygon, reproducibly from ``seed``. Sampling is uniform in lon/lat,
-    which is uniform in area to within ``cos(latitude)`` across one region: negligible for regions a robot
-    visits. Point features give one vertex at the point; MultiPoint features one vertex per point.
-
-    Invalid polygons (self-intersections) are repaired with shapely's ``make_valid``, keeping the polygonal
-    part; a feature with nothing polygonal left is rejected naming the feature. Returns
-    ``(regions, points, point_region)``.
-    """
-    import shapely
-    from shapely.geometry import shape
-
-    data = _read_geojson(source)
-    feats = data.get("features") if isinstance(data, Mapping) else None
-    if not isinstance(data, Mapping) or data.get("type") != "FeatureCollection" or not isinstance(feats, list):
-        raise ScenarioError("expected a GeoJSON FeatureCollection with a 'features' list")
-    if not feats:
-        raise ScenarioError("the FeatureCollection has no features: at least one region is needed")
-    if max_regions is not None and len(feats) > max_regions:
-        raise ScenarioError(f"{len(feats)} regions given, at most {max_regions} are allowed")
-    lo, hi = int(vertices[0]), int(vertices[1])
-    if not (1 <= lo <= hi):
-        raise ScenarioError(f"vertices per region must satisfy 1 <= low <= high, got {vertices}")
-
-    rng = np.random.default_rng(seed)
-    regions: list[Region] = []
-    pts: list[np.ndarray] = []
-    owner: list[np.ndarray] = []
-    for k, feat in enumerate(feats):
-        label = f"feature {k}"
-        if not isinstance(feat, Mapping) or feat.get("type") != "Feature":
-            raise ScenarioError(f"{label}: not a GeoJSON Feature")
-        props = feat.get("properties") or {}
-        if not isinstance(props, Mapping):
-            raise ScenarioError(f"{label}: 'properties' must be an object")
-        name = _feature_name(props, name_property, default=f"Region {k + 1}")
-        label = f"feature {k} ({name!r})"
-        geom_json = feat.get("geometry")
-        if not isinstance(geom_json, Mapping):
-            raise ScenarioError(f"{label}: missing geometry")
-        gtype = geom_json.get("type")
-        if gtype not in ("Polygon", "MultiPolygon", "Point", "MultiPoint"):
-            raise ScenarioError(f"{label}: geometry type {gtype!r} is not supported (Polygon, MultiPolygon, Point)")
-        try:
-            geom = shape(geom_json)
-        except Exception as exc:  # shapely raises several types for malformed coordinates
-            raise ScenarioError(f"{label}: malformed {gtype} coordinates ({exc})") from None
-        coords = shapely.get_coordinates(geom)
-        if coords.size == 0:
-            raise ScenarioError(f"{label}: empty geometry")
-        check_lonlat(coords, label)
-        if gtype in ("Point", "MultiPoint"):
-            xy = coords[:, :2]
-        else:
-            if not geom.is_valid:
-                geom = _polygonal_part(shapely.make_valid(geom))
-                if geom is None or geom.is_empty or geom.area <= 0:
-                    raise ScenarioError(f"{label}: invalid polygon that cannot be repaired")
-            if geom.area <= 0:
-                raise ScenarioError(f"{label}: polygon has zero area")
-            xy = _sample_in_polygon(geom, int(rng.integers(lo, hi + 1)), rng)
-        regions.append(Region(name=name, geometry=shapely.geometry.mapping(geom) if gtype not in ("Point", "MultiPoint") else dict(geom_json), properties=dict(props)))
-        pts.append(xy)
-        owner.append(np.full(len(xy), len(regions) - 1))
-    return regions, np.vstack(pts), np.concatenate(owner)
-
-
-def _read_geojson(source: str | Path | Mapping[str, Any]) -> Any:
-    if not isinstance(source, (str, Path)):
-        return source  # already-parsed JSON (an upload); its shape is checked by the caller
-    path = Path(source)
-    if not path.is_file():
-        raise ScenarioError(f"{path}: no such file")
-    text = path.read_text(encoding="utf-8", errors="replace")
-    if not text.strip():
-        raise ScenarioError(f"{path}: the file is empty")
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno})") from None
-
-
-def _feature_name(props: Mapping[str, Any], key: str | None, default: str) -> str:
-    keys = (key,) if key else _NAME_KEYS
-    for k in keys:
-        v = props.get(k)
-        if isinstance(v, (str, int, float)) and str(v).strip():
-            return str(v).strip()
-    return default
-
-
-def _polygonal_part(geom: Any) -> Any:
-    """The polygonal part of a geometry that ``make_valid`` may have turned into a collection."""
-    from shapely.geometry import GeometryCollection, MultiPolygon, Polygon
-    from shapely.ops import unary_union
-
-    if isinstance(geom, (Polygon, MultiPolygon)):
-        return geom
-    if isinstance(geom, GeometryCollection):
-        polys = [g for g in geom.geoms if isinstance(g, (Polygon, MultiPolygon))]
-        return unary_union(polys) if polys else None
-    return None
-
-
-def _sample_in_polygon(geom: Any, k: int, rng: np.random.Generator) -> np.ndarray:
-    """``k`` points uniform in ``geom`` by rejection from its bounding box (vectorised, bounded tries)."""
-    import shapely
-
-    minx, miny, maxx, maxy = geom.bounds
-    got: list[np.ndarray] = []
-    need = k
-    for _ in range(50):
-        cand = rng.uniform((minx, miny), (maxx, maxy), size=(max(64, 8 * need), 2))
-        inside = cand[shapely.contains_xy(geom, cand[:, 0], cand[:, 1])]
-        got.append(inside[:need])
-        need -= len(got[-1])
-        if need <= 0:
-            break
-    out = np.vstack(got) if got else np.empty((0, 2))
-    if len(out) < k:  # extremely thin polygon: fall back to points guaranteed inside
-        rp = np.array(geom.representative_point().coords[0])
-        out = np.vstack([out, np.repeat(rp[None], k - len(out), axis=0)])
-    return out
-
-
-def from_geojson(
-    source: str | Path | Mapping[str, Any],
-    depot: Sequence[float],
-    *,
-    robots: int = 2,
-    budget: float | Sequence[float] | None = None,
-    budget_factor: float = 2.0,
-    seed: int = 0,
-    vertices: tuple[int, int] = VERTICES_PER_REGION,
-    name: str | None = None,
-    name_property: str | None = None,
-    metadata: Mapping[str, Any] | None = None,
-    max_regions: int | None = None,
-) -> Scenario:
-    """A geographic scenario from a GeoJSON file of regions and a depot ``(lon, lat)``."""
-    regions, points, owner = load_regions(
-        source, seed=seed, vertices=vertices, name_property=name_property, max_regions=max_regions
-    )
-    depot_xy = _pair(depot, "depot")
-    check_lonlat(depot_xy[None], "depot")
-    if name is None:
-        name = Path(source).stem if isinstance(source, (str, Path)) else "uploaded regions"
-    return build(
-        name, regions, points, owner, depot_xy,
-        robots=robots, budget=budget, budget_factor=budget_factor, geographic=True, metadata=metadata,
-    )
 
 
 # -- synthetic scenarios ------------------------------------------------------------------------------------
@@ -534,118 +369,3 @@ def synthetic(
         robots=robots, budget_factor=budget_factor, geographic=geographic,
         metadata={"source": "synthetic", "seed": seed},
     )
-
-
-# -- the real-world and demo scenarios ----------------------------------------------------------------------
-#: Where the shared data folder sits relative to the project root (read by path, never copied).
-SHARED_DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
-GBR_17 = SHARED_DATA / "gbr" / "cairns_townsville_17.geojson"
-#: Cardwell harbour, the suggested depot of the 17-zone scenario (shared/data/gbr/README.md).
-CARDWELL = (146.03, -18.27)
-GBR_ATTRIBUTION = "Data: (c) Great Barrier Reef Marine Park Authority 2020, licensed CC BY 4.0."
-
-
-def gbr17(
-    *, robots: int = 2, seed: int = 0, budget_factor: float = 2.0, path: str | Path | None = None
-) -> Scenario:
-    """The real-world scenario: 17 GBR Marine National Park zones, depot at Cardwell.
-
-    The budget is ``budget_factor`` x the distance to the furthest vertex (2 in the paper).
-    Raises :class:`FileNotFoundError` when the shared data folder is absent.
-    """
-    p = Path(path) if path is not None else GBR_17
-    if not p.is_file():
-        raise FileNotFoundError(f"GBR data not found at {p}")
-    return from_geojson(
-        p, CARDWELL, robots=robots, seed=seed, budget_factor=budget_factor,
-        name="GBR Cairns-Townsville (17 zones)", name_property="PERMIT_DES",
-        metadata={
-            "source": "Great Barrier Reef Marine Park zoning, Marine National Park (Green) zones",
-            "attribution": GBR_ATTRIBUTION,
-            "license": "CC BY 4.0",
-        },
-    )
-
-
-#: All 161 Marine National Park (Green) zones of the GBR Marine Park zoning (shared data, read by path).
-GREEN_ZONES = SHARED_DATA / "gbr" / "green_zones.geojson"
-#: Townsville, the depot of the reef-scale scenarios (the Green Zones nearest it).
-TOWNSVILLE = (146.82, -19.26)
-
-
-def nearest_features(source: str | Path | Mapping[str, Any], point: Sequence[float], n: int) -> dict[str, Any]:
-    """The ``n`` features of a GeoJSON FeatureCollection nearest to ``point`` (lon, lat), nearest first.
-
-    Nearness is the great-circle distance from ``point`` to each feature's centroid (of its repaired polygon
-    if the stored one is invalid); ties keep the file's order. Fewer than ``n`` features: all of them.
-    """
-    import shapely
-    from shapely.geometry import shape
-
-    data = _read_geojson(source)
-    feats = data.get("features") if isinstance(data, Mapping) else None
-    if not isinstance(feats, list):
-        raise ScenarioError("expected a GeoJSON FeatureCollection with a 'features' list")
-    if int(n) < 1:
-        raise ScenarioError(f"the number of regions must be at least 1, got {n}")
-    here = _pair(point, "point")
-    centres = []
-    for k, feat in enumerate(feats):
-        try:
-            geom = shape(feat["geometry"])
-            if not geom.is_valid:
-                geom = shapely.make_valid(geom)
-            c = geom.centroid
-            centres.append((c.x, c.y))
-        except Exception as exc:  # malformed geometry: name the feature
-            raise ScenarioError(f"feature {k}: geometry without a centroid ({exc})") from None
-    dist = haversine(here[None, :], np.asarray(centres, dtype=float))
-    order = np.argsort(dist, kind="stable")[: int(n)]
-    return {"type": "FeatureCollection", "features": [feats[i] for i in order]}
-
-
-def green_zones(
-    n: int, *, robots: int = 4, budget_km: float = 1500.0, seed: int = 0, path: str | Path | None = None,
-    depot: Sequence[float] = TOWNSVILLE,
-) -> Scenario:
-    """The ``n`` GBR Green Zones nearest Townsville (or ``depot``), with ``robots`` robots of ``budget_km`` each:
-    the reef-scale scenarios of ``tourpref bench scale``. Raises :class:`FileNotFoundError` without the data."""
-    p = Path(path) if path is not None else GREEN_ZONES
-    if not p.is_file():
-        raise FileNotFoundError(f"GBR Green Zones not found at {p}")
-    regions = nearest_features(p, depot, n)
-    return from_geojson(
-        regions, depot, robots=robots, budget=float(budget_km) * 1000.0, seed=seed,
-        name=f"GBR Green Zones nearest ({depot[0]:g}, {depot[1]:g}), {len(regions['features'])} zones",
-        name_property="PERMIT_DES",
-        metadata={"source": "Great Barrier Reef Marine Park zoning, Marine National Park (Green) zones",
-                  "attribution": GBR_ATTRIBUTION, "license": "CC BY 4.0"},
-    )
-
-
-DEMO_FILE = "demo_cairns.geojson"
-
-
-def demo(*, robots: int = 2, seed: int = 0, budget_factor: float = 2.0) -> Scenario:
-    """The built-in demo scenario that ships with the package (works without ``../shared``)."""
-    text = resources.files("core").joinpath("data", DEMO_FILE).read_text(encoding="utf-8")
-    data = json.loads(text)
-    meta = data.get("metadata", {})
-    return from_geojson(
-        data, meta.get("depot", [145.7781, -16.9186]), robots=robots, seed=seed, budget_factor=budget_factor,
-        name=meta.get("name", "Cairns demo"), metadata=meta,
-    )
-
-
-def regions_geojson(scenario: Scenario) -> dict[str, Any]:
-    """The scenario's regions as a GeoJSON FeatureCollection (geometry or, if planar, vertex points)."""
-    feats = []
-    for i, r in enumerate(scenario.regions):
-        geom = r.geometry
-        if geom is None:
-            pts = scenario.points[scenario.region_vertices[i]]
-            geom = {"type": "MultiPoint", "coordinates": pts.tolist()}
-        feats.append({"type": "Feature", "properties": {"index": i, "name": r.name}, "geometry": geom})
-    return {"type": "FeatureCollection", "features": feats}
-
-

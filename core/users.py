@@ -1,4 +1,4 @@
-"""Simulated users and the user design of the paper's Section V-A (SPEC section 5).
+"""Simulated users and the user design of the paper's Section V-A.
 
 Public API::
 
@@ -63,7 +63,7 @@ def region_distances(scenario: Scenario) -> np.ndarray:
 def design_weights(
     scenario: Scenario, sigma: float, p: Sequence[float], rng: np.random.Generator
 ) -> np.ndarray:
-    """Hidden weights ``w*`` (SPEC section 5): region weight ``|N(d_i^2, sigma)|``, one decay per region drawn
+    """Hidden weights ``w*``: region weight ``|N(d_i^2, sigma)|``, one decay per region drawn
     with probabilities ``p``, zero on the region's other decays, normalised to sum 1."""
     p = np.asarray(p, dtype=float)
     G = len(scenario.gammas)
@@ -89,9 +89,20 @@ def region_weights(scenario: Scenario, w_star: np.ndarray) -> np.ndarray:
     return np.asarray(w_star).reshape(scenario.n_regions, len(scenario.gammas)).sum(axis=1)
 
 
+def log_accept_probability(gain: np.ndarray | float, beta: float = BETA) -> np.ndarray:
+    """``log P(a Boltzmann user takes an option)`` whose reward exceeds the other's by ``gain`` (Definition 2):
+    ``log sigmoid(beta gain)``, the one numerically stable logistic of ``core`` (no overflow for any gain)."""
+    return -np.logaddexp(0.0, -beta * np.asarray(gain, dtype=float))
+
+
+def accept_probability(gain: np.ndarray | float, beta: float = BETA) -> np.ndarray:
+    """``P(a Boltzmann user takes an option)`` whose reward exceeds the other's by ``gain`` (Definition 2)."""
+    return np.exp(log_accept_probability(gain, beta))
+
+
 @dataclass
 class DeterministicUser:
-    """Definition 1: prefers the option with the larger ``R(., w*)``; ties go to T_curr (SPEC section 5)."""
+    """Definition 1: prefers the option with the larger ``R(., w*)``; ties go to T_curr."""
 
     w_star: np.ndarray
 
@@ -114,9 +125,7 @@ class BoltzmannUser:
     @staticmethod
     def probability(phi_1: np.ndarray, phi_2: np.ndarray, w: np.ndarray, beta: float = BETA) -> float:
         """Probability that the user picks option 1 over option 2."""
-        z = beta * float((np.asarray(phi_2) - np.asarray(phi_1)) @ np.asarray(w))
-        # Numerically stable logistic: 1 / (1 + e^z).
-        return float(np.exp(-np.logaddexp(0.0, z)))
+        return float(accept_probability(float((np.asarray(phi_1) - np.asarray(phi_2)) @ np.asarray(w)), beta))
 
     def choose(self, phi_current: np.ndarray, phi_new: np.ndarray) -> int:
         p_new = self.probability(phi_new, phi_current, self.w_star, self.beta)

@@ -23,10 +23,10 @@ def require_tool(available: bool, reason: str) -> None:
         pytest.fail(f"{reason}; under CI=true this is a failure, not a skip (the test command installs it)")
     pytest.skip(reason)
 
-from core import scenario as S
+from core.io import geojson as G
 
-needs_gbr = pytest.mark.skipif(not S.GBR_17.is_file(), reason=f"shared GBR data not found at {S.GBR_17}")
-GREEN_ZONES = S.SHARED_DATA / "gbr" / "green_zones.geojson"
+needs_gbr = pytest.mark.skipif(not G.GBR_17.is_file(), reason=f"shared GBR data not found at {G.GBR_17}")
+GREEN_ZONES = G.SHARED_DATA / "gbr" / "green_zones.geojson"
 needs_green_zones = pytest.mark.skipif(not GREEN_ZONES.is_file(), reason=f"shared GBR data not found at {GREEN_ZONES}")
 
 

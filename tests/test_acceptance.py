@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from benchmarks.acceptance import COLUMNS, one_user
-from core import experiment
+from core.experiments.trial import ScenarioSpec, TrialSpec
 from core.users import USER_TYPES
 
 
@@ -12,9 +12,9 @@ from core.users import USER_TYPES
 def test_one_user_records_what_each_answer_changed(trial):
     """T_curr moves only when the user takes the proposal, by exactly the proposal's true gain, and each answer
     starts from the T_curr the previous one left."""
-    ss = experiment.ScenarioSpec(None, None, 5, 1, 2.0, 0)
+    ss = ScenarioSpec(None, None, 5, 1, 2.0, 0)
     user_type = list(USER_TYPES)[trial]
-    spec = experiment.TrialSpec(ss, user_type, trial, trial, 0, ("default",), 4, "local", "default")
+    spec = TrialSpec(ss, user_type, trial, trial, 0, ("default",), 4, "local", "default")
     out = one_user((spec, {"samples": 60, "moves": 5}, 4))
     assert set(out) == set(COLUMNS) and len({len(v) for v in out.values()}) == 1
     curr, dt = np.array(out["curr"]), np.array(out["dt"])

@@ -56,18 +56,18 @@ def test_reward_is_normalised_monotone_and_submodular(seed):
     rng = np.random.default_rng(seed)
     w = rng.random(scen.n_features) * (rng.random(scen.n_features) < 0.6)
     empty = [np.empty(0, int)] * scen.n_robots
-    assert F.reward(scen, empty, w) == 0.0
+    assert float(F.features(scen, empty) @ w) == 0.0
     # A subset A of B (as vertex sets of the fleet), and one more vertex v added to both.
     big = random_tours(scen, rng, 0.6)
     small = [t[rng.random(len(t)) < 0.5] for t in big]
     k = int(rng.integers(scen.n_robots))
     free = np.setdiff1d(np.arange(scen.n_points), big[k])
-    assert F.reward(scen, big, w) >= F.reward(scen, small, w) - 1e-12
+    assert float(F.features(scen, big) @ w) >= float(F.features(scen, small) @ w) - 1e-12
     if free.size:
         v = int(rng.choice(free))
         add = lambda tours: [np.append(t, v) if i == k else t for i, t in enumerate(tours)]
-        gain_small = F.reward(scen, add(small), w) - F.reward(scen, small, w)
-        gain_big = F.reward(scen, add(big), w) - F.reward(scen, big, w)
+        gain_small = float(F.features(scen, add(small)) @ w) - float(F.features(scen, small) @ w)
+        gain_big = float(F.features(scen, add(big)) @ w) - float(F.features(scen, big) @ w)
         assert gain_small >= gain_big - 1e-12 >= -1e-12
 
 

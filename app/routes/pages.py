@@ -17,7 +17,7 @@ from typing import Any
 from fastapi import APIRouter, Form, Request, UploadFile
 from fastapi.responses import HTMLResponse, PlainTextResponse, RedirectResponse, Response
 
-from core import planning, queries
+from core import learning as queries, planning
 
 from .. import geo, maps
 from .api import parse_json

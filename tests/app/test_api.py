@@ -12,7 +12,7 @@ import pytest
 
 from app.config import MAX_COORDINATES, MAX_REGIONS, MAX_UPLOAD_BYTES
 from app.simulate import scenario_from_api
-from core import queries
+from core import learning
 from core.features import features, tour_length
 
 from .conftest import ADMIN_TOKEN, Server, admin_export, small_upload
@@ -49,14 +49,14 @@ def test_full_session_matches_core_replay(server: Server) -> None:
     assert created["method"] == "max-regret-deterministic" and created["robots"] == 2
 
     # Replay the same session through core alone, step by step, and compare every question with the server's.
-    state = queries.start(scen, method=created["method"], seed=created["seed"], solver=created["solver"])
+    state = learning.start(scen, method=created["method"], seed=created["seed"], solver=created["solver"])
     rng = np.random.default_rng(1)
     sent = []
     for k in range(1, 5):
         q = client.get(f"/api/v1/sessions/{sid}/query").json()
         assert q["done"] is False and q["question"] == k and q["of"] == 4
         assert client.get(f"/api/v1/sessions/{sid}/query").json()["query_id"] == q["query_id"]  # stable until answered
-        expect = queries.propose(scen, state)
+        expect = learning.propose(scen, state)
         inc, new = q["incumbent"], "B" if q["incumbent"] == "A" else "A"
         for side, tours_expected in ((inc, expect.current), (new, expect.new)):
             opt = q["options"][side]
@@ -75,13 +75,13 @@ def test_full_session_matches_core_replay(server: Server) -> None:
         choice = "A" if rng.random() < 0.5 else "B"
         r = client.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": q["query_id"], "choice": choice})
         assert r.status_code == 201 and r.json()["answered"] == k
-        state = queries.record(scen, state, expect, 0 if choice == inc else 1)
+        state = learning.record(scen, state, expect, 0 if choice == inc else 1)
         sent.append((q["query_id"], choice))
 
     assert client.get(f"/api/v1/sessions/{sid}/query").json() == {"done": True, "status": "done", "answered": 4}
     res = client.get(f"/api/v1/sessions/{sid}/result").json()
     assert [(a["query_id"], a["choice"]) for a in res["answers"]] == sent
-    assert [w["weight"] for w in res["weights"]] == pytest.approx(queries.estimate(scen, state).tolist(), abs=1e-9)
+    assert [w["weight"] for w in res["weights"]] == pytest.approx(learning.estimate(scen, state).tolist(), abs=1e-9)
     assert res["estimate"] == "chebyshev-centre"  # the paper's deterministic method shows the polytope's centre
     assert sum(w["weight"] for w in res["weights"]) == pytest.approx(1.0)
     final = [f["properties"]["vertices"] for f in res["tours"]["features"] if f["properties"]["kind"] == "tour"]

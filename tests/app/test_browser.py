@@ -106,16 +106,16 @@ def test_three_question_session_by_clicks_and_keys(server: Server, page) -> None
 
 
 def test_gbr_attribution_is_shown(server: Server, page) -> None:
-    from core import scenario as S
+    from core.io import geojson as G
 
-    if not S.GBR_17.is_file():
-        pytest.skip(f"shared GBR data not found at {S.GBR_17}")
+    if not G.GBR_17.is_file():
+        pytest.skip(f"shared GBR data not found at {G.GBR_17}")
     page.goto(server.url + "/")
     page.check("input[name=scenario_id][value=gbr17]")
     page.fill("input[name=questions]", "2")
     page.click("[data-testid=start]")
     page.wait_for_selector("[data-testid=progress]")
-    assert page.inner_text("[data-testid=attribution]") == S.GBR_ATTRIBUTION
+    assert page.inner_text("[data-testid=attribution]") == G.GBR_ATTRIBUTION
     assert_maps_rendered(page, 2)
     shot(page, "question-gbr")
     assert page.problems == []

@@ -8,6 +8,7 @@ import pytest
 from app import catalog
 from app.config import Settings
 from core import scenario as S
+from core.io import geojson as G
 
 from .conftest import small_upload
 
@@ -61,13 +62,13 @@ def test_display_regions_are_light_and_keep_every_region() -> None:
     """Simplified for display: never more vertices than the regions have, far fewer for real coastlines
     (the 17 GBR zones, when the shared data is there), and within the display tolerance of the real shape.
     The demo's regions are already simple hexagons: nothing to drop, and rounding may lengthen their JSON."""
-    scen = S.gbr17() if S.GBR_17.is_file() else S.demo()
+    scen = G.gbr17() if G.GBR_17.is_file() else G.demo()
     import json
 
     import shapely
     from shapely.geometry import shape
 
-    full = S.regions_geojson(scen)
+    full = G.regions_geojson(scen)
     shown = catalog.display_regions(scen)
     assert [f["properties"] for f in shown["features"]] == [f["properties"] for f in full["features"]]
 
@@ -75,7 +76,7 @@ def test_display_regions_are_light_and_keep_every_region() -> None:
         return sum(len(shapely.get_coordinates(shape(f["geometry"]))) for f in fc["features"])
 
     assert vertices(shown) <= vertices(full)
-    if S.GBR_17.is_file():
+    if G.GBR_17.is_file():
         assert vertices(shown) < vertices(full) / 4 and len(json.dumps(shown)) < len(json.dumps(full)) / 4
 
     for f, g in zip(full["features"], shown["features"]):
@@ -87,4 +88,4 @@ def test_display_regions_are_light_and_keep_every_region() -> None:
 def test_builtins_offer_gbr_only_with_its_data() -> None:
     keys = [b.key for b in catalog.available_builtins()]
     assert "demo" in keys
-    assert ("gbr17" in keys) == S.GBR_17.is_file()
+    assert ("gbr17" in keys) == G.GBR_17.is_file()

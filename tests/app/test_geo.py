@@ -12,6 +12,7 @@ import pytest
 from app import geo
 from core import scenario as S
 from core.features import features, tour_lengths
+from core.io import geojson as G
 from core.planning import solve
 
 NS = {"g": "http://www.topografix.com/GPX/1/1"}
@@ -19,7 +20,7 @@ NS = {"g": "http://www.topografix.com/GPX/1/1"}
 
 @pytest.fixture(scope="module")
 def scen() -> S.Scenario:
-    return S.demo(robots=2)
+    return G.demo(robots=2)
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ import numpy as np
 
 from app import geo, maps
 from app.catalog import display_regions
-from core import scenario as S
+from core.io import geojson as G
 from core.planning import solve
 
 
@@ -26,7 +26,7 @@ def test_importance_colour_ramp_is_monotone() -> None:
 
 
 def test_render_draws_every_layer_and_loads_nothing_from_outside() -> None:
-    scen = S.demo(robots=2)
+    scen = G.demo(robots=2)
     tours = solve(scen, np.ones(scen.n_features), solver="greedy").tours
     parts = maps.render(display_regions(scen), geo.tours_geojson(scen, tours), points=scen.points.tolist(),
                         importance=list(np.linspace(0, 1, scen.n_regions)))
@@ -48,7 +48,7 @@ def test_hostile_region_name_is_escaped_in_the_script() -> None:
 
 
 def test_tiles_setting_adds_a_basemap() -> None:
-    scen = S.demo()
+    scen = G.demo()
     parts = maps.render(display_regions(scen), None, tiles="OpenStreetMap")
     assert "L.tileLayer(" in parts.script
     assert "L.tileLayer(" not in maps.render(display_regions(scen), None).script

@@ -11,7 +11,7 @@ import xml.etree.ElementTree as ET
 import httpx
 import pytest
 
-from core import scenario as S
+from core.io import geojson as G
 
 from .conftest import ADMIN_TOKEN, Server, small_upload
 
@@ -40,9 +40,9 @@ def current_form(html: str) -> str:
 def test_start_page_offers_builtins_and_gbr_only_with_its_data(server: Server) -> None:
     html = httpx.get(server.url + "/").text
     assert 'value="demo"' in html and "Upload" in html
-    assert ('value="gbr17"' in html) == S.GBR_17.is_file()
-    if S.GBR_17.is_file():
-        assert S.GBR_ATTRIBUTION in html
+    assert ('value="gbr17"' in html) == G.GBR_17.is_file()
+    if G.GBR_17.is_file():
+        assert G.GBR_ATTRIBUTION in html
 
 
 def test_question_flow_with_undo_stale_notice_and_result(server: Server) -> None:

@@ -11,7 +11,7 @@ from app.config import Settings
 from app.db import make_engine, make_sessionmaker
 from app.main import migrate
 from app.services import PREFETCH_MIN_THINK_S, Conflict, Prefetch, Service
-from core import queries
+from core import learning
 
 
 def make_service(tmp_path, **env) -> Service:
@@ -38,7 +38,7 @@ def test_prefetched_queries_are_the_ones_computed_on_demand(tmp_path) -> None:
     picks = ["A", "B", "B", "A", "B"]
     for k, choice in enumerate(picks):
         cur = svc.current(sess, browser=True)  # the question page: a person looks at the maps
-        expected = queries.propose(scen, queries.LearnerState.from_dict(cur.session.state)).to_dict()
+        expected = learning.propose(scen, learning.LearnerState.from_dict(cur.session.state)).to_dict()
         assert cur.query.payload == expected
         if k > 0:  # the maps of a prefetched pair were rendered ahead too, from the options now stored
             ahead = svc._rendered[cur.query.id]
@@ -52,7 +52,7 @@ def test_prefetched_queries_are_the_ones_computed_on_demand(tmp_path) -> None:
         if k == 2:
             sess = svc.undo(sess)  # back one step: the last active answer's key still names the state
             cur = svc.current(sess, browser=True)
-            assert cur.query.payload == queries.propose(scen, queries.LearnerState.from_dict(cur.session.state)).to_dict()
+            assert cur.query.payload == learning.propose(scen, learning.LearnerState.from_dict(cur.session.state)).to_dict()
             wait_idle(svc)
             time.sleep(PREFETCH_MIN_THINK_S)
             sess = svc.answer(cur.session, cur.query.id, choice)

@@ -9,7 +9,7 @@ import pytest
 
 from core import planning as P
 from core import scenario as S
-from core.features import reward, tour_length
+from core.features import features, tour_length
 
 from .instances import random_instance
 
@@ -28,7 +28,7 @@ def brute_force(scen: S.Scenario, w: np.ndarray) -> float:
                 if any(tour_length(scen, np.array(p)) <= limit[k] for p in itertools.permutations(sub)):
                     feasible.append(sub)
         options.append(feasible)
-    return max(reward(scen, [np.array(t, dtype=np.int64) for t in combo], w) for combo in itertools.product(*options))
+    return max(float(features(scen, [np.array(t, dtype=np.int64) for t in combo]) @ w) for combo in itertools.product(*options))
 
 
 @pytest.mark.parametrize("seed", range(6))

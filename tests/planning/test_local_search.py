@@ -8,7 +8,8 @@ import pytest
 
 from core import planning as P
 from core import scenario as S
-from core.features import gain_table, reward, tour_length
+from core.features import features, gain_table, tour_length
+from core.io import geojson as G
 from core.planning import _compiled, local_search as LS
 
 from ..conftest import needs_green_zones
@@ -30,7 +31,7 @@ def improving_moves(scen: S.Scenario, w: np.ndarray, tours: list[np.ndarray]) ->
                       minlength=scen.n_regions)
     seqs = [[s, *map(int, x), t] for x in tours]
     lengths = [tour_length(scen, np.asarray(x, dtype=int)) for x in tours]
-    value = reward(scen, tours, w)
+    value = float(features(scen, tours) @ w)
     found = []
 
     def cheapest(seq: list[int], c: int) -> float:
@@ -102,7 +103,7 @@ def test_local_returns_a_local_optimum_of_every_neighbourhood(seed):
                               hetero=seed % 2 == 0, distinct_end=seed % 3 != 0, gammas=S.GAMMAS if seed % 4 else (0.0,))
     tours = list(P.solve(scen, w, "local").tours)
     assert improving_moves(scen, w, tours) == []
-    assert reward(scen, tours, w) >= P.solve(scen, w, "greedy").reward - 1e-12
+    assert float(features(scen, tours) @ w) >= P.solve(scen, w, "greedy").reward - 1e-12
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -118,7 +119,7 @@ def test_long_tours_beyond_the_neighbour_lists_are_local_optima(seed):
 
 @needs_green_zones
 def test_a_reef_map_is_a_local_optimum():
-    scen = S.green_zones(40, robots=4, budget_km=1500)
+    scen = G.green_zones(40, robots=4, budget_km=1500)
     w = np.random.default_rng(1).uniform(size=scen.n_features)
     tours = list(P.solve(scen, w, "local").tours)
     assert improving_moves(scen, w, tours) == []
@@ -146,7 +147,7 @@ def test_descent_drops_visits_worth_nothing():
     tours = LS.tours_of(fleet)
     visited = sorted(int(v) for t in tours for v in t)
     assert visited.count(0) == 1 and 1 not in visited
-    assert LS.value(prob, fleet) == pytest.approx(reward(scen, tours, w))
+    assert LS.value(prob, fleet) == pytest.approx(float(features(scen, tours) @ w))
     P.check_feasible(scen, tours)
 
 

@@ -10,6 +10,7 @@ import pytest
 from core import planning as P
 from core import scenario as S
 from core.features import tour_length
+from core.io import geojson as G
 
 from ..conftest import needs_gbr
 from .instances import random_instance
@@ -100,7 +101,7 @@ def test_best_of_seeds_is_the_best_single_run_and_one_seed_is_seed_zero():
 
 @needs_gbr
 def test_gbr17_two_robots_all_solvers_feasible():
-    scen = S.gbr17(robots=2)
+    scen = G.gbr17(robots=2)
     w = np.random.default_rng(0).uniform(size=scen.n_features)
     rewards = {}
     for name in HEURISTICS:

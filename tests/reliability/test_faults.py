@@ -23,8 +23,8 @@ import pytest
 
 from app.config import MAX_COORDINATES, MAX_REGIONS, MAX_UPLOAD_BYTES, MAX_VERTICES
 from benchmarks.load import UserRun, replay, scenario_from_api
-from core import queries
-from core.polytope import Polytope
+from core import learning
+from core.learning.polytope import Polytope
 
 from .conftest import Backend
 
@@ -145,8 +145,8 @@ def test_sigkill_mid_session_loses_no_acknowledged_answer(backend: Backend, make
         res = httpx.get(f"{srv.url}/api/v1/sessions/{sid}/result",
                         headers={"Authorization": f"Bearer {u.created['token']}"}).json()
         scen = scenario_from_api(detail, run.created["budgets_m"])
-        assert [w["weight"] for w in res["weights"]] == queries.estimate(scen, state).tolist()
-        assert res["estimate"] == queries.estimate_kind(state.method)
+        assert [w["weight"] for w in res["weights"]] == learning.estimate(scen, state).tolist()
+        assert res["estimate"] == learning.estimate_kind(state.method)
         assert check_consistent(backend, sid) == res["answered"] == len(u.acked)
 
 
@@ -247,7 +247,7 @@ def test_self_contradicting_person_never_gets_a_5xx(backend: Backend, make_serve
     assert converged == (res["status"] == "converged")
     w = np.asarray([x["weight"] for x in res["weights"]])
     scen = scenario_from_api(detail, created["budgets_m"])
-    assert w.tolist() == queries.estimate(scen, state).tolist() and np.all(np.isfinite(w)) and w.sum() == pytest.approx(1)
+    assert w.tolist() == learning.estimate(scen, state).tolist() and np.all(np.isfinite(w)) and w.sum() == pytest.approx(1)
 
 
 def _raw_request(port: int, head: bytes, body: bytes = b"", timeout: float = 20) -> bytes:

@@ -139,9 +139,9 @@ def bad_sessions(draw) -> Any:
     elif field == "user_model":
         body[field] = draw(st.one_of(TEXT.filter(lambda t: t not in ("deterministic", "noisy")), NOT_A_NUMBER.filter(lambda v: not isinstance(v, str))))
     elif field in ("method", "solver"):
-        from core import planning, queries
+        from core import learning, planning
 
-        known = set(queries.GENERATORS) | set(planning.SOLVERS)
+        known = set(learning.GENERATORS) | set(planning.SOLVERS)
         body[field] = draw(st.one_of(TEXT.filter(lambda t: t not in known and t != ""), st.integers(), st.lists(SCALARS, max_size=2)))
     elif field == "budgets":
         bad_number = st.one_of(st.sampled_from([math.nan, math.inf, -math.inf, 0.0, -1.0, 1e300]), NOT_A_NUMBER)

@@ -1,10 +1,10 @@
-"""The soft posterior of the default learner (core/posterior.py): its sequential Monte Carlo particles checked
+"""The soft posterior of the default learner (core/learning/posterior.py): its sequential Monte Carlo particles checked
 against importance sampling from the prior, its cache against recomputation."""
 
 import numpy as np
 import pytest
 
-from core.posterior import ParticleCache, decay_samples, sample, simplex_samples
+from core.learning.posterior import ParticleCache, decay_samples, sample, simplex_samples
 
 BETA = 20.0
 

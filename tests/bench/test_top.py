@@ -1,4 +1,4 @@
-"""``tourpref bench``: the TOP benchmark on a generated instance set, its JSON, and errors for bad input."""
+"""``tourpref bench top``: the TOP benchmark on a generated instance set, its JSON, and errors for bad input."""
 
 from __future__ import annotations
 
@@ -9,10 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core import top
 from core.cli import main
-
-from .conftest import needs_gbr
+from core.io import top
 
 HAS_VROOM = importlib.util.find_spec("vroom") is not None
 
@@ -122,68 +120,3 @@ def test_bench_top_bad_flags_are_usage_errors(tmp_path, capsys, flags):
         main(["bench", "top", str(tmp_path), "--reference", "r", "--json", "o", *flags])
     assert exc.value.code == 2
     assert flags[0] in capsys.readouterr().err
-
-
-def test_bench_gtop_missing_data_exits_2(tmp_path, capsys):
-    assert main(["bench", "gtop", "--data", str(tmp_path / "none.geojson"), "--runs", "1"]) == 2
-    assert "17-zone GBR file is not there" in capsys.readouterr().err
-
-
-@needs_gbr
-def test_bench_gtop_prints_a_line_per_solver(capsys):
-    assert main(["bench", "gtop", "--runs", "2", "--solver", "greedy,local"]) == 0
-    lines = capsys.readouterr().out.splitlines()
-    assert lines[2].startswith("greedy") and lines[3].startswith("local")
-
-
-def test_bench_exact_reports_closeness(capsys):
-    assert main(["bench", "exact", "--instances", "2", "--points", "5", "--solver", "greedy,local"]) == 0
-    out = capsys.readouterr().out
-    assert "exact MILP median" in out and out.splitlines()[-1].startswith("local")
-
-
-@needs_gbr
-def test_bench_queries_prints_a_line_per_method(capsys):
-    assert main(["bench", "queries", "--methods", "random-uniform,max-regret", "--sessions", "1", "--answers", "2"]) == 0
-    lines = capsys.readouterr().out.splitlines()
-    assert "median ms" in lines[1]
-    assert lines[2].split()[:2] == ["random-uniform", "2"] and lines[3].split()[:2] == ["max-regret", "2"]
-
-
-def test_bench_queries_unknown_method_exits_2(capsys):
-    assert main(["bench", "queries", "--methods", "nope"]) == 2
-    assert "unknown query method 'nope'" in capsys.readouterr().err
-
-
-def test_bench_scale_prints_a_row_per_map_and_writes_every_timing(tmp_path, capsys):
-    """On the built-in demo file (so without the shared data): nearest regions to Townsville, two sizes, two
-    fleets; one table row each, and the JSON holds every solve and question time."""
-    from importlib import resources
-
-    demo = Path(str(resources.files("core").joinpath("data", "demo_cairns.geojson")))
-    out = tmp_path / "scale.json"
-    rc = main(["bench", "scale", "--data", str(demo), "--sizes", "3,5", "--robots", "1,2", "--budgets-km", "900",
-               "--solves", "2", "--users", "1", "--questions", "2", "--json", str(out)])
-    assert rc == 0
-    rows = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("| ") and ln[2].isdigit()]
-    assert len(rows) == 4
-    data = json.loads(out.read_text())
-    assert [(r["regions"], r["robots"]) for r in data["rows"]] == [(3, 1), (3, 2), (5, 1), (5, 2)]
-    for r in data["rows"]:
-        assert all(len(v) == 2 for v in r["solve_s"].values()) and set(r["solve_s"]) == {"greedy", "local", "ILS-30"}
-        assert set(r["question_s"]) == {"default", "max-regret"} and all(1 <= len(v) <= 2 for v in r["question_s"].values())
-
-
-@pytest.mark.parametrize("flags", [["--sizes", "0"], ["--sizes", "a,b"], ["--budgets-km", "-5"], ["--solves", "0"]])
-def test_bench_scale_bad_flags_are_usage_errors(capsys, flags):
-    with pytest.raises(SystemExit) as exc:
-        main(["bench", "scale", *flags])
-    assert exc.value.code == 2
-    assert "error" in capsys.readouterr().err
-
-
-def test_bench_scale_missing_data_or_method_exits_2(tmp_path, capsys):
-    assert main(["bench", "scale", "--data", str(tmp_path / "nope.geojson")]) == 2
-    assert "Green Zones file is not there" in capsys.readouterr().err
-    assert main(["bench", "scale", "--methods", "nope"]) == 2
-    assert "unknown query method" in capsys.readouterr().err

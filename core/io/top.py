@@ -9,7 +9,7 @@ once, whichever robot visits it. It maps onto a :class:`~core.scenario.Scenario`
 - the decay set is ``Gamma = (0.0,)``: a region's first visit earns its weight, any further visit nothing.
 
 Why ``gamma = 0`` and not the modular ``gamma = 1``: in GTOP two robots visiting the same location visit two
-distinct vertices, both of which count in ``psi`` (SPEC section 1). With ``gamma = 1`` a fleet could collect a
+distinct vertices, both of which count in ``psi``. With ``gamma = 1`` a fleet could collect a
 score twice; the step function ``gamma = 0`` makes the second visit worth nothing, which is TOP's rule that a
 score counts once across the fleet. Solvers then never keep a second visit (it has zero marginal reward).
 
@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .scenario import Region, Scenario, ScenarioError
+from ..scenario import Region, Scenario, ScenarioError
 
 #: Chao's file names: ``p<set>.<vehicles>.<budget letter>.txt``.
 NAME_RE = re.compile(r"^p(\d+)\.(\d+)\.([a-z]+)\.txt$")

@@ -1,9 +1,9 @@
-"""The cut polytope: LPs, Chebyshev centre, hit-and-run samples, probable regions and emptiness handling."""
+"""The cut polytope: LPs, Chebyshev centre, hit-and-run samples and emptiness handling."""
 
 import numpy as np
 import pytest
 
-from core.polytope import Polytope
+from core.learning.polytope import Polytope
 
 
 def test_simplex_centre_is_uniform_and_minimize_finds_a_vertex():
@@ -28,16 +28,19 @@ def test_cut_restricts_the_lp_and_the_centre():
 def test_lp_and_centre_agree_with_brute_force_on_random_polytopes():
     rng = np.random.default_rng(3)
     grid = rng.dirichlet(np.ones(3), size=20000)
-    for _ in range(10):
+    checked = 0
+    for _ in range(30):
         cuts = rng.normal(size=(3, 3))
         P = Polytope(3, cuts)
         inside = grid[(grid @ cuts.T >= 0).all(axis=1)]
         c = rng.normal(size=3)
         w = P.minimize(c)
-        if len(inside) == 0:
+        if len(inside) == 0:  # the grid has no point in P: nothing to compare with
             continue
         assert w is not None and P.contains(w, tol=1e-7)
         assert c @ w <= (inside @ c).min() + 1e-9
+        checked += 1
+    assert checked >= 8  # random cuts empty the polytope often; enough cases must remain to mean something
 
 
 def test_empty_polytope_is_reported_not_raised():
@@ -67,17 +70,3 @@ def test_hit_and_run_stays_inside_and_is_roughly_uniform():
     grid = np.random.default_rng(1).dirichlet(np.ones(3), size=200000)
     ref = grid[grid[:, 0] >= grid[:, 1]].mean(axis=0)
     assert np.allclose(s.mean(axis=0), ref, atol=0.02)
-
-
-def test_probable_regions_flip_with_the_right_probability_and_skip_empty():
-    rng = np.random.default_rng(0)
-    cuts = [[1.0, -1.0, 0.0], [-1.0, 1.0, 0.0]]  # contradictory: w0 = w1 (a segment, no interior)
-    P = Polytope(3, cuts)
-    regions = P.probable_regions(400, p=0.8, rng=rng)
-    assert 0 < len(regions) <= 400
-    for r in regions:
-        k = int(r.flipped.sum())
-        assert r.probability == pytest.approx(0.8 ** (2 - k) * 0.2**k)
-        assert r.polytope.feasible()
-    flips = np.mean([r.flipped.mean() for r in Polytope(3, [[1.0, 0, 0]] * 5).probable_regions(400, 0.8, rng)])
-    assert flips == pytest.approx(0.2, abs=0.03)

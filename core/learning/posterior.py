@@ -39,7 +39,8 @@ from typing import NamedTuple, Sequence
 import numpy as np
 from numba import njit
 
-from ._jit import JIT
+from .._jit import JIT
+from ..users import log_accept_probability
 
 #: The effective sample size each tempering step keeps (a share of the particles).
 ESS_SHARE = 0.5
@@ -48,7 +49,8 @@ ESS_SHARE = 0.5
 # -- compiled kernels ------------------------------------------------------------------------------------------------
 @njit(**JIT)
 def _logsig(x: float) -> float:
-    """``log sigmoid(x)`` without overflow."""
+    """``log sigmoid(x)`` without overflow, for the compiled kernels (the numpy form is
+    :func:`core.users.log_accept_probability`)."""
     if x >= 0:
         return -np.log1p(np.exp(-x))
     return x - np.log1p(np.exp(x))
@@ -222,10 +224,6 @@ class Particles(NamedTuple):
         return w.reshape(N, R * n_gammas)
 
 
-def _logsig_np(x: np.ndarray) -> np.ndarray:
-    return -np.logaddexp(0.0, -x)
-
-
 def prior_particles(prior: str, n_regions: int, n_gammas: int, n: int, rng: np.random.Generator,
                     shared: float | None) -> Particles:
     """``n`` independent draws of the prior."""
@@ -273,7 +271,7 @@ def add_cut(parts: Particles, cuts: np.ndarray, n_gammas: int, beta: float, rng:
     lam = 0.0
     while lam < 1.0:
         score = v @ new if simplex else (v * new[np.arange(R)[None, :], c]).sum(axis=1)
-        ll = _logsig_np(beta * score)
+        ll = log_accept_probability(score, beta)
         if _ess((1.0 - lam) * ll) >= ESS_SHARE * N:
             step = 1.0 - lam
         else:

@@ -1,49 +1,16 @@
 """``tourpref experiment``: outputs, reproducibility across local processes and a Dask cluster, bad flags."""
 
-import csv
 import json
 
 import pytest
 
 from core.cli import main
 
-FAST = ["--synthetic", "5", "--robots", "2", "--user-types", "s0.5-uniform,s10-linear", "--trials", "2",
-        "--answers", "3", "--methods", "default,random-uniform,max-regret,decay,reward-decay",
-        "--solver", "greedy", "--tstar-solver", "local", "--seed", "7", "--quiet"]
-
-
-def _rows(path):
-    with open(path / "results.csv") as fh:
-        return list(csv.DictReader(fh))
-
-
-@pytest.fixture(scope="module")
-def serial(tmp_path_factory):
-    out = tmp_path_factory.mktemp("serial")
-    assert main(["experiment", *FAST, "--out", str(out)]) == 0
-    return out
-
-
-def test_results_csv_reads_back_typed_and_bad_files_name_the_problem(serial, tmp_path):
-    from core.experiment import read_csv
-
-    rows = read_csv(serial / "results.csv")
-    raw = _rows(serial)
-    assert len(rows) == len(raw) > 0
-    for typed, text in zip(rows, raw):
-        assert typed["trial"] == int(text["trial"]) and typed["answers"] == int(text["answers"])
-        assert typed["ratio"] == float(text["ratio"]) and typed["converged"] == (text["converged"] == "True")
-    (tmp_path / "a.csv").write_text("method,ratio\ndefault,0.9\n")
-    with pytest.raises(ValueError, match="missing columns"):
-        read_csv(tmp_path / "a.csv")
-    lines = (serial / "results.csv").read_text().splitlines()
-    (tmp_path / "b.csv").write_text("\n".join([lines[0], lines[1].replace(lines[1].split(",")[4], "nan?")]) + "\n")
-    with pytest.raises(ValueError, match="line 2"):
-        read_csv(tmp_path / "b.csv")
+from .conftest import FAST, result_rows
 
 
 def test_outputs(serial):
-    rows = _rows(serial)
+    rows = result_rows(serial)
     # 5 methods x 2 user types x 2 trials x 4 answer counts
     assert len(rows) == 5 * 2 * 2 * 4
     assert {r["method"] for r in rows} == {"default", "random-uniform", "max-regret", "decay", "reward-decay"}
@@ -71,56 +38,27 @@ def test_outputs(serial):
 
 def test_reproducible_with_local_workers(serial, tmp_path):
     assert main(["experiment", *FAST, "--workers", "2", "--out", str(tmp_path)]) == 0
-    assert _rows(tmp_path) == _rows(serial)
+    assert result_rows(tmp_path) == result_rows(serial)
 
 
 def test_dask_cluster_gives_the_same_results(serial, tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
         assert main(["experiment", *FAST, "--dask", c.scheduler_address, "--out", str(tmp_path)]) == 0
-    assert _rows(tmp_path) == _rows(serial)
+    assert result_rows(tmp_path) == result_rows(serial)
 
 
 def test_default_option_changes_the_default_learner_only(serial, tmp_path):
     """An ablation knob reaches the trials (also in worker processes) and is recorded in summary.json."""
     assert main(["experiment", *FAST, "--workers", "2", "--default-option", 'prior="simplex"',
                  "--default-option", "lookahead=0", "--out", str(tmp_path)]) == 0
-    base, ablated = _rows(serial), _rows(tmp_path)
+    base, ablated = result_rows(serial), result_rows(tmp_path)
     key = lambda r: (r["method"], r["user_type"], r["trial"], r["answers"])  # noqa: E731
     other = {key(r): r["ratio"] for r in base if r["method"] != "default"}
     assert {key(r): r["ratio"] for r in ablated if r["method"] != "default"} == other
     assert [r["ratio"] for r in ablated if r["method"] == "default"] != [r["ratio"] for r in base if r["method"] == "default"]
     cfg = json.loads((tmp_path / "summary.json").read_text())["run"]["default_config"]
     assert cfg["prior"] == "simplex" and cfg["lookahead"] == 0
-
-
-def test_tstar_is_the_best_of_its_seeds_for_every_trial(tmp_path):
-    """T* (and the richer-input baselines) come from ``planning.best_of`` over ``--tstar-seeds`` ILS runs: per
-    trial, the stored T* reward is the best of those seeds, and more seeds never lower it."""
-    from core import planning
-    from core.experiment import ScenarioSpec, TrialSpec, read_csv, trial_user
-    from core.users import USER_TYPES
-
-    args = ["experiment", "--synthetic", "12", "--robots", "2", "--user-types", "s0.5-step,s10-uniform",
-            "--trials", "2", "--answers", "0", "--methods", "reward-decay,ranking-decay", "--tstar-solver", "ils",
-            "--seed", "5", "--quiet"]
-    stored = {}
-    for seeds in (1, 3):
-        assert main([*args, "--tstar-seeds", str(seeds), "--out", str(tmp_path / str(seeds))]) == 0
-        rows = read_csv(tmp_path / str(seeds) / "results.csv")
-        stored[seeds] = {(r["user_type"], r["trial"]): r["tstar_reward"] for r in rows}
-        assert json.loads((tmp_path / str(seeds) / "summary.json").read_text())["run"]["tstar_seeds"] == seeds
-        assert all(r["ratio"] == pytest.approx(1.0) for r in rows if r["method"] == "reward-decay")
-    assert len(stored[1]) == 4 and all(stored[3][k] >= stored[1][k] for k in stored[1])
-    scen = ScenarioSpec(None, None, 12, 2, 2.0, 0)
-    better = False
-    for (t, i), r_star in stored[3].items():
-        sc, w, _ = trial_user(TrialSpec(scen, t, list(USER_TYPES).index(t), i, 5, (), 0, "local", "ils"))
-        runs = [planning.solve(sc, w, "ils", seed=s).reward for s in range(3)]
-        assert r_star == pytest.approx(max(runs), rel=1e-12)
-        assert stored[1][(t, i)] == pytest.approx(runs[0], rel=1e-12)
-        better |= max(runs) > runs[0] * (1 + 1e-9)
-    assert better, "seeds 1-2 beat seed 0 in no trial: the comparison shows nothing"
 
 
 @pytest.mark.parametrize("flags, message", [

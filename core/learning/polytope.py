@@ -1,4 +1,4 @@
-"""The cut polyhedron P(Q): the weight simplex intersected with the user's cuts (paper Section IV; SPEC 2-3).
+"""The cut polyhedron P(Q): the weight simplex intersected with the user's cuts (paper Section IV).
 
 Weights live on the probability simplex ``{w >= 0, sum(w) = 1}`` over the ``D = n * |Gamma|`` basis functions.
 A choice "T_a preferred over T_b" adds the cut ``d . w >= 0`` with ``d = phi(T_a) - phi(T_b)``.
@@ -10,12 +10,11 @@ Public API::
     P.minimize(c)                      # argmin_{w in P} c . w (HiGHS LP), or None if P is empty
     P.chebyshev_centre()               # (centre, radius) inside the simplex's affine hull, or None if empty
     P.sample(n, rng)                   # n points uniform in P by hit-and-run (Smith 1984)
-    P.probable_regions(N, p, rng)      # Algorithm 2's ProbableRegions: independent cut flips, empty ones skipped
     P.consistent()                     # a non-empty polytope from a maximal consistent subset of the cuts
 
-Emptiness (SPEC section 3). A noisy person can answer inconsistently, so P(Q) may be empty. Nothing here raises
-on an empty polytope: ``minimize`` and ``chebyshev_centre`` return ``None``, ``probable_regions`` skips empty
-regions, and :meth:`Polytope.consistent` gives the polytope of a maximal consistent subset of the cuts (taken
+Emptiness. A noisy person can answer inconsistently, so P(Q) may be empty. Nothing here raises on an empty
+polytope: ``minimize`` and ``chebyshev_centre`` return ``None``, and :meth:`Polytope.consistent` gives the
+polytope of a maximal consistent subset of the cuts (taken
 newest first, so the latest answers win), which the learner uses for its estimate and its queries.
 
 Geometry. Distances in the Chebyshev centre and hit-and-run are measured inside the hyperplane
@@ -26,7 +25,6 @@ exactly (always satisfied, or it empties the polytope).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
@@ -36,15 +34,6 @@ from scipy.optimize import linprog
 _TINY = 1e-12
 #: A polytope whose Chebyshev radius is below this is treated as having no interior (a cut through it is not valid).
 RADIUS_TOL = 1e-9
-
-
-@dataclass(frozen=True)
-class Region:
-    """One probable region of Algorithm 2: the polytope, its probability and which cuts were flipped."""
-
-    polytope: "Polytope"
-    probability: float
-    flipped: np.ndarray
 
 
 class Polytope:
@@ -67,9 +56,6 @@ class Polytope:
 
     def __len__(self) -> int:
         return len(self.cuts)
-
-    def with_cut(self, d: Sequence[float]) -> "Polytope":
-        return Polytope(self.dim, np.vstack([self.cuts, np.asarray(d, dtype=float).reshape(1, self.dim)]))
 
     # -- constraints as G w >= 0 (rows: simplex facets e_k, then cuts) --------------------------------------
     def _normals(self) -> np.ndarray:
@@ -102,7 +88,7 @@ class Polytope:
     def chebyshev_centre(self) -> tuple[np.ndarray, float] | None:
         """The centre and radius of the largest ball (within ``sum(w) = 1``) inside P, or ``None`` if P is empty.
 
-        This is the weight estimate shown to users (SPEC section 3). Radius 0 means P has no interior.
+        This is the paper's weight estimate (shown to users of its learners). Radius 0 means P has no interior.
         """
         if self._centre is not False:
             return self._centre  # type: ignore[return-value]
@@ -139,15 +125,6 @@ class Polytope:
     def has_interior(self) -> bool:
         cc = self.chebyshev_centre()
         return cc is not None and cc[1] > RADIUS_TOL
-
-    def width(self, d: Sequence[float]) -> tuple[float, float] | None:
-        """``(min, max)`` of ``d . w`` over P: a cut ``d`` is valid iff min < 0 < max (Lemma 1), None if empty."""
-        d = np.asarray(d, dtype=float)
-        lo = self.minimize(d)
-        hi = self.minimize(-d)
-        if lo is None or hi is None:
-            return None
-        return float(d @ lo), float(d @ hi)
 
     # -- sampling -------------------------------------------------------------------------------------------
     def sample(
@@ -198,28 +175,9 @@ class Polytope:
                 k += 1
         return np.clip(out, 0.0, None)
 
-    # -- Algorithm 2 ----------------------------------------------------------------------------------------
-    def probable_regions(self, N: int, p: float = 0.8, rng: np.random.Generator | None = None) -> list[Region]:
-        """Algorithm 2's ProbableRegions(Q, N): N draws that flip each cut independently with probability 1 - p.
-
-        A draw's probability is ``prod p (kept) * (1 - p) (flipped)``. Empty regions are skipped, so fewer
-        than N regions may come back (possibly none, when every draw is empty).
-        """
-        rng = np.random.default_rng() if rng is None else rng
-        K = len(self.cuts)
-        out: list[Region] = []
-        for _ in range(int(N)):
-            flips = rng.random(K) < (1.0 - p)
-            signs = np.where(flips, -1.0, 1.0)
-            prob = float(np.prod(np.where(flips, 1.0 - p, p)))
-            poly = Polytope(self.dim, self.cuts * signs[:, None])
-            if poly.feasible():
-                out.append(Region(poly, prob, flips))
-        return out
-
     def consistent(self) -> "Polytope":
         """A non-empty polytope: this one if it has an interior, else the cuts kept newest first while the
-        polytope keeps an interior (a maximal consistent subset; SPEC section 3's emptiness handling)."""
+        polytope keeps an interior (a maximal consistent subset: the latest answers win)."""
         if self.has_interior() or len(self.cuts) == 0:
             return self
         kept: list[np.ndarray] = []

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from core import planning as P
-from core import top
-from core.scenario import SHARED_DATA, ScenarioError
+from core.io import top
+from core.io.geojson import SHARED_DATA
+from core.scenario import ScenarioError
 
 CHAO = SHARED_DATA / "top" / "chao"
 BKS = SHARED_DATA / "top" / "chao_bks.txt"
@@ -46,9 +47,9 @@ def test_round_trip_of_a_generated_file(tmp_path):
 def test_a_second_visit_by_another_robot_earns_nothing(tmp_path):
     xy = np.array([[0, 0], [1, 0], [2, 0]], dtype=float)
     scen, w = top.load(write_instance(tmp_path / "p1.2.a.txt", xy, np.array([0, 10, 0]), 2, 5))
-    from core.features import reward
+    from core.features import features
 
-    assert reward(scen, [np.array([0]), np.array([0])], w) == 10.0
+    assert float(features(scen, [np.array([0]), np.array([0])]) @ w) == 10.0
 
 
 @pytest.mark.parametrize(

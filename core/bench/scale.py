@@ -1,6 +1,6 @@
 """``tourpref bench scale``: how solve and question times grow with the map, on the real reef.
 
-The scenarios are the GBR Green Zones nearest Townsville (:func:`core.scenario.green_zones`, depot at
+The scenarios are the GBR Green Zones nearest Townsville (:func:`core.io.geojson.green_zones`, depot at
 146.82 E, 19.26 S): ``--sizes`` regions (default 17, 40, 80 and all 161), fleets of ``--robots`` robots
 (default 2 and 4) with ``--budgets-km`` each (default 400 and 1500 km). For every combination it prints one
 row of a Markdown table:
@@ -8,7 +8,7 @@ row of a Markdown table:
 * ``greedy``, ``local`` and ILS-30 (``ils`` with 30 iterations): the median time of one solve over
   ``--solves`` uniform random weight vectors;
 * for each of ``--methods`` (default ``default`` and ``max-regret``): the median and 95th percentile of one
-  question (``core.queries.propose``, the learner's whole step, planner ``local``) over ``--users`` simulated
+  question (``core.learning.propose``, the learner's whole step, planner ``local``) over ``--users`` simulated
   Boltzmann users of the experiments' design answering ``--questions`` questions each; the first question
   of a session is included.
 
@@ -30,12 +30,14 @@ from typing import Any
 
 import numpy as np
 
-from . import planning, queries
-from .scenario import GREEN_ZONES, TOWNSVILLE, ScenarioError, green_zones, synthetic
+from .. import learning, planning
+from ..io.geojson import GREEN_ZONES, TOWNSVILLE, green_zones
+from ..scenario import ScenarioError, synthetic
+from ..users import USER_TYPES, BoltzmannUser, design_weights
+from . import BenchError
 
 #: Side of the square the ``--synthetic`` regions are drawn in (km).
 SYNTHETIC_EXTENT_KM = 600.0
-from .users import USER_TYPES, BoltzmannUser, design_weights
 
 SOLVERS: tuple[tuple[str, str, dict[str, Any]], ...] = (
     ("greedy", "greedy", {}), ("local", "local", {}), ("ILS-30", "ils", {"iterations": 30}))
@@ -62,7 +64,7 @@ def _float_list(text: str) -> list[float]:
 
 
 def add_parser(bsub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    from .cli import positive_int
+    from ..cli import positive_int
 
     s = bsub.add_parser("scale", help="solve and question times on the Green Zones nearest Townsville, by size")
     s.add_argument("--sizes", type=_int_list, default=[17, 40, 80, 161], metavar="LIST",
@@ -114,26 +116,24 @@ def question_times(sc: Any, method: str, users: int, questions: int, seed: int) 
         ut = types[u % len(types)]
         w_star = design_weights(sc, ut.sigma, ut.p, np.random.default_rng([seed, u]))
         user = BoltzmannUser(w_star, seed=[seed, u])
-        state = queries.start(sc, method, seed=seed + u)
+        state = learning.start(sc, method, seed=seed + u)
         for _ in range(questions):
             t0 = time.perf_counter()
-            q = queries.propose(sc, state)
+            q = learning.propose(sc, state)
             ts.append(time.perf_counter() - t0)
             if q.converged:
                 break
-            state = queries.record(sc, state, q, user.choose(q.phi_current, q.phi_new))
+            state = learning.record(sc, state, q, user.choose(q.phi_current, q.phi_new))
     return ts
 
 
 def run(args: argparse.Namespace) -> int:
     import core
 
-    from .bench import BenchError
-
     methods = [] if args.methods.strip() == "none" else [m.strip() for m in args.methods.split(",") if m.strip()]
     for m in methods:
-        if m not in queries.GENERATORS:
-            raise BenchError(f"unknown query method {m!r}; choose from {', '.join(sorted(queries.GENERATORS))}")
+        if m not in learning.GENERATORS:
+            raise BenchError(f"unknown query method {m!r}; choose from {', '.join(sorted(learning.GENERATORS))}")
     if not args.synthetic and not args.data.is_file():
         raise BenchError(f"{args.data}: the Green Zones file is not there (pass --data)")
     if args.json is not None and not args.json.parent.is_dir():

@@ -1,0 +1,142 @@
+"""``tourpref bench``: solver benchmarks that print measured figures (speed is measured here, never in tests).
+
+Subcommands:
+
+``bench top DIR --reference FILE [--solver NAMES] [--time-limit S] [--cpu-time-limit S] [--iterations N] [--every K] [--sets 4,5,6,7] --json OUT``
+    The Chao, Golden & Wasil (1996) team orienteering instances under ``DIR`` (searched recursively for
+    ``p<set>.<m>.<letter>.txt``), read with :mod:`core.io.top`. Per set the files are sorted by (vehicles, letter)
+    and every ``K``-th is kept, starting with the first. ``NAMES`` is a comma-separated list of planner
+    solvers and/or ``vroom`` (the pyvroom peer, optional extra ``bench``). Per instance: the routes (vertex
+    indices in file order, start and end included; a robot that is not used has an empty route), score,
+    reference value, gap = (reference - score) / reference (instances with reference > 0; negative = better
+    than the table), wall-clock seconds and CPU seconds of this process (on a shared machine the wall time
+    includes waiting for a core). The summary gives mean/median/max gap and seconds per solver.
+
+``bench gtop [--runs N] [--robots M] [--solver NAMES] [--iterations N]``
+    One GTOP solve of the 17-zone GBR scenario (depot Cardwell) with random weights, repeated: median and
+    95th-percentile milliseconds and the mean reward relative to the greedy, per solver.
+
+``bench queries [--methods NAMES] [--sessions N] [--answers K] [--data GEOJSON]``
+    The time of one query (``core.learning.propose``) on the 17-zone GBR scenario, per learning method: ``N``
+    simulated Boltzmann users (one per user type in turn) answer ``K`` queries each; median, 90th percentile
+    and max milliseconds, wall-clock and CPU, and the reward ratio after the last answer (against ``T*`` of
+    the ``default`` solver), so a faster method is not mistaken for an equally good one.
+
+``bench exact [--instances N] [--points P] [--robots M]``
+    The heuristics against the exact MILP on random small instances: how close they get, how often optimal.
+
+``bench scale [--sizes 17,40,80,161] [--robots 2,4] [--budgets-km 400,1500] ...``
+    Solve and question times on the GBR Green Zones nearest Townsville, by map size (:mod:`core.bench.scale`).
+
+One module per subcommand: :mod:`.top`, :mod:`.gtop` (``gtop`` and ``exact``), :mod:`.queries`,
+:mod:`.scale`; this one builds the parser.
+
+Exit code 2 with a message naming the problem for bad flags, missing directories or files.
+"""
+
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Callable, Sequence
+
+from .. import planning
+from ..cli import positive_float, positive_int
+from ..scenario import ScenarioError
+
+
+class BenchError(Exception):
+    """A benchmark cannot run; the message says why. The command exits with code 2."""
+
+
+# -- argument types ------------------------------------------------------------------------------------------
+
+
+def _int_list(text: str) -> list[int]:
+    try:
+        out = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated set numbers such as 4,5,6,7, got {text!r}") from None
+    if not out:
+        raise argparse.ArgumentTypeError("expected at least one set number")
+    return out
+
+
+def _names(text: str) -> list[str]:
+    out = [x.strip() for x in text.split(",") if x.strip()]
+    if not out:
+        raise argparse.ArgumentTypeError("expected at least one solver name")
+    return out
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    # The subcommands' modules import this one (BenchError, check_solvers), so they are imported here.
+    from . import gtop, queries, scale, top
+
+    p = sub.add_parser("bench", help="solver benchmarks (print measured figures)")
+    bsub = p.add_subparsers(dest="bench", required=True, metavar="BENCH")
+
+    t = bsub.add_parser("top", help="Chao TOP instances: score, gap to the reference, seconds")
+    t.add_argument("dir", type=Path, metavar="DIR", help="folder with the Chao instance files (searched recursively)")
+    t.add_argument("--reference", type=Path, required=True, metavar="FILE", help="best-known values, '<file> <value>' per line")
+    t.add_argument("--solver", type=_names, default=["default"], metavar="NAMES",
+                   help="comma-separated solvers: planner solvers and/or 'vroom' (default: default)")
+    t.add_argument("--time-limit", type=positive_float, default=None, metavar="S", help="per-instance cap in seconds for solvers that take one")
+    t.add_argument("--cpu-time-limit", type=positive_float, default=None, metavar="S",
+                   help="per-instance cap in CPU seconds of this process (robust on a shared machine)")
+    t.add_argument("--iterations", type=positive_int, default=None, metavar="N", help="iteration budget for the iterated local search")
+    t.add_argument("--every", type=positive_int, default=1, metavar="K", help="keep every K-th instance of each set (default 1)")
+    t.add_argument("--sets", type=_int_list, default=None, metavar="LIST", help="comma-separated set numbers, e.g. 4,5,6,7")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--vroom-exploration", type=int, choices=range(1, 6), default=5, metavar="1-5", help="vroom exploration level (default 5)")
+    t.add_argument("--json", type=Path, required=True, metavar="OUT", help="write per-instance results and the summary here")
+    t.set_defaults(func=_run(top.bench_top))
+
+    g = bsub.add_parser("gtop", help="median time of one GTOP solve on the 17-zone GBR scenario")
+    g.add_argument("--runs", type=positive_int, default=50, help="solves per solver, each with new random weights (default 50)")
+    g.add_argument("--robots", type=positive_int, default=2)
+    g.add_argument("--solver", type=_names, default=["greedy", "local", "default"], metavar="NAMES")
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--iterations", type=positive_int, default=None, metavar="N",
+                   help="iteration budget passed to the solvers (the iterated local search uses it)")
+    g.add_argument("--data", type=Path, default=None, metavar="GEOJSON", help="the 17-zone file (default: shared data folder)")
+    g.set_defaults(func=_run(gtop.bench_gtop))
+
+    q = bsub.add_parser("queries", help="median time of one query per learning method on the 17-zone GBR scenario")
+    q.add_argument("--methods", type=_names, default=["default", "max-regret"], metavar="NAMES",
+                   help="comma-separated query methods (default: default,max-regret)")
+    q.add_argument("--sessions", type=positive_int, default=8, help="simulated users per method (default 8)")
+    q.add_argument("--answers", type=positive_int, default=20, help="answers per session (default 20)")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--data", type=Path, default=None, metavar="GEOJSON", help="the 17-zone file (default: shared data folder)")
+    q.set_defaults(func=_run(queries.bench_queries))
+
+    e = bsub.add_parser("exact", help="heuristics against the exact MILP on random small instances")
+    e.add_argument("--instances", type=positive_int, default=20)
+    e.add_argument("--points", type=positive_int, default=10, help="locations per instance (default 10)")
+    e.add_argument("--robots", type=positive_int, default=2)
+    e.add_argument("--solver", type=_names, default=["greedy", "local", "default"], metavar="NAMES")
+    e.add_argument("--seed", type=int, default=0)
+    e.set_defaults(func=_run(gtop.bench_exact))
+
+    scale.add_parser(bsub).set_defaults(func=_run(scale.run))
+
+
+def _run(fn: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
+    def go(args: argparse.Namespace) -> int:
+        try:
+            return fn(args)
+        except (BenchError, ScenarioError) as exc:
+            print(f"tourpref bench {args.bench}: error: {exc}", file=sys.stderr)
+            return 2
+
+    return go
+
+
+def check_solvers(names: Sequence[str], extra: Sequence[str] = ()) -> None:
+    known = sorted({*planning.SOLVERS, *extra})
+    for n in names:
+        if n not in known:
+            raise BenchError(f"unknown solver {n!r}; choose from {', '.join(known)}")

@@ -1,0 +1,2 @@
+"""The paper's Section V experiments: one simulated user's trial (:mod:`.trial`), running many and the
+``tourpref experiment`` command (:mod:`.runner`), and their summaries, tables, plot and CSV (:mod:`.report`)."""

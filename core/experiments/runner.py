@@ -1,0 +1,206 @@
+"""``tourpref experiment``: run the paper's Section V experiments, serially, on local processes or on Dask.
+
+Outputs in ``--out``: ``results.csv`` (one row per method, user type, trial and answer count),
+``table.md`` (the docs table), ``summary.json`` (mean and 95% interval per method per answer count, the
+initial ratio, the share of the initial shortfall closed, how often a method's tours beat T*, the calibration
+figure, query times and the run time) and ``reward_ratio.png`` (Figure 3 style).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any, Sequence
+
+from .. import learning, planning
+from ..cli import nonneg_int, positive_float, positive_int
+from ..io.geojson import CARDWELL, GBR_17
+from ..learning.baselines import BASELINES
+from ..learning.bayes import DEFAULT_OPTIONS
+from ..scenario import ScenarioError
+from ..users import USER_TYPES
+from .report import format_table, markdown_table, plot, summarise, write_csv
+from .trial import ALL_METHODS, TSTAR_SEEDS, ScenarioSpec, TrialSpec, learner_options, run_trial
+
+
+def run(
+    specs: Sequence[TrialSpec], *, workers: int = 1, dask: str | None = None, progress: bool = True
+) -> list[dict[str, Any]]:
+    """Run trials serially, on local processes, or on a Dask cluster; results in spec order."""
+    from tqdm import tqdm
+
+    out: list[dict[str, Any] | None] = [None] * len(specs)
+    bar = tqdm(total=len(specs), desc="trials", unit="trial", disable=not progress, file=sys.stderr)
+    try:
+        if dask:
+            from distributed import Client, as_completed as dask_completed
+
+            with Client(dask) as client:
+                futs = client.map(run_trial, list(specs), pure=False)
+                index = {f.key: i for i, f in enumerate(futs)}
+                for fut in dask_completed(futs):
+                    out[index[fut.key]] = fut.result()
+                    bar.update()
+        elif workers > 1:
+            from .. import one_blas_thread
+
+            with ProcessPoolExecutor(max_workers=workers, initializer=one_blas_thread) as pool:
+                futs = {pool.submit(run_trial, s): i for i, s in enumerate(specs)}
+                for fut in as_completed(futs):
+                    out[futs[fut]] = fut.result()
+                    bar.update()
+        else:
+            for i, s in enumerate(specs):
+                out[i] = run_trial(s)
+                bar.update()
+    finally:
+        bar.close()
+    return [o for o in out if o is not None]
+
+
+# -- CLI -------------------------------------------------------------------------------------------------------
+def _csv_list(text: str) -> list[str]:
+    return [t.strip() for t in text.split(",") if t.strip()]
+
+
+def _depot(text: str) -> tuple[float, float]:
+    try:
+        lon, lat = (float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--depot must be LON,LAT (two numbers), got {text!r}") from None
+    if not (abs(lon) <= 180 and abs(lat) <= 90):
+        raise argparse.ArgumentTypeError(f"--depot {text!r}: longitude must be in [-180,180], latitude in [-90,90]")
+    return lon, lat
+
+
+
+
+def parse_default_option(text: str) -> tuple[str, str]:
+    key, sep, value = text.partition("=")
+    names = list(DEFAULT_OPTIONS.to_dict())
+    if not sep or key not in names:
+        raise argparse.ArgumentTypeError(
+            f"--default-option must be KEY=JSON with KEY one of {', '.join(names)}, got {text!r}")
+    try:
+        json.loads(value)
+    except json.JSONDecodeError:
+        raise argparse.ArgumentTypeError(f"--default-option {key}: {value!r} is not JSON (strings need quotes)") from None
+    return key, value
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "experiment", help="reproduce the paper's experiments (reward ratio vs answers)",
+        description="Simulated users answer queries of each method; writes results.csv, summary.json and "
+        "reward_ratio.png to --out. Without --regions or --synthetic it runs the real-world 17-zone GBR scenario.",
+    )
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--regions", metavar="FILE", help="GeoJSON regions of interest (needs --depot)")
+    src.add_argument("--synthetic", metavar="N", type=positive_int, help="N random regions, a new instance per trial")
+    p.add_argument("--depot", metavar="LON,LAT", type=_depot, help="depot for --regions (default Cardwell for GBR)")
+    p.add_argument("--robots", type=positive_int, help="fleet size (default 2, or 4 with --synthetic)")
+    p.add_argument("--budget-factor", type=positive_float, default=2.0,
+                   help="budget = factor x distance to the furthest vertex (paper: 2)")
+    p.add_argument("--user-types", default="all", help=f"comma list of {', '.join(USER_TYPES)} or 'all'")
+    p.add_argument("--trials", type=positive_int, default=25, help="trials per user type (paper: 25)")
+    p.add_argument("--answers", type=nonneg_int, default=20, help="answers per trial (paper: 20)")
+    p.add_argument("--methods", default="all",
+                   help=f"comma list of {', '.join(sorted(set(learning.GENERATORS) | set(BASELINES)))} or 'all'")
+    p.add_argument("--user", choices=("boltzmann", "deterministic"), default="boltzmann", help="simulated user model")
+    p.add_argument("--seed", type=int, default=0, help="master seed (runs are reproducible from it)")
+    p.add_argument("--scenario-seed", type=int, default=0, help="vertex placement seed for --regions")
+    p.add_argument("--workers", type=positive_int, default=1, help="local worker processes")
+    p.add_argument("--dask", metavar="ADDRESS", help="submit trials to an existing Dask scheduler instead")
+    p.add_argument("--solver", default=learning.QUERY_SOLVER, help="GTOP solver of the learners' queries (fast mode)")
+    p.add_argument("--tstar-solver", default="default", help="GTOP solver for T* and the richer-input baselines (the strongest available)")
+    p.add_argument("--tstar-seeds", type=positive_int, default=TSTAR_SEEDS,
+                   help=f"runs of --tstar-solver per plan (seeds 0..N-1), the best kept "
+                   f"(default {TSTAR_SEEDS}; 1: seed 0 only)")
+    p.add_argument("--default-option", metavar="KEY=JSON", type=parse_default_option, action="append", default=[],
+                   help="override one knob of the default learner (core.learning.bayes.DefaultOptions), e.g. "
+                   "'prior=\"simplex\"' or lookahead=0; repeatable, for ablations")
+    p.add_argument("--out", metavar="DIR", required=True, help="output directory (created)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=main, _parser=p)
+
+
+def main(args: argparse.Namespace) -> int:
+    parser: argparse.ArgumentParser = args._parser
+    if args.regions is None and args.depot is not None and args.synthetic is not None:
+        parser.error("--depot only applies to --regions")
+    if args.regions is not None and args.depot is None:
+        parser.error("--regions needs --depot LON,LAT")
+    if args.synthetic is not None and args.depot is not None:
+        parser.error("--depot only applies to --regions")
+    for flag, name in (("--solver", args.solver), ("--tstar-solver", args.tstar_solver)):
+        if name not in planning.SOLVERS:
+            parser.error(f"{flag}: unknown solver {name!r}; choose one of {', '.join(sorted(planning.SOLVERS))}")
+    methods = list(ALL_METHODS) if args.methods == "all" else _csv_list(args.methods)
+    known = set(learning.GENERATORS) | set(BASELINES)
+    bad = [m for m in methods if m not in known]
+    if bad or not methods:
+        parser.error(f"--methods: unknown {', '.join(bad) or '(empty)'}; choose from {', '.join(sorted(known))}")
+    types = list(USER_TYPES) if args.user_types == "all" else _csv_list(args.user_types)
+    bad = [t for t in types if t not in USER_TYPES]
+    if bad or not types:
+        parser.error(f"--user-types: unknown {', '.join(bad) or '(empty)'}; choose from {', '.join(USER_TYPES)}")
+    regions = args.regions
+    depot = args.depot
+    if args.synthetic is None and regions is None:
+        regions, depot = str(GBR_17), CARDWELL
+        if not GBR_17.is_file():
+            parser.error(f"no --regions or --synthetic given and the GBR data is absent ({GBR_17})")
+    if regions is not None and not Path(regions).is_file():
+        parser.error(f"--regions: no such file {regions}")
+    robots = args.robots or (4 if args.synthetic is not None else 2)
+    sspec = ScenarioSpec(regions=None if regions is None else str(Path(regions).resolve()),
+                         depot=None if depot is None else tuple(depot), synthetic=args.synthetic, robots=robots,
+                         budget_factor=args.budget_factor, scenario_seed=args.scenario_seed)
+    try:
+        sc = sspec.build()
+    except (ScenarioError, OSError, ValueError) as exc:
+        parser.error(f"--regions: {exc}")
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        parser.error(f"--out: cannot create {out}: {exc}")
+    specs = [
+        TrialSpec(sspec, t, list(USER_TYPES).index(t), i, args.seed, tuple(methods), args.answers,
+                  args.solver, args.tstar_solver, args.user, default_options=tuple(args.default_option),
+                  tstar_seeds=args.tstar_seeds)
+        for t in types for i in range(args.trials)
+    ]
+    t0 = time.perf_counter()
+    results = run(specs, workers=args.workers, dask=args.dask, progress=not args.quiet)
+    wall = time.perf_counter() - t0
+    summary = summarise(results, methods, args.answers)
+    summary["run"] = {
+        "command": "tourpref experiment " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "",
+        "scenario": sc.name if args.synthetic is None else f"synthetic-{args.synthetic} (one instance per trial)",
+        "regions": len(sc.regions), "vertices": sc.n_points if args.synthetic is None else None,
+        "robots": robots, "budget_factor": args.budget_factor, "user_types": types, "trials": args.trials,
+        "answers": args.answers, "user": args.user, "seed": args.seed, "solver": args.solver,
+        "tstar_solver": args.tstar_solver, "tstar_seeds": args.tstar_seeds, "workers": args.workers, "dask": args.dask,
+        "wall_time_s": wall, "cpu_count": os.cpu_count(), "default_config": _jsonable(
+            learner_options(args.default_option).to_dict()),
+    }
+    write_csv(results, out / "results.csv")
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    title = (f"{summary['run']['scenario']}, {robots} robots, budget {args.budget_factor:g}x furthest vertex, "
+             f"{len(types)} user types x {args.trials} trials")
+    plot(summary, out / "reward_ratio.png", title)
+    (out / "table.md").write_text(markdown_table(summary) + "\n")
+    print(format_table(summary, args.answers))
+    print(f"wall time {wall:.1f} s; calibration {summary['calibration']['share']:.3f} "
+          f"({summary['calibration']['agree']}/{summary['calibration']['queries']}); wrote {out}")
+    return 0
+
+
+def _jsonable(obj: Any) -> Any:
+    return json.loads(json.dumps(obj, default=list))

@@ -1,0 +1,179 @@
+"""One trial of the paper's Section V experiments: one simulated user through every learning method.
+
+A *trial* is one simulated user (a user type and an index): it draws ``w*`` (the user design of Section V-A,
+:mod:`core.users`), computes ``T* = GTOP(w*)`` once with the strongest solver (``--tstar-solver``, the best of
+``--tstar-seeds`` runs), then runs every learning method for ``--answers`` answers of a Boltzmann user
+(beta = 20) and evaluates every richer-input baseline. The reward ratio after ``k`` answers is
+``R(T_curr, w*) / R(T*, w*)``.
+
+Reproducibility: every random stream of a trial comes from ``SeedSequence(seed, spawn_key=(user type index,
+trial index))``: the user's weights, the scenario (synthetic runs draw one instance per trial), the learner
+seed and the user's answers, which use the same stream for every method so methods see comparable users.
+Results do not depend on ``--workers`` or ``--dask``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any, Sequence
+
+import numpy as np
+
+from .. import learning, planning
+from ..features import features
+from ..io.geojson import from_geojson
+from ..learning.baselines import BASELINES, baseline_weights
+from ..learning.bayes import DEFAULT_OPTIONS, DefaultOptions
+from ..scenario import Scenario, synthetic
+from ..users import BETA, USER_TYPES, BoltzmannUser, DeterministicUser, design_weights
+
+LEARNERS: tuple[str, ...] = ("default", "max-regret", "information-gain", "random-posterior", "random-uniform")
+ALL_METHODS: tuple[str, ...] = LEARNERS + BASELINES
+#: Random queries per trial for the calibration figure (does the noisy user pick the better of two plans?).
+CALIBRATION_QUERIES = 20
+#: Runs of the T* solver per trial (seeds 0, 1, ...), the best kept: one iterated local search sometimes stalls
+#: well below another seed (docs/experiments.md, "How good is T*?"). The richer-input baselines get the same.
+TSTAR_SEEDS = 4
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """How a worker rebuilds the scenario (plain data, so it travels to processes and Dask workers)."""
+
+    regions: str | None
+    depot: tuple[float, float] | None
+    synthetic: int | None
+    robots: int
+    budget_factor: float
+    scenario_seed: int
+
+    def build(self, trial_seed: int | None = None) -> Scenario:
+        if self.synthetic is not None:
+            seed = self.scenario_seed if trial_seed is None else trial_seed
+            return _synthetic(self.synthetic, self.robots, seed, self.budget_factor)
+        return _regions(self.regions, self.depot, self.robots, self.scenario_seed, self.budget_factor)
+
+
+@lru_cache(maxsize=4)
+def _regions(path: str, depot: tuple[float, float], robots: int, seed: int, factor: float) -> Scenario:
+    return from_geojson(path, depot, robots=robots, seed=seed, budget_factor=factor)
+
+
+@lru_cache(maxsize=64)
+def _synthetic(n: int, robots: int, seed: int, factor: float) -> Scenario:
+    return synthetic(n, robots=robots, seed=seed, budget_factor=factor)
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    scenario: ScenarioSpec
+    user_type: str
+    type_index: int
+    trial: int
+    seed: int
+    methods: tuple[str, ...]
+    answers: int
+    solver: str
+    tstar_solver: str
+    user: str = "boltzmann"
+    beta: float = BETA
+    #: Overrides of ``core.learning.bayes.DEFAULT_OPTIONS`` as (key, JSON text) pairs, for ablations of the default learner.
+    default_options: tuple[tuple[str, str], ...] = ()
+    tstar_seeds: int = TSTAR_SEEDS
+
+
+def run_trial(spec: TrialSpec) -> dict[str, Any]:
+    """Run one simulated user through every method. Returns rows, timings and calibration counts."""
+    return _run_trial(spec, learner_options(spec.default_options))
+
+
+def learner_options(overrides: Sequence[tuple[str, str]]) -> DefaultOptions:
+    """The default learner's options with ``(key, JSON text)`` overrides applied."""
+    return DEFAULT_OPTIONS.replace(**{k: option_value(v) for k, v in overrides})
+
+
+def option_value(text: str) -> Any:
+    value = json.loads(text)
+    return tuple(value) if isinstance(value, list) else value
+
+
+def trial_user(spec: TrialSpec) -> tuple[Scenario, np.ndarray, tuple[np.random.SeedSequence, ...]]:
+    """The scenario and hidden weights ``w*`` of one trial, and the seed streams of its learner, user answers
+    and calibration queries (all from ``SeedSequence(seed, spawn_key=(type index, trial))``)."""
+    ss = np.random.SeedSequence(spec.seed, spawn_key=(spec.type_index, spec.trial))
+    s_weights, s_scen, s_learn, s_user, s_calib = ss.spawn(5)
+    scen_seed = int(s_scen.generate_state(1)[0]) if spec.scenario.synthetic is not None else None
+    sc = spec.scenario.build(scen_seed)
+    ut = USER_TYPES[spec.user_type]
+    w_star = design_weights(sc, ut.sigma, ut.p, np.random.default_rng(s_weights))
+    return sc, w_star, (s_learn, s_user, s_calib)
+
+
+def strongest_plan(spec: TrialSpec, sc: Scenario, w: np.ndarray) -> planning.Plan:
+    """GTOP(w) as a trial plans ``T*`` and the richer-input baselines: the best of ``spec.tstar_seeds`` runs of
+    ``spec.tstar_solver``."""
+    return planning.best_of(sc, w, spec.tstar_solver, seeds=spec.tstar_seeds)
+
+
+def start_session(
+    spec: TrialSpec, sc: Scenario, w_star: np.ndarray, s_learn: np.random.SeedSequence,
+    s_user: np.random.SeedSequence, method: str,
+) -> tuple[learning.LearnerState, Any]:
+    """A trial's learner state for ``method`` and its simulated user, seeded from the trial's streams (every
+    method of a trial gets the same learner seed and the same answers stream)."""
+    state = learning.start(sc, method, seed=int(s_learn.generate_state(1)[0]), solver=spec.solver)
+    if spec.user == "deterministic":
+        return state, DeterministicUser(w_star)
+    return state, BoltzmannUser(w_star, beta=spec.beta, seed=int(s_user.generate_state(1)[0]))
+
+
+def _run_trial(spec: TrialSpec, options: DefaultOptions) -> dict[str, Any]:
+    sc, w_star, (s_learn, s_user, s_calib) = trial_user(spec)
+    tstar = strongest_plan(spec, sc, w_star)
+    r_star = float(tstar.reward)
+    rows: list[dict[str, Any]] = []
+    qtimes: dict[str, list[float]] = {}
+    base = dict(user_type=spec.user_type, trial=spec.trial, tstar_reward=r_star)
+    for method in spec.methods:
+        if method in BASELINES:
+            # Richer-input baselines are planned with the T* solver: Reward+Decay is then T* itself (ratio 1).
+            w = baseline_weights(method, sc, w_star)
+            plan = tstar if method == "reward-decay" else strongest_plan(spec, sc, w)
+            r = float(features(sc, plan.tours) @ w_star)
+            rows += [dict(base, method=method, answers=k, reward=r, ratio=r / r_star, converged=False)
+                     for k in range(spec.answers + 1)]
+            continue
+        state, user = start_session(spec, sc, w_star, s_learn, s_user, method)
+        cache: dict = {}
+        r = float(features(sc, state.tours()) @ w_star)
+        rows.append(dict(base, method=method, answers=0, reward=r, ratio=r / r_star, converged=False))
+        converged = False
+        times = qtimes.setdefault(method, [])
+        for k in range(1, spec.answers + 1):
+            if not converged:
+                t0 = time.perf_counter()
+                q = learning.propose(sc, state, cache=cache, options=options)
+                times.append(time.perf_counter() - t0)
+                if q.converged:
+                    converged = True
+                else:
+                    state = learning.record(sc, state, q, user.choose(q.phi_current, q.phi_new))
+                    r = float(features(sc, state.tours()) @ w_star)
+            rows.append(dict(base, method=method, answers=k, reward=r, ratio=r / r_star, converged=converged))
+    # Calibration: GTOP for two uniform random weights, does the noisy user pick the better one?
+    rng = np.random.default_rng(s_calib)
+    agree = total = 0
+    for _ in range(CALIBRATION_QUERIES):
+        a, b = (planning.solve(sc, rng.dirichlet(np.ones(sc.n_features)), solver=spec.solver, seed=0) for _ in range(2))
+        fa, fb = features(sc, a.tours), features(sc, b.tours)
+        ra, rb = float(fa @ w_star), float(fb @ w_star)
+        if math.isclose(ra, rb, rel_tol=0, abs_tol=1e-12):
+            continue
+        pick_a = rng.random() < BoltzmannUser.probability(fa, fb, w_star, spec.beta)
+        agree += int(pick_a == (ra > rb))
+        total += 1
+    return {"rows": rows, "query_times": qtimes, "calibration": (agree, total)}

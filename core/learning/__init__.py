@@ -1,0 +1,129 @@
+"""Query generation for learning from choice (paper Section IV, Algorithm 2).
+
+Contract (stable; the web app codes against it)
+------------------------------------------------
+The learner state is plain, JSON-serialisable data::
+
+    state = start(scenario, method="default", seed=0, solver="default")   # T_curr = GTOP(w = 1)
+    query = propose(scenario, state)             # -> Query; query.converged means nothing informative is left
+    state = record(scenario, state, query, choice)   # choice 0: the user keeps T_curr, 1: prefers T_new
+    w_hat = estimate(scenario, state)            # weight estimate shown to users and exported
+    blob = state.to_dict(); state = LearnerState.from_dict(blob)   # store / rebuild exactly
+
+* ``propose`` never mutates the state and is a pure function of ``(scenario, state, solver)``: its randomness
+  comes from ``numpy.random.default_rng([state.seed, state.step])``, so a rebuilt state proposes the identical
+  query. Planner calls use ``seed=0``, so a plan depends only on its weights (this also makes them cacheable).
+* A query's two options never have identical features: if a generator finds only such options it proposes
+  something else (see each generator), and when nothing is left the returned query has ``converged=True``
+  and ``new is None``. Recording a converged query is an error.
+* ``record`` returns a new state: the answer is appended, the cut ``phi(preferred) - phi(other)`` is added
+  (never a zero cut: an answer between tours of equal
+  features is recorded without one), the preferred tours become ``T_curr`` and ``step`` advances by one.
+* Inconsistent answers never make the loop fail: generators work on probable regions (which skip empty
+  polyhedra) or on :meth:`.polytope.Polytope.consistent`, which always gives a non-empty polytope.
+* The final answer of a session is ``state.current`` (T_curr).
+
+Generators are registered by name (``GENERATORS``, :func:`register`, :func:`get`), like APReL's query
+optimisers. Each one maps a :class:`Context` to a list of :class:`Candidate` plans with scores; the common
+driver keeps the best-scoring candidate whose features differ from ``phi(T_curr)``. A generator may register
+the point estimate of its belief with it (``ESTIMATORS``, used by :func:`estimate`); the others get the
+Chebyshev centre.
+
+The modules: :mod:`.state` (state, queries, the registry), :mod:`.polytope` (the cut polyhedron and its LPs),
+:mod:`.paper` (the paper's learners), :mod:`.posterior` and :mod:`.bayes` (the project's ``default`` learner,
+a Bayesian posterior with the paper's one-decay-per-region user model), :mod:`.baselines` (richer-input
+baselines). Importing this package registers every learner.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import planning
+from ..features import features
+from ..scenario import Scenario
+from . import paper  # noqa: F401  (registers the paper's learners)
+from .bayes import DEFAULT_OPTIONS, DefaultOptions
+from .state import (ESTIMATORS, FEATURE_ATOL, GENERATORS, Context, Estimator, LearnerState, Query, chebyshev_estimate,
+                    get, register)
+
+__all__ = ["ESTIMATORS", "GENERATORS", "LearnerState", "QUERY_SOLVER", "Query", "estimate", "estimate_kind", "get",
+           "propose", "record", "register", "start"]
+
+#: The planner queries use unless told otherwise: the fast mode (greedy + one local-search descent). A
+#: query of ``default`` plans about 15 candidates, so the ~0.5 s iterated local search would be too slow.
+QUERY_SOLVER = "local"
+
+
+def start(scenario: Scenario, method: str = "default", seed: int = 0, solver: str = QUERY_SOLVER) -> LearnerState:
+    """A fresh session: ``T_curr = GTOP(w = 1)`` (every basis function valued alike), planned by ``solver`` (kept in the state)."""
+    get(method)
+    plan = planning.solve(scenario, np.ones(scenario.n_features), solver=solver, seed=0)
+    return LearnerState(
+        method=method, seed=int(seed), solver=solver, dim=scenario.n_features,
+        current=[[int(v) for v in t] for t in plan.tours],
+    )
+
+
+def propose(
+    scenario: Scenario, state: LearnerState, solver: str | None = None, *, cache: dict | None = None,
+    options: DefaultOptions | None = None,
+) -> Query:
+    """The next query of ``state.method``; ``converged=True`` when no option differing from T_curr is found.
+    ``options`` are the default learner's knobs (:data:`DEFAULT_OPTIONS` unless given)."""
+    if state.dim != scenario.n_features:
+        raise ValueError(f"state has {state.dim} features, the scenario {scenario.n_features}")
+    ctx = Context(scenario, state, solver or state.solver, cache, DEFAULT_OPTIONS if options is None else options)
+    cands = [c for c in get(state.method)(ctx) if ctx.differs(c.phi)]
+    if not cands:
+        return Query(state.method, state.step, ctx.current, None, ctx.phi_current, None, None, 0.0, True)
+    best = max(cands, key=lambda c: c.score)
+    return Query(state.method, state.step, ctx.current, best.tours, ctx.phi_current, best.phi, best.w, best.score)
+
+
+def record(scenario: Scenario, state: LearnerState, query: Query, choice: int) -> LearnerState:
+    """Apply the user's answer (0 keeps T_curr, 1 takes T_new) and return the next state."""
+    if query.converged or query.new is None:
+        raise ValueError("cannot record an answer to a converged query")
+    if choice not in (0, 1):
+        raise ValueError(f"choice must be 0 (keep current) or 1 (take new), got {choice!r}")
+    if query.step != state.step:
+        raise ValueError(f"query is for step {query.step}, the state is at step {state.step}")
+    phi_c = features(scenario, query.current)
+    phi_n = features(scenario, query.new)
+    d = (phi_n - phi_c) if choice == 1 else (phi_c - phi_n)
+    cuts = list(state.cuts)
+    informative = bool(np.any(np.abs(d) > FEATURE_ATOL))
+    if informative:
+        cuts.append([float(x) for x in d])
+    current = [[int(v) for v in t] for t in (query.new if choice == 1 else query.current)]
+    answers = list(state.answers) + [{
+        "step": state.step, "choice": int(choice), "cut": informative,
+        "phi_current": [float(x) for x in phi_c], "phi_new": [float(x) for x in phi_n],
+    }]
+    return LearnerState(state.method, state.seed, state.solver, state.dim, current, cuts, answers, state.step + 1)
+
+
+def estimate_kind(method: str) -> str:
+    """Which estimate :func:`estimate` returns for sessions of ``method``: ``"posterior-mean"``,
+    ``"chebyshev-centre"``, or ``"custom"`` for an untagged estimator."""
+    return str(getattr(_estimator_of(method), "kind", "custom"))
+
+
+def _estimator_of(method: str) -> Estimator:
+    """The estimator registered with ``method``'s generator; the centre for one put into ``GENERATORS`` without
+    :func:`register`. An unknown method is a clear error."""
+    get(method)
+    return ESTIMATORS.get(method, chebyshev_estimate)
+
+
+def estimate(scenario: Scenario, state: LearnerState, options: DefaultOptions | None = None) -> np.ndarray:
+    """The weight estimate shown to users and exported: the point estimate of the session learner's belief,
+    as registered with its generator (:func:`register`).
+
+    * ``default``: the posterior mean (:func:`.bayes.posterior_mean`);
+    * every other method: the Chebyshev centre of the consistent polytope, the paper's belief.
+    """
+    if state.dim != scenario.n_features:
+        raise ValueError(f"state has {state.dim} features, the scenario {scenario.n_features}")
+    return _estimator_of(state.method)(scenario, state, DEFAULT_OPTIONS if options is None else options)

@@ -1,0 +1,173 @@
+"""The project's default learner: Bayesian, over the soft posterior of :mod:`core.learning.posterior` with
+the paper's one-decay-per-region user model (Section V-A), registered as ``default``.
+
+Candidates are planned for the posterior mean and posterior samples, each scored by its expected improvement
+under Boltzmann acceptance (the paper's Definition 2, beta = 20) plus a one-step lookahead; its estimate is
+the posterior mean (:func:`posterior_mean`). :class:`DefaultOptions` are its knobs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..scenario import Scenario
+from ..users import BETA, accept_probability
+from . import posterior
+from .paper import max_regret, mutual_information
+from .posterior import ParticleCache
+from .state import Candidate, Context, LearnerState, estimate_of_kind, register
+
+
+@dataclass(frozen=True)
+class DefaultOptions:
+    """Knobs of the default learner (docs/experiments.md measures them). Immutable and passed explicitly
+    (``propose(..., options=)``, ``estimate(..., options=)``), so trials running side by side in one process
+    cannot change each other's learner; :meth:`replace` makes a variant for an ablation."""
+
+    prior: str = "decay"        # "decay": one decay per region (paper Sec. V-A); "simplex": uniform on all weights
+    shared: float | None = 1.0  # decay prior: Dirichlet concentration of a person's decay shares (None: independent)
+    samples: int = 600          # posterior particles the candidates are scored on
+    moves: int = 20             # Markov moves of every particle per tempering step of an answer (core.learning.posterior)
+    thompson: int = 20          # candidates planned for single posterior samples, besides the posterior mean
+    tempered: tuple[float, ...] = ()  # and for mean + t (sample - mean), each t, each sample (off: no consistent gain)
+    info: float = 0.02          # weight of the query's mutual information (bits, Biyik et al. 2019)
+    lookahead: float = 2.0      # weight of the one-step lookahead value over the candidate pool
+    polish: tuple[str, dict[str, Any]] | None = ("ils", {"iterations": 30})  # re-plan the best candidates (None: off)
+    polish_top: int = 2         # how many candidates are polished
+
+    def __post_init__(self) -> None:
+        if self.prior not in ("decay", "simplex"):
+            raise ValueError(f"default-learner option prior must be 'decay' or 'simplex', got {self.prior!r}")
+        if int(self.samples) < 1 or int(self.moves) < 0 or int(self.thompson) < 0 or int(self.polish_top) < 0:
+            raise ValueError("default-learner options samples >= 1, moves, thompson and polish_top >= 0 are needed")
+
+    def replace(self, **overrides: Any) -> "DefaultOptions":
+        """These options with some knobs changed; an unknown knob is a clear error."""
+        names = [f.name for f in dataclasses.fields(self)]
+        unknown = set(overrides) - set(names)
+        if unknown:
+            raise ValueError(f"unknown default-learner option(s) {sorted(unknown)}; choose from {names}")
+        return dataclasses.replace(self, **overrides)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+#: The default learner as shipped.
+DEFAULT_OPTIONS = DefaultOptions()
+
+
+#: Particles of recent answer sequences, shared by every session of the process: the next question of a session
+#: continues from its previous answers' particles (the cache only saves work, see core.learning.posterior.sample).
+PARTICLES = ParticleCache(max_bytes=64 * 2**20)
+
+
+def posterior_samples(scenario: Scenario, cuts: np.ndarray, seed: int,
+                      options: DefaultOptions = DEFAULT_OPTIONS) -> np.ndarray:
+    """The default learner's belief: weight samples (rows) from the posterior of ``options.prior`` given the
+    recorded ``cuts`` in answer order (Boltzmann likelihood, beta = 20), a function of ``(seed, cuts, options)``."""
+    cuts = np.asarray(cuts, dtype=float).reshape(-1, scenario.n_features)
+    prior = options.prior
+    R, G = (scenario.n_regions, len(scenario.gammas)) if prior == "decay" else (scenario.n_features, 1)
+    return posterior.sample(prior, R, G, cuts, BETA, int(options.samples), int(seed), moves=int(options.moves),
+                            shared=options.shared if prior == "decay" else None, cache=PARTICLES)
+
+
+@estimate_of_kind("posterior-mean")
+def posterior_mean(scenario: Scenario, state: LearnerState, options: DefaultOptions = DEFAULT_OPTIONS) -> np.ndarray:
+    """The default learner's estimate: its posterior mean, the weights it plans its own best tours for. The
+    random stream comes from the state (seed, step), so a rebuilt state gives the identical estimate.
+
+    Why not the Chebyshev centre (docs/experiments.md, "Which weights to export"): with noisy answers the
+    consistent polytope keeps the newest cuts that agree, not the most probable weights; on the 17 zones GTOP
+    for the centre after 20 answers reached 0.921 of ``T*``, GTOP for the posterior mean 0.986.
+    """
+    return posterior_samples(scenario, state.polytope().cuts, state.seed, options).mean(axis=0)
+
+
+@register("default", estimate=posterior_mean)
+def default(ctx: Context) -> list[Candidate]:
+    """The project's learner: Bayesian, over a soft posterior with the paper's one-decay-per-region user model.
+
+    Why (measured on the 17-zone scenario, docs/experiments.md): the paper's LP optimum is a vertex of P(Q)
+    with all weight on one or two basis functions, so T_new chases a single region, the user rejects it and
+    the reward ratio stays at its initial value. Here:
+
+    * the belief is the posterior of the Boltzmann user model (:mod:`core.learning.posterior`), so contradictory
+      answers only down-weight weights instead of emptying a polytope. Its prior is the paper's model of a
+      scientist (Section V-A): each region's value follows one decay, with a person's decay shares unknown
+      but shared across regions (``DefaultOptions.prior``, ``.shared``);
+    * candidate tours are planned for the posterior mean (the Bayes plan: the reward is linear in ``w``, so
+      the tours with the best expected reward are those for the mean weights) and for single posterior
+      samples (Thompson-style diversity); optionally (``tempered``) also for points between the mean and
+      those samples, which docs/experiments.md measures: no consistent gain for 1.5x the query time, so off. The
+      best two are re-planned with the iterated local search
+      (the fast planner alone reaches about 0.93 of T* even with the true weights);
+    * a candidate's score is the improvement the answer brings in expectation, ``E_w[g P(accept | w)]`` with
+      ``g = (phi(T) - phi(T_curr)) . w`` and the Boltzmann acceptance, plus a small mutual-information term
+      and a one-step lookahead (:func:`lookahead`): how much better the best candidate of the pool is
+      expected to be once the answer is known. A rejected query then still pays if it tells the pool apart.
+      The ablation in docs/experiments.md shows the prior carries the gain; the polish and the lookahead made
+      no difference there that 48 users can show;
+    * when nothing differs from T_curr the paper's probable regions are the fallback.
+    """
+    cfg = ctx.options
+    samples = posterior_samples(ctx.scenario, ctx.polytope.cuts, ctx.state.seed, cfg)
+    k = min(int(cfg.thompson), len(samples))
+    mean = samples.mean(axis=0)
+    picks = [samples[i] for i in ctx.rng.choice(len(samples), size=k, replace=False)]
+    # Tempered Thompson candidates (off by default): a sample's tours are usually a long shot (most of the
+    # posterior says the user rejects them); a point between the mean and a sample keeps its direction at less risk.
+    weights = [mean] + picks + [mean + float(t) * (x - mean) for t in cfg.tempered for x in picks]
+
+    def score(phi: np.ndarray) -> float:
+        gain = samples @ (phi - ctx.phi_current)
+        value = expected_improvement(gain)
+        return value + float(cfg.info) * mutual_information(ctx.phi_current, phi, samples)
+
+    out = ctx.candidates(weights, lambda w, phi: score(phi))
+    ranked = sorted((c for c in out if ctx.differs(c.phi)), key=lambda c: -c.score)
+    if not ranked:
+        return max_regret(ctx)
+    if cfg.polish:
+        name, opts = cfg.polish
+        for best in ranked[: int(cfg.polish_top)]:
+            tours, phi = ctx.plan(best.w, solver=name, **opts)
+            if ctx.differs(phi):
+                out.append(Candidate(best.w, tours, phi, score(phi)))
+    return lookahead(ctx, out, samples, float(cfg.lookahead))
+
+
+def expected_improvement(gain: np.ndarray, beta: float = BETA) -> float:
+    """The change of T_curr a query is expected to bring, ``E_w[g P(accept | w)]``, from the gains ``g`` of its
+    T_new over T_curr under each weight sample: a proposal only pays if the user takes it."""
+    return float((gain * accept_probability(gain, beta)).mean())
+
+
+def lookahead(ctx: Context, cands: list[Candidate], samples: np.ndarray, lam: float) -> list[Candidate]:
+    """Add ``lam`` x the knowledge gradient of each candidate to its score.
+
+    For a query (T_curr, T_c), both answers reweight the posterior samples by their Boltzmann likelihood; the
+    knowledge gradient is ``E_answer[max_j E[R(T_j) | answer]] - max_j E[R(T_j)]`` over the pool ``T_j``
+    (the candidates and T_curr): the value of what the answer teaches about which tours to propose next.
+    It is never negative; it is zero when no answer could change which tours look best.
+    """
+    if lam == 0 or not cands:
+        return cands
+    phis = np.stack([ctx.phi_current] + [c.phi for c in cands])
+    values = samples @ phis.T  # (samples, pool)
+    now = float(values.mean(axis=0).max())
+    out = []
+    for c in cands:
+        p_new = accept_probability(samples @ (c.phi - ctx.phi_current))
+        kg = 0.0
+        for lik in (p_new, 1.0 - p_new):
+            total = float(lik.sum())
+            if total > 0:
+                kg += total / len(lik) * float((lik @ values / total).max())
+        out.append(Candidate(c.w, c.tours, c.phi, c.score + lam * (kg - now)))
+    return out

@@ -1,0 +1,164 @@
+"""GeoJSON scenarios: loading, vertex placement, repair of invalid polygons, the built-in GBR and demo scenarios."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import shapely
+from shapely.geometry import Point, shape
+
+from core.io import geojson as G
+from core.scenario import ScenarioError
+
+from ..conftest import GREEN_ZONES, needs_gbr, needs_green_zones
+
+
+def square(lon: float, lat: float, half: float = 0.01) -> dict:
+    ring = [[lon - half, lat - half], [lon + half, lat - half], [lon + half, lat + half], [lon - half, lat + half], [lon - half, lat - half]]
+    return {"type": "Polygon", "coordinates": [ring]}
+
+
+def collection(*geoms: dict, names: list[str] | None = None) -> dict:
+    feats = []
+    for i, g in enumerate(geoms):
+        feats.append({"type": "Feature", "properties": {"name": (names or [f"r{j}" for j in range(len(geoms))])[i]}, "geometry": g})
+    return {"type": "FeatureCollection", "features": feats}
+
+
+def test_vertices_lie_inside_their_polygons_and_counts_are_in_range():
+    fc = collection(square(146.0, -18.0), square(146.2, -18.1, 0.05), {"type": "MultiPolygon", "coordinates": [square(146.5, -18.5)["coordinates"], square(146.6, -18.5)["coordinates"]]})
+    for seed in range(10):
+        regions, pts, owner = G.load_regions(fc, seed=seed)
+        counts = np.bincount(owner, minlength=3)
+        assert np.all((counts >= 1) & (counts <= 5))
+        for i, r in enumerate(regions):
+            geom = shape(r.geometry)
+            assert all(geom.contains(Point(*p)) for p in pts[owner == i])
+
+
+def test_placement_is_reproducible_from_the_seed_and_varies_with_it():
+    fc = collection(square(146.0, -18.0, 0.2))
+    a = G.load_regions(fc, seed=3)[1]
+    b = G.load_regions(fc, seed=3)[1]
+    c = G.load_regions(fc, seed=4)[1]
+    assert np.array_equal(a, b)
+    assert not (a.shape == c.shape and np.array_equal(a, c))
+
+
+def test_point_features_give_one_vertex_at_the_point():
+    fc = collection({"type": "Point", "coordinates": [146.1, -18.2]}, {"type": "MultiPoint", "coordinates": [[146.2, -18.2], [146.3, -18.3]]})
+    regions, pts, owner = G.load_regions(fc)
+    assert owner.tolist() == [0, 1, 1]
+    assert np.allclose(pts, [[146.1, -18.2], [146.2, -18.2], [146.3, -18.3]])
+
+
+def test_bowtie_polygon_is_repaired_not_rejected():
+    bowtie = {"type": "Polygon", "coordinates": [[[146.0, -18.0], [146.1, -18.1], [146.1, -18.0], [146.0, -18.1], [146.0, -18.0]]]}
+    assert not shape(bowtie).is_valid
+    regions, pts, owner = G.load_regions(collection(bowtie))
+    repaired = shape(regions[0].geometry)
+    assert repaired.is_valid and repaired.area > 0
+    assert all(repaired.buffer(1e-12).contains(Point(*p)) for p in pts)
+
+
+@pytest.mark.parametrize(
+    "data, message",
+    [
+        ({"type": "FeatureCollection", "features": []}, "no features"),
+        ({"type": "Feature"}, "FeatureCollection"),
+        ([1, 2, 3], "FeatureCollection"),
+        (collection({"type": "LineString", "coordinates": [[146, -18], [146.1, -18]]}), "not supported"),
+        (collection(square(146.0, -18.0), {"type": "Polygon", "coordinates": [[[1, 2]]]}, names=["ok", "broken"]), "'broken'"),
+        (collection({"type": "Point", "coordinates": [200.0, -18.0]}), "longitude"),
+        (collection({"type": "Point", "coordinates": [146.0, float("nan")]}), "finite"),
+        ({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "x"}}]}, "missing geometry"),
+        (collection({"type": "Polygon", "coordinates": [[[146, -18], [146.1, -18], [146.2, -18], [146, -18]]]}, names=["flat"]), "'flat'"),
+    ],
+)
+def test_bad_region_files_give_a_clear_error_naming_the_problem(data, message):
+    with pytest.raises(ScenarioError, match=message):
+        G.load_regions(data)
+
+
+def test_empty_and_malformed_files(tmp_path):
+    empty = tmp_path / "empty.geojson"
+    empty.write_text("")
+    with pytest.raises(ScenarioError, match="empty"):
+        G.from_geojson(empty, (146, -18))
+    bad = tmp_path / "bad.geojson"
+    bad.write_text('{"type": "FeatureCollection", "features": [')
+    with pytest.raises(ScenarioError, match="not valid JSON"):
+        G.from_geojson(bad, (146, -18))
+    with pytest.raises(ScenarioError, match="no such file"):
+        G.from_geojson(tmp_path / "missing.geojson", (146, -18))
+
+
+def test_bad_depot_is_rejected():
+    fc = collection(square(146.0, -18.0))
+    with pytest.raises(ScenarioError, match="depot"):
+        G.from_geojson(fc, (146.0,))
+    with pytest.raises(ScenarioError, match="latitude"):
+        G.from_geojson(fc, (146.0, -95.0))
+
+
+def test_demo_scenario_ships_with_the_package_and_says_where_it_comes_from():
+    d = G.demo()
+    assert d.n_regions >= 5 and d.geographic
+    assert "TourPref team" in d.metadata["source"]
+    assert d.furthest_vertex_distance() > 1000  # metres: real coordinates, not a unit square
+
+
+def test_regions_geojson_round_trips_through_the_loader():
+    d = G.demo()
+    fc = G.regions_geojson(d)
+    regions, _, _ = G.load_regions(fc, name_property="name")
+    assert [r.name for r in regions] == d.region_names
+
+
+@needs_gbr
+def test_gbr_17_zone_scenario_loads_with_cardwell_depot_and_budget_rule():
+    s = G.gbr17()
+    assert s.n_regions == 17 and s.n_robots == 2
+    assert np.allclose(s.start, G.CARDWELL) and np.allclose(s.start, s.end)
+    assert np.allclose(s.budgets, 2 * s.furthest_vertex_distance())
+    assert "CC BY 4.0" in s.metadata["attribution"]
+    # Every vertex inside (or, after repair, on) its zone.
+    for i, r in enumerate(s.regions):
+        geom = shape(r.geometry).buffer(1e-9)
+        assert shapely.contains_xy(geom, *s.points[s.point_region == i].T).all()
+
+
+@needs_green_zones
+def test_all_161_green_zones_load_with_the_four_invalid_polygons_repaired():
+    data = json.loads(GREEN_ZONES.read_text())
+    invalid = [i for i, f in enumerate(data["features"]) if not shape(f["geometry"]).is_valid]
+    assert len(invalid) == 4
+    regions, pts, owner = G.load_regions(data, seed=0)
+    assert len(regions) == 161
+    for i in invalid:
+        assert shape(regions[i].geometry).is_valid
+        assert np.any(owner == i)
+
+
+def test_nearest_features_are_sorted_by_distance_to_the_point():
+    def square(x: float) -> dict:
+        return {"type": "Feature", "properties": {"name": f"at {x}"},
+                "geometry": {"type": "Polygon", "coordinates": [[[x, 0], [x + 0.1, 0], [x + 0.1, 0.1], [x, 0.1], [x, 0]]]}}
+
+    fc = {"type": "FeatureCollection", "features": [square(x) for x in (3.0, -1.0, 0.5, 2.0)]}
+    got = G.nearest_features(fc, (0.0, 0.0), 3)
+    assert [f["properties"]["name"] for f in got["features"]] == ["at 0.5", "at -1.0", "at 2.0"]
+    assert len(G.nearest_features(fc, (0.0, 0.0), 10)["features"]) == 4
+    with pytest.raises(ScenarioError, match="at least 1"):
+        G.nearest_features(fc, (0.0, 0.0), 0)
+
+
+@needs_green_zones
+def test_green_zones_nearest_townsville():
+    sc = G.green_zones(40, robots=4, budget_km=1500)
+    assert sc.n_regions == 40 and sc.n_robots == 4 and np.allclose(sc.budgets, 1.5e6)
+    assert np.allclose(sc.start, G.TOWNSVILLE)
+    whole = G.green_zones(500, robots=2, budget_km=400)
+    assert whole.n_regions == 161  # the whole file

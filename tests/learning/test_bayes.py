@@ -1,0 +1,159 @@
+"""The default learner: Bayesian posterior, expected improvement, lookahead, its options and estimate."""
+
+import json
+
+import numpy as np
+import pytest
+
+from core import learning, planning
+from core.features import features
+from core.learning import bayes
+from core.learning.state import Candidate
+from core.scenario import synthetic
+from core.users import USER_TYPES, BoltzmannUser, DeterministicUser, design_weights
+
+from .conftest import user_weights
+
+
+def test_default_learns_from_a_noisy_user(small):
+    """8 answers of a Boltzmann user take the default learner's tours close to T* (the ILS plan for w*)."""
+    first, last = [], []
+    for seed in range(4):
+        ut = list(USER_TYPES.values())[2 * seed]
+        w_star = design_weights(small, ut.sigma, ut.p, np.random.default_rng(seed))
+        r_star = planning.solve(small, w_star, solver="default").reward
+        state = learning.start(small, "default", seed=seed, solver="greedy")
+        user = BoltzmannUser(w_star, seed=seed)
+        first.append(features(small, state.tours()) @ w_star / r_star)
+        for _ in range(8):
+            q = learning.propose(small, state)
+            assert not q.converged
+            state = learning.record(small, state, q, user.choose(q.phi_current, q.phi_new))
+        last.append(features(small, state.tours()) @ w_star / r_star)
+    assert np.mean(first) < 0.7  # the w = 1 tours are far from T* for these users
+    assert np.mean(last) >= 0.95
+
+
+def test_default_estimate_plans_what_the_person_values_and_is_rebuilt_exactly(small):
+    """The weights shown and exported for a default session are its posterior mean: GTOP for them collects
+    what the person values (on average >= 0.95 of T* after 12 noisy answers, 16 users, two per type), more than
+    GTOP for the Chebyshev centre of the consistent polytope that the paper's methods show; a rebuilt state
+    gives the identical estimate; other methods show that centre. (With the first 8 users alone the two tie
+    at 0.973: the difference needs the second 8.)"""
+    est, centre = [], []
+    for seed, ut in enumerate(list(USER_TYPES.values()) * 2):
+        w_star = design_weights(small, ut.sigma, ut.p, np.random.default_rng(seed))
+        r_star = planning.solve(small, w_star, solver="default").reward
+        state = learning.start(small, "default", seed=seed, solver="greedy")
+        user = BoltzmannUser(w_star, seed=seed)
+        for _ in range(12):
+            q = learning.propose(small, state)
+            state = learning.record(small, state, q, user.choose(q.phi_current, q.phi_new))
+        w = learning.estimate(small, state)
+        assert np.all(w >= 0) and w.sum() == pytest.approx(1.0)
+        rebuilt = learning.LearnerState.from_dict(json.loads(json.dumps(state.to_dict())))
+        assert learning.estimate(small, rebuilt).tolist() == w.tolist()
+        cc = state.polytope().consistent().chebyshev_centre()[0]
+        value = lambda v: features(small, planning.solve(small, v, "default").tours) @ w_star / r_star  # noqa: E731
+        est.append(value(w))
+        centre.append(value(cc))
+        paper = learning.LearnerState.from_dict({**state.to_dict(), "method": "max-regret"})
+        assert learning.estimate(small, paper).tolist() == cc.tolist()
+    assert np.mean(est) >= 0.95 and np.mean(est) > np.mean(centre)
+    with pytest.raises(ValueError, match="features"):
+        learning.estimate(synthetic(3, robots=1, seed=0), state)
+    with pytest.raises(ValueError, match="unknown query method 'nope'"):
+        learning.estimate(small, learning.LearnerState.from_dict({**state.to_dict(), "method": "nope"}))
+
+
+def test_lookahead_values_what_an_answer_teaches():
+    """The knowledge gradient is >= 0, and 0 when every weight sample agrees on the best tours."""
+    from types import SimpleNamespace
+
+    rng = np.random.default_rng(1)
+    ctx = SimpleNamespace(phi_current=np.zeros(2))
+    pool = [Candidate(np.ones(2) / 2, (), np.array(phi), 0.0) for phi in ([1.0, 0.0], [0.0, 1.0])]
+    spread = rng.dirichlet(np.ones(2), size=400)  # either option could be the better one
+    kg = [c.score for c in bayes.lookahead(ctx, pool, spread, 1.0)]
+    assert min(kg) > 1e-3
+    agree = np.tile([0.2, 0.8], (400, 1))  # every sample: the second option is best, whatever the answer
+    assert np.allclose([c.score for c in bayes.lookahead(ctx, pool, agree, 1.0)], 0.0, atol=1e-12)
+
+
+def test_default_options_are_replaced_not_changed():
+    variant = bayes.DEFAULT_OPTIONS.replace(prior="simplex", lookahead=0)
+    assert variant.prior == "simplex" and variant.lookahead == 0 and bayes.DEFAULT_OPTIONS.prior == "decay"
+    with pytest.raises(ValueError, match="unknown default-learner option"):
+        bayes.DEFAULT_OPTIONS.replace(nope=1)
+    with pytest.raises(ValueError, match="prior must be"):
+        bayes.DEFAULT_OPTIONS.replace(prior="flat")
+
+
+def test_learners_with_different_options_run_side_by_side_in_threads(small):
+    """Two trials in threads of one process (a Dask worker) each get their own learner's options: the
+    questions equal those of the same learners run one after the other."""
+    import threading
+
+    variants = {"decay": bayes.DEFAULT_OPTIONS.replace(samples=150, moves=5),
+                "simplex": bayes.DEFAULT_OPTIONS.replace(prior="simplex", samples=150, moves=5, lookahead=0)}
+
+    def session(name: str, out: dict) -> None:
+        state = learning.start(small, "default", seed=11, solver="greedy")
+        user = BoltzmannUser(user_weights(small, 7), seed=7)
+        phis = []
+        for _ in range(3):
+            q = learning.propose(small, state, options=variants[name])
+            phis.append(q.phi_new)
+            state = learning.record(small, state, q, user.choose(q.phi_current, q.phi_new))
+        out[name] = np.array(phis)
+
+    alone: dict = {}
+    for name in variants:
+        session(name, alone)
+    assert not np.allclose(alone["decay"], alone["simplex"])  # the options matter, so the test can fail
+    together: dict = {}
+    threads = [threading.Thread(target=session, args=(name, together)) for name in variants]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for name in variants:
+        assert np.allclose(together[name], alone[name]), name
+
+
+def test_posterior_samples_follow_the_configured_prior_and_the_answers(small):
+    """The default learner's belief: one decay per region under the decay prior, dense under the simplex
+    prior, and in both the answers of a deterministic user move the belief towards them."""
+    w_star = user_weights(small, 3)
+    state = learning.start(small, "random-uniform", seed=3, solver="greedy")
+    user = DeterministicUser(w_star)
+    for _ in range(4):
+        q = learning.propose(small, state)
+        state = learning.record(small, state, q, user.choose(q.phi_current, q.phi_new))
+    cuts = state.polytope().cuts
+    assert len(cuts) >= 3
+    for prior in ("decay", "simplex"):
+        opts = bayes.DEFAULT_OPTIONS.replace(prior=prior, samples=200, moves=10)
+        w = bayes.posterior_samples(small, cuts, 0, opts)
+        w0 = bayes.posterior_samples(small, cuts[:0], 0, opts)
+        assert w.shape == (200, small.n_features) and np.allclose(w.sum(axis=1), 1.0) and np.all(w >= 0)
+        nonzero = (w.reshape(200, small.n_regions, -1) > 0).sum(axis=2)
+        if prior == "decay":
+            assert np.all(nonzero == 1)
+        else:
+            assert np.all(nonzero == len(small.gammas))
+        agree, agree0 = (w @ cuts.T > 0).mean(axis=0), (w0 @ cuts.T > 0).mean(axis=0)
+        assert np.all(agree >= agree0 - 0.05) and agree.mean() > agree0.mean() + 0.1, (agree, agree0)
+
+
+def test_default_with_tempered_candidates_still_proposes_valid_queries(small):
+    """The measured-but-off option (docs/experiments.md) keeps the generator contract."""
+    w_star = user_weights(small, 5)
+    user = BoltzmannUser(w_star, seed=5)
+    opts = bayes.DEFAULT_OPTIONS.replace(tempered=(0.3, 0.6), samples=100, moves=5)
+    state = learning.start(small, "default", seed=5, solver="greedy")
+    for _ in range(3):
+        q = learning.propose(small, state, options=opts)
+        assert not q.converged and not np.allclose(q.phi_new, q.phi_current)
+        state = learning.record(small, state, q, user.choose(q.phi_current, q.phi_new))
+    assert len(state.cuts) == 3
