@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from core.scenario import synthetic
-from core.users import (USER_TYPES, BoltzmannUser, DeterministicUser, decays_of, design_weights,
-                        region_distances)
+from core.users import (USER_TYPES, BoltzmannUser, DeterministicUser, accept_probability, decays_of, design_weights,
+                        log_accept_probability, region_distances)
 
 
 @pytest.fixture(scope="module")
@@ -52,6 +52,15 @@ def test_boltzmann_probability_formula():
     assert BoltzmannUser.probability(p1, p2, w) == pytest.approx(expected)
     assert BoltzmannUser.probability(p1, p1, w) == pytest.approx(0.5)
     assert BoltzmannUser.probability(p1 * 1e4, p2, w) == pytest.approx(1.0)  # no overflow
+
+
+def test_log_accept_probability_is_finite_where_the_probability_underflows():
+    gains = np.array([-1e4, -50.0, 0.0, 50.0, 1e4])
+    logp = log_accept_probability(gains, beta=20.0)
+    assert np.all(np.isfinite(logp)) and logp[0] == pytest.approx(-2e5)  # log sigmoid(x) ~ x for x << 0
+    assert logp[2] == pytest.approx(np.log(0.5)) and logp[-1] == 0.0
+    assert np.array_equal(accept_probability(gains, 20.0), np.exp(logp))
+    assert accept_probability(-1e4) == 0.0 and accept_probability(1e4) == 1.0
 
 
 def test_boltzmann_answers_match_the_probability():
