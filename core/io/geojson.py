@@ -72,7 +72,7 @@ def load_regions(
         if gtype not in ("Polygon", "MultiPolygon", "Point", "MultiPoint"):
             raise ScenarioError(f"{label}: geometry type {gtype!r} is not supported (Polygon, MultiPolygon, Point)")
         try:
-            geom = shape(geom_json)
+            geom = shape({"type": gtype, "coordinates": _planar(geom_json.get("coordinates"))})
         except Exception as exc:  # shapely raises several types for malformed coordinates
             raise ScenarioError(f"{label}: malformed {gtype} coordinates ({exc})") from None
         coords = shapely.get_coordinates(geom)
@@ -89,7 +89,7 @@ def load_regions(
             if geom.area <= 0:
                 raise ScenarioError(f"{label}: polygon has zero area")
             xy = _sample_in_polygon(geom, int(rng.integers(lo, hi + 1)), rng)
-        regions.append(Region(name=name, geometry=shapely.geometry.mapping(geom) if gtype not in ("Point", "MultiPoint") else dict(geom_json), properties=dict(props)))
+        regions.append(Region(name=name, geometry=shapely.geometry.mapping(geom), properties=dict(props)))
         pts.append(xy)
         owner.append(np.full(len(xy), len(regions) - 1))
     return regions, np.vstack(pts), np.concatenate(owner)
@@ -108,6 +108,20 @@ def _read_geojson(source: str | Path | Mapping[str, Any]) -> Any:
         return json.loads(text)
     except json.JSONDecodeError as exc:
         raise ScenarioError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno})") from None
+
+
+def _planar(coords: Any) -> Any:
+    """GeoJSON coordinates with every position cut to ``[lon, lat]``.
+
+    A position may carry an altitude (RFC 7946 section 3.1.1), which planning on the sea surface ignores; cutting
+    each position on its own also reads a geometry that mixes 2- and 3-number positions, which shapely refuses
+    as a ragged array. Anything that is not a list of positions is passed on for shapely to refuse.
+    """
+    if isinstance(coords, list) and coords and not isinstance(coords[0], list):
+        return coords[:2]
+    if isinstance(coords, list):
+        return [_planar(c) for c in coords]
+    return coords
 
 
 def _feature_name(props: Mapping[str, Any], key: str | None, default: str) -> str:

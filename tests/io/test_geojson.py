@@ -54,6 +54,17 @@ def test_point_features_give_one_vertex_at_the_point():
     assert np.allclose(pts, [[146.1, -18.2], [146.2, -18.2], [146.3, -18.3]])
 
 
+def test_altitudes_are_ignored_even_when_a_geometry_mixes_2_and_3_number_positions():
+    flat = [[146.0, -18.0], [146.1, -18.0], [146.1, -18.1], [146.0, -18.1], [146.0, -18.0]]
+    mixed = [p + [12.5] if i % 2 else p for i, p in enumerate(flat)]
+    points = {"type": "MultiPoint", "coordinates": [[146.2, -18.2, 3.0], [146.3, -18.3]]}
+    want = G.load_regions(collection({"type": "Polygon", "coordinates": [flat]},
+                                     {"type": "MultiPoint", "coordinates": [[146.2, -18.2], [146.3, -18.3]]}))
+    got = G.load_regions(collection({"type": "Polygon", "coordinates": [mixed]}, points))
+    assert np.array_equal(got[1], want[1]) and np.array_equal(got[2], want[2])
+    assert [r.geometry for r in got[0]] == [r.geometry for r in want[0]]
+
+
 def test_bowtie_polygon_is_repaired_not_rejected():
     bowtie = {"type": "Polygon", "coordinates": [[[146.0, -18.0], [146.1, -18.1], [146.1, -18.0], [146.0, -18.1], [146.0, -18.0]]]}
     assert not shape(bowtie).is_valid
