@@ -19,6 +19,17 @@ from ._compiled import BUDGET_RTOL
 EXACT_MAX_VERTICES = 30
 
 
+def reachable(scenario: Scenario) -> np.ndarray:
+    """The access sets less every location its robot cannot reach: ``start -> v -> end`` alone over the budget.
+
+    By the triangle inequality no tour within the budget visits such a location, so leaving it out is exact.
+    """
+    d = np.asarray(scenario.dist)
+    L = scenario.n_points
+    single = d[scenario.start_node, :L] + d[:L, scenario.end_node]
+    return scenario.access & (single[None, :] <= scenario.budgets[:, None] * (1 + BUDGET_RTOL) + 1e-12)
+
+
 def exact(
     scenario: Scenario,
     w: np.ndarray,
@@ -51,9 +62,7 @@ def exact(
 
     d = np.asarray(scenario.dist)
     s, t = scenario.start_node, scenario.end_node
-    L = scenario.n_points
-    reach = d[s, :L] + d[:L, t]
-    access = scenario.access & (reach[None, :] <= scenario.budgets[:, None] * (1 + BUDGET_RTOL) + 1e-12)
+    access = reachable(scenario)
     copies = int(access.sum())
     if copies > max_vertices:
         raise ValueError(

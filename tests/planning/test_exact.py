@@ -78,3 +78,21 @@ def test_exact_leaves_out_locations_no_robot_can_reach():
     small = S.build("near", [S.Region(f"r{i}") for i in range(4)], near, np.arange(6) % 4, [0.0, 0.0],
                     robots=2, budget=[7.0, 6.0], geographic=False)
     assert plan.reward == pytest.approx(brute_force(small, w), rel=1e-9, abs=1e-9)
+
+
+def test_exact_drops_per_robot_unreachable_locations_and_loses_nothing():
+    """Robots with different budgets reach different locations (one location neither): ``reachable`` removes
+    exactly those whose out-and-back trip exceeds the robot's budget, and the MILP built on what is left
+    scores the brute-force optimum of the whole instance."""
+    radii = np.array([1.0, 2.0, 3.0, 3.5, 5.0, 6.0, 9.0])
+    angles = np.linspace(0.0, 2 * np.pi, len(radii), endpoint=False)
+    pts = np.c_[radii * np.cos(angles), radii * np.sin(angles)]
+    scen = S.build("rings", [S.Region(f"r{i}") for i in range(3)], pts, np.arange(7) % 3, [0.0, 0.0],
+                   robots=2, budget=[8.0, 14.0], geographic=False)
+    w = np.random.default_rng(4).uniform(size=scen.n_features)
+    reach = P.exact.reachable(scen)
+    np.testing.assert_array_equal(reach, [2 * radii <= 8.0, 2 * radii <= 14.0])
+    assert int(reach.sum()) < int(scen.access.sum())
+    plan = P.solve(scen, w, "exact", max_vertices=int(reach.sum()))  # fits only because of the dropping
+    P.check_feasible(scen, plan.tours)
+    assert plan.reward == pytest.approx(brute_force(scen, w), rel=1e-9, abs=1e-9)
