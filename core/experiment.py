@@ -399,13 +399,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--default-option", metavar="KEY=JSON", type=parse_default_option, action="append", default=[],
                    help="override one knob of the default learner (queries.DefaultOptions), e.g. "
                    "'prior=\"simplex\"' or lookahead=0; repeatable, for ablations")
-    p.add_argument("--out", metavar="DIR", required=True, help="output directory (created)")
+    p.add_argument("--out", metavar="DIR", help="output directory (created; required)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=main, _parser=p)
+    from .merge import add_parser as add_merge  # `tourpref experiment merge`, an optional subcommand
+    add_merge(p)
 
 
 def main(args: argparse.Namespace) -> int:
     parser: argparse.ArgumentParser = args._parser
+    if args.out is None:  # not required=True in argparse: a run's --out would then be demanded of `merge` too
+        parser.error("the following arguments are required: --out")
     if args.regions is None and args.depot is not None and args.synthetic is not None:
         parser.error("--depot only applies to --regions")
     if args.regions is not None and args.depot is None:
