@@ -5,7 +5,7 @@
     .venv/bin/python -m benchmarks.load --url http://127.0.0.1:8000 --database-url sqlite:///data/tourpref.sqlite3
 
 Each user is a thread with its own HTTP connection: it starts a session on the demo scenario, then asks for
-the next pair (``GET .../query``) and answers it (``POST .../answers``) as a Boltzmann user (SPEC section 5)
+the next pair (``GET .../query``) and answers it (``POST .../answers``) as a Boltzmann user (beta = 20)
 with hidden weights of its own, until the session is done. The benchmark prints throughput and latency
 percentiles per request kind, then checks, straight from the database, that every acknowledged answer is
 stored exactly once and nothing else is, and that every session's learned weights equal a replay of its

@@ -1,4 +1,4 @@
-"""The default learner with people its prior does not describe (a robustness check of docs/experiments.md).
+"""The default learner with people its prior does not describe (a robustness check in docs/diagnostics.md).
 
 The default learner's prior is the paper's user model: each region's value follows one decay. This runs the
 17-zone scenario (2 robots) with simulated Boltzmann users (beta = 20) whose hidden weights break that model,
@@ -6,7 +6,7 @@ and compares the default learner, the same learner with the uniform simplex prio
 same users and answers:
 
 * ``dense``: ``w*`` uniform on the simplex of all 51 basis functions (every region mixes all three decays);
-* ``two-decays``: a design user (SPEC section 5, sigma = 10, uniform decay probabilities) whose region weight
+* ``two-decays``: a user of the experiments' design (sigma = 10, uniform decay probabilities) whose region weight
   is split evenly over two different decays.
 
     .venv/bin/python -m benchmarks.off_model --users 16 --workers 2

@@ -1,10 +1,10 @@
 """How far could a learner get after k answers? Question trees of a clairvoyant learner, on the experiments' users.
 
-Every learner of SPEC section 3 asks "T_curr or T_new?" and keeps the preferred tours as T_curr. For a given
+Every learner of the experiments asks "T_curr or T_new?" and keeps the preferred tours as T_curr. For a given
 scenario a learner (its seed fixed) is a binary tree of questions: after k answers it has asked at most
 ``2^k - 1`` different proposals, and T_curr is one of them or the start tours T0 (the w = 1 plan). This
 benchmark builds such trees for a learner that knows more than any real one, on the experiment's own user
-design (SPEC section 5, the 8 user types in equal shares), and reports their mean reward ratio after k answers:
+design (the 8 user types in equal shares), and reports their mean reward ratio after k answers:
 
 * users are drawn in two halves; the candidate tours (the pool) are T0 and the ``T*`` of every user of the
   first half (the experiments' strongest solver, ILS-300): perfect plans for plausible people;
