@@ -1,4 +1,4 @@
-"""Submodular basis functions, features and reward (paper Section III; SPEC section 1).
+"""Submodular basis functions, features and reward (paper Section III).
 
 For region ``i`` visited ``psi_i`` times and decay ``gamma_j``::
 

@@ -1,4 +1,4 @@
-"""The cut polyhedron P(Q): the weight simplex intersected with the user's cuts (paper Section IV; SPEC 2-3).
+"""The cut polyhedron P(Q): the weight simplex intersected with the user's cuts (paper Section IV).
 
 Weights live on the probability simplex ``{w >= 0, sum(w) = 1}`` over the ``D = n * |Gamma|`` basis functions.
 A choice "T_a preferred over T_b" adds the cut ``d . w >= 0`` with ``d = phi(T_a) - phi(T_b)``.
@@ -13,7 +13,7 @@ Public API::
     P.probable_regions(N, p, rng)      # Algorithm 2's ProbableRegions: independent cut flips, empty ones skipped
     P.consistent()                     # a non-empty polytope from a maximal consistent subset of the cuts
 
-Emptiness (SPEC section 3). A noisy person can answer inconsistently, so P(Q) may be empty. Nothing here raises
+Emptiness. A noisy person can answer inconsistently, so P(Q) may be empty. Nothing here raises
 on an empty polytope: ``minimize`` and ``chebyshev_centre`` return ``None``, ``probable_regions`` skips empty
 regions, and :meth:`Polytope.consistent` gives the polytope of a maximal consistent subset of the cuts (taken
 newest first, so the latest answers win), which the learner uses for its estimate and its queries.
@@ -102,7 +102,7 @@ class Polytope:
     def chebyshev_centre(self) -> tuple[np.ndarray, float] | None:
         """The centre and radius of the largest ball (within ``sum(w) = 1``) inside P, or ``None`` if P is empty.
 
-        This is the weight estimate shown to users (SPEC section 3). Radius 0 means P has no interior.
+        This is the weight estimate shown to users of the paper's methods. Radius 0 means P has no interior.
         """
         if self._centre is not False:
             return self._centre  # type: ignore[return-value]
@@ -219,7 +219,7 @@ class Polytope:
 
     def consistent(self) -> "Polytope":
         """A non-empty polytope: this one if it has an interior, else the cuts kept newest first while the
-        polytope keeps an interior (a maximal consistent subset; SPEC section 3's emptiness handling)."""
+        polytope keeps an interior (a maximal consistent subset: how an empty polytope is handled)."""
         if self.has_interior() or len(self.cuts) == 0:
             return self
         kept: list[np.ndarray] = []

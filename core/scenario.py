@@ -8,7 +8,7 @@ Vertices and robots. The paper gives every robot ``k`` its own copy set ``V_k`` 
 visit, so a vertex encodes (location, robot). Here a location is stored once (``points``) and
 ``access[k, v]`` says whether robot ``k`` holds a copy of location ``v``. A homogeneous fleet has
 ``access`` all true. Two robots visiting the same location visit two distinct vertices, and both visits
-count in ``psi`` (SPEC section 1).
+count in ``psi``.
 
 Node numbering used by every distance matrix in ``core``: locations ``0 .. L-1``, then the start depot
 ``L`` and the end depot ``L + 1`` (equal to the start for the paper's closed tours; different for the Chao
@@ -194,7 +194,7 @@ class Scenario:
         return tuple(np.flatnonzero(self.point_region == i) for i in range(self.n_regions))
 
     def region_centres(self) -> np.ndarray:
-        """``(n, 2)`` mean location of each region's vertices (the user design of SPEC section 5)."""
+        """``(n, 2)`` mean location of each region's vertices (the user design of the paper's Section V-A)."""
         sums = np.zeros((self.n_regions, 2))
         np.add.at(sums, self.point_region, self.points)
         counts = np.bincount(self.point_region, minlength=self.n_regions)[:, None]
@@ -226,7 +226,7 @@ class Scenario:
     def with_budget_factor(self, factor: float = 2.0) -> "Scenario":
         """Every robot's budget set to ``factor`` times the distance to the furthest vertex.
 
-        ``factor = 2`` is the paper's rule (Section V-A); ``factor = 1`` is the tighter variant of issue 3.
+        ``factor = 2`` is the paper's rule (Section V-A); ``factor = 1`` is the tighter variant the experiments also run.
         """
         if not (factor > 0 and math.isfinite(factor)):
             raise ScenarioError(f"budget factor must be a positive number, got {factor}")

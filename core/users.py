@@ -1,4 +1,4 @@
-"""Simulated users and the user design of the paper's Section V-A (SPEC section 5).
+"""Simulated users and the user design of the paper's Section V-A.
 
 Public API::
 
@@ -63,7 +63,7 @@ def region_distances(scenario: Scenario) -> np.ndarray:
 def design_weights(
     scenario: Scenario, sigma: float, p: Sequence[float], rng: np.random.Generator
 ) -> np.ndarray:
-    """Hidden weights ``w*`` (SPEC section 5): region weight ``|N(d_i^2, sigma)|``, one decay per region drawn
+    """Hidden weights ``w*`` of the paper's design: region weight ``|N(d_i^2, sigma)|``, one decay per region drawn
     with probabilities ``p``, zero on the region's other decays, normalised to sum 1."""
     p = np.asarray(p, dtype=float)
     G = len(scenario.gammas)
@@ -91,7 +91,7 @@ def region_weights(scenario: Scenario, w_star: np.ndarray) -> np.ndarray:
 
 @dataclass
 class DeterministicUser:
-    """Definition 1: prefers the option with the larger ``R(., w*)``; ties go to T_curr (SPEC section 5)."""
+    """Definition 1: prefers the option with the larger ``R(., w*)``; ties go to T_curr."""
 
     w_star: np.ndarray
 
