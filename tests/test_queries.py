@@ -126,7 +126,7 @@ def test_lp_bound_max_regret_converges_without_losing_reward(tiny):
         assert np.all(np.diff(rewards) >= -1e-12)
         assert rewards[-1] <= opt + 1e-9
         reached += rewards[-1] >= opt - 1e-9
-    assert reached >= 12  # of 24: the bound is not exact, but usually enough (docs/experiments.md)
+    assert reached >= 12  # of 24: the bound is not exact, but usually enough (docs/diagnostics.md)
 
 
 @pytest.mark.parametrize("method", ["max-regret-deterministic", "max-regret", "default"])
@@ -397,7 +397,7 @@ def test_posterior_samples_follow_the_configured_prior_and_the_answers(small):
 
 
 def test_default_with_tempered_candidates_still_proposes_valid_queries(small):
-    """The measured-but-off option (docs/experiments.md) keeps the generator contract."""
+    """The measured-but-off option (docs/diagnostics.md) keeps the generator contract."""
     w_star = _user_w(small, 5)
     user = BoltzmannUser(w_star, seed=5)
     opts = queries.DEFAULT_OPTIONS.replace(tempered=(0.3, 0.6), samples=100, moves=5)
