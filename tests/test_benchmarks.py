@@ -6,6 +6,7 @@ figures change (the figures are in docs/). Each runs in a fresh interpreter, as 
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -33,6 +34,14 @@ def test_benchmark_scripts_all_have_a_smoke_test():
               "top_exact_small", "top_budgets"}
     scripts = {p.stem for p in (ROOT / "benchmarks").glob("*.py")} - {"__init__"}
     assert scripts == tested
+
+
+def test_every_script_is_behind_a_doc_figure_and_every_cited_script_exists():
+    """benchmarks/ keeps only what a figure of the docs comes from; a doc cites only scripts that exist."""
+    docs = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    cited = {m for d in docs for m in re.findall(r"-m benchmarks\.(\w+)", d.read_text())}
+    scripts = {p.stem for p in (ROOT / "benchmarks").glob("*.py")} - {"__init__"}
+    assert cited == scripts
 
 
 def test_acceptance():
