@@ -20,11 +20,13 @@ from .conftest import needs_gbr
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run(module: str, *args: str, timeout: float = 240) -> str:
-    """Run ``python -m benchmarks.<module> args`` from the project root; its stdout, after asserting exit 0."""
+def run(module: str, *args: str, timeout: float = 240, codes: tuple[int, ...] = (0,)) -> str:
+    """Run ``python -m benchmarks.<module> args`` from the project root; its stdout, after asserting that it
+    exited with one of ``codes`` and without a traceback."""
     proc = subprocess.run([sys.executable, "-m", f"benchmarks.{module}", *args], cwd=ROOT, capture_output=True,
                           text=True, timeout=timeout)
-    assert proc.returncode == 0, f"benchmarks.{module} exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr}"
+    assert proc.returncode in codes and "Traceback" not in proc.stderr, \
+        f"benchmarks.{module} exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr}"
     return proc.stdout
 
 
@@ -79,7 +81,10 @@ def test_load():
 
 
 def test_contract():
-    run("contract", "--max-time", "5")
+    # 5 s of schemathesis may not reach every operation on a loaded machine, and the script then reports
+    # FAILED with exit 1; that verdict is its job (tests/contract/test_contract.py holds the API to it).
+    out = run("contract", "--max-time", "5", codes=(0, 1))
+    assert "operations reached (a 2xx):" in out and re.search(r"^contract: (OK|FAILED)$", out, re.M)
 
 
 @pytest.fixture
