@@ -194,7 +194,7 @@ class Scenario:
         return tuple(np.flatnonzero(self.point_region == i) for i in range(self.n_regions))
 
     def region_centres(self) -> np.ndarray:
-        """``(n, 2)`` mean location of each region's vertices (the simulated users' weights fall off with the distance between these)."""
+        """``(n, 2)`` mean location of each region's vertices (the user design of the paper's Section V-A)."""
         sums = np.zeros((self.n_regions, 2))
         np.add.at(sums, self.point_region, self.points)
         counts = np.bincount(self.point_region, minlength=self.n_regions)[:, None]
@@ -226,7 +226,7 @@ class Scenario:
     def with_budget_factor(self, factor: float = 2.0) -> "Scenario":
         """Every robot's budget set to ``factor`` times the distance to the furthest vertex.
 
-        ``factor = 2`` is the paper's rule (Section V-A); ``factor = 1`` is a tighter variant.
+        ``factor = 2`` is the paper's rule (Section V-A); ``factor = 1`` is the tighter variant the experiments also run.
         """
         if not (factor > 0 and math.isfinite(factor)):
             raise ScenarioError(f"budget factor must be a positive number, got {factor}")

@@ -63,7 +63,7 @@ def region_distances(scenario: Scenario) -> np.ndarray:
 def design_weights(
     scenario: Scenario, sigma: float, p: Sequence[float], rng: np.random.Generator
 ) -> np.ndarray:
-    """Hidden weights ``w*``: region weight ``|N(d_i^2, sigma)|``, one decay per region drawn
+    """Hidden weights ``w*`` of the paper's design: region weight ``|N(d_i^2, sigma)|``, one decay per region drawn
     with probabilities ``p``, zero on the region's other decays, normalised to sum 1."""
     p = np.asarray(p, dtype=float)
     G = len(scenario.gammas)

@@ -88,7 +88,7 @@ class Polytope:
     def chebyshev_centre(self) -> tuple[np.ndarray, float] | None:
         """The centre and radius of the largest ball (within ``sum(w) = 1``) inside P, or ``None`` if P is empty.
 
-        This is the paper's weight estimate (shown to users of its learners). Radius 0 means P has no interior.
+        This is the weight estimate shown to users of the paper's methods. Radius 0 means P has no interior.
         """
         if self._centre is not False:
             return self._centre  # type: ignore[return-value]
