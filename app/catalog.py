@@ -274,7 +274,3 @@ class Catalog:
             hit = display_regions(self.base(row))
             self._put(self._display, row.id, hit, display_nbytes(hit))
         return hit
-
-    def default_budget(self, row: Any) -> float:
-        """The paper's budget: twice the distance from the depot to the furthest vertex (metres)."""
-        return 2.0 * self.base(row).furthest_vertex_distance()

@@ -22,6 +22,8 @@ from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session, sessionmaker
 
+from .errors import BadInput
+
 #: How long a SQLite writer waits for the lock before giving up, in milliseconds.
 SQLITE_BUSY_TIMEOUT_MS = 30_000
 
@@ -40,7 +42,7 @@ def unstorable_text(value: object) -> bool:
 
 
 def _reject_unstorable_text(_conn, _cursor, _statement, parameters, _context, _executemany) -> None:  # noqa: ANN001
-    """Every statement's text parameters, checked before they reach the driver (issue 5: hostile input).
+    """Every statement's text parameters, checked before they reach the driver (hostile input).
 
     JSON can carry ``\u0000`` and lone ``\ud800`` escapes into any text field, path or form; PostgreSQL (and
     any UTF-8 encoder) fails on them with a driver error, a 500. Here they become a 422 naming the problem,
@@ -50,8 +52,6 @@ def _reject_unstorable_text(_conn, _cursor, _statement, parameters, _context, _e
     for row in rows:
         values = row.values() if isinstance(row, dict) else row or ()
         if any(unstorable_text(v) for v in values):
-            from .services import BadInput  # services imports this module
-
             raise BadInput("text must not contain NUL characters (\\u0000) or unpaired surrogates (\\ud800-\\udfff)")
 
 

@@ -1,8 +1,10 @@
-"""Error responses: one shape for every 4xx, and responses that cannot fail themselves.
+"""Errors: the service's error types, one response shape for every 4xx, and responses that cannot fail themselves.
 
+:class:`ServiceError` and its subclasses carry an HTTP status and a message for the person or script at fault;
+the services, the database guard (:mod:`app.db`) and the rate limits raise them, and the app answers them.
 Every error the API answers is :class:`app.schemas.Error`: ``{"detail": "<one readable line>", "errors": [...]}``,
 where ``errors`` lists the fields at fault (``loc``, ``msg``, ``type``) when the request failed validation and is
-empty otherwise. The same shape comes from request validation, from :class:`app.services.ServiceError` and from
+empty otherwise. The same shape comes from request validation, from :class:`ServiceError` and from
 Starlette's own errors (unknown path, wrong method), so a client parses one thing.
 
 FastAPI's default 422 handler echoes the offending input, and Starlette encodes JSON as UTF-8 without
@@ -21,6 +23,40 @@ from fastapi import Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
 from starlette.exceptions import HTTPException as StarletteHTTPException
+
+
+class ServiceError(Exception):
+    """An error with an HTTP status and a message for the person or script that caused it."""
+
+    status = 400
+
+    def __init__(self, message: str) -> None:
+        super().__init__(message)
+        self.message = message
+
+
+class BadInput(ServiceError):
+    status = 422
+
+
+class TooLarge(ServiceError):
+    status = 413
+
+
+class NotFound(ServiceError):
+    status = 404
+
+
+class Unauthorized(ServiceError):
+    status = 401
+
+
+class Conflict(ServiceError):
+    status = 409
+
+
+class AdminDisabled(ServiceError):
+    status = 403
 
 
 class AsciiJSONResponse(JSONResponse):

@@ -50,13 +50,6 @@ def tours_geojson(scenario: Scenario, tours: Sequence[Sequence[int]]) -> dict[st
     return {"type": "FeatureCollection", "features": feats}
 
 
-def tours_from_geojson(fc: dict[str, Any]) -> list[list[int]]:
-    """The per-robot vertex lists back from :func:`tours_geojson` output."""
-    tours = [f for f in fc["features"] if f["properties"].get("kind") == "tour"]
-    tours.sort(key=lambda f: f["properties"]["robot"])
-    return [list(f["properties"]["vertices"]) for f in tours]
-
-
 def visits_per_region(scenario: Scenario, tours: Sequence[Sequence[int]]) -> list[dict[str, Any]]:
     """``psi`` as a list of ``{region, name, visits, vertices}`` (vertices = how many the region has)."""
     psi = visit_counts(scenario, [np.asarray(t, dtype=np.int64) for t in tours])
@@ -81,11 +74,6 @@ def weights_table(scenario: Scenario, w: Sequence[float]) -> list[dict[str, Any]
         {"region_index": i // len(scenario.gammas), "region": name, "gamma": g, "weight": float(v)}
         for i, ((name, g), v) in enumerate(zip(scenario.feature_labels(), w, strict=True))
     ]
-
-
-def region_importance(scenario: Scenario, w: Sequence[float]) -> np.ndarray:
-    """A region's importance: the sum of its weights over the decays (the weights sum to 1 overall)."""
-    return np.asarray(w, dtype=float).reshape(scenario.n_regions, len(scenario.gammas)).sum(axis=1)
 
 
 def weights_csv(scenario: Scenario, w: Sequence[float]) -> str:

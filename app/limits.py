@@ -3,7 +3,7 @@
 FastAPI parses a multipart form (the browser's upload) before the route runs, spooling its file to disk, so a
 route's own size check comes too late: a declared gigabyte would be read first. :class:`BodyLimit` answers
 413 from the ``Content-Length`` header alone, and for a body without one (chunked) it stops reading once
-the limit is passed. Bodies under the limit are handed to the app unchanged. (Issue 5: bounded computation.)
+the limit is passed. Bodies under the limit are handed to the app unchanged: no request costs more work than its limit allows.
 """
 
 from __future__ import annotations

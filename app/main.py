@@ -33,10 +33,10 @@ import core
 
 from .config import ROOT, Settings
 from .db import make_engine, make_sessionmaker
-from .errors import AsciiJSONResponse, error_body, http_error, validation_error
+from .errors import AsciiJSONResponse, ServiceError, Unauthorized, error_body, http_error, validation_error
 from .limits import BodyLimit
 from .ratelimit import RateLimited, RateLimiter
-from .services import Service, ServiceError, Unauthorized
+from .services import Service
 
 log = logging.getLogger("tourpref")
 
@@ -104,7 +104,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     # Pages carry the region polygons twice (two maps); gzip cuts what the browser downloads several-fold.
     app.add_middleware(GZipMiddleware, minimum_size=1000)
-    # Bodies over the upload limit (plus a form's fields) get 413 before any parsing (issue 5).
+    # Bodies over the upload limit (plus a form's fields) get 413 before any parsing (bounded computation).
     app.add_middleware(BodyLimit, limit=settings.max_upload_bytes + UPLOAD_FORM_OVERHEAD)
     app.state.settings = settings
     app.state.service = service

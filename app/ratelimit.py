@@ -31,7 +31,7 @@ from limits.storage import MemoryStorage
 from limits.strategies import MovingWindowRateLimiter
 
 from .config import Settings, describe_rate
-from .services import ServiceError
+from .errors import ServiceError
 
 #: The key of clients without an address (an ASGI server that gives none): they share one budget.
 UNKNOWN_CLIENT = "unknown"

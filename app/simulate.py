@@ -1,10 +1,11 @@
-"""``tourpref simulate``: a simulated scientist (SPEC section 5) answering through the REST API.
+"""``tourpref simulate``: a simulated scientist, one of core's 8 user types, answering through the REST API.
 
 The client knows nothing the server does not publish: it reads the scenario's observation vertices from
 ``GET /api/v1/scenarios/{id}``, draws its hidden weights ``w*`` with :func:`core.users.design_weights`, starts
 a session, and answers each query from the options' features (``{region, gamma, value}``) with the
 deterministic or the Boltzmann user. It prints the reward ratio ``R(T_curr, w*) / R(T*, w*)`` after every
-answer (SPEC section 6; ``T* = GTOP(w*)`` with the session's solver, planned locally) and the final one.
+answer (``T* = GTOP(w*)``, the best tours for the hidden weights, planned locally with the session's solver)
+and the final one.
 HTTP through httpx, the package's one HTTP client (``tourpref bench-app`` and the load benchmark use it too).
 """
 
@@ -121,7 +122,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help="a simulated scientist answering through the REST API")
     p.add_argument("--url", required=True, help="the server, e.g. http://127.0.0.1:8000")
     p.add_argument("--user-type", default="s0.5-uniform", choices=sorted(users.USER_TYPES),
-                   help="one of the 8 user types of SPEC section 5 (default s0.5-uniform)")
+                   help="one of the 8 user types: weight noise sigma and decay probabilities (default s0.5-uniform)")
     p.add_argument("--questions", type=int, default=10, help="questions to answer (default 10)")
     p.add_argument("--scenario", default="demo", help="scenario id from GET /api/v1/scenarios (default demo)")
     p.add_argument("--robots", type=int, default=2)

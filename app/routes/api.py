@@ -1,6 +1,6 @@
 """The REST API, versioned under ``/api/v1``. Thin: parse, authenticate, call :mod:`app.services`.
 
-Every 4xx is :class:`app.schemas.Error` with the status of the :class:`~app.services.ServiceError` raised, and
+Every 4xx is :class:`app.schemas.Error` with the status of the :class:`~app.errors.ServiceError` raised, and
 each operation documents every status it can return. The OpenAPI links say how a client walks a session: the
 ``id`` and ``token`` of ``POST /sessions`` open every session operation, ``query_id`` of ``GET .../query``
 answers it, an upload's ``id`` starts sessions on it.
@@ -8,16 +8,19 @@ answers it, an upload's ``id`` starts sessions on it.
 
 from __future__ import annotations
 
-import json
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Depends, Header, Query, Request
-from fastapi.responses import JSONResponse, PlainTextResponse, Response
+from fastapi.responses import JSONResponse, Response
 
 from .. import schemas
-from ..db import unstorable_text
+from ..errors import BadInput, TooLarge
+from ..models import SessionRow
 from ..ratelimit import limit_scenarios, limit_sessions
-from ..services import BadInput, Service, SessionRow, TooLarge, session_summary
+from ..services import Service
+from ..services.scenarios import parse_json
+from ..services.sessions import session_summary
+from .files import attachment
 
 # Operation ids are the function names: the OpenAPI links below and generated clients refer to them.
 router = APIRouter(prefix="/api/v1", generate_unique_id_function=lambda route: route.name)
@@ -110,39 +113,6 @@ async def read_json_body(request: Request, limit: int) -> Any:
     if not body.strip():
         raise BadInput("the request body is empty: send a GeoJSON FeatureCollection with a 'depot'")
     return parse_json(body, "body")
-
-
-#: Deepest nesting of arrays and objects accepted in an upload (GeoJSON needs about 8; issue 5).
-MAX_JSON_DEPTH = 32
-
-
-def parse_json(raw: bytes | bytearray, what: str) -> Any:
-    """``raw`` as JSON, or BadInput naming the problem; also refuses nesting deeper than MAX_JSON_DEPTH.
-
-    The depth limit matters: Python's parser recurses once per level, so ``[[[[...`` a few thousand deep
-    would end in a RecursionError (a 500) here or later, when the stored JSON is written out again.
-    """
-    try:
-        data = json.loads(raw)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise BadInput(f"the {what} is not valid JSON ({exc})") from None
-    except RecursionError:
-        raise BadInput(f"the {what} nests arrays or objects too deeply (at most {MAX_JSON_DEPTH} levels)") from None
-    stack = [(data, 1)]
-    while stack:  # iterative: the check itself cannot run out of stack
-        node, depth = stack.pop()
-        children = node.values() if isinstance(node, dict) else node if isinstance(node, list) else ()
-        texts = [c for c in (*(node.keys() if isinstance(node, dict) else ()), *children) if isinstance(c, str)]
-        if depth == 1 and isinstance(node, str):
-            texts.append(node)
-        if any(unstorable_text(t) for t in texts):  # names end up in pages, JSON answers and the database
-            raise BadInput(f"the {what} has text with a NUL character (\\u0000) or an unpaired surrogate (\\ud800-\\udfff)")
-        for child in children:
-            if isinstance(child, (dict, list)):
-                if depth + 1 > MAX_JSON_DEPTH:
-                    raise BadInput(f"the {what} nests arrays or objects too deeply (at most {MAX_JSON_DEPTH} levels)")
-                stack.append((child, depth + 1))
-    return data
 
 
 @router.post(
@@ -241,9 +211,7 @@ _TOURS_CONTENT = {
 def get_tours(sess: Sess, svc: Svc,
               format: Literal["geojson", "gpx"] = Query("geojson")) -> Response:  # noqa: A002 (as in admin export)
     """The current best tours (T_curr, as in the result) as GeoJSON or GPX 1.1: the result page's downloads."""
-    tf = svc.tours_file(sess, format)
-    return Response(tf.body, media_type=tf.media_type,
-                    headers={"Content-Disposition": f'attachment; filename="{tf.filename}"'})
+    return attachment(svc.tours_file(sess, format))
 
 
 # -- admin ---------------------------------------------------------------------------------------------------
@@ -252,10 +220,9 @@ def get_tours(sess: Sess, svc: Svc,
                              "description": "JSON (format=json) or CSV in long form (format=csv)"},
                        **_errors(401, 403, 422)})
 def admin_export(svc: Svc, token: str | None = Depends(bearer),
-                 format: Literal["json", "csv"] = Query("json")) -> Any:  # noqa: A002 (the issue's name)
+                 format: Literal["json", "csv"] = Query("json")) -> Any:  # noqa: A002 (the documented name)
     """Every session's learned weights, answers and timestamps (``Authorization: Bearer <admin token>``)."""
     svc.check_admin(token)
     if format == "csv":
-        return PlainTextResponse(svc.export_csv(), media_type="text/csv; charset=utf-8",
-                                 headers={"Content-Disposition": 'attachment; filename="tourpref-export.csv"'})
+        return attachment(svc.export_file("csv"))
     return JSONResponse({"sessions": svc.export()})

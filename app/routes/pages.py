@@ -11,7 +11,6 @@ Every text is escaped by Jinja2's autoescape; map labels by :mod:`app.maps`.
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 from fastapi import APIRouter, Form, Request, UploadFile
@@ -19,11 +18,15 @@ from fastapi.responses import HTMLResponse, PlainTextResponse, RedirectResponse,
 
 from core import planning, queries
 
-from .. import geo, maps
-from .api import parse_json
+from ..errors import BadInput, Conflict, ServiceError, TooLarge
+from ..models import SessionRow
 from ..ratelimit import RateLimited, limit_scenarios, limit_sessions
-from ..services import (METHOD_FOR_USER_MODEL, TOUR_MEDIA_TYPES, BadInput, Conflict, Service, ServiceError,
-                        SessionRow, TooLarge)
+from ..services import Service
+from ..services.export import EXPORT_MEDIA_TYPES
+from ..services.results import DOWNLOADS
+from ..services.scenarios import parse_json
+from ..services.sessions import METHOD_FOR_USER_MODEL
+from .files import attachment
 
 router = APIRouter(include_in_schema=False)
 
@@ -195,23 +198,8 @@ def question_page(request: Request, session_id: str, notice: str | None = None) 
     if cur.done:
         return RedirectResponse(f"/s/{session_id}/result", status_code=303)
     q = cur.query
-    parts = svc.question_maps(cur.session, q)
-    options = []
-    for side in ("A", "B"):
-        opt = q.options[side]
-        robots = [
-            {"robot": k + 1, "colour": geo.ROBOT_COLOURS[k % len(geo.ROBOT_COLOURS)], "length_km": l / 1000,
-             "budget_km": b / 1000, "share": (l / b if b > 0 else 0.0)}
-            for k, (l, b) in enumerate(zip(opt["lengths_m"], opt["budgets_m"]))
-        ]
-        options.append({"side": side, "map": parts[side],
-                         "robots": robots, "visited": sum(v["visits"] for v in opt["visits"])})
-    visits = [
-        {"name": a["name"], "vertices": a["vertices"], "A": a["visits"], "B": b["visits"]}
-        for a, b in zip(q.options["A"]["visits"], q.options["B"]["visits"])
-    ]
     return _render(
-        request, "question.html", session=cur.session, query=q, options=options, visits=visits,
+        request, "question.html", session=cur.session, query=q, **svc.question_view(cur.session, q),
         scenario_name=cur.session.scenario.name, attribution=cur.session.scenario.attribution,
         notice=NOTICES.get(notice or ""), token=request.cookies.get(SESSION_COOKIE),
     )
@@ -263,39 +251,11 @@ def result_page(request: Request, session_id: str) -> Response:
     sess = _open_session(request, session_id)
     if isinstance(sess, Response):
         return sess
-    res = svc.result(sess)
-    regions = svc.catalog.display(sess.scenario)
-    importance = [r["importance"] for r in res["importance"]]
-    top = max(importance) if importance else 0.0
-    gammas = sorted({w["gamma"] for w in res["weights"]})
-    by_region: dict[int, dict[float, float]] = {}
-    for w in res["weights"]:
-        by_region.setdefault(w["region_index"], {})[w["gamma"]] = w["weight"]
-    bars = sorted(
-        ({"name": r["region"], "importance": r["importance"], "share": (r["importance"] / top if top > 0 else 0),
-          "colour": maps.importance_colour(r["importance"], top),
-          "decays": [by_region[i].get(g, 0.0) for g in gammas]}
-         for i, r in enumerate(res["importance"])),
-        key=lambda b: -b["importance"],
-    )
-    robots = [
-        {"robot": k + 1, "colour": geo.ROBOT_COLOURS[k % len(geo.ROBOT_COLOURS)], "length_km": l / 1000,
-         "budget_km": b / 1000}
-        for k, (l, b) in enumerate(zip(res["lengths_m"], res["budgets_m"]))
-    ]
-    the_map = maps.render(regions, res["tours"], importance=importance, tiles=svc.settings.map_tiles)
     return _render(
-        request, "result.html", session=sess, result=res, bars=bars, gammas=gammas, robots=robots, map=the_map,
+        request, "result.html", session=sess, **svc.result_view(sess),
         scenario_name=sess.scenario.name, attribution=sess.scenario.attribution,
         token=request.cookies.get(SESSION_COOKIE),
     )
-
-
-DOWNLOADS = {
-    "weights.json": "application/json",
-    "weights.csv": "text/csv; charset=utf-8",
-    **{f"tours.{fmt}": media for fmt, media in TOUR_MEDIA_TYPES.items()},
-}
 
 
 @router.get("/s/{session_id}/download/{name}")
@@ -307,18 +267,7 @@ def download(request: Request, session_id: str, name: str) -> Response:
         sess = _session(request, session_id)
     except ServiceError as exc:
         return PlainTextResponse(exc.message, status_code=exc.status)
-    if name.startswith("tours."):
-        tf = svc.tours_file(sess, name.removeprefix("tours."))  # the same file as GET /api/v1/.../tours
-        return Response(tf.body, media_type=tf.media_type,
-                        headers={"Content-Disposition": f'attachment; filename="{tf.filename}"'})
-    scen = svc.scenario_of(sess)
-    w = svc.weights(sess)
-    body = (geo.weights_csv(scen, w) if name.endswith(".csv") else
-            json.dumps({"session": sess.id, "scenario": sess.scenario.name, "method": sess.method,
-                        "answered": sess.answered, "attribution": sess.scenario.attribution,
-                        "weights": geo.weights_table(scen, w)}, indent=2))
-    filename = f"tourpref-{sess.id}-{name}"
-    return Response(body, media_type=DOWNLOADS[name], headers={"Content-Disposition": f'attachment; filename="{filename}"'})
+    return attachment(svc.session_file(sess, name))
 
 
 # -- admin page ----------------------------------------------------------------------------------------------
@@ -353,10 +302,6 @@ def admin_export_page(request: Request, fmt: str) -> Response:
         svc.check_admin(request.cookies.get(ADMIN_COOKIE))
     except ServiceError as exc:
         return PlainTextResponse(exc.message, status_code=exc.status)
-    if fmt == "csv":
-        return Response(svc.export_csv(), media_type="text/csv; charset=utf-8",
-                        headers={"Content-Disposition": 'attachment; filename="tourpref-export.csv"'})
-    if fmt == "json":
-        return Response(json.dumps({"sessions": svc.export()}, indent=2), media_type="application/json",
-                        headers={"Content-Disposition": 'attachment; filename="tourpref-export.json"'})
-    return PlainTextResponse("export format must be json or csv", status_code=404)
+    if fmt not in EXPORT_MEDIA_TYPES:
+        return PlainTextResponse("export format must be json or csv", status_code=404)
+    return attachment(svc.export_file(fmt))

@@ -14,12 +14,15 @@ import pytest
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
-from app import catalog, services
+from app import catalog
 from app.config import Settings
 from app.main import create_app
 from app.maps import MapParts
 from app.routes.pages import SESSION_COOKIE
-from app.services import Prefetch
+from app.services.loop import RENDERED_CACHE_BYTES
+from app.services.pairs import maps_nbytes
+from app.services.prefetch import PREFETCH_CACHE_SIZE, Prefetch
+from app.services.results import ESTIMATE_CACHE_SIZE
 
 from .test_services import make_service
 
@@ -74,9 +77,9 @@ def test_every_cache_stays_within_its_bound_over_1000_sessions(app) -> None:
         "Catalog._base": (cat._base, catalog.BASE_CACHE_BYTES),
         "Catalog._fleet": (cat._fleet, catalog.FLEET_CACHE_BYTES),
         "Catalog._display": (cat._display, catalog.DISPLAY_CACHE_BYTES),
-        "Service._rendered": (svc._rendered, services.RENDERED_CACHE_BYTES),
-        "Service._estimates": (svc._estimates, services.ESTIMATE_CACHE_SIZE),
-        "Prefetch._futures": (svc.prefetch._futures, services.PREFETCH_CACHE_SIZE),
+        "Service._rendered": (svc._rendered, RENDERED_CACHE_BYTES),
+        "Service._estimates": (svc._estimates, ESTIMATE_CACHE_SIZE),
+        "Prefetch._futures": (svc.prefetch._futures, PREFETCH_CACHE_SIZE),
     }
     for name, (cache, bound) in caches.items():
         assert cache.maxsize == bound, name
@@ -109,13 +112,13 @@ def auth(created: dict) -> dict[str, str]:
 
 def test_prefetch_keeps_at_most_its_bound_of_jobs() -> None:
     pf = Prefetch(enabled=True, process=False)
-    keys = [f"s{i}:q:0" for i in range(3 * services.PREFETCH_CACHE_SIZE)]
+    keys = [f"s{i}:q:0" for i in range(3 * PREFETCH_CACHE_SIZE)]
     for k in keys:
         pf.schedule(k, int, 1)  # one at a time: each job finishes before the next is scheduled
         with pf._lock:
             fut = pf._futures[k]
         assert fut.result(timeout=10) == 1
-    assert list(pf._futures) == keys[-services.PREFETCH_CACHE_SIZE:]  # the newest kept, the oldest dropped
+    assert list(pf._futures) == keys[-PREFETCH_CACHE_SIZE:]  # the newest kept, the oldest dropped
     assert pf.take(keys[-1]) == 1 and pf.take(keys[0]) is None
     pf.close()
 
@@ -123,13 +126,13 @@ def test_prefetch_keeps_at_most_its_bound_of_jobs() -> None:
 def test_rendered_maps_are_bounded_in_bytes(tmp_path: Path) -> None:
     svc = make_service(tmp_path, TOURPREF_PREFETCH="0")
     pair = {"A": MapParts("<div>" + "a" * 2**20, "b" * 1000), "B": MapParts("<div>" + "c" * 2**20, "")}  # 2 MiB
-    size = services.maps_nbytes(pair)
+    size = maps_nbytes(pair)
     for i in range(64):
         svc._remember_maps(f"q{i}", pair)
-    assert svc._rendered.currsize <= services.RENDERED_CACHE_BYTES
-    assert len(svc._rendered) == services.RENDERED_CACHE_BYTES // size
+    assert svc._rendered.currsize <= RENDERED_CACHE_BYTES
+    assert len(svc._rendered) == RENDERED_CACHE_BYTES // size
     assert "q63" in svc._rendered and "q0" not in svc._rendered  # the newest kept, the oldest evicted
     # Maps larger than the whole cache are not kept (and evict nothing); the page draws them again.
-    huge = {"A": MapParts("x" * services.RENDERED_CACHE_BYTES, ""), "B": MapParts("", "")}
+    huge = {"A": MapParts("x" * RENDERED_CACHE_BYTES, ""), "B": MapParts("", "")}
     svc._remember_maps("huge", huge)
     assert "huge" not in svc._rendered and "q63" in svc._rendered

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
+from shapely.geometry import shape
 
 from app import geo
 from core import scenario as S
@@ -28,17 +30,20 @@ def tours(scen):
 
 
 def test_tours_geojson_round_trip_and_lengths(scen, tours) -> None:
-    fc = geo.tours_geojson(scen, tours)
+    fc = json.loads(json.dumps(geo.tours_geojson(scen, tours)))  # as a client reads it
     lines = [f for f in fc["features"] if f["properties"]["kind"] == "tour"]
     assert [f["properties"]["robot"] for f in lines] == [1, 2]
-    assert geo.tours_from_geojson(fc) == [list(map(int, t)) for t in tours]
+    assert [f["properties"]["vertices"] for f in lines] == [list(map(int, t)) for t in tours]
     for f, t, length in zip(lines, tours, tour_lengths(scen, tours)):
-        coords = np.asarray(f["geometry"]["coordinates"])
+        line = shape(f["geometry"])
+        assert line.geom_type == "LineString" and line.is_valid
+        coords = np.asarray(line.coords)
         assert np.allclose(coords[0], scen.start) and np.allclose(coords[-1], scen.end)
         assert np.allclose(coords[1:-1], scen.points[t])
         assert f["properties"]["length_m"] == pytest.approx(length, abs=0.05)
         assert [scen.point_region[v] for v in t] == f["properties"]["regions"]
     (depot,) = [f for f in fc["features"] if f["properties"]["kind"] == "depot"]
+    assert shape(depot["geometry"]).geom_type == "Point"
     assert depot["geometry"]["coordinates"] == scen.start.tolist()
     assert len({f["properties"]["colour"] for f in lines}) == 2
 
@@ -53,14 +58,11 @@ def test_visits_and_features_follow_core(scen, tours) -> None:
     assert [(f["region"], f["gamma"]) for f in fl] == scen.feature_labels()
 
 
-def test_weights_csv_and_importance(scen) -> None:
+def test_weights_csv(scen) -> None:
     w = np.random.default_rng(0).dirichlet(np.ones(scen.n_features))
     rows = list(csv.DictReader(io.StringIO(geo.weights_csv(scen, w))))
     assert len(rows) == scen.n_features
     assert [float(r["weight"]) for r in rows] == pytest.approx(w.tolist(), rel=1e-9)
-    imp = geo.region_importance(scen, w)
-    assert imp.sum() == pytest.approx(1.0)
-    assert imp[0] == pytest.approx(w[: len(scen.gammas)].sum())
 
 
 def test_gpx_waypoints_routes_and_escaping(scen, tours) -> None:

@@ -1,4 +1,4 @@
-"""app/services.py in process: prefetched queries are the on-demand ones, undo, convergence, the prefetch cap."""
+"""app/services in process: prefetched queries are the on-demand ones, undo, convergence, the prefetch cap."""
 
 from __future__ import annotations
 
@@ -10,7 +10,9 @@ import pytest
 from app.config import Settings
 from app.db import make_engine, make_sessionmaker
 from app.main import migrate
-from app.services import PREFETCH_MIN_THINK_S, Conflict, Prefetch, Service
+from app.errors import BadInput, Conflict
+from app.services import Service
+from app.services.prefetch import PREFETCH_MIN_THINK_S, Prefetch
 from core import queries
 
 
@@ -122,3 +124,42 @@ def test_prefetch_keeps_at_most_one_pair_pending() -> None:
     pf.take("a")
     assert pf.take("c") is None
     pf.close()
+
+
+def test_default_budget_is_twice_the_furthest_vertex_for_every_robot(tmp_path) -> None:
+    """The paper's rule (Section V-A), as listed and as given to a session that names no budget."""
+    svc = make_service(tmp_path, TOURPREF_PREFETCH="0")
+    row = svc.scenario_row("demo")
+    furthest = float(svc.catalog.base(row).dist[svc.catalog.base(row).start_node, :row.n_points].max())
+    assert svc.scenario_info(row)["default_budget_m"] == round(2.0 * furthest, 1)
+    sess, _ = svc.create_session("demo", robots=3, questions=2, user_model="noisy", seed=1)
+    assert sess.budgets == [2.0 * furthest] * 3
+
+
+def test_a_budget_that_reaches_only_the_nearest_point_starts_a_session(tmp_path) -> None:
+    """The edge of "no robot can reach any observation point": exactly the nearest round trip is enough,
+    a millimetre less is refused with the distances named."""
+    svc = make_service(tmp_path, TOURPREF_PREFETCH="0")
+    scen = svc.catalog.base(svc.scenario_row("demo"))
+    reach = scen.dist[scen.start_node, :scen.n_points] + scen.dist[:scen.n_points, scen.end_node]
+    nearest = float(reach.min())
+    sess, _ = svc.create_session("demo", robots=1, questions=2, user_model="noisy", seed=1, budgets=[nearest])
+    assert sess.budgets == [nearest]
+    with pytest.raises(BadInput, match=f"nearest one is {nearest / 1000:.1f} km there and back"):
+        svc.create_session("demo", robots=2, questions=2, user_model="noisy", seed=1, budgets=[nearest - 1e-3])
+
+
+def test_result_importance_is_each_regions_weight_summed_over_decays(tmp_path) -> None:
+    svc = make_service(tmp_path, TOURPREF_PREFETCH="0")
+    sess, _ = svc.create_session("demo", robots=2, questions=3, user_model="noisy", seed=4)
+    cur = svc.current(sess)
+    sess = svc.answer(sess, cur.query.id, "B")
+    res = svc.result(sess)
+    w = svc.weights(sess)
+    per_region: dict[int, float] = {}
+    for row in res["weights"]:
+        per_region[row["region_index"]] = per_region.get(row["region_index"], 0.0) + row["weight"]
+    assert [r["importance"] for r in res["importance"]] == pytest.approx([per_region[i] for i in sorted(per_region)],
+                                                                          rel=1e-12)
+    assert sum(r["importance"] for r in res["importance"]) == pytest.approx(float(w.sum()))
+    assert len({round(r["importance"], 9) for r in res["importance"]}) > 1  # answers made some regions count more

@@ -44,7 +44,8 @@ def new_session(url: str, **body) -> dict:
 def test_tokens_come_from_secrets_and_are_compared_in_constant_time(tmp_path: Path, monkeypatch) -> None:
     """Watch the real functions: every token is ``secrets.token_urlsafe`` output (192 bits), only its hash is
     stored, and every check (right token, wrong token, unknown id) goes through ``hmac.compare_digest``."""
-    import app.services as services
+    import app.services.sessions as sessions
+    from app.errors import NotFound, Unauthorized
 
     made: list[str] = []
     compared: list[tuple[str, str]] = []
@@ -59,8 +60,8 @@ def test_tokens_come_from_secrets_and_are_compared_in_constant_time(tmp_path: Pa
         compared.append((a, b))
         return real_compare(a, b)
 
-    monkeypatch.setattr(services.secrets, "token_urlsafe", token_urlsafe)
-    monkeypatch.setattr(services.hmac, "compare_digest", compare_digest)
+    monkeypatch.setattr(sessions.secrets, "token_urlsafe", token_urlsafe)
+    monkeypatch.setattr(sessions.hmac, "compare_digest", compare_digest)
     settings = Settings.from_env({"TOURPREF_DATA_DIR": str(tmp_path), "TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN})
     app = create_app(settings)
     svc = app.state.service
@@ -70,18 +71,18 @@ def test_tokens_come_from_secrets_and_are_compared_in_constant_time(tmp_path: Pa
         assert made[-2:] == [token_a, token_b] and token_a != token_b
         assert len(token_a) >= 32  # 24 random bytes, URL-safe base64
         raw = (tmp_path / "tourpref.sqlite3").read_bytes() + b"".join(p.read_bytes() for p in tmp_path.glob("*-wal"))
-        assert token_a.encode() not in raw and services.hash_token(token_a).encode() in raw
+        assert token_a.encode() not in raw and sessions.hash_token(token_a).encode() in raw
 
         compared.clear()
         assert svc.authenticate(a.id, token_a).id == a.id
         for sid, tok in ((a.id, token_b), ("0" * 16, token_a), (a.id, token_a[:-1])):
-            with pytest.raises(services.NotFound) as exc:
+            with pytest.raises(NotFound) as exc:
                 svc.authenticate(sid, tok)
-            assert exc.value.message == services.NOT_FOUND  # the same answer for a missing id and a wrong token
+            assert exc.value.message == sessions.NOT_FOUND  # the same answer for a missing id and a wrong token
         assert len(compared) == 4  # once per check, including the unknown id (against a dummy hash)
         assert all(len(x) == len(y) == 64 for x, y in compared)
         compared.clear()
-        with pytest.raises(services.Unauthorized):
+        with pytest.raises(Unauthorized):
             svc.check_admin("not the admin token")
         svc.check_admin(ADMIN_TOKEN)
         assert len(compared) == 2

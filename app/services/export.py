@@ -1,0 +1,83 @@
+"""The admin's view: its bearer token, every session, and the export of all of them as JSON or CSV.
+
+The export holds every session's settings, learned weights and answers with timestamps (undone ones
+marked); the CSV is the same in long form. The API and the admin page export the same files.
+"""
+
+from __future__ import annotations
+
+import csv
+import hmac
+import io
+import json
+from typing import Any
+
+from sqlalchemy import select
+
+from core import queries
+
+from .. import geo
+from ..errors import AdminDisabled, Unauthorized
+from ..models import SessionRow
+from .base import ServiceBase
+from .results import Download
+from .sessions import answer_dict, hash_token, iso
+
+#: The admin export's formats, with their media types.
+EXPORT_MEDIA_TYPES: dict[str, str] = {"json": "application/json", "csv": "text/csv; charset=utf-8"}
+
+#: The export's CSV columns. ``estimate`` (which point estimate the weights are, as in the JSON export) is the
+#: last column, so the columns before it keep the positions they had before it was added.
+EXPORT_CSV_COLUMNS = ["session_id", "label", "scenario_id", "method", "user_model", "status", "session_created_at",
+                      "record", "question", "query_id", "choice", "preferred", "answered_at", "undone_at",
+                      "region", "gamma", "weight", "estimate"]
+
+
+class Admin(ServiceBase):
+    def check_admin(self, token: str | None) -> None:
+        expected = self.settings.admin_token
+        if not expected:
+            raise AdminDisabled("admin is disabled: no TOURPREF_ADMIN_TOKEN is configured on this server")
+        if not token or not hmac.compare_digest(hash_token(token), hash_token(expected)):
+            raise Unauthorized("admin routes need 'Authorization: Bearer <admin token>'")
+
+    def all_sessions(self) -> list[SessionRow]:
+        with self.factory() as db:
+            return list(db.scalars(select(SessionRow).order_by(SessionRow.created_at)).all())
+
+    def export(self) -> list[dict[str, Any]]:
+        """Every session: settings, learned weights, answers with timestamps (undone ones marked)."""
+        out = []
+        for sess in self.all_sessions():
+            scen = self.scenario_of(sess)
+            out.append({
+                "id": sess.id, "label": sess.label, "scenario_id": sess.scenario_id, "scenario": sess.scenario.name,
+                "robots": sess.robots, "budgets_m": sess.budgets, "questions": sess.questions,
+                "user_model": sess.user_model, "method": sess.method, "solver": sess.solver, "seed": sess.seed,
+                "status": sess.status, "answered": sess.answered,
+                "created_at": iso(sess.created_at), "updated_at": iso(sess.updated_at),
+                "weights": geo.weights_table(scen, self.weights(sess)),
+                "estimate": queries.estimate_kind(sess.method),
+                "answers": [answer_dict(a) for a in self.answers(sess, include_undone=True)],
+            })
+        return out
+
+    def export_csv(self) -> str:
+        """The export in long form: one row per answer and one per learned weight, tagged by ``record``."""
+        buf = io.StringIO()
+        out = csv.writer(buf, lineterminator="\n")
+        out.writerow(EXPORT_CSV_COLUMNS)
+        for s in self.export():
+            head = [s["id"], s["label"] or "", s["scenario_id"], s["method"], s["user_model"], s["status"], s["created_at"]]
+            for a in s["answers"]:
+                out.writerow(head + ["answer", a["question"], a["query_id"], a["choice"], a["preferred"],
+                                     a["answered_at"], a["undone_at"] or "", "", "", "", s["estimate"]])
+            for w in s["weights"]:
+                out.writerow(head + ["weight", "", "", "", "", "", "", w["region"], w["gamma"], f"{w['weight']:.10g}",
+                                     s["estimate"]])
+        return buf.getvalue()
+
+    def export_file(self, fmt: str) -> Download:
+        """The export as a file to download, ``json`` (indented) or ``csv``; ``fmt`` is one of EXPORT_MEDIA_TYPES."""
+        body = self.export_csv() if fmt == "csv" else json.dumps({"sessions": self.export()}, indent=2)
+        return Download(body, EXPORT_MEDIA_TYPES[fmt], f"tourpref-export.{fmt}")

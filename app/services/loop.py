@@ -1,0 +1,200 @@
+"""The question-and-answer loop: the current question, an answer, an undo, and the maps a question shows.
+
+* Every answer is one transaction that begins with a compare-and-set on ``sessions.revision`` (see
+  :mod:`app.models`), so a stale, repeated or concurrent ``query_id`` records nothing and gets 409.
+* The next query is computed from the stored learner state (``propose`` is a pure function of it) and stored
+  at the session's revision; two requests that compute it at once store one, the other reads it back.
+* Nothing about a session lives in this process: any worker, before or after a restart, serves any session.
+"""
+
+from __future__ import annotations
+
+import secrets
+from dataclasses import dataclass
+from datetime import datetime
+
+from sqlalchemy import select, update
+from sqlalchemy.exc import IntegrityError
+
+from core import queries
+
+from .. import maps
+from ..db import transaction, unstorable_text
+from ..errors import BadInput, Conflict
+from ..models import AnswerRow, QueryRow, SessionRow, utcnow
+from .base import ServiceBase
+from .pairs import NextPair, build_pair, maps_nbytes, render_maps
+from .prefetch import PREFETCH_MIN_THINK_S, Prefetch, next_pair
+
+#: Bound of the rendered-maps cache, in characters of map HTML and script (:func:`maps_nbytes`): the maps of
+#: a question are kept from when its query is stored (or first shown) so a reload draws nothing again. A
+#: question's pair is 47 kB on the demo and 85 kB on the 17 GBR zones, up to several MB for uploads near the
+#: caps: 16 MiB holds about 190 GBR questions, far more than the ones on screen in one process.
+RENDERED_CACHE_BYTES = 16 * 2**20
+
+
+@dataclass(frozen=True)
+class CurrentQuery:
+    """What the question page and ``GET /query`` show: the stored query row, or done."""
+
+    session: SessionRow
+    query: QueryRow | None
+
+    @property
+    def done(self) -> bool:
+        return self.query is None
+
+
+class Loop(ServiceBase):
+    def current(self, sess: SessionRow, *, browser: bool = False) -> CurrentQuery:
+        """The question to show now, computing and storing it when the session has none at its revision.
+
+        ``browser``: the question page asks (a person will look at the maps), so the next queries are computed
+        ahead from the first question on; an API client gets that only once it has paused before answering.
+        """
+        for _ in range(5):  # a concurrent answer may move the revision on while we compute; then go again
+            sess = self.load(sess.id)
+            if sess.status != "active":
+                return CurrentQuery(sess, None)
+            with self.factory() as db:
+                q = db.scalar(select(QueryRow).where(QueryRow.session_id == sess.id, QueryRow.revision == sess.revision))
+            if q is not None:
+                self._prefetch_next(sess, q, self._last_answer(sess) if self.prefetch.enabled and sess.answered else None,
+                                    browser)
+                return CurrentQuery(sess, q)
+            scen = self.scenario_of(sess)
+            last = self._last_answer(sess) if self.prefetch.enabled and sess.answered else None
+            pair = None
+            if last is not None:  # the state is the one this answer produced (also after an undo)
+                pair = self.prefetch.take(Prefetch.key(sess.id, last[0].query_id, last[0].preferred == "new"))
+            if pair is None:
+                pair = build_pair(scen, sess.seed, queries.propose(scen, queries.LearnerState.from_dict(sess.state)))
+            if pair.proposal.converged:
+                # Nothing informative is left to ask (the learner finds no option that differs from T_curr):
+                # the session ends early.
+                with transaction(self.factory) as db:
+                    db.execute(
+                        update(SessionRow)
+                        .where(SessionRow.id == sess.id, SessionRow.revision == sess.revision)
+                        .values(status="converged", updated_at=utcnow())
+                    )
+                continue
+            row = self._query_row(sess, pair)
+            try:
+                with transaction(self.factory) as db:
+                    db.add(row)
+            except IntegrityError:
+                continue  # another request stored this revision's query first: read it back
+            if pair.maps is not None:
+                self._remember_maps(row.id, pair.maps)
+            self._prefetch_next(sess, row, last, browser)
+            return CurrentQuery(sess, row)
+        raise Conflict("the session is changing too quickly; ask again")
+
+    def _last_answer(self, sess: SessionRow) -> tuple[AnswerRow, datetime] | None:
+        """The last active answer and when its question was stored."""
+        with self.factory() as db:
+            row = db.execute(
+                select(AnswerRow, QueryRow.created_at).join(QueryRow, QueryRow.id == AnswerRow.query_id)
+                .where(AnswerRow.session_id == sess.id, AnswerRow.undone_at.is_(None))
+                .order_by(AnswerRow.id.desc()).limit(1)
+            ).first()
+        return None if row is None else (row[0], row[1])
+
+    def _prefetch_next(self, sess: SessionRow, q: QueryRow, last: tuple[AnswerRow, datetime] | None,
+                       browser: bool = False) -> None:
+        """Compute, in the background, the next query for each of the two answers ``q`` can get.
+
+        Only for a client that pauses: if the last answer came within PREFETCH_MIN_THINK_S of its question
+        (a script), speculation could not finish in time and would only take a core from real work. Before
+        the first answer nothing is known about an API client, so only the question page speculates then.
+        """
+        if not self.prefetch.enabled or sess.answered + 1 >= sess.questions:
+            return
+        if last is None and not browser:
+            return
+        if last is not None and (last[0].created_at - last[1]).total_seconds() < PREFETCH_MIN_THINK_S:
+            return
+        scen = self.scenario_of(sess)
+        for pick in (0, 1):
+            self.prefetch.schedule(Prefetch.key(sess.id, q.id, bool(pick)), next_pair, scen, sess.seed, sess.state,
+                                   q.payload, pick, self.catalog.display(sess.scenario), self.settings.map_tiles)
+
+    def _query_row(self, sess: SessionRow, pair: NextPair) -> QueryRow:
+        return QueryRow(
+            id=secrets.token_hex(8), session_id=sess.id, k=sess.answered + 1, revision=sess.revision,
+            incumbent_side=pair.incumbent, options=pair.options, payload=pair.proposal.to_dict(),
+        )
+
+    def question_maps(self, sess: SessionRow, q: QueryRow) -> dict[str, maps.MapParts]:
+        """Both options' maps: rendered ahead by the prefetch process, or now (and kept for reloads)."""
+        with self._cache_lock:
+            hit = self._rendered.get(q.id)
+        if hit is None:
+            hit = render_maps(self.catalog.display(sess.scenario), q.options, self.scenario_of(sess).points.tolist(),
+                              self.settings.map_tiles)
+            self._remember_maps(q.id, hit)
+        return hit
+
+    def _remember_maps(self, query_id: str, parts: dict[str, maps.MapParts]) -> None:
+        nbytes = maps_nbytes(parts)
+        with self._cache_lock:
+            if nbytes <= self._rendered.maxsize:  # maps larger than the whole cache are drawn again on a reload
+                self._rendered[query_id] = parts
+
+    def answer(self, sess: SessionRow, query_id: str, choice: str) -> SessionRow:
+        """Record ``choice`` ("A" or "B") for ``query_id``: one transaction, or 409 and nothing recorded."""
+        if choice not in ("A", "B"):
+            raise BadInput(f"choice must be \"A\" or \"B\", got {choice!r}")
+        with self.factory() as db:
+            q = (db.get(QueryRow, query_id) if isinstance(query_id, str) and len(query_id) <= 40
+                 and not unstorable_text(query_id) else None)
+        sess = self.load(sess.id)
+        if q is None or q.session_id != sess.id:
+            raise Conflict(f"query_id {query_id!r} was not asked in this session; GET the current query")
+        if q.revision != sess.revision:
+            raise Conflict(f"query_id {query_id!r} is not the current question (already answered or undone)")
+        if sess.status != "active":
+            raise Conflict("this session is finished; no more answers are taken (undo the last answer to change it)")
+        scen = self.scenario_of(sess)
+        state = queries.LearnerState.from_dict(sess.state)
+        pick = 0 if choice == q.incumbent_side else 1  # core: 0 keeps T_curr, 1 takes T_new
+        new_state = queries.record(scen, state, queries.Query.from_dict(dict(q.payload)), pick).to_dict()
+        answered = sess.answered + 1
+        status = "done" if answered >= sess.questions else "active"
+        try:
+            with transaction(self.factory) as db:
+                # The compare-and-set comes first: it takes the write lock and decides who wins a race.
+                res = db.execute(
+                    update(SessionRow)
+                    .where(SessionRow.id == sess.id, SessionRow.revision == q.revision)
+                    .values(revision=q.revision + 1, answered=answered, state=new_state, status=status,
+                            updated_at=utcnow())
+                )
+                if res.rowcount != 1:
+                    raise Conflict(f"query_id {query_id!r} is not the current question (already answered)")
+                db.add(AnswerRow(session_id=sess.id, query_id=q.id, k=q.k, choice=choice,
+                                 preferred="incumbent" if pick == 0 else "new", state_after=new_state))
+        except IntegrityError:
+            raise Conflict(f"query_id {query_id!r} was already answered") from None
+        return self.load(sess.id)
+
+    def undo(self, sess: SessionRow) -> SessionRow:
+        """Take back the last answer: the session returns to the state before it (the answer row is kept)."""
+        sess = self.load(sess.id)
+        active = self.answers(sess)
+        if not active:
+            raise Conflict("there is no answer to undo")
+        last = active[-1]
+        previous = active[-2].state_after if len(active) > 1 else sess.initial_state
+        with transaction(self.factory) as db:
+            res = db.execute(
+                update(SessionRow)
+                .where(SessionRow.id == sess.id, SessionRow.revision == sess.revision)
+                .values(revision=sess.revision + 1, answered=sess.answered - 1, state=previous, status="active",
+                        updated_at=utcnow())
+            )
+            if res.rowcount != 1:
+                raise Conflict("the session changed meanwhile; reload and undo again")
+            db.execute(update(AnswerRow).where(AnswerRow.id == last.id).values(undone_at=utcnow()))
+        return self.load(sess.id)

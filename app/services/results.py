@@ -1,0 +1,123 @@
+"""Results: the learned estimate, the result the API and the result page show, and a session's files.
+
+The estimate is ``core.queries.estimate`` (the default learner's posterior mean, the paper's methods'
+Chebyshev centre); a session's state changes only with its revision, so it is memoised per (id, revision).
+The files a result page offers (weights as JSON or CSV, tours as GeoJSON or GPX) are built here, and the
+tours are the same file ``GET /api/v1/sessions/{id}/tours`` answers.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from core import queries
+from core.features import features, tour_lengths
+from core.users import region_weights
+
+from .. import geo
+from ..errors import BadInput, NotFound
+from ..models import SessionRow
+from .base import ServiceBase
+from .sessions import answer_dict
+
+#: Learned estimates kept, by count: one per (session, revision), a vector of 3 weights per region, at most
+#: 12 kB (500 regions), so 1024 take at most about 12 MB. Result pages and exports read them repeatedly.
+ESTIMATE_CACHE_SIZE = 1024
+
+#: The files a session's tours are exported as, by format name, with their media types.
+TOUR_MEDIA_TYPES: dict[str, str] = {"geojson": "application/geo+json", "gpx": "application/gpx+xml"}
+
+#: The result page's downloads, by name, with their media types.
+DOWNLOADS: dict[str, str] = {
+    "weights.json": "application/json",
+    "weights.csv": "text/csv; charset=utf-8",
+    **{f"tours.{fmt}": media for fmt, media in TOUR_MEDIA_TYPES.items()},
+}
+
+
+@dataclass(frozen=True)
+class Download:
+    """A file to download: its text, its media type and the name it is saved under."""
+
+    body: str
+    media_type: str
+    filename: str
+
+
+class Results(ServiceBase):
+    def weights(self, sess: SessionRow) -> np.ndarray:
+        """The learned estimate, memoised per session revision."""
+        key = (sess.id, int(sess.revision))
+        with self._cache_lock:
+            hit = self._estimates.get(key)
+        if hit is None:
+            hit = queries.estimate(self.scenario_of(sess), queries.LearnerState.from_dict(sess.state))
+            with self._cache_lock:
+                self._estimates[key] = hit
+        return hit.copy()
+
+    def result(self, sess: SessionRow) -> dict[str, Any]:
+        """:class:`app.schemas.ResultOut`: weights, each region's importance (the sum of its weights over the
+        decays), the current best tours (T_curr) with their lengths, visits and features, and the answers."""
+        scen = self.scenario_of(sess)
+        state = queries.LearnerState.from_dict(sess.state)
+        w = self.weights(sess)
+        imp = region_weights(scen, w)
+        tours = state.tours()
+        return {
+            "id": sess.id,
+            "status": sess.status,
+            "scenario_id": sess.scenario_id,
+            "method": sess.method,
+            "user_model": sess.user_model,
+            "answered": sess.answered,
+            "questions": sess.questions,
+            "weights": geo.weights_table(scen, w),
+            "estimate": queries.estimate_kind(sess.method),
+            "importance": [{"region": r.name, "importance": float(v)} for r, v in zip(scen.regions, imp)],
+            "tours": geo.tours_geojson(scen, tours),
+            "lengths_m": [round(float(x), 1) for x in tour_lengths(scen, tours)],
+            "budgets_m": [round(float(b), 1) for b in scen.budgets],
+            "visits": geo.visits_per_region(scen, tours),
+            "features": geo.feature_list(scen, features(scen, tours)),
+            "answers": [answer_dict(a) for a in self.answers(sess)],
+            "attribution": sess.scenario.attribution,
+        }
+
+    def tours_file(self, sess: SessionRow, fmt: str) -> Download:
+        """The session's current best tours (T_curr, the ones its result shows) as a GeoJSON or GPX file.
+
+        ``geojson``: :func:`app.geo.tours_geojson` (a ``LineString`` per robot from the depot and back, and
+        the depot ``Point``), with the scenario's attribution when it has one. ``gpx``: GPX 1.1 from
+        :func:`app.geo.tours_gpx` (a waypoint per visited vertex and one route per robot).
+        """
+        if fmt not in TOUR_MEDIA_TYPES:
+            raise BadInput(f"format must be one of {sorted(TOUR_MEDIA_TYPES)}, got {fmt!r}")
+        scen = self.scenario_of(sess)
+        tours = queries.LearnerState.from_dict(sess.state).tours()
+        if fmt == "geojson":
+            fc = geo.tours_geojson(scen, tours)
+            if sess.scenario.attribution:
+                fc["attribution"] = sess.scenario.attribution
+            body = json.dumps(fc, indent=2)
+        else:
+            body = geo.tours_gpx(scen, tours, f"TourPref session {sess.id}: {sess.scenario.name}")
+        return Download(body, TOUR_MEDIA_TYPES[fmt], f"tourpref-{sess.id}-tours.{fmt}")
+
+    def session_file(self, sess: SessionRow, name: str) -> Download:
+        """One of the result page's :data:`DOWNLOADS`: the learned weights (JSON or CSV) or the tours."""
+        if name not in DOWNLOADS:
+            raise NotFound(f"no download named {name!r}; choose one of {sorted(DOWNLOADS)}")
+        if name.startswith("tours."):
+            return self.tours_file(sess, name.removeprefix("tours."))
+        scen = self.scenario_of(sess)
+        w = self.weights(sess)
+        body = (geo.weights_csv(scen, w) if name.endswith(".csv") else
+                json.dumps({"session": sess.id, "scenario": sess.scenario.name, "method": sess.method,
+                            "answered": sess.answered, "attribution": sess.scenario.attribution,
+                            "weights": geo.weights_table(scen, w)}, indent=2))
+        return Download(body, DOWNLOADS[name], f"tourpref-{sess.id}-{name}")

@@ -1,0 +1,144 @@
+"""Scenarios: the built-ins' rows, uploads checked and stored, and what the API and the start page list.
+
+An upload is checked (size, nesting, text, then :mod:`app.catalog`'s limits and core's validation) before
+anything is stored; a row stores the upload's GeoJSON, depot and seed, from which :mod:`app.catalog`
+rebuilds the scenario exactly on any worker.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Mapping
+
+from sqlalchemy import select
+from sqlalchemy.exc import IntegrityError
+
+from core.scenario import ScenarioError
+
+from ..catalog import BUILTINS, UploadTooLarge, available_builtins, build_upload, new_scenario_id
+from ..db import transaction, unstorable_text
+from ..errors import BadInput, NotFound, TooLarge
+from ..models import ScenarioRow
+from .base import ServiceBase
+
+#: Deepest nesting of arrays and objects accepted in an upload (GeoJSON needs about 8).
+MAX_JSON_DEPTH = 32
+
+#: The budget a session gets when it names none: this times the distance from the depot to the furthest
+#: vertex, for every robot (the paper's rule, Section V-A).
+DEFAULT_BUDGET_FACTOR = 2.0
+
+
+def parse_json(raw: bytes | bytearray, what: str) -> Any:
+    """``raw`` as JSON, or BadInput naming the problem; also refuses nesting deeper than MAX_JSON_DEPTH.
+
+    The depth limit matters: Python's parser recurses once per level, so ``[[[[...`` a few thousand deep
+    would end in a RecursionError (a 500) here or later, when the stored JSON is written out again.
+    """
+    try:
+        data = json.loads(raw)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise BadInput(f"the {what} is not valid JSON ({exc})") from None
+    except RecursionError:
+        raise BadInput(f"the {what} nests arrays or objects too deeply (at most {MAX_JSON_DEPTH} levels)") from None
+    stack = [(data, 1)]
+    while stack:  # iterative: the check itself cannot run out of stack
+        node, depth = stack.pop()
+        children = node.values() if isinstance(node, dict) else node if isinstance(node, list) else ()
+        texts = [c for c in (*(node.keys() if isinstance(node, dict) else ()), *children) if isinstance(c, str)]
+        if depth == 1 and isinstance(node, str):
+            texts.append(node)
+        if any(unstorable_text(t) for t in texts):  # names end up in pages, JSON answers and the database
+            raise BadInput(f"the {what} has text with a NUL character (\\u0000) or an unpaired surrogate (\\ud800-\\udfff)")
+        for child in children:
+            if isinstance(child, (dict, list)):
+                if depth + 1 > MAX_JSON_DEPTH:
+                    raise BadInput(f"the {what} nests arrays or objects too deeply (at most {MAX_JSON_DEPTH} levels)")
+                stack.append((child, depth + 1))
+    return data
+
+
+class Scenarios(ServiceBase):
+    def ensure_builtins(self) -> None:
+        """Insert a row for each available built-in scenario (idempotent; safe with several workers)."""
+        for b in available_builtins():
+            with self.factory() as db:
+                if db.get(ScenarioRow, b.key) is not None:
+                    continue
+            scen = b.build(robots=1, seed=0)
+            row = ScenarioRow(
+                id=b.key, kind="builtin", builtin=b.key, name=b.title, geojson=None, depot=scen.start.tolist(),
+                seed=0, n_regions=scen.n_regions, n_points=scen.n_points,
+                attribution=scen.metadata.get("attribution"),
+            )
+            try:
+                with transaction(self.factory) as db:
+                    db.add(row)
+            except IntegrityError:
+                pass  # another worker inserted it first
+
+    def _scenario_geojson(self, scenario_id: str) -> Any:
+        with self.factory() as db:
+            return db.scalar(select(ScenarioRow.geojson).where(ScenarioRow.id == scenario_id))
+
+    def list_scenarios(self) -> list[ScenarioRow]:
+        """Available built-ins first (GBR only while its data is present), then uploads, newest first."""
+        live = {b.key for b in available_builtins()}
+        with self.factory() as db:
+            rows = db.scalars(select(ScenarioRow).order_by(ScenarioRow.created_at.desc())).all()
+        builtins = sorted((r for r in rows if r.kind == "builtin" and r.builtin in live), key=lambda r: list(BUILTINS).index(r.builtin))
+        return builtins + [r for r in rows if r.kind == "upload"]
+
+    def scenario_row(self, scenario_id: str) -> ScenarioRow:
+        if unstorable_text(scenario_id):  # no row can have this id: not found, like any other unknown id
+            raise NotFound(f"no scenario with id {scenario_id!r}")
+        with self.factory() as db:
+            row = db.get(ScenarioRow, scenario_id)
+        if row is None or (row.kind == "builtin" and not BUILTINS[row.builtin].available()):
+            raise NotFound(f"no scenario with id {scenario_id!r}")
+        return row
+
+    def create_scenario(self, data: Any, depot: Any, *, name: str | None = None, seed: int | None = None) -> ScenarioRow:
+        """Validate an upload and store it; nothing is stored when any check fails."""
+        if not isinstance(data, Mapping):
+            raise BadInput("expected a JSON object: a GeoJSON FeatureCollection with a 'depot' [lon, lat]")
+        if name is not None and (not isinstance(name, str) or len(name) > 200):
+            raise BadInput("name must be a text of at most 200 characters")
+        if seed is None:
+            seed = 0
+        if isinstance(seed, bool) or not isinstance(seed, int) or not (0 <= seed < 2**31):
+            raise BadInput("seed must be an integer in [0, 2^31)")
+        geojson = {k: v for k, v in data.items() if k not in ("depot", "name", "seed")}
+        label = (name or "").strip() or "Uploaded regions"
+        try:
+            scen = build_upload(geojson, depot, name=label, seed=seed, settings=self.settings)
+        except UploadTooLarge as exc:
+            raise TooLarge(str(exc)) from None
+        except ScenarioError as exc:
+            raise BadInput(str(exc)) from None
+        row = ScenarioRow(
+            id=new_scenario_id(), kind="upload", builtin=None, name=label, geojson=geojson,
+            depot=scen.start.tolist(), seed=seed, n_regions=scen.n_regions, n_points=scen.n_points,
+            attribution=None,
+        )
+        with transaction(self.factory) as db:
+            db.add(row)
+        return row
+
+    def default_budget(self, row: ScenarioRow) -> float:
+        """A robot's budget when a session names none (metres): core's budget rule on the scenario."""
+        return float(self.catalog.base(row).with_budget_factor(DEFAULT_BUDGET_FACTOR).budgets.max())
+
+    def scenario_info(self, row: ScenarioRow, *, detail: bool = False) -> dict[str, Any]:
+        base = self.catalog.base(row)
+        out: dict[str, Any] = {
+            "id": row.id, "name": row.name, "kind": row.kind, "regions": row.n_regions, "vertices": row.n_points,
+            "depot": [float(x) for x in base.start], "default_budget_m": round(self.default_budget(row), 1),
+            "attribution": row.attribution, "gammas": list(base.gammas),
+        }
+        if detail:
+            out["region_names"] = base.region_names
+            out["regions_geojson"] = self.catalog.display(row)
+            out["points"] = [[float(x), float(y), int(r)] for (x, y), r in zip(base.points, base.point_region)]
+            out["seed"] = row.seed
+        return out

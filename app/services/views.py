@@ -1,0 +1,60 @@
+"""What the question and result pages show, built from a session's stored question or its result.
+
+The pages' templates only lay these out: per option its map, per robot its colour, length and budget, the
+visits per region side by side; on the result page the regions by importance with their weights per decay.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+from .. import geo, maps
+from ..models import QueryRow, SessionRow
+from .base import ServiceBase
+
+
+def robot_rows(lengths_m: Sequence[float], budgets_m: Sequence[float]) -> list[dict[str, Any]]:
+    """Per robot: its number, colour (as on the maps), tour length and budget in km, and the budget's share used."""
+    return [
+        {"robot": k + 1, "colour": geo.ROBOT_COLOURS[k % len(geo.ROBOT_COLOURS)], "length_km": length / 1000,
+         "budget_km": budget / 1000, "share": (length / budget if budget > 0 else 0.0)}
+        for k, (length, budget) in enumerate(zip(lengths_m, budgets_m))
+    ]
+
+
+class Views(ServiceBase):
+    def question_view(self, sess: SessionRow, q: QueryRow) -> dict[str, Any]:
+        """The question page's two options (map, robots, visits) and the visits per region side by side."""
+        parts = self.question_maps(sess, q)
+        options = [
+            {"side": side, "map": parts[side],
+             "robots": robot_rows(q.options[side]["lengths_m"], q.options[side]["budgets_m"]),
+             "visited": sum(v["visits"] for v in q.options[side]["visits"])}
+            for side in ("A", "B")
+        ]
+        visits = [
+            {"name": a["name"], "vertices": a["vertices"], "A": a["visits"], "B": b["visits"]}
+            for a, b in zip(q.options["A"]["visits"], q.options["B"]["visits"])
+        ]
+        return {"options": options, "visits": visits}
+
+    def result_view(self, sess: SessionRow) -> dict[str, Any]:
+        """The result page's result, its importance bars (largest first), decays, robots and map."""
+        res = self.result(sess)
+        importance = [r["importance"] for r in res["importance"]]
+        top = max(importance) if importance else 0.0
+        gammas = sorted({w["gamma"] for w in res["weights"]})
+        by_region: dict[int, dict[float, float]] = {}
+        for w in res["weights"]:
+            by_region.setdefault(w["region_index"], {})[w["gamma"]] = w["weight"]
+        bars = sorted(
+            ({"name": r["region"], "importance": r["importance"], "share": (r["importance"] / top if top > 0 else 0),
+              "colour": maps.importance_colour(r["importance"], top),
+              "decays": [by_region[i].get(g, 0.0) for g in gammas]}
+             for i, r in enumerate(res["importance"])),
+            key=lambda b: -b["importance"],
+        )
+        the_map = maps.render(self.catalog.display(sess.scenario), res["tours"], importance=importance,
+                              tiles=self.settings.map_tiles)
+        return {"result": res, "bars": bars, "gammas": gammas, "robots": robot_rows(res["lengths_m"], res["budgets_m"]),
+                "map": the_map}
