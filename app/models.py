@@ -16,7 +16,7 @@ from __future__ import annotations
 from datetime import datetime, timezone
 from typing import Any
 
-from sqlalchemy import JSON, DateTime, ForeignKey, Integer, String, Text, TypeDecorator, UniqueConstraint
+from sqlalchemy import JSON, DateTime, Float, ForeignKey, Integer, String, Text, TypeDecorator, UniqueConstraint
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 
@@ -65,6 +65,10 @@ class ScenarioRow(Base):
     n_points: Mapped[int] = mapped_column(Integer)
     attribution: Mapped[str | None] = mapped_column(Text, nullable=True)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    # What the scenario list shows without building the scenario: a robot's default budget (metres, core's
+    # budget rule) and the decays. Empty on rows stored before they were added, until first listed.
+    default_budget_m: Mapped[float | None] = mapped_column(Float, nullable=True)
+    gammas: Mapped[list | None] = mapped_column(JSON, nullable=True)
 
 
 class SessionRow(Base):

@@ -2,7 +2,9 @@
 
 An upload is checked (size, nesting, text, then :mod:`app.catalog`'s limits and core's validation) before
 anything is stored; a row stores the upload's GeoJSON, depot and seed, from which :mod:`app.catalog`
-rebuilds the scenario exactly on any worker.
+rebuilds the scenario exactly on any worker. The row also keeps what the scenario list shows (the default
+budget and the decays), so listing builds no scenario: with many uploads, a list after a restart would
+otherwise build every one of them.
 """
 
 from __future__ import annotations
@@ -10,10 +12,10 @@ from __future__ import annotations
 import json
 from typing import Any, Mapping
 
-from sqlalchemy import select
+from sqlalchemy import select, update
 from sqlalchemy.exc import IntegrityError
 
-from core.scenario import ScenarioError
+from core.scenario import Scenario, ScenarioError
 
 from ..catalog import BUILTINS, UploadTooLarge, available_builtins, build_upload, new_scenario_id
 from ..db import transaction, unstorable_text
@@ -58,6 +60,13 @@ def parse_json(raw: bytes | bytearray, what: str) -> Any:
     return data
 
 
+def listed(scen: Scenario) -> dict[str, Any]:
+    """The row's fields the scenario list shows that need the scenario built: a robot's default budget (core's
+    budget rule: :data:`DEFAULT_BUDGET_FACTOR` times the distance to the furthest vertex) and the decays."""
+    return {"default_budget_m": float(scen.with_budget_factor(DEFAULT_BUDGET_FACTOR).budgets.max()),
+            "gammas": list(scen.gammas)}
+
+
 class Scenarios(ServiceBase):
     def ensure_builtins(self) -> None:
         """Insert a row for each available built-in scenario (idempotent; safe with several workers)."""
@@ -69,7 +78,7 @@ class Scenarios(ServiceBase):
             row = ScenarioRow(
                 id=b.key, kind="builtin", builtin=b.key, name=b.title, geojson=None, depot=scen.start.tolist(),
                 seed=0, n_regions=scen.n_regions, n_points=scen.n_points,
-                attribution=scen.metadata.get("attribution"),
+                attribution=scen.metadata.get("attribution"), **listed(scen),
             )
             try:
                 with transaction(self.factory) as db:
@@ -119,24 +128,37 @@ class Scenarios(ServiceBase):
         row = ScenarioRow(
             id=new_scenario_id(), kind="upload", builtin=None, name=label, geojson=geojson,
             depot=scen.start.tolist(), seed=seed, n_regions=scen.n_regions, n_points=scen.n_points,
-            attribution=None,
+            attribution=None, **listed(scen),
         )
         with transaction(self.factory) as db:
             db.add(row)
         return row
 
     def default_budget(self, row: ScenarioRow) -> float:
-        """A robot's budget when a session names none (metres): core's budget rule on the scenario."""
-        return float(self.catalog.base(row).with_budget_factor(DEFAULT_BUDGET_FACTOR).budgets.max())
+        """A robot's budget when a session names none (metres), as stored with the row."""
+        return self._listed(row).default_budget_m
+
+    def _listed(self, row: ScenarioRow) -> ScenarioRow:
+        """``row`` with its listed fields; a row stored before they existed gets them now (built once)."""
+        if row.default_budget_m is None or row.gammas is None:
+            values = listed(self.catalog.base(row))
+            with transaction(self.factory) as db:
+                db.execute(update(ScenarioRow).where(ScenarioRow.id == row.id).values(**values))
+            for key, value in values.items():
+                setattr(row, key, value)
+        return row
 
     def scenario_info(self, row: ScenarioRow, *, detail: bool = False) -> dict[str, Any]:
-        base = self.catalog.base(row)
+        """What the scenario list shows of ``row`` (from the row alone) and, with ``detail``, the scenario's
+        regions, observation vertices and seed (from the scenario built)."""
+        row = self._listed(row)
         out: dict[str, Any] = {
             "id": row.id, "name": row.name, "kind": row.kind, "regions": row.n_regions, "vertices": row.n_points,
-            "depot": [float(x) for x in base.start], "default_budget_m": round(self.default_budget(row), 1),
-            "attribution": row.attribution, "gammas": list(base.gammas),
+            "depot": [float(x) for x in row.depot], "default_budget_m": round(row.default_budget_m, 1),
+            "attribution": row.attribution, "gammas": [float(g) for g in row.gammas],
         }
         if detail:
+            base = self.catalog.base(row)
             out["region_names"] = base.region_names
             out["regions_geojson"] = self.catalog.display(row)
             out["points"] = [[float(x), float(y), int(r)] for (x, y), r in zip(base.points, base.point_region)]

@@ -6,10 +6,12 @@ import threading
 import time
 
 import pytest
+from sqlalchemy import update
 
 from app.config import Settings
 from app.db import make_engine, make_sessionmaker
 from app.main import migrate
+from app.models import ScenarioRow
 from app.errors import BadInput, Conflict
 from app.services import Service
 from app.services.prefetch import PREFETCH_MIN_THINK_S, Prefetch
@@ -163,3 +165,25 @@ def test_result_importance_is_each_regions_weight_summed_over_decays(tmp_path) -
                                                                           rel=1e-12)
     assert sum(r["importance"] for r in res["importance"]) == pytest.approx(float(w.sum()))
     assert len({round(r["importance"], 9) for r in res["importance"]}) > 1  # answers made some regions count more
+
+
+def test_scenario_list_is_the_rows_and_equals_the_built_scenarios(tmp_path) -> None:
+    """The list reads the stored default budget and decays: the same numbers as the scenarios rebuilt in a
+    fresh process, and a row stored without them (before they were kept) gets them on its first listing."""
+    svc = make_service(tmp_path, TOURPREF_PREFETCH="0")
+    demo = svc.scenario_info(svc.scenario_row("demo"), detail=True)
+    upload = svc.create_scenario({"type": "FeatureCollection", "features": demo["regions_geojson"]["features"]},
+                                 demo["depot"], name="copy", seed=3)
+    fresh = make_service(tmp_path, TOURPREF_PREFETCH="0")  # another worker: nothing built or cached yet
+    with fresh.factory() as db:  # as a row from before the columns: both empty
+        db.execute(update(ScenarioRow).where(ScenarioRow.id == "demo").values(default_budget_m=None, gammas=None))
+        db.commit()
+    listed = {s["id"]: s for s in (fresh.scenario_info(r) for r in fresh.list_scenarios())}
+    assert fresh.catalog._base.currsize > 0  # the demo row had to be built once
+    assert upload.id not in fresh.catalog._base  # the upload's row held everything its listing shows
+    for sid in ("demo", upload.id):
+        base = fresh.catalog.base(fresh.scenario_row(sid))
+        assert listed[sid]["default_budget_m"] == round(2.0 * base.furthest_vertex_distance(), 1)
+        assert listed[sid]["gammas"] == list(base.gammas)
+        assert listed[sid]["depot"] == base.start.tolist()
+    assert fresh.scenario_row("demo").default_budget_m == 2.0 * fresh.catalog.base(fresh.scenario_row("demo")).furthest_vertex_distance()
