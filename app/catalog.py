@@ -43,8 +43,9 @@ FLEET_CACHE_BYTES = 256 * 2**20
 
 #: Bound of the base-scenario cache (:func:`base_nbytes`): one entry per scenario row, its regions (about
 #: 128 bytes per polygon position as Python tuples) and its distance matrix: 0.5 MB for the 17 GBR zones, up
-#: to about 50 MB for an upload at the caps (250 000 positions, 500 regions). Listing the scenarios builds
-#: every row's entry, so this is generous: 128 MiB holds a few hundred uploads the size of the GBR zones.
+#: to about 50 MB for an upload at the caps (250 000 positions, 500 regions). A scenario is built when a
+#: session, a question or a detail page needs it (listing reads the rows alone): 128 MiB holds a few hundred
+#: uploads the size of the GBR zones.
 BASE_CACHE_BYTES = 128 * 2**20
 
 #: Bound of the display-GeoJSON cache (:func:`display_nbytes`): simplified regions, about 160 bytes per
@@ -193,8 +194,8 @@ def fleet_nbytes(scenario: S.Scenario) -> int:
 
 
 def base_nbytes(scenario: S.Scenario) -> int:
-    """Estimated memory of a cached base scenario: what a fleet holds (its distance matrix counted before it is
-    computed: the default budget computes it the first time the scenario is listed), plus its regions'
+    """Estimated memory of a cached base scenario: what a fleet holds (its distance matrix counted whether or not
+    it has been computed yet: a bound), plus its regions'
     geometry (about 128 bytes per position as tuples of floats, 512 per region for the rest). Measured with
     tracemalloc, distance matrix included: 21 kB for the demo, 0.47 MB for the 17 GBR zones, both within about
     10 % of this."""

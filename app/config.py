@@ -162,7 +162,7 @@ class Settings(BaseSettings):
     #: The fast mode (the paper's greedy, then one local-search descent): the planner the experiments' learners
     #: use, a few ms per plan on the 17 zones; ``greedy`` (Algorithm 1 alone) and the others are a session option.
     solver: str = "local"
-    #: Compute both possible next queries while a question is shown (app.services.Prefetch).
+    #: Compute both possible next queries while a question is shown (app.services.prefetch.Prefetch).
     prefetch: bool = True
     #: Where ``tourpref serve`` listens (its ``--host``/``--port`` flags override these).
     host: str = Field("127.0.0.1", min_length=1)
