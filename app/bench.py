@@ -106,7 +106,7 @@ def measure_latency(url: str, *, scenario: str, robots: int, method: str, sessio
     """
     import httpx
 
-    from core import learning as queries
+    from core import learning
 
     from .simulate import phi_of, scenario_from_api
 
@@ -151,13 +151,13 @@ def measure_latency(url: str, *, scenario: str, robots: int, method: str, sessio
                     out["next_pair"].append(t2 - t0)
                     out["post"].append(t1 - t0)
                     out["get"].append(t2 - t1)
-            state = queries.start(scen, method=created["method"], seed=created["seed"], solver=created["solver"])
+            state = learning.start(scen, method=created["method"], seed=created["seed"], solver=created["solver"])
             for k, pick in enumerate(picks):
                 t0 = time.perf_counter()
-                proposal = queries.propose(scen, state)
+                proposal = learning.propose(scen, state)
                 if k > 0:
                     out["core"].append(time.perf_counter() - t0)
-                state = queries.record(scen, state, proposal, pick)
+                state = learning.record(scen, state, proposal, pick)
     return out
 
 

@@ -12,7 +12,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from core import learning as queries, planning
+from core import learning, planning
 
 from .config import MAX_BUDGET_M, MAX_QUESTIONS, MAX_REGIONS, MAX_ROBOTS
 
@@ -150,7 +150,7 @@ class SessionCreate(Strict):
     questions: int = Field(10, ge=1, le=MAX_QUESTIONS, strict=True)
     user_model: Literal["deterministic", "noisy"] = "noisy"
     seed: int | None = Field(None, ge=0, lt=2**31, strict=True)
-    method: str | None = Field(None, max_length=64, json_schema_extra=_names(queries.GENERATORS),
+    method: str | None = Field(None, max_length=64, json_schema_extra=_names(learning.GENERATORS),
                                description="a query generator (default: by user_model)")
     solver: str | None = Field(None, max_length=64, json_schema_extra=_names(planning.INTERACTIVE),
                                description="a GTOP solver (default: the server's)")

@@ -21,7 +21,8 @@ import argparse
 import time
 from pathlib import Path
 
-from core import planning, top
+from core import planning
+from core.io import top
 
 
 def total_budgets(files: list[Path]) -> dict[tuple[int, str], float]:
