@@ -2,6 +2,8 @@
 
 import csv
 import json
+import math
+import statistics
 
 import pytest
 
@@ -58,8 +60,14 @@ def test_outputs(serial):
     s = json.loads((serial / "summary.json").read_text())
     per_k = s["methods"]["default"]
     assert [p["answers"] for p in per_k] == [0, 1, 2, 3] and all(p["n"] == 4 for p in per_k)
-    lo, hi = per_k[3]["ci95"]
-    assert lo <= per_k[3]["mean"] <= hi
+    # The 95 % interval is Student's t over the 4 ratios of (default, k=3) in results.csv, computed here by
+    # hand: t(0.975, 3 degrees of freedom) = 3.18245 from the table, sample standard deviation (n - 1).
+    ratios = [float(r["ratio"]) for r in rows if r["method"] == "default" and r["answers"] == "3"]
+    assert len(ratios) == 4
+    mean = statistics.fmean(ratios)
+    half = 3.182446305284 * statistics.stdev(ratios) / math.sqrt(len(ratios))
+    assert per_k[3]["mean"] == pytest.approx(mean, rel=1e-12)
+    assert per_k[3]["ci95"] == pytest.approx([mean - half, mean + half], rel=1e-9, abs=1e-12)
     assert 0 <= s["calibration"]["share"] <= 1 and s["calibration"]["queries"] > 0
     assert s["run"]["wall_time_s"] > 0 and "default" in s["query_time"]
     assert (serial / "reward_ratio.png").stat().st_size > 1000

@@ -13,10 +13,13 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Iterator
+from typing import TYPE_CHECKING, Callable, Iterator
 
 import httpx
 import pytest
+
+if TYPE_CHECKING:
+    from app.services import Service
 
 ROOT = Path(__file__).resolve().parents[2]
 ADMIN_TOKEN = "test-admin-token-7f3a"
@@ -138,3 +141,29 @@ def small_upload(name: str = "Test reef", depot=(146.0, -18.0), **extra) -> dict
     ]
     feats.append({"type": "Feature", "properties": {"name": "Buoy"}, "geometry": {"type": "Point", "coordinates": [146.2, -17.9]}})
     return {"type": "FeatureCollection", "features": feats, "depot": list(depot), **extra}
+
+
+@pytest.fixture
+def make_service(tmp_path: Path) -> Iterator[Callable[..., Service]]:
+    """``make_service(data_dir=tmp_path, **env)`` -> an in-process Service on a migrated SQLite file, with the
+    built-ins inserted; its prefetch pool and database engine are closed at the end of the test."""
+    from app.config import Settings
+    from app.db import make_engine, make_sessionmaker
+    from app.main import migrate
+    from app.services import Service
+
+    made: list[tuple[Service, object]] = []
+
+    def make(data_dir: Path | None = None, **env: str) -> Service:
+        settings = Settings.from_env({"TOURPREF_DATA_DIR": str(data_dir or tmp_path), **env})
+        migrate(settings)
+        engine = make_engine(settings.database_url)
+        svc = Service(settings, make_sessionmaker(engine))
+        made.append((svc, engine))
+        svc.ensure_builtins()
+        return svc
+
+    yield make
+    for svc, engine in made:
+        svc.prefetch.close()
+        engine.dispose()

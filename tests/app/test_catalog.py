@@ -47,14 +47,23 @@ def test_parse_depot_names_the_problem(depot, named) -> None:
         catalog.parse_depot(depot)
 
 
-def test_upload_is_rebuilt_exactly_from_its_stored_parts(settings) -> None:
+def test_upload_is_rebuilt_exactly_from_its_stored_parts(make_service) -> None:
+    """What the upload built is what a fresh process rebuilds from the stored row (GeoJSON, depot, seed): a
+    restarted server asks the same questions on the same points. The seed is part of it: another seed places
+    other points."""
     data = small_upload()
     depot = data.pop("depot")
-    a = catalog.build_upload(data, depot, name="x", seed=7, settings=settings)
-    b = catalog.build_upload(data, depot, name="x", seed=7, settings=settings)
-    c = catalog.build_upload(data, depot, name="x", seed=8, settings=settings)
-    assert np.array_equal(a.points, b.points) and np.array_equal(a.dist, b.dist)
-    assert not np.array_equal(a.points, c.points) or len(a.points) != len(c.points)
+    svc = make_service(TOURPREF_PREFETCH="0")
+    built = catalog.build_upload(data, depot, name="x", seed=7, settings=svc.settings)
+    row = svc.create_scenario(data, depot, name="x", seed=7)
+    restarted = make_service(TOURPREF_PREFETCH="0", data_dir=svc.settings.data_dir)  # new caches, same database
+    assert restarted.catalog._get(restarted.catalog._base, row.id) is None
+    rebuilt = restarted.catalog.base(restarted.scenario_row(row.id))
+    assert np.array_equal(rebuilt.points, built.points) and np.array_equal(rebuilt.dist, built.dist)
+    assert np.array_equal(rebuilt.point_region, built.point_region) and rebuilt.start.tolist() == built.start.tolist()
+    assert [r.name for r in rebuilt.regions] == [r.name for r in built.regions]
+    other = catalog.build_upload(data, depot, name="x", seed=8, settings=svc.settings)
+    assert len(other.points) != len(built.points) or not np.array_equal(other.points, built.points)
 
 
 def test_display_regions_are_light_and_keep_every_region() -> None:
@@ -77,6 +86,29 @@ def test_display_regions_are_light_and_keep_every_region() -> None:
     assert vertices(shown) <= vertices(full)
     if S.GBR_17.is_file():
         assert vertices(shown) < vertices(full) / 4 and len(json.dumps(shown)) < len(json.dumps(full)) / 4
+
+
+def test_display_simplifies_a_finely_drawn_coastline(settings) -> None:
+    """A region drawn with 2 000 vertices on a circle of about 5 km (a digitised coastline): the display keeps
+    a small fraction of them, stays within the tolerance of the real shape and is far lighter as JSON."""
+    import json
+
+    from shapely.geometry import shape
+
+    t = np.linspace(0.0, 2 * np.pi, 2000, endpoint=False)
+    ring = np.column_stack([146.0 + 0.05 * np.cos(t), -18.0 + 0.05 * np.sin(t)]).tolist()
+    data = {"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"name": "Round reef"},
+         "geometry": {"type": "Polygon", "coordinates": [ring + ring[:1]]}}]}
+    scen = catalog.build_upload(data, [146.2, -18.0], name="round", seed=0, settings=settings)
+    full, shown = S.regions_geojson(scen), catalog.display_regions(scen)
+    before = len(full["features"][0]["geometry"]["coordinates"][0])
+    after = len(shown["features"][0]["geometry"]["coordinates"][0])
+    assert before == 2001 and 4 <= after < before / 10
+    assert len(json.dumps(shown)) < len(json.dumps(full)) / 10
+    a, b = shape(full["features"][0]["geometry"]), shape(shown["features"][0]["geometry"])
+    assert b.is_valid and b.hausdorff_distance(a) <= 2 * catalog.DISPLAY_TOLERANCE_DEG
+    assert shown["features"][0]["properties"] == full["features"][0]["properties"]
 
     for f, g in zip(full["features"], shown["features"]):
         if f["geometry"]["type"] in ("Polygon", "MultiPolygon"):
