@@ -21,7 +21,6 @@ from app.maps import MapParts
 from app.routes.pages import SESSION_COOKIE
 from app.services import Prefetch
 
-from .test_services import make_service
 
 SESSIONS = 1000
 #: Point regions of the upload: 302 nodes with the depots, so one fleet's distance matrix is 0.73 MB and
@@ -109,19 +108,21 @@ def auth(created: dict) -> dict[str, str]:
 
 def test_prefetch_keeps_at_most_its_bound_of_jobs() -> None:
     pf = Prefetch(enabled=True, process=False)
-    keys = [f"s{i}:q:0" for i in range(3 * services.PREFETCH_CACHE_SIZE)]
-    for k in keys:
-        pf.schedule(k, int, 1)  # one at a time: each job finishes before the next is scheduled
-        with pf._lock:
-            fut = pf._futures[k]
-        assert fut.result(timeout=10) == 1
-    assert list(pf._futures) == keys[-services.PREFETCH_CACHE_SIZE:]  # the newest kept, the oldest dropped
-    assert pf.take(keys[-1]) == 1 and pf.take(keys[0]) is None
-    pf.close()
+    try:
+        keys = [f"s{i}:q:0" for i in range(3 * services.PREFETCH_CACHE_SIZE)]
+        for k in keys:
+            pf.schedule(k, int, 1)  # one at a time: each job finishes before the next is scheduled
+            with pf._lock:
+                fut = pf._futures[k]
+            assert fut.result(timeout=10) == 1
+        assert list(pf._futures) == keys[-services.PREFETCH_CACHE_SIZE:]  # the newest kept, the oldest dropped
+        assert pf.take(keys[-1]) == 1 and pf.take(keys[0]) is None
+    finally:
+        pf.close()
 
 
-def test_rendered_maps_are_bounded_in_bytes(tmp_path: Path) -> None:
-    svc = make_service(tmp_path, TOURPREF_PREFETCH="0")
+def test_rendered_maps_are_bounded_in_bytes(make_service) -> None:
+    svc = make_service(TOURPREF_PREFETCH="0")
     pair = {"A": MapParts("<div>" + "a" * 2**20, "b" * 1000), "B": MapParts("<div>" + "c" * 2**20, "")}  # 2 MiB
     size = services.maps_nbytes(pair)
     for i in range(64):

@@ -2,34 +2,43 @@
 
 from __future__ import annotations
 
+import concurrent.futures
 import threading
-import time
+from datetime import timedelta
 
 import pytest
+from sqlalchemy import select, update
 
-from app.config import Settings
-from app.db import make_engine, make_sessionmaker
-from app.main import migrate
+from app.db import transaction
+from app.models import AnswerRow, QueryRow
 from app.services import PREFETCH_MIN_THINK_S, Conflict, Prefetch, Service
 from core import queries
 
-
-def make_service(tmp_path, **env) -> Service:
-    settings = Settings.from_env({"TOURPREF_DATA_DIR": str(tmp_path), **env})
-    migrate(settings)
-    svc = Service(settings, make_sessionmaker(make_engine(settings.database_url)))
-    svc.ensure_builtins()
-    return svc
+#: Longest wait for the prefetch jobs of one question (a cold prefetch process imports the app first); the
+#: tests wait on the jobs' futures and fail past this bound instead of going on with a job unfinished.
+JOBS_TIMEOUT_S = 300
 
 
 def wait_idle(svc: Service) -> None:
-    deadline = time.monotonic() + 60
-    while any(not f.done() for f in list(svc.prefetch._futures.values())) and time.monotonic() < deadline:
-        time.sleep(0.01)
+    """Until every scheduled prefetch job has finished (a test failure if one has not within JOBS_TIMEOUT_S)."""
+    with svc.prefetch._lock:
+        pending = list(svc.prefetch._futures.values())
+    _, not_done = concurrent.futures.wait(pending, timeout=JOBS_TIMEOUT_S)
+    assert not not_done, f"{len(not_done)} prefetch jobs unfinished after {JOBS_TIMEOUT_S} s"
 
 
-def test_prefetched_queries_are_the_ones_computed_on_demand(tmp_path) -> None:
-    svc = make_service(tmp_path)
+def answered_after(svc: Service, query_id: str, seconds: float) -> None:
+    """Store that the answer to ``query_id`` came ``seconds`` after its question was stored: how long the
+    person looked at the pair, which is what the service reads to tell a person from a script. Set in the
+    database, so how long this machine took to get there does not matter."""
+    with transaction(svc.factory) as db:
+        shown = db.scalar(select(QueryRow.created_at).where(QueryRow.id == query_id))
+        db.execute(update(AnswerRow).where(AnswerRow.query_id == query_id)
+                   .values(created_at=shown + timedelta(seconds=seconds)))
+
+
+def test_prefetched_queries_are_the_ones_computed_on_demand(make_service) -> None:
+    svc = make_service()
     hits: list[bool] = []
     take = svc.prefetch.take
     svc.prefetch.take = lambda key: (lambda q: (hits.append(q is not None), q)[1])(take(key))
@@ -47,53 +56,61 @@ def test_prefetched_queries_are_the_ones_computed_on_demand(tmp_path) -> None:
                 line = cur.query.options[side]["tours"]["features"][0]["geometry"]["coordinates"]
                 assert all(f"[{lat}, {lon}]" in ahead[side].script for lon, lat in line)  # the stored tours
         wait_idle(svc)
-        time.sleep(PREFETCH_MIN_THINK_S)  # a person looking at the maps
         sess = svc.answer(cur.session, cur.query.id, choice)
+        answered_after(svc, cur.query.id, PREFETCH_MIN_THINK_S)  # a person looking at the maps
         if k == 2:
             sess = svc.undo(sess)  # back one step: the last active answer's key still names the state
             cur = svc.current(sess, browser=True)
             assert cur.query.payload == queries.propose(scen, queries.LearnerState.from_dict(cur.session.state)).to_dict()
             wait_idle(svc)
-            time.sleep(PREFETCH_MIN_THINK_S)
             sess = svc.answer(cur.session, cur.query.id, choice)
-    assert sum(hits) >= 4  # every answer after the first found its next query computed ahead
+            answered_after(svc, cur.query.id, PREFETCH_MIN_THINK_S)
+    # Every answer found its next query computed ahead, except the undo: the answer it returns to had its
+    # prefetched query taken already (the question after the undo is computed on demand).
+    assert hits == [True, True, False, True, True]
 
 
-def test_no_prefetch_for_a_client_that_never_pauses(tmp_path) -> None:
-    svc = make_service(tmp_path)
-    sess, _ = svc.create_session("demo", robots=2, questions=6, user_model="noisy", seed=9)
+def test_no_prefetch_for_a_client_that_never_pauses(make_service) -> None:
+    svc = make_service()
+    sess, _ = svc.create_session("demo", robots=2, questions=8, user_model="noisy", seed=9)
     scheduled = []
     schedule = svc.prefetch.schedule
     svc.prefetch.schedule = lambda key, *a: (scheduled.append(key), schedule(key, *a))
     for _ in range(4):
         cur = svc.current(sess)
         sess = svc.answer(cur.session, cur.query.id, "A")
+        answered_after(svc, cur.query.id, 0.0)  # at once, however long this machine took to get here
     assert scheduled == []  # an API client that answers at once gets no speculation, not even at the start
     cur = svc.current(sess, browser=True)
     assert len(scheduled) == 0  # nor once it has shown it does not pause, even on the page
+    sess = svc.answer(cur.session, cur.query.id, "A")
+    answered_after(svc, cur.query.id, PREFETCH_MIN_THINK_S)  # it paused once: from now on it is speculated for
+    svc.current(sess)
+    assert len(scheduled) == 2
     other, _ = svc.create_session("demo", robots=2, questions=6, user_model="noisy", seed=10)
     svc.current(other, browser=True)
-    assert len(scheduled) == 2  # the page's first question: both possible next queries are computed ahead
+    assert len(scheduled) == 4  # the page's first question: both possible next queries are computed ahead
 
 
-def test_prefetch_disabled_computes_the_same_session(tmp_path) -> None:
+def test_prefetch_disabled_computes_the_same_session(make_service, tmp_path) -> None:
     on = make_service(tmp_path / "on")
     off = make_service(tmp_path / "off", TOURPREF_PREFETCH="0")
-    assert off.prefetch.enabled is False
+    assert on.prefetch.enabled is True and off.prefetch.enabled is False
     shown = []
     for svc in (on, off):
         sess, _ = svc.create_session("demo", robots=2, questions=4, user_model="deterministic", seed=2)
         seq = []
-        while not (cur := svc.current(sess)).done:
+        while not (cur := svc.current(sess, browser=True)).done:
             seq.append((cur.query.incumbent_side, cur.query.options))
             wait_idle(svc)
             sess = svc.answer(cur.session, cur.query.id, "B")
+            answered_after(svc, cur.query.id, PREFETCH_MIN_THINK_S)
         shown.append(seq)
     assert shown[0] == shown[1] and len(shown[0]) == 4
 
 
-def test_a_session_with_nothing_to_ask_converges(tmp_path) -> None:
-    svc = make_service(tmp_path)
+def test_a_session_with_nothing_to_ask_converges(make_service) -> None:
+    svc = make_service()
     one_point = {"type": "FeatureCollection", "features": [
         {"type": "Feature", "properties": {"name": "Only"}, "geometry": {"type": "Point", "coordinates": [146.1, -18.0]}}]}
     row = svc.create_scenario(one_point, [146.0, -18.0], name="one")
@@ -115,10 +132,13 @@ def test_prefetch_keeps_at_most_one_pair_pending() -> None:
             ran.append(name)
         return run
 
-    for name in ("a", "b", "c", "d"):
-        pf.schedule(name, job(name))
-    assert set(pf._futures) == {"a", "b"}  # c and d skipped while a and b are pending
-    release.set()
-    pf.take("a")
-    assert pf.take("c") is None
-    pf.close()
+    try:
+        for name in ("a", "b", "c", "d"):
+            pf.schedule(name, job(name))
+        assert set(pf._futures) == {"a", "b"}  # c and d skipped while a and b are pending
+        release.set()
+        pf.take("a")
+        assert pf.take("c") is None
+    finally:
+        release.set()
+        pf.close()

@@ -86,6 +86,7 @@ def test_tokens_come_from_secrets_and_are_compared_in_constant_time(tmp_path: Pa
         svc.check_admin(ADMIN_TOKEN)
         assert len(compared) == 2
     finally:
+        svc.prefetch.close()  # create_app started the prefetch process; no lifespan runs here to stop it
         app.state.engine.dispose()
 
 
