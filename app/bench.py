@@ -1,7 +1,7 @@
 """``tourpref bench-app``: time from an answer to the next pair, and the weight of the question page.
 
-It starts the real app (uvicorn in a subprocess, a temporary SQLite file unless ``--url`` names a running
-server), runs simulated sessions through the REST API and measures, for every answer, the wall time from
+It starts the real app (:mod:`app.local_server`: uvicorn in a subprocess, a temporary SQLite file unless
+``--url`` names a running server), runs simulated sessions through the REST API and measures, for every answer, the wall time from
 sending ``POST /answers`` to having the next ``GET /query`` (the next pair) back: what a scientist waits for
 after a click. The first query of a session (which includes planning ``T_curr = GTOP(1)``) is reported
 separately. Then it loads one question page and every file it links, and prints their bytes as sent (gzip)
@@ -17,12 +17,8 @@ The target for the 17-zone GBR scenario (2 robots, max-regret with N = 10): p95 
 from __future__ import annotations
 
 import argparse
-import os
 import re
-import socket
 import statistics
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -31,50 +27,7 @@ import numpy as np
 
 from core import users
 
-from .config import ROOT
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class _Server:
-    """The app on uvicorn in a subprocess with its own data folder."""
-
-    def __init__(self, data_dir: Path, solver: str | None, prefetch: bool = True) -> None:
-        self.port = _free_port()
-        env = {k: v for k, v in os.environ.items() if not k.startswith("TOURPREF_")}
-        env["TOURPREF_DATA_DIR"] = str(data_dir)
-        if solver:
-            env["TOURPREF_SOLVER"] = solver
-        env["TOURPREF_PREFETCH"] = "1" if prefetch else "0"
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "uvicorn", "--factory", "app.main:create_app_from_env", "--host", "127.0.0.1",
-             "--port", str(self.port), "--log-level", "warning"],
-            cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-        )
-        import httpx
-
-        deadline = time.monotonic() + 300  # a fresh install compiles the kernels first
-        while time.monotonic() < deadline:
-            if self.proc.poll() is not None:
-                raise RuntimeError(f"server exited: {self.proc.stderr.read().decode()}")
-            try:
-                if httpx.get(self.url + "/api/v1/scenarios", timeout=2).status_code == 200:
-                    return
-            except httpx.HTTPError:
-                time.sleep(0.1)
-        raise RuntimeError("server did not start within 300 s")
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.port}"
-
-    def stop(self) -> None:
-        self.proc.terminate()
-        self.proc.wait(timeout=20)
+from .local_server import Server
 
 
 def _percentile(xs: list[float], q: float) -> float:
@@ -244,7 +197,9 @@ def run(args: argparse.Namespace) -> int:
     try:
         if url is None:
             tmp = tempfile.TemporaryDirectory(prefix="tourpref-bench-")
-            server = _Server(Path(tmp.name), args.solver, prefetch=not args.no_prefetch)
+            env = {"TOURPREF_PREFETCH": "0" if args.no_prefetch else "1",
+                   **({"TOURPREF_SOLVER": args.solver} if args.solver else {})}
+            server = Server(Path(tmp.name), env).start(timeout=300)  # a fresh install compiles the kernels first
             url = server.url
         if args.green_zones is not None:
             args.scenario = upload_green_zones(url, args.green_zones)

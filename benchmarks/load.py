@@ -269,7 +269,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.green_zones is not None and args.green_zones < 1:
         p.error("--green-zones must be at least 1")
 
-    from tests.app.conftest import Server  # the tests' real-server harness (uvicorn subprocess)
+    from app.local_server import Server  # the app on uvicorn in a subprocess
 
     pg = srv = None
     tmp = tempfile.TemporaryDirectory(prefix="tourpref-load-")

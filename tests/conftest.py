@@ -47,3 +47,17 @@ def postgres():
         server = PostgresServer(bin_dir).start()
     yield server
     server.stop()
+
+
+@pytest.fixture
+def registry():
+    """The registries of query generators (with their estimators) and of GTOP solvers, as they are now,
+    restored when the test ends: a test registers its own strategies inside, and no other test sees them."""
+    from core import planning, queries
+
+    tables = (queries.GENERATORS, queries.ESTIMATORS, planning.SOLVERS)
+    saved = [dict(t) for t in tables]
+    yield
+    for table, before in zip(tables, saved):
+        table.clear()
+        table.update(before)

@@ -1,4 +1,4 @@
-"""A real, throw-away PostgreSQL server for the tests (issue 5: the app on PostgreSQL as well as SQLite).
+"""A real, throw-away PostgreSQL server for the tests (the app runs on PostgreSQL as well as SQLite).
 
 ``scripts/test`` installs Debian's ``postgresql`` when it is missing; this module finds its binaries, makes a
 cluster in a temporary folder, starts it on a free loopback port and stops it at the end of the session.
@@ -12,11 +12,12 @@ import glob
 import os
 import pwd
 import shutil
-import socket
 import subprocess
 import tempfile
 import uuid
 from pathlib import Path
+
+from app.local_server import free_port
 
 
 def find_bin_dir() -> Path | None:
@@ -26,12 +27,6 @@ def find_bin_dir() -> Path | None:
             return Path(d)
     found = shutil.which("pg_ctl")
     return Path(found).parent if found and shutil.which("initdb") else None
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class PostgresServer:

@@ -1,4 +1,4 @@
-"""Query generators and the learner state (paper Section IV, SPEC sections 2-4)."""
+"""Query generators and the learner state (paper Section IV)."""
 
 import json
 
@@ -11,6 +11,7 @@ from core.planning import register_solver
 from core.polytope import Polytope
 from core.scenario import synthetic
 from core.users import BoltzmannUser, DeterministicUser, USER_TYPES, design_weights
+from tests.threads import run_in_threads
 
 LEARNERS = sorted(queries.GENERATORS)
 
@@ -52,7 +53,6 @@ def _feasible_visit_sets(sc):
     return _EXACT[key]
 
 
-@register_solver("test-exact")
 def _exact(sc, w, *, seed=0, **_):
     phis, tours = _feasible_visit_sets(sc)
     return [np.asarray(tours[int(np.argmax(phis @ w))], dtype=np.int64)]
@@ -73,7 +73,6 @@ def _user_w(sc, seed, kind="s10-uniform"):
     return design_weights(sc, ut.sigma, ut.p, np.random.default_rng(seed))
 
 
-@queries.register("test-exact-max-regret")
 def _exact_max_regret(ctx):
     """Problem (4) solved exactly on a tiny instance: every feasible visit vector, its best weights in P by LP."""
     phis, _ = _feasible_visit_sets(ctx.scenario)
@@ -87,6 +86,14 @@ def _exact_max_regret(ctx):
         if regret > 1e-9 and (best is None or regret > best[0]):
             best = (regret, w)
     return [] if best is None else [ctx.candidate(best[1], lambda w, phi: float((phi - ctx.phi_current) @ w))]
+
+
+@pytest.fixture
+def exact(registry):
+    """The exact GTOP ("test-exact") and exact Problem (4) ("test-exact-max-regret") of tiny instances,
+    registered for one test."""
+    register_solver("test-exact", _exact)
+    queries.register("test-exact-max-regret")(_exact_max_regret)
 
 
 def _deterministic_loop(sc, method, w_star, seed):
@@ -108,7 +115,7 @@ def _tiny_users(tiny):
             yield sc, seed, _user_w(sc, seed, "s10-uniform" if seed % 2 else "s0.5-linear")
 
 
-def test_exact_max_regret_loop_reaches_the_optimum(tiny):
+def test_exact_max_regret_loop_reaches_the_optimum(tiny, exact):
     """Proposition 1: when Problem (4)'s optimum is no valid cut, T_curr is optimal (exact GTOP, exact (4))."""
     for sc, seed, w_star in _tiny_users(tiny):
         opt = planning.solve(sc, w_star, solver="test-exact").reward
@@ -117,7 +124,7 @@ def test_exact_max_regret_loop_reaches_the_optimum(tiny):
         assert np.all(np.asarray(state.cuts).reshape(-1, w_star.size) @ w_star >= -1e-12)
 
 
-def test_lp_bound_max_regret_converges_without_losing_reward(tiny):
+def test_lp_bound_max_regret_converges_without_losing_reward(tiny, exact):
     """The paper's LP upper bound (Problem 5) in place of (4): the loop ends and T_curr never gets worse."""
     reached = 0
     for sc, seed, w_star in _tiny_users(tiny):
@@ -294,26 +301,21 @@ def test_default_estimate_plans_what_the_person_values_and_is_rebuilt_exactly(sm
         queries.estimate(small, queries.LearnerState.from_dict({**state.to_dict(), "method": "nope"}))
 
 
-def test_a_generator_registers_the_estimate_of_its_belief(small):
+def test_a_generator_registers_the_estimate_of_its_belief(small, registry):
     """``register(name, estimate=...)`` is what ``estimate`` returns for sessions of that method; without one a
     generator's sessions show the Chebyshev centre of the consistent polytope."""
     fixed = np.full(small.n_features, 1.0 / small.n_features)
-    try:
-        queries.register("test-own", estimate=lambda sc, st, opts: fixed)(queries.GENERATORS["random-uniform"])
-        queries.register("test-plain")(queries.GENERATORS["random-uniform"])
-        state = queries.start(small, "test-own", seed=3, solver="greedy")
-        q = queries.propose(small, state)
-        state = queries.record(small, state, q, 1)
-        assert queries.estimate(small, state) is fixed
-        plain = queries.LearnerState.from_dict({**state.to_dict(), "method": "test-plain"})
-        cc = plain.polytope().consistent().chebyshev_centre()[0]
-        assert queries.estimate(small, plain).tolist() == cc.tolist() and not np.allclose(cc, fixed)
-        assert [queries.estimate_kind(m) for m in ("test-own", "test-plain", "default", "max-regret")] == [
-            "custom", "chebyshev-centre", "posterior-mean", "chebyshev-centre"]
-    finally:
-        for name in ("test-own", "test-plain"):
-            queries.GENERATORS.pop(name, None)
-            queries.ESTIMATORS.pop(name, None)
+    queries.register("test-own", estimate=lambda sc, st, opts: fixed)(queries.GENERATORS["random-uniform"])
+    queries.register("test-plain")(queries.GENERATORS["random-uniform"])
+    state = queries.start(small, "test-own", seed=3, solver="greedy")
+    q = queries.propose(small, state)
+    state = queries.record(small, state, q, 1)
+    assert queries.estimate(small, state) is fixed
+    plain = queries.LearnerState.from_dict({**state.to_dict(), "method": "test-plain"})
+    cc = plain.polytope().consistent().chebyshev_centre()[0]
+    assert queries.estimate(small, plain).tolist() == cc.tolist() and not np.allclose(cc, fixed)
+    assert [queries.estimate_kind(m) for m in ("test-own", "test-plain", "default", "max-regret")] == [
+        "custom", "chebyshev-centre", "posterior-mean", "chebyshev-centre"]
 
 
 def test_lookahead_values_what_an_answer_teaches():
@@ -342,8 +344,6 @@ def test_default_options_are_replaced_not_changed():
 def test_learners_with_different_options_run_side_by_side_in_threads(small):
     """Two trials in threads of one process (a Dask worker) each get their own learner's options: the
     questions equal those of the same learners run one after the other."""
-    import threading
-
     variants = {"decay": queries.DEFAULT_OPTIONS.replace(samples=150, moves=5),
                 "simplex": queries.DEFAULT_OPTIONS.replace(prior="simplex", samples=150, moves=5, lookahead=0)}
 
@@ -362,11 +362,7 @@ def test_learners_with_different_options_run_side_by_side_in_threads(small):
         session(name, alone)
     assert not np.allclose(alone["decay"], alone["simplex"])  # the options matter, so the test can fail
     together: dict = {}
-    threads = [threading.Thread(target=session, args=(name, together)) for name in variants]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
+    run_in_threads(session, [(name, together) for name in variants])
     for name in variants:
         assert np.allclose(together[name], alone[name]), name
 
@@ -407,3 +403,11 @@ def test_default_with_tempered_candidates_still_proposes_valid_queries(small):
         assert not q.converged and not np.allclose(q.phi_new, q.phi_current)
         state = queries.record(small, state, q, user.choose(q.phi_current, q.phi_new))
     assert len(state.cuts) == 3
+
+
+def test_no_test_strategy_outlives_its_test():
+    """The oracles above are registered through the ``registry`` fixture only: outside their tests the
+    registries hold the product's strategies alone (what the API's method and solver enums list)."""
+    leaked = [n for n in [*queries.GENERATORS, *queries.ESTIMATORS, *planning.SOLVERS] if n.startswith("test-")]
+    assert leaked == []
+    assert {"default", "max-regret", "random-uniform"} <= set(queries.GENERATORS) and "ils" in planning.SOLVERS

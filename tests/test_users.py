@@ -1,4 +1,4 @@
-"""Simulated users (SPEC section 5): the user design and the two answer models."""
+"""Simulated users (paper Section V-A): the user design and the two answer models (deterministic and Boltzmann)."""
 
 import numpy as np
 import pytest

@@ -1,111 +1,27 @@
-"""A real TourPref server for the app tests: uvicorn in a subprocess on a free port, a temporary SQLite file.
-
-``Server.restart()`` stops the process (SIGKILL by default: nothing gets a chance to flush) and starts a new
-one on the same data folder, which is how the tests check that sessions live in the database only.
+"""Fixtures of the app tests: a real TourPref server (``app.local_server``: uvicorn in a subprocess on a
+free port, a temporary SQLite file), an in-process Service, the demo's dimensions and a small upload.
 """
 
 from __future__ import annotations
 
-import os
-import signal
-import socket
-import subprocess
-import sys
-import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Iterator
 
-import httpx
 import pytest
+
+from app.local_server import Server
+from core import scenario as S
 
 if TYPE_CHECKING:
     from app.services import Service
 
-ROOT = Path(__file__).resolve().parents[2]
 ADMIN_TOKEN = "test-admin-token-7f3a"
 
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class Server:
-    def __init__(self, data_dir: Path, env: dict[str, str] | None = None, workers: int = 1) -> None:
-        self.data_dir = data_dir
-        self.workers = workers  # uvicorn worker processes (> 1: a supervisor and its children)
-        # Hermetic: no TOURPREF_* setting leaks in from the outer environment.
-        base = {k: v for k, v in os.environ.items() if not k.startswith("TOURPREF_")}
-        self.env = {**base, "TOURPREF_DATA_DIR": str(data_dir), **(env or {})}
-        self.proc: subprocess.Popen | None = None
-        self.port = 0
-        self.log = data_dir / "server.log"
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.port}"
-
-    def start(self, timeout: float = 60.0) -> "Server":
-        for _ in range(3):  # a free port can be taken by another process before uvicorn binds it: try another
-            offset = self.log.stat().st_size if self.log.exists() else 0
-            try:
-                return self._start(timeout)
-            except RuntimeError:
-                with open(self.log, errors="replace") as fh:
-                    fh.seek(offset)
-                    if "address already in use" not in fh.read().lower():
-                        raise
-        return self._start(timeout)
-
-    def _start(self, timeout: float) -> "Server":
-        self.port = free_port()
-        log = open(self.log, "a")
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "uvicorn", "--factory", "app.main:create_app_from_env",
-             "--host", "127.0.0.1", "--port", str(self.port), "--log-level", "warning",
-             *(["--workers", str(self.workers)] if self.workers > 1 else [])],
-            cwd=ROOT, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-            start_new_session=True,  # its own process group: stop() signals the workers too
-        )
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if self.proc.poll() is not None:
-                raise RuntimeError(f"server exited with {self.proc.returncode}:\n{self.log.read_text()}")
-            try:
-                if httpx.get(self.url + "/api/v1/scenarios", timeout=2).status_code == 200:
-                    return self
-            except httpx.HTTPError:
-                pass
-            time.sleep(0.1)
-        self.stop()
-        raise RuntimeError(f"server did not answer within {timeout} s:\n{self.log.read_text()}")
-
-    def stop(self, sig: int = signal.SIGTERM) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            self._signal_group(sig)
-            try:
-                self.proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                self._signal_group(signal.SIGKILL)
-                self.proc.wait()
-        if self.proc is not None and sig == signal.SIGKILL:
-            self._signal_group(signal.SIGKILL)  # worker children outlive a killed supervisor otherwise
-        self.proc = None
-
-    def _signal_group(self, sig: int) -> None:
-        try:
-            os.killpg(self.proc.pid, sig)
-        except ProcessLookupError:
-            pass
-
-    def restart(self, sig: int = signal.SIGKILL) -> "Server":
-        self.stop(sig)
-        return self.start()
-
-    def client(self, token: str | None = None) -> httpx.Client:
-        headers = {"Authorization": f"Bearer {token}"} if token else {}
-        return httpx.Client(base_url=self.url, headers=headers, timeout=60)
+#: The built-in demo scenario the tests' sessions run on: its regions (one importance bar each) and its
+#: features (one weight per region and decay), read from the scenario rather than written down.
+_DEMO = S.demo()
+DEMO_REGIONS = _DEMO.n_regions
+DEMO_FEATURES = _DEMO.n_features
 
 
 @pytest.fixture(scope="module")

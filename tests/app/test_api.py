@@ -11,11 +11,13 @@ import numpy as np
 import pytest
 
 from app.config import MAX_COORDINATES, MAX_REGIONS, MAX_UPLOAD_BYTES
+from app.local_server import Server
 from app.simulate import scenario_from_api
 from core import queries
 from core.features import features, tour_length
+from tests.threads import run_in_threads
 
-from .conftest import ADMIN_TOKEN, Server, admin_export, small_upload
+from .conftest import ADMIN_TOKEN, DEMO_FEATURES, admin_export, small_upload
 
 
 def new_session(srv: Server, **body) -> tuple[dict, object]:
@@ -117,19 +119,14 @@ def test_concurrent_double_submit_stores_one_answer(server: Server) -> None:
     created, client = new_session(server, questions=3)
     sid = created["id"]
     q = client.get(f"/api/v1/sessions/{sid}/query").json()
-    codes: list[int] = []
-    barrier = threading.Barrier(4)
+    barrier = threading.Barrier(4, timeout=60)
 
-    def submit() -> None:
+    def submit() -> int:
         with server.client(created["token"]) as c:
             barrier.wait()
-            codes.append(c.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": q["query_id"], "choice": "B"}).status_code)
+            return c.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": q["query_id"], "choice": "B"}).status_code
 
-    threads = [threading.Thread(target=submit) for _ in range(4)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
+    codes = run_in_threads(submit, [()] * 4)
     assert sorted(codes) == [201, 409, 409, 409]
     assert len(client.get(f"/api/v1/sessions/{sid}/result").json()["answers"]) == 1
 
@@ -198,7 +195,7 @@ def test_admin_export_json_and_csv(fresh_server: Server) -> None:
     (s,) = [x for x in data["sessions"] if x["id"] == created["id"]]
     assert s["label"] == "Dr. <Reef> & co" and s["status"] == "done" and s["answered"] == 2
     assert [a["choice"] for a in s["answers"]] == ["B", "B"] and all(a["answered_at"].endswith("Z") for a in s["answers"])
-    assert sum(w["weight"] for w in s["weights"]) == pytest.approx(1.0) and len(s["weights"]) == 8 * 3
+    assert sum(w["weight"] for w in s["weights"]) == pytest.approx(1.0) and len(s["weights"]) == DEMO_FEATURES
     assert s["method"] == "max-regret-deterministic" and s["estimate"] == "chebyshev-centre"  # says which estimate
     r = srv.client(ADMIN_TOKEN).get("/api/v1/admin/export", params={"format": "csv"})
     assert r.status_code == 200 and r.headers["content-type"].startswith("text/csv")

@@ -12,9 +12,10 @@ from pathlib import Path
 
 import pytest
 
+from app.local_server import Server
 from tests.conftest import require_tool
 
-from .conftest import Server, small_upload
+from .conftest import DEMO_REGIONS, small_upload
 
 CHROMIUM = Path("/usr/bin/chromium")
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -96,7 +97,7 @@ def test_three_question_session_by_clicks_and_keys(server: Server, page) -> None
     assert page.inner_text("[data-testid=result-title]") == "What you value"
     assert_maps_rendered(page, 1)
     bars = page.locator("[data-testid=importance-chart] li")
-    assert bars.count() == 8
+    assert bars.count() == DEMO_REGIONS
     assert page.locator("[data-testid=dl-tours-gpx]").is_visible()
     shot(page, "result")
     # The session URL resumes: back at /s/<id> a finished session shows its result.
@@ -144,8 +145,15 @@ def test_hostile_region_names_render_as_text(server: Server, page, tmp_path: Pat
     page.click("[data-testid=start]")
     page.wait_for_selector("[data-testid=progress]")
     assert f"{name} 0" in page.inner_text("table.visits")
-    # Hover a region: folium's tooltip shows the name as text.
-    page.locator(".folium-map").first.locator(".leaflet-overlay-pane path").first.hover(force=True)
+    # Point at the first region of map A (the first path Leaflet draws: the regions layer comes first). The
+    # event goes to that path itself, whatever tour or point is drawn above its middle.
+    first_map = page.locator(".folium-map").first
+    first_map.locator(".leaflet-overlay-pane path").first.dispatch_event("mouseover")
+    tooltip = first_map.locator(".leaflet-tooltip")
+    tooltip.wait_for(state="visible")
+    # folium's tooltip shows the region's name as text: the markup in it is characters, not elements.
+    assert tooltip.inner_text().strip() == f"{name} 0"
+    assert tooltip.locator("img, script").count() == 0
     page.keyboard.press("a")
     page.wait_for_selector("[data-testid=result-title]")
     assert page.problems == []  # no alert dialog, no script error

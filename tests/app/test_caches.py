@@ -6,7 +6,6 @@ so the caches can be read afterwards: 1000 sessions with distinct budgets, one f
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Iterator
 
 import numpy as np

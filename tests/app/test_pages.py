@@ -11,9 +11,10 @@ import xml.etree.ElementTree as ET
 import httpx
 import pytest
 
+from app.local_server import Server
 from core import scenario as S
 
-from .conftest import ADMIN_TOKEN, Server, small_upload
+from .conftest import ADMIN_TOKEN, DEMO_FEATURES, DEMO_REGIONS, small_upload
 
 HOSTILE = '<script>alert("x")</script>${alert(1)}`'
 HOSTILE_LABEL = "<img src=x onerror=alert(2)>"
@@ -74,7 +75,7 @@ def test_question_flow_with_undo_stale_notice_and_result(server: Server) -> None
     assert r.status_code == 303 and r.headers["location"] == url + "/result"
     html = c.get(url + "/result").text
     assert "What you value" in html and html.count('class="folium-map"') == 1
-    assert 'data-testid="importance-chart"' in html and html.count("<li><span class=\"bar-label\">") == 8
+    assert 'data-testid="importance-chart"' in html and html.count("<li><span class=\"bar-label\">") == DEMO_REGIONS
     assert "method default" in html and "the average of the weights your" in html  # posterior mean, not a centre
 
 
@@ -85,7 +86,7 @@ def test_downloads(server: Server) -> None:
     w = c.get(url + "/download/weights.json")
     assert w.status_code == 200 and "attachment" in w.headers["content-disposition"]
     weights = json.loads(w.text)["weights"]
-    assert len(weights) == 8 * 3 and sum(x["weight"] for x in weights) == pytest.approx(1.0)
+    assert len(weights) == DEMO_FEATURES and sum(x["weight"] for x in weights) == pytest.approx(1.0)
     rows = list(csv.DictReader(io.StringIO(c.get(url + "/download/weights.csv").text)))
     assert [float(r["weight"]) for r in rows] == pytest.approx([x["weight"] for x in weights], rel=1e-8)
     fc = json.loads(c.get(url + "/download/tours.geojson").text)

@@ -17,9 +17,10 @@ import httpx
 import pytest
 
 from app.config import Settings, parse_rate
+from app.local_server import Server
 from app.ratelimit import RateLimited, RateLimiter, rate_limit
 
-from .conftest import Server, small_upload
+from .conftest import small_upload
 
 SESSION = {"scenario_id": "demo", "robots": 1, "questions": 2, "user_model": "deterministic", "seed": 3}
 START_FORM = {"scenario_id": "demo", "robots": "1", "questions": "2", "user_model": "deterministic", "budget_km": "",

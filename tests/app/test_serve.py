@@ -9,12 +9,10 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
-import httpx
-
-from .conftest import ROOT, free_port
+from app.config import ROOT
+from app.local_server import free_port, wait_until_serving
 
 
 def cli_env(tmp_path: Path, **settings: str) -> dict[str, str]:
@@ -65,13 +63,7 @@ def test_serve_listens_where_the_settings_say_and_the_flag_wins(tmp_path: Path) 
             proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", *(["--port", str(port)] if flag else [])],
                                     cwd=ROOT, env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
         try:
-            deadline, answered = time.monotonic() + 300, False  # a first start compiles the kernels
-            while time.monotonic() < deadline and proc.poll() is None and not answered:
-                try:
-                    answered = httpx.get(f"http://127.0.0.1:{port}/api/v1/scenarios", timeout=2).status_code == 200
-                except httpx.HTTPError:
-                    time.sleep(0.2)
-            assert answered, log.read_text()
+            wait_until_serving(f"http://127.0.0.1:{port}", proc, 300, log)  # a first start compiles the kernels
             assert f"TourPref on http://127.0.0.1:{port}" in log.read_text()
         finally:
             os.killpg(proc.pid, signal.SIGTERM)

@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 
 from app.cli import main
+from app.local_server import Server
 from app.simulate import run_session
-
-from .conftest import Server
 
 
 def test_deterministic_user_never_loses_reward_and_reports_the_final_tours(server: Server) -> None:

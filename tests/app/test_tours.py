@@ -6,9 +6,9 @@ import gpxpy
 import httpx
 import pytest
 
+from app.local_server import Server
 from app.routes.pages import SESSION_COOKIE
 
-from .conftest import Server
 from .test_api import new_session
 
 TOURS = "/api/v1/sessions/{}/tours"

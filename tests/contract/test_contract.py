@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from app.local_server import Server
 from benchmarks.contract import CONTRACT_SERVER_ENV, SCHEMATHESIS, run_contract
-from tests.app.conftest import Server
 from tests.conftest import require_tool
 
 #: Seconds of generated cases; long enough for every phase to run and the stateful phase to walk the links.

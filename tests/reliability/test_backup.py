@@ -19,11 +19,11 @@ import httpx
 import pytest
 
 from app.cli import main as cli
+from app.config import ROOT
 from app.config import Settings
 from app.db import make_engine, make_sessionmaker
 from app.main import migrate
 from app.services import Service
-from tests.app.conftest import ROOT
 
 from .conftest import Backend
 from .test_faults import Answerer, start_session

@@ -1,4 +1,4 @@
-"""Faults (issue 5), on SQLite and on PostgreSQL, through real uvicorn servers.
+"""Faults, on SQLite and on PostgreSQL, through real uvicorn servers.
 
 * SIGKILL in the middle of sessions, restart on the same database: every acknowledged answer is stored, every
   session resumes at the right question, nothing is half-written.
@@ -25,6 +25,7 @@ from app.config import MAX_COORDINATES, MAX_REGIONS, MAX_UPLOAD_BYTES, MAX_VERTI
 from benchmarks.load import UserRun, replay, scenario_from_api
 from core import queries
 from core.polytope import Polytope
+from tests.threads import run_in_threads
 
 from .conftest import Backend
 
@@ -75,6 +76,9 @@ class Answerer(threading.Thread):
         self.acked: list[tuple[dict[str, Any], str]] = []  # (question shown, choice) answered with 201
         self.in_flight: tuple[dict[str, Any], str] | None = None  # posted, no answer received
         self.shown: dict[str, dict[str, Any]] = {}
+        #: What went wrong other than the server going away (checked by the test, in its own thread: an
+        #: assert in this thread would only be a warning).
+        self.failure: str | None = None
 
     def run(self) -> None:
         sid = self.created["id"]
@@ -89,7 +93,9 @@ class Answerer(threading.Thread):
                     choice = "A" if self.rng.random() < 0.5 else "B"
                     self.in_flight = (q, choice)
                     r = c.post(A.format(sid), json={"query_id": q["query_id"], "choice": choice})
-                    assert r.status_code == 201, r.text
+                    if r.status_code != 201:
+                        self.failure = f"answer {q['question']}: {r.status_code} {r.text}"
+                        return
                     self.acked.append((q, choice))
                     self.in_flight = None
         except httpx.HTTPError:
@@ -107,6 +113,8 @@ def test_sigkill_mid_session_loses_no_acknowledged_answer(backend: Backend, make
     srv.stop(signal.SIGKILL)  # mid-request for most users: no shutdown, no flush
     for u in users:
         u.join(timeout=30)
+    assert not any(u.is_alive() for u in users), "a user still answering 30 s after the kill"
+    assert [u.failure for u in users] == [None] * len(users)
     acked_before = sum(len(u.acked) for u in users)
     assert acked_before >= 12
 
@@ -138,7 +146,7 @@ def test_sigkill_mid_session_loses_no_acknowledged_answer(backend: Backend, make
         # Finish the session after the restart; the weights equal a replay through core of all answers.
         u.in_flight = None
         u.run()
-        assert u.in_flight is None
+        assert u.failure is None and u.in_flight is None
         detail = httpx.get(f"{srv.url}/api/v1/scenarios/demo").json()
         run = UserRun(0, created=u.created, answered=u.acked)
         state, _ = replay(detail, run)
@@ -155,19 +163,14 @@ def test_concurrent_duplicate_answers_store_one(backend: Backend, make_server) -
     created = start_session(srv, questions=3, seed=3)
     sid, auth = created["id"], {"Authorization": f"Bearer {created['token']}"}
     q = httpx.get(srv.url + Q.format(sid), headers=auth).json()
-    codes: list[int] = []
-    barrier = threading.Barrier(8)
+    barrier = threading.Barrier(8, timeout=60)
 
-    def submit(choice: str) -> None:
+    def submit(choice: str) -> int:
         with httpx.Client(base_url=srv.url, headers=auth, timeout=60) as c:
             barrier.wait()
-            codes.append(c.post(A.format(sid), json={"query_id": q["query_id"], "choice": choice}).status_code)
+            return c.post(A.format(sid), json={"query_id": q["query_id"], "choice": choice}).status_code
 
-    threads = [threading.Thread(target=submit, args=("AB"[i % 2],)) for i in range(8)]  # even both choices
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
+    codes = run_in_threads(submit, [("AB"[i % 2],) for i in range(8)])  # even both choices
     assert sorted(codes) == [201] + [409] * 7
     assert backend.scalar("SELECT count(*) FROM answers WHERE session_id = :s", s=sid) == 1
     assert check_consistent(backend, sid) == 1
@@ -184,20 +187,15 @@ def test_concurrent_duplicate_answers_store_one(backend: Backend, make_server) -
     # The same through the page form (a double click in the browser): one recorded, the other sees a notice.
     q3 = httpx.get(srv.url + Q.format(sid), headers=auth).json()
     cookies = {"tourpref_session": created["token"]}
-    outcomes: list[str] = []
-    barrier = threading.Barrier(2)
+    barrier = threading.Barrier(2, timeout=60)
 
-    def click() -> None:
+    def click() -> str:
         with httpx.Client(base_url=srv.url, cookies=cookies, timeout=60) as c:
             barrier.wait()
             r = c.post(f"/s/{sid}/answer", data={"query_id": q3["query_id"], "choice": "B"})
-            outcomes.append(r.headers.get("location", str(r.status_code)))
+            return r.headers.get("location", str(r.status_code))
 
-    threads = [threading.Thread(target=click) for _ in range(2)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
+    outcomes = run_in_threads(click, [()] * 2)
     assert sorted(outcomes) == [f"/s/{sid}", f"/s/{sid}?notice=stale"]
     assert check_consistent(backend, sid) == 1
 

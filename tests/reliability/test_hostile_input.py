@@ -1,4 +1,4 @@
-"""Hostile input at every endpoint (issue 5), property-based with hypothesis, on SQLite and PostgreSQL.
+"""Hostile input at every endpoint, property-based with hypothesis, on SQLite and PostgreSQL.
 
 Malformed JSON, wrong types, NaN and infinities, coordinates out of range, empty and huge collections, NUL
 characters and lone surrogates, thrown at the REST API and at the page forms of one real uvicorn server per
@@ -19,7 +19,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from app.config import MAX_REGIONS
-from tests.app.conftest import ADMIN_TOKEN, Server, small_upload
+from app.local_server import Server
+from tests.app.conftest import ADMIN_TOKEN, small_upload
 
 from .conftest import Backend, server_on
 

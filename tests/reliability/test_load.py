@@ -1,4 +1,4 @@
-"""Load (issue 5), the small version of ``python -m benchmarks.load``: 10 users x 5 questions in parallel.
+"""Load, the small version of ``python -m benchmarks.load``: 10 users x 5 questions in parallel.
 
 Through a real uvicorn server (one worker process, and two) on SQLite and on PostgreSQL: no 5xx, every acknowledged answer stored exactly
 once (counted in the database), and every session's learned weights identical to a replay of its answers

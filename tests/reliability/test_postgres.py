@@ -1,4 +1,4 @@
-"""The app on PostgreSQL (issue 5: beyond one machine), on the real server of ``tests/postgres.py``.
+"""The app on PostgreSQL (servers on several machines share one database server), on the real server of ``tests/postgres.py``.
 
 The API, fault, load, security and hostile-input tests already run on PostgreSQL too (``backend``); this
 module covers what only PostgreSQL has: the URL forms, the migrated schema, several servers migrating one
@@ -7,13 +7,11 @@ database at once, a password that never reaches a log, and a clear failure when 
 
 from __future__ import annotations
 
-import threading
-
 import httpx
 import sqlalchemy as sa
 
-from tests.app.conftest import Server
-from tests.postgres import free_port
+from app.local_server import Server, free_port
+from tests.threads import run_in_threads
 
 from .conftest import Backend
 
@@ -80,21 +78,8 @@ def test_servers_starting_together_migrate_once(postgres, tmp_path) -> None:
         d = tmp_path / f"s{i}"
         d.mkdir()
         servers.append(Server(d, {"TOURPREF_DATABASE_URL": url}))
-    errors: list[BaseException] = []
-
-    def start(s: Server) -> None:
-        try:
-            s.start()
-        except BaseException as exc:  # noqa: BLE001 (reported below)
-            errors.append(exc)
-
-    threads = [threading.Thread(target=start, args=(s,)) for s in servers]
     try:
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
-        assert errors == []
+        run_in_threads(Server.start, [(s,) for s in servers], timeout=300)
         # Every server serves the same database: a session made on one is answered on the others.
         created = httpx.post(servers[0].url + "/api/v1/sessions", json={"scenario_id": "demo", "questions": 2}).json()
         auth = {"Authorization": f"Bearer {created['token']}"}
@@ -151,7 +136,7 @@ def test_compose_postgres_profile_points_the_app_at_its_database() -> None:
 
     import yaml
 
-    from tests.app.conftest import ROOT
+    from app.config import ROOT
 
     compose = yaml.safe_load((ROOT / "docker-compose.yml").read_text())
     services = compose["services"]

@@ -1,4 +1,4 @@
-"""Security (issue 5): session tokens, admin token, escaping in a real browser, no file-system paths.
+"""Security: session tokens, admin token, escaping in a real browser, no file-system paths.
 
 Over real uvicorn servers on SQLite and PostgreSQL, except the in-process checks of how tokens are made and
 compared (they watch the real ``secrets`` and ``hmac`` functions being called, on a real SQLite file).
@@ -7,22 +7,18 @@ compared (they watch the real ``secrets`` and ``hmac`` functions being called, o
 from __future__ import annotations
 
 import hmac
-import os
 import re
 import secrets
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 from urllib.parse import quote
 
 import httpx
 import pytest
 
-from app.config import Settings
+from app.config import ROOT, Settings
+from app.local_server import Server
 from app.main import create_app
-from tests.app.conftest import ADMIN_TOKEN, ROOT, free_port, small_upload
+from tests.app.conftest import ADMIN_TOKEN, small_upload
 from tests.conftest import require_tool
 
 from .conftest import Backend
@@ -135,22 +131,10 @@ def test_one_sessions_token_cannot_read_answer_or_export_another(backend: Backen
 
 def test_admin_token_is_never_logged_or_rendered_and_required(backend: Backend, tmp_path: Path) -> None:
     """``tourpref serve`` with access logs on: sign in, use every admin route; the token appears nowhere."""
-    port = free_port()
-    env = {k: v for k, v in os.environ.items() if not k.startswith("TOURPREF_")}
-    env.update(TOURPREF_DATA_DIR=str(tmp_path), TOURPREF_DATABASE_URL=backend.url, TOURPREF_ADMIN_TOKEN=ADMIN_TOKEN)
-    log = tmp_path / "serve.log"
-    with open(log, "w") as out:
-        proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--port", str(port)], cwd=ROOT, env=env,
-                                stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
-    url = f"http://127.0.0.1:{port}"
+    srv = Server(tmp_path, {"TOURPREF_DATABASE_URL": backend.url, "TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN},
+                 command="serve").start(timeout=300)
+    url = srv.url
     try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            try:
-                if httpx.get(url + "/api/v1/scenarios", timeout=2).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                time.sleep(0.2)
         created = new_session(url, label="admin check")
         seen: list[str] = []
         # Without the token (or with a wrong one, or a session's): 401 on every admin route.
@@ -179,9 +163,8 @@ def test_admin_token_is_never_logged_or_rendered_and_required(backend: Backend, 
             assert r.status_code == 200
             seen.append(r.text)
     finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        proc.wait(timeout=30)
-    text = log.read_text()
+        srv.stop()
+    text = srv.log.read_text()
     assert "GET /api/v1/admin/export" in text  # access logging was on
     assert "admin_token=set" in text  # the settings line says whether, never what
     for t in seen:

@@ -1,4 +1,4 @@
-"""Several server processes on one database give the same results as one (issue 5): sessions live in the
+"""Several server processes on one database give the same results as one: sessions live in the
 database only, so it does not matter which process serves which request.
 
 * ``uvicorn --workers 2``: each session's requests alternate between a connection held by one worker process
@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from tests.app.conftest import Server
+from app.local_server import Server
+from tests.app.conftest import DEMO_FEATURES
 
 from .conftest import Backend, make_backend, server_on
 
@@ -85,7 +86,7 @@ def owner_of(srv: Server, conn: Conn) -> int:
 
 
 def chooser(seed: int):
-    w = np.random.default_rng(seed).random(24)
+    w = np.random.default_rng(seed).random(DEMO_FEATURES)  # hidden weights of a person on the demo
 
     def choose(q: dict[str, Any]) -> str:
         phi = {s: np.asarray([f["value"] for f in q["options"][s]["features"]]) for s in "AB"}
