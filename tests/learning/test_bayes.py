@@ -12,6 +12,8 @@ from core.learning.state import Candidate
 from core.scenario import synthetic
 from core.users import USER_TYPES, BoltzmannUser, DeterministicUser, design_weights
 
+from tests.threads import run_in_threads
+
 from .conftest import user_weights
 
 
@@ -92,8 +94,6 @@ def test_default_options_are_replaced_not_changed():
 def test_learners_with_different_options_run_side_by_side_in_threads(small):
     """Two trials in threads of one process (a Dask worker) each get their own learner's options: the
     questions equal those of the same learners run one after the other."""
-    import threading
-
     variants = {"decay": bayes.DEFAULT_OPTIONS.replace(samples=150, moves=5),
                 "simplex": bayes.DEFAULT_OPTIONS.replace(prior="simplex", samples=150, moves=5, lookahead=0)}
 
@@ -112,11 +112,7 @@ def test_learners_with_different_options_run_side_by_side_in_threads(small):
         session(name, alone)
     assert not np.allclose(alone["decay"], alone["simplex"])  # the options matter, so the test can fail
     together: dict = {}
-    threads = [threading.Thread(target=session, args=(name, together)) for name in variants]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
+    run_in_threads(session, [(name, together) for name in variants])
     for name in variants:
         assert np.allclose(together[name], alone[name]), name
 

@@ -53,13 +53,11 @@ def _feasible_visit_sets(sc):
     return _EXACT[key]
 
 
-@register_solver("test-exact")
 def _exact(sc, w, *, seed=0, **_):
     phis, tours = _feasible_visit_sets(sc)
     return [np.asarray(tours[int(np.argmax(phis @ w))], dtype=np.int64)]
 
 
-@learning.register("test-exact-max-regret")
 def _exact_max_regret(ctx):
     """Problem (4) solved exactly on a tiny instance: every feasible visit vector, its best weights in P by LP."""
     phis, _ = _feasible_visit_sets(ctx.scenario)
@@ -73,6 +71,14 @@ def _exact_max_regret(ctx):
         if regret > 1e-9 and (best is None or regret > best[0]):
             best = (regret, w)
     return [] if best is None else [ctx.candidate(best[1], lambda w, phi: float((phi - ctx.phi_current) @ w))]
+
+
+@pytest.fixture
+def exact(registry):
+    """The exact GTOP ("test-exact") and exact Problem (4) ("test-exact-max-regret") of tiny instances,
+    registered for one test."""
+    register_solver("test-exact", _exact)
+    learning.register("test-exact-max-regret")(_exact_max_regret)
 
 
 def _deterministic_loop(sc, method, w_star, seed):
@@ -94,7 +100,7 @@ def _tiny_users(tiny):
             yield sc, seed, user_weights(sc, seed, "s10-uniform" if seed % 2 else "s0.5-linear")
 
 
-def test_exact_max_regret_loop_reaches_the_optimum(tiny):
+def test_exact_max_regret_loop_reaches_the_optimum(tiny, exact):
     """Proposition 1: when Problem (4)'s optimum is no valid cut, T_curr is optimal (exact GTOP, exact (4))."""
     for sc, seed, w_star in _tiny_users(tiny):
         opt = planning.solve(sc, w_star, solver="test-exact").reward
@@ -103,7 +109,7 @@ def test_exact_max_regret_loop_reaches_the_optimum(tiny):
         assert np.all(np.asarray(state.cuts).reshape(-1, w_star.size) @ w_star >= -1e-12)
 
 
-def test_lp_bound_max_regret_converges_without_losing_reward(tiny):
+def test_lp_bound_max_regret_converges_without_losing_reward(tiny, exact):
     """The paper's LP upper bound (Problem 5) in place of (4): the loop ends and T_curr never gets worse."""
     reached = 0
     for sc, seed, w_star in _tiny_users(tiny):
@@ -206,25 +212,26 @@ def test_record_adds_the_cut_of_the_preferred_option(small):
         learning.start(small, "nope")
 
 
-def test_a_generator_registers_the_estimate_of_its_belief(small):
+def test_a_generator_registers_the_estimate_of_its_belief(small, registry):
     """``register(name, estimate=...)`` is what ``estimate`` returns for sessions of that method; without one a
     generator's sessions show the Chebyshev centre of the consistent polytope."""
     fixed = np.full(small.n_features, 1.0 / small.n_features)
-    try:
-        learning.register("test-own", estimate=lambda sc, st, opts: fixed)(learning.GENERATORS["random-uniform"])
-        learning.register("test-plain")(learning.GENERATORS["random-uniform"])
-        state = learning.start(small, "test-own", seed=3, solver="greedy")
-        q = learning.propose(small, state)
-        state = learning.record(small, state, q, 1)
-        assert learning.estimate(small, state) is fixed
-        plain = learning.LearnerState.from_dict({**state.to_dict(), "method": "test-plain"})
-        cc = plain.polytope().consistent().chebyshev_centre()[0]
-        assert learning.estimate(small, plain).tolist() == cc.tolist() and not np.allclose(cc, fixed)
-        assert [learning.estimate_kind(m) for m in ("test-own", "test-plain", "default", "max-regret")] == [
-            "custom", "chebyshev-centre", "posterior-mean", "chebyshev-centre"]
-    finally:
-        for name in ("test-own", "test-plain"):
-            learning.GENERATORS.pop(name, None)
-            learning.ESTIMATORS.pop(name, None)
+    learning.register("test-own", estimate=lambda sc, st, opts: fixed)(learning.GENERATORS["random-uniform"])
+    learning.register("test-plain")(learning.GENERATORS["random-uniform"])
+    state = learning.start(small, "test-own", seed=3, solver="greedy")
+    q = learning.propose(small, state)
+    state = learning.record(small, state, q, 1)
+    assert learning.estimate(small, state) is fixed
+    plain = learning.LearnerState.from_dict({**state.to_dict(), "method": "test-plain"})
+    cc = plain.polytope().consistent().chebyshev_centre()[0]
+    assert learning.estimate(small, plain).tolist() == cc.tolist() and not np.allclose(cc, fixed)
+    assert [learning.estimate_kind(m) for m in ("test-own", "test-plain", "default", "max-regret")] == [
+        "custom", "chebyshev-centre", "posterior-mean", "chebyshev-centre"]
 
 
+def test_no_test_strategy_outlives_its_test():
+    """The oracles above are registered through the ``registry`` fixture only: outside their tests the
+    registries hold the product's strategies alone (what the API's method and solver enums list)."""
+    leaked = [n for n in [*learning.GENERATORS, *learning.ESTIMATORS, *planning.SOLVERS] if n.startswith("test-")]
+    assert leaked == []
+    assert {"default", "max-regret", "random-uniform"} <= set(learning.GENERATORS) and "ils" in planning.SOLVERS
