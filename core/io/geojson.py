@@ -83,7 +83,13 @@ def load_regions(
             xy = coords[:, :2]
         else:
             if not geom.is_valid:
-                geom = _polygonal_part(shapely.make_valid(geom))
+                # "structure": shells unioned, holes subtracted, collapsed rings dropped. The default "linework"
+                # method ran for minutes on a 600-position MultiPolygon of crossing rings (a request held that
+                # long); this one takes milliseconds on it.
+                try:
+                    geom = _polygonal_part(shapely.make_valid(geom, method="structure"))
+                except shapely.errors.GEOSException:  # nothing polygonal GEOS can build from these rings
+                    geom = None
                 if geom is None or geom.is_empty or geom.area <= 0:
                     raise ScenarioError(f"{label}: invalid polygon that cannot be repaired")
             if geom.area <= 0:
@@ -111,14 +117,16 @@ def _read_geojson(source: str | Path | Mapping[str, Any]) -> Any:
 
 
 def _planar(coords: Any) -> Any:
-    """GeoJSON coordinates with every position cut to ``[lon, lat]``.
+    """GeoJSON coordinates with every position cut to ``[lon, lat]``, rounded to 1e-9 degrees.
 
     A position may carry an altitude (RFC 7946 section 3.1.1), which planning on the sea surface ignores; cutting
     each position on its own also reads a geometry that mixes 2- and 3-number positions, which shapely refuses
     as a ragged array. Anything that is not a list of positions is passed on for shapely to refuse.
     """
     if isinstance(coords, list) and coords and not isinstance(coords[0], list):
-        return coords[:2]
+        # Rounded to 1e-9 degrees (0.1 mm): below that a position means nothing at sea, and GEOS's repair of an
+        # invalid ring whose coordinates span hundreds of orders of magnitude (1e-214 next to 150) ran for minutes.
+        return [round(c, 9) if isinstance(c, float) else c for c in coords[:2]]
     if isinstance(coords, list):
         return [_planar(c) for c in coords]
     return coords
