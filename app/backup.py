@@ -46,9 +46,11 @@ class BackupReport:
     undone: int
 
     def line(self) -> str:
-        return (f"wrote {self.path} ({_count(self.bytes, 'byte')}): {_count(self.sessions, 'session')}, "
-                f"{_count(self.answers, 'answer')} ({self.undone} of them undone), "
-                f"{_count(self.scenarios, 'scenario')}; integrity check ok")
+        return (
+            f"wrote {self.path} ({_count(self.bytes, 'byte')}): {_count(self.sessions, 'session')}, "
+            f"{_count(self.answers, 'answer')} ({self.undone} of them undone), "
+            f"{_count(self.scenarios, 'scenario')}; integrity check ok"
+        )
 
 
 def _count(n: int, noun: str) -> str:
@@ -58,9 +60,12 @@ def _count(n: int, noun: str) -> str:
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("db", help="database maintenance (settings: TOURPREF_DATABASE_URL, TOURPREF_DATA_DIR)")
     actions = p.add_subparsers(dest="action", required=True, metavar="ACTION")
-    b = actions.add_parser("backup", help="copy the SQLite database to PATH, safe while the server writes",
-                           description="Copy the SQLite database to PATH with SQLite's online backup API, "
-                           "safe while the server writes. For PostgreSQL use pg_dump (docs/reliability.md).")
+    b = actions.add_parser(
+        "backup",
+        help="copy the SQLite database to PATH, safe while the server writes",
+        description="Copy the SQLite database to PATH with SQLite's online backup API, "
+        "safe while the server writes. For PostgreSQL use pg_dump (docs/reliability.md).",
+    )
     b.add_argument("path", metavar="PATH", type=Path, help="the backup file to write (its folder must exist)")
     b.add_argument("--force", action="store_true", help="replace PATH if it exists")
     b.set_defaults(func=run_backup)
@@ -89,11 +94,13 @@ def sqlite_file(database_url: str) -> Path:
     backend = url.get_backend_name()
     if backend != "sqlite":
         # pg_dump takes libpq URLs (no "+psycopg"); the password stays out of the message (and any log of it).
-        libpq = URL.create(backend, username=url.username, host=url.host, port=url.port, database=url.database,
-                           query=url.query).render_as_string(hide_password=False)
+        libpq = URL.create(
+            backend, username=url.username, host=url.host, port=url.port, database=url.database, query=url.query
+        ).render_as_string(hide_password=False)
         raise BackupRefused(
             f"TOURPREF_DATABASE_URL is a {backend} database, not SQLite: back it up with pg_dump, e.g. "
-            f"pg_dump --format=custom --file=BACKUP.dump '{libpq}' (password from PGPASSWORD or ~/.pgpass)")
+            f"pg_dump --format=custom --file=BACKUP.dump '{libpq}' (password from PGPASSWORD or ~/.pgpass)"
+        )
     if not url.database or url.database == ":memory:":
         raise BackupRefused("TOURPREF_DATABASE_URL is an in-memory SQLite database: there is no file to back up")
     return Path(url.database)
@@ -102,13 +109,16 @@ def sqlite_file(database_url: str) -> Path:
 def check_target(source: Path, target: Path, *, force: bool) -> None:
     """Refuse (BackupRefused) a target that would lose data or cannot be written; nothing is touched."""
     if not source.is_file():
-        raise BackupRefused(f"there is no database at {source} (check TOURPREF_DATA_DIR / TOURPREF_DATABASE_URL; "
-                            "the server creates it when it first starts)")
+        raise BackupRefused(
+            f"there is no database at {source} (check TOURPREF_DATA_DIR / TOURPREF_DATABASE_URL; "
+            "the server creates it when it first starts)"
+        )
     if target.exists() and target.samefile(source):
         raise BackupRefused(f"{target} is the live database itself: give the backup another file name")
     if target.is_dir():
-        raise BackupRefused(f"{target} is a directory: give the backup file's name, "
-                            f"e.g. {target / 'tourpref-backup.sqlite3'}")
+        raise BackupRefused(
+            f"{target} is a directory: give the backup file's name, e.g. {target / 'tourpref-backup.sqlite3'}"
+        )
     if not target.parent.is_dir():
         raise BackupRefused(f"the directory {target.parent} does not exist: create it first, or choose another PATH")
     if target.exists() and not force:
@@ -152,14 +162,20 @@ def _counts(db: sqlite3.Connection, target: Path) -> tuple[int, int, int, int]:
     """Scenarios, sessions, answers and undone answers in the copy (an unmigrated file has none)."""
     tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
     if not {"scenarios", "sessions", "answers"} <= tables:
-        raise BackupRefused(f"the database has no TourPref tables (found {sorted(tables)}): is it the right file? "
-                            f"nothing was written to {target}")
+        raise BackupRefused(
+            f"the database has no TourPref tables (found {sorted(tables)}): is it the right file? "
+            f"nothing was written to {target}"
+        )
 
     def one(sql: str) -> int:
         return int(db.execute(sql).fetchone()[0])
 
-    return (one("SELECT count(*) FROM scenarios"), one("SELECT count(*) FROM sessions"),
-            one("SELECT count(*) FROM answers"), one("SELECT count(*) FROM answers WHERE undone_at IS NOT NULL"))
+    return (
+        one("SELECT count(*) FROM scenarios"),
+        one("SELECT count(*) FROM sessions"),
+        one("SELECT count(*) FROM answers"),
+        one("SELECT count(*) FROM answers WHERE undone_at IS NOT NULL"),
+    )
 
 
 def _fsync_dir(folder: Path) -> None:

@@ -48,9 +48,19 @@ def upload_green_zones(url: str, n: int, path: Path | None = None) -> str:
     return r.json()["id"]
 
 
-def measure_latency(url: str, *, scenario: str, robots: int, method: str, sessions: int, answers: int,
-                    user_type: str, seed: int, think: float = 0.0,
-                    budgets: list[float] | None = None) -> dict[str, list[float]]:
+def measure_latency(
+    url: str,
+    *,
+    scenario: str,
+    robots: int,
+    method: str,
+    sessions: int,
+    answers: int,
+    user_type: str,
+    seed: int,
+    think: float = 0.0,
+    budgets: list[float] | None = None,
+) -> dict[str, list[float]]:
     """Answer-to-next-pair times (seconds) over ``sessions`` x ``answers`` answers of a Boltzmann user.
 
     ``think`` seconds pass between seeing a pair and answering it (a person comparing two maps). Each session
@@ -68,8 +78,14 @@ def measure_latency(url: str, *, scenario: str, robots: int, method: str, sessio
     with httpx.Client(base_url=url, timeout=120) as c:
         detail = None
         for s in range(sessions):
-            body = {"scenario_id": scenario, "robots": robots, "questions": answers, "user_model": "noisy",
-                    "method": method, "seed": seed + s}
+            body = {
+                "scenario_id": scenario,
+                "robots": robots,
+                "questions": answers,
+                "user_model": "noisy",
+                "method": method,
+                "seed": seed + s,
+            }
             if budgets:
                 body["budgets"] = budgets
             created = c.post("/api/v1/sessions", json=body)
@@ -94,8 +110,11 @@ def measure_latency(url: str, *, scenario: str, robots: int, method: str, sessio
                 if think > 0:
                     time.sleep(think)
                 t0 = time.perf_counter()
-                r = c.post(f"/api/v1/sessions/{sid}/answers", headers=auth,
-                           json={"query_id": q["query_id"], "choice": new if pick else inc})
+                r = c.post(
+                    f"/api/v1/sessions/{sid}/answers",
+                    headers=auth,
+                    json={"query_id": q["query_id"], "choice": new if pick else inc},
+                )
                 r.raise_for_status()
                 t1 = time.perf_counter()
                 q = c.get(f"/api/v1/sessions/{sid}/query", headers=auth).json()
@@ -114,15 +133,25 @@ def measure_latency(url: str, *, scenario: str, robots: int, method: str, sessio
     return out
 
 
-def measure_pages(url: str, *, scenario: str, robots: int, method: str, answers: int, think: float,
-                  seed: int) -> list[float]:
+def measure_pages(
+    url: str, *, scenario: str, robots: int, method: str, answers: int, think: float, seed: int
+) -> list[float]:
     """The browser's view of the same wait: POST the answer form, follow the 303, get the question page."""
     import httpx
 
     times = []
     with httpx.Client(base_url=url, timeout=120) as c:
-        r = c.post("/start", data={"scenario_id": scenario, "robots": str(robots), "questions": str(answers),
-                                   "user_model": "noisy", "method": method}, follow_redirects=True)
+        r = c.post(
+            "/start",
+            data={
+                "scenario_id": scenario,
+                "robots": str(robots),
+                "questions": str(answers),
+                "user_model": "noisy",
+                "method": method,
+            },
+            follow_redirects=True,
+        )
         r.raise_for_status()
         page_url = r.url.path
         rng = np.random.default_rng(seed)
@@ -131,8 +160,11 @@ def measure_pages(url: str, *, scenario: str, robots: int, method: str, answers:
             if think > 0:
                 time.sleep(think)
             t0 = time.perf_counter()
-            r = c.post(page_url + "/answer", data={"query_id": qid, "choice": "AB"[int(rng.integers(2))]},
-                       follow_redirects=True)
+            r = c.post(
+                page_url + "/answer",
+                data={"query_id": qid, "choice": "AB"[int(rng.integers(2))]},
+                follow_redirects=True,
+            )
             times.append(time.perf_counter() - t0)
             r.raise_for_status()
     return times
@@ -143,8 +175,17 @@ def page_weight(url: str, *, scenario: str, robots: int, method: str) -> list[tu
     import httpx
 
     with httpx.Client(base_url=url, timeout=120, headers={"Accept-Encoding": "gzip"}) as c:
-        r = c.post("/start", data={"scenario_id": scenario, "robots": str(robots), "questions": "10",
-                                   "user_model": "noisy", "method": method}, follow_redirects=True)
+        r = c.post(
+            "/start",
+            data={
+                "scenario_id": scenario,
+                "robots": str(robots),
+                "questions": "10",
+                "user_model": "noisy",
+                "method": method,
+            },
+            follow_redirects=True,
+        )
         r.raise_for_status()
         rows = []
 
@@ -170,12 +211,27 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--answers", type=int, default=20, help="answers per session")
     p.add_argument("--user-type", default="s0.5-uniform", choices=sorted(users.USER_TYPES))
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--think", type=float, nargs="*", default=[0.0, 1.0],
-                   help="seconds between seeing a pair and answering; one run per value (default 0 and 1)")
-    p.add_argument("--green-zones", type=int, default=None, metavar="N",
-                   help="upload the N GBR Green Zones nearest Townsville and use them (needs the shared data)")
-    p.add_argument("--budget-km", type=float, default=None, metavar="KM",
-                   help="every robot's budget in km (default: the app's, twice the furthest vertex)")
+    p.add_argument(
+        "--think",
+        type=float,
+        nargs="*",
+        default=[0.0, 1.0],
+        help="seconds between seeing a pair and answering; one run per value (default 0 and 1)",
+    )
+    p.add_argument(
+        "--green-zones",
+        type=int,
+        default=None,
+        metavar="N",
+        help="upload the N GBR Green Zones nearest Townsville and use them (needs the shared data)",
+    )
+    p.add_argument(
+        "--budget-km",
+        type=float,
+        default=None,
+        metavar="KM",
+        help="every robot's budget in km (default: the app's, twice the furthest vertex)",
+    )
     p.add_argument("--no-pages", action="store_true", help="skip the page timings and the page weight")
     p.set_defaults(func=run)
 
@@ -197,33 +253,63 @@ def run(args: argparse.Namespace) -> int:
     try:
         if url is None:
             tmp = tempfile.TemporaryDirectory(prefix="tourpref-bench-")
-            env = {"TOURPREF_PREFETCH": "0" if args.no_prefetch else "1",
-                   **({"TOURPREF_SOLVER": args.solver} if args.solver else {})}
+            env = {
+                "TOURPREF_PREFETCH": "0" if args.no_prefetch else "1",
+                **({"TOURPREF_SOLVER": args.solver} if args.solver else {}),
+            }
             server = Server(Path(tmp.name), env).start(timeout=300)  # a fresh install compiles the kernels first
             url = server.url
         if args.green_zones is not None:
             args.scenario = upload_green_zones(url, args.green_zones)
         ms = lambda xs: [1000 * x for x in xs]  # noqa: E731
         for think in args.think:
-            t = measure_latency(url, scenario=args.scenario, robots=args.robots, method=args.method,
-                                sessions=args.sessions, answers=args.answers, user_type=args.user_type,
-                                seed=args.seed, think=think, budgets=budgets)
-            print(f"answer -> next pair: scenario {args.scenario}, {args.robots} robots, method {args.method}, "
-                  f"{args.sessions} sessions x {args.answers} answers, think time {think:g} s, "
-                  f"prefetch {'off' if args.no_prefetch else 'on'} "
-                  f"({len(t['next_pair'])} samples)")
-            for key, label in (("next_pair", "POST answer + GET next query"), ("post", "  POST answer"),
-                               ("get", "  GET next query"), ("first", "first query of a session"),
-                               ("core", "baseline: core propose alone")):
+            t = measure_latency(
+                url,
+                scenario=args.scenario,
+                robots=args.robots,
+                method=args.method,
+                sessions=args.sessions,
+                answers=args.answers,
+                user_type=args.user_type,
+                seed=args.seed,
+                think=think,
+                budgets=budgets,
+            )
+            print(
+                f"answer -> next pair: scenario {args.scenario}, {args.robots} robots, method {args.method}, "
+                f"{args.sessions} sessions x {args.answers} answers, think time {think:g} s, "
+                f"prefetch {'off' if args.no_prefetch else 'on'} "
+                f"({len(t['next_pair'])} samples)"
+            )
+            for key, label in (
+                ("next_pair", "POST answer + GET next query"),
+                ("post", "  POST answer"),
+                ("get", "  GET next query"),
+                ("first", "first query of a session"),
+                ("core", "baseline: core propose alone"),
+            ):
                 xs = ms(t[key])
-                print(f"  {label:30s} median {statistics.median(xs):7.1f} ms   p95 {_percentile(xs, 95):7.1f} ms"
-                      f"   max {max(xs):7.1f} ms")
+                print(
+                    f"  {label:30s} median {statistics.median(xs):7.1f} ms   p95 {_percentile(xs, 95):7.1f} ms"
+                    f"   max {max(xs):7.1f} ms"
+                )
             if args.no_pages:
                 continue
-            pages = ms(measure_pages(url, scenario=args.scenario, robots=args.robots, method=args.method,
-                                     answers=args.answers, think=think, seed=args.seed))
-            print(f"  {'pages: POST form + question page':30s} median {statistics.median(pages):7.1f} ms   "
-                  f"p95 {_percentile(pages, 95):7.1f} ms   max {max(pages):7.1f} ms   (1 session, two folium maps)")
+            pages = ms(
+                measure_pages(
+                    url,
+                    scenario=args.scenario,
+                    robots=args.robots,
+                    method=args.method,
+                    answers=args.answers,
+                    think=think,
+                    seed=args.seed,
+                )
+            )
+            print(
+                f"  {'pages: POST form + question page':30s} median {statistics.median(pages):7.1f} ms   "
+                f"p95 {_percentile(pages, 95):7.1f} ms   max {max(pages):7.1f} ms   (1 session, two folium maps)"
+            )
         if not args.no_pages:
             rows = page_weight(url, scenario=args.scenario, robots=args.robots, method=args.method)
             print("question page weight (bytes sent with gzip / uncompressed):")
@@ -236,4 +322,3 @@ def run(args: argparse.Namespace) -> int:
         if tmp is not None:
             tmp.cleanup()
     return 0
-

@@ -17,8 +17,9 @@ import json
 import math
 import secrets
 import threading
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Hashable, Mapping, NamedTuple, Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 import shapely
@@ -101,7 +102,7 @@ def count_coordinates(geometry: Any, limit: int) -> int:
 def precheck_upload(data: Any, settings: Settings) -> None:
     """Cheap structural limits, before :func:`core.io.geojson.from_geojson` does any geometry."""
     if not isinstance(data, Mapping) or data.get("type") != "FeatureCollection":
-        raise S.ScenarioError("expected a GeoJSON FeatureCollection (an object with \"type\": \"FeatureCollection\")")
+        raise S.ScenarioError('expected a GeoJSON FeatureCollection (an object with "type": "FeatureCollection")')
     feats = data.get("features")
     if not isinstance(feats, list):
         raise S.ScenarioError("the FeatureCollection needs a 'features' list")
@@ -145,7 +146,9 @@ def parse_depot(value: Any) -> list[float]:
     return out
 
 
-def build_upload(data: Mapping[str, Any], depot: Sequence[float], *, name: str, seed: int, settings: Settings) -> S.Scenario:
+def build_upload(
+    data: Mapping[str, Any], depot: Sequence[float], *, name: str, seed: int, settings: Settings
+) -> S.Scenario:
     """Validate and build an uploaded scenario (1 robot; sessions choose their fleet). Raises on bad input."""
     precheck_upload(data, settings)
     dep = parse_depot(depot)

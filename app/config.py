@@ -24,8 +24,9 @@ exactly those values and the defaults, so a test's settings are the same whateve
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Annotated, Any, Mapping
+from typing import Annotated, Any
 
 import limits
 from limits import RateLimitItem
@@ -96,8 +97,11 @@ class _MappingEnvSource(EnvSettingsSource):
 
     def _load_env_vars(self) -> Mapping[str, str | None]:
         # As the library prepares os.environ: names folded to lower case, empty values dropped (env_ignore_empty).
-        return {(k if self.case_sensitive else k.lower()): v for k, v in self._environ.items()
-                if not (self.env_ignore_empty and v == "")}
+        return {
+            (k if self.case_sensitive else k.lower()): v
+            for k, v in self._environ.items()
+            if not (self.env_ignore_empty and v == "")
+        }
 
     def get_field_value(self, field: FieldInfo, field_name: str) -> tuple[Any, str, bool]:
         if field_name in NOT_FROM_ENV:
@@ -180,15 +184,18 @@ class Settings(BaseSettings):
 
     @classmethod
     def settings_customise_sources(
-        cls, settings_cls: type[BaseSettings], init_settings: PydanticBaseSettingsSource,
-        env_settings: PydanticBaseSettingsSource, dotenv_settings: PydanticBaseSettingsSource,
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
         file_secret_settings: PydanticBaseSettingsSource,
     ) -> tuple[PydanticBaseSettingsSource, ...]:
         # Keyword arguments only: the environment is read by from_env alone (see the module docstring).
         return (init_settings,)
 
     @classmethod
-    def from_env(cls, environ: Mapping[str, str] | None = None) -> "Settings":
+    def from_env(cls, environ: Mapping[str, str] | None = None) -> Settings:
         """The settings of ``environ`` (default: ``os.environ``).
 
         A bad value raises :class:`SettingsError` with one line per bad variable, naming it and its value.
@@ -285,8 +292,10 @@ def _explain(error: ErrorDetails) -> str:
     name = env_name(field)
     if name == env_name("database_url"):
         # The value is not repeated: a URL that does not parse may still hold a password.
-        return (f"{name} must be a SQLAlchemy database URL such as sqlite:////path/to/file.sqlite3 or "
-                f"postgresql+psycopg://user:password@host/db (the value given is not shown: it may hold a password)")
+        return (
+            f"{name} must be a SQLAlchemy database URL such as sqlite:////path/to/file.sqlite3 or "
+            f"postgresql+psycopg://user:password@host/db (the value given is not shown: it may hold a password)"
+        )
     if name == env_name("admin_token"):
         return f"{name} must be text"
     if error["type"] == "extra_forbidden":

@@ -14,9 +14,9 @@ Any other SQLAlchemy URL (PostgreSQL: ``postgresql+psycopg://user:pw@host/db``) 
 from __future__ import annotations
 
 import threading
+from collections.abc import Iterator
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
-from typing import Iterator
 
 from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.engine import make_url
@@ -48,7 +48,11 @@ def _reject_unstorable_text(_conn, _cursor, _statement, parameters, _context, _e
     any UTF-8 encoder) fails on them with a driver error, a 500. Here they become a 422 naming the problem,
     on every backend alike, whichever route the text came through.
     """
-    rows = parameters if isinstance(parameters, (list, tuple)) and parameters and isinstance(parameters[0], (dict, list, tuple)) else [parameters]
+    rows = (
+        parameters
+        if isinstance(parameters, (list, tuple)) and parameters and isinstance(parameters[0], (dict, list, tuple))
+        else [parameters]
+    )
     for row in rows:
         values = row.values() if isinstance(row, dict) else row or ()
         if any(unstorable_text(v) for v in values):
@@ -60,7 +64,7 @@ def normalise_url(url: str) -> str:
     SQLAlchemy's default PostgreSQL driver is psycopg2, which is not installed; psycopg (3) is."""
     for prefix in ("postgres://", "postgresql://"):
         if url.startswith(prefix):
-            return "postgresql+psycopg://" + url[len(prefix):]
+            return "postgresql+psycopg://" + url[len(prefix) :]
     return url
 
 

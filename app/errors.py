@@ -63,8 +63,9 @@ class AsciiJSONResponse(JSONResponse):
     """JSON with every non-ASCII character escaped (``\\uXXXX``), so any string encodes."""
 
     def render(self, content: Any) -> bytes:
-        return json.dumps(_finite(content), ensure_ascii=True, allow_nan=False, separators=(",", ":"),
-                          default=str).encode("ascii")
+        return json.dumps(
+            _finite(content), ensure_ascii=True, allow_nan=False, separators=(",", ":"), default=str
+        ).encode("ascii")
 
 
 def _finite(value: Any) -> Any:

@@ -11,7 +11,8 @@ from __future__ import annotations
 import csv
 import io
 import xml.etree.ElementTree as ET
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -29,24 +30,28 @@ def tours_geojson(scenario: Scenario, tours: Sequence[Sequence[int]]) -> dict[st
     feats: list[dict[str, Any]] = []
     for k, t in enumerate(arrs):
         coords = [scenario.start.tolist(), *scenario.points[t].tolist(), scenario.end.tolist()]
-        feats.append({
+        feats.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "LineString", "coordinates": coords},
+                "properties": {
+                    "kind": "tour",
+                    "robot": k + 1,
+                    "colour": ROBOT_COLOURS[k % len(ROBOT_COLOURS)],
+                    "length_m": round(float(lengths[k]), 1),
+                    "budget_m": round(float(scenario.budgets[k]), 1),
+                    "vertices": [int(v) for v in t],
+                    "regions": [int(scenario.point_region[v]) for v in t],
+                },
+            }
+        )
+    feats.append(
+        {
             "type": "Feature",
-            "geometry": {"type": "LineString", "coordinates": coords},
-            "properties": {
-                "kind": "tour",
-                "robot": k + 1,
-                "colour": ROBOT_COLOURS[k % len(ROBOT_COLOURS)],
-                "length_m": round(float(lengths[k]), 1),
-                "budget_m": round(float(scenario.budgets[k]), 1),
-                "vertices": [int(v) for v in t],
-                "regions": [int(scenario.point_region[v]) for v in t],
-            },
-        })
-    feats.append({
-        "type": "Feature",
-        "geometry": {"type": "Point", "coordinates": scenario.start.tolist()},
-        "properties": {"kind": "depot"},
-    })
+            "geometry": {"type": "Point", "coordinates": scenario.start.tolist()},
+            "properties": {"kind": "depot"},
+        }
+    )
     return {"type": "FeatureCollection", "features": feats}
 
 

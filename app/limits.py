@@ -9,7 +9,8 @@ the limit is passed. Bodies under the limit are handed to the app unchanged: no 
 from __future__ import annotations
 
 import json
-from typing import Any, Awaitable, Callable
+from collections.abc import Awaitable, Callable
+from typing import Any
 
 Scope = dict[str, Any]
 Message = dict[str, Any]
@@ -32,7 +33,9 @@ class BodyLimit:
         declared = headers.get(b"content-length")
         if declared is not None:
             if declared.isdigit() and int(declared) > self.limit:
-                await self._refuse(send, f"the request body is {int(declared)} bytes; at most {self.limit} bytes are accepted")
+                await self._refuse(
+                    send, f"the request body is {int(declared)} bytes; at most {self.limit} bytes are accepted"
+                )
                 return
             await self.app(scope, receive, send)  # the server enforces the declared length itself
             return
@@ -51,14 +54,24 @@ class BodyLimit:
             if len(body) > self.limit:
                 await self._refuse(send, f"the request body is larger than {self.limit} bytes")
                 return
-        await self.app(scope, _replay([{"type": "http.request", "body": bytes(body), "more_body": False}], receive), send)
+        await self.app(
+            scope, _replay([{"type": "http.request", "body": bytes(body), "more_body": False}], receive), send
+        )
 
     @staticmethod
     async def _refuse(send: Send, detail: str) -> None:
         payload = json.dumps({"detail": detail, "errors": []}).encode()  # app.schemas.Error
-        await send({"type": "http.response.start", "status": 413, "headers": [
-            (b"content-type", b"application/json"), (b"content-length", str(len(payload)).encode()),
-            (b"connection", b"close")]})
+        await send(
+            {
+                "type": "http.response.start",
+                "status": 413,
+                "headers": [
+                    (b"content-type", b"application/json"),
+                    (b"content-length", str(len(payload)).encode()),
+                    (b"connection", b"close"),
+                ],
+            }
+        )
         await send({"type": "http.response.body", "body": payload})
 
 

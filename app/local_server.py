@@ -17,8 +17,8 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
 
 import httpx
 
@@ -55,8 +55,9 @@ def wait_until_serving(url: str, proc: subprocess.Popen, timeout: float, log: Pa
 class Server:
     """One server on the data folder ``data_dir``; ``workers`` > 1 is a uvicorn supervisor and its children."""
 
-    def __init__(self, data_dir: Path, env: Mapping[str, str] | None = None, workers: int = 1,
-                 command: str = "uvicorn") -> None:
+    def __init__(
+        self, data_dir: Path, env: Mapping[str, str] | None = None, workers: int = 1, command: str = "uvicorn"
+    ) -> None:
         if command not in COMMANDS:
             raise ValueError(f"command must be one of {COMMANDS}, got {command!r}")
         self.data_dir = data_dir
@@ -72,7 +73,7 @@ class Server:
     def url(self) -> str:
         return f"http://127.0.0.1:{self.port}"
 
-    def start(self, timeout: float = 60.0) -> "Server":
+    def start(self, timeout: float = 60.0) -> Server:
         for _ in range(3):  # a free port can be taken by another process before uvicorn binds it: try another
             offset = self.log.stat().st_size if self.log.exists() else 0
             try:
@@ -86,17 +87,41 @@ class Server:
 
     def _argv(self) -> list[str]:
         if self.command == "serve":
-            return [sys.executable, "-m", "app.cli", "serve", "--host", "127.0.0.1", "--port", str(self.port),
-                    *(["--workers", str(self.workers)] if self.workers > 1 else [])]
-        return [sys.executable, "-m", "uvicorn", "--factory", "app.main:create_app_from_env",
-                "--host", "127.0.0.1", "--port", str(self.port), "--log-level", "warning",
-                *(["--workers", str(self.workers)] if self.workers > 1 else [])]
+            return [
+                sys.executable,
+                "-m",
+                "app.cli",
+                "serve",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(self.port),
+                *(["--workers", str(self.workers)] if self.workers > 1 else []),
+            ]
+        return [
+            sys.executable,
+            "-m",
+            "uvicorn",
+            "--factory",
+            "app.main:create_app_from_env",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(self.port),
+            "--log-level",
+            "warning",
+            *(["--workers", str(self.workers)] if self.workers > 1 else []),
+        ]
 
-    def _start(self, timeout: float) -> "Server":
+    def _start(self, timeout: float) -> Server:
         self.port = free_port()
         with open(self.log, "a") as log:
             self.proc = subprocess.Popen(
-                self._argv(), cwd=ROOT, env=self.env, stdout=log, stderr=subprocess.STDOUT,
+                self._argv(),
+                cwd=ROOT,
+                env=self.env,
+                stdout=log,
+                stderr=subprocess.STDOUT,
                 start_new_session=True,  # its own process group: stop() signals the workers too
             )
         try:
@@ -124,7 +149,7 @@ class Server:
         except ProcessLookupError:
             pass
 
-    def restart(self, sig: int = signal.SIGKILL) -> "Server":
+    def restart(self, sig: int = signal.SIGKILL) -> Server:
         self.stop(sig)
         return self.start()
 

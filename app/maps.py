@@ -12,8 +12,9 @@ escapes HTML and the template-literal metacharacters ``` ` ``` ``$`` ``\\``.
 from __future__ import annotations
 
 import html
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import folium
 import numpy as np
@@ -33,19 +34,14 @@ class MapParts:
 
 def js_html_text(text: object) -> str:
     """``text`` safe inside folium's tooltip template literal and as HTML."""
-    return (
-        html.escape(str(text), quote=True)
-        .replace("\\", "&#92;")
-        .replace("`", "&#96;")
-        .replace("$", "&#36;")
-    )
+    return html.escape(str(text), quote=True).replace("\\", "&#92;").replace("`", "&#96;").replace("$", "&#36;")
 
 
 def importance_colour(value: float, top: float) -> str:
     """Hex colour of ``value`` on the light-to-dark ramp, scaled to the largest importance ``top``."""
     t = 0.0 if top <= 0 else float(np.clip(value / top, 0.0, 1.0))
     (r0, g0, b0), (r1, g1, b1) = IMPORTANCE_RAMP
-    return "#{:02x}{:02x}{:02x}".format(round(r0 + t * (r1 - r0)), round(g0 + t * (g1 - g0)), round(b0 + t * (b1 - b0)))
+    return f"#{round(r0 + t * (r1 - r0)):02x}{round(g0 + t * (g1 - g0)):02x}{round(b0 + t * (b1 - b0)):02x}"
 
 
 def _bounds(regions: dict[str, Any], tours: dict[str, Any] | None) -> list[list[float]]:
@@ -68,10 +64,17 @@ def _bounds(regions: dict[str, Any], tours: dict[str, Any] | None) -> list[list[
 
 def _points_layer(lonlats: Sequence[Sequence[float]], style: dict[str, Any]) -> folium.GeoJson:
     """One GeoJSON layer of circle markers at ``lonlats``."""
-    fc = {"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {}, "geometry": {"type": "Point", "coordinates": [float(c[0]), float(c[1])]}}
-        for c in lonlats
-    ]}
+    fc = {
+        "type": "FeatureCollection",
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {},
+                "geometry": {"type": "Point", "coordinates": [float(c[0]), float(c[1])]},
+            }
+            for c in lonlats
+        ],
+    }
     return folium.GeoJson(fc, marker=folium.CircleMarker(), style_function=lambda _f: style)
 
 
@@ -104,16 +107,25 @@ def render(
         else:
             fills[i], label = REGION_FILL, name
         # The label is escaped here because folium's GeoJsonTooltip writes it into innerHTML as it is.
-        feats.append({"type": "Feature", "id": i, "geometry": f["geometry"], "properties": {"label": js_html_text(label)}})
+        feats.append(
+            {"type": "Feature", "id": i, "geometry": f["geometry"], "properties": {"label": js_html_text(label)}}
+        )
     folium.GeoJson(
         {"type": "FeatureCollection", "features": feats},
-        style_function=lambda f: {"color": "#34495e", "weight": 1, "fillColor": fills[int(f["id"])], "fillOpacity": 0.55},
+        style_function=lambda f: {
+            "color": "#34495e",
+            "weight": 1,
+            "fillColor": fills[int(f["id"])],
+            "fillOpacity": 0.55,
+        },
         tooltip=folium.GeoJsonTooltip(fields=["label"], labels=False),
     ).add_to(m)
     # Few folium elements, many features: folium renders a Jinja template per element (about 1 ms each), so
     # points are one GeoJSON layer each (all observation points; each robot's visits), never one per point.
     if points:
-        _points_layer(points, {"radius": 2, "color": "#555", "weight": 1, "fillColor": "#555", "fillOpacity": 0.8}).add_to(m)
+        _points_layer(
+            points, {"radius": 2, "color": "#555", "weight": 1, "fillColor": "#555", "fillOpacity": 0.8}
+        ).add_to(m)
     if tours is not None:
         n_tours = sum(1 for f in tours["features"] if f["properties"].get("kind") == "tour")
         for f in tours["features"]:
@@ -123,15 +135,30 @@ def render(
                 tip = f"Robot {props['robot']}: {props['length_m'] / 1000:.1f} km of {props['budget_m'] / 1000:.1f} km"
                 # Earlier robots are drawn wider (and underneath), so two robots on one route show both colours.
                 width = 3 + 3 * (n_tours - props["robot"])
-                folium.PolyLine([(c[1], c[0]) for c in coords], color=props["colour"], weight=width, opacity=0.9,
-                                tooltip=folium.Tooltip(js_html_text(tip))).add_to(m)
+                folium.PolyLine(
+                    [(c[1], c[0]) for c in coords],
+                    color=props["colour"],
+                    weight=width,
+                    opacity=0.9,
+                    tooltip=folium.Tooltip(js_html_text(tip)),
+                ).add_to(m)
                 if len(coords) > 2:
-                    _points_layer(coords[1:-1], {"radius": 4, "color": props["colour"], "weight": 2,
-                                                 "fillColor": "#ffffff", "fillOpacity": 1}).add_to(m)
+                    _points_layer(
+                        coords[1:-1],
+                        {"radius": 4, "color": props["colour"], "weight": 2, "fillColor": "#ffffff", "fillOpacity": 1},
+                    ).add_to(m)
             elif props.get("kind") == "depot":
                 lon, lat = f["geometry"]["coordinates"]
-                folium.CircleMarker((lat, lon), radius=7, color="#000", weight=2, fill=True, fill_color="#ffd700",
-                                    fill_opacity=1, tooltip=folium.Tooltip("Depot")).add_to(m)
+                folium.CircleMarker(
+                    (lat, lon),
+                    radius=7,
+                    color="#000",
+                    weight=2,
+                    fill=True,
+                    fill_color="#ffd700",
+                    fill_opacity=1,
+                    tooltip=folium.Tooltip("Depot"),
+                ).add_to(m)
     m.fit_bounds(_bounds(regions, tours), padding=(10, 10))
     root = m.get_root()
     root.render()

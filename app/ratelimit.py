@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Callable
+from collections.abc import Callable
 
 from fastapi import Request
 from limits import RateLimitItem
@@ -65,8 +65,11 @@ class RateLimiter:
             return
         reset_at, _ = self._window.get_window_stats(rate, kind, address)
         retry = max(1, math.ceil(reset_at - time.time()))  # when the oldest counted attempt leaves the window
-        raise RateLimited(f"too many new {kind} from your address: at most {describe_rate(rate)} are accepted; "
-                          f"try again in {retry} s", retry)
+        raise RateLimited(
+            f"too many new {kind} from your address: at most {describe_rate(rate)} are accepted; "
+            f"try again in {retry} s",
+            retry,
+        )
 
 
 def client_address(request: Request) -> str:

@@ -41,9 +41,16 @@ class Strict(BaseModel):
 
 # -- scenarios -------------------------------------------------------------------------------------------------
 def _position() -> dict[str, Any]:
-    return {"type": "array", "minItems": 2, "maxItems": 3,
-            "prefixItems": [{"type": "number", "minimum": -180, "maximum": 180},
-                            {"type": "number", "minimum": -90, "maximum": 90}, {"type": "number"}]}
+    return {
+        "type": "array",
+        "minItems": 2,
+        "maxItems": 3,
+        "prefixItems": [
+            {"type": "number", "minimum": -180, "maximum": 180},
+            {"type": "number", "minimum": -90, "maximum": 90},
+            {"type": "number"},
+        ],
+    }
 
 
 def _polygon() -> dict[str, Any]:
@@ -52,14 +59,24 @@ def _polygon() -> dict[str, Any]:
 
 
 def _geometry(kind: str, coordinates: dict[str, Any]) -> dict[str, Any]:
-    return {"type": "object", "required": ["type", "coordinates"],
-            "properties": {"type": {"const": kind}, "coordinates": coordinates}}
+    return {
+        "type": "object",
+        "required": ["type", "coordinates"],
+        "properties": {"type": {"const": kind}, "coordinates": coordinates},
+    }
 
 
 def _depot() -> dict[str, Any]:
-    return {"type": "array", "minItems": 2, "maxItems": 2, "description": "[longitude, latitude] of the depot",
-            "prefixItems": [{"type": "number", "minimum": -180, "maximum": 180},
-                            {"type": "number", "minimum": -90, "maximum": 90}]}
+    return {
+        "type": "array",
+        "minItems": 2,
+        "maxItems": 2,
+        "description": "[longitude, latitude] of the depot",
+        "prefixItems": [
+            {"type": "number", "minimum": -180, "maximum": 180},
+            {"type": "number", "minimum": -90, "maximum": 90},
+        ],
+    }
 
 
 def scenario_upload_schema() -> dict[str, Any]:
@@ -70,29 +87,38 @@ def scenario_upload_schema() -> dict[str, Any]:
     collapses to a line is refused), and the regions and coordinates together stay within the upload limits.
     """
     feature = {
-        "type": "object", "required": ["type", "geometry"],
+        "type": "object",
+        "required": ["type", "geometry"],
         "properties": {
             "type": {"const": "Feature"},
             "properties": {"type": ["object", "null"], "description": "'name' names the region"},
-            "geometry": {"anyOf": [  # disjoint by "type"; anyOf is much cheaper to generate than oneOf
-                _geometry("Point", _position()),
-                _geometry("MultiPoint", {"type": "array", "minItems": 1, "items": _position()}),
-                _geometry("Polygon", _polygon()),
-                _geometry("MultiPolygon", {"type": "array", "minItems": 1, "items": _polygon()}),
-            ]},
+            "geometry": {
+                "anyOf": [  # disjoint by "type"; anyOf is much cheaper to generate than oneOf
+                    _geometry("Point", _position()),
+                    _geometry("MultiPoint", {"type": "array", "minItems": 1, "items": _position()}),
+                    _geometry("Polygon", _polygon()),
+                    _geometry("MultiPolygon", {"type": "array", "minItems": 1, "items": _polygon()}),
+                ]
+            },
         },
     }
     return {
-        "title": "ScenarioUpload", "type": "object", "required": ["type", "features", "depot"],
+        "title": "ScenarioUpload",
+        "type": "object",
+        "required": ["type", "features", "depot"],
         "description": "GeoJSON FeatureCollection of regions (Polygon, MultiPolygon, Point or MultiPoint features) "
-                       "plus the depot every tour starts and ends at",
+        "plus the depot every tour starts and ends at",
         "properties": {
             "type": {"const": "FeatureCollection"},
             "features": {"type": "array", "minItems": 1, "maxItems": MAX_REGIONS, "items": feature},
             "depot": _depot(),
             "name": {"type": ["string", "null"], "maxLength": 200, "pattern": NO_NUL},
-            "seed": {"type": ["integer", "null"], "minimum": 0, "maximum": 2**31 - 1,
-                     "description": "places the observation vertices (default 0)"},
+            "seed": {
+                "type": ["integer", "null"],
+                "minimum": 0,
+                "maximum": 2**31 - 1,
+                "description": "places the observation vertices (default 0)",
+            },
         },
     }
 
@@ -121,8 +147,13 @@ def _fleet_rule(schema: dict[str, Any]) -> None:
     """``budgets`` is absent, empty, one budget for every robot, or one per robot (JSON Schema ties the two)."""
 
     def budgets(k: int) -> dict[str, Any]:
-        return {"anyOf": [{"type": "null"}, {"type": "array", "maxItems": 1},
-                          {"type": "array", "minItems": k, "maxItems": k}]}
+        return {
+            "anyOf": [
+                {"type": "null"},
+                {"type": "array", "maxItems": 1},
+                {"type": "array", "minItems": k, "maxItems": k},
+            ]
+        }
 
     branches: list[dict[str, Any]] = [
         {"required": ["robots"], "properties": {"robots": {"const": k}, "budgets": budgets(k)}}
@@ -134,10 +165,12 @@ def _fleet_rule(schema: dict[str, Any]) -> None:
 
 def _names(registry: Any) -> Any:
     """The registry's names as the field's enum, read when the schema is built (strategies register by name)."""
+
     def extra(schema: dict[str, Any]) -> None:
         for option in schema.get("anyOf", [schema]):
             if option.get("type") == "string":
                 option["enum"] = sorted(registry)
+
     return extra
 
 
@@ -150,16 +183,27 @@ class SessionCreate(Strict):
     questions: int = Field(10, ge=1, le=MAX_QUESTIONS, strict=True)
     user_model: Literal["deterministic", "noisy"] = "noisy"
     seed: int | None = Field(None, ge=0, lt=2**31, strict=True)
-    method: str | None = Field(None, max_length=64, json_schema_extra=_names(learning.GENERATORS),
-                               description="a query generator (default: by user_model)")
-    solver: str | None = Field(None, max_length=64, json_schema_extra=_names(planning.INTERACTIVE),
-                               description="a GTOP solver (default: the server's)")
+    method: str | None = Field(
+        None,
+        max_length=64,
+        json_schema_extra=_names(learning.GENERATORS),
+        description="a query generator (default: by user_model)",
+    )
+    solver: str | None = Field(
+        None,
+        max_length=64,
+        json_schema_extra=_names(planning.INTERACTIVE),
+        description="a GTOP solver (default: the server's)",
+    )
     budgets: list[Annotated[float, Field(strict=True, gt=0, le=MAX_BUDGET_M)]] | None = Field(
-        None, max_length=MAX_ROBOTS,
+        None,
+        max_length=MAX_ROBOTS,
         description="metres: none (the scenario's default), one for every robot, or one per robot; 422 if no "
-                    "robot could reach any region of the scenario")
-    label: str | None = Field(None, max_length=200, pattern=NO_NUL,
-                              description="a note shown on the pages and in the export")
+        "robot could reach any region of the scenario",
+    )
+    label: str | None = Field(
+        None, max_length=200, pattern=NO_NUL, description="a note shown on the pages and in the export"
+    )
 
 
 class SessionOut(BaseModel):
@@ -173,7 +217,9 @@ class SessionOut(BaseModel):
     method: str
     solver: str
     seed: int
-    status: Literal["active", "done", "converged"] = Field(description="converged: the learner cannot ask a more informative question")
+    status: Literal["active", "done", "converged"] = Field(
+        description="converged: the learner cannot ask a more informative question"
+    )
     answered: int
     created_at: str | None
     updated_at: str | None

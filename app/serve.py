@@ -12,7 +12,9 @@ import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("serve", help="the web app (settings: TOURPREF_DATABASE_URL, TOURPREF_DATA_DIR, TOURPREF_ADMIN_TOKEN)")
+    p = sub.add_parser(
+        "serve", help="the web app (settings: TOURPREF_DATABASE_URL, TOURPREF_DATA_DIR, TOURPREF_ADMIN_TOKEN)"
+    )
     p.add_argument("--host", default=None, help="address to bind (default: TOURPREF_HOST, else 127.0.0.1)")
     p.add_argument("--port", type=int, default=None, help="port (default: TOURPREF_PORT, else 8000)")
     p.add_argument("--workers", type=int, default=1, help="uvicorn worker processes (sessions live in the database)")
@@ -46,6 +48,7 @@ def run(args: argparse.Namespace) -> int:
     core.warm_up()  # once here, so every worker loads the compiled kernels from the cache
     print(f"TourPref: planning kernels ready in {time.perf_counter() - t0:.1f} s", flush=True)
     print(f"TourPref on http://{host}:{port}  settings: {settings!r}", flush=True)
-    uvicorn.run("app.main:create_app_from_env", factory=True, host=host, port=port,
-                workers=args.workers, log_level="info")
+    uvicorn.run(
+        "app.main:create_app_from_env", factory=True, host=host, port=port, workers=args.workers, log_level="info"
+    )
     return 0

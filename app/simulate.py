@@ -57,8 +57,17 @@ def scenario_from_api(detail: dict[str, Any], budgets: list[float]) -> Scenario:
     pts = np.asarray([p[:2] for p in detail["points"]], dtype=float)
     owner = np.asarray([int(p[2]) for p in detail["points"]], dtype=np.int64)
     regions = [Region(name=n) for n in detail["region_names"]]
-    return build(detail["name"], regions, pts, owner, detail["depot"], robots=len(budgets), budget=budgets,
-                 gammas=detail["gammas"], geographic=True)
+    return build(
+        detail["name"],
+        regions,
+        pts,
+        owner,
+        detail["depot"],
+        robots=len(budgets),
+        budget=budgets,
+        gammas=detail["gammas"],
+        geographic=True,
+    )
 
 
 def phi_of(option: dict[str, Any]) -> np.ndarray:
@@ -82,8 +91,13 @@ def run_session(
         raise ValueError(f"unknown user type {user_type!r}; choose one of {sorted(users.USER_TYPES)}")
     ut = users.USER_TYPES[user_type]
     client = Client(url)
-    body: dict[str, Any] = {"scenario_id": scenario_id, "robots": robots, "questions": questions,
-                            "user_model": user_model, "seed": seed}
+    body: dict[str, Any] = {
+        "scenario_id": scenario_id,
+        "robots": robots,
+        "questions": questions,
+        "user_model": user_model,
+        "seed": seed,
+    }
     if method:
         body["method"] = method
     created = client.call("POST", "/api/v1/sessions", body)
@@ -91,8 +105,11 @@ def run_session(
     scen = scenario_from_api(client.call("GET", f"/api/v1/scenarios/{scenario_id}"), created["budgets_m"])
     rng = np.random.default_rng([seed, 0x5EED])
     w_star = users.design_weights(scen, ut.sigma, ut.p, rng)
-    user = (users.DeterministicUser(w_star) if user_model == "deterministic"
-            else users.BoltzmannUser(w_star, seed=int(rng.integers(2**31))))
+    user = (
+        users.DeterministicUser(w_star)
+        if user_model == "deterministic"
+        else users.BoltzmannUser(w_star, seed=int(rng.integers(2**31)))
+    )
     best = planning.solve(scen, w_star, solver=created["solver"], seed=0).reward
     ratios: list[float] = []
     sid = created["id"]
@@ -108,21 +125,32 @@ def run_session(
             ratios.append(float(phi_c @ w_star) / best if best > 0 else 1.0)
             out(f"  answers  0: reward ratio {ratios[-1]:.3f}")
         pick = user.choose(phi_c, phi_n)
-        client.call("POST", f"/api/v1/sessions/{sid}/answers", {"query_id": q["query_id"], "choice": new if pick else inc})
+        client.call(
+            "POST", f"/api/v1/sessions/{sid}/answers", {"query_id": q["query_id"], "choice": new if pick else inc}
+        )
         ratios.append(float((phi_n if pick else phi_c) @ w_star) / best if best > 0 else 1.0)
         out(f"  answers {q['question']:2d}: chose {'new' if pick else 'current'} -> reward ratio {ratios[-1]:.3f}")
     res = client.call("GET", f"/api/v1/sessions/{sid}/result")
     final = float(np.asarray([f["value"] for f in res["features"]]) @ w_star) / best if best > 0 else 1.0
     out(f"final reward ratio {final:.3f} after {res['answered']} answers ({res['status']})")
-    return {"session": sid, "ratios": ratios, "final": final, "answered": res["answered"],
-            "latencies": client.latencies}
+    return {
+        "session": sid,
+        "ratios": ratios,
+        "final": final,
+        "answered": res["answered"],
+        "latencies": client.latencies,
+    }
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help="a simulated scientist answering through the REST API")
     p.add_argument("--url", required=True, help="the server, e.g. http://127.0.0.1:8000")
-    p.add_argument("--user-type", default="s0.5-uniform", choices=sorted(users.USER_TYPES),
-                   help="one of the 8 user types: weight noise sigma and decay probabilities (default s0.5-uniform)")
+    p.add_argument(
+        "--user-type",
+        default="s0.5-uniform",
+        choices=sorted(users.USER_TYPES),
+        help="one of the 8 user types: weight noise sigma and decay probabilities (default s0.5-uniform)",
+    )
     p.add_argument("--questions", type=int, default=10, help="questions to answer (default 10)")
     p.add_argument("--scenario", default="demo", help="scenario id from GET /api/v1/scenarios (default demo)")
     p.add_argument("--robots", type=int, default=2)
@@ -137,8 +165,16 @@ def _run(args: argparse.Namespace) -> int:
         print("tourpref simulate: --questions must be at least 1")
         return 2
     try:
-        run_session(args.url, user_type=args.user_type, questions=args.questions, scenario_id=args.scenario,
-                    robots=args.robots, user_model=args.user_model, method=args.method, seed=args.seed)
+        run_session(
+            args.url,
+            user_type=args.user_type,
+            questions=args.questions,
+            scenario_id=args.scenario,
+            robots=args.robots,
+            user_model=args.user_model,
+            method=args.method,
+            seed=args.seed,
+        )
     except ApiError as exc:
         print(f"tourpref simulate: {exc}")
         return 1

@@ -81,8 +81,14 @@ def main() -> int:
     ap.add_argument("--answers", type=int, default=5)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--variant", action="append", default=[], metavar="KEY=JSON", type=parse_default_option,
-                    help="a default-learner option to change (repeatable)")
+    ap.add_argument(
+        "--variant",
+        action="append",
+        default=[],
+        metavar="KEY=JSON",
+        type=parse_default_option,
+        help="a default-learner option to change (repeatable)",
+    )
     args = ap.parse_args()
     if args.trials < 1 or args.answers < 1 or args.workers < 1:
         ap.error("--trials, --answers and --workers must be >= 1")
@@ -90,25 +96,40 @@ def main() -> int:
     if args.synthetic is None and not GBR_17.is_file():
         ap.error(f"the 17-zone GBR data is absent ({GBR_17}); use --synthetic N")
     robots = 2 if args.synthetic is None else 4
-    ss = ScenarioSpec(None if args.synthetic else str(GBR_17), None if args.synthetic else CARDWELL,
-                                 args.synthetic, robots, args.budget_factor, 0)
-    specs = [TrialSpec(ss, t, ti, i, args.seed, ("default",), args.answers, "local", "default")
-             for ti, t in enumerate(USER_TYPES) for i in range(args.trials)]
+    ss = ScenarioSpec(
+        None if args.synthetic else str(GBR_17),
+        None if args.synthetic else CARDWELL,
+        args.synthetic,
+        robots,
+        args.budget_factor,
+        0,
+    )
+    specs = [
+        TrialSpec(ss, t, ti, i, args.seed, ("default",), args.answers, "local", "default")
+        for ti, t in enumerate(USER_TYPES)
+        for i in range(args.trials)
+    ]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:
         res = list(pool.map(one_user, [(s, options, args.answers) for s in specs]))
     n = len(res)
-    print(f"{n} users, default learner{' with ' + json.dumps(options) if options else ''}; "
-          f"means over users (± 95% half-interval, normal)")
-    print(f"{'k':>3}{'P(acc) pred':>13}{'taken':>8}{'E[g] pred':>11}{'g true':>9}{'E[dT] pred':>12}{'dT true':>9}"
-          f"{'T_curr':>15}{'mean plan ILS-30':>19}{'ILS-300':>9}")
+    print(
+        f"{n} users, default learner{' with ' + json.dumps(options) if options else ''}; "
+        f"means over users (± 95% half-interval, normal)"
+    )
+    print(
+        f"{'k':>3}{'P(acc) pred':>13}{'taken':>8}{'E[g] pred':>11}{'g true':>9}{'E[dT] pred':>12}{'dT true':>9}"
+        f"{'T_curr':>15}{'mean plan ILS-30':>19}{'ILS-300':>9}"
+    )
     for k in range(args.answers):
         col = {c: np.array([r[c][k] for r in res if len(r[c]) > k]) for c in COLUMNS}
         half = 1.96 * col["curr"].std(ddof=1) / math.sqrt(len(col["curr"])) if len(col["curr"]) > 1 else float("nan")
-        print(f"{k + 1:>3}{col['pacc'].mean():>13.3f}{col['taken'].mean():>8.3f}{col['eg'].mean():>11.3f}"
-              f"{col['g'].mean():>9.3f}{col['edt'].mean():>12.4f}{col['dt'].mean():>9.4f}"
-              f"{col['curr'].mean():>9.3f} ±{half:.3f}{col['mean30'].mean():>19.3f}"
-              f"{col['mean300'].mean():>9.3f}")
+        print(
+            f"{k + 1:>3}{col['pacc'].mean():>13.3f}{col['taken'].mean():>8.3f}{col['eg'].mean():>11.3f}"
+            f"{col['g'].mean():>9.3f}{col['edt'].mean():>12.4f}{col['dt'].mean():>9.4f}"
+            f"{col['curr'].mean():>9.3f} ±{half:.3f}{col['mean30'].mean():>19.3f}"
+            f"{col['mean300'].mean():>9.3f}"
+        )
     print(f"wall time {time.perf_counter() - t0:.0f} s")
     return 0
 

@@ -39,8 +39,12 @@ SCHEMATHESIS = Path(sys.executable).with_name("schemathesis")
 #: The server of a contract run: admin on, no prefetch (the cases are scripts, not people looking at maps), and
 #: no rate limits: thousands of creations a minute from one address are the fuzzer's job here (the limits and
 #: their documented 429 are tested in tests/app/test_ratelimit.py).
-CONTRACT_SERVER_ENV = {"TOURPREF_ADMIN_TOKEN": "contract-admin-token", "TOURPREF_PREFETCH": "0",
-                       "TOURPREF_RATE_SESSIONS": "off", "TOURPREF_RATE_SCENARIOS": "off"}
+CONTRACT_SERVER_ENV = {
+    "TOURPREF_ADMIN_TOKEN": "contract-admin-token",
+    "TOURPREF_PREFETCH": "0",
+    "TOURPREF_RATE_SESSIONS": "off",
+    "TOURPREF_RATE_SCENARIOS": "off",
+}
 
 
 @dataclass
@@ -68,15 +72,19 @@ class ContractReport:
         return sum(c.get("5xx", 0) for c in self.statuses.values())
 
     def lines(self) -> list[str]:
-        out = [f"schemathesis: {self.cases} cases in {self.seconds:.0f} s, {self.failures} failures, "
-               f"{self.errors} errors, exit code {self.returncode}",
-               f"warnings: {', '.join(self.warnings) or 'none'}",
-               f"{'operation':<44} {'requests':>8} {'2xx':>6} {'4xx':>6} {'5xx':>4}"]
+        out = [
+            f"schemathesis: {self.cases} cases in {self.seconds:.0f} s, {self.failures} failures, "
+            f"{self.errors} errors, exit code {self.returncode}",
+            f"warnings: {', '.join(self.warnings) or 'none'}",
+            f"{'operation':<44} {'requests':>8} {'2xx':>6} {'4xx':>6} {'5xx':>4}",
+        ]
         for op in self.operations:
             c = self.statuses[op]
             out.append(f"{op:<44} {sum(c.values()):>8} {c.get('2xx', 0):>6} {c.get('4xx', 0):>6} {c.get('5xx', 0):>4}")
-        out.append(f"operations reached (a 2xx): {len(self.operations) - len(self.unreached)} of {len(self.operations)}"
-                   + (f"; not reached: {', '.join(self.unreached)}" if self.unreached else ""))
+        out.append(
+            f"operations reached (a 2xx): {len(self.operations) - len(self.unreached)} of {len(self.operations)}"
+            + (f"; not reached: {', '.join(self.unreached)}" if self.unreached else "")
+        )
         return out
 
 
@@ -89,8 +97,10 @@ def _operation(method: str, path: str, templates: list[tuple[str, re.Pattern]]) 
 
 def har_statuses(har_file: Path, openapi: dict) -> dict[str, Counter]:
     """Requests per documented operation and status class, from a schemathesis HAR report."""
-    templates = [(p, re.compile(re.sub(r"\{[^}]+\}", "[^/]+", re.escape(p).replace(r"\{", "{").replace(r"\}", "}"))))
-                 for p in openapi["paths"]]
+    templates = [
+        (p, re.compile(re.sub(r"\{[^}]+\}", "[^/]+", re.escape(p).replace(r"\{", "{").replace(r"\}", "}"))))
+        for p in openapi["paths"]
+    ]
     documented = {f"{m.upper()} {p}" for p, ops in openapi["paths"].items() for m in ops}
     out: dict[str, Counter] = defaultdict(Counter)
     for entry in json.loads(har_file.read_text())["log"]["entries"]:
@@ -101,19 +111,46 @@ def har_statuses(har_file: Path, openapi: dict) -> dict[str, Counter]:
     return dict(out)
 
 
-def run_contract(base_url: str, admin_token: str, *, max_time: int, workers: int = 1,
-                 seed: int | None = None, extra: list[str] | None = None) -> ContractReport:
+def run_contract(
+    base_url: str,
+    admin_token: str,
+    *,
+    max_time: int,
+    workers: int = 1,
+    seed: int | None = None,
+    extra: list[str] | None = None,
+) -> ContractReport:
     """Create the session the run uses, run schemathesis, and read its summary and HAR record."""
     created = httpx.post(f"{base_url}/api/v1/sessions", json={"scenario_id": "demo", "questions": 100}, timeout=60)
     created.raise_for_status()
-    env = {**os.environ, "CONTRACT_SESSION_ID": created.json()["id"],
-           "CONTRACT_SESSION_TOKEN": created.json()["token"], "CONTRACT_ADMIN_TOKEN": admin_token}
+    env = {
+        **os.environ,
+        "CONTRACT_SESSION_ID": created.json()["id"],
+        "CONTRACT_SESSION_TOKEN": created.json()["token"],
+        "CONTRACT_ADMIN_TOKEN": admin_token,
+    }
     openapi = httpx.get(f"{base_url}/openapi.json", timeout=60).json()
     with tempfile.TemporaryDirectory() as reports:
-        cmd = [str(SCHEMATHESIS), "--no-color", "--config-file", str(CONFIG), "run", f"{base_url}/openapi.json",
-               "--checks", "all", "--max-time", str(max_time), "--workers", str(workers),
-               "--report", "har", "--report-dir", reports, *(["--seed", str(seed)] if seed is not None else []),
-               *(extra or [])]
+        cmd = [
+            str(SCHEMATHESIS),
+            "--no-color",
+            "--config-file",
+            str(CONFIG),
+            "run",
+            f"{base_url}/openapi.json",
+            "--checks",
+            "all",
+            "--max-time",
+            str(max_time),
+            "--workers",
+            str(workers),
+            "--report",
+            "har",
+            "--report-dir",
+            reports,
+            *(["--seed", str(seed)] if seed is not None else []),
+            *(extra or []),
+        ]
         t0 = time.perf_counter()
         # cwd: schemathesis keeps a crash cache in its working directory; the temporary folder takes it.
         proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=max_time + 600, cwd=reports)
@@ -125,10 +162,16 @@ def run_contract(base_url: str, admin_token: str, *, max_time: int, workers: int
     failures = re.search(r"(\d+) unique failures?", text)
     errors = re.search(r"(\d+) errors?[, ]", text.split("SUMMARY")[-1])
     warnings = re.findall(r"⚠️\s+([^:\n]+)", text.split("SUMMARY")[-1])
-    return ContractReport(returncode=proc.returncode, seconds=seconds, cases=int(cases.group(1)) if cases else 0,
-                          failures=int(failures.group(1)) if failures else 0,
-                          errors=int(errors.group(1)) if errors else 0,
-                          warnings=[w.strip() for w in warnings], statuses=statuses, output=text)
+    return ContractReport(
+        returncode=proc.returncode,
+        seconds=seconds,
+        cases=int(cases.group(1)) if cases else 0,
+        failures=int(failures.group(1)) if failures else 0,
+        errors=int(errors.group(1)) if errors else 0,
+        warnings=[w.strip() for w in warnings],
+        statuses=statuses,
+        output=text,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

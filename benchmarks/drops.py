@@ -57,7 +57,9 @@ def main() -> int:
         ats = [int(k) for k in args.at.split(",")]
     except ValueError:
         ap.error(f"--at: not a comma list of answer counts: {args.at!r}")
-    lines = [f"{'run':<28}{'method':<16}{'k':>4}{'T_curr':>9}{'best held':>11}{'drops/trial':>13}{'trials w/ drop':>16}"]
+    lines = [
+        f"{'run':<28}{'method':<16}{'k':>4}{'T_curr':>9}{'best held':>11}{'drops/trial':>13}{'trials w/ drop':>16}"
+    ]
     for run in args.runs:
         try:
             traj = trajectories(read_csv(run / "results.csv"))

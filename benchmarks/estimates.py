@@ -31,8 +31,17 @@ COLUMNS = ("T_curr", "centre", "uniform mean", "posterior mean")
 
 def _trial(job: tuple[ScenarioSpec, str, int, int, tuple[int, ...]]) -> dict[str, float]:
     sspec, user_type, trial, seed, ks = job
-    spec = TrialSpec(sspec, user_type, list(USER_TYPES).index(user_type), trial, seed, ("default",),
-                     max(ks), learning.QUERY_SOLVER, "default")
+    spec = TrialSpec(
+        sspec,
+        user_type,
+        list(USER_TYPES).index(user_type),
+        trial,
+        seed,
+        ("default",),
+        max(ks),
+        learning.QUERY_SOLVER,
+        "default",
+    )
     sc, w_star, (s_learn, s_user, _) = trial_user(spec)
     r_star = strongest_plan(spec, sc, w_star).reward
     ratio = lambda tours: float(features(sc, tours) @ w_star) / r_star  # noqa: E731
@@ -63,8 +72,12 @@ def main() -> int:
     ap.add_argument("--synthetic", type=positive_int, metavar="N", help="N random regions (default: the 17 GBR zones)")
     ap.add_argument("--budget-factor", type=float, default=2.0)
     ap.add_argument("--trials", type=positive_int, default=4, help="users per user type (default 4)")
-    ap.add_argument("--answers", type=positive_int, default=max(KS),
-                    help=f"answers per user; estimates after {', '.join(map(str, KS))} of them (default {max(KS)})")
+    ap.add_argument(
+        "--answers",
+        type=positive_int,
+        default=max(KS),
+        help=f"answers per user; estimates after {', '.join(map(str, KS))} of them (default {max(KS)})",
+    )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=positive_int, default=2)
     args = ap.parse_args()
@@ -74,8 +87,9 @@ def main() -> int:
     if args.synthetic is None and not GBR_17.is_file():
         ap.error(f"the 17-zone GBR data is absent ({GBR_17}); use --synthetic N")
     gbr = args.synthetic is None
-    sspec = ScenarioSpec(str(GBR_17) if gbr else None, CARDWELL if gbr else None, args.synthetic,
-                                    2 if gbr else 4, args.budget_factor, 0)
+    sspec = ScenarioSpec(
+        str(GBR_17) if gbr else None, CARDWELL if gbr else None, args.synthetic, 2 if gbr else 4, args.budget_factor, 0
+    )
     jobs = [(sspec, t, i, args.seed, ks) for t in USER_TYPES for i in range(args.trials)]
     with ProcessPoolExecutor(args.workers) as pool:
         res = list(pool.map(_trial, jobs))

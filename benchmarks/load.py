@@ -40,7 +40,6 @@ import sqlalchemy as sa
 from app.simulate import phi_of, scenario_from_api
 from core import learning, users
 
-
 #: The started server's rate limits: off (see the module docstring).
 LIMITS_OFF = {"TOURPREF_RATE_SESSIONS": "off", "TOURPREF_RATE_SCENARIOS": "off"}
 
@@ -95,18 +94,33 @@ class LoadReport:
             f"throughput: {self.answers / self.wall_s:.1f} answers/s, {self.requests / self.wall_s:.1f} requests/s",
             "status codes: " + ", ".join(f"{c}: {n}" for c, n in sorted(self.statuses.items())),
         ]
-        for kind, what in (("create", "POST /sessions"), ("query", "GET  .../query (computes the next pair)"),
-                           ("answer", "POST .../answers")):
+        for kind, what in (
+            ("create", "POST /sessions"),
+            ("query", "GET  .../query (computes the next pair)"),
+            ("answer", "POST .../answers"),
+        ):
             xs = np.asarray(self.latencies(kind)) * 1000
             if xs.size:
                 p50, p95, p99 = np.percentile(xs, [50, 95, 99])
-                out.append(f"latency {what}: n={xs.size} p50 {p50:.1f} ms, p95 {p95:.1f} ms, p99 {p99:.1f} ms, "
-                           f"max {xs.max():.1f} ms")
+                out.append(
+                    f"latency {what}: n={xs.size} p50 {p50:.1f} ms, p95 {p95:.1f} ms, p99 {p99:.1f} ms, "
+                    f"max {xs.max():.1f} ms"
+                )
         return out
 
 
-def _user(base_url: str, run: UserRun, questions: int, scenario_id: str, robots: int, user_model: str,
-          learner: str, seed: int, timeout: float, barrier: threading.Barrier | None) -> None:
+def _user(
+    base_url: str,
+    run: UserRun,
+    questions: int,
+    scenario_id: str,
+    robots: int,
+    user_model: str,
+    learner: str,
+    seed: int,
+    timeout: float,
+    barrier: threading.Barrier | None,
+) -> None:
     """One simulated scientist, start to finish (the thread body)."""
     with httpx.Client(base_url=base_url, timeout=timeout) as http:
 
@@ -121,9 +135,20 @@ def _user(base_url: str, run: UserRun, questions: int, scenario_id: str, robots:
             detail = http.get(f"/api/v1/scenarios/{scenario_id}").json()
             if barrier is not None:
                 barrier.wait()  # every user starts at once
-            r = call("create", "POST", "/api/v1/sessions", {
-                "scenario_id": scenario_id, "robots": robots, "questions": questions, "user_model": user_model,
-                "method": learner, "seed": seed, "label": f"load user {run.index}"})
+            r = call(
+                "create",
+                "POST",
+                "/api/v1/sessions",
+                {
+                    "scenario_id": scenario_id,
+                    "robots": robots,
+                    "questions": questions,
+                    "user_model": user_model,
+                    "method": learner,
+                    "seed": seed,
+                    "label": f"load user {run.index}",
+                },
+            )
             if r.status_code != 201:
                 run.error = f"POST /sessions: {r.status_code} {r.text[:200]}"
                 return
@@ -146,7 +171,9 @@ def _user(base_url: str, run: UserRun, questions: int, scenario_id: str, robots:
                 new = "B" if inc == "A" else "A"
                 pick = person.choose(phi_of(q["options"][inc]), phi_of(q["options"][new]))
                 choice = new if pick else inc
-                r = call("answer", "POST", f"/api/v1/sessions/{sid}/answers", {"query_id": q["query_id"], "choice": choice})
+                r = call(
+                    "answer", "POST", f"/api/v1/sessions/{sid}/answers", {"query_id": q["query_id"], "choice": choice}
+                )
                 if r.status_code != 201:
                     run.error = f"POST answers: {r.status_code} {r.text[:200]}"
                     return
@@ -156,15 +183,40 @@ def _user(base_url: str, run: UserRun, questions: int, scenario_id: str, robots:
             run.error = f"{type(exc).__name__}: {exc}"
 
 
-def run_load(base_url: str, users_n: int, questions: int, *, scenario_id: str = "demo", robots: int = 2,
-             user_model: str = "noisy", method: str = "max-regret", seed: int = 0,
-             timeout: float = 120.0) -> LoadReport:
+def run_load(
+    base_url: str,
+    users_n: int,
+    questions: int,
+    *,
+    scenario_id: str = "demo",
+    robots: int = 2,
+    user_model: str = "noisy",
+    method: str = "max-regret",
+    seed: int = 0,
+    timeout: float = 120.0,
+) -> LoadReport:
     """``users_n`` simulated users answering ``questions`` questions each, all in parallel."""
     runs = [UserRun(i) for i in range(users_n)]
     barrier = threading.Barrier(users_n + 1)
-    threads = [threading.Thread(target=_user, args=(base_url, run, questions, scenario_id, robots, user_model,
-                                                    method, seed * 100_003 + run.index, timeout, barrier), daemon=True)
-               for run in runs]
+    threads = [
+        threading.Thread(
+            target=_user,
+            args=(
+                base_url,
+                run,
+                questions,
+                scenario_id,
+                robots,
+                user_model,
+                method,
+                seed * 100_003 + run.index,
+                timeout,
+                barrier,
+            ),
+            daemon=True,
+        )
+        for run in runs
+    ]
     for t in threads:
         t.start()
     barrier.wait()
@@ -184,9 +236,14 @@ def replay(detail: dict[str, Any], run: UserRun) -> tuple[learning.LearnerState,
         assert not q.converged, f"session {c['id']}: core converged where the server asked question {shown['question']}"
         new = "B" if shown["incumbent"] == "A" else "A"
         for side, tours in ((shown["incumbent"], q.current), (new, q.new)):
-            got = [f["properties"]["vertices"] for f in shown["options"][side]["tours"]["features"]
-                   if f["properties"]["kind"] == "tour"]
-            assert got == [[int(v) for v in t] for t in tours], f"session {c['id']}: question {shown['question']} differs from core"
+            got = [
+                f["properties"]["vertices"]
+                for f in shown["options"][side]["tours"]["features"]
+                if f["properties"]["kind"] == "tour"
+            ]
+            assert got == [[int(v) for v in t] for t in tours], (
+                f"session {c['id']}: question {shown['question']} differs from core"
+            )
         state = learning.record(scen, state, q, 0 if choice == shown["incumbent"] else 1)
     converged = len(run.answered) < c["questions"] and learning.propose(scen, state).converged
     return state, converged
@@ -209,9 +266,11 @@ def verify(report: LoadReport, database_url: str, detail: dict[str, Any]) -> Ver
     engine = sa.create_engine(database_url)
     try:
         with engine.connect() as conn:
-            stored = conn.execute(sa.text(
-                "SELECT a.session_id, a.query_id, a.choice, a.k FROM answers a WHERE a.undone_at IS NULL ORDER BY a.id"
-            )).all()
+            stored = conn.execute(
+                sa.text(
+                    "SELECT a.session_id, a.query_id, a.choice, a.k FROM answers a WHERE a.undone_at IS NULL ORDER BY a.id"
+                )
+            ).all()
             sessions = dict(conn.execute(sa.text("SELECT id, answered FROM sessions")).all())
     finally:
         engine.dispose()
@@ -236,9 +295,12 @@ def verify(report: LoadReport, database_url: str, detail: dict[str, Any]) -> Ver
         w_server = np.asarray([w["weight"] for w in run.final["weights"]])
         worst = max(worst, float(np.max(np.abs(w_core - w_server))))
         if not np.array_equal(w_core, w_server):
-            problems.append(f"session {sid}: learned weights differ from the core replay by "
-                            f"{np.max(np.abs(w_core - w_server)):.3g}")
-        expected_status = "done" if len(run.answered) == run.created["questions"] else ("converged" if converged else "?")
+            problems.append(
+                f"session {sid}: learned weights differ from the core replay by {np.max(np.abs(w_core - w_server)):.3g}"
+            )
+        expected_status = (
+            "done" if len(run.answered) == run.created["questions"] else ("converged" if converged else "?")
+        )
         if run.final["status"] != expected_status:
             problems.append(f"session {sid}: status {run.final['status']!r}, core replay says {expected_status!r}")
     return Verdict(len(ours), report.answers, len(stored), worst, problems)
@@ -250,17 +312,29 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--questions", type=int, default=20)
     p.add_argument("--user-model", choices=("noisy", "deterministic"), default="noisy")
     p.add_argument("--robots", type=int, default=2)
-    p.add_argument("--method", default="max-regret",
-                   help="query generator of every session (default max-regret, N = 10, as in the figures of docs/reliability.md)")
+    p.add_argument(
+        "--method",
+        default="max-regret",
+        help="query generator of every session (default max-regret, N = 10, as in the figures of docs/reliability.md)",
+    )
     p.add_argument("--workers", type=int, default=1, help="uvicorn worker processes of the started server")
-    p.add_argument("--database", choices=("sqlite", "postgresql"), default="sqlite",
-                   help="sqlite: a file in a temporary folder; postgresql: a throw-away server (tests/postgres.py)")
+    p.add_argument(
+        "--database",
+        choices=("sqlite", "postgresql"),
+        default="sqlite",
+        help="sqlite: a file in a temporary folder; postgresql: a throw-away server (tests/postgres.py)",
+    )
     p.add_argument("--url", default=None, help="an already running server instead of starting one")
     p.add_argument("--database-url", default=None, help="with --url: its database, for the stored-answer checks")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--green-zones", type=int, default=None, metavar="N",
-                   help="upload the N GBR Green Zones nearest Townsville and run every session on them "
-                        "(default: the built-in demo scenario)")
+    p.add_argument(
+        "--green-zones",
+        type=int,
+        default=None,
+        metavar="N",
+        help="upload the N GBR Green Zones nearest Townsville and run every session on them "
+        "(default: the built-in demo scenario)",
+    )
     args = p.parse_args(argv)
     if args.users < 1 or args.questions < 1:
         p.error("--users and --questions must be at least 1")
@@ -296,20 +370,33 @@ def main(argv: list[str] | None = None) -> int:
 
             scenario_id = upload_green_zones(base, args.green_zones)
         detail = httpx.get(f"{base}/api/v1/scenarios/{scenario_id}", timeout=30).json()
-        print(f"server {base}  database {args.database if not args.url else db_url.split(':')[0]}  "
-              f"workers {args.workers}  rate limits {'its own' if args.url else 'off'}  "
-              f"users {args.users}  questions {args.questions}  "
-              f"user model {args.user_model}  robots {args.robots}  method {args.method}  "
-              f"scenario {detail['name']} ({detail['regions']} regions)", flush=True)
-        report = run_load(base, args.users, args.questions, scenario_id=scenario_id, robots=args.robots,
-                          user_model=args.user_model, method=args.method, seed=args.seed)
+        print(
+            f"server {base}  database {args.database if not args.url else db_url.split(':')[0]}  "
+            f"workers {args.workers}  rate limits {'its own' if args.url else 'off'}  "
+            f"users {args.users}  questions {args.questions}  "
+            f"user model {args.user_model}  robots {args.robots}  method {args.method}  "
+            f"scenario {detail['name']} ({detail['regions']} regions)",
+            flush=True,
+        )
+        report = run_load(
+            base,
+            args.users,
+            args.questions,
+            scenario_id=scenario_id,
+            robots=args.robots,
+            user_model=args.user_model,
+            method=args.method,
+            seed=args.seed,
+        )
         for line in report.lines():
             print(line)
         t0 = time.perf_counter()
         verdict = verify(report, db_url, detail)
-        print(f"stored answers: {verdict.answers_stored} (acknowledged {verdict.answers_acknowledged}) in "
-              f"{verdict.sessions} sessions; largest |w_server - w_core replay| = {verdict.max_weight_difference:.3g} "
-              f"(checked in {time.perf_counter() - t0:.1f} s)")
+        print(
+            f"stored answers: {verdict.answers_stored} (acknowledged {verdict.answers_acknowledged}) in "
+            f"{verdict.sessions} sessions; largest |w_server - w_core replay| = {verdict.max_weight_difference:.3g} "
+            f"(checked in {time.perf_counter() - t0:.1f} s)"
+        )
         for line in verdict.problems:
             print("PROBLEM:", line)
         print("OK" if not verdict.problems else f"{len(verdict.problems)} problems")

@@ -35,8 +35,8 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
-from typing import Callable
 
 import numpy as np
 
@@ -76,7 +76,12 @@ def greedy_cover(ratios: np.ndarray, first: int, size: int) -> list[int]:
 
 
 def question_tree(
-    W: np.ndarray, r_star: np.ndarray, pool: np.ndarray, depth: int, beta: float | None, lookahead: int = 0,
+    W: np.ndarray,
+    r_star: np.ndarray,
+    pool: np.ndarray,
+    depth: int,
+    beta: float | None,
+    lookahead: int = 0,
     plan: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> tuple[list[int], np.ndarray]:
     """A clairvoyant learner's question tree: it knows the users as a population (rows of ``W``, their weights,
@@ -134,8 +139,9 @@ def _take(diff: np.ndarray, beta: float | None) -> np.ndarray:
     return accept_probability(diff, beta)
 
 
-def tree_value(proposals: list[int], W: np.ndarray, r_star: np.ndarray, pool: np.ndarray, beta: float | None,
-               depth: int) -> np.ndarray:
+def tree_value(
+    proposals: list[int], W: np.ndarray, r_star: np.ndarray, pool: np.ndarray, beta: float | None, depth: int
+) -> np.ndarray:
     """Each user's expected ratio of T_curr after ``depth`` answers, routed through the tree (exact over the
     Boltzmann answers: every path weighted by its probability)."""
     reward = W @ np.asarray(pool).T
@@ -151,8 +157,15 @@ def tree_value(proposals: list[int], W: np.ndarray, r_star: np.ndarray, pool: np
     return sum(mass * reward[:, c] for c, mass in level) / r_star
 
 
-def instance(spec: ScenarioSpec, scen_seed: int | None, users: int, seed: int, workers: int,
-             instance_index: int, tstar_seeds: int = 1) -> dict[str, np.ndarray]:
+def instance(
+    spec: ScenarioSpec,
+    scen_seed: int | None,
+    users: int,
+    seed: int,
+    workers: int,
+    instance_index: int,
+    tstar_seeds: int = 1,
+) -> dict[str, np.ndarray]:
     """Per depth k and column of the table, the held-out users' ratios for one scenario."""
     sc = spec.build(scen_seed)
     ws = []
@@ -177,10 +190,12 @@ def instance(spec: ScenarioSpec, scen_seed: int | None, users: int, seed: int, w
     ev_ratios = (W[ev] @ pool.T) / r_star[ev, None]
     plan = lambda w: planning.best_of(sc, w, "default", seeds=tstar_seeds).features(sc)  # noqa: E731  (as T*)
     out: dict[str, np.ndarray] = {}
-    trees = {name: question_tree(W[sel], r_star[sel], pool, max(DEPTHS), BETAS[name], look, plan)
-             for name, look in TREES.items()}
+    trees = {
+        name: question_tree(W[sel], r_star[sel], pool, max(DEPTHS), BETAS[name], look, plan)
+        for name, look in TREES.items()
+    }
     for k in DEPTHS:
-        out[f"set{k}"] = ev_ratios[:, order[: 2 ** k]].max(axis=1)
+        out[f"set{k}"] = ev_ratios[:, order[: 2**k]].max(axis=1)
         for name, (props, tree_pool) in trees.items():
             out[f"{name}{k}"] = tree_value(props, W[ev], r_star[ev], tree_pool, BETAS[name], k)
     return out
@@ -195,9 +210,13 @@ def main() -> int:
     ap.add_argument("--users", type=int, default=50, help="users per type in each half (default 50)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--tstar-seeds", type=int, default=1,
-                    help="T* (every user's, and the Bayes plans) as the best of this many ILS-300 seeds, as the "
-                         "experiment's --tstar-seeds (default 1, the documented figures)")
+    ap.add_argument(
+        "--tstar-seeds",
+        type=int,
+        default=1,
+        help="T* (every user's, and the Bayes plans) as the best of this many ILS-300 seeds, as the "
+        "experiment's --tstar-seeds (default 1, the documented figures)",
+    )
     args = ap.parse_args()
     for name in ("instances", "users", "workers", "tstar_seeds"):
         if getattr(args, name) < 1:
@@ -210,8 +229,12 @@ def main() -> int:
         ap.error(f"the GBR zones are not at {GBR_17}; use --synthetic N")
     robots = args.robots or (2 if args.synthetic is None else 4)
     spec = ScenarioSpec(
-        None if args.synthetic else str(GBR_17), None if args.synthetic else CARDWELL, args.synthetic, robots,
-        args.budget_factor, 0,
+        None if args.synthetic else str(GBR_17),
+        None if args.synthetic else CARDWELL,
+        args.synthetic,
+        robots,
+        args.budget_factor,
+        0,
     )
     t_start = time.perf_counter()
     parts = []
@@ -223,11 +246,17 @@ def main() -> int:
     res = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
     what = f"{args.synthetic} random regions x {args.instances} instances" if args.synthetic else "17 GBR zones"
     n_half = len(res["set0"])
-    print(f"{what}, {robots} robots, budget {args.budget_factor:g}x; {n_half} users select, {n_half} held out; "
-          f"T* best of {args.tstar_seeds} ILS-300 seed(s); {time.perf_counter() - t_start:.0f} s")
+    print(
+        f"{what}, {robots} robots, budget {args.budget_factor:g}x; {n_half} users select, {n_half} held out; "
+        f"T* best of {args.tstar_seeds} ILS-300 seed(s); {time.perf_counter() - t_start:.0f} s"
+    )
     r0 = float(res["set0"].mean())
-    cols = (("set", "best set of 2^k tours"), ("det", "tree, deterministic users"), ("noisy", "tree, Boltzmann users"),
-            ("noisy2", "two-step tree, Boltzmann users"))
+    cols = (
+        ("set", "best set of 2^k tours"),
+        ("det", "tree, deterministic users"),
+        ("noisy", "tree, Boltzmann users"),
+        ("noisy2", "two-step tree, Boltzmann users"),
+    )
     print("| answers k | " + " | ".join(f"{title} (closed)" for _, title in cols) + " |")
     print("|---|" + "---|" * len(cols))
     for k in DEPTHS:

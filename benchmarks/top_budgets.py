@@ -48,11 +48,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sets", type=lambda s: {int(x) for x in s.split(",")}, default=None, help="e.g. 4,5")
     ap.add_argument("--cpu-time-limit", type=float, default=1.0, help="CPU seconds per solve (default 1)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--instances", type=lambda s: set(s.split(",")), default=None,
-                    help="only these files, e.g. p5.3.e.txt,p1.3.h.txt")
+    ap.add_argument(
+        "--instances",
+        type=lambda s: set(s.split(",")),
+        default=None,
+        help="only these files, e.g. p5.3.e.txt,p1.3.h.txt",
+    )
     args = ap.parse_args(argv)
-    files = sorted((f for f in args.dir.rglob("*.txt") if top.instance_key(f) is not None),
-                   key=lambda f: top.instance_key(f))
+    files = sorted(
+        (f for f in args.dir.rglob("*.txt") if top.instance_key(f) is not None), key=lambda f: top.instance_key(f)
+    )
     totals = total_budgets(files)  # from every file: a two-vehicle file gives its set and letter's T
     if args.sets is not None:
         files = [f for f in files if top.instance_key(f)[0] in args.sets]
@@ -86,10 +91,13 @@ def main(argv: list[str] | None = None) -> int:
             count["below, rounded up"] += 1
             verdict = "(rounded up)"
         print(f"{f.name:<14}{tmax:>7g}{total / m:>9.4f}{ref:>6g}{got:>7g}{again:>8}  {verdict}", flush=True)
-    print(f"{count['truncated']} files with a truncated budget, {count['rounded up']} rounded up; "
-          f"{count['above']} above the reference; below it: {sum(verdicts.values())} truncated, solved again "
-          f"with T/m (" + ", ".join(f"{n} {v}" for v, n in verdicts.items())
-          + f"), {count['below, rounded up']} rounded up; {time.process_time() - t0:.0f} CPU s")
+    print(
+        f"{count['truncated']} files with a truncated budget, {count['rounded up']} rounded up; "
+        f"{count['above']} above the reference; below it: {sum(verdicts.values())} truncated, solved again "
+        f"with T/m ("
+        + ", ".join(f"{n} {v}" for v, n in verdicts.items())
+        + f"), {count['below, rounded up']} rounded up; {time.process_time() - t0:.0f} CPU s"
+    )
     return 0
 
 

@@ -29,8 +29,10 @@ def main(argv: list[str] | None = None) -> int:
     plan = planning.solve(scen, w, "exact", max_vertices=args.max_vertices)
     planning.check_feasible(scen, plan.tours)
     ref = top.read_reference(args.reference).get(args.instance.name) if args.reference else None
-    print(f"{args.instance.name}: {int(reachable(scen).any(axis=0).sum())} of {scen.n_points} vertices reachable, "
-          f"{scen.n_robots} robots, tmax {scen.budgets[0]:g}")
+    print(
+        f"{args.instance.name}: {int(reachable(scen).any(axis=0).sum())} of {scen.n_points} vertices reachable, "
+        f"{scen.n_robots} robots, tmax {scen.budgets[0]:g}"
+    )
     print(f"exact optimum {top.score(scen, list(plan.tours)):g} (reference {ref}) in {time.perf_counter() - t0:.1f} s")
     print("routes (file indices):", [top.file_route(scen, t) if len(t) else [] for t in plan.tours])
     print("lengths:", [round(float(x), 4) for x in plan.lengths])

@@ -27,8 +27,16 @@ JIT = {"cache": True, "nogil": True}
 
 _HERE = Path(__file__).resolve().parent
 #: The files that define kernels (relative to ``core``); their text decides the cache folder.
-KERNEL_SOURCES = ("_jit.py", "learning/posterior.py", "planning/_compiled.py", "planning/greedy.py", "planning/fleet.py",
-                  "planning/tour_moves.py", "planning/local_search.py", "planning/ils.py")
+KERNEL_SOURCES = (
+    "_jit.py",
+    "learning/posterior.py",
+    "planning/_compiled.py",
+    "planning/greedy.py",
+    "planning/fleet.py",
+    "planning/tour_moves.py",
+    "planning/local_search.py",
+    "planning/ils.py",
+)
 
 
 def source_hash() -> str:
@@ -65,9 +73,11 @@ def cache_dir() -> Path:
     tag = source_hash()
     user = os.environ.get("NUMBA_CACHE_DIR")
     options = [Path(user) / f"tourpref-{tag}"] if user else []
-    options += [_HERE / "__pycache__" / f"numba-{tag}",
-                Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "tourpref" / f"numba-{tag}",
-                Path(tempfile.gettempdir()) / f"tourpref-numba-{tag}"]
+    options += [
+        _HERE / "__pycache__" / f"numba-{tag}",
+        Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "tourpref" / f"numba-{tag}",
+        Path(tempfile.gettempdir()) / f"tourpref-numba-{tag}",
+    ]
     for path in options:
         if _writable(path):
             _prune_siblings(path)

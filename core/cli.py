@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 #: Modules that contribute subcommands, in the order they appear in ``--help``.
 COMMAND_MODULES = ("core.bench", "core.experiments.runner")

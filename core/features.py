@@ -11,7 +11,7 @@ visiting order (the depots are implicit).
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

@@ -25,9 +25,10 @@ Scenarios read from files live in :mod:`core.io` (GeoJSON regions and the built-
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -210,20 +211,24 @@ class Scenario:
         robots: int | None = None,
         budgets: float | Sequence[float] | None = None,
         access: np.ndarray | None = None,
-    ) -> "Scenario":
+    ) -> Scenario:
         """A copy with another fleet. ``budgets`` may be one number for every robot."""
         m = self.n_robots if robots is None else int(robots)
         if m < 1:
             raise ScenarioError(f"robots must be at least 1, got {m}")
         if budgets is None:
             budgets = self.budgets if m == self.n_robots else np.full(m, float(self.budgets.max()))
-        b = np.broadcast_to(np.asarray(budgets, dtype=float), (m,)).copy() if np.ndim(budgets) == 0 else np.asarray(budgets, dtype=float)
+        b = (
+            np.broadcast_to(np.asarray(budgets, dtype=float), (m,)).copy()
+            if np.ndim(budgets) == 0
+            else np.asarray(budgets, dtype=float)
+        )
         if b.shape != (m,):
             raise ScenarioError(f"{b.size} budgets given for {m} robots")
         acc = np.ones((m, self.n_points), dtype=bool) if access is None else np.asarray(access, dtype=bool)
         return replace(self, budgets=b, access=acc)
 
-    def with_budget_factor(self, factor: float = 2.0) -> "Scenario":
+    def with_budget_factor(self, factor: float = 2.0) -> Scenario:
         """Every robot's budget set to ``factor`` times the distance to the furthest vertex.
 
         ``factor = 2`` is the paper's rule (Section V-A); ``factor = 1`` is the tighter variant the experiments also run.
@@ -317,8 +322,6 @@ def as_pair(value: Sequence[float], label: str) -> np.ndarray:
     return arr
 
 
-
-
 # -- synthetic scenarios ------------------------------------------------------------------------------------
 def synthetic(
     n_regions: int = 20,
@@ -365,7 +368,13 @@ def synthetic(
         points = to_lonlat(points)
         depot = to_lonlat(depot[None])[0]
     return build(
-        f"synthetic-{n_regions}-seed{seed}", regions, points, np.concatenate(owner), depot,
-        robots=robots, budget_factor=budget_factor, geographic=geographic,
+        f"synthetic-{n_regions}-seed{seed}",
+        regions,
+        points,
+        np.concatenate(owner),
+        depot,
+        robots=robots,
+        budget_factor=budget_factor,
+        geographic=geographic,
         metadata={"source": "synthetic", "seed": seed},
     )

@@ -13,8 +13,8 @@ Every draw comes from a ``numpy.random.Generator`` seeded by the caller, so a tr
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 
@@ -60,9 +60,7 @@ def region_distances(scenario: Scenario) -> np.ndarray:
     return d / top if top > 0 else np.zeros_like(d)
 
 
-def design_weights(
-    scenario: Scenario, sigma: float, p: Sequence[float], rng: np.random.Generator
-) -> np.ndarray:
+def design_weights(scenario: Scenario, sigma: float, p: Sequence[float], rng: np.random.Generator) -> np.ndarray:
     """Hidden weights ``w*`` of the paper's design: region weight ``|N(d_i^2, sigma)|``, one decay per region drawn
     with probabilities ``p``, zero on the region's other decays, normalised to sum 1."""
     p = np.asarray(p, dtype=float)

@@ -23,6 +23,7 @@ def require_tool(available: bool, reason: str) -> None:
         pytest.fail(f"{reason}; under CI=true this is a failure, not a skip (the test command installs it)")
     pytest.skip(reason)
 
+
 from core.io import geojson as G
 
 needs_gbr = pytest.mark.skipif(not G.GBR_17.is_file(), reason=f"shared GBR data not found at {G.GBR_17}")
@@ -43,7 +44,9 @@ def postgres():
     else:
         bin_dir = find_bin_dir()
         if bin_dir is None:
-            require_tool(False, "PostgreSQL server binaries not found (scripts/test installs Debian's postgresql as root)")
+            require_tool(
+                False, "PostgreSQL server binaries not found (scripts/test installs Debian's postgresql as root)"
+            )
         server = PostgresServer(bin_dir).start()
     yield server
     server.stop()

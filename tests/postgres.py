@@ -45,10 +45,12 @@ class PostgresServer:
     def _cmd(self, *args: str) -> None:
         subprocess.run([*self._run_as, *args], check=True, capture_output=True, text=True, timeout=120)
 
-    def start(self) -> "PostgresServer":
+    def start(self) -> PostgresServer:
         self._cmd(str(self.bin_dir / "initdb"), "-D", str(self.data), "-A", "trust", "-U", "tourpref", "-E", "UTF8")
         opts = f"-p {self.port} -h 127.0.0.1 -k {self.root} -c fsync=off -c max_connections=200"
-        self._cmd(str(self.bin_dir / "pg_ctl"), "-D", str(self.data), "-o", opts, "-l", str(self.root / "log"), "-w", "start")
+        self._cmd(
+            str(self.bin_dir / "pg_ctl"), "-D", str(self.data), "-o", opts, "-l", str(self.root / "log"), "-w", "start"
+        )
         return self
 
     def stop(self) -> None:

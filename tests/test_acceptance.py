@@ -19,7 +19,7 @@ def test_one_user_records_what_each_answer_changed(trial):
     assert set(out) == set(COLUMNS) and len({len(v) for v in out.values()}) == 1
     curr, dt = np.array(out["curr"]), np.array(out["dt"])
     before = curr - dt
-    np.testing.assert_allclose(before[1:], curr[:-1], atol=1e-12)   # each answer starts where the last ended
+    np.testing.assert_allclose(before[1:], curr[:-1], atol=1e-12)  # each answer starts where the last ended
     taken = np.array(out["taken"], dtype=bool)
     assert np.all(dt[~taken] == 0.0)
     np.testing.assert_allclose(dt[taken], np.array(out["g"])[taken], atol=1e-12)

@@ -23,17 +23,28 @@ ROOT = Path(__file__).resolve().parents[1]
 def run(module: str, *args: str, timeout: float = 240, codes: tuple[int, ...] = (0,)) -> str:
     """Run ``python -m benchmarks.<module> args`` from the project root; its stdout, after asserting that it
     exited with one of ``codes`` and without a traceback."""
-    proc = subprocess.run([sys.executable, "-m", f"benchmarks.{module}", *args], cwd=ROOT, capture_output=True,
-                          text=True, timeout=timeout)
-    assert proc.returncode in codes and "Traceback" not in proc.stderr, \
+    proc = subprocess.run(
+        [sys.executable, "-m", f"benchmarks.{module}", *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout
+    )
+    assert proc.returncode in codes and "Traceback" not in proc.stderr, (
         f"benchmarks.{module} exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr}"
+    )
     return proc.stdout
 
 
 def test_benchmark_scripts_all_have_a_smoke_test():
     """A new script in benchmarks/ needs a test here (each test below names its module)."""
-    tested = {"acceptance", "drops", "estimates", "off_model", "query_tree_bound", "load", "contract",
-              "top_exact_small", "top_budgets"}
+    tested = {
+        "acceptance",
+        "drops",
+        "estimates",
+        "off_model",
+        "query_tree_bound",
+        "load",
+        "contract",
+        "top_exact_small",
+        "top_budgets",
+    }
     scripts = {p.stem for p in (ROOT / "benchmarks").glob("*.py")} - {"__init__"}
     assert scripts == tested
 
@@ -68,9 +79,33 @@ def test_off_model():
 
 
 def test_drops(tmp_path):
-    assert tourpref(["experiment", "--synthetic", "5", "--robots", "2", "--user-types", "s0.5-uniform",
-                     "--trials", "2", "--answers", "2", "--methods", "default,random-uniform", "--solver", "greedy",
-                     "--tstar-solver", "local", "--quiet", "--out", str(tmp_path)]) == 0
+    assert (
+        tourpref(
+            [
+                "experiment",
+                "--synthetic",
+                "5",
+                "--robots",
+                "2",
+                "--user-types",
+                "s0.5-uniform",
+                "--trials",
+                "2",
+                "--answers",
+                "2",
+                "--methods",
+                "default,random-uniform",
+                "--solver",
+                "greedy",
+                "--tstar-solver",
+                "local",
+                "--quiet",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
     out = run("drops", str(tmp_path), "--methods", "default,random-uniform", "--at", "1,2")
     assert "random-uniform" in out
 

@@ -11,9 +11,11 @@ def _rows(method, user_type, trial, ratios):
 
 
 def test_drops_and_best_held_count_only_falls_of_t_curr():
-    rows = (_rows("default", "a", 1, [0.8, 0.9, 0.85, 0.95, 0.95])   # one drop (answer 2), best held 0.95
-            + _rows("default", "a", 0, [0.8, 0.8, 1.0, 0.7, 0.9])    # one drop (answer 3), best held 1.0
-            + _rows("other", "a", 0, [0.8, 0.8, 0.8, 0.8, 0.8]))
+    rows = (
+        _rows("default", "a", 1, [0.8, 0.9, 0.85, 0.95, 0.95])  # one drop (answer 2), best held 0.95
+        + _rows("default", "a", 0, [0.8, 0.8, 1.0, 0.7, 0.9])  # one drop (answer 3), best held 1.0
+        + _rows("other", "a", 0, [0.8, 0.8, 0.8, 0.8, 0.8])
+    )
     traj = trajectories(rows[::-1])  # row order does not matter
     assert traj["default"].shape == (2, 5)
     np.testing.assert_array_equal(traj["default"][0], [0.8, 0.8, 1.0, 0.7, 0.9])  # sorted by (type, trial)

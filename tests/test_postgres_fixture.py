@@ -16,7 +16,10 @@ def test_postgres_databases_are_real_and_separate(postgres):
         with ea.connect() as conn:
             assert conn.execute(sa.text("SELECT sum(x) FROM t")).scalar() == 42
         with eb.connect() as conn:
-            assert conn.execute(sa.text("SELECT count(*) FROM information_schema.tables WHERE table_name = 't'")).scalar() == 0
+            assert (
+                conn.execute(sa.text("SELECT count(*) FROM information_schema.tables WHERE table_name = 't'")).scalar()
+                == 0
+            )
             assert conn.execute(sa.text("SELECT version()")).scalar().startswith("PostgreSQL")
     finally:
         ea.dispose()

@@ -4,8 +4,16 @@ import numpy as np
 import pytest
 
 from core.scenario import synthetic
-from core.users import (USER_TYPES, BoltzmannUser, DeterministicUser, accept_probability, decays_of, design_weights,
-                        log_accept_probability, region_distances)
+from core.users import (
+    USER_TYPES,
+    BoltzmannUser,
+    DeterministicUser,
+    accept_probability,
+    decays_of,
+    design_weights,
+    log_accept_probability,
+    region_distances,
+)
 
 
 @pytest.fixture(scope="module")
@@ -16,7 +24,12 @@ def sc():
 def test_eight_user_types():
     assert len(USER_TYPES) == 8
     assert {t.sigma for t in USER_TYPES.values()} == {0.5, 10.0}
-    assert {t.p for t in USER_TYPES.values()} == {(1 / 3, 1 / 3, 1 / 3), (.7, .2, .1), (.1, .2, .7), (.2, .7, .1)}
+    assert {t.p for t in USER_TYPES.values()} == {
+        (1 / 3, 1 / 3, 1 / 3),
+        (0.7, 0.2, 0.1),
+        (0.1, 0.2, 0.7),
+        (0.2, 0.7, 0.1),
+    }
 
 
 def test_design_shape_normalisation_and_one_decay_per_region(sc):
@@ -32,8 +45,9 @@ def test_design_is_seeded_and_follows_decay_probabilities(sc):
     b = design_weights(sc, 0.5, (0.7, 0.2, 0.1), np.random.default_rng(7))
     assert np.array_equal(a, b)
     rng = np.random.default_rng(0)
-    counts = np.bincount(np.concatenate([decays_of(sc, design_weights(sc, 0.5, (0.1, 0.2, 0.7), rng))
-                                         for _ in range(300)]), minlength=3)
+    counts = np.bincount(
+        np.concatenate([decays_of(sc, design_weights(sc, 0.5, (0.1, 0.2, 0.7), rng)) for _ in range(300)]), minlength=3
+    )
     assert np.allclose(counts / counts.sum(), (0.1, 0.2, 0.7), atol=0.03)
 
 

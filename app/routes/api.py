@@ -25,6 +25,7 @@ from .files import attachment
 # Operation ids are the function names: the OpenAPI links below and generated clients refer to them.
 router = APIRouter(prefix="/api/v1", generate_unique_id_function=lambda route: route.name)
 
+
 def _errors(*codes: int) -> dict[int | str, dict[str, Any]]:
     """OpenAPI ``responses`` for these error statuses, all with the one error body."""
     return {code: {"model": schemas.Error, "description": ERROR_MEANING[code]} for code in codes}
@@ -50,18 +51,29 @@ def _links(params: dict[str, str], **targets: str) -> dict[str, Any]:
     return {name: {"operationId": op, "parameters": params} for name, op in targets.items()}
 
 
-_SESSION_OPS = {"GetSession": "get_session", "GetQuery": "get_query", "Undo": "post_undo", "GetResult": "get_result",
-                "GetTours": "get_tours"}
+_SESSION_OPS = {
+    "GetSession": "get_session",
+    "GetQuery": "get_query",
+    "Undo": "post_undo",
+    "GetResult": "get_result",
+    "GetTours": "get_tours",
+}
 
 
 def rate_limited(setting: str) -> dict[int | str, dict[str, Any]]:
     """The OpenAPI answer of a rate-limited route (app/ratelimit.py)."""
-    return {429: {
-        "model": schemas.Error,
-        "description": f"too many from this client address for `{setting}`; nothing was created",
-        "headers": {"Retry-After": {"description": "whole seconds until one more is accepted (at least 1)",
-                                    "schema": {"type": "integer", "minimum": 1}}},
-    }}
+    return {
+        429: {
+            "model": schemas.Error,
+            "description": f"too many from this client address for `{setting}`; nothing was created",
+            "headers": {
+                "Retry-After": {
+                    "description": "whole seconds until one more is accepted (at least 1)",
+                    "schema": {"type": "integer", "minimum": 1},
+                }
+            },
+        }
+    }
 
 
 def service(request: Request) -> Service:
@@ -83,18 +95,30 @@ Sess = Annotated[SessionRow, Depends(session_for)]
 
 
 # -- scenarios -----------------------------------------------------------------------------------------------
-@router.get("/scenarios", response_model=list[schemas.ScenarioOut], tags=["scenarios"],
-            responses={200: {"links": {"GetScenario": {"operationId": "get_scenario",
-                                                       "parameters": {"scenario_id": "$response.body#/0/id"}},
-                                       "CreateSession": {"operationId": "create_session",
-                                                         "requestBody": {"scenario_id": "$response.body#/0/id"}}}}})
+@router.get(
+    "/scenarios",
+    response_model=list[schemas.ScenarioOut],
+    tags=["scenarios"],
+    responses={
+        200: {
+            "links": {
+                "GetScenario": {"operationId": "get_scenario", "parameters": {"scenario_id": "$response.body#/0/id"}},
+                "CreateSession": {
+                    "operationId": "create_session",
+                    "requestBody": {"scenario_id": "$response.body#/0/id"},
+                },
+            }
+        }
+    },
+)
 def list_scenarios(svc: Svc) -> list[dict[str, Any]]:
     """Built-in scenarios (the GBR one only while its data is present) and uploads."""
     return [svc.scenario_info(r) for r in svc.list_scenarios()]
 
 
-@router.get("/scenarios/{scenario_id}", response_model=schemas.ScenarioDetail, tags=["scenarios"],
-            responses=_errors(404))
+@router.get(
+    "/scenarios/{scenario_id}", response_model=schemas.ScenarioDetail, tags=["scenarios"], responses=_errors(404)
+)
 def get_scenario(scenario_id: str, svc: Svc) -> dict[str, Any]:
     """Regions (display GeoJSON), every observation vertex and the depot: enough to rebuild it exactly."""
     return svc.scenario_info(svc.scenario_row(scenario_id), detail=True)
@@ -116,13 +140,26 @@ async def read_json_body(request: Request, limit: int) -> Any:
 
 
 @router.post(
-    "/scenarios", status_code=201, response_model=schemas.ScenarioOut, tags=["scenarios"],
-    openapi_extra={"requestBody": {"required": True, "content": {"application/json": {
-        "schema": schemas.scenario_upload_schema()}}}},
-    responses={201: {"links": {"GetScenario": {"operationId": "get_scenario", "parameters": {"scenario_id": "$response.body#/id"}},
-                               "CreateSession": {"operationId": "create_session",
-                                                 "requestBody": {"scenario_id": "$response.body#/id"}}}},
-               **_errors(413, 422), **rate_limited("TOURPREF_RATE_SCENARIOS")},
+    "/scenarios",
+    status_code=201,
+    response_model=schemas.ScenarioOut,
+    tags=["scenarios"],
+    openapi_extra={
+        "requestBody": {"required": True, "content": {"application/json": {"schema": schemas.scenario_upload_schema()}}}
+    },
+    responses={
+        201: {
+            "links": {
+                "GetScenario": {"operationId": "get_scenario", "parameters": {"scenario_id": "$response.body#/id"}},
+                "CreateSession": {
+                    "operationId": "create_session",
+                    "requestBody": {"scenario_id": "$response.body#/id"},
+                },
+            }
+        },
+        **_errors(413, 422),
+        **rate_limited("TOURPREF_RATE_SCENARIOS"),
+    },
     dependencies=[Depends(limit_scenarios)],
 )
 async def create_scenario(request: Request, svc: Svc) -> dict[str, Any]:
@@ -137,15 +174,30 @@ async def create_scenario(request: Request, svc: Svc) -> dict[str, Any]:
 
 
 # -- sessions ------------------------------------------------------------------------------------------------
-@router.post("/sessions", status_code=201, response_model=schemas.SessionCreated, tags=["sessions"],
-             responses={201: {"links": _links(_SESSION, **_SESSION_OPS)}, **_errors(404, 422),
-                        **rate_limited("TOURPREF_RATE_SESSIONS")},
-             dependencies=[Depends(limit_sessions)])
+@router.post(
+    "/sessions",
+    status_code=201,
+    response_model=schemas.SessionCreated,
+    tags=["sessions"],
+    responses={
+        201: {"links": _links(_SESSION, **_SESSION_OPS)},
+        **_errors(404, 422),
+        **rate_limited("TOURPREF_RATE_SESSIONS"),
+    },
+    dependencies=[Depends(limit_sessions)],
+)
 def create_session(body: schemas.SessionCreate, svc: Svc) -> dict[str, Any]:
     """Start a session; the returned token is needed (``Authorization: Bearer``) for everything about it."""
     sess, token = svc.create_session(
-        body.scenario_id, robots=body.robots, questions=body.questions, user_model=body.user_model,
-        budgets=body.budgets, method=body.method, solver=body.solver, seed=body.seed, label=body.label,
+        body.scenario_id,
+        robots=body.robots,
+        questions=body.questions,
+        user_model=body.user_model,
+        budgets=body.budgets,
+        method=body.method,
+        solver=body.solver,
+        seed=body.seed,
+        label=body.label,
     )
     out = session_summary(sess)
     out["token"] = token
@@ -158,10 +210,23 @@ def get_session(sess: Sess) -> dict[str, Any]:
     return session_summary(sess)
 
 
-@router.get("/sessions/{session_id}/query", response_model=schemas.QueryOut | schemas.DoneOut, tags=["sessions"],
-            responses={200: {"links": {"Answer": {"operationId": "post_answer", "parameters": _SAME_SESSION,
-                                                  "requestBody": {"query_id": "$response.body#/query_id"}}}},
-                       **_errors(401, 404)})
+@router.get(
+    "/sessions/{session_id}/query",
+    response_model=schemas.QueryOut | schemas.DoneOut,
+    tags=["sessions"],
+    responses={
+        200: {
+            "links": {
+                "Answer": {
+                    "operationId": "post_answer",
+                    "parameters": _SAME_SESSION,
+                    "requestBody": {"query_id": "$response.body#/query_id"},
+                }
+            }
+        },
+        **_errors(401, 404),
+    },
+)
 def get_query(sess: Sess, svc: Svc) -> JSONResponse:
     """The current question (the same one until it is answered), or ``{done: true}``."""
     cur = svc.current(sess)
@@ -169,27 +234,45 @@ def get_query(sess: Sess, svc: Svc) -> JSONResponse:
         return JSONResponse({"done": True, "status": cur.session.status, "answered": cur.session.answered})
     q = cur.query
     # Returned as built (the schema documents it): validating the stored GeoJSON again costs milliseconds.
-    return JSONResponse({"done": False, "query_id": q.id, "question": q.k, "of": cur.session.questions,
-                         "incumbent": q.incumbent_side, "options": q.options})
+    return JSONResponse(
+        {
+            "done": False,
+            "query_id": q.id,
+            "question": q.k,
+            "of": cur.session.questions,
+            "incumbent": q.incumbent_side,
+            "options": q.options,
+        }
+    )
 
 
-@router.post("/sessions/{session_id}/answers", status_code=201, response_model=schemas.AnswerOut, tags=["sessions"],
-             responses={201: {"links": _links(_SAME_SESSION, **_SESSION_OPS)}, **_errors(401, 404, 409, 422)})
+@router.post(
+    "/sessions/{session_id}/answers",
+    status_code=201,
+    response_model=schemas.AnswerOut,
+    tags=["sessions"],
+    responses={201: {"links": _links(_SAME_SESSION, **_SESSION_OPS)}, **_errors(401, 404, 409, 422)},
+)
 def post_answer(body: schemas.AnswerIn, sess: Sess, svc: Svc) -> dict[str, Any]:
     """Record the choice for ``query_id``; a stale or repeated ``query_id`` gets 409 and records nothing."""
     after = svc.answer(sess, body.query_id, body.choice)
     return {"recorded": True, "question": after.answered, "answered": after.answered, "status": after.status}
 
 
-@router.post("/sessions/{session_id}/undo", response_model=schemas.SessionOut, tags=["sessions"],
-             responses={200: {"links": _links(_SAME_SESSION, GetQuery="get_query")}, **_errors(401, 404, 409)})
+@router.post(
+    "/sessions/{session_id}/undo",
+    response_model=schemas.SessionOut,
+    tags=["sessions"],
+    responses={200: {"links": _links(_SAME_SESSION, GetQuery="get_query")}, **_errors(401, 404, 409)},
+)
 def post_undo(sess: Sess, svc: Svc) -> dict[str, Any]:
     """Take back the last answer."""
     return session_summary(svc.undo(sess))
 
 
-@router.get("/sessions/{session_id}/result", response_model=schemas.ResultOut, tags=["sessions"],
-            responses=_errors(401, 404))
+@router.get(
+    "/sessions/{session_id}/result", response_model=schemas.ResultOut, tags=["sessions"], responses=_errors(401, 404)
+)
 def get_result(sess: Sess, svc: Svc) -> dict[str, Any]:
     """Learned weights per region and decay, the final tours (T_curr) and the answers so far."""
     return svc.result(sess)
@@ -197,30 +280,47 @@ def get_result(sess: Sess, svc: Svc) -> dict[str, Any]:
 
 #: The 200 answer of ``GET .../tours``: a file in either format (documented per media type).
 _TOURS_CONTENT = {
-    "application/geo+json": {"schema": {
-        "type": "object", "description": "A FeatureCollection: one LineString per robot (depot, visits, depot; "
-        "properties robot, length_m, budget_m, vertices, regions) and the depot Point."}},
-    "application/gpx+xml": {"schema": {
-        "type": "string", "description": "GPX 1.1: a waypoint per visited vertex and one <rte> per robot."}},
+    "application/geo+json": {
+        "schema": {
+            "type": "object",
+            "description": "A FeatureCollection: one LineString per robot (depot, visits, depot; "
+            "properties robot, length_m, budget_m, vertices, regions) and the depot Point.",
+        }
+    },
+    "application/gpx+xml": {
+        "schema": {"type": "string", "description": "GPX 1.1: a waypoint per visited vertex and one <rte> per robot."}
+    },
 }
 
 
-@router.get("/sessions/{session_id}/tours", tags=["sessions"], response_class=Response,
-            responses={200: {"description": "the session's current best tours", "content": _TOURS_CONTENT},
-                       **_errors(401, 404, 422)})
-def get_tours(sess: Sess, svc: Svc,
-              format: Literal["geojson", "gpx"] = Query("geojson")) -> Response:  # noqa: A002 (as in admin export)
+@router.get(
+    "/sessions/{session_id}/tours",
+    tags=["sessions"],
+    response_class=Response,
+    responses={
+        200: {"description": "the session's current best tours", "content": _TOURS_CONTENT},
+        **_errors(401, 404, 422),
+    },
+)
+def get_tours(sess: Sess, svc: Svc, format: Literal["geojson", "gpx"] = Query("geojson")) -> Response:  # noqa: A002 (as in admin export)
     """The current best tours (T_curr, as in the result) as GeoJSON or GPX 1.1: the result page's downloads."""
     return attachment(svc.tours_file(sess, format))
 
 
 # -- admin ---------------------------------------------------------------------------------------------------
-@router.get("/admin/export", tags=["admin"], response_model=schemas.ExportOut,
-            responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}},
-                             "description": "JSON (format=json) or CSV in long form (format=csv)"},
-                       **_errors(401, 403, 422)})
-def admin_export(svc: Svc, token: str | None = Depends(bearer),
-                 format: Literal["json", "csv"] = Query("json")) -> Any:  # noqa: A002 (the documented name)
+@router.get(
+    "/admin/export",
+    tags=["admin"],
+    response_model=schemas.ExportOut,
+    responses={
+        200: {
+            "content": {"text/csv": {"schema": {"type": "string"}}},
+            "description": "JSON (format=json) or CSV in long form (format=csv)",
+        },
+        **_errors(401, 403, 422),
+    },
+)
+def admin_export(svc: Svc, token: str | None = Depends(bearer), format: Literal["json", "csv"] = Query("json")) -> Any:  # noqa: A002 (the documented name)
     """Every session's learned weights, answers and timestamps (``Authorization: Bearer <admin token>``)."""
     svc.check_admin(token)
     if format == "csv":

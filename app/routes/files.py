@@ -9,5 +9,8 @@ from ..services.results import Download
 
 def attachment(file: Download) -> Response:
     """``file`` with the headers that make a browser save it under its name."""
-    return Response(file.body, media_type=file.media_type,
-                    headers={"Content-Disposition": f'attachment; filename="{file.filename}"'})
+    return Response(
+        file.body,
+        media_type=file.media_type,
+        headers={"Content-Disposition": f'attachment; filename="{file.filename}"'},
+    )

@@ -35,7 +35,7 @@ ADMIN_COOKIE = "tourpref_admin"
 
 NOTICES = {
     "stale": "That answer was for a question that is no longer current (a double click, or another tab); "
-             "nothing was recorded. Here is the current question.",
+    "nothing was recorded. Here is the current question.",
     "undone": "Your last answer was taken back.",
     "nothing": "There is no answer to undo.",
     "finished": "This session is finished.",
@@ -46,8 +46,9 @@ def _svc(request: Request) -> Service:
     return request.app.state.service
 
 
-def _render(request: Request, name: str, status: int = 200, headers: dict[str, str] | None = None,
-            **ctx: Any) -> HTMLResponse:
+def _render(
+    request: Request, name: str, status: int = 200, headers: dict[str, str] | None = None, **ctx: Any
+) -> HTMLResponse:
     settings = request.app.state.settings
     ctx.setdefault("attribution", None)
     return request.app.state.templates.TemplateResponse(
@@ -69,8 +70,9 @@ def _resume_page(request: Request, session_id: str, exc: ServiceError, **ctx: An
 
 
 def _set_session_cookie(response: Response, session_id: str, token: str) -> None:
-    response.set_cookie(SESSION_COOKIE, token, path=f"/s/{session_id}", httponly=True, samesite="lax",
-                        max_age=60 * 60 * 24 * 365)
+    response.set_cookie(
+        SESSION_COOKIE, token, path=f"/s/{session_id}", httponly=True, samesite="lax", max_age=60 * 60 * 24 * 365
+    )
 
 
 # -- start page ----------------------------------------------------------------------------------------------
@@ -122,8 +124,16 @@ def start_session(
     label: str = Form(""),
 ) -> Response:
     svc = _svc(request)
-    form = {"scenario_id": scenario_id, "robots": robots, "budget_km": budget_km, "questions": questions,
-            "user_model": user_model, "method": method, "solver": solver, "label": label}
+    form = {
+        "scenario_id": scenario_id,
+        "robots": robots,
+        "budget_km": budget_km,
+        "questions": questions,
+        "user_model": user_model,
+        "method": method,
+        "solver": solver,
+        "label": label,
+    }
     try:
         limit_sessions(request)  # first: over the limit, nothing else is looked at
         try:
@@ -133,8 +143,13 @@ def start_session(
         if len(label) > 200:
             raise BadInput("the note may have at most 200 characters")
         sess, token = svc.create_session(
-            scenario_id, robots=n_robots, questions=n_questions, user_model=user_model,
-            budgets=_parse_budgets(budget_km), method=method or None, solver=solver or None,
+            scenario_id,
+            robots=n_robots,
+            questions=n_questions,
+            user_model=user_model,
+            budgets=_parse_budgets(budget_km),
+            method=method or None,
+            solver=solver or None,
             label=label.strip() or None,
         )
     except ServiceError as exc:
@@ -199,9 +214,15 @@ def question_page(request: Request, session_id: str, notice: str | None = None) 
         return RedirectResponse(f"/s/{session_id}/result", status_code=303)
     q = cur.query
     return _render(
-        request, "question.html", session=cur.session, query=q, **svc.question_view(cur.session, q),
-        scenario_name=cur.session.scenario.name, attribution=cur.session.scenario.attribution,
-        notice=NOTICES.get(notice or ""), token=request.cookies.get(SESSION_COOKIE),
+        request,
+        "question.html",
+        session=cur.session,
+        query=q,
+        **svc.question_view(cur.session, q),
+        scenario_name=cur.session.scenario.name,
+        attribution=cur.session.scenario.attribution,
+        notice=NOTICES.get(notice or ""),
+        token=request.cookies.get(SESSION_COOKIE),
     )
 
 
@@ -252,8 +273,12 @@ def result_page(request: Request, session_id: str) -> Response:
     if isinstance(sess, Response):
         return sess
     return _render(
-        request, "result.html", session=sess, **svc.result_view(sess),
-        scenario_name=sess.scenario.name, attribution=sess.scenario.attribution,
+        request,
+        "result.html",
+        session=sess,
+        **svc.result_view(sess),
+        scenario_name=sess.scenario.name,
+        attribution=sess.scenario.attribution,
         token=request.cookies.get(SESSION_COOKIE),
     )
 
@@ -277,8 +302,14 @@ def admin_page(request: Request) -> Response:
     try:
         svc.check_admin(request.cookies.get(ADMIN_COOKIE))
     except ServiceError as exc:
-        return _render(request, "admin.html", status=exc.status, message=exc.message,
-                       disabled=not svc.settings.admin_token, sessions=None)
+        return _render(
+            request,
+            "admin.html",
+            status=exc.status,
+            message=exc.message,
+            disabled=not svc.settings.admin_token,
+            sessions=None,
+        )
     return _render(request, "admin.html", sessions=svc.all_sessions(), message=None, disabled=False)
 
 
@@ -288,8 +319,14 @@ def admin_login(request: Request, token: str = Form("")) -> Response:
     try:
         svc.check_admin(token.strip())
     except ServiceError as exc:
-        return _render(request, "admin.html", status=exc.status, message=exc.message,
-                       disabled=not svc.settings.admin_token, sessions=None)
+        return _render(
+            request,
+            "admin.html",
+            status=exc.status,
+            message=exc.message,
+            disabled=not svc.settings.admin_token,
+            sessions=None,
+        )
     resp = RedirectResponse("/admin", status_code=303)
     resp.set_cookie(ADMIN_COOKIE, token.strip(), path="/admin", httponly=True, samesite="strict")
     return resp

@@ -28,9 +28,26 @@ EXPORT_MEDIA_TYPES: dict[str, str] = {"json": "application/json", "csv": "text/c
 
 #: The export's CSV columns. ``estimate`` (which point estimate the weights are, as in the JSON export) is the
 #: last column, so the columns before it keep the positions they had before it was added.
-EXPORT_CSV_COLUMNS = ["session_id", "label", "scenario_id", "method", "user_model", "status", "session_created_at",
-                      "record", "question", "query_id", "choice", "preferred", "answered_at", "undone_at",
-                      "region", "gamma", "weight", "estimate"]
+EXPORT_CSV_COLUMNS = [
+    "session_id",
+    "label",
+    "scenario_id",
+    "method",
+    "user_model",
+    "status",
+    "session_created_at",
+    "record",
+    "question",
+    "query_id",
+    "choice",
+    "preferred",
+    "answered_at",
+    "undone_at",
+    "region",
+    "gamma",
+    "weight",
+    "estimate",
+]
 
 
 class Admin(ServiceBase):
@@ -50,16 +67,28 @@ class Admin(ServiceBase):
         out = []
         for sess in self.all_sessions():
             scen = self.scenario_of(sess)
-            out.append({
-                "id": sess.id, "label": sess.label, "scenario_id": sess.scenario_id, "scenario": sess.scenario.name,
-                "robots": sess.robots, "budgets_m": sess.budgets, "questions": sess.questions,
-                "user_model": sess.user_model, "method": sess.method, "solver": sess.solver, "seed": sess.seed,
-                "status": sess.status, "answered": sess.answered,
-                "created_at": iso(sess.created_at), "updated_at": iso(sess.updated_at),
-                "weights": geo.weights_table(scen, self.weights(sess)),
-                "estimate": learning.estimate_kind(sess.method),
-                "answers": [answer_dict(a) for a in self.answers(sess, include_undone=True)],
-            })
+            out.append(
+                {
+                    "id": sess.id,
+                    "label": sess.label,
+                    "scenario_id": sess.scenario_id,
+                    "scenario": sess.scenario.name,
+                    "robots": sess.robots,
+                    "budgets_m": sess.budgets,
+                    "questions": sess.questions,
+                    "user_model": sess.user_model,
+                    "method": sess.method,
+                    "solver": sess.solver,
+                    "seed": sess.seed,
+                    "status": sess.status,
+                    "answered": sess.answered,
+                    "created_at": iso(sess.created_at),
+                    "updated_at": iso(sess.updated_at),
+                    "weights": geo.weights_table(scen, self.weights(sess)),
+                    "estimate": learning.estimate_kind(sess.method),
+                    "answers": [answer_dict(a) for a in self.answers(sess, include_undone=True)],
+                }
+            )
         return out
 
     def export_csv(self) -> str:
@@ -68,13 +97,37 @@ class Admin(ServiceBase):
         out = csv.writer(buf, lineterminator="\n")
         out.writerow(EXPORT_CSV_COLUMNS)
         for s in self.export():
-            head = [s["id"], s["label"] or "", s["scenario_id"], s["method"], s["user_model"], s["status"], s["created_at"]]
+            head = [
+                s["id"],
+                s["label"] or "",
+                s["scenario_id"],
+                s["method"],
+                s["user_model"],
+                s["status"],
+                s["created_at"],
+            ]
             for a in s["answers"]:
-                out.writerow(head + ["answer", a["question"], a["query_id"], a["choice"], a["preferred"],
-                                     a["answered_at"], a["undone_at"] or "", "", "", "", s["estimate"]])
+                out.writerow(
+                    head
+                    + [
+                        "answer",
+                        a["question"],
+                        a["query_id"],
+                        a["choice"],
+                        a["preferred"],
+                        a["answered_at"],
+                        a["undone_at"] or "",
+                        "",
+                        "",
+                        "",
+                        s["estimate"],
+                    ]
+                )
             for w in s["weights"]:
-                out.writerow(head + ["weight", "", "", "", "", "", "", w["region"], w["gamma"], f"{w['weight']:.10g}",
-                                     s["estimate"]])
+                out.writerow(
+                    head
+                    + ["weight", "", "", "", "", "", "", w["region"], w["gamma"], f"{w['weight']:.10g}", s["estimate"]]
+                )
         return buf.getvalue()
 
     def export_file(self, fmt: str) -> Download:

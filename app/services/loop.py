@@ -57,10 +57,13 @@ class Loop(ServiceBase):
             if sess.status != "active":
                 return CurrentQuery(sess, None)
             with self.factory() as db:
-                q = db.scalar(select(QueryRow).where(QueryRow.session_id == sess.id, QueryRow.revision == sess.revision))
+                q = db.scalar(
+                    select(QueryRow).where(QueryRow.session_id == sess.id, QueryRow.revision == sess.revision)
+                )
             if q is not None:
-                self._prefetch_next(sess, q, self._last_answer(sess) if self.prefetch.enabled and sess.answered else None,
-                                    browser)
+                self._prefetch_next(
+                    sess, q, self._last_answer(sess) if self.prefetch.enabled and sess.answered else None, browser
+                )
                 return CurrentQuery(sess, q)
             scen = self.scenario_of(sess)
             last = self._last_answer(sess) if self.prefetch.enabled and sess.answered else None
@@ -95,14 +98,17 @@ class Loop(ServiceBase):
         """The last active answer and when its question was stored."""
         with self.factory() as db:
             row = db.execute(
-                select(AnswerRow, QueryRow.created_at).join(QueryRow, QueryRow.id == AnswerRow.query_id)
+                select(AnswerRow, QueryRow.created_at)
+                .join(QueryRow, QueryRow.id == AnswerRow.query_id)
                 .where(AnswerRow.session_id == sess.id, AnswerRow.undone_at.is_(None))
-                .order_by(AnswerRow.id.desc()).limit(1)
+                .order_by(AnswerRow.id.desc())
+                .limit(1)
             ).first()
         return None if row is None else (row[0], row[1])
 
-    def _prefetch_next(self, sess: SessionRow, q: QueryRow, last: tuple[AnswerRow, datetime] | None,
-                       browser: bool = False) -> None:
+    def _prefetch_next(
+        self, sess: SessionRow, q: QueryRow, last: tuple[AnswerRow, datetime] | None, browser: bool = False
+    ) -> None:
         """Compute, in the background, the next query for each of the two answers ``q`` can get.
 
         Only for a client that pauses: if the last answer came within PREFETCH_MIN_THINK_S of its question
@@ -117,13 +123,27 @@ class Loop(ServiceBase):
             return
         scen = self.scenario_of(sess)
         for pick in (0, 1):
-            self.prefetch.schedule(Prefetch.key(sess.id, q.id, bool(pick)), next_pair, scen, sess.seed, sess.state,
-                                   q.payload, pick, self.catalog.display(sess.scenario), self.settings.map_tiles)
+            self.prefetch.schedule(
+                Prefetch.key(sess.id, q.id, bool(pick)),
+                next_pair,
+                scen,
+                sess.seed,
+                sess.state,
+                q.payload,
+                pick,
+                self.catalog.display(sess.scenario),
+                self.settings.map_tiles,
+            )
 
     def _query_row(self, sess: SessionRow, pair: NextPair) -> QueryRow:
         return QueryRow(
-            id=secrets.token_hex(8), session_id=sess.id, k=sess.answered + 1, revision=sess.revision,
-            incumbent_side=pair.incumbent, options=pair.options, payload=pair.proposal.to_dict(),
+            id=secrets.token_hex(8),
+            session_id=sess.id,
+            k=sess.answered + 1,
+            revision=sess.revision,
+            incumbent_side=pair.incumbent,
+            options=pair.options,
+            payload=pair.proposal.to_dict(),
         )
 
     def question_maps(self, sess: SessionRow, q: QueryRow) -> dict[str, maps.MapParts]:
@@ -131,8 +151,12 @@ class Loop(ServiceBase):
         with self._cache_lock:
             hit = self._rendered.get(q.id)
         if hit is None:
-            hit = render_maps(self.catalog.display(sess.scenario), q.options, self.scenario_of(sess).points.tolist(),
-                              self.settings.map_tiles)
+            hit = render_maps(
+                self.catalog.display(sess.scenario),
+                q.options,
+                self.scenario_of(sess).points.tolist(),
+                self.settings.map_tiles,
+            )
             self._remember_maps(q.id, hit)
         return hit
 
@@ -145,10 +169,13 @@ class Loop(ServiceBase):
     def answer(self, sess: SessionRow, query_id: str, choice: str) -> SessionRow:
         """Record ``choice`` ("A" or "B") for ``query_id``: one transaction, or 409 and nothing recorded."""
         if choice not in ("A", "B"):
-            raise BadInput(f"choice must be \"A\" or \"B\", got {choice!r}")
+            raise BadInput(f'choice must be "A" or "B", got {choice!r}')
         with self.factory() as db:
-            q = (db.get(QueryRow, query_id) if isinstance(query_id, str) and len(query_id) <= 40
-                 and not unstorable_text(query_id) else None)
+            q = (
+                db.get(QueryRow, query_id)
+                if isinstance(query_id, str) and len(query_id) <= 40 and not unstorable_text(query_id)
+                else None
+            )
         sess = self.load(sess.id)
         if q is None or q.session_id != sess.id:
             raise Conflict(f"query_id {query_id!r} was not asked in this session; GET the current query")
@@ -168,13 +195,22 @@ class Loop(ServiceBase):
                 res = db.execute(
                     update(SessionRow)
                     .where(SessionRow.id == sess.id, SessionRow.revision == q.revision)
-                    .values(revision=q.revision + 1, answered=answered, state=new_state, status=status,
-                            updated_at=utcnow())
+                    .values(
+                        revision=q.revision + 1, answered=answered, state=new_state, status=status, updated_at=utcnow()
+                    )
                 )
                 if res.rowcount != 1:
                     raise Conflict(f"query_id {query_id!r} is not the current question (already answered)")
-                db.add(AnswerRow(session_id=sess.id, query_id=q.id, k=q.k, choice=choice,
-                                 preferred="incumbent" if pick == 0 else "new", state_after=new_state))
+                db.add(
+                    AnswerRow(
+                        session_id=sess.id,
+                        query_id=q.id,
+                        k=q.k,
+                        choice=choice,
+                        preferred="incumbent" if pick == 0 else "new",
+                        state_after=new_state,
+                    )
+                )
         except IntegrityError:
             raise Conflict(f"query_id {query_id!r} was already answered") from None
         return self.load(sess.id)
@@ -191,8 +227,13 @@ class Loop(ServiceBase):
             res = db.execute(
                 update(SessionRow)
                 .where(SessionRow.id == sess.id, SessionRow.revision == sess.revision)
-                .values(revision=sess.revision + 1, answered=sess.answered - 1, state=previous, status="active",
-                        updated_at=utcnow())
+                .values(
+                    revision=sess.revision + 1,
+                    answered=sess.answered - 1,
+                    state=previous,
+                    status="active",
+                    updated_at=utcnow(),
+                )
             )
             if res.rowcount != 1:
                 raise Conflict("the session changed meanwhile; reload and undo again")

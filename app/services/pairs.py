@@ -8,8 +8,9 @@ seed and the step, so a session rebuilt anywhere shows the same.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -37,8 +38,10 @@ def build_pair(scen: Scenario, seed: int, proposal: learning.Query) -> NextPair:
     rng = np.random.default_rng([int(seed), int(proposal.step), 0x51DE])
     incumbent = "A" if rng.random() < 0.5 else "B"
     other = "B" if incumbent == "A" else "A"
-    options = {incumbent: _option(scen, proposal.current, proposal.phi_current),
-               other: _option(scen, proposal.new, proposal.phi_new)}
+    options = {
+        incumbent: _option(scen, proposal.current, proposal.phi_current),
+        other: _option(scen, proposal.new, proposal.phi_new),
+    }
     return NextPair(proposal, incumbent, {"A": options["A"], "B": options["B"]})
 
 
@@ -53,7 +56,9 @@ def _option(scen: Scenario, tours: Sequence[np.ndarray], phi: np.ndarray) -> dic
     }
 
 
-def render_maps(regions: dict[str, Any], options: Mapping[str, Any], points: list, tiles: str | None) -> dict[str, maps.MapParts]:
+def render_maps(
+    regions: dict[str, Any], options: Mapping[str, Any], points: list, tiles: str | None
+) -> dict[str, maps.MapParts]:
     """The question page's two maps, drawn from the options' GeoJSON."""
     return {side: maps.render(regions, options[side]["tours"], points=points, tiles=tiles) for side in ("A", "B")}
 

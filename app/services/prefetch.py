@@ -13,8 +13,9 @@ import multiprocessing
 import os
 import threading
 import time
+from collections.abc import Callable, Mapping
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
-from typing import Any, Callable, Mapping
+from typing import Any
 
 from cachetools import LRUCache
 
@@ -62,9 +63,16 @@ class Prefetch:
         if enabled:
             # A process of its own, so speculative work never holds this process's GIL while a request
             # waits for it (a thread did: answers got slower when nobody paused between questions).
-            self._pool = (ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
-                                              initializer=_watch_parent, initargs=(os.getpid(),))
-                          if process else ThreadPoolExecutor(max_workers=1, thread_name_prefix="tourpref-prefetch"))
+            self._pool = (
+                ProcessPoolExecutor(
+                    max_workers=1,
+                    mp_context=multiprocessing.get_context("spawn"),
+                    initializer=_watch_parent,
+                    initargs=(os.getpid(),),
+                )
+                if process
+                else ThreadPoolExecutor(max_workers=1, thread_name_prefix="tourpref-prefetch")
+            )
         self._futures: _Jobs = _Jobs(max_entries)  # not thread-safe: always under self._lock
         self._lock = threading.Lock()
 
@@ -129,16 +137,26 @@ class Prefetch:
             self._pool.shutdown(wait=False, cancel_futures=True)
 
 
-def next_pair(scen: Scenario, seed: int, state: Mapping[str, Any], payload: Mapping[str, Any], pick: int,
-              regions: dict[str, Any], tiles: str | None) -> NextPair:
+def next_pair(
+    scen: Scenario,
+    seed: int,
+    state: Mapping[str, Any],
+    payload: Mapping[str, Any],
+    pick: int,
+    regions: dict[str, Any],
+    tiles: str | None,
+) -> NextPair:
     """In the prefetch process: the pair after answering ``payload`` with ``pick`` (the same record() call
     an answer makes, then propose), its options and their maps."""
-    after = learning.record(scen, learning.LearnerState.from_dict(dict(state)), learning.Query.from_dict(dict(payload)), pick)
+    after = learning.record(
+        scen, learning.LearnerState.from_dict(dict(state)), learning.Query.from_dict(dict(payload)), pick
+    )
     pair = build_pair(scen, seed, learning.propose(scen, after))
     if pair.options is None:
         return pair
-    return NextPair(pair.proposal, pair.incumbent, pair.options,
-                    render_maps(regions, pair.options, scen.points.tolist(), tiles))
+    return NextPair(
+        pair.proposal, pair.incumbent, pair.options, render_maps(regions, pair.options, scen.points.tolist(), tiles)
+    )
 
 
 def _warm() -> None:

@@ -116,8 +116,19 @@ class Results(ServiceBase):
             return self.tours_file(sess, name.removeprefix("tours."))
         scen = self.scenario_of(sess)
         w = self.weights(sess)
-        body = (geo.weights_csv(scen, w) if name.endswith(".csv") else
-                json.dumps({"session": sess.id, "scenario": sess.scenario.name, "method": sess.method,
-                            "answered": sess.answered, "attribution": sess.scenario.attribution,
-                            "weights": geo.weights_table(scen, w)}, indent=2))
+        body = (
+            geo.weights_csv(scen, w)
+            if name.endswith(".csv")
+            else json.dumps(
+                {
+                    "session": sess.id,
+                    "scenario": sess.scenario.name,
+                    "method": sess.method,
+                    "answered": sess.answered,
+                    "attribution": sess.scenario.attribution,
+                    "weights": geo.weights_table(scen, w),
+                },
+                indent=2,
+            )
+        )
         return Download(body, DOWNLOADS[name], f"tourpref-{sess.id}-{name}")

@@ -10,7 +10,8 @@ otherwise build every one of them.
 from __future__ import annotations
 
 import json
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 from sqlalchemy import select, update
 from sqlalchemy.exc import IntegrityError
@@ -51,7 +52,9 @@ def parse_json(raw: bytes | bytearray, what: str) -> Any:
         if depth == 1 and isinstance(node, str):
             texts.append(node)
         if any(unstorable_text(t) for t in texts):  # names end up in pages, JSON answers and the database
-            raise BadInput(f"the {what} has text with a NUL character (\\u0000) or an unpaired surrogate (\\ud800-\\udfff)")
+            raise BadInput(
+                f"the {what} has text with a NUL character (\\u0000) or an unpaired surrogate (\\ud800-\\udfff)"
+            )
         for child in children:
             if isinstance(child, (dict, list)):
                 if depth + 1 > MAX_JSON_DEPTH:
@@ -63,8 +66,10 @@ def parse_json(raw: bytes | bytearray, what: str) -> Any:
 def listed(scen: Scenario) -> dict[str, Any]:
     """The row's fields the scenario list shows that need the scenario built: a robot's default budget (core's
     budget rule: :data:`DEFAULT_BUDGET_FACTOR` times the distance to the furthest vertex) and the decays."""
-    return {"default_budget_m": float(scen.with_budget_factor(DEFAULT_BUDGET_FACTOR).budgets.max()),
-            "gammas": list(scen.gammas)}
+    return {
+        "default_budget_m": float(scen.with_budget_factor(DEFAULT_BUDGET_FACTOR).budgets.max()),
+        "gammas": list(scen.gammas),
+    }
 
 
 class Scenarios(ServiceBase):
@@ -76,9 +81,17 @@ class Scenarios(ServiceBase):
                     continue
             scen = b.build(robots=1, seed=0)
             row = ScenarioRow(
-                id=b.key, kind="builtin", builtin=b.key, name=b.title, geojson=None, depot=scen.start.tolist(),
-                seed=0, n_regions=scen.n_regions, n_points=scen.n_points,
-                attribution=scen.metadata.get("attribution"), **listed(scen),
+                id=b.key,
+                kind="builtin",
+                builtin=b.key,
+                name=b.title,
+                geojson=None,
+                depot=scen.start.tolist(),
+                seed=0,
+                n_regions=scen.n_regions,
+                n_points=scen.n_points,
+                attribution=scen.metadata.get("attribution"),
+                **listed(scen),
             )
             try:
                 with transaction(self.factory) as db:
@@ -95,7 +108,10 @@ class Scenarios(ServiceBase):
         live = {b.key for b in available_builtins()}
         with self.factory() as db:
             rows = db.scalars(select(ScenarioRow).order_by(ScenarioRow.created_at.desc())).all()
-        builtins = sorted((r for r in rows if r.kind == "builtin" and r.builtin in live), key=lambda r: list(BUILTINS).index(r.builtin))
+        builtins = sorted(
+            (r for r in rows if r.kind == "builtin" and r.builtin in live),
+            key=lambda r: list(BUILTINS).index(r.builtin),
+        )
         return builtins + [r for r in rows if r.kind == "upload"]
 
     def scenario_row(self, scenario_id: str) -> ScenarioRow:
@@ -107,7 +123,9 @@ class Scenarios(ServiceBase):
             raise NotFound(f"no scenario with id {scenario_id!r}")
         return row
 
-    def create_scenario(self, data: Any, depot: Any, *, name: str | None = None, seed: int | None = None) -> ScenarioRow:
+    def create_scenario(
+        self, data: Any, depot: Any, *, name: str | None = None, seed: int | None = None
+    ) -> ScenarioRow:
         """Validate an upload and store it; nothing is stored when any check fails."""
         if not isinstance(data, Mapping):
             raise BadInput("expected a JSON object: a GeoJSON FeatureCollection with a 'depot' [lon, lat]")
@@ -126,9 +144,17 @@ class Scenarios(ServiceBase):
         except ScenarioError as exc:
             raise BadInput(str(exc)) from None
         row = ScenarioRow(
-            id=new_scenario_id(), kind="upload", builtin=None, name=label, geojson=geojson,
-            depot=scen.start.tolist(), seed=seed, n_regions=scen.n_regions, n_points=scen.n_points,
-            attribution=None, **listed(scen),
+            id=new_scenario_id(),
+            kind="upload",
+            builtin=None,
+            name=label,
+            geojson=geojson,
+            depot=scen.start.tolist(),
+            seed=seed,
+            n_regions=scen.n_regions,
+            n_points=scen.n_points,
+            attribution=None,
+            **listed(scen),
         )
         with transaction(self.factory) as db:
             db.add(row)
@@ -153,9 +179,15 @@ class Scenarios(ServiceBase):
         regions, observation vertices and seed (from the scenario built)."""
         row = self._listed(row)
         out: dict[str, Any] = {
-            "id": row.id, "name": row.name, "kind": row.kind, "regions": row.n_regions, "vertices": row.n_points,
-            "depot": [float(x) for x in row.depot], "default_budget_m": round(row.default_budget_m, 1),
-            "attribution": row.attribution, "gammas": [float(g) for g in row.gammas],
+            "id": row.id,
+            "name": row.name,
+            "kind": row.kind,
+            "regions": row.n_regions,
+            "vertices": row.n_points,
+            "depot": [float(x) for x in row.depot],
+            "default_budget_m": round(row.default_budget_m, 1),
+            "attribution": row.attribution,
+            "gammas": [float(g) for g in row.gammas],
         }
         if detail:
             base = self.catalog.base(row)

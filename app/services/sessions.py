@@ -9,8 +9,9 @@ from __future__ import annotations
 import hashlib
 import hmac
 import secrets
+from collections.abc import Sequence
 from datetime import datetime
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from sqlalchemy import select
@@ -90,10 +91,22 @@ class Sessions(ServiceBase):
         state = learning.start(scen, method=method, seed=seed, solver=solver).to_dict()
         token = secrets.token_urlsafe(24)
         sess = SessionRow(
-            id=secrets.token_hex(8), token_hash=hash_token(token), scenario_id=row.id, label=label or None,
-            robots=robots, budgets=[float(b) for b in budgets], questions=questions, user_model=user_model,
-            method=method, solver=solver, seed=seed, status="active", revision=0, answered=0,
-            state=state, initial_state=state,
+            id=secrets.token_hex(8),
+            token_hash=hash_token(token),
+            scenario_id=row.id,
+            label=label or None,
+            robots=robots,
+            budgets=[float(b) for b in budgets],
+            questions=questions,
+            user_model=user_model,
+            method=method,
+            solver=solver,
+            seed=seed,
+            status="active",
+            revision=0,
+            answered=0,
+            state=state,
+            initial_state=state,
         )
         with transaction(self.factory) as db:
             db.add(sess)
@@ -139,8 +152,10 @@ def check_reachable(scen: Scenario) -> None:
     if _static(scen).access.any():
         return
     reach = scen.dist[scen.start_node, : scen.n_points] + scen.dist[: scen.n_points, scen.end_node]
-    raise BadInput(f"no robot can reach any observation point: the nearest one is {reach.min() / 1000:.1f} km "
-                   f"there and back, the largest budget is {scen.budgets.max() / 1000:.1f} km")
+    raise BadInput(
+        f"no robot can reach any observation point: the nearest one is {reach.min() / 1000:.1f} km "
+        f"there and back, the largest budget is {scen.budgets.max() / 1000:.1f} km"
+    )
 
 
 def iso(t: datetime | None) -> str | None:
@@ -150,15 +165,31 @@ def iso(t: datetime | None) -> str | None:
 
 def answer_dict(a: AnswerRow) -> dict[str, Any]:
     """An answer as the result and the admin export list it."""
-    return {"question": a.k, "query_id": a.query_id, "choice": a.choice, "preferred": a.preferred,
-            "answered_at": iso(a.created_at), "undone_at": iso(a.undone_at)}
+    return {
+        "question": a.k,
+        "query_id": a.query_id,
+        "choice": a.choice,
+        "preferred": a.preferred,
+        "answered_at": iso(a.created_at),
+        "undone_at": iso(a.undone_at),
+    }
 
 
 def session_summary(sess: SessionRow) -> dict[str, Any]:
     """A session's settings and progress (:class:`app.schemas.SessionOut`)."""
     return {
-        "id": sess.id, "scenario_id": sess.scenario_id, "label": sess.label, "robots": sess.robots,
-        "budgets_m": sess.budgets, "questions": sess.questions, "user_model": sess.user_model,
-        "method": sess.method, "solver": sess.solver, "seed": sess.seed, "status": sess.status,
-        "answered": sess.answered, "created_at": iso(sess.created_at), "updated_at": iso(sess.updated_at),
+        "id": sess.id,
+        "scenario_id": sess.scenario_id,
+        "label": sess.label,
+        "robots": sess.robots,
+        "budgets_m": sess.budgets,
+        "questions": sess.questions,
+        "user_model": sess.user_model,
+        "method": sess.method,
+        "solver": sess.solver,
+        "seed": sess.seed,
+        "status": sess.status,
+        "answered": sess.answered,
+        "created_at": iso(sess.created_at),
+        "updated_at": iso(sess.updated_at),
     }

@@ -6,7 +6,8 @@ visits per region side by side; on the result page the regions by importance wit
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from .. import geo, maps
 from ..models import QueryRow, SessionRow
@@ -16,8 +17,13 @@ from .base import ServiceBase
 def robot_rows(lengths_m: Sequence[float], budgets_m: Sequence[float]) -> list[dict[str, Any]]:
     """Per robot: its number, colour (as on the maps), tour length and budget in km, and the budget's share used."""
     return [
-        {"robot": k + 1, "colour": geo.ROBOT_COLOURS[k % len(geo.ROBOT_COLOURS)], "length_km": length / 1000,
-         "budget_km": budget / 1000, "share": (length / budget if budget > 0 else 0.0)}
+        {
+            "robot": k + 1,
+            "colour": geo.ROBOT_COLOURS[k % len(geo.ROBOT_COLOURS)],
+            "length_km": length / 1000,
+            "budget_km": budget / 1000,
+            "share": (length / budget if budget > 0 else 0.0),
+        }
         for k, (length, budget) in enumerate(zip(lengths_m, budgets_m))
     ]
 
@@ -27,9 +33,12 @@ class Views(ServiceBase):
         """The question page's two options (map, robots, visits) and the visits per region side by side."""
         parts = self.question_maps(sess, q)
         options = [
-            {"side": side, "map": parts[side],
-             "robots": robot_rows(q.options[side]["lengths_m"], q.options[side]["budgets_m"]),
-             "visited": sum(v["visits"] for v in q.options[side]["visits"])}
+            {
+                "side": side,
+                "map": parts[side],
+                "robots": robot_rows(q.options[side]["lengths_m"], q.options[side]["budgets_m"]),
+                "visited": sum(v["visits"] for v in q.options[side]["visits"]),
+            }
             for side in ("A", "B")
         ]
         visits = [
@@ -48,13 +57,25 @@ class Views(ServiceBase):
         for w in res["weights"]:
             by_region.setdefault(w["region_index"], {})[w["gamma"]] = w["weight"]
         bars = sorted(
-            ({"name": r["region"], "importance": r["importance"], "share": (r["importance"] / top if top > 0 else 0),
-              "colour": maps.importance_colour(r["importance"], top),
-              "decays": [by_region[i].get(g, 0.0) for g in gammas]}
-             for i, r in enumerate(res["importance"])),
+            (
+                {
+                    "name": r["region"],
+                    "importance": r["importance"],
+                    "share": (r["importance"] / top if top > 0 else 0),
+                    "colour": maps.importance_colour(r["importance"], top),
+                    "decays": [by_region[i].get(g, 0.0) for g in gammas],
+                }
+                for i, r in enumerate(res["importance"])
+            ),
             key=lambda b: -b["importance"],
         )
-        the_map = maps.render(self.catalog.display(sess.scenario), res["tours"], importance=importance,
-                              tiles=self.settings.map_tiles)
-        return {"result": res, "bars": bars, "gammas": gammas, "robots": robot_rows(res["lengths_m"], res["budgets_m"]),
-                "map": the_map}
+        the_map = maps.render(
+            self.catalog.display(sess.scenario), res["tours"], importance=importance, tiles=self.settings.map_tiles
+        )
+        return {
+            "result": res,
+            "bars": bars,
+            "gammas": gammas,
+            "robots": robot_rows(res["lengths_m"], res["budgets_m"]),
+            "map": the_map,
+        }

@@ -34,13 +34,12 @@ One module per subcommand: :mod:`.top`, :mod:`.gtop` (``gtop`` and ``exact``), :
 Exit code 2 with a message naming the problem for bad flags, missing directories or files.
 """
 
-
 from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 from .. import planning
 from ..cli import positive_float, positive_int
@@ -58,7 +57,9 @@ def _int_list(text: str) -> list[int]:
     try:
         out = [int(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated set numbers such as 4,5,6,7, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated set numbers such as 4,5,6,7, got {text!r}"
+        ) from None
     if not out:
         raise argparse.ArgumentTypeError("expected at least one set number")
     return out
@@ -80,37 +81,90 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     t = bsub.add_parser("top", help="Chao TOP instances: score, gap to the reference, seconds")
     t.add_argument("dir", type=Path, metavar="DIR", help="folder with the Chao instance files (searched recursively)")
-    t.add_argument("--reference", type=Path, required=True, metavar="FILE", help="best-known values, '<file> <value>' per line")
-    t.add_argument("--solver", type=_names, default=["default"], metavar="NAMES",
-                   help="comma-separated solvers: planner solvers and/or 'vroom' (default: default)")
-    t.add_argument("--time-limit", type=positive_float, default=None, metavar="S", help="per-instance cap in seconds for solvers that take one")
-    t.add_argument("--cpu-time-limit", type=positive_float, default=None, metavar="S",
-                   help="per-instance cap in CPU seconds of this process (robust on a shared machine)")
-    t.add_argument("--iterations", type=positive_int, default=None, metavar="N", help="iteration budget for the iterated local search")
-    t.add_argument("--every", type=positive_int, default=1, metavar="K", help="keep every K-th instance of each set (default 1)")
-    t.add_argument("--sets", type=_int_list, default=None, metavar="LIST", help="comma-separated set numbers, e.g. 4,5,6,7")
+    t.add_argument(
+        "--reference", type=Path, required=True, metavar="FILE", help="best-known values, '<file> <value>' per line"
+    )
+    t.add_argument(
+        "--solver",
+        type=_names,
+        default=["default"],
+        metavar="NAMES",
+        help="comma-separated solvers: planner solvers and/or 'vroom' (default: default)",
+    )
+    t.add_argument(
+        "--time-limit",
+        type=positive_float,
+        default=None,
+        metavar="S",
+        help="per-instance cap in seconds for solvers that take one",
+    )
+    t.add_argument(
+        "--cpu-time-limit",
+        type=positive_float,
+        default=None,
+        metavar="S",
+        help="per-instance cap in CPU seconds of this process (robust on a shared machine)",
+    )
+    t.add_argument(
+        "--iterations",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="iteration budget for the iterated local search",
+    )
+    t.add_argument(
+        "--every", type=positive_int, default=1, metavar="K", help="keep every K-th instance of each set (default 1)"
+    )
+    t.add_argument(
+        "--sets", type=_int_list, default=None, metavar="LIST", help="comma-separated set numbers, e.g. 4,5,6,7"
+    )
     t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--vroom-exploration", type=int, choices=range(1, 6), default=5, metavar="1-5", help="vroom exploration level (default 5)")
-    t.add_argument("--json", type=Path, required=True, metavar="OUT", help="write per-instance results and the summary here")
+    t.add_argument(
+        "--vroom-exploration",
+        type=int,
+        choices=range(1, 6),
+        default=5,
+        metavar="1-5",
+        help="vroom exploration level (default 5)",
+    )
+    t.add_argument(
+        "--json", type=Path, required=True, metavar="OUT", help="write per-instance results and the summary here"
+    )
     t.set_defaults(func=_run(top.bench_top))
 
     g = bsub.add_parser("gtop", help="median time of one GTOP solve on the 17-zone GBR scenario")
-    g.add_argument("--runs", type=positive_int, default=50, help="solves per solver, each with new random weights (default 50)")
+    g.add_argument(
+        "--runs", type=positive_int, default=50, help="solves per solver, each with new random weights (default 50)"
+    )
     g.add_argument("--robots", type=positive_int, default=2)
     g.add_argument("--solver", type=_names, default=["greedy", "local", "default"], metavar="NAMES")
     g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--iterations", type=positive_int, default=None, metavar="N",
-                   help="iteration budget passed to the solvers (the iterated local search uses it)")
-    g.add_argument("--data", type=Path, default=None, metavar="GEOJSON", help="the 17-zone file (default: shared data folder)")
+    g.add_argument(
+        "--iterations",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="iteration budget passed to the solvers (the iterated local search uses it)",
+    )
+    g.add_argument(
+        "--data", type=Path, default=None, metavar="GEOJSON", help="the 17-zone file (default: shared data folder)"
+    )
     g.set_defaults(func=_run(gtop.bench_gtop))
 
     q = bsub.add_parser("queries", help="median time of one query per learning method on the 17-zone GBR scenario")
-    q.add_argument("--methods", type=_names, default=["default", "max-regret"], metavar="NAMES",
-                   help="comma-separated query methods (default: default,max-regret)")
+    q.add_argument(
+        "--methods",
+        type=_names,
+        default=["default", "max-regret"],
+        metavar="NAMES",
+        help="comma-separated query methods (default: default,max-regret)",
+    )
     q.add_argument("--sessions", type=positive_int, default=8, help="simulated users per method (default 8)")
     q.add_argument("--answers", type=positive_int, default=20, help="answers per session (default 20)")
     q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--data", type=Path, default=None, metavar="GEOJSON", help="the 17-zone file (default: shared data folder)")
+    q.add_argument(
+        "--data", type=Path, default=None, metavar="GEOJSON", help="the 17-zone file (default: shared data folder)"
+    )
     q.set_defaults(func=_run(queries.bench_queries))
 
     e = bsub.add_parser("exact", help="heuristics against the exact MILP on random small instances")

@@ -25,8 +25,10 @@ def bench_gtop(args: argparse.Namespace) -> int:
     scen = gbr17(robots=args.robots, path=path)
     rng = np.random.default_rng(args.seed)
     weights = [rng.uniform(size=scen.n_features) for _ in range(args.runs)]
-    print(f"{scen.name}: {scen.n_points} vertices, {scen.n_regions} regions, {scen.n_robots} robots, "
-          f"budget {scen.budgets[0] / 1000:.1f} km each; {args.runs} solves per solver with random weights")
+    print(
+        f"{scen.name}: {scen.n_points} vertices, {scen.n_regions} regions, {scen.n_robots} robots, "
+        f"budget {scen.budgets[0] / 1000:.1f} km each; {args.runs} solves per solver with random weights"
+    )
     base = [planning.solve(scen, w, "greedy").reward for w in weights]
     opts: dict[str, Any] = {} if args.iterations is None else {"iterations": args.iterations}
     # Wall-clock times include waiting for a core on a shared machine; CPU time (this process) does not.
@@ -42,10 +44,11 @@ def bench_gtop(args: argparse.Namespace) -> int:
             planning.check_feasible(scen, plan.tours)
             rewards.append(plan.reward)
         ratio = statistics.fmean(r / b for r, b in zip(rewards, base) if b > 0)
-        print(f"{s:<10}{statistics.median(ms):>11.2f}{float(np.percentile(ms, 95)):>9.2f}{max(ms):>9.2f}"
-              f"{statistics.median(cpu):>15.2f}{ratio:>17.4f}")
+        print(
+            f"{s:<10}{statistics.median(ms):>11.2f}{float(np.percentile(ms, 95)):>9.2f}{max(ms):>9.2f}"
+            f"{statistics.median(cpu):>15.2f}{ratio:>17.4f}"
+        )
     return 0
-
 
 
 def random_small(seed: int, points: int, robots: int) -> tuple[Scenario, np.ndarray]:
@@ -54,9 +57,18 @@ def random_small(seed: int, points: int, robots: int) -> tuple[Scenario, np.ndar
     n_regions = min(points, int(rng.integers(3, 5)))
     pts = rng.uniform(0, 10, size=(points, 2))
     region = np.concatenate([np.arange(n_regions), rng.integers(0, n_regions, points - n_regions)])
-    scen = build(f"small-{seed}", [Region(f"r{i}") for i in range(n_regions)], pts, region, rng.uniform(0, 10, 2),
-                 end=rng.uniform(0, 10, 2), robots=robots, budget=list(rng.uniform(15, 30, robots)),
-                 access=rng.uniform(size=(robots, points)) < 0.8, geographic=False)
+    scen = build(
+        f"small-{seed}",
+        [Region(f"r{i}") for i in range(n_regions)],
+        pts,
+        region,
+        rng.uniform(0, 10, 2),
+        end=rng.uniform(0, 10, 2),
+        robots=robots,
+        budget=list(rng.uniform(15, 30, robots)),
+        access=rng.uniform(size=(robots, points)) < 0.8,
+        geographic=False,
+    )
     return scen, rng.uniform(size=scen.n_features)
 
 
@@ -68,7 +80,9 @@ def bench_exact(args: argparse.Namespace) -> int:
         scen, w = random_small(args.seed + i, args.points, args.robots)
         t0 = time.perf_counter()
         try:
-            opt = planning.solve(scen, w, "exact", max_vertices=max(planning.EXACT_MAX_VERTICES, int(scen.access.sum())))
+            opt = planning.solve(
+                scen, w, "exact", max_vertices=max(planning.EXACT_MAX_VERTICES, int(scen.access.sum()))
+            )
         except ValueError as exc:
             raise BenchError(str(exc)) from None
         exact_s.append(time.perf_counter() - t0)
@@ -77,8 +91,10 @@ def bench_exact(args: argparse.Namespace) -> int:
             if r > opt.reward + 1e-9:
                 raise BenchError(f"{s} beat the exact optimum on instance {i} ({r} > {opt.reward}): a bug")
             ratios[s].append(r / opt.reward if opt.reward > 0 else 1.0)
-    print(f"{args.instances} random instances, {args.points} locations, {args.robots} robots; "
-          f"exact MILP median {statistics.median(exact_s):.2f} s, max {max(exact_s):.2f} s")
+    print(
+        f"{args.instances} random instances, {args.points} locations, {args.robots} robots; "
+        f"exact MILP median {statistics.median(exact_s):.2f} s, max {max(exact_s):.2f} s"
+    )
     print(f"{'solver':<10}{'mean reward / optimum':>23}{'worst':>8}{'optimal':>9}")
     for s, r in ratios.items():
         print(f"{s:<10}{statistics.fmean(r):>23.4f}{min(r):>8.4f}{sum(x >= 1 - 1e-9 for x in r):>6}/{len(r)}")

@@ -31,8 +31,10 @@ def bench_queries(args: argparse.Namespace) -> int:
         ut = types[i % len(types)]
         w = design_weights(scen, ut.sigma, ut.p, np.random.default_rng([args.seed, i]))
         users.append((w, planning.solve(scen, w, "default", seed=0).reward))
-    print(f"{scen.name}: {scen.n_regions} regions, {scen.n_robots} robots; {args.sessions} Boltzmann users x "
-          f"{args.answers} answers per method, queries planned with {learning.QUERY_SOLVER!r}")
+    print(
+        f"{scen.name}: {scen.n_regions} regions, {scen.n_robots} robots; {args.sessions} Boltzmann users x "
+        f"{args.answers} answers per method, queries planned with {learning.QUERY_SOLVER!r}"
+    )
     print(f"{'method':<26}{'queries':>8}{'median ms':>11}{'p90 ms':>9}{'max ms':>9}{'median CPU ms':>15}{'ratio':>8}")
     for m in args.methods:
         ms, cpu, ratios = [], [], []
@@ -48,6 +50,8 @@ def bench_queries(args: argparse.Namespace) -> int:
                     break
                 state = learning.record(scen, state, q, user.choose(q.phi_current, q.phi_new))
             ratios.append(float(features(scen, state.tours()) @ w) / r_star)
-        print(f"{m:<26}{len(ms):>8}{statistics.median(ms):>11.1f}{float(np.percentile(ms, 90)):>9.1f}{max(ms):>9.1f}"
-              f"{statistics.median(cpu):>15.1f}{statistics.fmean(ratios):>8.3f}")
+        print(
+            f"{m:<26}{len(ms):>8}{statistics.median(ms):>11.1f}{float(np.percentile(ms, 90)):>9.1f}{max(ms):>9.1f}"
+            f"{statistics.median(cpu):>15.1f}{statistics.fmean(ratios):>8.3f}"
+        )
     return 0

@@ -40,7 +40,10 @@ from . import BenchError
 SYNTHETIC_EXTENT_KM = 600.0
 
 SOLVERS: tuple[tuple[str, str, dict[str, Any]], ...] = (
-    ("greedy", "greedy", {}), ("local", "local", {}), ("ILS-30", "ils", {"iterations": 30}))
+    ("greedy", "greedy", {}),
+    ("local", "local", {}),
+    ("ILS-30", "ils", {"iterations": 30}),
+)
 
 
 def _int_list(text: str) -> list[int]:
@@ -67,21 +70,43 @@ def add_parser(bsub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     from ..cli import positive_int
 
     s = bsub.add_parser("scale", help="solve and question times on the Green Zones nearest Townsville, by size")
-    s.add_argument("--sizes", type=_int_list, default=[17, 40, 80, 161], metavar="LIST",
-                   help="numbers of regions (default 17,40,80,161)")
+    s.add_argument(
+        "--sizes",
+        type=_int_list,
+        default=[17, 40, 80, 161],
+        metavar="LIST",
+        help="numbers of regions (default 17,40,80,161)",
+    )
     s.add_argument("--robots", type=_int_list, default=[2, 4], metavar="LIST", help="fleet sizes (default 2,4)")
-    s.add_argument("--budgets-km", type=_float_list, default=[400.0, 1500.0], metavar="LIST",
-                   help="budget of every robot in km (default 400,1500)")
+    s.add_argument(
+        "--budgets-km",
+        type=_float_list,
+        default=[400.0, 1500.0],
+        metavar="LIST",
+        help="budget of every robot in km (default 400,1500)",
+    )
     s.add_argument("--solves", type=positive_int, default=20, help="random weight vectors per solver (default 20)")
-    s.add_argument("--methods", default="default,max-regret", metavar="NAMES",
-                   help="query methods timed (default default,max-regret; 'none' for solvers only)")
+    s.add_argument(
+        "--methods",
+        default="default,max-regret",
+        metavar="NAMES",
+        help="query methods timed (default default,max-regret; 'none' for solvers only)",
+    )
     s.add_argument("--users", type=positive_int, default=2, help="simulated users per method (default 2)")
     s.add_argument("--questions", type=positive_int, default=10, help="questions per user (default 10)")
     s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--data", type=Path, default=GREEN_ZONES, metavar="GEOJSON",
-                   help="the Green Zones file (default: the shared data folder)")
-    s.add_argument("--synthetic", action="store_true",
-                   help="random regions in a 600 km square instead of the Green Zones (maps beyond 161 regions)")
+    s.add_argument(
+        "--data",
+        type=Path,
+        default=GREEN_ZONES,
+        metavar="GEOJSON",
+        help="the Green Zones file (default: the shared data folder)",
+    )
+    s.add_argument(
+        "--synthetic",
+        action="store_true",
+        help="random regions in a 600 km square instead of the Green Zones (maps beyond 161 regions)",
+    )
     s.add_argument("--json", type=Path, default=None, metavar="OUT", help="also write every timing here")
     return s
 
@@ -144,8 +169,11 @@ def run(args: argparse.Namespace) -> int:
     for m in methods:
         head += f" {m} median ms | {m} p95 ms |"
         rule += "---|---|"
-    where = (f"random regions in a {SYNTHETIC_EXTENT_KM:g} km square" if args.synthetic
-             else f"GBR Green Zones nearest Townsville {TOWNSVILLE}")
+    where = (
+        f"random regions in a {SYNTHETIC_EXTENT_KM:g} km square"
+        if args.synthetic
+        else f"GBR Green Zones nearest Townsville {TOWNSVILLE}"
+    )
     print(f"{where}; {args.solves} solves per solver, {args.users} users x {args.questions} questions per method")
     print(head)
     print(rule, flush=True)
@@ -155,17 +183,27 @@ def run(args: argparse.Namespace) -> int:
             for km in args.budgets_km:
                 try:
                     if args.synthetic:
-                        sc = synthetic(n, robots=m_, seed=args.seed, geographic=True, extent=SYNTHETIC_EXTENT_KM,
-                                       centre=TOWNSVILLE).with_fleet(budgets=km * 1000.0)
+                        sc = synthetic(
+                            n, robots=m_, seed=args.seed, geographic=True, extent=SYNTHETIC_EXTENT_KM, centre=TOWNSVILLE
+                        ).with_fleet(budgets=km * 1000.0)
                     else:
                         sc = green_zones(n, robots=m_, budget_km=km, path=args.data)
                 except ScenarioError as exc:
                     raise BenchError(str(exc)) from None
                 st = solve_times(sc, args.solves, args.seed)
-                row: dict[str, Any] = {"regions": sc.n_regions, "vertices": sc.n_points, "robots": m_, "km": km,
-                                       "solve_s": st, "question_s": {}}
-                line = (f"| {sc.n_regions} | {sc.n_points} | {m_} | {km:g} | " +
-                        " | ".join(f"{_median_ms(st[label]):.2f}" for label, _, _ in SOLVERS) + " |")
+                row: dict[str, Any] = {
+                    "regions": sc.n_regions,
+                    "vertices": sc.n_points,
+                    "robots": m_,
+                    "km": km,
+                    "solve_s": st,
+                    "question_s": {},
+                }
+                line = (
+                    f"| {sc.n_regions} | {sc.n_points} | {m_} | {km:g} | "
+                    + " | ".join(f"{_median_ms(st[label]):.2f}" for label, _, _ in SOLVERS)
+                    + " |"
+                )
                 for method in methods:
                     qt = question_times(sc, method, args.users, args.questions, args.seed)
                     row["question_s"][method] = qt
@@ -173,8 +211,17 @@ def run(args: argparse.Namespace) -> int:
                 rows.append(row)
                 print(line, flush=True)
     if args.json is not None:
-        args.json.write_text(json.dumps({"settings": {k: (str(v) if isinstance(v, Path) else v)
-                                                      for k, v in vars(args).items() if k != "func"},
-                                         "rows": rows}, indent=1), encoding="utf-8")
+        args.json.write_text(
+            json.dumps(
+                {
+                    "settings": {
+                        k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items() if k != "func"
+                    },
+                    "rows": rows,
+                },
+                indent=1,
+            ),
+            encoding="utf-8",
+        )
         print(f"\nwrote {args.json}")
     return 0

@@ -11,8 +11,9 @@ import shlex
 import statistics
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -45,9 +46,17 @@ def find_instances(root: Path, *, sets: Sequence[int] | None = None, every: int 
     return out
 
 
-def solve_top(scen: Scenario, w: np.ndarray, solver: str, *, seed: int = 0, time_limit: float | None = None,
-              cpu_time_limit: float | None = None, iterations: int | None = None,
-              exploration: int = 5) -> list[np.ndarray]:
+def solve_top(
+    scen: Scenario,
+    w: np.ndarray,
+    solver: str,
+    *,
+    seed: int = 0,
+    time_limit: float | None = None,
+    cpu_time_limit: float | None = None,
+    iterations: int | None = None,
+    exploration: int = 5,
+) -> list[np.ndarray]:
     """Tours (location indices) of one TOP instance by a planner solver or by the vroom peer."""
     if solver == "vroom":
         return vroom_tours(scen, w, exploration=exploration, time_limit=time_limit)
@@ -61,7 +70,9 @@ def solve_top(scen: Scenario, w: np.ndarray, solver: str, *, seed: int = 0, time
     return list(planning.solve(scen, w, solver, seed=seed, **opts).tours)
 
 
-def vroom_tours(scen: Scenario, w: np.ndarray, *, exploration: int = 5, time_limit: float | None = None) -> list[np.ndarray]:
+def vroom_tours(
+    scen: Scenario, w: np.ndarray, *, exploration: int = 5, time_limit: float | None = None
+) -> list[np.ndarray]:
     """The pyvroom peer: the TOP as a prize-collecting VRP (job priority = score, max travel time = budget).
 
     vroom needs integer durations: distances are scaled by :data:`VROOM_SCALE` and rounded UP, and the budget
@@ -79,11 +90,14 @@ def vroom_tours(scen: Scenario, w: np.ndarray, *, exploration: int = 5, time_lim
     durations = np.ceil(np.asarray(scen.dist) * VROOM_SCALE).astype(np.int64)
     inp = vroom.Input()
     inp.set_durations_matrix("car", durations)
-    inp.add_vehicle([
-        vroom.Vehicle(k + 1, start=scen.start_node, end=scen.end_node,
-                      max_travel_time=int(math.floor(float(b) * VROOM_SCALE)))
-        for k, b in enumerate(scen.budgets)
-    ])
+    inp.add_vehicle(
+        [
+            vroom.Vehicle(
+                k + 1, start=scen.start_node, end=scen.end_node, max_travel_time=int(math.floor(float(b) * VROOM_SCALE))
+            )
+            for k, b in enumerate(scen.budgets)
+        ]
+    )
     inp.add_job([vroom.Job(v + 1, location=v, priority=int(w[scen.point_region[v]])) for v in range(L)])
     kwargs: dict[str, Any] = {"exploration_level": exploration, "nb_threads": 1}
     if time_limit is not None:
@@ -115,15 +129,29 @@ def bench_top(args: argparse.Namespace) -> int:
     for f in files:
         scen, w = top.load(f)
         ref = reference.get(f.name)
-        row: dict[str, Any] = {"instance": f.name, "set": top.instance_key(f)[0], "vertices": scen.n_points + 2,
-                               "vehicles": scen.n_robots, "tmax": float(scen.budgets[0]), "reference": ref, "results": {}}
+        row: dict[str, Any] = {
+            "instance": f.name,
+            "set": top.instance_key(f)[0],
+            "vertices": scen.n_points + 2,
+            "vehicles": scen.n_robots,
+            "tmax": float(scen.budgets[0]),
+            "reference": ref,
+            "results": {},
+        }
         line = f"{f.name:<14}{'-' if ref is None else f'{ref:g}':>7}"
         for s in args.solver:
             t0, c0 = time.perf_counter(), time.process_time()
             try:
-                tours = solve_top(scen, w, s, seed=args.seed, time_limit=args.time_limit,
-                                  cpu_time_limit=args.cpu_time_limit, iterations=args.iterations,
-                                  exploration=args.vroom_exploration)
+                tours = solve_top(
+                    scen,
+                    w,
+                    s,
+                    seed=args.seed,
+                    time_limit=args.time_limit,
+                    cpu_time_limit=args.cpu_time_limit,
+                    iterations=args.iterations,
+                    exploration=args.vroom_exploration,
+                )
                 secs, cpu = time.perf_counter() - t0, time.process_time() - c0
                 planning.check_feasible(scen, tours)
                 feasible = True
@@ -136,7 +164,11 @@ def bench_top(args: argparse.Namespace) -> int:
             gap = (ref - score) / ref if ref is not None and ref > 0 else None
             res = {
                 "routes": [top.file_route(scen, t) if len(t) else [] for t in tours],
-                "score": score, "gap": gap, "seconds": secs, "cpu_seconds": cpu, "feasible": feasible,
+                "score": score,
+                "gap": gap,
+                "seconds": secs,
+                "cpu_seconds": cpu,
+                "feasible": feasible,
                 "lengths": [float(x) if len(t) else 0.0 for x, t in zip(tour_lengths(scen, tours), tours)],
             }
             if not feasible:
@@ -149,10 +181,18 @@ def bench_top(args: argparse.Namespace) -> int:
     summary = {s: _summary([r["results"][s] for r in rows]) for s in args.solver}
     out = {
         "command": shlex.join(["tourpref", *sys.argv[1:]]) if sys.argv[1:2] == ["bench"] else None,
-        "settings": {"dir": str(args.dir), "reference": str(args.reference), "solvers": args.solver,
-                     "time_limit": args.time_limit, "cpu_time_limit": args.cpu_time_limit,
-                     "iterations": args.iterations, "every": args.every,
-                     "sets": args.sets, "seed": args.seed, "vroom_exploration": args.vroom_exploration},
+        "settings": {
+            "dir": str(args.dir),
+            "reference": str(args.reference),
+            "solvers": args.solver,
+            "time_limit": args.time_limit,
+            "cpu_time_limit": args.cpu_time_limit,
+            "iterations": args.iterations,
+            "every": args.every,
+            "sets": args.sets,
+            "seed": args.seed,
+            "vroom_exploration": args.vroom_exploration,
+        },
         "instances": rows,
         "summary": summary,
     }
@@ -186,12 +226,15 @@ def _summary(results: list[dict[str, Any]]) -> dict[str, Any]:
 
 def summary_table(summary: dict[str, dict[str, Any]]) -> str:
     """The summary as a Markdown table (pasted into docs/benchmarks.md)."""
+
     def pct(x: float | None) -> str:
         return "-" if x is None else f"{100 * x:.2f}%"
 
-    lines = ["| solver | instances (ref > 0) | mean gap | median gap | max gap | = ref | > ref | infeasible "
-             "| mean s | median s | max s | mean CPU s | max CPU s |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| solver | instances (ref > 0) | mean gap | median gap | max gap | = ref | > ref | infeasible "
+        "| mean s | median s | max s | mean CPU s | max CPU s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for s, v in summary.items():
         lines.append(
             f"| {s} | {v['instances']} ({v['with_reference']}) | {pct(v['mean_gap'])} | {pct(v['median_gap'])} | "

@@ -19,6 +19,7 @@ from . import report
 def merge_rows(base: list[dict[str, Any]], new: list[dict[str, Any]]) -> tuple[list[dict[str, Any]], list[str]]:
     """The rows of ``base`` whose method ``new`` does not hold, then ``new``'s rows; and the methods in order
     (``base``'s first). Raises ``ValueError`` when the runs do not hold the same trials."""
+
     def tstar(rows: list[dict[str, Any]]) -> dict[tuple[str, int], float]:
         return {(r["user_type"], r["trial"]): r["tstar_reward"] for r in rows}
 
@@ -33,8 +34,11 @@ def merge_rows(base: list[dict[str, Any]], new: list[dict[str, Any]]) -> tuple[l
 def add_parser(experiment_parser: argparse.ArgumentParser) -> None:
     """Add the ``merge`` subcommand under the ``experiment`` parser."""
     sub = experiment_parser.add_subparsers(dest="experiment_command", metavar="{merge}")
-    p = sub.add_parser("merge", help="merge two runs of the same trials (NEW's methods replace BASE's)",
-                       description=__doc__.splitlines()[0])
+    p = sub.add_parser(
+        "merge",
+        help="merge two runs of the same trials (NEW's methods replace BASE's)",
+        description=__doc__.splitlines()[0],
+    )
     p.add_argument("base", type=Path, metavar="BASE", help="an experiment --out folder")
     p.add_argument("new", type=Path, metavar="NEW", help="an experiment --out folder with the same trials")
     p.add_argument("--out", metavar="DIR", required=True, help="output directory (created)")
@@ -66,6 +70,8 @@ def main(args: argparse.Namespace) -> int:
     report.plot(summary, out / "reward_ratio.png", args.title)
     print(report.markdown_table(summary))
     replaced = list(dict.fromkeys(r["method"] for r in runs[1]))
-    print(f"{len({(r['user_type'], r['trial']) for r in rows})} trials; methods {', '.join(replaced)} from "
-          f"{args.new}, the rest from {args.base}; wrote {out}")
+    print(
+        f"{len({(r['user_type'], r['trial']) for r in rows})} trials; methods {', '.join(replaced)} from "
+        f"{args.new}, the rest from {args.base}; wrote {out}"
+    )
     return 0

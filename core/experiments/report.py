@@ -7,8 +7,9 @@ from __future__ import annotations
 import csv
 import math
 import textwrap
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -28,15 +29,28 @@ def summarise(results: Sequence[dict[str, Any]], methods: Sequence[str], answers
             n = len(vals)
             mean = float(vals.mean()) if n else float("nan")
             half = float(stats.t.ppf(0.975, n - 1) * vals.std(ddof=1) / math.sqrt(n)) if n > 1 else float("nan")
-            per_k.append({"answers": k, "n": n, "mean": mean, "ci95": [mean - half, mean + half],
-                          "beat_tstar": float((vals > 1 + 1e-9).mean()) if n else float("nan")})
+            per_k.append(
+                {
+                    "answers": k,
+                    "n": n,
+                    "mean": mean,
+                    "ci95": [mean - half, mean + half],
+                    "beat_tstar": float((vals > 1 + 1e-9).mean()) if n else float("nan"),
+                }
+            )
         table[m] = per_k
-    r0 = np.mean([r["ratio"] for r in rows if r["answers"] == 0 and r["method"] in learning.GENERATORS]) if any(
-        r["method"] in learning.GENERATORS for r in rows) else float("nan")
+    r0 = (
+        np.mean([r["ratio"] for r in rows if r["answers"] == 0 and r["method"] in learning.GENERATORS])
+        if any(r["method"] in learning.GENERATORS for r in rows)
+        else float("nan")
+    )
     closed = {}
     for m in methods:
-        closed[m] = {str(k): (table[m][k]["mean"] - r0) / (1 - r0) if r0 < 1 else float("nan")
-                     for k in (2, 5, 10, 20) if k <= answers}
+        closed[m] = {
+            str(k): (table[m][k]["mean"] - r0) / (1 - r0) if r0 < 1 else float("nan")
+            for k in (2, 5, 10, 20)
+            if k <= answers
+        }
     qt = {}
     for m in methods:
         t = [x for res in results for x in res["query_times"].get(m, [])]
@@ -44,14 +58,18 @@ def summarise(results: Sequence[dict[str, Any]], methods: Sequence[str], answers
             qt[m] = {"median_s": float(np.median(t)), "mean_s": float(np.mean(t)), "n": len(t)}
     agree = sum(res["calibration"][0] for res in results)
     total = sum(res["calibration"][1] for res in results)
-    conv = {m: float(np.mean([r["converged"] for r in rows if r["method"] == m and r["answers"] == answers]))
-            for m in methods if m in learning.GENERATORS}
+    conv = {
+        m: float(np.mean([r["converged"] for r in rows if r["method"] == m and r["answers"] == answers]))
+        for m in methods
+        if m in learning.GENERATORS
+    }
     return {
         "methods": table,
         "initial_ratio": float(r0),
         "shortfall_closed": closed,
-        "beat_tstar_any_answer": {m: float(np.mean([r["ratio"] > 1 + 1e-9 for r in rows if r["method"] == m]))
-                                  for m in methods},
+        "beat_tstar_any_answer": {
+            m: float(np.mean([r["ratio"] > 1 + 1e-9 for r in rows if r["method"] == m])) for m in methods
+        },
         "converged_by_end": conv,
         "calibration": {"agree": agree, "queries": total, "share": agree / total if total else float("nan")},
         "query_time": qt,
@@ -59,10 +77,16 @@ def summarise(results: Sequence[dict[str, Any]], methods: Sequence[str], answers
 
 
 LABELS = {
-    "default": "Default (this project)", "max-regret": "Max Regret (paper)",
-    "max-regret-deterministic": "Max Regret, deterministic", "information-gain": "Information Gain",
-    "random-posterior": "Random Posterior", "random-uniform": "Random Uniform", "decay": "Decay",
-    "ranking-decay": "Ranking+Decay", "reward": "Reward", "reward-decay": "Reward+Decay",
+    "default": "Default (this project)",
+    "max-regret": "Max Regret (paper)",
+    "max-regret-deterministic": "Max Regret, deterministic",
+    "information-gain": "Information Gain",
+    "random-posterior": "Random Posterior",
+    "random-uniform": "Random Uniform",
+    "decay": "Decay",
+    "ranking-decay": "Ranking+Decay",
+    "reward": "Reward",
+    "reward-decay": "Reward+Decay",
 }
 
 
@@ -94,9 +118,18 @@ def plot(summary: dict[str, Any], path: Path, title: str) -> None:
 
 
 def _colour(m: str) -> str:
-    palette = {"default": "C3", "max-regret": "C0", "information-gain": "C2", "random-posterior": "C4",
-               "random-uniform": "C1", "decay": "C5", "ranking-decay": "C6", "reward": "C7",
-               "reward-decay": "k", "max-regret-deterministic": "C8"}
+    palette = {
+        "default": "C3",
+        "max-regret": "C0",
+        "information-gain": "C2",
+        "random-posterior": "C4",
+        "random-uniform": "C1",
+        "decay": "C5",
+        "ranking-decay": "C6",
+        "reward": "C7",
+        "reward-decay": "k",
+        "max-regret-deterministic": "C8",
+    }
     return palette.get(m, "C9")
 
 
@@ -122,13 +155,20 @@ def read_csv(path: Path) -> list[dict[str, Any]]:
         rows = []
         for line, r in enumerate(reader, start=2):
             try:
-                rows.append(dict(r, trial=int(r["trial"]), answers=int(r["answers"]), ratio=float(r["ratio"]),
-                                 reward=float(r["reward"]), tstar_reward=float(r["tstar_reward"]),
-                                 converged=r["converged"] == "True"))
+                rows.append(
+                    dict(
+                        r,
+                        trial=int(r["trial"]),
+                        answers=int(r["answers"]),
+                        ratio=float(r["ratio"]),
+                        reward=float(r["reward"]),
+                        tstar_reward=float(r["tstar_reward"]),
+                        converged=r["converged"] == "True",
+                    )
+                )
             except (TypeError, ValueError) as exc:
                 raise ValueError(f"{path}, line {line}: not a results.csv row ({exc})") from None
     return rows
-
 
 
 def markdown_table(summary: dict[str, Any]) -> str:
@@ -136,8 +176,10 @@ def markdown_table(summary: dict[str, Any]) -> str:
     initial shortfall closed after 5 and 20 and how often a method's tours beat T* after the last answer."""
     answers = max(p["answers"] for per_k in summary["methods"].values() for p in per_k)
     ks = [k for k in (0, 2, 5, 10, 20) if k < answers] + [answers]
-    lines = ["| method | " + " | ".join(f"k={k}" for k in ks) + f" | closed@5 | closed@{ks[-1]} | beat T* (k={ks[-1]}) |",
-             "|---" * (len(ks) + 4) + "|"]
+    lines = [
+        "| method | " + " | ".join(f"k={k}" for k in ks) + f" | closed@5 | closed@{ks[-1]} | beat T* (k={ks[-1]}) |",
+        "|---" * (len(ks) + 4) + "|",
+    ]
     for m, per_k in summary["methods"].items():
         fixed = m in BASELINES
         cells = [f"{p['mean']:.3f} ± {(p['ci95'][1] - p['ci95'][0]) / 2:.3f}" for p in (per_k[k] for k in ks)]

@@ -13,9 +13,10 @@ import json
 import os
 import sys
 import time
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 from .. import learning, planning
 from ..cli import nonneg_int, positive_float, positive_int
@@ -38,7 +39,8 @@ def run(
     bar = tqdm(total=len(specs), desc="trials", unit="trial", disable=not progress, file=sys.stderr)
     try:
         if dask:
-            from distributed import Client, as_completed as dask_completed
+            from distributed import Client
+            from distributed import as_completed as dask_completed
 
             with Client(dask) as client:
                 futs = client.map(run_trial, list(specs), pure=False)
@@ -78,24 +80,26 @@ def _depot(text: str) -> tuple[float, float]:
     return lon, lat
 
 
-
-
 def parse_default_option(text: str) -> tuple[str, str]:
     key, sep, value = text.partition("=")
     names = list(DEFAULT_OPTIONS.to_dict())
     if not sep or key not in names:
         raise argparse.ArgumentTypeError(
-            f"--default-option must be KEY=JSON with KEY one of {', '.join(names)}, got {text!r}")
+            f"--default-option must be KEY=JSON with KEY one of {', '.join(names)}, got {text!r}"
+        )
     try:
         json.loads(value)
     except json.JSONDecodeError:
-        raise argparse.ArgumentTypeError(f"--default-option {key}: {value!r} is not JSON (strings need quotes)") from None
+        raise argparse.ArgumentTypeError(
+            f"--default-option {key}: {value!r} is not JSON (strings need quotes)"
+        ) from None
     return key, value
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "experiment", help="reproduce the paper's experiments (reward ratio vs answers)",
+        "experiment",
+        help="reproduce the paper's experiments (reward ratio vs answers)",
         description="Simulated users answer queries of each method; writes results.csv, summary.json and "
         "reward_ratio.png to --out. Without --regions or --synthetic it runs the real-world 17-zone GBR scenario.",
     )
@@ -104,30 +108,51 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     src.add_argument("--synthetic", metavar="N", type=positive_int, help="N random regions, a new instance per trial")
     p.add_argument("--depot", metavar="LON,LAT", type=_depot, help="depot for --regions (default Cardwell for GBR)")
     p.add_argument("--robots", type=positive_int, help="fleet size (default 2, or 4 with --synthetic)")
-    p.add_argument("--budget-factor", type=positive_float, default=2.0,
-                   help="budget = factor x distance to the furthest vertex (paper: 2)")
+    p.add_argument(
+        "--budget-factor",
+        type=positive_float,
+        default=2.0,
+        help="budget = factor x distance to the furthest vertex (paper: 2)",
+    )
     p.add_argument("--user-types", default="all", help=f"comma list of {', '.join(USER_TYPES)} or 'all'")
     p.add_argument("--trials", type=positive_int, default=25, help="trials per user type (paper: 25)")
     p.add_argument("--answers", type=nonneg_int, default=20, help="answers per trial (paper: 20)")
-    p.add_argument("--methods", default="all",
-                   help=f"comma list of {', '.join(sorted(set(learning.GENERATORS) | set(BASELINES)))} or 'all'")
+    p.add_argument(
+        "--methods",
+        default="all",
+        help=f"comma list of {', '.join(sorted(set(learning.GENERATORS) | set(BASELINES)))} or 'all'",
+    )
     p.add_argument("--user", choices=("boltzmann", "deterministic"), default="boltzmann", help="simulated user model")
     p.add_argument("--seed", type=int, default=0, help="master seed (runs are reproducible from it)")
     p.add_argument("--scenario-seed", type=int, default=0, help="vertex placement seed for --regions")
     p.add_argument("--workers", type=positive_int, default=1, help="local worker processes")
     p.add_argument("--dask", metavar="ADDRESS", help="submit trials to an existing Dask scheduler instead")
     p.add_argument("--solver", default=learning.QUERY_SOLVER, help="GTOP solver of the learners' queries (fast mode)")
-    p.add_argument("--tstar-solver", default="default", help="GTOP solver for T* and the richer-input baselines (the strongest available)")
-    p.add_argument("--tstar-seeds", type=positive_int, default=TSTAR_SEEDS,
-                   help=f"runs of --tstar-solver per plan (seeds 0..N-1), the best kept "
-                   f"(default {TSTAR_SEEDS}; 1: seed 0 only)")
-    p.add_argument("--default-option", metavar="KEY=JSON", type=parse_default_option, action="append", default=[],
-                   help="override one knob of the default learner (core.learning.bayes.DefaultOptions), e.g. "
-                   "'prior=\"simplex\"' or lookahead=0; repeatable, for ablations")
+    p.add_argument(
+        "--tstar-solver",
+        default="default",
+        help="GTOP solver for T* and the richer-input baselines (the strongest available)",
+    )
+    p.add_argument(
+        "--tstar-seeds",
+        type=positive_int,
+        default=TSTAR_SEEDS,
+        help=f"runs of --tstar-solver per plan (seeds 0..N-1), the best kept (default {TSTAR_SEEDS}; 1: seed 0 only)",
+    )
+    p.add_argument(
+        "--default-option",
+        metavar="KEY=JSON",
+        type=parse_default_option,
+        action="append",
+        default=[],
+        help="override one knob of the default learner (core.learning.bayes.DefaultOptions), e.g. "
+        "'prior=\"simplex\"' or lookahead=0; repeatable, for ablations",
+    )
     p.add_argument("--out", metavar="DIR", help="output directory (created; required)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=main, _parser=p)
     from .merge import add_parser as add_merge  # `tourpref experiment merge`, an optional subcommand
+
     add_merge(p)
 
 
@@ -162,9 +187,14 @@ def main(args: argparse.Namespace) -> int:
     if regions is not None and not Path(regions).is_file():
         parser.error(f"--regions: no such file {regions}")
     robots = args.robots or (4 if args.synthetic is not None else 2)
-    sspec = ScenarioSpec(regions=None if regions is None else str(Path(regions).resolve()),
-                         depot=None if depot is None else tuple(depot), synthetic=args.synthetic, robots=robots,
-                         budget_factor=args.budget_factor, scenario_seed=args.scenario_seed)
+    sspec = ScenarioSpec(
+        regions=None if regions is None else str(Path(regions).resolve()),
+        depot=None if depot is None else tuple(depot),
+        synthetic=args.synthetic,
+        robots=robots,
+        budget_factor=args.budget_factor,
+        scenario_seed=args.scenario_seed,
+    )
     try:
         sc = sspec.build()
     except (ScenarioError, OSError, ValueError) as exc:
@@ -175,10 +205,22 @@ def main(args: argparse.Namespace) -> int:
     except OSError as exc:
         parser.error(f"--out: cannot create {out}: {exc}")
     specs = [
-        TrialSpec(sspec, t, list(USER_TYPES).index(t), i, args.seed, tuple(methods), args.answers,
-                  args.solver, args.tstar_solver, args.user, default_options=tuple(args.default_option),
-                  tstar_seeds=args.tstar_seeds)
-        for t in types for i in range(args.trials)
+        TrialSpec(
+            sspec,
+            t,
+            list(USER_TYPES).index(t),
+            i,
+            args.seed,
+            tuple(methods),
+            args.answers,
+            args.solver,
+            args.tstar_solver,
+            args.user,
+            default_options=tuple(args.default_option),
+            tstar_seeds=args.tstar_seeds,
+        )
+        for t in types
+        for i in range(args.trials)
     ]
     t0 = time.perf_counter()
     results = run(specs, workers=args.workers, dask=args.dask, progress=not args.quiet)
@@ -187,22 +229,37 @@ def main(args: argparse.Namespace) -> int:
     summary["run"] = {
         "command": "tourpref experiment " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "",
         "scenario": sc.name if args.synthetic is None else f"synthetic-{args.synthetic} (one instance per trial)",
-        "regions": len(sc.regions), "vertices": sc.n_points if args.synthetic is None else None,
-        "robots": robots, "budget_factor": args.budget_factor, "user_types": types, "trials": args.trials,
-        "answers": args.answers, "user": args.user, "seed": args.seed, "solver": args.solver,
-        "tstar_solver": args.tstar_solver, "tstar_seeds": args.tstar_seeds, "workers": args.workers, "dask": args.dask,
-        "wall_time_s": wall, "cpu_count": os.cpu_count(), "default_config": _jsonable(
-            learner_options(args.default_option).to_dict()),
+        "regions": len(sc.regions),
+        "vertices": sc.n_points if args.synthetic is None else None,
+        "robots": robots,
+        "budget_factor": args.budget_factor,
+        "user_types": types,
+        "trials": args.trials,
+        "answers": args.answers,
+        "user": args.user,
+        "seed": args.seed,
+        "solver": args.solver,
+        "tstar_solver": args.tstar_solver,
+        "tstar_seeds": args.tstar_seeds,
+        "workers": args.workers,
+        "dask": args.dask,
+        "wall_time_s": wall,
+        "cpu_count": os.cpu_count(),
+        "default_config": _jsonable(learner_options(args.default_option).to_dict()),
     }
     write_csv(results, out / "results.csv")
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    title = (f"{summary['run']['scenario']}, {robots} robots, budget {args.budget_factor:g}x furthest vertex, "
-             f"{len(types)} user types x {args.trials} trials")
+    title = (
+        f"{summary['run']['scenario']}, {robots} robots, budget {args.budget_factor:g}x furthest vertex, "
+        f"{len(types)} user types x {args.trials} trials"
+    )
     plot(summary, out / "reward_ratio.png", title)
     (out / "table.md").write_text(markdown_table(summary) + "\n")
     print(format_table(summary, args.answers))
-    print(f"wall time {wall:.1f} s; calibration {summary['calibration']['share']:.3f} "
-          f"({summary['calibration']['agree']}/{summary['calibration']['queries']}); wrote {out}")
+    print(
+        f"wall time {wall:.1f} s; calibration {summary['calibration']['share']:.3f} "
+        f"({summary['calibration']['agree']}/{summary['calibration']['queries']}); wrote {out}"
+    )
     return 0
 
 

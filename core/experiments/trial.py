@@ -17,9 +17,10 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -120,8 +121,12 @@ def strongest_plan(spec: TrialSpec, sc: Scenario, w: np.ndarray) -> planning.Pla
 
 
 def start_session(
-    spec: TrialSpec, sc: Scenario, w_star: np.ndarray, s_learn: np.random.SeedSequence,
-    s_user: np.random.SeedSequence, method: str,
+    spec: TrialSpec,
+    sc: Scenario,
+    w_star: np.ndarray,
+    s_learn: np.random.SeedSequence,
+    s_user: np.random.SeedSequence,
+    method: str,
 ) -> tuple[learning.LearnerState, Any]:
     """A trial's learner state for ``method`` and its simulated user, seeded from the trial's streams (every
     method of a trial gets the same learner seed and the same answers stream)."""
@@ -144,8 +149,10 @@ def _run_trial(spec: TrialSpec, options: DefaultOptions) -> dict[str, Any]:
             w = baseline_weights(method, sc, w_star)
             plan = tstar if method == "reward-decay" else strongest_plan(spec, sc, w)
             r = float(features(sc, plan.tours) @ w_star)
-            rows += [dict(base, method=method, answers=k, reward=r, ratio=r / r_star, converged=False)
-                     for k in range(spec.answers + 1)]
+            rows += [
+                dict(base, method=method, answers=k, reward=r, ratio=r / r_star, converged=False)
+                for k in range(spec.answers + 1)
+            ]
             continue
         state, user = start_session(spec, sc, w_star, s_learn, s_user, method)
         cache: dict = {}

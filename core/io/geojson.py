@@ -7,9 +7,10 @@ Townsville, and the demo that ships with the package. :func:`regions_geojson` wr
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -190,8 +191,16 @@ def from_geojson(
     if name is None:
         name = Path(source).stem if isinstance(source, (str, Path)) else "uploaded regions"
     return build(
-        name, regions, points, owner, depot_xy,
-        robots=robots, budget=budget, budget_factor=budget_factor, geographic=True, metadata=metadata,
+        name,
+        regions,
+        points,
+        owner,
+        depot_xy,
+        robots=robots,
+        budget=budget,
+        budget_factor=budget_factor,
+        geographic=True,
+        metadata=metadata,
     )
 
 
@@ -204,9 +213,7 @@ CARDWELL = (146.03, -18.27)
 GBR_ATTRIBUTION = "Data: (c) Great Barrier Reef Marine Park Authority 2020, licensed CC BY 4.0."
 
 
-def gbr17(
-    *, robots: int = 2, seed: int = 0, budget_factor: float = 2.0, path: str | Path | None = None
-) -> Scenario:
+def gbr17(*, robots: int = 2, seed: int = 0, budget_factor: float = 2.0, path: str | Path | None = None) -> Scenario:
     """The real-world scenario: 17 GBR Marine National Park zones, depot at Cardwell.
 
     The budget is ``budget_factor`` x the distance to the furthest vertex (2 in the paper).
@@ -216,8 +223,13 @@ def gbr17(
     if not p.is_file():
         raise FileNotFoundError(f"GBR data not found at {p}")
     return from_geojson(
-        p, CARDWELL, robots=robots, seed=seed, budget_factor=budget_factor,
-        name="GBR Cairns-Townsville (17 zones)", name_property="PERMIT_DES",
+        p,
+        CARDWELL,
+        robots=robots,
+        seed=seed,
+        budget_factor=budget_factor,
+        name="GBR Cairns-Townsville (17 zones)",
+        name_property="PERMIT_DES",
         metadata={
             "source": "Great Barrier Reef Marine Park zoning, Marine National Park (Green) zones",
             "attribution": GBR_ATTRIBUTION,
@@ -264,7 +276,12 @@ def nearest_features(source: str | Path | Mapping[str, Any], point: Sequence[flo
 
 
 def green_zones(
-    n: int, *, robots: int = 4, budget_km: float = 1500.0, seed: int = 0, path: str | Path | None = None,
+    n: int,
+    *,
+    robots: int = 4,
+    budget_km: float = 1500.0,
+    seed: int = 0,
+    path: str | Path | None = None,
     depot: Sequence[float] = TOWNSVILLE,
 ) -> Scenario:
     """The ``n`` GBR Green Zones nearest Townsville (or ``depot``), with ``robots`` robots of ``budget_km`` each:
@@ -274,11 +291,18 @@ def green_zones(
         raise FileNotFoundError(f"GBR Green Zones not found at {p}")
     regions = nearest_features(p, depot, n)
     return from_geojson(
-        regions, depot, robots=robots, budget=float(budget_km) * 1000.0, seed=seed,
+        regions,
+        depot,
+        robots=robots,
+        budget=float(budget_km) * 1000.0,
+        seed=seed,
         name=f"GBR Green Zones nearest ({depot[0]:g}, {depot[1]:g}), {len(regions['features'])} zones",
         name_property="PERMIT_DES",
-        metadata={"source": "Great Barrier Reef Marine Park zoning, Marine National Park (Green) zones",
-                  "attribution": GBR_ATTRIBUTION, "license": "CC BY 4.0"},
+        metadata={
+            "source": "Great Barrier Reef Marine Park zoning, Marine National Park (Green) zones",
+            "attribution": GBR_ATTRIBUTION,
+            "license": "CC BY 4.0",
+        },
     )
 
 
@@ -291,8 +315,13 @@ def demo(*, robots: int = 2, seed: int = 0, budget_factor: float = 2.0) -> Scena
     data = json.loads(text)
     meta = data.get("metadata", {})
     return from_geojson(
-        data, meta.get("depot", [145.7781, -16.9186]), robots=robots, seed=seed, budget_factor=budget_factor,
-        name=meta.get("name", "Cairns demo"), metadata=meta,
+        data,
+        meta.get("depot", [145.7781, -16.9186]),
+        robots=robots,
+        seed=seed,
+        budget_factor=budget_factor,
+        name=meta.get("name", "Cairns demo"),
+        metadata=meta,
     )
 
 

@@ -44,11 +44,33 @@ from ..features import features
 from ..scenario import Scenario
 from . import paper  # noqa: F401  (registers the paper's learners)
 from .bayes import DEFAULT_OPTIONS, DefaultOptions
-from .state import (ESTIMATORS, FEATURE_ATOL, GENERATORS, Context, Estimator, LearnerState, Query, chebyshev_estimate,
-                    get, register)
+from .state import (
+    ESTIMATORS,
+    FEATURE_ATOL,
+    GENERATORS,
+    Context,
+    Estimator,
+    LearnerState,
+    Query,
+    chebyshev_estimate,
+    get,
+    register,
+)
 
-__all__ = ["ESTIMATORS", "GENERATORS", "LearnerState", "QUERY_SOLVER", "Query", "estimate", "estimate_kind", "get",
-           "propose", "record", "register", "start"]
+__all__ = [
+    "ESTIMATORS",
+    "GENERATORS",
+    "LearnerState",
+    "QUERY_SOLVER",
+    "Query",
+    "estimate",
+    "estimate_kind",
+    "get",
+    "propose",
+    "record",
+    "register",
+    "start",
+]
 
 #: The planner queries use unless told otherwise: the fast mode (greedy + one local-search descent). A
 #: query of ``default`` plans about 15 candidates, so the ~0.5 s iterated local search would be too slow.
@@ -60,13 +82,20 @@ def start(scenario: Scenario, method: str = "default", seed: int = 0, solver: st
     get(method)
     plan = planning.solve(scenario, np.ones(scenario.n_features), solver=solver, seed=0)
     return LearnerState(
-        method=method, seed=int(seed), solver=solver, dim=scenario.n_features,
+        method=method,
+        seed=int(seed),
+        solver=solver,
+        dim=scenario.n_features,
         current=[[int(v) for v in t] for t in plan.tours],
     )
 
 
 def propose(
-    scenario: Scenario, state: LearnerState, solver: str | None = None, *, cache: dict | None = None,
+    scenario: Scenario,
+    state: LearnerState,
+    solver: str | None = None,
+    *,
+    cache: dict | None = None,
     options: DefaultOptions | None = None,
 ) -> Query:
     """The next query of ``state.method``; ``converged=True`` when no option differing from T_curr is found.
@@ -97,10 +126,15 @@ def record(scenario: Scenario, state: LearnerState, query: Query, choice: int) -
     if informative:
         cuts.append([float(x) for x in d])
     current = [[int(v) for v in t] for t in (query.new if choice == 1 else query.current)]
-    answers = list(state.answers) + [{
-        "step": state.step, "choice": int(choice), "cut": informative,
-        "phi_current": [float(x) for x in phi_c], "phi_new": [float(x) for x in phi_n],
-    }]
+    answers = list(state.answers) + [
+        {
+            "step": state.step,
+            "choice": int(choice),
+            "cut": informative,
+            "phi_current": [float(x) for x in phi_c],
+            "phi_new": [float(x) for x in phi_n],
+        }
+    ]
     return LearnerState(state.method, state.seed, state.solver, state.dim, current, cuts, answers, state.step + 1)
 
 

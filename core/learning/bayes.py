@@ -28,16 +28,16 @@ class DefaultOptions:
     (``propose(..., options=)``, ``estimate(..., options=)``), so trials running side by side in one process
     cannot change each other's learner; :meth:`replace` makes a variant for an ablation."""
 
-    prior: str = "decay"        # "decay": one decay per region (paper Sec. V-A); "simplex": uniform on all weights
+    prior: str = "decay"  # "decay": one decay per region (paper Sec. V-A); "simplex": uniform on all weights
     shared: float | None = 1.0  # decay prior: Dirichlet concentration of a person's decay shares (None: independent)
-    samples: int = 600          # posterior particles the candidates are scored on
-    moves: int = 20             # Markov moves of every particle per tempering step of an answer (core.learning.posterior)
-    thompson: int = 20          # candidates planned for single posterior samples, besides the posterior mean
+    samples: int = 600  # posterior particles the candidates are scored on
+    moves: int = 20  # Markov moves of every particle per tempering step of an answer (core.learning.posterior)
+    thompson: int = 20  # candidates planned for single posterior samples, besides the posterior mean
     tempered: tuple[float, ...] = ()  # and for mean + t (sample - mean), each t, each sample (off: no consistent gain)
-    info: float = 0.02          # weight of the query's mutual information (bits, Biyik et al. 2019)
-    lookahead: float = 2.0      # weight of the one-step lookahead value over the candidate pool
+    info: float = 0.02  # weight of the query's mutual information (bits, Biyik et al. 2019)
+    lookahead: float = 2.0  # weight of the one-step lookahead value over the candidate pool
     polish: tuple[str, dict[str, Any]] | None = ("ils", {"iterations": 30})  # re-plan the best candidates (None: off)
-    polish_top: int = 2         # how many candidates are polished
+    polish_top: int = 2  # how many candidates are polished
 
     def __post_init__(self) -> None:
         if self.prior not in ("decay", "simplex"):
@@ -45,7 +45,7 @@ class DefaultOptions:
         if int(self.samples) < 1 or int(self.moves) < 0 or int(self.thompson) < 0 or int(self.polish_top) < 0:
             raise ValueError("default-learner options samples >= 1, moves, thompson and polish_top >= 0 are needed")
 
-    def replace(self, **overrides: Any) -> "DefaultOptions":
+    def replace(self, **overrides: Any) -> DefaultOptions:
         """These options with some knobs changed; an unknown knob is a clear error."""
         names = [f.name for f in dataclasses.fields(self)]
         unknown = set(overrides) - set(names)
@@ -66,15 +66,26 @@ DEFAULT_OPTIONS = DefaultOptions()
 PARTICLES = ParticleCache(max_bytes=64 * 2**20)
 
 
-def posterior_samples(scenario: Scenario, cuts: np.ndarray, seed: int,
-                      options: DefaultOptions = DEFAULT_OPTIONS) -> np.ndarray:
+def posterior_samples(
+    scenario: Scenario, cuts: np.ndarray, seed: int, options: DefaultOptions = DEFAULT_OPTIONS
+) -> np.ndarray:
     """The default learner's belief: weight samples (rows) from the posterior of ``options.prior`` given the
     recorded ``cuts`` in answer order (Boltzmann likelihood, beta = 20), a function of ``(seed, cuts, options)``."""
     cuts = np.asarray(cuts, dtype=float).reshape(-1, scenario.n_features)
     prior = options.prior
     R, G = (scenario.n_regions, len(scenario.gammas)) if prior == "decay" else (scenario.n_features, 1)
-    return posterior.sample(prior, R, G, cuts, BETA, int(options.samples), int(seed), moves=int(options.moves),
-                            shared=options.shared if prior == "decay" else None, cache=PARTICLES)
+    return posterior.sample(
+        prior,
+        R,
+        G,
+        cuts,
+        BETA,
+        int(options.samples),
+        int(seed),
+        moves=int(options.moves),
+        shared=options.shared if prior == "decay" else None,
+        cache=PARTICLES,
+    )
 
 
 @estimate_of_kind("posterior-mean")

@@ -23,7 +23,7 @@ here estimates the weights by the Chebyshev centre of the consistent polytope.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -52,8 +52,10 @@ def max_regret(ctx: Context, n: int = N_REGIONS, p: float = P_CUT) -> list[Candi
             continue  # empty probable region: skipped, as in Algorithm 2
         ws.append(w)
         probs.append(prob)
-    out = [Candidate(w, tours, phi, prob * float((phi - ctx.phi_current) @ w))
-           for w, prob, (tours, phi) in zip(ws, probs, ctx.plan_many(ws))]
+    out = [
+        Candidate(w, tours, phi, prob * float((phi - ctx.phi_current) @ w))
+        for w, prob, (tours, phi) in zip(ws, probs, ctx.plan_many(ws))
+    ]
     if not out:  # every draw empty: fall back to the consistent polytope
         w = ctx.polytope.consistent().minimize(ctx.phi_current)
         if w is not None:
@@ -130,7 +132,7 @@ def random_posterior(ctx: Context) -> list[Candidate]:
 def mutual_information(phi_a: np.ndarray, phi_b: np.ndarray, samples: np.ndarray, beta: float = BETA) -> float:
     """Biyik et al. 2019, Eq. 4, for a pairwise query (a, b) and M weight samples (bits)::
 
-        (1/M) sum_w sum_q P(q | w) log2( M P(q | w) / sum_w' P(q | w') )
+    (1/M) sum_w sum_q P(q | w) log2( M P(q | w) / sum_w' P(q | w') )
     """
     pa = accept_probability(samples @ (np.asarray(phi_a) - np.asarray(phi_b)), beta)  # P(choose a | w)
     P = np.stack([pa, 1.0 - pa])  # (2, M)

@@ -25,7 +25,7 @@ exactly (always satisfied, or it empties the polytope).
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from scipy.optimize import linprog
@@ -64,9 +64,7 @@ class Polytope:
     def contains(self, w: Sequence[float], tol: float = 1e-9) -> bool:
         w = np.asarray(w, dtype=float)
         scale = max(1.0, float(np.abs(self.cuts).max(initial=0.0)))
-        return bool(
-            np.all(w >= -tol) and abs(w.sum() - 1) <= 1e-6 and np.all(self.cuts @ w >= -tol * scale)
-        )
+        return bool(np.all(w >= -tol) and abs(w.sum() - 1) <= 1e-6 and np.all(self.cuts @ w >= -tol * scale))
 
     # -- linear programs ------------------------------------------------------------------------------------
     def minimize(self, c: Sequence[float]) -> np.ndarray | None:
@@ -107,9 +105,13 @@ class Polytope:
         c = np.zeros(D + 1)
         c[-1] = -1.0
         res = linprog(
-            c, A_ub=A, b_ub=np.zeros(A.shape[0]),
-            A_eq=np.hstack([np.ones((1, D)), np.zeros((1, 1))]), b_eq=[1.0],
-            bounds=[(None, None)] * D + [(0, 1.0)], method="highs",
+            c,
+            A_ub=A,
+            b_ub=np.zeros(A.shape[0]),
+            A_eq=np.hstack([np.ones((1, D)), np.zeros((1, 1))]),
+            b_eq=[1.0],
+            bounds=[(None, None)] * D + [(0, 1.0)],
+            method="highs",
         )
         if res.status != 0:
             self._centre = None
@@ -128,7 +130,12 @@ class Polytope:
 
     # -- sampling -------------------------------------------------------------------------------------------
     def sample(
-        self, n: int, rng: np.random.Generator, *, burn: int | None = None, thin: int = 2,
+        self,
+        n: int,
+        rng: np.random.Generator,
+        *,
+        burn: int | None = None,
+        thin: int = 2,
         start: np.ndarray | None = None,
     ) -> np.ndarray:
         """``n`` points approximately uniform in P by hit-and-run (Smith 1984), started at the Chebyshev centre.
@@ -175,7 +182,7 @@ class Polytope:
                 k += 1
         return np.clip(out, 0.0, None)
 
-    def consistent(self) -> "Polytope":
+    def consistent(self) -> Polytope:
         """A non-empty polytope: this one if it has an interior, else the cuts kept newest first while the
         polytope keeps an interior (a maximal consistent subset: the latest answers win)."""
         if self.has_interior() or len(self.cuts) == 0:

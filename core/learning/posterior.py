@@ -34,7 +34,8 @@ from __future__ import annotations
 
 import hashlib
 import threading
-from typing import NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -100,8 +101,16 @@ def cut_structure(cuts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
 
 
 @njit(**JIT)
-def _decay_scores(x: np.ndarray, c: np.ndarray, cuts: np.ndarray, cut_ptr: np.ndarray, cut_regions: np.ndarray,
-                  temp: np.ndarray, beta: float, s: np.ndarray) -> float:
+def _decay_scores(
+    x: np.ndarray,
+    c: np.ndarray,
+    cuts: np.ndarray,
+    cut_ptr: np.ndarray,
+    cut_regions: np.ndarray,
+    temp: np.ndarray,
+    beta: float,
+    s: np.ndarray,
+) -> float:
     """Every cut's score ``d_k . w`` of region weights ``x`` with decays ``c`` into ``s``; the tempered
     log-likelihood ``sum_k temp_k log sigmoid(beta s_k)``."""
     ll = 0.0
@@ -116,9 +125,20 @@ def _decay_scores(x: np.ndarray, c: np.ndarray, cuts: np.ndarray, cut_ptr: np.nd
 
 
 @njit(**JIT)
-def decay_moves(v: np.ndarray, c: np.ndarray, cuts: np.ndarray, cut_ptr: np.ndarray, cut_regions: np.ndarray,
-                region_ptr: np.ndarray, region_cuts: np.ndarray, temp: np.ndarray, beta: float, shared: float,
-                steps: int, rng: np.random.Generator) -> None:
+def decay_moves(
+    v: np.ndarray,
+    c: np.ndarray,
+    cuts: np.ndarray,
+    cut_ptr: np.ndarray,
+    cut_regions: np.ndarray,
+    region_ptr: np.ndarray,
+    region_cuts: np.ndarray,
+    temp: np.ndarray,
+    beta: float,
+    shared: float,
+    steps: int,
+    rng: np.random.Generator,
+) -> None:
     """``steps`` rounds of (Gibbs update of one random region's decay, Metropolis hit-and-run move of the
     region weights) on every particle ``(v[i], c[i])``, invariant for the decay prior times
     ``prod_k sigmoid(beta d_k . w) ** temp[k]``. ``cuts`` is ``(K, n_regions, n_gammas)``, with the index
@@ -183,8 +203,9 @@ def decay_moves(v: np.ndarray, c: np.ndarray, cuts: np.ndarray, cut_ptr: np.ndar
 
 
 @njit(**JIT)
-def simplex_moves(x: np.ndarray, cuts: np.ndarray, temp: np.ndarray, beta: float, steps: int,
-                  rng: np.random.Generator) -> None:
+def simplex_moves(
+    x: np.ndarray, cuts: np.ndarray, temp: np.ndarray, beta: float, steps: int, rng: np.random.Generator
+) -> None:
     """``steps`` Metropolis hit-and-run moves of every particle ``x[i]``, invariant for the uniform prior on
     the simplex times ``prod_k sigmoid(beta d_k . x) ** temp[k]``; ``cuts`` is ``(K, D)``."""
     N, D = x.shape
@@ -224,8 +245,9 @@ class Particles(NamedTuple):
         return w.reshape(N, R * n_gammas)
 
 
-def prior_particles(prior: str, n_regions: int, n_gammas: int, n: int, rng: np.random.Generator,
-                    shared: float | None) -> Particles:
+def prior_particles(
+    prior: str, n_regions: int, n_gammas: int, n: int, rng: np.random.Generator, shared: float | None
+) -> Particles:
     """``n`` independent draws of the prior."""
     if prior == "simplex":
         return Particles(rng.dirichlet(np.ones(n_regions * n_gammas), size=n), np.empty((0, 0), dtype=np.int64))
@@ -251,8 +273,16 @@ def _ess(logw: np.ndarray) -> float:
     return float(w.sum() ** 2 / (w @ w))
 
 
-def add_cut(parts: Particles, cuts: np.ndarray, n_gammas: int, beta: float, rng: np.random.Generator, *,
-            moves: int, shared: float | None) -> Particles:
+def add_cut(
+    parts: Particles,
+    cuts: np.ndarray,
+    n_gammas: int,
+    beta: float,
+    rng: np.random.Generator,
+    *,
+    moves: int,
+    shared: float | None,
+) -> Particles:
     """The particles after the last row of ``cuts`` (all cuts so far, the new one last) was answered.
 
     The new cut's likelihood enters in tempered steps: each takes the largest exponent increment that keeps
@@ -293,13 +323,25 @@ def add_cut(parts: Particles, cuts: np.ndarray, n_gammas: int, beta: float, rng:
         if simplex:
             simplex_moves(v, kernel_cuts, temp, beta, moves, rng)
         else:
-            decay_moves(v, c, kernel_cuts, *structure, temp, beta, -1.0 if shared is None else float(shared), moves, rng)
+            decay_moves(
+                v, c, kernel_cuts, *structure, temp, beta, -1.0 if shared is None else float(shared), moves, rng
+            )
     return Particles(v, c)
 
 
-def sample(prior: str, n_regions: int, n_gammas: int, cuts: Sequence[Sequence[float]] | np.ndarray, beta: float,
-           n: int, seed: int, *, moves: int = 20, shared: float | None = 1.0,
-           cache: "ParticleCache | None" = None) -> np.ndarray:
+def sample(
+    prior: str,
+    n_regions: int,
+    n_gammas: int,
+    cuts: Sequence[Sequence[float]] | np.ndarray,
+    beta: float,
+    n: int,
+    seed: int,
+    *,
+    moves: int = 20,
+    shared: float | None = 1.0,
+    cache: ParticleCache | None = None,
+) -> np.ndarray:
     """``n`` weights (rows) from the posterior given the ``cuts`` in the order they were answered.
 
     The particles after cut ``j`` come from those after cut ``j - 1`` with the random stream
@@ -320,21 +362,32 @@ def sample(prior: str, n_regions: int, n_gammas: int, cuts: Sequence[Sequence[fl
         if cache is not None:
             cache.put(settings, cuts[:0], parts)
     for j in range(start + 1, len(cuts) + 1):
-        parts = add_cut(parts, cuts[:j], n_gammas, beta, np.random.default_rng([int(seed), j]), moves=moves,
-                        shared=shared)
+        parts = add_cut(
+            parts, cuts[:j], n_gammas, beta, np.random.default_rng([int(seed), j]), moves=moves, shared=shared
+        )
         if cache is not None:
             cache.put(settings, cuts[:j], parts)
     return parts.weights(n_gammas)
 
 
-def decay_samples(n_regions: int, n_gammas: int, cuts: Sequence[Sequence[float]] | np.ndarray, beta: float, n: int,
-                  seed: int, *, moves: int = 20, shared: float | None = 1.0) -> np.ndarray:
+def decay_samples(
+    n_regions: int,
+    n_gammas: int,
+    cuts: Sequence[Sequence[float]] | np.ndarray,
+    beta: float,
+    n: int,
+    seed: int,
+    *,
+    moves: int = 20,
+    shared: float | None = 1.0,
+) -> np.ndarray:
     """Posterior draws under the one-decay-per-region prior (:func:`sample` without a cache)."""
     return sample("decay", n_regions, n_gammas, cuts, beta, n, seed, moves=moves, shared=shared)
 
 
-def simplex_samples(dim: int, cuts: Sequence[Sequence[float]] | np.ndarray, beta: float, n: int, seed: int, *,
-                    moves: int = 20) -> np.ndarray:
+def simplex_samples(
+    dim: int, cuts: Sequence[Sequence[float]] | np.ndarray, beta: float, n: int, seed: int, *, moves: int = 20
+) -> np.ndarray:
     """Posterior draws under the uniform prior on the ``dim``-simplex (:func:`sample` without a cache)."""
     return sample("simplex", dim, 1, cuts, beta, n, seed, moves=moves, shared=None)
 

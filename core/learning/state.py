@@ -9,8 +9,9 @@ Chebyshev centre of the consistent polytope, the paper's belief.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -44,7 +45,10 @@ class LearnerState:
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "method": self.method, "seed": int(self.seed), "solver": self.solver, "dim": int(self.dim),
+            "method": self.method,
+            "seed": int(self.seed),
+            "solver": self.solver,
+            "dim": int(self.dim),
             "current": [[int(v) for v in t] for t in self.current],
             "cuts": [[float(x) for x in c] for c in self.cuts],
             "answers": [dict(a) for a in self.answers],
@@ -52,13 +56,17 @@ class LearnerState:
         }
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "LearnerState":
+    def from_dict(cls, data: dict[str, Any]) -> LearnerState:
         try:
             return cls(
-                method=str(data["method"]), seed=int(data["seed"]), solver=str(data["solver"]),
-                dim=int(data["dim"]), current=[[int(v) for v in t] for t in data["current"]],
+                method=str(data["method"]),
+                seed=int(data["seed"]),
+                solver=str(data["solver"]),
+                dim=int(data["dim"]),
+                current=[[int(v) for v in t] for t in data["current"]],
                 cuts=[[float(x) for x in c] for c in data.get("cuts", [])],
-                answers=[dict(a) for a in data.get("answers", [])], step=int(data.get("step", 0)),
+                answers=[dict(a) for a in data.get("answers", [])],
+                step=int(data.get("step", 0)),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"not a learner state: {exc}") from None
@@ -87,22 +95,32 @@ class Query:
     def to_dict(self) -> dict[str, Any]:
         as_list = lambda a: None if a is None else [float(x) for x in a]  # noqa: E731
         return {
-            "method": self.method, "step": self.step, "converged": self.converged, "score": float(self.score),
+            "method": self.method,
+            "step": self.step,
+            "converged": self.converged,
+            "score": float(self.score),
             "current": [[int(v) for v in t] for t in self.current],
             "new": None if self.new is None else [[int(v) for v in t] for t in self.new],
-            "phi_current": as_list(self.phi_current), "phi_new": as_list(self.phi_new),
+            "phi_current": as_list(self.phi_current),
+            "phi_new": as_list(self.phi_new),
             "w_new": as_list(self.w_new),
         }
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Query":
+    def from_dict(cls, d: dict[str, Any]) -> Query:
         """The inverse of :meth:`to_dict` (a query stored with the question it was shown as)."""
         arr = lambda x: None if x is None else np.asarray(x, dtype=float)  # noqa: E731
         tours = lambda ts: None if ts is None else tuple(np.asarray(t, dtype=np.int64) for t in ts)  # noqa: E731
         return cls(
-            method=d["method"], step=int(d["step"]), current=tours(d["current"]), new=tours(d["new"]),
-            phi_current=arr(d["phi_current"]), phi_new=arr(d["phi_new"]), w_new=arr(d["w_new"]),
-            score=float(d.get("score", 0.0)), converged=bool(d.get("converged", False)),
+            method=d["method"],
+            step=int(d["step"]),
+            current=tours(d["current"]),
+            new=tours(d["new"]),
+            phi_current=arr(d["phi_current"]),
+            phi_new=arr(d["phi_new"]),
+            w_new=arr(d["w_new"]),
+            score=float(d.get("score", 0.0)),
+            converged=bool(d.get("converged", False)),
         )
 
 
@@ -117,8 +135,9 @@ class Candidate:
 class Context:
     """What a generator sees: the scenario, state, its random stream and a (cached) planner."""
 
-    def __init__(self, scenario: Scenario, state: LearnerState, solver: str, cache: dict | None,
-                 options: DefaultOptions) -> None:
+    def __init__(
+        self, scenario: Scenario, state: LearnerState, solver: str, cache: dict | None, options: DefaultOptions
+    ) -> None:
         self.scenario = scenario
         self.state = state
         self.solver = solver
@@ -164,8 +183,10 @@ class Context:
 
     def candidates(self, ws: list[np.ndarray], score_fn: Callable[[np.ndarray, np.ndarray], float]) -> list[Candidate]:
         """:meth:`candidate` for several weight vectors, planned together."""
-        return [Candidate(np.asarray(w, dtype=float), tours, phi, float(score_fn(w, phi)))
-                for w, (tours, phi) in zip(ws, self.plan_many(ws))]
+        return [
+            Candidate(np.asarray(w, dtype=float), tours, phi, float(score_fn(w, phi)))
+            for w, (tours, phi) in zip(ws, self.plan_many(ws))
+        ]
 
     def differs(self, phi: np.ndarray) -> bool:
         # not allclose(phi, phi_current, atol, rtol=0), written out: it runs for every candidate
@@ -218,7 +239,6 @@ def estimate_of_kind(kind: str) -> Callable[[Estimator], Estimator]:
         return fn
 
     return deco
-
 
 
 @estimate_of_kind("chebyshev-centre")

@@ -38,8 +38,18 @@ import numpy as np
 from . import exact, greedy, ils, local_search
 from ._compiled import BUDGET_RTOL
 from .exact import EXACT_MAX_VERTICES
-from .plan import (BATCHED, SOLVERS, InfeasiblePlan, Plan, Solver, best_of, check_feasible, register_solver, solve,
-                   solve_many)
+from .plan import (
+    BATCHED,
+    SOLVERS,
+    InfeasiblePlan,
+    Plan,
+    Solver,
+    best_of,
+    check_feasible,
+    register_solver,
+    solve,
+    solve_many,
+)
 
 # The submodules keep their names (core.planning.greedy is the module); the registry holds the solvers.
 register_solver("greedy", greedy.greedy)
@@ -56,8 +66,19 @@ BATCHED["local"] = local_search.plan_many
 INTERACTIVE = ("greedy", "local", "ils", "default")
 
 __all__ = [
-    "BUDGET_RTOL", "EXACT_MAX_VERTICES", "INTERACTIVE", "SOLVERS", "InfeasiblePlan", "Plan", "Solver", "best_of",
-    "check_feasible", "register_solver", "solve", "solve_many", "warm_up",
+    "BUDGET_RTOL",
+    "EXACT_MAX_VERTICES",
+    "INTERACTIVE",
+    "SOLVERS",
+    "InfeasiblePlan",
+    "Plan",
+    "Solver",
+    "best_of",
+    "check_feasible",
+    "register_solver",
+    "solve",
+    "solve_many",
+    "warm_up",
 ]
 
 
@@ -70,8 +91,9 @@ def warm_up() -> None:
     from ..scenario import Region, build
 
     pts = np.array([[1.0, 0.0], [2.0, 1.0], [0.0, 2.0], [1.5, 1.5]])
-    scen = build("warm-up", [Region("a"), Region("b")], pts, [0, 1, 0, 1], [0.0, 0.0], robots=2,
-                 budget=6.0, geographic=False)
+    scen = build(
+        "warm-up", [Region("a"), Region("b")], pts, [0, 1, 0, 1], [0.0, 0.0], robots=2, budget=6.0, geographic=False
+    )
     w = np.linspace(0.2, 1.0, scen.n_features)
     for name in ("greedy", "local", "ils"):
         solve(scen, w, name, iterations=3)

@@ -65,7 +65,7 @@ class _Static(NamedTuple):
     nbr: np.ndarray
 
 
-_STATIC: "weakref.WeakKeyDictionary[Scenario, _Static]" = weakref.WeakKeyDictionary()
+_STATIC: weakref.WeakKeyDictionary[Scenario, _Static] = weakref.WeakKeyDictionary()
 _STATIC_LOCK = threading.Lock()
 
 
@@ -112,8 +112,9 @@ def problem(scenario: Scenario, w: np.ndarray) -> Problem:
     st = _static(scenario)
     gain = np.ascontiguousarray(gain_table(scenario, w))
     cum = np.ascontiguousarray(np.hstack([np.zeros((gain.shape[0], 1)), np.cumsum(gain, axis=1)]))
-    return Problem(st.d, st.region, gain, cum, st.access, st.limit, st.nbr, int(scenario.start_node),
-                   int(scenario.end_node))
+    return Problem(
+        st.d, st.region, gain, cum, st.access, st.limit, st.nbr, int(scenario.start_node), int(scenario.end_node)
+    )
 
 
 @njit(**JIT)
@@ -206,8 +207,9 @@ def cheapest_edge(d: np.ndarray, seq: np.ndarray, n: int, c: int) -> tuple[int, 
 
 
 @njit(**JIT)
-def edge_after_insertion(d: np.ndarray, seq: np.ndarray, n: int, c: int, q: int, cq: float, e: int, a: int, v: int,
-                         b: int) -> tuple[int, float]:
+def edge_after_insertion(
+    d: np.ndarray, seq: np.ndarray, n: int, c: int, q: int, cq: float, e: int, a: int, v: int, b: int
+) -> tuple[int, float]:
     """``c``'s cheapest edge of ``seq[:n]`` after ``v`` went into edge ``e`` = (a, b), from its cheapest edge
     ``q`` (extra length ``cq``) before: only edge ``e`` changed, into (a, v) at ``e`` and (v, b) at ``e + 1``,
     and the later edges moved up by one, so the old best competes with the two new edges (lowest index on

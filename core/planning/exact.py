@@ -124,8 +124,11 @@ def exact(
         lo = np.array([r[1] for r in rows], dtype=float)
         hi = np.array([r[2] for r in rows], dtype=float)
         res = milp(
-            c=np.array(cost), constraints=LinearConstraint(A, lo, hi), integrality=np.array(integ),
-            bounds=Bounds(np.zeros(n_var), ub), options={"time_limit": max(left, 0.01), "mip_rel_gap": 0.0},
+            c=np.array(cost),
+            constraints=LinearConstraint(A, lo, hi),
+            integrality=np.array(integ),
+            bounds=Bounds(np.zeros(n_var), ub),
+            options={"time_limit": max(left, 0.01), "mip_rel_gap": 0.0},
         )
         if res.status != 0 or res.x is None:
             raise RuntimeError(f"exact: HiGHS did not prove optimality ({res.message})")

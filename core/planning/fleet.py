@@ -12,7 +12,8 @@ that did not change since is not searched again.
 
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -24,21 +25,21 @@ NO_RNG = np.random.default_rng(0)
 
 
 class Fleet(NamedTuple):
-    seq: np.ndarray        # (m, L + 2) int64: tour k with its depots is seq[k, :n[k]]
-    n: np.ndarray          # (m,) int64
-    length: np.ndarray     # (m,) float64, summed afresh whenever a tour changes
-    on: np.ndarray         # (m, L) bool: robot k visits location v
-    psi: np.ndarray        # (n_regions,) int64 visit counts of the whole fleet
+    seq: np.ndarray  # (m, L + 2) int64: tour k with its depots is seq[k, :n[k]]
+    n: np.ndarray  # (m,) int64
+    length: np.ndarray  # (m,) float64, summed afresh whenever a tour changes
+    on: np.ndarray  # (m, L) bool: robot k visits location v
+    psi: np.ndarray  # (n_regions,) int64 visit counts of the whole fleet
     ins_valid: np.ndarray  # (m,) bool: the insertion table of robot k is up to date
-    ins_pos: np.ndarray    # (m, L) int64: cheapest insertion edge of location v into tour k
-    ins_cost: np.ndarray   # (m, L) float64: its extra length
-    where: np.ndarray      # (m, L + 2) int64: position of node v in tour k (depots included), -1 if absent
-    opt_seq: np.ndarray    # (m, L + 2) int64: tour k as the last shorten() left it (a 2-opt/or-opt optimum)
-    opt_n: np.ndarray      # (m,) int64: its node count (0: none yet)
-    tmp: np.ndarray        # (L + 2,) int64 scratch for building tours
-    near: np.ndarray       # (L + 2,) int64 scratch for neighbour queries
-    near2: np.ndarray      # (L + 2,) int64 scratch for neighbour queries inside another's loop
-    buf: np.ndarray        # (max(L + 2, n_regions),) float64 scratch for sums
+    ins_pos: np.ndarray  # (m, L) int64: cheapest insertion edge of location v into tour k
+    ins_cost: np.ndarray  # (m, L) float64: its extra length
+    where: np.ndarray  # (m, L + 2) int64: position of node v in tour k (depots included), -1 if absent
+    opt_seq: np.ndarray  # (m, L + 2) int64: tour k as the last shorten() left it (a 2-opt/or-opt optimum)
+    opt_n: np.ndarray  # (m,) int64: its node count (0: none yet)
+    tmp: np.ndarray  # (L + 2,) int64 scratch for building tours
+    near: np.ndarray  # (L + 2,) int64 scratch for neighbour queries
+    near2: np.ndarray  # (L + 2,) int64 scratch for neighbour queries inside another's loop
+    buf: np.ndarray  # (max(L + 2, n_regions),) float64 scratch for sums
 
 
 def new_fleet(prob: Problem, tours: np.ndarray, counts: np.ndarray) -> Fleet:
@@ -46,13 +47,21 @@ def new_fleet(prob: Problem, tours: np.ndarray, counts: np.ndarray) -> Fleet:
     m, L = prob.access.shape
     R = prob.gain.shape[0]
     f = Fleet(
-        seq=np.zeros((m, L + 2), dtype=np.int64), n=np.full(m, 2, dtype=np.int64), length=np.zeros(m),
-        on=np.zeros((m, L), dtype=np.bool_), psi=np.zeros(R, dtype=np.int64),
-        ins_valid=np.zeros(m, dtype=np.bool_), ins_pos=np.zeros((m, L), dtype=np.int64),
-        ins_cost=np.zeros((m, L)), where=np.full((m, L + 2), -1, dtype=np.int64),
-        opt_seq=np.zeros((m, L + 2), dtype=np.int64), opt_n=np.zeros(m, dtype=np.int64),
-        tmp=np.zeros(L + 2, dtype=np.int64), near=np.zeros(L + 2, dtype=np.int64),
-        near2=np.zeros(L + 2, dtype=np.int64), buf=np.zeros(max(L + 2, R)),
+        seq=np.zeros((m, L + 2), dtype=np.int64),
+        n=np.full(m, 2, dtype=np.int64),
+        length=np.zeros(m),
+        on=np.zeros((m, L), dtype=np.bool_),
+        psi=np.zeros(R, dtype=np.int64),
+        ins_valid=np.zeros(m, dtype=np.bool_),
+        ins_pos=np.zeros((m, L), dtype=np.int64),
+        ins_cost=np.zeros((m, L)),
+        where=np.full((m, L + 2), -1, dtype=np.int64),
+        opt_seq=np.zeros((m, L + 2), dtype=np.int64),
+        opt_n=np.zeros(m, dtype=np.int64),
+        tmp=np.zeros(L + 2, dtype=np.int64),
+        near=np.zeros(L + 2, dtype=np.int64),
+        near2=np.zeros(L + 2, dtype=np.int64),
+        buf=np.zeros(max(L + 2, R)),
     )
     load(prob, f, np.ascontiguousarray(tours, dtype=np.int64), np.ascontiguousarray(counts, dtype=np.int64))
     return f
@@ -163,17 +172,28 @@ def insert_vertex(p: Problem, f: Fleet, k: int, e: int, v: int) -> None:
     for c in range(f.on.shape[1]):
         if not p.access[k, c] or f.on[k, c]:
             continue
-        f.ins_pos[k, c], f.ins_cost[k, c] = edge_after_insertion(d, seq, n, c, f.ins_pos[k, c], f.ins_cost[k, c], e, a, v, b)
-
+        f.ins_pos[k, c], f.ins_cost[k, c] = edge_after_insertion(
+            d, seq, n, c, f.ins_pos[k, c], f.ins_cost[k, c], e, a, v, b
+        )
 
 
 @njit(**JIT)
 def blank_fleet(m: int, L: int, R: int) -> Fleet:
     """An empty fleet state for ``m`` robots, ``L`` locations and ``R`` regions (allocated inside a kernel)."""
     return Fleet(
-        np.zeros((m, L + 2), dtype=np.int64), np.full(m, 2, dtype=np.int64), np.zeros(m),
-        np.zeros((m, L), dtype=np.bool_), np.zeros(R, dtype=np.int64), np.zeros(m, dtype=np.bool_),
-        np.zeros((m, L), dtype=np.int64), np.zeros((m, L)), np.full((m, L + 2), -1, dtype=np.int64),
-        np.zeros((m, L + 2), dtype=np.int64), np.zeros(m, dtype=np.int64), np.zeros(L + 2, dtype=np.int64),
-        np.zeros(L + 2, dtype=np.int64), np.zeros(L + 2, dtype=np.int64), np.zeros(max(L + 2, R)),
+        np.zeros((m, L + 2), dtype=np.int64),
+        np.full(m, 2, dtype=np.int64),
+        np.zeros(m),
+        np.zeros((m, L), dtype=np.bool_),
+        np.zeros(R, dtype=np.int64),
+        np.zeros(m, dtype=np.bool_),
+        np.zeros((m, L), dtype=np.int64),
+        np.zeros((m, L)),
+        np.full((m, L + 2), -1, dtype=np.int64),
+        np.zeros((m, L + 2), dtype=np.int64),
+        np.zeros(m, dtype=np.int64),
+        np.zeros(L + 2, dtype=np.int64),
+        np.zeros(L + 2, dtype=np.int64),
+        np.zeros(L + 2, dtype=np.int64),
+        np.zeros(max(L + 2, R)),
     )

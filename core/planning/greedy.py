@@ -14,7 +14,7 @@ O(candidates x tour length). Ties go to the lowest position and the lowest locat
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from numba import njit
@@ -26,8 +26,15 @@ from ._compiled import BUDGET_RTOL, JIT, edge_after_insertion
 
 @njit(**JIT)
 def gcb_single(
-    d: np.ndarray, s: int, t: int, limit: float, allowed: np.ndarray, region: np.ndarray, gain: np.ndarray,
-    psi0: np.ndarray, out: np.ndarray,
+    d: np.ndarray,
+    s: int,
+    t: int,
+    limit: float,
+    allowed: np.ndarray,
+    region: np.ndarray,
+    gain: np.ndarray,
+    psi0: np.ndarray,
+    out: np.ndarray,
 ) -> tuple[int, float]:
     """One robot's generalized cost-benefit tour given the fleet's visit counts ``psi0`` (not modified).
 
@@ -95,8 +102,16 @@ def gcb_single(
 
 @njit(**JIT)
 def greedy_fleet(
-    d: np.ndarray, s: int, t: int, limit: np.ndarray, access: np.ndarray, region: np.ndarray, gain: np.ndarray,
-    order: np.ndarray, tours: np.ndarray, counts: np.ndarray,
+    d: np.ndarray,
+    s: int,
+    t: int,
+    limit: np.ndarray,
+    access: np.ndarray,
+    region: np.ndarray,
+    gain: np.ndarray,
+    order: np.ndarray,
+    tours: np.ndarray,
+    counts: np.ndarray,
 ) -> None:
     """Algorithm 1: robots in ``order``, each planned on the visit counts of the robots before it.
 
@@ -111,21 +126,33 @@ def greedy_fleet(
             psi[region[tours[k, i]]] += 1
 
 
-def greedy_arrays(scenario: Scenario, gain: np.ndarray, order: Sequence[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+def greedy_arrays(
+    scenario: Scenario, gain: np.ndarray, order: Sequence[int] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Algorithm 1 on a gain table: ``(tours, counts)`` arrays, robot ``k``'s tour ``tours[k, :counts[k]]``."""
     m, L = scenario.n_robots, scenario.n_points
     order_arr = np.arange(m, dtype=np.int64) if order is None else np.asarray(order, dtype=np.int64)
     tours = np.zeros((m, L + 2), dtype=np.int64)
     counts = np.zeros(m, dtype=np.int64)
     limit = np.ascontiguousarray(scenario.budgets * (1 + BUDGET_RTOL) + 1e-12)
-    greedy_fleet(np.ascontiguousarray(scenario.dist), scenario.start_node, scenario.end_node, limit,
-                 np.ascontiguousarray(scenario.access), np.ascontiguousarray(scenario.point_region, dtype=np.int64),
-                 gain, order_arr, tours, counts)
+    greedy_fleet(
+        np.ascontiguousarray(scenario.dist),
+        scenario.start_node,
+        scenario.end_node,
+        limit,
+        np.ascontiguousarray(scenario.access),
+        np.ascontiguousarray(scenario.point_region, dtype=np.int64),
+        gain,
+        order_arr,
+        tours,
+        counts,
+    )
     return tours, counts
 
 
-def greedy(scenario: Scenario, w: np.ndarray, *, seed: int = 0, order: Sequence[int] | None = None,
-           **_: object) -> list[np.ndarray]:
+def greedy(
+    scenario: Scenario, w: np.ndarray, *, seed: int = 0, order: Sequence[int] | None = None, **_: object
+) -> list[np.ndarray]:
     """The paper's Algorithm 1 (sequential single-robot GCB greedy). Deterministic; ``seed`` is unused.
 
     ``order`` plans the robots in another order than ``0 .. m-1``.

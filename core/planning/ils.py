@@ -23,15 +23,15 @@ The whole loop runs compiled; wall-clock and CPU caps are checked between batche
 from __future__ import annotations
 
 import time
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numba import njit
 
 from ..scenario import Scenario
 from ._compiled import EPS, JIT, Problem, pairwise_sum, problem
-from .greedy import greedy_arrays
 from .fleet import NO_RNG, Fleet, ensure_insertions, new_fleet, set_tour, value
+from .greedy import greedy_arrays
 from .local_search import descend, insert
 
 
@@ -107,9 +107,22 @@ def rebuild(p: Problem, f: Fleet, rng: np.random.Generator, noise: float) -> Non
 
 @njit(**JIT)
 def iterate(
-    p: Problem, f: Fleet, rng: np.random.Generator, iterations: int, cap: int, restart_every: int, noise: float,
-    reseed: float, accept: float, restart_after: int, best_seq: np.ndarray, best_n: np.ndarray,
-    run_seq: np.ndarray, run_n: np.ndarray, counters: np.ndarray, best: np.ndarray,
+    p: Problem,
+    f: Fleet,
+    rng: np.random.Generator,
+    iterations: int,
+    cap: int,
+    restart_every: int,
+    noise: float,
+    reseed: float,
+    accept: float,
+    restart_after: int,
+    best_seq: np.ndarray,
+    best_n: np.ndarray,
+    run_seq: np.ndarray,
+    run_n: np.ndarray,
+    counters: np.ndarray,
+    best: np.ndarray,
 ) -> None:
     """``iterations`` ILS iterations. The search state between calls: the fleet, the best tours found
     (``best_seq``, ``best_n``), the best tours since the last rebuild (``run_seq``, ``run_n``), ``counters =
@@ -141,7 +154,9 @@ def iterate(
                 snapshot(f, run_seq, run_n)
                 run_val, run_len = value(p, f), pairwise_sum(f.length, 0, m)
                 strength, stale_run = 1, 0
-            elif (restart_every > 0 and stale_run % restart_every == 0) or (accept >= 0 and val < run_val * (1 - accept)):
+            elif (restart_every > 0 and stale_run % restart_every == 0) or (
+                accept >= 0 and val < run_val * (1 - accept)
+            ):
                 restore(p, f, run_seq, run_n)
         stale += 1
     counters[0], counters[1], counters[2] = strength, stale, stale_run
@@ -157,8 +172,18 @@ UNLIMITED = 2**62
 
 
 def search(
-    p: Problem, f: Fleet, *, seed: int, iterations: int, cap: int, restart_every: int, noise: float, reseed: float,
-    accept: float | None, restart_after: int = 0, caps: Sequence[Clock] = (),
+    p: Problem,
+    f: Fleet,
+    *,
+    seed: int,
+    iterations: int,
+    cap: int,
+    restart_every: int,
+    noise: float,
+    reseed: float,
+    accept: float | None,
+    restart_after: int = 0,
+    caps: Sequence[Clock] = (),
 ) -> tuple[np.ndarray, np.ndarray]:
     """Run the iterated local search from the fleet's current (locally optimal) tours; the best tours found
     as ``(seq, n)`` arrays.
@@ -174,8 +199,20 @@ def search(
     best = np.array([v0, l0, v0, l0])
     rng = np.random.default_rng(seed)
     acc = -1.0 if accept is None else float(accept)
-    args = (cap, restart_every, noise, reseed, acc, restart_after, best_seq, best_n, f.seq.copy(), f.n.copy(),
-            counters, best)
+    args = (
+        cap,
+        restart_every,
+        noise,
+        reseed,
+        acc,
+        restart_after,
+        best_seq,
+        best_n,
+        f.seq.copy(),
+        f.n.copy(),
+        counters,
+        best,
+    )
     if not caps:
         iterate(p, f, rng, int(iterations), *args)
         return best_seq, best_n
@@ -225,15 +262,28 @@ def ils(
         raise ValueError(f"ils: noise must lie in [0, 1), got {noise}")
     if not 0.0 <= reseed <= 1.0:
         raise ValueError(f"ils: reseed is a probability in [0, 1], got {reseed}")
-    caps = [(clock, clock(), float(limit)) for clock, limit in
-            ((time.perf_counter, time_limit), (time.process_time, cpu_time_limit)) if limit is not None]
+    caps = [
+        (clock, clock(), float(limit))
+        for clock, limit in ((time.perf_counter, time_limit), (time.process_time, cpu_time_limit))
+        if limit is not None
+    ]
     if iterations is None:
         iterations = UNLIMITED if caps else ITERATIONS
     prob = problem(scenario, w)
     f = new_fleet(prob, *greedy_arrays(scenario, prob.gain))
     descend(prob, f, NO_RNG)
     cap = max_strength or max(2, scenario.n_points // (3 * scenario.n_robots))
-    seq, n = search(prob, f, seed=seed, iterations=iterations, cap=int(cap), restart_every=int(restart_every or 0),
-                    noise=float(noise), reseed=float(reseed), accept=accept, restart_after=int(restart_after),
-                    caps=caps)
+    seq, n = search(
+        prob,
+        f,
+        seed=seed,
+        iterations=iterations,
+        cap=int(cap),
+        restart_every=int(restart_every or 0),
+        noise=float(noise),
+        reseed=float(reseed),
+        accept=accept,
+        restart_after=int(restart_after),
+        caps=caps,
+    )
     return [seq[k, 1 : n[k] - 1].copy() for k in range(scenario.n_robots)]

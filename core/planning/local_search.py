@@ -22,15 +22,27 @@ The state is a :class:`~core.planning.fleet.Fleet`; the within-tour moves are in
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from numba import njit
 
 from ..scenario import Scenario
 from ._compiled import EPS, JIT, Problem, pairwise_sum, problem
-from .fleet import (NO_RNG, Fleet, blank_fleet, ensure_insertions, insert_vertex, load, new_fleet, pack,
-                    remove_at, set_tour, tours_of, value)
+from .fleet import (
+    NO_RNG,
+    Fleet,
+    blank_fleet,
+    ensure_insertions,
+    insert_vertex,
+    load,
+    new_fleet,
+    pack,
+    remove_at,
+    set_tour,
+    tours_of,
+    value,
+)
 from .greedy import greedy_arrays, greedy_fleet
 from .tour_moves import shorten
 
@@ -105,8 +117,19 @@ def _three_cheapest(d: np.ndarray, seq: np.ndarray, n: int, c: int, val: np.ndar
 
 
 @njit(**JIT)
-def _swap_fits(p: Problem, f: Fleet, k: int, seq: np.ndarray, n: int, pi: int, c: int, base: float,
-               top_v: np.ndarray, top_e: np.ndarray, known: np.ndarray) -> bool:
+def _swap_fits(
+    p: Problem,
+    f: Fleet,
+    k: int,
+    seq: np.ndarray,
+    n: int,
+    pi: int,
+    c: int,
+    base: float,
+    top_v: np.ndarray,
+    top_e: np.ndarray,
+    known: np.ndarray,
+) -> bool:
     """Does location ``c`` fit tour ``k`` in place of the vertex at position ``pi``? It goes to the cheaper of
     the merged edge and its cheapest edge not touching the removed vertex; ``base`` is the tour's length
     without that vertex."""
@@ -390,8 +413,16 @@ def local(scenario: Scenario, w: np.ndarray, *, seed: int = 0, **_: object) -> l
 
 
 @njit(**JIT)
-def plan_batch(p0: Problem, greedy_access: np.ndarray, gains: np.ndarray, cums: np.ndarray, descent: bool,
-               rng: np.random.Generator, tours: np.ndarray, counts: np.ndarray) -> None:
+def plan_batch(
+    p0: Problem,
+    greedy_access: np.ndarray,
+    gains: np.ndarray,
+    cums: np.ndarray,
+    descent: bool,
+    rng: np.random.Generator,
+    tours: np.ndarray,
+    counts: np.ndarray,
+) -> None:
     """The ``greedy`` (``descent`` false) or ``local`` tours of every gain table ``gains[b]``: robot ``k``'s
     tour for table ``b`` is ``tours[b, k, :counts[b, k]]``. The same computation as one solve per table,
     in one call (``p0`` gives everything but the gains)."""

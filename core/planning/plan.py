@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Protocol, Sequence
+from typing import Protocol
 
 import numpy as np
 
@@ -66,8 +67,12 @@ def _weights(scenario: Scenario, w: np.ndarray) -> np.ndarray:
 
 def _plan(scenario: Scenario, w: np.ndarray, tours: Sequence[np.ndarray], solver: str) -> Plan:
     tours = [np.asarray(t, dtype=np.int64) for t in tours]
-    return Plan(tours=tuple(tours), lengths=tour_lengths(scenario, tours),
-                reward=float(features(scenario, tours) @ w), solver=solver)
+    return Plan(
+        tours=tuple(tours),
+        lengths=tour_lengths(scenario, tours),
+        reward=float(features(scenario, tours) @ w),
+        solver=solver,
+    )
 
 
 def solve(scenario: Scenario, w: np.ndarray, solver: str = "default", *, seed: int = 0, **options: object) -> Plan:
@@ -81,8 +86,14 @@ def solve(scenario: Scenario, w: np.ndarray, solver: str = "default", *, seed: i
 BATCHED: dict[str, Callable[..., list[list[np.ndarray]]]] = {}
 
 
-def solve_many(scenario: Scenario, weights: Sequence[np.ndarray] | np.ndarray, solver: str = "default", *,
-               seed: int = 0, **options: object) -> list[Plan]:
+def solve_many(
+    scenario: Scenario,
+    weights: Sequence[np.ndarray] | np.ndarray,
+    solver: str = "default",
+    *,
+    seed: int = 0,
+    **options: object,
+) -> list[Plan]:
     """``[solve(scenario, w, solver, seed=seed, **options) for w in weights]``, the same plans, with one
     compiled call for the solvers that have a batch kernel (``greedy``, ``local``): a learner that plans
     twenty candidates per question saves the per-call overhead."""

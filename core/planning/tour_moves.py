@@ -47,8 +47,9 @@ def near_in_tour(p: Problem, f: Fleet, k: int, x: int, r: float, out: np.ndarray
 
 
 @njit(**JIT)
-def _two_opt(d: np.ndarray, seq: np.ndarray, n: int, e: np.ndarray, i: int, j: int,
-             best: float, bi: int, bj: int) -> tuple[float, int, int]:
+def _two_opt(
+    d: np.ndarray, seq: np.ndarray, n: int, e: np.ndarray, i: int, j: int, best: float, bi: int, bj: int
+) -> tuple[float, int, int]:
     """The better of the best 2-opt move so far and move ``(i, j)`` (edges ``i < j - 1``): lower delta, then
     lower ``(i, j)``. The move replaces edges (a_i, b_i), (a_j, b_j) by (a_i, a_j), (b_i, b_j)."""
     if i < 0 or j > n - 2 or j < i + 2:
@@ -60,8 +61,20 @@ def _two_opt(d: np.ndarray, seq: np.ndarray, n: int, e: np.ndarray, i: int, j: i
 
 
 @njit(**JIT)
-def _or_opt(d: np.ndarray, seq: np.ndarray, n: int, e: np.ndarray, q: int, L: int, P: int,
-            best: float, bq: int, bL: int, bP: int, brev: bool) -> tuple[float, int, int, int, bool]:
+def _or_opt(
+    d: np.ndarray,
+    seq: np.ndarray,
+    n: int,
+    e: np.ndarray,
+    q: int,
+    L: int,
+    P: int,
+    best: float,
+    bq: int,
+    bL: int,
+    bP: int,
+    brev: bool,
+) -> tuple[float, int, int, int, bool]:
     """The better of the best or-opt move so far and moving ``seq[P .. P+L-1]`` into edge ``q`` (either
     orientation): lower delta, then lower ``(q, L, P)``."""
     if P < 1 or P + L > n - 1 or q < 0 or q > n - 2 or not (q < P - 1 or q > P + L - 1):
@@ -78,8 +91,9 @@ def _or_opt(d: np.ndarray, seq: np.ndarray, n: int, e: np.ndarray, q: int, L: in
 
 
 @njit(**JIT)
-def _apply(p: Problem, f: Fleet, k: int, two: bool, i: int, j: int, q: int, L: int, P: int, rev: bool,
-           full: np.ndarray) -> None:
+def _apply(
+    p: Problem, f: Fleet, k: int, two: bool, i: int, j: int, q: int, L: int, P: int, rev: bool, full: np.ndarray
+) -> None:
     """Apply a 2-opt move ``(i, j)`` (``two``) or an or-opt move ``(q, L, P, rev)`` to tour ``k``."""
     seq, n, tmp = f.seq[k], f.n[k], f.tmp
     if two:
@@ -144,7 +158,9 @@ def _scan_all(p: Problem, f: Fleet, k: int, e: np.ndarray, full: np.ndarray) -> 
 
 
 @njit(**JIT)
-def _near_moves(p: Problem, f: Fleet, k: int, x: int, e: np.ndarray) -> tuple[float, bool, int, int, int, int, int, bool]:
+def _near_moves(
+    p: Problem, f: Fleet, k: int, x: int, e: np.ndarray
+) -> tuple[float, bool, int, int, int, int, int, bool]:
     """The best 2-opt or or-opt move of tour ``k`` that makes node ``x`` adjacent to a near node ``y``.
 
     By the gain criterion of Lin & Kernighan (1973), every improving move has an end ``x`` of a new edge
@@ -165,7 +181,7 @@ def _near_moves(p: Problem, f: Fleet, k: int, x: int, e: np.ndarray) -> tuple[fl
     for c in range(cnt):
         py = where[near[c]]
         lo, hi = min(px, py), max(px, py)
-        best2, bi, bj = _two_opt(d, seq, n, e, lo, hi, best2, bi, bj)          # x, y as a_i, a_j
+        best2, bi, bj = _two_opt(d, seq, n, e, lo, hi, best2, bi, bj)  # x, y as a_i, a_j
         best2, bi, bj = _two_opt(d, seq, n, e, lo - 1, hi - 1, best2, bi, bj)  # x, y as b_i, b_j
         for L in range(1, 4):
             for u, v in ((px, py), (py, px)):  # u on the edge, v an end of the moved segment
@@ -276,5 +292,3 @@ def shorten(p: Problem, f: Fleet, k: int) -> bool:
     f.opt_seq[k, :n] = seq[:n]
     f.opt_n[k] = n
     return changed
-
-

@@ -72,7 +72,9 @@ def upgrade() -> None:
         "answers",
         sa.Column("id", sa.Integer(), primary_key=True, autoincrement=True),
         sa.Column("session_id", sa.String(40), sa.ForeignKey("sessions.id", ondelete="CASCADE"), nullable=False),
-        sa.Column("query_id", sa.String(40), sa.ForeignKey("queries.id", ondelete="CASCADE"), nullable=False, unique=True),
+        sa.Column(
+            "query_id", sa.String(40), sa.ForeignKey("queries.id", ondelete="CASCADE"), nullable=False, unique=True
+        ),
         sa.Column("k", sa.Integer(), nullable=False),
         sa.Column("choice", sa.String(1), nullable=False),
         sa.Column("preferred", sa.String(10), nullable=False),

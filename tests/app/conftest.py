@@ -4,8 +4,9 @@ free port, a temporary SQLite file), an in-process Service, the demo's dimension
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, Iterator
+from typing import TYPE_CHECKING
 
 import pytest
 
@@ -48,14 +49,25 @@ def admin_export(srv: Server) -> dict:
 
 def small_upload(name: str = "Test reef", depot=(146.0, -18.0), **extra) -> dict:
     """Three square regions near (146, -18) and a point region."""
+
     def square(x: float, y: float, d: float = 0.05) -> dict:
         return {"type": "Polygon", "coordinates": [[[x, y], [x + d, y], [x + d, y + d], [x, y + d], [x, y]]]}
 
     feats = [
-        {"type": "Feature", "properties": {"name": f"{name} {i}"}, "geometry": square(146.0 + 0.1 * i, -18.1 + 0.05 * i)}
+        {
+            "type": "Feature",
+            "properties": {"name": f"{name} {i}"},
+            "geometry": square(146.0 + 0.1 * i, -18.1 + 0.05 * i),
+        }
         for i in range(3)
     ]
-    feats.append({"type": "Feature", "properties": {"name": "Buoy"}, "geometry": {"type": "Point", "coordinates": [146.2, -17.9]}})
+    feats.append(
+        {
+            "type": "Feature",
+            "properties": {"name": "Buoy"},
+            "geometry": {"type": "Point", "coordinates": [146.2, -17.9]},
+        }
+    )
     return {"type": "FeatureCollection", "features": feats, "depot": list(depot), **extra}
 
 

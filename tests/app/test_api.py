@@ -98,7 +98,10 @@ def test_stale_query_id_gets_409_and_records_nothing(server: Server) -> None:
     created, client = new_session(server, questions=5)
     sid = created["id"]
     q1 = client.get(f"/api/v1/sessions/{sid}/query").json()
-    assert client.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": q1["query_id"], "choice": "A"}).status_code == 201
+    assert (
+        client.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": q1["query_id"], "choice": "A"}).status_code
+        == 201
+    )
     for qid in (q1["query_id"], "0000000000000000"):  # repeated, and never asked
         r = client.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": qid, "choice": "B"})
         assert r.status_code == 409, r.text
@@ -109,7 +112,10 @@ def test_stale_query_id_gets_409_and_records_nothing(server: Server) -> None:
     again = client.get(f"/api/v1/sessions/{sid}/query").json()
     assert again["question"] == 1 and again["query_id"] not in (q1["query_id"], q2["query_id"])
     assert again["options"] == q1["options"]  # the same pair: propose is a pure function of the state
-    assert client.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": q2["query_id"], "choice": "A"}).status_code == 409
+    assert (
+        client.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": q2["query_id"], "choice": "A"}).status_code
+        == 409
+    )
     res = client.get(f"/api/v1/sessions/{sid}/result").json()
     assert res["answers"] == [] and res["answered"] == 0
     assert client.post(f"/api/v1/sessions/{sid}/undo").status_code == 409  # nothing left to undo
@@ -124,7 +130,9 @@ def test_concurrent_double_submit_stores_one_answer(server: Server) -> None:
     def submit() -> int:
         with server.client(created["token"]) as c:
             barrier.wait()
-            return c.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": q["query_id"], "choice": "B"}).status_code
+            return c.post(
+                f"/api/v1/sessions/{sid}/answers", json={"query_id": q["query_id"], "choice": "B"}
+            ).status_code
 
     codes = run_in_threads(submit, [()] * 4)
     assert sorted(codes) == [201, 409, 409, 409]
@@ -141,7 +149,10 @@ def test_session_continues_after_server_restart(fresh_server: Server) -> None:
     sid, token = created["id"], created["token"]
     for _ in range(2):
         q = client.get(f"/api/v1/sessions/{sid}/query").json()
-        assert client.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": q["query_id"], "choice": "B"}).status_code == 201
+        assert (
+            client.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": q["query_id"], "choice": "B"}).status_code
+            == 201
+        )
     pending = client.get(f"/api/v1/sessions/{sid}/query").json()
     answers_before = client.get(f"/api/v1/sessions/{sid}/result").json()["answers"]
 
@@ -177,7 +188,10 @@ def test_tokens_are_isolated_between_sessions(server: Server) -> None:
         r_none = server.client().request(method, path, json=body)
         assert r_none.status_code == 401 and r_none.headers["www-authenticate"] == "Bearer"
         wrong.append(r.json()["detail"])
-    assert server.client().get(f"/api/v1/sessions/{b['id']}", headers={"Authorization": f"Basic {b['token']}"}).status_code == 401
+    assert (
+        server.client().get(f"/api/v1/sessions/{b['id']}", headers={"Authorization": f"Basic {b['token']}"}).status_code
+        == 401
+    )
     assert client_a.get("/api/v1/admin/export").status_code == 401  # a session token is not an admin token
     # b is untouched and still answers to its own token.
     assert client_b.get(f"/api/v1/sessions/{b['id']}").json()["answered"] == 0
@@ -194,7 +208,9 @@ def test_admin_export_json_and_csv(fresh_server: Server) -> None:
     data = admin_export(srv)
     (s,) = [x for x in data["sessions"] if x["id"] == created["id"]]
     assert s["label"] == "Dr. <Reef> & co" and s["status"] == "done" and s["answered"] == 2
-    assert [a["choice"] for a in s["answers"]] == ["B", "B"] and all(a["answered_at"].endswith("Z") for a in s["answers"])
+    assert [a["choice"] for a in s["answers"]] == ["B", "B"] and all(
+        a["answered_at"].endswith("Z") for a in s["answers"]
+    )
     assert sum(w["weight"] for w in s["weights"]) == pytest.approx(1.0) and len(s["weights"]) == DEMO_FEATURES
     assert s["method"] == "max-regret-deterministic" and s["estimate"] == "chebyshev-centre"  # says which estimate
     r = srv.client(ADMIN_TOKEN).get("/api/v1/admin/export", params={"format": "csv"})
@@ -255,11 +271,16 @@ def test_bad_answer_bodies(fresh_server_module: Server) -> None:
     created, client = new_session(srv)
     sid = created["id"]
     q = client.get(f"/api/v1/sessions/{sid}/query").json()
-    for body, named in (({"query_id": q["query_id"], "choice": "C"}, "choice"), ({"choice": "A"}, "query_id"),
-                        ({"query_id": q["query_id"], "choice": "A", "extra": 1}, "extra")):
+    for body, named in (
+        ({"query_id": q["query_id"], "choice": "C"}, "choice"),
+        ({"choice": "A"}, "query_id"),
+        ({"query_id": q["query_id"], "choice": "A", "extra": 1}, "extra"),
+    ):
         r = client.post(f"/api/v1/sessions/{sid}/answers", json=body)
         assert r.status_code == 422 and named in json.dumps(r.json()["detail"])
-    r = client.post(f"/api/v1/sessions/{sid}/answers", content=b"{not json", headers={"Content-Type": "application/json"})
+    r = client.post(
+        f"/api/v1/sessions/{sid}/answers", content=b"{not json", headers={"Content-Type": "application/json"}
+    )
     assert r.status_code == 422
     assert client.get(f"/api/v1/sessions/{sid}").json()["answered"] == 0
     assert client.get(f"/api/v1/sessions/{sid}/query").json()["query_id"] == q["query_id"]
@@ -270,13 +291,17 @@ def _square(x: float, y: float) -> dict:
 
 
 def _fc(*geoms: dict, **extra) -> dict:
-    return {"type": "FeatureCollection", "depot": [146.0, -18.0], **extra,
-            "features": [{"type": "Feature", "properties": {"name": f"r{i}"}, "geometry": g} for i, g in enumerate(geoms)]}
+    return {
+        "type": "FeatureCollection",
+        "depot": [146.0, -18.0],
+        **extra,
+        "features": [{"type": "Feature", "properties": {"name": f"r{i}"}, "geometry": g} for i, g in enumerate(geoms)],
+    }
 
 
 BAD_UPLOADS = [
     (b"", 422, "empty"),
-    (b"{\"type\": ", 422, "not valid JSON"),
+    (b'{"type": ', 422, "not valid JSON"),
     (b"[1, 2]", 422, "JSON object"),
     (json.dumps({"type": "Feature", "depot": [146, -18]}).encode(), 422, "FeatureCollection"),
     (json.dumps({k: v for k, v in _fc(_square(146, -18)).items() if k != "depot"}).encode(), 422, "depot"),
@@ -285,19 +310,44 @@ BAD_UPLOADS = [
     (json.dumps(_fc(_square(146, -18), depot=["east", -18.0])).encode(), 422, "depot"),
     (json.dumps(_fc()).encode(), 422, "no features"),
     (json.dumps(_fc({"type": "LineString", "coordinates": [[146, -18], [146.1, -18]]})).encode(), 422, "LineString"),
-    (json.dumps(_fc({"type": "Polygon", "coordinates": [[[146, -18], [146.1, -18], [146.2, -18], [146, -18]]]})).encode(), 422, "feature 0"),
-    (json.dumps(_fc({"type": "Polygon", "coordinates": [[[146, 95], [146.1, 95], [146.1, 95.1], [146, 95]]]})).encode(), 422, "latitude"),
+    (
+        json.dumps(
+            _fc({"type": "Polygon", "coordinates": [[[146, -18], [146.1, -18], [146.2, -18], [146, -18]]]})
+        ).encode(),
+        422,
+        "feature 0",
+    ),
+    (
+        json.dumps(
+            _fc({"type": "Polygon", "coordinates": [[[146, 95], [146.1, 95], [146.1, 95.1], [146, 95]]]})
+        ).encode(),
+        422,
+        "latitude",
+    ),
     (json.dumps(_fc({"type": "Point", "coordinates": ["a", "b"]})).encode(), 422, "feature 0"),
     (json.dumps(_fc(_square(146, -18)))[:-1].encode() + b', "seed": -3}', 422, "seed"),
     (json.dumps(_fc(_square(146, -18))).replace("-18.0]", "NaN]", 1).encode(), 422, "finite"),
     (json.dumps(_fc(*[_square(146 + 0.0001 * i, -18) for i in range(MAX_REGIONS + 1)])).encode(), 413, "regions"),
-    (json.dumps(_fc({"type": "Polygon", "coordinates": [[[146 + 1e-7 * i, -18 + 1e-7 * (i % 2)] for i in range(MAX_COORDINATES + 10)]]})).encode(), 413, "coordinates"),
+    (
+        json.dumps(
+            _fc(
+                {
+                    "type": "Polygon",
+                    "coordinates": [[[146 + 1e-7 * i, -18 + 1e-7 * (i % 2)] for i in range(MAX_COORDINATES + 10)]],
+                }
+            )
+        ).encode(),
+        413,
+        "coordinates",
+    ),
     (b" " * (MAX_UPLOAD_BYTES + 1), 413, "bytes"),
 ]
 
 
 @pytest.mark.parametrize("body,status,named", BAD_UPLOADS, ids=[f"{i}-{b[2]}" for i, b in enumerate(BAD_UPLOADS)])
-def test_bad_uploads_are_4xx_and_store_nothing(fresh_server_module: Server, body: bytes, status: int, named: str) -> None:
+def test_bad_uploads_are_4xx_and_store_nothing(
+    fresh_server_module: Server, body: bytes, status: int, named: str
+) -> None:
     srv = fresh_server_module
     before = srv.client().get("/api/v1/scenarios").json()
     r = srv.client().post("/api/v1/scenarios", content=body, headers={"Content-Type": "application/json"})
@@ -306,7 +356,8 @@ def test_bad_uploads_are_4xx_and_store_nothing(fresh_server_module: Server, body
     assert srv.client().get("/api/v1/scenarios").json() == before
     db = sqlite3.connect(srv.data_dir / "tourpref.sqlite3")
     assert db.execute("select count(*) from scenarios where kind = 'upload'").fetchone()[0] == sum(
-        1 for s in before if s["kind"] == "upload")
+        1 for s in before if s["kind"] == "upload"
+    )
     db.close()
 
 
@@ -338,10 +389,17 @@ def fresh_server_module(tmp_path_factory: pytest.TempPathFactory):
 def test_openapi_documents_every_endpoint(server: Server) -> None:
     spec = server.client().get("/openapi.json").json()
     paths = set(spec["paths"])
-    assert {"/api/v1/scenarios", "/api/v1/scenarios/{scenario_id}", "/api/v1/sessions",
-            "/api/v1/sessions/{session_id}/query", "/api/v1/sessions/{session_id}/answers",
-            "/api/v1/sessions/{session_id}/undo", "/api/v1/sessions/{session_id}/result",
-            "/api/v1/sessions/{session_id}/tours", "/api/v1/admin/export"} <= paths
+    assert {
+        "/api/v1/scenarios",
+        "/api/v1/scenarios/{scenario_id}",
+        "/api/v1/sessions",
+        "/api/v1/sessions/{session_id}/query",
+        "/api/v1/sessions/{session_id}/answers",
+        "/api/v1/sessions/{session_id}/undo",
+        "/api/v1/sessions/{session_id}/result",
+        "/api/v1/sessions/{session_id}/tours",
+        "/api/v1/admin/export",
+    } <= paths
     assert not any(p.startswith("/s/") or p == "/" for p in paths)  # pages stay out of the API docs
     body = spec["paths"]["/api/v1/scenarios"]["post"]["requestBody"]["content"]["application/json"]["schema"]
     assert "depot" in body["properties"] and "depot" in body["required"]

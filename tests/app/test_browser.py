@@ -18,9 +18,18 @@ from tests.conftest import require_tool
 from .conftest import DEMO_REGIONS, small_upload
 
 CHROMIUM = Path("/usr/bin/chromium")
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 SHOTS = Path(os.environ.get("TOURPREF_SCREENSHOTS", "")) if os.environ.get("TOURPREF_SCREENSHOTS") else None
+
 
 @pytest.fixture(scope="module")
 def browser():
@@ -123,7 +132,7 @@ def test_gbr_attribution_is_shown(server: Server, page) -> None:
 
 
 def test_hostile_region_names_render_as_text(server: Server, page, tmp_path: Path) -> None:
-    name = '<img src=x onerror=alert(1)><script>alert(2)</script>${alert(3)}'
+    name = "<img src=x onerror=alert(1)><script>alert(2)</script>${alert(3)}"
     f = tmp_path / "regions.geojson"
     data = small_upload(name=name)
     data.pop("depot")

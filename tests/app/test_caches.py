@@ -6,7 +6,7 @@ so the caches can be read afterwards: 1000 sessions with distinct budgets, one f
 
 from __future__ import annotations
 
-from typing import Iterator
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -23,7 +23,6 @@ from app.services.pairs import maps_nbytes
 from app.services.prefetch import PREFETCH_CACHE_SIZE, Prefetch
 from app.services.results import ESTIMATE_CACHE_SIZE
 
-
 SESSIONS = 1000
 #: Point regions of the upload: 302 nodes with the depots, so one fleet's distance matrix is 0.73 MB and
 #: 1000 distinct fleets are about three times FLEET_CACHE_BYTES (the bound is reached, not just respected).
@@ -34,16 +33,31 @@ def point_upload(n: int, seed: int) -> dict:
     """``n`` point regions scattered in a 0.1 degree square (about 11 km) around the depot."""
     rng = np.random.default_rng(seed)
     pts = rng.uniform([146.0, -18.1], [146.1, -18.0], (n, 2))
-    return {"type": "FeatureCollection", "depot": [146.05, -18.05], "name": f"{n} buoys", "features": [
-        {"type": "Feature", "properties": {"name": f"Buoy {i}"}, "geometry": {"type": "Point", "coordinates": p.tolist()}}
-        for i, p in enumerate(pts)]}
+    return {
+        "type": "FeatureCollection",
+        "depot": [146.05, -18.05],
+        "name": f"{n} buoys",
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {"name": f"Buoy {i}"},
+                "geometry": {"type": "Point", "coordinates": p.tolist()},
+            }
+            for i, p in enumerate(pts)
+        ],
+    }
 
 
 @pytest.fixture(scope="module")
 def app(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[FastAPI, TestClient]]:
     # Rate limits off: 1,000 sessions from one address in a minute is the point here, not an attack.
-    settings = Settings.from_env({"TOURPREF_DATA_DIR": str(tmp_path_factory.mktemp("caches")), "TOURPREF_PREFETCH": "0",
-                                  "TOURPREF_RATE_SESSIONS": "off"})
+    settings = Settings.from_env(
+        {
+            "TOURPREF_DATA_DIR": str(tmp_path_factory.mktemp("caches")),
+            "TOURPREF_PREFETCH": "0",
+            "TOURPREF_RATE_SESSIONS": "off",
+        }
+    )
     application = create_app(settings)
     with TestClient(application) as client:
         yield application, client
@@ -58,9 +72,17 @@ def test_every_cache_stays_within_its_bound_over_1000_sessions(app) -> None:
     scenario_id = up.json()["id"]
     created = []
     for i in range(SESSIONS):
-        r = client.post("/api/v1/sessions", json={
-            "scenario_id": scenario_id, "robots": 1, "questions": 2, "user_model": "deterministic",
-            "budgets": [9000.0 + i], "seed": i})  # distinct budgets: a fleet scenario of its own each
+        r = client.post(
+            "/api/v1/sessions",
+            json={
+                "scenario_id": scenario_id,
+                "robots": 1,
+                "questions": 2,
+                "user_model": "deterministic",
+                "budgets": [9000.0 + i],
+                "seed": i,
+            },
+        )  # distinct budgets: a fleet scenario of its own each
         assert r.status_code == 201, r.text
         created.append(r.json())
     # The other caches get entries too: results (estimates), the scenario's regions, a question page's maps.
@@ -89,8 +111,10 @@ def test_every_cache_stays_within_its_bound_over_1000_sessions(app) -> None:
     fleet = max(e.nbytes for e in cat._fleet.values())
     assert fleet == catalog.fleet_nbytes(svc.scenario_of(svc.load(last["id"]))) > 700_000
     assert len(cat._fleet) < SESSIONS and cat._fleet.currsize > cat._fleet.maxsize - fleet
-    print(f"\nfleet cache: {len(cat._fleet)} of {SESSIONS} fleets, {cat._fleet.currsize / 2**20:.1f} MiB "
-          f"of {cat._fleet.maxsize / 2**20:.0f} MiB, {fleet} bytes each")
+    print(
+        f"\nfleet cache: {len(cat._fleet)} of {SESSIONS} fleets, {cat._fleet.currsize / 2**20:.1f} MiB "
+        f"of {cat._fleet.maxsize / 2**20:.0f} MiB, {fleet} bytes each"
+    )
 
     # A session whose fleet was evicted works as before: its scenario is rebuilt on the next request.
     first = created[0]
@@ -98,8 +122,9 @@ def test_every_cache_stays_within_its_bound_over_1000_sessions(app) -> None:
     assert key not in cat._fleet
     q = client.get(f"/api/v1/sessions/{first['id']}/query", headers=auth(first)).json()
     assert q["done"] is False and q["question"] == 1 and set(q["options"]) == {"A", "B"}
-    r = client.post(f"/api/v1/sessions/{first['id']}/answers", json={"query_id": q["query_id"], "choice": "A"},
-                    headers=auth(first))
+    r = client.post(
+        f"/api/v1/sessions/{first['id']}/answers", json={"query_id": q["query_id"], "choice": "A"}, headers=auth(first)
+    )
     assert r.status_code == 201 and r.json()["answered"] == 1
     assert key in cat._fleet and cat._fleet.currsize <= cat._fleet.maxsize
 

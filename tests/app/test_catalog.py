@@ -33,16 +33,28 @@ def test_precheck_limits(settings) -> None:
     feats = small_upload()["features"]
     catalog.precheck_upload({"type": "FeatureCollection", "features": feats}, settings)
     with pytest.raises(catalog.UploadTooLarge, match="regions"):
-        catalog.precheck_upload({"type": "FeatureCollection", "features": feats * (settings.max_regions // len(feats) + 1)}, settings)
+        catalog.precheck_upload(
+            {"type": "FeatureCollection", "features": feats * (settings.max_regions // len(feats) + 1)}, settings
+        )
     big = {"type": "Polygon", "coordinates": [[[0.0, 0.0]] * (settings.max_coordinates + 1)]}
     with pytest.raises(catalog.UploadTooLarge, match="coordinates"):
-        catalog.precheck_upload({"type": "FeatureCollection", "features": [{"type": "Feature", "geometry": big}]}, settings)
+        catalog.precheck_upload(
+            {"type": "FeatureCollection", "features": [{"type": "Feature", "geometry": big}]}, settings
+        )
     with pytest.raises(S.ScenarioError, match="FeatureCollection"):
         catalog.precheck_upload({"type": "Feature"}, settings)
 
 
-@pytest.mark.parametrize("depot,named", [([1.0], "two numbers"), ("x", "two numbers"), ([True, 0], "longitude"),
-                                         ([0, float("nan")], "finite"), ([0, 91], "latitude")])
+@pytest.mark.parametrize(
+    "depot,named",
+    [
+        ([1.0], "two numbers"),
+        ("x", "two numbers"),
+        ([True, 0], "longitude"),
+        ([0, float("nan")], "finite"),
+        ([0, 91], "latitude"),
+    ],
+)
 def test_parse_depot_names_the_problem(depot, named) -> None:
     with pytest.raises(S.ScenarioError, match=named):
         catalog.parse_depot(depot)
@@ -98,9 +110,16 @@ def test_display_simplifies_a_finely_drawn_coastline(settings) -> None:
 
     t = np.linspace(0.0, 2 * np.pi, 2000, endpoint=False)
     ring = np.column_stack([146.0 + 0.05 * np.cos(t), -18.0 + 0.05 * np.sin(t)]).tolist()
-    data = {"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {"name": "Round reef"},
-         "geometry": {"type": "Polygon", "coordinates": [ring + ring[:1]]}}]}
+    data = {
+        "type": "FeatureCollection",
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {"name": "Round reef"},
+                "geometry": {"type": "Polygon", "coordinates": [ring + ring[:1]]},
+            }
+        ],
+    }
     scen = catalog.build_upload(data, [146.2, -18.0], name="round", seed=0, settings=settings)
     full, shown = G.regions_geojson(scen), catalog.display_regions(scen)
     before = len(full["features"][0]["geometry"]["coordinates"][0])

@@ -19,19 +19,31 @@ def test_defaults_follow_the_readme(tmp_path, monkeypatch) -> None:
 
 
 def test_environment_overrides() -> None:
-    s = Settings.from_env({"TOURPREF_DATA_DIR": "/srv/x", "TOURPREF_DATABASE_URL": "postgresql+psycopg://u:pw@h/db",
-                           "TOURPREF_ADMIN_TOKEN": "tok-123", "TOURPREF_MAP_TILES": "OpenStreetMap",
-                           "TOURPREF_PREFETCH": "0", "TOURPREF_SOLVER": "local"})
+    s = Settings.from_env(
+        {
+            "TOURPREF_DATA_DIR": "/srv/x",
+            "TOURPREF_DATABASE_URL": "postgresql+psycopg://u:pw@h/db",
+            "TOURPREF_ADMIN_TOKEN": "tok-123",
+            "TOURPREF_MAP_TILES": "OpenStreetMap",
+            "TOURPREF_PREFETCH": "0",
+            "TOURPREF_SOLVER": "local",
+        }
+    )
     assert s.data_dir == Path("/srv/x") and s.database_url.startswith("postgresql") and not s.is_sqlite
     assert s.admin_token == "tok-123" and s.map_tiles == "OpenStreetMap" and not s.prefetch and s.solver == "local"
     assert "tok-123" not in repr(s) and "pw" not in repr(s)
     assert Settings.from_env({"TOURPREF_ADMIN_TOKEN": ""}).admin_token is None  # empty = disabled
 
 
-@pytest.mark.parametrize("env,named", [({"TOURPREF_MAX_UPLOAD": "big"}, "TOURPREF_MAX_UPLOAD"),
-                                       ({"TOURPREF_MAX_UPLOAD": "10"}, "TOURPREF_MAX_UPLOAD"),
-                                       ({"TOURPREF_SOLVER": "magic"}, "TOURPREF_SOLVER"),
-                                       ({"TOURPREF_PREFETCH": "maybe"}, "TOURPREF_PREFETCH")])
+@pytest.mark.parametrize(
+    "env,named",
+    [
+        ({"TOURPREF_MAX_UPLOAD": "big"}, "TOURPREF_MAX_UPLOAD"),
+        ({"TOURPREF_MAX_UPLOAD": "10"}, "TOURPREF_MAX_UPLOAD"),
+        ({"TOURPREF_SOLVER": "magic"}, "TOURPREF_SOLVER"),
+        ({"TOURPREF_PREFETCH": "maybe"}, "TOURPREF_PREFETCH"),
+    ],
+)
 def test_bad_values_name_the_variable(env, named) -> None:
     with pytest.raises(SettingsError, match=named):
         Settings.from_env(env)
@@ -50,13 +62,22 @@ def test_host_and_port_have_defaults_and_a_checked_range() -> None:
 
 def test_every_bad_variable_gets_one_line_naming_it_and_its_value() -> None:
     with pytest.raises(SettingsError) as exc:
-        Settings.from_env({"TOURPREF_PORT": "abc", "TOURPREF_SOLVER": "magic", "TOURPREF_MAX_UPLOAD": "10",
-                           "TOURPREF_PREFETCH": "maybe"})
+        Settings.from_env(
+            {
+                "TOURPREF_PORT": "abc",
+                "TOURPREF_SOLVER": "magic",
+                "TOURPREF_MAX_UPLOAD": "10",
+                "TOURPREF_PREFETCH": "maybe",
+            }
+        )
     lines = str(exc.value).splitlines()
     assert len(lines) == 4
     by_name = {line.split()[0]: line for line in lines}
     assert by_name["TOURPREF_PORT"].endswith("got 'abc'")
-    assert by_name["TOURPREF_SOLVER"].startswith("TOURPREF_SOLVER must be one of [") and "'local'" in by_name["TOURPREF_SOLVER"]
+    assert (
+        by_name["TOURPREF_SOLVER"].startswith("TOURPREF_SOLVER must be one of [")
+        and "'local'" in by_name["TOURPREF_SOLVER"]
+    )
     assert by_name["TOURPREF_MAX_UPLOAD"] == "TOURPREF_MAX_UPLOAD must be a number of bytes, at least 1000, got '10'"
     assert by_name["TOURPREF_PREFETCH"].endswith("got 'maybe'")
 
@@ -68,8 +89,12 @@ def test_a_database_url_that_does_not_parse_is_refused_without_echoing_it() -> N
 
 
 def test_repr_and_str_hide_the_admin_token_and_the_database_password() -> None:
-    s = Settings.from_env({"TOURPREF_ADMIN_TOKEN": "tok-secret-4410",
-                           "TOURPREF_DATABASE_URL": "postgresql+psycopg://alice:pw-secret-8817@db.example/tourpref"})
+    s = Settings.from_env(
+        {
+            "TOURPREF_ADMIN_TOKEN": "tok-secret-4410",
+            "TOURPREF_DATABASE_URL": "postgresql+psycopg://alice:pw-secret-8817@db.example/tourpref",
+        }
+    )
     for text in (repr(s), str(s), f"{s}", f"{s!r}"):
         assert "tok-secret-4410" not in text and "pw-secret-8817" not in text
         assert "admin_token=set" in text and "postgresql+psycopg://alice:***@db.example/tourpref" in text
@@ -119,8 +144,9 @@ def test_rate_limits_parse_with_limits_and_off_disables() -> None:
 def test_a_bad_rate_names_the_variable_and_the_value(bad: str) -> None:
     with pytest.raises(SettingsError) as exc:
         Settings.from_env({"TOURPREF_RATE_SCENARIOS": bad})
-    assert str(exc.value) == (f"TOURPREF_RATE_SCENARIOS must be a rate such as 120/minute or 10 per second "
-                              f"(0 or off: no limit), got {bad!r}")
+    assert str(exc.value) == (
+        f"TOURPREF_RATE_SCENARIOS must be a rate such as 120/minute or 10 per second (0 or off: no limit), got {bad!r}"
+    )
 
 
 def test_every_environment_setting_is_documented() -> None:

@@ -35,7 +35,10 @@ def test_foreign_keys_are_enforced(tmp_path) -> None:
 
     with pytest.raises(IntegrityError):
         with engine.begin() as conn:
-            conn.execute(text(
-                "insert into queries (id, session_id, k, revision, incumbent_side, options, payload, created_at) "
-                "values ('q', 'no-such-session', 1, 0, 'A', '{}', '{}', '2026-01-01')"))
+            conn.execute(
+                text(
+                    "insert into queries (id, session_id, k, revision, incumbent_side, options, payload, created_at) "
+                    "values ('q', 'no-such-session', 1, 0, 'A', '{}', '{}', '2026-01-01')"
+                )
+            )
     engine.dispose()

@@ -19,7 +19,7 @@ def test_js_html_text_neutralises_html_and_template_literals() -> None:
 
 def test_importance_colour_ramp_is_monotone() -> None:
     cols = [maps.importance_colour(v, 1.0) for v in np.linspace(0, 1, 6)]
-    rgb = [tuple(int(c[i:i + 2], 16) for i in (1, 3, 5)) for c in cols]
+    rgb = [tuple(int(c[i : i + 2], 16) for i in (1, 3, 5)) for c in cols]
     assert rgb[0] == maps.IMPORTANCE_RAMP[0] and rgb[-1] == maps.IMPORTANCE_RAMP[1]
     assert all(sum(a) > sum(b) for a, b in zip(rgb, rgb[1:]))  # darker as importance grows
     assert maps.importance_colour(5.0, 0.0) == cols[0]  # no information: the lightest
@@ -28,8 +28,12 @@ def test_importance_colour_ramp_is_monotone() -> None:
 def test_render_draws_every_layer_and_loads_nothing_from_outside() -> None:
     scen = G.demo(robots=2)
     tours = solve(scen, np.ones(scen.n_features), solver="greedy").tours
-    parts = maps.render(display_regions(scen), geo.tours_geojson(scen, tours), points=scen.points.tolist(),
-                        importance=list(np.linspace(0, 1, scen.n_regions)))
+    parts = maps.render(
+        display_regions(scen),
+        geo.tours_geojson(scen, tours),
+        points=scen.points.tolist(),
+        importance=list(np.linspace(0, 1, scen.n_regions)),
+    )
     assert 'class="folium-map"' in parts.html
     assert "http://" not in parts.script and "https://" not in parts.script  # no tiles, no CDN
     assert parts.script.count("L.polyline(") == 2
@@ -39,9 +43,20 @@ def test_render_draws_every_layer_and_loads_nothing_from_outside() -> None:
 
 
 def test_hostile_region_name_is_escaped_in_the_script() -> None:
-    hostile = '</script><script>alert(1)</script>${alert(2)}'
-    fc = {"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"index": 0, "name": hostile},
-          "geometry": {"type": "Polygon", "coordinates": [[[146, -18], [146.1, -18], [146.1, -17.9], [146, -18]]]}}]}
+    hostile = "</script><script>alert(1)</script>${alert(2)}"
+    fc = {
+        "type": "FeatureCollection",
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {"index": 0, "name": hostile},
+                "geometry": {
+                    "type": "Polygon",
+                    "coordinates": [[[146, -18], [146.1, -18], [146.1, -17.9], [146, -18]]],
+                },
+            }
+        ],
+    }
     parts = maps.render(fc, None)
     assert "</script>" not in parts.script and "<script>" not in parts.script
     assert "${alert" not in parts.script

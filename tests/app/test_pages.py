@@ -75,7 +75,7 @@ def test_question_flow_with_undo_stale_notice_and_result(server: Server) -> None
     assert r.status_code == 303 and r.headers["location"] == url + "/result"
     html = c.get(url + "/result").text
     assert "What you value" in html and html.count('class="folium-map"') == 1
-    assert 'data-testid="importance-chart"' in html and html.count("<li><span class=\"bar-label\">") == DEMO_REGIONS
+    assert 'data-testid="importance-chart"' in html and html.count('<li><span class="bar-label">') == DEMO_REGIONS
     assert "method default" in html and "the average of the weights your" in html  # posterior mean, not a centre
 
 
@@ -116,8 +116,11 @@ def test_session_url_needs_its_cookie_and_resumes_with_the_key(server: Server) -
 
 def test_user_text_is_escaped_on_every_page(server: Server) -> None:
     c = browser(server)
-    r = c.post("/upload", data={"depot_lon": "146.0", "depot_lat": "-18.0", "name": HOSTILE},
-               files={"file": ("r.geojson", json.dumps(small_upload(name=HOSTILE)), "application/geo+json")})
+    r = c.post(
+        "/upload",
+        data={"depot_lon": "146.0", "depot_lat": "-18.0", "name": HOSTILE},
+        files={"file": ("r.geojson", json.dumps(small_upload(name=HOSTILE)), "application/geo+json")},
+    )
     assert r.status_code == 303, r.text
     scenario_id = r.headers["location"].split("scenario=")[1]
     pages = [c.get(r.headers["location"]).text]
@@ -139,7 +142,11 @@ def test_bad_upload_form_shows_message_and_stores_nothing(server: Server) -> Non
     cases = [
         ({"depot_lon": "146", "depot_lat": "-18"}, b"this is not json", "not valid JSON"),
         ({"depot_lon": "", "depot_lat": ""}, json.dumps(small_upload()).encode(), "depot"),
-        ({"depot_lon": "146", "depot_lat": "-18"}, json.dumps({"type": "FeatureCollection", "features": []}).encode(), "no features"),
+        (
+            {"depot_lon": "146", "depot_lat": "-18"},
+            json.dumps({"type": "FeatureCollection", "features": []}).encode(),
+            "no features",
+        ),
         ({"depot_lon": "146", "depot_lat": "-18"}, b"", "empty"),
     ]
     for form, content, message in cases:
@@ -153,7 +160,10 @@ def test_bad_start_form_shows_message(server: Server) -> None:
     c = browser(server)
     r = c.post("/start", data={"scenario_id": "demo", "robots": "two", "questions": "3", "user_model": "noisy"})
     assert r.status_code == 422 and "whole numbers" in r.text
-    r = c.post("/start", data={"scenario_id": "demo", "robots": "2", "budget_km": "far", "questions": "3", "user_model": "noisy"})
+    r = c.post(
+        "/start",
+        data={"scenario_id": "demo", "robots": "2", "budget_km": "far", "questions": "3", "user_model": "noisy"},
+    )
     assert r.status_code == 422 and "budget" in r.text
 
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 import json
 import re
 import sqlite3
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 import httpx
 import pytest
@@ -23,14 +23,22 @@ from app.ratelimit import RateLimited, RateLimiter, rate_limit
 from .conftest import small_upload
 
 SESSION = {"scenario_id": "demo", "robots": 1, "questions": 2, "user_model": "deterministic", "seed": 3}
-START_FORM = {"scenario_id": "demo", "robots": "1", "questions": "2", "user_model": "deterministic", "budget_km": "",
-              "label": "reef walk 7"}
+START_FORM = {
+    "scenario_id": "demo",
+    "robots": "1",
+    "questions": "2",
+    "user_model": "deterministic",
+    "budget_km": "",
+    "label": "reef walk 7",
+}
 
 
 @pytest.fixture(scope="module")
 def limited(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
-    srv = Server(tmp_path_factory.mktemp("limited"), {"TOURPREF_RATE_SESSIONS": "3/minute",
-                                                       "TOURPREF_RATE_SCENARIOS": "2/minute"}).start()
+    srv = Server(
+        tmp_path_factory.mktemp("limited"),
+        {"TOURPREF_RATE_SESSIONS": "3/minute", "TOURPREF_RATE_SCENARIOS": "2/minute"},
+    ).start()
     yield srv
     srv.stop()
 
@@ -63,8 +71,11 @@ def test_the_fourth_session_from_one_address_is_refused_and_creates_nothing(limi
         r = c.post("/api/v1/sessions", json=SESSION)
         assert r.status_code == 429 and r.headers["content-type"].startswith("application/json")
         wait = retry_after(r)
-        assert r.json() == {"detail": f"too many new sessions from your address: at most 3 per minute are "
-                                      f"accepted; try again in {wait} s", "errors": []}
+        assert r.json() == {
+            "detail": f"too many new sessions from your address: at most 3 per minute are "
+            f"accepted; try again in {wait} s",
+            "errors": [],
+        }
         # The start form shares the budget: the start page again, with the message and what was typed.
         page = c.post("/start", data=START_FORM)
         assert page.status_code == 429 and page.headers["content-type"].startswith("text/html")
@@ -106,11 +117,16 @@ def test_scenario_uploads_are_limited_on_the_api_and_the_upload_form(limited: Se
         before = rows(limited, "scenarios")
         r = c.post("/api/v1/scenarios", json=small_upload(name="One too many"))
         assert r.status_code == 429
-        assert r.json()["detail"] == (f"too many new scenarios from your address: at most 2 per minute are accepted; "
-                                      f"try again in {retry_after(r)} s")
+        assert r.json()["detail"] == (
+            f"too many new scenarios from your address: at most 2 per minute are accepted; "
+            f"try again in {retry_after(r)} s"
+        )
         body = json.dumps(small_upload(name="Form upload")).encode()
-        page = c.post("/upload", data={"depot_lon": "146.0", "depot_lat": "-18.0", "name": "Form upload"},
-                      files={"file": ("reef.geojson", body, "application/geo+json")})
+        page = c.post(
+            "/upload",
+            data={"depot_lon": "146.0", "depot_lat": "-18.0", "name": "Form upload"},
+            files={"file": ("reef.geojson", body, "application/geo+json")},
+        )
         assert page.status_code == 429 and page.headers["content-type"].startswith("text/html")
         retry_after(page)
         assert 'data-testid="upload-error"' in page.text and "at most 2 per minute" in page.text
@@ -129,9 +145,15 @@ def test_reading_is_never_limited(limited: Server) -> None:
         sid, token = created[0]["id"], created[0]["token"]
         auth = {"Authorization": f"Bearer {token}"}
         for _ in range(5):  # each more often than either limit allows creations
-            for path, headers in (("/api/v1/scenarios", {}), ("/api/v1/scenarios/demo", {}), ("/", {}),
-                                  (f"/api/v1/sessions/{sid}", auth), (f"/api/v1/sessions/{sid}/query", auth),
-                                  (f"/api/v1/sessions/{sid}/result", auth), ("/openapi.json", {})):
+            for path, headers in (
+                ("/api/v1/scenarios", {}),
+                ("/api/v1/scenarios/demo", {}),
+                ("/", {}),
+                (f"/api/v1/sessions/{sid}", auth),
+                (f"/api/v1/sessions/{sid}/query", auth),
+                (f"/api/v1/sessions/{sid}/result", auth),
+                ("/openapi.json", {}),
+            ):
                 r = c.get(path, headers=headers)
                 assert r.status_code == 200, (path, r.status_code, r.text[:200])
         # Answering an existing session is not creating one.
@@ -145,12 +167,16 @@ def test_the_address_is_the_one_uvicorn_decides(limited: Server) -> None:
     passes each client's own budget through; anyone else cannot pick an address to dodge the limit."""
     with client_from(limited, "127.0.0.1") as proxy:
         for client in ("203.0.113.7", "203.0.113.8"):
-            codes = [proxy.post("/api/v1/sessions", json=SESSION, headers={"X-Forwarded-For": client}).status_code
-                     for _ in range(4)]
+            codes = [
+                proxy.post("/api/v1/sessions", json=SESSION, headers={"X-Forwarded-For": client}).status_code
+                for _ in range(4)
+            ]
             assert codes == [201, 201, 201, 429], client
     with client_from(limited, "127.0.0.9") as c:
-        codes = [c.post("/api/v1/sessions", json=SESSION, headers={"X-Forwarded-For": f"198.51.100.{i}"}).status_code
-                 for i in range(4)]
+        codes = [
+            c.post("/api/v1/sessions", json=SESSION, headers={"X-Forwarded-For": f"198.51.100.{i}"}).status_code
+            for i in range(4)
+        ]
         assert codes == [201, 201, 201, 429]  # the header of an untrusted client is ignored
 
 
@@ -161,8 +187,12 @@ def test_openapi_documents_429_with_retry_after_on_the_limited_routes(limited: S
         assert answer["content"]["application/json"]["schema"] == {"$ref": "#/components/schemas/Error"}
         assert answer["headers"]["Retry-After"]["schema"] == {"type": "integer", "minimum": 1}
         assert "429" not in spec["paths"][path].get("get", {}).get("responses", {})
-    assert all("429" not in op["responses"] for p, ops in spec["paths"].items() for m, op in ops.items()
-               if (p, m) not in (("/api/v1/sessions", "post"), ("/api/v1/scenarios", "post")))
+    assert all(
+        "429" not in op["responses"]
+        for p, ops in spec["paths"].items()
+        for m, op in ops.items()
+        if (p, m) not in (("/api/v1/sessions", "post"), ("/api/v1/scenarios", "post"))
+    )
 
 
 # -- the limiter and its settings, in this process --------------------------------------------------------------

@@ -22,8 +22,9 @@ def cli_env(tmp_path: Path, **settings: str) -> dict[str, str]:
 
 
 def tourpref(args: list[str], env: dict[str, str]) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "app.cli", *args], cwd=ROOT, env=env, capture_output=True,
-                          text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "app.cli", *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300
+    )
 
 
 def test_other_subcommands_never_read_the_serve_settings(tmp_path: Path) -> None:
@@ -60,8 +61,14 @@ def test_serve_listens_where_the_settings_say_and_the_flag_wins(tmp_path: Path) 
         env = cli_env(tmp_path / str(flag), TOURPREF_PORT=str(other if flag else port), TOURPREF_HOST="127.0.0.1")
         log = tmp_path / f"serve-{flag}.log"
         with open(log, "w") as out:
-            proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", *(["--port", str(port)] if flag else [])],
-                                    cwd=ROOT, env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "app.cli", "serve", *(["--port", str(port)] if flag else [])],
+                cwd=ROOT,
+                env=env,
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+            )
         try:
             wait_until_serving(f"http://127.0.0.1:{port}", proc, 300, log)  # a first start compiles the kernels
             assert f"TourPref on http://127.0.0.1:{port}" in log.read_text()

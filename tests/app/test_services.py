@@ -35,8 +35,11 @@ def answered_after(svc: Service, query_id: str, seconds: float) -> None:
     database, so how long this machine took to get there does not matter."""
     with transaction(svc.factory) as db:
         shown = db.scalar(select(QueryRow.created_at).where(QueryRow.id == query_id))
-        db.execute(update(AnswerRow).where(AnswerRow.query_id == query_id)
-                   .values(created_at=shown + timedelta(seconds=seconds)))
+        db.execute(
+            update(AnswerRow)
+            .where(AnswerRow.query_id == query_id)
+            .values(created_at=shown + timedelta(seconds=seconds))
+        )
 
 
 def test_prefetched_queries_are_the_ones_computed_on_demand(make_service) -> None:
@@ -63,7 +66,10 @@ def test_prefetched_queries_are_the_ones_computed_on_demand(make_service) -> Non
         if k == 2:
             sess = svc.undo(sess)  # back one step: the last active answer's key still names the state
             cur = svc.current(sess, browser=True)
-            assert cur.query.payload == learning.propose(scen, learning.LearnerState.from_dict(cur.session.state)).to_dict()
+            assert (
+                cur.query.payload
+                == learning.propose(scen, learning.LearnerState.from_dict(cur.session.state)).to_dict()
+            )
             wait_idle(svc)
             sess = svc.answer(cur.session, cur.query.id, choice)
             answered_after(svc, cur.query.id, PREFETCH_MIN_THINK_S)
@@ -113,8 +119,16 @@ def test_prefetch_disabled_computes_the_same_session(make_service, tmp_path) -> 
 
 def test_a_session_with_nothing_to_ask_converges(make_service) -> None:
     svc = make_service()
-    one_point = {"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {"name": "Only"}, "geometry": {"type": "Point", "coordinates": [146.1, -18.0]}}]}
+    one_point = {
+        "type": "FeatureCollection",
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {"name": "Only"},
+                "geometry": {"type": "Point", "coordinates": [146.1, -18.0]},
+            }
+        ],
+    }
     row = svc.create_scenario(one_point, [146.0, -18.0], name="one")
     sess, _ = svc.create_session(row.id, robots=1, questions=5, user_model="deterministic")
     cur = svc.current(sess)
@@ -132,6 +146,7 @@ def test_prefetch_keeps_at_most_one_pair_pending() -> None:
         def run():
             release.wait(10)
             ran.append(name)
+
         return run
 
     try:
@@ -150,7 +165,7 @@ def test_default_budget_is_twice_the_furthest_vertex_for_every_robot(make_servic
     """The paper's rule (Section V-A), as listed and as given to a session that names no budget."""
     svc = make_service(tmp_path, TOURPREF_PREFETCH="0")
     row = svc.scenario_row("demo")
-    furthest = float(svc.catalog.base(row).dist[svc.catalog.base(row).start_node, :row.n_points].max())
+    furthest = float(svc.catalog.base(row).dist[svc.catalog.base(row).start_node, : row.n_points].max())
     assert svc.scenario_info(row)["default_budget_m"] == round(2.0 * furthest, 1)
     sess, _ = svc.create_session("demo", robots=3, questions=2, user_model="noisy", seed=1)
     assert sess.budgets == [2.0 * furthest] * 3
@@ -161,7 +176,7 @@ def test_a_budget_that_reaches_only_the_nearest_point_starts_a_session(make_serv
     a millimetre less is refused with the distances named."""
     svc = make_service(tmp_path, TOURPREF_PREFETCH="0")
     scen = svc.catalog.base(svc.scenario_row("demo"))
-    reach = scen.dist[scen.start_node, :scen.n_points] + scen.dist[:scen.n_points, scen.end_node]
+    reach = scen.dist[scen.start_node, : scen.n_points] + scen.dist[: scen.n_points, scen.end_node]
     nearest = float(reach.min())
     sess, _ = svc.create_session("demo", robots=1, questions=2, user_model="noisy", seed=1, budgets=[nearest])
     assert sess.budgets == [nearest]
@@ -179,8 +194,9 @@ def test_result_importance_is_each_regions_weight_summed_over_decays(make_servic
     per_region: dict[int, float] = {}
     for row in res["weights"]:
         per_region[row["region_index"]] = per_region.get(row["region_index"], 0.0) + row["weight"]
-    assert [r["importance"] for r in res["importance"]] == pytest.approx([per_region[i] for i in sorted(per_region)],
-                                                                          rel=1e-12)
+    assert [r["importance"] for r in res["importance"]] == pytest.approx(
+        [per_region[i] for i in sorted(per_region)], rel=1e-12
+    )
     assert sum(r["importance"] for r in res["importance"]) == pytest.approx(float(w.sum()))
     assert len({round(r["importance"], 9) for r in res["importance"]}) > 1  # answers made some regions count more
 
@@ -190,8 +206,12 @@ def test_scenario_list_is_the_rows_and_equals_the_built_scenarios(make_service, 
     fresh process, and a row stored without them (before they were kept) gets them on its first listing."""
     svc = make_service(tmp_path, TOURPREF_PREFETCH="0")
     demo = svc.scenario_info(svc.scenario_row("demo"), detail=True)
-    upload = svc.create_scenario({"type": "FeatureCollection", "features": demo["regions_geojson"]["features"]},
-                                 demo["depot"], name="copy", seed=3)
+    upload = svc.create_scenario(
+        {"type": "FeatureCollection", "features": demo["regions_geojson"]["features"]},
+        demo["depot"],
+        name="copy",
+        seed=3,
+    )
     fresh = make_service(tmp_path, TOURPREF_PREFETCH="0")  # another worker: nothing built or cached yet
     with fresh.factory() as db:  # as a row from before the columns: both empty
         db.execute(update(ScenarioRow).where(ScenarioRow.id == "demo").values(default_budget_m=None, gammas=None))
@@ -204,4 +224,7 @@ def test_scenario_list_is_the_rows_and_equals_the_built_scenarios(make_service, 
         assert listed[sid]["default_budget_m"] == round(2.0 * base.furthest_vertex_distance(), 1)
         assert listed[sid]["gammas"] == list(base.gammas)
         assert listed[sid]["depot"] == base.start.tolist()
-    assert fresh.scenario_row("demo").default_budget_m == 2.0 * fresh.catalog.base(fresh.scenario_row("demo")).furthest_vertex_distance()
+    assert (
+        fresh.scenario_row("demo").default_budget_m
+        == 2.0 * fresh.catalog.base(fresh.scenario_row("demo")).furthest_vertex_distance()
+    )

@@ -12,8 +12,16 @@ from app.simulate import run_session
 
 def test_deterministic_user_never_loses_reward_and_reports_the_final_tours(server: Server) -> None:
     lines: list[str] = []
-    out = run_session(server.url, user_type="s0.5-linear", questions=5, scenario_id="demo", robots=2,
-                      user_model="deterministic", seed=4, out=lines.append)
+    out = run_session(
+        server.url,
+        user_type="s0.5-linear",
+        questions=5,
+        scenario_id="demo",
+        robots=2,
+        user_model="deterministic",
+        seed=4,
+        out=lines.append,
+    )
     ratios = out["ratios"]
     assert len(ratios) == out["answered"] + 1 and out["answered"] >= 1
     # Definition 1: the deterministic user keeps whichever option has more reward, so T_curr never gets worse.
@@ -37,11 +45,34 @@ def test_unreachable_server_is_a_clear_error(capsys) -> None:
 
 
 def test_bench_app_prints_its_figures(server: Server, capsys) -> None:
-    assert main(["bench-app", "--url", server.url, "--scenario", "demo", "--sessions", "1", "--answers", "3",
-                 "--think", "0"]) == 0
+    assert (
+        main(
+            [
+                "bench-app",
+                "--url",
+                server.url,
+                "--scenario",
+                "demo",
+                "--sessions",
+                "1",
+                "--answers",
+                "3",
+                "--think",
+                "0",
+            ]
+        )
+        == 0
+    )
     printed = capsys.readouterr().out
-    for needle in ("POST answer + GET next query", "median", "p95", "baseline: core propose alone",
-                   "question page weight", "/vendor/leaflet/leaflet.js", "total"):
+    for needle in (
+        "POST answer + GET next query",
+        "median",
+        "p95",
+        "baseline: core propose alone",
+        "question page weight",
+        "/vendor/leaflet/leaflet.js",
+        "total",
+    ):
         assert needle in printed
     total = [line for line in printed.splitlines() if line.strip().startswith("total")][0].split()
     assert int(total[1]) < int(total[2])  # gzip makes the page lighter on the wire

@@ -45,7 +45,8 @@ def test_geojson_has_a_line_per_robot_from_the_depot_and_back(server: Server, an
         assert coords[0] == coords[-1] == depot
         assert len(coords) == len(f["properties"]["vertices"]) + 2
     assert [f["geometry"] for f in fc["features"] if f["properties"]["kind"] == "depot"] == [
-        {"type": "Point", "coordinates": depot}]
+        {"type": "Point", "coordinates": depot}
+    ]
     # The tours the result shows (T_curr), with the scenario's attribution; GeoJSON is what no format gets.
     result = client.get(f"/api/v1/sessions/{sid}/result").json()
     assert fc == {**result["tours"], "attribution": result["attribution"]} and fc["attribution"]

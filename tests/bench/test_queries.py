@@ -9,7 +9,9 @@ from ..conftest import needs_gbr
 
 @needs_gbr
 def test_bench_queries_prints_a_line_per_method(capsys):
-    assert main(["bench", "queries", "--methods", "random-uniform,max-regret", "--sessions", "1", "--answers", "2"]) == 0
+    assert (
+        main(["bench", "queries", "--methods", "random-uniform,max-regret", "--sessions", "1", "--answers", "2"]) == 0
+    )
     lines = capsys.readouterr().out.splitlines()
     assert "median ms" in lines[1]
     assert lines[2].split()[:2] == ["random-uniform", "2"] and lines[3].split()[:2] == ["max-regret", "2"]

@@ -17,8 +17,28 @@ def test_bench_scale_prints_a_row_per_map_and_writes_every_timing(tmp_path, caps
 
     demo = Path(str(resources.files("core").joinpath("data", "demo_cairns.geojson")))
     out = tmp_path / "scale.json"
-    rc = main(["bench", "scale", "--data", str(demo), "--sizes", "3,5", "--robots", "1,2", "--budgets-km", "900",
-               "--solves", "2", "--users", "1", "--questions", "2", "--json", str(out)])
+    rc = main(
+        [
+            "bench",
+            "scale",
+            "--data",
+            str(demo),
+            "--sizes",
+            "3,5",
+            "--robots",
+            "1,2",
+            "--budgets-km",
+            "900",
+            "--solves",
+            "2",
+            "--users",
+            "1",
+            "--questions",
+            "2",
+            "--json",
+            str(out),
+        ]
+    )
     assert rc == 0
     rows = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("| ") and ln[2].isdigit()]
     assert len(rows) == 4
@@ -26,7 +46,9 @@ def test_bench_scale_prints_a_row_per_map_and_writes_every_timing(tmp_path, caps
     assert [(r["regions"], r["robots"]) for r in data["rows"]] == [(3, 1), (3, 2), (5, 1), (5, 2)]
     for r in data["rows"]:
         assert all(len(v) == 2 for v in r["solve_s"].values()) and set(r["solve_s"]) == {"greedy", "local", "ILS-30"}
-        assert set(r["question_s"]) == {"default", "max-regret"} and all(1 <= len(v) <= 2 for v in r["question_s"].values())
+        assert set(r["question_s"]) == {"default", "max-regret"} and all(
+            1 <= len(v) <= 2 for v in r["question_s"].values()
+        )
 
 
 @pytest.mark.parametrize("flags", [["--sizes", "0"], ["--sizes", "a,b"], ["--budgets-km", "-5"], ["--solves", "0"]])

@@ -41,8 +41,21 @@ def test_bench_top_on_a_generated_set(tmp_path, capsys):
     root, ref = make_set(tmp_path / "chao")
     out = tmp_path / "out.json"
     solvers = "greedy,local,exact" + (",vroom" if HAS_VROOM else "")
-    rc = main(["bench", "top", str(root), "--reference", str(ref), "--solver", solvers, "--json", str(out),
-               "--time-limit", "5"])
+    rc = main(
+        [
+            "bench",
+            "top",
+            str(root),
+            "--reference",
+            str(ref),
+            "--solver",
+            solvers,
+            "--json",
+            str(out),
+            "--time-limit",
+            "5",
+        ]
+    )
     assert rc == 0
     data = json.loads(out.read_text())
     names = [r["instance"] for r in data["instances"]]
@@ -80,8 +93,26 @@ def test_bench_top_on_a_generated_set(tmp_path, capsys):
 def test_bench_top_every_and_sets(tmp_path):
     root, ref = make_set(tmp_path / "chao")
     out = tmp_path / "o.json"
-    assert main(["bench", "top", str(root), "--reference", str(ref), "--solver", "greedy", "--every", "3",
-                 "--sets", "8", "--json", str(out)]) == 0
+    assert (
+        main(
+            [
+                "bench",
+                "top",
+                str(root),
+                "--reference",
+                str(ref),
+                "--solver",
+                "greedy",
+                "--every",
+                "3",
+                "--sets",
+                "8",
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
     names = [r["instance"] for r in json.loads(out.read_text())["instances"]]
     # set 8 sorted by (vehicles, letter): p8.2.a .. p8.2.d, p8.3.a .. p8.3.d; every third from the first
     assert names == ["p8.2.a.txt", "p8.2.d.txt", "p8.3.c.txt"]
@@ -99,8 +130,11 @@ def test_bench_top_every_and_sets(tmp_path):
 def test_bench_top_bad_input_exits_2_with_a_message(tmp_path, capsys, extra, message):
     root, ref = make_set(tmp_path / "chao")
     flag, value = extra
-    args = {"--reference": str(ref), "--json": str(tmp_path / "o.json"),
-            flag: str(tmp_path / value) if value in ("MISSING", "NODIR/out.json") else value}
+    args = {
+        "--reference": str(ref),
+        "--json": str(tmp_path / "o.json"),
+        flag: str(tmp_path / value) if value in ("MISSING", "NODIR/out.json") else value,
+    }
     argv = ["bench", "top", str(root)] + [x for kv in args.items() for x in kv]
     assert main(argv) == 2
     assert message in capsys.readouterr().err
@@ -110,11 +144,15 @@ def test_bench_top_bad_input_exits_2_with_a_message(tmp_path, capsys, extra, mes
 def test_bench_top_missing_dir(tmp_path, capsys):
     ref = tmp_path / "r.txt"
     ref.write_text("p1.2.a.txt 1\n")
-    assert main(["bench", "top", str(tmp_path / "none"), "--reference", str(ref), "--json", str(tmp_path / "o.json")]) == 2
+    assert (
+        main(["bench", "top", str(tmp_path / "none"), "--reference", str(ref), "--json", str(tmp_path / "o.json")]) == 2
+    )
     assert "no such directory" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("flags", [["--every", "0"], ["--sets", "4,x"], ["--time-limit", "-1"], ["--time-limit", "soon"]])
+@pytest.mark.parametrize(
+    "flags", [["--every", "0"], ["--sets", "4,x"], ["--time-limit", "-1"], ["--time-limit", "soon"]]
+)
 def test_bench_top_bad_flags_are_usage_errors(tmp_path, capsys, flags):
     with pytest.raises(SystemExit) as exc:
         main(["bench", "top", str(tmp_path), "--reference", "r", "--json", "o", *flags])

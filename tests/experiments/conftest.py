@@ -6,9 +6,27 @@ import pytest
 
 from core.cli import main
 
-FAST = ["--synthetic", "5", "--robots", "2", "--user-types", "s0.5-uniform,s10-linear", "--trials", "2",
-        "--answers", "3", "--methods", "default,random-uniform,max-regret,decay,reward-decay",
-        "--solver", "greedy", "--tstar-solver", "local", "--seed", "7", "--quiet"]
+FAST = [
+    "--synthetic",
+    "5",
+    "--robots",
+    "2",
+    "--user-types",
+    "s0.5-uniform,s10-linear",
+    "--trials",
+    "2",
+    "--answers",
+    "3",
+    "--methods",
+    "default,random-uniform,max-regret,decay,reward-decay",
+    "--solver",
+    "greedy",
+    "--tstar-solver",
+    "local",
+    "--seed",
+    "7",
+    "--quiet",
+]
 
 
 def result_rows(path):

@@ -5,17 +5,34 @@ import pytest
 from core.cli import main
 from core.experiments.report import read_csv
 
-FAST = ["--synthetic", "5", "--robots", "2", "--user-types", "s0.5-uniform,s10-linear", "--trials", "2",
-        "--answers", "2", "--solver", "greedy", "--tstar-solver", "local", "--quiet"]
+FAST = [
+    "--synthetic",
+    "5",
+    "--robots",
+    "2",
+    "--user-types",
+    "s0.5-uniform,s10-linear",
+    "--trials",
+    "2",
+    "--answers",
+    "2",
+    "--solver",
+    "greedy",
+    "--tstar-solver",
+    "local",
+    "--quiet",
+]
 
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("runs")
     # NEW re-runs `default` with another prior, so its rows differ from BASE's (the same users and T*).
-    for name, methods, extra in (("base", "default,random-uniform", ["--seed", "7"]),
-                                 ("new", "default,max-regret", ["--seed", "7", "--default-option", 'prior="simplex"']),
-                                 ("other", "max-regret", ["--seed", "8"])):
+    for name, methods, extra in (
+        ("base", "default,random-uniform", ["--seed", "7"]),
+        ("new", "default,max-regret", ["--seed", "7", "--default-option", 'prior="simplex"']),
+        ("other", "max-regret", ["--seed", "8"]),
+    ):
         assert main(["experiment", *FAST, "--methods", methods, *extra, "--out", str(root / name)]) == 0
     return root
 

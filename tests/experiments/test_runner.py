@@ -21,8 +21,14 @@ def test_outputs(serial):
     assert all(float(r["ratio"]) == pytest.approx(1.0) for r in rows if r["method"] == "reward-decay")
     # every learner starts from the same w = 1 tours in a trial
     for t in ("0", "1"):
-        start = {r["ratio"] for r in rows if r["answers"] == "0" and r["trial"] == t and r["user_type"] == "s10-linear"
-                 and r["method"] in ("default", "random-uniform", "max-regret")}
+        start = {
+            r["ratio"]
+            for r in rows
+            if r["answers"] == "0"
+            and r["trial"] == t
+            and r["user_type"] == "s10-linear"
+            and r["method"] in ("default", "random-uniform", "max-regret")
+        }
         assert len(start) == 1
     s = json.loads((serial / "summary.json").read_text())
     per_k = s["methods"]["default"]
@@ -58,32 +64,52 @@ def test_dask_cluster_gives_the_same_results(serial, tmp_path):
 
 def test_default_option_changes_the_default_learner_only(serial, tmp_path):
     """An ablation knob reaches the trials (also in worker processes) and is recorded in summary.json."""
-    assert main(["experiment", *FAST, "--workers", "2", "--default-option", 'prior="simplex"',
-                 "--default-option", "lookahead=0", "--out", str(tmp_path)]) == 0
+    assert (
+        main(
+            [
+                "experiment",
+                *FAST,
+                "--workers",
+                "2",
+                "--default-option",
+                'prior="simplex"',
+                "--default-option",
+                "lookahead=0",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
     base, ablated = result_rows(serial), result_rows(tmp_path)
     key = lambda r: (r["method"], r["user_type"], r["trial"], r["answers"])  # noqa: E731
     other = {key(r): r["ratio"] for r in base if r["method"] != "default"}
     assert {key(r): r["ratio"] for r in ablated if r["method"] != "default"} == other
-    assert [r["ratio"] for r in ablated if r["method"] == "default"] != [r["ratio"] for r in base if r["method"] == "default"]
+    assert [r["ratio"] for r in ablated if r["method"] == "default"] != [
+        r["ratio"] for r in base if r["method"] == "default"
+    ]
     cfg = json.loads((tmp_path / "summary.json").read_text())["run"]["default_config"]
     assert cfg["prior"] == "simplex" and cfg["lookahead"] == 0
 
 
-@pytest.mark.parametrize("flags, message", [
-    (["--methods", "default,nope"], "--methods"),
-    (["--user-types", "s3-uniform"], "--user-types"),
-    (["--trials", "0"], "--trials"),
-    (["--tstar-seeds", "0"], "--tstar-seeds"),
-    (["--budget-factor", "-1"], "--budget-factor"),
-    (["--solver", "magic"], "--solver"),
-    (["--regions", "missing.geojson", "--depot", "146,-18"], "--regions"),
-    (["--regions", "x.geojson"], "--depot"),
-    (["--synthetic", "5", "--depot", "146,-18"], "--depot"),
-    (["--synthetic", "5", "--regions", "x.geojson"], "not allowed"),
-    (["--depot", "146"], "--depot"),
-    (["--default-option", "nope=1"], "--default-option"),
-    (["--default-option", "prior=simplex"], "not JSON"),
-])
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--methods", "default,nope"], "--methods"),
+        (["--user-types", "s3-uniform"], "--user-types"),
+        (["--trials", "0"], "--trials"),
+        (["--tstar-seeds", "0"], "--tstar-seeds"),
+        (["--budget-factor", "-1"], "--budget-factor"),
+        (["--solver", "magic"], "--solver"),
+        (["--regions", "missing.geojson", "--depot", "146,-18"], "--regions"),
+        (["--regions", "x.geojson"], "--depot"),
+        (["--synthetic", "5", "--depot", "146,-18"], "--depot"),
+        (["--synthetic", "5", "--regions", "x.geojson"], "not allowed"),
+        (["--depot", "146"], "--depot"),
+        (["--default-option", "nope=1"], "--default-option"),
+        (["--default-option", "prior=simplex"], "not JSON"),
+    ],
+)
 def test_bad_flags_exit_2_naming_the_flag(flags, message, tmp_path, capsys):
     args = ["experiment", "--out", str(tmp_path / "o"), *flags]
     if "--synthetic" not in flags and "--regions" not in flags:

@@ -14,9 +14,26 @@ from core.users import USER_TYPES
 def test_tstar_is_the_best_of_its_seeds_for_every_trial(tmp_path):
     """T* (and the richer-input baselines) come from ``planning.best_of`` over ``--tstar-seeds`` ILS runs: per
     trial, the stored T* reward is the best of those seeds, and more seeds never lower it."""
-    args = ["experiment", "--synthetic", "12", "--robots", "2", "--user-types", "s0.5-step,s10-uniform",
-            "--trials", "2", "--answers", "0", "--methods", "reward-decay,ranking-decay", "--tstar-solver", "ils",
-            "--seed", "5", "--quiet"]
+    args = [
+        "experiment",
+        "--synthetic",
+        "12",
+        "--robots",
+        "2",
+        "--user-types",
+        "s0.5-step,s10-uniform",
+        "--trials",
+        "2",
+        "--answers",
+        "0",
+        "--methods",
+        "reward-decay,ranking-decay",
+        "--tstar-solver",
+        "ils",
+        "--seed",
+        "5",
+        "--quiet",
+    ]
     stored = {}
     for seeds in (1, 3):
         assert main([*args, "--tstar-seeds", str(seeds), "--out", str(tmp_path / str(seeds))]) == 0

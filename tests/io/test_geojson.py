@@ -16,19 +16,38 @@ from ..conftest import GREEN_ZONES, needs_gbr, needs_green_zones
 
 
 def square(lon: float, lat: float, half: float = 0.01) -> dict:
-    ring = [[lon - half, lat - half], [lon + half, lat - half], [lon + half, lat + half], [lon - half, lat + half], [lon - half, lat - half]]
+    ring = [
+        [lon - half, lat - half],
+        [lon + half, lat - half],
+        [lon + half, lat + half],
+        [lon - half, lat + half],
+        [lon - half, lat - half],
+    ]
     return {"type": "Polygon", "coordinates": [ring]}
 
 
 def collection(*geoms: dict, names: list[str] | None = None) -> dict:
     feats = []
     for i, g in enumerate(geoms):
-        feats.append({"type": "Feature", "properties": {"name": (names or [f"r{j}" for j in range(len(geoms))])[i]}, "geometry": g})
+        feats.append(
+            {
+                "type": "Feature",
+                "properties": {"name": (names or [f"r{j}" for j in range(len(geoms))])[i]},
+                "geometry": g,
+            }
+        )
     return {"type": "FeatureCollection", "features": feats}
 
 
 def test_vertices_lie_inside_their_polygons_and_counts_are_in_range():
-    fc = collection(square(146.0, -18.0), square(146.2, -18.1, 0.05), {"type": "MultiPolygon", "coordinates": [square(146.5, -18.5)["coordinates"], square(146.6, -18.5)["coordinates"]]})
+    fc = collection(
+        square(146.0, -18.0),
+        square(146.2, -18.1, 0.05),
+        {
+            "type": "MultiPolygon",
+            "coordinates": [square(146.5, -18.5)["coordinates"], square(146.6, -18.5)["coordinates"]],
+        },
+    )
     for seed in range(10):
         regions, pts, owner = G.load_regions(fc, seed=seed)
         counts = np.bincount(owner, minlength=3)
@@ -48,7 +67,10 @@ def test_placement_is_reproducible_from_the_seed_and_varies_with_it():
 
 
 def test_point_features_give_one_vertex_at_the_point():
-    fc = collection({"type": "Point", "coordinates": [146.1, -18.2]}, {"type": "MultiPoint", "coordinates": [[146.2, -18.2], [146.3, -18.3]]})
+    fc = collection(
+        {"type": "Point", "coordinates": [146.1, -18.2]},
+        {"type": "MultiPoint", "coordinates": [[146.2, -18.2], [146.3, -18.3]]},
+    )
     regions, pts, owner = G.load_regions(fc)
     assert owner.tolist() == [0, 1, 1]
     assert np.allclose(pts, [[146.1, -18.2], [146.2, -18.2], [146.3, -18.3]])
@@ -58,15 +80,22 @@ def test_altitudes_are_ignored_even_when_a_geometry_mixes_2_and_3_number_positio
     flat = [[146.0, -18.0], [146.1, -18.0], [146.1, -18.1], [146.0, -18.1], [146.0, -18.0]]
     mixed = [p + [12.5] if i % 2 else p for i, p in enumerate(flat)]
     points = {"type": "MultiPoint", "coordinates": [[146.2, -18.2, 3.0], [146.3, -18.3]]}
-    want = G.load_regions(collection({"type": "Polygon", "coordinates": [flat]},
-                                     {"type": "MultiPoint", "coordinates": [[146.2, -18.2], [146.3, -18.3]]}))
+    want = G.load_regions(
+        collection(
+            {"type": "Polygon", "coordinates": [flat]},
+            {"type": "MultiPoint", "coordinates": [[146.2, -18.2], [146.3, -18.3]]},
+        )
+    )
     got = G.load_regions(collection({"type": "Polygon", "coordinates": [mixed]}, points))
     assert np.array_equal(got[1], want[1]) and np.array_equal(got[2], want[2])
     assert [r.geometry for r in got[0]] == [r.geometry for r in want[0]]
 
 
 def test_bowtie_polygon_is_repaired_not_rejected():
-    bowtie = {"type": "Polygon", "coordinates": [[[146.0, -18.0], [146.1, -18.1], [146.1, -18.0], [146.0, -18.1], [146.0, -18.0]]]}
+    bowtie = {
+        "type": "Polygon",
+        "coordinates": [[[146.0, -18.0], [146.1, -18.1], [146.1, -18.0], [146.0, -18.1], [146.0, -18.0]]],
+    }
     assert not shape(bowtie).is_valid
     regions, pts, owner = G.load_regions(collection(bowtie))
     repaired = shape(regions[0].geometry)
@@ -81,11 +110,23 @@ def test_bowtie_polygon_is_repaired_not_rejected():
         ({"type": "Feature"}, "FeatureCollection"),
         ([1, 2, 3], "FeatureCollection"),
         (collection({"type": "LineString", "coordinates": [[146, -18], [146.1, -18]]}), "not supported"),
-        (collection(square(146.0, -18.0), {"type": "Polygon", "coordinates": [[[1, 2]]]}, names=["ok", "broken"]), "'broken'"),
+        (
+            collection(square(146.0, -18.0), {"type": "Polygon", "coordinates": [[[1, 2]]]}, names=["ok", "broken"]),
+            "'broken'",
+        ),
         (collection({"type": "Point", "coordinates": [200.0, -18.0]}), "longitude"),
         (collection({"type": "Point", "coordinates": [146.0, float("nan")]}), "finite"),
-        ({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "x"}}]}, "missing geometry"),
-        (collection({"type": "Polygon", "coordinates": [[[146, -18], [146.1, -18], [146.2, -18], [146, -18]]]}, names=["flat"]), "'flat'"),
+        (
+            {"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "x"}}]},
+            "missing geometry",
+        ),
+        (
+            collection(
+                {"type": "Polygon", "coordinates": [[[146, -18], [146.1, -18], [146.2, -18], [146, -18]]]},
+                names=["flat"],
+            ),
+            "'flat'",
+        ),
     ],
 )
 def test_bad_region_files_give_a_clear_error_naming_the_problem(data, message):
@@ -155,8 +196,11 @@ def test_all_161_green_zones_load_with_the_four_invalid_polygons_repaired():
 
 def test_nearest_features_are_sorted_by_distance_to_the_point():
     def square(x: float) -> dict:
-        return {"type": "Feature", "properties": {"name": f"at {x}"},
-                "geometry": {"type": "Polygon", "coordinates": [[[x, 0], [x + 0.1, 0], [x + 0.1, 0.1], [x, 0.1], [x, 0]]]}}
+        return {
+            "type": "Feature",
+            "properties": {"name": f"at {x}"},
+            "geometry": {"type": "Polygon", "coordinates": [[[x, 0], [x + 0.1, 0], [x + 0.1, 0.1], [x, 0.1], [x, 0]]]},
+        }
 
     fc = {"type": "FeatureCollection", "features": [square(x) for x in (3.0, -1.0, 0.5, 2.0)]}
     got = G.nearest_features(fc, (0.0, 0.0), 3)

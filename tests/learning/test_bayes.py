@@ -11,7 +11,6 @@ from core.learning import bayes
 from core.learning.state import Candidate
 from core.scenario import synthetic
 from core.users import USER_TYPES, BoltzmannUser, DeterministicUser, design_weights
-
 from tests.threads import run_in_threads
 
 from .conftest import user_weights
@@ -94,8 +93,10 @@ def test_default_options_are_replaced_not_changed():
 def test_learners_with_different_options_run_side_by_side_in_threads(small):
     """Two trials in threads of one process (a Dask worker) each get their own learner's options: the
     questions equal those of the same learners run one after the other."""
-    variants = {"decay": bayes.DEFAULT_OPTIONS.replace(samples=150, moves=5),
-                "simplex": bayes.DEFAULT_OPTIONS.replace(prior="simplex", samples=150, moves=5, lookahead=0)}
+    variants = {
+        "decay": bayes.DEFAULT_OPTIONS.replace(samples=150, moves=5),
+        "simplex": bayes.DEFAULT_OPTIONS.replace(prior="simplex", samples=150, moves=5, lookahead=0),
+    }
 
     def session(name: str, out: dict) -> None:
         state = learning.start(small, "default", seed=11, solver="greedy")

@@ -226,7 +226,11 @@ def test_a_generator_registers_the_estimate_of_its_belief(small, registry):
     cc = plain.polytope().consistent().chebyshev_centre()[0]
     assert learning.estimate(small, plain).tolist() == cc.tolist() and not np.allclose(cc, fixed)
     assert [learning.estimate_kind(m) for m in ("test-own", "test-plain", "default", "max-regret")] == [
-        "custom", "chebyshev-centre", "posterior-mean", "chebyshev-centre"]
+        "custom",
+        "chebyshev-centre",
+        "posterior-mean",
+        "chebyshev-centre",
+    ]
 
 
 def test_no_test_strategy_outlives_its_test():

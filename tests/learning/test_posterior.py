@@ -121,5 +121,6 @@ def test_the_cache_only_saves_work():
     np.testing.assert_array_equal(step, direct)
     other = sample("decay", 4, 3, np.vstack([cuts[:3], -cuts[3:]]), BETA, 300, 2, cache=cache)
     assert not np.array_equal(other, direct)
-    np.testing.assert_array_equal(sample("decay", 4, 3, cuts[:3], BETA, 300, 2, cache=cache),
-                                  sample("decay", 4, 3, cuts[:3], BETA, 300, 2))
+    np.testing.assert_array_equal(
+        sample("decay", 4, 3, cuts[:3], BETA, 300, 2, cache=cache), sample("decay", 4, 3, cuts[:3], BETA, 300, 2)
+    )

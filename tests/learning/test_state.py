@@ -14,8 +14,15 @@ def scenario():
 
 
 def _context(scenario, cuts, step=0, seed=5):
-    state = LearnerState(method="max-regret", seed=seed, solver="greedy", dim=scenario.n_features, current=[[0]],
-                         cuts=[list(map(float, c)) for c in cuts], step=step)
+    state = LearnerState(
+        method="max-regret",
+        seed=seed,
+        solver="greedy",
+        dim=scenario.n_features,
+        current=[[0]],
+        cuts=[list(map(float, c)) for c in cuts],
+        step=step,
+    )
     return Context(scenario, state, "greedy", None, DEFAULT_OPTIONS)
 
 

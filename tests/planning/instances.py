@@ -7,9 +7,17 @@ import numpy as np
 from core import scenario as S
 
 
-def random_instance(seed: int, *, n_points: int = 7, robots: int = 2, distinct_end: bool = True,
-                    hetero: bool = True, n_regions: int = 3, budget: tuple[float, float] = (12.0, 30.0),
-                    gammas: tuple[float, ...] = S.GAMMAS) -> tuple[S.Scenario, np.ndarray]:
+def random_instance(
+    seed: int,
+    *,
+    n_points: int = 7,
+    robots: int = 2,
+    distinct_end: bool = True,
+    hetero: bool = True,
+    n_regions: int = 3,
+    budget: tuple[float, float] = (12.0, 30.0),
+    gammas: tuple[float, ...] = S.GAMMAS,
+) -> tuple[S.Scenario, np.ndarray]:
     """A planar instance: random locations and regions, budgets, access sets (75 % of the locations per
     robot when ``hetero``), start and end, and sparse random weights."""
     rng = np.random.default_rng(seed)
@@ -19,8 +27,16 @@ def random_instance(seed: int, *, n_points: int = 7, robots: int = 2, distinct_e
     start = rng.uniform(0, 10, 2)
     end = rng.uniform(0, 10, 2) if distinct_end else start
     scen = S.build(
-        f"random-{seed}", [S.Region(f"r{i}") for i in range(n_regions)], pts, region, start,
-        end=end, robots=robots, budget=list(rng.uniform(*budget, robots)), access=access, geographic=False,
+        f"random-{seed}",
+        [S.Region(f"r{i}") for i in range(n_regions)],
+        pts,
+        region,
+        start,
+        end=end,
+        robots=robots,
+        budget=list(rng.uniform(*budget, robots)),
+        access=access,
+        geographic=False,
         gammas=gammas,
     )
     w = rng.uniform(0, 1, scen.n_features) * (rng.uniform(size=scen.n_features) < 0.7)

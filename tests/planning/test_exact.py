@@ -28,7 +28,9 @@ def brute_force(scen: S.Scenario, w: np.ndarray) -> float:
                 if any(tour_length(scen, np.array(p)) <= limit[k] for p in itertools.permutations(sub)):
                     feasible.append(sub)
         options.append(feasible)
-    return max(float(features(scen, [np.array(t, dtype=np.int64) for t in combo]) @ w) for combo in itertools.product(*options))
+    return max(
+        float(features(scen, [np.array(t, dtype=np.int64) for t in combo]) @ w) for combo in itertools.product(*options)
+    )
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -69,14 +71,30 @@ def test_exact_leaves_out_locations_no_robot_can_reach():
     near = rng.uniform(-1.5, 1.5, size=(6, 2))
     far = rng.uniform(20, 30, size=(34, 2))
     pts = np.vstack([near, far])
-    scen = S.build("far-away", [S.Region(f"r{i}") for i in range(4)], pts, np.arange(40) % 4, [0.0, 0.0],
-                   robots=2, budget=[7.0, 6.0], geographic=False)
+    scen = S.build(
+        "far-away",
+        [S.Region(f"r{i}") for i in range(4)],
+        pts,
+        np.arange(40) % 4,
+        [0.0, 0.0],
+        robots=2,
+        budget=[7.0, 6.0],
+        geographic=False,
+    )
     w = rng.uniform(size=scen.n_features)
     assert int(scen.access.sum()) > P.EXACT_MAX_VERTICES
     plan = P.solve(scen, w, "exact")
     P.check_feasible(scen, plan.tours)
-    small = S.build("near", [S.Region(f"r{i}") for i in range(4)], near, np.arange(6) % 4, [0.0, 0.0],
-                    robots=2, budget=[7.0, 6.0], geographic=False)
+    small = S.build(
+        "near",
+        [S.Region(f"r{i}") for i in range(4)],
+        near,
+        np.arange(6) % 4,
+        [0.0, 0.0],
+        robots=2,
+        budget=[7.0, 6.0],
+        geographic=False,
+    )
     assert plan.reward == pytest.approx(brute_force(small, w), rel=1e-9, abs=1e-9)
 
 
@@ -87,8 +105,16 @@ def test_exact_drops_per_robot_unreachable_locations_and_loses_nothing():
     radii = np.array([1.0, 2.0, 3.0, 3.5, 5.0, 6.0, 9.0])
     angles = np.linspace(0.0, 2 * np.pi, len(radii), endpoint=False)
     pts = np.c_[radii * np.cos(angles), radii * np.sin(angles)]
-    scen = S.build("rings", [S.Region(f"r{i}") for i in range(3)], pts, np.arange(7) % 3, [0.0, 0.0],
-                   robots=2, budget=[8.0, 14.0], geographic=False)
+    scen = S.build(
+        "rings",
+        [S.Region(f"r{i}") for i in range(3)],
+        pts,
+        np.arange(7) % 3,
+        [0.0, 0.0],
+        robots=2,
+        budget=[8.0, 14.0],
+        geographic=False,
+    )
     w = np.random.default_rng(4).uniform(size=scen.n_features)
     reach = P.exact.reachable(scen)
     np.testing.assert_array_equal(reach, [2 * radii <= 8.0, 2 * radii <= 14.0])

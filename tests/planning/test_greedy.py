@@ -24,7 +24,7 @@ def algorithm_1(scen: S.Scenario, w: np.ndarray, order=None) -> list[list[int]]:
     d, s, t = scen.dist, scen.start_node, scen.end_node
     psi = np.zeros(scen.n_regions, dtype=int)
     tours: list[list[int]] = [[] for _ in range(scen.n_robots)]
-    for k in (range(scen.n_robots) if order is None else order):
+    for k in range(scen.n_robots) if order is None else order:
         limit = scen.budgets[k] * (1 + P.BUDGET_RTOL) + 1e-12
         allowed = [v for v in range(scen.n_points) if scen.access[k, v]]
         length = d[s, t]
@@ -55,8 +55,10 @@ def algorithm_1(scen: S.Scenario, w: np.ndarray, order=None) -> list[list[int]]:
         for v in tour:
             value += gain[scen.point_region[v], seen[scen.point_region[v]]]
             seen[scen.point_region[v]] += 1
-        singles = [(gain[scen.point_region[v], psi[scen.point_region[v]]] if d[s, v] + d[v, t] <= limit else -np.inf, v)
-                   for v in allowed]
+        singles = [
+            (gain[scen.point_region[v], psi[scen.point_region[v]]] if d[s, v] + d[v, t] <= limit else -np.inf, v)
+            for v in allowed
+        ]
         top = max(g for g, _ in singles)
         if top > value + 1e-12:
             tour = [next(v for g, v in singles if g == top)]
@@ -72,9 +74,16 @@ def test_greedy_is_algorithm_1_exactly(seed):
     it; the tours must be those of the transcription, location for location."""
     rng = np.random.default_rng(seed)
     n = int(rng.integers(3, 45))
-    scen, w = random_instance(seed, n_points=n, robots=int(rng.integers(1, 5)), n_regions=int(rng.integers(1, min(n, 12) + 1)),
-                              budget=(4.0, 40.0), hetero=seed % 2 == 0, distinct_end=seed % 3 != 0,
-                              gammas=S.GAMMAS if seed % 4 else (0.0,))
+    scen, w = random_instance(
+        seed,
+        n_points=n,
+        robots=int(rng.integers(1, 5)),
+        n_regions=int(rng.integers(1, min(n, 12) + 1)),
+        budget=(4.0, 40.0),
+        hetero=seed % 2 == 0,
+        distinct_end=seed % 3 != 0,
+        gammas=S.GAMMAS if seed % 4 else (0.0,),
+    )
     got = [t.tolist() for t in P.solve(scen, w, "greedy").tours]
     assert got == algorithm_1(scen, w)
 
@@ -82,8 +91,16 @@ def test_greedy_is_algorithm_1_exactly(seed):
 def test_greedy_on_the_grid_with_ties():
     """Locations on a grid make many insertion costs and ratios equal: ties must break the same way."""
     xy = np.array([[x, y] for x in range(4) for y in range(4)], dtype=float)
-    scen = S.build("grid", [S.Region(f"r{i}") for i in range(4)], xy, np.arange(16) % 4, [1.5, 1.5], robots=3,
-                   budget=[6.0, 8.0, 5.0], geographic=False)
+    scen = S.build(
+        "grid",
+        [S.Region(f"r{i}") for i in range(4)],
+        xy,
+        np.arange(16) % 4,
+        [1.5, 1.5],
+        robots=3,
+        budget=[6.0, 8.0, 5.0],
+        geographic=False,
+    )
     w = np.ones(scen.n_features)
     assert [t.tolist() for t in P.solve(scen, w, "greedy").tours] == algorithm_1(scen, w)
 

@@ -59,7 +59,8 @@ def test_ils_returns_a_local_optimum(seed):
     """The best tours are kept after a descent, so they are a local optimum of every neighbourhood."""
     from .test_local_search import improving_moves
 
-    scen, w = random_instance(800 + seed, n_points=35, robots=1 + seed % 3, n_regions=9, budget=(8.0, 30.0),
-                              hetero=seed % 2 == 0)
+    scen, w = random_instance(
+        800 + seed, n_points=35, robots=1 + seed % 3, n_regions=9, budget=(8.0, 30.0), hetero=seed % 2 == 0
+    )
     tours = list(P.solve(scen, w, "ils", seed=seed, iterations=25).tours)
     assert improving_moves(scen, w, tours) == []

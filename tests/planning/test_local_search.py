@@ -10,7 +10,8 @@ from core import planning as P
 from core import scenario as S
 from core.features import features, gain_table, tour_length
 from core.io import geojson as G
-from core.planning import _compiled, local_search as LS
+from core.planning import _compiled
+from core.planning import local_search as LS
 
 from ..conftest import needs_green_zones
 from .instances import random_instance
@@ -27,8 +28,9 @@ def improving_moves(scen: S.Scenario, w: np.ndarray, tours: list[np.ndarray]) ->
     limit = scen.budgets * (1 + P.BUDGET_RTOL) + 1e-12
     reach = d[s, : scen.n_points] + d[: scen.n_points, t]
     access = scen.access & (reach[None, :] <= limit[:, None])
-    psi = np.bincount(region[np.concatenate([np.asarray(x, dtype=int) for x in tours] + [np.zeros(0, int)])],
-                      minlength=scen.n_regions)
+    psi = np.bincount(
+        region[np.concatenate([np.asarray(x, dtype=int) for x in tours] + [np.zeros(0, int)])], minlength=scen.n_regions
+    )
     seqs = [[s, *map(int, x), t] for x in tours]
     lengths = [tour_length(scen, np.asarray(x, dtype=int)) for x in tours]
     value = float(features(scen, tours) @ w)
@@ -64,7 +66,7 @@ def improving_moves(scen: S.Scenario, w: np.ndarray, tours: list[np.ndarray]) ->
             u = seq[pi]
             if not gain[region[u], psi[region[u]] - 1] > 0:
                 found.append(f"robot {k} visit of {u} worth nothing")
-            without = seq[:pi] + seq[pi + 1:]
+            without = seq[:pi] + seq[pi + 1 :]
             base = lengths[k] - ((d[seq[pi - 1], u] + d[u, seq[pi + 1]]) - d[seq[pi - 1], seq[pi + 1]])
             for c in range(scen.n_points):
                 if access[k, c] and c not in visited and region[c] != region[u]:
@@ -98,9 +100,16 @@ def improving_moves(scen: S.Scenario, w: np.ndarray, tours: list[np.ndarray]) ->
 def test_local_returns_a_local_optimum_of_every_neighbourhood(seed):
     rng = np.random.default_rng(seed)
     n = int(rng.integers(4, 40))
-    scen, w = random_instance(900 + seed, n_points=n, robots=int(rng.integers(1, 5)),
-                              n_regions=int(rng.integers(1, min(n, 12) + 1)), budget=(5.0, 40.0),
-                              hetero=seed % 2 == 0, distinct_end=seed % 3 != 0, gammas=S.GAMMAS if seed % 4 else (0.0,))
+    scen, w = random_instance(
+        900 + seed,
+        n_points=n,
+        robots=int(rng.integers(1, 5)),
+        n_regions=int(rng.integers(1, min(n, 12) + 1)),
+        budget=(5.0, 40.0),
+        hetero=seed % 2 == 0,
+        distinct_end=seed % 3 != 0,
+        gammas=S.GAMMAS if seed % 4 else (0.0,),
+    )
     tours = list(P.solve(scen, w, "local").tours)
     assert improving_moves(scen, w, tours) == []
     assert float(features(scen, tours) @ w) >= P.solve(scen, w, "greedy").reward - 1e-12
@@ -138,8 +147,17 @@ def test_local_search_improves_on_the_greedy_somewhere():
 def test_descent_drops_visits_worth_nothing():
     """Two robots at one location under gamma = 0: the second visit earns nothing and is dropped."""
     pts = np.array([[1.0, 0.0], [2.0, 0.0], [1.0, 1.0]])
-    scen = S.build("dup", [S.Region(f"r{i}") for i in range(3)], pts, [0, 1, 2], [0.0, 0.0], robots=2,
-                   budget=4.5, gammas=(0.0,), geographic=False)
+    scen = S.build(
+        "dup",
+        [S.Region(f"r{i}") for i in range(3)],
+        pts,
+        [0, 1, 2],
+        [0.0, 0.0],
+        robots=2,
+        budget=4.5,
+        gammas=(0.0,),
+        geographic=False,
+    )
     w = np.array([1.0, 0.0, 0.5])  # region 1 is worth nothing
     prob = _compiled.problem(scen, w)
     fleet = LS.new_fleet(prob, *LS.pack([[0, 1], [0]], scen.n_points))

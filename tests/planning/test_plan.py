@@ -43,8 +43,17 @@ def test_heterogeneous_access_is_respected():
 
 def test_distinct_start_and_end_are_used():
     pts = np.array([[5.0, 1.0], [5.0, -1.0], [9.0, 0.0]])
-    scen = S.build("line", [S.Region("a"), S.Region("b")], pts, [0, 0, 1], [0.0, 0.0], end=[10.0, 0.0],
-                   robots=1, budget=11.0, geographic=False)
+    scen = S.build(
+        "line",
+        [S.Region("a"), S.Region("b")],
+        pts,
+        [0, 0, 1],
+        [0.0, 0.0],
+        end=[10.0, 0.0],
+        robots=1,
+        budget=11.0,
+        geographic=False,
+    )
     w = np.ones(scen.n_features)
     for name in (*HEURISTICS, "exact"):
         plan = P.solve(scen, w, name)
@@ -67,8 +76,17 @@ def test_second_visit_worth_nothing_with_gamma_zero():
 
 
 def test_a_robot_that_cannot_reach_the_end_stays_put():
-    scen = S.build("far", [S.Region("a")], np.array([[1.0, 0.0]]), [0], [0.0, 0.0], end=[10.0, 0.0],
-                   robots=2, budget=[5.0, 12.0], geographic=False)
+    scen = S.build(
+        "far",
+        [S.Region("a")],
+        np.array([[1.0, 0.0]]),
+        [0],
+        [0.0, 0.0],
+        end=[10.0, 0.0],
+        robots=2,
+        budget=[5.0, 12.0],
+        geographic=False,
+    )
     for name in (*HEURISTICS, "exact"):
         plan = P.solve(scen, np.ones(scen.n_features), name)
         P.check_feasible(scen, plan.tours)
@@ -118,9 +136,16 @@ def test_every_solver_is_feasible_on_random_heterogeneous_fleets(seed):
     each location at most once per robot; and the reported lengths are the tours' lengths."""
     rng = np.random.default_rng(500 + seed)
     n = int(rng.integers(5, 61))
-    scen, w = random_instance(500 + seed, n_points=n, robots=int(rng.integers(1, 6)), n_regions=int(rng.integers(2, min(n, 20) + 1)),
-                              budget=(2.0, 35.0), hetero=seed % 4 != 0, distinct_end=seed % 3 != 0,
-                              gammas=S.GAMMAS if seed % 5 else (0.0,))
+    scen, w = random_instance(
+        500 + seed,
+        n_points=n,
+        robots=int(rng.integers(1, 6)),
+        n_regions=int(rng.integers(2, min(n, 20) + 1)),
+        budget=(2.0, 35.0),
+        hetero=seed % 4 != 0,
+        distinct_end=seed % 3 != 0,
+        gammas=S.GAMMAS if seed % 5 else (0.0,),
+    )
     for name in HEURISTICS:
         plan = P.solve(scen, w, name, seed=seed, iterations=15)
         P.check_feasible(scen, plan.tours)
@@ -167,11 +192,18 @@ def test_check_feasible_raises_under_python_O():
     import subprocess
     import sys
 
-    code = ("import numpy as np; from core import planning as P; from tests.planning.instances import random_instance\n"
-            "scen, _ = random_instance(1, n_points=6, robots=2, hetero=False, budget=(15.0, 15.1))\n"
-            "try:\n    P.check_feasible(scen, [np.array([0, 0]), np.array([], dtype=np.int64)])\n"
-            "except P.InfeasiblePlan as exc:\n    print('refused:', exc)\nelse:\n    print('accepted')\n")
-    out = subprocess.run([sys.executable, "-O", "-c", code], capture_output=True, text=True, timeout=300,
-                         cwd=Path(__file__).resolve().parents[2])
+    code = (
+        "import numpy as np; from core import planning as P; from tests.planning.instances import random_instance\n"
+        "scen, _ = random_instance(1, n_points=6, robots=2, hetero=False, budget=(15.0, 15.1))\n"
+        "try:\n    P.check_feasible(scen, [np.array([0, 0]), np.array([], dtype=np.int64)])\n"
+        "except P.InfeasiblePlan as exc:\n    print('refused:', exc)\nelse:\n    print('accepted')\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-O", "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=Path(__file__).resolve().parents[2],
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout.startswith("refused:") and "twice" in out.stdout, out.stdout

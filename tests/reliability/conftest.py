@@ -8,9 +8,9 @@ the throw-away server of ``tests/postgres.py``, skipped with a reason when Postg
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterator
 
 import pytest
 import sqlalchemy as sa

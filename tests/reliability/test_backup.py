@@ -19,8 +19,7 @@ import httpx
 import pytest
 
 from app.cli import main as cli
-from app.config import ROOT
-from app.config import Settings
+from app.config import ROOT, Settings
 from app.db import make_engine, make_sessionmaker
 from app.main import migrate
 from app.services import Service
@@ -34,8 +33,12 @@ USERS, QUESTIONS = 10, 20
 
 
 def answers_in(db: sqlite3.Connection, sid: str) -> list[tuple[str, str, int]]:
-    return [tuple(r) for r in db.execute(
-        "SELECT query_id, choice, k FROM answers WHERE session_id = ? AND undone_at IS NULL ORDER BY id", (sid,))]
+    return [
+        tuple(r)
+        for r in db.execute(
+            "SELECT query_id, choice, k FROM answers WHERE session_id = ? AND undone_at IS NULL ORDER BY id", (sid,)
+        )
+    ]
 
 
 def test_backup_while_users_answer_has_every_answer_acknowledged_before_it(tmp_path: Path, make_server) -> None:
@@ -51,8 +54,14 @@ def test_backup_while_users_answer_has_every_answer_acknowledged_before_it(tmp_p
     before = {u.created["id"]: [(q["query_id"], c, q["question"]) for q, c in list(u.acked)] for u in users}
     target = tmp_path / "backups" / "tourpref-backup.sqlite3"
     target.parent.mkdir()
-    done = subprocess.run([sys.executable, "-m", "app.cli", "db", "backup", str(target)], cwd=ROOT, env=srv.env,
-                          capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [sys.executable, "-m", "app.cli", "db", "backup", str(target)],
+        cwd=ROOT,
+        env=srv.env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     after_backup = sum(len(u.acked) for u in users)
     for u in users:
         u.join(timeout=300)
@@ -60,8 +69,9 @@ def test_backup_while_users_answer_has_every_answer_acknowledged_before_it(tmp_p
     assert all(not u.is_alive() for u in users)
     final = {u.created["id"]: [(q["query_id"], c, q["question"]) for q, c in u.acked] for u in users}
     for u in users:  # every user answered until the session ended, without an error
-        summary = httpx.get(f"{srv.url}/api/v1/sessions/{u.created['id']}",
-                            headers={"Authorization": f"Bearer {u.created['token']}"}).json()
+        summary = httpx.get(
+            f"{srv.url}/api/v1/sessions/{u.created['id']}", headers={"Authorization": f"Bearer {u.created['token']}"}
+        ).json()
         assert summary["status"] in ("done", "converged") and summary["answered"] == len(final[u.created["id"]])
     n_before, n_total = sum(map(len, before.values())), sum(map(len, final.values()))
     assert n_before >= 2 * USERS and n_total > after_backup  # the users were still answering after the backup
@@ -84,8 +94,10 @@ def test_backup_while_users_answer_has_every_answer_acknowledged_before_it(tmp_p
         assert answered[sid] == len(got)  # the session row and its answers are from the same commit
     assert f"{n_sessions} sessions, {n_answers} answers" in done.stdout and f"wrote {target} (" in done.stdout
     n_in_backup = sum(map(len, in_backup.values()))
-    print(f"\nbackup: {n_before} answers acknowledged before it began, {n_in_backup} in it, "
-          f"{after_backup} acknowledged when it finished, {n_total} at the end")
+    print(
+        f"\nbackup: {n_before} answers acknowledged before it began, {n_in_backup} in it, "
+        f"{after_backup} acknowledged when it finished, {n_total} at the end"
+    )
 
     # The backup is a working database: a fresh Service on a copy of it serves every session where it stopped.
     restored = tmp_path / "restored"
@@ -176,8 +188,13 @@ def test_backup_refuses_a_missing_database(tmp_path: Path, monkeypatch, capsys) 
     assert not (tmp_path / "b.sqlite3").exists()
 
 
-@pytest.mark.parametrize("url", ["postgresql+psycopg://tourpref:s3cret-pw@db.example:5433/tourpref",
-                                 "postgres://tourpref:s3cret-pw@db.example/tourpref"])
+@pytest.mark.parametrize(
+    "url",
+    [
+        "postgresql+psycopg://tourpref:s3cret-pw@db.example:5433/tourpref",
+        "postgres://tourpref:s3cret-pw@db.example/tourpref",
+    ],
+)
 def test_backup_of_postgresql_says_to_use_pg_dump(url: str, tmp_path: Path, monkeypatch, capsys) -> None:
     monkeypatch.setenv("TOURPREF_DATABASE_URL", url)
     err = refused(capsys, str(tmp_path / "b.dump"))

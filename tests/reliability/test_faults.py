@@ -41,14 +41,19 @@ def start_session(srv, **body: Any) -> dict[str, Any]:
 
 
 def stored_answers(backend: Backend, sid: str) -> list[tuple[str, str, int]]:
-    return [tuple(r) for r in backend.rows(
-        "SELECT query_id, choice, k FROM answers WHERE session_id = :s AND undone_at IS NULL ORDER BY id", s=sid)]
+    return [
+        tuple(r)
+        for r in backend.rows(
+            "SELECT query_id, choice, k FROM answers WHERE session_id = :s AND undone_at IS NULL ORDER BY id", s=sid
+        )
+    ]
 
 
 def check_consistent(backend: Backend, sid: str) -> int:
     """The session row, its answers and its learner state tell the same story (nothing half-written)."""
     answered, revision, status, state = backend.rows(
-        "SELECT answered, revision, status, state FROM sessions WHERE id = :s", s=sid)[0]
+        "SELECT answered, revision, status, state FROM sessions WHERE id = :s", s=sid
+    )[0]
     state = json.loads(state) if isinstance(state, str) else state
     rows = stored_answers(backend, sid)
     assert answered == len(rows) == len(state["answers"]) == state["step"]
@@ -83,8 +88,9 @@ class Answerer(threading.Thread):
     def run(self) -> None:
         sid = self.created["id"]
         try:
-            with httpx.Client(base_url=self.url, timeout=30,
-                              headers={"Authorization": f"Bearer {self.created['token']}"}) as c:
+            with httpx.Client(
+                base_url=self.url, timeout=30, headers={"Authorization": f"Bearer {self.created['token']}"}
+            ) as c:
                 while True:
                     q = c.get(Q.format(sid)).json()
                     if q["done"]:
@@ -150,8 +156,9 @@ def test_sigkill_mid_session_loses_no_acknowledged_answer(backend: Backend, make
         detail = httpx.get(f"{srv.url}/api/v1/scenarios/demo").json()
         run = UserRun(0, created=u.created, answered=u.acked)
         state, _ = replay(detail, run)
-        res = httpx.get(f"{srv.url}/api/v1/sessions/{sid}/result",
-                        headers={"Authorization": f"Bearer {u.created['token']}"}).json()
+        res = httpx.get(
+            f"{srv.url}/api/v1/sessions/{sid}/result", headers={"Authorization": f"Bearer {u.created['token']}"}
+        ).json()
         scen = scenario_from_api(detail, run.created["budgets_m"])
         assert [w["weight"] for w in res["weights"]] == learning.estimate(scen, state).tolist()
         assert res["estimate"] == learning.estimate_kind(state.method)
@@ -245,7 +252,9 @@ def test_self_contradicting_person_never_gets_a_5xx(backend: Backend, make_serve
     assert converged == (res["status"] == "converged")
     w = np.asarray([x["weight"] for x in res["weights"]])
     scen = scenario_from_api(detail, created["budgets_m"])
-    assert w.tolist() == learning.estimate(scen, state).tolist() and np.all(np.isfinite(w)) and w.sum() == pytest.approx(1)
+    assert (
+        w.tolist() == learning.estimate(scen, state).tolist() and np.all(np.isfinite(w)) and w.sum() == pytest.approx(1)
+    )
 
 
 def _raw_request(port: int, head: bytes, body: bytes = b"", timeout: float = 20) -> bytes:
@@ -262,11 +271,14 @@ def _raw_request(port: int, head: bytes, body: bytes = b"", timeout: float = 20)
                 if b"\r\n\r\n" in b"".join(chunks):
                     whole = b"".join(chunks)
                     head_end = whole.index(b"\r\n\r\n") + 4
-                    length = [int(l.split(b":")[1]) for l in whole[:head_end].split(b"\r\n")
-                              if l.lower().startswith(b"content-length:")]
+                    length = [
+                        int(l.split(b":")[1])
+                        for l in whole[:head_end].split(b"\r\n")
+                        if l.lower().startswith(b"content-length:")
+                    ]
                     if length and len(whole) - head_end >= length[0]:
                         break
-        except socket.timeout:
+        except TimeoutError:
             pass
     return b"".join(chunks)
 
@@ -276,30 +288,39 @@ def test_huge_uploads_are_refused_before_any_heavy_work(backend: Backend, make_s
     before = backend.counts()
     # 1. A declared gigabyte: answered 413 from the headers alone (the body is never sent, so a server that
     #    tried to read it would hang until the socket timeout instead of answering).
-    for path, ctype in (("/api/v1/scenarios", "application/json"),
-                        ("/upload", "multipart/form-data; boundary=x")):
-        head = (f"POST {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: {ctype}\r\n"
-                f"Content-Length: 1000000000\r\nConnection: close\r\n\r\n").encode()
+    for path, ctype in (("/api/v1/scenarios", "application/json"), ("/upload", "multipart/form-data; boundary=x")):
+        head = (
+            f"POST {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: {ctype}\r\n"
+            f"Content-Length: 1000000000\r\nConnection: close\r\n\r\n"
+        ).encode()
         t0 = time.monotonic()
         resp = _raw_request(srv.port, head, b"{")
         assert resp.startswith(b"HTTP/1.1 413"), (path, resp[:300])
         assert b"bytes" in resp
         assert time.monotonic() - t0 < 15  # not the socket timeout (a bound, not a speed claim)
+
     # 2. A streamed body with no declared length: cut off once over the limit.
     def stream():
         yield b'{"type": "FeatureCollection", "features": ['
         for _ in range(MAX_UPLOAD_BYTES // 10_000 + 2):
             yield b" " * 10_000
+
     r = httpx.post(srv.url + "/api/v1/scenarios", content=stream(), headers={"Content-Type": "application/json"})
     assert r.status_code == 413 and "bytes" in r.json()["detail"]
 
     # 3. Small bodies that would be expensive to build: too many regions, too many coordinates, nesting.
     def square(x: float) -> dict:
-        return {"type": "Polygon", "coordinates": [[[x, -18], [x + 1e-3, -18], [x + 1e-3, -17.999], [x, -17.999], [x, -18]]]}
+        return {
+            "type": "Polygon",
+            "coordinates": [[[x, -18], [x + 1e-3, -18], [x + 1e-3, -17.999], [x, -17.999], [x, -18]]],
+        }
 
     def fc(geoms: list) -> dict:
-        return {"type": "FeatureCollection", "depot": [146.0, -18.0],
-                "features": [{"type": "Feature", "properties": {}, "geometry": g} for g in geoms]}
+        return {
+            "type": "FeatureCollection",
+            "depot": [146.0, -18.0],
+            "features": [{"type": "Feature", "properties": {}, "geometry": g} for g in geoms],
+        }
 
     ring = [[146 + 1e-7 * i, -18 + 1e-7 * (i % 2)] for i in range(MAX_COORDINATES + 1)]
     cases = [
@@ -307,29 +328,51 @@ def test_huge_uploads_are_refused_before_any_heavy_work(backend: Backend, make_s
         (fc([{"type": "Polygon", "coordinates": [ring + [ring[0]]]}]), 413, "coordinates"),
         (fc([{"type": "MultiPoint", "coordinates": [[146.1, -18]] * (MAX_COORDINATES + 1)}]), 413, "coordinates"),
         # Few coordinates, but each a vertex: a distance matrix of this many squared would exhaust memory.
-        (fc([{"type": "MultiPoint", "coordinates": [[146 + 1e-4 * i, -18] for i in range(MAX_VERTICES + 1)]}]), 413,
-         "observation vertices"),
-        (fc([{"type": "MultiPoint", "coordinates": [[146 + 1e-4 * i, -18] for i in range(MAX_VERTICES - 500)]}]
-            + [square(147 + 0.002 * i) for i in range(101)]), 413, "observation vertices"),  # 2000 + 101 x 5
-        (b'{"type": "FeatureCollection", "depot": [146, -18], "features": ' + b"[" * 50_000 + b"]" * 50_000 + b"}",
-         422, "deeply"),
+        (
+            fc([{"type": "MultiPoint", "coordinates": [[146 + 1e-4 * i, -18] for i in range(MAX_VERTICES + 1)]}]),
+            413,
+            "observation vertices",
+        ),
+        (
+            fc(
+                [{"type": "MultiPoint", "coordinates": [[146 + 1e-4 * i, -18] for i in range(MAX_VERTICES - 500)]}]
+                + [square(147 + 0.002 * i) for i in range(101)]
+            ),
+            413,
+            "observation vertices",
+        ),  # 2000 + 101 x 5
+        (
+            b'{"type": "FeatureCollection", "depot": [146, -18], "features": ' + b"[" * 50_000 + b"]" * 50_000 + b"}",
+            422,
+            "deeply",
+        ),
     ]
     for body, status, word in cases:
         content = body if isinstance(body, bytes) else json.dumps(body).encode()
-        r = httpx.post(srv.url + "/api/v1/scenarios", content=content, headers={"Content-Type": "application/json"},
-                       timeout=60)
+        r = httpx.post(
+            srv.url + "/api/v1/scenarios", content=content, headers={"Content-Type": "application/json"}, timeout=60
+        )
         assert r.status_code == status, r.text[:300]
         assert word in r.json()["detail"]
     # The same limits on the browser's upload form.
     big = json.dumps(fc([square(146 + 0.002 * i) for i in range(MAX_REGIONS + 1)])).encode()
-    r = httpx.post(srv.url + "/upload", files={"file": ("big.geojson", big)}, data={"depot_lon": "146", "depot_lat": "-18"})
+    r = httpx.post(
+        srv.url + "/upload", files={"file": ("big.geojson", big)}, data={"depot_lon": "146", "depot_lat": "-18"}
+    )
     assert r.status_code == 413 and f"at most {MAX_REGIONS} are allowed" in r.text
-    r = httpx.post(srv.url + "/upload", files={"file": ("huge.geojson", b" " * (MAX_UPLOAD_BYTES + 1))},
-                   data={"depot_lon": "146", "depot_lat": "-18"})
+    r = httpx.post(
+        srv.url + "/upload",
+        files={"file": ("huge.geojson", b" " * (MAX_UPLOAD_BYTES + 1))},
+        data={"depot_lon": "146", "depot_lat": "-18"},
+    )
     assert r.status_code == 413
     # Sessions asking for a huge computation.
-    for body, word in (({"robots": 10_000}, "robots"), ({"questions": 10**9}, "questions"),
-                       ({"budgets": [1e12]}, "budget"), ({"budgets": [1000.0] * 100_000}, "budgets")):
+    for body, word in (
+        ({"robots": 10_000}, "robots"),
+        ({"questions": 10**9}, "questions"),
+        ({"budgets": [1e12]}, "budget"),
+        ({"budgets": [1000.0] * 100_000}, "budgets"),
+    ):
         r = httpx.post(srv.url + "/api/v1/sessions", json={"scenario_id": "demo", **body})
         assert r.status_code == 422 and word in json.dumps(r.json()["detail"]), r.text[:300]
     assert backend.counts() == before  # nothing stored

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Iterator
+from typing import Any
 from urllib.parse import quote
-from typing import Any, Iterator
 
 import httpx
 import pytest
@@ -24,25 +25,55 @@ from tests.app.conftest import ADMIN_TOKEN, small_upload
 
 from .conftest import Backend, server_on
 
-SETTINGS = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
-                                                                          HealthCheck.too_slow])
+SETTINGS = settings(
+    max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow]
+)
 
 # -- strategies ------------------------------------------------------------------------------------------------
-NASTY_TEXT = st.sampled_from(["", " ", "\x00", "a\x00b", "\ud800", "x\udfffy", "<script>alert(1)</script>", "../../etc/passwd",
-                              "%00", "😀" * 50, "a" * 300, "NaN", "Infinity", "null", "{}", "[]", "\\", "'; DROP TABLE sessions; --"])
+NASTY_TEXT = st.sampled_from(
+    [
+        "",
+        " ",
+        "\x00",
+        "a\x00b",
+        "\ud800",
+        "x\udfffy",
+        "<script>alert(1)</script>",
+        "../../etc/passwd",
+        "%00",
+        "😀" * 50,
+        "a" * 300,
+        "NaN",
+        "Infinity",
+        "null",
+        "{}",
+        "[]",
+        "\\",
+        "'; DROP TABLE sessions; --",
+    ]
+)
 TEXT = st.one_of(NASTY_TEXT, st.text(max_size=20))
-NUMBERS = st.one_of(st.integers(min_value=-(2**70), max_value=2**70), st.floats(allow_nan=True, allow_infinity=True),
-                    st.sampled_from([math.nan, math.inf, -math.inf, 1e308, -1e308, 5e-324, 0.0, -0.0, 2**63, -(2**63) - 1]))
+NUMBERS = st.one_of(
+    st.integers(min_value=-(2**70), max_value=2**70),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([math.nan, math.inf, -math.inf, 1e308, -1e308, 5e-324, 0.0, -0.0, 2**63, -(2**63) - 1]),
+)
 SCALARS = st.one_of(st.none(), st.booleans(), NUMBERS, TEXT)
-JSON = st.recursive(SCALARS, lambda inner: st.lists(inner, max_size=4) | st.dictionaries(TEXT, inner, max_size=4),
-                    max_leaves=12)
-NOT_A_NUMBER = st.one_of(st.none(), st.booleans(), TEXT, st.lists(SCALARS, max_size=3), st.dictionaries(TEXT, SCALARS, max_size=2))
+JSON = st.recursive(
+    SCALARS, lambda inner: st.lists(inner, max_size=4) | st.dictionaries(TEXT, inner, max_size=4), max_leaves=12
+)
+NOT_A_NUMBER = st.one_of(
+    st.none(), st.booleans(), TEXT, st.lists(SCALARS, max_size=3), st.dictionaries(TEXT, SCALARS, max_size=2)
+)
 BAD_COORD = st.one_of(
     st.sampled_from([math.nan, math.inf, -math.inf]),
-    st.floats(min_value=180.0001, max_value=1e300), st.floats(max_value=-180.0001, min_value=-1e300),
+    st.floats(min_value=180.0001, max_value=1e300),
+    st.floats(max_value=-180.0001, min_value=-1e300),
     NOT_A_NUMBER,
 )
-BAD_LAT = st.one_of(st.floats(min_value=90.0001, max_value=1e300), st.floats(max_value=-90.0001, min_value=-1e300), BAD_COORD)
+BAD_LAT = st.one_of(
+    st.floats(min_value=90.0001, max_value=1e300), st.floats(max_value=-90.0001, min_value=-1e300), BAD_COORD
+)
 
 
 def dumps(value: Any) -> bytes:
@@ -50,16 +81,34 @@ def dumps(value: Any) -> bytes:
     return json.dumps(value, allow_nan=True).encode()
 
 
-UPLOAD_DEFECTS = ("json", "bytes", "depot", "depot-lat", "coord", "lat", "type", "features", "empty", "geometry",
-                  "feature", "name", "seed", "many", "ring")
+UPLOAD_DEFECTS = (
+    "json",
+    "bytes",
+    "depot",
+    "depot-lat",
+    "coord",
+    "lat",
+    "type",
+    "features",
+    "empty",
+    "geometry",
+    "feature",
+    "name",
+    "seed",
+    "many",
+    "ring",
+)
 #: The upload form takes the depot, name and seed from its own fields, not from the file.
 FILE_DEFECTS = tuple(d for d in UPLOAD_DEFECTS if d not in ("depot", "depot-lat", "name", "seed"))
 
 
 def a_position(v: Any) -> bool:
     """Could ``v`` be a valid GeoJSON position (two or three finite numbers in range)?"""
-    return (isinstance(v, list) and len(v) in (2, 3) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                              and math.isfinite(x) for x in v))
+    return (
+        isinstance(v, list)
+        and len(v) in (2, 3)
+        and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+    )
 
 
 @st.composite
@@ -79,8 +128,14 @@ def bad_uploads(draw, defects: tuple[str, ...] = UPLOAD_DEFECTS) -> bytes:
         except (ValueError, UnicodeDecodeError):
             return raw
     if kind == "depot":
-        data["depot"] = draw(st.one_of(NOT_A_NUMBER, st.lists(NUMBERS, max_size=1), st.lists(NUMBERS, min_size=3, max_size=5),
-                                       st.tuples(BAD_COORD, st.floats(-89, 89)).map(list)))
+        data["depot"] = draw(
+            st.one_of(
+                NOT_A_NUMBER,
+                st.lists(NUMBERS, max_size=1),
+                st.lists(NUMBERS, min_size=3, max_size=5),
+                st.tuples(BAD_COORD, st.floats(-89, 89)).map(list),
+            )
+        )
     elif kind == "depot-lat":
         data["depot"] = [146.0, draw(BAD_LAT)]
     elif kind == "coord":  # one vertex of one region replaced
@@ -93,29 +148,69 @@ def bad_uploads(draw, defects: tuple[str, ...] = UPLOAD_DEFECTS) -> bytes:
     elif kind == "lat":
         feats[3]["geometry"]["coordinates"] = [146.2, draw(BAD_LAT)]
     elif kind == "type":
-        data["type"] = draw(st.one_of(TEXT.filter(lambda t: t != "FeatureCollection"), NOT_A_NUMBER.filter(lambda v: isinstance(v, (list, dict, bool)) or v is None)))
+        data["type"] = draw(
+            st.one_of(
+                TEXT.filter(lambda t: t != "FeatureCollection"),
+                NOT_A_NUMBER.filter(lambda v: isinstance(v, (list, dict, bool)) or v is None),
+            )
+        )
     elif kind == "features":
         data["features"] = draw(st.one_of(st.just([]), SCALARS, st.dictionaries(TEXT, SCALARS, max_size=3)))
     elif kind == "empty":
-        data["features"] = [{"type": "Feature", "properties": {}, "geometry": {"type": "Polygon", "coordinates": draw(st.sampled_from([[], [[]], [[[]]]]))}}]
+        data["features"] = [
+            {
+                "type": "Feature",
+                "properties": {},
+                "geometry": {"type": "Polygon", "coordinates": draw(st.sampled_from([[], [[]], [[[]]]]))},
+            }
+        ]
     elif kind == "geometry":
-        feats[draw(st.integers(0, 3))]["geometry"] = draw(st.one_of(SCALARS, st.just({}), st.fixed_dictionaries(
-            {"type": st.sampled_from(["LineString", "Polygon", "Point", "MultiPolygon", "GeometryCollection", "Nope"]),
-             "coordinates": JSON.filter(lambda v: not a_position(v) and (not isinstance(v, list) or not v
-                                                                        or not all(isinstance(x, list) for x in v)))})))
+        feats[draw(st.integers(0, 3))]["geometry"] = draw(
+            st.one_of(
+                SCALARS,
+                st.just({}),
+                st.fixed_dictionaries(
+                    {
+                        "type": st.sampled_from(
+                            ["LineString", "Polygon", "Point", "MultiPolygon", "GeometryCollection", "Nope"]
+                        ),
+                        "coordinates": JSON.filter(
+                            lambda v: (
+                                not a_position(v)
+                                and (not isinstance(v, list) or not v or not all(isinstance(x, list) for x in v))
+                            )
+                        ),
+                    }
+                ),
+            )
+        )
     elif kind == "feature":
         feats[draw(st.integers(0, 3))] = draw(st.one_of(SCALARS, st.lists(SCALARS, max_size=2)))
     elif kind == "name":
-        data["name"] = draw(st.one_of(NASTY_TEXT.filter(lambda t: "\x00" in t or any(0xD800 <= ord(c) <= 0xDFFF for c in t) or len(t) > 200),
-                                      NOT_A_NUMBER.filter(lambda v: not isinstance(v, str) and v is not None)))
+        data["name"] = draw(
+            st.one_of(
+                NASTY_TEXT.filter(lambda t: "\x00" in t or any(0xD800 <= ord(c) <= 0xDFFF for c in t) or len(t) > 200),
+                NOT_A_NUMBER.filter(lambda v: not isinstance(v, str) and v is not None),
+            )
+        )
     elif kind == "seed":
-        data["seed"] = draw(st.one_of(st.integers(max_value=-1), st.integers(min_value=2**31), st.floats(allow_nan=True).filter(lambda f: f != int(f) if math.isfinite(f) else True),
-                                      TEXT, st.booleans(), st.lists(SCALARS, max_size=2)))
+        data["seed"] = draw(
+            st.one_of(
+                st.integers(max_value=-1),
+                st.integers(min_value=2**31),
+                st.floats(allow_nan=True).filter(lambda f: f != int(f) if math.isfinite(f) else True),
+                TEXT,
+                st.booleans(),
+                st.lists(SCALARS, max_size=2),
+            )
+        )
     elif kind == "many":  # huge collections: more regions than allowed
         n = draw(st.integers(MAX_REGIONS + 1, MAX_REGIONS + 100))
         data["features"] = [feats[3]] * n
     elif kind == "ring":  # a region that is not a polygon (too few or collinear vertices)
-        feats[0]["geometry"]["coordinates"] = [draw(st.sampled_from([[[146, -18], [146, -18]], [[146, -18], [146.1, -18], [146.2, -18], [146, -18]]]))]
+        feats[0]["geometry"]["coordinates"] = [
+            draw(st.sampled_from([[[146, -18], [146, -18]], [[146, -18], [146.1, -18], [146.2, -18], [146, -18]]]))
+        ]
     return dumps(data)
 
 
@@ -127,35 +222,83 @@ def valid_session() -> dict[str, Any]:
 def bad_sessions(draw) -> Any:
     """A POST /sessions body with at least one field wrong."""
     body = valid_session()
-    field = draw(st.sampled_from(["robots", "questions", "seed", "user_model", "method", "solver", "budgets",
-                                  "scenario_id", "label", "extra", "whole"]))
+    field = draw(
+        st.sampled_from(
+            [
+                "robots",
+                "questions",
+                "seed",
+                "user_model",
+                "method",
+                "solver",
+                "budgets",
+                "scenario_id",
+                "label",
+                "extra",
+                "whole",
+            ]
+        )
+    )
     if field == "whole":
         return draw(JSON.filter(lambda v: not isinstance(v, dict)))
     if field in ("robots", "questions"):
-        body[field] = draw(st.one_of(st.integers(max_value=0), st.integers(min_value=101), NOT_A_NUMBER,
-                                     st.floats(allow_nan=True, allow_infinity=True)))
+        body[field] = draw(
+            st.one_of(
+                st.integers(max_value=0),
+                st.integers(min_value=101),
+                NOT_A_NUMBER,
+                st.floats(allow_nan=True, allow_infinity=True),
+            )
+        )
     elif field == "seed":
-        body[field] = draw(st.one_of(st.integers(max_value=-1), st.integers(min_value=2**31), st.booleans(), TEXT,
-                                     st.floats(allow_nan=True, allow_infinity=True)))
+        body[field] = draw(
+            st.one_of(
+                st.integers(max_value=-1),
+                st.integers(min_value=2**31),
+                st.booleans(),
+                TEXT,
+                st.floats(allow_nan=True, allow_infinity=True),
+            )
+        )
     elif field == "user_model":
-        body[field] = draw(st.one_of(TEXT.filter(lambda t: t not in ("deterministic", "noisy")), NOT_A_NUMBER.filter(lambda v: not isinstance(v, str))))
+        body[field] = draw(
+            st.one_of(
+                TEXT.filter(lambda t: t not in ("deterministic", "noisy")),
+                NOT_A_NUMBER.filter(lambda v: not isinstance(v, str)),
+            )
+        )
     elif field in ("method", "solver"):
         from core import learning, planning
 
         known = set(learning.GENERATORS) | set(planning.SOLVERS)
-        body[field] = draw(st.one_of(TEXT.filter(lambda t: t not in known and t != ""), st.integers(), st.lists(SCALARS, max_size=2)))
+        body[field] = draw(
+            st.one_of(TEXT.filter(lambda t: t not in known and t != ""), st.integers(), st.lists(SCALARS, max_size=2))
+        )
     elif field == "budgets":
         bad_number = st.one_of(st.sampled_from([math.nan, math.inf, -math.inf, 0.0, -1.0, 1e300]), NOT_A_NUMBER)
-        body[field] = draw(st.one_of(
-            st.lists(bad_number, min_size=1, max_size=3),                       # a bad value
-            st.lists(st.floats(1000, 1e6), min_size=2, max_size=5),              # more budgets than robots (1)
-            st.just([1000.0] * 10_000),                                           # huge
-            st.one_of(TEXT, st.dictionaries(TEXT, SCALARS, max_size=2), st.booleans(), NUMBERS)))
+        body[field] = draw(
+            st.one_of(
+                st.lists(bad_number, min_size=1, max_size=3),  # a bad value
+                st.lists(st.floats(1000, 1e6), min_size=2, max_size=5),  # more budgets than robots (1)
+                st.just([1000.0] * 10_000),  # huge
+                st.one_of(TEXT, st.dictionaries(TEXT, SCALARS, max_size=2), st.booleans(), NUMBERS),
+            )
+        )
     elif field == "scenario_id":
-        body[field] = draw(st.one_of(TEXT.filter(lambda t: t not in ("demo", "gbr17")), NOT_A_NUMBER.filter(lambda v: not isinstance(v, str))))
+        body[field] = draw(
+            st.one_of(
+                TEXT.filter(lambda t: t not in ("demo", "gbr17")), NOT_A_NUMBER.filter(lambda v: not isinstance(v, str))
+            )
+        )
     elif field == "label":
-        body[field] = draw(st.one_of(NASTY_TEXT.filter(lambda t: "\x00" in t or any(0xD800 <= ord(c) <= 0xDFFF for c in t) or len(t) > 200),
-                                     st.integers(), st.lists(SCALARS, max_size=2), st.booleans()))
+        body[field] = draw(
+            st.one_of(
+                NASTY_TEXT.filter(lambda t: "\x00" in t or any(0xD800 <= ord(c) <= 0xDFFF for c in t) or len(t) > 200),
+                st.integers(),
+                st.lists(SCALARS, max_size=2),
+                st.booleans(),
+            )
+        )
     else:
         body[draw(TEXT.filter(lambda t: t not in body))] = draw(SCALARS)
     return body
@@ -163,15 +306,19 @@ def bad_sessions(draw) -> Any:
 
 # -- fixtures --------------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def hostile_server(module_backend: Backend, tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Server, Backend, dict]]:
+def hostile_server(
+    module_backend: Backend, tmp_path_factory: pytest.TempPathFactory
+) -> Iterator[tuple[Server, Backend, dict]]:
     """One server per backend, with one session whose first question has been asked (for the answer routes)."""
     # Rate limits off: hypothesis sends far more uploads a minute than the default allows from one address,
     # and every one of them must reach the checks under test, not the limiter (tests/app/test_ratelimit.py).
-    srv = server_on(module_backend, tmp_path_factory.mktemp("hostile"), TOURPREF_RATE_SESSIONS="off",
-                    TOURPREF_RATE_SCENARIOS="off").start()
+    srv = server_on(
+        module_backend, tmp_path_factory.mktemp("hostile"), TOURPREF_RATE_SESSIONS="off", TOURPREF_RATE_SCENARIOS="off"
+    ).start()
     created = httpx.post(srv.url + "/api/v1/sessions", json=valid_session()).json()
-    q = httpx.get(srv.url + f"/api/v1/sessions/{created['id']}/query",
-                  headers={"Authorization": f"Bearer {created['token']}"}).json()
+    q = httpx.get(
+        srv.url + f"/api/v1/sessions/{created['id']}/query", headers={"Authorization": f"Bearer {created['token']}"}
+    ).json()
     created["query_id"] = q["query_id"]
     yield srv, module_backend, created
     srv.stop()
@@ -210,36 +357,65 @@ def test_bad_session_bodies(hostile_server, body: Any) -> None:
 
 
 @SETTINGS
-@given(body=st.one_of(
-    JSON,
-    st.fixed_dictionaries({"query_id": st.one_of(TEXT, NOT_A_NUMBER), "choice": st.one_of(TEXT, NOT_A_NUMBER)}),
-    st.fixed_dictionaries({"query_id": st.just("current"), "choice": st.one_of(TEXT.filter(lambda t: t not in "AB" or t == ""),
-                                                                              NOT_A_NUMBER)}),
-    st.binary(max_size=50).map(lambda b: {"raw": b.hex()}),
-))
+@given(
+    body=st.one_of(
+        JSON,
+        st.fixed_dictionaries({"query_id": st.one_of(TEXT, NOT_A_NUMBER), "choice": st.one_of(TEXT, NOT_A_NUMBER)}),
+        st.fixed_dictionaries(
+            {
+                "query_id": st.just("current"),
+                "choice": st.one_of(TEXT.filter(lambda t: t not in "AB" or t == ""), NOT_A_NUMBER),
+            }
+        ),
+        st.binary(max_size=50).map(lambda b: {"raw": b.hex()}),
+    )
+)
 def test_bad_answers(hostile_server, body: Any) -> None:
     srv, backend, created = hostile_server
     if isinstance(body, dict) and body.get("query_id") == "current":
         body = {**body, "query_id": created["query_id"]}  # the right question, a wrong choice
-    refused(srv, backend, "POST", f"/api/v1/sessions/{created['id']}/answers", content=dumps(body),
-            headers={**JSON_HEADERS, "Authorization": f"Bearer {created['token']}"})
-    answered = httpx.get(srv.url + f"/api/v1/sessions/{created['id']}",
-                         headers={"Authorization": f"Bearer {created['token']}"}).json()["answered"]
+    refused(
+        srv,
+        backend,
+        "POST",
+        f"/api/v1/sessions/{created['id']}/answers",
+        content=dumps(body),
+        headers={**JSON_HEADERS, "Authorization": f"Bearer {created['token']}"},
+    )
+    answered = httpx.get(
+        srv.url + f"/api/v1/sessions/{created['id']}", headers={"Authorization": f"Bearer {created['token']}"}
+    ).json()["answered"]
     assert answered == 0
 
 
-ID = st.one_of(TEXT.filter(lambda t: t not in ("demo", "gbr17")), st.text(alphabet="0123456789abcdef", min_size=16, max_size=16),
-               st.just("x" * 5000)).map(lambda t: quote(t.encode("utf-8", "surrogatepass"), safe="") or "%20")
+ID = st.one_of(
+    TEXT.filter(lambda t: t not in ("demo", "gbr17")),
+    st.text(alphabet="0123456789abcdef", min_size=16, max_size=16),
+    st.just("x" * 5000),
+).map(lambda t: quote(t.encode("utf-8", "surrogatepass"), safe="") or "%20")
 TOKEN = st.one_of(st.none(), st.text(alphabet=st.characters(min_codepoint=33, max_codepoint=126), max_size=60))
 
 
 @SETTINGS
-@given(sid=ID, token=TOKEN, route=st.sampled_from([
-    ("GET", "/api/v1/sessions/{}"), ("GET", "/api/v1/sessions/{}/query"), ("GET", "/api/v1/sessions/{}/result"),
-    ("POST", "/api/v1/sessions/{}/undo"), ("POST", "/api/v1/sessions/{}/answers"), ("GET", "/api/v1/scenarios/{}"),
-    ("GET", "/s/{}"), ("GET", "/s/{}/result"), ("POST", "/s/{}/undo"), ("GET", "/s/{}/download/weights.json"),
-    ("GET", "/s/{}/download/{}"),
-]))
+@given(
+    sid=ID,
+    token=TOKEN,
+    route=st.sampled_from(
+        [
+            ("GET", "/api/v1/sessions/{}"),
+            ("GET", "/api/v1/sessions/{}/query"),
+            ("GET", "/api/v1/sessions/{}/result"),
+            ("POST", "/api/v1/sessions/{}/undo"),
+            ("POST", "/api/v1/sessions/{}/answers"),
+            ("GET", "/api/v1/scenarios/{}"),
+            ("GET", "/s/{}"),
+            ("GET", "/s/{}/result"),
+            ("POST", "/s/{}/undo"),
+            ("GET", "/s/{}/download/weights.json"),
+            ("GET", "/s/{}/download/{}"),
+        ]
+    ),
+)
 def test_unknown_ids_and_tokens(hostile_server, sid: str, token: str | None, route: tuple[str, str]) -> None:
     srv, backend, created = hostile_server
     method, path = route
@@ -260,34 +436,71 @@ FORM_VALUE = st.one_of(TEXT, NUMBERS.map(str), st.just("")).map(browser_text)
 
 
 @SETTINGS
-@given(form=st.fixed_dictionaries({}, optional={
-    "scenario_id": st.one_of(TEXT.map(browser_text).filter(lambda t: t.strip() not in ("demo", "gbr17")), st.just("demo")),
-    "robots": FORM_VALUE, "questions": FORM_VALUE, "budget_km": FORM_VALUE, "user_model": FORM_VALUE,
-    "method": FORM_VALUE, "solver": FORM_VALUE, "label": FORM_VALUE}), broken=st.sampled_from(
-    ["scenario_id", "robots", "questions", "budget_km", "user_model", "method", "solver", "label"]))
+@given(
+    form=st.fixed_dictionaries(
+        {},
+        optional={
+            "scenario_id": st.one_of(
+                TEXT.map(browser_text).filter(lambda t: t.strip() not in ("demo", "gbr17")), st.just("demo")
+            ),
+            "robots": FORM_VALUE,
+            "questions": FORM_VALUE,
+            "budget_km": FORM_VALUE,
+            "user_model": FORM_VALUE,
+            "method": FORM_VALUE,
+            "solver": FORM_VALUE,
+            "label": FORM_VALUE,
+        },
+    ),
+    broken=st.sampled_from(
+        ["scenario_id", "robots", "questions", "budget_km", "user_model", "method", "solver", "label"]
+    ),
+)
 def test_bad_start_forms(hostile_server, form: dict[str, str], broken: str) -> None:
     srv, backend, _ = hostile_server
-    bad = {"scenario_id": "no-such-scenario", "robots": "0", "questions": "1e9", "budget_km": "nan",
-           "user_model": "psychic", "method": "oracle", "solver": "magic", "label": "x" * 201}
+    bad = {
+        "scenario_id": "no-such-scenario",
+        "robots": "0",
+        "questions": "1e9",
+        "budget_km": "nan",
+        "user_model": "psychic",
+        "method": "oracle",
+        "solver": "magic",
+        "label": "x" * 201,
+    }
     form = {**form, broken: bad[broken]}  # at least one field is certainly wrong
     refused(srv, backend, "POST", "/start", data=form)
 
 
 @SETTINGS
-@given(body=bad_uploads(FILE_DEFECTS), lon=st.one_of(st.just("146"), FORM_VALUE), lat=st.one_of(st.just("-18"), FORM_VALUE),
-       name=st.one_of(st.just(""), TEXT),
-       filename=st.sampled_from(["regions.geojson", "../../x.geojson", "<script>.json", "a b.json", "/etc/passwd"]))
+@given(
+    body=bad_uploads(FILE_DEFECTS),
+    lon=st.one_of(st.just("146"), FORM_VALUE),
+    lat=st.one_of(st.just("-18"), FORM_VALUE),
+    name=st.one_of(st.just(""), TEXT),
+    filename=st.sampled_from(["regions.geojson", "../../x.geojson", "<script>.json", "a b.json", "/etc/passwd"]),
+)
 def test_bad_upload_forms(hostile_server, body: bytes, lon: str, lat: str, name: str, filename: str) -> None:
     srv, backend, _ = hostile_server
     data = {"depot_lon": lon, "depot_lat": lat, "name": name}
     files = {"file": (filename, body)}
-    refused(srv, backend, "POST", "/upload", data={k: v.encode("utf-8", "replace").decode("utf-8") for k, v in data.items()},
-            files=files)
+    refused(
+        srv,
+        backend,
+        "POST",
+        "/upload",
+        data={k: v.encode("utf-8", "replace").decode("utf-8") for k, v in data.items()},
+        files=files,
+    )
 
 
 @SETTINGS
-@given(query_id=st.one_of(TEXT, st.just("current")), choice=st.one_of(FORM_VALUE, st.sampled_from(["A", "B"])),
-       key=st.one_of(TEXT, st.just("")), token=TEXT)
+@given(
+    query_id=st.one_of(TEXT, st.just("current")),
+    choice=st.one_of(FORM_VALUE, st.sampled_from(["A", "B"])),
+    key=st.one_of(TEXT, st.just("")),
+    token=TEXT,
+)
 def test_bad_page_forms(hostile_server, query_id: str, choice: str, key: str, token: str) -> None:
     srv, backend, created = hostile_server
     sid = created["id"]
@@ -295,12 +508,25 @@ def test_bad_page_forms(hostile_server, query_id: str, choice: str, key: str, to
     if query_id == "current":
         choice = choice if choice not in ("A", "B") else "C"  # the right question, a wrong choice
         query_id = created["query_id"]
-    r = refused(srv, backend, "POST", f"/s/{sid}/answer", data={"query_id": clean(query_id), "choice": clean(choice)},
-                cookies={"tourpref_session": created["token"]}) if query_id == created["query_id"] else None
+    r = (
+        refused(
+            srv,
+            backend,
+            "POST",
+            f"/s/{sid}/answer",
+            data={"query_id": clean(query_id), "choice": clean(choice)},
+            cookies={"tourpref_session": created["token"]},
+        )
+        if query_id == created["query_id"]
+        else None
+    )
     if r is None:  # a wrong question id gets the stale notice (a redirect, nothing recorded)
         before = backend.counts()
-        r = httpx.post(srv.url + f"/s/{sid}/answer", data={"query_id": clean(query_id), "choice": clean(choice)},
-                       cookies={"tourpref_session": created["token"]})
+        r = httpx.post(
+            srv.url + f"/s/{sid}/answer",
+            data={"query_id": clean(query_id), "choice": clean(choice)},
+            cookies={"tourpref_session": created["token"]},
+        )
         assert r.status_code in (303, 422), r.status_code
         assert backend.counts() == before
     refused(srv, backend, "POST", f"/s/{sid}/resume", data={"key": clean(key)})

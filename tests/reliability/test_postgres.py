@@ -18,15 +18,20 @@ from .conftest import Backend
 
 def _session_round(srv: Server) -> dict:
     """Start a session, answer it to the end, return its result (everything through the API)."""
-    created = httpx.post(srv.url + "/api/v1/sessions", json={"scenario_id": "demo", "robots": 2, "questions": 3,
-                                                              "user_model": "noisy", "seed": 4}).json()
+    created = httpx.post(
+        srv.url + "/api/v1/sessions",
+        json={"scenario_id": "demo", "robots": 2, "questions": 3, "user_model": "noisy", "seed": 4},
+    ).json()
     auth = {"Authorization": f"Bearer {created['token']}"}
     while True:
         q = httpx.get(srv.url + f"/api/v1/sessions/{created['id']}/query", headers=auth).json()
         if q["done"]:
             break
-        r = httpx.post(srv.url + f"/api/v1/sessions/{created['id']}/answers", headers=auth,
-                       json={"query_id": q["query_id"], "choice": "B"})
+        r = httpx.post(
+            srv.url + f"/api/v1/sessions/{created['id']}/answers",
+            headers=auth,
+            json={"query_id": q["query_id"], "choice": "B"},
+        )
         assert r.status_code == 201, r.text
     return httpx.get(srv.url + f"/api/v1/sessions/{created['id']}/result", headers=auth).json()
 
@@ -85,8 +90,14 @@ def test_servers_starting_together_migrate_once(postgres, tmp_path) -> None:
         auth = {"Authorization": f"Bearer {created['token']}"}
         for s in servers[1:]:
             q = httpx.get(s.url + f"/api/v1/sessions/{created['id']}/query", headers=auth).json()
-            assert httpx.post(s.url + f"/api/v1/sessions/{created['id']}/answers", headers=auth,
-                              json={"query_id": q["query_id"], "choice": "A"}).status_code == 201
+            assert (
+                httpx.post(
+                    s.url + f"/api/v1/sessions/{created['id']}/answers",
+                    headers=auth,
+                    json={"query_id": q["query_id"], "choice": "A"},
+                ).status_code
+                == 201
+            )
         assert httpx.get(servers[0].url + f"/api/v1/sessions/{created['id']}", headers=auth).json()["status"] == "done"
     finally:
         for s in servers:

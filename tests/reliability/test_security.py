@@ -24,8 +24,16 @@ from tests.conftest import require_tool
 from .conftest import Backend
 
 CHROMIUM = Path("/usr/bin/chromium")
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 HOSTILE_ID = '<img src=x onerror="window.__pwned=4">'  # no slash: it must still match /s/{id}
 HOSTILE = '<script>window.__pwned=1</script><img src=x onerror="window.__pwned=2">${window.__pwned=3}`'
 
@@ -95,9 +103,13 @@ def test_one_sessions_token_cannot_read_answer_or_export_another(backend: Backen
     qb = as_b.get(f"/api/v1/sessions/{b['id']}/query").json()
     before = backend.counts()
     missing = "0123456789abcdef"
-    api = [("GET", "/api/v1/sessions/{}", None), ("GET", "/api/v1/sessions/{}/query", None),
-           ("GET", "/api/v1/sessions/{}/result", None), ("POST", "/api/v1/sessions/{}/undo", None),
-           ("POST", "/api/v1/sessions/{}/answers", {"query_id": qb["query_id"], "choice": "A"})]
+    api = [
+        ("GET", "/api/v1/sessions/{}", None),
+        ("GET", "/api/v1/sessions/{}/query", None),
+        ("GET", "/api/v1/sessions/{}/result", None),
+        ("POST", "/api/v1/sessions/{}/undo", None),
+        ("POST", "/api/v1/sessions/{}/answers", {"query_id": qb["query_id"], "choice": "A"}),
+    ]
     for method, path, body in api:
         wrong = as_a.request(method, path.format(b["id"]), json=body)
         absent = as_a.request(method, path.format(missing), json=body)
@@ -108,9 +120,14 @@ def test_one_sessions_token_cannot_read_answer_or_export_another(backend: Backen
         assert bare.status_code == bare_absent.status_code == 401 and bare.json() == bare_absent.json()
     # The pages, with A's cookie on B's URLs: the same page as for an id that does not exist.
     cookie_a = {"tourpref_session": a["token"]}
-    pages = [("GET", "/s/{}", None), ("GET", "/s/{}/result", None), ("POST", "/s/{}/undo", None),
-             ("POST", "/s/{}/answer", {"query_id": qb["query_id"], "choice": "A"}),
-             ("GET", "/s/{}/download/weights.json", None), ("GET", "/s/{}/download/tours.gpx", None)]
+    pages = [
+        ("GET", "/s/{}", None),
+        ("GET", "/s/{}/result", None),
+        ("POST", "/s/{}/undo", None),
+        ("POST", "/s/{}/answer", {"query_id": qb["query_id"], "choice": "A"}),
+        ("GET", "/s/{}/download/weights.json", None),
+        ("GET", "/s/{}/download/tours.gpx", None),
+    ]
     with httpx.Client(base_url=srv.url, cookies=cookie_a, timeout=60) as browser_a:
         for method, path, form in pages:
             wrong = browser_a.request(method, path.format(b["id"]), data=form)
@@ -132,16 +149,26 @@ def test_one_sessions_token_cannot_read_answer_or_export_another(backend: Backen
 
 def test_admin_token_is_never_logged_or_rendered_and_required(backend: Backend, tmp_path: Path) -> None:
     """``tourpref serve`` with access logs on: sign in, use every admin route; the token appears nowhere."""
-    srv = Server(tmp_path, {"TOURPREF_DATABASE_URL": backend.url, "TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN},
-                 command="serve").start(timeout=300)
+    srv = Server(
+        tmp_path, {"TOURPREF_DATABASE_URL": backend.url, "TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN}, command="serve"
+    ).start(timeout=300)
     url = srv.url
     try:
         created = new_session(url, label="admin check")
         seen: list[str] = []
         # Without the token (or with a wrong one, or a session's): 401 on every admin route.
-        for headers in ({}, {"Authorization": "Bearer wrong"}, {"Authorization": f"Bearer {created['token']}"},
-                        {"Authorization": f"Basic {ADMIN_TOKEN}"}, {"Authorization": "Bearer"}):
-            for path in ("/api/v1/admin/export", "/api/v1/admin/export?format=csv", f"/api/v1/admin/export?token={ADMIN_TOKEN}"):
+        for headers in (
+            {},
+            {"Authorization": "Bearer wrong"},
+            {"Authorization": f"Bearer {created['token']}"},
+            {"Authorization": f"Basic {ADMIN_TOKEN}"},
+            {"Authorization": "Bearer"},
+        ):
+            for path in (
+                "/api/v1/admin/export",
+                "/api/v1/admin/export?format=csv",
+                f"/api/v1/admin/export?token={ADMIN_TOKEN}",
+            ):
                 r = httpx.get(url + path, headers=headers)
                 assert r.status_code == 401, (path, headers, r.status_code)
                 seen.append(r.text)
@@ -154,13 +181,22 @@ def test_admin_token_is_never_logged_or_rendered_and_required(backend: Backend, 
             r = browser.post("/admin/login", data={"token": ADMIN_TOKEN}, follow_redirects=True)
             assert r.status_code == 200 and "admin check" in r.text
             seen.append(r.text)
-            for path in ("/admin", "/admin/export.json", "/admin/export.csv", "/", f"/s/{created['id']}", "/docs",
-                         "/openapi.json"):
+            for path in (
+                "/admin",
+                "/admin/export.json",
+                "/admin/export.csv",
+                "/",
+                f"/s/{created['id']}",
+                "/docs",
+                "/openapi.json",
+            ):
                 r = browser.get(path)
                 assert r.status_code in (200, 401), path  # /s/<id> without its cookie: the resume page
                 seen.append(r.text)
         for fmt in ("json", "csv"):
-            r = httpx.get(url + f"/api/v1/admin/export?format={fmt}", headers={"Authorization": f"Bearer {ADMIN_TOKEN}"})
+            r = httpx.get(
+                url + f"/api/v1/admin/export?format={fmt}", headers={"Authorization": f"Bearer {ADMIN_TOKEN}"}
+            )
             assert r.status_code == 200
             seen.append(r.text)
     finally:
@@ -178,17 +214,27 @@ def test_no_path_from_user_input_reaches_the_file_system(backend: Backend, make_
     srv = make_server(backend)
     secret_text = (ROOT / "app" / "config.py").read_text().splitlines()[0]
     before = sorted(p.name for p in srv.data_dir.iterdir())
-    for path in ("/static/..%2F..%2Fapp%2Fconfig.py", "/static/../app/config.py", "/vendor/leaflet/..%2F..%2F..%2Fetc%2Fpasswd",
-                 "/s/x/download/..%2F..%2Fapp%2Fconfig.py", "/s/..%2F..%2Fapp/result", "/admin/export.%2E%2E%2Fconfig",
-                 "/api/v1/scenarios/..%2F..%2Fapp%2Fconfig.py", "/static/%2e%2e/%2e%2e/app/config.py"):
+    for path in (
+        "/static/..%2F..%2Fapp%2Fconfig.py",
+        "/static/../app/config.py",
+        "/vendor/leaflet/..%2F..%2F..%2Fetc%2Fpasswd",
+        "/s/x/download/..%2F..%2Fapp%2Fconfig.py",
+        "/s/..%2F..%2Fapp/result",
+        "/admin/export.%2E%2E%2Fconfig",
+        "/api/v1/scenarios/..%2F..%2Fapp%2Fconfig.py",
+        "/static/%2e%2e/%2e%2e/app/config.py",
+    ):
         r = httpx.get(srv.url + path)
         assert r.status_code in (401, 404), (path, r.status_code)
         assert secret_text not in r.text and "root:x:0:0" not in r.text
     evil = "../../../evil-" + secrets.token_hex(4)
     r = httpx.post(srv.url + "/api/v1/scenarios", json={**small_upload(name=evil), "name": evil})
     assert r.status_code == 201 and r.json()["name"] == evil  # a name is only text
-    r = httpx.post(srv.url + "/upload", files={"file": (evil + ".geojson", b'{"type": "FeatureCollection", "features": []}')},
-                   data={"depot_lon": "146", "depot_lat": "-18", "name": ""})
+    r = httpx.post(
+        srv.url + "/upload",
+        files={"file": (evil + ".geojson", b'{"type": "FeatureCollection", "features": []}')},
+        data={"depot_lon": "146", "depot_lat": "-18", "name": ""},
+    )
     assert r.status_code == 422
     assert sorted(p.name for p in srv.data_dir.iterdir()) == before
     for base in (srv.data_dir, ROOT, Path.cwd()):

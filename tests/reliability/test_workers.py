@@ -9,11 +9,10 @@ database only, so it does not matter which process serves which request.
 
 from __future__ import annotations
 
-import time
-
 import http.client
 import json
 import os
+import time
 from pathlib import Path
 from typing import Any
 
@@ -101,8 +100,11 @@ def run_sessions(conns_for_step) -> dict[int, dict[str, Any]]:
     for seed in SEEDS:
         choose = chooser(seed)
         step = 0
-        status, created = conns_for_step(step).call("POST", "/api/v1/sessions", {
-            "scenario_id": "demo", "robots": 2, "questions": QUESTIONS, "user_model": "noisy", "seed": seed})
+        status, created = conns_for_step(step).call(
+            "POST",
+            "/api/v1/sessions",
+            {"scenario_id": "demo", "robots": 2, "questions": QUESTIONS, "user_model": "noisy", "seed": seed},
+        )
         assert status == 201, created
         sid, token = created["id"], created["token"]
         shown = []
@@ -114,14 +116,19 @@ def run_sessions(conns_for_step) -> dict[int, dict[str, Any]]:
                 break
             shown.append((q["question"], q["incumbent"], q["options"]))
             step += 1
-            status, a = conns_for_step(step).call("POST", f"/api/v1/sessions/{sid}/answers",
-                                                  {"query_id": q["query_id"], "choice": choose(q)}, token=token)
+            status, a = conns_for_step(step).call(
+                "POST", f"/api/v1/sessions/{sid}/answers", {"query_id": q["query_id"], "choice": choose(q)}, token=token
+            )
             assert status == 201, a
         step += 1
         status, res = conns_for_step(step).call("GET", f"/api/v1/sessions/{sid}/result", token=token)
         assert status == 200
-        out[seed] = {"shown": shown, "weights": [w["weight"] for w in res["weights"]],
-                     "answers": [(a["question"], a["choice"]) for a in res["answers"]], "status": res["status"]}
+        out[seed] = {
+            "shown": shown,
+            "weights": [w["weight"] for w in res["weights"]],
+            "answers": [(a["question"], a["choice"]) for a in res["answers"]],
+            "status": res["status"],
+        }
     return out
 
 
