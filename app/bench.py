@@ -1,11 +1,11 @@
 """``tourpref bench-app``: time from an answer to the next pair, and the weight of the question page.
 
-It starts the real app (:mod:`app.local_server`: uvicorn in a subprocess, a temporary SQLite file unless
-``--url`` names a running server), runs simulated sessions through the REST API and measures, for every answer, the wall time from
-sending ``POST /answers`` to having the next ``GET /query`` (the next pair) back: what a scientist waits for
-after a click. The first query of a session (which includes planning ``T_curr = GTOP(1)``) is reported
-separately. Then it loads one question page and every file it links, and prints their bytes as sent (gzip)
-and uncompressed. Figures are printed, never asserted; on a shared machine read them with their spread.
+It starts the real app (:mod:`app.local_server`: uvicorn in a subprocess, a temporary SQLite file unless ``--url``
+names a running server), runs simulated sessions through the REST API and measures, for every answer, the wall time
+from sending ``POST /answers`` to having the next ``GET /query`` (the next pair) back: what a scientist waits for
+after a click. The first query of a session (which includes planning ``T_curr = GTOP(1)``) is reported separately.
+Then it loads one question page and every file it links, and prints their bytes as sent (gzip) and uncompressed.
+Figures are printed, never asserted; on a shared machine read them with their spread.
 
 ``--green-zones N`` first uploads the N GBR Green Zones nearest Townsville (the reef-scale maps of
 ``tourpref bench scale``) through ``POST /api/v1/scenarios`` and runs the sessions on that upload, with

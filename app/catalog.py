@@ -136,7 +136,7 @@ def parse_depot(value: Any) -> list[float]:
     if not isinstance(value, (list, tuple)) or len(value) != 2:
         raise S.ScenarioError("depot must be [longitude, latitude]: a list of two numbers")
     out = []
-    for label, v in zip(("longitude", "latitude"), value):
+    for label, v in zip(("longitude", "latitude"), value, strict=True):
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise S.ScenarioError(f"depot {label} must be a number, got {v!r}")
         if not math.isfinite(v):

@@ -3,7 +3,8 @@
 FastAPI parses a multipart form (the browser's upload) before the route runs, spooling its file to disk, so a
 route's own size check comes too late: a declared gigabyte would be read first. :class:`BodyLimit` answers
 413 from the ``Content-Length`` header alone, and for a body without one (chunked) it stops reading once
-the limit is passed. Bodies under the limit are handed to the app unchanged: no request costs more work than its limit allows.
+the limit is passed. Bodies under the limit are handed to the app unchanged: no request costs more work than its
+limit allows.
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ Send = Callable[[Message], Awaitable[None]]
 
 
 class BodyLimit:
-    """ASGI middleware: request bodies over ``limit`` bytes get ``413 {"detail": ..., "errors": []}`` (the one error shape)."""
+    """ASGI middleware: request bodies over ``limit`` bytes get ``413 {"detail": ..., "errors": []}``
+    (the one error shape)."""
 
     def __init__(self, app: Callable[[Scope, Receive, Send], Awaitable[None]], limit: int) -> None:
         self.app = app

@@ -50,7 +50,7 @@ def one_user(job: tuple[TrialSpec, dict, int]) -> dict[str, list[float]]:
     opts = bayes.DEFAULT_OPTIONS.replace(**options)
     state, user = start_session(spec, sc, w_star, s_learn, s_user, "default")
     cache: dict = {}
-    for k in range(answers):
+    for _ in range(answers):
         q = learning.propose(sc, state, cache=cache, options=opts)
         if q.converged:
             break

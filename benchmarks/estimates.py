@@ -97,7 +97,10 @@ def main() -> int:
     print(f"{len(res)} users; ratio of the tours (ILS-300) planned for each estimate, mean +- 95 %; cosine to w*")
     print(f"{'k':>3}" + "".join(f"{c:>18}" for c in COLUMNS) + "".join(f"{'cos ' + c:>20}" for c in COLUMNS[1:]))
     for k in ks:
-        col = lambda key: np.array([r.get(f"{key}{k}", np.nan) for r in res])  # noqa: E731
+
+        def col(key: str, k: int = k) -> np.ndarray:  # k bound as a default: this step's column, not the last one
+            return np.array([r.get(f"{key}{k}", np.nan) for r in res])
+
         cells = "".join(f"{np.nanmean(col(c)):>11.3f} ±{half(col(c)):.3f}" for c in COLUMNS)
         cells += "".join(f"{np.nanmean(col('cos ' + c)):>20.3f}" for c in COLUMNS[1:])
         print(f"{k:>3}{cells}")

@@ -268,7 +268,8 @@ def verify(report: LoadReport, database_url: str, detail: dict[str, Any]) -> Ver
         with engine.connect() as conn:
             stored = conn.execute(
                 sa.text(
-                    "SELECT a.session_id, a.query_id, a.choice, a.k FROM answers a WHERE a.undone_at IS NULL ORDER BY a.id"
+                    "SELECT a.session_id, a.query_id, a.choice, a.k FROM answers a"
+                    " WHERE a.undone_at IS NULL ORDER BY a.id"
                 )
             ).all()
             sessions = dict(conn.execute(sa.text("SELECT id, answered FROM sessions")).all())

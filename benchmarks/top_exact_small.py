@@ -4,7 +4,8 @@ The exact MILP (:mod:`core.planning.exact`) leaves out every vertex no robot can
 a tight instance is small enough to solve although its file has many vertices; this raises its size cap.
 Used for instances where no solver reaches the table value.
 
-    .venv/bin/python -m benchmarks.top_exact_small ../shared/data/top/chao/Set5/p5.3.e.txt --reference ../shared/data/top/chao_bks.txt
+    .venv/bin/python -m benchmarks.top_exact_small ../shared/data/top/chao/Set5/p5.3.e.txt \
+        --reference ../shared/data/top/chao_bks.txt
 """
 
 from __future__ import annotations

@@ -231,7 +231,8 @@ class Scenario:
     def with_budget_factor(self, factor: float = 2.0) -> Scenario:
         """Every robot's budget set to ``factor`` times the distance to the furthest vertex.
 
-        ``factor = 2`` is the paper's rule (Section V-A); ``factor = 1`` is the tighter variant the experiments also run.
+        ``factor = 2`` is the paper's rule (Section V-A); ``factor = 1`` is the tighter variant the experiments
+        also run.
         """
         if not (factor > 0 and math.isfinite(factor)):
             raise ScenarioError(f"budget factor must be a positive number, got {factor}")

@@ -11,6 +11,8 @@ import os
 
 import pytest
 
+from core.io import geojson as G
+
 #: True under CI (``CI=true``, as CI services set it): a missing installed tool is then a failure.
 IN_CI = os.environ.get("CI", "").strip().lower() in ("1", "true", "yes")
 
@@ -23,8 +25,6 @@ def require_tool(available: bool, reason: str) -> None:
         pytest.fail(f"{reason}; under CI=true this is a failure, not a skip (the test command installs it)")
     pytest.skip(reason)
 
-
-from core.io import geojson as G
 
 needs_gbr = pytest.mark.skipif(not G.GBR_17.is_file(), reason=f"shared GBR data not found at {G.GBR_17}")
 GREEN_ZONES = G.SHARED_DATA / "gbr" / "green_zones.geojson"
@@ -61,6 +61,6 @@ def registry():
     tables = (learning.GENERATORS, learning.ESTIMATORS, planning.SOLVERS)
     saved = [dict(t) for t in tables]
     yield
-    for table, before in zip(tables, saved):
+    for table, before in zip(tables, saved, strict=True):
         table.clear()
         table.update(before)

@@ -65,7 +65,10 @@ def test_reward_is_normalised_monotone_and_submodular(seed):
     assert float(F.features(scen, big) @ w) >= float(F.features(scen, small) @ w) - 1e-12
     if free.size:
         v = int(rng.choice(free))
-        add = lambda tours: [np.append(t, v) if i == k else t for i, t in enumerate(tours)]
+
+        def add(tours):
+            return [np.append(t, v) if i == k else t for i, t in enumerate(tours)]
+
         gain_small = float(F.features(scen, add(small)) @ w) - float(F.features(scen, small) @ w)
         gain_big = float(F.features(scen, add(big)) @ w) - float(F.features(scen, big) @ w)
         assert gain_small >= gain_big - 1e-12 >= -1e-12

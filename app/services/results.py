@@ -78,7 +78,7 @@ class Results(ServiceBase):
             "questions": sess.questions,
             "weights": geo.weights_table(scen, w),
             "estimate": learning.estimate_kind(sess.method),
-            "importance": [{"region": r.name, "importance": float(v)} for r, v in zip(scen.regions, imp)],
+            "importance": [{"region": r.name, "importance": float(v)} for r, v in zip(scen.regions, imp, strict=True)],
             "tours": geo.tours_geojson(scen, tours),
             "lengths_m": [round(float(x), 1) for x in tour_lengths(scen, tours)],
             "budgets_m": [round(float(b), 1) for b in scen.budgets],

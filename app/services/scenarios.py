@@ -193,6 +193,8 @@ class Scenarios(ServiceBase):
             base = self.catalog.base(row)
             out["region_names"] = base.region_names
             out["regions_geojson"] = self.catalog.display(row)
-            out["points"] = [[float(x), float(y), int(r)] for (x, y), r in zip(base.points, base.point_region)]
+            out["points"] = [
+                [float(x), float(y), int(r)] for (x, y), r in zip(base.points, base.point_region, strict=True)
+            ]
             out["seed"] = row.seed
         return out

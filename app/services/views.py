@@ -24,7 +24,7 @@ def robot_rows(lengths_m: Sequence[float], budgets_m: Sequence[float]) -> list[d
             "budget_km": budget / 1000,
             "share": (length / budget if budget > 0 else 0.0),
         }
-        for k, (length, budget) in enumerate(zip(lengths_m, budgets_m))
+        for k, (length, budget) in enumerate(zip(lengths_m, budgets_m, strict=True))
     ]
 
 
@@ -43,7 +43,7 @@ class Views(ServiceBase):
         ]
         visits = [
             {"name": a["name"], "vertices": a["vertices"], "A": a["visits"], "B": b["visits"]}
-            for a, b in zip(q.options["A"]["visits"], q.options["B"]["visits"])
+            for a, b in zip(q.options["A"]["visits"], q.options["B"]["visits"], strict=True)
         ]
         return {"options": options, "visits": visits}
 

@@ -2,7 +2,8 @@
 
 Subcommands:
 
-``bench top DIR --reference FILE [--solver NAMES] [--time-limit S] [--cpu-time-limit S] [--iterations N] [--every K] [--sets 4,5,6,7] --json OUT``
+``bench top DIR --reference FILE [--solver NAMES] [--time-limit S] [--cpu-time-limit S] [--iterations N]``
+``[--every K] [--sets 4,5,6,7] --json OUT``
     The Chao, Golden & Wasil (1996) team orienteering instances under ``DIR`` (searched recursively for
     ``p<set>.<m>.<letter>.txt``), read with :mod:`core.io.top`. Per set the files are sorted by (vehicles, letter)
     and every ``K``-th is kept, starting with the first. ``NAMES`` is a comma-separated list of planner

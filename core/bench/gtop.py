@@ -43,7 +43,7 @@ def bench_gtop(args: argparse.Namespace) -> int:
             cpu.append(1e3 * (time.process_time() - c0))
             planning.check_feasible(scen, plan.tours)
             rewards.append(plan.reward)
-        ratio = statistics.fmean(r / b for r, b in zip(rewards, base) if b > 0)
+        ratio = statistics.fmean(r / b for r, b in zip(rewards, base, strict=True) if b > 0)
         print(
             f"{s:<10}{statistics.median(ms):>11.2f}{float(np.percentile(ms, 95)):>9.2f}{max(ms):>9.2f}"
             f"{statistics.median(cpu):>15.2f}{ratio:>17.4f}"

@@ -169,7 +169,7 @@ def bench_top(args: argparse.Namespace) -> int:
                 "seconds": secs,
                 "cpu_seconds": cpu,
                 "feasible": feasible,
-                "lengths": [float(x) if len(t) else 0.0 for x, t in zip(tour_lengths(scen, tours), tours)],
+                "lengths": [float(x) if len(t) else 0.0 for x, t in zip(tour_lengths(scen, tours), tours, strict=True)],
             }
             if not feasible:
                 res["error"] = why
@@ -239,6 +239,7 @@ def summary_table(summary: dict[str, dict[str, Any]]) -> str:
         lines.append(
             f"| {s} | {v['instances']} ({v['with_reference']}) | {pct(v['mean_gap'])} | {pct(v['median_gap'])} | "
             f"{pct(v['max_gap'])} | {v['matched']} | {v['beat']} | {v['infeasible']} | {v['mean_seconds']:.3f} | "
-            f"{v['median_seconds']:.3f} | {v['max_seconds']:.3f} | {v['mean_cpu_seconds']:.3f} | {v['max_cpu_seconds']:.3f} |"
+            f"{v['median_seconds']:.3f} | {v['max_seconds']:.3f} | {v['mean_cpu_seconds']:.3f} | "
+            f"{v['max_cpu_seconds']:.3f} |"
         )
     return "\n".join(lines)

@@ -82,7 +82,8 @@ class TrialSpec:
     tstar_solver: str
     user: str = "boltzmann"
     beta: float = BETA
-    #: Overrides of ``core.learning.bayes.DEFAULT_OPTIONS`` as (key, JSON text) pairs, for ablations of the default learner.
+    #: Overrides of ``core.learning.bayes.DEFAULT_OPTIONS`` as (key, JSON text) pairs, for ablations of the
+    #: default learner.
     default_options: tuple[tuple[str, str], ...] = ()
     tstar_seeds: int = TSTAR_SEEDS
 

@@ -61,7 +61,7 @@ def read_instance(path: str | Path) -> Scenario:
     for row, (lineno, fields) in enumerate(lines):
         if len(fields) != 3:
             raise ScenarioError(f"{p}, line {lineno}: expected 'x y score', got {' '.join(fields)!r}")
-        data[row] = [_number(f, p, lineno, label) for f, label in zip(fields, ("x", "y", "score"))]
+        data[row] = [_number(f, p, lineno, label) for f, label in zip(fields, ("x", "y", "score"), strict=True)]
     if np.any(data[:, 2] < 0):
         raise ScenarioError(f"{p}: scores must be >= 0")
     inner = data[1:-1]

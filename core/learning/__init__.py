@@ -78,7 +78,8 @@ QUERY_SOLVER = "local"
 
 
 def start(scenario: Scenario, method: str = "default", seed: int = 0, solver: str = QUERY_SOLVER) -> LearnerState:
-    """A fresh session: ``T_curr = GTOP(w = 1)`` (every basis function valued alike), planned by ``solver`` (kept in the state)."""
+    """A fresh session: ``T_curr = GTOP(w = 1)`` (every basis function valued alike), planned by ``solver``
+    (kept in the state)."""
     get(method)
     plan = planning.solve(scenario, np.ones(scenario.n_features), solver=solver, seed=0)
     return LearnerState(

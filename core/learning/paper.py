@@ -54,7 +54,7 @@ def max_regret(ctx: Context, n: int = N_REGIONS, p: float = P_CUT) -> list[Candi
         probs.append(prob)
     out = [
         Candidate(w, tours, phi, prob * float((phi - ctx.phi_current) @ w))
-        for w, prob, (tours, phi) in zip(ws, probs, ctx.plan_many(ws))
+        for w, prob, (tours, phi) in zip(ws, probs, ctx.plan_many(ws), strict=True)
     ]
     if not out:  # every draw empty: fall back to the consistent polytope
         w = ctx.polytope.consistent().minimize(ctx.phi_current)

@@ -173,7 +173,9 @@ class Context:
         for i in todo:
             fresh.setdefault(keys[i][2], i)  # equal weights are planned once
         order = list(fresh.values())
-        for i, p in zip(order, planning.solve_many(self.scenario, [ws[i] for i in order], self.solver, seed=0)):
+        for i, p in zip(
+            order, planning.solve_many(self.scenario, [ws[i] for i in order], self.solver, seed=0), strict=True
+        ):
             self.cache[keys[i]] = (p.tours, p.features(self.scenario))
         return [self.cache[k] for k in keys]
 
@@ -185,7 +187,7 @@ class Context:
         """:meth:`candidate` for several weight vectors, planned together."""
         return [
             Candidate(np.asarray(w, dtype=float), tours, phi, float(score_fn(w, phi)))
-            for w, (tours, phi) in zip(ws, self.plan_many(ws))
+            for w, (tours, phi) in zip(ws, self.plan_many(ws), strict=True)
         ]
 
     def differs(self, phi: np.ndarray) -> bool:

@@ -219,14 +219,14 @@ def search(
     left, batch, slowest = int(iterations), 1, 0.0
     while left > 0:
         now = [clock() for clock, _, _ in caps]
-        room = min(limit - (t - start) for t, (_, start, limit) in zip(now, caps))
+        room = min(limit - (t - start) for t, (_, start, limit) in zip(now, caps, strict=True))
         if slowest > 0:
             batch = min(batch, int(room / slowest))
         if batch < 1 or room <= 0:
             break
         batch = min(batch, left)
         iterate(p, f, rng, batch, *args)
-        spent = max(clock() - t for t, (clock, _, _) in zip(now, caps))
+        spent = max(clock() - t for t, (clock, _, _) in zip(now, caps, strict=True))
         slowest = max(slowest, spent / batch)
         left -= batch
         if spent < 2e-3:

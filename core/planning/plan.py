@@ -102,7 +102,7 @@ def solve_many(
     batch = BATCHED.get(solver)
     if batch is None or options or not ws:
         return [_plan(scenario, w, fn(scenario, w, seed=seed, **options), solver) for w in ws]
-    return [_plan(scenario, w, tours, solver) for w, tours in zip(ws, batch(scenario, ws))]
+    return [_plan(scenario, w, tours, solver) for w, tours in zip(ws, batch(scenario, ws), strict=True)]
 
 
 def best_of(scenario: Scenario, w: np.ndarray, solver: str = "default", *, seeds: int = 1, **options: object) -> Plan:

@@ -166,7 +166,8 @@ def _near_moves(
     By the gain criterion of Lin & Kernighan (1973), every improving move has an end ``x`` of a new edge
     (x, y) that is shorter than a removed edge at ``x``, so ``y`` lies within ``x``'s longer tour edge:
     only neighbours that close are tried. For or-opt the new edge may also be the one that closes the gap
-    the segment leaves; then the next step of the criterion bounds the target edge. Returns (delta, is 2-opt, i, j, q, L, P, reversed).
+    the segment leaves; then the next step of the criterion bounds the target edge.
+    Returns (delta, is 2-opt, i, j, q, L, P, reversed).
     """
     d, seq, n, where, near = p.d, f.seq[k], f.n[k], f.where[k], f.near
     px = where[x]

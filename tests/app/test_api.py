@@ -65,7 +65,7 @@ def test_full_session_matches_core_replay(server: Server) -> None:
             lines = [f for f in opt["tours"]["features"] if f["properties"]["kind"] == "tour"]
             tours = [f["properties"]["vertices"] for f in lines]
             assert tours == [list(map(int, t)) for t in tours_expected]
-            for f, t, budget in zip(lines, tours, opt["budgets_m"]):
+            for f, t, budget in zip(lines, tours, opt["budgets_m"], strict=True):
                 coords = f["geometry"]["coordinates"]
                 assert coords[0] == coords[-1] == scen.start.tolist()  # closed tours from the depot
                 assert coords[1:-1] == scen.points[t].tolist()
@@ -375,7 +375,7 @@ def test_upload_then_session_on_it(fresh_server_module: Server) -> None:
     created, client = new_session(srv, scenario_id=info["id"], robots=3, budgets=[30_000], questions=2)
     assert created["budgets_m"] == [30_000.0] * 3
     shown = answer_all(client, created["id"])
-    assert shown and all(l <= 30_000.1 for q in shown for o in q["options"].values() for l in o["lengths_m"])
+    assert shown and all(length <= 30_000.1 for q in shown for o in q["options"].values() for length in o["lengths_m"])
 
 
 @pytest.fixture(scope="module")

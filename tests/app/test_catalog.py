@@ -130,7 +130,7 @@ def test_display_simplifies_a_finely_drawn_coastline(settings) -> None:
     assert b.is_valid and b.hausdorff_distance(a) <= 2 * catalog.DISPLAY_TOLERANCE_DEG
     assert shown["features"][0]["properties"] == full["features"][0]["properties"]
 
-    for f, g in zip(full["features"], shown["features"]):
+    for f, g in zip(full["features"], shown["features"], strict=True):
         if f["geometry"]["type"] in ("Polygon", "MultiPolygon"):
             a, b = shape(f["geometry"]), shape(g["geometry"])
             assert b.is_valid and b.hausdorff_distance(a) <= 2 * catalog.DISPLAY_TOLERANCE_DEG

@@ -35,7 +35,7 @@ def test_tours_geojson_round_trip_and_lengths(scen, tours) -> None:
     lines = [f for f in fc["features"] if f["properties"]["kind"] == "tour"]
     assert [f["properties"]["robot"] for f in lines] == [1, 2]
     assert [f["properties"]["vertices"] for f in lines] == [list(map(int, t)) for t in tours]
-    for f, t, length in zip(lines, tours, tour_lengths(scen, tours)):
+    for f, t, length in zip(lines, tours, tour_lengths(scen, tours), strict=True):
         line = shape(f["geometry"])
         assert line.geom_type == "LineString" and line.is_valid
         coords = np.asarray(line.coords)

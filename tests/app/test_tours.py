@@ -67,12 +67,12 @@ def test_gpx_has_one_route_per_robot_with_the_same_points(server: Server, answer
     assert gpx.version == "1.1" and gpx.creator == "TourPref"
     lines = lines_of(client.get(TOURS.format(sid), params={"format": "geojson"}).json())
     assert len(gpx.routes) == len(lines) == 2
-    for route, line in zip(gpx.routes, lines):
+    for route, line in zip(gpx.routes, lines, strict=True):
         assert route.name == f"Robot {line['properties']['robot']}"
         got = [(p.longitude, p.latitude) for p in route.points]
         want = line["geometry"]["coordinates"]
         assert len(got) == len(want)
-        for (lon, lat), (lon2, lat2) in zip(got, want):
+        for (lon, lat), (lon2, lat2) in zip(got, want, strict=True):
             assert lon == pytest.approx(lon2, abs=1e-7) and lat == pytest.approx(lat2, abs=1e-7)
     assert len(gpx.waypoints) == 1 + sum(len(line["properties"]["vertices"]) for line in lines)  # + the depot
     page = httpx.get(f"{server.url}/s/{sid}/download/tours.gpx", cookies={SESSION_COOKIE: created["token"]})

@@ -28,7 +28,9 @@ def make_set(root: Path) -> tuple[Path, Path]:
                 xy = np.round(rng.uniform(0, 10, (n, 2)), 2)
                 sc = np.r_[0, rng.integers(1, 20, n - 2), 0]
                 tmax = 8.0 + 3 * i
-                lines = [f"n {n}", f"m {m}", f"tmax {tmax}"] + [f"{x} {y} {v}" for (x, y), v in zip(xy, sc)]
+                lines = [f"n {n}", f"m {m}", f"tmax {tmax}"] + [
+                    f"{x} {y} {v}" for (x, y), v in zip(xy, sc, strict=True)
+                ]
                 (d / f"p{s}.{m}.{letter}.txt").write_text("\n".join(lines) + "\n")
                 refs.append(f"p{s}.{m}.{letter}.txt {int(sc.sum()) if i else 0}")
     (root / "TOP_format.txt").write_text("not an instance\n")
@@ -67,7 +69,7 @@ def test_bench_top_on_a_generated_set(tmp_path, capsys):
         for solver, res in row["results"].items():
             assert res["feasible"], (solver, res.get("error"))
             visited = set()
-            for route, length in zip(res["routes"], res["lengths"]):
+            for route, length in zip(res["routes"], res["lengths"], strict=True):
                 if not route:
                     continue
                 assert route[0] == 0 and route[-1] == scen.n_points + 1  # file order, start and end included

@@ -1,4 +1,5 @@
-"""``tourpref experiment merge`` (core/experiments/merge.py): a re-run method replaces its rows, other trials are refused."""
+"""``tourpref experiment merge`` (core/experiments/merge.py): a re-run method replaces its rows, other trials
+are refused."""
 
 import pytest
 

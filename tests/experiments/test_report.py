@@ -11,7 +11,7 @@ def test_results_csv_reads_back_typed_and_bad_files_name_the_problem(serial, tmp
     rows = read_csv(serial / "results.csv")
     raw = result_rows(serial)
     assert len(rows) == len(raw) > 0
-    for typed, text in zip(rows, raw):
+    for typed, text in zip(rows, raw, strict=True):
         assert typed["trial"] == int(text["trial"]) and typed["answers"] == int(text["answers"])
         assert typed["ratio"] == float(text["ratio"]) and typed["converged"] == (text["converged"] == "True")
     (tmp_path / "a.csv").write_text("method,ratio\ndefault,0.9\n")

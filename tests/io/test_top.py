@@ -18,7 +18,9 @@ needs_chao = pytest.mark.skipif(not BKS.is_file(), reason=f"shared TOP data not 
 
 
 def write_instance(path: Path, xy: np.ndarray, scores: np.ndarray, m: int, tmax: float) -> Path:
-    lines = [f"n {len(xy)}", f"m {m}", f"tmax {tmax}"] + [f"{x:.3f}\t{y:.3f}\t{s:g}" for (x, y), s in zip(xy, scores)]
+    lines = [f"n {len(xy)}", f"m {m}", f"tmax {tmax}"] + [
+        f"{x:.3f}\t{y:.3f}\t{s:g}" for (x, y), s in zip(xy, scores, strict=True)
+    ]
     path.write_text("\n".join(lines) + "\n")
     return path
 

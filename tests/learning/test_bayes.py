@@ -35,6 +35,11 @@ def test_default_learns_from_a_noisy_user(small):
     assert np.mean(last) >= 0.95
 
 
+def _share_of_best(scen, w, w_star, r_star: float) -> float:
+    """What GTOP for the estimate ``w`` collects of the person's values ``w_star``, as a share of T*'s ``r_star``."""
+    return float(features(scen, planning.solve(scen, w, "default").tours) @ w_star / r_star)
+
+
 def test_default_estimate_plans_what_the_person_values_and_is_rebuilt_exactly(small):
     """The weights shown and exported for a default session are its posterior mean: GTOP for them collects
     what the person values (on average >= 0.95 of T* after 12 noisy answers, 16 users, two per type), more than
@@ -55,9 +60,8 @@ def test_default_estimate_plans_what_the_person_values_and_is_rebuilt_exactly(sm
         rebuilt = learning.LearnerState.from_dict(json.loads(json.dumps(state.to_dict())))
         assert learning.estimate(small, rebuilt).tolist() == w.tolist()
         cc = state.polytope().consistent().chebyshev_centre()[0]
-        value = lambda v: features(small, planning.solve(small, v, "default").tours) @ w_star / r_star  # noqa: E731
-        est.append(value(w))
-        centre.append(value(cc))
+        est.append(_share_of_best(small, w, w_star, r_star))
+        centre.append(_share_of_best(small, cc, w_star, r_star))
         paper = learning.LearnerState.from_dict({**state.to_dict(), "method": "max-regret"})
         assert learning.estimate(small, paper).tolist() == cc.tolist()
     assert np.mean(est) >= 0.95 and np.mean(est) > np.mean(centre)

@@ -43,7 +43,7 @@ def _feasible_visit_sets(sc):
                 if k not in best or cand[0] < best[k][0]:
                     best[k] = cand
     by_psi: dict[tuple[int, ...], tuple[int, ...]] = {(0,) * sc.n_regions: ()}
-    for (mask, v), (length, path) in best.items():
+    for (_, v), (length, path) in best.items():
         if length + D[v, e] <= sc.budgets[0] * (1 + 1e-9):
             psi = tuple(np.bincount(sc.point_region[list(path)], minlength=sc.n_regions))
             by_psi.setdefault(psi, path)

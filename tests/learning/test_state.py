@@ -56,4 +56,4 @@ def test_flip_draws_keep_empty_regions_for_the_caller_to_skip(scenario):
     assert len(draws) == 200
     empty = [poly.minimize(np.ones(scenario.n_features)) is None for poly, _ in draws]
     assert 0 < sum(empty) < 200
-    assert all(poly.feasible() != e for (poly, _), e in zip(draws, empty))
+    assert all(poly.feasible() != e for (poly, _), e in zip(draws, empty, strict=True))

@@ -16,7 +16,7 @@ def test_ils_is_deterministic_for_a_seed():
     w = np.random.default_rng(0).uniform(size=scen.n_features)
     a = P.solve(scen, w, "ils", seed=7, iterations=40)
     b = P.solve(scen, w, "ils", seed=7, iterations=40)
-    assert all(np.array_equal(x, y) for x, y in zip(a.tours, b.tours))
+    assert all(np.array_equal(x, y) for x, y in zip(a.tours, b.tours, strict=True))
     assert a.reward == b.reward
 
 

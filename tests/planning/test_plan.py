@@ -106,9 +106,9 @@ def test_best_of_seeds_is_the_best_single_run_and_one_seed_is_seed_zero():
         top = max(r.reward for r in runs)
         first = next(r for r in runs if r.reward >= top * (1 - 1e-9) - 1e-9)
         assert best.reward == pytest.approx(top, rel=1e-9)
-        assert all(np.array_equal(x, y) for x, y in zip(best.tours, first.tours))
+        assert all(np.array_equal(x, y) for x, y in zip(best.tours, first.tours, strict=True))
         one = P.best_of(scen, w, "ils", seeds=1, iterations=15)
-        assert all(np.array_equal(x, y) for x, y in zip(one.tours, runs[0].tours))
+        assert all(np.array_equal(x, y) for x, y in zip(one.tours, runs[0].tours, strict=True))
         disagree |= top > runs[0].reward * (1 + 1e-9)
         if disagree:
             break
@@ -178,9 +178,9 @@ def test_solve_many_gives_the_plans_of_solve(solver):
         rng = np.random.default_rng(seed)
         ws = [rng.uniform(size=scen.n_features) ** 2 for _ in range(5)] + [np.zeros(scen.n_features)]
         many = P.solve_many(scen, ws, solver, iterations=5) if solver == "ils" else P.solve_many(scen, ws, solver)
-        for w, plan in zip(ws, many):
+        for w, plan in zip(ws, many, strict=True):
             one = P.solve(scen, w, solver, iterations=5) if solver == "ils" else P.solve(scen, w, solver)
-            assert all(np.array_equal(a, b) for a, b in zip(plan.tours, one.tours))
+            assert all(np.array_equal(a, b) for a, b in zip(plan.tours, one.tours, strict=True))
             assert plan.reward == one.reward
     assert P.solve_many(scen, [], "local") == []
     with pytest.raises(ValueError, match="non-negative"):

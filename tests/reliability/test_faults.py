@@ -272,9 +272,9 @@ def _raw_request(port: int, head: bytes, body: bytes = b"", timeout: float = 20)
                     whole = b"".join(chunks)
                     head_end = whole.index(b"\r\n\r\n") + 4
                     length = [
-                        int(l.split(b":")[1])
-                        for l in whole[:head_end].split(b"\r\n")
-                        if l.lower().startswith(b"content-length:")
+                        int(line.split(b":")[1])
+                        for line in whole[:head_end].split(b"\r\n")
+                        if line.lower().startswith(b"content-length:")
                     ]
                     if length and len(whole) - head_end >= length[0]:
                         break

@@ -1,8 +1,9 @@
 """Load, the small version of ``python -m benchmarks.load``: 10 users x 5 questions in parallel.
 
-Through a real uvicorn server (one worker process, and two) on SQLite and on PostgreSQL: no 5xx, every acknowledged answer stored exactly
-once (counted in the database), and every session's learned weights identical to a replay of its answers
-through ``core`` alone. The figures (throughput, latency percentiles) are the benchmark's job, not asserted.
+Through a real uvicorn server (one worker process, and two) on SQLite and on PostgreSQL: no 5xx, every acknowledged
+answer stored exactly once (counted in the database), and every session's learned weights identical to a replay of
+its answers through ``core`` alone. The figures (throughput, latency percentiles) are the benchmark's job, not
+asserted.
 """
 
 from __future__ import annotations
