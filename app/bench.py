@@ -156,7 +156,10 @@ def measure_pages(
         page_url = r.url.path
         rng = np.random.default_rng(seed)
         for _ in range(answers - 1):
-            qid = re.search(r'name="query_id" value="([0-9a-f]+)"', r.text).group(1)
+            found = re.search(r'name="query_id" value="([0-9a-f]+)"', r.text)
+            if found is None:
+                raise RuntimeError(f"{r.url}: the question page has no query_id field")
+            qid = found.group(1)
             if think > 0:
                 time.sleep(think)
             t0 = time.perf_counter()

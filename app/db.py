@@ -95,7 +95,8 @@ def make_engine(url: str) -> Engine:
         conn.exec_driver_sql("BEGIN")
 
     event.listen(engine, "before_cursor_execute", _reject_unstorable_text)
-    engine.tourpref_write_lock = threading.RLock()  # see transaction()
+    # See transaction(): the lock travels with the engine, so every session factory bound to it shares one.
+    engine.tourpref_write_lock = threading.RLock()  # type: ignore[attr-defined]  # our own attribute on the engine
     return engine
 
 

@@ -19,11 +19,16 @@ import numpy as np
 from core.features import tour_lengths, visit_counts
 from core.scenario import Scenario
 
+#: Tours as the learner stores them (integer arrays) or as JSON gives them back (lists of vertex indices).
+Tours = Sequence[np.ndarray] | Sequence[Sequence[int]]
+#: A weight or feature vector, or a position: an array or a list of numbers.
+Vector = np.ndarray | Sequence[float]
+
 #: Distinct robot colours (colour-blind-friendly order); the app allows at most this many robots.
 ROBOT_COLOURS = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2")
 
 
-def tours_geojson(scenario: Scenario, tours: Sequence[Sequence[int]]) -> dict[str, Any]:
+def tours_geojson(scenario: Scenario, tours: Tours) -> dict[str, Any]:
     """A FeatureCollection of the fleet's tours (see module docstring)."""
     arrs = [np.asarray(t, dtype=np.int64).reshape(-1) for t in tours]
     lengths = tour_lengths(scenario, arrs)
@@ -55,7 +60,7 @@ def tours_geojson(scenario: Scenario, tours: Sequence[Sequence[int]]) -> dict[st
     return {"type": "FeatureCollection", "features": feats}
 
 
-def visits_per_region(scenario: Scenario, tours: Sequence[Sequence[int]]) -> list[dict[str, Any]]:
+def visits_per_region(scenario: Scenario, tours: Tours) -> list[dict[str, Any]]:
     """``psi`` as a list of ``{region, name, visits, vertices}`` (vertices = how many the region has)."""
     psi = visit_counts(scenario, [np.asarray(t, dtype=np.int64) for t in tours])
     sizes = np.bincount(scenario.point_region, minlength=scenario.n_regions)
@@ -65,7 +70,7 @@ def visits_per_region(scenario: Scenario, tours: Sequence[Sequence[int]]) -> lis
     ]
 
 
-def feature_list(scenario: Scenario, phi: Sequence[float]) -> list[dict[str, Any]]:
+def feature_list(scenario: Scenario, phi: Vector) -> list[dict[str, Any]]:
     """phi(T) as ``[{region, gamma, value}]`` in core's region-major order, so a script can compute R(T, w)."""
     return [
         {"region": name, "gamma": g, "value": float(v)}
@@ -73,7 +78,7 @@ def feature_list(scenario: Scenario, phi: Sequence[float]) -> list[dict[str, Any
     ]
 
 
-def weights_table(scenario: Scenario, w: Sequence[float]) -> list[dict[str, Any]]:
+def weights_table(scenario: Scenario, w: Vector) -> list[dict[str, Any]]:
     """The learned weights per (region, decay), region-major."""
     return [
         {"region_index": i // len(scenario.gammas), "region": name, "gamma": g, "weight": float(v)}
@@ -81,7 +86,7 @@ def weights_table(scenario: Scenario, w: Sequence[float]) -> list[dict[str, Any]
     ]
 
 
-def weights_csv(scenario: Scenario, w: Sequence[float]) -> str:
+def weights_csv(scenario: Scenario, w: Vector) -> str:
     buf = io.StringIO()
     out = csv.writer(buf, lineterminator="\n")
     out.writerow(["region_index", "region", "gamma", "weight"])
@@ -90,7 +95,7 @@ def weights_csv(scenario: Scenario, w: Sequence[float]) -> str:
     return buf.getvalue()
 
 
-def tours_gpx(scenario: Scenario, tours: Sequence[Sequence[int]], name: str) -> str:
+def tours_gpx(scenario: Scenario, tours: Tours, name: str) -> str:
     """GPX 1.1: every visited vertex as a waypoint (named by robot, order and region) and one route per robot.
 
     Waypoints are what a field team loads into a handheld; the routes keep the visiting order.
@@ -102,7 +107,7 @@ def tours_gpx(scenario: Scenario, tours: Sequence[Sequence[int]], name: str) -> 
     if scenario.metadata.get("attribution"):
         ET.SubElement(meta, "copyright", {"author": str(scenario.metadata["attribution"])})
 
-    def point(tag: str, parent: ET.Element, lonlat: Sequence[float], label: str, desc: str | None = None) -> None:
+    def point(tag: str, parent: ET.Element, lonlat: Vector, label: str, desc: str | None = None) -> None:
         el = ET.SubElement(parent, tag, {"lat": f"{lonlat[1]:.7f}", "lon": f"{lonlat[0]:.7f}"})
         ET.SubElement(el, "name").text = label
         if desc:

@@ -144,6 +144,7 @@ class Server:
         self.proc = None
 
     def _signal_group(self, sig: int) -> None:
+        assert self.proc is not None  # called only while the server process runs
         try:
             os.killpg(self.proc.pid, sig)
         except ProcessLookupError:

@@ -112,8 +112,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.rate_limiter = RateLimiter()  # per process: docs/app.md, "Rate limits"
     app.state.templates = Jinja2Templates(directory=str(ROOT / "templates"))  # autoescape on for .html
 
-    app.add_exception_handler(RequestValidationError, validation_error)
-    app.add_exception_handler(StarletteHTTPException, http_error)
+    # Starlette types every handler as taking Exception; it calls each only with the class it is registered for.
+    app.add_exception_handler(RequestValidationError, validation_error)  # type: ignore[arg-type]
+    app.add_exception_handler(StarletteHTTPException, http_error)  # type: ignore[arg-type]
 
     @app.exception_handler(ServiceError)
     async def _service_error(_request: Request, exc: ServiceError) -> JSONResponse:
@@ -140,6 +141,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @app.get("/docs", include_in_schema=False)
     def _docs() -> HTMLResponse:
+        assert app.openapi_url is not None  # the schema is served (FastAPI's default URL)
         return get_swagger_ui_html(
             openapi_url=app.openapi_url,
             title="TourPref API",

@@ -161,6 +161,7 @@ def render(
                 ).add_to(m)
     m.fit_bounds(_bounds(regions, tours), padding=(10, 10))
     root = m.get_root()
+    assert isinstance(root, folium.Figure)  # a Map is always placed in a Figure, which has html and script
     root.render()
     # folium's header (page-wide CSS, 100vw widths) is not used: templates/base.html styles ``.folium-map``.
     return MapParts(html=root.html.render(), script=root.script.render())

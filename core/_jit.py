@@ -19,11 +19,20 @@ import os
 import sys
 import tempfile
 from pathlib import Path
+from typing import TypedDict
 
 import numba
 
+
+class JitOptions(TypedDict):
+    """The keyword arguments of ``numba.njit`` that every kernel passes (typed, so ``njit(**JIT)`` checks)."""
+
+    cache: bool
+    nogil: bool
+
+
 #: Options of every kernel.
-JIT = {"cache": True, "nogil": True}
+JIT: JitOptions = {"cache": True, "nogil": True}
 
 _HERE = Path(__file__).resolve().parent
 #: The files that define kernels (relative to ``core``); their text decides the cache folder.
@@ -86,4 +95,4 @@ def cache_dir() -> Path:
 
 
 # Set before any kernel is decorated: numba picks a function's cache folder when it is defined.
-numba.config.CACHE_DIR = str(cache_dir())
+numba.config.CACHE_DIR = str(cache_dir())  # type: ignore[attr-defined]  # set from the environment at import; numba's stubs omit it

@@ -31,6 +31,7 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 #: The paper's decay set Gamma (Section V-A): a step function, a curved submodular one and the modular case.
 GAMMAS: tuple[float, ...] = (0.001, 0.5, 1.0)
@@ -209,7 +210,7 @@ class Scenario:
     def with_fleet(
         self,
         robots: int | None = None,
-        budgets: float | Sequence[float] | None = None,
+        budgets: ArrayLike | None = None,
         access: np.ndarray | None = None,
     ) -> Scenario:
         """A copy with another fleet. ``budgets`` may be one number for every robot."""
@@ -277,13 +278,13 @@ def build(
     name: str,
     regions: Sequence[Region],
     points: np.ndarray,
-    point_region: np.ndarray,
-    depot: Sequence[float],
+    point_region: ArrayLike,
+    depot: ArrayLike,
     *,
     robots: int = 2,
     budget: float | Sequence[float] | None = None,
     budget_factor: float = 2.0,
-    end: Sequence[float] | None = None,
+    end: ArrayLike | None = None,
     access: np.ndarray | None = None,
     gammas: Sequence[float] = GAMMAS,
     geographic: bool = True,
@@ -299,7 +300,7 @@ def build(
         name=name,
         regions=tuple(regions),
         points=points,
-        point_region=point_region,
+        point_region=np.asarray(point_region, dtype=np.int64),
         start=depot_xy,
         end=end_xy,
         budgets=np.zeros(robots),
@@ -313,7 +314,7 @@ def build(
     return scen.with_fleet(robots, budget, scen.access)
 
 
-def as_pair(value: Sequence[float], label: str) -> np.ndarray:
+def as_pair(value: ArrayLike, label: str) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):

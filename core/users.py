@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .scenario import Scenario
 
@@ -60,19 +61,19 @@ def region_distances(scenario: Scenario) -> np.ndarray:
     return d / top if top > 0 else np.zeros_like(d)
 
 
-def design_weights(scenario: Scenario, sigma: float, p: Sequence[float], rng: np.random.Generator) -> np.ndarray:
+def design_weights(scenario: Scenario, sigma: float, p: ArrayLike, rng: np.random.Generator) -> np.ndarray:
     """Hidden weights ``w*`` of the paper's design: region weight ``|N(d_i^2, sigma)|``, one decay per region drawn
     with probabilities ``p``, zero on the region's other decays, normalised to sum 1."""
-    p = np.asarray(p, dtype=float)
+    probs = np.asarray(p, dtype=float)
     G = len(scenario.gammas)
-    if p.shape != (G,) or np.any(p < 0) or not np.isclose(p.sum(), 1.0):
-        raise ValueError(f"p must be {G} probabilities summing to 1, got {p.tolist()}")
+    if probs.shape != (G,) or np.any(probs < 0) or not np.isclose(probs.sum(), 1.0):
+        raise ValueError(f"p must be {G} probabilities summing to 1, got {probs.tolist()}")
     d = region_distances(scenario)
     region_w = np.abs(rng.normal(d**2, sigma))
-    decay = rng.choice(G, size=scenario.n_regions, p=p)
-    w = np.zeros((scenario.n_regions, G))
-    w[np.arange(scenario.n_regions), decay] = region_w
-    w = w.reshape(-1)
+    decay = rng.choice(G, size=scenario.n_regions, p=probs)
+    table = np.zeros((scenario.n_regions, G))
+    table[np.arange(scenario.n_regions), decay] = region_w
+    w = table.reshape(-1)
     s = w.sum()
     return w / s if s > 0 else np.full(w.size, 1.0 / w.size)
 
@@ -114,7 +115,7 @@ class BoltzmannUser:
 
     w_star: np.ndarray
     beta: float = BETA
-    seed: int | np.random.SeedSequence = 0
+    seed: int | Sequence[int] | np.random.SeedSequence = 0  # anything numpy.random.default_rng takes
     rng: np.random.Generator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:

@@ -233,6 +233,7 @@ def get_query(sess: Sess, svc: Svc) -> JSONResponse:
     if cur.done:
         return JSONResponse({"done": True, "status": cur.session.status, "answered": cur.session.answered})
     q = cur.query
+    assert q is not None  # not done
     # Returned as built (the schema documents it): validating the stored GeoJSON again costs milliseconds.
     return JSONResponse(
         {

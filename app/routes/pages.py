@@ -213,6 +213,7 @@ def question_page(request: Request, session_id: str, notice: str | None = None) 
     if cur.done:
         return RedirectResponse(f"/s/{session_id}/result", status_code=303)
     q = cur.query
+    assert q is not None  # not done
     return _render(
         request,
         "question.html",

@@ -8,6 +8,7 @@ state they share. :class:`app.services.Service` combines them and creates that s
 from __future__ import annotations
 
 import threading
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from cachetools import LRUCache
@@ -17,6 +18,11 @@ from .. import maps
 from ..catalog import Catalog
 from ..config import Settings
 from .prefetch import Prefetch
+
+if TYPE_CHECKING:
+    from core.scenario import Scenario
+
+    from ..models import AnswerRow, QueryRow, ScenarioRow, SessionRow
 
 
 class ServiceBase:
@@ -32,3 +38,15 @@ class ServiceBase:
     _estimates: LRUCache[tuple[str, int], np.ndarray]
     #: cachetools LRUs are not thread-safe (a lookup reorders them): every access to either holds this lock.
     _cache_lock: threading.Lock
+
+    if TYPE_CHECKING:
+        # The methods one part calls on another (implemented in the module named beside each), declared here
+        # so each part type-checks on its own; at run time :class:`app.services.Service` has them all.
+        def scenario_row(self, scenario_id: str) -> ScenarioRow: ...  # .scenarios
+        def default_budget(self, row: ScenarioRow) -> float: ...  # .scenarios
+        def load(self, session_id: str) -> SessionRow: ...  # .sessions
+        def scenario_of(self, sess: SessionRow) -> Scenario: ...  # .sessions
+        def answers(self, sess: SessionRow, *, include_undone: bool = False) -> list[AnswerRow]: ...  # .sessions
+        def question_maps(self, sess: SessionRow, q: QueryRow) -> dict[str, maps.MapParts]: ...  # .loop
+        def weights(self, sess: SessionRow) -> np.ndarray: ...  # .results
+        def result(self, sess: SessionRow) -> dict[str, Any]: ...  # .results

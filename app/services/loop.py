@@ -12,8 +12,10 @@ from __future__ import annotations
 import secrets
 from dataclasses import dataclass
 from datetime import datetime
+from typing import cast
 
 from sqlalchemy import select, update
+from sqlalchemy.engine import CursorResult  # what Session.execute returns for an UPDATE (typed as Result)
 from sqlalchemy.exc import IntegrityError
 
 from core import learning
@@ -199,7 +201,7 @@ class Loop(ServiceBase):
                         revision=q.revision + 1, answered=answered, state=new_state, status=status, updated_at=utcnow()
                     )
                 )
-                if res.rowcount != 1:
+                if cast(CursorResult, res).rowcount != 1:
                     raise Conflict(f"query_id {query_id!r} is not the current question (already answered)")
                 db.add(
                     AnswerRow(
@@ -235,7 +237,7 @@ class Loop(ServiceBase):
                     updated_at=utcnow(),
                 )
             )
-            if res.rowcount != 1:
+            if cast(CursorResult, res).rowcount != 1:
                 raise Conflict("the session changed meanwhile; reload and undo again")
             db.execute(update(AnswerRow).where(AnswerRow.id == last.id).values(undone_at=utcnow()))
         return self.load(sess.id)

@@ -35,6 +35,7 @@ def build_pair(scen: Scenario, seed: int, proposal: learning.Query) -> NextPair:
     so a rebuilt session shows the same."""
     if proposal.converged:
         return NextPair(proposal)
+    assert proposal.new is not None and proposal.phi_new is not None  # a query not converged has both
     rng = np.random.default_rng([int(seed), int(proposal.step), 0x51DE])
     incumbent = "A" if rng.random() < 0.5 else "B"
     other = "B" if incumbent == "A" else "A"

@@ -108,9 +108,9 @@ class Scenarios(ServiceBase):
         live = {b.key for b in available_builtins()}
         with self.factory() as db:
             rows = db.scalars(select(ScenarioRow).order_by(ScenarioRow.created_at.desc())).all()
+        order = {key: i for i, key in enumerate(BUILTINS)}
         builtins = sorted(
-            (r for r in rows if r.kind == "builtin" and r.builtin in live),
-            key=lambda r: list(BUILTINS).index(r.builtin),
+            (r for r in rows if r.kind == "builtin" and r.builtin in live), key=lambda r: order[str(r.builtin)]
         )
         return builtins + [r for r in rows if r.kind == "upload"]
 
@@ -119,7 +119,7 @@ class Scenarios(ServiceBase):
             raise NotFound(f"no scenario with id {scenario_id!r}")
         with self.factory() as db:
             row = db.get(ScenarioRow, scenario_id)
-        if row is None or (row.kind == "builtin" and not BUILTINS[row.builtin].available()):
+        if row is None or (row.builtin is not None and not BUILTINS[row.builtin].available()):
             raise NotFound(f"no scenario with id {scenario_id!r}")
         return row
 
@@ -162,7 +162,9 @@ class Scenarios(ServiceBase):
 
     def default_budget(self, row: ScenarioRow) -> float:
         """A robot's budget when a session names none (metres), as stored with the row."""
-        return self._listed(row).default_budget_m
+        budget = self._listed(row).default_budget_m
+        assert budget is not None  # _listed fills it in
+        return budget
 
     def _listed(self, row: ScenarioRow) -> ScenarioRow:
         """``row`` with its listed fields; a row stored before they existed gets them now (built once)."""
@@ -178,6 +180,8 @@ class Scenarios(ServiceBase):
         """What the scenario list shows of ``row`` (from the row alone) and, with ``detail``, the scenario's
         regions, observation vertices and seed (from the scenario built)."""
         row = self._listed(row)
+        # _listed fills in the listed fields; every row is stored with its depot.
+        assert row.default_budget_m is not None and row.gammas is not None and row.depot is not None
         out: dict[str, Any] = {
             "id": row.id,
             "name": row.name,

@@ -96,6 +96,6 @@ def bench_exact(args: argparse.Namespace) -> int:
         f"exact MILP median {statistics.median(exact_s):.2f} s, max {max(exact_s):.2f} s"
     )
     print(f"{'solver':<10}{'mean reward / optimum':>23}{'worst':>8}{'optimal':>9}")
-    for s, r in ratios.items():
-        print(f"{s:<10}{statistics.fmean(r):>23.4f}{min(r):>8.4f}{sum(x >= 1 - 1e-9 for x in r):>6}/{len(r)}")
+    for s, rs in ratios.items():
+        print(f"{s:<10}{statistics.fmean(rs):>23.4f}{min(rs):>8.4f}{sum(x >= 1 - 1e-9 for x in rs):>6}/{len(rs)}")
     return 0

@@ -46,7 +46,7 @@ def bench_queries(args: argparse.Namespace) -> int:
                 q = learning.propose(scen, state)
                 ms.append(1e3 * (time.perf_counter() - t0))
                 cpu.append(1e3 * (time.process_time() - c0))
-                if q.converged:
+                if q.converged or q.phi_new is None:  # the same per the learner contract
                     break
                 state = learning.record(scen, state, q, user.choose(q.phi_current, q.phi_new))
             ratios.append(float(features(scen, state.tours()) @ w) / r_star)

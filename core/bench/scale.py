@@ -146,7 +146,7 @@ def question_times(sc: Any, method: str, users: int, questions: int, seed: int) 
             t0 = time.perf_counter()
             q = learning.propose(sc, state)
             ts.append(time.perf_counter() - t0)
-            if q.converged:
+            if q.converged or q.phi_new is None:  # the same per the learner contract
                 break
             state = learning.record(sc, state, q, user.choose(q.phi_current, q.phi_new))
     return ts

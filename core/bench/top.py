@@ -129,9 +129,11 @@ def bench_top(args: argparse.Namespace) -> int:
     for f in files:
         scen, w = top.load(f)
         ref = reference.get(f.name)
+        key = top.instance_key(f)
+        assert key is not None  # find_instances keeps only files with a Chao instance name
         row: dict[str, Any] = {
             "instance": f.name,
-            "set": top.instance_key(f)[0],
+            "set": key[0],
             "vertices": scen.n_points + 2,
             "vehicles": scen.n_robots,
             "tmax": float(scen.budgets[0]),

@@ -28,6 +28,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.optimize import linprog
 
 #: Cuts with a projected norm below this carry no direction on the simplex.
@@ -61,17 +62,17 @@ class Polytope:
     def _normals(self) -> np.ndarray:
         return np.vstack([np.eye(self.dim), self.cuts])
 
-    def contains(self, w: Sequence[float], tol: float = 1e-9) -> bool:
-        w = np.asarray(w, dtype=float)
+    def contains(self, w: ArrayLike, tol: float = 1e-9) -> bool:
+        x = np.asarray(w, dtype=float)
         scale = max(1.0, float(np.abs(self.cuts).max(initial=0.0)))
-        return bool(np.all(w >= -tol) and abs(w.sum() - 1) <= 1e-6 and np.all(self.cuts @ w >= -tol * scale))
+        return bool(np.all(x >= -tol) and abs(x.sum() - 1) <= 1e-6 and np.all(self.cuts @ x >= -tol * scale))
 
     # -- linear programs ------------------------------------------------------------------------------------
-    def minimize(self, c: Sequence[float]) -> np.ndarray | None:
+    def minimize(self, c: ArrayLike) -> np.ndarray | None:
         """``argmin_{w in P} c . w`` by HiGHS (a vertex of P, Lemma 3 of the paper), or ``None`` if P is empty."""
-        c = np.asarray(c, dtype=float).reshape(self.dim)
+        cost = np.asarray(c, dtype=float).reshape(self.dim)
         res = linprog(
-            c,
+            cost,
             A_ub=-self.cuts if len(self.cuts) else None,
             b_ub=np.zeros(len(self.cuts)) if len(self.cuts) else None,
             A_eq=np.ones((1, self.dim)),

@@ -162,7 +162,7 @@ def decay_moves(
             # Gibbs: region r's decay from its exact conditional (only the cuts involving r depend on it);
             # with `shared` a person's decay shares are integrated out (Dirichlet-multinomial), so decays seen
             # in other regions make the same decay likelier.
-            r = rng.integers(0, R)
+            r = int(rng.integers(0, R))
             cur = ci[r]
             w = vi[r]
             top = -np.inf
@@ -323,6 +323,7 @@ def add_cut(
         if simplex:
             simplex_moves(v, kernel_cuts, temp, beta, moves, rng)
         else:
+            assert structure is not None  # built above for every non-simplex posterior
             decay_moves(
                 v, c, kernel_cuts, *structure, temp, beta, -1.0 if shared is None else float(shared), moves, rng
             )

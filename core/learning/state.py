@@ -114,9 +114,9 @@ class Query:
         return cls(
             method=d["method"],
             step=int(d["step"]),
-            current=tours(d["current"]),
+            current=tuple(np.asarray(t, dtype=np.int64) for t in d["current"]),
             new=tours(d["new"]),
-            phi_current=arr(d["phi_current"]),
+            phi_current=np.asarray(d["phi_current"], dtype=float),
             phi_new=arr(d["phi_new"]),
             w_new=arr(d["w_new"]),
             score=float(d.get("score", 0.0)),

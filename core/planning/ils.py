@@ -63,7 +63,7 @@ def perturb(p: Problem, f: Fleet, rng: np.random.Generator, strength: int, noise
     if reseed > 0 and rng.random() < reseed:
         # Rebuild one robot's tour around a random seed vertex: moves the search to other areas, which a
         # ratio-driven refill alone rarely does when budgets are tight.
-        k = rng.integers(0, m)
+        k = int(rng.integers(0, m))
         set_tour(p, f, k, f.tmp, 0)
         ensure_insertions(p, f, k)
         ok = np.empty(L, dtype=np.int64)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -31,7 +31,8 @@ class Plan:
 
 
 class Solver(Protocol):
-    def __call__(self, scenario: Scenario, w: np.ndarray, *, seed: int = 0, **options: object) -> list[np.ndarray]: ...
+    # Any: each solver takes its own keyword options (iterations, time limits, ...), checked by that solver.
+    def __call__(self, scenario: Scenario, w: np.ndarray, *, seed: int = 0, **options: Any) -> list[np.ndarray]: ...
 
 
 SOLVERS: dict[str, Solver] = {}
