@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from itertools import pairwise
+
 import numpy as np
 
 from app import geo, maps
@@ -21,7 +23,7 @@ def test_importance_colour_ramp_is_monotone() -> None:
     cols = [maps.importance_colour(v, 1.0) for v in np.linspace(0, 1, 6)]
     rgb = [tuple(int(c[i : i + 2], 16) for i in (1, 3, 5)) for c in cols]
     assert rgb[0] == maps.IMPORTANCE_RAMP[0] and rgb[-1] == maps.IMPORTANCE_RAMP[1]
-    assert all(sum(a) > sum(b) for a, b in zip(rgb, rgb[1:], strict=True))  # darker as importance grows
+    assert all(sum(a) > sum(b) for a, b in pairwise(rgb))  # darker as importance grows
     assert maps.importance_colour(5.0, 0.0) == cols[0]  # no information: the lightest
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from itertools import pairwise
+
 import numpy as np
 import pytest
 
@@ -25,7 +27,7 @@ def test_deterministic_user_never_loses_reward_and_reports_the_final_tours(serve
     ratios = out["ratios"]
     assert len(ratios) == out["answered"] + 1 and out["answered"] >= 1
     # Definition 1: the deterministic user keeps whichever option has more reward, so T_curr never gets worse.
-    assert all(b >= a - 1e-12 for a, b in zip(ratios, ratios[1:], strict=True))
+    assert all(b >= a - 1e-12 for a, b in pairwise(ratios))
     assert out["final"] == pytest.approx(ratios[-1])
     assert 0 < out["final"] <= 1.5
     assert lines[-1].startswith("final reward ratio")
