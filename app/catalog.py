@@ -17,8 +17,9 @@ import json
 import math
 import secrets
 import threading
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Hashable, Mapping, NamedTuple, Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 import shapely
@@ -101,7 +102,7 @@ def count_coordinates(geometry: Any, limit: int) -> int:
 def precheck_upload(data: Any, settings: Settings) -> None:
     """Cheap structural limits, before :func:`core.io.geojson.from_geojson` does any geometry."""
     if not isinstance(data, Mapping) or data.get("type") != "FeatureCollection":
-        raise S.ScenarioError("expected a GeoJSON FeatureCollection (an object with \"type\": \"FeatureCollection\")")
+        raise S.ScenarioError('expected a GeoJSON FeatureCollection (an object with "type": "FeatureCollection")')
     feats = data.get("features")
     if not isinstance(feats, list):
         raise S.ScenarioError("the FeatureCollection needs a 'features' list")
@@ -135,7 +136,7 @@ def parse_depot(value: Any) -> list[float]:
     if not isinstance(value, (list, tuple)) or len(value) != 2:
         raise S.ScenarioError("depot must be [longitude, latitude]: a list of two numbers")
     out = []
-    for label, v in zip(("longitude", "latitude"), value):
+    for label, v in zip(("longitude", "latitude"), value, strict=True):
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise S.ScenarioError(f"depot {label} must be a number, got {v!r}")
         if not math.isfinite(v):
@@ -145,7 +146,9 @@ def parse_depot(value: Any) -> list[float]:
     return out
 
 
-def build_upload(data: Mapping[str, Any], depot: Sequence[float], *, name: str, seed: int, settings: Settings) -> S.Scenario:
+def build_upload(
+    data: Mapping[str, Any], depot: Sequence[float], *, name: str, seed: int, settings: Settings
+) -> S.Scenario:
     """Validate and build an uploaded scenario (1 robot; sessions choose their fleet). Raises on bad input."""
     precheck_upload(data, settings)
     dep = parse_depot(depot)

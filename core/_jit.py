@@ -19,16 +19,33 @@ import os
 import sys
 import tempfile
 from pathlib import Path
+from typing import TypedDict
 
 import numba
 
+
+class JitOptions(TypedDict):
+    """The keyword arguments of ``numba.njit`` that every kernel passes (typed, so ``njit(**JIT)`` checks)."""
+
+    cache: bool
+    nogil: bool
+
+
 #: Options of every kernel.
-JIT = {"cache": True, "nogil": True}
+JIT: JitOptions = {"cache": True, "nogil": True}
 
 _HERE = Path(__file__).resolve().parent
 #: The files that define kernels (relative to ``core``); their text decides the cache folder.
-KERNEL_SOURCES = ("_jit.py", "learning/posterior.py", "planning/_compiled.py", "planning/greedy.py", "planning/fleet.py",
-                  "planning/tour_moves.py", "planning/local_search.py", "planning/ils.py")
+KERNEL_SOURCES = (
+    "_jit.py",
+    "learning/posterior.py",
+    "planning/_compiled.py",
+    "planning/greedy.py",
+    "planning/fleet.py",
+    "planning/tour_moves.py",
+    "planning/local_search.py",
+    "planning/ils.py",
+)
 
 
 def source_hash() -> str:
@@ -65,9 +82,11 @@ def cache_dir() -> Path:
     tag = source_hash()
     user = os.environ.get("NUMBA_CACHE_DIR")
     options = [Path(user) / f"tourpref-{tag}"] if user else []
-    options += [_HERE / "__pycache__" / f"numba-{tag}",
-                Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "tourpref" / f"numba-{tag}",
-                Path(tempfile.gettempdir()) / f"tourpref-numba-{tag}"]
+    options += [
+        _HERE / "__pycache__" / f"numba-{tag}",
+        Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "tourpref" / f"numba-{tag}",
+        Path(tempfile.gettempdir()) / f"tourpref-numba-{tag}",
+    ]
     for path in options:
         if _writable(path):
             _prune_siblings(path)
@@ -76,4 +95,4 @@ def cache_dir() -> Path:
 
 
 # Set before any kernel is decorated: numba picks a function's cache folder when it is defined.
-numba.config.CACHE_DIR = str(cache_dir())
+numba.config.CACHE_DIR = str(cache_dir())  # type: ignore[attr-defined]  # set from the environment at import; numba's stubs omit it

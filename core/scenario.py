@@ -25,11 +25,13 @@ Scenarios read from files live in :mod:`core.io` (GeoJSON regions and the built-
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 #: The paper's decay set Gamma (Section V-A): a step function, a curved submodular one and the modular case.
 GAMMAS: tuple[float, ...] = (0.001, 0.5, 1.0)
@@ -208,25 +210,30 @@ class Scenario:
     def with_fleet(
         self,
         robots: int | None = None,
-        budgets: float | Sequence[float] | None = None,
+        budgets: ArrayLike | None = None,
         access: np.ndarray | None = None,
-    ) -> "Scenario":
+    ) -> Scenario:
         """A copy with another fleet. ``budgets`` may be one number for every robot."""
         m = self.n_robots if robots is None else int(robots)
         if m < 1:
             raise ScenarioError(f"robots must be at least 1, got {m}")
         if budgets is None:
             budgets = self.budgets if m == self.n_robots else np.full(m, float(self.budgets.max()))
-        b = np.broadcast_to(np.asarray(budgets, dtype=float), (m,)).copy() if np.ndim(budgets) == 0 else np.asarray(budgets, dtype=float)
+        b = (
+            np.broadcast_to(np.asarray(budgets, dtype=float), (m,)).copy()
+            if np.ndim(budgets) == 0
+            else np.asarray(budgets, dtype=float)
+        )
         if b.shape != (m,):
             raise ScenarioError(f"{b.size} budgets given for {m} robots")
         acc = np.ones((m, self.n_points), dtype=bool) if access is None else np.asarray(access, dtype=bool)
         return replace(self, budgets=b, access=acc)
 
-    def with_budget_factor(self, factor: float = 2.0) -> "Scenario":
+    def with_budget_factor(self, factor: float = 2.0) -> Scenario:
         """Every robot's budget set to ``factor`` times the distance to the furthest vertex.
 
-        ``factor = 2`` is the paper's rule (Section V-A); ``factor = 1`` is the tighter variant the experiments also run.
+        ``factor = 2`` is the paper's rule (Section V-A); ``factor = 1`` is the tighter variant the experiments
+        also run.
         """
         if not (factor > 0 and math.isfinite(factor)):
             raise ScenarioError(f"budget factor must be a positive number, got {factor}")
@@ -271,13 +278,13 @@ def build(
     name: str,
     regions: Sequence[Region],
     points: np.ndarray,
-    point_region: np.ndarray,
-    depot: Sequence[float],
+    point_region: ArrayLike,
+    depot: ArrayLike,
     *,
     robots: int = 2,
     budget: float | Sequence[float] | None = None,
     budget_factor: float = 2.0,
-    end: Sequence[float] | None = None,
+    end: ArrayLike | None = None,
     access: np.ndarray | None = None,
     gammas: Sequence[float] = GAMMAS,
     geographic: bool = True,
@@ -293,7 +300,7 @@ def build(
         name=name,
         regions=tuple(regions),
         points=points,
-        point_region=point_region,
+        point_region=np.asarray(point_region, dtype=np.int64),
         start=depot_xy,
         end=end_xy,
         budgets=np.zeros(robots),
@@ -307,7 +314,7 @@ def build(
     return scen.with_fleet(robots, budget, scen.access)
 
 
-def as_pair(value: Sequence[float], label: str) -> np.ndarray:
+def as_pair(value: ArrayLike, label: str) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
@@ -315,8 +322,6 @@ def as_pair(value: Sequence[float], label: str) -> np.ndarray:
     if arr.size != 2:
         raise ScenarioError(f"{label} must be two numbers, got {arr.size}")
     return arr
-
-
 
 
 # -- synthetic scenarios ------------------------------------------------------------------------------------
@@ -365,7 +370,13 @@ def synthetic(
         points = to_lonlat(points)
         depot = to_lonlat(depot[None])[0]
     return build(
-        f"synthetic-{n_regions}-seed{seed}", regions, points, np.concatenate(owner), depot,
-        robots=robots, budget_factor=budget_factor, geographic=geographic,
+        f"synthetic-{n_regions}-seed{seed}",
+        regions,
+        points,
+        np.concatenate(owner),
+        depot,
+        robots=robots,
+        budget_factor=budget_factor,
+        geographic=geographic,
         metadata={"source": "synthetic", "seed": seed},
     )

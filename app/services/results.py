@@ -78,7 +78,7 @@ class Results(ServiceBase):
             "questions": sess.questions,
             "weights": geo.weights_table(scen, w),
             "estimate": learning.estimate_kind(sess.method),
-            "importance": [{"region": r.name, "importance": float(v)} for r, v in zip(scen.regions, imp)],
+            "importance": [{"region": r.name, "importance": float(v)} for r, v in zip(scen.regions, imp, strict=True)],
             "tours": geo.tours_geojson(scen, tours),
             "lengths_m": [round(float(x), 1) for x in tour_lengths(scen, tours)],
             "budgets_m": [round(float(b), 1) for b in scen.budgets],
@@ -116,8 +116,19 @@ class Results(ServiceBase):
             return self.tours_file(sess, name.removeprefix("tours."))
         scen = self.scenario_of(sess)
         w = self.weights(sess)
-        body = (geo.weights_csv(scen, w) if name.endswith(".csv") else
-                json.dumps({"session": sess.id, "scenario": sess.scenario.name, "method": sess.method,
-                            "answered": sess.answered, "attribution": sess.scenario.attribution,
-                            "weights": geo.weights_table(scen, w)}, indent=2))
+        body = (
+            geo.weights_csv(scen, w)
+            if name.endswith(".csv")
+            else json.dumps(
+                {
+                    "session": sess.id,
+                    "scenario": sess.scenario.name,
+                    "method": sess.method,
+                    "answered": sess.answered,
+                    "attribution": sess.scenario.attribution,
+                    "weights": geo.weights_table(scen, w),
+                },
+                indent=2,
+            )
+        )
         return Download(body, DOWNLOADS[name], f"tourpref-{sess.id}-{name}")

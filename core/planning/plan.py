@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Protocol, Sequence
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -30,7 +31,8 @@ class Plan:
 
 
 class Solver(Protocol):
-    def __call__(self, scenario: Scenario, w: np.ndarray, *, seed: int = 0, **options: object) -> list[np.ndarray]: ...
+    # Any: each solver takes its own keyword options (iterations, time limits, ...), checked by that solver.
+    def __call__(self, scenario: Scenario, w: np.ndarray, *, seed: int = 0, **options: Any) -> list[np.ndarray]: ...
 
 
 SOLVERS: dict[str, Solver] = {}
@@ -66,8 +68,12 @@ def _weights(scenario: Scenario, w: np.ndarray) -> np.ndarray:
 
 def _plan(scenario: Scenario, w: np.ndarray, tours: Sequence[np.ndarray], solver: str) -> Plan:
     tours = [np.asarray(t, dtype=np.int64) for t in tours]
-    return Plan(tours=tuple(tours), lengths=tour_lengths(scenario, tours),
-                reward=float(features(scenario, tours) @ w), solver=solver)
+    return Plan(
+        tours=tuple(tours),
+        lengths=tour_lengths(scenario, tours),
+        reward=float(features(scenario, tours) @ w),
+        solver=solver,
+    )
 
 
 def solve(scenario: Scenario, w: np.ndarray, solver: str = "default", *, seed: int = 0, **options: object) -> Plan:
@@ -81,8 +87,14 @@ def solve(scenario: Scenario, w: np.ndarray, solver: str = "default", *, seed: i
 BATCHED: dict[str, Callable[..., list[list[np.ndarray]]]] = {}
 
 
-def solve_many(scenario: Scenario, weights: Sequence[np.ndarray] | np.ndarray, solver: str = "default", *,
-               seed: int = 0, **options: object) -> list[Plan]:
+def solve_many(
+    scenario: Scenario,
+    weights: Sequence[np.ndarray] | np.ndarray,
+    solver: str = "default",
+    *,
+    seed: int = 0,
+    **options: object,
+) -> list[Plan]:
     """``[solve(scenario, w, solver, seed=seed, **options) for w in weights]``, the same plans, with one
     compiled call for the solvers that have a batch kernel (``greedy``, ``local``): a learner that plans
     twenty candidates per question saves the per-call overhead."""
@@ -91,7 +103,7 @@ def solve_many(scenario: Scenario, weights: Sequence[np.ndarray] | np.ndarray, s
     batch = BATCHED.get(solver)
     if batch is None or options or not ws:
         return [_plan(scenario, w, fn(scenario, w, seed=seed, **options), solver) for w in ws]
-    return [_plan(scenario, w, tours, solver) for w, tours in zip(ws, batch(scenario, ws))]
+    return [_plan(scenario, w, tours, solver) for w, tours in zip(ws, batch(scenario, ws), strict=True)]
 
 
 def best_of(scenario: Scenario, w: np.ndarray, solver: str = "default", *, seeds: int = 1, **options: object) -> Plan:

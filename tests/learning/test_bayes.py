@@ -11,7 +11,6 @@ from core.learning import bayes
 from core.learning.state import Candidate
 from core.scenario import synthetic
 from core.users import USER_TYPES, BoltzmannUser, DeterministicUser, design_weights
-
 from tests.threads import run_in_threads
 
 from .conftest import user_weights
@@ -36,6 +35,11 @@ def test_default_learns_from_a_noisy_user(small):
     assert np.mean(last) >= 0.95
 
 
+def _share_of_best(scen, w, w_star, r_star: float) -> float:
+    """What GTOP for the estimate ``w`` collects of the person's values ``w_star``, as a share of T*'s ``r_star``."""
+    return float(features(scen, planning.solve(scen, w, "default").tours) @ w_star / r_star)
+
+
 def test_default_estimate_plans_what_the_person_values_and_is_rebuilt_exactly(small):
     """The weights shown and exported for a default session are its posterior mean: GTOP for them collects
     what the person values (on average >= 0.95 of T* after 12 noisy answers, 16 users, two per type), more than
@@ -56,9 +60,8 @@ def test_default_estimate_plans_what_the_person_values_and_is_rebuilt_exactly(sm
         rebuilt = learning.LearnerState.from_dict(json.loads(json.dumps(state.to_dict())))
         assert learning.estimate(small, rebuilt).tolist() == w.tolist()
         cc = state.polytope().consistent().chebyshev_centre()[0]
-        value = lambda v: features(small, planning.solve(small, v, "default").tours) @ w_star / r_star  # noqa: E731
-        est.append(value(w))
-        centre.append(value(cc))
+        est.append(_share_of_best(small, w, w_star, r_star))
+        centre.append(_share_of_best(small, cc, w_star, r_star))
         paper = learning.LearnerState.from_dict({**state.to_dict(), "method": "max-regret"})
         assert learning.estimate(small, paper).tolist() == cc.tolist()
     assert np.mean(est) >= 0.95 and np.mean(est) > np.mean(centre)
@@ -94,8 +97,10 @@ def test_default_options_are_replaced_not_changed():
 def test_learners_with_different_options_run_side_by_side_in_threads(small):
     """Two trials in threads of one process (a Dask worker) each get their own learner's options: the
     questions equal those of the same learners run one after the other."""
-    variants = {"decay": bayes.DEFAULT_OPTIONS.replace(samples=150, moves=5),
-                "simplex": bayes.DEFAULT_OPTIONS.replace(prior="simplex", samples=150, moves=5, lookahead=0)}
+    variants = {
+        "decay": bayes.DEFAULT_OPTIONS.replace(samples=150, moves=5),
+        "simplex": bayes.DEFAULT_OPTIONS.replace(prior="simplex", samples=150, moves=5, lookahead=0),
+    }
 
     def session(name: str, out: dict) -> None:
         state = learning.start(small, "default", seed=11, solver="greedy")

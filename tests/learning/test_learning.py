@@ -43,7 +43,7 @@ def _feasible_visit_sets(sc):
                 if k not in best or cand[0] < best[k][0]:
                     best[k] = cand
     by_psi: dict[tuple[int, ...], tuple[int, ...]] = {(0,) * sc.n_regions: ()}
-    for (mask, v), (length, path) in best.items():
+    for (_, v), (length, path) in best.items():
         if length + D[v, e] <= sc.budgets[0] * (1 + 1e-9):
             psi = tuple(np.bincount(sc.point_region[list(path)], minlength=sc.n_regions))
             by_psi.setdefault(psi, path)
@@ -226,7 +226,11 @@ def test_a_generator_registers_the_estimate_of_its_belief(small, registry):
     cc = plain.polytope().consistent().chebyshev_centre()[0]
     assert learning.estimate(small, plain).tolist() == cc.tolist() and not np.allclose(cc, fixed)
     assert [learning.estimate_kind(m) for m in ("test-own", "test-plain", "default", "max-regret")] == [
-        "custom", "chebyshev-centre", "posterior-mean", "chebyshev-centre"]
+        "custom",
+        "chebyshev-centre",
+        "posterior-mean",
+        "chebyshev-centre",
+    ]
 
 
 def test_no_test_strategy_outlives_its_test():

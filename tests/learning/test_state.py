@@ -14,8 +14,15 @@ def scenario():
 
 
 def _context(scenario, cuts, step=0, seed=5):
-    state = LearnerState(method="max-regret", seed=seed, solver="greedy", dim=scenario.n_features, current=[[0]],
-                         cuts=[list(map(float, c)) for c in cuts], step=step)
+    state = LearnerState(
+        method="max-regret",
+        seed=seed,
+        solver="greedy",
+        dim=scenario.n_features,
+        current=[[0]],
+        cuts=[list(map(float, c)) for c in cuts],
+        step=step,
+    )
     return Context(scenario, state, "greedy", None, DEFAULT_OPTIONS)
 
 
@@ -49,4 +56,4 @@ def test_flip_draws_keep_empty_regions_for_the_caller_to_skip(scenario):
     assert len(draws) == 200
     empty = [poly.minimize(np.ones(scenario.n_features)) is None for poly, _ in draws]
     assert 0 < sum(empty) < 200
-    assert all(poly.feasible() != e for (poly, _), e in zip(draws, empty))
+    assert all(poly.feasible() != e for (poly, _), e in zip(draws, empty, strict=True))
