@@ -59,11 +59,34 @@ def _polygon() -> dict[str, Any]:
 
 
 def _geometry(kind: str, coordinates: dict[str, Any]) -> dict[str, Any]:
+    return _foreign_members(
+        {
+            "type": "object",
+            "required": ["type", "coordinates"],
+            "properties": {"type": {"const": kind}, "coordinates": coordinates},
+        }
+    )
+
+
+def _json_value(depth: int = 3) -> dict[str, Any]:
+    """Any JSON value whose keys and strings have no NUL character (the database refuses it), spelled out to
+    ``depth`` levels of nesting; deeper values are any JSON (the service checks them all the same)."""
+    if depth == 0:
+        return {}
+    inner = _json_value(depth - 1)
     return {
-        "type": "object",
-        "required": ["type", "coordinates"],
-        "properties": {"type": {"const": kind}, "coordinates": coordinates},
+        "anyOf": [
+            {"type": "string", "pattern": NO_NUL},
+            {"type": ["number", "boolean", "null"]},
+            {"type": "array", "items": inner},
+            {"type": "object", "propertyNames": {"pattern": NO_NUL}, "additionalProperties": inner},
+        ]
     }
+
+
+def _foreign_members(schema: dict[str, Any]) -> dict[str, Any]:
+    """GeoJSON objects may carry members of any name (RFC 7946 section 6.1): without NUL, like everything stored."""
+    return {**schema, "propertyNames": {"pattern": NO_NUL}, "additionalProperties": _json_value(2)}
 
 
 def _depot() -> dict[str, Any]:
@@ -86,41 +109,50 @@ def scenario_upload_schema() -> dict[str, Any]:
     it. What it cannot state: a polygon must enclose some area (self-intersections are repaired, a ring that
     collapses to a line is refused), and the regions and coordinates together stay within the upload limits.
     """
-    feature = {
-        "type": "object",
-        "required": ["type", "geometry"],
-        "properties": {
-            "type": {"const": "Feature"},
-            "properties": {"type": ["object", "null"], "description": "'name' names the region"},
-            "geometry": {
-                "anyOf": [  # disjoint by "type"; anyOf is much cheaper to generate than oneOf
-                    _geometry("Point", _position()),
-                    _geometry("MultiPoint", {"type": "array", "minItems": 1, "items": _position()}),
-                    _geometry("Polygon", _polygon()),
-                    _geometry("MultiPolygon", {"type": "array", "minItems": 1, "items": _polygon()}),
-                ]
+    feature = _foreign_members(
+        {
+            "type": "object",
+            "required": ["type", "geometry"],
+            "properties": {
+                "type": {"const": "Feature"},
+                "properties": {
+                    "type": ["object", "null"],
+                    "description": "'name' names the region",
+                    "propertyNames": {"pattern": NO_NUL},
+                    "additionalProperties": _json_value(),
+                },
+                "geometry": {
+                    "anyOf": [  # disjoint by "type"; anyOf is much cheaper to generate than oneOf
+                        _geometry("Point", _position()),
+                        _geometry("MultiPoint", {"type": "array", "minItems": 1, "items": _position()}),
+                        _geometry("Polygon", _polygon()),
+                        _geometry("MultiPolygon", {"type": "array", "minItems": 1, "items": _polygon()}),
+                    ]
+                },
             },
-        },
-    }
-    return {
-        "title": "ScenarioUpload",
-        "type": "object",
-        "required": ["type", "features", "depot"],
-        "description": "GeoJSON FeatureCollection of regions (Polygon, MultiPolygon, Point or MultiPoint features) "
-        "plus the depot every tour starts and ends at",
-        "properties": {
-            "type": {"const": "FeatureCollection"},
-            "features": {"type": "array", "minItems": 1, "maxItems": MAX_REGIONS, "items": feature},
-            "depot": _depot(),
-            "name": {"type": ["string", "null"], "maxLength": 200, "pattern": NO_NUL},
-            "seed": {
-                "type": ["integer", "null"],
-                "minimum": 0,
-                "maximum": 2**31 - 1,
-                "description": "places the observation vertices (default 0)",
+        }
+    )
+    return _foreign_members(
+        {
+            "title": "ScenarioUpload",
+            "type": "object",
+            "required": ["type", "features", "depot"],
+            "description": "GeoJSON FeatureCollection of regions (Polygon, MultiPolygon, Point or MultiPoint features) "
+            "plus the depot every tour starts and ends at",
+            "properties": {
+                "type": {"const": "FeatureCollection"},
+                "features": {"type": "array", "minItems": 1, "maxItems": MAX_REGIONS, "items": feature},
+                "depot": _depot(),
+                "name": {"type": ["string", "null"], "maxLength": 200, "pattern": NO_NUL},
+                "seed": {
+                    "type": ["integer", "null"],
+                    "minimum": 0,
+                    "maximum": 2**31 - 1,
+                    "description": "places the observation vertices (default 0)",
+                },
             },
-        },
-    }
+        }
+    )
 
 
 class ScenarioOut(BaseModel):

@@ -1,6 +1,7 @@
 """API contract run: schemathesis against a real uvicorn server, every check, the stateful phase included.
 
     .venv/bin/python -m benchmarks.contract                          # 150 s, one schemathesis worker
+    .venv/bin/python -m benchmarks.contract --split                  # two processes: fuzzing | stateful
     .venv/bin/python -m benchmarks.contract --max-time 600
     .venv/bin/python -m benchmarks.contract --url http://127.0.0.1:8000 --admin-token TOKEN
 
@@ -111,16 +112,39 @@ def har_statuses(har_file: Path, openapi: dict) -> dict[str, Counter]:
     return dict(out)
 
 
+#: The phases of a split run: two schemathesis processes at once against the one server. A process generates
+#: cases on one core at most (its worker threads share one interpreter lock), so on a machine with two cores two
+#: processes send about twice the cases; each phase then also has the whole time budget to itself.
+PHASE_GROUPS = ("examples,coverage,fuzzing", "stateful")
+
+
+def _parse(text: str) -> tuple[int, int, int, list[str]]:
+    """Cases generated, unique failures, errors and warnings from schemathesis' summary."""
+    summary = text.split("SUMMARY")[-1]
+    cases = re.search(r"(\d+) generated", text)
+    failures = re.search(r"(\d+) unique failures?", text)
+    errors = re.search(r"(\d+) errors?[, ]", summary)
+    warnings = re.findall(r"⚠️\s+([^:\n]+)", summary)
+    return (
+        int(cases.group(1)) if cases else 0,
+        int(failures.group(1)) if failures else 0,
+        int(errors.group(1)) if errors else 0,
+        [w.strip() for w in warnings],
+    )
+
+
 def run_contract(
     base_url: str,
     admin_token: str,
     *,
     max_time: int,
     workers: int = 1,
+    split: bool = False,
     seed: int | None = None,
     extra: list[str] | None = None,
 ) -> ContractReport:
-    """Create the session the run uses, run schemathesis, and read its summary and HAR record."""
+    """Create the session the run uses, run schemathesis (``split``: one process per group of PHASE_GROUPS,
+    at the same time), and read the summaries and HAR records."""
     created = httpx.post(f"{base_url}/api/v1/sessions", json={"scenario_id": "demo", "questions": 100}, timeout=60)
     created.raise_for_status()
     env = {
@@ -130,46 +154,64 @@ def run_contract(
         "CONTRACT_ADMIN_TOKEN": admin_token,
     }
     openapi = httpx.get(f"{base_url}/openapi.json", timeout=60).json()
+    groups: tuple[str | None, ...] = PHASE_GROUPS if split else (None,)
     with tempfile.TemporaryDirectory() as reports:
-        cmd = [
-            str(SCHEMATHESIS),
-            "--no-color",
-            "--config-file",
-            str(CONFIG),
-            "run",
-            f"{base_url}/openapi.json",
-            "--checks",
-            "all",
-            "--max-time",
-            str(max_time),
-            "--workers",
-            str(workers),
-            "--report",
-            "har",
-            "--report-dir",
-            reports,
-            *(["--seed", str(seed)] if seed is not None else []),
-            *(extra or []),
-        ]
+        runs = []
         t0 = time.perf_counter()
-        # cwd: schemathesis keeps a crash cache in its working directory; the temporary folder takes it.
-        proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=max_time + 600, cwd=reports)
+        for i, phases in enumerate(groups):
+            folder = Path(reports) / str(i)
+            folder.mkdir()
+            cmd = [
+                str(SCHEMATHESIS),
+                "--no-color",
+                "--config-file",
+                str(CONFIG),
+                "run",
+                f"{base_url}/openapi.json",
+                "--checks",
+                "all",
+                "--max-time",
+                str(max_time),
+                "--workers",
+                str(workers),
+                "--report",
+                "har",
+                "--report-dir",
+                str(folder),
+                *(["--phases", phases] if phases else []),
+                *(["--seed", str(seed)] if seed is not None else []),
+                *(extra or []),
+            ]
+            # cwd: schemathesis keeps a crash cache in its working directory; the temporary folder takes it.
+            runs.append(
+                (
+                    subprocess.Popen(
+                        cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=folder
+                    ),
+                    folder,
+                    phases,
+                )
+            )
+        outputs = [proc.communicate(timeout=max_time + 600)[0] for proc, _, _ in runs]
         seconds = time.perf_counter() - t0
-        har = next(Path(reports).glob("har-*.json"), None)
-        statuses = har_statuses(har, openapi) if har is not None else {}
-    text = proc.stdout + proc.stderr
-    cases = re.search(r"(\d+) generated", text)
-    failures = re.search(r"(\d+) unique failures?", text)
-    errors = re.search(r"(\d+) errors?[, ]", text.split("SUMMARY")[-1])
-    warnings = re.findall(r"⚠️\s+([^:\n]+)", text.split("SUMMARY")[-1])
+        statuses: dict[str, Counter] = defaultdict(Counter)
+        for _, folder, _ in runs:
+            har = next(folder.glob("har-*.json"), None)
+            for op, counts in (har_statuses(har, openapi) if har is not None else {}).items():
+                statuses[op].update(counts)
+    parsed = [_parse(text) for text in outputs]
+    text = "\n".join(
+        (f"--- phases {phases} ---\n" if phases else "") + out
+        for (_, _, phases), out in zip(runs, outputs, strict=True)
+    )
     return ContractReport(
-        returncode=proc.returncode,
+        returncode=max(proc.returncode for proc, _, _ in runs),
         seconds=seconds,
-        cases=int(cases.group(1)) if cases else 0,
-        failures=int(failures.group(1)) if failures else 0,
-        errors=int(errors.group(1)) if errors else 0,
-        warnings=[w.strip() for w in warnings],
-        statuses=statuses,
+        cases=sum(p[0] for p in parsed),
+        failures=sum(p[1] for p in parsed),
+        errors=sum(p[2] for p in parsed),
+        warnings=[w for p in parsed for w in p[3]],
+        statuses=dict(statuses),
         output=text,
     )
 
@@ -180,6 +222,11 @@ def main(argv: list[str] | None = None) -> int:
     # One worker: with threads, hypothesis (under Python 3.11) now and then fails with "AST constructor recursion
     # depth mismatch" while describing a strategy, a fault of the tool, not the API; more workers were not faster.
     p.add_argument("--workers", type=int, default=1, help="schemathesis workers (default 1)")
+    p.add_argument(
+        "--split",
+        action="store_true",
+        help="two schemathesis processes at once: examples+coverage+fuzzing, and stateful",
+    )
     p.add_argument("--seed", type=int, default=None, help="schemathesis seed (default: random)")
     p.add_argument("--url", default=None, help="a running server instead of a fresh one")
     p.add_argument("--admin-token", default=None, help="its admin token (with --url)")
@@ -199,7 +246,9 @@ def main(argv: list[str] | None = None) -> int:
             srv = Server(Path(tmp), CONTRACT_SERVER_ENV).start(timeout=300)
             base, token = srv.url, CONTRACT_SERVER_ENV["TOURPREF_ADMIN_TOKEN"]
         try:
-            report = run_contract(base, token, max_time=args.max_time, workers=args.workers, seed=args.seed)
+            report = run_contract(
+                base, token, max_time=args.max_time, workers=args.workers, split=args.split, seed=args.seed
+            )
         finally:
             if srv is not None:
                 srv.stop()
