@@ -21,7 +21,7 @@ from ..errors import AdminDisabled, Unauthorized
 from ..models import SessionRow
 from .base import ServiceBase
 from .results import Download
-from .sessions import answer_dict, hash_token, iso
+from .sessions import answer_dict, hash_token, session_summary
 
 #: The admin export's formats, with their media types.
 EXPORT_MEDIA_TYPES: dict[str, str] = {"json": "application/json", "csv": "text/csv; charset=utf-8"}
@@ -69,21 +69,8 @@ class Admin(ServiceBase):
             scen = self.scenario_of(sess)
             out.append(
                 {
-                    "id": sess.id,
-                    "label": sess.label,
-                    "scenario_id": sess.scenario_id,
+                    **session_summary(sess),
                     "scenario": sess.scenario.name,
-                    "robots": sess.robots,
-                    "budgets_m": sess.budgets,
-                    "questions": sess.questions,
-                    "user_model": sess.user_model,
-                    "method": sess.method,
-                    "solver": sess.solver,
-                    "seed": sess.seed,
-                    "status": sess.status,
-                    "answered": sess.answered,
-                    "created_at": iso(sess.created_at),
-                    "updated_at": iso(sess.updated_at),
                     "weights": geo.weights_table(scen, self.weights(sess)),
                     "estimate": learning.estimate_kind(sess.method),
                     "answers": [answer_dict(a) for a in self.answers(sess, include_undone=True)],
