@@ -17,7 +17,6 @@ import numpy as np
 from sqlalchemy import select
 
 from core import learning, planning
-from core.planning._compiled import _static
 from core.scenario import Scenario
 
 from ..config import MAX_BUDGET_M
@@ -149,7 +148,7 @@ def check_reachable(scen: Scenario) -> None:
     Which points a robot can reach is the planner's own decision (its access sets, budgets with their
     round-off slack); a fleet that can reach none would plan empty tours, and every question would be the same.
     """
-    if _static(scen).access.any():
+    if planning.reachable(scen).any():
         return
     reach = scen.dist[scen.start_node, : scen.n_points] + scen.dist[: scen.n_points, scen.end_node]
     raise BadInput(

@@ -36,7 +36,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import exact, greedy, ils, local_search
-from ._compiled import BUDGET_RTOL
+from ._compiled import BUDGET_RTOL, reachable
 from .exact import EXACT_MAX_VERTICES
 from .plan import (
     BATCHED,
@@ -74,6 +74,7 @@ __all__ = [
     "Plan",
     "Solver",
     "best_of",
+    "reachable",
     "check_feasible",
     "register_solver",
     "solve",

@@ -69,6 +69,21 @@ _STATIC: weakref.WeakKeyDictionary[Scenario, _Static] = weakref.WeakKeyDictionar
 _STATIC_LOCK = threading.Lock()
 
 
+def _budget_limit(scenario: Scenario) -> np.ndarray:
+    """Each robot's budget with the round-off slack every feasibility test of the planner allows."""
+    return scenario.budgets * (1 + BUDGET_RTOL) + 1e-12
+
+
+def reachable(scenario: Scenario) -> np.ndarray:
+    """``(m, L)``: the access sets less every location its robot cannot reach, ``start -> v -> end`` alone
+    over the budget. By the triangle inequality no tour within the budget visits such a location, so every
+    solver may leave it out; a fleet with none left plans only empty tours."""
+    d = scenario.dist
+    L = scenario.n_points
+    single = d[scenario.start_node, :L] + d[:L, scenario.end_node]
+    return scenario.access & (single[None, :] <= _budget_limit(scenario)[:, None])
+
+
 def _static(scenario: Scenario) -> _Static:
     """The weight-independent arrays of ``scenario``, computed on first use and kept while it lives.
 
@@ -80,10 +95,8 @@ def _static(scenario: Scenario) -> _Static:
     if hit is not None:
         return hit
     d = np.ascontiguousarray(scenario.dist, dtype=np.float64)
-    limit = np.ascontiguousarray(scenario.budgets * (1 + BUDGET_RTOL) + 1e-12)
-    L, s, t = scenario.n_points, scenario.start_node, scenario.end_node
-    reach = d[s, :L] + d[:L, t]
-    access = np.ascontiguousarray(scenario.access & (reach[None, :] <= limit[:, None]))
+    limit = np.ascontiguousarray(_budget_limit(scenario))
+    access = np.ascontiguousarray(reachable(scenario))
     region = np.ascontiguousarray(scenario.point_region, dtype=np.int64)
     hit = _Static(d, region, access, limit, neighbour_lists(d, NEIGHBOURS))
     with _STATIC_LOCK:

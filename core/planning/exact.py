@@ -13,21 +13,10 @@ import numpy as np
 
 from ..features import gain_table
 from ..scenario import Scenario
-from ._compiled import BUDGET_RTOL
+from ._compiled import BUDGET_RTOL, reachable
 
 #: Largest instance ``exact`` accepts by default: robot-vertex copies (sum of the access sets).
 EXACT_MAX_VERTICES = 30
-
-
-def reachable(scenario: Scenario) -> np.ndarray:
-    """The access sets less every location its robot cannot reach: ``start -> v -> end`` alone over the budget.
-
-    By the triangle inequality no tour within the budget visits such a location, so leaving it out is exact.
-    """
-    d = np.asarray(scenario.dist)
-    L = scenario.n_points
-    single = d[scenario.start_node, :L] + d[:L, scenario.end_node]
-    return scenario.access & (single[None, :] <= scenario.budgets[:, None] * (1 + BUDGET_RTOL) + 1e-12)
 
 
 def exact(

@@ -79,7 +79,7 @@ def test_the_fourth_session_from_one_address_is_refused_and_creates_nothing(limi
         # The start form shares the budget: the start page again, with the message and what was typed.
         page = c.post("/start", data=START_FORM)
         assert page.status_code == 429 and page.headers["content-type"].startswith("text/html")
-        retry_after(page)
+        assert retry_after(page) >= 1  # the form's 429 says when to retry, like the API's
         assert "too many new sessions from your address: at most 3 per minute" in page.text
         assert 'value="reef walk 7"' in page.text and 'data-testid="error"' in page.text
         assert rows(limited, "sessions") == before
@@ -128,7 +128,7 @@ def test_scenario_uploads_are_limited_on_the_api_and_the_upload_form(limited: Se
             files={"file": ("reef.geojson", body, "application/geo+json")},
         )
         assert page.status_code == 429 and page.headers["content-type"].startswith("text/html")
-        retry_after(page)
+        assert retry_after(page) >= 1  # the form's 429 says when to retry, like the API's
         assert 'data-testid="upload-error"' in page.text and "at most 2 per minute" in page.text
         assert rows(limited, "scenarios") == before
         # Sessions have a budget of their own.

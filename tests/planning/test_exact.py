@@ -116,7 +116,7 @@ def test_exact_drops_per_robot_unreachable_locations_and_loses_nothing():
         geographic=False,
     )
     w = np.random.default_rng(4).uniform(size=scen.n_features)
-    reach = P.exact.reachable(scen)
+    reach = P.reachable(scen)
     np.testing.assert_array_equal(reach, [2 * radii <= 8.0, 2 * radii <= 14.0])
     assert int(reach.sum()) < int(scen.access.sum())
     plan = P.solve(scen, w, "exact", max_vertices=int(reach.sum()))  # fits only because of the dropping
