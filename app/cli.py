@@ -1,4 +1,5 @@
-"""The ``tourpref`` console script: the core subcommands plus ``serve``, ``simulate``, ``bench-app`` and ``db``."""
+"""The ``tourpref`` console script: the core subcommands plus ``serve``, ``simulate``, ``bench-app``, ``db`` and
+``bench load``."""
 
 from __future__ import annotations
 
@@ -8,13 +9,15 @@ from core.cli import main as core_main
 
 #: App-side modules that contribute subcommands (each exposes ``add_parser``).
 APP_COMMAND_MODULES: tuple[str, ...] = ("app.serve", "app.simulate", "app.bench", "app.backup")
+#: App-side benchmarks under ``tourpref bench`` (each exposes ``add_bench_parser``).
+APP_BENCH_MODULES: tuple[str, ...] = ("app.load",)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     import core
 
     core.one_blas_thread()
-    return core_main(argv, extra_modules=APP_COMMAND_MODULES)
+    return core_main(argv, extra_modules=APP_COMMAND_MODULES, bench_modules=APP_BENCH_MODULES)
 
 
 if __name__ == "__main__":

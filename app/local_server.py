@@ -1,5 +1,5 @@
 """A TourPref server in a subprocess on a free local port: the real app over real HTTP, for the tests and
-the benchmarks that drive it from outside (``tourpref bench-app``, ``python -m benchmarks.load`` and
+the benchmarks that drive it from outside (``tourpref bench-app``, ``tourpref bench load`` and
 ``python -m benchmarks.contract``).
 
 The environment is hermetic (no ``TOURPREF_*`` setting leaks in from outside; the caller's ``env`` and the

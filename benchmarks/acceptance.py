@@ -26,61 +26,53 @@ import argparse
 import json
 import math
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from core import learning, planning
-from core.experiments.runner import parse_default_option
-from core.experiments.trial import ScenarioSpec, TrialSpec, option_value, start_session, trial_user
+from core import planning
+from core.experiments.runner import parse_default_option, run
+from core.experiments.trial import TrialSpec, answer_steps, learner_options, start_session, trial_user
 from core.features import features
-from core.io.geojson import CARDWELL, GBR_17
 from core.learning import bayes
-from core.users import USER_TYPES, accept_probability
+from core.users import accept_probability
+
+from ._design import add_design_arguments, design_specs
 
 COLUMNS = ("pacc", "taken", "eg", "g", "edt", "dt", "curr", "mean30", "mean300")
 
 
-def one_user(job: tuple[TrialSpec, dict, int]) -> dict[str, list[float]]:
-    spec, options, answers = job
+def one_user(spec: TrialSpec) -> dict[str, list[float]]:
     sc, w_star, (s_learn, s_user, _) = trial_user(spec)
     r_star = planning.solve(sc, w_star, solver="default", seed=0).reward
     ratio = lambda phi: float(phi @ w_star) / r_star  # noqa: E731
     out: dict[str, list[float]] = {c: [] for c in COLUMNS}
-    opts = bayes.DEFAULT_OPTIONS.replace(**options)
-    state, user = start_session(spec, sc, w_star, s_learn, s_user, "default")
-    cache: dict = {}
-    for _ in range(answers):
-        q = learning.propose(sc, state, cache=cache, options=opts)
-        if q.converged:
+    opts = learner_options(spec.default_options)
+    before_answer, user = start_session(spec, sc, w_star, s_learn, s_user, "default")
+    for step in answer_steps(sc, before_answer, user, spec.answers, opts):
+        if step.converged:
             break
+        q = step.query
         # The belief the proposal was scored on, drawn with another seed (same posterior, other particles).
-        samples = bayes.posterior_samples(sc, state.polytope().cuts, 99, opts)
+        samples = bayes.posterior_samples(sc, before_answer.polytope().cuts, 99, opts)
         gain = samples @ (q.phi_new - q.phi_current)
-        choice = user.choose(q.phi_current, q.phi_new)
-        state = learning.record(sc, state, q, choice)
-        after = bayes.posterior_samples(sc, state.polytope().cuts, 98, opts).mean(axis=0)
+        after = bayes.posterior_samples(sc, step.state.polytope().cuts, 98, opts).mean(axis=0)
         out["pacc"].append(float(accept_probability(gain).mean()))
-        out["taken"].append(float(choice))
+        out["taken"].append(float(step.choice))
         out["eg"].append(float(gain.mean()) / r_star)
-        before, now = ratio(q.phi_current), ratio(features(sc, state.tours()))
+        before, now = ratio(q.phi_current), ratio(features(sc, step.state.tours()))
         out["g"].append(ratio(q.phi_new) - before)
         out["edt"].append(bayes.expected_improvement(gain) / r_star)
         out["dt"].append(now - before)
         out["curr"].append(now)
         for col, its in (("mean30", 30), ("mean300", 300)):
             out[col].append(ratio(planning.solve(sc, after, solver="ils", seed=0, iterations=its).features(sc)))
+        before_answer = step.state
     return out
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--synthetic", type=int, default=None, metavar="N", help="N random regions (default: 17 GBR zones)")
-    ap.add_argument("--budget-factor", type=float, default=2.0)
-    ap.add_argument("--trials", type=int, default=4, help="users per user type (default 4)")
-    ap.add_argument("--answers", type=int, default=5)
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--workers", type=int, default=2)
+    add_design_arguments(ap, answers=5, seed=1)
     ap.add_argument(
         "--variant",
         action="append",
@@ -90,28 +82,10 @@ def main() -> int:
         help="a default-learner option to change (repeatable)",
     )
     args = ap.parse_args()
-    if args.trials < 1 or args.answers < 1 or args.workers < 1:
-        ap.error("--trials, --answers and --workers must be >= 1")
-    options = {key: option_value(value) for key, value in args.variant}
-    if args.synthetic is None and not GBR_17.is_file():
-        ap.error(f"the 17-zone GBR data is absent ({GBR_17}); use --synthetic N")
-    robots = 2 if args.synthetic is None else 4
-    ss = ScenarioSpec(
-        None if args.synthetic else str(GBR_17),
-        None if args.synthetic else CARDWELL,
-        args.synthetic,
-        robots,
-        args.budget_factor,
-        0,
-    )
-    specs = [
-        TrialSpec(ss, t, ti, i, args.seed, ("default",), args.answers, "local", "default")
-        for ti, t in enumerate(USER_TYPES)
-        for i in range(args.trials)
-    ]
+    options = {key: json.loads(value) for key, value in args.variant}
+    specs = design_specs(ap, args, solver="local", default_options=tuple(args.variant))
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(args.workers) as pool:
-        res = list(pool.map(one_user, [(s, options, args.answers) for s in specs]))
+    res = run(specs, workers=args.workers, trial=one_user)
     n = len(res)
     print(
         f"{n} users, default learner{' with ' + json.dumps(options) if options else ''}; "

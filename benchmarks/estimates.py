@@ -14,48 +14,34 @@ posterior mean (what ``learning.estimate`` returns for it), with the cosine of e
 from __future__ import annotations
 
 import argparse
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
 from core import learning, planning
-from core.cli import positive_int
-from core.experiments.trial import ScenarioSpec, TrialSpec, start_session, strongest_plan, trial_user
+from core.experiments.runner import run
+from core.experiments.trial import TrialSpec, answer_steps, start_session, strongest_plan, trial_user
 from core.features import features
-from core.io.geojson import CARDWELL, GBR_17
-from core.users import USER_TYPES
+
+from ._design import add_design_arguments, design_specs
 
 KS = (2, 5, 10, 20)
 COLUMNS = ("T_curr", "centre", "uniform mean", "posterior mean")
 
 
-def _trial(job: tuple[ScenarioSpec, str, int, int, tuple[int, ...]]) -> dict[str, float]:
-    sspec, user_type, trial, seed, ks = job
-    spec = TrialSpec(
-        sspec,
-        user_type,
-        list(USER_TYPES).index(user_type),
-        trial,
-        seed,
-        ("default",),
-        max(ks),
-        learning.QUERY_SOLVER,
-        "default",
-    )
+def _trial(spec: TrialSpec) -> dict[str, float]:
     sc, w_star, (s_learn, s_user, _) = trial_user(spec)
     r_star = strongest_plan(spec, sc, w_star).reward
     ratio = lambda tours: float(features(sc, tours) @ w_star) / r_star  # noqa: E731
     cosine = lambda w: float(w @ w_star / np.linalg.norm(w) / np.linalg.norm(w_star))  # noqa: E731
+    ks = _ks(spec.answers)
     state, user = start_session(spec, sc, w_star, s_learn, s_user, "default")
     out: dict[str, float] = {}
-    cache: dict = {}
-    for k in range(1, max(ks) + 1):
-        q = learning.propose(sc, state, cache=cache)
-        if q.converged:
+    for step in answer_steps(sc, state, user, spec.answers):
+        if step.converged:
             break  # never seen for default; the rows after it stay missing (NaN means)
-        state = learning.record(sc, state, q, user.choose(q.phi_current, q.phi_new))
-        if k not in ks:
+        if step.k not in ks:
             continue
+        k, state = step.k, step.state
         poly = state.polytope().consistent()
         centre = poly.chebyshev_centre()[0]
         uniform = poly.sample(300, np.random.default_rng([k, 12])).mean(axis=0)
@@ -67,32 +53,17 @@ def _trial(job: tuple[ScenarioSpec, str, int, int, tuple[int, ...]]) -> dict[str
     return out
 
 
+def _ks(answers: int) -> tuple[int, ...]:
+    """The answer counts with an estimate row: those of :data:`KS` within ``answers``, else ``answers``."""
+    return tuple(k for k in KS if k <= answers) or (answers,)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--synthetic", type=positive_int, metavar="N", help="N random regions (default: the 17 GBR zones)")
-    ap.add_argument("--budget-factor", type=float, default=2.0)
-    ap.add_argument("--trials", type=positive_int, default=4, help="users per user type (default 4)")
-    ap.add_argument(
-        "--answers",
-        type=positive_int,
-        default=max(KS),
-        help=f"answers per user; estimates after {', '.join(map(str, KS))} of them (default {max(KS)})",
-    )
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--workers", type=positive_int, default=2)
+    add_design_arguments(ap, answers=max(KS), seed=0)
     args = ap.parse_args()
-    ks = tuple(k for k in KS if k <= args.answers) or (args.answers,)
-    if args.budget_factor <= 0:
-        ap.error("--budget-factor must be positive")
-    if args.synthetic is None and not GBR_17.is_file():
-        ap.error(f"the 17-zone GBR data is absent ({GBR_17}); use --synthetic N")
-    gbr = args.synthetic is None
-    sspec = ScenarioSpec(
-        str(GBR_17) if gbr else None, CARDWELL if gbr else None, args.synthetic, 2 if gbr else 4, args.budget_factor, 0
-    )
-    jobs = [(sspec, t, i, args.seed, ks) for t in USER_TYPES for i in range(args.trials)]
-    with ProcessPoolExecutor(args.workers) as pool:
-        res = list(pool.map(_trial, jobs))
+    ks = _ks(args.answers)
+    res = run(design_specs(ap, args, solver=learning.QUERY_SOLVER), workers=args.workers, trial=_trial)
     half = lambda v: 1.96 * np.nanstd(v, ddof=1) / np.sqrt(np.sum(~np.isnan(v)))  # noqa: E731
     print(f"{len(res)} users; ratio of the tours (ILS-300) planned for each estimate, mean +- 95 %; cosine to w*")
     print(f"{'k':>3}" + "".join(f"{c:>18}" for c in COLUMNS) + "".join(f"{'cos ' + c:>20}" for c in COLUMNS[1:]))

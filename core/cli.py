@@ -1,7 +1,8 @@
 """The science half of the ``tourpref`` command line: ``bench`` and ``experiment``.
 
 Each subcommand lives next to the code it drives and exposes ``add_parser(subparsers)``; the parser's
-``func`` default runs it and returns the process exit code. ``app.cli`` adds ``serve`` and ``simulate``.
+``func`` default runs it and returns the process exit code. ``app.cli`` adds ``serve``, ``simulate``, ``bench-app``,
+``db`` and the benchmark ``bench load``.
 Bad flags end with argparse's usage message and exit code 2, naming the flag.
 """
 
@@ -13,7 +14,7 @@ import math
 from collections.abc import Sequence
 
 #: Modules that contribute subcommands, in the order they appear in ``--help``.
-COMMAND_MODULES = ("core.bench", "core.experiments.runner")
+COMMAND_MODULES = ("core.experiments.runner",)
 
 
 # -- argument types shared by every subcommand (argparse turns ArgumentTypeError into "usage ... exit 2") ----
@@ -48,19 +49,29 @@ def positive_float(text: str) -> float:
     return v
 
 
-def build_parser(extra_modules: Sequence[str] = ()) -> argparse.ArgumentParser:
+def build_parser(extra_modules: Sequence[str] = (), bench_modules: Sequence[str] = ()) -> argparse.ArgumentParser:
+    """The parser of every subcommand. ``extra_modules`` add top-level commands (``add_parser(subparsers)``),
+    ``bench_modules`` add benchmarks under ``tourpref bench`` (``add_bench_parser(bench_subparsers)``): the app's
+    load benchmark is one, so every benchmark is a ``tourpref bench`` command although core knows no app."""
+    from .bench import add_parser as add_bench
+
     parser = argparse.ArgumentParser(
         prog="tourpref",
         description="Learn what a scientist values from choices between robot-fleet tours.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    bench = add_bench(sub)
     for name in (*COMMAND_MODULES, *extra_modules):
         importlib.import_module(name).add_parser(sub)
+    for name in bench_modules:
+        importlib.import_module(name).add_bench_parser(bench)
     return parser
 
 
-def main(argv: Sequence[str] | None = None, extra_modules: Sequence[str] = ()) -> int:
-    parser = build_parser(extra_modules)
+def main(
+    argv: Sequence[str] | None = None, extra_modules: Sequence[str] = (), bench_modules: Sequence[str] = ()
+) -> int:
+    parser = build_parser(extra_modules, bench_modules)
     args = parser.parse_args(argv)
     return int(args.func(args) or 0)
 

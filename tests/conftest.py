@@ -36,7 +36,7 @@ def postgres():
     """A real PostgreSQL server for the session (skips with a reason when none can be had)."""
     import os
 
-    from .postgres import ExternalPostgres, PostgresServer, find_bin_dir
+    from app.local_postgres import ExternalPostgres, PostgresServer, find_bin_dir
 
     url = os.environ.get("TOURPREF_TEST_POSTGRES_URL")
     if url:

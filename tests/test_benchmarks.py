@@ -18,6 +18,8 @@ from core.cli import main as tourpref
 from .conftest import needs_gbr
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The research scripts (``python -m benchmarks.NAME``); modules starting with ``_`` are what they share.
+SCRIPTS = {p.stem for p in (ROOT / "benchmarks").glob("*.py") if not p.stem.startswith("_")}
 
 
 def run(module: str, *args: str, timeout: float = 240, codes: tuple[int, ...] = (0,)) -> str:
@@ -40,21 +42,18 @@ def test_benchmark_scripts_all_have_a_smoke_test():
         "estimates",
         "off_model",
         "query_tree_bound",
-        "load",
         "contract",
         "top_exact_small",
         "top_budgets",
     }
-    scripts = {p.stem for p in (ROOT / "benchmarks").glob("*.py")} - {"__init__"}
-    assert scripts == tested
+    assert tested == SCRIPTS
 
 
 def test_every_script_is_behind_a_doc_figure_and_every_cited_script_exists():
     """benchmarks/ keeps only what a figure of the docs comes from; a doc cites only scripts that exist."""
     docs = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
     cited = {m for d in docs for m in re.findall(r"-m benchmarks\.(\w+)", d.read_text())}
-    scripts = {p.stem for p in (ROOT / "benchmarks").glob("*.py")} - {"__init__"}
-    assert cited == scripts
+    assert cited == SCRIPTS
 
 
 def test_acceptance():
@@ -108,11 +107,6 @@ def test_drops(tmp_path):
     )
     out = run("drops", str(tmp_path), "--methods", "default,random-uniform", "--at", "1,2")
     assert "random-uniform" in out
-
-
-def test_load():
-    out = run("load", "--users", "2", "--questions", "2")
-    assert out.rstrip().endswith("OK")
 
 
 def test_contract():

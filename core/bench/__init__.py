@@ -73,7 +73,8 @@ def _names(text: str) -> list[str]:
     return out
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
+    """``tourpref bench`` and its core subcommands; returns its subparsers, to which the app adds ``load``."""
     # The subcommands' modules import this one (BenchError, check_solvers), so they are imported here.
     from . import gtop, queries, scale, top
 
@@ -177,6 +178,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     e.set_defaults(func=_run(gtop.bench_exact))
 
     scale.add_parser(bsub).set_defaults(func=_run(scale.run))
+    return bsub
 
 
 def _run(fn: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:

@@ -13,7 +13,7 @@ import json
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
@@ -30,12 +30,21 @@ from .trial import ALL_METHODS, TSTAR_SEEDS, ScenarioSpec, TrialSpec, learner_op
 
 
 def run(
-    specs: Sequence[TrialSpec], *, workers: int = 1, dask: str | None = None, progress: bool = True
-) -> list[dict[str, Any]]:
-    """Run trials serially, on local processes, or on a Dask cluster; results in spec order."""
+    specs: Sequence[Any],
+    *,
+    workers: int = 1,
+    dask: str | None = None,
+    progress: bool = True,
+    trial: Callable[[Any], Any] = run_trial,
+) -> list[Any]:
+    """Run trials serially, on local processes, or on a Dask cluster; results in spec order.
+
+    ``trial`` is what one trial computes (a picklable top-level function of its spec): the experiment's
+    :func:`run_trial` by default; the research scripts in ``benchmarks/`` pass their own measurement, built on
+    :func:`.trial.answer_steps`, and get the same pool, seeding and progress bar."""
     from tqdm import tqdm
 
-    out: list[dict[str, Any] | None] = [None] * len(specs)
+    out: list[Any] = [None] * len(specs)
     bar = tqdm(total=len(specs), desc="trials", unit="trial", disable=not progress, file=sys.stderr)
     try:
         if dask:
@@ -43,7 +52,7 @@ def run(
             from distributed import as_completed as dask_completed
 
             with Client(dask) as client:
-                futs = client.map(run_trial, list(specs), pure=False)
+                futs = client.map(trial, list(specs), pure=False)
                 index = {f.key: i for i, f in enumerate(futs)}
                 for fut in dask_completed(futs):
                     out[index[fut.key]] = fut.result()
@@ -52,13 +61,13 @@ def run(
             from .. import one_blas_thread
 
             with ProcessPoolExecutor(max_workers=workers, initializer=one_blas_thread) as pool:
-                futs = {pool.submit(run_trial, s): i for i, s in enumerate(specs)}
+                futs = {pool.submit(trial, s): i for i, s in enumerate(specs)}
                 for fut in as_completed(futs):
                     out[futs[fut]] = fut.result()
                     bar.update()
         else:
             for i, s in enumerate(specs):
-                out[i] = run_trial(s)
+                out[i] = trial(s)
                 bar.update()
     finally:
         bar.close()

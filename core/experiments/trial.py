@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -137,6 +137,48 @@ def start_session(
     return state, BoltzmannUser(w_star, beta=spec.beta, seed=int(s_user.generate_state(1)[0]))
 
 
+@dataclass(frozen=True)
+class Step:
+    """One question of a simulated session: the ``k``-th query, the user's answer and the state after it."""
+
+    k: int
+    query: learning.Query
+    #: The user's answer (0 = keep ``T_curr``, 1 = take ``T_new``); ``None`` when the learner converged.
+    choice: int | None
+    #: The learner state after the answer (before it when converged).
+    state: learning.LearnerState
+    #: Wall-clock seconds ``learning.propose`` took for this query.
+    seconds: float
+
+    @property
+    def converged(self) -> bool:
+        return self.choice is None
+
+
+def answer_steps(
+    sc: Scenario,
+    state: learning.LearnerState,
+    user: Any,
+    answers: int,
+    options: DefaultOptions = DEFAULT_OPTIONS,
+) -> Iterator[Step]:
+    """The question loop of every simulated session: propose, let ``user`` answer, record; ``answers`` times.
+
+    Stops after a converged query (which is yielded, with ``choice=None``, so callers see why it stopped).
+    The trial runner and the research scripts built on it iterate this one loop."""
+    cache: dict = {}
+    for k in range(1, answers + 1):
+        t0 = time.perf_counter()
+        q = learning.propose(sc, state, cache=cache, options=options)
+        seconds = time.perf_counter() - t0
+        if q.converged:
+            yield Step(k, q, None, state, seconds)
+            return
+        choice = user.choose(q.phi_current, q.phi_new)
+        state = learning.record(sc, state, q, choice)
+        yield Step(k, q, choice, state, seconds)
+
+
 def _run_trial(spec: TrialSpec, options: DefaultOptions) -> dict[str, Any]:
     sc, w_star, (s_learn, s_user, s_calib) = trial_user(spec)
     tstar = strongest_plan(spec, sc, w_star)
@@ -156,22 +198,22 @@ def _run_trial(spec: TrialSpec, options: DefaultOptions) -> dict[str, Any]:
             ]
             continue
         state, user = start_session(spec, sc, w_star, s_learn, s_user, method)
-        cache: dict = {}
         r = float(features(sc, state.tours()) @ w_star)
         rows.append(dict(base, method=method, answers=0, reward=r, ratio=r / r_star, converged=False))
-        converged = False
         times = qtimes.setdefault(method, [])
-        for k in range(1, spec.answers + 1):
-            if not converged:
-                t0 = time.perf_counter()
-                q = learning.propose(sc, state, cache=cache, options=options)
-                times.append(time.perf_counter() - t0)
-                if q.converged:
-                    converged = True
-                else:
-                    state = learning.record(sc, state, q, user.choose(q.phi_current, q.phi_new))
-                    r = float(features(sc, state.tours()) @ w_star)
-            rows.append(dict(base, method=method, answers=k, reward=r, ratio=r / r_star, converged=converged))
+        k = 0
+        for step in answer_steps(sc, state, user, spec.answers, options):
+            times.append(step.seconds)
+            if step.converged:
+                break
+            k = step.k
+            r = float(features(sc, step.state.tours()) @ w_star)
+            rows.append(dict(base, method=method, answers=k, reward=r, ratio=r / r_star, converged=False))
+        # A converged learner asks nothing more: T_curr stays, rows continue to the last answer count.
+        rows += [
+            dict(base, method=method, answers=j, reward=r, ratio=r / r_star, converged=True)
+            for j in range(k + 1, spec.answers + 1)
+        ]
     # Calibration: GTOP for two uniform random weights, does the noisy user pick the better one?
     rng = np.random.default_rng(s_calib)
     agree = total = 0

@@ -1,4 +1,4 @@
-"""Load, the small version of ``python -m benchmarks.load``: 10 users x 5 questions in parallel.
+"""Load, the small version of ``tourpref bench load``: 10 users x 5 questions in parallel.
 
 Through a real uvicorn server (one worker process, and two) on SQLite and on PostgreSQL: no 5xx, every acknowledged
 answer stored exactly once (counted in the database), and every session's learned weights identical to a replay of
@@ -8,10 +8,13 @@ asserted.
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import httpx
 import pytest
 
-from benchmarks.load import run_load, verify
+from app.load import run_load, verify
 
 from .conftest import Backend
 
@@ -34,3 +37,25 @@ def test_parallel_users_store_every_answer_once_and_match_core(backend: Backend,
     assert backend.scalar("SELECT count(*) FROM answers") == verdict.answers_stored
     assert backend.scalar("SELECT count(*) FROM sessions") == USERS
     assert backend.scalar("SELECT count(DISTINCT query_id) FROM answers") == verdict.answers_stored
+
+
+def test_bench_load_command_runs_and_checks_its_answers() -> None:
+    """``tourpref bench load`` as a reader of docs/reliability.md runs it: its own server, its verdict last."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "app.cli", "bench", "load", "--users", "2", "--questions", "2"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "stored answers: " in proc.stdout and proc.stdout.rstrip().endswith("OK")
+
+
+def test_bench_load_rejects_url_without_database_url() -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "app.cli", "bench", "load", "--url", "http://127.0.0.1:9"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2 and "--url needs --database-url" in proc.stderr

@@ -1,5 +1,5 @@
 """The app on PostgreSQL (servers on several machines share one database server), on the real server of
-``tests/postgres.py``.
+``app/local_postgres.py``.
 
 The API, fault, load, security and hostile-input tests already run on PostgreSQL too (``backend``); this
 module covers what only PostgreSQL has: the URL forms, the migrated schema, several servers migrating one

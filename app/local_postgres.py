@@ -1,4 +1,4 @@
-"""A real, throw-away PostgreSQL server for the tests (the app runs on PostgreSQL as well as SQLite).
+"""A real, throw-away PostgreSQL server for the tests and ``tourpref bench load --database postgresql``.
 
 ``scripts/test`` installs Debian's ``postgresql`` when it is missing; this module finds its binaries, makes a
 cluster in a temporary folder, starts it on a free loopback port and stops it at the end of the session.

@@ -1,8 +1,8 @@
-"""Load benchmark: simulated scientists answering in parallel through a real uvicorn server.
+"""``tourpref bench load``: simulated scientists answering in parallel through a real uvicorn server.
 
-    .venv/bin/python -m benchmarks.load                      # 50 users x 20 questions, SQLite, 1 worker
-    .venv/bin/python -m benchmarks.load --database postgresql --workers 2
-    .venv/bin/python -m benchmarks.load --url http://127.0.0.1:8000 --database-url sqlite:///data/tourpref.sqlite3
+    tourpref bench load                      # 50 users x 20 questions, SQLite, 1 worker
+    tourpref bench load --database postgresql --workers 2
+    tourpref bench load --url http://127.0.0.1:8000 --database-url sqlite:///data/tourpref.sqlite3
 
 Each user is a thread with its own HTTP connection: it starts a session on the demo scenario, then asks for
 the next pair (``GET .../query``) and answers it (``POST .../answers``) as a Boltzmann user (beta = 20)
@@ -24,7 +24,6 @@ minute per address, app/ratelimit.py), but the server started here runs with the
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import threading
 import time
@@ -37,8 +36,10 @@ import httpx
 import numpy as np
 import sqlalchemy as sa
 
-from app.simulate import phi_of, scenario_from_api
 from core import learning, users
+from core.cli import positive_int
+
+from .simulate import phi_of, scenario_from_api
 
 #: The started server's rate limits: off (see the module docstring).
 LIMITS_OFF = {"TOURPREF_RATE_SESSIONS": "off", "TOURPREF_RATE_SCENARIOS": "off"}
@@ -229,11 +230,13 @@ def run_load(
 def replay(detail: dict[str, Any], run: UserRun) -> tuple[learning.LearnerState, bool]:
     """The session of ``run`` replayed through core alone; also whether core says it converged."""
     c = run.created
+    assert c is not None, f"user {run.index} started no session"
     scen = scenario_from_api(detail, c["budgets_m"])
     state = learning.start(scen, method=c["method"], seed=c["seed"], solver=c["solver"])
     for shown, choice in run.answered:
         q = learning.propose(scen, state)
         assert not q.converged, f"session {c['id']}: core converged where the server asked question {shown['question']}"
+        assert q.current is not None and q.new is not None  # a query that did not converge has both
         new = "B" if shown["incumbent"] == "A" else "A"
         for side, tours in ((shown["incumbent"], q.current), (new, q.new)):
             got = [
@@ -272,9 +275,10 @@ def verify(report: LoadReport, database_url: str, detail: dict[str, Any]) -> Ver
                     " WHERE a.undone_at IS NULL ORDER BY a.id"
                 )
             ).all()
-            sessions = dict(conn.execute(sa.text("SELECT id, answered FROM sessions")).all())
+            rows = conn.execute(sa.text("SELECT id, answered FROM sessions")).all()
     finally:
         engine.dispose()
+    sessions: dict[str, int] = {sid: answered for sid, answered in rows}
     by_session: dict[str, list[tuple[str, str, int]]] = {}
     for sid, qid, choice, k in stored:
         by_session.setdefault(sid, []).append((qid, choice, k))
@@ -284,6 +288,7 @@ def verify(report: LoadReport, database_url: str, detail: dict[str, Any]) -> Ver
         problems.append(f"answers stored for sessions no user started: {sorted(extra)}")
     worst = 0.0
     for sid, run in ours.items():
+        assert run.created is not None  # ours holds the users that started a session
         want = [(q["query_id"], choice, q["question"]) for q, choice in run.answered]
         if by_session.get(sid, []) != want:
             problems.append(f"session {sid}: stored answers {by_session.get(sid)} != acknowledged {want}")
@@ -307,44 +312,44 @@ def verify(report: LoadReport, database_url: str, detail: dict[str, Any]) -> Ver
     return Verdict(len(ours), report.answers, len(stored), worst, problems)
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m benchmarks.load", description=__doc__.split("\n\n")[0])
-    p.add_argument("--users", type=int, default=50)
-    p.add_argument("--questions", type=int, default=20)
+def add_bench_parser(bench: argparse._SubParsersAction) -> None:
+    """``tourpref bench load`` (added to core's ``bench`` command by :mod:`app.cli`)."""
+    p = bench.add_parser("load", help="many simulated scientists at once through a real server: throughput, checks")
+    p.add_argument("--users", type=positive_int, default=50, help="simulated users, one thread each (default 50)")
+    p.add_argument("--questions", type=positive_int, default=20, help="questions per session (default 20)")
     p.add_argument("--user-model", choices=("noisy", "deterministic"), default="noisy")
-    p.add_argument("--robots", type=int, default=2)
+    p.add_argument("--robots", type=positive_int, default=2)
     p.add_argument(
         "--method",
         default="max-regret",
         help="query generator of every session (default max-regret, N = 10, as in the figures of docs/reliability.md)",
     )
-    p.add_argument("--workers", type=int, default=1, help="uvicorn worker processes of the started server")
+    p.add_argument("--workers", type=positive_int, default=1, help="uvicorn worker processes of the started server")
     p.add_argument(
         "--database",
         choices=("sqlite", "postgresql"),
         default="sqlite",
-        help="sqlite: a file in a temporary folder; postgresql: a throw-away server (tests/postgres.py)",
+        help="sqlite: a file in a temporary folder; postgresql: a throw-away server (app/local_postgres.py)",
     )
     p.add_argument("--url", default=None, help="an already running server instead of starting one")
     p.add_argument("--database-url", default=None, help="with --url: its database, for the stored-answer checks")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--green-zones",
-        type=int,
+        type=positive_int,
         default=None,
         metavar="N",
         help="upload the N GBR Green Zones nearest Townsville and run every session on them "
         "(default: the built-in demo scenario)",
     )
-    args = p.parse_args(argv)
-    if args.users < 1 or args.questions < 1:
-        p.error("--users and --questions must be at least 1")
-    if args.url and not args.database_url:
-        p.error("--url needs --database-url (the checks count the answers in the database)")
-    if args.green_zones is not None and args.green_zones < 1:
-        p.error("--green-zones must be at least 1")
+    p.set_defaults(func=run, _parser=p)
 
-    from app.local_server import Server  # the app on uvicorn in a subprocess
+
+def run(args: argparse.Namespace) -> int:
+    if args.url and not args.database_url:
+        args._parser.error("--url needs --database-url (the checks count the answers in the database)")
+
+    from .local_server import Server  # the app on uvicorn in a subprocess
 
     pg = srv = None
     tmp = tempfile.TemporaryDirectory(prefix="tourpref-load-")
@@ -353,7 +358,7 @@ def main(argv: list[str] | None = None) -> int:
             base, db_url = args.url, args.database_url
         else:
             if args.database == "postgresql":
-                from tests.postgres import PostgresServer, find_bin_dir
+                from .local_postgres import PostgresServer, find_bin_dir
 
                 bin_dir = find_bin_dir()
                 if bin_dir is None:
@@ -367,7 +372,7 @@ def main(argv: list[str] | None = None) -> int:
             base = srv.url
         scenario_id = "demo"
         if args.green_zones is not None:
-            from app.bench import upload_green_zones
+            from .bench import upload_green_zones
 
             scenario_id = upload_green_zones(base, args.green_zones)
         detail = httpx.get(f"{base}/api/v1/scenarios/{scenario_id}", timeout=30).json()
@@ -408,7 +413,3 @@ def main(argv: list[str] | None = None) -> int:
         if pg is not None:
             pg.stop()
         tmp.cleanup()
-
-
-if __name__ == "__main__":
-    sys.exit(main())
