@@ -8,6 +8,9 @@ a CI run that could not install something is red instead of green without having
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -24,6 +27,33 @@ def require_tool(available: bool, reason: str) -> None:
     if IN_CI:
         pytest.fail(f"{reason}; under CI=true this is a failure, not a skip (the test command installs it)")
     pytest.skip(reason)
+
+
+#: Debian's chromium package (``scripts/test`` installs it), driven by playwright for the browser tests.
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+
+@pytest.fixture(scope="module")
+def chromium() -> Iterator[Any]:
+    """A headless Debian Chromium for the module's browser tests (skipped, or under CI failed, when missing).
+    Module scope: playwright's sync API runs its own event loop, which must not outlive the module's tests."""
+    from playwright.sync_api import sync_playwright
+
+    require_tool(CHROMIUM.is_file(), f"Debian's chromium is not installed at {CHROMIUM}")
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        yield b
+        b.close()
 
 
 needs_gbr = pytest.mark.skipif(not G.GBR_17.is_file(), reason=f"shared GBR data not found at {G.GBR_17}")

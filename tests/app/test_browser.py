@@ -13,39 +13,15 @@ from pathlib import Path
 import pytest
 
 from app.local_server import Server
-from tests.conftest import require_tool
 
 from .conftest import DEMO_REGIONS, small_upload
 
-CHROMIUM = Path("/usr/bin/chromium")
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 SHOTS = Path(os.environ.get("TOURPREF_SCREENSHOTS", "")) if os.environ.get("TOURPREF_SCREENSHOTS") else None
 
 
-@pytest.fixture(scope="module")
-def browser():
-    from playwright.sync_api import sync_playwright
-
-    require_tool(CHROMIUM.is_file(), f"Debian's chromium is not installed at {CHROMIUM}")
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
-        yield b
-        b.close()
-
-
 @pytest.fixture
-def page(browser):
-    ctx = browser.new_context(viewport={"width": 1400, "height": 1000})
+def page(chromium):
+    ctx = chromium.new_context(viewport={"width": 1400, "height": 1000})
     pg = ctx.new_page()
     problems: list[str] = []
     pg.on("pageerror", lambda e: problems.append(f"page error: {e}"))

@@ -6,26 +6,15 @@ import pytest
 
 from core.cli import main
 
+#: A tiny experiment: 5 synthetic regions, two user types of two trials, fast solvers.
+SMALL = [
+    *("--synthetic", "5", "--robots", "2", "--user-types", "s0.5-uniform,s10-linear", "--trials", "2"),
+    *("--solver", "greedy", "--tstar-solver", "local", "--quiet"),
+]
+#: The run most experiment tests read: every kind of method, three answers.
 FAST = [
-    "--synthetic",
-    "5",
-    "--robots",
-    "2",
-    "--user-types",
-    "s0.5-uniform,s10-linear",
-    "--trials",
-    "2",
-    "--answers",
-    "3",
-    "--methods",
-    "default,random-uniform,max-regret,decay,reward-decay",
-    "--solver",
-    "greedy",
-    "--tstar-solver",
-    "local",
-    "--seed",
-    "7",
-    "--quiet",
+    *SMALL,
+    *("--answers", "3", "--methods", "default,random-uniform,max-regret,decay,reward-decay", "--seed", "7"),
 ]
 
 

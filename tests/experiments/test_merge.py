@@ -6,23 +6,9 @@ import pytest
 from core.cli import main
 from core.experiments.report import read_csv
 
-FAST = [
-    "--synthetic",
-    "5",
-    "--robots",
-    "2",
-    "--user-types",
-    "s0.5-uniform,s10-linear",
-    "--trials",
-    "2",
-    "--answers",
-    "2",
-    "--solver",
-    "greedy",
-    "--tstar-solver",
-    "local",
-    "--quiet",
-]
+from .conftest import SMALL
+
+FAST = [*SMALL, "--answers", "2"]
 
 
 @pytest.fixture(scope="module")

@@ -19,21 +19,9 @@ from app.config import ROOT, Settings
 from app.local_server import Server
 from app.main import create_app
 from tests.app.conftest import ADMIN_TOKEN, small_upload
-from tests.conftest import require_tool
 
 from .conftest import Backend
 
-CHROMIUM = Path("/usr/bin/chromium")
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 HOSTILE_ID = '<img src=x onerror="window.__pwned=4">'  # no slash: it must still match /s/{id}
 HOSTILE = '<script>window.__pwned=1</script><img src=x onerror="window.__pwned=2">${window.__pwned=3}`'
 
@@ -242,47 +230,42 @@ def test_no_path_from_user_input_reaches_the_file_system(backend: Backend, make_
             assert not (base / (evil + suffix)).resolve().exists()
 
 
-def test_hostile_names_render_as_text_in_the_browser(backend: Backend, make_server) -> None:
+def test_hostile_names_render_as_text_in_the_browser(backend: Backend, make_server, chromium) -> None:
     """Region, scenario and session texts (and a hostile session id in the URL) on the question, result,
     resume and admin pages: shown literally, never run (complements tests/app/test_browser.py)."""
-    from playwright.sync_api import sync_playwright
-
-    require_tool(CHROMIUM.is_file(), f"Debian's chromium is not installed at {CHROMIUM}")
-
     srv = make_server(backend)
     up = httpx.post(srv.url + "/api/v1/scenarios", json={**small_upload(name=HOSTILE), "name": HOSTILE})
     assert up.status_code == 201, up.text
     created = new_session(srv.url, scenario_id=up.json()["id"], questions=1, label=HOSTILE)
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
-        try:
-            page = browser.new_page()
-            problems: list[str] = []
-            page.on("dialog", lambda d: (problems.append(d.message), d.dismiss()))
-            page.on("pageerror", lambda e: problems.append(str(e)))
-            # Resume with the key (the session URL in a new browser), then the question page.
-            page.goto(f"{srv.url}/s/{created['id']}")
-            page.fill("input[name=key]", created["token"])
-            page.click("button[type=submit]")
-            page.wait_for_selector("[data-testid=progress]")
-            body = page.inner_text("body")
-            assert f"{HOSTILE} 0" in body and HOSTILE in body  # region and scenario names and the label, as text
-            page.locator(".folium-map").first.locator(".leaflet-overlay-pane path").first.hover(force=True)
-            page.keyboard.press("a")
-            page.wait_for_selector("[data-testid=result-title]")
-            assert f"{HOSTILE} 0" in page.inner_text("body")
-            # A hostile session id in the URL: the resume page shows it back as text.
-            page.goto(f"{srv.url}/s/{quote(HOSTILE_ID, safe='')}")
-            page.wait_for_selector("form[action*=resume]")
-            assert page.evaluate("() => window.__pwned") is None
-            # The admin page lists the session's label and scenario name.
-            page.goto(srv.url + "/admin")
-            page.fill("input[name=token]", ADMIN_TOKEN)
-            page.click("button[type=submit]")
-            page.wait_for_selector("[data-testid=admin-sessions]")
-            assert page.inner_text("[data-testid=admin-sessions]").count(HOSTILE) == 2
-            assert page.evaluate("() => window.__pwned") is None
-            assert problems == []
-        finally:
-            browser.close()
+    context = chromium.new_context()
+    try:
+        page = context.new_page()
+        problems: list[str] = []
+        page.on("dialog", lambda d: (problems.append(d.message), d.dismiss()))
+        page.on("pageerror", lambda e: problems.append(str(e)))
+        # Resume with the key (the session URL in a new browser), then the question page.
+        page.goto(f"{srv.url}/s/{created['id']}")
+        page.fill("input[name=key]", created["token"])
+        page.click("button[type=submit]")
+        page.wait_for_selector("[data-testid=progress]")
+        body = page.inner_text("body")
+        assert f"{HOSTILE} 0" in body and HOSTILE in body  # region and scenario names and the label, as text
+        page.locator(".folium-map").first.locator(".leaflet-overlay-pane path").first.hover(force=True)
+        page.keyboard.press("a")
+        page.wait_for_selector("[data-testid=result-title]")
+        assert f"{HOSTILE} 0" in page.inner_text("body")
+        # A hostile session id in the URL: the resume page shows it back as text.
+        page.goto(f"{srv.url}/s/{quote(HOSTILE_ID, safe='')}")
+        page.wait_for_selector("form[action*=resume]")
+        assert page.evaluate("() => window.__pwned") is None
+        # The admin page lists the session's label and scenario name.
+        page.goto(srv.url + "/admin")
+        page.fill("input[name=token]", ADMIN_TOKEN)
+        page.click("button[type=submit]")
+        page.wait_for_selector("[data-testid=admin-sessions]")
+        assert page.inner_text("[data-testid=admin-sessions]").count(HOSTILE) == 2
+        assert page.evaluate("() => window.__pwned") is None
+        assert problems == []
+    finally:
+        context.close()
     assert re.search(r"<script>window\.__pwned", httpx.get(srv.url + "/").text) is None
