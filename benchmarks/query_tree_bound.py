@@ -36,11 +36,11 @@ import argparse
 import math
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
 from core import learning, planning
+from core.experiments.runner import run
 from core.experiments.trial import ScenarioSpec
 from core.features import features
 from core.io.geojson import CARDWELL, GBR_17
@@ -175,11 +175,7 @@ def instance(
             ws.append(design_weights(sc, ut.sigma, ut.p, rng))
     W = np.array(ws)
     jobs = [(spec, scen_seed, w, tstar_seeds) for w in W]
-    if workers > 1:
-        with ProcessPoolExecutor(workers) as ex:
-            phis = np.array(list(ex.map(_user_tours, jobs, chunksize=4)))
-    else:
-        phis = np.array([_user_tours(j) for j in jobs])
+    phis = np.array(run(jobs, workers=workers, trial=_user_tours, progress=False))
     r_star = np.einsum("ij,ij->i", W, phis)
     # First half of every type selects, second half evaluates.
     idx = np.arange(len(W)).reshape(len(USER_TYPES), 2 * users)
