@@ -147,12 +147,16 @@ def parse_depot(value: Any) -> list[float]:
 
 
 def build_upload(
-    data: Mapping[str, Any], depot: Sequence[float], *, name: str, seed: int, settings: Settings
+    data: Mapping[str, Any], depot: Sequence[float] | None, *, name: str, seed: int, settings: Settings
 ) -> S.Scenario:
-    """Validate and build an uploaded scenario (1 robot; sessions choose their fleet). Raises on bad input."""
+    """Validate and build an uploaded scenario. Raises on bad input.
+
+    Without per-robot start and end points in the file it has 1 robot and sessions choose their fleet; a file
+    placing them for ``K`` robots fixes the fleet at ``K``. ``depot`` may be left out when the file has one.
+    """
     precheck_upload(data, settings)
-    dep = parse_depot(depot)
-    return G.from_geojson(dict(data), dep, robots=1, seed=seed, name=name, max_regions=settings.max_regions)
+    dep = None if depot is None else parse_depot(depot)
+    return G.from_geojson(dict(data), dep, seed=seed, name=name, max_regions=settings.max_regions)
 
 
 def new_scenario_id() -> str:
@@ -193,7 +197,7 @@ def fleet_nbytes(scenario: S.Scenario) -> int:
     """Estimated memory of a cached fleet scenario: its distance matrix (computed before it is cached), node
     and access arrays, and about 2 kB of objects. Its regions are the base scenario's, not counted again.
     Measured with tracemalloc: 7 kB on the demo, 22 kB on the 17 GBR zones, both within 10 % of this."""
-    nodes = scenario.n_points + 2
+    nodes = scenario.n_nodes
     return 8 * nodes * nodes + 16 * nodes + scenario.access.size + 2048
 
 
@@ -260,7 +264,7 @@ class Catalog:
                 hit = BUILTINS[row.builtin].build(robots=1, seed=row.seed)
             else:
                 data = self._load_geojson(row.id) if self._load_geojson is not None else row.geojson
-                hit = G.from_geojson(data, row.depot, robots=1, seed=row.seed, name=row.name)
+                hit = G.from_geojson(data, row.depot, seed=row.seed, name=row.name)
             self._put(self._base, row.id, hit, base_nbytes(hit))
         return hit
 

@@ -1,9 +1,11 @@
 """The app's one conversion of core tours to the outside world: GeoJSON, GPX waypoints and CSV weights.
 
 Core tours are integer arrays of location indices per robot with the depots implicit (core.planning). Here they
-become a GeoJSON FeatureCollection: one ``LineString`` per robot (depot -> visits -> depot, lon/lat) carrying its
-length and budget in metres and the visited vertices, plus a ``Point`` for the depot. The API returns exactly
-this and :mod:`app.maps` draws exactly this, so what a script reads is what the scientist saw.
+become a GeoJSON FeatureCollection: one ``LineString`` per robot (its start -> visits -> its end, lon/lat)
+carrying its length and budget in metres and the visited vertices, plus a ``Point`` for every distinct start
+or end point (``kind: "depot"``, with the robots that start and end there). The API returns exactly this and
+:mod:`app.maps` draws exactly this, so what a script reads is what the scientist saw. :func:`waypoints` is the
+same plan as the field team's table: every robot's stops in order with leg and cumulative distances.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ def tours_geojson(scenario: Scenario, tours: Tours) -> dict[str, Any]:
     lengths = tour_lengths(scenario, arrs)
     feats: list[dict[str, Any]] = []
     for k, t in enumerate(arrs):
-        coords = [scenario.start.tolist(), *scenario.points[t].tolist(), scenario.end.tolist()]
+        coords = [scenario.starts[k].tolist(), *scenario.points[t].tolist(), scenario.ends[k].tolist()]
         feats.append(
             {
                 "type": "Feature",
@@ -50,14 +52,69 @@ def tours_geojson(scenario: Scenario, tours: Tours) -> dict[str, Any]:
                 },
             }
         )
-    feats.append(
-        {
-            "type": "Feature",
-            "geometry": {"type": "Point", "coordinates": scenario.start.tolist()},
-            "properties": {"kind": "depot"},
-        }
-    )
+    for xy, starts, ends in depot_points(scenario):
+        feats.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "Point", "coordinates": xy},
+                "properties": {
+                    "kind": "depot",
+                    "name": depot_label(scenario, starts, ends),
+                    "starts": starts,
+                    "ends": ends,
+                },
+            }
+        )
     return {"type": "FeatureCollection", "features": feats}
+
+
+def depot_points(scenario: Scenario) -> list[tuple[list[float], list[int], list[int]]]:
+    """Every distinct start or end point: ``(lon/lat, robots starting there, robots ending there)``, robots
+    numbered from 1, in the order robot 1's start, robot 1's end, robot 2's start, ..."""
+    out: dict[tuple[float, float], tuple[list[int], list[int]]] = {}
+    for k in range(scenario.n_robots):
+        for xy, slot in ((scenario.starts[k], 0), (scenario.ends[k], 1)):
+            out.setdefault((float(xy[0]), float(xy[1])), ([], []))[slot].append(k + 1)
+    return [([x, y], starts, ends) for (x, y), (starts, ends) in out.items()]
+
+
+def depot_label(scenario: Scenario, starts: Sequence[int], ends: Sequence[int]) -> str:
+    """A start or end point's name: "Depot" where the whole fleet starts and ends, else which robots use it."""
+    every = list(range(1, scenario.n_robots + 1))
+    if list(starts) == every and list(ends) == every:
+        return "Depot"
+    named = (("Start", starts), ("End", ends))
+    return "; ".join(f"{what} " + ", ".join(f"R{r}" for r in robots) for what, robots in named if robots)
+
+
+def waypoints(scenario: Scenario, tours: Tours) -> list[list[dict[str, Any]]]:
+    """Per robot, its stops in order: start, every visited vertex, end, each with ``lon``/``lat``, the region
+    (None at the start and end), and the leg from the stop before and the distance so far in km (the planner's
+    metric: haversine on the mean-radius sphere)."""
+    out = []
+    for k, t in enumerate(tours):
+        t = np.asarray(t, dtype=np.int64).reshape(-1)
+        nodes = [int(scenario.start_nodes[k]), *t.tolist(), int(scenario.end_nodes[k])]
+        legs = [0.0, *(float(scenario.dist[a, b]) for a, b in zip(nodes[:-1], nodes[1:], strict=True))]
+        cum = np.cumsum(legs)
+        xy = [scenario.starts[k], *scenario.points[t], scenario.ends[k]]
+        rows = []
+        for j, (x, y) in enumerate(xy):
+            last = j == len(xy) - 1
+            stop = "Start" if j == 0 else "End" if last else f"R{k + 1}-{j:02d}"
+            region = None if j == 0 or last else scenario.regions[int(scenario.point_region[t[j - 1]])].name
+            rows.append(
+                {
+                    "stop": stop,
+                    "region": region,
+                    "lon": round(float(x), 5),
+                    "lat": round(float(y), 5),
+                    "leg_km": round(legs[j] / 1000, 2),
+                    "total_km": round(float(cum[j]) / 1000, 2),
+                }
+            )
+        out.append(rows)
+    return out
 
 
 def visits_per_region(scenario: Scenario, tours: Tours) -> list[dict[str, Any]]:
@@ -113,7 +170,8 @@ def tours_gpx(scenario: Scenario, tours: Tours, name: str) -> str:
         if desc:
             ET.SubElement(el, "desc").text = desc
 
-    point("wpt", gpx, scenario.start, "Depot")
+    for xy, starts, ends in depot_points(scenario):
+        point("wpt", gpx, xy, depot_label(scenario, starts, ends))
     for k, t in enumerate(tours):
         for j, v in enumerate(t):
             region = scenario.regions[int(scenario.point_region[v])].name
@@ -121,9 +179,9 @@ def tours_gpx(scenario: Scenario, tours: Tours, name: str) -> str:
     for k, t in enumerate(tours):
         rte = ET.SubElement(gpx, "rte")
         ET.SubElement(rte, "name").text = f"Robot {k + 1}"
-        point("rtept", rte, scenario.start, "Depot")
+        point("rtept", rte, scenario.starts[k], "Depot" if scenario.single_depot else f"Start R{k + 1}")
         for j, v in enumerate(t):
             point("rtept", rte, scenario.points[v], f"R{k + 1}-{j + 1:02d}")
-        point("rtept", rte, scenario.end, "Depot")
+        point("rtept", rte, scenario.ends[k], "Depot" if scenario.single_depot else f"End R{k + 1}")
     ET.indent(gpx)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(gpx, encoding="unicode") + "\n"

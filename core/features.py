@@ -62,11 +62,13 @@ def gain_table(scenario: Scenario, w: np.ndarray, max_count: int | None = None) 
     return np.hstack([table, np.zeros((scenario.n_regions, 1))])
 
 
-def tour_length(scenario: Scenario, tour: np.ndarray) -> float:
-    """Length of one closed tour start -> tour -> end, in the scenario's distance unit."""
-    nodes = np.concatenate([[scenario.start_node], np.asarray(tour, dtype=np.int64), [scenario.end_node]])
+def tour_length(scenario: Scenario, tour: np.ndarray, robot: int) -> float:
+    """Length of robot ``robot``'s tour: its start -> ``tour`` -> its end, in the scenario's distance unit."""
+    ends = [scenario.start_nodes[robot]], np.asarray(tour, dtype=np.int64), [scenario.end_nodes[robot]]
+    nodes = np.concatenate(ends)
     return float(scenario.dist[nodes[:-1], nodes[1:]].sum())
 
 
 def tour_lengths(scenario: Scenario, tours: Tours) -> np.ndarray:
-    return np.array([tour_length(scenario, t) for t in tours])
+    """The length of every robot's tour (tour ``k`` is robot ``k``'s)."""
+    return np.array([tour_length(scenario, t, k) for k, t in enumerate(tours)])

@@ -10,9 +10,16 @@ visit, so a vertex encodes (location, robot). Here a location is stored once (``
 ``access`` all true. Two robots visiting the same location visit two distinct vertices, and both visits
 count in ``psi``.
 
-Node numbering used by every distance matrix in ``core``: locations ``0 .. L-1``, then the start depot
-``L`` and the end depot ``L + 1`` (equal to the start for the paper's closed tours; different for the Chao
-TOP instances).
+Depots. The paper's GTOP gives every robot ``k`` its own start ``s_k`` and end ``e_k``: ``starts[k]`` and
+``ends[k]``. A single depot for the whole fleet (closed tours) is the common case; the Chao TOP instances
+have one start and one other end, shared by all vehicles.
+
+Node numbering used by every distance matrix in ``core``: locations ``0 .. L-1``, then the ``S`` distinct
+start points ``L .. L+S-1`` (in the order of the first robot starting there), then the ``E`` distinct end
+points ``L+S .. L+S+E-1``; robot ``k`` runs from node ``start_nodes[k]`` to ``end_nodes[k]``. Robots sharing a
+point share its node, so a single depot is start ``L`` and end ``L + 1``, as in the paper, however large
+the fleet (a distance matrix per robot would grow with the fleet and crowd every neighbour list with copies
+of the depot).
 
 Distances. Planar scenarios use Euclidean distance. Geographic scenarios (lon/lat in degrees) use the
 great-circle (haversine) distance in metres on a sphere of radius 6 371 008.8 m, everywhere: planner,
@@ -74,8 +81,9 @@ class Scenario:
         ``(L, 2)`` observation locations, ``(lon, lat)`` degrees if ``geographic`` else ``(x, y)``.
     point_region:
         ``(L,)`` index of the region each location lies in.
-    start, end:
-        ``(2,)`` depot coordinates where every tour starts and ends (equal for closed tours).
+    starts, ends:
+        ``(m, 2)`` coordinates where each robot's tour starts and ends (equal for closed tours). A ``(2,)``
+        pair is every robot's.
     budgets:
         ``(m,)`` travel budget of each robot, in the distance unit (metres when geographic).
     access:
@@ -93,8 +101,8 @@ class Scenario:
     regions: tuple[Region, ...]
     points: np.ndarray
     point_region: np.ndarray
-    start: np.ndarray
-    end: np.ndarray
+    starts: np.ndarray
+    ends: np.ndarray
     budgets: np.ndarray
     access: np.ndarray
     gammas: tuple[float, ...] = GAMMAS
@@ -110,13 +118,16 @@ class Scenario:
             access = np.broadcast_to(access, (budgets.size, access.size))
         object.__setattr__(self, "points", points)
         object.__setattr__(self, "point_region", point_region)
-        object.__setattr__(self, "start", np.asarray(self.start, dtype=float).reshape(2))
-        object.__setattr__(self, "end", np.asarray(self.end, dtype=float).reshape(2))
+        for label in ("starts", "ends"):
+            xy = np.asarray(getattr(self, label), dtype=float)
+            if xy.shape == (2,):
+                xy = np.broadcast_to(xy, (budgets.size, 2))
+            object.__setattr__(self, label, np.array(xy, dtype=float))
         object.__setattr__(self, "budgets", budgets)
         object.__setattr__(self, "access", np.array(access, dtype=bool))
         object.__setattr__(self, "regions", tuple(self.regions))
         object.__setattr__(self, "gammas", tuple(float(g) for g in self.gammas))
-        for arr in (self.points, self.point_region, self.start, self.end, self.budgets, self.access):
+        for arr in (self.points, self.point_region, self.starts, self.ends, self.budgets, self.access):
             arr.setflags(write=False)
         self._validate()
 
@@ -134,7 +145,10 @@ class Scenario:
             raise ScenarioError("a scenario needs at least one robot")
         if self.access.shape != (m, L):
             raise ScenarioError(f"access has shape {self.access.shape}, expected ({m}, {L})")
-        for label, arr in (("points", self.points), ("start", self.start), ("end", self.end)):
+        for label, arr in (("starts", self.starts), ("ends", self.ends)):
+            if arr.shape != (m, 2):
+                raise ScenarioError(f"{label} has shape {arr.shape}, expected ({m}, 2): one point per robot")
+        for label, arr in (("points", self.points), ("starts", self.starts), ("ends", self.ends)):
             if not np.all(np.isfinite(arr)):
                 raise ScenarioError(f"{label} holds a coordinate that is not a finite number")
         if not np.all(np.isfinite(self.budgets)) or np.any(self.budgets < 0):
@@ -142,7 +156,7 @@ class Scenario:
         if not self.gammas or any(not (0.0 <= g <= 1.0) for g in self.gammas):
             raise ScenarioError("every decay gamma must lie in [0, 1]")
         if self.geographic:
-            for label, arr in (("points", self.points), ("start", self.start[None]), ("end", self.end[None])):
+            for label, arr in (("points", self.points), ("starts", self.starts), ("ends", self.ends)):
                 check_lonlat(arr, label)
 
     # -- sizes -------------------------------------------------------------------------------------------
@@ -163,13 +177,36 @@ class Scenario:
         """Length of the feature vector phi(T): one basis function per (region, gamma)."""
         return self.n_regions * len(self.gammas)
 
-    @property
-    def start_node(self) -> int:
-        return self.n_points
+    @cached_property
+    def _depots(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The distinct start points, the distinct end points and each robot's index into them."""
+        sxy, s_of = _distinct_rows(self.starts)
+        exy, e_of = _distinct_rows(self.ends)
+        return sxy, exy, s_of, e_of
+
+    @cached_property
+    def start_nodes(self) -> np.ndarray:
+        """``(m,)`` node where each robot's tour starts (see the node numbering above)."""
+        out = self.n_points + self._depots[2]
+        out.setflags(write=False)
+        return out
+
+    @cached_property
+    def end_nodes(self) -> np.ndarray:
+        """``(m,)`` node where each robot's tour ends."""
+        out = self.n_points + len(self._depots[0]) + self._depots[3]
+        out.setflags(write=False)
+        return out
 
     @property
-    def end_node(self) -> int:
-        return self.n_points + 1
+    def n_nodes(self) -> int:
+        """Locations plus distinct start and end points: the side of :attr:`dist`."""
+        return self.n_points + len(self._depots[0]) + len(self._depots[1])
+
+    @property
+    def single_depot(self) -> bool:
+        """True when every robot starts at one point and ends at one point."""
+        return len(self._depots[0]) == 1 and len(self._depots[1]) == 1
 
     @property
     def region_names(self) -> list[str]:
@@ -178,14 +215,14 @@ class Scenario:
     # -- geometry ------------------------------------------------------------------------------------------
     @cached_property
     def nodes(self) -> np.ndarray:
-        """``(L + 2, 2)`` coordinates of all nodes: locations, start depot, end depot."""
-        out = np.vstack([self.points, self.start[None], self.end[None]])
+        """``(N, 2)`` coordinates of all nodes: locations, distinct starts, distinct ends."""
+        out = np.vstack([self.points, self._depots[0], self._depots[1]])
         out.setflags(write=False)
         return out
 
     @cached_property
     def dist(self) -> np.ndarray:
-        """``(L + 2, L + 2)`` distance matrix over :attr:`nodes`, computed once per scenario."""
+        """``(N, N)`` distance matrix over :attr:`nodes`, computed once per scenario."""
         d = distance_matrix(self.nodes, geographic=self.geographic)
         d.setflags(write=False)
         return d
@@ -202,9 +239,9 @@ class Scenario:
         counts = np.bincount(self.point_region, minlength=self.n_regions)[:, None]
         return sums / np.maximum(counts, 1)
 
-    def furthest_vertex_distance(self) -> float:
-        """Distance from the start depot to the furthest observation vertex."""
-        return float(self.dist[self.start_node, : self.n_points].max())
+    def furthest_vertex_distances(self) -> np.ndarray:
+        """``(m,)`` distance from each robot's start to the observation vertex furthest from it."""
+        return self.dist[self.start_nodes, : self.n_points].max(axis=1)
 
     # -- derived scenarios ---------------------------------------------------------------------------------
     def with_fleet(
@@ -213,10 +250,19 @@ class Scenario:
         budgets: ArrayLike | None = None,
         access: np.ndarray | None = None,
     ) -> Scenario:
-        """A copy with another fleet. ``budgets`` may be one number for every robot."""
+        """A copy with another fleet. ``budgets`` may be one number for every robot.
+
+        Robots keep their start and end points; another number of robots is possible only with a single depot
+        (a new robot starts where every robot does).
+        """
         m = self.n_robots if robots is None else int(robots)
         if m < 1:
             raise ScenarioError(f"robots must be at least 1, got {m}")
+        if m != self.n_robots and not self.single_depot:
+            raise ScenarioError(
+                f"this scenario places the start and end of each of its {self.n_robots} robots: "
+                f"plan it with {self.n_robots} robots, not {m}"
+            )
         if budgets is None:
             budgets = self.budgets if m == self.n_robots else np.full(m, float(self.budgets.max()))
         b = (
@@ -227,17 +273,20 @@ class Scenario:
         if b.shape != (m,):
             raise ScenarioError(f"{b.size} budgets given for {m} robots")
         acc = np.ones((m, self.n_points), dtype=bool) if access is None else np.asarray(access, dtype=bool)
-        return replace(self, budgets=b, access=acc)
+        if m == self.n_robots:
+            return replace(self, budgets=b, access=acc)
+        starts, ends = np.repeat(self.starts[:1], m, 0), np.repeat(self.ends[:1], m, 0)
+        return replace(self, budgets=b, access=acc, starts=starts, ends=ends)
 
     def with_budget_factor(self, factor: float = 2.0) -> Scenario:
-        """Every robot's budget set to ``factor`` times the distance to the furthest vertex.
+        """Every robot's budget set to ``factor`` times the distance from its start to its furthest vertex.
 
         ``factor = 2`` is the paper's rule (Section V-A); ``factor = 1`` is the tighter variant the experiments
-        also run.
+        also run. With a single depot every robot gets the same budget.
         """
         if not (factor > 0 and math.isfinite(factor)):
             raise ScenarioError(f"budget factor must be a positive number, got {factor}")
-        return replace(self, budgets=np.full(self.n_robots, factor * self.furthest_vertex_distance()))
+        return replace(self, budgets=factor * self.furthest_vertex_distances())
 
     def feature_labels(self) -> list[tuple[str, float]]:
         """(region name, gamma) of every feature index, region-major like :func:`core.features.features`."""
@@ -262,6 +311,18 @@ def distance_matrix(xy: np.ndarray, *, geographic: bool) -> np.ndarray:
         return haversine(xy[:, None, :], xy[None, :, :])
     diff = xy[:, None, :] - xy[None, :, :]
     return np.sqrt((diff**2).sum(-1))
+
+
+def _distinct_rows(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct rows of ``xy`` in order of first appearance, and each row's index into them."""
+    rows: list[tuple[float, float]] = []
+    index = np.empty(len(xy), dtype=np.int64)
+    for k, (x, y) in enumerate(xy.tolist()):
+        key = (float(x), float(y))
+        if key not in rows:
+            rows.append(key)
+        index[k] = rows.index(key)
+    return np.array(rows, dtype=float).reshape(-1, 2), index
 
 
 def check_lonlat(xy: np.ndarray, label: str) -> None:
@@ -290,19 +351,23 @@ def build(
     geographic: bool = True,
     metadata: Mapping[str, Any] | None = None,
 ) -> Scenario:
-    """Assemble a scenario. Without ``budget`` every robot gets ``budget_factor`` x furthest-vertex distance."""
+    """Assemble a scenario. Without ``budget`` every robot gets ``budget_factor`` x furthest-vertex distance.
+
+    ``depot`` is every robot's start ``(lon, lat)`` or one per robot, ``(robots, 2)``; ``end`` likewise
+    (default: the tours are closed, each ends where it starts).
+    """
     robots = int(robots)
     if robots < 1:
         raise ScenarioError(f"robots must be at least 1, got {robots}")
-    depot_xy = as_pair(depot, "depot")
-    end_xy = depot_xy if end is None else as_pair(end, "end")
+    depot_xy = as_points(depot, "depot", robots)
+    end_xy = depot_xy if end is None else as_points(end, "end", robots)
     scen = Scenario(
         name=name,
         regions=tuple(regions),
         points=points,
         point_region=np.asarray(point_region, dtype=np.int64),
-        start=depot_xy,
-        end=end_xy,
+        starts=depot_xy,
+        ends=end_xy,
         budgets=np.zeros(robots),
         access=np.ones((robots, len(points)), dtype=bool) if access is None else access,
         gammas=tuple(gammas),
@@ -312,6 +377,19 @@ def build(
     if budget is None:
         return scen.with_budget_factor(budget_factor)
     return scen.with_fleet(robots, budget, scen.access)
+
+
+def as_points(value: ArrayLike, label: str, robots: int) -> np.ndarray:
+    """``(robots, 2)`` points from one ``(x, y)`` pair for every robot or one pair per robot."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ScenarioError(f"{label} must be two numbers or one pair per robot, got {value!r}") from None
+    if arr.shape == (2,):
+        return np.repeat(arr[None], robots, axis=0)
+    if arr.shape != (robots, 2):
+        raise ScenarioError(f"{label} must be two numbers or one pair for each of the {robots} robots")
+    return arr
 
 
 def as_pair(value: ArrayLike, label: str) -> np.ndarray:

@@ -50,13 +50,16 @@ USER_TYPES: dict[str, UserType] = {
 
 
 def region_distances(scenario: Scenario) -> np.ndarray:
-    """``d_i``: depot-to-region-centre distance divided by the largest one (so ``d`` lies in [0, 1])."""
+    """``d_i``: depot-to-region-centre distance divided by the largest one (so ``d`` lies in [0, 1]).
+
+    With robots starting at different points, a region's distance is from the start nearest to it."""
     centres = scenario.region_centres()
-    # Distances through the scenario's own metric (haversine or Euclidean) from the start depot.
+    # Distances through the scenario's own metric (haversine or Euclidean) from the start depots.
     from .scenario import distance_matrix
 
-    nodes = np.vstack([scenario.start[None], centres])
-    d = distance_matrix(nodes, geographic=scenario.geographic)[0, 1:]
+    nodes = np.vstack([centres, scenario.starts])
+    n = len(centres)
+    d = distance_matrix(nodes, geographic=scenario.geographic)[:n, n:].min(axis=1)
     top = d.max()
     return d / top if top > 0 else np.zeros_like(d)
 

@@ -88,6 +88,6 @@ def test_gain_table_is_the_marginal_reward(scen):
 def test_tour_length_closes_at_the_end_depot():
     s = S.synthetic(4, robots=1, seed=0)
     t = np.array([0, 1])
-    expected = s.dist[s.start_node, 0] + s.dist[0, 1] + s.dist[1, s.end_node]
-    assert F.tour_length(s, t) == pytest.approx(expected)
-    assert F.tour_length(s, np.empty(0, int)) == pytest.approx(s.dist[s.start_node, s.end_node])
+    expected = s.dist[s.start_nodes[0], 0] + s.dist[0, 1] + s.dist[1, s.end_nodes[0]]
+    assert F.tour_length(s, t, 0) == pytest.approx(expected)
+    assert F.tour_length(s, np.empty(0, int), 0) == pytest.approx(s.dist[s.start_nodes[0], s.end_nodes[0]])

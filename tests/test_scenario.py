@@ -25,7 +25,7 @@ def test_distance_matrix_is_symmetric_metric():
 
 def test_budget_rule_is_a_factor_of_the_furthest_vertex():
     s = S.synthetic(10, robots=3, seed=2)
-    far = s.dist[s.start_node, : s.n_points].max()
+    far = s.dist[s.start_nodes[0], : s.n_points].max()
     assert np.allclose(s.budgets, 2 * far)
     assert np.allclose(s.with_budget_factor(1.0).budgets, far)
 
@@ -59,3 +59,32 @@ def test_synthetic_generator_shape_and_geographic_variant():
     assert g.geographic
     # The geographic layout is the planar one in km around the centre: same geometry, metres.
     assert np.allclose(g.dist / 1000, s.dist, rtol=0.01, atol=0.05)
+
+
+def test_node_numbering_shares_a_node_between_robots_at_one_point():
+    """Locations, then the distinct starts, then the distinct ends: a single depot is nodes L and L + 1 for any
+    fleet, and robots sharing a start share its node."""
+    pts = np.array([[1.0, 0.0], [2.0, 1.0], [0.0, 2.0]])
+    one = S.build("one", [S.Region("a")], pts, [0, 0, 0], [0.0, 0.0], robots=3, budget=10.0, geographic=False)
+    assert one.start_nodes.tolist() == [3, 3, 3] and one.end_nodes.tolist() == [4, 4, 4] and one.n_nodes == 5
+    starts = [[0.0, 0.0], [5.0, 5.0], [0.0, 0.0]]
+    ends = [[9.0, 9.0], [5.0, 5.0], [5.0, 5.0]]
+    mixed = S.build(
+        "mixed", [S.Region("a")], pts, [0, 0, 0], starts, end=ends, robots=3, budget=30.0, geographic=False
+    )
+    assert mixed.start_nodes.tolist() == [3, 4, 3] and mixed.end_nodes.tolist() == [5, 6, 6]
+    assert mixed.n_nodes == 7 and mixed.dist.shape == (7, 7)
+    assert mixed.nodes[mixed.start_nodes].tolist() == starts and mixed.nodes[mixed.end_nodes].tolist() == ends
+    # each robot's budget rule from its own start
+    far = mixed.with_budget_factor(2.0).budgets
+    assert far.tolist() == pytest.approx([2 * np.hypot(2, 1), 2 * np.hypot(4, 5), 2 * np.hypot(2, 1)])
+
+
+def test_a_fleet_with_its_own_starts_keeps_its_size():
+    pts = np.array([[1.0, 0.0], [2.0, 1.0]])
+    mixed = S.build("m", [S.Region("a")], pts, [0, 0], [[0.0, 0.0], [3.0, 3.0]], robots=2, geographic=False)
+    assert mixed.with_fleet(2, [5.0, 6.0]).starts.tolist() == [[0.0, 0.0], [3.0, 3.0]]
+    with pytest.raises(ScenarioError, match="each of its 2 robots: plan it with 2 robots, not 3"):
+        mixed.with_fleet(3)
+    with pytest.raises(ScenarioError, match="one pair for each of the 2 robots"):
+        S.build("m", [S.Region("a")], pts, [0, 0], [[0.0, 0.0]] * 3, robots=2, geographic=False)

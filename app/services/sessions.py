@@ -17,7 +17,7 @@ import numpy as np
 from sqlalchemy import select
 
 from core import learning, planning
-from core.scenario import Scenario
+from core.scenario import Scenario, ScenarioError
 
 from ..config import MAX_BUDGET_M
 from ..db import transaction, unstorable_text
@@ -85,7 +85,10 @@ class Sessions(ServiceBase):
             raise BadInput("every budget must be a positive number of metres")
         if any(b > MAX_BUDGET_M for b in budgets):
             raise BadInput(f"every budget must be at most {MAX_BUDGET_M:.0f} metres (twice round the Earth)")
-        scen = self.catalog.for_fleet(row, robots, budgets)
+        try:
+            scen = self.catalog.for_fleet(row, robots, budgets)
+        except ScenarioError as exc:  # a scenario placing each robot's start fixes the number of robots
+            raise BadInput(str(exc)) from None
         check_reachable(scen)
         state = learning.start(scen, method=method, seed=seed, solver=solver).to_dict()
         token = secrets.token_urlsafe(24)
@@ -150,7 +153,7 @@ def check_reachable(scen: Scenario) -> None:
     """
     if planning.reachable(scen).any():
         return
-    reach = scen.dist[scen.start_node, : scen.n_points] + scen.dist[: scen.n_points, scen.end_node]
+    reach = planning.single_visit_lengths(scen)
     raise BadInput(
         f"no robot can reach any observation point: the nearest one is {reach.min() / 1000:.1f} km "
         f"there and back, the largest budget is {scen.budgets.max() / 1000:.1f} km"

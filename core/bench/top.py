@@ -93,7 +93,10 @@ def vroom_tours(
     inp.add_vehicle(
         [
             vroom.Vehicle(
-                k + 1, start=scen.start_node, end=scen.end_node, max_travel_time=int(math.floor(float(b) * VROOM_SCALE))
+                k + 1,
+                start=int(scen.start_nodes[k]),
+                end=int(scen.end_nodes[k]),
+                max_travel_time=int(math.floor(float(b) * VROOM_SCALE)),
             )
             for k, b in enumerate(scen.budgets)
         ]

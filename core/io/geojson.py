@@ -2,6 +2,11 @@
 their polygons (paper Section V-A: 1-5 vertices per region), and the built-in scenarios read from GeoJSON files:
 the 17 GBR Marine National Park zones of the paper's real-world experiment, the reef-scale Green Zones nearest
 Townsville, and the demo that ships with the package. :func:`regions_geojson` writes a scenario's regions back.
+
+Start and end points (the GTOP's ``s_k`` and ``e_k``, paper Section II) may travel in the same file as Point
+features whose ``properties.role`` is ``"depot"`` (start and end), ``"start"`` or ``"end"``; with
+``properties.robot`` (1, 2, ...) the point is that robot's, without it the whole fleet's depot. Such features
+are not regions (:func:`split_depots`).
 """
 
 from __future__ import annotations
@@ -102,6 +107,77 @@ def load_regions(
     return regions, np.vstack(pts), np.concatenate(owner)
 
 
+#: ``properties.role`` of a Point feature that places a start or end point instead of a region.
+DEPOT_ROLES = ("depot", "start", "end")
+
+
+def split_depots(data: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A FeatureCollection split into its regions and its start/end points.
+
+    Returns ``(regions, points)``: ``regions`` the collection without the features that have a
+    ``properties.role`` in :data:`DEPOT_ROLES`; ``points`` maps ``"depot"`` to the fleet's ``[lon, lat]`` (if
+    given) and ``(role, robot)`` keys (robot numbered from 1) to each robot's own. Raises
+    :class:`ScenarioError` naming the feature for a role point that is not one Point or names a robot twice.
+    """
+    feats = data.get("features")
+    if not isinstance(feats, list):
+        return dict(data), {}
+    keep, points = [], {}
+    for k, feat in enumerate(feats):
+        props = feat.get("properties") if isinstance(feat, Mapping) else None
+        if not isinstance(props, Mapping) or props.get("role") is None:
+            keep.append(feat)
+            continue
+        label, role = f"feature {k}", props["role"]
+        if role not in DEPOT_ROLES:
+            raise ScenarioError(f"{label}: role must be one of {list(DEPOT_ROLES)}, got {role!r}")
+        geom = feat.get("geometry")
+        coords = geom.get("coordinates") if isinstance(geom, Mapping) and geom.get("type") == "Point" else None
+        if not isinstance(coords, list) or len(coords) not in (2, 3):
+            raise ScenarioError(f"{label}: a {role} must be a Point geometry [longitude, latitude]")
+        xy = as_pair(coords[:2], f"{label} ({role})")
+        check_lonlat(xy[None], f"{label} ({role})")
+        robot = props.get("robot")
+        if robot is None:
+            if role != "depot":
+                raise ScenarioError(f"{label}: a {role} needs the robot it belongs to (properties.robot: 1, 2, ...)")
+            key: Any = "depot"
+        elif isinstance(robot, bool) or not isinstance(robot, int) or robot < 1:
+            raise ScenarioError(f"{label}: robot must be a whole number from 1, got {robot!r}")
+        else:
+            key = (role, robot)
+        if key in points:
+            raise ScenarioError(f"{label}: a second {role}" + ("" if key == "depot" else f" for robot {robot}"))
+        points[key] = xy.tolist()
+    return {**data, "features": keep}, points
+
+
+def fleet_depots(points: Mapping[Any, Any], depot: Sequence[float] | None) -> tuple[np.ndarray, np.ndarray]:
+    """``(starts, ends)``, one row per robot, from :func:`split_depots`'s points and the fleet's ``depot``.
+
+    Robot ``k``'s start is its ``start``, else its ``depot``, else the fleet's depot; its end is its ``end``,
+    else its ``depot``, else its own start if it has one (a closed tour), else the fleet's depot. Without
+    per-robot points there is one robot at the fleet's depot. ``depot`` overrides the file's fleet depot.
+    """
+    common = depot if depot is not None else points.get("depot")
+    robots = max((key[1] for key in points if key != "depot"), default=1)
+    starts, ends = [], []
+    for r in range(1, robots + 1):
+        own = points.get(("start", r), points.get(("depot", r)))
+        start = own if own is not None else common
+        if start is None:
+            raise ScenarioError(
+                f"robot {r} has no start: give it a Point with role 'start' (or 'depot') and robot {r}, "
+                "or give the fleet a depot"
+            )
+        end = points.get(("end", r), points.get(("depot", r), own if own is not None else common))
+        if end is None:
+            raise ScenarioError(f"robot {r} has no end: give it a Point with role 'end' and robot {r}")
+        starts.append(start)
+        ends.append(end)
+    return np.asarray(starts, dtype=float), np.asarray(ends, dtype=float)
+
+
 def _read_geojson(source: str | Path | Mapping[str, Any]) -> Any:
     if not isinstance(source, (str, Path)):
         return source  # already-parsed JSON (an upload); its shape is checked by the caller
@@ -178,9 +254,9 @@ def _sample_in_polygon(geom: Any, k: int, rng: np.random.Generator) -> np.ndarra
 
 def from_geojson(
     source: str | Path | Mapping[str, Any],
-    depot: Sequence[float],
+    depot: Sequence[float] | None = None,
     *,
-    robots: int = 2,
+    robots: int | None = None,
     budget: float | Sequence[float] | None = None,
     budget_factor: float = 2.0,
     seed: int = 0,
@@ -190,12 +266,28 @@ def from_geojson(
     metadata: Mapping[str, Any] | None = None,
     max_regions: int | None = None,
 ) -> Scenario:
-    """A geographic scenario from a GeoJSON file of regions and a depot ``(lon, lat)``."""
+    """A geographic scenario from a GeoJSON file of regions and a depot ``(lon, lat)``.
+
+    The file may place the depot and each robot's start and end (:func:`split_depots`); ``depot`` is the
+    fleet's depot, overriding the file's. A file placing points for robots ``1..K`` plans ``K`` robots
+    (``robots``, if given, must agree); otherwise ``robots`` robots (default 1) share the depot.
+    """
+    data = _read_geojson(source)
+    if depot is not None:
+        depot = as_pair(depot, "depot").tolist()
+        check_lonlat(np.asarray(depot)[None], "depot")
+    regions_fc, places = split_depots(data) if isinstance(data, Mapping) else (data, {})
+    if depot is None and not places:
+        raise ScenarioError("no depot: give one, or add a Point feature with properties.role 'depot'")
+    starts, ends = fleet_depots(places, depot)
+    if any(key != "depot" for key in places):
+        if robots is not None and robots != len(starts):
+            raise ScenarioError(f"the file places start and end points for {len(starts)} robots, not {robots}")
+    else:
+        starts, ends = np.repeat(starts, robots or 1, axis=0), np.repeat(ends, robots or 1, axis=0)
     regions, points, owner = load_regions(
-        source, seed=seed, vertices=vertices, name_property=name_property, max_regions=max_regions
+        regions_fc, seed=seed, vertices=vertices, name_property=name_property, max_regions=max_regions
     )
-    depot_xy = as_pair(depot, "depot")
-    check_lonlat(depot_xy[None], "depot")
     if name is None:
         name = Path(source).stem if isinstance(source, (str, Path)) else "uploaded regions"
     return build(
@@ -203,8 +295,9 @@ def from_geojson(
         regions,
         points,
         owner,
-        depot_xy,
-        robots=robots,
+        starts,
+        end=ends,
+        robots=len(starts),
         budget=budget,
         budget_factor=budget_factor,
         geographic=True,

@@ -36,7 +36,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import exact, greedy, ils, local_search
-from ._compiled import BUDGET_RTOL, reachable
+from ._compiled import BUDGET_RTOL, reachable, single_visit_lengths
 from .exact import EXACT_MAX_VERTICES
 from .plan import (
     BATCHED,
@@ -75,6 +75,7 @@ __all__ = [
     "Solver",
     "best_of",
     "reachable",
+    "single_visit_lengths",
     "check_feasible",
     "register_solver",
     "solve",

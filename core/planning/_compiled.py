@@ -3,14 +3,15 @@
 Every kernel is compiled with numba (options and cache: :mod:`core._jit`). A problem is passed to the
 kernels as a tuple of arrays, :class:`Problem`:
 
-``d``        ``(L + 2, L + 2)`` distances over locations ``0 .. L-1``, start ``L``, end ``L + 1``
+``d``        ``(N, N)`` distances over the scenario's nodes: locations ``0 .. L-1``, then the robots' distinct
+             starts and ends (:mod:`core.scenario`; ``N = L + 2`` with a single depot)
 ``region``   ``(L,)`` region of each location
 ``gain``     ``(n, C)`` marginal gains: ``gain[i, c]`` is the reward of region ``i``'s ``(c + 1)``-th visit
 ``cum``      ``(n, C + 1)`` their running sums: ``cum[i, c]`` is the reward of ``c`` visits
 ``access``   ``(m, L)`` the locations each robot may visit, without those it cannot reach at all
 ``limit``    ``(m,)`` budgets with the round-off slack :data:`BUDGET_RTOL`
-``nbr``      ``(L + 2, K)`` for every node its ``K`` nearest other nodes, nearest first
-``s, t``     the start and end node
+``nbr``      ``(N, K)`` for every node its ``K`` nearest other nodes, nearest first
+``s, t``     ``(m,)`` the start and end node of each robot
 
 The neighbour lists let a move search skip pairs of vertices too far apart to improve a tour: every
 kernel that uses them proves the pairs it skips cannot be the best move, so it finds the same move as an
@@ -53,8 +54,8 @@ class Problem(NamedTuple):
     access: np.ndarray
     limit: np.ndarray
     nbr: np.ndarray
-    s: int
-    t: int
+    s: np.ndarray
+    t: np.ndarray
 
 
 class _Static(NamedTuple):
@@ -63,6 +64,8 @@ class _Static(NamedTuple):
     access: np.ndarray
     limit: np.ndarray
     nbr: np.ndarray
+    s: np.ndarray
+    t: np.ndarray
 
 
 _STATIC: weakref.WeakKeyDictionary[Scenario, _Static] = weakref.WeakKeyDictionary()
@@ -78,10 +81,14 @@ def reachable(scenario: Scenario) -> np.ndarray:
     """``(m, L)``: the access sets less every location its robot cannot reach, ``start -> v -> end`` alone
     over the budget. By the triangle inequality no tour within the budget visits such a location, so every
     solver may leave it out; a fleet with none left plans only empty tours."""
+    return scenario.access & (single_visit_lengths(scenario) <= _budget_limit(scenario)[:, None])
+
+
+def single_visit_lengths(scenario: Scenario) -> np.ndarray:
+    """``(m, L)``: the length of robot ``k``'s tour ``start_k -> v -> end_k`` visiting location ``v`` alone."""
     d = scenario.dist
     L = scenario.n_points
-    single = d[scenario.start_node, :L] + d[:L, scenario.end_node]
-    return scenario.access & (single[None, :] <= _budget_limit(scenario)[:, None])
+    return d[scenario.start_nodes, :L] + d[:L, scenario.end_nodes].T
 
 
 def _static(scenario: Scenario) -> _Static:
@@ -98,7 +105,9 @@ def _static(scenario: Scenario) -> _Static:
     limit = np.ascontiguousarray(_budget_limit(scenario))
     access = np.ascontiguousarray(reachable(scenario))
     region = np.ascontiguousarray(scenario.point_region, dtype=np.int64)
-    hit = _Static(d, region, access, limit, neighbour_lists(d, NEIGHBOURS))
+    s = np.ascontiguousarray(scenario.start_nodes, dtype=np.int64)
+    t = np.ascontiguousarray(scenario.end_nodes, dtype=np.int64)
+    hit = _Static(d, region, access, limit, neighbour_lists(d, NEIGHBOURS), s, t)
     with _STATIC_LOCK:
         _STATIC[scenario] = hit
     return hit
@@ -125,9 +134,7 @@ def problem(scenario: Scenario, w: np.ndarray) -> Problem:
     st = _static(scenario)
     gain = np.ascontiguousarray(gain_table(scenario, w))
     cum = np.ascontiguousarray(np.hstack([np.zeros((gain.shape[0], 1)), np.cumsum(gain, axis=1)]))
-    return Problem(
-        st.d, st.region, gain, cum, st.access, st.limit, st.nbr, int(scenario.start_node), int(scenario.end_node)
-    )
+    return Problem(st.d, st.region, gain, cum, st.access, st.limit, st.nbr, st.s, st.t)
 
 
 @njit(**JIT)

@@ -50,7 +50,7 @@ def exact(
     from scipy.sparse import coo_matrix
 
     d = np.asarray(scenario.dist)
-    s, t = scenario.start_node, scenario.end_node
+    starts, ends = scenario.start_nodes.tolist(), scenario.end_nodes.tolist()
     access = reachable(scenario)
     copies = int(access.sum())
     if copies > max_vertices:
@@ -65,7 +65,7 @@ def exact(
     m = scenario.n_robots
     out: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * m
     # A robot whose budget does not even cover start -> end stays put (empty tour).
-    usable = [k for k in range(m) if d[s, t] <= scenario.budgets[k] * (1 + BUDGET_RTOL) + 1e-12]
+    usable = [k for k in range(m) if d[starts[k], ends[k]] <= scenario.budgets[k] * (1 + BUDGET_RTOL) + 1e-12]
     if not usable:
         return out
 
@@ -82,6 +82,7 @@ def exact(
     xj: dict[int, dict[tuple[int, int], int]] = {}
     yvar: dict[tuple[int, int], int] = {}
     for k in usable:
+        s, t = starts[k], ends[k]
         V = np.flatnonzero(access[k]).tolist()
         arc_list = [(s, t)] + [(s, v) for v in V] + [(v, t) for v in V] + [(a, b) for a in V for b in V if a != b]
         xk = xj[k] = {arc: var(0.0, True) for arc in arc_list}
@@ -125,6 +126,7 @@ def exact(
         cuts = 0
         over = 0.0
         for k in usable:
+            s, t = starts[k], ends[k]
             succ = {a: b for (a, b), j in xj[k].items() if x[j] > 0.5}
             tour, node = [], succ[s]
             while node != t:

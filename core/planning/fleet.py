@@ -33,12 +33,12 @@ class Fleet(NamedTuple):
     ins_valid: np.ndarray  # (m,) bool: the insertion table of robot k is up to date
     ins_pos: np.ndarray  # (m, L) int64: cheapest insertion edge of location v into tour k
     ins_cost: np.ndarray  # (m, L) float64: its extra length
-    where: np.ndarray  # (m, L + 2) int64: position of node v in tour k (depots included), -1 if absent
+    where: np.ndarray  # (m, N) int64: position of node v in tour k (depots included), -1 if absent
     opt_seq: np.ndarray  # (m, L + 2) int64: tour k as the last shorten() left it (a 2-opt/or-opt optimum)
     opt_n: np.ndarray  # (m,) int64: its node count (0: none yet)
-    tmp: np.ndarray  # (L + 2,) int64 scratch for building tours
-    near: np.ndarray  # (L + 2,) int64 scratch for neighbour queries
-    near2: np.ndarray  # (L + 2,) int64 scratch for neighbour queries inside another's loop
+    tmp: np.ndarray  # (N,) int64 scratch for building tours
+    near: np.ndarray  # (N,) int64 scratch for neighbour queries
+    near2: np.ndarray  # (N,) int64 scratch for neighbour queries inside another's loop
     buf: np.ndarray  # (max(L + 2, n_regions),) float64 scratch for sums
 
 
@@ -46,6 +46,7 @@ def new_fleet(prob: Problem, tours: np.ndarray, counts: np.ndarray) -> Fleet:
     """A fleet state holding robot ``k``'s tour ``tours[k, :counts[k]]`` (location indices)."""
     m, L = prob.access.shape
     R = prob.gain.shape[0]
+    N = prob.d.shape[0]
     f = Fleet(
         seq=np.zeros((m, L + 2), dtype=np.int64),
         n=np.full(m, 2, dtype=np.int64),
@@ -55,12 +56,12 @@ def new_fleet(prob: Problem, tours: np.ndarray, counts: np.ndarray) -> Fleet:
         ins_valid=np.zeros(m, dtype=np.bool_),
         ins_pos=np.zeros((m, L), dtype=np.int64),
         ins_cost=np.zeros((m, L)),
-        where=np.full((m, L + 2), -1, dtype=np.int64),
+        where=np.full((m, N), -1, dtype=np.int64),
         opt_seq=np.zeros((m, L + 2), dtype=np.int64),
         opt_n=np.zeros(m, dtype=np.int64),
-        tmp=np.zeros(L + 2, dtype=np.int64),
-        near=np.zeros(L + 2, dtype=np.int64),
-        near2=np.zeros(L + 2, dtype=np.int64),
+        tmp=np.zeros(N, dtype=np.int64),
+        near=np.zeros(N, dtype=np.int64),
+        near2=np.zeros(N, dtype=np.int64),
         buf=np.zeros(max(L + 2, R)),
     )
     load(prob, f, np.ascontiguousarray(tours, dtype=np.int64), np.ascontiguousarray(counts, dtype=np.int64))
@@ -92,16 +93,17 @@ def set_tour(p: Problem, f: Fleet, k: int, tour: np.ndarray, cnt: int) -> None:
         f.psi[p.region[v]] -= 1
         f.on[k, v] = False
         where[v] = -1
-    seq[0] = p.s
-    where[p.s] = 0
+    s, t = p.s[k], p.t[k]
+    seq[0] = s
+    where[s] = 0
     for i in range(cnt):
         v = tour[i]
         seq[i + 1] = v
         where[v] = i + 1
         f.psi[p.region[v]] += 1
         f.on[k, v] = True
-    seq[cnt + 1] = p.t
-    where[p.t] = cnt + 1
+    seq[cnt + 1] = t
+    where[t] = cnt + 1
     f.n[k] = cnt + 2
     # Summed afresh (not from move deltas) so the stored length is exactly what is reported.
     f.length[k] = path_length(p.d, seq, cnt + 2, f.buf)
@@ -178,8 +180,9 @@ def insert_vertex(p: Problem, f: Fleet, k: int, e: int, v: int) -> None:
 
 
 @njit(**JIT)
-def blank_fleet(m: int, L: int, R: int) -> Fleet:
-    """An empty fleet state for ``m`` robots, ``L`` locations and ``R`` regions (allocated inside a kernel)."""
+def blank_fleet(m: int, L: int, R: int, N: int) -> Fleet:
+    """An empty fleet state for ``m`` robots, ``L`` locations, ``R`` regions and ``N`` nodes (allocated inside a
+    kernel)."""
     return Fleet(
         np.zeros((m, L + 2), dtype=np.int64),
         np.full(m, 2, dtype=np.int64),
@@ -189,11 +192,11 @@ def blank_fleet(m: int, L: int, R: int) -> Fleet:
         np.zeros(m, dtype=np.bool_),
         np.zeros((m, L), dtype=np.int64),
         np.zeros((m, L)),
-        np.full((m, L + 2), -1, dtype=np.int64),
+        np.full((m, N), -1, dtype=np.int64),
         np.zeros((m, L + 2), dtype=np.int64),
         np.zeros(m, dtype=np.int64),
-        np.zeros(L + 2, dtype=np.int64),
-        np.zeros(L + 2, dtype=np.int64),
-        np.zeros(L + 2, dtype=np.int64),
+        np.zeros(N, dtype=np.int64),
+        np.zeros(N, dtype=np.int64),
+        np.zeros(N, dtype=np.int64),
         np.zeros(max(L + 2, R)),
     )

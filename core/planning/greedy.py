@@ -103,8 +103,8 @@ def gcb_single(
 @njit(**JIT)
 def greedy_fleet(
     d: np.ndarray,
-    s: int,
-    t: int,
+    s: np.ndarray,
+    t: np.ndarray,
     limit: np.ndarray,
     access: np.ndarray,
     region: np.ndarray,
@@ -115,12 +115,12 @@ def greedy_fleet(
 ) -> None:
     """Algorithm 1: robots in ``order``, each planned on the visit counts of the robots before it.
 
-    Robot ``k``'s tour is written to ``tours[k, :counts[k]]``.
+    Robot ``k`` runs from node ``s[k]`` to ``t[k]``; its tour is written to ``tours[k, :counts[k]]``.
     """
     psi = np.zeros(gain.shape[0], dtype=np.int64)
     counts[:] = 0
     for k in order:
-        cnt, _ = gcb_single(d, s, t, limit[k], access[k], region, gain, psi, tours[k])
+        cnt, _ = gcb_single(d, s[k], t[k], limit[k], access[k], region, gain, psi, tours[k])
         counts[k] = cnt
         for i in range(cnt):
             psi[region[tours[k, i]]] += 1
@@ -137,8 +137,8 @@ def greedy_arrays(
     limit = np.ascontiguousarray(scenario.budgets * (1 + BUDGET_RTOL) + 1e-12)
     greedy_fleet(
         np.ascontiguousarray(scenario.dist),
-        scenario.start_node,
-        scenario.end_node,
+        np.ascontiguousarray(scenario.start_nodes, dtype=np.int64),
+        np.ascontiguousarray(scenario.end_nodes, dtype=np.int64),
         limit,
         np.ascontiguousarray(scenario.access),
         np.ascontiguousarray(scenario.point_region, dtype=np.int64),

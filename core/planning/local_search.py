@@ -434,7 +434,7 @@ def plan_batch(
         if not descent:
             continue
         p = Problem(p0.d, p0.region, gains[b], cums[b], p0.access, p0.limit, p0.nbr, p0.s, p0.t)
-        f = blank_fleet(m, L, R)
+        f = blank_fleet(m, L, R, p0.d.shape[0])
         load(p, f, tours[b], counts[b])
         descend(p, f, rng)
         for k in range(m):

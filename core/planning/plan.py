@@ -8,7 +8,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..features import features, tour_lengths
+from ..features import features, tour_length, tour_lengths
 from ..scenario import Scenario
 from ._compiled import BUDGET_RTOL, EPS
 
@@ -138,6 +138,6 @@ def check_feasible(scenario: Scenario, tours: Sequence[np.ndarray]) -> None:
             raise InfeasiblePlan(f"robot {k} visits a location outside its vertex set")
         # An empty tour is a robot that stays put: feasible even when start -> end alone exceeds its budget
         # (Chao's TOP instances with best-known value 0 have no other feasible tour).
-        length = float(tour_lengths(scenario, [t])[0])
+        length = tour_length(scenario, t, k)
         if t.size and length > scenario.budgets[k] * (1 + BUDGET_RTOL) + 1e-9:
             raise InfeasiblePlan(f"robot {k}: length {length} exceeds budget {scenario.budgets[k]}")

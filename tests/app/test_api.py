@@ -67,7 +67,7 @@ def test_full_session_matches_core_replay(server: Server) -> None:
             assert tours == [list(map(int, t)) for t in tours_expected]
             for f, t, budget in zip(lines, tours, opt["budgets_m"], strict=True):
                 coords = f["geometry"]["coordinates"]
-                assert coords[0] == coords[-1] == scen.start.tolist()  # closed tours from the depot
+                assert coords[0] == coords[-1] == scen.starts[0].tolist()  # closed tours from the depot
                 assert coords[1:-1] == scen.points[t].tolist()
                 assert f["properties"]["length_m"] == pytest.approx(tour_length(scen, np.array(t, dtype=int)), abs=0.1)
                 assert f["properties"]["length_m"] <= budget + 0.1

@@ -73,7 +73,7 @@ def test_upload_is_rebuilt_exactly_from_its_stored_parts(make_service) -> None:
     assert restarted.catalog._get(restarted.catalog._base, row.id) is None
     rebuilt = restarted.catalog.base(restarted.scenario_row(row.id))
     assert np.array_equal(rebuilt.points, built.points) and np.array_equal(rebuilt.dist, built.dist)
-    assert np.array_equal(rebuilt.point_region, built.point_region) and rebuilt.start.tolist() == built.start.tolist()
+    assert np.array_equal(rebuilt.point_region, built.point_region) and np.array_equal(rebuilt.starts, built.starts)
     assert [r.name for r in rebuilt.regions] == [r.name for r in built.regions]
     other = catalog.build_upload(data, depot, name="x", seed=8, settings=svc.settings)
     assert len(other.points) != len(built.points) or not np.array_equal(other.points, built.points)

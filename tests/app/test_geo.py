@@ -39,13 +39,13 @@ def test_tours_geojson_round_trip_and_lengths(scen, tours) -> None:
         line = shape(f["geometry"])
         assert line.geom_type == "LineString" and line.is_valid
         coords = np.asarray(line.coords)
-        assert np.allclose(coords[0], scen.start) and np.allclose(coords[-1], scen.end)
+        assert np.allclose(coords[0], scen.starts[0]) and np.allclose(coords[-1], scen.ends[0])
         assert np.allclose(coords[1:-1], scen.points[t])
         assert f["properties"]["length_m"] == pytest.approx(length, abs=0.05)
         assert [scen.point_region[v] for v in t] == f["properties"]["regions"]
     (depot,) = [f for f in fc["features"] if f["properties"]["kind"] == "depot"]
     assert shape(depot["geometry"]).geom_type == "Point"
-    assert depot["geometry"]["coordinates"] == scen.start.tolist()
+    assert depot["geometry"]["coordinates"] == scen.starts[0].tolist()
     assert len({f["properties"]["colour"] for f in lines}) == 2
 
 

@@ -165,7 +165,7 @@ def test_default_budget_is_twice_the_furthest_vertex_for_every_robot(make_servic
     """The paper's rule (Section V-A), as listed and as given to a session that names no budget."""
     svc = make_service(tmp_path, TOURPREF_PREFETCH="0")
     row = svc.scenario_row("demo")
-    furthest = float(svc.catalog.base(row).dist[svc.catalog.base(row).start_node, : row.n_points].max())
+    furthest = float(svc.catalog.base(row).dist[svc.catalog.base(row).start_nodes[0], : row.n_points].max())
     assert svc.scenario_info(row)["default_budget_m"] == round(2.0 * furthest, 1)
     sess, _ = svc.create_session("demo", robots=3, questions=2, user_model="noisy", seed=1)
     assert sess.budgets == [2.0 * furthest] * 3
@@ -176,7 +176,7 @@ def test_a_budget_that_reaches_only_the_nearest_point_starts_a_session(make_serv
     a millimetre less is refused with the distances named."""
     svc = make_service(tmp_path, TOURPREF_PREFETCH="0")
     scen = svc.catalog.base(svc.scenario_row("demo"))
-    reach = scen.dist[scen.start_node, : scen.n_points] + scen.dist[: scen.n_points, scen.end_node]
+    reach = scen.dist[scen.start_nodes[0], : scen.n_points] + scen.dist[: scen.n_points, scen.end_nodes[0]]
     nearest = float(reach.min())
     sess, _ = svc.create_session("demo", robots=1, questions=2, user_model="noisy", seed=1, budgets=[nearest])
     assert sess.budgets == [nearest]
@@ -221,10 +221,10 @@ def test_scenario_list_is_the_rows_and_equals_the_built_scenarios(make_service, 
     assert upload.id not in fresh.catalog._base  # the upload's row held everything its listing shows
     for sid in ("demo", upload.id):
         base = fresh.catalog.base(fresh.scenario_row(sid))
-        assert listed[sid]["default_budget_m"] == round(2.0 * base.furthest_vertex_distance(), 1)
+        assert listed[sid]["default_budget_m"] == round(2.0 * base.furthest_vertex_distances()[0], 1)
         assert listed[sid]["gammas"] == list(base.gammas)
-        assert listed[sid]["depot"] == base.start.tolist()
+        assert listed[sid]["depot"] == base.starts[0].tolist()
     assert (
         fresh.scenario_row("demo").default_budget_m
-        == 2.0 * fresh.catalog.base(fresh.scenario_row("demo")).furthest_vertex_distance()
+        == 2.0 * fresh.catalog.base(fresh.scenario_row("demo")).furthest_vertex_distances()[0]
     )

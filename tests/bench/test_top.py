@@ -73,7 +73,7 @@ def test_bench_top_on_a_generated_set(tmp_path, capsys):
                 if not route:
                     continue
                 assert route[0] == 0 and route[-1] == scen.n_points + 1  # file order, start and end included
-                pts = np.vstack([scen.start, scen.points, scen.end])[route]
+                pts = np.vstack([scen.starts[0], scen.points, scen.ends[0]])[route]
                 assert np.hypot(*np.diff(pts, axis=0).T).sum() == pytest.approx(length)
                 assert length <= scen.budgets[0] * (1 + 1e-9)
                 visited |= set(route[1:-1])

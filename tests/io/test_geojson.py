@@ -159,7 +159,7 @@ def test_demo_scenario_ships_with_the_package_and_says_where_it_comes_from():
     d = G.demo()
     assert d.n_regions >= 5 and d.geographic
     assert "TourPref team" in d.metadata["source"]
-    assert d.furthest_vertex_distance() > 1000  # metres: real coordinates, not a unit square
+    assert d.furthest_vertex_distances()[0] > 1000  # metres: real coordinates, not a unit square
 
 
 def test_regions_geojson_round_trips_through_the_loader():
@@ -173,8 +173,8 @@ def test_regions_geojson_round_trips_through_the_loader():
 def test_gbr_17_zone_scenario_loads_with_cardwell_depot_and_budget_rule():
     s = G.gbr17()
     assert s.n_regions == 17 and s.n_robots == 2
-    assert np.allclose(s.start, G.CARDWELL) and np.allclose(s.start, s.end)
-    assert np.allclose(s.budgets, 2 * s.furthest_vertex_distance())
+    assert np.allclose(s.starts[0], G.CARDWELL) and np.allclose(s.starts[0], s.ends[0])
+    assert np.allclose(s.budgets, 2 * s.furthest_vertex_distances()[0])
     assert "CC BY 4.0" in s.metadata["attribution"]
     # Every vertex inside (or, after repair, on) its zone.
     for i, r in enumerate(s.regions):
@@ -214,6 +214,51 @@ def test_nearest_features_are_sorted_by_distance_to_the_point():
 def test_green_zones_nearest_townsville():
     sc = G.green_zones(40, robots=4, budget_km=1500)
     assert sc.n_regions == 40 and sc.n_robots == 4 and np.allclose(sc.budgets, 1.5e6)
-    assert np.allclose(sc.start, G.TOWNSVILLE)
+    assert np.allclose(sc.starts[0], G.TOWNSVILLE)
     whole = G.green_zones(500, robots=2, budget_km=400)
     assert whole.n_regions == 161  # the whole file
+
+
+def role_point(lon: float, lat: float, role: str, robot: int | None = None) -> dict:
+    props: dict = {"role": role} if robot is None else {"role": role, "robot": robot}
+    return {"type": "Feature", "properties": props, "geometry": {"type": "Point", "coordinates": [lon, lat]}}
+
+
+def test_a_file_places_each_robots_start_and_end():
+    fc = collection(square(146.0, -18.0), square(146.2, -18.1))
+    plain = G.from_geojson(fc, (146.1, -18.2), seed=3)
+    fc["features"] += [
+        role_point(146.1, -18.2, "depot"),
+        role_point(146.3, -18.0, "start", 2),
+        role_point(146.4, -18.0, "end", 2),
+        role_point(145.9, -18.3, "depot", 3),
+    ]
+    sc = G.from_geojson(fc, seed=3)
+    # the role points are not regions, and the vertices are those of the file without them
+    assert sc.n_regions == 2 and np.array_equal(sc.points, plain.points)
+    assert sc.n_robots == 3
+    assert sc.starts.tolist() == [[146.1, -18.2], [146.3, -18.0], [145.9, -18.3]]
+    assert sc.ends.tolist() == [[146.1, -18.2], [146.4, -18.0], [145.9, -18.3]]
+    with pytest.raises(ScenarioError, match="start and end points for 3 robots, not 2"):
+        G.from_geojson(fc, robots=2)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        ([role_point(146.3, -18.0, "start", 2)], "robot 1 has no start"),
+        ([role_point(146.3, -18.0, "start")], "a start needs the robot it belongs to"),
+        ([role_point(146.3, -18.0, "depot"), role_point(146.0, -18.0, "depot")], "a second depot"),
+        ([role_point(146.3, -18.0, "start", 1), role_point(146.0, -18.0, "start", 1)], "a second start for robot 1"),
+        ([role_point(146.3, -18.0, "harbour")], "role must be one of"),
+        ([role_point(146.3, -18.0, "start", 0)], "robot must be a whole number from 1"),
+        ([role_point(146.3, -98.0, "depot")], "latitude"),
+        ([{**role_point(0, 0, "depot"), "geometry": square(146.0, -18.0)}], "must be a Point geometry"),
+        ([], "no depot"),
+    ],
+)
+def test_bad_start_and_end_points_are_named(extra, message):
+    fc = collection(square(146.0, -18.0))
+    fc["features"] += extra
+    with pytest.raises(ScenarioError, match=message):
+        G.from_geojson(fc)

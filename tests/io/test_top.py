@@ -31,15 +31,15 @@ def test_round_trip_of_a_generated_file(tmp_path):
     scores = np.r_[0, rng.integers(1, 30, 7), 0]
     scen, w = top.load(write_instance(tmp_path / "p9.2.a.txt", xy, scores, 2, 31.5))
     assert scen.n_points == 7 and scen.n_robots == 2 and scen.n_regions == 7
-    np.testing.assert_array_equal(scen.start, xy[0])
-    np.testing.assert_array_equal(scen.end, xy[-1])
+    np.testing.assert_array_equal(scen.starts[0], xy[0])
+    np.testing.assert_array_equal(scen.ends[0], xy[-1])
     np.testing.assert_array_equal(scen.points, xy[1:-1])
     np.testing.assert_array_equal(w, scores[1:-1])
     assert scen.gammas == (0.0,) and not scen.geographic
     np.testing.assert_array_equal(scen.budgets, [31.5, 31.5])
     # Euclidean, not rounded: node L is the start, L + 1 the end
-    assert scen.dist[scen.start_node, 0] == pytest.approx(np.hypot(*(xy[0] - xy[1])), rel=1e-15)
-    assert scen.dist[scen.start_node, scen.end_node] == pytest.approx(np.hypot(*(xy[0] - xy[-1])), rel=1e-15)
+    assert scen.dist[scen.start_nodes[0], 0] == pytest.approx(np.hypot(*(xy[0] - xy[1])), rel=1e-15)
+    assert scen.dist[scen.start_nodes[0], scen.end_nodes[0]] == pytest.approx(np.hypot(*(xy[0] - xy[-1])), rel=1e-15)
     # routes in file order with start and end; score counts a location once across the fleet
     assert top.file_route(scen, np.array([2, 0])) == [0, 3, 1, 8]
     assert top.score(scen, [np.array([0, 1]), np.array([1])]) == scores[1] + scores[2]

@@ -26,7 +26,7 @@ def _feasible_visit_sets(sc):
     if key in _EXACT:
         return _EXACT[key]
     L, D = sc.n_points, sc.dist
-    s, e = sc.start_node, sc.end_node
+    s, e = sc.start_nodes[0], sc.end_nodes[0]
     best: dict[tuple[int, int], tuple[float, tuple[int, ...]]] = {}
     for v in range(L):
         best[(1 << v, v)] = (D[s, v], (v,))

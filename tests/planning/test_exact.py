@@ -25,7 +25,7 @@ def brute_force(scen: S.Scenario, w: np.ndarray) -> float:
         feasible = [()]
         for r in range(1, len(V) + 1):
             for sub in itertools.combinations(V, r):
-                if any(tour_length(scen, np.array(p)) <= limit[k] for p in itertools.permutations(sub)):
+                if any(tour_length(scen, np.array(p), k) <= limit[k] for p in itertools.permutations(sub)):
                     feasible.append(sub)
         options.append(feasible)
     return max(
@@ -41,9 +41,24 @@ def test_exact_matches_brute_force_on_tiny_instances(seed):
     assert plan.reward == pytest.approx(brute_force(scen, w), rel=1e-9, abs=1e-9)
 
 
-@pytest.mark.parametrize("seed", range(10))
+@pytest.mark.parametrize("seed", range(4))
+def test_exact_matches_brute_force_with_a_start_and_end_per_robot(seed):
+    """A mixed fleet: every robot its own start and end (the GTOP's s_k, e_k)."""
+    scen, w = random_instance(
+        300 + seed, n_points=5, robots=2 + seed % 2, hetero=seed % 2 == 0, distinct_end=seed != 2, per_robot=True
+    )
+    assert len(set(scen.start_nodes.tolist())) == scen.n_robots  # the test is about distinct starts
+    plan = P.solve(scen, w, "exact")
+    P.check_feasible(scen, plan.tours)
+    assert plan.reward == pytest.approx(brute_force(scen, w), rel=1e-9, abs=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(14))
 def test_heuristics_are_feasible_and_never_beat_exact(seed):
-    scen, w = random_instance(100 + seed, n_points=6, hetero=seed % 2 == 0, distinct_end=seed % 3 != 0)
+    per_robot = seed >= 10
+    scen, w = random_instance(
+        100 + seed, n_points=6, hetero=seed % 2 == 0, distinct_end=seed % 3 != 0, per_robot=per_robot
+    )
     opt = P.solve(scen, w, "exact")
     P.check_feasible(scen, opt.tours)
     got = {}
@@ -51,7 +66,7 @@ def test_heuristics_are_feasible_and_never_beat_exact(seed):
         plan = P.solve(scen, w, name, seed=seed, iterations=30)
         P.check_feasible(scen, plan.tours)
         assert plan.reward <= opt.reward + 1e-9, name
-        np.testing.assert_allclose(plan.lengths, [tour_length(scen, t) for t in plan.tours])
+        np.testing.assert_allclose(plan.lengths, [tour_length(scen, t, k) for k, t in enumerate(plan.tours)])
         got[name] = plan.reward
     # local and ils start from the greedy and only accept improvements.
     assert got["local"] >= got["greedy"] - 1e-12

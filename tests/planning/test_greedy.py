@@ -21,10 +21,11 @@ def algorithm_1(scen: S.Scenario, w: np.ndarray, order=None) -> list[list[int]]:
     cost-benefit, Zhang & Vorobeychik 2016). Marginal rewards count the visits of the robots planned before.
     """
     gain = gain_table(scen, w)
-    d, s, t = scen.dist, scen.start_node, scen.end_node
+    d = scen.dist
     psi = np.zeros(scen.n_regions, dtype=int)
     tours: list[list[int]] = [[] for _ in range(scen.n_robots)]
     for k in range(scen.n_robots) if order is None else order:
+        s, t = scen.start_nodes[k], scen.end_nodes[k]
         limit = scen.budgets[k] * (1 + P.BUDGET_RTOL) + 1e-12
         allowed = [v for v in range(scen.n_points) if scen.access[k, v]]
         length = d[s, t]
@@ -83,6 +84,7 @@ def test_greedy_is_algorithm_1_exactly(seed):
         hetero=seed % 2 == 0,
         distinct_end=seed % 3 != 0,
         gammas=S.GAMMAS if seed % 4 else (0.0,),
+        per_robot=seed % 5 == 2,
     )
     got = [t.tolist() for t in P.solve(scen, w, "greedy").tours]
     assert got == algorithm_1(scen, w)

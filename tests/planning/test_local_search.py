@@ -22,17 +22,17 @@ EPS = _compiled.EPS
 def improving_moves(scen: S.Scenario, w: np.ndarray, tours: list[np.ndarray]) -> list[str]:
     """Every move of the descent's neighbourhoods that would still improve ``tours``, found by trying all
     of them (the definition of the local optimum ``local`` must return)."""
-    d, s, t = scen.dist, scen.start_node, scen.end_node
+    d, s, t = scen.dist, scen.start_nodes, scen.end_nodes
     gain = gain_table(scen, w)
     region = scen.point_region
     limit = scen.budgets * (1 + P.BUDGET_RTOL) + 1e-12
-    reach = d[s, : scen.n_points] + d[: scen.n_points, t]
-    access = scen.access & (reach[None, :] <= limit[:, None])
+    reach = d[s, : scen.n_points] + d[: scen.n_points, t].T
+    access = scen.access & (reach <= limit[:, None])
     psi = np.bincount(
         region[np.concatenate([np.asarray(x, dtype=int) for x in tours] + [np.zeros(0, int)])], minlength=scen.n_regions
     )
-    seqs = [[s, *map(int, x), t] for x in tours]
-    lengths = [tour_length(scen, np.asarray(x, dtype=int)) for x in tours]
+    seqs = [[int(s[k]), *map(int, x), int(t[k])] for k, x in enumerate(tours)]
+    lengths = [tour_length(scen, np.asarray(x, dtype=int), k) for k, x in enumerate(tours)]
     value = float(features(scen, tours) @ w)
     found = []
 
@@ -109,6 +109,7 @@ def test_local_returns_a_local_optimum_of_every_neighbourhood(seed):
         hetero=seed % 2 == 0,
         distinct_end=seed % 3 != 0,
         gammas=S.GAMMAS if seed % 4 else (0.0,),
+        per_robot=seed % 5 == 1,
     )
     tours = list(P.solve(scen, w, "local").tours)
     assert improving_moves(scen, w, tours) == []

@@ -145,11 +145,12 @@ def test_every_solver_is_feasible_on_random_heterogeneous_fleets(seed):
         hetero=seed % 4 != 0,
         distinct_end=seed % 3 != 0,
         gammas=S.GAMMAS if seed % 5 else (0.0,),
+        per_robot=seed % 4 == 3,
     )
     for name in HEURISTICS:
         plan = P.solve(scen, w, name, seed=seed, iterations=15)
         P.check_feasible(scen, plan.tours)
-        np.testing.assert_allclose(plan.lengths, [tour_length(scen, t) for t in plan.tours])
+        np.testing.assert_allclose(plan.lengths, [tour_length(scen, t, k) for k, t in enumerate(plan.tours)])
 
 
 def test_check_feasible_names_what_is_wrong():
