@@ -131,6 +131,32 @@ def precheck_upload(data: Any, settings: Settings) -> None:
                 )
 
 
+def check_robot_numbers(data: Mapping[str, Any], max_robots: int) -> None:
+    """Refuse start/end points numbered beyond the robots a session may have (the number makes the fleet)."""
+    for k, f in enumerate(data.get("features") or []):
+        props = f.get("properties") if isinstance(f, Mapping) else None
+        robot = props.get("robot") if isinstance(props, Mapping) and props.get("role") is not None else None
+        if isinstance(robot, int) and not isinstance(robot, bool) and robot > max_robots:
+            raise S.ScenarioError(f"feature {k}: robot {robot}; a fleet has at most {max_robots} robots")
+
+
+def check_drawing(data: Any) -> None:
+    """What a drawing must be beyond an upload: at least one region, and no region whose edges cross (an upload's
+    crossing ring is repaired; on the page it is a slip of the mouse, so the person redraws it)."""
+    feats = data.get("features") if isinstance(data, Mapping) else None
+    regions = [f for f in feats or [] if isinstance(f, Mapping) and not (f.get("properties") or {}).get("role")]
+    if not regions:
+        raise S.ScenarioError("draw at least one region: click 'Draw a region', click its corners, then 'Finish'")
+    for k, f in enumerate(regions):
+        name = (f.get("properties") or {}).get("name") or f"Region {k + 1}"
+        try:
+            geom = shape(f.get("geometry"))
+        except Exception:  # the upload's own checks name malformed geometry
+            continue
+        if geom.geom_type == "Polygon" and not geom.is_valid:
+            raise S.ScenarioError(f"region {name!r} crosses itself: redraw it so that its edges do not cross")
+
+
 def parse_depot(value: Any) -> list[float]:
     """``[lon, lat]`` as two finite floats in range, or a ScenarioError naming what is wrong."""
     if not isinstance(value, (list, tuple)) or len(value) != 2:
@@ -155,6 +181,7 @@ def build_upload(
     placing them for ``K`` robots fixes the fleet at ``K``. ``depot`` may be left out when the file has one.
     """
     precheck_upload(data, settings)
+    check_robot_numbers(data, settings.max_robots)
     dep = None if depot is None else parse_depot(depot)
     return G.from_geojson(dict(data), dep, seed=seed, name=name, max_regions=settings.max_regions)
 

@@ -1,4 +1,4 @@
-// TourPref pages: keys A/B, the busy indicator, and the depot picker of the upload form. No framework.
+// TourPref pages: keys A/B, the busy indicator, printing the plan, and the depot picker of the upload form. No framework.
 (function () {
   "use strict";
   var busy = document.getElementById("busy");
@@ -27,6 +27,11 @@
     if (!form) return;
     ev.preventDefault();
     if (form.requestSubmit) form.requestSubmit(); else form.submit();
+  });
+
+  // The result page's plan prints on its own (static/plan.css).
+  document.querySelectorAll(".print-plan").forEach(function (b) {
+    b.addEventListener("click", function () { window.print(); });
   });
 
   // Upload form: preview the chosen regions and place the depot by clicking the map.

@@ -69,9 +69,7 @@ def test_node_numbering_shares_a_node_between_robots_at_one_point():
     assert one.start_nodes.tolist() == [3, 3, 3] and one.end_nodes.tolist() == [4, 4, 4] and one.n_nodes == 5
     starts = [[0.0, 0.0], [5.0, 5.0], [0.0, 0.0]]
     ends = [[9.0, 9.0], [5.0, 5.0], [5.0, 5.0]]
-    mixed = S.build(
-        "mixed", [S.Region("a")], pts, [0, 0, 0], starts, end=ends, robots=3, budget=30.0, geographic=False
-    )
+    mixed = S.build("mixed", [S.Region("a")], pts, [0, 0, 0], starts, end=ends, robots=3, budget=30.0, geographic=False)
     assert mixed.start_nodes.tolist() == [3, 4, 3] and mixed.end_nodes.tolist() == [5, 6, 6]
     assert mixed.n_nodes == 7 and mixed.dist.shape == (7, 7)
     assert mixed.nodes[mixed.start_nodes].tolist() == starts and mixed.nodes[mixed.end_nodes].tolist() == ends

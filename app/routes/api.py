@@ -124,6 +124,23 @@ def get_scenario(scenario_id: str, svc: Svc) -> dict[str, Any]:
     return svc.scenario_info(svc.scenario_row(scenario_id), detail=True)
 
 
+@router.get(
+    "/scenarios/{scenario_id}/geojson",
+    tags=["scenarios"],
+    responses={
+        200: {
+            "content": {"application/geo+json": {}},
+            "description": "The scenario as POST /api/v1/scenarios takes it: regions, start and end points (Point "
+            "features with a role), depot, name and seed; uploading it again rebuilds the same scenario.",
+        },
+        **_errors(404),
+    },
+)
+def get_scenario_geojson(scenario_id: str, svc: Svc) -> Response:
+    """The scenario as a GeoJSON file (a drawn scenario as drawn)."""
+    return attachment(svc.scenario_file(svc.scenario_row(scenario_id)))
+
+
 async def read_json_body(request: Request, limit: int) -> Any:
     """The request body as JSON, refusing more than ``limit`` bytes before reading them all (413)."""
     declared = request.headers.get("content-length")

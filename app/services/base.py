@@ -23,6 +23,7 @@ if TYPE_CHECKING:
     from core.scenario import Scenario
 
     from ..models import AnswerRow, QueryRow, ScenarioRow, SessionRow
+    from .results import Download
 
 
 class ServiceBase:
@@ -44,6 +45,11 @@ class ServiceBase:
         # so each part type-checks on its own; at run time :class:`app.services.Service` has them all.
         def scenario_row(self, scenario_id: str) -> ScenarioRow: ...  # .scenarios
         def default_budget(self, row: ScenarioRow) -> float: ...  # .scenarios
+        def create_scenario(
+            self, data: Any, depot: Any, *, name: str | None = None, seed: int | None = None
+        ) -> ScenarioRow: ...  # .scenarios
+        def forget_scenario(self, scenario_id: str) -> None: ...  # .scenarios
+        def scenario_file(self, row: ScenarioRow) -> Download: ...  # .scenarios
         def load(self, session_id: str) -> SessionRow: ...  # .sessions
         def scenario_of(self, sess: SessionRow) -> Scenario: ...  # .sessions
         def answers(self, sess: SessionRow, *, include_undone: bool = False) -> list[AnswerRow]: ...  # .sessions

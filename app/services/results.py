@@ -36,6 +36,7 @@ DOWNLOADS: dict[str, str] = {
     "weights.json": "application/json",
     "weights.csv": "text/csv; charset=utf-8",
     **{f"tours.{fmt}": media for fmt, media in TOUR_MEDIA_TYPES.items()},
+    "scenario.geojson": "application/geo+json",
 }
 
 
@@ -109,9 +110,12 @@ class Results(ServiceBase):
         return Download(body, TOUR_MEDIA_TYPES[fmt], f"tourpref-{sess.id}-tours.{fmt}")
 
     def session_file(self, sess: SessionRow, name: str) -> Download:
-        """One of the result page's :data:`DOWNLOADS`: the learned weights (JSON or CSV) or the tours."""
+        """One of the result page's :data:`DOWNLOADS`: the learned weights (JSON or CSV), the tours, or the
+        scenario as GeoJSON (a drawn one as it was drawn)."""
         if name not in DOWNLOADS:
             raise NotFound(f"no download named {name!r}; choose one of {sorted(DOWNLOADS)}")
+        if name == "scenario.geojson":
+            return self.scenario_file(sess.scenario)
         if name.startswith("tours."):
             return self.tours_file(sess, name.removeprefix("tours."))
         scen = self.scenario_of(sess)

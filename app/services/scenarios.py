@@ -13,16 +13,18 @@ import json
 from collections.abc import Mapping
 from typing import Any
 
-from sqlalchemy import select, update
+from sqlalchemy import delete, select, update
 from sqlalchemy.exc import IntegrityError
 
+from core.io.geojson import regions_geojson
 from core.scenario import Scenario, ScenarioError
 
 from ..catalog import BUILTINS, UploadTooLarge, available_builtins, build_upload, new_scenario_id
 from ..db import transaction, unstorable_text
 from ..errors import BadInput, NotFound, TooLarge
-from ..models import ScenarioRow
+from ..models import ScenarioRow, SessionRow
 from .base import ServiceBase
+from .results import Download
 
 #: Deepest nesting of arrays and objects accepted in an upload (GeoJSON needs about 8).
 MAX_JSON_DEPTH = 32
@@ -159,6 +161,29 @@ class Scenarios(ServiceBase):
         with transaction(self.factory) as db:
             db.add(row)
         return row
+
+    def forget_scenario(self, scenario_id: str) -> None:
+        """Remove an upload no session uses (a drawing whose session was refused)."""
+        with transaction(self.factory) as db:
+            if db.scalar(select(SessionRow.id).where(SessionRow.scenario_id == scenario_id).limit(1)) is None:
+                db.execute(delete(ScenarioRow).where(ScenarioRow.id == scenario_id, ScenarioRow.kind == "upload"))
+
+    def scenario_file(self, row: ScenarioRow) -> Download:
+        """The scenario as the GeoJSON ``POST /api/v1/scenarios`` takes: its regions, its start and end points
+        (Point features with a ``role``), ``depot``, ``name`` and ``seed``, so uploading it again rebuilds the same
+        scenario. A built-in's regions are written from the scenario (its geometry as loaded)."""
+        if row.kind == "upload":
+            data = self._scenario_geojson(row.id)
+        else:
+            base = self.catalog.base(row)
+            data = regions_geojson(base)
+            for f in data["features"]:
+                f["properties"] = {"name": f["properties"]["name"]}
+        assert row.depot is not None  # every row is stored with its depot
+        body = {**data, "depot": [float(x) for x in row.depot], "name": row.name, "seed": row.seed}
+        if row.attribution:
+            body["attribution"] = row.attribution
+        return Download(json.dumps(body, indent=1), "application/geo+json", f"tourpref-scenario-{row.id}.geojson")
 
     def default_budget(self, row: ScenarioRow) -> float:
         """A robot's budget when a session names none (metres), as stored with the row."""

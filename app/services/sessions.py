@@ -19,9 +19,10 @@ from sqlalchemy import select
 from core import learning, planning
 from core.scenario import Scenario, ScenarioError
 
+from ..catalog import check_drawing
 from ..config import MAX_BUDGET_M
 from ..db import transaction, unstorable_text
-from ..errors import BadInput, NotFound, Unauthorized
+from ..errors import BadInput, NotFound, ServiceError, Unauthorized
 from ..models import AnswerRow, SessionRow
 from .base import ServiceBase
 
@@ -113,6 +114,39 @@ class Sessions(ServiceBase):
         with transaction(self.factory) as db:
             db.add(sess)
         return self.load(sess.id), token
+
+    def create_drawn_session(
+        self,
+        data: Any,
+        *,
+        name: str | None,
+        robots: int,
+        budgets: Sequence[float] | None,
+        questions: int,
+        user_model: str,
+        label: str | None = None,
+    ) -> tuple[SessionRow, str]:
+        """A scenario drawn on the start page (GeoJSON with its ``depot``, as an upload) and a session on it.
+
+        The drawing is stored like an upload; when the session cannot start (a budget too short to reach any
+        region, say) the scenario is removed again, so a refused drawing leaves nothing behind.
+        """
+        if not isinstance(data, dict):
+            raise BadInput("the drawing is not a GeoJSON FeatureCollection")
+        try:
+            check_drawing(data)
+        except ScenarioError as exc:
+            raise BadInput(str(exc)) from None
+        if data.get("depot") is None:
+            raise BadInput("place the depot: click 'Place the depot', then the map")
+        row = self.create_scenario(data, data["depot"], name=name or "Drawn regions")
+        try:
+            return self.create_session(
+                row.id, robots=robots, budgets=budgets, questions=questions, user_model=user_model, label=label
+            )
+        except ServiceError:
+            self.forget_scenario(row.id)
+            raise
 
     def load(self, session_id: str) -> SessionRow:
         with self.factory() as db:

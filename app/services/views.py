@@ -9,6 +9,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+from core import learning
+
 from .. import geo, maps
 from ..models import QueryRow, SessionRow
 from .base import ServiceBase
@@ -48,7 +50,8 @@ class Views(ServiceBase):
         return {"options": options, "visits": visits}
 
     def result_view(self, sess: SessionRow) -> dict[str, Any]:
-        """The result page's result, its importance bars (largest first), decays, robots and map."""
+        """The result page's result, its importance bars (largest first), decays, robots, map and the field
+        team's plan (:func:`app.geo.waypoints`, one table per robot)."""
         res = self.result(sess)
         importance = [r["importance"] for r in res["importance"]]
         top = max(importance) if importance else 0.0
@@ -72,10 +75,9 @@ class Views(ServiceBase):
         the_map = maps.render(
             self.catalog.display(sess.scenario), res["tours"], importance=importance, tiles=self.settings.map_tiles
         )
-        return {
-            "result": res,
-            "bars": bars,
-            "gammas": gammas,
-            "robots": robot_rows(res["lengths_m"], res["budgets_m"]),
-            "map": the_map,
-        }
+        robots = robot_rows(res["lengths_m"], res["budgets_m"])
+        tours = learning.LearnerState.from_dict(sess.state).tours()
+        plan = [
+            {**r, "stops": stops} for r, stops in zip(robots, geo.waypoints(self.scenario_of(sess), tours), strict=True)
+        ]
+        return {"result": res, "bars": bars, "gammas": gammas, "robots": robots, "map": the_map, "plan": plan}
