@@ -157,7 +157,7 @@ def render(
                     fill=True,
                     fill_color="#ffd700",
                     fill_opacity=1,
-                    tooltip=folium.Tooltip("Depot"),
+                    tooltip=folium.Tooltip(js_html_text(props.get("name", "Depot"))),  # which robots start or end
                 ).add_to(m)
     m.fit_bounds(_bounds(regions, tours), padding=(10, 10))
     root = m.get_root()

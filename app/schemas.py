@@ -117,7 +117,14 @@ def scenario_upload_schema() -> dict[str, Any]:
                 "type": {"const": "Feature"},
                 "properties": {
                     "type": ["object", "null"],
-                    "description": "'name' names the region",
+                    "description": "'name' names the region. A Point feature with a 'role' is a start or end point, "
+                    "not a region: 'depot' (start and end), 'start' or 'end' of robot 'robot' (1, 2, ...; a "
+                    "'depot' without one is the fleet's). A file placing points for robots 1..K fixes the fleet at "
+                    "K robots; robots without their own points start and end at the depot.",
+                    "properties": {
+                        "role": {"enum": ["depot", "start", "end"]},
+                        "robot": {"type": "integer", "minimum": 1, "maximum": MAX_ROBOTS},
+                    },
                     "propertyNames": {"pattern": NO_NUL},
                     "additionalProperties": _json_value(),
                 },
@@ -138,7 +145,7 @@ def scenario_upload_schema() -> dict[str, Any]:
             "type": "object",
             "required": ["type", "features", "depot"],
             "description": "GeoJSON FeatureCollection of regions (Polygon, MultiPolygon, Point or MultiPoint features) "
-            "plus the depot every tour starts and ends at",
+            "plus the depot where every robot without its own start and end points starts and ends",
             "properties": {
                 "type": {"const": "FeatureCollection"},
                 "features": {"type": "array", "minItems": 1, "maxItems": MAX_REGIONS, "items": feature},

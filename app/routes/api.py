@@ -103,6 +103,10 @@ Sess = Annotated[SessionRow, Depends(session_for)]
         200: {
             "links": {
                 "GetScenario": {"operationId": "get_scenario", "parameters": {"scenario_id": "$response.body#/0/id"}},
+                "GetScenarioGeojson": {
+                    "operationId": "get_scenario_geojson",
+                    "parameters": {"scenario_id": "$response.body#/0/id"},
+                },
                 "CreateSession": {
                     "operationId": "create_session",
                     "requestBody": {"scenario_id": "$response.body#/0/id"},
@@ -168,6 +172,10 @@ async def read_json_body(request: Request, limit: int) -> Any:
         201: {
             "links": {
                 "GetScenario": {"operationId": "get_scenario", "parameters": {"scenario_id": "$response.body#/id"}},
+                "GetScenarioGeojson": {
+                    "operationId": "get_scenario_geojson",
+                    "parameters": {"scenario_id": "$response.body#/id"},
+                },
                 "CreateSession": {
                     "operationId": "create_session",
                     "requestBody": {"scenario_id": "$response.body#/id"},
