@@ -178,6 +178,11 @@ class ScenarioDetail(ScenarioOut):
     region_names: list[str]
     regions_geojson: dict[str, Any]
     points: list[list[float]] = Field(description="[lon, lat, region index] of every observation vertex")
+    starts: list[list[float]] = Field(
+        description="[lon, lat] where each robot starts: one row (the depot) when any fleet may plan on it, one per "
+        "robot when the scenario places each robot's start and end (then sessions have that many robots)"
+    )
+    ends: list[list[float]] = Field(description="[lon, lat] where each robot ends, as starts")
     seed: int
 
 

@@ -53,16 +53,19 @@ class Client:
 
 
 def scenario_from_api(detail: dict[str, Any], budgets: list[float]) -> Scenario:
-    """The server's scenario rebuilt from its published vertices (exact: no re-sampling)."""
+    """The server's scenario rebuilt from its published vertices and start and end points (exact: no
+    re-sampling). One start row is the depot of any fleet; one per robot fixes the fleet."""
     pts = np.asarray([p[:2] for p in detail["points"]], dtype=float)
     owner = np.asarray([int(p[2]) for p in detail["points"]], dtype=np.int64)
     regions = [Region(name=n) for n in detail["region_names"]]
+    starts, ends = detail["starts"], detail["ends"]
     return build(
         detail["name"],
         regions,
         pts,
         owner,
-        detail["depot"],
+        starts[0] if len(starts) == 1 else starts,
+        end=ends[0] if len(ends) == 1 else ends,
         robots=len(budgets),
         budget=budgets,
         gammas=detail["gammas"],

@@ -203,7 +203,7 @@ class Scenarios(ServiceBase):
 
     def scenario_info(self, row: ScenarioRow, *, detail: bool = False) -> dict[str, Any]:
         """What the scenario list shows of ``row`` (from the row alone) and, with ``detail``, the scenario's
-        regions, observation vertices and seed (from the scenario built)."""
+        regions, observation vertices, start and end points and seed (from the scenario built)."""
         row = self._listed(row)
         # _listed fills in the listed fields; every row is stored with its depot.
         assert row.default_budget_m is not None and row.gammas is not None and row.depot is not None
@@ -225,5 +225,6 @@ class Scenarios(ServiceBase):
             out["points"] = [
                 [float(x), float(y), int(r)] for (x, y), r in zip(base.points, base.point_region, strict=True)
             ]
+            out["starts"], out["ends"] = base.starts.tolist(), base.ends.tolist()
             out["seed"] = row.seed
         return out

@@ -65,11 +65,12 @@ def test_full_session_matches_core_replay(server: Server) -> None:
             lines = [f for f in opt["tours"]["features"] if f["properties"]["kind"] == "tour"]
             tours = [f["properties"]["vertices"] for f in lines]
             assert tours == [list(map(int, t)) for t in tours_expected]
-            for f, t, budget in zip(lines, tours, opt["budgets_m"], strict=True):
+            for robot, (f, t, budget) in enumerate(zip(lines, tours, opt["budgets_m"], strict=True)):
                 coords = f["geometry"]["coordinates"]
                 assert coords[0] == coords[-1] == scen.starts[0].tolist()  # closed tours from the depot
                 assert coords[1:-1] == scen.points[t].tolist()
-                assert f["properties"]["length_m"] == pytest.approx(tour_length(scen, np.array(t, dtype=int)), abs=0.1)
+                length = tour_length(scen, np.array(t, dtype=int), robot)
+                assert f["properties"]["length_m"] == pytest.approx(length, abs=0.1)
                 assert f["properties"]["length_m"] <= budget + 0.1
             phi = [x["value"] for x in opt["features"]]
             assert phi == pytest.approx(features(scen, [np.array(t, dtype=int) for t in tours]).tolist())

@@ -9,9 +9,12 @@ import json
 import re
 
 import httpx
+import numpy as np
 import pytest
 
 from app.local_server import Server
+from app.simulate import scenario_from_api
+from core.features import tour_length
 
 from .conftest import small_upload
 
@@ -84,6 +87,12 @@ def test_a_drawn_mixed_fleet_is_planned_from_each_robots_own_start(fresh_server:
     a = httpx.get(f"{fresh_server.url}/api/v1/scenarios/{row['id']}").json()
     b = httpx.get(f"{fresh_server.url}/api/v1/scenarios/{reupload.json()['id']}").json()
     assert a["points"] == b["points"]
+    assert a["starts"] == [[146.0, -18.0], list(start2)] and a["ends"] == [[146.0, -18.0], list(end2)]
+    # a script rebuilds the mixed fleet from the published scenario: the same tour lengths as the server's
+    local = scenario_from_api(a, [120_000.0, 150_000.0])
+    for k in (1, 2):
+        got = tour_length(local, np.array(lines[k]["properties"]["vertices"], dtype=int), k - 1)
+        assert got == pytest.approx(lines[k]["properties"]["length_m"], abs=0.1)
     # a session on it has the drawing's fleet: two robots, not three
     r = httpx.post(fresh_server.url + "/api/v1/sessions", json={"scenario_id": row["id"], "robots": 3})
     assert r.status_code == 422 and "plan it with 2 robots, not 3" in r.json()["detail"]
