@@ -79,3 +79,38 @@ def test_gpx_waypoints_routes_and_escaping(scen, tours) -> None:
     assert first.find("g:desc", NS).text == scen.regions[scen.point_region[v]].name
     rtes = root.findall("g:rte", NS)
     assert [len(r.findall("g:rtept", NS)) for r in rtes] == [len(t) + 2 for t in tours]
+
+
+def test_a_mixed_fleet_exports_each_robots_start_and_end(scen) -> None:
+    """Robot 1 at the demo's depot, robot 2 from a ship to a second harbour: a Point per distinct start or end
+    naming its robots, every line and GPX route from the robot's own start to its own end, the waypoint table's
+    distances summing to the tour lengths."""
+    depot = scen.starts[0].tolist()
+    ship, harbour = [146.2, -17.2], [145.8, -16.6]
+    mixed = S.build(
+        "mixed", scen.regions, scen.points, scen.point_region, [depot, ship], end=[depot, harbour], robots=2, budget=3e5
+    )
+    tours = solve(mixed, np.ones(mixed.n_features), solver="greedy").tours
+    assert all(len(t) for t in tours)
+    fc = geo.tours_geojson(mixed, tours)
+    points = {
+        f["properties"]["name"]: f["geometry"]["coordinates"]
+        for f in fc["features"]
+        if f["properties"]["kind"] == "depot"
+    }
+    assert points == {"Start R1; End R1": depot, "Start R2": ship, "End R2": harbour}
+    lines = [f["geometry"]["coordinates"] for f in fc["features"] if f["properties"]["kind"] == "tour"]
+    assert [(c[0], c[-1]) for c in lines] == [(depot, depot), (ship, harbour)]
+    gpx = ET.fromstring(geo.tours_gpx(mixed, tours, "mixed"))
+    routes = gpx.findall("g:rte", NS)
+    ends = [(r.findall("g:rtept", NS)[0], r.findall("g:rtept", NS)[-1]) for r in routes]
+    assert [(a.findtext("g:name", namespaces=NS), b.findtext("g:name", namespaces=NS)) for a, b in ends] == [
+        ("Start R1", "End R1"),
+        ("Start R2", "End R2"),
+    ]
+    assert [float(ends[1][0].get("lon")), float(ends[1][0].get("lat"))] == pytest.approx(ship)
+    table = geo.waypoints(mixed, tours)
+    for k, stops in enumerate(table):
+        assert [s["stop"] for s in (stops[0], stops[-1])] == ["Start", "End"] and len(stops) == len(tours[k]) + 2
+        assert stops[-1]["total_km"] == pytest.approx(tour_lengths(mixed, tours)[k] / 1000, abs=0.01)
+        assert sum(s["leg_km"] for s in stops) == pytest.approx(stops[-1]["total_km"], abs=0.01 * len(stops))
