@@ -90,11 +90,13 @@ def test_a_bad_drawing_is_named_and_given_back(server: Server, page) -> None:  #
     draw_region(page, [(0.40, 0.40), (0.60, 0.60), (0.60, 0.40), (0.40, 0.60)])
     page.click("[data-testid=draw-depot]")
     click_map(page, 0.3, 0.3)
+    page.fill("[data-testid=robot-budget-1]", "77")
     page.click("[data-testid=draw-start]")
     page.wait_for_selector("[data-testid=draw-error]")
     assert "crosses itself" in page.inner_text("[data-testid=draw-error]")
     # the drawing is back on the map and in the list, the depot with it
     assert page.locator("[data-testid=draw-regions] li").count() == 1
     assert "Depot: 1" in page.inner_text("[data-testid=draw-depot-at]")
+    assert page.input_value("[data-testid=robot-budget-1]") == "77"
     # the refused post is the page's 422 (Chromium logs it); nothing else went wrong
     assert [p for p in page.problems if "status of 422" not in p] == []
