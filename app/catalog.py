@@ -131,6 +131,32 @@ def precheck_upload(data: Any, settings: Settings) -> None:
                 )
 
 
+def check_robot_numbers(data: Mapping[str, Any], max_robots: int) -> None:
+    """Refuse start/end points numbered beyond the robots a session may have (the number makes the fleet)."""
+    for k, f in enumerate(data.get("features") or []):
+        props = f.get("properties") if isinstance(f, Mapping) else None
+        robot = props.get("robot") if isinstance(props, Mapping) and props.get("role") is not None else None
+        if isinstance(robot, int) and not isinstance(robot, bool) and robot > max_robots:
+            raise S.ScenarioError(f"feature {k}: robot {robot}; a fleet has at most {max_robots} robots")
+
+
+def check_drawing(data: Any) -> None:
+    """What a drawing must be beyond an upload: at least one region, and no region whose edges cross (an upload's
+    crossing ring is repaired; on the page it is a slip of the mouse, so the person redraws it)."""
+    feats = data.get("features") if isinstance(data, Mapping) else None
+    regions = [f for f in feats or [] if isinstance(f, Mapping) and not (f.get("properties") or {}).get("role")]
+    if not regions:
+        raise S.ScenarioError("draw at least one region: click 'Draw a region', click its corners, then 'Finish'")
+    for k, f in enumerate(regions):
+        name = (f.get("properties") or {}).get("name") or f"Region {k + 1}"
+        try:
+            geom = shape(f.get("geometry"))
+        except Exception:  # the upload's own checks name malformed geometry
+            continue
+        if geom.geom_type == "Polygon" and not geom.is_valid:
+            raise S.ScenarioError(f"region {name!r} crosses itself: redraw it so that its edges do not cross")
+
+
 def parse_depot(value: Any) -> list[float]:
     """``[lon, lat]`` as two finite floats in range, or a ScenarioError naming what is wrong."""
     if not isinstance(value, (list, tuple)) or len(value) != 2:
@@ -147,12 +173,17 @@ def parse_depot(value: Any) -> list[float]:
 
 
 def build_upload(
-    data: Mapping[str, Any], depot: Sequence[float], *, name: str, seed: int, settings: Settings
+    data: Mapping[str, Any], depot: Sequence[float] | None, *, name: str, seed: int, settings: Settings
 ) -> S.Scenario:
-    """Validate and build an uploaded scenario (1 robot; sessions choose their fleet). Raises on bad input."""
+    """Validate and build an uploaded scenario. Raises on bad input.
+
+    Without per-robot start and end points in the file it has 1 robot and sessions choose their fleet; a file
+    placing them for ``K`` robots fixes the fleet at ``K``. ``depot`` may be left out when the file has one.
+    """
     precheck_upload(data, settings)
-    dep = parse_depot(depot)
-    return G.from_geojson(dict(data), dep, robots=1, seed=seed, name=name, max_regions=settings.max_regions)
+    check_robot_numbers(data, settings.max_robots)
+    dep = None if depot is None else parse_depot(depot)
+    return G.from_geojson(dict(data), dep, seed=seed, name=name, max_regions=settings.max_regions)
 
 
 def new_scenario_id() -> str:
@@ -193,7 +224,7 @@ def fleet_nbytes(scenario: S.Scenario) -> int:
     """Estimated memory of a cached fleet scenario: its distance matrix (computed before it is cached), node
     and access arrays, and about 2 kB of objects. Its regions are the base scenario's, not counted again.
     Measured with tracemalloc: 7 kB on the demo, 22 kB on the 17 GBR zones, both within 10 % of this."""
-    nodes = scenario.n_points + 2
+    nodes = scenario.n_nodes
     return 8 * nodes * nodes + 16 * nodes + scenario.access.size + 2048
 
 
@@ -260,7 +291,7 @@ class Catalog:
                 hit = BUILTINS[row.builtin].build(robots=1, seed=row.seed)
             else:
                 data = self._load_geojson(row.id) if self._load_geojson is not None else row.geojson
-                hit = G.from_geojson(data, row.depot, robots=1, seed=row.seed, name=row.name)
+                hit = G.from_geojson(data, row.depot, seed=row.seed, name=row.name)
             self._put(self._base, row.id, hit, base_nbytes(hit))
         return hit
 

@@ -103,6 +103,10 @@ Sess = Annotated[SessionRow, Depends(session_for)]
         200: {
             "links": {
                 "GetScenario": {"operationId": "get_scenario", "parameters": {"scenario_id": "$response.body#/0/id"}},
+                "GetScenarioGeojson": {
+                    "operationId": "get_scenario_geojson",
+                    "parameters": {"scenario_id": "$response.body#/0/id"},
+                },
                 "CreateSession": {
                     "operationId": "create_session",
                     "requestBody": {"scenario_id": "$response.body#/0/id"},
@@ -122,6 +126,23 @@ def list_scenarios(svc: Svc) -> list[dict[str, Any]]:
 def get_scenario(scenario_id: str, svc: Svc) -> dict[str, Any]:
     """Regions (display GeoJSON), every observation vertex and the depot: enough to rebuild it exactly."""
     return svc.scenario_info(svc.scenario_row(scenario_id), detail=True)
+
+
+@router.get(
+    "/scenarios/{scenario_id}/geojson",
+    tags=["scenarios"],
+    responses={
+        200: {
+            "content": {"application/geo+json": {}},
+            "description": "The scenario as POST /api/v1/scenarios takes it: regions, start and end points (Point "
+            "features with a role), depot, name and seed; uploading it again rebuilds the same scenario.",
+        },
+        **_errors(404),
+    },
+)
+def get_scenario_geojson(scenario_id: str, svc: Svc) -> Response:
+    """The scenario as a GeoJSON file (a drawn scenario as drawn)."""
+    return attachment(svc.scenario_file(svc.scenario_row(scenario_id)))
 
 
 async def read_json_body(request: Request, limit: int) -> Any:
@@ -151,6 +172,10 @@ async def read_json_body(request: Request, limit: int) -> Any:
         201: {
             "links": {
                 "GetScenario": {"operationId": "get_scenario", "parameters": {"scenario_id": "$response.body#/id"}},
+                "GetScenarioGeojson": {
+                    "operationId": "get_scenario_geojson",
+                    "parameters": {"scenario_id": "$response.body#/id"},
+                },
                 "CreateSession": {
                     "operationId": "create_session",
                     "requestBody": {"scenario_id": "$response.body#/id"},
