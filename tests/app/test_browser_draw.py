@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from app.local_server import Server
 
-from .test_browser import browser, page, shot  # noqa: F401 (the browser fixtures, shared)
+from .test_browser import page, shot  # noqa: F401 (the browser fixtures, shared)
 
 
 def click_map(pg, fx: float, fy: float) -> None:
