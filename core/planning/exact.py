@@ -2,12 +2,14 @@
 
 The tests and ``tourpref bench exact`` check the heuristics against it. Locations a robot cannot reach at
 all (``start -> v -> end`` alone over its budget) are left out of its copy set before the model is built,
-which is exact and keeps tight-budget instances small.
+which is exact and keeps tight-budget instances small. :func:`exact_max_min` is the same model with a
+max-min objective over several weight vectors: the fair plan of a group (:mod:`core.consensus`).
 """
 
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -44,6 +46,41 @@ def exact(
     Raises ``ValueError`` when the instance has more than ``max_vertices`` robot-vertex copies and
     ``RuntimeError`` when HiGHS does not prove optimality within ``time_limit`` seconds (over all rounds).
     """
+    return _milp(scenario, [w], None, max_vertices=max_vertices, time_limit=time_limit)
+
+
+def exact_max_min(
+    scenario: Scenario,
+    ws: Sequence[np.ndarray],
+    scale: Sequence[float],
+    *,
+    max_vertices: int = EXACT_MAX_VERTICES,
+    time_limit: float = 120.0,
+) -> list[np.ndarray]:
+    """Tours maximising ``min_p R(T, ws[p]) / scale[p]`` exactly: the model of :func:`exact` with one more
+    variable ``t`` (maximised) and a row ``t <= sum_ic gain_p[i, c] z(i, c) / scale[p]`` per weight vector.
+
+    The shared ``z`` stays exact: for fixed visit counts, filling each region's ``z`` in order maximises
+    every person's reward at once (every gain row is non-increasing), so no other ``z`` can raise the
+    minimum. ``scale`` must be positive. Limits and errors as :func:`exact`.
+    """
+    if len(ws) != len(scale) or not len(ws):
+        raise ValueError(f"{len(ws)} weight vectors for {len(scale)} scales; give one scale per vector, at least one")
+    if any(not np.isfinite(c) or c <= 0 for c in scale):
+        raise ValueError("every scale must be a positive number")
+    return _milp(scenario, ws, [float(c) for c in scale], max_vertices=max_vertices, time_limit=time_limit)
+
+
+def _milp(
+    scenario: Scenario,
+    ws: Sequence[np.ndarray],
+    scale: list[float] | None,
+    *,
+    max_vertices: int,
+    time_limit: float,
+) -> list[np.ndarray]:
+    """The MILP of :func:`exact`: its objective ``R(T, ws[0])`` when ``scale`` is None, else the max-min of
+    :func:`exact_max_min`."""
     import time
 
     from scipy.optimize import Bounds, LinearConstraint, milp
@@ -60,7 +97,7 @@ def exact(
             "(about 15 locations with 2 robots); pass max_vertices= to override"
         )
     t0 = time.perf_counter()
-    gain = gain_table(scenario, w)
+    gains = [gain_table(scenario, w) for w in ws]
     region = scenario.point_region
     m = scenario.n_robots
     out: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * m
@@ -96,13 +133,24 @@ def exact(
         rows.append(({j: float(d[a, b]) for (a, b), j in xk.items()}, -np.inf, float(scenario.budgets[k])))
         for a, b in itertools.combinations(V, 2):  # |S| = 2 subtour cuts
             rows.append(({xk[a, b]: 1.0, xk[b, a]: 1.0, yvar[k, a]: -1.0}, -np.inf, 0.0))
+    # With one objective the z carry its gains; for the max-min, t carries the objective and each weight
+    # vector gets a row t - sum gain_p z / scale_p <= 0.
+    zvar: dict[tuple[int, int], int] = {}
     for i in range(scenario.n_regions):
         ys = [j for (k, v), j in yvar.items() if region[v] == i]
         if ys:
-            zs = [var(-float(gain[i, c]), False) for c in range(len(ys))]
-            rows.append(({**{j: -1.0 for j in ys}, **{z: 1.0 for z in zs}}, 0, 0))
+            for c in range(len(ys)):
+                zvar[i, c] = var(-float(gains[0][i, c]) if scale is None else 0.0, False)
+            rows.append(({**{j: -1.0 for j in ys}, **{zvar[i, c]: 1.0 for c in range(len(ys))}}, 0, 0))
     n_var = len(cost)
     ub = np.ones(n_var)
+    if scale is not None:
+        tvar = var(-1.0, False)
+        n_var = len(cost)
+        ub = np.append(ub, np.inf)
+        for gain, c_p in zip(gains, scale, strict=True):
+            coef = {z: -float(gain[i, c]) / c_p for (i, c), z in zvar.items()}
+            rows.append(({**coef, tvar: 1.0}, -np.inf, 0.0))
 
     while True:
         left = time_limit - (time.perf_counter() - t0)
