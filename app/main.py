@@ -131,10 +131,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         response.headers.setdefault("X-Frame-Options", "DENY")
         return response
 
-    from .routes import api, pages
+    from .routes import api, pages, studies
 
     app.include_router(api.router)
+    app.include_router(studies.router)
     app.include_router(pages.router)
+    app.include_router(studies.pages)
     app.mount("/static", StaticFiles(directory=str(ROOT / "static")), name="static")
     app.mount("/vendor/leaflet", StaticFiles(directory=xleaflet.BASE_DIR), name="leaflet")
     app.mount("/vendor/swagger-ui", StaticFiles(directory=str(SWAGGER_ASSETS)), name="swagger-ui")

@@ -71,6 +71,30 @@ class ScenarioRow(Base):
     gammas: Mapped[list | None] = mapped_column(JSON, nullable=True)
 
 
+class StudyRow(Base):
+    """A study: one join link through which many people each start a session with the same settings.
+
+    ``status`` is ``open`` (anyone with the link may join) or ``closed`` (joining is refused; the sessions
+    already started go on). The sessions point to it (``sessions.study_id``).
+    """
+
+    __tablename__ = "studies"
+
+    id: Mapped[str] = mapped_column(String(40), primary_key=True)
+    label: Mapped[str] = mapped_column(String(200))
+    scenario_id: Mapped[str] = mapped_column(ForeignKey("scenarios.id"), index=True)
+    robots: Mapped[int] = mapped_column(Integer)
+    budgets: Mapped[list] = mapped_column(JSON)
+    questions: Mapped[int] = mapped_column(Integer)
+    user_model: Mapped[str] = mapped_column(String(16))
+    method: Mapped[str] = mapped_column(String(64))
+    solver: Mapped[str] = mapped_column(String(64))
+    status: Mapped[str] = mapped_column(String(16), default="open")  # "open" | "closed"
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+    scenario: Mapped[ScenarioRow] = relationship(lazy="joined")
+
+
 class SessionRow(Base):
     """One elicitation session. ``token_hash`` is the SHA-256 of the bearer token (the token is never stored)."""
 
@@ -94,6 +118,10 @@ class SessionRow(Base):
     initial_state: Mapped[dict] = mapped_column(JSON)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)
+    #: The study the session was joined through (None for a session started on its own).
+    study_id: Mapped[str | None] = mapped_column(
+        ForeignKey("studies.id", name="fk_sessions_study_id_studies"), nullable=True, index=True
+    )
 
     scenario: Mapped[ScenarioRow] = relationship(lazy="joined")
 

@@ -206,7 +206,9 @@ def _names(registry: Any) -> Any:
     return extra
 
 
-class SessionCreate(Strict):
+class Fleet(Strict):
+    """What a session and a study both fix: scenario, fleet, questions, user model, method."""
+
     model_config = ConfigDict(extra="forbid", json_schema_extra=_fleet_rule)
 
     scenario_id: str = Field(max_length=40, description="a scenario of GET /api/v1/scenarios (404 if none)")
@@ -214,24 +216,27 @@ class SessionCreate(Strict):
     robots: int = Field(DEFAULT_ROBOTS, ge=1, le=MAX_ROBOTS, strict=True)
     questions: int = Field(10, ge=1, le=MAX_QUESTIONS, strict=True)
     user_model: Literal["deterministic", "noisy"] = "noisy"
-    seed: int | None = Field(None, ge=0, lt=2**31, strict=True)
     method: str | None = Field(
         None,
         max_length=64,
         json_schema_extra=_names(learning.GENERATORS),
         description="a query generator (default: by user_model)",
     )
-    solver: str | None = Field(
-        None,
-        max_length=64,
-        json_schema_extra=_names(planning.INTERACTIVE),
-        description="a GTOP solver (default: the server's)",
-    )
     budgets: list[Annotated[float, Field(strict=True, gt=0, le=MAX_BUDGET_M)]] | None = Field(
         None,
         max_length=MAX_ROBOTS,
         description="metres: none (the scenario's default), one for every robot, or one per robot; 422 if no "
         "robot could reach any region of the scenario",
+    )
+
+
+class SessionCreate(Fleet):
+    seed: int | None = Field(None, ge=0, lt=2**31, strict=True)
+    solver: str | None = Field(
+        None,
+        max_length=64,
+        json_schema_extra=_names(planning.INTERACTIVE),
+        description="a GTOP solver (default: the server's)",
     )
     label: str | None = Field(
         None, max_length=200, pattern=NO_NUL, description="a note shown on the pages and in the export"
@@ -255,6 +260,7 @@ class SessionOut(BaseModel):
     answered: int
     created_at: str | None
     updated_at: str | None
+    study_id: str | None = Field(description="the study the session was joined through (null: started on its own)")
 
 
 class SessionCreated(SessionOut):
@@ -324,3 +330,69 @@ class ResultOut(BaseModel):
 
 class ExportOut(BaseModel):
     sessions: list[dict[str, Any]] = Field(description="every session: settings, learned weights, answers")
+
+
+# -- studies ---------------------------------------------------------------------------------------------------
+class StudyCreate(Fleet):
+    label: str = Field(
+        min_length=1, max_length=200, pattern=r"^[^\u0000]*\S[^\u0000]*$", description="what the study asks"
+    )
+
+
+class StudyJoin(Strict):
+    label: str | None = Field(
+        None, max_length=200, pattern=NO_NUL, description="the participant's name or note, shown on the dashboard"
+    )
+
+
+class StudyOut(BaseModel):
+    id: str
+    label: str
+    scenario_id: str
+    robots: int
+    budgets_m: list[float]
+    questions: int
+    user_model: str
+    method: str
+    solver: str = Field(description="the planner of every session and of the group's plans")
+    status: Literal["open", "closed"] = Field(description="closed: joining is refused (409)")
+    participants: int = Field(description="sessions started through the join link")
+    created_at: str | None
+    join_url: str = Field(description="the link to hand out: each person who opens it gets a session of their own")
+    qr_url: str = Field(description="a PNG QR code of join_url")
+
+
+class Participant(BaseModel):
+    id: str = Field(description="the participant's session")
+    label: str | None
+    status: Literal["active", "done", "converged"]
+    answered: int
+    questions: int
+    weights: list[Weight] = Field(description="the learned estimate, as the session's result gives it")
+    importance: list[float] = Field(description="per region (in the order of regions): the sum over decays")
+    share: float | None = Field(
+        description="R_p(consensus) / R_p(T*_p): the share of their own best plan's reward the consensus gives "
+        "them (null until they answer)"
+    )
+    fair_share: float | None = Field(description="the same under the fair plan")
+
+
+class GroupPlanOut(BaseModel):
+    rule: str = Field(description="how the plan is made from the participants' weights")
+    method: Literal["mean", "exact", "heuristic"] = Field(
+        description="mean: GTOP of the consensus weights; exact: the max-min MILP; heuristic: re-weighting"
+    )
+    participants: int = Field(description="participants who have answered at least once (the others do not count)")
+    weights: list[Weight] | None = Field(description="the consensus weights (null for the fair plan)")
+    importance: list[float] | None
+    tours: dict[str, Any] = Field(description="GeoJSON FeatureCollection: one LineString per robot, the depot Point")
+    lengths_m: list[float]
+    share_min: float = Field(description="the smallest participant's share under this plan")
+    share_mean: float
+
+
+class StudyDetail(StudyOut):
+    regions: list[str]
+    sessions: list[Participant]
+    consensus: GroupPlanOut | None = Field(description="null until someone has answered")
+    fair: GroupPlanOut | None = Field(description="maximises the smallest share; null until someone has answered")

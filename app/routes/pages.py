@@ -1,5 +1,7 @@
 """The HTML pages: start, question, result, resume and admin. Thin: forms in, :mod:`app.services` calls, templates out.
 
+The study pages (join link, QR code, dashboard) are in :mod:`.studies`.
+
 A browser holds a session's token in an HttpOnly cookie scoped to the session's URL (``/s/<id>``), set when the
 session starts, so the session URL resumes where it stopped. Another browser resumes by entering the session
 key (shown on the pages) once. Forms post and redirect (303), so a reload never answers twice; a stale form
@@ -297,21 +299,41 @@ def download(request: Request, session_id: str, name: str) -> Response:
 
 
 # -- admin page ----------------------------------------------------------------------------------------------
+def admin_context(svc: Service, **extra: Any) -> dict[str, Any]:
+    """The signed-in admin page: every session, every study and the new-study form's choices."""
+    return {
+        "sessions": svc.all_sessions(),
+        "studies": [(st, svc.participants(st)) for st in svc.all_studies()],
+        "scenarios": [svc.scenario_info(r) for r in svc.list_scenarios()],
+        "methods": sorted(learning.GENERATORS),
+        "max_robots": svc.settings.max_robots,
+        "max_questions": svc.settings.max_questions,
+        "message": None,
+        "disabled": False,
+        "form": {},
+        **extra,
+    }
+
+
+def _admin_refused(request: Request, svc: Service, exc: ServiceError) -> HTMLResponse:
+    return _render(
+        request,
+        "admin.html",
+        status=exc.status,
+        message=exc.message,
+        disabled=not svc.settings.admin_token,
+        sessions=None,
+    )
+
+
 @router.get("/admin", response_class=HTMLResponse)
 def admin_page(request: Request) -> Response:
     svc = _svc(request)
     try:
         svc.check_admin(request.cookies.get(ADMIN_COOKIE))
     except ServiceError as exc:
-        return _render(
-            request,
-            "admin.html",
-            status=exc.status,
-            message=exc.message,
-            disabled=not svc.settings.admin_token,
-            sessions=None,
-        )
-    return _render(request, "admin.html", sessions=svc.all_sessions(), message=None, disabled=False)
+        return _admin_refused(request, svc, exc)
+    return _render(request, "admin.html", **admin_context(svc))
 
 
 @router.post("/admin/login")
@@ -320,14 +342,7 @@ def admin_login(request: Request, token: str = Form("")) -> Response:
     try:
         svc.check_admin(token.strip())
     except ServiceError as exc:
-        return _render(
-            request,
-            "admin.html",
-            status=exc.status,
-            message=exc.message,
-            disabled=not svc.settings.admin_token,
-            sessions=None,
-        )
+        return _admin_refused(request, svc, exc)
     resp = RedirectResponse("/admin", status_code=303)
     resp.set_cookie(ADMIN_COOKIE, token.strip(), path="/admin", httponly=True, samesite="strict")
     return resp

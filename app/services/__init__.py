@@ -10,6 +10,7 @@ after a restart, serves any session. Its methods are written by concept, one mod
 * :mod:`.results`: the learned estimate, the result and a session's files;
 * :mod:`.views`: what the question and result pages show;
 * :mod:`.export`: the admin token and the export of every session;
+* :mod:`.studies`: studies (one join link for many sessions), the group's plans and their files;
 
 with :mod:`.pairs` (a proposal's two options) and :mod:`.prefetch` (next queries computed ahead). The errors
 a service raises are :mod:`app.errors`'.
@@ -31,10 +32,11 @@ from .prefetch import Prefetch
 from .results import ESTIMATE_CACHE_SIZE, Results
 from .scenarios import Scenarios
 from .sessions import Sessions
+from .studies import Studies
 from .views import Views
 
 
-class Service(Scenarios, Sessions, Loop, Results, Views, Admin):
+class Service(Scenarios, Sessions, Loop, Results, Views, Admin, Studies):
     """Sessions and scenarios on one database. One instance per app; holds no session state."""
 
     def __init__(self, settings: Settings, factory: sessionmaker[Session], catalog: Catalog | None = None) -> None:
@@ -45,3 +47,5 @@ class Service(Scenarios, Sessions, Loop, Results, Views, Admin):
         self._rendered = LRUCache(RENDERED_CACHE_BYTES, getsizeof=maps_nbytes)
         self._cache_lock = threading.Lock()
         self._estimates = LRUCache(ESTIMATE_CACHE_SIZE)
+        self._studies = {}
+        self._study_lock = threading.Lock()

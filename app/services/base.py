@@ -20,9 +20,13 @@ from ..config import Settings
 from .prefetch import Prefetch
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from core.scenario import Scenario
 
-    from ..models import AnswerRow, QueryRow, ScenarioRow, SessionRow
+    from ..models import AnswerRow, QueryRow, ScenarioRow, SessionRow, StudyRow
+    from .sessions import SessionSettings
+    from .studies import Computed
 
 
 class ServiceBase:
@@ -45,8 +49,34 @@ class ServiceBase:
         def scenario_row(self, scenario_id: str) -> ScenarioRow: ...  # .scenarios
         def default_budget(self, row: ScenarioRow) -> float: ...  # .scenarios
         def load(self, session_id: str) -> SessionRow: ...  # .sessions
+        def check_settings(  # .sessions
+            self,
+            scenario_id: str,
+            *,
+            robots: int,
+            questions: int,
+            user_model: str,
+            budgets: Sequence[float] | None = None,
+            method: str | None = None,
+            solver: str | None = None,
+        ) -> SessionSettings: ...
+        def create_session(  # .sessions
+            self,
+            scenario_id: str,
+            *,
+            robots: int,
+            questions: int,
+            user_model: str,
+            budgets: Sequence[float] | None = None,
+            method: str | None = None,
+            solver: str | None = None,
+            seed: int | None = None,
+            label: str | None = None,
+            study_id: str | None = None,
+        ) -> tuple[SessionRow, str]: ...
         def scenario_of(self, sess: SessionRow) -> Scenario: ...  # .sessions
         def answers(self, sess: SessionRow, *, include_undone: bool = False) -> list[AnswerRow]: ...  # .sessions
         def question_maps(self, sess: SessionRow, q: QueryRow) -> dict[str, maps.MapParts]: ...  # .loop
         def weights(self, sess: SessionRow) -> np.ndarray: ...  # .results
+        def study_maps(self, study: StudyRow) -> tuple[Computed, dict[str, maps.MapParts]]: ...  # .studies
         def result(self, sess: SessionRow) -> dict[str, Any]: ...  # .results

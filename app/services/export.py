@@ -26,8 +26,9 @@ from .sessions import answer_dict, hash_token, session_summary
 #: The admin export's formats, with their media types.
 EXPORT_MEDIA_TYPES: dict[str, str] = {"json": "application/json", "csv": "text/csv; charset=utf-8"}
 
-#: The export's CSV columns. ``estimate`` (which point estimate the weights are, as in the JSON export) is the
-#: last column, so the columns before it keep the positions they had before it was added.
+#: The export's CSV columns. ``estimate`` (which point estimate the weights are, as in the JSON export) and
+#: ``study_id`` (the study a session was joined through, empty otherwise) come last, so the columns before
+#: them keep the positions they had before they were added.
 EXPORT_CSV_COLUMNS = [
     "session_id",
     "label",
@@ -47,6 +48,7 @@ EXPORT_CSV_COLUMNS = [
     "gamma",
     "weight",
     "estimate",
+    "study_id",
 ]
 
 
@@ -108,12 +110,26 @@ class Admin(ServiceBase):
                         "",
                         "",
                         s["estimate"],
+                        s["study_id"] or "",
                     ]
                 )
             for w in s["weights"]:
                 out.writerow(
                     head
-                    + ["weight", "", "", "", "", "", "", w["region"], w["gamma"], f"{w['weight']:.10g}", s["estimate"]]
+                    + [
+                        "weight",
+                        "",
+                        "",
+                        "",
+                        "",
+                        "",
+                        "",
+                        w["region"],
+                        w["gamma"],
+                        f"{w['weight']:.10g}",
+                        s["estimate"],
+                        s["study_id"] or "",
+                    ]
                 )
         return buf.getvalue()
 

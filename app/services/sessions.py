@@ -10,6 +10,7 @@ import hashlib
 import hmac
 import secrets
 from collections.abc import Sequence
+from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
@@ -22,7 +23,7 @@ from core.scenario import Scenario
 from ..config import MAX_BUDGET_M
 from ..db import transaction, unstorable_text
 from ..errors import BadInput, NotFound, Unauthorized
-from ..models import AnswerRow, SessionRow
+from ..models import AnswerRow, ScenarioRow, SessionRow
 from .base import ServiceBase
 
 #: How the learner is chosen when a session names no method. A noisy person (the usual case) gets the
@@ -44,8 +45,22 @@ def hash_token(token: str) -> str:
 _DUMMY_HASH = hash_token(secrets.token_urlsafe(24))
 
 
+@dataclass(frozen=True)
+class SessionSettings:
+    """A session's settings as checked and completed by :meth:`Sessions.check_settings`."""
+
+    row: ScenarioRow
+    robots: int
+    budgets: list[float]
+    questions: int
+    user_model: str
+    method: str
+    solver: str
+    scenario: Scenario
+
+
 class Sessions(ServiceBase):
-    def create_session(
+    def check_settings(
         self,
         scenario_id: str,
         *,
@@ -55,10 +70,9 @@ class Sessions(ServiceBase):
         budgets: Sequence[float] | None = None,
         method: str | None = None,
         solver: str | None = None,
-        seed: int | None = None,
-        label: str | None = None,
-    ) -> tuple[SessionRow, str]:
-        """A new session and its bearer token (returned once, stored only as a hash)."""
+    ) -> SessionSettings:
+        """A session's settings checked and completed (the scenario's default budget, the method for the user
+        model, the server's solver): BadInput or NotFound naming what is wrong. Studies check theirs here too."""
         s = self.settings
         if not (1 <= robots <= s.max_robots):
             raise BadInput(f"robots must be between 1 and {s.max_robots}, got {robots}")
@@ -72,8 +86,6 @@ class Sessions(ServiceBase):
         solver = solver or s.solver
         if solver not in planning.INTERACTIVE:
             raise BadInput(f"unknown solver {solver!r}; sessions plan with one of {sorted(planning.INTERACTIVE)}")
-        if seed is None:
-            seed = secrets.randbelow(2**31)
         row = self.scenario_row(scenario_id)
         if budgets is None or len(budgets) == 0:
             budgets = [self.default_budget(row)] * robots
@@ -87,25 +99,54 @@ class Sessions(ServiceBase):
             raise BadInput(f"every budget must be at most {MAX_BUDGET_M:.0f} metres (twice round the Earth)")
         scen = self.catalog.for_fleet(row, robots, budgets)
         check_reachable(scen)
-        state = learning.start(scen, method=method, seed=seed, solver=solver).to_dict()
+        return SessionSettings(row, robots, [float(b) for b in budgets], questions, user_model, method, solver, scen)
+
+    def create_session(
+        self,
+        scenario_id: str,
+        *,
+        robots: int,
+        questions: int,
+        user_model: str,
+        budgets: Sequence[float] | None = None,
+        method: str | None = None,
+        solver: str | None = None,
+        seed: int | None = None,
+        label: str | None = None,
+        study_id: str | None = None,
+    ) -> tuple[SessionRow, str]:
+        """A new session and its bearer token (returned once, stored only as a hash)."""
+        c = self.check_settings(
+            scenario_id,
+            robots=robots,
+            questions=questions,
+            user_model=user_model,
+            budgets=budgets,
+            method=method,
+            solver=solver,
+        )
+        if seed is None:
+            seed = secrets.randbelow(2**31)
+        state = learning.start(c.scenario, method=c.method, seed=seed, solver=c.solver).to_dict()
         token = secrets.token_urlsafe(24)
         sess = SessionRow(
             id=secrets.token_hex(8),
             token_hash=hash_token(token),
-            scenario_id=row.id,
+            scenario_id=c.row.id,
             label=label or None,
-            robots=robots,
-            budgets=[float(b) for b in budgets],
-            questions=questions,
-            user_model=user_model,
-            method=method,
-            solver=solver,
+            robots=c.robots,
+            budgets=c.budgets,
+            questions=c.questions,
+            user_model=c.user_model,
+            method=c.method,
+            solver=c.solver,
             seed=seed,
             status="active",
             revision=0,
             answered=0,
             state=state,
             initial_state=state,
+            study_id=study_id,
         )
         with transaction(self.factory) as db:
             db.add(sess)
@@ -191,4 +232,5 @@ def session_summary(sess: SessionRow) -> dict[str, Any]:
         "answered": sess.answered,
         "created_at": iso(sess.created_at),
         "updated_at": iso(sess.updated_at),
+        "study_id": sess.study_id,
     }

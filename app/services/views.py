@@ -1,7 +1,9 @@
-"""What the question and result pages show, built from a session's stored question or its result.
+"""What the question, result and study pages show, built from a session's stored question, its result, or a
+study's computed view.
 
 The pages' templates only lay these out: per option its map, per robot its colour, length and budget, the
-visits per region side by side; on the result page the regions by importance with their weights per decay.
+visits per region side by side; on the result page the regions by importance with their weights per decay;
+on a study's dashboard the participants x regions heat map, the two group plans on maps and the shares.
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from .. import geo, maps
-from ..models import QueryRow, SessionRow
+from ..models import QueryRow, SessionRow, StudyRow
 from .base import ServiceBase
 
 
@@ -78,4 +80,42 @@ class Views(ServiceBase):
             "gammas": gammas,
             "robots": robot_rows(res["lengths_m"], res["budgets_m"]),
             "map": the_map,
+        }
+
+    def study_view(self, study: StudyRow) -> dict[str, Any]:
+        """The study dashboard: progress and importance per participant (heat map cells coloured on one scale
+        for the whole table), each group plan with its map and robots, and the shares."""
+        done, the_maps = self.study_maps(study)
+        body = done.body
+        top = max((v for s in body["sessions"] for v in s["importance"]), default=0.0)
+        rows = [
+            {
+                **s,
+                "cells": [
+                    {"value": v, "colour": maps.importance_colour(v, top), "dark": top > 0 and v / top > 0.55}
+                    for v in s["importance"]
+                ],
+            }
+            for s in body["sessions"]
+        ]
+        plans = []
+        for name, title in (("consensus", "Consensus plan"), ("fair", "Fair plan")):
+            plan = body[name]
+            if plan is not None:
+                plans.append(
+                    {
+                        "name": name,
+                        "title": title,
+                        "plan": plan,
+                        "map": the_maps[name],
+                        "robots": robot_rows(plan["lengths_m"], study.budgets),
+                    }
+                )
+        return {
+            "regions": body["regions"],
+            "rows": rows,
+            "plans": plans,
+            "participants": len(rows),
+            "answered": sum(1 for r in rows if r["answered"] > 0),
+            "finished": sum(1 for r in rows if r["status"] != "active"),
         }

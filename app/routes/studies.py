@@ -1,0 +1,287 @@
+"""Studies over REST (``/api/v1/studies``) and their pages: the join link, its QR code and the admin's dashboard.
+
+Thin, like :mod:`.api` and :mod:`.pages`: parse, authenticate, call :mod:`app.services.studies`. Creating,
+reading, closing and the downloads need the admin token (bearer on the API, the admin cookie on the pages);
+joining needs only the link and counts against the sessions rate limit, as starting a session does. The admin
+token is checked before the study is looked up, so ids cannot be probed without it.
+"""
+
+from __future__ import annotations
+
+import io
+from typing import Annotated, Any, Literal
+
+import segno
+from fastapi import APIRouter, Depends, Form, Query, Request
+from fastapi.responses import HTMLResponse, JSONResponse, PlainTextResponse, RedirectResponse, Response
+
+from .. import schemas
+from ..errors import BadInput, ServiceError
+from ..models import StudyRow
+from ..ratelimit import limit_sessions
+from ..services import Service
+from ..services.sessions import session_summary
+from ..services.studies import PLANS, STUDY_MEDIA_TYPES, study_summary
+from .api import _SESSION, _SESSION_OPS, _errors, _links, bearer, rate_limited, service
+from .files import attachment
+from .pages import ADMIN_COOKIE, _error_headers, _render, _set_session_cookie, _svc, admin_context
+
+router = APIRouter(prefix="/api/v1", generate_unique_id_function=lambda route: route.name, tags=["studies"])
+pages = APIRouter(include_in_schema=False)
+
+Svc = Annotated[Service, Depends(service)]
+Token = Annotated[str | None, Depends(bearer)]
+
+#: From a study to its admin operations: the same admin token as the request that created or read it.
+_STUDY = {"study_id": "$response.body#/id", "header.authorization": "$request.header.authorization"}
+_SAME_STUDY = {"study_id": "$request.path.study_id", "header.authorization": "$request.header.authorization"}
+
+
+def links(request: Request, study: StudyRow) -> dict[str, str]:
+    """The study's join link and QR code as absolute URLs of this server (as the request reached it)."""
+    base = str(request.base_url).rstrip("/")
+    return {"join_url": f"{base}/join/{study.id}", "qr_url": f"{base}/join/{study.id}/qr.png"}
+
+
+def out(request: Request, svc: Service, study: StudyRow) -> dict[str, Any]:
+    return {**study_summary(study, svc.participants(study)), **links(request, study)}
+
+
+@router.post(
+    "/studies",
+    status_code=201,
+    response_model=schemas.StudyOut,
+    responses={
+        201: {
+            "links": {
+                **_links(_STUDY, GetStudy="get_study", CloseStudy="close_study", GetStudyFile="get_study_file"),
+                "JoinStudy": {"operationId": "join_study", "parameters": {"study_id": "$response.body#/id"}},
+            }
+        },
+        **_errors(401, 403, 404, 422),
+    },
+)
+def create_study(body: schemas.StudyCreate, request: Request, svc: Svc, token: Token) -> dict[str, Any]:
+    """Create a study (admin token): the settings every participant's session gets, and its join link."""
+    svc.check_admin(token)
+    study = svc.create_study(
+        body.scenario_id,
+        label=body.label,
+        robots=body.robots,
+        questions=body.questions,
+        user_model=body.user_model,
+        budgets=body.budgets,
+        method=body.method,
+    )
+    return out(request, svc, study)
+
+
+@router.get(
+    "/studies/{study_id}",
+    response_model=schemas.StudyDetail,
+    responses={
+        200: {"links": _links(_SAME_STUDY, GetStudyFile="get_study_file", CloseStudy="close_study")},
+        **_errors(401, 403, 404),
+    },
+)
+def get_study(study_id: str, request: Request, svc: Svc, token: Token) -> JSONResponse:
+    """Every participant's progress, weights and shares, and the group's two plans (admin token)."""
+    svc.check_admin(token)
+    study = svc.study_row(study_id)
+    # Returned as built (the schema documents it): the body is computed once per change, not per view.
+    return JSONResponse({**svc.study_detail(study), **links(request, study)})
+
+
+@router.post(
+    "/studies/{study_id}/sessions",
+    status_code=201,
+    response_model=schemas.SessionCreated,
+    responses={
+        201: {"links": _links(_SESSION, **_SESSION_OPS)},
+        **_errors(404, 409, 422),
+        **rate_limited("TOURPREF_RATE_SESSIONS"),
+    },
+    dependencies=[Depends(limit_sessions)],
+)
+def join_study(study_id: str, svc: Svc, body: schemas.StudyJoin | None = None) -> dict[str, Any]:
+    """Join: a session of one's own with the study's settings (no token; 409 once the study is closed)."""
+    sess, token = svc.join_study(study_id, label=body.label if body else None)
+    return {**session_summary(sess), "token": token}
+
+
+@router.post(
+    "/studies/{study_id}/close",
+    response_model=schemas.StudyOut,
+    responses={200: {"links": _links(_SAME_STUDY, GetStudy="get_study")}, **_errors(401, 403, 404)},
+)
+def close_study(study_id: str, request: Request, svc: Svc, token: Token) -> dict[str, Any]:
+    """Refuse new participants from now on (admin token); sessions already started go on."""
+    svc.check_admin(token)
+    return out(request, svc, svc.close_study(study_id))
+
+
+_FILE_CONTENT = {
+    "application/json": {"schema": {"type": "object", "description": "the study as GET /studies/{id} gives it"}},
+    "text/csv": {"schema": {"type": "string", "description": "a row per participant and weight, then the consensus"}},
+    "application/geo+json": {"schema": {"type": "object", "description": "the plan's tours: a LineString per robot"}},
+    "application/gpx+xml": {"schema": {"type": "string", "description": "GPX 1.1: waypoints and a route per robot"}},
+}
+
+
+@router.get(
+    "/studies/{study_id}/consensus",
+    response_class=Response,
+    responses={
+        200: {"description": "the study or one of its plans as a file", "content": _FILE_CONTENT},
+        **_errors(401, 403, 404, 409, 422),
+    },
+)
+def get_study_file(
+    study_id: str,
+    svc: Svc,
+    token: Token,
+    format: Literal["json", "csv", "geojson", "gpx"] = Query("json"),  # noqa: A002 (as in admin export)
+    plan: Literal["consensus", "fair"] = Query("consensus"),
+) -> Response:
+    """Downloads (admin token): JSON, CSV, or a plan's tours as GeoJSON or GPX (409 before anyone answered)."""
+    svc.check_admin(token)
+    return attachment(svc.study_file(svc.study_row(study_id), format, plan))
+
+
+# -- pages -----------------------------------------------------------------------------------------------------
+@pages.get("/join/{study_id}", response_class=HTMLResponse)
+def join_page(request: Request, study_id: str) -> HTMLResponse:
+    try:
+        study = _svc(request).study_row(study_id)
+    except ServiceError as exc:
+        return _render(request, "join.html", status=exc.status, study=None, message=exc.message)
+    status = 409 if study.status != "open" else 200
+    message = "This study is closed: it takes no new participants." if status == 409 else None
+    return _render(request, "join.html", status=status, study=study, message=message)
+
+
+@pages.post("/join/{study_id}")
+def join_form(request: Request, study_id: str, label: str = Form("")) -> Response:
+    svc = _svc(request)
+    try:
+        limit_sessions(request)  # first: over the limit, nothing else is looked at
+        if len(label) > 200:
+            raise BadInput("your name or note may have at most 200 characters")
+        sess, token = svc.join_study(study_id, label=label)
+    except ServiceError as exc:
+        study = None
+        try:
+            study = svc.study_row(study_id)
+        except ServiceError:
+            pass
+        headers = _error_headers(exc)
+        return _render(request, "join.html", status=exc.status, headers=headers, study=study, message=exc.message)
+    resp = RedirectResponse(f"/s/{sess.id}", status_code=303)
+    _set_session_cookie(resp, sess.id, token)
+    return resp
+
+
+@pages.get("/join/{study_id}/qr.png")
+def join_qr(request: Request, study_id: str) -> Response:
+    try:
+        study = _svc(request).study_row(study_id)
+    except ServiceError as exc:
+        return PlainTextResponse(exc.message, status_code=exc.status)
+    buf = io.BytesIO()
+    segno.make(links(request, study)["join_url"], error="m").save(buf, kind="png", scale=8, border=2)
+    return Response(buf.getvalue(), media_type="image/png")
+
+
+def _admin(request: Request) -> Service | Response:
+    svc = _svc(request)
+    try:
+        svc.check_admin(request.cookies.get(ADMIN_COOKIE))
+    except ServiceError as exc:
+        return (
+            RedirectResponse("/admin", status_code=303)
+            if exc.status == 401
+            else PlainTextResponse(exc.message, status_code=exc.status)
+        )
+    return svc
+
+
+@pages.post("/admin/studies")
+def create_study_form(
+    request: Request,
+    scenario_id: str = Form(...),
+    label: str = Form(""),
+    robots: str = Form("2"),
+    questions: str = Form("10"),
+    user_model: str = Form("noisy"),
+    method: str = Form(""),
+) -> Response:
+    svc = _admin(request)
+    if isinstance(svc, Response):
+        return svc
+    form = {"scenario_id": scenario_id, "label": label, "robots": robots, "questions": questions}
+    try:
+        try:
+            n_robots, n_questions = int(robots), int(questions)
+        except ValueError:
+            raise BadInput("robots and questions must be whole numbers") from None
+        if len(label) > 200:
+            raise BadInput("the label may have at most 200 characters")
+        study = svc.create_study(
+            scenario_id,
+            label=label,
+            robots=n_robots,
+            questions=n_questions,
+            user_model=user_model,
+            method=method or None,
+        )
+    except ServiceError as exc:
+        return _render(
+            request, "admin.html", status=exc.status, **admin_context(svc, study_error=exc.message, form=form)
+        )
+    return RedirectResponse(f"/admin/studies/{study.id}", status_code=303)
+
+
+@pages.get("/admin/studies/{study_id}", response_class=HTMLResponse)
+def dashboard(request: Request, study_id: str) -> Response:
+    svc = _admin(request)
+    if isinstance(svc, Response):
+        return svc
+    try:
+        study = svc.study_row(study_id)
+    except ServiceError as exc:
+        return PlainTextResponse(exc.message, status_code=exc.status)
+    return _render(
+        request,
+        "study.html",
+        study=study,
+        **svc.study_view(study),
+        links=links(request, study),
+        attribution=study.scenario.attribution,
+    )
+
+
+@pages.post("/admin/studies/{study_id}/close")
+def close_form(request: Request, study_id: str) -> Response:
+    svc = _admin(request)
+    if isinstance(svc, Response):
+        return svc
+    try:
+        svc.close_study(study_id)
+    except ServiceError as exc:
+        return PlainTextResponse(exc.message, status_code=exc.status)
+    return RedirectResponse(f"/admin/studies/{study_id}", status_code=303)
+
+
+@pages.get("/admin/studies/{study_id}/consensus.{fmt}")
+def download_form(request: Request, study_id: str, fmt: str, plan: str = "consensus") -> Response:
+    svc = _admin(request)
+    if isinstance(svc, Response):
+        return svc
+    if fmt not in STUDY_MEDIA_TYPES or plan not in PLANS:
+        return PlainTextResponse(
+            f"choose a format of {sorted(STUDY_MEDIA_TYPES)} and a plan of {list(PLANS)}", status_code=404
+        )
+    try:
+        return attachment(svc.study_file(svc.study_row(study_id), fmt, plan))
+    except ServiceError as exc:
+        return PlainTextResponse(exc.message, status_code=exc.status)
