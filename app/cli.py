@@ -1,4 +1,5 @@
-"""The ``tourpref`` console script: the core subcommands plus ``serve``, ``simulate``, ``bench-app`` and ``db``."""
+"""The ``tourpref`` console script: the core subcommands plus ``serve``, ``simulate``, ``bench-app``, ``bench-study``
+and ``db``."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from collections.abc import Sequence
 from core.cli import main as core_main
 
 #: App-side modules that contribute subcommands (each exposes ``add_parser``).
-APP_COMMAND_MODULES: tuple[str, ...] = ("app.serve", "app.simulate", "app.bench", "app.backup")
+APP_COMMAND_MODULES: tuple[str, ...] = ("app.serve", "app.simulate", "app.bench", "app.bench_study", "app.backup")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

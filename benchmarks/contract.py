@@ -143,15 +143,28 @@ def run_contract(
     seed: int | None = None,
     extra: list[str] | None = None,
 ) -> ContractReport:
-    """Create the session the run uses, run schemathesis (``split``: one process per group of PHASE_GROUPS,
-    at the same time), and read the summaries and HAR records."""
+    """Create the session and the studies the run uses, run schemathesis (``split``: one process per group of
+    PHASE_GROUPS, at the same time), and read the summaries and HAR records."""
     created = httpx.post(f"{base_url}/api/v1/sessions", json={"scenario_id": "demo", "questions": 100}, timeout=60)
     created.raise_for_status()
+    # Two studies: one that stays open for every study operation, one that close_study may close.
+    studies = []
+    for label in ("contract study", "contract study to close"):
+        made = httpx.post(
+            f"{base_url}/api/v1/studies",
+            json={"scenario_id": "demo", "questions": 3, "label": label},
+            headers={"Authorization": f"Bearer {admin_token}"},
+            timeout=60,
+        )
+        made.raise_for_status()
+        studies.append(made.json()["id"])
     env = {
         **os.environ,
         "CONTRACT_SESSION_ID": created.json()["id"],
         "CONTRACT_SESSION_TOKEN": created.json()["token"],
         "CONTRACT_ADMIN_TOKEN": admin_token,
+        "CONTRACT_STUDY_ID": studies[0],
+        "CONTRACT_CLOSING_STUDY_ID": studies[1],
     }
     openapi = httpx.get(f"{base_url}/openapi.json", timeout=60).json()
     groups: tuple[str | None, ...] = PHASE_GROUPS if split else (None,)

@@ -80,7 +80,7 @@ def create_study(body: schemas.StudyCreate, request: Request, svc: Svc, token: T
     "/studies/{study_id}",
     response_model=schemas.StudyDetail,
     responses={
-        200: {"links": _links(_SAME_STUDY, GetStudyFile="get_study_file", CloseStudy="close_study")},
+        200: {"links": _links(_SAME_STUDY, GetStudyFile="get_study_file")},
         **_errors(401, 403, 404),
     },
 )

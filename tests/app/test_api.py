@@ -223,7 +223,9 @@ def test_admin_export_json_and_csv(fresh_server: Server) -> None:
     weights = [float(row["weight"]) for row in rows if row["record"] == "weight"]
     assert weights == pytest.approx([w["weight"] for w in s["weights"]])
     assert {row["estimate"] for row in rows if row["session_id"] == created["id"]} == {"chebyshev-centre"}
-    assert next(csv.reader(io.StringIO(r.text)))[-1] == "estimate"  # appended: earlier columns keep their places
+    # appended: earlier columns keep their places
+    assert next(csv.reader(io.StringIO(r.text)))[-2:] == ["estimate", "study_id"]
+    assert {row["study_id"] for row in rows if row["session_id"] == created["id"]} == {""}  # not in a study
     assert srv.client(ADMIN_TOKEN).get("/api/v1/admin/export", params={"format": "xml"}).status_code == 422
     assert ADMIN_TOKEN not in srv.log.read_text()
 

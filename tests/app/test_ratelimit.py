@@ -22,6 +22,7 @@ from app.ratelimit import RateLimited, RateLimiter, rate_limit
 
 from .conftest import small_upload
 
+ADMIN = "limited-admin-token"
 SESSION = {"scenario_id": "demo", "robots": 1, "questions": 2, "user_model": "deterministic", "seed": 3}
 START_FORM = {
     "scenario_id": "demo",
@@ -37,7 +38,7 @@ START_FORM = {
 def limited(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     srv = Server(
         tmp_path_factory.mktemp("limited"),
-        {"TOURPREF_RATE_SESSIONS": "3/minute", "TOURPREF_RATE_SCENARIOS": "2/minute"},
+        {"TOURPREF_RATE_SESSIONS": "3/minute", "TOURPREF_RATE_SCENARIOS": "2/minute", "TOURPREF_ADMIN_TOKEN": ADMIN},
     ).start()
     yield srv
     srv.stop()
@@ -98,6 +99,28 @@ def test_the_start_form_counts_like_the_api(limited: Server) -> None:
         assert c.post("/start", data=START_FORM).status_code == 429
         r = c.post("/api/v1/sessions", json=SESSION)
         assert r.status_code == 429 and "try again in" in r.json()["detail"]
+        assert rows(limited, "sessions") == before
+
+
+def test_joining_a_study_counts_as_starting_a_session(limited: Server) -> None:
+    """The join link (API and page) shares the sessions budget: a study starts a session per person."""
+    with client_from(limited, "127.0.0.21") as c:
+        made = c.post(
+            "/api/v1/studies",
+            json={**{k: v for k, v in SESSION.items() if k != "seed"}, "label": "limited"},
+            headers={"Authorization": f"Bearer {ADMIN}"},
+        )
+        assert made.status_code == 201, made.text  # creating a study (admin) is not limited
+        study_id = made.json()["id"]
+        assert c.post("/api/v1/sessions", json=SESSION).status_code == 201
+        assert c.post(f"/api/v1/studies/{study_id}/sessions", json={}).status_code == 201
+        assert c.post(f"/join/{study_id}", data={"label": "x"}).status_code == 303
+        before = rows(limited, "sessions")
+        r = c.post(f"/api/v1/studies/{study_id}/sessions", json={})
+        assert r.status_code == 429 and "too many new sessions" in r.json()["detail"]
+        retry_after(r)
+        page = c.post(f"/join/{study_id}", data={"label": "x"})
+        assert page.status_code == 429 and retry_after(page) >= 1 and "too many new sessions" in page.text
         assert rows(limited, "sessions") == before
 
 
@@ -182,7 +205,8 @@ def test_the_address_is_the_one_uvicorn_decides(limited: Server) -> None:
 
 def test_openapi_documents_429_with_retry_after_on_the_limited_routes(limited: Server) -> None:
     spec = httpx.get(limited.url + "/openapi.json").json()
-    for path in ("/api/v1/sessions", "/api/v1/scenarios"):
+    limited_routes = ("/api/v1/sessions", "/api/v1/scenarios", "/api/v1/studies/{study_id}/sessions")
+    for path in limited_routes:
         answer = spec["paths"][path]["post"]["responses"]["429"]
         assert answer["content"]["application/json"]["schema"] == {"$ref": "#/components/schemas/Error"}
         assert answer["headers"]["Retry-After"]["schema"] == {"type": "integer", "minimum": 1}
@@ -191,7 +215,7 @@ def test_openapi_documents_429_with_retry_after_on_the_limited_routes(limited: S
         "429" not in op["responses"]
         for p, ops in spec["paths"].items()
         for m, op in ops.items()
-        if (p, m) not in (("/api/v1/sessions", "post"), ("/api/v1/scenarios", "post"))
+        if not (p in limited_routes and m == "post")
     )
 
 

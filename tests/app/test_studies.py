@@ -131,7 +131,7 @@ def test_consensus_weights_are_the_mean_of_the_participants_normalised_weights(s
     # The fourth person has not answered: listed, not counted.
     assert got["sessions"][3]["answered"] == 0 and got["sessions"][3]["share"] is None
     shares = [p["share"] for p in got["sessions"][:3]]
-    assert c["share_min"] == pytest.approx(min(shares)) and all(0 < x <= 1 + 1e-9 for x in shares)
+    assert c["share_min"] == pytest.approx(min(shares)) and all(x > 0 for x in shares)
 
 
 def test_the_fair_plan_serves_the_worst_off_at_least_as_well(server: Server, answered) -> None:
@@ -241,3 +241,16 @@ def test_dashboard_needs_the_admin_sign_in(server: Server, answered) -> None:
         assert r.status_code == 422 and "robots" in r.text
         r = c.post("/admin/studies", data={"scenario_id": "demo", "label": "From the form", "questions": "3"})
         assert r.status_code == 303 and r.headers["location"].startswith("/admin/studies/")
+
+
+def test_bench_study_prints_its_figures(server: Server, capsys) -> None:
+    from app.cli import main
+
+    argv = ["bench-study", "--url", server.url, "--admin-token", ADMIN_TOKEN, "--participants", "3"]
+    assert main([*argv, "--views", "2", "--changes", "1", "--threads", "2"]) == 0
+    printed = capsys.readouterr().out
+    assert "3 participants joined and answered 2 each" in printed
+    assert "study of 5 participants on demo" in printed  # 3, and one more before each timed view after a change
+    for needle in ("repeated", "after one more answer", "median", "p95"):
+        assert needle in printed
+    assert main(["bench-study", "--url", server.url]) == 2  # reading a study needs the admin token

@@ -1,0 +1,109 @@
+"""The docs' screenshots of the app's pages, taken in Debian's Chromium (headless, through Playwright) from a
+real server on a temporary SQLite file: ``scripts/screenshots [NAME ...] [--out docs/img]``.
+
+Each screenshot is a function registered in :data:`SHOTS` by name; it gets the running server and a fresh
+browser page, puts the app in the state it shows (through the REST API, as a script would) and returns
+the page to capture. Add a page's screenshot by registering one more function.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+
+from core import users
+
+from .config import ROOT
+from .local_server import Server
+
+#: Debian's Chromium and the flags it runs headless with in a container (as the browser tests use it).
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking"]
+ADMIN_TOKEN = "screenshots-admin"
+VIEWPORT_WIDTH, VIEWPORT_HEIGHT = 1400, 1000
+
+#: name -> function(server, page) that leaves the page showing what to capture.
+SHOTS: dict[str, Callable[[Server, Any], None]] = {}
+
+
+def shot(name: str) -> Callable[[Callable[[Server, Any], None]], Callable[[Server, Any], None]]:
+    def register(fn: Callable[[Server, Any], None]) -> Callable[[Server, Any], None]:
+        SHOTS[name] = fn
+        return fn
+
+    return register
+
+
+@shot("study-dashboard")
+def study_dashboard(server: Server, page: Any) -> None:
+    """A study on the demo scenario that eight simulated scientists (one per user type) have answered."""
+    from .bench_study import participate
+    from .simulate import scenario_from_api
+
+    admin = {"Authorization": f"Bearer {ADMIN_TOKEN}"}
+    body = {"scenario_id": "demo", "questions": 4, "label": "Cairns reef survey: what should the fleet visit?"}
+    made = httpx.post(f"{server.url}/api/v1/studies", json=body, headers=admin, timeout=60)
+    made.raise_for_status()
+    study = made.json()
+    detail = httpx.get(f"{server.url}/api/v1/scenarios/demo", timeout=60).json()
+    scen = scenario_from_api(detail, study["budgets_m"])
+    rng = np.random.default_rng(7)
+    for i, name in enumerate(sorted(users.USER_TYPES)):
+        ut = users.USER_TYPES[name]
+        participate(server.url, study["id"], users.design_weights(scen, ut.sigma, ut.p, rng), 4, 100 + i)
+    page.goto(server.url + "/admin")
+    page.fill("input[name=token]", ADMIN_TOKEN)
+    page.click("button[type=submit]")
+    page.goto(f"{server.url}/admin/studies/{study['id']}")
+    page.wait_for_selector(".folium-map.leaflet-container .leaflet-overlay-pane path")
+
+
+def take(names: list[str], out: Path) -> list[Path]:
+    """Take the named screenshots into ``out`` (PNG, full page); their paths."""
+    from playwright.sync_api import sync_playwright
+
+    if not CHROMIUM.is_file():
+        raise RuntimeError(f"Debian's chromium is not installed at {CHROMIUM} (apt-get install chromium)")
+    out.mkdir(parents=True, exist_ok=True)
+    done = []
+    with tempfile.TemporaryDirectory(prefix="tourpref-shots-") as tmp:
+        env = {"TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN, "TOURPREF_PREFETCH": "0", "TOURPREF_RATE_SESSIONS": "off"}
+        server = Server(Path(tmp), env).start(timeout=300)
+        try:
+            with sync_playwright() as p:
+                browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+                for name in names:
+                    ctx = browser.new_context(viewport={"width": VIEWPORT_WIDTH, "height": VIEWPORT_HEIGHT})
+                    page = ctx.new_page()
+                    SHOTS[name](server, page)
+                    path = out / f"{name}.png"
+                    page.screenshot(path=str(path), full_page=True)
+                    ctx.close()
+                    done.append(path)
+                browser.close()
+        finally:
+            server.stop()
+    return done
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="scripts/screenshots", description=__doc__.split("\n\n")[0])
+    p.add_argument("names", nargs="*", help=f"screenshots to take (default all: {', '.join(sorted(SHOTS))})")
+    p.add_argument("--out", type=Path, default=ROOT / "docs" / "img", help="folder of the PNG files (docs/img)")
+    args = p.parse_args(argv)
+    unknown = [n for n in args.names if n not in SHOTS]
+    if unknown:
+        p.error(f"no screenshot named {', '.join(unknown)}; choose from {', '.join(sorted(SHOTS))}")
+    for path in take(args.names or sorted(SHOTS), args.out):
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
