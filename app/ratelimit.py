@@ -1,4 +1,7 @@
-"""Rate limits per client address on creating things: sessions and scenario uploads (and studies, later).
+"""Rate limits per client address on creating things: sessions and scenario uploads.
+
+Joining a study starts a session, so the join link (API and page) counts against the sessions budget;
+creating a study needs the admin token and is not limited.
 
 Each kind has a setting ``rate_<kind>`` (``TOURPREF_RATE_<KIND>``, parsed by :func:`app.config.parse_rate`)
 and a FastAPI dependency made by :func:`rate_limit`. The counting is the ``limits`` package's moving window in
@@ -10,8 +13,8 @@ over the limit is not counted, so waiting ``Retry-After`` seconds is always enou
   :class:`RateLimited`, which the app answers ``429 {"detail": ...}`` with ``Retry-After`` (app/main.py).
 * The page forms call the same function inside their ``try``, so the start page is shown again with the
   message and everything typed in it (``start_session(...)`` in app/routes/pages.py).
-* A new kind (studies): add ``rate_studies: Rate`` to :class:`app.config.Settings` and
-  ``limit_studies = rate_limit("studies")``; :func:`rate_limit` refuses a kind without its setting at import.
+* A new kind (say ``reports``): add ``rate_reports: Rate`` to :class:`app.config.Settings` and
+  ``limit_reports = rate_limit("reports")``; :func:`rate_limit` refuses a kind without its setting at import.
 
 The client address is ``request.client.host``. Behind a reverse proxy that is the proxy's address unless
 uvicorn trusts it: uvicorn takes ``X-Forwarded-For`` from the addresses in ``--forwarded-allow-ips`` (or

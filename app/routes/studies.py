@@ -13,7 +13,7 @@ from typing import Annotated, Any, Literal
 
 import segno
 from fastapi import APIRouter, Depends, Form, Query, Request
-from fastapi.responses import HTMLResponse, JSONResponse, PlainTextResponse, RedirectResponse, Response
+from fastapi.responses import HTMLResponse, PlainTextResponse, RedirectResponse, Response
 
 from .. import schemas
 from ..errors import BadInput, ServiceError
@@ -84,12 +84,12 @@ def create_study(body: schemas.StudyCreate, request: Request, svc: Svc, token: T
         **_errors(401, 403, 404),
     },
 )
-def get_study(study_id: str, request: Request, svc: Svc, token: Token) -> JSONResponse:
+def get_study(study_id: str, request: Request, svc: Svc, token: Token) -> Response:
     """Every participant's progress, weights and shares, and the group's two plans (admin token)."""
     svc.check_admin(token)
     study = svc.study_row(study_id)
-    # Returned as built (the schema documents it): the body is computed once per change, not per view.
-    return JSONResponse({**svc.study_detail(study), **links(request, study)})
+    # Sent as encoded once per change (the schema documents it), not validated and encoded per view.
+    return Response(svc.study_json(study, links(request, study)), media_type="application/json")
 
 
 @router.post(

@@ -90,6 +90,8 @@ class Computed:
     best: dict[tuple[str, int], float]  # R_p(T*_p) by (session id, revision)
     plans: dict[str, tuple[np.ndarray, ...]]
     maps: dict[str, maps.MapParts] = field(default_factory=dict)
+    #: The API's answer as sent, by the study's links (they name the server as each request reached it).
+    answers: dict[str, bytes] = field(default_factory=dict)
 
 
 def study_summary(study: StudyRow, participants: int) -> dict[str, Any]:
@@ -293,6 +295,18 @@ class Studies(ServiceBase):
         """:class:`app.schemas.StudyDetail` without its links: settings, participants, both plans."""
         done = self.study_computed(study)
         return {**study_summary(study, len(done.key[1])), **done.body}
+
+    def study_json(self, study: StudyRow, links: dict[str, str]) -> bytes:
+        """:meth:`study_detail` with ``links`` as JSON bytes, encoded once per change (and per server address)."""
+        done = self.study_computed(study)
+        with self._study_lock:
+            hit = done.answers.get(links["join_url"])
+        if hit is None:
+            body = {**study_summary(study, len(done.key[1])), **done.body, **links}
+            hit = json.dumps(body, ensure_ascii=False, allow_nan=False, separators=(",", ":")).encode("utf-8")
+            with self._study_lock:
+                done.answers[links["join_url"]] = hit
+        return hit
 
     def study_maps(self, study: StudyRow) -> tuple[Computed, dict[str, maps.MapParts]]:
         """The dashboard's two maps (consensus shaded by the group's importance, fair), rendered once per change."""

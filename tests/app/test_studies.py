@@ -254,3 +254,27 @@ def test_bench_study_prints_its_figures(server: Server, capsys) -> None:
     for needle in ("repeated", "after one more answer", "median", "p95"):
         assert needle in printed
     assert main(["bench-study", "--url", server.url]) == 2  # reading a study needs the admin token
+
+
+def test_openapi_documents_the_study_routes_their_errors_and_links(server: Server) -> None:
+    spec = server.client().get("/openapi.json").json()
+    paths = spec["paths"]
+    expected = {
+        ("/api/v1/studies", "post"): {"201", "401", "403", "404", "422"},
+        ("/api/v1/studies/{study_id}", "get"): {"200", "401", "403", "404"},
+        ("/api/v1/studies/{study_id}/sessions", "post"): {"201", "404", "409", "422", "429"},
+        ("/api/v1/studies/{study_id}/close", "post"): {"200", "401", "403", "404"},
+        ("/api/v1/studies/{study_id}/consensus", "get"): {"200", "401", "403", "404", "409", "422"},
+    }
+    for (path, method), codes in expected.items():
+        assert codes <= set(paths[path][method]["responses"]), (path, method)
+    created = paths["/api/v1/studies"]["post"]["responses"]["201"]["links"]
+    assert {link["operationId"] for link in created.values()} == {
+        "get_study",
+        "join_study",
+        "close_study",
+        "get_study_file",
+    }
+    joined = paths["/api/v1/studies/{study_id}/sessions"]["post"]["responses"]["201"]["links"]
+    assert joined["GetQuery"]["parameters"]["session_id"] == "$response.body#/id"
+    assert not any(p.startswith(("/join", "/admin/studies")) for p in paths)  # pages stay out of the API docs
