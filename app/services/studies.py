@@ -92,6 +92,8 @@ class Computed:
     maps: dict[str, maps.MapParts] = field(default_factory=dict)
     #: The API's answer as sent, by the study's links (they name the server as each request reached it).
     answers: dict[str, bytes] = field(default_factory=dict)
+    #: What the dashboard lays out (:meth:`app.services.views.Views.study_view`), built on its first view.
+    view: dict[str, Any] | None = None
 
 
 def study_summary(study: StudyRow, participants: int) -> dict[str, Any]:

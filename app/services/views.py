@@ -84,9 +84,14 @@ class Views(ServiceBase):
 
     def study_view(self, study: StudyRow) -> dict[str, Any]:
         """The study dashboard: progress and importance per participant (heat map cells coloured on one scale
-        for the whole table), each group plan with its map and robots, and the shares."""
+        for the whole table), each group plan with its map and robots, and the shares; built once per change."""
         done, the_maps = self.study_maps(study)
-        body = done.body
+        if done.view is None:
+            done.view = self._study_view(study, done.body, the_maps)
+        return done.view
+
+    @staticmethod
+    def _study_view(study: StudyRow, body: dict[str, Any], the_maps: dict[str, maps.MapParts]) -> dict[str, Any]:
         top = max((v for s in body["sessions"] for v in s["importance"]), default=0.0)
         rows = [
             {

@@ -235,6 +235,16 @@ def test_admin_disabled_without_token(tmp_path) -> None:
     try:
         r = srv.client("anything").get("/api/v1/admin/export")
         assert r.status_code == 403 and "TOURPREF_ADMIN_TOKEN" in r.json()["detail"]
+        # The study routes that need the admin token say so too (before looking for the study).
+        c = srv.client("anything")
+        study = {"scenario_id": "demo", "label": "x"}
+        for r in (
+            c.post("/api/v1/studies", json=study),
+            c.get("/api/v1/studies/0123456789abcdef"),
+            c.post("/api/v1/studies/0123456789abcdef/close"),
+            c.get("/api/v1/studies/0123456789abcdef/consensus"),
+        ):
+            assert r.status_code == 403 and "TOURPREF_ADMIN_TOKEN" in r.json()["detail"], r.request.url
     finally:
         srv.stop()
 
