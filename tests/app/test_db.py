@@ -42,3 +42,54 @@ def test_foreign_keys_are_enforced(tmp_path) -> None:
                 )
             )
     engine.dispose()
+
+
+def test_the_study_migration_keeps_every_session_question_and_answer(tmp_path) -> None:
+    """Upgrading a database with sessions to the studies revision adds ``sessions.study_id`` in place: a
+    copied-and-dropped sessions table would cascade to every question and answer (foreign keys are on)."""
+    from alembic import command
+    from alembic.config import Config
+
+    from app.config import ROOT
+
+    settings = Settings.from_env({"TOURPREF_DATA_DIR": str(tmp_path)})
+    cfg = Config(str(ROOT / "alembic.ini"))
+    cfg.set_main_option("script_location", str(ROOT / "migrations"))
+    cfg.attributes["database_url"] = settings.database_url
+    command.upgrade(cfg, "0002")
+    engine = make_engine(settings.database_url)
+    with engine.begin() as conn:
+        conn.execute(
+            text(
+                "insert into scenarios (id, kind, name, seed, n_regions, n_points, created_at) "
+                "values ('sc', 'upload', 'x', 0, 1, 1, '2026-01-01')"
+            )
+        )
+        conn.execute(
+            text(
+                "insert into sessions (id, token_hash, scenario_id, robots, budgets, questions, user_model, method, "
+                "solver, seed, status, revision, answered, state, initial_state, created_at, updated_at) values "
+                "('s', 'h', 'sc', 1, '[1]', 2, 'noisy', 'default', 'local', 0, 'active', 1, 1, '{}', '{}', "
+                "'2026-01-01', '2026-01-01')"
+            )
+        )
+        conn.execute(
+            text(
+                "insert into queries (id, session_id, k, revision, incumbent_side, options, payload, created_at) "
+                "values ('q', 's', 1, 0, 'A', '{}', '{}', '2026-01-01')"
+            )
+        )
+        conn.execute(
+            text(
+                "insert into answers (session_id, query_id, k, choice, preferred, state_after, created_at) "
+                "values ('s', 'q', 1, 'A', 'incumbent', '{}', '2026-01-01')"
+            )
+        )
+    engine.dispose()
+    migrate(settings)  # to head
+    engine = make_engine(settings.database_url)
+    with engine.connect() as conn:
+        counts = [conn.execute(text(f"select count(*) from {t}")).scalar() for t in ("sessions", "queries", "answers")]
+        assert counts == [1, 1, 1]
+        assert conn.execute(text("select study_id from sessions")).scalar() is None
+    engine.dispose()
