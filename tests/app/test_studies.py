@@ -278,3 +278,22 @@ def test_openapi_documents_the_study_routes_their_errors_and_links(server: Serve
     joined = paths["/api/v1/studies/{study_id}/sessions"]["post"]["responses"]["201"]["links"]
     assert joined["GetQuery"]["parameters"]["session_id"] == "$response.body#/id"
     assert not any(p.startswith(("/join", "/admin/studies")) for p in paths)  # pages stay out of the API docs
+
+
+def test_the_view_is_computed_once_per_change(make_service) -> None:
+    svc = make_service(TOURPREF_PREFETCH="0")
+    st = svc.create_study("demo", label="cache", robots=2, questions=3, user_model="noisy")
+    sess, _ = svc.join_study(st.id)
+    cur = svc.current(sess)
+    svc.answer(cur.session, cur.query.id, "A")
+    first = svc.study_computed(st)
+    assert svc.study_computed(svc.study_row(st.id)) is first  # a view reads the cache
+    assert svc.study_view(st) is svc.study_view(st)  # the dashboard's layout too
+    cur = svc.current(svc.load(sess.id))
+    svc.answer(cur.session, cur.query.id, "B")
+    second = svc.study_computed(st)
+    assert second is not first and second.body["sessions"][0]["answered"] == 2
+    # The person's own best plan was planned again for their new weights; nobody else's was kept stale.
+    assert set(second.best) == {(sess.id, 2)}
+    svc.close_study(st.id)
+    assert svc.study_computed(svc.study_row(st.id)) is not second  # the study's status is part of the key
