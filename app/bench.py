@@ -1,4 +1,4 @@
-"""``tourpref bench-app``: time from an answer to the next pair, and the weight of the question page.
+"""``tourpref bench app``: time from an answer to the next pair, and the weight of the question page.
 
 It starts the real app (:mod:`app.local_server`: uvicorn in a subprocess, a temporary SQLite file unless ``--url``
 names a running server), runs simulated sessions through the REST API and measures, for every answer, the wall time
@@ -202,8 +202,9 @@ def page_weight(url: str, *, scenario: str, robots: int, method: str) -> list[tu
     return rows
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench-app", help="web app: answer-to-next-pair latency and question page weight")
+def add_bench_parser(bench: argparse._SubParsersAction) -> None:
+    """``tourpref bench app`` (added to core's ``bench`` command by :mod:`app.cli`)."""
+    p = bench.add_parser("app", help="web app: answer-to-next-pair latency and question page weight")
     p.add_argument("--url", help="a running server (default: start one with a temporary SQLite file)")
     p.add_argument("--scenario", default="gbr17", help="scenario id (default gbr17, the 17 GBR zones)")
     p.add_argument("--robots", type=int, default=2)
@@ -241,13 +242,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.sessions < 1 or args.answers < 2:
-        print("tourpref bench-app: --sessions must be >= 1 and --answers >= 2")
+        print("tourpref bench app: --sessions must be >= 1 and --answers >= 2")
         return 2
     if args.green_zones is not None and args.green_zones < 1:
-        print("tourpref bench-app: --green-zones must be at least 1")
+        print("tourpref bench app: --green-zones must be at least 1")
         return 2
     if args.budget_km is not None and not (args.budget_km > 0):
-        print("tourpref bench-app: --budget-km must be a positive number")
+        print("tourpref bench app: --budget-km must be a positive number")
         return 2
     budgets = None if args.budget_km is None else [args.budget_km * 1000.0]
     tmp = None

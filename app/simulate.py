@@ -6,7 +6,7 @@ a session, and answers each query from the options' features (``{region, gamma, 
 deterministic or the Boltzmann user. It prints the reward ratio ``R(T_curr, w*) / R(T*, w*)`` after every
 answer (``T* = GTOP(w*)``, the best tours for the hidden weights, planned locally with the session's solver)
 and the final one.
-HTTP through httpx, the package's one HTTP client (``tourpref bench-app`` and the load benchmark use it too).
+HTTP through httpx, the package's one HTTP client (``tourpref bench app`` and the load benchmark use it too).
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """The science half of the ``tourpref`` command line: ``bench`` and ``experiment``.
 
 Each subcommand lives next to the code it drives and exposes ``add_parser(subparsers)``; the parser's
-``func`` default runs it and returns the process exit code. ``app.cli`` adds ``serve``, ``simulate``, ``bench-app``,
-``db`` and the benchmark ``bench load``.
+``func`` default runs it and returns the process exit code. ``app.cli`` adds ``serve``, ``simulate``, ``db`` and
+the app's benchmarks ``bench app``, ``bench load`` and ``bench study``.
 Bad flags end with argparse's usage message and exit code 2, naming the flag.
 """
 
@@ -52,7 +52,7 @@ def positive_float(text: str) -> float:
 def build_parser(extra_modules: Sequence[str] = (), bench_modules: Sequence[str] = ()) -> argparse.ArgumentParser:
     """The parser of every subcommand. ``extra_modules`` add top-level commands (``add_parser(subparsers)``),
     ``bench_modules`` add benchmarks under ``tourpref bench`` (``add_bench_parser(bench_subparsers)``): the app's
-    load benchmark is one, so every benchmark is a ``tourpref bench`` command although core knows no app."""
+    benchmarks are such, so every benchmark is a ``tourpref bench`` command although core knows no app."""
     from .bench import add_parser as add_bench
 
     parser = argparse.ArgumentParser(

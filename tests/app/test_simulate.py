@@ -50,7 +50,8 @@ def test_bench_app_prints_its_figures(server: Server, capsys) -> None:
     assert (
         main(
             [
-                "bench-app",
+                "bench",
+                "app",
                 "--url",
                 server.url,
                 "--scenario",
