@@ -23,7 +23,7 @@ def every_plan(scen) -> list[list[np.ndarray]]:
         feasible: list[tuple[int, ...]] = [()]
         for r in range(1, len(V) + 1):
             for sub in itertools.combinations(V, r):
-                fits = [p for p in itertools.permutations(sub) if tour_length(scen, np.array(p)) <= limit[k]]
+                fits = [p for p in itertools.permutations(sub) if tour_length(scen, np.array(p), k) <= limit[k]]
                 if fits:
                     feasible.append(fits[0])
         options.append(feasible)
