@@ -64,17 +64,12 @@ class Builtin:
     key: str
     title: str
     build: Callable[..., S.Scenario]
-    available: Callable[[], bool]
 
 
 BUILTINS: dict[str, Builtin] = {
-    "demo": Builtin("demo", "Cairns demo (built-in)", G.demo, lambda: True),
-    "gbr17": Builtin("gbr17", "Great Barrier Reef, 17 zones (Cardwell depot)", G.gbr17, lambda: G.GBR_17.is_file()),
+    "demo": Builtin("demo", "Cairns demo (built-in)", G.demo),
+    "gbr17": Builtin("gbr17", "Great Barrier Reef, 17 zones (Cardwell depot)", G.gbr17),
 }
-
-
-def available_builtins() -> list[Builtin]:
-    return [b for b in BUILTINS.values() if b.available()]
 
 
 def count_coordinates(geometry: Any, limit: int) -> int:

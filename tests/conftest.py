@@ -26,7 +26,6 @@ def require_tool(available: bool, reason: str) -> None:
     pytest.skip(reason)
 
 
-needs_gbr = pytest.mark.skipif(not G.GBR_17.is_file(), reason=f"shared GBR data not found at {G.GBR_17}")
 GREEN_ZONES = G.SHARED_DATA / "gbr" / "green_zones.geojson"
 needs_green_zones = pytest.mark.skipif(not GREEN_ZONES.is_file(), reason=f"shared GBR data not found at {GREEN_ZONES}")
 

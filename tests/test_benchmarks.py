@@ -15,8 +15,6 @@ import pytest
 
 from core.cli import main as tourpref
 
-from .conftest import needs_gbr
-
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -72,7 +70,6 @@ def test_estimates():
     assert out.startswith("8 users") and "posterior mean" in out
 
 
-@needs_gbr
 def test_off_model():
     out = run("off_model", "--users", "2", "--answers", "1", "--workers", "1")
     assert "dense" in out and "two-decays" in out

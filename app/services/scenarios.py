@@ -18,7 +18,7 @@ from sqlalchemy.exc import IntegrityError
 
 from core.scenario import Scenario, ScenarioError
 
-from ..catalog import BUILTINS, UploadTooLarge, available_builtins, build_upload, new_scenario_id
+from ..catalog import BUILTINS, UploadTooLarge, build_upload, new_scenario_id
 from ..db import transaction, unstorable_text
 from ..errors import BadInput, NotFound, TooLarge
 from ..models import ScenarioRow
@@ -74,8 +74,8 @@ def listed(scen: Scenario) -> dict[str, Any]:
 
 class Scenarios(ServiceBase):
     def ensure_builtins(self) -> None:
-        """Insert a row for each available built-in scenario (idempotent; safe with several workers)."""
-        for b in available_builtins():
+        """Insert a row for each built-in scenario (idempotent; safe with several workers)."""
+        for b in BUILTINS.values():
             with self.factory() as db:
                 if db.get(ScenarioRow, b.key) is not None:
                     continue
@@ -104,13 +104,12 @@ class Scenarios(ServiceBase):
             return db.scalar(select(ScenarioRow.geojson).where(ScenarioRow.id == scenario_id))
 
     def list_scenarios(self) -> list[ScenarioRow]:
-        """Available built-ins first (GBR only while its data is present), then uploads, newest first."""
-        live = {b.key for b in available_builtins()}
+        """Built-ins first (in :data:`BUILTINS` order), then uploads, newest first."""
         with self.factory() as db:
             rows = db.scalars(select(ScenarioRow).order_by(ScenarioRow.created_at.desc())).all()
         order = {key: i for i, key in enumerate(BUILTINS)}
         builtins = sorted(
-            (r for r in rows if r.kind == "builtin" and r.builtin in live), key=lambda r: order[str(r.builtin)]
+            (r for r in rows if r.kind == "builtin" and r.builtin in order), key=lambda r: order[str(r.builtin)]
         )
         return builtins + [r for r in rows if r.kind == "upload"]
 
@@ -119,7 +118,7 @@ class Scenarios(ServiceBase):
             raise NotFound(f"no scenario with id {scenario_id!r}")
         with self.factory() as db:
             row = db.get(ScenarioRow, scenario_id)
-        if row is None or (row.builtin is not None and not BUILTINS[row.builtin].available()):
+        if row is None:
             raise NotFound(f"no scenario with id {scenario_id!r}")
         return row
 

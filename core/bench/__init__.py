@@ -148,7 +148,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="iteration budget passed to the solvers (the iterated local search uses it)",
     )
     g.add_argument(
-        "--data", type=Path, default=None, metavar="GEOJSON", help="the 17-zone file (default: shared data folder)"
+        "--data", type=Path, default=None, metavar="GEOJSON", help="the 17-zone file (default: the copy in the package)"
     )
     g.set_defaults(func=_run(gtop.bench_gtop))
 
@@ -164,7 +164,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--answers", type=positive_int, default=20, help="answers per session (default 20)")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument(
-        "--data", type=Path, default=None, metavar="GEOJSON", help="the 17-zone file (default: shared data folder)"
+        "--data", type=Path, default=None, metavar="GEOJSON", help="the 17-zone file (default: the copy in the package)"
     )
     q.set_defaults(func=_run(queries.bench_queries))
 

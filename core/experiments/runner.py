@@ -182,8 +182,6 @@ def main(args: argparse.Namespace) -> int:
     depot = args.depot
     if args.synthetic is None and regions is None:
         regions, depot = str(GBR_17), CARDWELL
-        if not GBR_17.is_file():
-            parser.error(f"no --regions or --synthetic given and the GBR data is absent ({GBR_17})")
     if regions is not None and not Path(regions).is_file():
         parser.error(f"--regions: no such file {regions}")
     robots = args.robots or (4 if args.synthetic is not None else 2)

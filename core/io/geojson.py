@@ -213,9 +213,11 @@ def from_geojson(
 
 
 # -- the real-world and demo scenarios ----------------------------------------------------------------------
-#: Where the shared data folder sits relative to the project root (read by path, never copied).
+#: Where the shared data folder sits relative to the project root: the larger GBR files are read from it by
+#: path, never copied.
 SHARED_DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
-GBR_17 = SHARED_DATA / "gbr" / "cairns_townsville_17.geojson"
+#: The 17 zones ship with the package (CC BY 4.0; licence note beside the file), so every install offers them.
+GBR_17 = Path(__file__).resolve().parents[1] / "data" / "gbr_cairns_townsville_17.geojson"
 #: Cardwell harbour, the depot the 17-zone data set suggests.
 CARDWELL = (146.03, -18.27)
 GBR_ATTRIBUTION = "Data: (c) Great Barrier Reef Marine Park Authority 2020, licensed CC BY 4.0."
@@ -224,8 +226,8 @@ GBR_ATTRIBUTION = "Data: (c) Great Barrier Reef Marine Park Authority 2020, lice
 def gbr17(*, robots: int = 2, seed: int = 0, budget_factor: float = 2.0, path: str | Path | None = None) -> Scenario:
     """The real-world scenario: 17 GBR Marine National Park zones, depot at Cardwell.
 
-    The budget is ``budget_factor`` x the distance to the furthest vertex (2 in the paper).
-    Raises :class:`FileNotFoundError` when the shared data folder is absent.
+    The budget is ``budget_factor`` x the distance to the furthest vertex (2 in the paper). The zones are the
+    package's own copy unless ``path`` names another file (:class:`FileNotFoundError` if it does not exist).
     """
     p = Path(path) if path is not None else GBR_17
     if not p.is_file():

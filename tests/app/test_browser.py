@@ -118,8 +118,6 @@ def test_three_question_session_by_clicks_and_keys(server: Server, page) -> None
 def test_gbr_attribution_is_shown(server: Server, page) -> None:
     from core.io import geojson as G
 
-    if not G.GBR_17.is_file():
-        pytest.skip(f"shared GBR data not found at {G.GBR_17}")
     page.goto(server.url + "/")
     page.check("input[name=scenario_id][value=gbr17]")
     page.fill("input[name=questions]", "2")

@@ -81,9 +81,8 @@ def test_upload_is_rebuilt_exactly_from_its_stored_parts(make_service) -> None:
 
 def test_display_regions_are_light_and_keep_every_region() -> None:
     """Simplified for display: never more vertices than the regions have, far fewer for real coastlines
-    (the 17 GBR zones, when the shared data is there), and within the display tolerance of the real shape.
-    The demo's regions are already simple hexagons: nothing to drop, and rounding may lengthen their JSON."""
-    scen = G.gbr17() if G.GBR_17.is_file() else G.demo()
+    (the 17 GBR zones), and within the display tolerance of the real shape."""
+    scen = G.gbr17()
     import json
 
     import shapely
@@ -97,8 +96,7 @@ def test_display_regions_are_light_and_keep_every_region() -> None:
         return sum(len(shapely.get_coordinates(shape(f["geometry"]))) for f in fc["features"])
 
     assert vertices(shown) <= vertices(full)
-    if G.GBR_17.is_file():
-        assert vertices(shown) < vertices(full) / 4 and len(json.dumps(shown)) < len(json.dumps(full)) / 4
+    assert vertices(shown) < vertices(full) / 4 and len(json.dumps(shown)) < len(json.dumps(full)) / 4
 
 
 def test_display_simplifies_a_finely_drawn_coastline(settings) -> None:
@@ -136,7 +134,14 @@ def test_display_simplifies_a_finely_drawn_coastline(settings) -> None:
             assert b.is_valid and b.hausdorff_distance(a) <= 2 * catalog.DISPLAY_TOLERANCE_DEG
 
 
-def test_builtins_offer_gbr_only_with_its_data() -> None:
-    keys = [b.key for b in catalog.available_builtins()]
-    assert "demo" in keys
-    assert ("gbr17" in keys) == G.GBR_17.is_file()
+def test_the_gbr_zones_ship_with_the_package_and_their_licence() -> None:
+    """Every install offers the 17 zones: the file and its licence note are package data, read without
+    ../shared."""
+    from importlib import resources
+
+    assert list(catalog.BUILTINS) == ["demo", "gbr17"]
+    data = resources.files("core").joinpath("data")
+    assert data.joinpath(G.GBR_17.name).is_file()
+    note = data.joinpath(G.GBR_17.name.replace(".geojson", ".LICENSE.md")).read_text(encoding="utf-8")
+    assert G.GBR_ATTRIBUTION.rstrip(".") in note and "CC BY 4.0" in note
+    assert G.SHARED_DATA not in G.GBR_17.parents

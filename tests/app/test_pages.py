@@ -38,12 +38,10 @@ def current_form(html: str) -> str:
     return re.search(r'name="query_id" value="([0-9a-f]+)"', html).group(1)
 
 
-def test_start_page_offers_builtins_and_gbr_only_with_its_data(server: Server) -> None:
+def test_start_page_offers_both_builtins_with_the_gbr_attribution(server: Server) -> None:
     html = httpx.get(server.url + "/").text
-    assert 'value="demo"' in html and "Upload" in html
-    assert ('value="gbr17"' in html) == G.GBR_17.is_file()
-    if G.GBR_17.is_file():
-        assert G.GBR_ATTRIBUTION in html
+    assert 'value="demo"' in html and 'value="gbr17"' in html and "Upload" in html
+    assert G.GBR_ATTRIBUTION in html
 
 
 def test_question_flow_with_undo_stale_notice_and_result(server: Server) -> None:

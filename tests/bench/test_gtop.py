@@ -4,15 +4,12 @@ from __future__ import annotations
 
 from core.cli import main
 
-from ..conftest import needs_gbr
-
 
 def test_bench_gtop_missing_data_exits_2(tmp_path, capsys):
     assert main(["bench", "gtop", "--data", str(tmp_path / "none.geojson"), "--runs", "1"]) == 2
     assert "17-zone GBR file is not there" in capsys.readouterr().err
 
 
-@needs_gbr
 def test_bench_gtop_prints_a_line_per_solver(capsys):
     assert main(["bench", "gtop", "--runs", "2", "--solver", "greedy,local"]) == 0
     lines = capsys.readouterr().out.splitlines()

@@ -4,10 +4,7 @@ from __future__ import annotations
 
 from core.cli import main
 
-from ..conftest import needs_gbr
 
-
-@needs_gbr
 def test_bench_queries_prints_a_line_per_method(capsys):
     assert (
         main(["bench", "queries", "--methods", "random-uniform,max-regret", "--sessions", "1", "--answers", "2"]) == 0

@@ -12,7 +12,7 @@ from shapely.geometry import Point, shape
 from core.io import geojson as G
 from core.scenario import ScenarioError
 
-from ..conftest import GREEN_ZONES, needs_gbr, needs_green_zones
+from ..conftest import GREEN_ZONES, needs_green_zones
 
 
 def square(lon: float, lat: float, half: float = 0.01) -> dict:
@@ -169,7 +169,6 @@ def test_regions_geojson_round_trips_through_the_loader():
     assert [r.name for r in regions] == d.region_names
 
 
-@needs_gbr
 def test_gbr_17_zone_scenario_loads_with_cardwell_depot_and_budget_rule():
     s = G.gbr17()
     assert s.n_regions == 17 and s.n_robots == 2

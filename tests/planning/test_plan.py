@@ -12,7 +12,6 @@ from core import scenario as S
 from core.features import tour_length
 from core.io import geojson as G
 
-from ..conftest import needs_gbr
 from .instances import random_instance
 
 HEURISTICS = ("greedy", "local", "ils", "default")
@@ -117,7 +116,6 @@ def test_best_of_seeds_is_the_best_single_run_and_one_seed_is_seed_zero():
         P.best_of(scen, w, "ils", seeds=0)
 
 
-@needs_gbr
 def test_gbr17_two_robots_all_solvers_feasible():
     scen = G.gbr17(robots=2)
     w = np.random.default_rng(0).uniform(size=scen.n_features)
