@@ -29,6 +29,7 @@ from shapely.geometry import mapping, shape
 from core import scenario as S
 from core.io import geojson as G
 
+from . import land
 from .config import Settings
 
 #: Display geometry: regions simplified to this tolerance in degrees (about 30 m) and rounded to 5 decimals
@@ -224,18 +225,26 @@ class Catalog:
 
     ``load_geojson(scenario_id)`` fetches an upload's GeoJSON when a scenario is first built in this process
     (the column is deferred, so rows arrive without it); without it the row's own attribute is read.
+    ``load_land(row)`` likewise fetches the land stored with a scenario (:mod:`app.land`); without it the land
+    is the row's, or clipped from the scenario when the row has none.
 
     The caches are cachetools LRUs bounded in estimated bytes (``*_CACHE_BYTES``). They are not thread-safe and
     a lookup reorders them, so every access holds the lock; building a missing entry does not (two requests
     may build the same one; both results are equal and the second replaces the first).
     """
 
-    def __init__(self, load_geojson: Callable[[str], Any] | None = None) -> None:
+    def __init__(
+        self,
+        load_geojson: Callable[[str], Any] | None = None,
+        load_land: Callable[[Any], dict[str, Any]] | None = None,
+    ) -> None:
         self._load_geojson = load_geojson
+        self._load_land = load_land
         self._lock = threading.Lock()
         self._base = _bytes_cache(BASE_CACHE_BYTES)  # row id -> _Sized(Scenario)
         self._fleet = _bytes_cache(FLEET_CACHE_BYTES)  # (row id, robots, budgets) -> _Sized(Scenario)
         self._display = _bytes_cache(DISPLAY_CACHE_BYTES)  # row id -> _Sized(GeoJSON dict)
+        self._land = _bytes_cache(DISPLAY_CACHE_BYTES)  # row id -> _Sized(GeoJSON geometry)
 
     def _get(self, cache: LRUCache, key: Hashable) -> Any:
         with self._lock:
@@ -273,4 +282,15 @@ class Catalog:
         if hit is None:
             hit = display_regions(self.base(row))
             self._put(self._display, row.id, hit, display_nbytes(hit))
+        return hit
+
+    def land(self, row: Any) -> dict[str, Any]:
+        """The land drawn under the scenario's maps (a GeoJSON geometry; an empty MultiPolygon at open sea)."""
+        hit = self._get(self._land, row.id)
+        if hit is None:
+            if self._load_land is not None:
+                hit = self._load_land(row)
+            else:
+                hit = row.land if row.land is not None else land.land_of(self.base(row))
+            self._put(self._land, row.id, hit, 160 * geometry_positions(hit) + 1024)
         return hit

@@ -6,7 +6,7 @@ variable                     default                                    meaning
 ``TOURPREF_DATA_DIR``        ``./data`` under the working directory     where the SQLite file lives
 ``TOURPREF_DATABASE_URL``    ``sqlite:///<data dir>/tourpref.sqlite3``  any SQLAlchemy URL (SQLite or PostgreSQL)
 ``TOURPREF_ADMIN_TOKEN``     unset: admin disabled                      bearer token of ``/api/v1/admin/*``
-``TOURPREF_MAP_TILES``       ``none`` (works offline)                   a folium tile name or URL for a basemap
+``TOURPREF_MAP_TILES``       ``none`` (land drawn offline)              an ``xyzservices`` tile provider name (online)
 ``TOURPREF_MAX_UPLOAD``      ``8000000`` (bytes)                        largest accepted scenario upload
 ``TOURPREF_SOLVER``          ``local``                                  GTOP solver of new sessions
 ``TOURPREF_PREFETCH``        ``1``                                      ``0``: no next queries computed ahead
@@ -238,8 +238,13 @@ class Settings(BaseSettings):
 
     @field_validator("map_tiles")
     @classmethod
-    def _none_tiles(cls, value: str | None) -> str | None:
-        return None if not value or value.lower() == "none" else value
+    def _known_tiles(cls, value: str | None) -> str | None:
+        if not value or value.lower() == "none":
+            return None
+        from .maps import tile_provider  # here, not at import: migrations/env.py imports this module
+
+        tile_provider(value)  # an unknown name, or one that needs an API key, stops the start naming it
+        return value
 
     @field_validator("solver")
     @classmethod

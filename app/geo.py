@@ -24,8 +24,10 @@ Tours = Sequence[np.ndarray] | Sequence[Sequence[int]]
 #: A weight or feature vector, or a position: an array or a list of numbers.
 Vector = np.ndarray | Sequence[float]
 
-#: Distinct robot colours (colour-blind-friendly order); the app allows at most this many robots.
-ROBOT_COLOURS = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2")
+#: Robot colours: the Okabe-Ito palette, distinct under the common colour-vision deficiencies, in an order that
+#: keeps the first robots' lines dark against the sand-coloured land and the pale sea (yellow, the lightest,
+#: last). The app allows at most this many robots.
+ROBOT_COLOURS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442")
 
 
 def tours_geojson(scenario: Scenario, tours: Tours) -> dict[str, Any]:

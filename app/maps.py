@@ -1,8 +1,14 @@
 """Folium maps drawn from the GeoJSON the API returns (app.geo), embedded in the app's own pages.
 
 Leaflet itself is served by the app from the ``XStatic-Leaflet`` package (static route ``/vendor/leaflet``),
-loaded once per page, so folium's CDN links are switched off and maps work without internet. There is no
-basemap unless ``TOURPREF_MAP_TILES`` names one (tiles come from the internet).
+loaded once per page, so folium's CDN links are switched off and maps work without internet. Under the
+regions lies the scenario's land (:mod:`app.land`: the GSHHG shoreline stored with the scenario), filled,
+on a plain sea; ``TOURPREF_MAP_TILES`` may name an online tile provider (an ``xyzservices`` name) instead.
+The land is not written into the page: each map fetches it from the app (``/land/<scenario>.geojson``, tens
+of kB), which the browser then keeps, so the two maps of a question and every later question reuse it.
+
+Layers, bottom to top: land, regions (those the two plans of a question visit differently outlined in
+dashes), observation points, tours (earlier robots wider, underneath), the depot.
 
 Escaping: folium puts tooltip text into a JavaScript template literal and sets it as ``innerHTML`` without
 escaping, so every text that may come from a user (region names) goes through :func:`js_html_text`, which
@@ -12,16 +18,63 @@ escapes HTML and the template-literal metacharacters ``` ` ``` ``$`` ``\\``.
 from __future__ import annotations
 
 import html
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import folium
 import numpy as np
+import xyzservices
+from branca.element import MacroElement
+from jinja2 import Template
+
+from . import land
 
 #: Fill of a region on the question maps, and the colour ramp of learned importance on the result map.
-REGION_FILL = "#8da0b3"
+REGION_FILL = "#7f93a8"
 IMPORTANCE_RAMP = ((0xFF, 0xF3, 0xB0), (0x08, 0x30, 0x6B))  # pale yellow -> dark blue
+#: A region the two plans of a question visit a different number of times: a pale fill none of the robot
+#: colours uses, and a dashed dark outline, which tells it apart without colour.
+DIFFERS_STYLE = {"color": "#1d2733", "weight": 3, "dashArray": "6 4", "fillColor": "#fde68a", "fillOpacity": 0.8}
+#: Land filled in sand, the sea left plain (the page's map background).
+LAND_STYLE = {"color": "#9c8f6e", "weight": 0.8, "fillColor": "#ece3c8", "fillOpacity": 1.0}
+
+
+@dataclass(frozen=True)
+class Basemap:
+    """What every map of one scenario draws under the tours: its display regions (the API's
+    ``regions_geojson``), where its land is served (None: no land) and the tile provider setting."""
+
+    regions: dict[str, Any]
+    land_url: str | None
+    tiles: str | None = None
+
+
+class _Land(MacroElement):
+    """The land layer: fetched from ``url`` (the browser caches it) and drawn in a pane of its own under the
+    regions, whenever it arrives."""
+
+    _template = Template(
+        """{% macro script(this, kwargs) %}
+(function (map) {
+  if (!map.getPane("land")) map.createPane("land").style.zIndex = 350;
+  fetch({{ this.url|tojson }}).then(function (r) { return r.ok ? r.json() : null; }).then(function (geom) {
+    if (geom) L.geoJSON(geom, {{ this.options|tojson }}).addTo(map);
+  });
+})({{ this._parent.get_name() }});
+{% endmacro %}"""
+    )
+
+    def __init__(self, url: str) -> None:
+        super().__init__()
+        self._name = "Land"
+        self.url = url
+        self.options = {
+            "style": LAND_STYLE,
+            "pane": "land",
+            "interactive": False,  # the regions above take the pointer; land has nothing to say
+            "attribution": html.escape(land.ATTRIBUTION),
+        }
 
 
 @dataclass(frozen=True)
@@ -44,7 +97,8 @@ def importance_colour(value: float, top: float) -> str:
     return f"#{round(r0 + t * (r1 - r0)):02x}{round(g0 + t * (g1 - g0)):02x}{round(b0 + t * (b1 - b0)):02x}"
 
 
-def _bounds(regions: dict[str, Any], tours: dict[str, Any] | None) -> list[list[float]]:
+def bounds(regions: dict[str, Any], *tours: dict[str, Any] | None) -> list[list[float]]:
+    """``[[south, west], [north, east]]`` of the regions and every tour given: the frame of a map."""
     xs: list[float] = []
     ys: list[float] = []
 
@@ -56,7 +110,7 @@ def _bounds(regions: dict[str, Any], tours: dict[str, Any] | None) -> list[list[
             for x in c:
                 walk(x)
 
-    for fc in (regions, tours):
+    for fc in (regions, *tours):
         for f in (fc or {}).get("features", []):
             walk(f["geometry"]["coordinates"])
     return [[min(ys), min(xs)], [max(ys), max(xs)]]
@@ -78,46 +132,64 @@ def _points_layer(lonlats: Sequence[Sequence[float]], style: dict[str, Any]) -> 
     return folium.GeoJson(fc, marker=folium.CircleMarker(), style_function=lambda _f: style)
 
 
+def tile_provider(name: str) -> xyzservices.TileProvider:
+    """The ``xyzservices`` provider of that name (``OpenStreetMap.Mapnik``, ``Esri.WorldImagery``, ...);
+    ValueError (worded to follow "must be") for an unknown one or one that needs an API key."""
+    try:
+        provider = xyzservices.providers.query_name(name)
+    except ValueError:
+        raise ValueError("an xyzservices tile provider name such as OpenStreetMap.Mapnik or OpenTopoMap") from None
+    if provider.requires_token():
+        raise ValueError("a tile provider that needs no API key (this one does)")
+    return provider
+
+
 def render(
-    regions: dict[str, Any],
+    base: Basemap,
     tours: dict[str, Any] | None,
     *,
     points: Sequence[Sequence[float]] | None = None,
     importance: Sequence[float] | None = None,
-    tiles: str | None = None,
+    differs: Collection[int] = (),
+    frame: list[list[float]] | None = None,
 ) -> MapParts:
-    """A map of the regions, optionally the observation vertices, a fleet's tours and region importance.
+    """A map of the land and regions, optionally the observation vertices, a fleet's tours and region importance.
 
-    ``regions`` is :func:`core.io.geojson.regions_geojson` output, ``tours`` is :func:`app.geo.tours_geojson`
-    output, ``importance`` (one value per region) colours the regions (result page).
+    ``base.regions`` is :func:`core.io.geojson.regions_geojson` output, ``tours`` is
+    :func:`app.geo.tours_geojson` output, ``importance`` (one value per region) colours the regions (result
+    page), ``differs`` are the indices of the regions to highlight; ``frame`` (default: the regions and tours)
+    is the ``[[south, west], [north, east]]`` the map shows first.
     """
+    tiles = tile_provider(base.tiles) if base.tiles else None
     # zoomSnap 0.25: fit the regions closely instead of jumping a whole zoom level out.
     m = folium.Map(tiles=tiles, control_scale=True, zoom_control=True, zoomSnap=0.25, zoomDelta=0.5)
     # Leaflet comes from the page (static files), not folium's CDN links; no glyphicon CSS (no icon markers).
     m.default_js = []
     m.default_css = []
     m.glyphicons_css = ""
+    if tiles is None and base.land_url is not None:
+        _Land(base.land_url).add_to(m)
     top = max(importance) if importance is not None and len(importance) else 0.0
     feats, fills = [], {}
-    for f in regions["features"]:
+    for f in base.regions["features"]:
         i = int(f["properties"]["index"])
         name = f["properties"]["name"]
         if importance is not None:
             fills[i], label = importance_colour(importance[i], top), f"{name}: importance {importance[i]:.3f}"
         else:
             fills[i], label = REGION_FILL, name
+        if i in differs:
+            label += " (the plans differ here)"
         # The label is escaped here because folium's GeoJsonTooltip writes it into innerHTML as it is.
         feats.append(
             {"type": "Feature", "id": i, "geometry": f["geometry"], "properties": {"label": js_html_text(label)}}
         )
+    plain = {"color": "#22313f", "weight": 1.5, "fillOpacity": 0.6}
     folium.GeoJson(
         {"type": "FeatureCollection", "features": feats},
-        style_function=lambda f: {
-            "color": "#34495e",
-            "weight": 1,
-            "fillColor": fills[int(f["id"])],
-            "fillOpacity": 0.55,
-        },
+        style_function=lambda f: (
+            DIFFERS_STYLE if int(f["id"]) in differs else {**plain, "fillColor": fills[int(f["id"])]}
+        ),
         tooltip=folium.GeoJsonTooltip(fields=["label"], labels=False),
     ).add_to(m)
     # Few folium elements, many features: folium renders a Jinja template per element (about 1 ms each), so
@@ -159,7 +231,7 @@ def render(
                     fill_opacity=1,
                     tooltip=folium.Tooltip("Depot"),
                 ).add_to(m)
-    m.fit_bounds(_bounds(regions, tours), padding=(10, 10))
+    m.fit_bounds(frame or bounds(base.regions, tours), padding=(10, 10))
     root = m.get_root()
     assert isinstance(root, folium.Figure)  # a Map is always placed in a Figure, which has html and script
     root.render()

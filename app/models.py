@@ -69,6 +69,10 @@ class ScenarioRow(Base):
     # budget rule) and the decays. Empty on rows stored before they were added, until first listed.
     default_budget_m: Mapped[float | None] = mapped_column(Float, nullable=True)
     gammas: Mapped[list | None] = mapped_column(JSON, nullable=True)
+    # The land drawn under its maps (app.land: the shoreline clipped to the scenario's extent when it is
+    # created), a GeoJSON geometry; empty on rows stored before it was added, until first drawn. Deferred
+    # like the upload: tens of kB that only a map needs.
+    land: Mapped[dict | None] = mapped_column(JSON, nullable=True, deferred=True)
 
 
 class SessionRow(Base):

@@ -1,4 +1,5 @@
-// TourPref pages: keys A/B, the busy indicator, and the depot picker of the upload form. No framework.
+// TourPref pages: keys A/B, the busy indicator, the two question maps moving together, and the depot picker of
+// the upload form. No framework.
 (function () {
   "use strict";
   var busy = document.getElementById("busy");
@@ -27,6 +28,29 @@
     if (!form) return;
     ev.preventDefault();
     if (form.requestSubmit) form.requestSubmit(); else form.submit();
+  });
+
+  // The maps inside [data-sync-maps] show the same place: panning or zooming one moves the others. folium names
+  // each map's global variable after its div's id. The scripts that create them run after this file, so the
+  // maps are looked up once the document is parsed.
+  document.addEventListener("DOMContentLoaded", function () {
+    var maps = [];
+    document.querySelectorAll("[data-sync-maps] .folium-map").forEach(function (div) {
+      var m = window[div.id];
+      if (m && typeof m.setView === "function") maps.push(m);
+    });
+    if (maps.length < 2) return;
+    var following = false;
+    maps.forEach(function (src) {
+      src.on("move zoomend", function () {
+        if (following) return;  // a map moved by another one does not move the others again
+        following = true;
+        maps.forEach(function (dst) {
+          if (dst !== src) dst.setView(src.getCenter(), src.getZoom(), { animate: false });
+        });
+        following = false;
+      });
+    });
   });
 
   // Upload form: preview the chosen regions and place the depot by clicking the map.

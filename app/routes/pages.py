@@ -14,7 +14,7 @@ from __future__ import annotations
 from typing import Any
 
 from fastapi import APIRouter, Form, Request, UploadFile
-from fastapi.responses import HTMLResponse, PlainTextResponse, RedirectResponse, Response
+from fastapi.responses import HTMLResponse, JSONResponse, PlainTextResponse, RedirectResponse, Response
 
 from core import learning, planning
 
@@ -65,8 +65,29 @@ def _session(request: Request, session_id: str) -> SessionRow:
     return _svc(request).authenticate(session_id, request.cookies.get(SESSION_COOKIE))
 
 
+#: What the resume and admin pages say when they cannot open what was asked, in words for a person (the API's
+#: messages, which speak of headers, are for scripts). None: the page's own explanation is enough.
+RESUME_MESSAGES = {
+    401: None,  # this browser has no key for the session yet
+    404: "That key does not open a session at this address. Check that the whole key was copied, and the address.",
+}
+ADMIN_MESSAGES = {
+    401: None,  # not signed in yet
+    403: "The admin page is switched off on this server. Whoever runs it can switch it on by setting an admin "
+    "token (the TOURPREF_ADMIN_TOKEN setting) and restarting it.",
+}
+
+
 def _resume_page(request: Request, session_id: str, exc: ServiceError, **ctx: Any) -> HTMLResponse:
-    return _render(request, "resume.html", status=exc.status, session_id=session_id, message=exc.message, **ctx)
+    message = RESUME_MESSAGES.get(exc.status, exc.message)
+    return _render(request, "resume.html", status=exc.status, session_id=session_id, message=message, **ctx)
+
+
+def _admin_page(request: Request, exc: ServiceError, *, tried: bool = False) -> HTMLResponse:
+    """The admin sign-in (or, when admin is off, why not); ``tried``: a token was entered and is wrong."""
+    message = "That admin token is not the one this server was given." if tried else ADMIN_MESSAGES.get(exc.status)
+    disabled = not _svc(request).settings.admin_token
+    return _render(request, "admin.html", status=exc.status, message=message, disabled=disabled, sessions=None)
 
 
 def _set_session_cookie(response: Response, session_id: str, token: str) -> None:
@@ -289,11 +310,28 @@ def download(request: Request, session_id: str, name: str) -> Response:
     svc = _svc(request)
     if name not in DOWNLOADS:
         return PlainTextResponse(f"no download named {name!r}; choose one of {sorted(DOWNLOADS)}", status_code=404)
+    sess = _open_session(request, session_id)
+    if isinstance(sess, Response):
+        return sess
+    return attachment(svc.session_file(sess, name))
+
+
+# -- the land under the maps ---------------------------------------------------------------------------------
+#: A scenario's land never changes once stored: browsers keep it a day, so every question reuses it.
+LAND_MAX_AGE_S = 86400
+
+
+@router.get("/land/{scenario_id}.geojson")
+def land_file(request: Request, scenario_id: str) -> Response:
+    """The land drawn under a scenario's maps (GeoJSON geometry), fetched by every map of its pages."""
+    svc = _svc(request)
     try:
-        sess = _session(request, session_id)
+        row = svc.scenario_row(scenario_id)
     except ServiceError as exc:
         return PlainTextResponse(exc.message, status_code=exc.status)
-    return attachment(svc.session_file(sess, name))
+    return JSONResponse(
+        svc.land(row), media_type="application/geo+json", headers={"Cache-Control": f"public, max-age={LAND_MAX_AGE_S}"}
+    )
 
 
 # -- admin page ----------------------------------------------------------------------------------------------
@@ -303,14 +341,7 @@ def admin_page(request: Request) -> Response:
     try:
         svc.check_admin(request.cookies.get(ADMIN_COOKIE))
     except ServiceError as exc:
-        return _render(
-            request,
-            "admin.html",
-            status=exc.status,
-            message=exc.message,
-            disabled=not svc.settings.admin_token,
-            sessions=None,
-        )
+        return _admin_page(request, exc)
     return _render(request, "admin.html", sessions=svc.all_sessions(), message=None, disabled=False)
 
 
@@ -320,14 +351,7 @@ def admin_login(request: Request, token: str = Form("")) -> Response:
     try:
         svc.check_admin(token.strip())
     except ServiceError as exc:
-        return _render(
-            request,
-            "admin.html",
-            status=exc.status,
-            message=exc.message,
-            disabled=not svc.settings.admin_token,
-            sessions=None,
-        )
+        return _admin_page(request, exc, tried=exc.status == 401)
     resp = RedirectResponse("/admin", status_code=303)
     resp.set_cookie(ADMIN_COOKIE, token.strip(), path="/admin", httponly=True, samesite="strict")
     return resp
@@ -339,7 +363,7 @@ def admin_export_page(request: Request, fmt: str) -> Response:
     try:
         svc.check_admin(request.cookies.get(ADMIN_COOKIE))
     except ServiceError as exc:
-        return PlainTextResponse(exc.message, status_code=exc.status)
+        return _admin_page(request, exc)
     if fmt not in EXPORT_MEDIA_TYPES:
         return PlainTextResponse("export format must be json or csv", status_code=404)
     return attachment(svc.export_file(fmt))

@@ -43,6 +43,7 @@ class ServiceBase:
         # The methods one part calls on another (implemented in the module named beside each), declared here
         # so each part type-checks on its own; at run time :class:`app.services.Service` has them all.
         def scenario_row(self, scenario_id: str) -> ScenarioRow: ...  # .scenarios
+        def basemap(self, row: ScenarioRow) -> maps.Basemap: ...  # .scenarios
         def default_budget(self, row: ScenarioRow) -> float: ...  # .scenarios
         def load(self, session_id: str) -> SessionRow: ...  # .sessions
         def scenario_of(self, sess: SessionRow) -> Scenario: ...  # .sessions

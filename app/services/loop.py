@@ -133,8 +133,7 @@ class Loop(ServiceBase):
                 sess.state,
                 q.payload,
                 pick,
-                self.catalog.display(sess.scenario),
-                self.settings.map_tiles,
+                self.basemap(sess.scenario),
             )
 
     def _query_row(self, sess: SessionRow, pair: NextPair) -> QueryRow:
@@ -153,12 +152,7 @@ class Loop(ServiceBase):
         with self._cache_lock:
             hit = self._rendered.get(q.id)
         if hit is None:
-            hit = render_maps(
-                self.catalog.display(sess.scenario),
-                q.options,
-                self.scenario_of(sess).points.tolist(),
-                self.settings.map_tiles,
-            )
+            hit = render_maps(self.basemap(sess.scenario), q.options, self.scenario_of(sess).points.tolist())
             self._remember_maps(q.id, hit)
         return hit
 

@@ -57,11 +57,24 @@ def _option(scen: Scenario, tours: Sequence[np.ndarray], phi: np.ndarray) -> dic
     }
 
 
-def render_maps(
-    regions: dict[str, Any], options: Mapping[str, Any], points: list, tiles: str | None
-) -> dict[str, maps.MapParts]:
-    """The question page's two maps, drawn from the options' GeoJSON."""
-    return {side: maps.render(regions, options[side]["tours"], points=points, tiles=tiles) for side in ("A", "B")}
+def differing_regions(options: Mapping[str, Any]) -> list[int]:
+    """Indices of the regions the two options visit a different number of times."""
+    return [
+        a["region"]
+        for a, b in zip(options["A"]["visits"], options["B"]["visits"], strict=True)
+        if a["visits"] != b["visits"]
+    ]
+
+
+def render_maps(base: maps.Basemap, options: Mapping[str, Any], points: list) -> dict[str, maps.MapParts]:
+    """The question page's two maps, drawn from the options' GeoJSON: one frame for both (the regions and both
+    fleets' tours; the page then pans and zooms them together), the regions where they differ highlighted."""
+    frame = maps.bounds(base.regions, options["A"]["tours"], options["B"]["tours"])
+    differs = set(differing_regions(options))
+    return {
+        side: maps.render(base, options[side]["tours"], points=points, differs=differs, frame=frame)
+        for side in ("A", "B")
+    }
 
 
 def maps_nbytes(parts: Mapping[str, maps.MapParts]) -> int:

@@ -22,6 +22,7 @@ from cachetools import LRUCache
 from core import learning
 from core.scenario import Scenario
 
+from ..maps import Basemap
 from .pairs import NextPair, build_pair, render_maps
 
 log = logging.getLogger("tourpref")
@@ -143,8 +144,7 @@ def next_pair(
     state: Mapping[str, Any],
     payload: Mapping[str, Any],
     pick: int,
-    regions: dict[str, Any],
-    tiles: str | None,
+    base: Basemap,
 ) -> NextPair:
     """In the prefetch process: the pair after answering ``payload`` with ``pick`` (the same record() call
     an answer makes, then propose), its options and their maps."""
@@ -154,9 +154,7 @@ def next_pair(
     pair = build_pair(scen, seed, learning.propose(scen, after))
     if pair.options is None:
         return pair
-    return NextPair(
-        pair.proposal, pair.incumbent, pair.options, render_maps(regions, pair.options, scen.points.tolist(), tiles)
-    )
+    return NextPair(pair.proposal, pair.incumbent, pair.options, render_maps(base, pair.options, scen.points.tolist()))
 
 
 def _warm() -> None:

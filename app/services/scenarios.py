@@ -12,12 +12,14 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping
 from typing import Any
+from urllib.parse import quote
 
 from sqlalchemy import select, update
 from sqlalchemy.exc import IntegrityError
 
 from core.scenario import Scenario, ScenarioError
 
+from .. import land, maps
 from ..catalog import BUILTINS, UploadTooLarge, build_upload, new_scenario_id
 from ..db import transaction, unstorable_text
 from ..errors import BadInput, NotFound, TooLarge
@@ -72,6 +74,11 @@ def listed(scen: Scenario) -> dict[str, Any]:
     }
 
 
+def land_url(scenario_id: str) -> str:
+    """Where the pages fetch a scenario's land (the route in app/routes/pages.py)."""
+    return f"/land/{quote(scenario_id, safe='')}.geojson"
+
+
 class Scenarios(ServiceBase):
     def ensure_builtins(self) -> None:
         """Insert a row for each built-in scenario (idempotent; safe with several workers)."""
@@ -91,6 +98,7 @@ class Scenarios(ServiceBase):
                 n_regions=scen.n_regions,
                 n_points=scen.n_points,
                 attribution=scen.metadata.get("attribution"),
+                land=land.land_of(scen),
                 **listed(scen),
             )
             try:
@@ -102,6 +110,24 @@ class Scenarios(ServiceBase):
     def _scenario_geojson(self, scenario_id: str) -> Any:
         with self.factory() as db:
             return db.scalar(select(ScenarioRow.geojson).where(ScenarioRow.id == scenario_id))
+
+    def _scenario_land(self, row: ScenarioRow) -> dict[str, Any]:
+        """The land stored with ``row``; a row stored before land was kept gets it now (clipped once)."""
+        with self.factory() as db:
+            stored = db.scalar(select(ScenarioRow.land).where(ScenarioRow.id == row.id))
+        if stored is None:
+            stored = land.land_of(self.catalog.base(row))
+            with transaction(self.factory) as db:
+                db.execute(update(ScenarioRow).where(ScenarioRow.id == row.id).values(land=stored))
+        return stored
+
+    def land(self, row: ScenarioRow) -> dict[str, Any]:
+        """The land under the scenario's maps, a GeoJSON geometry (:mod:`app.land`)."""
+        return self.catalog.land(row)
+
+    def basemap(self, row: ScenarioRow) -> maps.Basemap:
+        """What every map of the scenario draws under the tours: its regions, its land's address, the tiles."""
+        return maps.Basemap(self.catalog.display(row), land_url(row.id), self.settings.map_tiles)
 
     def list_scenarios(self) -> list[ScenarioRow]:
         """Built-ins first (in :data:`BUILTINS` order), then uploads, newest first."""
@@ -153,6 +179,7 @@ class Scenarios(ServiceBase):
             n_regions=scen.n_regions,
             n_points=scen.n_points,
             attribution=None,
+            land=land.land_of(scen),
             **listed(scen),
         )
         with transaction(self.factory) as db:

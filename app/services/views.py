@@ -1,12 +1,13 @@
 """What the question and result pages show, built from a session's stored question or its result.
 
 The pages' templates only lay these out: per option its map, per robot its colour, length and budget, the
-visits per region side by side; on the result page the regions by importance with their weights per decay.
+visits per region side by side and, above the maps, one sentence saying in words how plan B's visits differ
+from plan A's; on the result page the regions by importance with their weights per decay.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from .. import geo, maps
@@ -28,6 +29,51 @@ def robot_rows(lengths_m: Sequence[float], budgets_m: Sequence[float]) -> list[d
     ]
 
 
+#: Regions named in the sentence above the maps, largest changes first; the rest are counted.
+SENTENCE_REGIONS = 3
+
+
+def _times(n: int) -> str:
+    return {1: "once", 2: "twice"}.get(n, f"{n} times")
+
+
+def difference_sentence(visits_a: Sequence[Mapping[str, Any]], visits_b: Sequence[Mapping[str, Any]]) -> str:
+    """Plan B against plan A in words, from their visits per region (``{name, visits}`` in region order):
+    "Compared with plan A, plan B visits Ramsay Bay 6 more times and skips Scott Reef."
+
+    The regions whose visit counts differ most are named (at most :data:`SENTENCE_REGIONS`, ties in region
+    order), the others counted; when no count differs the plans differ only in their routes.
+    """
+    changes = []
+    for i, (a, b) in enumerate(zip(visits_a, visits_b, strict=True)):
+        na, nb, name = int(a["visits"]), int(b["visits"]), str(a["name"])
+        if na == nb:
+            continue
+        if na == 0:
+            verb, what = "adds", name + (f" ({nb} visits)" if nb > 1 else "")
+        elif nb == 0:
+            verb, what = "skips", name
+        elif nb > na:
+            verb, what = "visits", f"{name} {_times(nb - na)} more" if nb - na <= 2 else f"{name} {nb - na} more times"
+        else:
+            verb, what = "visits", f"{name} {_times(na - nb)} less" if na - nb <= 2 else f"{name} {na - nb} fewer times"
+        changes.append((-abs(nb - na), i, verb, what))
+    if not changes:
+        return "Both plans visit every region the same number of times; only their routes differ."
+    changes.sort()
+    shown = changes[:SENTENCE_REGIONS]
+    shown.sort(key=lambda c: ("visits", "adds", "skips").index(c[2]))  # one verb for each kind of change
+    named, verb_before = [], ""
+    for _, _, verb, what in shown:
+        named.append(what if verb == verb_before else f"{verb} {what}")
+        verb_before = verb
+    rest = len(changes) - len(shown)
+    if rest:
+        named.append(f"differs in {rest} other region{'s' if rest > 1 else ''}")
+    listed = named[0] if len(named) == 1 else ", ".join(named[:-1]) + " and " + named[-1]
+    return f"Compared with plan A, plan B {listed}."
+
+
 class Views(ServiceBase):
     def question_view(self, sess: SessionRow, q: QueryRow) -> dict[str, Any]:
         """The question page's two options (map, robots, visits) and the visits per region side by side."""
@@ -45,7 +91,11 @@ class Views(ServiceBase):
             {"name": a["name"], "vertices": a["vertices"], "A": a["visits"], "B": b["visits"]}
             for a, b in zip(q.options["A"]["visits"], q.options["B"]["visits"], strict=True)
         ]
-        return {"options": options, "visits": visits}
+        return {
+            "options": options,
+            "visits": visits,
+            "differences": difference_sentence(q.options["A"]["visits"], q.options["B"]["visits"]),
+        }
 
     def result_view(self, sess: SessionRow) -> dict[str, Any]:
         """The result page's result, its importance bars (largest first), decays, robots and map."""
@@ -69,9 +119,7 @@ class Views(ServiceBase):
             ),
             key=lambda b: -b["importance"],
         )
-        the_map = maps.render(
-            self.catalog.display(sess.scenario), res["tours"], importance=importance, tiles=self.settings.map_tiles
-        )
+        the_map = maps.render(self.basemap(sess.scenario), res["tours"], importance=importance)
         return {
             "result": res,
             "bars": bars,

@@ -159,7 +159,7 @@ def test_hostile_region_names_render_as_text(server: Server, page, tmp_path: Pat
     tooltip = first_map.locator(".leaflet-tooltip")
     tooltip.wait_for(state="visible")
     # folium's tooltip shows the region's name as text: the markup in it is characters, not elements.
-    assert tooltip.inner_text().strip() == f"{name} 0"
+    assert tooltip.inner_text().strip().removesuffix(" (the plans differ here)") == f"{name} 0"
     assert tooltip.locator("img, script").count() == 0
     page.keyboard.press("a")
     page.wait_for_selector("[data-testid=result-title]")

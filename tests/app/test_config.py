@@ -24,13 +24,14 @@ def test_environment_overrides() -> None:
             "TOURPREF_DATA_DIR": "/srv/x",
             "TOURPREF_DATABASE_URL": "postgresql+psycopg://u:pw@h/db",
             "TOURPREF_ADMIN_TOKEN": "tok-123",
-            "TOURPREF_MAP_TILES": "OpenStreetMap",
+            "TOURPREF_MAP_TILES": "OpenStreetMap.Mapnik",
             "TOURPREF_PREFETCH": "0",
             "TOURPREF_SOLVER": "local",
         }
     )
     assert s.data_dir == Path("/srv/x") and s.database_url.startswith("postgresql") and not s.is_sqlite
-    assert s.admin_token == "tok-123" and s.map_tiles == "OpenStreetMap" and not s.prefetch and s.solver == "local"
+    assert s.admin_token == "tok-123" and s.map_tiles == "OpenStreetMap.Mapnik"
+    assert not s.prefetch and s.solver == "local"
     assert "tok-123" not in repr(s) and "pw" not in repr(s)
     assert Settings.from_env({"TOURPREF_ADMIN_TOKEN": ""}).admin_token is None  # empty = disabled
 
@@ -105,6 +106,15 @@ def test_prefetch_spellings_and_tiles_none() -> None:
     for raw, want in (("0", False), ("off", False), ("No", False), (" 1 ", True), ("true", True), ("on", True)):
         assert Settings.from_env({"TOURPREF_PREFETCH": raw}).prefetch is want
     assert Settings.from_env({"TOURPREF_MAP_TILES": "None"}).map_tiles is None
+    assert Settings.from_env({"TOURPREF_MAP_TILES": "Esri.WorldImagery"}).map_tiles == "Esri.WorldImagery"
+
+
+def test_unknown_tile_providers_stop_the_start_naming_the_variable() -> None:
+    unknown = "TOURPREF_MAP_TILES must be an xyzservices tile provider name .*got 'Atlantis.Tiles'"
+    with pytest.raises(SettingsError, match=unknown):
+        Settings.from_env({"TOURPREF_MAP_TILES": "Atlantis.Tiles"})
+    with pytest.raises(SettingsError, match="TOURPREF_MAP_TILES must be a tile provider that needs no API key"):
+        Settings.from_env({"TOURPREF_MAP_TILES": "Thunderforest.OpenCycleMap"})
 
 
 def test_keyword_settings_never_read_the_environment(tmp_path, monkeypatch) -> None:

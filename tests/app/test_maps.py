@@ -31,7 +31,7 @@ def test_render_draws_every_layer_and_loads_nothing_from_outside() -> None:
     scen = G.demo(robots=2)
     tours = solve(scen, np.ones(scen.n_features), solver="greedy").tours
     parts = maps.render(
-        display_regions(scen),
+        maps.Basemap(display_regions(scen), "/land/demo.geojson"),
         geo.tours_geojson(scen, tours),
         points=scen.points.tolist(),
         importance=list(np.linspace(0, 1, scen.n_regions)),
@@ -42,6 +42,9 @@ def test_render_draws_every_layer_and_loads_nothing_from_outside() -> None:
     for colour in geo.ROBOT_COLOURS[:2]:
         assert colour in parts.script
     assert maps.importance_colour(1.0, 1.0) in parts.script
+    # the land: fetched from the app (never written into the page), filled, attributed
+    assert 'fetch("/land/demo.geojson")' in parts.script and maps.LAND_STYLE["fillColor"] in parts.script
+    assert "GSHHG" in parts.script
 
 
 def test_hostile_region_name_is_escaped_in_the_script() -> None:
@@ -59,13 +62,23 @@ def test_hostile_region_name_is_escaped_in_the_script() -> None:
             }
         ],
     }
-    parts = maps.render(fc, None)
+    parts = maps.render(maps.Basemap(fc, None), None)
     assert "</script>" not in parts.script and "<script>" not in parts.script
     assert "${alert" not in parts.script
 
 
-def test_tiles_setting_adds_a_basemap() -> None:
+def test_tiles_setting_draws_online_tiles_instead_of_the_land() -> None:
     scen = G.demo()
-    parts = maps.render(display_regions(scen), None, tiles="OpenStreetMap")
-    assert "L.tileLayer(" in parts.script
-    assert "L.tileLayer(" not in maps.render(display_regions(scen), None).script
+    regions, shore = display_regions(scen), "/land/demo.geojson"
+    online = maps.render(maps.Basemap(regions, shore, "OpenStreetMap.Mapnik"), None).script
+    assert "L.tileLayer(" in online and "tile.openstreetmap.org" in online and "GSHHG" not in online
+    offline = maps.render(maps.Basemap(regions, shore), None).script
+    assert "L.tileLayer(" not in offline and "GSHHG" in offline
+
+
+def test_regions_where_the_plans_differ_are_outlined_in_dashes() -> None:
+    scen = G.demo()
+    base = maps.Basemap(display_regions(scen), None)
+    parts = maps.render(base, None, differs={0, 3})
+    assert '"dashArray": "6 4"' in parts.script and parts.script.count("(the plans differ here)") == 2
+    assert "dashArray" not in maps.render(base, None).script

@@ -104,9 +104,15 @@ def test_session_url_needs_its_cookie_and_resumes_with_the_key(server: Server) -
     url = start(c)
     other = browser(server)
     r = other.get(url)
-    assert r.status_code == 401 and "Session key" in r.text
-    key = re.search(r'data-testid="session-key">([^<]+)<', c.get(url).text).group(1)
-    assert other.post(url + "/resume", data={"key": "wrong"}).status_code == 404
+    # The page speaks to a person: where the key is, and no word of HTTP headers or tokens.
+    assert r.status_code == 401 and "Session key" in r.text and "Continue in another browser" in r.text
+    assert "Authorization" not in r.text and "Bearer" not in r.text and "token" not in r.text.lower()
+    first = c.get(url).text
+    key = re.search(r'data-testid="session-key">([^<]+)<', first).group(1)
+    assert re.search(r'<details class="card small resume-key" open>', first)  # shown at the start
+    wrong = other.post(url + "/resume", data={"key": "wrong"})
+    assert wrong.status_code == 404 and "That key does not open a session" in wrong.text
+    assert "Bearer" not in other.get(url + "/download/weights.json").text  # a download link says the same
     r = other.post(url + "/resume", data={"key": key})
     assert r.status_code == 303
     assert "Question 1 of 3" in other.get(url).text
@@ -169,8 +175,10 @@ def test_admin_page(server: Server, tmp_path) -> None:
     c = browser(server)
     start(c, label="Admin check <b>")
     r = c.get("/admin")
-    assert r.status_code == 401 and "Admin token" in r.text
-    assert c.post("/admin/login", data={"token": "nope"}).status_code == 401
+    assert r.status_code == 401 and "Admin token" in r.text and "Bearer" not in r.text
+    wrong = c.post("/admin/login", data={"token": "nope"})
+    assert wrong.status_code == 401 and "not the one this server was given" in wrong.text
+    assert "Authorization" not in wrong.text and "Bearer" not in wrong.text
     r = c.post("/admin/login", data={"token": ADMIN_TOKEN})
     assert r.status_code == 303
     html = c.get("/admin").text
@@ -180,6 +188,6 @@ def test_admin_page(server: Server, tmp_path) -> None:
     disabled = Server(tmp_path).start()
     try:
         r = httpx.get(disabled.url + "/admin")
-        assert r.status_code == 403 and "admin is disabled" in r.text
+        assert r.status_code == 403 and "The admin page is switched off on this server" in r.text
     finally:
         disabled.stop()
