@@ -198,6 +198,9 @@ def page_weight(url: str, *, scenario: str, robots: int, method: str) -> list[tu
         weigh(r.url.path, r)
         for ref in re.findall(r'(?:src|href)="(/(?:static|vendor)/[^"]+)"', r.text):
             weigh(ref, c.get(ref))
+        # The land the maps fetch (once per page; later pages find it in the browser's cache).
+        for ref in dict.fromkeys(re.findall(r'"(/land/[^"]+\.geojson)"', r.text)):
+            weigh(ref, c.get(ref))
         # Leaflet's images are fetched only when used (markers / layer control); the pages use neither.
     return rows
 

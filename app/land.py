@@ -112,12 +112,17 @@ def land_for(lonlats: np.ndarray) -> dict[str, Any]:
     return clip(bbox, (bbox[3] - bbox[1]) / DETAIL)
 
 
-def land_of(scenario: Scenario) -> dict[str, Any]:
-    """The land around a geographic scenario (regions, observation vertices and depots); a planar one has none,
-    an empty MultiPolygon."""
-    if not scenario.geographic:
-        return {"type": "MultiPolygon", "coordinates": []}
+def positions(scenario: Scenario) -> np.ndarray:
+    """Every (lon, lat) the scenario's maps frame: its regions' outlines, observation vertices and depots."""
     from shapely.geometry import shape
 
     coords = [shapely.get_coordinates(shape(r.geometry)) for r in scenario.regions if r.geometry is not None]
-    return land_for(np.vstack([*coords, scenario.points, scenario.start[None], scenario.end[None]]))
+    return np.vstack([*coords, scenario.points, scenario.start[None], scenario.end[None]])
+
+
+def land_of(scenario: Scenario) -> dict[str, Any]:
+    """The land around a geographic scenario (see :func:`positions`); a planar one has none, an empty
+    MultiPolygon."""
+    if not scenario.geographic:
+        return {"type": "MultiPolygon", "coordinates": []}
+    return land_for(positions(scenario))

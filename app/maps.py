@@ -56,12 +56,15 @@ class _Land(MacroElement):
 
     _template = Template(
         """{% macro script(this, kwargs) %}
-(function (map) {
+(function (map, url) {
   if (!map.getPane("land")) map.createPane("land").style.zIndex = 350;
-  fetch({{ this.url|tojson }}).then(function (r) { return r.ok ? r.json() : null; }).then(function (geom) {
+  // One request for all the maps of a page (the browser's cache serves later pages).
+  var cache = window.tourprefLand = window.tourprefLand || {};
+  cache[url] = cache[url] || fetch(url).then(function (r) { return r.ok ? r.json() : null; });
+  cache[url].then(function (geom) {
     if (geom) L.geoJSON(geom, {{ this.options|tojson }}).addTo(map);
   });
-})({{ this._parent.get_name() }});
+})({{ this._parent.get_name() }}, {{ this.url|tojson }});
 {% endmacro %}"""
     )
 
@@ -132,6 +135,72 @@ def _points_layer(lonlats: Sequence[Sequence[float]], style: dict[str, Any]) -> 
     return folium.GeoJson(fc, marker=folium.CircleMarker(), style_function=lambda _f: style)
 
 
+#: A region smaller than this share of the map's frame (its larger side) also gets a marker of fixed size at
+#: its centre, so a reef a few hundred metres across stays visible on a map of a hundred kilometres; a region
+#: where the plans differ always gets one, with its name beside it.
+SMALL_REGION = 0.03
+
+
+def _small_regions(
+    regions: dict[str, Any],
+    feats: list[dict[str, Any]],
+    frame: list[list[float]],
+    differs: Collection[int],
+    fills: dict[int, str],
+) -> list[folium.GeoJson]:
+    """Region markers: one layer for the regions where the plans differ (their names shown beside them) and one
+    for the other regions too small to see at the first zoom (names on hover). Returns the layers, not added."""
+    import shapely
+    from shapely.geometry import shape
+
+    span = max(frame[1][0] - frame[0][0], frame[1][1] - frame[0][1], 1e-9)
+    marks: dict[bool, list[dict[str, Any]]] = {True: [], False: []}
+    for f, feat in zip(regions["features"], feats, strict=True):
+        geom = shape(f["geometry"])
+        x0, y0, x1, y1 = geom.bounds
+        if feat["id"] in differs or max(x1 - x0, y1 - y0) < SMALL_REGION * span:
+            c = shapely.get_coordinates(geom.representative_point())[0]
+            point = {"type": "Point", "coordinates": [float(c[0]), float(c[1])]}
+            differ = feat["id"] in differs
+            key = "name" if differ else "label"  # the name shown beside it, or the label on hover
+            marks[differ].append({**feat, "geometry": point, "properties": {key: feat["properties"][key]}})
+    layers = []
+    for differ, fs in marks.items():
+        if not fs:
+            continue
+        layers.append(
+            folium.GeoJson(
+                {"type": "FeatureCollection", "features": fs},
+                marker=folium.CircleMarker(radius=7),
+                style_function=lambda f, d=differ: (
+                    DIFFERS_STYLE
+                    if d
+                    else {"color": "#22313f", "weight": 1.5, "fillOpacity": 0.8, "fillColor": fills[int(f["id"])]}
+                ),
+                tooltip=None if differ else folium.GeoJsonTooltip(fields=["label"], labels=False),
+            )
+        )
+    return layers
+
+
+class _Names(MacroElement):
+    """Each feature's name beside it, always shown (a permanent tooltip bound to a whole folium layer opens on
+    one feature only). The names were escaped for HTML when the features were built (:func:`js_html_text`)."""
+
+    _template = Template(
+        """{% macro script(this, kwargs) %}
+{{ this.layer.get_name() }}.eachLayer(function (l) {
+  l.bindTooltip(l.feature.properties.name, {permanent: true, direction: "right", className: "region-name"});
+});
+{% endmacro %}"""
+    )
+
+    def __init__(self, layer: folium.GeoJson) -> None:
+        super().__init__()
+        self._name = "Names"
+        self.layer = layer
+
+
 def tile_provider(name: str) -> xyzservices.TileProvider:
     """The ``xyzservices`` provider of that name (``OpenStreetMap.Mapnik``, ``Esri.WorldImagery``, ...);
     ValueError (worded to follow "must be") for an unknown one or one that needs an API key."""
@@ -182,7 +251,12 @@ def render(
             label += " (the plans differ here)"
         # The label is escaped here because folium's GeoJsonTooltip writes it into innerHTML as it is.
         feats.append(
-            {"type": "Feature", "id": i, "geometry": f["geometry"], "properties": {"label": js_html_text(label)}}
+            {
+                "type": "Feature",
+                "id": i,
+                "geometry": f["geometry"],
+                "properties": {"label": js_html_text(label), "name": js_html_text(name)},
+            }
         )
     plain = {"color": "#22313f", "weight": 1.5, "fillOpacity": 0.6}
     folium.GeoJson(
@@ -192,6 +266,10 @@ def render(
         ),
         tooltip=folium.GeoJsonTooltip(fields=["label"], labels=False),
     ).add_to(m)
+    for layer in _small_regions(base.regions, feats, frame or bounds(base.regions, tours), differs, fills):
+        layer.add_to(m)
+        if any(int(f["id"]) in differs for f in layer.data["features"]):
+            _Names(layer).add_to(m)
     # Few folium elements, many features: folium renders a Jinja template per element (about 1 ms each), so
     # points are one GeoJSON layer each (all observation points; each robot's visits), never one per point.
     if points:

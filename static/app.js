@@ -42,7 +42,7 @@
     if (maps.length < 2) return;
     var following = false;
     maps.forEach(function (src) {
-      src.on("move zoomend", function () {
+      src.on("move moveend zoomend", function () {
         if (following) return;  // a map moved by another one does not move the others again
         following = true;
         maps.forEach(function (dst) {

@@ -56,7 +56,7 @@ def difference_sentence(visits_a: Sequence[Mapping[str, Any]], visits_b: Sequenc
         elif nb > na:
             verb, what = "visits", f"{name} {_times(nb - na)} more" if nb - na <= 2 else f"{name} {nb - na} more times"
         else:
-            verb, what = "visits", f"{name} {_times(na - nb)} less" if na - nb <= 2 else f"{name} {na - nb} fewer times"
+            verb, what = "visits", f"{name} once less" if na - nb == 1 else f"{name} {na - nb} fewer times"
         changes.append((-abs(nb - na), i, verb, what))
     if not changes:
         return "Both plans visit every region the same number of times; only their routes differ."

@@ -1,5 +1,6 @@
 """Fixtures of the app tests: a real TourPref server (``app.local_server``: uvicorn in a subprocess on a
-free port, a temporary SQLite file), an in-process Service, the demo's dimensions and a small upload.
+free port, a temporary SQLite file), an in-process Service, the demo's dimensions, a small upload, and Debian's
+headless Chromium (through Playwright) with a page that records script errors and axe-core's check of a page.
 """
 
 from __future__ import annotations
@@ -11,7 +12,9 @@ from typing import TYPE_CHECKING
 import pytest
 
 from app.local_server import Server
+from app.screenshots import CHROMIUM, CHROMIUM_ARGS
 from core.io import geojson as G
+from tests.conftest import require_tool
 
 if TYPE_CHECKING:
     from app.services import Service
@@ -95,3 +98,45 @@ def make_service(tmp_path: Path) -> Iterator[Callable[..., Service]]:
     for svc, engine in made:
         svc.prefetch.close()
         engine.dispose()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from playwright.sync_api import sync_playwright
+
+    require_tool(CHROMIUM.is_file(), f"Debian's chromium is not installed at {CHROMIUM}")
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def page(browser):
+    """A desktop-sized tab; ``page.problems`` collects script errors, console errors and dialogs."""
+    ctx = browser.new_context(viewport={"width": 1400, "height": 1000})
+    pg = ctx.new_page()
+    problems: list[str] = []
+    pg.on("pageerror", lambda e: problems.append(f"page error: {e}"))
+    pg.on("console", lambda m: problems.append(f"console: {m.text}") if m.type == "error" else None)
+    pg.on("dialog", lambda d: (problems.append(f"dialog: {d.message}"), d.dismiss()))
+    pg.problems = problems
+    yield pg
+    ctx.close()
+
+
+#: axe-core impacts that fail a page (minor and moderate findings are reported by axe but do not fail it).
+AXE_FAILING = ("serious", "critical")
+
+
+def axe_problems(page) -> list[str]:
+    """axe-core's serious and critical violations on the page as it is now, one line each (empty: none)."""
+    from axe_playwright_python.sync_playwright import Axe
+
+    results = Axe().run(page)
+    return [
+        f"{v['id']} ({v['impact']}): {v['help']} at {[n['target'] for n in v['nodes']][:3]}"
+        for v in results.response["violations"]
+        if v["impact"] in AXE_FAILING
+    ]

@@ -7,60 +7,13 @@ A 3-question session completed by clicking and by the keys A and B; both maps an
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import pytest
 
 from app.local_server import Server
-from tests.conftest import require_tool
 
 from .conftest import DEMO_REGIONS, small_upload
-
-CHROMIUM = Path("/usr/bin/chromium")
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
-SHOTS = Path(os.environ.get("TOURPREF_SCREENSHOTS", "")) if os.environ.get("TOURPREF_SCREENSHOTS") else None
-
-
-@pytest.fixture(scope="module")
-def browser():
-    from playwright.sync_api import sync_playwright
-
-    require_tool(CHROMIUM.is_file(), f"Debian's chromium is not installed at {CHROMIUM}")
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
-        yield b
-        b.close()
-
-
-@pytest.fixture
-def page(browser):
-    ctx = browser.new_context(viewport={"width": 1400, "height": 1000})
-    pg = ctx.new_page()
-    problems: list[str] = []
-    pg.on("pageerror", lambda e: problems.append(f"page error: {e}"))
-    pg.on("console", lambda m: problems.append(f"console: {m.text}") if m.type == "error" else None)
-    pg.on("dialog", lambda d: (problems.append(f"dialog: {d.message}"), d.dismiss()))
-    # Nothing may come from outside the app (no CDN): every request must go to the test server.
-    pg.problems = problems
-    yield pg
-    ctx.close()
-
-
-def shot(page, name: str) -> None:
-    if SHOTS is not None:
-        SHOTS.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(SHOTS / f"{name}.png"), full_page=True)
 
 
 def assert_maps_rendered(page, n: int) -> None:
@@ -83,7 +36,6 @@ def test_three_question_session_by_clicks_and_keys(server: Server, page) -> None
     page.wait_for_selector("[data-testid=progress]")
     assert page.inner_text("[data-testid=progress]") == "Question 1 of 3"
     assert_maps_rendered(page, 2)
-    shot(page, "question-1")
 
     page.click("[data-testid=choose-A]")
     page.wait_for_selector("text=Question 2 of 3")
@@ -108,7 +60,6 @@ def test_three_question_session_by_clicks_and_keys(server: Server, page) -> None
     bars = page.locator("[data-testid=importance-chart] li")
     assert bars.count() == DEMO_REGIONS
     assert page.locator("[data-testid=dl-tours-gpx]").is_visible()
-    shot(page, "result")
     # The session URL resumes: back at /s/<id> a finished session shows its result.
     page.goto(page.url.rsplit("/result", 1)[0])
     page.wait_for_selector("[data-testid=result-title]")
@@ -125,7 +76,6 @@ def test_gbr_attribution_is_shown(server: Server, page) -> None:
     page.wait_for_selector("[data-testid=progress]")
     assert page.inner_text("[data-testid=attribution]") == G.GBR_ATTRIBUTION
     assert_maps_rendered(page, 2)
-    shot(page, "question-gbr")
     assert page.problems == []
 
 
@@ -156,7 +106,7 @@ def test_hostile_region_names_render_as_text(server: Server, page, tmp_path: Pat
     # event goes to that path itself, whatever tour or point is drawn above its middle.
     first_map = page.locator(".folium-map").first
     first_map.locator(".leaflet-overlay-pane path").first.dispatch_event("mouseover")
-    tooltip = first_map.locator(".leaflet-tooltip")
+    tooltip = first_map.locator(".leaflet-tooltip:not(.region-name)")  # the hover tooltip, not a name label
     tooltip.wait_for(state="visible")
     # folium's tooltip shows the region's name as text: the markup in it is characters, not elements.
     assert tooltip.inner_text().strip().removesuffix(" (the plans differ here)") == f"{name} 0"
@@ -174,3 +124,85 @@ def test_openapi_page_renders_offline(server: Server, page) -> None:
     assert "TourPref" in page.inner_text(".swagger-ui .info .title")
     page.wait_for_selector(".opblock-summary-path[data-path='/api/v1/sessions/{session_id}/answers']")
     assert outside == [] and page.problems == []
+
+
+def start_gbr(page, url: str, questions: str = "2") -> None:
+    page.goto(url + "/")
+    page.check("input[name=scenario_id][value=gbr17]")
+    page.fill("input[name=questions]", questions)
+    page.click("[data-testid=start]")
+    page.wait_for_selector("[data-testid=progress]")
+
+
+#: Per map of the page: whether its land layer is drawn and lies within what the map shows, and its centre.
+MAP_STATE = """() => [...document.querySelectorAll('.folium-map')].map(div => {
+    const map = window[div.id];
+    let land = null;
+    map.eachLayer(l => { if (l.options && l.options.pane === 'land' && l.getBounds) land = l; });
+    return {
+        land: land !== null && div.querySelectorAll('.leaflet-land-pane path').length > 0,
+        landInView: land !== null && map.getBounds().intersects(land.getBounds()),
+        landCovers: land !== null && land.getBounds().contains(map.getBounds().getCenter()),
+        centre: [map.getCenter().lat, map.getCenter().lng],
+        zoom: map.getZoom(),
+        pixel: (map.getBounds().getEast() - map.getBounds().getWest()) / div.clientWidth,
+    };
+})"""
+
+
+def test_land_is_drawn_under_both_maps_and_the_maps_move_together(server: Server, page) -> None:
+    start_gbr(page, server.url)
+    page.wait_for_function("() => document.querySelectorAll('.leaflet-land-pane path').length >= 2")
+    state = page.evaluate(MAP_STATE)
+    assert len(state) == 2 and all(m["land"] and m["landInView"] and m["landCovers"] for m in state)
+    assert state[0]["centre"] == state[1]["centre"] and state[0]["zoom"] == state[1]["zoom"]  # one frame
+    assert "GSHHG" in page.inner_text(".folium-map .leaflet-control-attribution")
+    # Drag map A: map B follows; zoom map B with its button: map A follows.
+    box = page.locator(".folium-map").first.bounding_box()
+    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    page.mouse.down()
+    page.mouse.move(box["x"] + box["width"] / 2 - 120, box["y"] + box["height"] / 2 + 60, steps=8)
+    page.mouse.up()
+    moved = page.evaluate(MAP_STATE)
+    assert moved[0]["centre"] != state[0]["centre"]
+    # The same place, to within a pixel (Leaflet rounds positions to whole pixels).
+    assert moved[1]["centre"] == pytest.approx(moved[0]["centre"], abs=1.5 * moved[0]["pixel"])
+    page.locator(".folium-map").nth(1).locator(".leaflet-control-zoom-in").click()
+    page.wait_for_function(
+        "(z) => window[document.querySelector('.folium-map').id].getZoom() > z", arg=state[0]["zoom"]
+    )
+    zoomed = page.evaluate(MAP_STATE)
+    assert zoomed[0]["zoom"] == zoomed[1]["zoom"] > state[0]["zoom"]
+    assert page.problems == []
+
+
+def test_regions_where_the_plans_differ_are_highlighted_and_named(server: Server, page) -> None:
+    start_gbr(page, server.url)
+    differing = page.locator("table.visits tr.differs td:first-child").all_inner_texts()
+    sentence = page.inner_text("[data-testid=differences]")
+    names = page.locator("table.visits tbody td:first-child").all_inner_texts()
+    if differing:
+        assert sentence.startswith("Compared with plan A, plan B ")
+        named = [n for n in names if n in sentence]
+        assert named and set(named) <= set(differing)  # it names only regions whose visits differ
+    else:
+        assert sentence.startswith("Both plans visit every region the same number of times")
+    # Each map outlines exactly those regions in dashes, and marks each with a dashed dot named beside it
+    # (Leaflet writes the style onto the SVG path).
+    for i in range(2):
+        m = page.locator(".folium-map").nth(i)
+        assert m.locator(".leaflet-overlay-pane path[stroke-dasharray='6 4']").count() == 2 * len(differing)
+        assert sorted(m.locator(".leaflet-tooltip.region-name").all_inner_texts()) == sorted(differing)
+    assert page.problems == []
+
+
+def test_phone_width_stacks_the_maps_and_keeps_them_usable(server: Server, browser) -> None:
+    ctx = browser.new_context(viewport={"width": 390, "height": 844}, is_mobile=True, has_touch=True)
+    page = ctx.new_page()
+    start_gbr(page, server.url)
+    page.wait_for_function("() => document.querySelectorAll('.leaflet-land-pane path').length >= 2")
+    boxes = [page.locator(".folium-map").nth(i).bounding_box() for i in range(2)]
+    assert all(b["width"] <= 390 and b["height"] >= 300 for b in boxes)
+    assert boxes[1]["y"] >= boxes[0]["y"] + boxes[0]["height"]  # one under the other
+    assert page.evaluate("() => document.documentElement.scrollWidth") <= 390  # nothing wider than the screen
+    ctx.close()

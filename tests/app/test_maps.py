@@ -43,7 +43,7 @@ def test_render_draws_every_layer_and_loads_nothing_from_outside() -> None:
         assert colour in parts.script
     assert maps.importance_colour(1.0, 1.0) in parts.script
     # the land: fetched from the app (never written into the page), filled, attributed
-    assert 'fetch("/land/demo.geojson")' in parts.script and maps.LAND_STYLE["fillColor"] in parts.script
+    assert '"/land/demo.geojson"' in parts.script and maps.LAND_STYLE["fillColor"] in parts.script
     assert "GSHHG" in parts.script
 
 
@@ -81,4 +81,4 @@ def test_regions_where_the_plans_differ_are_outlined_in_dashes() -> None:
     base = maps.Basemap(display_regions(scen), None)
     parts = maps.render(base, None, differs={0, 3})
     assert '"dashArray": "6 4"' in parts.script and parts.script.count("(the plans differ here)") == 2
-    assert "dashArray" not in maps.render(base, None).script
+    assert '"dashArray": "6 4"' not in maps.render(base, None).script

@@ -1,0 +1,64 @@
+"""app/land.py and the land stored with each scenario: the GSHHG shoreline clipped to the scenario's extent
+when it is created, served to the maps at /land/<scenario>.geojson."""
+
+from __future__ import annotations
+
+import httpx
+import numpy as np
+import shapely
+from shapely.geometry import box, shape
+from sqlalchemy import select, update
+
+from app import land
+from app.local_server import Server
+from app.models import ScenarioRow
+from core.io import geojson as G
+
+from .conftest import small_upload
+
+#: Points whose side of the shore is known: inland of Cairns (the Atherton Tableland), Hinchinbrook Island,
+#: and open water in the Coral Sea off Cairns and off Cardwell.
+INLAND = (145.55, -17.25)
+ISLAND = (146.25, -18.35)
+SEA = [(146.2, -16.6), (146.5, -18.2)]
+
+
+def test_clipped_land_is_the_coast_inside_the_scenarios_box() -> None:
+    scen = G.gbr17()
+    geom = shape(land.land_of(scen))
+    x0, y0, x1, y1 = land.extent(land.positions(scen))
+    assert geom.is_valid and not geom.is_empty
+    assert box(x0, y0, x1, y1).buffer(10**-land.DECIMALS).contains(geom)
+    assert geom.contains(shapely.Point(INLAND)) and geom.contains(shapely.Point(ISLAND))
+    assert not any(geom.contains(shapely.Point(p)) for p in SEA)
+    assert all(box(x0, y0, x1, y1).contains(shapely.Point(p)) for p in (INLAND, ISLAND, *SEA))
+
+
+def test_the_open_ocean_has_no_land() -> None:
+    # A reef in the South Pacific, 1000 km from any coast.
+    assert land.land_for(np.array([[-130.0, -40.0], [-129.9, -39.9]])) == {"type": "MultiPolygon", "coordinates": []}
+
+
+def test_land_is_stored_when_a_scenario_is_created_and_filled_in_for_older_rows(make_service) -> None:
+    svc = make_service()
+    row = svc.create_scenario(small_upload(), [146.0, -18.0], name="upload")
+    with svc.factory() as db:
+        stored = {r.id: r.land for r in db.scalars(select(ScenarioRow)).all()}
+    assert set(stored) == {"demo", "gbr17", row.id} and all(v is not None for v in stored.values())
+    assert svc.land(svc.scenario_row("gbr17")) == land.land_of(G.gbr17())
+    # A row stored before land was kept gets it when its map is first drawn, and keeps it.
+    with svc.factory() as db, db.begin():
+        db.execute(update(ScenarioRow).where(ScenarioRow.id == "demo").values(land=None))
+    fresh = make_service()  # another process: nothing cached
+    assert fresh.land(fresh.scenario_row("demo")) == land.land_of(G.demo())
+    with fresh.factory() as db:
+        assert db.scalar(select(ScenarioRow.land).where(ScenarioRow.id == "demo")) is not None
+
+
+def test_the_land_route_serves_a_scenarios_land_for_browsers_to_keep(server: Server) -> None:
+    r = httpx.get(server.url + "/land/gbr17.geojson")
+    assert r.status_code == 200 and r.headers["content-type"] == "application/geo+json"
+    assert "max-age=" in r.headers["cache-control"]
+    assert shape(r.json()).contains(shapely.Point(ISLAND))
+    missing = httpx.get(server.url + "/land/no-such-scenario.geojson")
+    assert missing.status_code == 404 and "no-such-scenario" in missing.text
