@@ -93,8 +93,6 @@ def main() -> int:
     if args.trials < 1 or args.answers < 1 or args.workers < 1:
         ap.error("--trials, --answers and --workers must be >= 1")
     options = {key: option_value(value) for key, value in args.variant}
-    if args.synthetic is None and not GBR_17.is_file():
-        ap.error(f"the 17-zone GBR data is absent ({GBR_17}); use --synthetic N")
     robots = 2 if args.synthetic is None else 4
     ss = ScenarioSpec(
         None if args.synthetic else str(GBR_17),

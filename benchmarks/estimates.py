@@ -84,8 +84,6 @@ def main() -> int:
     ks = tuple(k for k in KS if k <= args.answers) or (args.answers,)
     if args.budget_factor <= 0:
         ap.error("--budget-factor must be positive")
-    if args.synthetic is None and not GBR_17.is_file():
-        ap.error(f"the 17-zone GBR data is absent ({GBR_17}); use --synthetic N")
     gbr = args.synthetic is None
     sspec = ScenarioSpec(
         str(GBR_17) if gbr else None, CARDWELL if gbr else None, args.synthetic, 2 if gbr else 4, args.budget_factor, 0

@@ -23,7 +23,7 @@ import numpy as np
 
 from core import learning, planning
 from core.features import features
-from core.io.geojson import GBR_17, gbr17
+from core.io.geojson import gbr17
 from core.learning import bayes
 from core.users import BoltzmannUser, design_weights
 
@@ -74,8 +74,6 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
-    if not GBR_17.is_file():
-        ap.error(f"the 17-zone GBR data is absent ({GBR_17})")
     kinds = [k.strip() for k in args.kinds.split(",")]
     bad = [k for k in kinds if k not in ("dense", "two-decays")]
     if bad or args.users < 2 or args.answers < 1:
