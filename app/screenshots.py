@@ -1,9 +1,10 @@
-"""The docs' screenshots of the app's pages, taken in Debian's Chromium (headless, through Playwright) from a
-real server on a temporary SQLite file: ``scripts/screenshots [NAME ...] [--out docs/img]``.
+"""The docs' screenshots of the app's pages, taken in Debian's Chromium (headless, through Playwright, from the
+test extra) from a real server on a temporary SQLite file: ``scripts/screenshots [NAME ...] [--out docs/img]``.
 
 Each screenshot is a function registered in :data:`SHOTS` by name; it gets the running server and a fresh
-browser page, puts the app in the state it shows (through the REST API, as a script would) and returns
-the page to capture. Add a page's screenshot by registering one more function.
+desktop-sized browser page, puts the app in the state it shows (through the pages, or the REST API as a script
+would) and leaves the browser on the page to capture. Add a page's screenshot by registering one more function.
+:data:`CHROMIUM` and :data:`CHROMIUM_ARGS` are the browser the tests use too.
 """
 
 from __future__ import annotations
@@ -22,11 +23,22 @@ from core import users
 from .config import ROOT
 from .local_server import Server
 
-#: Debian's Chromium and the flags it runs headless with in a container (as the browser tests use it).
+#: Debian's Chromium and the flags it runs headless with in a container (the browser tests launch it so too).
 CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking"]
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 ADMIN_TOKEN = "screenshots-admin"
-VIEWPORT_WIDTH, VIEWPORT_HEIGHT = 1400, 1000
+#: A desktop screen (the docs' pictures): width, height.
+VIEWPORT = (1440, 1000)
+MAP_DRAWN = ".folium-map.leaflet-container .leaflet-overlay-pane path"
 
 #: name -> function(server, page) that leaves the page showing what to capture.
 SHOTS: dict[str, Callable[[Server, Any], None]] = {}
@@ -38,6 +50,33 @@ def shot(name: str) -> Callable[[Callable[[Server, Any], None]], Callable[[Serve
         return fn
 
     return register
+
+
+@shot("question")
+def question_page(server: Server, page: Any) -> None:
+    """The first question of a 5-question session on the 17 GBR zones with 2 robots."""
+    page.goto(server.url + "/")
+    page.check("input[name=scenario_id][value=gbr17]")
+    page.fill("input[name=questions]", "5")
+    page.click("[data-testid=start]")
+    page.wait_for_selector("[data-testid=progress]")
+    page.wait_for_selector(MAP_DRAWN)
+
+
+@shot("result")
+def result_page(server: Server, page: Any) -> None:
+    """The result of that session after answering its questions by key (A each time)."""
+    question_page(server, page)
+    while page.locator("[data-testid=progress]").count():
+        label = page.inner_text("[data-testid=progress]")
+        page.keyboard.press("a")
+        page.wait_for_function(
+            "(label) => !document.querySelector('[data-testid=progress]') || "
+            "document.querySelector('[data-testid=progress]').innerText !== label",
+            arg=label,
+        )
+    page.wait_for_selector("[data-testid=result-title]")
+    page.wait_for_selector(MAP_DRAWN)
 
 
 @shot("study-dashboard")
@@ -61,15 +100,15 @@ def study_dashboard(server: Server, page: Any) -> None:
     page.fill("input[name=token]", ADMIN_TOKEN)
     page.click("button[type=submit]")
     page.goto(f"{server.url}/admin/studies/{study['id']}")
-    page.wait_for_selector(".folium-map.leaflet-container .leaflet-overlay-pane path")
+    page.wait_for_selector(MAP_DRAWN)
 
 
 def take(names: list[str], out: Path) -> list[Path]:
-    """Take the named screenshots into ``out`` (PNG, full page); their paths."""
+    """Take the named screenshots into ``out`` (``<name>.png``, the full page); their paths."""
     from playwright.sync_api import sync_playwright
 
     if not CHROMIUM.is_file():
-        raise RuntimeError(f"Debian's chromium is not installed at {CHROMIUM} (apt-get install chromium)")
+        raise SystemExit(f"Debian's chromium is needed at {CHROMIUM} (scripts/test installs it as root)")
     out.mkdir(parents=True, exist_ok=True)
     done = []
     with tempfile.TemporaryDirectory(prefix="tourpref-shots-") as tmp:
@@ -78,15 +117,17 @@ def take(names: list[str], out: Path) -> list[Path]:
         try:
             with sync_playwright() as p:
                 browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
-                for name in names:
-                    ctx = browser.new_context(viewport={"width": VIEWPORT_WIDTH, "height": VIEWPORT_HEIGHT})
-                    page = ctx.new_page()
-                    SHOTS[name](server, page)
-                    path = out / f"{name}.png"
-                    page.screenshot(path=str(path), full_page=True)
-                    ctx.close()
-                    done.append(path)
-                browser.close()
+                try:
+                    for name in names:
+                        ctx = browser.new_context(viewport={"width": VIEWPORT[0], "height": VIEWPORT[1]})
+                        page = ctx.new_page()
+                        SHOTS[name](server, page)
+                        path = out / f"{name}.png"
+                        page.screenshot(path=str(path), full_page=True)
+                        ctx.close()
+                        done.append(path)
+                finally:
+                    browser.close()
         finally:
             server.stop()
     return done

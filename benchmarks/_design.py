@@ -28,7 +28,6 @@ def add_design_arguments(ap: argparse.ArgumentParser, *, answers: int, seed: int
 
 
 def design_specs(
-    ap: argparse.ArgumentParser,
     args: argparse.Namespace,
     *,
     solver: str,
@@ -36,8 +35,6 @@ def design_specs(
 ) -> list[TrialSpec]:
     """One default-learner trial spec per user type and trial: the 17 GBR zones with 2 robots (depot
     Cardwell), or ``--synthetic N`` regions with 4 robots, as ``tourpref experiment`` builds them."""
-    if args.synthetic is None and not GBR_17.is_file():
-        ap.error(f"the 17-zone GBR data is absent ({GBR_17}); use --synthetic N")
     gbr = args.synthetic is None
     sspec = ScenarioSpec(
         str(GBR_17) if gbr else None,

@@ -83,7 +83,7 @@ def main() -> int:
     )
     args = ap.parse_args()
     options = {key: json.loads(value) for key, value in args.variant}
-    specs = design_specs(ap, args, solver="local", default_options=tuple(args.variant))
+    specs = design_specs(args, solver="local", default_options=tuple(args.variant))
     t0 = time.perf_counter()
     res = run(specs, workers=args.workers, trial=one_user)
     n = len(res)

@@ -63,7 +63,7 @@ def main() -> int:
     add_design_arguments(ap, answers=max(KS), seed=0)
     args = ap.parse_args()
     ks = _ks(args.answers)
-    res = run(design_specs(ap, args, solver=learning.QUERY_SOLVER), workers=args.workers, trial=_trial)
+    res = run(design_specs(args, solver=learning.QUERY_SOLVER), workers=args.workers, trial=_trial)
     half = lambda v: 1.96 * np.nanstd(v, ddof=1) / np.sqrt(np.sum(~np.isnan(v)))  # noqa: E731
     print(f"{len(res)} users; ratio of the tours (ILS-300) planned for each estimate, mean +- 95 %; cosine to w*")
     print(f"{'k':>3}" + "".join(f"{c:>18}" for c in COLUMNS) + "".join(f"{'cos ' + c:>20}" for c in COLUMNS[1:]))

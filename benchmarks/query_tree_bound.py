@@ -221,8 +221,6 @@ def main() -> int:
         ap.error(f"--budget-factor must be positive, got {args.budget_factor}")
     if args.synthetic is None and args.instances != 1:
         ap.error("--instances is for --synthetic scenarios (the GBR zones are one scenario)")
-    if args.synthetic is None and not GBR_17.exists():
-        ap.error(f"the GBR zones are not at {GBR_17}; use --synthetic N")
     robots = args.robots or (2 if args.synthetic is None else 4)
     spec = ScenarioSpec(
         None if args.synthetic else str(GBR_17),

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import pytest
@@ -29,25 +28,14 @@ def require_tool(available: bool, reason: str) -> None:
     pytest.skip(reason)
 
 
-#: Debian's chromium package (``scripts/test`` installs it), driven by playwright for the browser tests.
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
-
-
 @pytest.fixture(scope="module")
 def chromium() -> Iterator[Any]:
-    """A headless Debian Chromium for the module's browser tests (skipped, or under CI failed, when missing).
-    Module scope: playwright's sync API runs its own event loop, which must not outlive the module's tests."""
+    """A headless Debian Chromium (the app's screenshot browser and flags) for the module's browser tests
+    (skipped, or under CI failed, when missing). Module scope: playwright's sync API runs its own event loop,
+    which must not outlive the module's tests."""
     from playwright.sync_api import sync_playwright
+
+    from app.screenshots import CHROMIUM, CHROMIUM_ARGS
 
     require_tool(CHROMIUM.is_file(), f"Debian's chromium is not installed at {CHROMIUM}")
     with sync_playwright() as p:
@@ -56,7 +44,6 @@ def chromium() -> Iterator[Any]:
         b.close()
 
 
-needs_gbr = pytest.mark.skipif(not G.GBR_17.is_file(), reason=f"shared GBR data not found at {G.GBR_17}")
 GREEN_ZONES = G.SHARED_DATA / "gbr" / "green_zones.geojson"
 needs_green_zones = pytest.mark.skipif(not GREEN_ZONES.is_file(), reason=f"shared GBR data not found at {GREEN_ZONES}")
 

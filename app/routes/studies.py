@@ -24,7 +24,7 @@ from ..services.sessions import session_summary
 from ..services.studies import PLANS, STUDY_MEDIA_TYPES, study_summary
 from .api import _SESSION, _SESSION_OPS, _errors, _links, bearer, rate_limited, service
 from .files import attachment
-from .pages import ADMIN_COOKIE, _error_headers, _render, _set_session_cookie, _svc, admin_context
+from .pages import ADMIN_COOKIE, _admin_page, _error_headers, _render, _set_session_cookie, _svc, admin_context
 
 router = APIRouter(prefix="/api/v1", generate_unique_id_function=lambda route: route.name, tags=["studies"])
 pages = APIRouter(include_in_schema=False)
@@ -197,11 +197,8 @@ def _admin(request: Request) -> Service | Response:
     try:
         svc.check_admin(request.cookies.get(ADMIN_COOKIE))
     except ServiceError as exc:
-        return (
-            RedirectResponse("/admin", status_code=303)
-            if exc.status == 401
-            else PlainTextResponse(exc.message, status_code=exc.status)
-        )
+        # Not signed in: the admin sign-in; admin switched off: the page that says so, in words.
+        return RedirectResponse("/admin", status_code=303) if exc.status == 401 else _admin_page(request, exc)
     return svc
 
 

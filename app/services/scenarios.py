@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping
 from typing import Any
+from urllib.parse import quote
 
 from sqlalchemy import delete, select, update
 from sqlalchemy.exc import IntegrityError
@@ -19,7 +20,8 @@ from sqlalchemy.exc import IntegrityError
 from core.io.geojson import regions_geojson
 from core.scenario import Scenario, ScenarioError
 
-from ..catalog import BUILTINS, UploadTooLarge, available_builtins, build_upload, new_scenario_id
+from .. import land, maps
+from ..catalog import BUILTINS, UploadTooLarge, build_upload, new_scenario_id
 from ..db import transaction, unstorable_text
 from ..errors import BadInput, NotFound, TooLarge
 from ..models import ScenarioRow, SessionRow
@@ -74,10 +76,15 @@ def listed(scen: Scenario) -> dict[str, Any]:
     }
 
 
+def land_url(scenario_id: str) -> str:
+    """Where the pages fetch a scenario's land (the route in app/routes/pages.py)."""
+    return f"/land/{quote(scenario_id, safe='')}.geojson"
+
+
 class Scenarios(ServiceBase):
     def ensure_builtins(self) -> None:
-        """Insert a row for each available built-in scenario (idempotent; safe with several workers)."""
-        for b in available_builtins():
+        """Insert a row for each built-in scenario (idempotent; safe with several workers)."""
+        for b in BUILTINS.values():
             with self.factory() as db:
                 if db.get(ScenarioRow, b.key) is not None:
                     continue
@@ -93,6 +100,7 @@ class Scenarios(ServiceBase):
                 n_regions=scen.n_regions,
                 n_points=scen.n_points,
                 attribution=scen.metadata.get("attribution"),
+                land=land.land_of(scen),
                 **listed(scen),
             )
             try:
@@ -105,14 +113,31 @@ class Scenarios(ServiceBase):
         with self.factory() as db:
             return db.scalar(select(ScenarioRow.geojson).where(ScenarioRow.id == scenario_id))
 
+    def _scenario_land(self, row: ScenarioRow) -> dict[str, Any]:
+        """The land stored with ``row``; a row stored before land was kept gets it now (clipped once)."""
+        with self.factory() as db:
+            stored = db.scalar(select(ScenarioRow.land).where(ScenarioRow.id == row.id))
+        if stored is None:
+            stored = land.land_of(self.catalog.base(row))
+            with transaction(self.factory) as db:
+                db.execute(update(ScenarioRow).where(ScenarioRow.id == row.id).values(land=stored))
+        return stored
+
+    def land(self, row: ScenarioRow) -> dict[str, Any]:
+        """The land under the scenario's maps, a GeoJSON geometry (:mod:`app.land`)."""
+        return self.catalog.land(row)
+
+    def basemap(self, row: ScenarioRow) -> maps.Basemap:
+        """What every map of the scenario draws under the tours: its regions, its land's address, the tiles."""
+        return maps.Basemap(self.catalog.display(row), land_url(row.id), self.settings.map_tiles)
+
     def list_scenarios(self) -> list[ScenarioRow]:
-        """Available built-ins first (GBR only while its data is present), then uploads, newest first."""
-        live = {b.key for b in available_builtins()}
+        """Built-ins first (in :data:`BUILTINS` order), then uploads, newest first."""
         with self.factory() as db:
             rows = db.scalars(select(ScenarioRow).order_by(ScenarioRow.created_at.desc())).all()
         order = {key: i for i, key in enumerate(BUILTINS)}
         builtins = sorted(
-            (r for r in rows if r.kind == "builtin" and r.builtin in live), key=lambda r: order[str(r.builtin)]
+            (r for r in rows if r.kind == "builtin" and r.builtin in order), key=lambda r: order[str(r.builtin)]
         )
         return builtins + [r for r in rows if r.kind == "upload"]
 
@@ -121,7 +146,7 @@ class Scenarios(ServiceBase):
             raise NotFound(f"no scenario with id {scenario_id!r}")
         with self.factory() as db:
             row = db.get(ScenarioRow, scenario_id)
-        if row is None or (row.builtin is not None and not BUILTINS[row.builtin].available()):
+        if row is None:
             raise NotFound(f"no scenario with id {scenario_id!r}")
         return row
 
@@ -156,6 +181,7 @@ class Scenarios(ServiceBase):
             n_regions=scen.n_regions,
             n_points=scen.n_points,
             attribution=None,
+            land=land.land_of(scen),
             **listed(scen),
         )
         with transaction(self.factory) as db:

@@ -315,11 +315,10 @@ class Studies(ServiceBase):
         done = self.study_computed(study)
         with self._study_lock:
             if not done.maps and done.body["consensus"] is not None:
-                display = self.catalog.display(study.scenario)
+                base = self.basemap(study.scenario)
                 imp = done.body["consensus"]["importance"]
                 for name in PLANS:
-                    tours = done.body[name]["tours"]
-                    done.maps[name] = maps.render(display, tours, importance=imp, tiles=self.settings.map_tiles)
+                    done.maps[name] = maps.render(base, done.body[name]["tours"], importance=imp)
         return done, done.maps
 
     # -- files ---------------------------------------------------------------------------------------------

@@ -1,5 +1,6 @@
 """Fixtures of the app tests: a real TourPref server (``app.local_server``: uvicorn in a subprocess on a
-free port, a temporary SQLite file), an in-process Service, the demo's dimensions and a small upload.
+free port, a temporary SQLite file), an in-process Service, the demo's dimensions, a small upload, and Debian's
+headless Chromium (through Playwright) with a page that records script errors and axe-core's check of a page.
 """
 
 from __future__ import annotations
@@ -95,3 +96,33 @@ def make_service(tmp_path: Path) -> Iterator[Callable[..., Service]]:
     for svc, engine in made:
         svc.prefetch.close()
         engine.dispose()
+
+
+@pytest.fixture
+def page(chromium):
+    """A desktop-sized tab; ``page.problems`` collects script errors, console errors and dialogs."""
+    ctx = chromium.new_context(viewport={"width": 1400, "height": 1000})
+    pg = ctx.new_page()
+    problems: list[str] = []
+    pg.on("pageerror", lambda e: problems.append(f"page error: {e}"))
+    pg.on("console", lambda m: problems.append(f"console: {m.text}") if m.type == "error" else None)
+    pg.on("dialog", lambda d: (problems.append(f"dialog: {d.message}"), d.dismiss()))
+    pg.problems = problems
+    yield pg
+    ctx.close()
+
+
+#: axe-core impacts that fail a page (minor and moderate findings are reported by axe but do not fail it).
+AXE_FAILING = ("serious", "critical")
+
+
+def axe_problems(page) -> list[str]:
+    """axe-core's serious and critical violations on the page as it is now, one line each (empty: none)."""
+    from axe_playwright_python.sync_playwright import Axe
+
+    results = Axe().run(page)
+    return [
+        f"{v['id']} ({v['impact']}): {v['help']} at {[n['target'] for n in v['nodes']][:3]}"
+        for v in results.response["violations"]
+        if v["impact"] in AXE_FAILING
+    ]

@@ -6,8 +6,6 @@ from __future__ import annotations
 
 from app.local_server import Server
 
-from .test_browser import page, shot  # noqa: F401 (the browser fixtures, shared)
-
 
 def click_map(pg, fx: float, fy: float) -> None:
     """Click the drawing map at a fraction of its width and height."""
@@ -42,7 +40,6 @@ def test_a_mixed_fleet_drawn_by_mouse_is_planned_and_printable(server: Server, p
     page.fill("[data-testid=robot-budget-2]", "250")
     # 4 + 3 corners, the depot and robot 2's two points are on the map
     assert page.locator("#draw-map .leaflet-overlay-pane path").count() >= 2 + 3
-    shot(page, "draw")
     page.fill("#draw-form input[name=questions]", "2")
     page.click("[data-testid=draw-start]")
     page.wait_for_selector("[data-testid=progress]")
@@ -78,7 +75,6 @@ def test_a_mixed_fleet_drawn_by_mouse_is_planned_and_printable(server: Server, p
     assert not page.locator("[data-testid=importance-chart]").is_visible()
     assert not page.locator("header.top").is_visible()
     assert not page.locator("[data-testid=print-plan]").is_visible()
-    shot(page, "plan-print")
     page.emulate_media(media="screen")
     assert page.problems == []
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 from app.local_server import Server
 
 from .conftest import ADMIN_TOKEN, DEMO_REGIONS
-from .test_browser import assert_maps_rendered, shot
+from .test_browser import assert_maps_rendered
 
 
 def watched(pg, server: Server):
@@ -63,7 +63,6 @@ def test_three_people_join_and_the_dashboard_shows_their_plan(server: Server, ch
             assert shares == [f"{100 * p[key]:.0f}%" for p in got], shares
         assert_maps_rendered(admin, 2)  # the consensus and the fair plan
         assert admin.locator("[data-testid=join-qr]").evaluate("img => img.naturalWidth") > 0
-        shot(admin, "study-dashboard")
         assert admin.problems == []
     finally:
         for ctx in contexts:
