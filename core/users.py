@@ -4,6 +4,8 @@ Public API::
 
     w_star = design_weights(scenario, sigma, p, rng)     # hidden weights of one simulated user
     USER_TYPES                                           # the 8 (sigma, p) settings, named "s0.5-uniform", ...
+    w_star = user_weights(scenario, kind, rng)           # any kind of USER_KINDS: the 8 types, or people
+                                                         # outside the design: "focused", "dense", "two-decays"
     user = DeterministicUser(w_star) | BoltzmannUser(w_star, beta=20, seed=...)
     user.choose(phi_current, phi_new) -> 0 (keeps T_curr) or 1 (prefers T_new)
     BoltzmannUser.probability(phi_1, phi_2, w, beta)      # P(choose T_1), Definition 2 of the paper
@@ -76,6 +78,52 @@ def design_weights(scenario: Scenario, sigma: float, p: ArrayLike, rng: np.rando
     w = table.reshape(-1)
     s = w.sum()
     return w / s if s > 0 else np.full(w.size, 1.0 / w.size)
+
+
+def focused_weights(scenario: Scenario, rng: np.random.Generator) -> np.ndarray:
+    """A focused scientist: 2 to 5 regions (at least one fewer than the map has) chosen uniformly, whatever their
+    distance, carry all the value, their shares uniform on the simplex; each of them mixes the decays in its own
+    proportions (uniform on the simplex of Gamma). Every other weight is 0."""
+    R, G = scenario.n_regions, len(scenario.gammas)
+    k = int(rng.integers(2, max(2, min(5, R - 1)) + 1)) if R > 2 else R
+    chosen = rng.choice(R, size=k, replace=False)
+    table = np.zeros((R, G))
+    table[chosen] = rng.dirichlet(np.ones(k))[:, None] * rng.dirichlet(np.ones(G), size=k)
+    return table.reshape(-1) / table.sum()
+
+
+def dense_weights(scenario: Scenario, rng: np.random.Generator) -> np.ndarray:
+    """A dense user: ``w*`` uniform on the simplex of all ``n |Gamma|`` basis functions, so every region mixes
+    every decay."""
+    return rng.dirichlet(np.ones(scenario.n_features))
+
+
+def two_decay_weights(scenario: Scenario, rng: np.random.Generator) -> np.ndarray:
+    """A two-decay user: the design's weights (sigma = 10, uniform decay probabilities) with each region's weight
+    split evenly over its drawn decay and one other decay drawn uniformly."""
+    G = len(scenario.gammas)
+    w = design_weights(scenario, 10.0, np.full(G, 1.0 / G), rng).reshape(scenario.n_regions, G)
+    for row in w:
+        j = int(row.argmax())
+        other = (j + 1 + int(rng.integers(G - 1))) % G
+        row[j], row[other] = row[j] / 2, row[j] / 2
+    return w.reshape(-1) / w.sum()
+
+
+#: People outside the paper's user design, by name.
+OFF_DESIGN = {"focused": focused_weights, "dense": dense_weights, "two-decays": two_decay_weights}
+#: Every kind of simulated person: the 8 design types first (their order fixes the experiments' seed streams).
+USER_KINDS: tuple[str, ...] = tuple(USER_TYPES) + tuple(OFF_DESIGN)
+
+
+def user_weights(scenario: Scenario, kind: str, rng: np.random.Generator) -> np.ndarray:
+    """Hidden weights ``w*`` of one simulated person of ``kind`` (one of :data:`USER_KINDS`)."""
+    if kind in USER_TYPES:
+        ut = USER_TYPES[kind]
+        return design_weights(scenario, ut.sigma, ut.p, rng)
+    if kind in OFF_DESIGN:
+        return OFF_DESIGN[kind](scenario, rng)
+    raise ValueError(f"unknown user kind {kind!r}; choose from {', '.join(USER_KINDS)}")
 
 
 def decays_of(scenario: Scenario, w_star: np.ndarray) -> np.ndarray:

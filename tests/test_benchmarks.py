@@ -15,8 +15,6 @@ import pytest
 
 from core.cli import main as tourpref
 
-from .conftest import needs_gbr
-
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -38,7 +36,6 @@ def test_benchmark_scripts_all_have_a_smoke_test():
         "acceptance",
         "drops",
         "estimates",
-        "off_model",
         "query_tree_bound",
         "load",
         "contract",
@@ -70,12 +67,6 @@ def test_query_tree_bound():
 def test_estimates():
     out = run("estimates", "--synthetic", "5", "--trials", "1", "--answers", "2", "--workers", "1")
     assert out.startswith("8 users") and "posterior mean" in out
-
-
-@needs_gbr
-def test_off_model():
-    out = run("off_model", "--users", "2", "--answers", "1", "--workers", "1")
-    assert "dense" in out and "two-decays" in out
 
 
 def test_drops(tmp_path):

@@ -5,6 +5,7 @@ import pytest
 
 from core.scenario import synthetic
 from core.users import (
+    USER_KINDS,
     USER_TYPES,
     BoltzmannUser,
     DeterministicUser,
@@ -13,6 +14,7 @@ from core.users import (
     design_weights,
     log_accept_probability,
     region_distances,
+    user_weights,
 )
 
 
@@ -90,3 +92,41 @@ def test_deterministic_user_prefers_higher_reward_and_ties_keep_current():
     assert u.choose(np.array([1.0, 0]), np.array([0, 1.0])) == 1
     assert u.choose(np.array([0, 1.0]), np.array([1.0, 0])) == 0
     assert u.choose(np.array([1.0, 1.0]), np.array([1.0, 1.0])) == 0
+
+
+def test_user_kinds_start_with_the_design_types_and_name_unknown_kinds(sc):
+    assert USER_KINDS[: len(USER_TYPES)] == tuple(USER_TYPES)
+    assert set(USER_KINDS[len(USER_TYPES) :]) == {"focused", "dense", "two-decays"}
+    w = user_weights(sc, "s10-step", np.random.default_rng(3))
+    assert np.array_equal(w, design_weights(sc, 10.0, (0.7, 0.2, 0.1), np.random.default_rng(3)))
+    with pytest.raises(ValueError, match="unknown user kind 'lazy'"):
+        user_weights(sc, "lazy", np.random.default_rng(0))
+
+
+def test_focused_scientists_value_a_handful_of_regions_each_with_its_own_decay_mix(sc):
+    rng = np.random.default_rng(5)
+    sizes, mixed = [], 0
+    for _ in range(200):
+        W = user_weights(sc, "focused", rng).reshape(sc.n_regions, 3)
+        assert W.sum() == pytest.approx(1.0) and np.all(W >= 0)
+        valued = W.sum(axis=1) > 0
+        sizes.append(int(valued.sum()))
+        mixed += int(np.all(W[valued] > 0))  # every valued region mixes all three decays
+        shares = W[valued] / W[valued].sum(axis=1, keepdims=True)
+        assert len({tuple(np.round(s, 9)) for s in shares}) == valued.sum()  # each its own mix
+    assert set(sizes) == {2, 3, 4, 5}
+    assert mixed == 200
+
+
+def test_dense_users_mix_every_decay_in_every_region(sc):
+    W = np.array([user_weights(sc, "dense", np.random.default_rng(s)) for s in range(300)])
+    assert np.all(W > 0) and np.allclose(W.sum(axis=1), 1.0)
+    assert W.mean(axis=0) == pytest.approx(np.full(sc.n_features, 1 / sc.n_features), abs=0.01)
+
+
+def test_two_decay_users_split_each_region_evenly_over_two_decays(sc):
+    W = user_weights(sc, "two-decays", np.random.default_rng(2)).reshape(sc.n_regions, 3)
+    assert W.sum() == pytest.approx(1.0)
+    for row in W:
+        nz = row[row > 0]
+        assert len(nz) == 2 and nz[0] == pytest.approx(nz[1])

@@ -24,7 +24,7 @@ from ..io.geojson import CARDWELL, GBR_17
 from ..learning.baselines import BASELINES
 from ..learning.bayes import DEFAULT_OPTIONS
 from ..scenario import ScenarioError
-from ..users import USER_TYPES
+from ..users import BETA, USER_KINDS, USER_TYPES
 from .report import format_table, markdown_table, plot, summarise, write_csv
 from .trial import ALL_METHODS, TSTAR_SEEDS, ScenarioSpec, TrialSpec, learner_options, run_trial
 
@@ -107,6 +107,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     src.add_argument("--regions", metavar="FILE", help="GeoJSON regions of interest (needs --depot)")
     src.add_argument("--synthetic", metavar="N", type=positive_int, help="N random regions, a new instance per trial")
     p.add_argument("--depot", metavar="LON,LAT", type=_depot, help="depot for --regions (default Cardwell for GBR)")
+    p.add_argument(
+        "--nearest",
+        metavar="N",
+        type=positive_int,
+        help="only the N regions of --regions nearest the depot (by centroid; bigger real maps)",
+    )
     p.add_argument("--robots", type=positive_int, help="fleet size (default 2, or 4 with --synthetic)")
     p.add_argument(
         "--budget-factor",
@@ -114,7 +120,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default=2.0,
         help="budget = factor x distance to the furthest vertex (paper: 2)",
     )
-    p.add_argument("--user-types", default="all", help=f"comma list of {', '.join(USER_TYPES)} or 'all'")
+    p.add_argument(
+        "--user-types",
+        default="all",
+        help=f"comma list of {', '.join(USER_KINDS)}, or 'all' (the paper's 8 design types); "
+        "the last kinds are people outside the paper's design (core.users)",
+    )
     p.add_argument("--trials", type=positive_int, default=25, help="trials per user type (paper: 25)")
     p.add_argument("--answers", type=nonneg_int, default=20, help="answers per trial (paper: 20)")
     p.add_argument(
@@ -123,6 +134,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help=f"comma list of {', '.join(sorted(set(learning.GENERATORS) | set(BASELINES)))} or 'all'",
     )
     p.add_argument("--user", choices=("boltzmann", "deterministic"), default="boltzmann", help="simulated user model")
+    p.add_argument(
+        "--beta",
+        type=positive_float,
+        default=BETA,
+        help=f"the Boltzmann users' consistency (default {BETA:g}, the paper's); the learners are not told it",
+    )
     p.add_argument("--seed", type=int, default=0, help="master seed (runs are reproducible from it)")
     p.add_argument("--scenario-seed", type=int, default=0, help="vertex placement seed for --regions")
     p.add_argument("--workers", type=positive_int, default=1, help="local worker processes")
@@ -166,6 +183,8 @@ def main(args: argparse.Namespace) -> int:
         parser.error("--regions needs --depot LON,LAT")
     if args.synthetic is not None and args.depot is not None:
         parser.error("--depot only applies to --regions")
+    if args.nearest is not None and args.synthetic is not None:
+        parser.error("--nearest only applies to --regions or the GBR scenario")
     for flag, name in (("--solver", args.solver), ("--tstar-solver", args.tstar_solver)):
         if name not in planning.SOLVERS:
             parser.error(f"{flag}: unknown solver {name!r}; choose one of {', '.join(sorted(planning.SOLVERS))}")
@@ -175,9 +194,9 @@ def main(args: argparse.Namespace) -> int:
     if bad or not methods:
         parser.error(f"--methods: unknown {', '.join(bad) or '(empty)'}; choose from {', '.join(sorted(known))}")
     types = list(USER_TYPES) if args.user_types == "all" else _csv_list(args.user_types)
-    bad = [t for t in types if t not in USER_TYPES]
+    bad = [t for t in types if t not in USER_KINDS]
     if bad or not types:
-        parser.error(f"--user-types: unknown {', '.join(bad) or '(empty)'}; choose from {', '.join(USER_TYPES)}")
+        parser.error(f"--user-types: unknown {', '.join(bad) or '(empty)'}; choose from {', '.join(USER_KINDS)}")
     regions = args.regions
     depot = args.depot
     if args.synthetic is None and regions is None:
@@ -194,6 +213,7 @@ def main(args: argparse.Namespace) -> int:
         robots=robots,
         budget_factor=args.budget_factor,
         scenario_seed=args.scenario_seed,
+        nearest=args.nearest,
     )
     try:
         sc = sspec.build()
@@ -208,7 +228,7 @@ def main(args: argparse.Namespace) -> int:
         TrialSpec(
             sspec,
             t,
-            list(USER_TYPES).index(t),
+            USER_KINDS.index(t),
             i,
             args.seed,
             tuple(methods),
@@ -216,6 +236,7 @@ def main(args: argparse.Namespace) -> int:
             args.solver,
             args.tstar_solver,
             args.user,
+            beta=args.beta,
             default_options=tuple(args.default_option),
             tstar_seeds=args.tstar_seeds,
         )
@@ -237,6 +258,8 @@ def main(args: argparse.Namespace) -> int:
         "trials": args.trials,
         "answers": args.answers,
         "user": args.user,
+        "beta": args.beta,
+        "nearest": args.nearest,
         "seed": args.seed,
         "solver": args.solver,
         "tstar_solver": args.tstar_solver,

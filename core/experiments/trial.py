@@ -1,9 +1,10 @@
 """One trial of the paper's Section V experiments: one simulated user through every learning method.
 
-A *trial* is one simulated user (a user type and an index): it draws ``w*`` (the user design of Section V-A,
-:mod:`core.users`), computes ``T* = GTOP(w*)`` once with the strongest solver (``--tstar-solver``, the best of
-``--tstar-seeds`` runs), then runs every learning method for ``--answers`` answers of a Boltzmann user
-(beta = 20) and evaluates every richer-input baseline. The reward ratio after ``k`` answers is
+A *trial* is one simulated user (a user kind and an index): it draws ``w*`` (the user design of Section V-A or
+a kind of person outside it, :mod:`core.users`), computes ``T* = GTOP(w*)`` once with the strongest solver
+(``--tstar-solver``, the best of ``--tstar-seeds`` runs), then runs every learning method for ``--answers``
+answers of a Boltzmann user (beta = 20 unless ``--beta``) and evaluates
+every richer-input baseline. The reward ratio after ``k`` answers is
 ``R(T_curr, w*) / R(T*, w*)``.
 
 Reproducibility: every random stream of a trial comes from ``SeedSequence(seed, spawn_key=(user type index,
@@ -26,11 +27,11 @@ import numpy as np
 
 from .. import learning, planning
 from ..features import features
-from ..io.geojson import from_geojson
+from ..io.geojson import from_geojson, nearest_features
 from ..learning.baselines import BASELINES, baseline_weights
 from ..learning.bayes import DEFAULT_OPTIONS, DefaultOptions
 from ..scenario import Scenario, synthetic
-from ..users import BETA, USER_TYPES, BoltzmannUser, DeterministicUser, design_weights
+from ..users import BETA, BoltzmannUser, DeterministicUser, user_weights
 
 LEARNERS: tuple[str, ...] = ("default", "max-regret", "information-gain", "random-posterior", "random-uniform")
 ALL_METHODS: tuple[str, ...] = LEARNERS + BASELINES
@@ -51,17 +52,21 @@ class ScenarioSpec:
     robots: int
     budget_factor: float
     scenario_seed: int
+    nearest: int | None = None  # with regions: only the features nearest the depot (bigger real maps)
 
     def build(self, trial_seed: int | None = None) -> Scenario:
         if self.synthetic is not None:
             seed = self.scenario_seed if trial_seed is None else trial_seed
             return _synthetic(self.synthetic, self.robots, seed, self.budget_factor)
-        return _regions(self.regions, self.depot, self.robots, self.scenario_seed, self.budget_factor)
+        return _regions(self.regions, self.depot, self.robots, self.scenario_seed, self.budget_factor, self.nearest)
 
 
 @lru_cache(maxsize=4)
-def _regions(path: str, depot: tuple[float, float], robots: int, seed: int, factor: float) -> Scenario:
-    return from_geojson(path, depot, robots=robots, seed=seed, budget_factor=factor)
+def _regions(
+    path: str, depot: tuple[float, float], robots: int, seed: int, factor: float, nearest: int | None
+) -> Scenario:
+    source = path if nearest is None else nearest_features(path, depot, nearest)
+    return from_geojson(source, depot, robots=robots, seed=seed, budget_factor=factor)
 
 
 @lru_cache(maxsize=64)
@@ -110,8 +115,7 @@ def trial_user(spec: TrialSpec) -> tuple[Scenario, np.ndarray, tuple[np.random.S
     s_weights, s_scen, s_learn, s_user, s_calib = ss.spawn(5)
     scen_seed = int(s_scen.generate_state(1)[0]) if spec.scenario.synthetic is not None else None
     sc = spec.scenario.build(scen_seed)
-    ut = USER_TYPES[spec.user_type]
-    w_star = design_weights(sc, ut.sigma, ut.p, np.random.default_rng(s_weights))
+    w_star = user_weights(sc, spec.user_type, np.random.default_rng(s_weights))
     return sc, w_star, (s_learn, s_user, s_calib)
 
 

@@ -8,6 +8,7 @@ import pytest
 
 from core.cli import main
 
+from ..conftest import GREEN_ZONES, needs_green_zones
 from .conftest import FAST, result_rows
 
 
@@ -108,6 +109,8 @@ def test_default_option_changes_the_default_learner_only(serial, tmp_path):
         (["--depot", "146"], "--depot"),
         (["--default-option", "nope=1"], "--default-option"),
         (["--default-option", "prior=simplex"], "not JSON"),
+        (["--synthetic", "5", "--nearest", "4"], "--nearest"),
+        (["--beta", "0"], "--beta"),
     ],
 )
 def test_bad_flags_exit_2_naming_the_flag(flags, message, tmp_path, capsys):
@@ -119,3 +122,19 @@ def test_bad_flags_exit_2_naming_the_flag(flags, message, tmp_path, capsys):
     assert exc.value.code == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "o" / "results.csv").exists()
+
+
+@needs_green_zones
+def test_people_outside_the_design_on_the_green_zones_nearest_a_depot(tmp_path):
+    """User kinds, the users' beta and a map of the regions nearest the depot reach the trials and the summary."""
+    args = ["experiment", "--regions", str(GREEN_ZONES), "--depot", "146.82,-19.26", "--nearest", "6"]
+    args += ["--robots", "2", "--user-types", "focused,dense", "--beta", "5", "--trials", "2", "--answers", "2"]
+    args += ["--methods", "default,random-uniform", "--solver", "greedy", "--tstar-solver", "local", "--quiet"]
+    assert main([*args, "--out", str(tmp_path)]) == 0
+    run = json.loads((tmp_path / "summary.json").read_text())["run"]
+    assert (run["regions"], run["beta"], run["nearest"]) == (6, 5.0, 6)
+    rows = result_rows(tmp_path)
+    assert {r["user_type"] for r in rows} == {"focused", "dense"}
+    # Streams are keyed by the kind, so a focused person is not the dense person of the same trial.
+    tstar = {(r["user_type"], r["trial"]): r["tstar_reward"] for r in rows}
+    assert tstar["focused", "0"] != tstar["dense", "0"]
