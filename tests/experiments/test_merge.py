@@ -74,3 +74,18 @@ def test_a_run_without_out_still_exits_2_naming_it(tmp_path, capsys):
         main(["experiment", *FAST])
     assert exc.value.code == 2
     assert "--out" in capsys.readouterr().err
+
+
+def test_merge_with_a_label_keeps_both_variants_and_prints_their_paired_difference(runs, capsys):
+    out = runs / "labelled"
+    args = ["experiment", "merge", str(runs / "base"), str(runs / "new"), "--label", "(simplex)", "--out", str(out)]
+    assert main(args) == 0
+    merged = read_csv(out / "results.csv")
+    assert {r["method"] for r in merged} == {"default", "random-uniform", "default (simplex)", "max-regret (simplex)"}
+    at = lambda m: {(r["user_type"], r["trial"]): r["ratio"] for r in merged if r["method"] == m and r["answers"] == 2}  # noqa: E731
+    new, old = at("default (simplex)"), at("default")
+    want = sum(new[t] - old[t] for t in new) / len(new)
+    printed = capsys.readouterr().out
+    line = next(x for x in printed.splitlines() if x.startswith("paired default (simplex) - default (4 trials)"))
+    assert f"k=2 {want:+.4f}" in line
+    assert "paired max-regret" not in printed  # BASE has no max-regret to compare with
