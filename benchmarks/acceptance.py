@@ -55,17 +55,17 @@ def one_user(job: tuple[TrialSpec, dict, int]) -> dict[str, list[float]]:
         if q.converged:
             break
         # The belief the proposal was scored on, drawn with another seed (same posterior, other particles).
-        samples = bayes.posterior_samples(sc, state.polytope().cuts, 99, opts)
+        samples, betas = bayes.posterior_samples(sc, state.polytope().cuts, 99, opts)
         gain = samples @ (q.phi_new - q.phi_current)
         choice = user.choose(q.phi_current, q.phi_new)
         state = learning.record(sc, state, q, choice)
-        after = bayes.posterior_samples(sc, state.polytope().cuts, 98, opts).mean(axis=0)
-        out["pacc"].append(float(accept_probability(gain).mean()))
+        after = bayes.posterior_samples(sc, state.polytope().cuts, 98, opts)[0].mean(axis=0)
+        out["pacc"].append(float(accept_probability(gain, betas).mean()))
         out["taken"].append(float(choice))
         out["eg"].append(float(gain.mean()) / r_star)
         before, now = ratio(q.phi_current), ratio(features(sc, state.tours()))
         out["g"].append(ratio(q.phi_new) - before)
-        out["edt"].append(bayes.expected_improvement(gain) / r_star)
+        out["edt"].append(bayes.expected_improvement(gain, betas) / r_star)
         out["dt"].append(now - before)
         out["curr"].append(now)
         for col, its in (("mean30", 30), ("mean300", 300)):

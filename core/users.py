@@ -136,13 +136,13 @@ def region_weights(scenario: Scenario, w_star: np.ndarray) -> np.ndarray:
     return np.asarray(w_star).reshape(scenario.n_regions, len(scenario.gammas)).sum(axis=1)
 
 
-def log_accept_probability(gain: np.ndarray | float, beta: float = BETA) -> np.ndarray:
+def log_accept_probability(gain: np.ndarray | float, beta: float | np.ndarray = BETA) -> np.ndarray:
     """``log P(a Boltzmann user takes an option)`` whose reward exceeds the other's by ``gain`` (Definition 2):
     ``log sigmoid(beta gain)``, the one numerically stable logistic of ``core`` (no overflow for any gain)."""
     return -np.logaddexp(0.0, -beta * np.asarray(gain, dtype=float))
 
 
-def accept_probability(gain: np.ndarray | float, beta: float = BETA) -> np.ndarray:
+def accept_probability(gain: np.ndarray | float, beta: float | np.ndarray = BETA) -> np.ndarray:
     """``P(a Boltzmann user takes an option)`` whose reward exceeds the other's by ``gain`` (Definition 2)."""
     return np.exp(log_accept_probability(gain, beta))
 

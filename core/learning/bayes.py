@@ -2,7 +2,8 @@
 the paper's one-decay-per-region user model (Section V-A), registered as ``default``.
 
 Candidates are planned for the posterior mean and posterior samples, each scored by its expected improvement
-under Boltzmann acceptance (the paper's Definition 2, beta = 20) plus a one-step lookahead; its estimate is
+under Boltzmann acceptance (the paper's Definition 2, with the person's beta inferred from their answers) plus a
+one-step lookahead; its estimate is
 the posterior mean (:func:`posterior_mean`). :class:`DefaultOptions` are its knobs.
 """
 
@@ -30,6 +31,8 @@ class DefaultOptions:
 
     prior: str = "decay"  # "decay": one decay per region (paper Sec. V-A); "simplex": uniform on all weights
     shared: float | None = 1.0  # decay prior: Dirichlet concentration of a person's decay shares (None: independent)
+    beta: float | None = None  # the person's consistency (Definition 2); None: unknown, inferred (log-uniform prior)
+    concentration: float | None = None  # Dirichlet concentration of the region weights (1: uniform); None: inferred
     samples: int = 600  # posterior particles the candidates are scored on
     moves: int = 20  # Markov moves of every particle per tempering step of an answer (core.learning.posterior)
     thompson: int = 20  # candidates planned for single posterior samples, besides the posterior mean
@@ -42,6 +45,10 @@ class DefaultOptions:
     def __post_init__(self) -> None:
         if self.prior not in ("decay", "simplex"):
             raise ValueError(f"default-learner option prior must be 'decay' or 'simplex', got {self.prior!r}")
+        for name in ("beta", "concentration"):
+            value = getattr(self, name)
+            if value is not None and not (isinstance(value, (int, float)) and value > 0):
+                raise ValueError(f"default-learner option {name} must be a positive number or null, got {value!r}")
         if int(self.samples) < 1 or int(self.moves) < 0 or int(self.thompson) < 0 or int(self.polish_top) < 0:
             raise ValueError("default-learner options samples >= 1, moves, thompson and polish_top >= 0 are needed")
 
@@ -68,24 +75,27 @@ PARTICLES = ParticleCache(max_bytes=64 * 2**20)
 
 def posterior_samples(
     scenario: Scenario, cuts: np.ndarray, seed: int, options: DefaultOptions = DEFAULT_OPTIONS
-) -> np.ndarray:
+) -> tuple[np.ndarray, np.ndarray]:
     """The default learner's belief: weight samples (rows) from the posterior of ``options.prior`` given the
-    recorded ``cuts`` in answer order (Boltzmann likelihood, beta = 20), a function of ``(seed, cuts, options)``."""
+    recorded ``cuts`` in answer order (Boltzmann likelihood), and each sample's beta (``options.beta`` when it
+    is known); a function of ``(seed, cuts, options)``."""
     cuts = np.asarray(cuts, dtype=float).reshape(-1, scenario.n_features)
     prior = options.prior
     R, G = (scenario.n_regions, len(scenario.gammas)) if prior == "decay" else (scenario.n_features, 1)
-    return posterior.sample(
+    parts = posterior.particles(
         prior,
         R,
         G,
         cuts,
-        BETA,
+        options.beta,
         int(options.samples),
         int(seed),
         moves=int(options.moves),
         shared=options.shared if prior == "decay" else None,
+        concentration=options.concentration,
         cache=PARTICLES,
     )
+    return parts.weights(G), parts.betas
 
 
 @estimate_of_kind("posterior-mean")
@@ -97,7 +107,7 @@ def posterior_mean(scenario: Scenario, state: LearnerState, options: DefaultOpti
     consistent polytope keeps the newest cuts that agree, not the most probable weights; on the 17 zones GTOP
     for the centre after 20 answers reached 0.921 of ``T*``, GTOP for the posterior mean 0.986.
     """
-    return posterior_samples(scenario, state.polytope().cuts, state.seed, options).mean(axis=0)
+    return posterior_samples(scenario, state.polytope().cuts, state.seed, options)[0].mean(axis=0)
 
 
 @register("default", estimate=posterior_mean)
@@ -127,7 +137,7 @@ def default(ctx: Context) -> list[Candidate]:
     * when nothing differs from T_curr the paper's probable regions are the fallback.
     """
     cfg = ctx.options
-    samples = posterior_samples(ctx.scenario, ctx.polytope.cuts, ctx.state.seed, cfg)
+    samples, betas = posterior_samples(ctx.scenario, ctx.polytope.cuts, ctx.state.seed, cfg)
     k = min(int(cfg.thompson), len(samples))
     mean = samples.mean(axis=0)
     picks = [samples[i] for i in ctx.rng.choice(len(samples), size=k, replace=False)]
@@ -137,8 +147,8 @@ def default(ctx: Context) -> list[Candidate]:
 
     def score(phi: np.ndarray) -> float:
         gain = samples @ (phi - ctx.phi_current)
-        value = expected_improvement(gain)
-        return value + float(cfg.info) * mutual_information(ctx.phi_current, phi, samples)
+        value = expected_improvement(gain, betas)
+        return value + float(cfg.info) * mutual_information(ctx.phi_current, phi, samples, betas)
 
     out = ctx.candidates(weights, lambda w, phi: score(phi))
     ranked = sorted((c for c in out if ctx.differs(c.phi)), key=lambda c: -c.score)
@@ -150,16 +160,19 @@ def default(ctx: Context) -> list[Candidate]:
             tours, phi = ctx.plan(best.w, solver=name, **opts)
             if ctx.differs(phi):
                 out.append(Candidate(best.w, tours, phi, score(phi)))
-    return lookahead(ctx, out, samples, float(cfg.lookahead))
+    return lookahead(ctx, out, samples, betas, float(cfg.lookahead))
 
 
-def expected_improvement(gain: np.ndarray, beta: float = BETA) -> float:
+def expected_improvement(gain: np.ndarray, beta: float | np.ndarray = BETA) -> float:
     """The change of T_curr a query is expected to bring, ``E_w[g P(accept | w)]``, from the gains ``g`` of its
-    T_new over T_curr under each weight sample: a proposal only pays if the user takes it."""
+    T_new over T_curr under each weight sample (and that sample's beta): a proposal only pays if the user
+    takes it."""
     return float((gain * accept_probability(gain, beta)).mean())
 
 
-def lookahead(ctx: Context, cands: list[Candidate], samples: np.ndarray, lam: float) -> list[Candidate]:
+def lookahead(
+    ctx: Context, cands: list[Candidate], samples: np.ndarray, betas: np.ndarray, lam: float
+) -> list[Candidate]:
     """Add ``lam`` x the knowledge gradient of each candidate to its score.
 
     For a query (T_curr, T_c), both answers reweight the posterior samples by their Boltzmann likelihood; the
@@ -174,7 +187,7 @@ def lookahead(ctx: Context, cands: list[Candidate], samples: np.ndarray, lam: fl
     now = float(values.mean(axis=0).max())
     out = []
     for c in cands:
-        p_new = accept_probability(samples @ (c.phi - ctx.phi_current))
+        p_new = accept_probability(samples @ (c.phi - ctx.phi_current), betas)
         kg = 0.0
         for lik in (p_new, 1.0 - p_new):
             total = float(lik.sum())

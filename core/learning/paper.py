@@ -129,7 +129,9 @@ def random_posterior(ctx: Context) -> list[Candidate]:
     return first_differing(ctx, lambda: random_direction_weight(ctx))
 
 
-def mutual_information(phi_a: np.ndarray, phi_b: np.ndarray, samples: np.ndarray, beta: float = BETA) -> float:
+def mutual_information(
+    phi_a: np.ndarray, phi_b: np.ndarray, samples: np.ndarray, beta: float | np.ndarray = BETA
+) -> float:
     """Biyik et al. 2019, Eq. 4, for a pairwise query (a, b) and M weight samples (bits)::
 
     (1/M) sum_w sum_q P(q | w) log2( M P(q | w) / sum_w' P(q | w') )

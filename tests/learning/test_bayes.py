@@ -79,10 +79,12 @@ def test_lookahead_values_what_an_answer_teaches():
     ctx = SimpleNamespace(phi_current=np.zeros(2))
     pool = [Candidate(np.ones(2) / 2, (), np.array(phi), 0.0) for phi in ([1.0, 0.0], [0.0, 1.0])]
     spread = rng.dirichlet(np.ones(2), size=400)  # either option could be the better one
-    kg = [c.score for c in bayes.lookahead(ctx, pool, spread, 1.0)]
+    kg = [c.score for c in bayes.lookahead(ctx, pool, spread, np.full(400, 20.0), 1.0)]
     assert min(kg) > 1e-3
     agree = np.tile([0.2, 0.8], (400, 1))  # every sample: the second option is best, whatever the answer
-    assert np.allclose([c.score for c in bayes.lookahead(ctx, pool, agree, 1.0)], 0.0, atol=1e-12)
+    assert np.allclose(
+        [c.score for c in bayes.lookahead(ctx, pool, agree, np.full(len(agree), 20.0), 1.0)], 0.0, atol=1e-12
+    )
 
 
 def test_default_options_are_replaced_not_changed():
@@ -135,8 +137,8 @@ def test_posterior_samples_follow_the_configured_prior_and_the_answers(small):
     assert len(cuts) >= 3
     for prior in ("decay", "simplex"):
         opts = bayes.DEFAULT_OPTIONS.replace(prior=prior, samples=200, moves=10)
-        w = bayes.posterior_samples(small, cuts, 0, opts)
-        w0 = bayes.posterior_samples(small, cuts[:0], 0, opts)
+        w, _ = bayes.posterior_samples(small, cuts, 0, opts)
+        w0, _ = bayes.posterior_samples(small, cuts[:0], 0, opts)
         assert w.shape == (200, small.n_features) and np.allclose(w.sum(axis=1), 1.0) and np.all(w >= 0)
         nonzero = (w.reshape(200, small.n_regions, -1) > 0).sum(axis=2)
         if prior == "decay":

@@ -4,7 +4,8 @@ against importance sampling from the prior, its cache against recomputation."""
 import numpy as np
 import pytest
 
-from core.learning.posterior import ParticleCache, decay_samples, sample, simplex_samples
+from core.learning.moves import BETA_RANGE, CONCENTRATION_RANGE
+from core.learning.posterior import ParticleCache, decay_samples, particles, sample, simplex_samples
 
 BETA = 20.0
 
@@ -30,6 +31,22 @@ def _weighted_mean(draws, cuts):
     ll = _loglik(draws, cuts)
     p = np.exp(ll - ll.max())
     return (p[:, None] * draws).sum(0) / p.sum()
+
+
+def _hierarchical_prior_draws(prior, R, G, n, rng):
+    """Exact draws of the prior with beta and the concentration unknown: (weights, log beta, log concentration)."""
+    lb = rng.uniform(*np.log(BETA_RANGE), size=n)
+    la = rng.uniform(*np.log(CONCENTRATION_RANGE), size=n)
+    dim = R * G if prior == "simplex" else R
+    g = np.maximum(rng.standard_gamma(np.exp(la)[:, None], size=(n, dim)), 1e-300)
+    v = g / g.sum(axis=1, keepdims=True)
+    if prior == "simplex":
+        return v, lb, la
+    p = rng.dirichlet(np.ones(G), size=n)
+    c = (p.cumsum(axis=1)[:, None, :] < rng.random((n, R))[:, :, None]).sum(axis=2).clip(max=G - 1)
+    w = np.zeros((n, R, G))
+    w[np.arange(n)[:, None], np.arange(R)[None, :], c] = v
+    return w.reshape(n, R * G), lb, la
 
 
 @pytest.fixture(scope="module")
@@ -109,18 +126,57 @@ def test_many_answers_match_importance_sampling():
     assert np.abs(ref - 1 / 9).max() > 0.1
 
 
-def test_the_cache_only_saves_work():
+@pytest.mark.parametrize("beta, concentration", [(BETA, 1.0), (None, None)])
+def test_the_cache_only_saves_work(beta, concentration):
     """Particles continued from a cached prefix are the particles computed from scratch, bit for bit, and a
-    prefix's particles do not depend on the answers after it."""
+    prefix's particles do not depend on the answers after it (also with beta and the concentration inferred)."""
     cuts = np.random.default_rng(14).normal(0.0, 0.15, size=(5, 12))
     cache = ParticleCache()
-    direct = sample("decay", 4, 3, cuts, BETA, 300, 2)
+    kw = dict(concentration=concentration)
+
+    def draw(c, cache=None):
+        return sample("decay", 4, 3, c, beta, 300, 2, cache=cache, **kw)
+
+    direct = draw(cuts)
     for k in (2, 3, 5):  # a session answering one question after another
-        step = sample("decay", 4, 3, cuts[:k], BETA, 300, 2, cache=cache)
-        np.testing.assert_array_equal(step, sample("decay", 4, 3, cuts[:k], BETA, 300, 2))
+        step = draw(cuts[:k], cache)
+        np.testing.assert_array_equal(step, draw(cuts[:k]))
     np.testing.assert_array_equal(step, direct)
-    other = sample("decay", 4, 3, np.vstack([cuts[:3], -cuts[3:]]), BETA, 300, 2, cache=cache)
+    other = draw(np.vstack([cuts[:3], -cuts[3:]]), cache)
     assert not np.array_equal(other, direct)
-    np.testing.assert_array_equal(
-        sample("decay", 4, 3, cuts[:3], BETA, 300, 2, cache=cache), sample("decay", 4, 3, cuts[:3], BETA, 300, 2)
-    )
+    np.testing.assert_array_equal(draw(cuts[:3], cache), draw(cuts[:3]))
+
+
+@pytest.mark.parametrize("prior", ["decay", "simplex"])
+def test_inferred_beta_and_concentration_match_importance_sampling(prior):
+    """With beta and the concentration unknown the particles carry both, and the joint posterior they sample
+    (weights, log beta, log concentration) is the one importance sampling from the hierarchical prior gives."""
+    rng = np.random.default_rng(21)
+    w_true = rng.dirichlet(np.full(9, 0.3))
+    d = rng.normal(0.0, 0.3, size=(10, 9))
+    cuts = d * np.sign(d @ w_true)[:, None]
+    w, lb, la = _hierarchical_prior_draws(prior, 3, 3, 400_000, rng)
+    ll = -np.logaddexp(0.0, -np.exp(lb)[:, None] * (w @ cuts.T)).sum(axis=1)
+    p = np.exp(ll - ll.max())
+    p /= p.sum()
+    R, G = (3, 3) if prior == "decay" else (9, 1)
+    got = particles(prior, R, G, cuts, None, 4000, 22, shared=1.0 if prior == "decay" else None, concentration=None)
+    assert np.abs(got.weights(G).mean(0) - p @ w).max() < 0.02
+    assert abs(got.lb.mean() - p @ lb) < 0.1 and abs(got.la.mean() - p @ la) < 0.15
+    # The answers moved beta away from its prior mean, so the check has teeth.
+    assert abs(p @ lb - np.log(BETA_RANGE).mean()) > 0.3
+
+
+@pytest.mark.parametrize("beta", [5.0, 100.0])
+def test_beta_is_recovered_within_a_factor_2_from_200_answers(beta):
+    """A hasty and a careful person: 200 Boltzmann answers to random pairs of feature vectors of the size tours
+    produce; the posterior median of beta lies within a factor 2 of the truth."""
+    rng = np.random.default_rng(int(beta))
+    R, G = 6, 3
+    w_true = np.zeros((R, G))
+    w_true[np.arange(R), rng.integers(G, size=R)] = rng.dirichlet(np.ones(R))
+    d = rng.normal(0.0, 0.4, size=(200, R * G))
+    prefers = rng.random(200) < 1.0 / (1.0 + np.exp(-beta * (d @ w_true.reshape(-1))))
+    cuts = np.where(prefers[:, None], d, -d)
+    got = particles("decay", R, G, cuts, None, 300, 3, moves=10, concentration=None)
+    assert beta / 2 <= float(np.median(got.betas)) <= beta * 2

@@ -1,0 +1,322 @@
+"""The compiled Markov kernels of the default learner's posterior (:mod:`core.learning.posterior`).
+
+Metropolis moves with hit-and-run proposals on the simplex of weights, a Gibbs update of one region's decay for
+the one-decay-per-region prior (the paper's user model, Section V-A), log-scale moves of single weights for
+sparse Dirichlet priors, and random-walk moves of a person's unknown beta (Definition 2's consistency) and of the
+Dirichlet concentration of their weights. Every kernel leaves the tempered posterior invariant.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .._jit import JIT
+
+#: Where an unknown beta (a person's consistency) lies: log-uniform prior, from hasty to very careful.
+BETA_RANGE = (2.0, 200.0)
+#: Where an unknown Dirichlet concentration of a person's weights lies (log-uniform prior): small values put the
+#: value on a few regions, 1 is the uniform simplex, large values spread it evenly.
+CONCENTRATION_RANGE = (0.05, 10.0)
+#: Gaussian step sizes of the log beta / log concentration moves and of the log-scale weight moves.
+HYPER_STEP = 0.3
+SCALE_STEP = 1.0
+LOG_BETA_LO, LOG_BETA_HI = math.log(BETA_RANGE[0]), math.log(BETA_RANGE[1])
+LOG_ALPHA_LO, LOG_ALPHA_HI = math.log(CONCENTRATION_RANGE[0]), math.log(CONCENTRATION_RANGE[1])
+
+
+@njit(**JIT)
+def _logsig(x: float) -> float:
+    """``log sigmoid(x)`` without overflow, for the compiled kernels (the numpy form is
+    :func:`core.users.log_accept_probability`)."""
+    if x >= 0:
+        return -np.log1p(np.exp(-x))
+    return x - np.log1p(np.exp(x))
+
+
+@njit(**JIT)
+def _hit_and_run(x: np.ndarray, y: np.ndarray, u: np.ndarray, rng: np.random.Generator) -> None:
+    """A uniform point ``y`` of the chord of the simplex through ``x`` along a random zero-sum direction."""
+    n = x.size
+    mean = 0.0
+    for r in range(n):
+        u[r] = rng.standard_normal()
+        mean += u[r]
+    mean /= n
+    norm = 0.0
+    for r in range(n):
+        u[r] -= mean
+        norm += u[r] * u[r]
+    norm = np.sqrt(norm)
+    lo, hi = -np.inf, np.inf
+    for r in range(n):
+        u[r] /= norm
+        if u[r] > 0:
+            lo = max(lo, -x[r] / u[r])
+        elif u[r] < 0:
+            hi = min(hi, -x[r] / u[r])
+    t = lo + rng.random() * (hi - lo)
+    total = 0.0
+    for r in range(n):
+        y[r] = max(x[r] + t * u[r], 0.0)
+        total += y[r]
+    for r in range(n):
+        y[r] /= total
+
+
+@njit(**JIT)
+def _decay_scores(
+    x: np.ndarray,
+    c: np.ndarray,
+    cuts: np.ndarray,
+    cut_ptr: np.ndarray,
+    cut_regions: np.ndarray,
+    temp: np.ndarray,
+    beta: float,
+    s: np.ndarray,
+) -> float:
+    """Every cut's score ``d_k . w`` of region weights ``x`` with decays ``c`` into ``s``; the tempered
+    log-likelihood ``sum_k temp_k log sigmoid(beta s_k)``."""
+    ll = 0.0
+    for k in range(cuts.shape[0]):
+        acc = 0.0
+        for j in range(cut_ptr[k], cut_ptr[k + 1]):
+            r = cut_regions[j]
+            acc += x[r] * cuts[k, r, c[r]]
+        s[k] = acc
+        ll += temp[k] * _logsig(beta * acc)
+    return ll
+
+
+@njit(**JIT)
+def _log_dirichlet(x: np.ndarray, alpha: float) -> float:
+    """``log Dirichlet(x; alpha, ..., alpha)`` of a point ``x`` of the simplex (``-inf`` on its faces for
+    ``alpha > 1``; the caller rejects points on a face for ``alpha < 1``)."""
+    n = x.size
+    total = math.lgamma(n * alpha) - n * math.lgamma(alpha)
+    if alpha != 1.0:
+        acc = 0.0
+        for r in range(n):
+            acc += np.log(x[r]) if x[r] > 0 else -np.inf
+        total += (alpha - 1.0) * acc
+    return total
+
+
+@njit(**JIT)
+def _tempered_ll(s: np.ndarray, temp: np.ndarray, beta: float) -> float:
+    ll = 0.0
+    for k in range(s.size):
+        ll += temp[k] * _logsig(beta * s[k])
+    return ll
+
+
+@njit(**JIT)
+def _hyper_moves(
+    x: np.ndarray,
+    s: np.ndarray,
+    ll: float,
+    temp: np.ndarray,
+    lb: np.ndarray,
+    la: np.ndarray,
+    i: int,
+    beta_free: bool,
+    alpha_free: bool,
+    rng: np.random.Generator,
+) -> float:
+    """Random-walk Metropolis moves of particle ``i``'s log beta and log concentration (log-uniform priors on
+    :data:`BETA_RANGE` and :data:`CONCENTRATION_RANGE`, so the acceptance ratio is the likelihood ratio, resp.
+    the Dirichlet density ratio of its weights ``x``); the scores ``s`` are kept. Returns the new log-likelihood."""
+    if beta_free:
+        prop = lb[i] + HYPER_STEP * rng.standard_normal()
+        if LOG_BETA_LO <= prop <= LOG_BETA_HI:
+            llp = _tempered_ll(s, temp, np.exp(prop))
+            if np.log(rng.random()) < llp - ll:
+                lb[i] = prop
+                ll = llp
+    if alpha_free:
+        prop = la[i] + HYPER_STEP * rng.standard_normal()
+        if LOG_ALPHA_LO <= prop <= LOG_ALPHA_HI:
+            if np.log(rng.random()) < _log_dirichlet(x, np.exp(prop)) - _log_dirichlet(x, np.exp(la[i])):
+                la[i] = prop
+    return ll
+
+
+@njit(**JIT)
+def _scale_move(
+    x: np.ndarray,
+    r: int,
+    col: np.ndarray,
+    s: np.ndarray,
+    sy: np.ndarray,
+    ll: float,
+    temp: np.ndarray,
+    beta: float,
+    alpha: float,
+    rng: np.random.Generator,
+) -> float:
+    """A Metropolis move of weight ``x[r]`` on the log scale, for a Dirichlet(alpha) prior with small ``alpha``,
+    where hit-and-run chords shrink to nothing: with ``x = g / sum(g)``, ``g_j ~ Gamma(alpha)``, the total
+    ``sum(g)`` is drawn from its exact conditional (``Gamma(n alpha)``, independent of ``x``) and ``log g_r``
+    takes a Gaussian step. ``col[k]`` is cut ``k``'s entry for ``x[r]``; the scores ``s`` are updated in place.
+    Returns the new log-likelihood."""
+    n = x.size
+    total = rng.gamma(n * alpha)
+    g = total * x[r]
+    eps = SCALE_STEP * rng.standard_normal()
+    delta = g * (np.exp(eps) - 1.0)
+    new_total = total + delta
+    for k in range(s.size):
+        sy[k] = (total * s[k] + delta * col[k]) / new_total
+    lly = _tempered_ll(sy, temp, beta)
+    if np.log(rng.random()) < lly - ll + alpha * eps - delta:
+        for j in range(n):
+            x[j] *= total / new_total
+        x[r] += delta / new_total
+        s[:] = sy
+        return lly
+    return ll
+
+
+@njit(**JIT)
+def decay_moves(
+    v: np.ndarray,
+    c: np.ndarray,
+    lb: np.ndarray,
+    la: np.ndarray,
+    cuts: np.ndarray,
+    cut_ptr: np.ndarray,
+    cut_regions: np.ndarray,
+    region_ptr: np.ndarray,
+    region_cuts: np.ndarray,
+    temp: np.ndarray,
+    beta_free: bool,
+    alpha_free: bool,
+    shared: float,
+    steps: int,
+    rng: np.random.Generator,
+) -> None:
+    """``steps`` rounds of (Gibbs update of one random region's decay, Metropolis hit-and-run move of the
+    region weights) on every particle ``(v[i], c[i])``, invariant for the decay prior times
+    ``prod_k sigmoid(beta d_k . w) ** temp[k]``, with particle ``i``'s ``beta = exp(lb[i])`` and Dirichlet
+    concentration ``exp(la[i])`` of its region weights. ``cuts`` is ``(K, n_regions, n_gammas)``, with the
+    index arrays of :func:`cut_structure`, so that each update reads only the cut entries that are not zero;
+    ``shared <= 0`` means independent uniform decays. With ``beta_free`` / ``alpha_free`` each round also moves
+    the particle's beta / concentration; with the concentration free, also one region weight on the log scale."""
+    N, R = v.shape
+    K, _, G = cuts.shape
+    s = np.empty(K)
+    sy = np.empty(K)
+    y = np.empty(R)
+    u = np.empty(R)
+    col = np.empty(K)
+    logp = np.empty(G)
+    counts = np.empty(G)
+    for i in range(N):
+        vi, ci = v[i], c[i]
+        beta = np.exp(lb[i])
+        ll = _decay_scores(vi, ci, cuts, cut_ptr, cut_regions, temp, beta, s)
+        counts[:] = 0.0
+        for r in range(R):
+            counts[ci[r]] += 1.0
+        for _ in range(steps):
+            # Gibbs: region r's decay from its exact conditional (only the cuts involving r depend on it);
+            # with `shared` a person's decay shares are integrated out (Dirichlet-multinomial), so decays seen
+            # in other regions make the same decay likelier.
+            r = int(rng.integers(0, R))
+            cur = ci[r]
+            w = vi[r]
+            top = -np.inf
+            for g in range(G):
+                lg = 0.0
+                for j in range(region_ptr[r], region_ptr[r + 1]):
+                    k = region_cuts[j]
+                    lg += temp[k] * _logsig(beta * (s[k] + w * (cuts[k, r, g] - cuts[k, r, cur])))
+                if shared > 0:
+                    lg += np.log(counts[g] - (1.0 if g == cur else 0.0) + shared)
+                logp[g] = lg
+                top = max(top, lg)
+            total = 0.0
+            for g in range(G):
+                logp[g] = np.exp(logp[g] - top)
+                total += logp[g]
+            pick = rng.random() * total
+            g = 0
+            while g < G - 1 and pick >= logp[g]:
+                pick -= logp[g]
+                g += 1
+            if g != cur:
+                for j in range(region_ptr[r], region_ptr[r + 1]):
+                    k = region_cuts[j]
+                    old = s[k]
+                    s[k] += w * (cuts[k, r, g] - cuts[k, r, cur])
+                    ll += temp[k] * (_logsig(beta * s[k]) - _logsig(beta * old))
+                counts[cur] -= 1.0
+                counts[g] += 1.0
+                ci[r] = g
+            # Metropolis hit-and-run on the region weights, decays fixed.
+            alpha = np.exp(la[i])
+            _hit_and_run(vi, y, u, rng)
+            lly = _decay_scores(y, ci, cuts, cut_ptr, cut_regions, temp, beta, sy)
+            prior = _log_dirichlet(y, alpha) - _log_dirichlet(vi, alpha) if alpha != 1.0 else 0.0
+            if np.log(rng.random()) < lly - ll + prior:
+                vi[:] = y
+                s[:] = sy
+                ll = lly
+            if alpha_free:
+                for k in range(K):
+                    col[k] = cuts[k, r, ci[r]]
+                ll = _scale_move(vi, r, col, s, sy, ll, temp, beta, alpha, rng)
+            if beta_free or alpha_free:
+                ll = _hyper_moves(vi, s, ll, temp, lb, la, i, beta_free, alpha_free, rng)
+                beta = np.exp(lb[i])
+
+
+@njit(**JIT)
+def simplex_moves(
+    x: np.ndarray,
+    lb: np.ndarray,
+    la: np.ndarray,
+    cuts: np.ndarray,
+    temp: np.ndarray,
+    beta_free: bool,
+    alpha_free: bool,
+    steps: int,
+    rng: np.random.Generator,
+) -> None:
+    """``steps`` Metropolis hit-and-run moves of every particle ``x[i]``, invariant for the Dirichlet prior of
+    concentration ``exp(la[i])`` on the simplex times ``prod_k sigmoid(beta d_k . x) ** temp[k]`` with
+    ``beta = exp(lb[i])``; ``cuts`` is ``(K, D)``. ``beta_free`` / ``alpha_free`` as for :func:`decay_moves`."""
+    N, D = x.shape
+    K = cuts.shape[0]
+    y = np.empty(D)
+    u = np.empty(D)
+    s = np.empty(K)
+    sy = np.empty(K)
+    col = np.empty(K)
+    for i in range(N):
+        xi = x[i]
+        beta = np.exp(lb[i])
+        for k in range(K):
+            s[k] = np.dot(cuts[k], xi)
+        ll = _tempered_ll(s, temp, beta)
+        for _ in range(steps):
+            alpha = np.exp(la[i])
+            _hit_and_run(xi, y, u, rng)
+            for k in range(K):
+                sy[k] = np.dot(cuts[k], y)
+            lly = _tempered_ll(sy, temp, beta)
+            prior = _log_dirichlet(y, alpha) - _log_dirichlet(xi, alpha) if alpha != 1.0 else 0.0
+            if np.log(rng.random()) < lly - ll + prior:
+                xi[:] = y
+                s[:] = sy
+                ll = lly
+            if alpha_free:
+                r = int(rng.integers(0, D))
+                for k in range(K):
+                    col[k] = cuts[k, r]
+                ll = _scale_move(xi, r, col, s, sy, ll, temp, beta, alpha, rng)
+            if beta_free or alpha_free:
+                ll = _hyper_moves(xi, s, ll, temp, lb, la, i, beta_free, alpha_free, rng)
+                beta = np.exp(lb[i])
