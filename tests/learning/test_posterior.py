@@ -180,3 +180,25 @@ def test_beta_is_recovered_within_a_factor_2_from_200_answers(beta):
     cuts = np.where(prefers[:, None], d, -d)
     got = particles("decay", R, G, cuts, None, 300, 3, moves=10, concentration=None)
     assert beta / 2 <= float(np.median(got.betas)) <= beta * 2
+
+
+def test_the_answers_tell_a_focused_person_from_one_whose_value_spreads():
+    """The hierarchical prior learns how concentrated a person's region weights are: 150 answers of a person
+    who values 2 of 10 regions put the posterior concentration well below 1, those of a person whose value
+    spreads over all 10 well above it."""
+    R, G = 10, 3
+    medians = {}
+    for name in ("focused", "spread"):
+        rng = np.random.default_rng(1)
+        v = np.zeros(R)
+        if name == "focused":
+            v[[2, 7]] = (0.6, 0.4)
+        else:
+            v = rng.dirichlet(np.full(R, 20.0))
+        w = np.zeros((R, G))
+        w[np.arange(R), rng.integers(G, size=R)] = v
+        d = rng.normal(0.0, 0.4, size=(150, R * G))
+        prefers = rng.random(150) < 1.0 / (1.0 + np.exp(-BETA * (d @ w.reshape(-1))))
+        got = particles("decay", R, G, np.where(prefers[:, None], d, -d), None, 300, 3, moves=10, concentration=None)
+        medians[name] = float(np.median(np.exp(got.la)))
+    assert medians["focused"] < 0.5 and medians["spread"] > 2.0
