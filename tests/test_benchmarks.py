@@ -38,7 +38,6 @@ def test_benchmark_scripts_all_have_a_smoke_test():
         "acceptance",
         "drops",
         "estimates",
-        "off_model",
         "query_tree_bound",
         "contract",
         "top_exact_small",
@@ -67,11 +66,6 @@ def test_query_tree_bound():
 def test_estimates():
     out = run("estimates", "--synthetic", "5", "--trials", "1", "--answers", "2", "--workers", "1")
     assert out.startswith("8 users") and "posterior mean" in out
-
-
-def test_off_model():
-    out = run("off_model", "--users", "2", "--answers", "1", "--workers", "1")
-    assert "dense" in out and "two-decays" in out
 
 
 def test_drops(tmp_path):
