@@ -38,6 +38,7 @@ _HERE = Path(__file__).resolve().parent
 #: The files that define kernels (relative to ``core``); their text decides the cache folder.
 KERNEL_SOURCES = (
     "_jit.py",
+    "learning/polytope.py",
     "learning/posterior.py",
     "planning/_compiled.py",
     "planning/greedy.py",

@@ -39,6 +39,7 @@ def test_benchmark_scripts_all_have_a_smoke_test():
         "drops",
         "estimates",
         "off_model",
+        "sampler",
         "query_tree_bound",
         "load",
         "contract",
@@ -70,6 +71,11 @@ def test_query_tree_bound():
 def test_estimates():
     out = run("estimates", "--synthetic", "5", "--trials", "1", "--answers", "2", "--workers", "1")
     assert out.startswith("8 users") and "posterior mean" in out
+
+
+def test_sampler():
+    out = run("sampler", "--dim", "6", "--draws", "50", "--calls", "2")
+    assert "lag-1 autocorrelation" in out and "us per draw" in out
 
 
 @needs_gbr

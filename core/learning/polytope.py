@@ -28,11 +28,16 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike
 from scipy.optimize import linprog
 
+from .._jit import JIT
+
 #: Cuts with a projected norm below this carry no direction on the simplex.
 _TINY = 1e-12
+#: Independent hit-and-run chains of :meth:`Polytope.sample`.
+CHAINS = 4
 #: A polytope whose Chebyshev radius is below this is treated as having no interior (a cut through it is not valid).
 RADIUS_TOL = 1e-9
 
@@ -135,52 +140,35 @@ class Polytope:
         n: int,
         rng: np.random.Generator,
         *,
+        chains: int = CHAINS,
         burn: int | None = None,
-        thin: int = 2,
-        start: np.ndarray | None = None,
+        thin: int | None = None,
     ) -> np.ndarray:
-        """``n`` points approximately uniform in P by hit-and-run (Smith 1984), started at the Chebyshev centre.
+        """``n`` points approximately uniform in P by hit-and-run (Smith 1984).
+
+        ``chains`` independent chains start at the Chebyshev centre; each runs ``burn`` steps (default ``D^2``)
+        before its first draw and ``thin`` steps (default ``D``) between draws, and the rows interleave the
+        chains (row ``i`` from chain ``i % chains``). One chain with burn-in ``5 D`` and thinning 2, as this
+        sampler was first written, gave draws with lag-1 autocorrelation 0.98 and a fifth of the true
+        per-coordinate variance on the plain 51-simplex (docs/experiments.md, "The uniform sampler").
 
         Returns an ``(n, dim)`` array; an empty P gives shape ``(0, dim)``, a P without interior repeats its
         centre. Directions are Gaussian, projected onto ``sum = 0`` so every point stays on the simplex.
         """
-        if start is None:
-            cc = self.chebyshev_centre()
-            if cc is None:
-                return np.zeros((0, self.dim))
-            x, radius = cc
-            if radius <= RADIUS_TOL:
-                return np.repeat(x[None], n, axis=0)
-        else:
-            x = np.asarray(start, dtype=float)
-        G = self._normals()
-        burn = 5 * self.dim if burn is None else burn
-        total = burn + n * thin
-        dirs = rng.standard_normal((total, self.dim))
-        dirs -= dirs.mean(axis=1, keepdims=True)
-        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
-        us = rng.random(total)
-        out = np.empty((n, self.dim))
-        gx = G @ x
-        k = 0
-        for t in range(total):
-            u = dirs[t]
-            gu = G @ u
-            # constraints g.(x + s u) >= 0  <=>  s * gu >= -gx
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ratio = -gx / gu
-            pos = gu > 1e-14
-            neg = gu < -1e-14
-            lo = ratio[pos].max(initial=-np.inf)
-            hi = ratio[neg].min(initial=np.inf)
-            lo, hi = min(lo, 0.0), max(hi, 0.0)
-            if np.isfinite(lo) and np.isfinite(hi) and hi > lo:
-                s = lo + us[t] * (hi - lo)
-                x = x + s * u
-                gx = gx + s * gu
-            if t >= burn and (t - burn) % thin == thin - 1:
-                out[k] = x
-                k += 1
+        cc = self.chebyshev_centre()
+        if cc is None:
+            return np.zeros((0, self.dim))
+        x, radius = cc
+        if radius <= RADIUS_TOL or n <= 0:
+            return np.repeat(x[None], max(n, 0), axis=0)
+        D = self.dim
+        burn = D * D if burn is None else int(burn)
+        thin = D if thin is None else int(thin)
+        if burn < 0 or thin < 1 or chains < 1:
+            raise ValueError(f"hit-and-run needs burn >= 0, thin >= 1 and chains >= 1, got {burn}, {thin}, {chains}")
+        out = _hit_and_run(
+            np.ascontiguousarray(x), np.ascontiguousarray(self.cuts), int(n), int(chains), burn, thin, rng
+        )
         return np.clip(out, 0.0, None)
 
     def consistent(self) -> Polytope:
@@ -201,3 +189,63 @@ def _clean(w: np.ndarray) -> np.ndarray:
     w = np.clip(np.asarray(w, dtype=float), 0.0, None)
     s = w.sum()
     return w / s if s > 0 else np.full(w.size, 1.0 / w.size)
+
+
+@njit(**JIT)
+def _hit_and_run(
+    x0: np.ndarray, cuts: np.ndarray, n: int, chains: int, burn: int, thin: int, rng: np.random.Generator
+) -> np.ndarray:
+    """``n`` hit-and-run draws in ``{w >= 0, sum w = 1, cuts @ w >= 0}`` from ``chains`` chains started at
+    ``x0``: ``burn`` steps before a chain's first draw, ``thin`` between its draws; row ``i`` from chain
+    ``i % chains``. A step moves to a uniform point of the chord through the current point along a Gaussian
+    direction projected onto ``sum = 0`` (a degenerate chord leaves the point where it is)."""
+    D = x0.size
+    K = cuts.shape[0]
+    out = np.empty((n, D))
+    x = np.empty(D)
+    u = np.empty(D)
+    gx = np.empty(K)
+    gu = np.empty(K)
+    for chain in range(min(chains, n)):
+        x[:] = x0
+        for k in range(K):
+            gx[k] = np.dot(cuts[k], x)
+        row = chain
+        t = 0
+        while row < n:
+            mean = 0.0
+            for r in range(D):
+                u[r] = rng.standard_normal()
+                mean += u[r]
+            mean /= D
+            norm = 0.0
+            for r in range(D):
+                u[r] -= mean
+                norm += u[r] * u[r]
+            norm = np.sqrt(norm)
+            lo, hi = -np.inf, np.inf
+            # constraints g . (x + s u) >= 0  <=>  s (g . u) >= -(g . x), for the facets e_r and the cuts
+            for r in range(D):
+                u[r] /= norm
+                if u[r] > 1e-14:
+                    lo = max(lo, -x[r] / u[r])
+                elif u[r] < -1e-14:
+                    hi = min(hi, -x[r] / u[r])
+            for k in range(K):
+                gu[k] = np.dot(cuts[k], u)
+                if gu[k] > 1e-14:
+                    lo = max(lo, -gx[k] / gu[k])
+                elif gu[k] < -1e-14:
+                    hi = min(hi, -gx[k] / gu[k])
+            lo, hi = min(lo, 0.0), max(hi, 0.0)
+            if np.isfinite(lo) and np.isfinite(hi) and hi > lo:
+                s = lo + rng.random() * (hi - lo)
+                for r in range(D):
+                    x[r] += s * u[r]
+                for k in range(K):
+                    gx[k] += s * gu[k]
+            t += 1
+            if t >= burn and (t - burn) % thin == 0 and t > 0:
+                out[row] = x
+                row += chains
+    return out

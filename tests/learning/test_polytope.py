@@ -60,13 +60,38 @@ def test_cut_constant_on_the_simplex():
     assert not Polytope(3, [[-1.0, -1.0, -1.0]]).feasible()
 
 
-def test_hit_and_run_stays_inside_and_is_roughly_uniform():
+def test_hit_and_run_stays_inside_and_matches_rejection_sampling():
+    """On a cut 4-simplex the draws' means and spreads are those of exact (rejection) uniform draws."""
     rng = np.random.default_rng(0)
-    P = Polytope(3, [[1.0, -1.0, 0.0]])  # half of the simplex, w0 >= w1
-    s = P.sample(4000, rng, thin=3)
-    assert s.shape == (4000, 3)
-    assert np.all(s >= 0) and np.allclose(s.sum(axis=1), 1) and np.all(s @ P.cuts[0] >= -1e-12)
-    # uniform on {w0 >= w1} within the 2-simplex: E[w2] = 1/3, E[w0] = 1/3 + 1/6 * (something) > E[w1]
-    grid = np.random.default_rng(1).dirichlet(np.ones(3), size=200000)
-    ref = grid[grid[:, 0] >= grid[:, 1]].mean(axis=0)
-    assert np.allclose(s.mean(axis=0), ref, atol=0.02)
+    cuts = np.array([[1.0, -1.0, 0.0, 0.0], [0.0, 1.0, -0.5, -0.2], [-0.3, 0.0, 1.0, -1.0]])
+    P = Polytope(4, cuts)
+    s = P.sample(3000, rng)
+    assert s.shape == (3000, 4)
+    assert np.all(s >= 0) and np.allclose(s.sum(axis=1), 1) and np.all(s @ cuts.T >= -1e-12)
+    grid = np.random.default_rng(1).dirichlet(np.ones(4), size=400000)
+    ref = grid[np.all(grid @ cuts.T >= 0, axis=1)]
+    assert len(ref) > 10000
+    assert np.allclose(s.mean(axis=0), ref.mean(axis=0), atol=0.006)
+    assert np.allclose(s.std(axis=0), ref.std(axis=0), atol=0.006)
+
+
+def test_hit_and_run_on_the_plain_simplex_is_like_independent_dirichlet_draws():
+    """D = 51 (the 17 zones): 300 draws, as information gain takes them, have about the per-coordinate variance
+    of Dirichlet(1) and consecutive draws are uncorrelated (one chain from the centre with burn-in
+    5 D and thinning 2 gave lag-1 autocorrelation 0.97 and a fifth of the variance)."""
+    D, rng = 51, np.random.default_rng(2)
+    exact_var = (D - 1) / (D * D * (D + 1))
+    ratios, lags = [], []
+    for _ in range(6):
+        s = Polytope(D).sample(300, rng)
+        x = s - s.mean(axis=0)
+        lags.append(np.mean((x[1:] * x[:-1]).sum(axis=0) / (x * x).sum(axis=0)))
+        ratios.append(s.var(axis=0).mean() / exact_var)
+        assert np.allclose(s.sum(axis=1), 1)
+    assert 0.8 < np.mean(ratios) < 1.1
+    assert abs(np.mean(lags)) < 0.15
+
+
+def test_sampler_settings_are_checked():
+    with pytest.raises(ValueError, match="thin"):
+        Polytope(3).sample(5, np.random.default_rng(0), thin=0)
