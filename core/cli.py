@@ -37,6 +37,17 @@ def nonneg_int(text: str) -> int:
     return _int_at_least(text, 0, "an integer >= 0")
 
 
+def nonneg_float(text: str) -> float:
+    """A finite number >= 0 (a band that 0 switches off)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
+    if not (v >= 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return v
+
+
 def positive_float(text: str) -> float:
     """A finite number > 0 (budgets factors, time limits in seconds)."""
     try:

@@ -5,8 +5,13 @@ Public API::
     w_star = design_weights(scenario, sigma, p, rng)     # hidden weights of one simulated user
     USER_TYPES                                           # the 8 (sigma, p) settings, named "s0.5-uniform", ...
     user = DeterministicUser(w_star) | BoltzmannUser(w_star, beta=20, seed=...)
-    user.choose(phi_current, phi_new) -> 0 (keeps T_curr) or 1 (prefers T_new)
+    user.choose(phi_current, phi_new) -> 0 (keeps T_curr), 1 (prefers T_new) or SAME ("about the same")
     BoltzmannUser.probability(phi_1, phi_2, w, beta)      # P(choose T_1), Definition 2 of the paper
+    answer_probabilities(gain, beta, band)              # P(new), P(current), P(same): the tie model
+
+Both users answer "about the same" (:data:`SAME`) only with ``band > 0`` (a user-type option; 0, the paper's
+forced choice, by default): the deterministic one when the two rewards are within ``band`` of each other, the
+noisy one by the Rao-Kupper model of :func:`answer_probabilities`.
 
 Every draw comes from a ``numpy.random.Generator`` seeded by the caller, so a trial is reproducible.
 """
@@ -23,6 +28,8 @@ from .scenario import Scenario
 
 #: The paper's noisy-user expertise (Section V-A).
 BETA = 20.0
+#: The answer "about the same" (besides 0: keeps T_curr, 1: prefers T_new).
+SAME = 2
 
 #: The decay preference vectors p over Gamma = (0.001, 0.5, 1) and their names.
 DECAY_PRIORS: dict[str, tuple[float, float, float]] = {
@@ -99,23 +106,48 @@ def accept_probability(gain: np.ndarray | float, beta: float = BETA) -> np.ndarr
     return np.exp(log_accept_probability(gain, beta))
 
 
+def answer_probabilities(gain: np.ndarray | float, beta: float = BETA, band: float = 0.0) -> np.ndarray:
+    """``(P(prefers T_new), P(keeps T_curr), P(about the same))`` when ``T_new``'s reward exceeds ``T_curr``'s by
+    ``gain``: the Rao-Kupper (1967) model with threshold ``band``, stacked on a new first axis.
+
+    ``P(new) = sigmoid(beta (gain - band))``, ``P(current) = sigmoid(beta (-gain - band))``, the rest "same".
+    Why Rao-Kupper and not Davidson (1970): its "same" means "the difference I perceive is below a threshold",
+    the band a person (and the deterministic learner) reasons with; its tie probability is the product of two
+    Boltzmann terms, ``sigmoid(beta (band + gain)) sigmoid(beta (band - gain)) (1 - exp(-2 beta band))``, so the
+    learners take a "same" answer as two cuts and the posterior's kernels need nothing new; and with
+    ``band = 0`` it is Definition 2 exactly. Davidson's tie term ``nu / (e^x + e^-x + nu)`` is no product of
+    sigmoids and changes the strict answers' odds for every ``nu > 0``.
+    """
+    g = np.asarray(gain, dtype=float)
+    p_new = accept_probability(g - band, beta)
+    p_cur = accept_probability(-g - band, beta)
+    return np.stack([p_new, p_cur, np.clip(1.0 - p_new - p_cur, 0.0, 1.0)])
+
+
 @dataclass
 class DeterministicUser:
-    """Definition 1: prefers the option with the larger ``R(., w*)``; ties go to T_curr."""
+    """Definition 1: prefers the option with the larger ``R(., w*)``; ties go to T_curr. With ``band > 0`` it
+    answers :data:`SAME` when the two rewards are within ``band`` of each other."""
 
     w_star: np.ndarray
+    band: float = 0.0
 
     def choose(self, phi_current: np.ndarray, phi_new: np.ndarray) -> int:
-        return int(float(np.asarray(phi_new) @ self.w_star) > float(np.asarray(phi_current) @ self.w_star))
+        gain = float(np.asarray(phi_new) @ self.w_star) - float(np.asarray(phi_current) @ self.w_star)
+        if self.band > 0 and abs(gain) <= self.band:
+            return SAME
+        return int(gain > 0)
 
 
 @dataclass
 class BoltzmannUser:
-    """Definition 2: ``P(choose T_1) = 1 / (1 + exp(beta (phi(T_2) - phi(T_1)) . w*))``."""
+    """Definition 2: ``P(choose T_1) = 1 / (1 + exp(beta (phi(T_2) - phi(T_1)) . w*))``. With ``band > 0`` it
+    answers by the tie model of :func:`answer_probabilities` instead (with ``band = 0`` the same draws)."""
 
     w_star: np.ndarray
     beta: float = BETA
     seed: int | Sequence[int] | np.random.SeedSequence = 0  # anything numpy.random.default_rng takes
+    band: float = 0.0
     rng: np.random.Generator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -127,5 +159,9 @@ class BoltzmannUser:
         return float(accept_probability(float((np.asarray(phi_1) - np.asarray(phi_2)) @ np.asarray(w)), beta))
 
     def choose(self, phi_current: np.ndarray, phi_new: np.ndarray) -> int:
-        p_new = self.probability(phi_new, phi_current, self.w_star, self.beta)
-        return int(self.rng.random() < p_new)
+        u = self.rng.random()
+        if self.band <= 0:
+            return int(u < self.probability(phi_new, phi_current, self.w_star, self.beta))
+        gain = float((np.asarray(phi_new) - np.asarray(phi_current)) @ self.w_star)
+        p_new, p_cur, _ = answer_probabilities(gain, self.beta, self.band)
+        return 1 if u < p_new else 0 if u < p_new + p_cur else SAME

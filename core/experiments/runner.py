@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import learning, planning
-from ..cli import nonneg_int, positive_float, positive_int
+from ..cli import nonneg_float, nonneg_int, positive_float, positive_int
 from ..io.geojson import CARDWELL, GBR_17
 from ..learning.baselines import BASELINES
 from ..learning.bayes import DEFAULT_OPTIONS
@@ -123,6 +123,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help=f"comma list of {', '.join(sorted(set(learning.GENERATORS) | set(BASELINES)))} or 'all'",
     )
     p.add_argument("--user", choices=("boltzmann", "deterministic"), default="boltzmann", help="simulated user model")
+    p.add_argument(
+        "--tie-band",
+        type=nonneg_float,
+        default=0.0,
+        metavar="BAND",
+        help="users answer 'about the same' when the rewards differ by at most BAND (the noisy user by the "
+        "Rao-Kupper model); 0, the default: forced choice, as in the paper",
+    )
     p.add_argument("--seed", type=int, default=0, help="master seed (runs are reproducible from it)")
     p.add_argument("--scenario-seed", type=int, default=0, help="vertex placement seed for --regions")
     p.add_argument("--workers", type=positive_int, default=1, help="local worker processes")
@@ -218,6 +226,7 @@ def main(args: argparse.Namespace) -> int:
             args.user,
             default_options=tuple(args.default_option),
             tstar_seeds=args.tstar_seeds,
+            tie_band=args.tie_band,
         )
         for t in types
         for i in range(args.trials)
@@ -237,6 +246,8 @@ def main(args: argparse.Namespace) -> int:
         "trials": args.trials,
         "answers": args.answers,
         "user": args.user,
+        "tie_band": args.tie_band,
+        "same_answers": {m: sum(r.get("same_answers", {}).get(m, 0) for r in results) for m in methods},
         "seed": args.seed,
         "solver": args.solver,
         "tstar_solver": args.tstar_solver,
@@ -256,6 +267,12 @@ def main(args: argparse.Namespace) -> int:
     plot(summary, out / "reward_ratio.png", title)
     (out / "table.md").write_text(markdown_table(summary) + "\n")
     print(format_table(summary, args.answers))
+    if args.tie_band > 0:
+        n_asked = len(specs) * args.answers
+        shares = ", ".join(
+            f"{m} {n / n_asked:.1%}" for m, n in summary["run"]["same_answers"].items() if m in learning.GENERATORS
+        )
+        print(f'"about the same" answers (band {args.tie_band:g}): {shares} of {n_asked} per method')
     print(
         f"wall time {wall:.1f} s; calibration {summary['calibration']['share']:.3f} "
         f"({summary['calibration']['agree']}/{summary['calibration']['queries']}); wrote {out}"

@@ -3,8 +3,8 @@
 A *trial* is one simulated user (a user type and an index): it draws ``w*`` (the user design of Section V-A,
 :mod:`core.users`), computes ``T* = GTOP(w*)`` once with the strongest solver (``--tstar-solver``, the best of
 ``--tstar-seeds`` runs), then runs every learning method for ``--answers`` answers of a Boltzmann user
-(beta = 20) and evaluates every richer-input baseline. The reward ratio after ``k`` answers is
-``R(T_curr, w*) / R(T*, w*)``.
+(beta = 20; with ``--tie-band`` a user who may answer "about the same", :mod:`core.users`) and evaluates
+every richer-input baseline. The reward ratio after ``k`` answers is ``R(T_curr, w*) / R(T*, w*)``.
 
 Reproducibility: every random stream of a trial comes from ``SeedSequence(seed, spawn_key=(user type index,
 trial index))``: the user's weights, the scenario (synthetic runs draw one instance per trial), the learner
@@ -30,7 +30,7 @@ from ..io.geojson import from_geojson
 from ..learning.baselines import BASELINES, baseline_weights
 from ..learning.bayes import DEFAULT_OPTIONS, DefaultOptions
 from ..scenario import Scenario, synthetic
-from ..users import BETA, USER_TYPES, BoltzmannUser, DeterministicUser, design_weights
+from ..users import BETA, SAME, USER_TYPES, BoltzmannUser, DeterministicUser, design_weights
 
 LEARNERS: tuple[str, ...] = ("default", "max-regret", "information-gain", "random-posterior", "random-uniform")
 ALL_METHODS: tuple[str, ...] = LEARNERS + BASELINES
@@ -86,6 +86,8 @@ class TrialSpec:
     #: default learner.
     default_options: tuple[tuple[str, str], ...] = ()
     tstar_seeds: int = TSTAR_SEEDS
+    #: The users answer "about the same" when the rewards are within this band (0: forced choice, the paper's).
+    tie_band: float = 0.0
 
 
 def run_trial(spec: TrialSpec) -> dict[str, Any]:
@@ -133,8 +135,8 @@ def start_session(
     method of a trial gets the same learner seed and the same answers stream)."""
     state = learning.start(sc, method, seed=int(s_learn.generate_state(1)[0]), solver=spec.solver)
     if spec.user == "deterministic":
-        return state, DeterministicUser(w_star)
-    return state, BoltzmannUser(w_star, beta=spec.beta, seed=int(s_user.generate_state(1)[0]))
+        return state, DeterministicUser(w_star, band=spec.tie_band)
+    return state, BoltzmannUser(w_star, beta=spec.beta, seed=int(s_user.generate_state(1)[0]), band=spec.tie_band)
 
 
 def _run_trial(spec: TrialSpec, options: DefaultOptions) -> dict[str, Any]:
@@ -143,6 +145,7 @@ def _run_trial(spec: TrialSpec, options: DefaultOptions) -> dict[str, Any]:
     r_star = float(tstar.reward)
     rows: list[dict[str, Any]] = []
     qtimes: dict[str, list[float]] = {}
+    same: dict[str, int] = {}
     base = dict(user_type=spec.user_type, trial=spec.trial, tstar_reward=r_star)
     for method in spec.methods:
         if method in BASELINES:
@@ -169,7 +172,9 @@ def _run_trial(spec: TrialSpec, options: DefaultOptions) -> dict[str, Any]:
                 if q.converged:
                     converged = True
                 else:
-                    state = learning.record(sc, state, q, user.choose(q.phi_current, q.phi_new))
+                    choice = user.choose(q.phi_current, q.phi_new)
+                    same[method] = same.get(method, 0) + int(choice == SAME)
+                    state = learning.record(sc, state, q, choice)
                     r = float(features(sc, state.tours()) @ w_star)
             rows.append(dict(base, method=method, answers=k, reward=r, ratio=r / r_star, converged=converged))
     # Calibration: GTOP for two uniform random weights, does the noisy user pick the better one?
@@ -184,4 +189,4 @@ def _run_trial(spec: TrialSpec, options: DefaultOptions) -> dict[str, Any]:
         pick_a = rng.random() < BoltzmannUser.probability(fa, fb, w_star, spec.beta)
         agree += int(pick_a == (ra > rb))
         total += 1
-    return {"rows": rows, "query_times": qtimes, "calibration": (agree, total)}
+    return {"rows": rows, "query_times": qtimes, "calibration": (agree, total), "same_answers": same}

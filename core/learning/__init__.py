@@ -6,7 +6,7 @@ The learner state is plain, JSON-serialisable data::
 
     state = start(scenario, method="default", seed=0, solver="default")   # T_curr = GTOP(w = 1)
     query = propose(scenario, state)             # -> Query; query.converged means nothing informative is left
-    state = record(scenario, state, query, choice)   # choice 0: the user keeps T_curr, 1: prefers T_new
+    state = record(scenario, state, query, choice)   # 0: keeps T_curr, 1: prefers T_new, 2 (SAME): about the same
     w_hat = estimate(scenario, state)            # weight estimate shown to users and exported
     blob = state.to_dict(); state = LearnerState.from_dict(blob)   # store / rebuild exactly
 
@@ -15,10 +15,19 @@ The learner state is plain, JSON-serialisable data::
   query. Planner calls use ``seed=0``, so a plan depends only on its weights (this also makes them cacheable).
 * A query's two options never have identical features: if a generator finds only such options it proposes
   something else (see each generator), and when nothing is left the returned query has ``converged=True``
-  and ``new is None``. Recording a converged query is an error.
+  and ``new is None``. Nor is a pair asked again that the person called "about the same" while T_curr stays
+  (the deterministic method's vertex could otherwise repeat the query forever: a "same" answer does not cut
+  away weights where T_new gains less than the band). Recording a converged query is an error.
 * ``record`` returns a new state: the answer is appended, the cut ``phi(preferred) - phi(other)`` is added
   (never a zero cut: an answer between tours of equal
   features is recorded without one), the preferred tours become ``T_curr`` and ``step`` advances by one.
+* "About the same" (``choice == SAME``) keeps ``T_curr`` and adds two cuts instead of one, ``d + e 1`` and
+  ``-d + e 1`` with ``d = phi(T_new) - phi(T_curr)``, ``e = TIE_BAND`` and ``1`` the all-ones vector: on the
+  simplex ``(d + e 1) . w = d . w + e``, so together they say ``|d . w| <= e``. Every learner reads the cuts,
+  so every learner handles the answer: the paper's polytope keeps the band (a deterministic user who says
+  "same" within a band no wider than ``e`` never loses its true weights), and the default learner's Boltzmann
+  likelihood of the two cuts is the Rao-Kupper tie probability up to a constant
+  (:func:`core.users.answer_probabilities`).
 * Inconsistent answers never make the loop fail: generators work on probable regions (which skip empty
   polyhedra) or on :meth:`.polytope.Polytope.consistent`, which always gives a non-empty polytope.
 * The final answer of a session is ``state.current`` (T_curr).
@@ -42,12 +51,14 @@ import numpy as np
 from .. import planning
 from ..features import features
 from ..scenario import Scenario
+from ..users import SAME
 from . import paper  # noqa: F401  (registers the paper's learners)
 from .bayes import DEFAULT_OPTIONS, DefaultOptions
 from .state import (
     ESTIMATORS,
     FEATURE_ATOL,
     GENERATORS,
+    TIE_BAND,
     Context,
     Estimator,
     LearnerState,
@@ -63,6 +74,7 @@ __all__ = [
     "LearnerState",
     "QUERY_SOLVER",
     "Query",
+    "SAME",
     "estimate",
     "estimate_kind",
     "get",
@@ -104,7 +116,12 @@ def propose(
     if state.dim != scenario.n_features:
         raise ValueError(f"state has {state.dim} features, the scenario {scenario.n_features}")
     ctx = Context(scenario, state, solver or state.solver, cache, DEFAULT_OPTIONS if options is None else options)
-    cands = [c for c in get(state.method)(ctx) if ctx.differs(c.phi)]
+    tied = [a for a in state.answers if a["choice"] == SAME and not _differ(a["phi_current"], ctx.phi_current)]
+    cands = [
+        c
+        for c in get(state.method)(ctx)
+        if ctx.differs(c.phi) and not any(not _differ(a["phi_new"], c.phi) for a in tied)
+    ]
     if not cands:
         return Query(state.method, state.step, ctx.current, None, ctx.phi_current, None, None, 0.0, True)
     best = max(cands, key=lambda c: c.score)
@@ -112,11 +129,12 @@ def propose(
 
 
 def record(scenario: Scenario, state: LearnerState, query: Query, choice: int) -> LearnerState:
-    """Apply the user's answer (0 keeps T_curr, 1 takes T_new) and return the next state."""
+    """Apply the user's answer (0 keeps T_curr, 1 takes T_new, :data:`SAME` about the same: T_curr kept, two
+    cuts) and return the next state."""
     if query.converged or query.new is None:
         raise ValueError("cannot record an answer to a converged query")
-    if choice not in (0, 1):
-        raise ValueError(f"choice must be 0 (keep current) or 1 (take new), got {choice!r}")
+    if choice not in (0, 1, SAME):
+        raise ValueError(f"choice must be 0 (keep current), 1 (take new) or {SAME} (about the same), got {choice!r}")
     if query.step != state.step:
         raise ValueError(f"query is for step {query.step}, the state is at step {state.step}")
     phi_c = features(scenario, query.current)
@@ -124,9 +142,11 @@ def record(scenario: Scenario, state: LearnerState, query: Query, choice: int) -
     d = (phi_n - phi_c) if choice == 1 else (phi_c - phi_n)
     cuts = list(state.cuts)
     informative = bool(np.any(np.abs(d) > FEATURE_ATOL))
-    if informative:
+    if informative and choice == SAME:
+        cuts += [[float(x) for x in TIE_BAND + s * d] for s in (1.0, -1.0)]
+    elif informative:
         cuts.append([float(x) for x in d])
-    current = [[int(v) for v in t] for t in (query.new if choice == 1 else query.current)]
+    current = [[int(v) for v in t] for t in (query.new if choice == 1 else query.current)]  # SAME keeps T_curr
     answers = list(state.answers) + [
         {
             "step": state.step,
@@ -137,6 +157,10 @@ def record(scenario: Scenario, state: LearnerState, query: Query, choice: int) -
         }
     ]
     return LearnerState(state.method, state.seed, state.solver, state.dim, current, cuts, answers, state.step + 1)
+
+
+def _differ(a: object, b: np.ndarray) -> bool:
+    return bool(np.max(np.abs(np.asarray(a, dtype=float) - b), initial=0.0) > FEATURE_ATOL)
 
 
 def estimate_kind(method: str) -> str:

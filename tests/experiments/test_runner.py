@@ -92,6 +92,21 @@ def test_default_option_changes_the_default_learner_only(serial, tmp_path):
     assert cfg["prior"] == "simplex" and cfg["lookahead"] == 0
 
 
+def test_tie_band_users_answer_same_and_the_run_counts_them(serial, tmp_path, capsys):
+    """With --tie-band the users answer "about the same" for close pairs; summary.json counts those answers
+    per method, and the baselines (no answers) are unchanged."""
+    assert main(["experiment", *FAST, "--tie-band", "0.5", "--out", str(tmp_path)]) == 0
+    run = json.loads((tmp_path / "summary.json").read_text())["run"]
+    assert run["tie_band"] == 0.5 and run["same_answers"]["default"] > 0 and run["same_answers"]["decay"] == 0
+    assert '"about the same" answers (band 0.5)' in capsys.readouterr().out
+    base = {(r["method"], r["user_type"], r["trial"], r["answers"]): r["ratio"] for r in result_rows(serial)}
+    for r in result_rows(tmp_path):
+        if r["method"] in ("decay", "reward-decay"):
+            assert r["ratio"] == base[(r["method"], r["user_type"], r["trial"], r["answers"])]
+    forced = json.loads((serial / "summary.json").read_text())["run"]
+    assert forced["tie_band"] == 0 and set(forced["same_answers"].values()) == {0}
+
+
 @pytest.mark.parametrize(
     "flags, message",
     [
@@ -100,6 +115,7 @@ def test_default_option_changes_the_default_learner_only(serial, tmp_path):
         (["--trials", "0"], "--trials"),
         (["--tstar-seeds", "0"], "--tstar-seeds"),
         (["--budget-factor", "-1"], "--budget-factor"),
+        (["--tie-band", "-0.1"], "--tie-band"),
         (["--solver", "magic"], "--solver"),
         (["--regions", "missing.geojson", "--depot", "146,-18"], "--regions"),
         (["--regions", "x.geojson"], "--depot"),

@@ -205,7 +205,7 @@ def test_record_adds_the_cut_of_the_preferred_option(small):
     assert keep.current == state.current and take.current == [list(t) for t in q.new]
     assert keep.step == take.step == state.step + 1
     with pytest.raises(ValueError, match="choice"):
-        learning.record(small, state, q, 2)
+        learning.record(small, state, q, 3)
     with pytest.raises(ValueError, match="step"):
         learning.record(small, keep, q, 0)
     with pytest.raises(ValueError, match="unknown query method"):
