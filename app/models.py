@@ -123,8 +123,8 @@ class AnswerRow(Base):
     session_id: Mapped[str] = mapped_column(ForeignKey("sessions.id", ondelete="CASCADE"), index=True)
     query_id: Mapped[str] = mapped_column(ForeignKey("queries.id", ondelete="CASCADE"), unique=True)
     k: Mapped[int] = mapped_column(Integer)
-    choice: Mapped[str] = mapped_column(String(1))  # "A" | "B" as clicked
-    preferred: Mapped[str] = mapped_column(String(10))  # "incumbent" | "new"
+    choice: Mapped[str] = mapped_column(String(4))  # "A" | "B" | "same" as clicked
+    preferred: Mapped[str] = mapped_column(String(10))  # "incumbent" | "new" | "same"
     state_after: Mapped[dict] = mapped_column(JSON)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     undone_at: Mapped[datetime | None] = mapped_column(UTCDateTime, nullable=True)

@@ -286,7 +286,10 @@ class DoneOut(BaseModel):
 
 class AnswerIn(Strict):
     query_id: str = Field(max_length=64, description="from GET .../query; a stale or repeated one gets 409")
-    choice: Literal["A", "B"]
+    choice: Literal["A", "B", "same"] = Field(
+        description='the plan preferred, or "same": the two plans are about the same to the person (the current '
+        "plan is kept, the learners take it as a band around equal rewards)"
+    )
 
 
 class AnswerOut(BaseModel):

@@ -3,9 +3,9 @@
 The client knows nothing the server does not publish: it reads the scenario's observation vertices from
 ``GET /api/v1/scenarios/{id}``, draws its hidden weights ``w*`` with :func:`core.users.design_weights`, starts
 a session, and answers each query from the options' features (``{region, gamma, value}``) with the
-deterministic or the Boltzmann user. It prints the reward ratio ``R(T_curr, w*) / R(T*, w*)`` after every
-answer (``T* = GTOP(w*)``, the best tours for the hidden weights, planned locally with the session's solver)
-and the final one.
+deterministic or the Boltzmann user (with ``--tie-band``, one who answers "same" for close pairs). It prints
+the reward ratio ``R(T_curr, w*) / R(T*, w*)`` after every answer (``T* = GTOP(w*)``, the best tours for the
+hidden weights, planned locally with the session's solver) and the final one.
 HTTP through httpx, the package's one HTTP client (``tourpref bench-app`` and the load benchmark use it too).
 """
 
@@ -20,6 +20,7 @@ import httpx
 import numpy as np
 
 from core import planning, users
+from core.cli import nonneg_float
 from core.scenario import Region, Scenario, build
 
 
@@ -84,6 +85,7 @@ def run_session(
     user_model: str = "noisy",
     method: str | None = None,
     seed: int = 0,
+    tie_band: float = 0.0,
     out: Any = print,
 ) -> dict[str, Any]:
     """One simulated session through the API; returns ratios per answer and the session id."""
@@ -106,9 +108,9 @@ def run_session(
     rng = np.random.default_rng([seed, 0x5EED])
     w_star = users.design_weights(scen, ut.sigma, ut.p, rng)
     user = (
-        users.DeterministicUser(w_star)
+        users.DeterministicUser(w_star, band=tie_band)
         if user_model == "deterministic"
-        else users.BoltzmannUser(w_star, seed=int(rng.integers(2**31)))
+        else users.BoltzmannUser(w_star, seed=int(rng.integers(2**31)), band=tie_band)
     )
     best = planning.solve(scen, w_star, solver=created["solver"], seed=0).reward
     ratios: list[float] = []
@@ -125,11 +127,10 @@ def run_session(
             ratios.append(float(phi_c @ w_star) / best if best > 0 else 1.0)
             out(f"  answers  0: reward ratio {ratios[-1]:.3f}")
         pick = user.choose(phi_c, phi_n)
-        client.call(
-            "POST", f"/api/v1/sessions/{sid}/answers", {"query_id": q["query_id"], "choice": new if pick else inc}
-        )
-        ratios.append(float((phi_n if pick else phi_c) @ w_star) / best if best > 0 else 1.0)
-        out(f"  answers {q['question']:2d}: chose {'new' if pick else 'current'} -> reward ratio {ratios[-1]:.3f}")
+        choice, said = ("same", "about the same") if pick == users.SAME else (new, "new") if pick else (inc, "current")
+        client.call("POST", f"/api/v1/sessions/{sid}/answers", {"query_id": q["query_id"], "choice": choice})
+        ratios.append(float((phi_n if pick == 1 else phi_c) @ w_star) / best if best > 0 else 1.0)
+        out(f"  answers {q['question']:2d}: chose {said} -> reward ratio {ratios[-1]:.3f}")
     res = client.call("GET", f"/api/v1/sessions/{sid}/result")
     final = float(np.asarray([f["value"] for f in res["features"]]) @ w_star) / best if best > 0 else 1.0
     out(f"final reward ratio {final:.3f} after {res['answered']} answers ({res['status']})")
@@ -157,6 +158,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--user-model", choices=("deterministic", "noisy"), default="noisy")
     p.add_argument("--method", default=None, help="query generator (default: the server's choice for the user model)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--tie-band",
+        type=nonneg_float,
+        default=0.0,
+        metavar="BAND",
+        help='answer "same" when the two rewards differ by at most BAND (default 0: always pick a plan)',
+    )
     p.set_defaults(func=_run)
 
 
@@ -174,6 +182,7 @@ def _run(args: argparse.Namespace) -> int:
             user_model=args.user_model,
             method=args.method,
             seed=args.seed,
+            tie_band=args.tie_band,
         )
     except ApiError as exc:
         print(f"tourpref simulate: {exc}")

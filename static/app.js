@@ -1,4 +1,4 @@
-// TourPref pages: keys A/B, the busy indicator, and the depot picker of the upload form. No framework.
+// TourPref pages: keys A/B/S, the busy indicator, and the depot picker of the upload form. No framework.
 (function () {
   "use strict";
   var busy = document.getElementById("busy");
@@ -17,7 +17,7 @@
     });
   });
 
-  // Keys A and B choose (not while typing, not with modifiers).
+  // Keys A and B choose a plan, S answers "about the same" (not while typing, not with modifiers).
   document.addEventListener("keydown", function (ev) {
     if (ev.ctrlKey || ev.metaKey || ev.altKey) return;
     var t = ev.target;

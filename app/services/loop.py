@@ -33,6 +33,10 @@ from .prefetch import PREFETCH_MIN_THINK_S, Prefetch, next_pair
 #: question's pair is 47 kB on the demo and 85 kB on the 17 GBR zones, up to several MB for uploads near the
 #: caps: 16 MiB holds about 190 GBR questions, far more than the ones on screen in one process.
 RENDERED_CACHE_BYTES = 16 * 2**20
+#: The answers a person can give (the API's and the form's ``choice``), as stored.
+CHOICES = ("A", "B", "same")
+#: ``AnswerRow.preferred`` by core's pick (0 keeps T_curr, 1 takes T_new, ``learning.SAME`` = 2).
+PREFERRED = ("incumbent", "new", "same")
 
 
 @dataclass(frozen=True)
@@ -71,7 +75,8 @@ class Loop(ServiceBase):
             last = self._last_answer(sess) if self.prefetch.enabled and sess.answered else None
             pair = None
             if last is not None:  # the state is the one this answer produced (also after an undo)
-                pair = self.prefetch.take(Prefetch.key(sess.id, last[0].query_id, last[0].preferred == "new"))
+                pick = PREFERRED.index(last[0].preferred)
+                pair = self.prefetch.take(Prefetch.key(sess.id, last[0].query_id, pick))
             if pair is None:
                 pair = build_pair(scen, sess.seed, learning.propose(scen, learning.LearnerState.from_dict(sess.state)))
             if pair.proposal.converged:
@@ -111,7 +116,8 @@ class Loop(ServiceBase):
     def _prefetch_next(
         self, sess: SessionRow, q: QueryRow, last: tuple[AnswerRow, datetime] | None, browser: bool = False
     ) -> None:
-        """Compute, in the background, the next query for each of the two answers ``q`` can get.
+        """Compute, in the background, the next query for each of the two plans ``q`` offers (an "about the
+        same" answer, the rarer third, is computed when it comes).
 
         Only for a client that pauses: if the last answer came within PREFETCH_MIN_THINK_S of its question
         (a script), speculation could not finish in time and would only take a core from real work. Before
@@ -126,7 +132,7 @@ class Loop(ServiceBase):
         scen = self.scenario_of(sess)
         for pick in (0, 1):
             self.prefetch.schedule(
-                Prefetch.key(sess.id, q.id, bool(pick)),
+                Prefetch.key(sess.id, q.id, pick),
                 next_pair,
                 scen,
                 sess.seed,
@@ -169,9 +175,9 @@ class Loop(ServiceBase):
                 self._rendered[query_id] = parts
 
     def answer(self, sess: SessionRow, query_id: str, choice: str) -> SessionRow:
-        """Record ``choice`` ("A" or "B") for ``query_id``: one transaction, or 409 and nothing recorded."""
-        if choice not in ("A", "B"):
-            raise BadInput(f'choice must be "A" or "B", got {choice!r}')
+        """Record ``choice`` ("A", "B" or "same") for ``query_id``: one transaction, or 409 and nothing recorded."""
+        if choice not in CHOICES:
+            raise BadInput(f'choice must be "A", "B" or "same", got {choice!r}')
         with self.factory() as db:
             q = (
                 db.get(QueryRow, query_id)
@@ -187,7 +193,8 @@ class Loop(ServiceBase):
             raise Conflict("this session is finished; no more answers are taken (undo the last answer to change it)")
         scen = self.scenario_of(sess)
         state = learning.LearnerState.from_dict(sess.state)
-        pick = 0 if choice == q.incumbent_side else 1  # core: 0 keeps T_curr, 1 takes T_new
+        # core: 0 keeps T_curr, 1 takes T_new, SAME keeps T_curr with the band cuts
+        pick = learning.SAME if choice == "same" else 0 if choice == q.incumbent_side else 1
         new_state = learning.record(scen, state, learning.Query.from_dict(dict(q.payload)), pick).to_dict()
         answered = sess.answered + 1
         status = "done" if answered >= sess.questions else "active"
@@ -209,7 +216,7 @@ class Loop(ServiceBase):
                         query_id=q.id,
                         k=q.k,
                         choice=choice,
-                        preferred="incumbent" if pick == 0 else "new",
+                        preferred=PREFERRED[pick],
                         state_after=new_state,
                     )
                 )

@@ -77,9 +77,10 @@ class Prefetch:
         self._lock = threading.Lock()
 
     @staticmethod
-    def key(session_id: str, query_id: str, took_new: bool) -> str:
-        """The state after answering a stored query is fixed by (session, query, answer): a cheap exact key."""
-        return f"{session_id}:{query_id}:{int(took_new)}"
+    def key(session_id: str, query_id: str, pick: int) -> str:
+        """The state after answering a stored query is fixed by (session, query, answer): a cheap exact key
+        (``pick`` as core records it: 0 keeps T_curr, 1 takes T_new, ``learning.SAME``)."""
+        return f"{session_id}:{query_id}:{int(pick)}"
 
     def schedule(self, key: str, fn: Callable[..., Any], *args: Any) -> None:
         """Run ``fn(*args)`` (picklable: it may run in another process) unless ``key`` is known or busy."""

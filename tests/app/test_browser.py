@@ -176,3 +176,18 @@ def test_openapi_page_renders_offline(server: Server, page) -> None:
     assert "TourPref" in page.inner_text(".swagger-ui .info .title")
     page.wait_for_selector(".opblock-summary-path[data-path='/api/v1/sessions/{session_id}/answers']")
     assert outside == [] and page.problems == []
+
+
+def test_key_s_answers_about_the_same(server: Server, page) -> None:
+    page.goto(server.url + "/")
+    page.check("input[name=scenario_id][value=demo]")
+    page.fill("input[name=questions]", "2")
+    page.click("[data-testid=start]")
+    page.wait_for_selector("text=Question 1 of 2")
+    assert page.locator("[data-testid=choose-same]").is_visible()
+    page.keyboard.press("s")
+    page.wait_for_selector("text=Question 2 of 2")
+    page.click("[data-testid=choose-same]")
+    page.wait_for_selector("[data-testid=result-title]")
+    assert page.locator("text=about the same (kept the current plan)").count() == 2
+    assert page.problems == []

@@ -11,6 +11,8 @@ from app.cli import main
 from app.local_server import Server
 from app.simulate import run_session
 
+from .conftest import admin_export
+
 
 def test_deterministic_user_never_loses_reward_and_reports_the_final_tours(server: Server) -> None:
     lines: list[str] = []
@@ -31,6 +33,25 @@ def test_deterministic_user_never_loses_reward_and_reports_the_final_tours(serve
     assert out["final"] == pytest.approx(ratios[-1])
     assert 0 < out["final"] <= 1.5
     assert lines[-1].startswith("final reward ratio")
+
+
+def test_a_tie_band_user_answers_same_through_the_api(server: Server) -> None:
+    """A deterministic user to whom every pair is about the same: every answer is "same", stored as such,
+    and T_curr never changes."""
+    lines: list[str] = []
+    out = run_session(
+        server.url,
+        user_type="s0.5-linear",
+        questions=3,
+        user_model="deterministic",
+        seed=4,
+        tie_band=100.0,
+        out=lines.append,
+    )
+    assert out["answered"] >= 1 and len(set(out["ratios"])) == 1
+    assert all("chose about the same" in line for line in lines if line.startswith("  answers") and "chose" in line)
+    (stored,) = [x for x in admin_export(server)["sessions"] if x["id"] == out["session"]]
+    assert [a["choice"] for a in stored["answers"]] == ["same"] * out["answered"]
 
 
 def test_command_line(server: Server, capsys) -> None:

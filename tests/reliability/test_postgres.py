@@ -56,7 +56,7 @@ def test_plain_postgresql_urls_use_the_installed_driver(postgres, tmp_path) -> N
     try:
         with engine.connect() as conn:
             assert conn.execute(sa.text("SELECT count(*) FROM sessions")).scalar() == 2
-            assert conn.execute(sa.text("SELECT version_num FROM alembic_version")).scalar() == "0002"
+            assert conn.execute(sa.text("SELECT version_num FROM alembic_version")).scalar() == "0003"
     finally:
         engine.dispose()
 
@@ -73,6 +73,8 @@ def test_schema_on_postgresql_has_the_constraints_that_make_answers_unique(postg
     assert ("query_id",) in answer_uniques | answer_indexes  # one answer per question
     fks = {fk["referred_table"] for fk in insp.get_foreign_keys("answers")}
     assert fks == {"sessions", "queries"}
+    choice = {c["name"]: c["type"] for c in insp.get_columns("answers")}["choice"]
+    assert choice.length == 4  # holds "same" (PostgreSQL enforces the length SQLite ignores)
     backend.dispose()
 
 
