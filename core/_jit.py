@@ -39,6 +39,7 @@ _HERE = Path(__file__).resolve().parent
 KERNEL_SOURCES = (
     "_jit.py",
     "learning/moves.py",
+    "learning/polytope.py",
     "planning/_compiled.py",
     "planning/greedy.py",
     "planning/fleet.py",

@@ -1,5 +1,5 @@
-// TourPref pages: keys A/B, the busy indicator, the two question maps moving together, printing the plan, and
-// the depot picker of the upload form. No framework.
+// TourPref pages: keys A/B/S, the busy indicator, the two question maps moving together, printing the plan,
+// and the depot picker of the upload form. No framework.
 (function () {
   "use strict";
   var busy = document.getElementById("busy");
@@ -18,7 +18,7 @@
     });
   });
 
-  // Keys A and B choose (not while typing, not with modifiers).
+  // Keys A and B choose a plan, S answers "about the same" (not while typing, not with modifiers).
   document.addEventListener("keydown", function (ev) {
     if (ev.ctrlKey || ev.metaKey || ev.altKey) return;
     var t = ev.target;

@@ -38,6 +38,7 @@ def test_benchmark_scripts_all_have_a_smoke_test():
         "acceptance",
         "drops",
         "estimates",
+        "sampler",
         "query_tree_bound",
         "contract",
         "top_exact_small",
@@ -66,6 +67,11 @@ def test_query_tree_bound():
 def test_estimates():
     out = run("estimates", "--synthetic", "5", "--trials", "1", "--answers", "2", "--workers", "1")
     assert out.startswith("8 users") and "posterior mean" in out
+
+
+def test_sampler():
+    out = run("sampler", "--dim", "6", "--draws", "50", "--calls", "2")
+    assert "lag-1 autocorrelation" in out and "us per draw" in out
 
 
 def test_drops(tmp_path):

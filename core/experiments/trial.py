@@ -3,8 +3,8 @@
 A *trial* is one simulated user (a user kind and an index): it draws ``w*`` (the user design of Section V-A or
 a kind of person outside it, :mod:`core.users`), computes ``T* = GTOP(w*)`` once with the strongest solver
 (``--tstar-solver``, the best of ``--tstar-seeds`` runs), then runs every learning method for ``--answers``
-answers of a Boltzmann user (beta = 20 unless ``--beta``) and evaluates
-every richer-input baseline. The reward ratio after ``k`` answers is
+answers of a Boltzmann user (beta = 20 unless ``--beta``; with ``--tie-band`` one who may answer "about the
+same", :mod:`core.users`) and evaluates every richer-input baseline. The reward ratio after ``k`` answers is
 ``R(T_curr, w*) / R(T*, w*)``.
 
 Reproducibility: every random stream of a trial comes from ``SeedSequence(seed, spawn_key=(user type index,
@@ -31,7 +31,7 @@ from ..io.geojson import from_geojson, nearest_features
 from ..learning.baselines import BASELINES, baseline_weights
 from ..learning.bayes import DEFAULT_OPTIONS, DefaultOptions
 from ..scenario import Scenario, synthetic
-from ..users import BETA, BoltzmannUser, DeterministicUser, user_weights
+from ..users import BETA, SAME, BoltzmannUser, DeterministicUser, user_weights
 
 LEARNERS: tuple[str, ...] = ("default", "max-regret", "information-gain", "random-posterior", "random-uniform")
 ALL_METHODS: tuple[str, ...] = LEARNERS + BASELINES
@@ -91,6 +91,8 @@ class TrialSpec:
     #: default learner.
     default_options: tuple[tuple[str, str], ...] = ()
     tstar_seeds: int = TSTAR_SEEDS
+    #: The users answer "about the same" when the rewards are within this band (0: forced choice, the paper's).
+    tie_band: float = 0.0
 
 
 def run_trial(spec: TrialSpec) -> dict[str, Any]:
@@ -137,8 +139,8 @@ def start_session(
     method of a trial gets the same learner seed and the same answers stream)."""
     state = learning.start(sc, method, seed=int(s_learn.generate_state(1)[0]), solver=spec.solver)
     if spec.user == "deterministic":
-        return state, DeterministicUser(w_star)
-    return state, BoltzmannUser(w_star, beta=spec.beta, seed=int(s_user.generate_state(1)[0]))
+        return state, DeterministicUser(w_star, band=spec.tie_band)
+    return state, BoltzmannUser(w_star, beta=spec.beta, seed=int(s_user.generate_state(1)[0]), band=spec.tie_band)
 
 
 @dataclass(frozen=True)
@@ -147,7 +149,8 @@ class Step:
 
     k: int
     query: learning.Query
-    #: The user's answer (0 = keep ``T_curr``, 1 = take ``T_new``); ``None`` when the learner converged.
+    #: The user's answer (0 = keep ``T_curr``, 1 = take ``T_new``, :data:`core.users.SAME` = about the same);
+    #: ``None`` when the learner converged.
     choice: int | None
     #: The learner state after the answer (before it when converged).
     state: learning.LearnerState
@@ -189,6 +192,7 @@ def _run_trial(spec: TrialSpec, options: DefaultOptions) -> dict[str, Any]:
     r_star = float(tstar.reward)
     rows: list[dict[str, Any]] = []
     qtimes: dict[str, list[float]] = {}
+    same: dict[str, int] = {}
     base = dict(user_type=spec.user_type, trial=spec.trial, tstar_reward=r_star)
     for method in spec.methods:
         if method in BASELINES:
@@ -211,6 +215,7 @@ def _run_trial(spec: TrialSpec, options: DefaultOptions) -> dict[str, Any]:
             if step.converged:
                 break
             k = step.k
+            same[method] = same.get(method, 0) + int(step.choice == SAME)
             r = float(features(sc, step.state.tours()) @ w_star)
             rows.append(dict(base, method=method, answers=k, reward=r, ratio=r / r_star, converged=False))
         # A converged learner asks nothing more: T_curr stays, rows continue to the last answer count.
@@ -230,4 +235,4 @@ def _run_trial(spec: TrialSpec, options: DefaultOptions) -> dict[str, Any]:
         pick_a = rng.random() < BoltzmannUser.probability(fa, fb, w_star, spec.beta)
         agree += int(pick_a == (ra > rb))
         total += 1
-    return {"rows": rows, "query_times": qtimes, "calibration": (agree, total)}
+    return {"rows": rows, "query_times": qtimes, "calibration": (agree, total), "same_answers": same}

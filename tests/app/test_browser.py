@@ -206,3 +206,18 @@ def test_phone_width_stacks_the_maps_and_keeps_them_usable(server: Server, chrom
     assert boxes[1]["y"] >= boxes[0]["y"] + boxes[0]["height"]  # one under the other
     assert page.evaluate("() => document.documentElement.scrollWidth") <= 390  # nothing wider than the screen
     ctx.close()
+
+
+def test_key_s_answers_about_the_same(server: Server, page) -> None:
+    page.goto(server.url + "/")
+    page.check("input[name=scenario_id][value=demo]")
+    page.fill("input[name=questions]", "2")
+    page.click("[data-testid=start]")
+    page.wait_for_selector("text=Question 1 of 2")
+    assert page.locator("[data-testid=choose-same]").is_visible()
+    page.keyboard.press("s")
+    page.wait_for_selector("text=Question 2 of 2")
+    page.click("[data-testid=choose-same]")
+    page.wait_for_selector("[data-testid=result-title]")
+    assert page.locator("text=about the same (kept the current plan)").count() == 2
+    assert page.problems == []
