@@ -49,6 +49,24 @@ def test_every_page_has_no_serious_or_critical_axe_violation(server: Server, pag
     page.click("[data-testid=admin-sign-in]")
     page.wait_for_selector("[data-testid=admin-sessions]")
     found["admin"] = axe_problems(page)
+    # A study: its join page (a participant's first page), then its dashboard once someone has answered.
+    made = server.client(ADMIN_TOKEN).post(
+        "/api/v1/studies", json={"scenario_id": "demo", "questions": 1, "label": "Axe"}
+    )
+    assert made.status_code == 201, made.text
+    study = made.json()
+    joiner = chromium.new_context().new_page()
+    joiner.goto(study["join_url"])
+    found["study join"] = axe_problems(joiner)
+    joiner.click("[data-testid=join]")
+    joiner.wait_for_selector("[data-testid=progress]")
+    joiner.click("[data-testid=choose-B]")
+    joiner.wait_for_selector("[data-testid=result-title]")
+    joiner.context.close()
+    page.goto(f"{server.url}/admin/studies/{study['id']}")
+    page.wait_for_selector("[data-testid=heat-map]")
+    page.wait_for_selector(".leaflet-land-pane path")
+    found["study dashboard"] = axe_problems(page)
     other = chromium.new_context().new_page()  # another browser: the session asks for its key
     other.goto(session_url)
     other.wait_for_selector("[data-testid=resume-help]")
