@@ -14,6 +14,7 @@ import numpy as np
 from numba import njit
 
 from .._jit import JIT
+from .polytope import zero_sum_direction
 
 #: Where an unknown beta (a person's consistency) lies: log-uniform prior, from hasty to very careful.
 BETA_RANGE = (2.0, 200.0)
@@ -40,19 +41,9 @@ def _logsig(x: float) -> float:
 def _hit_and_run(x: np.ndarray, y: np.ndarray, u: np.ndarray, rng: np.random.Generator) -> None:
     """A uniform point ``y`` of the chord of the simplex through ``x`` along a random zero-sum direction."""
     n = x.size
-    mean = 0.0
-    for r in range(n):
-        u[r] = rng.standard_normal()
-        mean += u[r]
-    mean /= n
-    norm = 0.0
-    for r in range(n):
-        u[r] -= mean
-        norm += u[r] * u[r]
-    norm = np.sqrt(norm)
+    zero_sum_direction(u, rng)
     lo, hi = -np.inf, np.inf
     for r in range(n):
-        u[r] /= norm
         if u[r] > 0:
             lo = max(lo, -x[r] / u[r])
         elif u[r] < 0:

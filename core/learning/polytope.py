@@ -192,6 +192,25 @@ def _clean(w: np.ndarray) -> np.ndarray:
 
 
 @njit(**JIT)
+def zero_sum_direction(u: np.ndarray, rng: np.random.Generator) -> None:
+    """Fill ``u`` with a uniformly random unit direction in the simplex's plane (its entries sum to 0): the
+    direction of a hit-and-run step, for the uniform sampler here and the posterior's moves."""
+    n = u.size
+    mean = 0.0
+    for r in range(n):
+        u[r] = rng.standard_normal()
+        mean += u[r]
+    mean /= n
+    norm = 0.0
+    for r in range(n):
+        u[r] -= mean
+        norm += u[r] * u[r]
+    norm = np.sqrt(norm)
+    for r in range(n):
+        u[r] /= norm
+
+
+@njit(**JIT)
 def _hit_and_run(
     x0: np.ndarray, cuts: np.ndarray, n: int, chains: int, burn: int, thin: int, rng: np.random.Generator
 ) -> np.ndarray:
@@ -213,20 +232,10 @@ def _hit_and_run(
         row = chain
         t = 0
         while row < n:
-            mean = 0.0
-            for r in range(D):
-                u[r] = rng.standard_normal()
-                mean += u[r]
-            mean /= D
-            norm = 0.0
-            for r in range(D):
-                u[r] -= mean
-                norm += u[r] * u[r]
-            norm = np.sqrt(norm)
+            zero_sum_direction(u, rng)
             lo, hi = -np.inf, np.inf
             # constraints g . (x + s u) >= 0  <=>  s (g . u) >= -(g . x), for the facets e_r and the cuts
             for r in range(D):
-                u[r] /= norm
                 if u[r] > 1e-14:
                     lo = max(lo, -x[r] / u[r])
                 elif u[r] < -1e-14:
