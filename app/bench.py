@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import re
 import statistics
-import tempfile
 import time
 from pathlib import Path
 
@@ -27,7 +26,7 @@ import numpy as np
 
 from core import users
 
-from .local_server import Server
+from .local_server import serving
 
 
 def _percentile(xs: list[float], q: float) -> float:
@@ -254,18 +253,11 @@ def run(args: argparse.Namespace) -> int:
         print("tourpref bench app: --budget-km must be a positive number")
         return 2
     budgets = None if args.budget_km is None else [args.budget_km * 1000.0]
-    tmp = None
-    server = None
-    url = args.url
-    try:
-        if url is None:
-            tmp = tempfile.TemporaryDirectory(prefix="tourpref-bench-")
-            env = {
-                "TOURPREF_PREFETCH": "0" if args.no_prefetch else "1",
-                **({"TOURPREF_SOLVER": args.solver} if args.solver else {}),
-            }
-            server = Server(Path(tmp.name), env).start(timeout=300)  # a fresh install compiles the kernels first
-            url = server.url
+    env = {
+        "TOURPREF_PREFETCH": "0" if args.no_prefetch else "1",
+        **({"TOURPREF_SOLVER": args.solver} if args.solver else {}),
+    }
+    with serving(args.url, env, prefix="tourpref-bench-") as url:
         if args.green_zones is not None:
             args.scenario = upload_green_zones(url, args.green_zones)
         ms = lambda xs: [1000 * x for x in xs]  # noqa: E731
@@ -323,9 +315,4 @@ def run(args: argparse.Namespace) -> int:
             for path, sent, raw in rows:
                 print(f"  {path:40s} {sent:9d} {raw:10d}")
             print(f"  {'total':40s} {sum(r[1] for r in rows):9d} {sum(r[2] for r in rows):10d}")
-    finally:
-        if server is not None:
-            server.stop()
-        if tmp is not None:
-            tmp.cleanup()
     return 0

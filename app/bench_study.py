@@ -19,11 +19,9 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import tempfile
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 from typing import Any
 
 import httpx
@@ -31,7 +29,7 @@ import numpy as np
 
 from core import users
 
-from .local_server import Server
+from .local_server import serving
 from .simulate import phi_of, scenario_from_api
 
 #: The admin token of the server this command starts.
@@ -154,21 +152,11 @@ def run(args: argparse.Namespace) -> int:
     if args.url and not args.admin_token:
         print("tourpref bench study: --url needs --admin-token (reading a study is an admin route)")
         return 2
-    server = None
-    tmp = None
-    try:
-        url, token = args.url, args.admin_token
-        if url is None:
-            tmp = tempfile.TemporaryDirectory(prefix="tourpref-bench-study-")
-            env = {
-                "TOURPREF_ADMIN_TOKEN": BENCH_ADMIN_TOKEN,
-                "TOURPREF_PREFETCH": "0",
-                "TOURPREF_RATE_SESSIONS": "off",
-            }
-            server = Server(Path(tmp.name), env).start(timeout=300)
-            url, token = server.url, BENCH_ADMIN_TOKEN
+    env = {"TOURPREF_ADMIN_TOKEN": BENCH_ADMIN_TOKEN, "TOURPREF_PREFETCH": "0", "TOURPREF_RATE_SESSIONS": "off"}
+    with serving(args.url, env, prefix="tourpref-bench-study-") as url:
+        token = args.admin_token if args.url else BENCH_ADMIN_TOKEN
         run_bench(
-            url.rstrip("/"),
+            url,
             token,
             scenario=args.scenario,
             participants=args.participants,
@@ -178,9 +166,4 @@ def run(args: argparse.Namespace) -> int:
             threads=args.threads,
             seed=args.seed,
         )
-    finally:
-        if server is not None:
-            server.stop()
-        if tmp is not None:
-            tmp.cleanup()
     return 0

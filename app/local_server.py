@@ -16,8 +16,10 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 
 import httpx
@@ -157,3 +159,19 @@ class Server:
     def client(self, token: str | None = None) -> httpx.Client:
         headers = {"Authorization": f"Bearer {token}"} if token else {}
         return httpx.Client(base_url=self.url, headers=headers, timeout=60)
+
+
+@contextmanager
+def serving(url: str | None, env: Mapping[str, str] | None = None, *, prefix: str = "tourpref-") -> Iterator[str]:
+    """The base URL the benchmarks talk to: ``url`` when one is given (a running server, left alone), else a
+    fresh server with ``env`` on a temporary SQLite folder, stopped and removed afterwards. The start may wait
+    for the kernels to compile on a fresh install."""
+    if url is not None:
+        yield url.rstrip("/")
+        return
+    with tempfile.TemporaryDirectory(prefix=prefix) as tmp:
+        server = Server(Path(tmp), env).start(timeout=300)
+        try:
+            yield server.url
+        finally:
+            server.stop()
