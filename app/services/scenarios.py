@@ -100,7 +100,9 @@ class Scenarios(ServiceBase):
                 n_regions=scen.n_regions,
                 n_points=scen.n_points,
                 attribution=scen.metadata.get("attribution"),
-                land=land.land_of(scen),
+                # Clipped when a map of it is first drawn (:meth:`_scenario_land`), not here: a server starts
+                # without reading the coastline (seconds), and a server that draws no map never does.
+                land=None,
                 **listed(scen),
             )
             try:
@@ -114,7 +116,8 @@ class Scenarios(ServiceBase):
             return db.scalar(select(ScenarioRow.geojson).where(ScenarioRow.id == scenario_id))
 
     def _scenario_land(self, row: ScenarioRow) -> dict[str, Any]:
-        """The land stored with ``row``; a row stored before land was kept gets it now (clipped once)."""
+        """The land stored with ``row``; a built-in, or a row stored before land was kept, gets it now (clipped
+        once, then stored)."""
         with self.factory() as db:
             stored = db.scalar(select(ScenarioRow.land).where(ScenarioRow.id == row.id))
         if stored is None:
