@@ -14,8 +14,9 @@ def test_one_user_records_what_each_answer_changed(trial):
     starts from the T_curr the previous one left."""
     ss = ScenarioSpec(None, None, 5, 1, 2.0, 0)
     user_type = list(USER_TYPES)[trial]
-    spec = TrialSpec(ss, user_type, trial, trial, 0, ("default",), 4, "local", "default")
-    out = one_user((spec, {"samples": 60, "moves": 5}, 4))
+    small = (("samples", "60"), ("moves", "5"))  # a small posterior: the bookkeeping, not the learning
+    spec = TrialSpec(ss, user_type, trial, trial, 0, ("default",), 4, "local", "default", default_options=small)
+    out = one_user(spec)
     assert set(out) == set(COLUMNS) and len({len(v) for v in out.values()}) == 1
     curr, dt = np.array(out["curr"]), np.array(out["dt"])
     before = curr - dt

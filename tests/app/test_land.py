@@ -34,6 +34,15 @@ def test_clipped_land_is_the_coast_inside_the_scenarios_box() -> None:
     assert all(box(x0, y0, x1, y1).contains(shapely.Point(p)) for p in (INLAND, ISLAND, *SEA))
 
 
+def test_a_scenario_spanning_a_continent_gets_no_land_and_costs_nothing() -> None:
+    # Regions across Australia and the Pacific: reading every shoreline in the box would take tens of seconds.
+    wide = np.array([[115.0, -35.0], [178.0, -10.0]])
+    assert np.ptp(wide, axis=0).max() > land.MAX_EXTENT_DEG
+    assert land.land_for(wide) == {"type": "MultiPolygon", "coordinates": []}
+    near = wide[1] - [land.MAX_EXTENT_DEG / 2, 0.0]
+    assert land.land_for(np.array([near, wide[1]]))["coordinates"]  # within the limit: the islands are drawn
+
+
 def test_the_open_ocean_has_no_land() -> None:
     # A reef in the South Pacific, 1000 km from any coast.
     assert land.land_for(np.array([[-130.0, -40.0], [-129.9, -39.9]])) == {"type": "MultiPolygon", "coordinates": []}

@@ -211,7 +211,7 @@ def test_concurrent_duplicate_answers_store_one(backend: Backend, make_server) -
 def test_self_contradicting_person_never_gets_a_5xx(backend: Backend, make_server, user_model: str) -> None:
     """A person who changes their mind: the cuts become inconsistent (the polyhedron loses its interior)."""
     srv = make_server(backend)
-    created = start_session(srv, questions=10, seed=21, user_model=user_model)
+    created = start_session(srv, questions=20, seed=21, user_model=user_model)
     sid, auth = created["id"], {"Authorization": f"Bearer {created['token']}"}
     detail = httpx.get(f"{srv.url}/api/v1/scenarios/demo").json()
     run = UserRun(0, created=created)
