@@ -100,6 +100,16 @@ def importance_colour(value: float, top: float) -> str:
     return f"#{round(r0 + t * (r1 - r0)):02x}{round(g0 + t * (g1 - g0)):02x}{round(b0 + t * (b1 - b0)):02x}"
 
 
+def light_text_on(colour: str) -> bool:
+    """Whether white text reads better than black on ``colour`` (``#rrggbb``): the larger WCAG 2 contrast
+    ratio. One of the two always reaches 4.58:1, above the 4.5:1 that normal text needs, so every cell of a
+    heat map coloured on the importance ramp stays readable (its value is written in it)."""
+    channels = [int(colour[i : i + 2], 16) / 255 for i in (1, 3, 5)]
+    r, g, b = (c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4 for c in channels)
+    lum = 0.2126 * r + 0.7152 * g + 0.0722 * b
+    return (1.05 / (lum + 0.05)) > ((lum + 0.05) / 0.05)
+
+
 def bounds(regions: dict[str, Any], *tours: dict[str, Any] | None) -> list[list[float]]:
     """``[[south, west], [north, east]]`` of the regions and every tour given: the frame of a map."""
     xs: list[float] = []

@@ -147,7 +147,7 @@ class Views(ServiceBase):
             {
                 **s,
                 "cells": [
-                    {"value": v, "colour": maps.importance_colour(v, top), "dark": top > 0 and v / top > 0.55}
+                    {"value": v, "colour": (c := maps.importance_colour(v, top)), "dark": maps.light_text_on(c)}
                     for v in s["importance"]
                 ],
             }

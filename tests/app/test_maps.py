@@ -19,6 +19,20 @@ def test_js_html_text_neutralises_html_and_template_literals() -> None:
     assert out.startswith("&lt;b onclick=&quot;x&quot;&gt;")
 
 
+def test_text_on_every_importance_colour_has_the_contrast_normal_text_needs() -> None:
+    def luminance(hexcolour: str) -> float:
+        c = [int(hexcolour[i : i + 2], 16) / 255 for i in (1, 3, 5)]
+        r, g, b = (x / 12.92 if x <= 0.04045 else ((x + 0.055) / 1.055) ** 2.4 for x in c)
+        return 0.2126 * r + 0.7152 * g + 0.0722 * b
+
+    for v in np.linspace(0, 1, 101):
+        colour = maps.importance_colour(float(v), 1.0)
+        text = 1.0 if maps.light_text_on(colour) else 0.0  # luminance of white or black
+        hi, lo = sorted((luminance(colour), text), reverse=True)
+        assert (hi + 0.05) / (lo + 0.05) >= 4.5, colour
+    assert maps.light_text_on("#08306b") and not maps.light_text_on("#fff3b0")  # the ramp's two ends
+
+
 def test_importance_colour_ramp_is_monotone() -> None:
     cols = [maps.importance_colour(v, 1.0) for v in np.linspace(0, 1, 6)]
     rgb = [tuple(int(c[i : i + 2], 16) for i in (1, 3, 5)) for c in cols]
