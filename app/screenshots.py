@@ -38,7 +38,9 @@ CHROMIUM_ARGS = [
 ADMIN_TOKEN = "screenshots-admin"
 #: A desktop screen (the docs' pictures): width, height.
 VIEWPORT = (1440, 1000)
+#: The maps are drawn: regions and tours, and the land (fetched after the page, clipped on a first view).
 MAP_DRAWN = ".folium-map.leaflet-container .leaflet-overlay-pane path"
+LAND_DRAWN = ".folium-map.leaflet-container .leaflet-land-pane path"
 
 #: name -> function(server, page) that leaves the page showing what to capture.
 SHOTS: dict[str, Callable[[Server, Any], None]] = {}
@@ -61,6 +63,7 @@ def question_page(server: Server, page: Any) -> None:
     page.click("[data-testid=start]")
     page.wait_for_selector("[data-testid=progress]")
     page.wait_for_selector(MAP_DRAWN)
+    page.wait_for_selector(LAND_DRAWN, timeout=120_000)
 
 
 @shot("result")
@@ -77,6 +80,7 @@ def result_page(server: Server, page: Any) -> None:
         )
     page.wait_for_selector("[data-testid=result-title]")
     page.wait_for_selector(MAP_DRAWN)
+    page.wait_for_selector(LAND_DRAWN, timeout=120_000)
 
 
 @shot("study-dashboard")
@@ -101,6 +105,7 @@ def study_dashboard(server: Server, page: Any) -> None:
     page.click("button[type=submit]")
     page.goto(f"{server.url}/admin/studies/{study['id']}")
     page.wait_for_selector(MAP_DRAWN)
+    page.wait_for_selector(LAND_DRAWN, timeout=120_000)
 
 
 def take(names: list[str], out: Path) -> list[Path]:
