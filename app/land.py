@@ -121,6 +121,39 @@ def land_for(lonlats: np.ndarray) -> dict[str, Any]:
     return clip(bbox, (bbox[3] - bbox[1]) / DETAIL)
 
 
+#: A map without a scenario (the drawing and upload maps of the start page) asks for the land of the area it
+#: shows; boxes are widened to this grid so that nearby views share a clipped (and cached) answer.
+VIEW_GRID_DEG = 0.5
+
+
+@functools.lru_cache(maxsize=64)
+def _view_land(west: float, south: float, east: float, north: float) -> dict[str, Any]:
+    return clip((west, south, east, north), (north - south) / DETAIL)
+
+
+def view_land(west: float, south: float, east: float, north: float) -> dict[str, Any]:
+    """The land of a map view (lon/lat box), widened to :data:`VIEW_GRID_DEG`; of a view larger than
+    :data:`MAX_EXTENT_DEG`, the land of the box of that size at its centre (bounded work however far out a map
+    is zoomed). Raises ``ValueError`` naming the problem for a box that is not one."""
+    box_ = (west, south, east, north)
+    if not all(np.isfinite(box_)) or not (-180 <= west < east <= 180 and -90 <= south < north <= 90):
+        raise ValueError(
+            "the box must be finite degrees with -180 <= west < east <= 180 and -90 <= south < north <= 90, "
+            f"got west={west}, south={south}, east={east}, north={north}"
+        )
+    half = MAX_EXTENT_DEG / 2 - VIEW_GRID_DEG  # so that the widened box stays within the limit
+    cx, cy = (west + east) / 2, (south + north) / 2
+    west, east = max(west, cx - half), min(east, cx + half)
+    south, north = max(south, cy - half), min(north, cy + half)
+    g = VIEW_GRID_DEG
+    return _view_land(
+        float(max(np.floor(west / g) * g, -180.0)),
+        float(max(np.floor(south / g) * g, -90.0)),
+        float(min(np.ceil(east / g) * g, 180.0)),
+        float(min(np.ceil(north / g) * g, 90.0)),
+    )
+
+
 def positions(scenario: Scenario) -> np.ndarray:
     """Every (lon, lat) the scenario's maps frame: its regions' outlines, observation vertices and depots."""
     from shapely.geometry import shape

@@ -81,6 +81,7 @@
         if (!map) {
           map = L.map(mapDiv);
           map.on("click", function (e) { place(e.latlng); });
+          window.tourprefViewLand(map);
         }
         if (layer) map.removeLayer(layer);
         try {

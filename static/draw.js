@@ -7,8 +7,8 @@
   if (!form || !mapDiv || !window.L) return;
 
   var maxRobots = +form.dataset.maxRobots || 8;
-  // Robot colours as on the plan maps (app/geo.py ROBOT_COLOURS).
-  var COLOURS = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2"];
+  // Robot colours as on the plan maps (app/geo.py ROBOT_COLOURS, given by the page).
+  var COLOURS = (form.dataset.colours || "#000000").split(",");
   var statusEl = document.getElementById("draw-status");
   var regionList = document.getElementById("draw-regions");
   var robotRows = document.getElementById("draw-robots");
@@ -21,6 +21,7 @@
   // The Great Barrier Reef between Cairns and Townsville, where the built-in scenarios lie.
   var map = L.map(mapDiv, { doubleClickZoom: false }).setView([-18.2, 146.3], 8);
   L.control.scale({ imperial: false }).addTo(map);
+  window.tourprefViewLand(map);  // static/app.js: the coastline under the drawing
 
   var mode = null;          // null | "region" | "depot" | {robot: k, which: "start" | "end"}
   var regions = [];         // {latlngs, layer, name}

@@ -20,6 +20,7 @@ from fastapi.responses import HTMLResponse, JSONResponse, PlainTextResponse, Red
 
 from core import learning, planning
 
+from .. import geo
 from ..errors import BadInput, Conflict, ServiceError, TooLarge
 from ..models import SessionRow
 from ..ratelimit import RateLimited, limit_scenarios, limit_sessions
@@ -110,6 +111,7 @@ def _start_context(request: Request, **extra: Any) -> dict[str, Any]:
         "default_solver": svc.settings.solver,
         "auto_methods": METHOD_FOR_USER_MODEL,
         "max_robots": svc.settings.max_robots,
+        "robot_colours": geo.ROBOT_COLOURS,
         "max_questions": svc.settings.max_questions,
         "max_upload": svc.settings.max_upload_bytes,
         "form": {},
@@ -321,6 +323,18 @@ def download(request: Request, session_id: str, name: str) -> Response:
 # -- the land under the maps ---------------------------------------------------------------------------------
 #: A scenario's land never changes once stored: browsers keep it a day, so every question reuses it.
 LAND_MAX_AGE_S = 86400
+
+
+@router.get("/land.geojson")
+def land_of_view(request: Request, west: float, south: float, east: float, north: float) -> Response:
+    """The land of a map view that shows no scenario yet (the start page's drawing and upload maps)."""
+    try:
+        feature = _svc(request).view_land(west, south, east, north)
+    except ServiceError as exc:
+        return PlainTextResponse(exc.message, status_code=exc.status)
+    return JSONResponse(
+        feature, media_type="application/geo+json", headers={"Cache-Control": f"public, max-age={LAND_MAX_AGE_S}"}
+    )
 
 
 @router.get("/land/{scenario_id}.geojson")

@@ -130,6 +130,19 @@ class Scenarios(ServiceBase):
         """The land under the scenario's maps, a GeoJSON geometry (:mod:`app.land`)."""
         return self.catalog.land(row)
 
+    def view_land(self, west: float, south: float, east: float, north: float) -> dict[str, Any]:
+        """The land of a map view without a scenario (:func:`app.land.view_land`) as a GeoJSON Feature whose
+        properties carry the style and attribution every map draws land with."""
+        try:
+            geometry = land.view_land(west, south, east, north)
+        except ValueError as exc:
+            raise BadInput(str(exc)) from None
+        return {
+            "type": "Feature",
+            "geometry": geometry,
+            "properties": {"style": maps.LAND_STYLE, "attribution": land.ATTRIBUTION},
+        }
+
     def basemap(self, row: ScenarioRow) -> maps.Basemap:
         """What every map of the scenario draws under the tours: its regions, its land's address, the tiles."""
         return maps.Basemap(self.catalog.display(row), land_url(row.id), self.settings.map_tiles)

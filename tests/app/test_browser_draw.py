@@ -20,9 +20,12 @@ def draw_region(pg, corners: list[tuple[float, float]]) -> None:
     pg.click("[data-testid=draw-finish]")
 
 
-def test_a_mixed_fleet_drawn_by_mouse_is_planned_and_printable(server: Server, page) -> None:  # noqa: F811
+def test_a_mixed_fleet_drawn_by_mouse_is_planned_and_printable(server: Server, page) -> None:
     page.goto(server.url + "/")
     page.locator("#draw-form").scroll_into_view_if_needed()
+    # The coast under the drawing (clipped for the view on the server), credited in the map's corner.
+    page.wait_for_selector("#draw-map .leaflet-land-pane path", timeout=60_000)
+    assert "GSHHG" in page.inner_text("#draw-map .leaflet-control-attribution")
     draw_region(page, [(0.55, 0.30), (0.65, 0.30), (0.65, 0.40), (0.55, 0.40)])
     draw_region(page, [(0.40, 0.60), (0.50, 0.58), (0.48, 0.70)])
     assert page.locator("[data-testid=draw-regions] li").count() == 2
@@ -79,7 +82,7 @@ def test_a_mixed_fleet_drawn_by_mouse_is_planned_and_printable(server: Server, p
     assert page.problems == []
 
 
-def test_a_bad_drawing_is_named_and_given_back(server: Server, page) -> None:  # noqa: F811
+def test_a_bad_drawing_is_named_and_given_back(server: Server, page) -> None:
     page.goto(server.url + "/")
     page.locator("#draw-form").scroll_into_view_if_needed()
     # a bow tie: its edges cross

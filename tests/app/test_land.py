@@ -75,3 +75,25 @@ def test_the_land_route_serves_a_scenarios_land_for_browsers_to_keep(server: Ser
     assert shape(r.json()).contains(shapely.Point(ISLAND))
     missing = httpx.get(server.url + "/land/no-such-scenario.geojson")
     assert missing.status_code == 404 and "no-such-scenario" in missing.text
+
+
+def test_a_map_without_a_scenario_gets_the_land_of_its_view(server: Server) -> None:
+    """The start page's drawing and upload maps: the land of the area shown, styled as on every map."""
+    view = {"west": 145.9, "south": -18.6, "east": 146.6, "north": -18.0}
+    r = httpx.get(server.url + "/land.geojson", params=view)
+    assert r.status_code == 200 and r.headers["content-type"] == "application/geo+json"
+    feature = r.json()
+    assert feature["properties"]["attribution"] == land.ATTRIBUTION and feature["properties"]["style"]["fillColor"]
+    assert shape(feature["geometry"]).contains(shapely.Point(ISLAND))
+    # Zoomed out over a continent: the land of the largest box at the view's centre (bounded work).
+    wide = httpx.get(server.url + "/land.geojson", params={"west": 100, "south": -45, "east": 160, "north": 0})
+    assert wide.status_code == 200
+    drawn = shape(wide.json()["geometry"])
+    assert drawn.contains(shapely.Point(130.0, -22.5))  # the middle of Australia
+    x0, y0, x1, y1 = drawn.bounds
+    assert max(x1 - x0, y1 - y0) <= land.MAX_EXTENT_DEG and not drawn.contains(shapely.Point(116.0, -32.0))
+    for bad in ({**view, "west": 147.0}, {**view, "north": 95}, {**view, "east": "nan"}):
+        refused = httpx.get(server.url + "/land.geojson", params=bad)
+        assert refused.status_code == 422 and "west < east" in refused.text, bad
+    missing = httpx.get(server.url + "/land.geojson", params={"west": 1, "south": 2, "east": 3})
+    assert missing.status_code == 422 and "north" in missing.text
