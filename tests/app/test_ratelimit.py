@@ -118,7 +118,7 @@ def test_joining_a_study_counts_as_starting_a_session(limited: Server) -> None:
         before = rows(limited, "sessions")
         r = c.post(f"/api/v1/studies/{study_id}/sessions", json={})
         assert r.status_code == 429 and "too many new sessions" in r.json()["detail"]
-        retry_after(r)
+        assert retry_after(r) >= 1  # the API says when to retry too
         page = c.post(f"/join/{study_id}", data={"label": "x"})
         assert page.status_code == 429 and retry_after(page) >= 1 and "too many new sessions" in page.text
         assert rows(limited, "sessions") == before
