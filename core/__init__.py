@@ -28,8 +28,8 @@ def warm_up() -> None:
     planning.warm_up()
     Polytope(3, [[1.0, -1.0, 0.0]]).sample(2, np.random.default_rng(0), burn=1, thin=1)
     cuts = np.array([[0.2, -0.1, 0.0, -0.05, 0.1, 0.0]])
-    posterior.sample("decay", 2, 3, cuts, 20.0, 8, 0, moves=2)
-    posterior.sample("simplex", 6, 1, cuts, 20.0, 8, 0, moves=2, shared=None)
+    posterior.particles("decay", 2, 3, cuts, 20.0, 8, 0, moves=2)
+    posterior.particles("simplex", 6, 1, cuts, 20.0, 8, 0, moves=2, shared=None)
 
 
 def one_blas_thread() -> None:

@@ -69,7 +69,7 @@ DEFAULT_OPTIONS = DefaultOptions()
 
 
 #: Particles of recent answer sequences, shared by every session of the process: the next question of a session
-#: continues from its previous answers' particles (the cache only saves work, see core.learning.posterior.sample).
+#: continues from its previous answers' particles (the cache only saves work, see core.learning.posterior.particles).
 PARTICLES = ParticleCache(max_bytes=64 * 2**20)
 
 

@@ -148,8 +148,8 @@ class Polytope:
 
         ``chains`` independent chains start at the Chebyshev centre; each runs ``burn`` steps (default ``D^2``)
         before its first draw and ``thin`` steps (default ``D``) between draws, and the rows interleave the
-        chains (row ``i`` from chain ``i % chains``). One chain with burn-in ``5 D`` and thinning 2, as this
-        sampler was first written, gave draws with lag-1 autocorrelation 0.98 and a fifth of the true
+        chains (row ``i`` from chain ``i % chains``). One chain with burn-in ``5 D`` and thinning 2 gives
+        draws with lag-1 autocorrelation 0.98 and a fifth of the true
         per-coordinate variance on the plain 51-simplex (docs/experiments.md, "The uniform sampler").
 
         Returns an ``(n, dim)`` array; an empty P gives shape ``(0, dim)``, a P without interior repeats its

@@ -268,37 +268,6 @@ def particles(
     return parts
 
 
-def sample(
-    prior: str,
-    n_regions: int,
-    n_gammas: int,
-    cuts: Sequence[Sequence[float]] | np.ndarray,
-    beta: float | None,
-    n: int,
-    seed: int,
-    *,
-    moves: int = 20,
-    shared: float | None = 1.0,
-    concentration: float | None = 1.0,
-    cache: ParticleCache | None = None,
-) -> np.ndarray:
-    """``n`` weights (rows) from the posterior: :func:`particles` as weight vectors."""
-    parts = particles(
-        prior,
-        n_regions,
-        n_gammas,
-        cuts,
-        beta,
-        n,
-        seed,
-        moves=moves,
-        shared=shared,
-        concentration=concentration,
-        cache=cache,
-    )
-    return parts.weights(n_gammas)
-
-
 def decay_samples(
     n_regions: int,
     n_gammas: int,
@@ -311,10 +280,11 @@ def decay_samples(
     shared: float | None = 1.0,
     concentration: float | None = 1.0,
 ) -> np.ndarray:
-    """Posterior draws under the one-decay-per-region prior (:func:`sample`)."""
-    return sample(
+    """Posterior draws (weight vectors) under the one-decay-per-region prior (:func:`particles`)."""
+    parts = particles(
         "decay", n_regions, n_gammas, cuts, beta, n, seed, moves=moves, shared=shared, concentration=concentration
     )
+    return parts.weights(n_gammas)
 
 
 def simplex_samples(
@@ -327,8 +297,10 @@ def simplex_samples(
     moves: int = 20,
     concentration: float | None = 1.0,
 ) -> np.ndarray:
-    """Posterior draws under the Dirichlet prior on the ``dim``-simplex (:func:`sample`)."""
-    return sample("simplex", dim, 1, cuts, beta, n, seed, moves=moves, shared=None, concentration=concentration)
+    """Posterior draws under the Dirichlet prior on the ``dim``-simplex (:func:`particles`)."""
+    return particles(
+        "simplex", dim, 1, cuts, beta, n, seed, moves=moves, shared=None, concentration=concentration
+    ).weights(1)
 
 
 class ParticleCache:

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from core.learning.moves import BETA_RANGE, CONCENTRATION_RANGE
-from core.learning.posterior import ParticleCache, decay_samples, particles, sample, simplex_samples
+from core.learning.posterior import ParticleCache, decay_samples, particles, simplex_samples
 
 BETA = 20.0
 
@@ -135,7 +135,7 @@ def test_the_cache_only_saves_work(beta, concentration):
     kw = dict(concentration=concentration)
 
     def draw(c, cache=None):
-        return sample("decay", 4, 3, c, beta, 300, 2, cache=cache, **kw)
+        return particles("decay", 4, 3, c, beta, 300, 2, cache=cache, **kw).weights(3)
 
     direct = draw(cuts)
     for k in (2, 3, 5):  # a session answering one question after another
