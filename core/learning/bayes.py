@@ -33,11 +33,15 @@ class DefaultOptions:
     shared: float | None = 1.0  # decay prior: Dirichlet concentration of a person's decay shares (None: independent)
     beta: float | None = None  # the person's consistency (Definition 2); None: unknown, inferred (log-uniform prior)
     concentration: float | None = None  # Dirichlet concentration of the region weights (1: uniform); None: inferred
+    beta_spread: float | None = None  # inferred beta: log-normal prior (median 20, sd of log beta); None: log-uniform
     samples: int = 600  # posterior particles the candidates are scored on
     moves: int = 20  # Markov moves of every particle per tempering step of an answer (core.learning.posterior)
     thompson: int = 20  # candidates planned for single posterior samples, besides the posterior mean
     tempered: tuple[float, ...] = ()  # and for mean + t (sample - mean), each t, each sample (off: no consistent gain)
-    info: float = 0.02  # weight of the query's mutual information (bits, Biyik et al. 2019)
+    # Weight of the query's mutual information (bits, Biyik et al. 2019). 0.1 rather than a token 0.02: on big
+    # maps a focused person's value may sit in regions no question has touched, whose plans the expected
+    # improvement alone never asks about (docs/experiments.md, "Ablation").
+    info: float = 0.1
     lookahead: float = 2.0  # weight of the one-step lookahead value over the candidate pool
     polish: tuple[str, dict[str, Any]] | None = ("ils", {"iterations": 30})  # re-plan the best candidates (None: off)
     polish_top: int = 2  # how many candidates are polished
@@ -45,7 +49,7 @@ class DefaultOptions:
     def __post_init__(self) -> None:
         if self.prior not in ("decay", "simplex"):
             raise ValueError(f"default-learner option prior must be 'decay' or 'simplex', got {self.prior!r}")
-        for name in ("beta", "concentration"):
+        for name in ("beta", "concentration", "beta_spread"):
             value = getattr(self, name)
             if value is not None and not (isinstance(value, (int, float)) and value > 0):
                 raise ValueError(f"default-learner option {name} must be a positive number or null, got {value!r}")
@@ -93,6 +97,7 @@ def posterior_samples(
         moves=int(options.moves),
         shared=options.shared if prior == "decay" else None,
         concentration=options.concentration,
+        beta_spread=options.beta_spread,
         cache=PARTICLES,
     )
     return parts.weights(G), parts.betas
@@ -129,8 +134,9 @@ def default(ctx: Context) -> list[Candidate]:
       best two are re-planned with the iterated local search
       (the fast planner alone reaches about 0.93 of T* even with the true weights);
     * a candidate's score is the improvement the answer brings in expectation, ``E_w[g P(accept | w)]`` with
-      ``g = (phi(T) - phi(T_curr)) . w`` and the Boltzmann acceptance, plus a small mutual-information term
-      and a one-step lookahead (:func:`lookahead`): how much better the best candidate of the pool is
+      ``g = (phi(T) - phi(T_curr)) . w`` and the Boltzmann acceptance, plus a mutual-information term
+      (questions that tell the hypotheses apart, also about regions no answer has touched yet) and a one-step
+      lookahead (:func:`lookahead`): how much better the best candidate of the pool is
       expected to be once the answer is known. A rejected query then still pays if it tells the pool apart.
       The ablation in docs/experiments.md shows the prior carries the gain; the polish and the lookahead made
       no difference there that 48 users can show;

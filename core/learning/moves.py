@@ -16,8 +16,11 @@ from numba import njit
 from .._jit import JIT
 from .polytope import zero_sum_direction
 
-#: Where an unknown beta (a person's consistency) lies: log-uniform prior, from hasty to very careful.
+#: Where an unknown beta (a person's consistency) lies, from hasty to very careful: the prior's support.
 BETA_RANGE = (2.0, 200.0)
+#: The prior's centre: the paper's beta (a log-normal prior on this range is centred there, see
+#: :func:`log_beta_prior`).
+BETA_CENTRE = 20.0
 #: Where an unknown Dirichlet concentration of a person's weights lies (log-uniform prior): small values put the
 #: value on a few regions, 1 is the uniform simplex, large values spread it evenly.
 CONCENTRATION_RANGE = (0.05, 10.0)
@@ -26,6 +29,18 @@ HYPER_STEP = 0.3
 SCALE_STEP = 1.0
 LOG_BETA_LO, LOG_BETA_HI = math.log(BETA_RANGE[0]), math.log(BETA_RANGE[1])
 LOG_ALPHA_LO, LOG_ALPHA_HI = math.log(CONCENTRATION_RANGE[0]), math.log(CONCENTRATION_RANGE[1])
+LOG_BETA_CENTRE = math.log(BETA_CENTRE)
+
+
+@njit(**JIT)
+def log_beta_prior(lb: float, spread: float) -> float:
+    """The log prior density of ``log beta`` up to a constant, on :data:`BETA_RANGE`: Gaussian around
+    ``log`` :data:`BETA_CENTRE` with standard deviation ``spread`` (log-normal beta), or flat (log-uniform beta)
+    for ``spread <= 0``."""
+    if spread <= 0:
+        return 0.0
+    z = (lb - LOG_BETA_CENTRE) / spread
+    return -0.5 * z * z
 
 
 @njit(**JIT)
@@ -114,16 +129,19 @@ def _hyper_moves(
     i: int,
     beta_free: bool,
     alpha_free: bool,
+    beta_spread: float,
     rng: np.random.Generator,
 ) -> float:
-    """Random-walk Metropolis moves of particle ``i``'s log beta and log concentration (log-uniform priors on
-    :data:`BETA_RANGE` and :data:`CONCENTRATION_RANGE`, so the acceptance ratio is the likelihood ratio, resp.
-    the Dirichlet density ratio of its weights ``x``); the scores ``s`` are kept. Returns the new log-likelihood."""
+    """Random-walk Metropolis moves of particle ``i``'s log beta and log concentration (priors: :func:`log_beta_prior`
+    on :data:`BETA_RANGE`, log-uniform on :data:`CONCENTRATION_RANGE`, so the acceptance ratio is the likelihood
+    ratio times the prior ratio, resp. the Dirichlet density ratio of its weights ``x``); the scores ``s`` are
+    kept. Returns the new log-likelihood."""
     if beta_free:
         prop = lb[i] + HYPER_STEP * rng.standard_normal()
         if LOG_BETA_LO <= prop <= LOG_BETA_HI:
             llp = _tempered_ll(s, temp, np.exp(prop))
-            if np.log(rng.random()) < llp - ll:
+            prior = log_beta_prior(prop, beta_spread) - log_beta_prior(lb[i], beta_spread)
+            if np.log(rng.random()) < llp - ll + prior:
                 lb[i] = prop
                 ll = llp
     if alpha_free:
@@ -184,6 +202,7 @@ def decay_moves(
     temp: np.ndarray,
     beta_free: bool,
     alpha_free: bool,
+    beta_spread: float,
     shared: float,
     steps: int,
     rng: np.random.Generator,
@@ -194,7 +213,8 @@ def decay_moves(
     concentration ``exp(la[i])`` of its region weights. ``cuts`` is ``(K, n_regions, n_gammas)``, with the
     index arrays of :func:`cut_structure`, so that each update reads only the cut entries that are not zero;
     ``shared <= 0`` means independent uniform decays. With ``beta_free`` / ``alpha_free`` each round also moves
-    the particle's beta / concentration; with the concentration free, also one region weight on the log scale."""
+    the particle's beta (prior :func:`log_beta_prior` with ``beta_spread``) / concentration; with the
+    concentration free, also one region weight on the log scale."""
     N, R = v.shape
     K, _, G = cuts.shape
     s = np.empty(K)
@@ -260,7 +280,7 @@ def decay_moves(
                     col[k] = cuts[k, r, ci[r]]
                 ll = _scale_move(vi, r, col, s, sy, ll, temp, beta, alpha, rng)
             if beta_free or alpha_free:
-                ll = _hyper_moves(vi, s, ll, temp, lb, la, i, beta_free, alpha_free, rng)
+                ll = _hyper_moves(vi, s, ll, temp, lb, la, i, beta_free, alpha_free, beta_spread, rng)
                 beta = np.exp(lb[i])
 
 
@@ -273,6 +293,7 @@ def simplex_moves(
     temp: np.ndarray,
     beta_free: bool,
     alpha_free: bool,
+    beta_spread: float,
     steps: int,
     rng: np.random.Generator,
 ) -> None:
@@ -309,5 +330,5 @@ def simplex_moves(
                     col[k] = cuts[k, r]
                 ll = _scale_move(xi, r, col, s, sy, ll, temp, beta, alpha, rng)
             if beta_free or alpha_free:
-                ll = _hyper_moves(xi, s, ll, temp, lb, la, i, beta_free, alpha_free, rng)
+                ll = _hyper_moves(xi, s, ll, temp, lb, la, i, beta_free, alpha_free, beta_spread, rng)
                 beta = np.exp(lb[i])

@@ -48,6 +48,7 @@ from .moves import (
     CONCENTRATION_RANGE,
     LOG_ALPHA_HI,
     LOG_ALPHA_LO,
+    LOG_BETA_CENTRE,
     LOG_BETA_HI,
     LOG_BETA_LO,
     decay_moves,
@@ -105,9 +106,12 @@ def prior_particles(
     shared: float | None,
     beta: float | None = 20.0,
     concentration: float | None = 1.0,
+    beta_spread: float | None = None,
 ) -> Particles:
-    """``n`` independent draws of the prior; ``beta`` / ``concentration`` ``None``: drawn from their log-uniform
-    priors (:data:`BETA_RANGE`, :data:`CONCENTRATION_RANGE`), else fixed."""
+    """``n`` independent draws of the prior; ``beta`` / ``concentration`` ``None``: drawn from their priors, else
+    fixed. The concentration's is log-uniform on :data:`CONCENTRATION_RANGE`; beta's log-normal around
+    :data:`~core.learning.moves.BETA_CENTRE` with ``beta_spread`` (the standard deviation of ``log beta``),
+    truncated to :data:`BETA_RANGE`, or log-uniform there for ``beta_spread`` ``None``."""
     dim = n_regions * n_gammas if prior == "simplex" else n_regions
     la = (
         np.full(n, math.log(concentration))
@@ -126,7 +130,18 @@ def prior_particles(
     else:
         p0 = rng.dirichlet(np.full(n_gammas, shared), size=n)
         c = (p0.cumsum(axis=1)[:, None, :] < rng.random((n, n_regions))[:, :, None]).sum(axis=2).clip(max=n_gammas - 1)
-    lb = np.full(n, math.log(beta)) if beta is not None else LOG_BETA_LO + rng.random(n) * (LOG_BETA_HI - LOG_BETA_LO)
+    if beta is not None:
+        lb = np.full(n, math.log(beta))
+    elif beta_spread is None:
+        lb = LOG_BETA_LO + rng.random(n) * (LOG_BETA_HI - LOG_BETA_LO)
+    else:  # truncated normal by rejection (the range spans more than +-1 spread around the centre)
+        lb = np.empty(n)
+        todo = np.arange(n)
+        while todo.size:
+            draw = LOG_BETA_CENTRE + float(beta_spread) * rng.standard_normal(todo.size)
+            ok = (draw >= LOG_BETA_LO) & (draw <= LOG_BETA_HI)
+            lb[todo[ok]] = draw[ok]
+            todo = todo[~ok]
     return Particles(np.ascontiguousarray(v), np.ascontiguousarray(c, dtype=np.int64), lb, la)
 
 
@@ -153,14 +168,16 @@ def add_cut(
     shared: float | None,
     beta_free: bool = False,
     alpha_free: bool = False,
+    beta_spread: float | None = None,
 ) -> Particles:
     """The particles after the last row of ``cuts`` (all cuts so far, the new one last) was answered.
 
     The new cut's likelihood enters in tempered steps: each takes the largest exponent increment that keeps
     the effective sample size at :data:`ESS_SHARE` of the particles (at least a small step), then resamples
     and moves the particles ``moves`` rounds under the posterior tempered so far (``beta_free`` /
-    ``alpha_free``: their beta / concentration too).
+    ``alpha_free``: their beta / concentration too; ``beta_spread`` as for :func:`prior_particles`).
     """
+    spread = -1.0 if beta_spread is None else float(beta_spread)
     cuts = np.asarray(cuts, dtype=float)
     K = len(cuts)
     N = len(parts.v)
@@ -194,7 +211,7 @@ def add_cut(
         temp = np.ones(K)
         temp[-1] = lam
         if simplex:
-            simplex_moves(v, lb, la, kernel_cuts, temp, beta_free, alpha_free, moves, rng)
+            simplex_moves(v, lb, la, kernel_cuts, temp, beta_free, alpha_free, spread, moves, rng)
         else:
             assert structure is not None  # built above for every non-simplex posterior
             decay_moves(
@@ -207,6 +224,7 @@ def add_cut(
                 temp,
                 beta_free,
                 alpha_free,
+                spread,
                 -1.0 if shared is None else float(shared),
                 moves,
                 rng,
@@ -226,10 +244,11 @@ def particles(
     moves: int = 20,
     shared: float | None = 1.0,
     concentration: float | None = 1.0,
+    beta_spread: float | None = None,
     cache: ParticleCache | None = None,
 ) -> Particles:
     """``n`` particles of the posterior given the ``cuts`` in the order they were answered; ``beta`` and
-    ``concentration`` ``None``: unknown, inferred from the answers (log-uniform priors).
+    ``concentration`` ``None``: unknown, inferred from the answers (priors as in :func:`prior_particles`).
 
     The particles after cut ``j`` come from those after cut ``j - 1`` with the random stream
     ``default_rng([seed, j])`` (prior draws: ``j = 0``), so the result is a function of ``(seed, cuts)`` and
@@ -239,17 +258,17 @@ def particles(
     cuts = np.asarray(cuts, dtype=float).reshape(-1, D)
     if prior not in ("decay", "simplex"):
         raise ValueError(f"prior must be 'decay' or 'simplex', got {prior!r}")
-    for name, value in (("beta", beta), ("concentration", concentration)):
+    for name, value in (("beta", beta), ("concentration", concentration), ("beta_spread", beta_spread)):
         if value is not None and not float(value) > 0:
             raise ValueError(f"{name} must be positive or None (inferred), got {value!r}")
-    settings = (prior, n_regions, n_gammas, beta, int(n), int(seed), int(moves), shared, concentration)
+    settings = (prior, n_regions, n_gammas, beta, int(n), int(seed), int(moves), shared, concentration, beta_spread)
     start, parts = 0, None
     if cache is not None:
         start, parts = cache.longest_prefix(settings, cuts)
     if parts is None:
         start = 0
         rng = np.random.default_rng([int(seed), 0])
-        parts = prior_particles(prior, n_regions, n_gammas, int(n), rng, shared, beta, concentration)
+        parts = prior_particles(prior, n_regions, n_gammas, int(n), rng, shared, beta, concentration, beta_spread)
         if cache is not None:
             cache.put(settings, cuts[:0], parts)
     for j in range(start + 1, len(cuts) + 1):
@@ -262,6 +281,7 @@ def particles(
             shared=shared,
             beta_free=beta is None,
             alpha_free=concentration is None,
+            beta_spread=beta_spread,
         )
         if cache is not None:
             cache.put(settings, cuts[:j], parts)

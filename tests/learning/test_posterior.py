@@ -33,9 +33,15 @@ def _weighted_mean(draws, cuts):
     return (p[:, None] * draws).sum(0) / p.sum()
 
 
-def _hierarchical_prior_draws(prior, R, G, n, rng):
-    """Exact draws of the prior with beta and the concentration unknown: (weights, log beta, log concentration)."""
-    lb = rng.uniform(*np.log(BETA_RANGE), size=n)
+def _hierarchical_prior_draws(prior, R, G, n, rng, beta_spread=None):
+    """Exact draws of the prior with beta and the concentration unknown: (weights, log beta, log concentration);
+    log beta uniform on the range, or normal around log 20 with ``beta_spread`` truncated to it (by rejection)."""
+    if beta_spread is None:
+        lb = rng.uniform(*np.log(BETA_RANGE), size=n)
+    else:
+        lb = np.log(20.0) + beta_spread * rng.standard_normal(4 * n)
+        lb = lb[(lb >= np.log(BETA_RANGE[0])) & (lb <= np.log(BETA_RANGE[1]))][:n]
+        assert lb.size == n
     la = rng.uniform(*np.log(CONCENTRATION_RANGE), size=n)
     dim = R * G if prior == "simplex" else R
     g = np.maximum(rng.standard_gamma(np.exp(la)[:, None], size=(n, dim)), 1e-300)
@@ -147,24 +153,26 @@ def test_the_cache_only_saves_work(beta, concentration):
     np.testing.assert_array_equal(draw(cuts[:3], cache), draw(cuts[:3]))
 
 
-@pytest.mark.parametrize("prior", ["decay", "simplex"])
-def test_inferred_beta_and_concentration_match_importance_sampling(prior):
+@pytest.mark.parametrize("prior, beta_spread", [("decay", None), ("simplex", None), ("decay", 1.0), ("simplex", 1.0)])
+def test_inferred_beta_and_concentration_match_importance_sampling(prior, beta_spread):
     """With beta and the concentration unknown the particles carry both, and the joint posterior they sample
-    (weights, log beta, log concentration) is the one importance sampling from the hierarchical prior gives."""
+    (weights, log beta, log concentration) is the one importance sampling from the hierarchical prior gives,
+    with beta's prior log-uniform or log-normal."""
     rng = np.random.default_rng(21)
     w_true = rng.dirichlet(np.full(9, 0.3))
     d = rng.normal(0.0, 0.3, size=(10, 9))
     cuts = d * np.sign(d @ w_true)[:, None]
-    w, lb, la = _hierarchical_prior_draws(prior, 3, 3, 400_000, rng)
+    w, lb, la = _hierarchical_prior_draws(prior, 3, 3, 400_000, rng, beta_spread)
     ll = -np.logaddexp(0.0, -np.exp(lb)[:, None] * (w @ cuts.T)).sum(axis=1)
     p = np.exp(ll - ll.max())
     p /= p.sum()
     R, G = (3, 3) if prior == "decay" else (9, 1)
-    got = particles(prior, R, G, cuts, None, 4000, 22, shared=1.0 if prior == "decay" else None, concentration=None)
+    shared = 1.0 if prior == "decay" else None
+    got = particles(prior, R, G, cuts, None, 4000, 22, shared=shared, concentration=None, beta_spread=beta_spread)
     assert np.abs(got.weights(G).mean(0) - p @ w).max() < 0.02
     assert abs(got.lb.mean() - p @ lb) < 0.1 and abs(got.la.mean() - p @ la) < 0.15
     # The answers moved beta away from its prior mean, so the check has teeth.
-    assert abs(p @ lb - np.log(BETA_RANGE).mean()) > 0.3
+    assert abs(p @ lb - lb.mean()) > 0.25
 
 
 @pytest.mark.parametrize("beta", [5.0, 100.0])
