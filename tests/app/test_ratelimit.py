@@ -12,9 +12,11 @@ import re
 import sqlite3
 from collections.abc import Iterator
 from pathlib import Path
+from types import SimpleNamespace
 
 import httpx
 import pytest
+from starlette.requests import Request
 
 from app.config import Settings, parse_rate
 from app.local_server import Server
@@ -239,7 +241,8 @@ def test_the_defaults_let_a_workshop_behind_one_address_start_twice_over() -> No
 
 def test_off_means_no_limit_and_rates_are_per_kind() -> None:
     limiter = RateLimiter()
-    for _ in range(1000):
+    assert parse_rate("off") is None
+    for _ in range(1000):  # would raise RateLimited at the first hit over any limit
         limiter.hit("sessions", parse_rate("off"), "192.0.2.2")
     two = parse_rate("2 per 5 minutes")
     limiter.hit("sessions", two, "192.0.2.2")
@@ -251,8 +254,22 @@ def test_off_means_no_limit_and_rates_are_per_kind() -> None:
 
 
 def test_a_limit_needs_its_setting() -> None:
-    """The dependency is made for any kind with a ``rate_<kind>`` setting (studies, later); without one it is
-    an error when the route module is imported, not a limit that silently never applies."""
-    assert rate_limit("sessions").__name__ == "limit_sessions"
+    """The dependency is made for any kind with a ``rate_<kind>`` setting and counts the request's address
+    against it; a kind without a setting is an error when the route module is imported, not a limit that
+    silently never applies."""
+    state = SimpleNamespace(
+        rate_limiter=RateLimiter(),
+        settings=Settings(data_dir=Path("/srv/tourpref"), rate_sessions=parse_rate("2/minute")),
+    )
+
+    def request(host: str) -> Request:
+        return Request({"type": "http", "app": SimpleNamespace(state=state), "client": (host, 4000), "headers": []})
+
+    check = rate_limit("sessions")
+    check(request("192.0.2.3"))
+    check(request("192.0.2.3"))
+    with pytest.raises(RateLimited, match="at most 2 per minute are accepted"):
+        check(request("192.0.2.3"))
+    check(request("192.0.2.4"))  # the count is per address
     with pytest.raises(ValueError, match=re.escape("TOURPREF_RATE_STUDIES")):
         rate_limit("studies")
