@@ -189,6 +189,28 @@ def _scale_move(
 
 
 @njit(**JIT)
+def _metropolis(
+    x: np.ndarray,
+    y: np.ndarray,
+    s: np.ndarray,
+    sy: np.ndarray,
+    ll: float,
+    lly: float,
+    alpha: float,
+    rng: np.random.Generator,
+) -> float:
+    """Accept the hit-and-run proposal ``y`` (scores ``sy``, log-likelihood ``lly``) for ``x`` (``s``, ``ll``)
+    with the Metropolis ratio of the tempered likelihood times the Dirichlet(alpha) prior; ``x`` and ``s`` take
+    the proposal in place when it is accepted. Returns the log-likelihood of the point kept."""
+    prior = _log_dirichlet(y, alpha) - _log_dirichlet(x, alpha) if alpha != 1.0 else 0.0
+    if np.log(rng.random()) < lly - ll + prior:
+        x[:] = y
+        s[:] = sy
+        return lly
+    return ll
+
+
+@njit(**JIT)
 def decay_moves(
     v: np.ndarray,
     c: np.ndarray,
@@ -270,11 +292,7 @@ def decay_moves(
             alpha = np.exp(la[i])
             _hit_and_run(vi, y, u, rng)
             lly = _decay_scores(y, ci, cuts, cut_ptr, cut_regions, temp, beta, sy)
-            prior = _log_dirichlet(y, alpha) - _log_dirichlet(vi, alpha) if alpha != 1.0 else 0.0
-            if np.log(rng.random()) < lly - ll + prior:
-                vi[:] = y
-                s[:] = sy
-                ll = lly
+            ll = _metropolis(vi, y, s, sy, ll, lly, alpha, rng)
             if alpha_free:
                 for k in range(K):
                     col[k] = cuts[k, r, ci[r]]
@@ -319,11 +337,7 @@ def simplex_moves(
             for k in range(K):
                 sy[k] = np.dot(cuts[k], y)
             lly = _tempered_ll(sy, temp, beta)
-            prior = _log_dirichlet(y, alpha) - _log_dirichlet(xi, alpha) if alpha != 1.0 else 0.0
-            if np.log(rng.random()) < lly - ll + prior:
-                xi[:] = y
-                s[:] = sy
-                ll = lly
+            ll = _metropolis(xi, y, s, sy, ll, lly, alpha, rng)
             if alpha_free:
                 r = int(rng.integers(0, D))
                 for k in range(K):
