@@ -19,6 +19,15 @@ from core.io import geojson as G
 IN_CI = os.environ.get("CI", "").strip().lower() in ("1", "true", "yes")
 
 
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Compile every kernel once, before any test: on a fresh clone the on-disk cache is empty, and the first
+    test servers (and their prefetch processes) would otherwise compile it side by side inside their start-up
+    timeout. With the cache in place this takes about a second."""
+    import core
+
+    core.warm_up()
+
+
 def require_tool(available: bool, reason: str) -> None:
     """Skip (on a developer's machine) or fail (under CI) the calling test when a tool is missing."""
     if available:
