@@ -6,6 +6,7 @@ Public API::
     plan.tours, plan.lengths, plan.reward
     plan = best_of(scenario, w, solver="default", seeds=4)   # multi-start: the best of seeds 0..3
     plans = solve_many(scenario, [w1, w2, ...], solver="local")  # one compiled call for greedy / local
+    plan = solve(scenario, w, solver="local", start=tours)  # warm start: at least as good as ``tours``
     check_feasible(scenario, plan.tours)                    # raises InfeasiblePlan
     warm_up()                                               # compile (or load) every kernel now
 
@@ -19,10 +20,11 @@ reward of inserting a vertex of region ``i`` when the fleet already visits it ``
 ``local`` (:mod:`.local_search`)
     The greedy, then one descent of the fleet local search to a local optimum: 2-opt and or-opt within
     tours, cheapest insertion, replacement of a visited vertex by an unvisited one, relocation and exchange
-    between robots, dropping visits worth nothing. Deterministic.
+    between robots, dropping visits worth nothing. Deterministic. ``start=`` (feasible tours) replaces the
+    greedy: the descent then improves on those tours (a learner re-plans the tours a person took this way).
 ``ils`` = ``default`` (:mod:`.ils`)
     Iterated local search from the ``local`` result. Options ``iterations=`` (default 300; deterministic per
-    ``seed``), ``time_limit=`` / ``cpu_time_limit=`` (seconds, extra caps).
+    ``seed``), ``time_limit=`` / ``cpu_time_limit=`` (seconds, extra caps), ``start=`` as for ``local``.
 ``exact`` (:mod:`.exact`)
     A MILP solved by HiGHS for small instances (up to ``EXACT_MAX_VERTICES`` reachable robot-vertex copies
     by default); the reference the tests check the heuristics against.
@@ -57,8 +59,11 @@ register_solver("local", local_search.local)
 register_solver("ils", ils.ils)
 register_solver("default", ils.ils)
 register_solver("exact", exact.exact)
-BATCHED["greedy"] = lambda scenario, ws: local_search.plan_many(scenario, ws, descent=False)
+BATCHED["greedy"] = lambda scenario, ws, **kw: local_search.plan_many(scenario, ws, descent=False, **kw)
 BATCHED["local"] = local_search.plan_many
+
+#: Solvers that take a warm ``start=`` (feasible tours to improve on); the greedy builds from empty tours.
+WARM_STARTS = ("local", "ils", "default")
 
 #: Solvers that plan any instance in bounded time, so an interactive session may use them. ``exact`` is the
 #: MILP reference for small instances: it refuses more than EXACT_MAX_VERTICES robot-vertex copies and may run
@@ -70,6 +75,7 @@ __all__ = [
     "EXACT_MAX_VERTICES",
     "INTERACTIVE",
     "SOLVERS",
+    "WARM_STARTS",
     "InfeasiblePlan",
     "Plan",
     "Solver",

@@ -73,7 +73,7 @@ def tours_of(f: Fleet) -> list[np.ndarray]:
     return [f.seq[k, 1 : f.n[k] - 1].copy() for k in range(len(f.n))]
 
 
-def pack(tours: Sequence[Sequence[int]], L: int) -> tuple[np.ndarray, np.ndarray]:
+def pack(tours: Sequence[Sequence[int] | np.ndarray], L: int) -> tuple[np.ndarray, np.ndarray]:
     """Tours as the ``(tours, counts)`` arrays the kernels take."""
     arr = np.zeros((len(tours), L + 2), dtype=np.int64)
     counts = np.zeros(len(tours), dtype=np.int64)

@@ -150,12 +150,25 @@ def greedy_arrays(
     return tours, counts
 
 
+#: Why a warm start is refused: Algorithm 1 builds every tour from an empty one.
+NO_START = "greedy builds its tours from empty ones; a start is for the local search"
+
+
 def greedy(
-    scenario: Scenario, w: np.ndarray, *, seed: int = 0, order: Sequence[int] | None = None, **_: object
+    scenario: Scenario,
+    w: np.ndarray,
+    *,
+    seed: int = 0,
+    order: Sequence[int] | None = None,
+    start: object = None,
+    **_: object,
 ) -> list[np.ndarray]:
     """The paper's Algorithm 1 (sequential single-robot GCB greedy). Deterministic; ``seed`` is unused.
 
-    ``order`` plans the robots in another order than ``0 .. m-1``.
+    ``order`` plans the robots in another order than ``0 .. m-1``. The greedy builds its tours from empty
+    ones, so a warm ``start`` (an option of ``local`` and ``ils``) is an error here.
     """
+    if start is not None:
+        raise ValueError(NO_START)
     tours, counts = greedy_arrays(scenario, gain_table(scenario, w), order)
     return [tours[k, : counts[k]].copy() for k in range(scenario.n_robots)]

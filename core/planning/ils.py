@@ -16,7 +16,7 @@ unless it is more than ``accept`` (relative) worse than the run's best, or ``res
 passed without improvement; then it continues from the run's best. After ``restart_after`` iterations
 without improvement the run is stuck in one basin: all tours are emptied and rebuilt by noisy insertion, and
 a new run starts there (a multi-start ILS; the best tours of all runs are returned). Runs of at most
-``restart_after`` iterations (``iterations=300``, the default, and the learner's ILS-30) never rebuild.
+``restart_after`` iterations (``iterations=300``, the default, and the learner's ILS-100) never rebuild.
 The whole loop runs compiled; wall-clock and CPU caps are checked between batches of iterations.
 """
 
@@ -30,9 +30,8 @@ from numba import njit
 
 from ..scenario import Scenario
 from ._compiled import EPS, JIT, Problem, pairwise_sum, problem
-from .fleet import NO_RNG, Fleet, ensure_insertions, new_fleet, set_tour, value
-from .greedy import greedy_arrays
-from .local_search import descend, insert
+from .fleet import NO_RNG, Fleet, ensure_insertions, set_tour, value
+from .local_search import descend, insert, start_fleet
 
 
 @njit(**JIT)
@@ -248,6 +247,7 @@ def ils(
     reseed: float = 0.1,
     accept: float | None = 0.035,
     restart_after: int = 500,
+    start: Sequence[Sequence[int]] | None = None,
     **_: object,
 ) -> list[np.ndarray]:
     """The ``ils`` (= ``default``) solver: greedy, descent, then ILS iterations (module docstring).
@@ -256,7 +256,8 @@ def ils(
     (wall-clock seconds) and ``cpu_time_limit`` (CPU seconds of this process, which do not count time spent
     waiting for a core on a shared machine) cap it too, counted from the call, and with a time cap and no
     ``iterations`` the search runs until the time is up. When a time cap binds the result depends on the
-    machine. ``max_strength`` defaults to locations / (3 x robots), at least 2.
+    machine. ``max_strength`` defaults to locations / (3 x robots), at least 2. ``start`` (feasible tours, one
+    per robot) replaces the greedy, as for ``local``: the result is then at least as good as ``start``.
     """
     if not 0.0 <= noise < 1.0:
         raise ValueError(f"ils: noise must lie in [0, 1), got {noise}")
@@ -270,7 +271,7 @@ def ils(
     if iterations is None:
         iterations = UNLIMITED if caps else ITERATIONS
     prob = problem(scenario, w)
-    f = new_fleet(prob, *greedy_arrays(scenario, prob.gain))
+    f = start_fleet(scenario, prob, start)
     descend(prob, f, NO_RNG)
     cap = max_strength or max(2, scenario.n_points // (3 * scenario.n_robots))
     seq, n = search(

@@ -43,10 +43,23 @@ from .fleet import (
     tours_of,
     value,
 )
-from .greedy import greedy_arrays, greedy_fleet
+from .greedy import NO_START, greedy_arrays, greedy_fleet
+from .plan import check_feasible
 from .tour_moves import shorten
 
-__all__ = ["NO_RNG", "Fleet", "descend", "local", "new_fleet", "pack", "plan_many", "tours_of", "value"]
+__all__ = [
+    "NO_RNG",
+    "Fleet",
+    "descend",
+    "local",
+    "new_fleet",
+    "pack",
+    "plan_many",
+    "start_arrays",
+    "start_fleet",
+    "tours_of",
+    "value",
+]
 
 
 # -- moves that raise the reward ----------------------------------------------------------------------------------
@@ -401,13 +414,30 @@ def descend(p: Problem, f: Fleet, rng: np.random.Generator) -> None:
         return
 
 
-def local(scenario: Scenario, w: np.ndarray, *, seed: int = 0, **_: object) -> list[np.ndarray]:
+def start_arrays(scenario: Scenario, start: Sequence[Sequence[int]]) -> tuple[np.ndarray, np.ndarray]:
+    """Feasible tours ``start`` (one per robot) as the ``(tours, counts)`` arrays the kernels take; tours that
+    break a budget, an access set or the visit-once rule are an :class:`~core.planning.plan.InfeasiblePlan`."""
+    tours = [np.asarray(t, dtype=np.int64).reshape(-1) for t in start]
+    check_feasible(scenario, tours)
+    return pack(tours, scenario.n_points)
+
+
+def start_fleet(scenario: Scenario, prob: Problem, start: Sequence[Sequence[int]] | None) -> Fleet:
+    """The fleet a search starts from: the paper's greedy, or the given tours ``start`` (a warm start)."""
+    arrays = greedy_arrays(scenario, prob.gain) if start is None else start_arrays(scenario, start)
+    return new_fleet(prob, *arrays)
+
+
+def local(
+    scenario: Scenario, w: np.ndarray, *, seed: int = 0, start: Sequence[Sequence[int]] | None = None, **_: object
+) -> list[np.ndarray]:
     """The ``local`` solver (fast mode): the paper's greedy, then one descent to a local optimum.
 
-    Deterministic (``seed`` unused).
+    ``start`` (feasible tours, one per robot) replaces the greedy: the descent then returns tours at least as
+    good as ``start`` under ``w``, a local optimum near them. Deterministic (``seed`` unused).
     """
     prob = problem(scenario, w)
-    f = new_fleet(prob, *greedy_arrays(scenario, prob.gain))
+    f = start_fleet(scenario, prob, start)
     descend(prob, f, NO_RNG)
     return tours_of(f)
 
@@ -419,18 +449,21 @@ def plan_batch(
     gains: np.ndarray,
     cums: np.ndarray,
     descent: bool,
+    warm: bool,
     rng: np.random.Generator,
     tours: np.ndarray,
     counts: np.ndarray,
 ) -> None:
     """The ``greedy`` (``descent`` false) or ``local`` tours of every gain table ``gains[b]``: robot ``k``'s
     tour for table ``b`` is ``tours[b, k, :counts[b, k]]``. The same computation as one solve per table,
-    in one call (``p0`` gives everything but the gains)."""
+    in one call (``p0`` gives everything but the gains). With ``warm`` the descent starts from the tours
+    already in ``tours[b]`` instead of the greedy."""
     m, L = p0.access.shape
     R = gains.shape[1]
     order = np.arange(m)
     for b in range(gains.shape[0]):
-        greedy_fleet(p0.d, p0.s, p0.t, p0.limit, greedy_access, p0.region, gains[b], order, tours[b], counts[b])
+        if not warm:
+            greedy_fleet(p0.d, p0.s, p0.t, p0.limit, greedy_access, p0.region, gains[b], order, tours[b], counts[b])
         if not descent:
             continue
         p = Problem(p0.d, p0.region, gains[b], cums[b], p0.access, p0.limit, p0.nbr, p0.s, p0.t)
@@ -444,15 +477,27 @@ def plan_batch(
             counts[b, k] = cnt
 
 
-def plan_many(scenario: Scenario, weights: Sequence[np.ndarray], *, descent: bool = True) -> list[list[np.ndarray]]:
-    """The ``local`` (or, without ``descent``, ``greedy``) tours for each weight vector, in one kernel call."""
+def plan_many(
+    scenario: Scenario,
+    weights: Sequence[np.ndarray],
+    *,
+    descent: bool = True,
+    start: Sequence[Sequence[int]] | None = None,
+) -> list[list[np.ndarray]]:
+    """The ``local`` (or, without ``descent``, ``greedy``) tours for each weight vector, in one kernel call;
+    ``start`` as in :func:`local` (every descent starts from those tours)."""
     from ..features import gain_table
 
+    if start is not None and not descent:
+        raise ValueError(NO_START)
     p0 = problem(scenario, weights[0])
     gains = np.ascontiguousarray(np.stack([gain_table(scenario, w) for w in weights]))
     cums = np.ascontiguousarray(np.concatenate([np.zeros(gains.shape[:2] + (1,)), np.cumsum(gains, axis=2)], axis=2))
     m, L = scenario.n_robots, scenario.n_points
     tours = np.zeros((len(weights), m, L + 2), dtype=np.int64)
     counts = np.zeros((len(weights), m), dtype=np.int64)
-    plan_batch(p0, np.ascontiguousarray(scenario.access), gains, cums, descent, NO_RNG, tours, counts)
+    if start is not None:
+        tours[:], counts[:] = start_arrays(scenario, start)
+    warm = start is not None
+    plan_batch(p0, np.ascontiguousarray(scenario.access), gains, cums, descent, warm, NO_RNG, tours, counts)
     return [[tours[b, k, : counts[b, k]].copy() for k in range(m)] for b in range(len(weights))]

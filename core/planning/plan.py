@@ -97,13 +97,13 @@ def solve_many(
 ) -> list[Plan]:
     """``[solve(scenario, w, solver, seed=seed, **options) for w in weights]``, the same plans, with one
     compiled call for the solvers that have a batch kernel (``greedy``, ``local``): a learner that plans
-    twenty candidates per question saves the per-call overhead."""
+    twenty candidates per question saves the per-call overhead (a warm ``start=`` is batched too)."""
     fn = _solver(solver)
     ws = [_weights(scenario, w) for w in weights]
     batch = BATCHED.get(solver)
-    if batch is None or options or not ws:
+    if batch is None or set(options) - {"start"} or not ws:
         return [_plan(scenario, w, fn(scenario, w, seed=seed, **options), solver) for w in ws]
-    return [_plan(scenario, w, tours, solver) for w, tours in zip(ws, batch(scenario, ws), strict=True)]
+    return [_plan(scenario, w, tours, solver) for w, tours in zip(ws, batch(scenario, ws, **options), strict=True)]
 
 
 def best_of(scenario: Scenario, w: np.ndarray, solver: str = "default", *, seeds: int = 1, **options: object) -> Plan:

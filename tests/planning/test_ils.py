@@ -64,3 +64,15 @@ def test_ils_returns_a_local_optimum(seed):
     )
     tours = list(P.solve(scen, w, "ils", seed=seed, iterations=25).tours)
     assert improving_moves(scen, w, tours) == []
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_ils_from_its_own_local_start_is_the_ils_from_scratch(seed):
+    """``start=`` the ``local`` tours is exactly where the ILS starts by itself: the same tours for the seed
+    (the default learner polishes its candidates this way)."""
+    scen = S.synthetic(20, robots=3, seed=seed)
+    w = np.random.default_rng(seed).uniform(size=scen.n_features)
+    local = P.solve(scen, w, "local").tours
+    cold = P.solve(scen, w, "ils", iterations=30, seed=seed)
+    warm = P.solve(scen, w, "ils", iterations=30, seed=seed, start=local)
+    assert [t.tolist() for t in warm.tours] == [t.tolist() for t in cold.tours]

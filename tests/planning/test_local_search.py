@@ -176,3 +176,46 @@ def test_reported_sums_are_numpys():
     for n in (0, 1, 7, 8, 9, 127, 128, 129, 300, 1001):
         a = rng.standard_normal(n) * 10.0 ** rng.uniform(-3, 3, n)
         assert _compiled.pairwise_sum(a, 0, n) == a.sum()
+
+
+# -- warm starts ----------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("seed", range(12))
+def test_a_warm_start_ends_in_a_local_optimum_no_worse_than_its_start(seed):
+    """``start=`` tours planned for other weights: the descent keeps them feasible, never loses reward under
+    the new weights and ends where no move of any neighbourhood improves (the same optimum definition as a
+    cold start)."""
+    rng = np.random.default_rng(50 + seed)
+    n = int(rng.integers(5, 30))
+    scen, w = random_instance(
+        1300 + seed, n_points=n, robots=int(rng.integers(1, 4)), n_regions=int(rng.integers(1, min(n, 8) + 1))
+    )
+    other = rng.uniform(size=scen.n_features)
+    start = P.solve(scen, other, "local").tours
+    warm = P.solve(scen, w, "local", start=start)
+    P.check_feasible(scen, warm.tours)
+    assert warm.reward >= float(features(scen, start) @ w) - 1e-12
+    assert improving_moves(scen, w, list(warm.tours)) == []
+    batched = P.solve_many(scen, [w, other], "local", start=start)
+    assert [t.tolist() for t in batched[0].tours] == [t.tolist() for t in warm.tours]
+    assert [t.tolist() for t in batched[1].tours] == [t.tolist() for t in start]  # already optimal for them
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_warm_start_from_the_optimum_stays_optimal(seed):
+    """Started from the exact MILP optimum, the local search (and ILS) return a plan of the same reward."""
+    scen, w = random_instance(1400 + seed, n_points=7, robots=2)
+    best = P.solve(scen, w, "exact")
+    assert P.solve(scen, w, "local", start=best.tours).reward == pytest.approx(best.reward, abs=1e-9)
+    assert P.solve(scen, w, "ils", iterations=20, start=best.tours).reward == pytest.approx(best.reward, abs=1e-9)
+
+
+def test_a_bad_warm_start_is_refused_and_named():
+    scen, w = random_instance(1500, n_points=8, robots=2)
+    with pytest.raises(P.InfeasiblePlan, match="robot 0 visits a location twice"):
+        P.solve(scen, w, "local", start=[[0, 0], []])
+    with pytest.raises(P.InfeasiblePlan, match="1 tours for 2 robots"):
+        P.solve_many(scen, [w], "local", start=[[0]])
+    with pytest.raises(ValueError, match="greedy builds its tours from empty ones"):
+        P.solve(scen, w, "greedy", start=[[], []])
+    with pytest.raises(ValueError, match="greedy builds its tours from empty ones"):
+        P.solve_many(scen, [w], "greedy", start=[[], []])
