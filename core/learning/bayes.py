@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import planning
 from ..scenario import Scenario
 from ..users import BETA, accept_probability
 from . import posterior
@@ -43,7 +44,13 @@ class DefaultOptions:
     # improvement alone never asks about (docs/experiments.md, "Ablation").
     info: float = 0.1
     lookahead: float = 2.0  # weight of the one-step lookahead value over the candidate pool
-    polish: tuple[str, dict[str, Any]] | None = ("ils", {"iterations": 30})  # re-plan the best candidates (None: off)
+    # Also plan every candidate's weights from T_curr (a local-search descent from the tours the person holds):
+    # the planner from scratch can miss tours near T_curr that are better under those weights.
+    warm: bool = True
+    # Re-plan the best candidates with the iterated local search, from their own tours (None: off). 100
+    # iterations rather than 30: the fast planner and a short polish leave reward on the table on synthetic maps
+    # with four robots (docs/experiments.md, "Ablation").
+    polish: tuple[str, dict[str, Any]] | None = ("ils", {"iterations": 100})
     polish_top: int = 2  # how many candidates are polished
 
     def __post_init__(self) -> None:
@@ -53,6 +60,8 @@ class DefaultOptions:
             value = getattr(self, name)
             if value is not None and not (isinstance(value, (int, float)) and value > 0):
                 raise ValueError(f"default-learner option {name} must be a positive number or null, got {value!r}")
+        if not isinstance(self.warm, bool):
+            raise ValueError(f"default-learner option warm must be true or false, got {self.warm!r}")
         if int(self.samples) < 1 or int(self.moves) < 0 or int(self.thompson) < 0 or int(self.polish_top) < 0:
             raise ValueError("default-learner options samples >= 1, moves, thompson and polish_top >= 0 are needed")
 
@@ -130,9 +139,12 @@ def default(ctx: Context) -> list[Candidate]:
     * candidate tours are planned for the posterior mean (the Bayes plan: the reward is linear in ``w``, so
       the tours with the best expected reward are those for the mean weights) and for single posterior
       samples (Thompson-style diversity); optionally (``tempered``) also for points between the mean and
-      those samples, which docs/experiments.md measures: no consistent gain for 1.5x the query time, so off. The
-      best two are re-planned with the iterated local search
-      (the fast planner alone reaches about 0.93 of T* even with the true weights);
+      those samples, which docs/experiments.md measures: no consistent gain for 1.5x the query time, so off.
+      Every candidate's weights are planned twice: from scratch and by a descent from T_curr (``warm``), so
+      the pool always holds, for the posterior mean, tours at least as good as T_curr under it; the planner
+      from scratch can miss tours near the ones the person holds. The best two are re-planned with 100
+      iterations of the iterated local search from their own tours (the fast planner alone reaches about 0.93
+      of T* even with the true weights);
     * a candidate's score is the improvement the answer brings in expectation, ``E_w[g P(accept | w)]`` with
       ``g = (phi(T) - phi(T_curr)) . w`` and the Boltzmann acceptance, plus a mutual-information term
       (questions that tell the hypotheses apart, also about regions no answer has touched yet) and a one-step
@@ -157,13 +169,16 @@ def default(ctx: Context) -> list[Candidate]:
         return value + float(cfg.info) * mutual_information(ctx.phi_current, phi, samples, betas)
 
     out = ctx.candidates(weights, lambda w, phi: score(phi))
+    if cfg.warm and ctx.solver in planning.WARM_STARTS:
+        out += ctx.candidates(weights, lambda w, phi: score(phi), start=ctx.current)
     ranked = sorted((c for c in out if ctx.differs(c.phi)), key=lambda c: -c.score)
     if not ranked:
         return max_regret(ctx)
     if cfg.polish:
         name, opts = cfg.polish
         for best in ranked[: int(cfg.polish_top)]:
-            tours, phi = ctx.plan(best.w, solver=name, **opts)
+            # From the candidate's own tours: for a plan from scratch the same tours as re-planning it.
+            tours, phi = ctx.plan(best.w, solver=name, start=best.tours, **opts)
             if ctx.differs(phi):
                 out.append(Candidate(best.w, tours, phi, score(phi)))
     return lookahead(ctx, out, samples, betas, float(cfg.lookahead))

@@ -154,32 +154,40 @@ class Context:
         self.dim = state.dim
 
     def plan(
-        self, w: np.ndarray, solver: str | None = None, **options: Any
+        self,
+        w: np.ndarray,
+        solver: str | None = None,
+        start: tuple[np.ndarray, ...] | None = None,
+        **options: Any,
     ) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
-        """GTOP(w) with the session's solver (or ``solver``); memoised on the exact weights."""
+        """GTOP(w) with the session's solver (or ``solver``), from ``start`` tours when given (a warm start,
+        :func:`core.planning.solve`); memoised on the exact weights and start."""
         w = np.asarray(w, dtype=float)
         solver = solver or self.solver
-        key = (solver, tuple(sorted(options.items())), w.tobytes())
+        key = (solver, tuple(sorted(options.items())), _tours_key(start), w.tobytes())
         hit = self.cache.get(key)
         if hit is None:
-            p = planning.solve(self.scenario, w, solver=solver, seed=0, **options)
+            extra = {} if start is None else {"start": start}
+            p = planning.solve(self.scenario, w, solver=solver, seed=0, **options, **extra)
             hit = (p.tours, p.features(self.scenario))
             self.cache[key] = hit
         return hit
 
-    def plan_many(self, ws: list[np.ndarray]) -> list[tuple[tuple[np.ndarray, ...], np.ndarray]]:
+    def plan_many(
+        self, ws: list[np.ndarray], start: tuple[np.ndarray, ...] | None = None
+    ) -> list[tuple[tuple[np.ndarray, ...], np.ndarray]]:
         """:meth:`plan` for several weight vectors with the session's solver, the ones not memoised yet
         planned in one call (:func:`core.planning.solve_many`): the same plans, less overhead."""
         ws = [np.asarray(w, dtype=float) for w in ws]
-        keys = [(self.solver, (), w.tobytes()) for w in ws]
+        keys = [(self.solver, (), _tours_key(start), w.tobytes()) for w in ws]
         todo = [i for i, k in enumerate(keys) if k not in self.cache]
         fresh: dict[bytes, int] = {}
         for i in todo:
-            fresh.setdefault(keys[i][2], i)  # equal weights are planned once
+            fresh.setdefault(keys[i][3], i)  # equal weights are planned once
         order = list(fresh.values())
-        for i, p in zip(
-            order, planning.solve_many(self.scenario, [ws[i] for i in order], self.solver, seed=0), strict=True
-        ):
+        extra = {} if start is None else {"start": start}
+        plans = planning.solve_many(self.scenario, [ws[i] for i in order], self.solver, seed=0, **extra)
+        for i, p in zip(order, plans, strict=True):
             self.cache[keys[i]] = (p.tours, p.features(self.scenario))
         return [self.cache[k] for k in keys]
 
@@ -187,11 +195,16 @@ class Context:
         tours, phi = self.plan(w)
         return Candidate(np.asarray(w, dtype=float), tours, phi, float(score_fn(w, phi)))
 
-    def candidates(self, ws: list[np.ndarray], score_fn: Callable[[np.ndarray, np.ndarray], float]) -> list[Candidate]:
-        """:meth:`candidate` for several weight vectors, planned together."""
+    def candidates(
+        self,
+        ws: list[np.ndarray],
+        score_fn: Callable[[np.ndarray, np.ndarray], float],
+        start: tuple[np.ndarray, ...] | None = None,
+    ) -> list[Candidate]:
+        """:meth:`candidate` for several weight vectors, planned together (from ``start`` when given)."""
         return [
             Candidate(np.asarray(w, dtype=float), tours, phi, float(score_fn(w, phi)))
-            for w, (tours, phi) in zip(ws, self.plan_many(ws), strict=True)
+            for w, (tours, phi) in zip(ws, self.plan_many(ws, start), strict=True)
         ]
 
     def differs(self, phi: np.ndarray) -> bool:
@@ -253,3 +266,8 @@ def chebyshev_estimate(scenario: Scenario, state: LearnerState, options: Default
     cc = state.polytope().consistent().chebyshev_centre()
     assert cc is not None  # consistent() is never empty
     return cc[0]
+
+
+def _tours_key(tours: tuple[np.ndarray, ...] | None) -> tuple[bytes, ...] | None:
+    """A hashable key of a fleet's tours (robot boundaries kept)."""
+    return None if tours is None else tuple(np.asarray(t, dtype=np.int64).tobytes() for t in tours)

@@ -160,3 +160,26 @@ def test_default_with_tempered_candidates_still_proposes_valid_queries(small):
         assert not q.converged and not np.allclose(q.phi_new, q.phi_current)
         state = learning.record(small, state, q, user.choose(q.phi_current, q.phi_new))
     assert len(state.cuts) == 3
+
+
+def test_candidates_include_tours_at_least_as_good_as_t_curr_under_the_posterior_mean():
+    """With T_curr better than what the fast planner finds from scratch (here the ILS plan the person holds),
+    the pool still offers, for the posterior mean, tours no worse than T_curr under that mean: every
+    candidate's weights are also planned from T_curr. The pool planned from scratch alone falls short on some
+    of these maps, so the check has teeth."""
+    short_cold = 0
+    for seed in range(6):
+        scen = synthetic(20, robots=4, seed=seed)
+        held = planning.solve(scen, np.ones(scen.n_features), "ils", iterations=300).tours
+        state = learning.LearnerState("default", seed, "local", scen.n_features, [t.tolist() for t in held])
+        for warm in (True, False):
+            options = bayes.DEFAULT_OPTIONS.replace(warm=warm, samples=200, polish=None)
+            ctx = learning.Context(scen, state, "local", None, options)
+            mean = bayes.posterior_samples(scen, ctx.polytope.cuts, seed, options)[0].mean(axis=0)
+            pool = [c for c in bayes.default(ctx) if np.array_equal(c.w, mean)]
+            best = max(float(c.phi @ mean) for c in pool)
+            if warm:
+                assert best >= float(ctx.phi_current @ mean) - 1e-9
+            else:
+                short_cold += best < float(ctx.phi_current @ mean) - 1e-9
+    assert short_cold > 0
