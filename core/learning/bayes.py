@@ -44,9 +44,9 @@ class DefaultOptions:
     # improvement alone never asks about (docs/experiments.md, "Ablation").
     info: float = 0.1
     lookahead: float = 2.0  # weight of the one-step lookahead value over the candidate pool
-    # Also plan every candidate's weights from T_curr (a local-search descent from the tours the person holds):
-    # the planner from scratch can miss tours near T_curr that are better under those weights.
-    warm: bool = True
+    # Also plan every candidate's weights by a local-search descent from T_curr, the tours the person holds (off:
+    # no gain any table shows, 20 % more time per question; docs/experiments.md, "Ablation").
+    warm: bool = False
     # Re-plan the best candidates with the iterated local search, from their own tours (None: off). 100
     # iterations rather than 30: the fast planner and a short polish leave reward on the table on synthetic maps
     # with four robots (docs/experiments.md, "Ablation").
@@ -140,11 +140,11 @@ def default(ctx: Context) -> list[Candidate]:
       the tours with the best expected reward are those for the mean weights) and for single posterior
       samples (Thompson-style diversity); optionally (``tempered``) also for points between the mean and
       those samples, which docs/experiments.md measures: no consistent gain for 1.5x the query time, so off.
-      Every candidate's weights are planned twice: from scratch and by a descent from T_curr (``warm``), so
-      the pool always holds, for the posterior mean, tours at least as good as T_curr under it; the planner
-      from scratch can miss tours near the ones the person holds. The best two are re-planned with 100
-      iterations of the iterated local search from their own tours (the fast planner alone reaches about 0.93
-      of T* even with the true weights);
+      With ``warm`` every candidate's weights are also planned by a descent from T_curr, so the pool holds,
+      for the posterior mean, tours at least as good as T_curr under it (off: no measured gain). The best two
+      are re-planned with 100 iterations of the iterated local search from their own tours (the fast planner
+      alone reaches about 0.93 of T* even with the true weights; ILS-30 left 0.012 of the ratio after 20
+      answers on the synthetic maps);
     * a candidate's score is the improvement the answer brings in expectation, ``E_w[g P(accept | w)]`` with
       ``g = (phi(T) - phi(T_curr)) . w`` and the Boltzmann acceptance, plus a mutual-information term
       (questions that tell the hypotheses apart, also about regions no answer has touched yet) and a one-step
