@@ -45,7 +45,7 @@ class DefaultOptions:
     info: float = 0.1
     lookahead: float = 2.0  # weight of the one-step lookahead value over the candidate pool
     # Also plan every candidate's weights by a local-search descent from T_curr, the tours the person holds (off:
-    # no gain any table shows, 20 % more time per question; docs/experiments.md, "Ablation").
+    # its gain is within noise over every table, for 20 % more time per question; docs/experiments.md, "Ablation").
     warm: bool = False
     # Re-plan the best candidates with the iterated local search, from their own tours (None: off). 100
     # iterations rather than 30: the fast planner and a short polish leave reward on the table on synthetic maps
@@ -143,8 +143,8 @@ def default(ctx: Context) -> list[Candidate]:
       With ``warm`` every candidate's weights are also planned by a descent from T_curr, so the pool holds,
       for the posterior mean, tours at least as good as T_curr under it (off: no measured gain). The best two
       are re-planned with 100 iterations of the iterated local search from their own tours (the fast planner
-      alone reaches about 0.93 of T* even with the true weights; ILS-30 left 0.012 of the ratio after 20
-      answers on the synthetic maps);
+      alone reaches about 0.93 of T* even with the true weights; ILS-30 left 0.018 of the ratio after 5
+      answers on the synthetic 2x maps);
     * a candidate's score is the improvement the answer brings in expectation, ``E_w[g P(accept | w)]`` with
       ``g = (phi(T) - phi(T_curr)) . w`` and the Boltzmann acceptance, plus a mutual-information term
       (questions that tell the hypotheses apart, also about regions no answer has touched yet) and a one-step
