@@ -177,8 +177,10 @@ def default(ctx: Context) -> list[Candidate]:
     if cfg.polish:
         name, opts = cfg.polish
         for best in ranked[: int(cfg.polish_top)]:
-            # From the candidate's own tours: for a plan from scratch the same tours as re-planning it.
-            tours, phi = ctx.plan(best.w, solver=name, start=best.tours, **opts)
+            # From the candidate's own tours (for a plan from scratch the same tours as re-planning it), where
+            # the polishing solver takes a start.
+            start = best.tours if name in planning.WARM_STARTS else None
+            tours, phi = ctx.plan(best.w, solver=name, start=start, **opts)
             if ctx.differs(phi):
                 out.append(Candidate(best.w, tours, phi, score(phi)))
     return lookahead(ctx, out, samples, betas, float(cfg.lookahead))

@@ -183,3 +183,13 @@ def test_candidates_include_tours_at_least_as_good_as_t_curr_under_the_posterior
             else:
                 short_cold += best < float(ctx.phi_current @ mean) - 1e-9
     assert short_cold > 0
+
+
+def test_a_polish_by_a_solver_without_warm_starts_still_proposes(small):
+    """``polish`` may name any registered solver; one that builds from empty tours (the greedy) polishes from
+    scratch instead of refusing the candidate's tours."""
+    options = bayes.DEFAULT_OPTIONS.replace(polish=("greedy", {}), samples=100, warm=True)
+    state = learning.start(small, "default", seed=3)
+    q = learning.propose(small, state, options=options)
+    assert not q.converged and q.new is not None
+    planning.check_feasible(small, q.new)
