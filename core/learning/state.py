@@ -167,8 +167,7 @@ class Context:
         key = (solver, tuple(sorted(options.items())), _tours_key(start), w.tobytes())
         hit = self.cache.get(key)
         if hit is None:
-            extra = {} if start is None else {"start": start}
-            p = planning.solve(self.scenario, w, solver=solver, seed=0, **options, **extra)
+            p = planning.solve(self.scenario, w, solver=solver, seed=0, start=start, **options)
             hit = (p.tours, p.features(self.scenario))
             self.cache[key] = hit
         return hit
@@ -185,8 +184,7 @@ class Context:
         for i in todo:
             fresh.setdefault(keys[i][3], i)  # equal weights are planned once
         order = list(fresh.values())
-        extra = {} if start is None else {"start": start}
-        plans = planning.solve_many(self.scenario, [ws[i] for i in order], self.solver, seed=0, **extra)
+        plans = planning.solve_many(self.scenario, [ws[i] for i in order], self.solver, seed=0, start=start)
         for i, p in zip(order, plans, strict=True):
             self.cache[keys[i]] = (p.tours, p.features(self.scenario))
         return [self.cache[k] for k in keys]

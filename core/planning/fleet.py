@@ -7,7 +7,8 @@ through them), and per robot an insertion table: for every location the robot ma
 cheapest edge to insert it into and its extra length. An insertion keeps the table valid with an O(1)
 update per location (only one edge changed, into two); any other change of a tour marks it stale, and it is
 recomputed when next needed. ``opt_seq`` remembers each tour as the last 2-opt/or-opt optimum, so a tour
-that did not change since is not searched again.
+that did not change since is not searched again. A search starts from the paper's greedy or, warm, from given
+feasible tours (:func:`start_fleet`).
 """
 
 from __future__ import annotations
@@ -18,7 +19,10 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from ..scenario import Scenario
 from ._compiled import JIT, Problem, cheapest_edge, edge_after_insertion, pairwise_sum, path_length
+from .greedy import greedy_arrays
+from .plan import check_feasible
 
 #: The descent draws no random numbers; its kernels take a generator so they compile once for both uses.
 NO_RNG = np.random.default_rng(0)
@@ -81,6 +85,20 @@ def pack(tours: Sequence[Sequence[int] | np.ndarray], L: int) -> tuple[np.ndarra
         arr[k, : len(t)] = t
         counts[k] = len(t)
     return arr, counts
+
+
+def start_arrays(scenario: Scenario, start: Sequence[Sequence[int]]) -> tuple[np.ndarray, np.ndarray]:
+    """Feasible tours ``start`` (one per robot) as the ``(tours, counts)`` arrays the kernels take; tours that
+    break a budget, an access set or the visit-once rule are an :class:`~core.planning.plan.InfeasiblePlan`."""
+    tours = [np.asarray(t, dtype=np.int64).reshape(-1) for t in start]
+    check_feasible(scenario, tours)
+    return pack(tours, scenario.n_points)
+
+
+def start_fleet(scenario: Scenario, prob: Problem, start: Sequence[Sequence[int]] | None) -> Fleet:
+    """The fleet a search starts from: the paper's greedy, or the given tours ``start`` (a warm start)."""
+    arrays = greedy_arrays(scenario, prob.gain) if start is None else start_arrays(scenario, start)
+    return new_fleet(prob, *arrays)
 
 
 # -- bookkeeping -----------------------------------------------------------------------------------------------

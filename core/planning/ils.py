@@ -30,8 +30,8 @@ from numba import njit
 
 from ..scenario import Scenario
 from ._compiled import EPS, JIT, Problem, pairwise_sum, problem
-from .fleet import NO_RNG, Fleet, ensure_insertions, set_tour, value
-from .local_search import descend, insert, start_fleet
+from .fleet import NO_RNG, Fleet, ensure_insertions, set_tour, start_fleet, value
+from .local_search import descend, insert
 
 
 @njit(**JIT)

@@ -40,26 +40,15 @@ from .fleet import (
     pack,
     remove_at,
     set_tour,
+    start_arrays,
+    start_fleet,
     tours_of,
     value,
 )
-from .greedy import NO_START, greedy_arrays, greedy_fleet
-from .plan import check_feasible
+from .greedy import NO_START, greedy_fleet
 from .tour_moves import shorten
 
-__all__ = [
-    "NO_RNG",
-    "Fleet",
-    "descend",
-    "local",
-    "new_fleet",
-    "pack",
-    "plan_many",
-    "start_arrays",
-    "start_fleet",
-    "tours_of",
-    "value",
-]
+__all__ = ["NO_RNG", "Fleet", "descend", "local", "new_fleet", "pack", "plan_many", "tours_of", "value"]
 
 
 # -- moves that raise the reward ----------------------------------------------------------------------------------
@@ -412,20 +401,6 @@ def descend(p: Problem, f: Fleet, rng: np.random.Generator) -> None:
         if move_between(p, f, dirty):
             continue
         return
-
-
-def start_arrays(scenario: Scenario, start: Sequence[Sequence[int]]) -> tuple[np.ndarray, np.ndarray]:
-    """Feasible tours ``start`` (one per robot) as the ``(tours, counts)`` arrays the kernels take; tours that
-    break a budget, an access set or the visit-once rule are an :class:`~core.planning.plan.InfeasiblePlan`."""
-    tours = [np.asarray(t, dtype=np.int64).reshape(-1) for t in start]
-    check_feasible(scenario, tours)
-    return pack(tours, scenario.n_points)
-
-
-def start_fleet(scenario: Scenario, prob: Problem, start: Sequence[Sequence[int]] | None) -> Fleet:
-    """The fleet a search starts from: the paper's greedy, or the given tours ``start`` (a warm start)."""
-    arrays = greedy_arrays(scenario, prob.gain) if start is None else start_arrays(scenario, start)
-    return new_fleet(prob, *arrays)
 
 
 def local(
