@@ -245,6 +245,7 @@ def test_off_means_no_limit_and_rates_are_per_kind() -> None:
     for _ in range(1000):  # would raise RateLimited at the first hit over any limit
         limiter.hit("sessions", parse_rate("off"), "192.0.2.2")
     two = parse_rate("2 per 5 minutes")
+    # The 1000 unlimited hits were not counted: the first two under a real limit still pass.
     limiter.hit("sessions", two, "192.0.2.2")
     limiter.hit("sessions", two, "192.0.2.2")
     limiter.hit("scenarios", two, "192.0.2.2")  # another kind, another count
