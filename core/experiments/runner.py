@@ -26,6 +26,7 @@ from ..learning.bayes import DEFAULT_OPTIONS
 from ..scenario import ScenarioError
 from ..users import BETA, USER_KINDS, USER_TYPES
 from .report import format_table, markdown_table, plot, summarise, write_csv
+from .trace import format_trace, trace
 from .trial import ALL_METHODS, TSTAR_SEEDS, ScenarioSpec, TrialSpec, learner_options, run_trial
 
 
@@ -183,6 +184,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "'prior=\"simplex\"' or lookahead=0; repeatable, for ablations",
     )
     p.add_argument("--out", metavar="DIR", help="output directory (created; required)")
+    p.add_argument(
+        "--trace",
+        metavar="TRIAL",
+        type=nonneg_int,
+        help="instead of running every trial, replay trial TRIAL (0-based) of the one --user-types kind with "
+        "the learner of --methods (default: the default learner) and print it question by question (no --out)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=main, _parser=p)
     from .merge import add_parser as add_merge  # `tourpref experiment merge`, an optional subcommand
@@ -192,7 +200,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     parser: argparse.ArgumentParser = args._parser
-    if args.out is None:  # not required=True in argparse: a run's --out would then be demanded of `merge` too
+    if args.out is None and args.trace is None:  # not required=True: `merge` and --trace have no --out
         parser.error("the following arguments are required: --out")
     if args.regions is None and args.depot is not None and args.synthetic is not None:
         parser.error("--depot only applies to --regions")
@@ -205,7 +213,10 @@ def main(args: argparse.Namespace) -> int:
     for flag, name in (("--solver", args.solver), ("--tstar-solver", args.tstar_solver)):
         if name not in planning.SOLVERS:
             parser.error(f"{flag}: unknown solver {name!r}; choose one of {', '.join(sorted(planning.SOLVERS))}")
-    methods = list(ALL_METHODS) if args.methods == "all" else _csv_list(args.methods)
+    if args.methods == "all":  # a trace follows one learner: the project's, unless --methods names another
+        methods = ["default"] if args.trace is not None else list(ALL_METHODS)
+    else:
+        methods = _csv_list(args.methods)
     known = set(learning.GENERATORS) | set(BASELINES)
     bad = [m for m in methods if m not in known]
     if bad or not methods:
@@ -234,31 +245,14 @@ def main(args: argparse.Namespace) -> int:
         sc = sspec.build()
     except (ScenarioError, OSError, ValueError) as exc:
         parser.error(f"--regions: {exc}")
+    if args.trace is not None:
+        return _trace(parser, args, sspec, types, methods)
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         parser.error(f"--out: cannot create {out}: {exc}")
-    specs = [
-        TrialSpec(
-            sspec,
-            t,
-            USER_KINDS.index(t),
-            i,
-            args.seed,
-            tuple(methods),
-            args.answers,
-            args.solver,
-            args.tstar_solver,
-            args.user,
-            beta=args.beta,
-            default_options=tuple(args.default_option),
-            tstar_seeds=args.tstar_seeds,
-            tie_band=args.tie_band,
-        )
-        for t in types
-        for i in range(args.trials)
-    ]
+    specs = [_trial_spec(args, sspec, t, i, methods) for t in types for i in range(args.trials)]
     t0 = time.perf_counter()
     results = run(specs, workers=args.workers, dask=args.dask, progress=not args.quiet)
     wall = time.perf_counter() - t0
@@ -312,3 +306,38 @@ def main(args: argparse.Namespace) -> int:
 
 def _jsonable(obj: Any) -> Any:
     return json.loads(json.dumps(obj, default=list))
+
+
+def _trace(
+    parser: argparse.ArgumentParser, args: argparse.Namespace, sspec: ScenarioSpec, types: list[str], methods: list[str]
+) -> int:
+    """``--trace TRIAL``: one trial of one user kind and one learner, question by question (:mod:`.trace`)."""
+    if len(types) != 1:
+        parser.error(f"--trace replays one person: give one --user-types kind, not {len(types)}")
+    if len(methods) != 1 or methods[0] not in learning.GENERATORS:
+        parser.error(f"--trace needs one learner in --methods (one of {', '.join(sorted(learning.GENERATORS))})")
+    if args.out is not None:
+        parser.error("--trace writes nothing: drop --out")
+    spec = _trial_spec(args, sspec, types[0], args.trace, methods)
+    print(format_trace(trace(spec)))
+    return 0
+
+
+def _trial_spec(args: argparse.Namespace, sspec: ScenarioSpec, kind: str, trial: int, methods: list[str]) -> TrialSpec:
+    """Trial ``trial`` of user kind ``kind`` as the command's flags define it (its seeds come from these)."""
+    return TrialSpec(
+        sspec,
+        kind,
+        USER_KINDS.index(kind),
+        trial,
+        args.seed,
+        tuple(methods),
+        args.answers,
+        args.solver,
+        args.tstar_solver,
+        args.user,
+        beta=args.beta,
+        default_options=tuple(args.default_option),
+        tstar_seeds=args.tstar_seeds,
+        tie_band=args.tie_band,
+    )
