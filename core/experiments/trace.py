@@ -39,6 +39,9 @@ class Question:
 
 @dataclass(frozen=True)
 class Trace:
+    """A traced session: its questions, and per region the person's value, the learner's final estimate and
+    the visits of ``T*`` and of the final ``T_curr``."""
+
     method: str
     n_regions: int
     start: float  # T_curr's ratio before any answer
@@ -112,8 +115,9 @@ def format_trace(t: Trace) -> str:
     for r in np.nonzero(t.value > 0)[0]:
         lines.append(f"{r:>6} {t.value[r]:6.3f} {t.estimate[r]:9.3f} {t.tstar_visits[r]:>10} {t.final_visits[r]:>14}")
     others = [int(r) for r in np.argsort(-t.estimate) if t.value[r] == 0][:3]
-    lines.append(
-        "worth nothing to the person, highest in the estimate: "
-        + ", ".join(f"{r} ({t.estimate[r]:.3f}, {t.final_visits[r]} visits)" for r in others)
-    )
+    if others:  # what the learner believes in wrongly (a dense person values every region)
+        lines.append(
+            "worth nothing to the person, highest in the estimate: "
+            + ", ".join(f"{r} ({t.estimate[r]:.3f}, {t.final_visits[r]} visits)" for r in others)
+        )
     return "\n".join(lines)

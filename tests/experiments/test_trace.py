@@ -29,7 +29,7 @@ def test_a_trace_is_the_experiment_s_own_session(method, tmp_path):
     for trial in range(3):
         t = trace(spec("focused", trial, method))
         want = {r["answers"]: r["ratio"] for r in rows if r["trial"] == trial}
-        assert t.start == pytest.approx(want[0], rel=1e-12)
+        assert t.questions and t.start == pytest.approx(want[0], rel=1e-12)
         for q in t.questions:
             assert q.after == pytest.approx(want[q.k], rel=1e-12)
 
