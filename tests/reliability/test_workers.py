@@ -159,12 +159,16 @@ def test_two_uvicorn_workers_give_the_same_results_as_one(backend: Backend, make
     opened = []
     # Open connections until both worker processes hold one. Both accept from one shared socket, so while the
     # second worker is still starting (imports, its prefetch process) the first takes every connection: keep
-    # trying for a while, with a pause, instead of a fixed number of immediate attempts.
+    # trying for a while, with a pause, instead of a fixed number of immediate attempts. uvicorn closes a
+    # keep-alive connection idle for 5 s, so the connection already held is used on every try: a second worker
+    # slower than that to start must not leave the first connection closed.
     deadline = time.monotonic() + 60
     while len(by_worker) < 2 and time.monotonic() < deadline:
         c = Conn(srv.port)
         opened.append(c)
         if by_worker.setdefault(owner_of(srv, c), c) is not c:
+            for held in by_worker.values():
+                assert held.call("GET", "/api/v1/scenarios")[0] == 200
             time.sleep(0.2)
     assert len(by_worker) == 2, "the second worker never accepted a connection"
     first, second = by_worker.values()
