@@ -17,13 +17,17 @@ from .conftest import DEMO_REGIONS, small_upload
 
 
 def assert_maps_rendered(page, n: int) -> None:
+    # Leaflet marks a map's container and draws its paths when the page's map script has run, which can be
+    # after the page's text is there: wait for both (30 s, for a loaded machine) instead of counting at once.
+    from playwright.sync_api import expect  # imported with the browser (the page fixture skips without it)
+
     maps = page.locator(".folium-map.leaflet-container")
-    assert maps.count() == n
+    expect(maps).to_have_count(n, timeout=30_000)
     for i in range(n):
         m = maps.nth(i)
+        # regions, tours and markers are SVG paths in Leaflet's overlay pane: more than 5 of them
+        expect(m.locator(".leaflet-overlay-pane path").nth(5)).to_be_attached(timeout=30_000)
         assert m.bounding_box()["height"] > 300
-        # regions, tours and markers are SVG paths in Leaflet's overlay pane
-        assert m.locator(".leaflet-overlay-pane path").count() > 5
 
 
 def test_three_question_session_by_clicks_and_keys(server: Server, page) -> None:
