@@ -16,6 +16,7 @@ import numpy as np
 
 from .. import learning
 from ..features import features, visit_counts
+from ..learning.posterior import cut_structure
 from ..users import SAME
 from .trial import TrialSpec, answer_steps, learner_options, start_session, strongest_plan, trial_user
 
@@ -67,8 +68,8 @@ def trace(spec: TrialSpec) -> Trace:
         q = step.query
         now = visit_counts(sc, q.current)
         new = None if q.new is None else visit_counts(sc, q.new)
-        cuts = step.state.polytope().cuts.reshape(-1, sc.n_regions, G)
-        touched = np.any(np.abs(cuts) > 0, axis=(0, 2)) if len(cuts) else np.zeros(sc.n_regions, dtype=bool)
+        # regions in no cut: the posterior's own index of which regions each cut involves
+        region_ptr = cut_structure(step.state.polytope().cuts.reshape(-1, sc.n_regions, G))[2]
         questions.append(
             Question(
                 k=step.k,
@@ -77,7 +78,7 @@ def trace(spec: TrialSpec) -> Trace:
                 choice=step.choice,
                 added=() if new is None else tuple(int(r) for r in np.nonzero(new > now)[0]),
                 dropped=() if new is None else tuple(int(r) for r in np.nonzero(new < now)[0]),
-                untouched=int((~touched).sum()),
+                untouched=int((np.diff(region_ptr) == 0).sum()),
                 after=float(features(sc, step.state.tours()) @ w_star) / r_star,
             )
         )
