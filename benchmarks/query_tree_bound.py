@@ -19,7 +19,10 @@ design (the 8 user types in equal shares), and reports their mean reward ratio a
   with the largest expected improvement; "two-step" rescores the 20 best by the best next question after
   either answer. Deterministic users take the better option; Boltzmann users (beta = 20) are
   routed through the tree with the probability of each answer, so the figures are exact expectations;
-* the figures are for the held-out half: people the tree was not built on, as the learner meets them.
+* the figures are for the held-out half: people the tree was not built on, as the learner meets them;
+* with ``--learner N`` the default learner (as shipped) also runs on the first N held-out users of every type
+  of every instance, answered by Boltzmann users (beta = 20), and is paired with the tree on the same people
+  and maps: the comparison the learner's target asks for, free of which random instances the experiments draw.
 
 The tree is a reference, not a learner: it asks the default learner's kind of question (expected improvement,
 Bayes plans) with the true prior instead of the decay prior, an exact posterior instead of MCMC, and hundreds
@@ -28,6 +31,7 @@ more than a better-informed Bayesian can get from one question at a time.
 
     .venv/bin/python -m benchmarks.query_tree_bound --users 100                     # 17 GBR zones, budget 2x
     .venv/bin/python -m benchmarks.query_tree_bound --synthetic 20 --instances 6 --users 25
+    .venv/bin/python -m benchmarks.query_tree_bound --synthetic 20 --instances 4 --users 25 --learner 10
 """
 
 from __future__ import annotations
@@ -41,10 +45,11 @@ import numpy as np
 
 from core import learning, planning
 from core.experiments.runner import run
-from core.experiments.trial import ScenarioSpec
+from core.experiments.trial import ScenarioSpec, answer_steps
 from core.features import features
 from core.io.geojson import CARDWELL, GBR_17
-from core.users import BETA, USER_TYPES, accept_probability, design_weights
+from core.learning.posterior import prior_particles
+from core.users import BETA, USER_TYPES, BoltzmannUser, accept_probability, design_weights
 
 #: Answer counts reported (the tree after k answers holds 2^k tours).
 DEPTHS = (0, 1, 2, 3, 4, 5)
@@ -59,6 +64,23 @@ def _user_tours(job: tuple[ScenarioSpec, int | None, np.ndarray, int]) -> np.nda
     spec, scen_seed, w, seeds = job
     sc = spec.build(scen_seed)
     return planning.best_of(sc, w, "default", seeds=seeds).features(sc)
+
+
+def _learner_ratios(job: tuple[ScenarioSpec, int | None, np.ndarray, float, int]) -> np.ndarray:
+    """The default learner's ratio to ``r_star`` after 0..max(DEPTHS) answers of one Boltzmann user (beta =
+    20) with weights ``w``; ``seed`` seeds both the learner and the answers."""
+    spec, scen_seed, w, r_star, seed = job
+    sc = spec.build(scen_seed)
+    s_learn, s_user = np.random.SeedSequence(seed).spawn(2)
+    state = learning.start(sc, "default", seed=int(s_learn.generate_state(1)[0]))
+    user = BoltzmannUser(w, beta=BETA, seed=int(s_user.generate_state(1)[0]))
+    out = [float(features(sc, state.tours()) @ w)]
+    for step in answer_steps(sc, state, user, max(DEPTHS)):
+        if not step.converged:
+            state = step.state
+        out.append(float(features(sc, state.tours()) @ w))
+    out += out[-1:] * (len(DEPTHS) - len(out))  # a converged learner keeps its T_curr
+    return np.array(out) / r_star
 
 
 def greedy_cover(ratios: np.ndarray, first: int, size: int) -> list[int]:
@@ -165,6 +187,8 @@ def instance(
     workers: int,
     instance_index: int,
     tstar_seeds: int = 1,
+    learner: int = 0,
+    population: str = "design",
 ) -> dict[str, np.ndarray]:
     """Per depth k and column of the table, the held-out users' ratios for one scenario."""
     sc = spec.build(scen_seed)
@@ -174,26 +198,53 @@ def instance(
             rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(instance_index, t_index, i)))
             ws.append(design_weights(sc, ut.sigma, ut.p, rng))
     W = np.array(ws)
-    jobs = [(spec, scen_seed, w, tstar_seeds) for w in W]
-    phis = np.array(run(jobs, workers=workers, trial=_user_tours, progress=False))
-    r_star = np.einsum("ij,ij->i", W, phis)
     # First half of every type selects, second half evaluates.
     idx = np.arange(len(W)).reshape(len(USER_TYPES), 2 * users)
     sel, ev = idx[:, :users].ravel(), idx[:, users:].ravel()
+    if population == "prior":
+        # as many people drawn from the default learner's own prior select instead (they share nothing with the
+        # design's generator but the map): what a clairvoyant gets from the knowledge that prior holds
+        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(instance_index, len(USER_TYPES))))
+        G = len(sc.gammas)
+        W_sel = prior_particles("decay", sc.n_regions, G, len(sel), rng, shared=1.0, beta=None, concentration=None)
+        W_sel = W_sel.weights(G)
+        need = np.vstack([W_sel, W[ev]])
+    else:
+        W_sel, need = W[sel], W
+    jobs = [(spec, scen_seed, w, tstar_seeds) for w in need]
+    phis = np.array(run(jobs, workers=workers, trial=_user_tours, progress=False))
+    r_need = np.einsum("ij,ij->i", need, phis)
+    r_star = np.full(len(W), np.nan)  # every design user's T* reward, where it is planned
+    if population == "prior":
+        phis_sel, r_sel = phis[: len(sel)], r_need[: len(sel)]
+        r_star[ev] = r_need[len(sel) :]
+    else:
+        phis_sel, r_sel = phis[sel], r_need[sel]
+        r_star[:] = r_need
     t0 = learning.start(sc).tours()  # every learner's first T_curr
-    pool = np.vstack([features(sc, t0)[None], phis[sel]])  # row 0 is T0
-    order = greedy_cover((W[sel] @ pool.T) / r_star[sel, None], 0, 2 ** max(DEPTHS))
+    pool = np.vstack([features(sc, t0)[None], phis_sel])  # row 0 is T0
+    order = greedy_cover((W_sel @ pool.T) / r_sel[:, None], 0, 2 ** max(DEPTHS))
     ev_ratios = (W[ev] @ pool.T) / r_star[ev, None]
     plan = lambda w: planning.best_of(sc, w, "default", seeds=tstar_seeds).features(sc)  # noqa: E731  (as T*)
     out: dict[str, np.ndarray] = {}
     trees = {
-        name: question_tree(W[sel], r_star[sel], pool, max(DEPTHS), BETAS[name], look, plan)
-        for name, look in TREES.items()
+        name: question_tree(W_sel, r_sel, pool, max(DEPTHS), BETAS[name], look, plan) for name, look in TREES.items()
     }
     for k in DEPTHS:
         out[f"set{k}"] = ev_ratios[:, order[: 2**k]].max(axis=1)
         for name, (props, tree_pool) in trees.items():
             out[f"{name}{k}"] = tree_value(props, W[ev], r_star[ev], tree_pool, BETAS[name], k)
+    if learner:
+        # the first `learner` held-out users of every type, each with its own seed stream
+        met = idx[:, users : users + min(learner, users)].ravel()
+        jobs = [
+            (spec, scen_seed, W[u], float(r_star[u]), seed * 1_000_003 + instance_index * 10_007 + int(u)) for u in met
+        ]
+        ratios = np.array(run(jobs, workers=workers, trial=_learner_ratios, progress=False))
+        mine = np.isin(ev, met)
+        for i, k in enumerate(DEPTHS):
+            out[f"learner{k}"] = ratios[:, i]
+            out[f"metnoisy{k}"] = out[f"noisy{k}"][mine]
     return out
 
 
@@ -207,6 +258,20 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument(
+        "--population",
+        choices=("design", "prior"),
+        default="design",
+        help="who the tree is built for: users of the experiment's design (default), or draws from the default "
+        "learner's prior (one decay per region, inferred concentration); the held-out users are the design's",
+    )
+    ap.add_argument(
+        "--learner",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also run the default learner on the first N held-out users of every type (paired with the tree)",
+    )
+    ap.add_argument(
         "--tstar-seeds",
         type=int,
         default=1,
@@ -214,6 +279,8 @@ def main() -> int:
         "experiment's --tstar-seeds (default 1, the documented figures)",
     )
     args = ap.parse_args()
+    if args.learner < 0:
+        ap.error(f"--learner must be 0 or more, got {args.learner}")
     for name in ("instances", "users", "workers", "tstar_seeds"):
         if getattr(args, name) < 1:
             ap.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
@@ -236,12 +303,17 @@ def main() -> int:
         scen_seed = None
         if args.synthetic is not None:  # a new random instance per j, like the experiment's trials
             scen_seed = int(np.random.SeedSequence(args.seed, spawn_key=(j,)).generate_state(1)[0])
-        parts.append(instance(spec, scen_seed, args.users, args.seed, args.workers, j, args.tstar_seeds))
+        parts.append(
+            instance(
+                spec, scen_seed, args.users, args.seed, args.workers, j, args.tstar_seeds, args.learner, args.population
+            )
+        )
     res = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
     what = f"{args.synthetic} random regions x {args.instances} instances" if args.synthetic else "17 GBR zones"
     n_half = len(res["set0"])
     print(
-        f"{what}, {robots} robots, budget {args.budget_factor:g}x; {n_half} users select, {n_half} held out; "
+        f"{what}, {robots} robots, budget {args.budget_factor:g}x; {n_half} users select ({args.population}), "
+        f"{n_half} held out; "
         f"T* best of {args.tstar_seeds} ILS-300 seed(s); {time.perf_counter() - t_start:.0f} s"
     )
     r0 = float(res["set0"].mean())
@@ -260,6 +332,16 @@ def main() -> int:
             ci = 1.96 * b.std(ddof=1) / math.sqrt(len(b))
             cells.append(f"{b.mean():.3f} ± {ci:.3f} ({(b.mean() - r0) / (1 - r0):.2f})")
         print(f"| {k} | " + " | ".join(cells) + " |")
+    if args.learner:
+        n = len(res["learner0"])
+        print(f"\nthe default learner on {n} of the held-out users, against the Boltzmann tree on the same users:")
+        print("| answers k | tree | default | tree - default (paired) |")
+        print("|---|---|---|---|")
+        for k in DEPTHS:
+            t, d = res[f"metnoisy{k}"], res[f"learner{k}"]
+            diff = t - d
+            ci = 1.96 * diff.std(ddof=1) / math.sqrt(n) if n > 1 else float("nan")
+            print(f"| {k} | {t.mean():.3f} | {d.mean():.3f} | {diff.mean():+.3f} ± {ci:.3f} |")
     return 0
 
 

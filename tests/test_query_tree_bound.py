@@ -5,7 +5,10 @@ from itertools import combinations
 import numpy as np
 import pytest
 
-from benchmarks.query_tree_bound import greedy_cover, main, question_tree, tree_value
+from benchmarks.query_tree_bound import DEPTHS, _learner_ratios, greedy_cover, main, question_tree, tree_value
+from core import learning
+from core.experiments.trial import ScenarioSpec
+from core.features import features
 
 
 def test_greedy_cover_starts_at_first_and_its_second_pick_is_the_best_pair():
@@ -73,3 +76,63 @@ def test_a_count_below_one_is_a_clear_error_before_any_work(flag, monkeypatch, c
     with pytest.raises(SystemExit) as exc:
         main()
     assert exc.value.code == 2 and f"{flag} must be at least 1, got 0" in capsys.readouterr().err
+
+
+def test_learner_sessions_start_at_the_trees_first_tours_and_replay_from_their_seed():
+    spec = ScenarioSpec(None, None, 5, 2, 2.0, 0)
+    sc = spec.build(11)
+    w = np.random.default_rng(2).dirichlet(np.ones(sc.n_features))
+    got = _learner_ratios((spec, 11, w, 1.0, 7))
+    assert got.shape == (len(DEPTHS),)
+    # k = 0 is T0, the first T_curr of every learner and the tree's root
+    assert got[0] == pytest.approx(float(features(sc, learning.start(sc).tours()) @ w))
+    assert np.array_equal(got, _learner_ratios((spec, 11, w, 1.0, 7)))  # a seeded session replays exactly
+    assert np.allclose(_learner_ratios((spec, 11, w, 2.0, 7)), got / 2)  # ratios to the given T* reward
+
+
+def test_learner_column_is_paired_with_the_tree_on_the_same_users(monkeypatch, capsys):
+    # one user per type in each half, all of them met by the learner: the paired tree column is the table's
+    monkeypatch.setattr(
+        "sys.argv", ["query_tree_bound", "--synthetic", "4", "--users", "1", "--workers", "1", "--learner", "1"]
+    )
+    assert main() == 0
+    out = capsys.readouterr().out
+    table, paired = out.split("the default learner on 8 of the held-out users")
+    rows = {
+        int(line.split("|")[1]): line.split("|")[2:]
+        for line in table.splitlines()
+        if line.startswith("| ") and line[2].isdigit()
+    }
+    paired_rows = [line.split("|") for line in paired.splitlines() if line.startswith("| ") and line[2].isdigit()]
+    assert [int(cells[1]) for cells in paired_rows] == list(DEPTHS) == sorted(rows)
+    for cells in paired_rows:
+        k = int(cells[1])
+        assert cells[2].strip() == rows[k][2].split("±")[0].strip()  # the Boltzmann tree over the same 8 users
+    assert paired_rows[0][4].strip() in ("+0.000 ± 0.000", "-0.000 ± 0.000")  # both start from T0
+
+
+def _paired_column(out: str, column: int) -> list[str]:
+    paired = out.split("held-out users, against the Boltzmann tree")[1]
+    return [
+        line.split("|")[column].strip() for line in paired.splitlines() if line.startswith("| ") and line[2].isdigit()
+    ]
+
+
+def test_a_tree_built_for_the_learners_prior_meets_the_same_held_out_people(monkeypatch, capsys):
+    args = ["query_tree_bound", "--synthetic", "4", "--users", "1", "--workers", "1", "--learner", "1"]
+    outs = {}
+    for population in ("design", "prior"):
+        monkeypatch.setattr("sys.argv", [*args, "--population", population])
+        assert main() == 0
+        outs[population] = capsys.readouterr().out
+        assert f"users select ({population})" in outs[population]
+    # who the tree is built for changes nothing about the held-out people, their T* or the learner's sessions
+    assert _paired_column(outs["prior"], 3) == _paired_column(outs["design"], 3)
+    assert len(_paired_column(outs["prior"], 3)) == len(DEPTHS)
+
+
+def test_a_negative_learner_count_is_a_clear_error(monkeypatch, capsys):
+    monkeypatch.setattr("sys.argv", ["query_tree_bound", "--synthetic", "4", "--learner", "-1"])
+    with pytest.raises(SystemExit) as exc:
+        main()
+    assert exc.value.code == 2 and "--learner must be 0 or more, got -1" in capsys.readouterr().err

@@ -52,6 +52,11 @@ class DefaultOptions:
     # with four robots (docs/experiments.md, "Ablation").
     polish: tuple[str, dict[str, Any]] | None = ("ils", {"iterations": 100})
     polish_top: int = 2  # how many candidates are polished
+    # Value a query's gains in units of each hypothesis' best reward over T_curr and the candidates (a stand-in
+    # for its R(T*)), i.e. in reward ratio, what the experiments measure, instead of raw reward, which weighs
+    # hypotheses whose total reward is large over those with a few reachable regions (off: it helps design users
+    # on the synthetic maps after 5 answers and costs focused scientists as much; docs/experiments.md, "Ablation").
+    ratio: bool = False
 
     def __post_init__(self) -> None:
         if self.prior not in ("decay", "simplex"):
@@ -60,8 +65,9 @@ class DefaultOptions:
             value = getattr(self, name)
             if value is not None and not (isinstance(value, (int, float)) and value > 0):
                 raise ValueError(f"default-learner option {name} must be a positive number or null, got {value!r}")
-        if not isinstance(self.warm, bool):
-            raise ValueError(f"default-learner option warm must be true or false, got {self.warm!r}")
+        for name in ("warm", "ratio"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"default-learner option {name} must be true or false, got {getattr(self, name)!r}")
         if int(self.samples) < 1 or int(self.moves) < 0 or int(self.thompson) < 0 or int(self.polish_top) < 0:
             raise ValueError("default-learner options samples >= 1, moves, thompson and polish_top >= 0 are needed")
 
@@ -163,50 +169,74 @@ def default(ctx: Context) -> list[Candidate]:
     # posterior says the user rejects them); a point between the mean and a sample keeps its direction at less risk.
     weights = [mean] + picks + [mean + float(t) * (x - mean) for t in cfg.tempered for x in picks]
 
+    out = ctx.candidates(weights, lambda w, phi: 0.0)
+    if cfg.warm and ctx.solver in planning.WARM_STARTS:
+        out += ctx.candidates(weights, lambda w, phi: 0.0, start=ctx.current)
+    scale = reward_scale(samples, ctx.phi_current, out) if cfg.ratio else np.ones(len(samples))
+
     def score(phi: np.ndarray) -> float:
         gain = samples @ (phi - ctx.phi_current)
-        value = expected_improvement(gain, betas)
+        value = expected_improvement(gain, betas, scale)
         return value + float(cfg.info) * mutual_information(ctx.phi_current, phi, samples, betas)
 
-    out = ctx.candidates(weights, lambda w, phi: score(phi))
-    if cfg.warm and ctx.solver in planning.WARM_STARTS:
-        out += ctx.candidates(weights, lambda w, phi: score(phi), start=ctx.current)
+    out = [Candidate(c.w, c.tours, c.phi, score(c.phi)) for c in out]
     ranked = sorted((c for c in out if ctx.differs(c.phi)), key=lambda c: -c.score)
     if not ranked:
         return max_regret(ctx)
     if cfg.polish:
         name, opts = cfg.polish
+        polished = []
         for best in ranked[: int(cfg.polish_top)]:
             # From the candidate's own tours (for a plan from scratch the same tours as re-planning it), where
             # the polishing solver takes a start.
             start = best.tours if name in planning.WARM_STARTS else None
             tours, phi = ctx.plan(best.w, solver=name, start=start, **opts)
             if ctx.differs(phi):
-                out.append(Candidate(best.w, tours, phi, score(phi)))
-    return lookahead(ctx, out, samples, betas, float(cfg.lookahead))
+                polished.append(Candidate(best.w, tours, phi, 0.0))
+        if polished and cfg.ratio:  # better tours can raise a hypothesis' best reward: rescore everything
+            out += polished
+            scale = reward_scale(samples, ctx.phi_current, out)
+            out = [Candidate(c.w, c.tours, c.phi, score(c.phi)) for c in out]
+        else:
+            out += [Candidate(c.w, c.tours, c.phi, score(c.phi)) for c in polished]
+    return lookahead(ctx, out, samples, betas, float(cfg.lookahead), scale)
 
 
-def expected_improvement(gain: np.ndarray, beta: float | np.ndarray = BETA) -> float:
-    """The change of T_curr a query is expected to bring, ``E_w[g P(accept | w)]``, from the gains ``g`` of its
-    T_new over T_curr under each weight sample (and that sample's beta): a proposal only pays if the user
-    takes it."""
-    return float((gain * accept_probability(gain, beta)).mean())
+def reward_scale(samples: np.ndarray, phi_current: np.ndarray, cands: list[Candidate]) -> np.ndarray:
+    """Each weight sample's best reward over ``T_curr`` and the candidates: its stand-in for ``R(T*)``, so that
+    gains divided by it are in units of the reward ratio (planning ``T*`` for every sample would take one
+    GTOP solve per particle; the candidates include plans for single samples and the posterior mean)."""
+    phis = np.stack([phi_current] + [c.phi for c in cands])
+    return np.maximum((samples @ phis.T).max(axis=1), 1e-12)
+
+
+def expected_improvement(gain: np.ndarray, beta: float | np.ndarray = BETA, scale: float | np.ndarray = 1.0) -> float:
+    """The change of T_curr a query is expected to bring, ``E_w[g / s P(accept | w)]``, from the gains ``g`` of
+    its T_new over T_curr under each weight sample (and that sample's beta), each in units of its ``scale``
+    ``s`` (:func:`reward_scale`; 1: raw reward): a proposal only pays if the user takes it."""
+    return float((gain / scale * accept_probability(gain, beta)).mean())
 
 
 def lookahead(
-    ctx: Context, cands: list[Candidate], samples: np.ndarray, betas: np.ndarray, lam: float
+    ctx: Context,
+    cands: list[Candidate],
+    samples: np.ndarray,
+    betas: np.ndarray,
+    lam: float,
+    scale: float | np.ndarray = 1.0,
 ) -> list[Candidate]:
     """Add ``lam`` x the knowledge gradient of each candidate to its score.
 
     For a query (T_curr, T_c), both answers reweight the posterior samples by their Boltzmann likelihood; the
     knowledge gradient is ``E_answer[max_j E[R(T_j) | answer]] - max_j E[R(T_j)]`` over the pool ``T_j``
     (the candidates and T_curr): the value of what the answer teaches about which tours to propose next.
-    It is never negative; it is zero when no answer could change which tours look best.
+    It is never negative; it is zero when no answer could change which tours look best. Rewards are in units
+    of each sample's ``scale``, as the expected improvement's.
     """
     if lam == 0 or not cands:
         return cands
     phis = np.stack([ctx.phi_current] + [c.phi for c in cands])
-    values = samples @ phis.T  # (samples, pool)
+    values = samples @ phis.T / np.reshape(scale, (-1, 1))  # (samples, pool)
     now = float(values.mean(axis=0).max())
     out = []
     for c in cands:

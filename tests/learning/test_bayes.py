@@ -193,3 +193,54 @@ def test_a_polish_by_a_solver_without_warm_starts_still_proposes(small):
     q = learning.propose(small, state, options=options)
     assert not q.converged and q.new is not None
     planning.check_feasible(small, q.new)
+
+
+def test_reward_scale_is_each_samples_best_reward_over_t_curr_and_the_candidates():
+    rng = np.random.default_rng(4)
+    samples = rng.dirichlet(np.ones(5), size=30)
+    current = rng.random(5)
+    cands = [Candidate(np.ones(5) / 5, (), rng.random(5) * 2, 0.0) for _ in range(4)]
+    phis = np.stack([current] + [c.phi for c in cands])
+    expect = [max(float(w @ phi) for phi in phis) for w in samples]
+    assert np.allclose(bayes.reward_scale(samples, current, cands), expect)
+
+
+def test_ratio_scoring_values_a_gain_by_the_share_it_adds_to_a_hypothesis_best_reward():
+    """Two hypotheses, one whose best tours are worth 0.2 and one worth 2.0: a query that adds 0.1 for the first
+    (half its best) beats one that adds 0.12 for the second (6 %) in ratio units, not in raw reward."""
+    samples = np.eye(2)
+    current = np.array([0.1, 1.9])
+    a, b = np.array([0.2, 1.9]), np.array([0.1, 2.02])  # a: +0.1 for sample 0; b: +0.12 for sample 1
+    pool = [
+        Candidate(samples[0], (), a, 0.0),
+        Candidate(samples[1], (), b, 0.0),
+        Candidate(samples[1], (), [0.1, 2.0], 0.0),
+    ]
+    scale = bayes.reward_scale(samples, current, pool)
+    assert np.allclose(scale, [0.2, 2.02])
+    betas = np.full(2, 200.0)  # near-deterministic people: a proposal a hypothesis gains from is taken
+
+    def ei(phi, s=1.0):
+        return bayes.expected_improvement(samples @ (phi - current), betas, s)
+
+    assert ei(b) > ei(a)  # raw reward
+    assert ei(a, scale) > ei(b, scale)  # reward ratio
+
+
+def test_default_with_ratio_scoring_still_proposes_valid_queries(small):
+    """The measured-but-off option keeps the generator contract, and it changes the questions."""
+    w_star = user_weights(small, 5)
+    phis = {}
+    for ratio in (False, True):
+        user = BoltzmannUser(w_star, seed=5)
+        opts = bayes.DEFAULT_OPTIONS.replace(ratio=ratio, samples=150, moves=5)
+        state = learning.start(small, "default", seed=5, solver="greedy")
+        phis[ratio] = []
+        for _ in range(4):
+            q = learning.propose(small, state, options=opts)
+            assert not q.converged and not np.allclose(q.phi_new, q.phi_current)
+            phis[ratio].append(q.phi_new)
+            state = learning.record(small, state, q, user.choose(q.phi_current, q.phi_new))
+    assert not np.allclose(np.array(phis[False]), np.array(phis[True]))
+    with pytest.raises(ValueError, match="ratio must be true or false"):
+        bayes.DEFAULT_OPTIONS.replace(ratio=1)
