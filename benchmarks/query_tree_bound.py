@@ -22,16 +22,21 @@ design (the 8 user types in equal shares), and reports their mean reward ratio a
 * the figures are for the held-out half: people the tree was not built on, as the learner meets them;
 * with ``--learner N`` the default learner (as shipped) also runs on the first N held-out users of every type
   of every instance, answered by Boltzmann users (beta = 20), and is paired with the tree on the same people
-  and maps: the comparison the learner's target asks for, free of which random instances the experiments draw.
+  and maps: the comparison the learner's target asks for, free of which random instances the experiments draw;
+* with ``--population prior`` the first half is drawn from the default learner's own prior (one decay per
+  region, the concentration of the region weights log-uniform) instead of the design: a clairvoyant that knows
+  what that prior knows, evaluated on the same held-out design users.
 
 The tree is a reference, not a learner: it asks the default learner's kind of question (expected improvement,
-Bayes plans) with the true prior instead of the decay prior, an exact posterior instead of MCMC, and hundreds
+Bayes plans) with the true prior instead of the decay prior (with ``--population prior``, a finite population
+of the decay prior itself), an exact posterior instead of MCMC, and hundreds
 of ILS-300 plans of plausible people instead of about 20 fast ones. A target above the tree's figures asks for
 more than a better-informed Bayesian can get from one question at a time.
 
     .venv/bin/python -m benchmarks.query_tree_bound --users 100                     # 17 GBR zones, budget 2x
     .venv/bin/python -m benchmarks.query_tree_bound --synthetic 20 --instances 6 --users 25
-    .venv/bin/python -m benchmarks.query_tree_bound --synthetic 20 --instances 4 --users 25 --learner 10
+    .venv/bin/python -m benchmarks.query_tree_bound --synthetic 20 --instances 4 --users 25 --learner 10 \
+        --population prior
 """
 
 from __future__ import annotations
