@@ -214,18 +214,15 @@ def instance(
         W_sel = prior_particles("decay", sc.n_regions, G, len(sel), rng, shared=1.0, beta=None, concentration=None)
         W_sel = W_sel.weights(G)
         need = np.vstack([W_sel, W[ev]])
+        rows_sel, rows_ev = np.arange(len(sel)), np.arange(len(sel), len(need))
     else:
-        W_sel, need = W[sel], W
+        W_sel, need, rows_sel, rows_ev = W[sel], W, sel, ev
     jobs = [(spec, scen_seed, w, tstar_seeds) for w in need]
     phis = np.array(run(jobs, workers=workers, trial=_user_tours, progress=False))
     r_need = np.einsum("ij,ij->i", need, phis)
-    r_star = np.full(len(W), np.nan)  # every design user's T* reward, where it is planned
-    if population == "prior":
-        phis_sel, r_sel = phis[: len(sel)], r_need[: len(sel)]
-        r_star[ev] = r_need[len(sel) :]
-    else:
-        phis_sel, r_sel = phis[sel], r_need[sel]
-        r_star[:] = r_need
+    phis_sel, r_sel = phis[rows_sel], r_need[rows_sel]
+    r_star = np.full(len(W), np.nan)  # the held-out design users' T* rewards (the others are not needed)
+    r_star[ev] = r_need[rows_ev]
     t0 = learning.start(sc).tours()  # every learner's first T_curr
     pool = np.vstack([features(sc, t0)[None], phis_sel])  # row 0 is T0
     order = greedy_cover((W_sel @ pool.T) / r_sel[:, None], 0, 2 ** max(DEPTHS))

@@ -179,7 +179,10 @@ def default(ctx: Context) -> list[Candidate]:
         value = expected_improvement(gain, betas, scale)
         return value + float(cfg.info) * mutual_information(ctx.phi_current, phi, samples, betas)
 
-    out = [Candidate(c.w, c.tours, c.phi, score(c.phi)) for c in out]
+    def rescored(cands: list[Candidate]) -> list[Candidate]:
+        return [Candidate(c.w, c.tours, c.phi, score(c.phi)) for c in cands]
+
+    out = rescored(out)
     ranked = sorted((c for c in out if ctx.differs(c.phi)), key=lambda c: -c.score)
     if not ranked:
         return max_regret(ctx)
@@ -193,12 +196,10 @@ def default(ctx: Context) -> list[Candidate]:
             tours, phi = ctx.plan(best.w, solver=name, start=start, **opts)
             if ctx.differs(phi):
                 polished.append(Candidate(best.w, tours, phi, 0.0))
-        if polished and cfg.ratio:  # better tours can raise a hypothesis' best reward: rescore everything
-            out += polished
-            scale = reward_scale(samples, ctx.phi_current, out)
-            out = [Candidate(c.w, c.tours, c.phi, score(c.phi)) for c in out]
-        else:
-            out += [Candidate(c.w, c.tours, c.phi, score(c.phi)) for c in polished]
+        if polished and cfg.ratio:  # better tours can raise a hypothesis' best reward: rescore the others too
+            scale = reward_scale(samples, ctx.phi_current, out + polished)
+            out = rescored(out)
+        out += rescored(polished)
     return lookahead(ctx, out, samples, betas, float(cfg.lookahead), scale)
 
 

@@ -222,19 +222,28 @@ def test_openapi_documents_429_with_retry_after_on_the_limited_routes(limited: S
 
 
 # -- the limiter and its settings, in this process --------------------------------------------------------------
+def refused(limiter: RateLimiter, kind: str, rate, address: str, hits: int) -> int:
+    """How many of ``hits`` attempts of ``kind`` from ``address`` the limiter refuses."""
+    count = 0
+    for _ in range(hits):
+        try:
+            limiter.hit(kind, rate, address)
+        except RateLimited:
+            count += 1
+    return count
+
+
 def test_the_defaults_let_a_workshop_behind_one_address_start_twice_over() -> None:
     """50 people behind one NAT address starting within a minute (and again: a second tab, a retry) pass,
     as do the load benchmark's 50 users starting at once; a script in a loop is stopped at 120."""
     settings = Settings(data_dir=Path("/srv/tourpref"))
     limiter = RateLimiter()
-    for _ in range(120):
-        limiter.hit("sessions", settings.rate_sessions, "192.0.2.1")
+    assert refused(limiter, "sessions", settings.rate_sessions, "192.0.2.1", 120) == 0
     with pytest.raises(RateLimited) as exc:
         limiter.hit("sessions", settings.rate_sessions, "192.0.2.1")
     assert exc.value.status == 429 and 1 <= exc.value.retry_after <= 60
     assert exc.value.headers == {"Retry-After": str(exc.value.retry_after)}
-    for _ in range(60):  # one upload each, in the same minute
-        limiter.hit("scenarios", settings.rate_scenarios, "192.0.2.1")
+    assert refused(limiter, "scenarios", settings.rate_scenarios, "192.0.2.1", 60) == 0  # one upload each
     with pytest.raises(RateLimited):
         limiter.hit("scenarios", settings.rate_scenarios, "192.0.2.1")
 
@@ -242,13 +251,11 @@ def test_the_defaults_let_a_workshop_behind_one_address_start_twice_over() -> No
 def test_off_means_no_limit_and_rates_are_per_kind() -> None:
     limiter = RateLimiter()
     assert parse_rate("off") is None
-    for _ in range(1000):  # would raise RateLimited at the first hit over any limit
-        limiter.hit("sessions", parse_rate("off"), "192.0.2.2")
+    assert refused(limiter, "sessions", parse_rate("off"), "192.0.2.2", 1000) == 0
     two = parse_rate("2 per 5 minutes")
     # The 1000 unlimited hits were not counted: the first two under a real limit still pass.
-    limiter.hit("sessions", two, "192.0.2.2")
-    limiter.hit("sessions", two, "192.0.2.2")
-    limiter.hit("scenarios", two, "192.0.2.2")  # another kind, another count
+    assert refused(limiter, "sessions", two, "192.0.2.2", 2) == 0
+    assert refused(limiter, "scenarios", two, "192.0.2.2", 1) == 0  # another kind, another count
     with pytest.raises(RateLimited, match=r"at most 2 per 5 minutes are accepted; try again in \d+ s") as exc:
         limiter.hit("sessions", two, "192.0.2.2")
     assert 1 <= exc.value.retry_after <= 300
