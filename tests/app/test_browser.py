@@ -223,5 +223,8 @@ def test_key_s_answers_about_the_same(server: Server, page) -> None:
     page.wait_for_selector("text=Question 2 of 2")
     page.click("[data-testid=choose-same]")
     page.wait_for_selector("[data-testid=result-title]")
-    assert page.locator("text=about the same (kept the current plan)").count() == 2
+    from playwright.sync_api import expect
+
+    # waited for, not counted at once: the answers list can be parsed after the title shows
+    expect(page.locator("text=about the same (kept the current plan)")).to_have_count(2, timeout=30_000)
     assert page.problems == []
