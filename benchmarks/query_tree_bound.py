@@ -20,9 +20,10 @@ design (the 8 user types in equal shares), and reports their mean reward ratio a
   either answer. Deterministic users take the better option; Boltzmann users (beta = 20) are
   routed through the tree with the probability of each answer, so the figures are exact expectations;
 * the figures are for the held-out half: people the tree was not built on, as the learner meets them;
-* with ``--learner N`` the default learner (as shipped) also runs on the first N held-out users of every type
-  of every instance, answered by Boltzmann users (beta = 20), and is paired with the tree on the same people
-  and maps: the comparison the learner's target asks for, free of which random instances the experiments draw;
+* with ``--learner N`` the default learner (as shipped, or changed by ``--default-option KEY=JSON``) also runs
+  on the first N held-out users of every type of every instance, answered by Boltzmann users (beta = 20), and
+  is paired with the tree on the same people and maps: the comparison the learner's target asks for, free of
+  which random instances the experiments draw;
 * with ``--population prior`` the first half is drawn from the default learner's own prior (one decay per
   region, the concentration of the region weights log-uniform) instead of the design: a clairvoyant that knows
   what that prior knows, evaluated on the same held-out design users.
@@ -49,11 +50,12 @@ from collections.abc import Callable
 import numpy as np
 
 from core import learning, planning
-from core.experiments.runner import run
-from core.experiments.trial import ScenarioSpec, answer_steps
+from core.experiments.runner import parse_default_option, run
+from core.experiments.trial import ScenarioSpec, answer_steps, learner_options
 from core.features import features
 from core.io.geojson import CARDWELL, GBR_17
-from core.learning.posterior import prior_particles
+from core.learning.bayes import DEFAULT_OPTIONS, DefaultOptions
+from core.learning.library import prior_draws
 from core.users import BETA, USER_TYPES, BoltzmannUser, accept_probability, design_weights
 
 #: Answer counts reported (the tree after k answers holds 2^k tours).
@@ -71,16 +73,16 @@ def _user_tours(job: tuple[ScenarioSpec, int | None, np.ndarray, int]) -> np.nda
     return planning.best_of(sc, w, "default", seeds=seeds).features(sc)
 
 
-def _learner_ratios(job: tuple[ScenarioSpec, int | None, np.ndarray, float, int]) -> np.ndarray:
-    """The default learner's ratio to ``r_star`` after 0..max(DEPTHS) answers of one Boltzmann user (beta =
-    20) with weights ``w``; ``seed`` seeds both the learner and the answers."""
-    spec, scen_seed, w, r_star, seed = job
+def _learner_ratios(job: tuple[ScenarioSpec, int | None, np.ndarray, float, int, DefaultOptions]) -> np.ndarray:
+    """The default learner's (with ``options``) ratio to ``r_star`` after 0..max(DEPTHS) answers of one
+    Boltzmann user (beta = 20) with weights ``w``; ``seed`` seeds both the learner and the answers."""
+    spec, scen_seed, w, r_star, seed, options = job
     sc = spec.build(scen_seed)
     s_learn, s_user = np.random.SeedSequence(seed).spawn(2)
     state = learning.start(sc, "default", seed=int(s_learn.generate_state(1)[0]))
     user = BoltzmannUser(w, beta=BETA, seed=int(s_user.generate_state(1)[0]))
     out = [float(features(sc, state.tours()) @ w)]
-    for step in answer_steps(sc, state, user, max(DEPTHS)):
+    for step in answer_steps(sc, state, user, max(DEPTHS), options):
         if not step.converged:
             state = step.state
         out.append(float(features(sc, state.tours()) @ w))
@@ -194,6 +196,7 @@ def instance(
     tstar_seeds: int = 1,
     learner: int = 0,
     population: str = "design",
+    options: DefaultOptions = DEFAULT_OPTIONS,
 ) -> dict[str, np.ndarray]:
     """Per depth k and column of the table, the held-out users' ratios for one scenario."""
     sc = spec.build(scen_seed)
@@ -210,9 +213,7 @@ def instance(
         # as many people drawn from the default learner's own prior select instead (they share nothing with the
         # design's generator but the map): what a clairvoyant gets from the knowledge that prior holds
         rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(instance_index, len(USER_TYPES))))
-        G = len(sc.gammas)
-        W_sel = prior_particles("decay", sc.n_regions, G, len(sel), rng, shared=1.0, beta=None, concentration=None)
-        W_sel = W_sel.weights(G)
+        W_sel = prior_draws(sc, len(sel), rng)
         need = np.vstack([W_sel, W[ev]])
         rows_sel, rows_ev = np.arange(len(sel)), np.arange(len(sel), len(need))
     else:
@@ -240,7 +241,8 @@ def instance(
         # the first `learner` held-out users of every type, each with its own seed stream
         met = idx[:, users : users + min(learner, users)].ravel()
         jobs = [
-            (spec, scen_seed, W[u], float(r_star[u]), seed * 1_000_003 + instance_index * 10_007 + int(u)) for u in met
+            (spec, scen_seed, W[u], float(r_star[u]), seed * 1_000_003 + instance_index * 10_007 + int(u), options)
+            for u in met
         ]
         ratios = np.array(run(jobs, workers=workers, trial=_learner_ratios, progress=False))
         mine = np.isin(ev, met)
@@ -274,6 +276,14 @@ def main() -> int:
         help="also run the default learner on the first N held-out users of every type (paired with the tree)",
     )
     ap.add_argument(
+        "--default-option",
+        metavar="KEY=JSON",
+        type=parse_default_option,
+        action="append",
+        default=[],
+        help="with --learner: override one knob of the default learner, as tourpref experiment's; repeatable",
+    )
+    ap.add_argument(
         "--tstar-seeds",
         type=int,
         default=1,
@@ -283,6 +293,12 @@ def main() -> int:
     args = ap.parse_args()
     if args.learner < 0:
         ap.error(f"--learner must be 0 or more, got {args.learner}")
+    if args.default_option and not args.learner:
+        ap.error("--default-option changes the learner of --learner N: give --learner too")
+    try:
+        options = learner_options(args.default_option)
+    except ValueError as exc:
+        ap.error(str(exc))
     for name in ("instances", "users", "workers", "tstar_seeds"):
         if getattr(args, name) < 1:
             ap.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
@@ -307,7 +323,16 @@ def main() -> int:
             scen_seed = int(np.random.SeedSequence(args.seed, spawn_key=(j,)).generate_state(1)[0])
         parts.append(
             instance(
-                spec, scen_seed, args.users, args.seed, args.workers, j, args.tstar_seeds, args.learner, args.population
+                spec,
+                scen_seed,
+                args.users,
+                args.seed,
+                args.workers,
+                j,
+                args.tstar_seeds,
+                args.learner,
+                args.population,
+                options,
             )
         )
     res = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
@@ -336,7 +361,9 @@ def main() -> int:
         print(f"| {k} | " + " | ".join(cells) + " |")
     if args.learner:
         n = len(res["learner0"])
-        print(f"\nthe default learner on {n} of the held-out users, against the Boltzmann tree on the same users:")
+        what = ", ".join(f"{k}={v}" for k, v in args.default_option) or "as shipped"
+        print(f"\nthe default learner ({what}) on {n} of the held-out users,", end=" ")
+        print("against the Boltzmann tree on the same users:")
         print("| answers k | tree | default | tree - default (paired) |")
         print("|---|---|---|---|")
         for k in DEPTHS:

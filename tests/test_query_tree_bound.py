@@ -9,6 +9,7 @@ from benchmarks.query_tree_bound import DEPTHS, _learner_ratios, greedy_cover, m
 from core import learning
 from core.experiments.trial import ScenarioSpec
 from core.features import features
+from core.learning.bayes import DEFAULT_OPTIONS
 
 
 def test_greedy_cover_starts_at_first_and_its_second_pick_is_the_best_pair():
@@ -82,12 +83,16 @@ def test_learner_sessions_start_at_the_trees_first_tours_and_replay_from_their_s
     spec = ScenarioSpec(None, None, 5, 2, 2.0, 0)
     sc = spec.build(11)
     w = np.random.default_rng(2).dirichlet(np.ones(sc.n_features))
-    got = _learner_ratios((spec, 11, w, 1.0, 7))
+    got = _learner_ratios((spec, 11, w, 1.0, 7, DEFAULT_OPTIONS))
     assert got.shape == (len(DEPTHS),)
     # k = 0 is T0, the first T_curr of every learner and the tree's root
     assert got[0] == pytest.approx(float(features(sc, learning.start(sc).tours()) @ w))
-    assert np.array_equal(got, _learner_ratios((spec, 11, w, 1.0, 7)))  # a seeded session replays exactly
-    assert np.allclose(_learner_ratios((spec, 11, w, 2.0, 7)), got / 2)  # ratios to the given T* reward
+    assert np.array_equal(
+        got, _learner_ratios((spec, 11, w, 1.0, 7, DEFAULT_OPTIONS))
+    )  # a seeded session replays exactly
+    assert np.allclose(
+        _learner_ratios((spec, 11, w, 2.0, 7, DEFAULT_OPTIONS)), got / 2
+    )  # ratios to the given T* reward
 
 
 def test_learner_column_is_paired_with_the_tree_on_the_same_users(monkeypatch, capsys):
@@ -97,7 +102,7 @@ def test_learner_column_is_paired_with_the_tree_on_the_same_users(monkeypatch, c
     )
     assert main() == 0
     out = capsys.readouterr().out
-    table, paired = out.split("the default learner on 8 of the held-out users")
+    table, paired = out.split("the default learner (as shipped) on 8 of the held-out users")
     rows = {
         int(line.split("|")[1]): line.split("|")[2:]
         for line in table.splitlines()
@@ -136,3 +141,30 @@ def test_a_negative_learner_count_is_a_clear_error(monkeypatch, capsys):
     with pytest.raises(SystemExit) as exc:
         main()
     assert exc.value.code == 2 and "--learner must be 0 or more, got -1" in capsys.readouterr().err
+
+
+def test_a_changed_learner_meets_the_same_people_and_the_same_trees(monkeypatch, capsys):
+    args = ["query_tree_bound", "--synthetic", "4", "--users", "1", "--workers", "1", "--learner", "1"]
+    outs = {}
+    for extra in ([], ["--default-option", "thompson=0", "--default-option", "lookahead=0"]):
+        monkeypatch.setattr("sys.argv", [*args, *extra])
+        assert main() == 0
+        outs[len(extra)] = capsys.readouterr().out
+    assert "the default learner (thompson=0, lookahead=0) on 8" in outs[4]
+    assert _paired_column(outs[4], 2) == _paired_column(outs[0], 2)  # the tree on the same people
+    assert _paired_column(outs[4], 3) != _paired_column(outs[0], 3)  # another learner's sessions
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--default-option", "lookahead=0"], "--default-option changes the learner of --learner N"),
+        (["--learner", "1", "--default-option", "colour=1"], "--default-option must be KEY=JSON with KEY one of"),
+        (["--learner", "1", "--default-option", "ratio=1"], "ratio must be true or false"),
+    ],
+)
+def test_a_bad_learner_override_is_a_clear_error_before_any_work(extra, message, monkeypatch, capsys):
+    monkeypatch.setattr("sys.argv", ["query_tree_bound", "--synthetic", "4", *extra])
+    with pytest.raises(SystemExit) as exc:
+        main()
+    assert exc.value.code == 2 and message in capsys.readouterr().err

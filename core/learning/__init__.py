@@ -40,8 +40,9 @@ Chebyshev centre.
 
 The modules: :mod:`.state` (state, queries, the registry), :mod:`.polytope` (the cut polyhedron and its LPs),
 :mod:`.paper` (the paper's learners), :mod:`.posterior` and :mod:`.bayes` (the project's ``default`` learner,
-a Bayesian posterior with the paper's one-decay-per-region user model), :mod:`.baselines` (richer-input
-baselines). Importing this package registers every learner.
+a Bayesian posterior with the paper's one-decay-per-region user model), :mod:`.library` (a scenario's plans for
+draws of that learner's prior, an option of it), :mod:`.baselines` (richer-input baselines).
+Importing this package registers every learner.
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ import numpy as np
 from .. import planning
 from ..scenario import Scenario
 from ..users import BETA, accept_probability
-from . import posterior
+from . import library, posterior
 from .paper import max_regret, mutual_information
 from .posterior import ParticleCache
 from .state import Candidate, Context, LearnerState, estimate_of_kind, register
@@ -57,6 +57,9 @@ class DefaultOptions:
     # hypotheses whose total reward is large over those with a few reachable regions (off: it helps design users
     # on the synthetic maps after 5 answers and costs focused scientists as much; docs/experiments.md, "Ablation").
     ratio: bool = False
+    # Also offer the tours of the scenario's plan library, planned once for this many draws of the prior
+    # (core.learning.library; 0: off): questions about regions the posterior has not found yet.
+    library: int = 0
 
     def __post_init__(self) -> None:
         if self.prior not in ("decay", "simplex"):
@@ -68,8 +71,16 @@ class DefaultOptions:
         for name in ("warm", "ratio"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"default-learner option {name} must be true or false, got {getattr(self, name)!r}")
-        if int(self.samples) < 1 or int(self.moves) < 0 or int(self.thompson) < 0 or int(self.polish_top) < 0:
-            raise ValueError("default-learner options samples >= 1, moves, thompson and polish_top >= 0 are needed")
+        if (
+            int(self.samples) < 1
+            or int(self.moves) < 0
+            or int(self.thompson) < 0
+            or int(self.polish_top) < 0
+            or int(self.library) < 0
+        ):
+            raise ValueError(
+                "default-learner options samples >= 1, moves, thompson, polish_top and library >= 0 are needed"
+            )
 
     def replace(self, **overrides: Any) -> DefaultOptions:
         """These options with some knobs changed; an unknown knob is a clear error."""
@@ -145,7 +156,9 @@ def default(ctx: Context) -> list[Candidate]:
     * candidate tours are planned for the posterior mean (the Bayes plan: the reward is linear in ``w``, so
       the tours with the best expected reward are those for the mean weights) and for single posterior
       samples (Thompson-style diversity); optionally (``tempered``) also for points between the mean and
-      those samples, which docs/experiments.md measures: no consistent gain for 1.5x the query time, so off.
+      those samples, which docs/experiments.md measures: no consistent gain for 1.5x the query time, so off;
+      and (``library``) the plans of the scenario's plan library (:mod:`core.learning.library`), measured
+      there too and off.
       With ``warm`` every candidate's weights are also planned by a descent from T_curr, so the pool holds,
       for the posterior mean, tours at least as good as T_curr under it (off: no measured gain). The best two
       are re-planned with 100 iterations of the iterated local search from their own tours (the fast planner
@@ -172,6 +185,9 @@ def default(ctx: Context) -> list[Candidate]:
     out = ctx.candidates(weights, lambda w, phi: 0.0)
     if cfg.warm and ctx.solver in planning.WARM_STARTS:
         out += ctx.candidates(weights, lambda w, phi: 0.0, start=ctx.current)
+    if cfg.library:
+        lib = library.plan_library(ctx.scenario, int(cfg.library))
+        out += [Candidate(w, tours, phi, 0.0) for w, tours, phi in zip(lib.weights, lib.tours, lib.phis, strict=True)]
     scale = reward_scale(samples, ctx.phi_current, out) if cfg.ratio else np.ones(len(samples))
 
     def score(phi: np.ndarray) -> float:

@@ -1,0 +1,73 @@
+"""The plan library: tours planned once per scenario for draws of the default learner's prior."""
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+from core import learning, planning
+from core.features import features
+from core.learning import bayes, library
+from core.scenario import synthetic
+
+
+@pytest.fixture(scope="module")
+def scen():
+    return synthetic(10, robots=2, seed=7)
+
+
+def test_library_plans_are_feasible_and_polished_for_their_own_weights(scen):
+    lib = library.plan_library(scen, 12)
+    assert lib.weights.shape == (12, scen.n_features) and lib.phis.shape == (12, scen.n_features)
+    np.testing.assert_allclose(lib.weights.sum(axis=1), 1.0)
+    fast = planning.solve_many(scen, list(lib.weights), "local", seed=0)
+    for w, tours, phi, f in zip(lib.weights, lib.tours, lib.phis, fast, strict=True):
+        planning.check_feasible(scen, tours)
+        np.testing.assert_allclose(features(scen, tours), phi)
+        assert phi @ w >= f.features(scen) @ w - 1e-9  # the polish never loses reward
+    # people of different kinds: the draws do not all plan the same tours
+    assert len({phi.tobytes() for phi in lib.phis}) > 3
+
+
+def test_library_is_planned_once_per_scenario_and_size(scen):
+    a = library.plan_library(scen, 6)
+    assert library.plan_library(scen, 6) is a
+    rebuilt = synthetic(10, robots=2, seed=7)  # the same content, another object: the same library
+    assert library.plan_library(rebuilt, 6) is a
+    tighter = scen.with_budget_factor(1.0)
+    assert library.scenario_key(tighter) != library.scenario_key(scen)
+    b = library.plan_library(tighter, 6)
+    np.testing.assert_allclose(b.weights, a.weights)  # the same people ...
+    for tours in b.tours:  # ... planned within the other budgets
+        planning.check_feasible(tighter, tours)
+
+
+def test_default_learner_offers_the_library_plans(scen):
+    options = bayes.DEFAULT_OPTIONS.replace(library=8, samples=100, moves=5)
+    state = learning.start(scen, "default", seed=2)
+    ctx = learning.Context(scen, state, state.solver, None, options)
+    pool = {c.phi.tobytes() for c in bayes.default(ctx)}
+    lib = library.plan_library(scen, 8)
+    assert all(phi.tobytes() in pool for phi in lib.phis)
+    off = learning.Context(scen, state, state.solver, None, options.replace(library=0))
+    assert not all(phi.tobytes() in {c.phi.tobytes() for c in bayes.default(off)} for phi in lib.phis)
+    q = learning.propose(scen, state, options=options)
+    assert not q.converged and not np.allclose(q.phi_new, q.phi_current)
+    assert learning.propose(scen, state, options=options).phi_new.tobytes() == q.phi_new.tobytes()
+    with pytest.raises(ValueError, match="library >= 0"):
+        bayes.DEFAULT_OPTIONS.replace(library=-1)
+
+
+def test_sessions_asking_at_once_share_one_build(monkeypatch):
+    scen = synthetic(9, robots=2, seed=11)  # a scenario no other test has built a library for
+    builds = []
+    real = library._build
+
+    def counted(*args):
+        builds.append(args)
+        return real(*args)
+
+    monkeypatch.setattr(library, "_build", counted)
+    with ThreadPoolExecutor(4) as pool:
+        libs = list(pool.map(lambda _: library.plan_library(scen, 40), range(8)))
+    assert len(builds) == 1 and all(lib is libs[0] for lib in libs)
