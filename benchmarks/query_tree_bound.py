@@ -329,10 +329,10 @@ def main() -> int:
                 args.seed,
                 args.workers,
                 j,
-                args.tstar_seeds,
-                args.learner,
-                args.population,
-                options,
+                tstar_seeds=args.tstar_seeds,
+                learner=args.learner,
+                population=args.population,
+                options=options,
             )
         )
     res = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}

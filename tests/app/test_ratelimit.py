@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import re
 import sqlite3
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -222,15 +222,20 @@ def test_openapi_documents_429_with_retry_after_on_the_limited_routes(limited: S
 
 
 # -- the limiter and its settings, in this process --------------------------------------------------------------
-def refused(limiter: RateLimiter, kind: str, rate, address: str, hits: int) -> int:
-    """How many of ``hits`` attempts of ``kind`` from ``address`` the limiter refuses."""
+def refusals(attempt: Callable[[], object], hits: int) -> int:
+    """How many of ``hits`` calls of ``attempt`` are refused with :class:`RateLimited`."""
     count = 0
     for _ in range(hits):
         try:
-            limiter.hit(kind, rate, address)
+            attempt()
         except RateLimited:
             count += 1
     return count
+
+
+def refused(limiter: RateLimiter, kind: str, rate, address: str, hits: int) -> int:
+    """How many of ``hits`` attempts of ``kind`` from ``address`` the limiter refuses."""
+    return refusals(lambda: limiter.hit(kind, rate, address), hits)
 
 
 def test_the_defaults_let_a_workshop_behind_one_address_start_twice_over() -> None:
@@ -274,10 +279,9 @@ def test_a_limit_needs_its_setting() -> None:
         return Request({"type": "http", "app": SimpleNamespace(state=state), "client": (host, 4000), "headers": []})
 
     check = rate_limit("sessions")
-    check(request("192.0.2.3"))
-    check(request("192.0.2.3"))
+    assert refusals(lambda: check(request("192.0.2.3")), 2) == 0
     with pytest.raises(RateLimited, match="at most 2 per minute are accepted"):
         check(request("192.0.2.3"))
-    check(request("192.0.2.4"))  # the count is per address
+    assert refusals(lambda: check(request("192.0.2.4")), 1) == 0  # the count is per address
     with pytest.raises(ValueError, match=re.escape("TOURPREF_RATE_STUDIES")):
         rate_limit("studies")
