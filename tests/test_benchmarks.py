@@ -36,6 +36,7 @@ def test_benchmark_scripts_all_have_a_smoke_test():
     """A new script in benchmarks/ needs a test here (each test below names its module)."""
     tested = {
         "acceptance",
+        "answer_information",
         "drops",
         "estimates",
         "sampler",
@@ -57,6 +58,11 @@ def test_every_script_is_behind_a_doc_figure_and_every_cited_script_exists():
 def test_acceptance():
     out = run("acceptance", "--synthetic", "5", "--trials", "1", "--answers", "1", "--workers", "1")
     assert "P(acc)" in out
+
+
+def test_answer_information():
+    out = run("answer_information", "--synthetic", "5", "--trials", "1", "--answers", "2", "--library", "5")
+    assert "bits@2" in out and "to name" in out
 
 
 def test_query_tree_bound():

@@ -48,8 +48,8 @@ def summarise(results: Sequence[dict[str, Any]], methods: Sequence[str], answers
     for m in methods:
         closed[m] = {
             str(k): (table[m][k]["mean"] - r0) / (1 - r0) if r0 < 1 else float("nan")
-            for k in (2, 5, 10, 20)
-            if k <= answers
+            for k in sorted({k for k in (2, 5, 10, 20) if k <= answers} | {answers})
+            if k > 0
         }
     qt = {}
     for m in methods:
@@ -192,11 +192,13 @@ def markdown_table(summary: dict[str, Any]) -> str:
 
 
 def format_table(summary: dict[str, Any], answers: int) -> str:
-    ks = [k for k in (0, 2, 5, 10, 20) if k <= answers]
-    head = f"{'method':22s}" + "".join(f"  k={k:<12d}" for k in ks) + "  closed@5  closed@20"
+    """The table the command prints: the columns of :func:`markdown_table`, as plain text."""
+    ks = [k for k in (0, 2, 5, 10, 20) if k < answers] + [answers]
+    last = f"closed@{answers}"
+    head = f"{'method':22s}" + "".join(f"  k={k:<12d}" for k in ks) + f"  closed@5  {last:>8s}"
     lines = [head]
     for m, per_k in summary["methods"].items():
         cells = "".join(f"  {per_k[k]['mean']:.3f}±{(per_k[k]['ci95'][1] - per_k[k]['ci95'][0]) / 2:.3f}  " for k in ks)
         c = summary["shortfall_closed"][m]
-        lines.append(f"{m:22s}{cells}  {c.get('5', float('nan')):8.2f}  {c.get('20', float('nan')):8.2f}")
+        lines.append(f"{m:22s}{cells}  {c.get('5', float('nan')):8.2f}  {c.get(str(answers), float('nan')):8.2f}")
     return "\n".join(lines)

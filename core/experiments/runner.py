@@ -113,6 +113,27 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Simulated users answer queries of each method; writes results.csv, summary.json and "
         "reward_ratio.png to --out. Without --regions or --synthetic it runs the real-world 17-zone GBR scenario.",
     )
+    add_trial_arguments(p)
+    p.add_argument("--workers", type=positive_int, default=1, help="local worker processes")
+    p.add_argument("--dask", metavar="ADDRESS", help="submit trials to an existing Dask scheduler instead")
+    p.add_argument("--out", metavar="DIR", help="output directory (created; required)")
+    p.add_argument(
+        "--trace",
+        metavar="TRIAL",
+        type=nonneg_int,
+        help="instead of running every trial, replay trial TRIAL (0-based) of the one --user-types kind with "
+        "the learner of --methods (default: the default learner) and print it question by question (no --out)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=main, _parser=p)
+    from .merge import add_parser as add_merge  # `tourpref experiment merge`, an optional subcommand
+
+    add_merge(p)
+
+
+def add_trial_arguments(p: argparse.ArgumentParser) -> None:
+    """The flags that define an experiment's trials (map, fleet, people, learners, seeds); shared with the
+    research scripts that replay them, which read them with :func:`trial_setup`."""
     src = p.add_mutually_exclusive_group()
     src.add_argument("--regions", metavar="FILE", help="GeoJSON regions of interest (needs --depot)")
     src.add_argument("--synthetic", metavar="N", type=positive_int, help="N random regions, a new instance per trial")
@@ -160,8 +181,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="master seed (runs are reproducible from it)")
     p.add_argument("--scenario-seed", type=int, default=0, help="vertex placement seed for --regions")
-    p.add_argument("--workers", type=positive_int, default=1, help="local worker processes")
-    p.add_argument("--dask", metavar="ADDRESS", help="submit trials to an existing Dask scheduler instead")
     p.add_argument("--solver", default=learning.QUERY_SOLVER, help="GTOP solver of the learners' queries (fast mode)")
     p.add_argument(
         "--tstar-solver",
@@ -183,25 +202,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="override one knob of the default learner (core.learning.bayes.DefaultOptions), e.g. "
         "'prior=\"simplex\"' or lookahead=0; repeatable, for ablations",
     )
-    p.add_argument("--out", metavar="DIR", help="output directory (created; required)")
-    p.add_argument(
-        "--trace",
-        metavar="TRIAL",
-        type=nonneg_int,
-        help="instead of running every trial, replay trial TRIAL (0-based) of the one --user-types kind with "
-        "the learner of --methods (default: the default learner) and print it question by question (no --out)",
-    )
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=main, _parser=p)
-    from .merge import add_parser as add_merge  # `tourpref experiment merge`, an optional subcommand
-
-    add_merge(p)
 
 
-def main(args: argparse.Namespace) -> int:
-    parser: argparse.ArgumentParser = args._parser
-    if args.out is None and args.trace is None:  # not required=True: `merge` and --trace have no --out
-        parser.error("the following arguments are required: --out")
+def trial_setup(
+    parser: argparse.ArgumentParser, args: argparse.Namespace, one_learner: bool = False
+) -> tuple[ScenarioSpec, list[str], list[str]]:
+    """The scenario, user kinds and methods the flags of :func:`add_trial_arguments` name, checked: a bad flag
+    exits through ``parser.error`` naming it. ``--methods all`` means every method, or with ``one_learner``
+    the default learner."""
     if args.regions is None and args.depot is not None and args.synthetic is not None:
         parser.error("--depot only applies to --regions")
     if args.regions is not None and args.depot is None:
@@ -214,7 +222,7 @@ def main(args: argparse.Namespace) -> int:
         if name not in planning.SOLVERS:
             parser.error(f"{flag}: unknown solver {name!r}; choose one of {', '.join(sorted(planning.SOLVERS))}")
     if args.methods == "all":  # a trace follows one learner: the project's, unless --methods names another
-        methods = ["default"] if args.trace is not None else list(ALL_METHODS)
+        methods = ["default"] if one_learner else list(ALL_METHODS)
     else:
         methods = _csv_list(args.methods)
     known = set(learning.GENERATORS) | set(BASELINES)
@@ -242,17 +250,26 @@ def main(args: argparse.Namespace) -> int:
         nearest=args.nearest,
     )
     try:
-        sc = sspec.build()
+        sspec.build()
     except (ScenarioError, OSError, ValueError) as exc:
         parser.error(f"--regions: {exc}")
+    return sspec, types, methods
+
+
+def main(args: argparse.Namespace) -> int:
+    parser: argparse.ArgumentParser = args._parser
+    if args.out is None and args.trace is None:  # not required=True: `merge` and --trace have no --out
+        parser.error("the following arguments are required: --out")
+    sspec, types, methods = trial_setup(parser, args, one_learner=args.trace is not None)
     if args.trace is not None:
         return _trace(parser, args, sspec, types, methods)
+    sc, robots = sspec.build(), sspec.robots
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         parser.error(f"--out: cannot create {out}: {exc}")
-    specs = [_trial_spec(args, sspec, t, i, methods) for t in types for i in range(args.trials)]
+    specs = [trial_spec(args, sspec, t, i, methods) for t in types for i in range(args.trials)]
     t0 = time.perf_counter()
     results = run(specs, workers=args.workers, dask=args.dask, progress=not args.quiet)
     wall = time.perf_counter() - t0
@@ -318,13 +335,14 @@ def _trace(
         parser.error(f"--trace needs one learner in --methods (one of {', '.join(sorted(learning.GENERATORS))})")
     if args.out is not None:
         parser.error("--trace writes nothing: drop --out")
-    spec = _trial_spec(args, sspec, types[0], args.trace, methods)
+    spec = trial_spec(args, sspec, types[0], args.trace, methods)
     print(format_trace(trace(spec)))
     return 0
 
 
-def _trial_spec(args: argparse.Namespace, sspec: ScenarioSpec, kind: str, trial: int, methods: list[str]) -> TrialSpec:
-    """Trial ``trial`` of user kind ``kind`` as the command's flags define it (its seeds come from these)."""
+def trial_spec(args: argparse.Namespace, sspec: ScenarioSpec, kind: str, trial: int, methods: list[str]) -> TrialSpec:
+    """Trial ``trial`` of user kind ``kind`` as the flags of :func:`add_trial_arguments` define it (its seeds
+    come from these)."""
     return TrialSpec(
         sspec,
         kind,

@@ -16,6 +16,8 @@ import numpy as np
 
 from .. import learning
 from ..features import features, visit_counts
+from ..learning import bayes, library
+from ..learning.paper import mutual_information
 from ..learning.posterior import cut_structure
 from ..users import SAME
 from .trial import TrialSpec, answer_steps, learner_options, start_session, strongest_plan, trial_user
@@ -36,6 +38,8 @@ class Question:
     dropped: tuple[int, ...]  # regions T_new visits less often
     untouched: int  # regions in no recorded cut after the answer (their value is the prior's)
     after: float  # T_curr's ratio after the answer: the experiment's row for k answers
+    bits: float | None = None  # what the answer could tell (mutual information under the belief before it)
+    best_bits: float | None = None  # the most a plan of the scenario's plan library would have carried instead
 
 
 @dataclass(frozen=True)
@@ -53,8 +57,9 @@ class Trace:
     final_visits: np.ndarray
 
 
-def trace(spec: TrialSpec) -> Trace:
-    """Replay ``spec`` (one user kind, one trial, its single learner method) and record every question."""
+def trace(spec: TrialSpec, library_size: int = 0) -> Trace:
+    """Replay ``spec`` (one user kind, one trial, its single learner method) and record every question; with
+    ``library_size`` > 0 also the most bits any of that many plan-library plans would have carried as ``T_new``."""
     (method,) = spec.methods
     sc, w_star, (s_learn, s_user, _) = trial_user(spec)
     options = learner_options(spec.default_options)
@@ -64,8 +69,16 @@ def trace(spec: TrialSpec) -> Trace:
     state, user = start_session(spec, sc, w_star, s_learn, s_user, method)
     start = float(features(sc, state.tours()) @ w_star) / r_star
     questions = []
+    lib_phis = library.plan_library(sc, library_size).phis if library_size > 0 else None
     for step in answer_steps(sc, state, user, spec.answers, options):
         q = step.query
+        bits = best = None
+        if q.phi_new is not None:
+            # the default learner's belief before this answer (its own particles, when it is the learner traced)
+            samples, betas = bayes.posterior_samples(sc, state.polytope().cuts, state.seed, options)
+            bits = mutual_information(q.phi_current, q.phi_new, samples, betas)
+            if lib_phis is not None:
+                best = max(mutual_information(q.phi_current, phi, samples, betas) for phi in lib_phis)
         now = visit_counts(sc, q.current)
         new = None if q.new is None else visit_counts(sc, q.new)
         # regions in no cut: the posterior's own index of which regions each cut involves
@@ -80,6 +93,8 @@ def trace(spec: TrialSpec) -> Trace:
                 dropped=() if new is None else tuple(int(r) for r in np.nonzero(new < now)[0]),
                 untouched=int((np.diff(region_ptr) == 0).sum()),
                 after=float(features(sc, step.state.tours()) @ w_star) / r_star,
+                bits=bits,
+                best_bits=best,
             )
         )
         state = step.state
@@ -103,14 +118,15 @@ def _regions(regions: tuple[int, ...]) -> str:
 def format_trace(t: Trace) -> str:
     """The trace as text: one line per question, then one per region the person values."""
     lines = [f"{t.method}: T_curr {t.start:.3f} of T* before any answer ({t.n_regions} regions)"]
-    lines.append(f"{'k':>3} {'T_curr':>7} {'T_new':>7} {'answer':>6} {'after':>6} {'untested':>8}  T_new adds / drops")
+    head = f"{'k':>3} {'T_curr':>7} {'T_new':>7} {'answer':>6} {'after':>6} {'untested':>8} {'bits':>5}"
+    lines.append(head + "  T_new adds / drops")
     for q in t.questions:
         if q.new is None or q.choice is None:
             lines.append(f"{q.k:>3} {q.current:7.3f} {'-':>7} {'-':>6} {q.after:6.3f}  converged: nothing differs")
             continue
         lines.append(
             f"{q.k:>3} {q.current:7.3f} {q.new:7.3f} {CHOICES[q.choice]:>6} {q.after:6.3f} {q.untouched:>8}"
-            f"  +{_regions(q.added)} / -{_regions(q.dropped)}"
+            f" {q.bits:5.2f}  +{_regions(q.added)} / -{_regions(q.dropped)}"
         )
     lines.append("region  value  estimate  T* visits  T_curr visits  (the regions the person values)")
     for r in np.nonzero(t.value > 0)[0]:

@@ -60,6 +60,7 @@ def test_the_trace_command_prints_every_question_and_the_valued_regions(capsys):
     head = next(i for i, line in enumerate(out) if line.startswith("region  value"))
     questions = [line.split() for line in out[2:head]]
     assert [int(q[0]) for q in questions] == list(range(1, len(questions) + 1)) and 1 <= len(questions) <= 4
+    assert all(0.0 <= float(q[6]) <= 1.0 for q in questions)  # bits: what a forced-choice answer can tell
     valued = [line.split() for line in out[head + 1 : -1]]
     assert len(valued) >= 2 and all(0 < float(v[1]) <= 1 for v in valued)  # focused: 2 to 5 regions
 
