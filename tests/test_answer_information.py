@@ -20,7 +20,7 @@ def spec(trial: int, answers: int = 5) -> TrialSpec:
     return TrialSpec(SCEN, "focused", USER_KINDS.index("focused"), trial, 3, ("default",), answers, "greedy", "local")
 
 
-def test_each_answer_carries_at_most_one_bit_and_the_library_s_best_is_a_maximum():
+def test_each_answer_and_the_library_s_best_carry_at_most_one_bit_and_sessions_sum_them():
     """A forced-choice answer tells at most one bit, and so does the plan library's best question; a session's
     total is the sum of its questions' bits, and the library changes nothing but that column."""
     t = trace(spec(0), library_size=6)
