@@ -27,13 +27,16 @@ from collections import defaultdict
 
 import numpy as np
 
-from core import learning
 from core.cli import nonneg_int, positive_int
 from core.experiments.runner import add_trial_arguments, run, trial_setup, trial_spec
 from core.experiments.trace import Trace, trace
 
-#: Answer counts reported besides the last.
+#: The answer count reported besides the last (the last itself in a shorter run).
 EARLY = 5
+
+
+def _early(answers: int) -> int:
+    return min(EARLY, answers)
 
 
 def _trace(job: tuple) -> Trace:
@@ -73,9 +76,9 @@ def summary_rows(traces: list[tuple[str, Trace]], answers: int) -> list[dict]:
         n = int((t.value > 0).sum())
         groups[(kind, str(n))].append(t)
         groups[(kind, "all")].append(t)
+    early, late = _early(answers), answers
     rows = []
     for (kind, n), ts in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1] == "all", kv[0][1].zfill(4))):
-        early, late = EARLY if answers > EARLY else answers, answers
         e = [bits_gathered(t, early) for t in ts]
         a = [bits_gathered(t, late) for t in ts]
         lib = [b for _, b in a]
@@ -97,7 +100,7 @@ def summary_rows(traces: list[tuple[str, Trace]], answers: int) -> list[dict]:
 
 
 def format_rows(rows: list[dict], answers: int) -> str:
-    early = EARLY if answers > EARLY else answers
+    early = _early(answers)
     head = (
         f"{'kind':<14} {'valued':>6} {'people':>6} {'ratio@' + str(early):>8} {'ratio@' + str(answers):>9} "
         f"{'bits@' + str(early):>7} {'bits@' + str(answers):>8} {'library@' + str(answers):>11} {'to name':>8}"
@@ -120,8 +123,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=positive_int, default=1, help="local worker processes")
     args = ap.parse_args(argv)
     sspec, types, methods = trial_setup(ap, args, one_learner=True)
-    if len(methods) != 1 or methods[0] not in learning.GENERATORS:
-        ap.error("--methods: name one learner (its sessions are replayed)")
     specs = [trial_spec(args, sspec, kind, i, methods) for kind in types for i in range(args.trials)]
     traces = run([(s, args.library) for s in specs], workers=args.workers, trial=_trace, progress=False)
     rows = summary_rows([(s.user_type, t) for s, t in zip(specs, traces, strict=True)], args.answers)

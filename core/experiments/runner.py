@@ -208,8 +208,8 @@ def trial_setup(
     parser: argparse.ArgumentParser, args: argparse.Namespace, one_learner: bool = False
 ) -> tuple[ScenarioSpec, list[str], list[str]]:
     """The scenario, user kinds and methods the flags of :func:`add_trial_arguments` name, checked: a bad flag
-    exits through ``parser.error`` naming it. ``--methods all`` means every method, or with ``one_learner``
-    the default learner."""
+    exits through ``parser.error`` naming it. With ``one_learner`` (a replay of sessions) ``--methods`` must name
+    one learner, ``all`` meaning the default learner; else ``all`` means every method."""
     if args.regions is None and args.depot is not None and args.synthetic is not None:
         parser.error("--depot only applies to --regions")
     if args.regions is not None and args.depot is None:
@@ -229,6 +229,9 @@ def trial_setup(
     bad = [m for m in methods if m not in known]
     if bad or not methods:
         parser.error(f"--methods: unknown {', '.join(bad) or '(empty)'}; choose from {', '.join(sorted(known))}")
+    if one_learner and (len(methods) != 1 or methods[0] not in learning.GENERATORS):
+        learners = ", ".join(sorted(learning.GENERATORS))
+        parser.error(f"--methods: name one learner (one of {learners}): its sessions are replayed")
     types = list(USER_TYPES) if args.user_types == "all" else _csv_list(args.user_types)
     bad = [t for t in types if t not in USER_KINDS]
     if bad or not types:
@@ -331,8 +334,6 @@ def _trace(
     """``--trace TRIAL``: one trial of one user kind and one learner, question by question (:mod:`.trace`)."""
     if len(types) != 1:
         parser.error(f"--trace replays one person: give one --user-types kind, not {len(types)}")
-    if len(methods) != 1 or methods[0] not in learning.GENERATORS:
-        parser.error(f"--trace needs one learner in --methods (one of {', '.join(sorted(learning.GENERATORS))})")
     if args.out is not None:
         parser.error("--trace writes nothing: drop --out")
     spec = trial_spec(args, sspec, types[0], args.trace, methods)
