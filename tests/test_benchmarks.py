@@ -41,6 +41,7 @@ def test_benchmark_scripts_all_have_a_smoke_test():
         "estimates",
         "sampler",
         "query_tree_bound",
+        "population_learner",
         "contract",
         "top_exact_small",
         "top_budgets",
@@ -68,6 +69,11 @@ def test_answer_information():
 def test_query_tree_bound():
     out = run("query_tree_bound", "--synthetic", "5", "--users", "1", "--workers", "1")
     assert "best set" in out
+
+
+def test_population_learner():
+    out = run("population_learner", "--trials", "1", "--answers", "2", "--population", "3", "--tstar-seeds", "1")
+    assert "population learner" in out and "| 2 |" in out
 
 
 def test_estimates():
