@@ -47,9 +47,11 @@ LOOKAHEAD_TOP = 20
 
 
 def population(sc: Scenario, kind: str, n: int, seed: int) -> np.ndarray:
-    """``n`` people of ``kind`` (weights, rows) from a stream of their own: ``SeedSequence(seed, spawn_key=(kind
-    index, 1, 0))`` is not one of the trials' ``(kind index, trial)`` keys."""
-    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(USER_KINDS.index(kind), 1, 0)))
+    """``n`` people of ``kind`` (weights, rows) from a stream of their own: the trials' streams are
+    ``SeedSequence(seed, spawn_key=(kind index, trial))`` and their children, so a key that starts past every
+    kind index is none of them."""
+    key = len(USER_KINDS) + USER_KINDS.index(kind)
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(key,)))
     return np.array([user_weights(sc, kind, rng) for _ in range(n)])
 
 
