@@ -21,7 +21,7 @@ have been the same, so this is a better-informed learner to compare with, not a 
 
     .venv/bin/python -m benchmarks.population_learner --user-types focused --trials 80 --answers 20 --seed 1 \\
         --regions ../shared/data/gbr/green_zones.geojson --depot 146.82,-19.26 --nearest 40 --robots 4 \\
-        --population 2000 --workers 2 [--info 0.1 --lookahead 2]
+        --population 2000 --workers 1 [--info 0.1 --lookahead 2]
 """
 
 from __future__ import annotations
