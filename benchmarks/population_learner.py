@@ -17,11 +17,13 @@ The clairvoyant question trees of :mod:`benchmarks.query_tree_bound` stop at 5 a
   shipped, or changed by ``--default-option``) runs on the same people, and the two are paired.
 
 The population is finite: a person the population does not hold is matched to the members whose answers would
-have been the same, so this is a better-informed learner to compare with, not a bound.
+have been the same, so this is a better-informed learner to compare with, not a bound. ``--with-person`` adds
+the person asked (``w*`` and its ``T*``) to the population: an exact belief that holds the truth among
+``--population`` + 1 people, which tells apart what the population misses from what the answers cannot tell.
 
     .venv/bin/python -m benchmarks.population_learner --user-types focused --trials 80 --answers 20 --seed 1 \\
         --regions ../shared/data/gbr/green_zones.geojson --depot 146.82,-19.26 --nearest 40 --robots 4 \\
-        --population 2000 --workers 1 [--info 0.1 --lookahead 2]
+        --population 2000 --workers 1 [--info 0.1 --lookahead 2] [--with-person]
 """
 
 from __future__ import annotations
@@ -128,11 +130,17 @@ def _tstar(job: tuple[TrialSpec, np.ndarray]) -> np.ndarray:
     return planning.solve(sc, w, solver=spec.tstar_solver, seed=0).features(sc)
 
 
-def _person(job: tuple[TrialSpec, np.ndarray, np.ndarray, float, float]) -> tuple[list[float], list[float]]:
-    """One trial's person through the population learner and through the experiment's learner."""
-    spec, W, phis, info, lookahead = job
+def _person(
+    job: tuple[TrialSpec, np.ndarray, np.ndarray, float, float, bool],
+) -> tuple[list[float], list[float]]:
+    """One trial's person through the population learner (whose population also holds the person with
+    ``with_person``) and through the experiment's learner."""
+    spec, W, phis, info, lookahead, with_person = job
     sc, w_star, (s_learn, s_user, _) = trial_user(spec)
-    r_star = float(strongest_plan(spec, sc, w_star).reward)
+    tstar = strongest_plan(spec, sc, w_star)
+    r_star = float(tstar.reward)
+    if with_person:
+        W, phis = np.vstack([W, w_star]), np.vstack([phis, tstar.features(sc)])
     _, user = start_session(spec, sc, w_star, s_learn, s_user, spec.methods[0])
     pop = session(sc, W, phis, user, w_star, r_star, spec.answers, spec.beta, info, lookahead, spec.tstar_solver)
     state, user = start_session(spec, sc, w_star, s_learn, s_user, spec.methods[0])
@@ -151,6 +159,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--population", type=positive_int, default=2000, help="people the population learner knows")
     ap.add_argument("--info", type=nonneg_float, default=0.0, help="weight of the answer's information (bits)")
     ap.add_argument("--lookahead", type=nonneg_float, default=0.0, help="weight of the knowledge gradient")
+    ap.add_argument(
+        "--with-person", action="store_true", help="the population also holds the person asked (w*, its T*)"
+    )
     ap.add_argument("--workers", type=positive_int, default=1, help="local worker processes")
     args = ap.parse_args(argv)
     sspec, types, methods = trial_setup(ap, args, one_learner=True)
@@ -166,11 +177,12 @@ def main(argv: list[str] | None = None) -> int:
         specs = [trial_spec(args, sspec, kind, i, methods) for i in range(args.trials)]
         W = population(sc, kind, args.population, args.seed)
         phis = np.array(run([(specs[0], w) for w in W], workers=args.workers, trial=_tstar, progress=False))
-        jobs = [(s, W, phis, args.info, args.lookahead) for s in specs]
+        jobs = [(s, W, phis, args.info, args.lookahead, args.with_person) for s in specs]
         res = run(jobs, workers=args.workers, trial=_person, progress=False)
         pop, mine = np.array([r[0] for r in res]), np.array([r[1] for r in res])
         print(
-            f"{kind}: {args.trials} people, a population of {args.population} ({args.tstar_solver} T*), "
+            f"{kind}: {args.trials} people, a population of {args.population} ({args.tstar_solver} T*)"
+            f"{' and the person asked' if args.with_person else ''}, "
             f"information {args.info:g}, lookahead {args.lookahead:g}; {time.perf_counter() - t0:.0f} s"
         )
         what = ", ".join(f"{k}={v}" for k, v in args.default_option) or "as shipped"

@@ -58,3 +58,16 @@ def test_bad_flags_are_clear_errors(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["--trials", "1", "--population", "0"])
     assert exc.value.code == 2 and "--population" in capsys.readouterr().err
+
+
+def test_with_the_person_in_the_population_a_careful_person_is_found(capsys):
+    """``--with-person``: the population holds the person asked besides one other member; a careful person
+    (beta 1000) is told apart within five answers, so the population learner ends at the person's T*."""
+    main(
+        ["--user-types", "focused", "--trials", "2", "--answers", "6", "--beta", "1000"]
+        + ["--population", "1", "--with-person", "--tstar-seeds", "1"]
+    )
+    out = capsys.readouterr().out
+    assert "and the person asked" in out
+    row = next(line for line in out.splitlines() if line.startswith("| 5 |"))
+    assert float(row.split("|")[2]) >= 0.999, out
