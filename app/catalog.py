@@ -128,11 +128,12 @@ def precheck_upload(data: Any, settings: Settings) -> None:
 
 
 def check_robot_numbers(data: Mapping[str, Any], max_robots: int) -> None:
-    """Refuse start/end points numbered beyond the robots a session may have (the number makes the fleet)."""
+    """Refuse robots numbered beyond those a session may have (a start/end point's number makes the fleet; the
+    upload schema bounds every feature's ``robot`` alike)."""
     for k, f in enumerate(data.get("features") or []):
         props = f.get("properties") if isinstance(f, Mapping) else None
-        robot = props.get("robot") if isinstance(props, Mapping) and props.get("role") is not None else None
-        if isinstance(robot, int) and not isinstance(robot, bool) and robot > max_robots:
+        robot = G.robot_number(props.get("robot") if isinstance(props, Mapping) else None, f"feature {k}")
+        if robot is not None and robot > max_robots:
             raise S.ScenarioError(f"feature {k}: robot {robot}; a fleet has at most {max_robots} robots")
 
 

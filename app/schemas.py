@@ -123,7 +123,8 @@ def scenario_upload_schema() -> dict[str, Any]:
                     "K robots; robots without their own points start and end at the depot.",
                     "properties": {
                         "role": {"enum": ["depot", "start", "end"]},
-                        "robot": {"type": "integer", "minimum": 1, "maximum": MAX_ROBOTS},
+                        # null is "no robot", as GIS exports write an empty attribute
+                        "robot": {"type": ["integer", "null"], "minimum": 1, "maximum": MAX_ROBOTS},
                     },
                     "propertyNames": {"pattern": NO_NUL},
                     "additionalProperties": _json_value(),

@@ -111,6 +111,17 @@ def load_regions(
 DEPOT_ROLES = ("depot", "start", "end")
 
 
+def robot_number(robot: Any, label: str) -> int | None:
+    """A feature's ``properties.robot``: ``None`` when absent (or null), else a whole number from 1 (``2.0``
+    is 2: GIS tools write number attributes as decimals), or a :class:`ScenarioError` naming the feature."""
+    if robot is None:
+        return None
+    whole = isinstance(robot, int) or (isinstance(robot, float) and robot.is_integer())
+    if isinstance(robot, bool) or not whole or robot < 1:
+        raise ScenarioError(f"{label}: robot must be a whole number from 1, got {robot!r}")
+    return int(robot)
+
+
 def split_depots(data: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
     """A FeatureCollection split into its regions and its start/end points.
 
@@ -125,10 +136,12 @@ def split_depots(data: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any
     keep, points = [], {}
     for k, feat in enumerate(feats):
         props = feat.get("properties") if isinstance(feat, Mapping) else None
+        label = f"feature {k}"
+        robot = robot_number(props.get("robot") if isinstance(props, Mapping) else None, label)
         if not isinstance(props, Mapping) or props.get("role") is None:
-            keep.append(feat)
+            keep.append(feat)  # a region: its robot (checked, so a slip is not silently dropped) is not used
             continue
-        label, role = f"feature {k}", props["role"]
+        role = props["role"]
         if role not in DEPOT_ROLES:
             raise ScenarioError(f"{label}: role must be one of {list(DEPOT_ROLES)}, got {role!r}")
         geom = feat.get("geometry")
@@ -137,13 +150,10 @@ def split_depots(data: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any
             raise ScenarioError(f"{label}: a {role} must be a Point geometry [longitude, latitude]")
         xy = as_pair(coords[:2], f"{label} ({role})")
         check_lonlat(xy[None], f"{label} ({role})")
-        robot = props.get("robot")
         if robot is None:
             if role != "depot":
                 raise ScenarioError(f"{label}: a {role} needs the robot it belongs to (properties.robot: 1, 2, ...)")
             key: Any = "depot"
-        elif isinstance(robot, bool) or not isinstance(robot, int) or robot < 1:
-            raise ScenarioError(f"{label}: robot must be a whole number from 1, got {robot!r}")
         else:
             key = (role, robot)
         if key in points:

@@ -338,6 +338,9 @@ BAD_UPLOADS = [
         "latitude",
     ),
     (json.dumps(_fc({"type": "Point", "coordinates": ["a", "b"]})).encode(), 422, "feature 0"),
+    # a region's robot is not used, but the schema bounds it on every feature: a slip is named, not dropped
+    (json.dumps(_fc(_square(146, -18))).replace('"name": "r0"', '"robot": 0.0', 1).encode(), 422, "robot must be"),
+    (json.dumps(_fc(_square(146, -18))).replace('"name": "r0"', '"robot": 99', 1).encode(), 422, "at most"),
     (json.dumps(_fc(_square(146, -18)))[:-1].encode() + b', "seed": -3}', 422, "seed"),
     (json.dumps(_fc(_square(146, -18))).replace("-18.0]", "NaN]", 1).encode(), 422, "finite"),
     (json.dumps(_fc(*[_square(146 + 0.0001 * i, -18) for i in range(MAX_REGIONS + 1)])).encode(), 413, "regions"),

@@ -238,6 +238,12 @@ def test_a_file_places_each_robots_start_and_end():
     assert sc.n_robots == 3
     assert sc.starts.tolist() == [[146.1, -18.2], [146.3, -18.0], [145.9, -18.3]]
     assert sc.ends.tolist() == [[146.1, -18.2], [146.4, -18.0], [145.9, -18.3]]
+    # a GIS export's decimal robot numbers are the same robots
+    for f in fc["features"]:
+        if f["properties"].get("robot") is not None:
+            f["properties"]["robot"] = float(f["properties"]["robot"])
+    again = G.from_geojson(fc, seed=3)
+    assert again.n_robots == 3 and np.array_equal(again.starts, sc.starts) and np.array_equal(again.ends, sc.ends)
     with pytest.raises(ScenarioError, match="start and end points for 3 robots, not 2"):
         G.from_geojson(fc, robots=2)
 
@@ -251,6 +257,7 @@ def test_a_file_places_each_robots_start_and_end():
         ([role_point(146.3, -18.0, "start", 1), role_point(146.0, -18.0, "start", 1)], "a second start for robot 1"),
         ([role_point(146.3, -18.0, "harbour")], "role must be one of"),
         ([role_point(146.3, -18.0, "start", 0)], "robot must be a whole number from 1"),
+        ([role_point(146.3, -18.0, "start", 1.5)], "robot must be a whole number from 1"),
         ([role_point(146.3, -98.0, "depot")], "latitude"),
         ([{**role_point(0, 0, "depot"), "geometry": square(146.0, -18.0)}], "must be a Point geometry"),
         ([], "no depot"),
@@ -261,3 +268,15 @@ def test_bad_start_and_end_points_are_named(extra, message):
     fc["features"] += extra
     with pytest.raises(ScenarioError, match=message):
         G.from_geojson(fc)
+
+
+@pytest.mark.parametrize("robot", [0, 0.0, -2, 1.5, "1", True])
+def test_a_regions_robot_number_is_checked_like_a_start_points(robot):
+    """A region does not use ``properties.robot``, but a bad one is refused rather than dropped unseen (the upload
+    schema bounds it on every feature); null is no robot."""
+    fc = collection(square(146.0, -18.0))
+    fc["features"][0]["properties"] = {"robot": robot}
+    with pytest.raises(ScenarioError, match=r"feature 0: robot must be a whole number from 1"):
+        G.from_geojson(fc, (146.1, -18.2))
+    fc["features"][0]["properties"] = {"robot": None, "name": "reef"}
+    assert G.from_geojson(fc, (146.1, -18.2)).n_regions == 1
