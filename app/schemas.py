@@ -120,10 +120,10 @@ def scenario_upload_schema() -> dict[str, Any]:
                     "description": "'name' names the region. A Point feature with a 'role' is a start or end point, "
                     "not a region: 'depot' (start and end), 'start' or 'end' of robot 'robot' (1, 2, ...; a "
                     "'depot' without one is the fleet's). A file placing points for robots 1..K fixes the fleet at "
-                    "K robots; robots without their own points start and end at the depot.",
+                    "K robots; robots without their own points start and end at the depot. null for either is none.",
                     "properties": {
-                        "role": {"enum": ["depot", "start", "end"]},
-                        # null is "no robot", as GIS exports write an empty attribute
+                        # null is "none" (a region; no robot), as GIS exports write an empty attribute
+                        "role": {"enum": ["depot", "start", "end", None]},
                         "robot": {"type": ["integer", "null"], "minimum": 1, "maximum": MAX_ROBOTS},
                     },
                     "propertyNames": {"pattern": NO_NUL},

@@ -273,10 +273,10 @@ def test_bad_start_and_end_points_are_named(extra, message):
 @pytest.mark.parametrize("robot", [0, 0.0, -2, 1.5, "1", True])
 def test_a_regions_robot_number_is_checked_like_a_start_points(robot):
     """A region does not use ``properties.robot``, but a bad one is refused rather than dropped unseen (the upload
-    schema bounds it on every feature); null is no robot."""
+    schema bounds it on every feature); null is no robot, and a null role is a region."""
     fc = collection(square(146.0, -18.0))
     fc["features"][0]["properties"] = {"robot": robot}
     with pytest.raises(ScenarioError, match=r"feature 0: robot must be a whole number from 1"):
         G.from_geojson(fc, (146.1, -18.2))
-    fc["features"][0]["properties"] = {"robot": None, "name": "reef"}
+    fc["features"][0]["properties"] = {"robot": None, "role": None, "name": "reef"}
     assert G.from_geojson(fc, (146.1, -18.2)).n_regions == 1
