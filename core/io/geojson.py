@@ -128,7 +128,8 @@ def split_depots(data: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any
     Returns ``(regions, points)``: ``regions`` the collection without the features that have a
     ``properties.role`` in :data:`DEPOT_ROLES`; ``points`` maps ``"depot"`` to the fleet's ``[lon, lat]`` (if
     given) and ``(role, robot)`` keys (robot numbered from 1) to each robot's own. Raises
-    :class:`ScenarioError` naming the feature for a role point that is not one Point or names a robot twice.
+    :class:`ScenarioError` naming the feature for a role point that is not one Point or names a robot twice, and
+    for a robot number (on any feature) that is not a whole number from 1.
     """
     feats = data.get("features")
     if not isinstance(feats, list):
