@@ -23,11 +23,12 @@ here estimates the weights by the Chebyshev centre of the consistent polytope.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
 from ..users import BETA, accept_probability
+from .polytope import Polytope
 from .state import P_CUT, Candidate, Context, register
 
 #: Probable regions per max-regret query (Section V-A).
@@ -84,9 +85,8 @@ def max_regret_deterministic(ctx: Context) -> list[Candidate]:
     cc = poly.chebyshev_centre()
     if vertex is None or cc is None:
         return []
-    tries = [vertex, 0.5 * (vertex + cc[0]), cc[0]]
     seen = []
-    for w in tries + list(poly.sample(DETERMINISTIC_SAMPLES, ctx.rng)):
+    for w in _weights_to_try(poly, vertex, cc[0], ctx.rng):
         c = ctx.candidate(w, regret(ctx))
         if c.score > REGRET_TOL and ctx.differs(c.phi):
             return [c]
@@ -101,6 +101,18 @@ def max_regret_deterministic(ctx: Context) -> list[Candidate]:
             if c.score > REGRET_TOL and ctx.differs(c.phi):
                 return [c]
     return []
+
+
+def _weights_to_try(
+    poly: Polytope, vertex: np.ndarray, centre: np.ndarray, rng: np.random.Generator
+) -> Iterator[np.ndarray]:
+    """The deterministic method's weights in order: the vertex, the midpoint, the centre, then uniform samples.
+    The samples are drawn only when asked for: hit-and-run's burn-in grows as D^2 (a minute on a map of 300
+    regions), and the vertex almost always gives a valid cut."""
+    yield vertex
+    yield 0.5 * (vertex + centre)
+    yield centre
+    yield from poly.sample(DETERMINISTIC_SAMPLES, rng)
 
 
 def first_differing(ctx: Context, draw: Callable[[], np.ndarray | None]) -> list[Candidate]:

@@ -1,8 +1,10 @@
-"""The paper's learners (Section IV-V): the information-gain score."""
+"""The paper's learners (Section IV-V): the information-gain score, the deterministic method's fallback weights."""
 
 import numpy as np
+import pytest
 
 from core.learning import paper
+from core.learning.polytope import Polytope
 
 
 def test_mutual_information_prefers_a_query_that_splits_the_samples():
@@ -13,3 +15,23 @@ def test_mutual_information_prefers_a_query_that_splits_the_samples():
     agree = np.array([1.0, 1.0])  # every sample prefers it: no information
     assert paper.mutual_information(a, split, samples) > 5 * paper.mutual_information(a, agree, samples)
     assert 0 <= paper.mutual_information(a, split, samples) <= 1
+
+
+def test_the_deterministic_method_samples_only_after_the_vertex_the_midpoint_and_the_centre(monkeypatch) -> None:
+    # Hit-and-run's burn-in grows as D^2: drawn for every question, it took seconds on a map of 161 regions.
+    poly = Polytope(6, [[1.0, -1.0, 0.0, 0.0, 0.0, 0.0]])  # w_0 >= w_1
+    vertex = poly.minimize(np.array([0.0, 0.0, 1.0, 1.0, 1.0, 1.0]))
+    centre, _ = poly.chebyshev_centre()
+    calls: list[int] = []
+    real = Polytope.sample
+    monkeypatch.setattr(Polytope, "sample", lambda self, n, rng, **kw: calls.append(n) or real(self, n, rng, **kw))
+    tries = paper._weights_to_try(poly, vertex, centre, np.random.default_rng(0))
+    first = [next(tries) for _ in range(3)]
+    assert calls == []
+    np.testing.assert_allclose(first[0], vertex)
+    np.testing.assert_allclose(first[1], 0.5 * (vertex + centre))
+    np.testing.assert_allclose(first[2], centre)
+    rest = list(tries)
+    assert calls == [paper.DETERMINISTIC_SAMPLES] and len(rest) == paper.DETERMINISTIC_SAMPLES
+    for w in rest:  # uniform samples of P: on the simplex and inside the cut
+        assert w.sum() == pytest.approx(1.0) and np.all(w >= 0) and w[0] >= w[1] - 1e-12
