@@ -58,11 +58,14 @@ def source_hash() -> str:
 
 
 def _writable(path: Path) -> bool:
+    # A probe file of this call's own: with one shared name, processes starting together (test workers, a
+    # server and its prefetch process) removed each other's probe, judged the folder read-only and compiled
+    # every kernel again in the fallback folder.
     try:
         path.mkdir(parents=True, exist_ok=True)
-        probe = path / ".probe"
-        probe.write_bytes(b"")
-        probe.unlink()
+        fd, probe = tempfile.mkstemp(prefix=".probe-", dir=path)
+        os.close(fd)
+        os.unlink(probe)
         return True
     except OSError:
         return False

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import multiprocessing
 import shutil
 from pathlib import Path
 
@@ -33,3 +34,16 @@ def test_the_cache_folder_is_writable_and_named_after_the_sources(tmp_path, monk
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "file"))
     (tmp_path / "file").write_text("not a folder")
     assert _jit.cache_dir().name.startswith("numba-")  # falls back next to the sources or the user's cache
+
+
+def _read_only_verdicts(folder: str) -> int:
+    return sum(not _jit._writable(Path(folder)) for _ in range(200))
+
+
+def test_processes_probing_the_cache_folder_together_all_find_it_writable(tmp_path):
+    # Test workers, servers and prefetch processes start together and each picks the cache folder: a false
+    # "read-only" sends one to a fallback folder where it compiles every kernel again (a minute under load).
+    with multiprocessing.get_context("spawn").Pool(4) as pool:
+        verdicts = pool.map(_read_only_verdicts, [str(tmp_path)] * 8)
+    assert sum(verdicts) == 0
+    assert list(tmp_path.iterdir()) == []  # every probe removed
