@@ -166,7 +166,15 @@ async def read_json_body(request: Request, limit: int) -> Any:
     response_model=schemas.ScenarioOut,
     tags=["scenarios"],
     openapi_extra={
-        "requestBody": {"required": True, "content": {"application/json": {"schema": schemas.scenario_upload_schema()}}}
+        "requestBody": {
+            "required": True,
+            "content": {
+                "application/json": {
+                    "schema": schemas.scenario_upload_schema(),
+                    "example": schemas.SCENARIO_UPLOAD_EXAMPLE,
+                }
+            },
+        }
     },
     responses={
         201: {
