@@ -417,8 +417,11 @@ def test_openapi_documents_every_endpoint(server: Server) -> None:
         "/api/v1/admin/export",
     } <= paths
     assert not any(p.startswith("/s/") or p == "/" for p in paths)  # pages stay out of the API docs
-    body = spec["paths"]["/api/v1/scenarios"]["post"]["requestBody"]["content"]["application/json"]["schema"]
-    assert "depot" in body["properties"] and "depot" in body["required"]
+    media = spec["paths"]["/api/v1/scenarios"]["post"]["requestBody"]["content"]["application/json"]
+    assert "depot" in media["schema"]["properties"] and "depot" in media["schema"]["required"]
+    # The documented example is an upload the server takes, as it is (the contract run sends it first).
+    r = server.client().post("/api/v1/scenarios", json=media["example"])
+    assert r.status_code == 201 and r.json()["regions"] == len(media["example"]["features"]), r.text
 
 
 def test_ids_no_row_can_have_are_simply_not_found(server: Server) -> None:
