@@ -131,6 +131,16 @@ class Scenario:
             arr.setflags(write=False)
         self._validate()
 
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # Unpickled arrays come back writeable. Read-only again, they keep the guarantee above and match the
+        # compiled kernels' cached machine code (numba compiles a kernel once per read-only flag): a scenario
+        # sent to another process (the app's prefetch process gets one with every job) made it compile every
+        # planning kernel a second time, about a minute.
+        for value in state.values():
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+        self.__dict__.update(state)
+
     def _validate(self) -> None:
         n, L, m = len(self.regions), len(self.points), len(self.budgets)
         if n == 0:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
 import pytest
 
@@ -49,6 +51,25 @@ def test_scenario_arrays_are_read_only():
     s = S.synthetic(3, robots=1)
     with pytest.raises(ValueError):
         s.points[0, 0] = 1.0
+
+
+def test_an_unpickled_scenario_is_read_only_and_plans_with_the_compiled_kernels_already_there():
+    # The app's prefetch process gets its scenarios pickled, with every job; writeable arrays there
+    # made numba compile every planning kernel again (its machine code is per read-only flag).
+    from core.planning import ils, plan
+
+    s = S.synthetic(6, robots=2, seed=3)
+    _ = s.dist, s.nodes  # cached arrays travel with the scenario
+    w = np.linspace(1.0, 2.0, s.n_features)
+    before = plan.solve(s, w, "ils", iterations=5)
+    compiled = len(ils.iterate.signatures)
+    copy = pickle.loads(pickle.dumps(s))
+    arrays = {k: v for k, v in vars(copy).items() if isinstance(v, np.ndarray)}
+    assert {"points", "dist", "nodes"} <= set(arrays)
+    assert not any(a.flags.writeable for a in arrays.values())
+    after = plan.solve(copy, w, "ils", iterations=5)
+    assert len(ils.iterate.signatures) == compiled  # no second specialisation compiled
+    assert [t.tolist() for t in after.tours] == [t.tolist() for t in before.tours]
 
 
 def test_synthetic_generator_shape_and_geographic_variant():
