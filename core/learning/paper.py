@@ -108,7 +108,7 @@ def _weights_to_try(
 ) -> Iterator[np.ndarray]:
     """The deterministic method's weights in order: the vertex, the midpoint, the centre, then uniform samples.
     The samples are drawn only when asked for: hit-and-run's burn-in grows as D^2 (a minute on a map of 300
-    regions), and the vertex almost always gives a valid cut."""
+    regions), and on most questions the vertex already gives a valid cut."""
     yield vertex
     yield 0.5 * (vertex + centre)
     yield centre
