@@ -95,9 +95,9 @@ def max_regret_deterministic(ctx: Context) -> list[Candidate]:
     # weights in P where it beats T_curr most; GTOP there has at least that regret.
     seen += [np.asarray(a[key]) for a in ctx.state.answers for key in ("phi_current", "phi_new")]
     for phi in seen:
-        w = poly.minimize(ctx.phi_current - phi)
-        if w is not None and float((phi - ctx.phi_current) @ w) > REGRET_TOL:
-            c = ctx.candidate(w, regret(ctx))
+        best = poly.minimize(ctx.phi_current - phi)
+        if best is not None and float((phi - ctx.phi_current) @ best) > REGRET_TOL:
+            c = ctx.candidate(best, regret(ctx))
             if c.score > REGRET_TOL and ctx.differs(c.phi):
                 return [c]
     return []
