@@ -33,6 +33,16 @@ def _percentile(xs: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(xs), q))
 
 
+def missing_green_zones(n: int | None) -> str | None:
+    """The error for ``--green-zones N`` when the Green Zones file is not there, or None: checked before any
+    server starts, so the command stops with that sentence instead of a traceback after the start-up."""
+    from core.io.geojson import GREEN_ZONES
+
+    if n is not None and not GREEN_ZONES.is_file():
+        return f"--green-zones needs the GBR Green Zones file, which is not at {GREEN_ZONES}"
+    return None
+
+
 def upload_green_zones(url: str, n: int, path: Path | None = None) -> str:
     """Upload the ``n`` Green Zones nearest Townsville; the new scenario's id."""
     import httpx
@@ -251,6 +261,9 @@ def run(args: argparse.Namespace) -> int:
         return 2
     if args.budget_km is not None and not (args.budget_km > 0):
         print("tourpref bench app: --budget-km must be a positive number")
+        return 2
+    if missing := missing_green_zones(args.green_zones):
+        print(f"tourpref bench app: {missing}")
         return 2
     budgets = None if args.budget_km is None else [args.budget_km * 1000.0]
     env = {

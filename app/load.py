@@ -348,6 +348,10 @@ def add_bench_parser(bench: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.url and not args.database_url:
         args._parser.error("--url needs --database-url (the checks count the answers in the database)")
+    from .bench import missing_green_zones
+
+    if missing := missing_green_zones(args.green_zones):
+        args._parser.error(missing)
 
     from .local_server import Server  # the app on uvicorn in a subprocess
 

@@ -8,6 +8,7 @@ asserted.
 
 from __future__ import annotations
 
+import contextlib
 import subprocess
 import sys
 
@@ -59,3 +60,22 @@ def test_bench_load_rejects_url_without_database_url() -> None:
         timeout=60,
     )
     assert proc.returncode == 2 and "--url needs --database-url" in proc.stderr
+
+
+@pytest.mark.parametrize("command", ["app", "load"])
+def test_green_zones_without_the_data_file_stop_with_a_sentence_before_any_server(
+    command: str, monkeypatch, capsys, tmp_path
+) -> None:
+    import core.io.geojson
+    from app.cli import main
+
+    missing = tmp_path / "green_zones.geojson"
+    monkeypatch.setattr(core.io.geojson, "GREEN_ZONES", missing)
+    started = []
+    monkeypatch.setattr("app.local_server.Server.start", lambda self, *a, **k: started.append(self))
+    with pytest.raises(SystemExit) if command == "load" else contextlib.nullcontext():
+        rc = main(["bench", command, "--green-zones", "3"])
+        assert rc == 2
+    out = capsys.readouterr()
+    assert f"--green-zones needs the GBR Green Zones file, which is not at {missing}" in out.out + out.err
+    assert "Traceback" not in out.out + out.err and started == []
