@@ -13,6 +13,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from core import learning, planning
+from core.io import geojson as G
 
 from .config import MAX_BUDGET_M, MAX_QUESTIONS, MAX_REGIONS, MAX_ROBOTS
 
@@ -102,36 +103,8 @@ def _depot() -> dict[str, Any]:
     }
 
 
-def _square(lon: float, lat: float, side: float = 0.05) -> list[list[list[float]]]:
-    """A closed square ring, south-west corner at (lon, lat), ``side`` degrees across."""
-    ring = [[lon, lat], [lon + side, lat], [lon + side, lat + side], [lon, lat + side], [lon, lat]]
-    return [[[round(x, 6), round(y, 6)] for x, y in ring]]
-
-
-#: The upload example the OpenAPI document shows (and the contract run sends first): three reef patches off
-#: Cairns, one a point, and the depot in the harbour.
-SCENARIO_UPLOAD_EXAMPLE: dict[str, Any] = {
-    "type": "FeatureCollection",
-    "name": "Three reef patches",
-    "depot": [145.78, -16.92],
-    "features": [
-        {
-            "type": "Feature",
-            "properties": {"name": "North patch"},
-            "geometry": {"type": "Polygon", "coordinates": _square(145.85, -16.75)},
-        },
-        {
-            "type": "Feature",
-            "properties": {"name": "East patch"},
-            "geometry": {"type": "Polygon", "coordinates": _square(146.0, -16.9)},
-        },
-        {
-            "type": "Feature",
-            "properties": {"name": "Buoy"},
-            "geometry": {"type": "Point", "coordinates": [145.9, -17.0]},
-        },
-    ],
-}
+#: The upload example the OpenAPI document shows (and the contract run sends first): the built-in demo's regions.
+SCENARIO_UPLOAD_EXAMPLE: dict[str, Any] = G.demo_upload()
 
 
 def scenario_upload_schema() -> dict[str, Any]:

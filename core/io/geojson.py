@@ -423,19 +423,26 @@ def green_zones(
 DEMO_FILE = "demo_cairns.geojson"
 
 
-def demo(*, robots: int = 2, seed: int = 0, budget_factor: float = 2.0) -> Scenario:
-    """The built-in demo scenario that ships with the package (works without ``../shared``)."""
+def demo_upload() -> dict[str, Any]:
+    """The built-in demo's regions as an upload (``POST /api/v1/scenarios``): its FeatureCollection with the
+    ``depot`` and ``name`` its metadata gives."""
     text = resources.files("core").joinpath("data", DEMO_FILE).read_text(encoding="utf-8")
     data = json.loads(text)
     meta = data.get("metadata", {})
+    return {**data, "depot": meta.get("depot", [145.7781, -16.9186]), "name": meta.get("name", "Cairns demo")}
+
+
+def demo(*, robots: int = 2, seed: int = 0, budget_factor: float = 2.0) -> Scenario:
+    """The built-in demo scenario that ships with the package (works without ``../shared``)."""
+    data = demo_upload()
     return from_geojson(
         data,
-        meta.get("depot", [145.7781, -16.9186]),
+        data["depot"],
         robots=robots,
         seed=seed,
         budget_factor=budget_factor,
-        name=meta.get("name", "Cairns demo"),
-        metadata=meta,
+        name=data["name"],
+        metadata=data.get("metadata", {}),
     )
 
 
