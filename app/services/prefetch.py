@@ -76,6 +76,9 @@ class Prefetch:
             )
         self._futures: _Jobs = _Jobs(max_entries)  # not thread-safe: always under self._lock
         self._lock = threading.Lock()
+        # Once-per-scenario work of a new session (learning.prepare) in this process: one thread, off the
+        # request path; the planners release the GIL, so requests go on meanwhile.
+        self._prepare = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tourpref-prepare")
 
     @staticmethod
     def key(session_id: str, query_id: str, pick: int) -> str:
@@ -103,6 +106,18 @@ class Prefetch:
                 self.enabled = False
                 return
             self._futures[key] = fut  # past max_entries the oldest job is cancelled and dropped (_Jobs)
+
+    def prepare(self, scen: Scenario, method: str) -> None:
+        """Start the once-per-scenario work ``method``'s questions need (the default learner's plan library)
+        in this process and in the prefetch process, so that neither the session's first question nor its
+        first prefetched one waits for it. Only a head start: a question asked meanwhile waits for the build
+        in its own process instead of repeating it, and asks what it would have asked anyway."""
+        self._prepare.submit(_prepare, scen, method)
+        if self._pool is not None:
+            try:
+                self._pool.submit(_prepare, scen, method)
+            except Exception:  # noqa: BLE001 - a broken pool: the next schedule() reports and drops it
+                pass
 
     def warm(self, timeout: float = 60.0) -> None:
         """Start the prefetch process now and wait until it has imported the app (about a second), so the
@@ -135,6 +150,7 @@ class Prefetch:
             return None
 
     def close(self) -> None:
+        self._prepare.shutdown(wait=False, cancel_futures=True)
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
 
@@ -156,6 +172,15 @@ def next_pair(
     if pair.options is None:
         return pair
     return NextPair(pair.proposal, pair.incumbent, pair.options, render_maps(base, pair.options, scen.points.tolist()))
+
+
+def _prepare(scen: Scenario, method: str) -> None:
+    """In either process: :func:`core.learning.prepare`; a failure only costs the head start (the question
+    computes the same work on demand, and reports any error there)."""
+    try:
+        learning.prepare(scen, method)
+    except Exception:  # noqa: BLE001
+        log.warning("planning ahead for a new session failed; its first question does it", exc_info=True)
 
 
 def _warm() -> None:

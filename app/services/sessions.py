@@ -154,6 +154,7 @@ class Sessions(ServiceBase):
         )
         with transaction(self.factory) as db:
             db.add(sess)
+        self.prefetch.prepare(c.scenario, c.method)  # e.g. the plan library, while the client asks for question 1
         return self.load(sess.id), token
 
     def create_drawn_session(

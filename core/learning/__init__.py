@@ -41,7 +41,8 @@ Chebyshev centre.
 The modules: :mod:`.state` (state, queries, the registry), :mod:`.polytope` (the cut polyhedron and its LPs),
 :mod:`.paper` (the paper's learners), :mod:`.posterior` and :mod:`.bayes` (the project's ``default`` learner,
 a Bayesian posterior with the paper's one-decay-per-region user model), :mod:`.library` (a scenario's plans for
-draws of that learner's prior, an option of it), :mod:`.baselines` (richer-input baselines).
+draws of that learner's prior, some of its candidates; :func:`prepare` plans them ahead), :mod:`.baselines`
+(richer-input baselines).
 Importing this package registers every learner.
 """
 
@@ -59,6 +60,7 @@ from .state import (
     ESTIMATORS,
     FEATURE_ATOL,
     GENERATORS,
+    PREPARERS,
     TIE_BAND,
     Context,
     Estimator,
@@ -79,6 +81,7 @@ __all__ = [
     "estimate",
     "estimate_kind",
     "get",
+    "prepare",
     "propose",
     "record",
     "register",
@@ -102,6 +105,17 @@ def start(scenario: Scenario, method: str = "default", seed: int = 0, solver: st
         dim=scenario.n_features,
         current=[[int(v) for v in t] for t in plan.tours],
     )
+
+
+def prepare(scenario: Scenario, method: str = "default", options: DefaultOptions | None = None) -> None:
+    """Do now the once-per-scenario work ``method``'s questions need (for ``default``: planning the scenario's
+    plan library), so that its first question does not wait for it; nothing for the other methods. The work is
+    cached per process and thread-safe: a question asked meanwhile waits for this build instead of repeating
+    it, so calling this changes no query, only when the time is spent."""
+    get(method)
+    fn = PREPARERS.get(method)
+    if fn is not None:
+        fn(scenario, DEFAULT_OPTIONS if options is None else options)
 
 
 def propose(

@@ -52,14 +52,16 @@ class DefaultOptions:
     # with four robots (docs/experiments.md, "Ablation").
     polish: tuple[str, dict[str, Any]] | None = ("ils", {"iterations": 100})
     polish_top: int = 2  # how many candidates are polished
-    # Value a query's gains in units of each hypothesis' best reward over T_curr and the candidates (a stand-in
-    # for its R(T*)), i.e. in reward ratio, what the experiments measure, instead of raw reward, which weighs
-    # hypotheses whose total reward is large over those with a few reachable regions (off: it helps design users
-    # on the synthetic maps after 5 answers and costs focused scientists as much; docs/experiments.md, "Ablation").
-    ratio: bool = False
+    # Value a query's gains in units of each hypothesis' best reward over T_curr, the candidates and the plan
+    # library (a stand-in for its R(T*)), i.e. in reward ratio, what the experiments measure, instead of raw
+    # reward, which weighs hypotheses whose total reward is large over those with a few reachable regions.
+    # With the library on it helps early answers on the synthetic maps and on held-out coasts; without the
+    # library it costs focused scientists (docs/experiments.md, "Ablation").
+    ratio: bool = True
     # Also offer the tours of the scenario's plan library, planned once for this many draws of the prior
-    # (core.learning.library; 0: off): questions about regions the posterior has not found yet.
-    library: int = 0
+    # (core.learning.library; 0: off): questions about regions the posterior has not found yet, the pool of
+    # the clairvoyant reference with the learner's prior as its population.
+    library: int = 200
 
     def __post_init__(self) -> None:
         if self.prior not in ("decay", "simplex"):
@@ -141,7 +143,15 @@ def posterior_mean(scenario: Scenario, state: LearnerState, options: DefaultOpti
     return posterior_samples(scenario, state.polytope().cuts, state.seed, options)[0].mean(axis=0)
 
 
-@register("default", estimate=posterior_mean)
+def plan_ahead(scenario: Scenario, options: DefaultOptions = DEFAULT_OPTIONS) -> None:
+    """The default learner's once-per-scenario work, done ahead of its first question: the scenario's plan
+    library (0.2 s on the 17 zones; 16 s on 500 synthetic regions with 4 robots and twice the furthest vertex's
+    distance as budget, on a busy 2-core machine)."""
+    if options.library:
+        library.plan_library(scenario, int(options.library))
+
+
+@register("default", estimate=posterior_mean, prepare=plan_ahead)
 def default(ctx: Context) -> list[Candidate]:
     """The project's learner: Bayesian, over a soft posterior with the paper's one-decay-per-region user model.
 
@@ -157,8 +167,8 @@ def default(ctx: Context) -> list[Candidate]:
       the tours with the best expected reward are those for the mean weights) and for single posterior
       samples (Thompson-style diversity); optionally (``tempered``) also for points between the mean and
       those samples, which docs/experiments.md measures: no consistent gain for 1.5x the query time, so off;
-      and (``library``) the plans of the scenario's plan library (:mod:`core.learning.library`), measured
-      there too and off.
+      and (``library``) the plans of the scenario's plan library (:mod:`core.learning.library`): the
+      tours of 200 people drawn from the prior, questions about regions the posterior has not found yet.
       With ``warm`` every candidate's weights are also planned by a descent from T_curr, so the pool holds,
       for the posterior mean, tours at least as good as T_curr under it (off: no measured gain). The best two
       are re-planned with 100 iterations of the iterated local search from their own tours (the fast planner

@@ -227,15 +227,24 @@ Generator = Callable[[Context], list[Candidate]]
 Estimator = Callable[[Scenario, "LearnerState", "DefaultOptions"], np.ndarray]
 GENERATORS: dict[str, Generator] = {}
 ESTIMATORS: dict[str, Estimator] = {}
+#: Once-per-scenario work of a generator, by name, that can be done ahead of its first question.
+Preparer = Callable[[Scenario, "DefaultOptions"], None]
+PREPARERS: dict[str, Preparer] = {}
 
 
-def register(name: str, estimate: Estimator | None = None) -> Callable[[Generator], Generator]:
+def register(
+    name: str, estimate: Estimator | None = None, prepare: Preparer | None = None
+) -> Callable[[Generator], Generator]:
     """Register a query generator under ``name``, with the estimate of its belief (default: the Chebyshev
-    centre of the consistent polytope)."""
+    centre of the consistent polytope) and, if it has any, its once-per-scenario work (``prepare``)."""
 
     def deco(fn: Generator) -> Generator:
         GENERATORS[name] = fn
         ESTIMATORS[name] = estimate or chebyshev_estimate
+        if prepare is not None:
+            PREPARERS[name] = prepare
+        else:
+            PREPARERS.pop(name, None)
         return fn
 
     return deco

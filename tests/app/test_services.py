@@ -1,4 +1,5 @@
-"""The app's services in process: prefetched queries are the on-demand ones, undo, convergence, the prefetch cap."""
+"""The app's services in process: prefetched queries are the on-demand ones, undo, convergence, the prefetch cap,
+work planned ahead for a new session."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import threading
 from datetime import timedelta
 
 import pytest
-from sqlalchemy import select, update
+from sqlalchemy import func, select, update
 
 from app.db import transaction
 from app.errors import BadInput, Conflict
@@ -228,3 +229,26 @@ def test_scenario_list_is_the_rows_and_equals_the_built_scenarios(make_service, 
         fresh.scenario_row("demo").default_budget_m
         == 2.0 * fresh.catalog.base(fresh.scenario_row("demo")).furthest_vertex_distances()[0]
     )
+
+
+def test_a_new_session_plans_its_learner_s_library_before_its_first_question(make_service) -> None:
+    from core.learning import bayes, library
+
+    svc = make_service()
+    budget = svc.default_budget(svc.scenario_row("demo")) * 0.93  # a fleet no other test plans for
+    keys = {}
+    for method, factor in (("default", 1.0), ("max-regret", 0.97)):
+        sess, _ = svc.create_session(
+            "demo", robots=2, budgets=[budget * factor] * 2, questions=3, user_model="noisy", method=method, seed=5
+        )
+        keys[method] = (library.scenario_key(svc.scenario_of(sess)), bayes.DEFAULT_OPTIONS.library)
+        if method == "default":
+            first = sess
+    svc.prefetch._prepare.submit(lambda: None).result(timeout=JOBS_TIMEOUT_S)  # its one thread is past both jobs
+    assert keys["default"] in library._CACHE  # planned ahead, before any question was asked
+    assert keys["max-regret"] not in library._CACHE  # the paper's learners need no library
+    with svc.factory() as db:
+        assert db.scalar(select(func.count()).select_from(QueryRow)) == 0
+    cur = svc.current(first)  # and the first question is the one it would have been without the head start
+    scen = svc.scenario_of(first)
+    assert cur.query.payload == learning.propose(scen, learning.LearnerState.from_dict(first.state)).to_dict()

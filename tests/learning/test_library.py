@@ -71,3 +71,22 @@ def test_sessions_asking_at_once_share_one_build(monkeypatch):
     with ThreadPoolExecutor(4) as pool:
         libs = list(pool.map(lambda _: library.plan_library(scen, 40), range(8)))
     assert len(builds) == 1 and all(lib is libs[0] for lib in libs)
+
+
+def test_prepare_plans_the_default_learner_s_library_ahead_and_nothing_for_other_methods(monkeypatch):
+    scen = synthetic(8, robots=2, seed=13)  # a scenario no other test has built a library for
+    builds = []
+    real = library._build
+    monkeypatch.setattr(library, "_build", lambda *args: builds.append(args[1]) or real(*args))
+    learning.prepare(scen, "max-regret")
+    assert builds == []  # the paper's learners have no once-per-scenario work
+    options = bayes.DEFAULT_OPTIONS.replace(library=10, samples=100, moves=5)
+    learning.prepare(scen, "default", options)
+    assert builds == [10]
+    state = learning.start(scen, "default", seed=4)
+    learning.propose(scen, state, options=options)  # the first question finds the library planned
+    assert builds == [10]
+    learning.prepare(scen, "default", options.replace(library=0))  # library off: nothing to plan
+    assert builds == [10]
+    with pytest.raises(ValueError, match="unknown query method"):
+        learning.prepare(scen, "no-such-method")
