@@ -145,8 +145,8 @@ def posterior_mean(scenario: Scenario, state: LearnerState, options: DefaultOpti
 
 def plan_ahead(scenario: Scenario, options: DefaultOptions = DEFAULT_OPTIONS) -> None:
     """The default learner's once-per-scenario work, done ahead of its first question: the scenario's plan
-    library (0.2 s on the 17 zones; 16 s on 500 synthetic regions with 4 robots and twice the furthest vertex's
-    distance as budget, on a busy 2-core machine)."""
+    library (0.2-8 s on the 17-161 Green Zones nearest Townsville with 4 robots, 16 s on 500 synthetic regions
+    with budgets of twice the furthest vertex's distance, on a busy 2-core machine)."""
     if options.library:
         library.plan_library(scenario, int(options.library))
 
