@@ -13,7 +13,7 @@ import multiprocessing
 import os
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Hashable, Mapping
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
 from typing import Any
 
@@ -39,6 +39,9 @@ TAKE_TIMEOUT_S = 0.25
 #: each of 32 people thinking at once on one process; past that the oldest job is cancelled and its query,
 #: if it is ever needed, computed on demand.
 PREFETCH_CACHE_SIZE = 64
+
+#: Fleets (scenario, robots, budgets, method) remembered as planned ahead, per process (learning.prepare).
+PREPARED_FLEETS = 256
 
 
 class _Jobs(LRUCache):
@@ -79,6 +82,9 @@ class Prefetch:
         # Once-per-scenario work of a new session (learning.prepare) in this process: one thread, off the
         # request path; the planners release the GIL, so requests go on meanwhile.
         self._prepare = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tourpref-prepare")
+        # Fleets already planned ahead: a study's sessions share one, and sending its scenario (megabytes near
+        # the upload caps) to the prefetch process again for every session would be work done twice.
+        self._prepared: LRUCache = LRUCache(PREPARED_FLEETS)  # under self._lock
 
     @staticmethod
     def key(session_id: str, query_id: str, pick: int) -> str:
@@ -107,11 +113,16 @@ class Prefetch:
                 return
             self._futures[key] = fut  # past max_entries the oldest job is cancelled and dropped (_Jobs)
 
-    def prepare(self, scen: Scenario, method: str) -> None:
+    def prepare(self, key: Hashable, scen: Scenario, method: str) -> None:
         """Start the once-per-scenario work ``method``'s questions need (the default learner's plan library)
         in this process and in the prefetch process, so that neither the session's first question nor its
-        first prefetched one waits for it. Only a head start: a question asked meanwhile waits for the build
-        in its own process instead of repeating it, and asks what it would have asked anyway."""
+        first prefetched one waits for it; once per ``key`` (the scenario, fleet and method) among the recent
+        ones. Only a head start: a question asked meanwhile waits for the build in its own process instead of
+        repeating it, and asks what it would have asked anyway."""
+        with self._lock:
+            if key in self._prepared:
+                return
+            self._prepared[key] = True
         self._prepare.submit(_prepare, scen, method)
         if self._pool is not None:
             try:

@@ -154,7 +154,8 @@ class Sessions(ServiceBase):
         )
         with transaction(self.factory) as db:
             db.add(sess)
-        self.prefetch.prepare(c.scenario, c.method)  # e.g. the plan library, while the client asks for question 1
+        # e.g. the plan library, while the client asks for question 1
+        self.prefetch.prepare((c.row.id, c.robots, tuple(c.budgets), c.method), c.scenario, c.method)
         return self.load(sess.id), token
 
     def create_drawn_session(

@@ -246,6 +246,11 @@ def test_a_new_session_plans_its_learner_s_library_before_its_first_question(mak
             first = sess
     svc.prefetch._prepare.submit(lambda: None).result(timeout=JOBS_TIMEOUT_S)  # its one thread is past both jobs
     assert keys["default"] in library._CACHE  # planned ahead, before any question was asked
+    jobs = []
+    submit = svc.prefetch._prepare.submit
+    svc.prefetch._prepare.submit = lambda *a: jobs.append(a) or submit(*a)
+    svc.create_session("demo", robots=2, budgets=[budget] * 2, questions=3, user_model="noisy", seed=6)
+    assert jobs == []  # a second session on that fleet (a study's, say) sends nothing again
     assert keys["max-regret"] not in library._CACHE  # the paper's learners need no library
     with svc.factory() as db:
         assert db.scalar(select(func.count()).select_from(QueryRow)) == 0
