@@ -10,7 +10,9 @@ row of a Markdown table:
 * for each of ``--methods`` (default ``default`` and ``max-regret``): the median and 95th percentile of one
   question (``core.learning.propose``, the learner's whole step, planner ``local``) over ``--users`` simulated
   Boltzmann users of the experiments' design answering ``--questions`` questions each; the first question
-  of a session is included.
+  of a session is included;
+* with ``default`` among the methods: the seconds its plan library (:mod:`core.learning.library`, planned
+  once per map and fleet, before the first question) takes to plan on one thread and on every core.
 
 ``--synthetic`` replaces the reef by random regions (:func:`core.scenario.synthetic`, geographic, in a
 600 km square around the depot): maps larger than the reef, up to the app's 500-region cap.
@@ -32,6 +34,7 @@ import numpy as np
 
 from .. import learning, planning
 from ..io.geojson import GREEN_ZONES, TOWNSVILLE, green_zones
+from ..learning import library
 from ..scenario import ScenarioError, synthetic
 from ..users import USER_TYPES, BoltzmannUser, design_weights
 from . import BenchError
@@ -133,6 +136,13 @@ def solve_times(sc: Any, solves: int, seed: int) -> dict[str, list[float]]:
     return out
 
 
+def library_seconds(sc: Any, threads: int) -> float:
+    """Seconds to plan the default learner's plan library for ``sc`` (uncached) on ``threads`` threads."""
+    t0 = time.perf_counter()
+    library.build(sc, learning.DEFAULT_OPTIONS.library, threads=threads)
+    return time.perf_counter() - t0
+
+
 def question_times(sc: Any, method: str, users: int, questions: int, seed: int) -> list[float]:
     """Seconds per ``propose`` over ``users`` simulated people answering ``questions`` questions each."""
     types = list(USER_TYPES.values())
@@ -166,6 +176,10 @@ def run(args: argparse.Namespace) -> int:
     core.warm_up()
     head = "| regions | vertices | robots | km | greedy ms | local ms | ILS-30 ms |"
     rule = "|---|---|---|---|---|---|---|"
+    threads = library.BUILD_THREADS
+    if "default" in methods:
+        head += f" library s, 1 thread | library s, {threads} threads |"
+        rule += "---|---|"
     for m in methods:
         head += f" {m} median ms | {m} p95 ms |"
         rule += "---|---|"
@@ -204,6 +218,9 @@ def run(args: argparse.Namespace) -> int:
                     + " | ".join(f"{_median_ms(st[label]):.2f}" for label, _, _ in SOLVERS)
                     + " |"
                 )
+                if "default" in methods:
+                    row["library_s"] = {n_: library_seconds(sc, n_) for n_ in (1, threads)}
+                    line += " " + " | ".join(f"{t:.2f}" for t in row["library_s"].values()) + " |"
                 for method in methods:
                     qt = question_times(sc, method, args.users, args.questions, args.seed)
                     row["question_s"][method] = qt

@@ -54,8 +54,12 @@ from .. import planning
 from ..features import features
 from ..scenario import Scenario
 from ..users import SAME
-from . import paper  # noqa: F401  (registers the paper's learners)
+from . import (
+    library,
+    paper,  # noqa: F401  (registers the paper's learners)
+)
 from .bayes import DEFAULT_OPTIONS, DefaultOptions
+from .library import Library
 from .state import (
     ESTIMATORS,
     FEATURE_ATOL,
@@ -75,9 +79,11 @@ __all__ = [
     "ESTIMATORS",
     "GENERATORS",
     "LearnerState",
+    "Library",
     "QUERY_SOLVER",
     "Query",
     "SAME",
+    "adopt",
     "estimate",
     "estimate_kind",
     "get",
@@ -107,15 +113,21 @@ def start(scenario: Scenario, method: str = "default", seed: int = 0, solver: st
     )
 
 
-def prepare(scenario: Scenario, method: str = "default", options: DefaultOptions | None = None) -> None:
+def prepare(scenario: Scenario, method: str = "default", options: DefaultOptions | None = None) -> Library | None:
     """Do now the once-per-scenario work ``method``'s questions need (for ``default``: planning the scenario's
     plan library), so that its first question does not wait for it; nothing for the other methods. The work is
     cached per process and thread-safe: a question asked meanwhile waits for this build instead of repeating
-    it, so calling this changes no query, only when the time is spent."""
+    it, so calling this changes no query, only when the time is spent.
+
+    Returns what was built (picklable), or None: another process given it by :func:`adopt` skips the build."""
     get(method)
     fn = PREPARERS.get(method)
-    if fn is not None:
-        fn(scenario, DEFAULT_OPTIONS if options is None else options)
+    return None if fn is None else fn(scenario, DEFAULT_OPTIONS if options is None else options)
+
+
+def adopt(prepared: Library) -> None:
+    """Keep work :func:`prepare` did in another process as this process's own (its plan library)."""
+    library.adopt(prepared)
 
 
 def propose(

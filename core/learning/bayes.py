@@ -143,12 +143,12 @@ def posterior_mean(scenario: Scenario, state: LearnerState, options: DefaultOpti
     return posterior_samples(scenario, state.polytope().cuts, state.seed, options)[0].mean(axis=0)
 
 
-def plan_ahead(scenario: Scenario, options: DefaultOptions = DEFAULT_OPTIONS) -> None:
+def plan_ahead(scenario: Scenario, options: DefaultOptions = DEFAULT_OPTIONS) -> library.Library | None:
     """The default learner's once-per-scenario work, done ahead of its first question: the scenario's plan
-    library (0.2-8 s on the 17-161 Green Zones nearest Townsville with 4 robots, 16 s on 500 synthetic regions
-    with budgets of twice the furthest vertex's distance, on a busy 2-core machine)."""
-    if options.library:
-        library.plan_library(scenario, int(options.library))
+    library (returned; None with the library off)."""
+    if not options.library:
+        return None
+    return library.plan_library(scenario, int(options.library))
 
 
 @register("default", estimate=posterior_mean, prepare=plan_ahead)

@@ -10,12 +10,14 @@ does not hold. It is the pool of the clairvoyant reference (:mod:`benchmarks.que
 ``T*`` for a population of people) with the learner's prior as the population.
 
 The library depends only on the scenario and its size, not on a person: it is planned once per scenario and
-process (a cache keyed on the scenario's content) and shared by every session.
+process (a cache keyed on the scenario's content) and shared by every session. Another process that needs the
+same library (the app's prefetch process) can be handed it (:func:`adopt`) instead of planning it again.
 """
 
 from __future__ import annotations
 
 import hashlib
+import os
 import threading
 from dataclasses import dataclass
 
@@ -31,12 +33,17 @@ from .posterior import prior_particles
 POLISH_ITERATIONS = 0
 #: The library's random stream: one fixed library per scenario and size, whoever asks.
 LIBRARY_SEED = 20220401
+#: Threads the build plans on: every core this process may use. A new session's first question waits for the
+#: build, and the compiled planners release the GIL; the plans do not depend on the count.
+BUILD_THREADS = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 @dataclass(frozen=True)
 class Library:
-    """Plans for ``len(weights)`` prior draws: their weights (rows, one per feature), tours and features."""
+    """Plans for ``len(weights)`` prior draws: their weights (rows, one per feature), tours and features, and
+    the cache key they were planned for (the scenario's digest and the size)."""
 
+    key: tuple[bytes, int]
     weights: np.ndarray
     tours: tuple[tuple[np.ndarray, ...], ...]
     phis: np.ndarray
@@ -62,8 +69,8 @@ def scenario_key(scenario: Scenario) -> bytes:
 def plan_library(scenario: Scenario, size: int) -> Library:
     """The scenario's library of ``size`` plans (cached): :func:`prior_draws` (one decay per region, decay
     shares shared by a person, the concentration of the region weights log-uniform), planned by the fast
-    planner in one kernel call and, when :data:`POLISH_ITERATIONS` is positive, polished with that many
-    iterations of the iterated local search."""
+    planner (:func:`build`, on :data:`BUILD_THREADS` threads) and, when :data:`POLISH_ITERATIONS` is
+    positive, polished with that many iterations of the iterated local search."""
     key = (scenario_key(scenario), int(size))
     with _LOCK:
         hit: Library | None = _CACHE.get(key)
@@ -74,11 +81,18 @@ def plan_library(scenario: Scenario, size: int) -> Library:
         with _LOCK:
             hit = _CACHE.get(key)
         if hit is None:
-            hit = _build(scenario, int(size))
+            hit = build(scenario, int(size))
             with _LOCK:
                 _CACHE[key] = hit
                 _BUILDING.pop(key, None)
     return hit
+
+
+def adopt(lib: Library) -> None:
+    """Keep ``lib``, planned by another process or thread for the same scenario and size, as this process's
+    library for them: the next :func:`plan_library` call for that key returns it instead of planning it."""
+    with _LOCK:
+        _CACHE[lib.key] = lib
 
 
 def prior_draws(scenario: Scenario, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -88,12 +102,15 @@ def prior_draws(scenario: Scenario, n: int, rng: np.random.Generator) -> np.ndar
     return prior_particles("decay", scenario.n_regions, G, n, rng, shared=1.0, beta=None, concentration=None).weights(G)
 
 
-def _build(scenario: Scenario, size: int) -> Library:
+def build(scenario: Scenario, size: int, *, threads: int = BUILD_THREADS) -> Library:
+    """Plan the library of :func:`plan_library` without its cache, on ``threads`` threads (the same library
+    on any number)."""
     W = prior_draws(scenario, size, np.random.default_rng(LIBRARY_SEED))
-    plans = planning.solve_many(scenario, list(W), "local", seed=0)
+    plans = planning.solve_many(scenario, list(W), "local", seed=0, threads=threads)
     if POLISH_ITERATIONS:
         plans = [
             planning.solve(scenario, w, solver="ils", seed=0, start=p.tours, iterations=POLISH_ITERATIONS)
             for w, p in zip(W, plans, strict=True)
         ]
-    return Library(W, tuple(p.tours for p in plans), np.array([p.features(scenario) for p in plans]))
+    phis = np.array([p.features(scenario) for p in plans])
+    return Library((scenario_key(scenario), size), W, tuple(p.tours for p in plans), phis)

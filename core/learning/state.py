@@ -22,6 +22,7 @@ from .polytope import Polytope
 
 if TYPE_CHECKING:
     from .bayes import DefaultOptions
+    from .library import Library
 
 #: Probability that a recorded cut is correct (Algorithm 2, Section V-A).
 P_CUT = 0.8
@@ -227,8 +228,9 @@ Generator = Callable[[Context], list[Candidate]]
 Estimator = Callable[[Scenario, "LearnerState", "DefaultOptions"], np.ndarray]
 GENERATORS: dict[str, Generator] = {}
 ESTIMATORS: dict[str, Estimator] = {}
-#: Once-per-scenario work of a generator, by name, that can be done ahead of its first question.
-Preparer = Callable[[Scenario, "DefaultOptions"], None]
+#: Once-per-scenario work of a generator, by name, that can be done ahead of its first question; it returns
+#: what it built (the plan library), which another process can adopt instead of building it again.
+Preparer = Callable[[Scenario, "DefaultOptions"], "Library | None"]
 PREPARERS: dict[str, Preparer] = {}
 
 

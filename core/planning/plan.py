@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -93,15 +94,34 @@ def solve_many(
     solver: str = "default",
     *,
     seed: int = 0,
+    threads: int = 1,
     **options: object,
 ) -> list[Plan]:
     """``[solve(scenario, w, solver, seed=seed, **options) for w in weights]``, the same plans, with one
     compiled call for the solvers that have a batch kernel (``greedy``, ``local``): a learner that plans
-    twenty candidates per question saves the per-call overhead (a warm ``start=`` is batched too)."""
-    fn = _solver(solver)
+    twenty candidates per question saves the per-call overhead (a warm ``start=`` is batched too).
+
+    ``threads`` > 1 splits the weights into that many contiguous parts planned at once on threads of their
+    own (the compiled planners release the GIL). The plans are the same: each weight vector's plan depends on
+    that vector alone, never on the others planned with it."""
+    if int(threads) < 1:
+        raise ValueError(f"threads must be at least 1, got {threads}")
     ws = [_weights(scenario, w) for w in weights]
+    _solver(solver)
+    parts = [p for p in np.array_split(np.arange(len(ws)), min(int(threads), len(ws))) if p.size] if ws else []
+    if len(parts) <= 1:
+        return _solve_part(scenario, ws, solver, seed, options)
+    with ThreadPoolExecutor(max_workers=len(parts), thread_name_prefix="tourpref-plan") as pool:
+        done = pool.map(lambda idx: _solve_part(scenario, [ws[i] for i in idx], solver, seed, options), parts)
+        return [plan for part in done for plan in part]
+
+
+def _solve_part(
+    scenario: Scenario, ws: list[np.ndarray], solver: str, seed: int, options: dict[str, object]
+) -> list[Plan]:
     batch = BATCHED.get(solver)
     if batch is None or set(options) - {"start"} or not ws:
+        fn = _solver(solver)
         return [_plan(scenario, w, fn(scenario, w, seed=seed, **options), solver) for w in ws]
     return [_plan(scenario, w, tours, solver) for w, tours in zip(ws, batch(scenario, ws, **options), strict=True)]
 

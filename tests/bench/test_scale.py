@@ -8,11 +8,12 @@ from pathlib import Path
 import pytest
 
 from core.cli import main
+from core.learning import library
 
 
 def test_bench_scale_prints_a_row_per_map_and_writes_every_timing(tmp_path, capsys):
     """On the built-in demo file (so without the shared data): nearest regions to Townsville, two sizes, two
-    fleets; one table row each, and the JSON holds every solve and question time."""
+    fleets; one table row each, and the JSON holds every solve, question and library time."""
     from importlib import resources
 
     demo = Path(str(resources.files("core").joinpath("data", "demo_cairns.geojson")))
@@ -49,6 +50,7 @@ def test_bench_scale_prints_a_row_per_map_and_writes_every_timing(tmp_path, caps
         assert set(r["question_s"]) == {"default", "max-regret"} and all(
             1 <= len(v) <= 2 for v in r["question_s"].values()
         )
+        assert set(r["library_s"]) == {"1", str(library.BUILD_THREADS)} and all(t > 0 for t in r["library_s"].values())
 
 
 @pytest.mark.parametrize("flags", [["--sizes", "0"], ["--sizes", "a,b"], ["--budgets-km", "-5"], ["--solves", "0"]])

@@ -61,13 +61,13 @@ def test_default_learner_offers_the_library_plans(scen):
 def test_sessions_asking_at_once_share_one_build(monkeypatch):
     scen = synthetic(9, robots=2, seed=11)  # a scenario no other test has built a library for
     builds = []
-    real = library._build
+    real = library.build
 
     def counted(*args):
         builds.append(args)
         return real(*args)
 
-    monkeypatch.setattr(library, "_build", counted)
+    monkeypatch.setattr(library, "build", counted)
     with ThreadPoolExecutor(4) as pool:
         libs = list(pool.map(lambda _: library.plan_library(scen, 40), range(8)))
     assert len(builds) == 1 and all(lib is libs[0] for lib in libs)
@@ -76,17 +76,45 @@ def test_sessions_asking_at_once_share_one_build(monkeypatch):
 def test_prepare_plans_the_default_learner_s_library_ahead_and_nothing_for_other_methods(monkeypatch):
     scen = synthetic(8, robots=2, seed=13)  # a scenario no other test has built a library for
     builds = []
-    real = library._build
-    monkeypatch.setattr(library, "_build", lambda *args: builds.append(args[1]) or real(*args))
-    learning.prepare(scen, "max-regret")
+    real = library.build
+    monkeypatch.setattr(library, "build", lambda *args: builds.append(args[1]) or real(*args))
+    assert learning.prepare(scen, "max-regret") is None
     assert builds == []  # the paper's learners have no once-per-scenario work
     options = bayes.DEFAULT_OPTIONS.replace(library=10, samples=100, moves=5)
-    learning.prepare(scen, "default", options)
-    assert builds == [10]
+    built = learning.prepare(scen, "default", options)
+    assert builds == [10] and built is library.plan_library(scen, 10)  # what it built, for another process
     state = learning.start(scen, "default", seed=4)
     learning.propose(scen, state, options=options)  # the first question finds the library planned
     assert builds == [10]
-    learning.prepare(scen, "default", options.replace(library=0))  # library off: nothing to plan
+    assert learning.prepare(scen, "default", options.replace(library=0)) is None  # library off: nothing to plan
     assert builds == [10]
     with pytest.raises(ValueError, match="unknown query method"):
         learning.prepare(scen, "no-such-method")
+
+
+def _plan_elsewhere(size: int) -> library.Library:
+    """In a spawned process: the library of the scenario below, planned there."""
+    return learning.prepare(synthetic(9, robots=2, seed=17), "default", bayes.DEFAULT_OPTIONS.replace(library=size))
+
+
+def test_a_library_planned_in_another_process_is_adopted_and_not_planned_again(monkeypatch):
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        built = pool.submit(_plan_elsewhere, 14).result(timeout=120)  # pickled back, as the app sends it
+    scen = synthetic(9, robots=2, seed=17)  # a scenario no other test has built a library for
+    assert built.key == (library.scenario_key(scen), 14)
+    here = library.build(scen, 14, threads=1)  # what this process would plan: the same library
+    np.testing.assert_array_equal(built.weights, here.weights)
+    np.testing.assert_array_equal(built.phis, here.phis)
+    assert all(
+        np.array_equal(a, b)
+        for ta, tb in zip(built.tours, here.tours, strict=True)
+        for a, b in zip(ta, tb, strict=True)
+    )
+    builds = []
+    monkeypatch.setattr(library, "build", lambda *args: builds.append(args) or here)
+    learning.adopt(built)
+    assert library.plan_library(scen, 14) is built and builds == []
+    assert library.plan_library(scen, 15) is here and len(builds) == 1  # another size is another library

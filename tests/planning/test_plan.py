@@ -171,19 +171,27 @@ def test_check_feasible_names_what_is_wrong():
 
 @pytest.mark.parametrize("solver", ["greedy", "local", "ils"])
 def test_solve_many_gives_the_plans_of_solve(solver):
-    """One kernel call for many weight vectors (greedy, local) or a loop (the others): the same plans."""
+    """One kernel call for many weight vectors (greedy, local) or a loop (the others), on one thread or split
+    over several: the same plans, in the order of the weights."""
+    opts = {"iterations": 5} if solver == "ils" else {}
     for seed in range(6):
         scen, _ = random_instance(300 + seed, n_points=25, robots=1 + seed % 3, n_regions=6, hetero=seed % 2 == 0)
         rng = np.random.default_rng(seed)
         ws = [rng.uniform(size=scen.n_features) ** 2 for _ in range(5)] + [np.zeros(scen.n_features)]
-        many = P.solve_many(scen, ws, solver, iterations=5) if solver == "ils" else P.solve_many(scen, ws, solver)
-        for w, plan in zip(ws, many, strict=True):
-            one = P.solve(scen, w, solver, iterations=5) if solver == "ils" else P.solve(scen, w, solver)
-            assert all(np.array_equal(a, b) for a, b in zip(plan.tours, one.tours, strict=True))
-            assert plan.reward == one.reward
-    assert P.solve_many(scen, [], "local") == []
+        one = [P.solve(scen, w, solver, **opts) for w in ws]
+        for threads in (1, 2, 4, 10):  # 10: more threads than weights
+            many = P.solve_many(scen, ws, solver, threads=threads, **opts)
+            assert len(many) == len(ws)
+            for plan, ref in zip(many, one, strict=True):
+                assert all(np.array_equal(a, b) for a, b in zip(plan.tours, ref.tours, strict=True)), threads
+                assert plan.reward == ref.reward
+    assert P.solve_many(scen, [], "local") == [] and P.solve_many(scen, [], "local", threads=2) == []
     with pytest.raises(ValueError, match="non-negative"):
-        P.solve_many(scen, [ws[0], -ws[0]], "local")
+        P.solve_many(scen, [ws[0], -ws[0]], "local", threads=2)
+    with pytest.raises(ValueError, match="threads must be at least 1"):
+        P.solve_many(scen, ws, "local", threads=0)
+    with pytest.raises(ValueError, match="unknown solver"):
+        P.solve_many(scen, ws, "nope", threads=2)
 
 
 def test_check_feasible_raises_under_python_O():
