@@ -248,6 +248,14 @@ def add_bench_parser(bench: argparse._SubParsersAction) -> None:
         metavar="KM",
         help="every robot's budget in km (default: the app's, twice the furthest vertex)",
     )
+    p.add_argument(
+        "--form-seconds",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="with --green-zones: seconds between the upload and the first session (a person filling in the "
+        "session form; default 0)",
+    )
     p.add_argument("--no-pages", action="store_true", help="skip the page timings and the page weight")
     p.set_defaults(func=run)
 
@@ -262,6 +270,9 @@ def run(args: argparse.Namespace) -> int:
     if args.budget_km is not None and not (args.budget_km > 0):
         print("tourpref bench app: --budget-km must be a positive number")
         return 2
+    if not (args.form_seconds >= 0):
+        print("tourpref bench app: --form-seconds must be a number of seconds >= 0")
+        return 2
     if missing := missing_green_zones(args.green_zones):
         print(f"tourpref bench app: {missing}")
         return 2
@@ -272,7 +283,10 @@ def run(args: argparse.Namespace) -> int:
     }
     with serving(args.url, env, prefix="tourpref-bench-") as url:
         if args.green_zones is not None:
+            t0 = time.perf_counter()
             args.scenario = upload_green_zones(url, args.green_zones)
+            print(f"upload of {args.green_zones} Green Zones: {1000 * (time.perf_counter() - t0):.1f} ms")
+            time.sleep(args.form_seconds)
         ms = lambda xs: [1000 * x for x in xs]  # noqa: E731
         for think in args.think:
             t = measure_latency(

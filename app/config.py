@@ -51,6 +51,8 @@ MAX_VERTICES = 2_500
 MAX_UPLOAD_BYTES = 8_000_000
 #: Caps on what a session may ask for (the API's schema states them too).
 MAX_ROBOTS = 8
+#: Robots of a session that names none (the API's default and the forms' first value).
+DEFAULT_ROBOTS = 2
 MAX_QUESTIONS = 100
 #: Longest budget a robot may have, in metres: twice round the Earth (larger is a typo, not a survey).
 MAX_BUDGET_M = 80_000_000.0

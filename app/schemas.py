@@ -15,10 +15,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from core import learning, planning
 from core.io import geojson as G
 
-from .config import MAX_BUDGET_M, MAX_QUESTIONS, MAX_REGIONS, MAX_ROBOTS
+from .config import DEFAULT_ROBOTS, MAX_BUDGET_M, MAX_QUESTIONS, MAX_REGIONS, MAX_ROBOTS
 
-#: Robots of a session that names none.
-DEFAULT_ROBOTS = 2
 #: Text that every backend stores as given: no NUL character (PostgreSQL refuses it).
 NO_NUL = r"^[^\u0000]*$"
 

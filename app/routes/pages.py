@@ -21,6 +21,7 @@ from fastapi.responses import HTMLResponse, JSONResponse, PlainTextResponse, Red
 from core import learning, planning
 
 from .. import geo
+from ..config import DEFAULT_ROBOTS
 from ..errors import BadInput, Conflict, ServiceError, TooLarge
 from ..models import SessionRow
 from ..ratelimit import RateLimited, limit_scenarios, limit_sessions
@@ -111,6 +112,7 @@ def _start_context(request: Request, **extra: Any) -> dict[str, Any]:
         "default_solver": svc.settings.solver,
         "auto_methods": METHOD_FOR_USER_MODEL,
         "max_robots": svc.settings.max_robots,
+        "default_robots": DEFAULT_ROBOTS,
         "robot_colours": geo.ROBOT_COLOURS,
         "max_questions": svc.settings.max_questions,
         "max_upload": svc.settings.max_upload_bytes,
@@ -359,6 +361,7 @@ def admin_context(svc: Service, **extra: Any) -> dict[str, Any]:
         "scenarios": [svc.scenario_info(r) for r in svc.list_scenarios()],
         "methods": sorted(learning.GENERATORS),
         "max_robots": svc.settings.max_robots,
+        "default_robots": DEFAULT_ROBOTS,
         "max_questions": svc.settings.max_questions,
         "message": None,
         "disabled": False,

@@ -67,6 +67,7 @@ class ServiceBase:
             method: str | None = None,
             solver: str | None = None,
         ) -> SessionSettings: ...
+        def plan_ahead(self, c: SessionSettings) -> None: ...  # .sessions
         def create_session(  # .sessions
             self,
             scenario_id: str,

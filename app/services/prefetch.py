@@ -115,20 +115,27 @@ class Prefetch:
 
     def prepare(self, key: Hashable, scen: Scenario, method: str) -> None:
         """Start the once-per-scenario work ``method``'s questions need (the default learner's plan library)
-        in this process and in the prefetch process, so that neither the session's first question nor its
-        first prefetched one waits for it; once per ``key`` (the scenario, fleet and method) among the recent
-        ones. Only a head start: a question asked meanwhile waits for the build in its own process instead of
-        repeating it, and asks what it would have asked anyway."""
+        in this process, then hand what it built to the prefetch process, so that neither the session's first
+        question nor its first prefetched one plans it again; once per ``key`` (the scenario, fleet and method)
+        among the recent ones. Only a head start: a question asked meanwhile waits for the build in its own
+        process instead of repeating it, and asks what it would have asked anyway."""
         with self._lock:
             if key in self._prepared:
                 return
             self._prepared[key] = True
-        self._prepare.submit(_prepare, scen, method)
-        if self._pool is not None:
-            try:
-                self._pool.submit(_prepare, scen, method)
-            except Exception:  # noqa: BLE001 - a broken pool: the next schedule() reports and drops it
-                pass
+        self._prepare.submit(self._plan_ahead, scen, method)
+
+    def _plan_ahead(self, scen: Scenario, method: str) -> None:
+        # Built here, on every core (the planners release the GIL), and sent as a result: building it in both
+        # processes at once took twice the CPU, and the first question waited for the slower of the two.
+        built = _prepare(scen, method)
+        pool = self._pool
+        if built is None or pool is None:
+            return
+        try:
+            pool.submit(learning.adopt, built)
+        except Exception:  # noqa: BLE001 - a broken pool: the next schedule() reports and drops it
+            pass
 
     def warm(self, timeout: float = 60.0) -> None:
         """Start the prefetch process now and wait until it has imported the app (about a second), so the
@@ -185,13 +192,14 @@ def next_pair(
     return NextPair(pair.proposal, pair.incumbent, pair.options, render_maps(base, pair.options, scen.points.tolist()))
 
 
-def _prepare(scen: Scenario, method: str) -> None:
-    """In either process: :func:`core.learning.prepare`; a failure only costs the head start (the question
-    computes the same work on demand, and reports any error there)."""
+def _prepare(scen: Scenario, method: str) -> learning.Library | None:
+    """:func:`core.learning.prepare`; a failure only costs the head start (the question computes the same work
+    on demand, and reports any error there)."""
     try:
-        learning.prepare(scen, method)
+        return learning.prepare(scen, method)
     except Exception:  # noqa: BLE001
         log.warning("planning ahead for a new session failed; its first question does it", exc_info=True)
+        return None
 
 
 def _warm() -> None:

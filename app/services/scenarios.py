@@ -22,6 +22,7 @@ from core.scenario import Scenario, ScenarioError
 
 from .. import land, maps
 from ..catalog import BUILTINS, UploadTooLarge, build_upload, new_scenario_id
+from ..config import DEFAULT_ROBOTS
 from ..db import transaction, unstorable_text
 from ..errors import BadInput, NotFound, TooLarge
 from ..models import ScenarioRow, SessionRow
@@ -202,6 +203,10 @@ class Scenarios(ServiceBase):
         )
         with transaction(self.factory) as db:
             db.add(row)
+        try:  # the fleet of a noisy session that asks for nothing else, planned while the form is filled in
+            self.plan_ahead(self.check_settings(row.id, robots=DEFAULT_ROBOTS, questions=1, user_model="noisy"))
+        except BadInput:  # e.g. a map that places each robot's start fixes another fleet size
+            pass
         return row
 
     def forget_scenario(self, scenario_id: str) -> None:

@@ -154,9 +154,14 @@ class Sessions(ServiceBase):
         )
         with transaction(self.factory) as db:
             db.add(sess)
-        # e.g. the plan library, while the client asks for question 1
-        self.prefetch.prepare((c.row.id, c.robots, tuple(c.budgets), c.method), c.scenario, c.method)
+        self.plan_ahead(c)  # e.g. the plan library, while the client asks for question 1
         return self.load(sess.id), token
+
+    def plan_ahead(self, c: SessionSettings) -> None:
+        """Start the once-per-fleet work of ``c``'s learner (the default learner's plan library) in the
+        background, once per scenario, fleet and method among the recent ones: a session with these
+        settings then finds it done, or waits for it instead of repeating it."""
+        self.prefetch.prepare((c.row.id, c.robots, tuple(c.budgets), c.method), c.scenario, c.method)
 
     def create_drawn_session(
         self,

@@ -151,6 +151,7 @@ class Studies(ServiceBase):
         )
         with transaction(self.factory) as db:
             db.add(study)
+        self.plan_ahead(c)  # its participants' fleet, before the first of them joins
         return self.study_row(study.id)
 
     def study_row(self, study_id: str) -> StudyRow:

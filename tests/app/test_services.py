@@ -231,10 +231,21 @@ def test_scenario_list_is_the_rows_and_equals_the_built_scenarios(make_service, 
     )
 
 
+def _has_library(key: tuple[bytes, int]) -> bool:
+    """In the prefetch process: whether it holds that plan library."""
+    from core.learning import library
+
+    return key in library._CACHE
+
+
 def test_a_new_session_plans_its_learner_s_library_before_its_first_question(make_service) -> None:
     from core.learning import bayes, library
 
     svc = make_service()
+    assert svc.prefetch._pool is not None  # the real prefetch process
+    sent = []
+    send = svc.prefetch._pool.submit
+    svc.prefetch._pool.submit = lambda fn, *a: sent.append(fn) or send(fn, *a)
     budget = svc.default_budget(svc.scenario_row("demo")) * 0.93  # a fleet no other test plans for
     keys = {}
     for method, factor in (("default", 1.0), ("max-regret", 0.97)):
@@ -246,6 +257,10 @@ def test_a_new_session_plans_its_learner_s_library_before_its_first_question(mak
             first = sess
     svc.prefetch._prepare.submit(lambda: None).result(timeout=JOBS_TIMEOUT_S)  # its one thread is past both jobs
     assert keys["default"] in library._CACHE  # planned ahead, before any question was asked
+    # ... here, once: the prefetch process is handed the library instead of planning it too
+    assert sent == [learning.adopt]
+    assert send(_has_library, keys["default"]).result(timeout=JOBS_TIMEOUT_S)
+    assert not send(_has_library, keys["max-regret"]).result(timeout=JOBS_TIMEOUT_S)
     jobs = []
     submit = svc.prefetch._prepare.submit
     svc.prefetch._prepare.submit = lambda *a: jobs.append(a) or submit(*a)
@@ -257,3 +272,38 @@ def test_a_new_session_plans_its_learner_s_library_before_its_first_question(mak
     cur = svc.current(first)  # and the first question is the one it would have been without the head start
     scen = svc.scenario_of(first)
     assert cur.query.payload == learning.propose(scen, learning.LearnerState.from_dict(first.state)).to_dict()
+
+
+def test_an_upload_and_a_study_plan_the_fleet_their_sessions_are_likely_to_ask_for(make_service) -> None:
+    """An upload plans the library of a session that asks for nothing but the map (the forms' defaults); a
+    study plans its participants' fleet when it is created; the sessions then send nothing again."""
+    from app.config import DEFAULT_ROBOTS
+    from core.learning import bayes, library
+
+    svc = make_service(TOURPREF_PREFETCH="0")
+    jobs = []
+    submit = svc.prefetch._prepare.submit
+    svc.prefetch._prepare.submit = lambda *a: jobs.append(a) or submit(*a)
+    demo = svc.scenario_info(svc.scenario_row("demo"), detail=True)
+    up = svc.create_scenario(
+        {"type": "FeatureCollection", "features": demo["regions_geojson"]["features"]},
+        demo["depot"],
+        name="planned ahead",
+        seed=101,  # vertices of its own: no other test plans this map
+    )
+    assert len(jobs) == 1
+    submit(lambda: None).result(timeout=JOBS_TIMEOUT_S)  # the prepare thread is past the upload's job
+
+    def planned(robots: int) -> bool:
+        c = svc.check_settings(up.id, robots=robots, questions=1, user_model="noisy")
+        return (library.scenario_key(c.scenario), bayes.DEFAULT_OPTIONS.library) in library._CACHE
+
+    assert planned(DEFAULT_ROBOTS) and not planned(3)
+    svc.create_session(up.id, robots=DEFAULT_ROBOTS, questions=3, user_model="noisy", seed=1)
+    assert len(jobs) == 1  # that session's fleet was planned at the upload
+    study = svc.create_study(up.id, label="ahead", robots=3, questions=3, user_model="noisy")
+    assert len(jobs) == 2
+    submit(lambda: None).result(timeout=JOBS_TIMEOUT_S)
+    assert planned(3)
+    svc.join_study(study.id)
+    assert len(jobs) == 2

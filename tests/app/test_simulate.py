@@ -101,3 +101,12 @@ def test_bench_app_prints_its_figures(server: Server, capsys) -> None:
     total = [line for line in printed.splitlines() if line.strip().startswith("total")][0].split()
     assert int(total[1]) < int(total[2])  # gzip makes the page lighter on the wire
     assert np.isfinite(float(printed.split("median")[1].split("ms")[0]))
+
+
+@pytest.mark.parametrize(
+    ("flags", "named"),
+    [(["--form-seconds", "-1"], "--form-seconds"), (["--form-seconds", "nan"], "--form-seconds")],
+)
+def test_bench_app_bad_flags_are_named_before_any_server_starts(flags, named, capsys) -> None:
+    assert main(["bench", "app", *flags]) == 2
+    assert named in capsys.readouterr().out
