@@ -102,6 +102,10 @@ def clip(bbox: Sequence[float], tolerance: float) -> dict[str, Any]:
             poly = shapely.make_valid(poly)
         if not poly.is_empty:
             parts[int(level[i])].append(poly)
+    # Each piece is simplified before the union: the union of full-resolution shorelines (millions of points
+    # for a box the size of the reef) and one simplification of the result took 12 s of an upload, 3.5 s this way.
+    for lv, ps in parts.items():
+        parts[lv] = list(shapely.simplify(np.array(ps, dtype=object), tolerance, preserve_topology=True))
     land = shapely.union_all(parts[1]).difference(shapely.union_all(parts[2])).union(shapely.union_all(parts[3]))
     land = shapely.set_precision(shapely.simplify(land, tolerance, preserve_topology=True), 10**-DECIMALS)
     land = land.intersection(box(x0, y0, x1, y1))

@@ -97,3 +97,14 @@ def test_a_map_without_a_scenario_gets_the_land_of_its_view(server: Server) -> N
         assert refused.status_code == 422 and "west < east" in refused.text, bad
     missing = httpx.get(server.url + "/land.geojson", params={"west": 1, "south": 2, "east": 3})
     assert missing.status_code == 422 and "north" in missing.text
+
+
+def test_the_stored_land_is_the_full_resolution_shore_within_its_tolerance() -> None:
+    """Simplified (each piece, then the whole) to a fraction of the box, the land stays that close to the
+    shoreline at full resolution: no coast moves further than twice the tolerance, no island goes missing."""
+    bbox = land.extent(land.positions(G.gbr17()))
+    tol = (bbox[3] - bbox[1]) / land.DETAIL
+    simplified, full = shape(land.clip(bbox, tol)), shape(land.clip(bbox, 0.0))
+    assert simplified.is_valid and full.is_valid
+    assert simplified.hausdorff_distance(full) <= 2 * tol
+    assert abs(simplified.area - full.area) <= 0.01 * full.area
