@@ -198,7 +198,7 @@ def _prepare(scen: Scenario, method: str) -> learning.Library | None:
     try:
         return learning.prepare(scen, method)
     except Exception:  # noqa: BLE001
-        log.warning("planning ahead for a new session failed; its first question does it", exc_info=True)
+        log.warning("planning ahead failed; the first question that needs it does it", exc_info=True)
         return None
 
 

@@ -170,7 +170,8 @@ class Scenarios(ServiceBase):
     def create_scenario(
         self, data: Any, depot: Any, *, name: str | None = None, seed: int | None = None
     ) -> ScenarioRow:
-        """Validate an upload and store it; nothing is stored when any check fails."""
+        """Validate an upload and store it (nothing is stored when any check fails), then start planning ahead
+        for the fleet a session on it asks for by default (:meth:`plan_ahead`)."""
         if not isinstance(data, Mapping):
             raise BadInput("expected a JSON object: a GeoJSON FeatureCollection with a 'depot' [lon, lat]")
         if name is not None and (not isinstance(name, str) or len(name) > 200):
