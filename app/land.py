@@ -103,7 +103,8 @@ def clip(bbox: Sequence[float], tolerance: float) -> dict[str, Any]:
         if not poly.is_empty:
             parts[int(level[i])].append(poly)
     # Each piece is simplified before the union: the union of full-resolution shorelines (millions of points
-    # for a box the size of the reef) and one simplification of the result took 12 s of an upload, 3.5 s this way.
+    # for a box the size of the reef) and one simplification of the result were most of a big upload's time
+    # (docs/app.md, "Land on the maps").
     for lv, ps in parts.items():
         parts[lv] = list(shapely.simplify(np.array(ps, dtype=object), tolerance, preserve_topology=True))
     land = shapely.union_all(parts[1]).difference(shapely.union_all(parts[2])).union(shapely.union_all(parts[3]))

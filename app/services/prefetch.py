@@ -82,7 +82,7 @@ class Prefetch:
         # Once-per-scenario work of a new session (learning.prepare) in this process: one thread, off the
         # request path; the planners release the GIL, so requests go on meanwhile.
         self._prepare = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tourpref-prepare")
-        # Fleets already planned ahead: a study's sessions share one, and sending its scenario (megabytes near
+        # Fleets already planned ahead: a study's sessions share one, and handing its library (megabytes near
         # the upload caps) to the prefetch process again for every session would be work done twice.
         self._prepared: LRUCache = LRUCache(PREPARED_FLEETS)  # under self._lock
 

@@ -176,10 +176,10 @@ def run(args: argparse.Namespace) -> int:
     core.warm_up()
     head = "| regions | vertices | robots | km | greedy ms | local ms | ILS-30 ms |"
     rule = "|---|---|---|---|---|---|---|"
-    threads = library.BUILD_THREADS
+    threads = sorted({1, library.BUILD_THREADS})  # one column on a one-core machine
     if "default" in methods:
-        head += f" library s, 1 thread | library s, {threads} threads |"
-        rule += "---|---|"
+        head += "".join(f" library s, {n} thread{'s' * (n > 1)} |" for n in threads)
+        rule += "---|" * len(threads)
     for m in methods:
         head += f" {m} median ms | {m} p95 ms |"
         rule += "---|---|"
@@ -219,7 +219,7 @@ def run(args: argparse.Namespace) -> int:
                     + " |"
                 )
                 if "default" in methods:
-                    row["library_s"] = {n_: library_seconds(sc, n_) for n_ in (1, threads)}
+                    row["library_s"] = {n_: library_seconds(sc, n_) for n_ in threads}
                     line += " " + " | ".join(f"{t:.2f}" for t in row["library_s"].values()) + " |"
                 for method in methods:
                     qt = question_times(sc, method, args.users, args.questions, args.seed)

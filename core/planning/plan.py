@@ -108,10 +108,11 @@ def solve_many(
         raise ValueError(f"threads must be at least 1, got {threads}")
     ws = [_weights(scenario, w) for w in weights]
     _solver(solver)
-    parts = [p for p in np.array_split(np.arange(len(ws)), min(int(threads), len(ws))) if p.size] if ws else []
-    if len(parts) <= 1:
+    n = min(int(threads), len(ws))
+    if n <= 1:
         return _solve_part(scenario, ws, solver, seed, options)
-    with ThreadPoolExecutor(max_workers=len(parts), thread_name_prefix="tourpref-plan") as pool:
+    parts = np.array_split(np.arange(len(ws)), n)  # n <= len(ws): no part is empty
+    with ThreadPoolExecutor(max_workers=n, thread_name_prefix="tourpref-plan") as pool:
         done = pool.map(lambda idx: _solve_part(scenario, [ws[i] for i in idx], solver, seed, options), parts)
         return [plan for part in done for plan in part]
 
