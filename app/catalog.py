@@ -171,16 +171,24 @@ def parse_depot(value: Any) -> list[float]:
 
 def build_upload(
     data: Mapping[str, Any], depot: Sequence[float] | None, *, name: str, seed: int, settings: Settings
-) -> S.Scenario:
+) -> tuple[S.Scenario, list[float]]:
     """Validate and build an uploaded scenario. Raises on bad input.
 
     Without per-robot start and end points in the file it has 1 robot and sessions choose their fleet; a file
     placing them for ``K`` robots fixes the fleet at ``K``. ``depot`` may be left out when the file has one.
+
+    Returns the scenario and the fleet depot to store with it, from which :meth:`Catalog.base` rebuilds the same
+    scenario: ``depot``, else the file's, else robot 1's start. The last only stands in: without a fleet depot
+    the file must place every robot's start, and then no start or end is the fleet depot. Robot 1's start in
+    place of the file's depot would move every robot that starts or ends at the fleet depot to robot 1's start.
     """
     precheck_upload(data, settings)
     check_robot_numbers(data, settings.max_robots)
     dep = None if depot is None else parse_depot(depot)
-    return G.from_geojson(dict(data), dep, seed=seed, name=name, max_regions=settings.max_regions)
+    scenario = G.from_geojson(dict(data), dep, seed=seed, name=name, max_regions=settings.max_regions)
+    if dep is None:
+        dep = G.split_depots(data)[1].get("depot") or scenario.starts[0].tolist()
+    return scenario, [float(x) for x in dep]
 
 
 def new_scenario_id() -> str:
@@ -299,6 +307,11 @@ class Catalog:
                 hit = G.from_geojson(data, row.depot, seed=row.seed, name=row.name)
             self._put(self._base, row.id, hit, base_nbytes(hit))
         return hit
+
+    def adopt(self, row: Any, scenario: S.Scenario) -> None:
+        """Cache ``scenario`` as ``row``'s base: an upload's, built by :func:`build_upload` from what the row
+        stores, so that the request storing it does not build it again (seconds on a map of hundreds of zones)."""
+        self._put(self._base, row.id, scenario, base_nbytes(scenario))
 
     def for_fleet(self, row: Any, robots: int, budgets: Sequence[float]) -> S.Scenario:
         key = (row.id, int(robots), tuple(float(b) for b in budgets))

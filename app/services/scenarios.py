@@ -183,7 +183,7 @@ class Scenarios(ServiceBase):
         geojson = {k: v for k, v in data.items() if k not in ("depot", "name", "seed")}
         label = (name or "").strip() or "Uploaded regions"
         try:
-            scen = build_upload(geojson, depot, name=label, seed=seed, settings=self.settings)
+            scen, fleet_depot = build_upload(geojson, depot, name=label, seed=seed, settings=self.settings)
         except UploadTooLarge as exc:
             raise TooLarge(str(exc)) from None
         except ScenarioError as exc:
@@ -194,7 +194,7 @@ class Scenarios(ServiceBase):
             builtin=None,
             name=label,
             geojson=geojson,
-            depot=scen.starts[0].tolist(),
+            depot=fleet_depot,
             seed=seed,
             n_regions=scen.n_regions,
             n_points=scen.n_points,
@@ -204,6 +204,7 @@ class Scenarios(ServiceBase):
         )
         with transaction(self.factory) as db:
             db.add(row)
+        self.catalog.adopt(row, scen)
         try:  # the fleet of a noisy session that asks for nothing else, planned while the form is filled in
             self.plan_ahead(self.check_settings(row.id, robots=DEFAULT_ROBOTS, questions=1, user_model="noisy"))
         except BadInput:  # e.g. a map that places each robot's start fixes another fleet size
