@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 import shapely
-from shapely.geometry import Polygon, box, mapping
+from shapely.geometry import MultiPolygon, Polygon, box, mapping
 
 from core.scenario import Scenario
 
@@ -110,10 +110,17 @@ def clip(bbox: Sequence[float], tolerance: float) -> dict[str, Any]:
     land = shapely.union_all(parts[1]).difference(shapely.union_all(parts[2])).union(shapely.union_all(parts[3]))
     land = shapely.set_precision(shapely.simplify(land, tolerance, preserve_topology=True), 10**-DECIMALS)
     land = land.intersection(box(x0, y0, x1, y1))
-    polys = [g for g in getattr(land, "geoms", [land]) if g.geom_type in ("Polygon", "MultiPolygon")]
+    # The polygons of a valid overlay result do not overlap, so they make a valid MultiPolygon as they are
+    # (joining them again was a second of a big upload: 4101 pieces for the 161 Green Zones' box).
+    polys = [
+        p
+        for g in getattr(land, "geoms", [land])
+        if g.geom_type in ("Polygon", "MultiPolygon")
+        for p in getattr(g, "geoms", [g])
+    ]
     if not polys:
         return {"type": "MultiPolygon", "coordinates": []}
-    return json.loads(json.dumps(mapping(shapely.union_all(polys))))  # tuples -> lists
+    return json.loads(json.dumps(mapping(polys[0] if len(polys) == 1 else MultiPolygon(polys))))  # tuples -> lists
 
 
 def land_for(lonlats: np.ndarray) -> dict[str, Any]:
