@@ -9,6 +9,7 @@ from app import catalog
 from app.config import Settings
 from core import scenario as S
 from core.io import geojson as G
+from core.learning import library
 
 from .conftest import small_upload
 
@@ -67,7 +68,7 @@ def test_upload_is_rebuilt_exactly_from_its_stored_parts(make_service) -> None:
     data = small_upload()
     depot = data.pop("depot")
     svc = make_service(TOURPREF_PREFETCH="0")
-    built = catalog.build_upload(data, depot, name="x", seed=7, settings=svc.settings)
+    built, _ = catalog.build_upload(data, depot, name="x", seed=7, settings=svc.settings)
     row = svc.create_scenario(data, depot, name="x", seed=7)
     restarted = make_service(TOURPREF_PREFETCH="0", data_dir=svc.settings.data_dir)  # new caches, same database
     assert restarted.catalog._get(restarted.catalog._base, row.id) is None
@@ -75,8 +76,58 @@ def test_upload_is_rebuilt_exactly_from_its_stored_parts(make_service) -> None:
     assert np.array_equal(rebuilt.points, built.points) and np.array_equal(rebuilt.dist, built.dist)
     assert np.array_equal(rebuilt.point_region, built.point_region) and np.array_equal(rebuilt.starts, built.starts)
     assert [r.name for r in rebuilt.regions] == [r.name for r in built.regions]
-    other = catalog.build_upload(data, depot, name="x", seed=8, settings=svc.settings)
+    other, _ = catalog.build_upload(data, depot, name="x", seed=8, settings=svc.settings)
     assert len(other.points) != len(built.points) or not np.array_equal(other.points, built.points)
+
+
+def _point(lon: float, lat: float, role: str, robot: int | None = None) -> dict:
+    props = {"role": role} if robot is None else {"role": role, "robot": robot}
+    return {"type": "Feature", "properties": props, "geometry": {"type": "Point", "coordinates": [lon, lat]}}
+
+
+@pytest.mark.parametrize(
+    ("points", "depot", "starts", "ends"),
+    [
+        # robot 1 starts on its own, robot 2 at the file's fleet depot (and ends on its own)
+        (
+            [_point(146.0, -18.3, "depot"), _point(146.5, -18.4, "start", 1), _point(146.1, -18.4, "end", 2)],
+            None,
+            [[146.5, -18.4], [146.0, -18.3]],
+            [[146.5, -18.4], [146.1, -18.4]],
+        ),
+        # the same with the fleet depot given beside the file: it overrides the file's
+        (
+            [_point(146.0, -18.3, "depot"), _point(146.5, -18.4, "start", 1), _point(146.1, -18.4, "end", 2)],
+            [146.3, -18.35],
+            [[146.5, -18.4], [146.3, -18.35]],
+            [[146.5, -18.4], [146.1, -18.4]],
+        ),
+        # every robot placed, no fleet depot anywhere
+        (
+            [_point(146.5, -18.4, "start", 1), _point(146.1, -18.4, "depot", 2)],
+            None,
+            [[146.5, -18.4], [146.1, -18.4]],
+            [[146.5, -18.4], [146.1, -18.4]],
+        ),
+        # one robot at the given depot
+        ([], [146.0, -18.3], [[146.0, -18.3]], [[146.0, -18.3]]),
+    ],
+)
+def test_an_upload_is_the_scenario_it_places_in_the_request_that_stores_it_and_after_a_restart(
+    make_service, tmp_path, points, depot, starts, ends
+) -> None:
+    """The storing request keeps the scenario it built (:meth:`Catalog.adopt`) and another process rebuilds it
+    from the row: both are the fleet the file places, and the same scenario to every planner."""
+    svc = make_service(tmp_path, TOURPREF_PREFETCH="0")
+    data = small_upload()
+    data = {"type": "FeatureCollection", "features": data["features"] + points}
+    row = svc.create_scenario(data, depot, name="placed", seed=4)
+    kept = svc.catalog._base[row.id].value  # the scenario the upload was checked with, not rebuilt
+    rebuilt = make_service(tmp_path, TOURPREF_PREFETCH="0").catalog.base(svc.scenario_row(row.id))
+    for scen in (kept, rebuilt):
+        assert scen.starts.tolist() == starts and scen.ends.tolist() == ends
+    assert library.scenario_key(rebuilt) == library.scenario_key(kept)
+    assert [r.name for r in rebuilt.regions] == [r.name for r in kept.regions]
 
 
 def test_display_regions_are_light_and_keep_every_region() -> None:
@@ -118,7 +169,7 @@ def test_display_simplifies_a_finely_drawn_coastline(settings) -> None:
             }
         ],
     }
-    scen = catalog.build_upload(data, [146.2, -18.0], name="round", seed=0, settings=settings)
+    scen, _ = catalog.build_upload(data, [146.2, -18.0], name="round", seed=0, settings=settings)
     full, shown = G.regions_geojson(scen), catalog.display_regions(scen)
     before = len(full["features"][0]["geometry"]["coordinates"][0])
     after = len(shown["features"][0]["geometry"]["coordinates"][0])

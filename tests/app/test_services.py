@@ -16,9 +16,6 @@ from app.models import AnswerRow, QueryRow, ScenarioRow
 from app.services import Service
 from app.services.prefetch import PREFETCH_MIN_THINK_S, Prefetch
 from core import learning
-from core.learning import library
-
-from .conftest import small_upload
 
 #: Longest wait for the prefetch jobs of one question (a cold prefetch process imports the app first); the
 #: tests wait on the jobs' futures and fail past this bound instead of going on with a job unfinished.
@@ -232,56 +229,6 @@ def test_scenario_list_is_the_rows_and_equals_the_built_scenarios(make_service, 
         fresh.scenario_row("demo").default_budget_m
         == 2.0 * fresh.catalog.base(fresh.scenario_row("demo")).furthest_vertex_distances()[0]
     )
-
-
-def _point(lon: float, lat: float, role: str, robot: int | None = None) -> dict:
-    props = {"role": role} if robot is None else {"role": role, "robot": robot}
-    return {"type": "Feature", "properties": props, "geometry": {"type": "Point", "coordinates": [lon, lat]}}
-
-
-@pytest.mark.parametrize(
-    ("points", "depot", "starts", "ends"),
-    [
-        # robot 1 starts on its own, robot 2 at the file's fleet depot (and ends on its own)
-        (
-            [_point(146.0, -18.3, "depot"), _point(146.5, -18.4, "start", 1), _point(146.1, -18.4, "end", 2)],
-            None,
-            [[146.5, -18.4], [146.0, -18.3]],
-            [[146.5, -18.4], [146.1, -18.4]],
-        ),
-        # the same with the fleet depot given beside the file: it overrides the file's
-        (
-            [_point(146.0, -18.3, "depot"), _point(146.5, -18.4, "start", 1), _point(146.1, -18.4, "end", 2)],
-            [146.3, -18.35],
-            [[146.5, -18.4], [146.3, -18.35]],
-            [[146.5, -18.4], [146.1, -18.4]],
-        ),
-        # every robot placed, no fleet depot anywhere
-        (
-            [_point(146.5, -18.4, "start", 1), _point(146.1, -18.4, "depot", 2)],
-            None,
-            [[146.5, -18.4], [146.1, -18.4]],
-            [[146.5, -18.4], [146.1, -18.4]],
-        ),
-        # one robot at the given depot
-        ([], [146.0, -18.3], [[146.0, -18.3]], [[146.0, -18.3]]),
-    ],
-)
-def test_an_upload_is_the_scenario_it_places_in_the_request_that_stores_it_and_after_a_restart(
-    make_service, tmp_path, points, depot, starts, ends
-) -> None:
-    """The storing request keeps the scenario it built (:meth:`Catalog.adopt`) and another process rebuilds it
-    from the row: both are the fleet the file places, and the same scenario to every planner."""
-    svc = make_service(tmp_path, TOURPREF_PREFETCH="0")
-    data = small_upload()
-    data = {"type": "FeatureCollection", "features": data["features"] + points}
-    row = svc.create_scenario(data, depot, name="placed", seed=4)
-    kept = svc.catalog._base[row.id].value  # the scenario the upload was checked with, not rebuilt
-    rebuilt = make_service(tmp_path, TOURPREF_PREFETCH="0").catalog.base(svc.scenario_row(row.id))
-    for scen in (kept, rebuilt):
-        assert scen.starts.tolist() == starts and scen.ends.tolist() == ends
-    assert library.scenario_key(rebuilt) == library.scenario_key(kept)
-    assert [r.name for r in rebuilt.regions] == [r.name for r in kept.regions]
 
 
 def _has_library(key: tuple[bytes, int]) -> bool:
