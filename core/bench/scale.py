@@ -10,7 +10,7 @@ row of a Markdown table:
 * for each of ``--methods`` (default ``default`` and ``max-regret``): the median and 95th percentile of one
   question (``core.learning.propose``, the learner's whole step, planner ``local``) over ``--users`` simulated
   Boltzmann users of the experiments' design answering ``--questions`` questions each; the first question
-  of a session is included;
+  of a session is included; each question plans on ``--plan-threads`` threads (default every core);
 * with ``default`` among the methods: the seconds its plan library (:mod:`core.learning.library`, planned
   once per map and fleet, before the first question) takes to plan on one thread and on every core.
 
@@ -99,6 +99,13 @@ def add_parser(bsub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     s.add_argument("--questions", type=positive_int, default=10, help="questions per user (default 10)")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument(
+        "--plan-threads",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="threads each question plans on (default: every core, as the app's questions do)",
+    )
+    s.add_argument(
         "--data",
         type=Path,
         default=GREEN_ZONES,
@@ -143,8 +150,17 @@ def library_seconds(sc: Any, threads: int) -> float:
     return time.perf_counter() - t0
 
 
-def question_times(sc: Any, method: str, users: int, questions: int, seed: int) -> list[float]:
-    """Seconds per ``propose`` over ``users`` simulated people answering ``questions`` questions each."""
+def question_times(sc: Any, method: str, users: int, questions: int, seed: int, threads: int) -> list[float]:
+    """Seconds per ``propose`` over ``users`` simulated people answering ``questions`` questions each, each
+    question planning on ``threads`` threads (:data:`core.learning.state.PLAN_THREADS`)."""
+    saved, learning.state.PLAN_THREADS = learning.state.PLAN_THREADS, threads
+    try:
+        return _question_times(sc, method, users, questions, seed)
+    finally:
+        learning.state.PLAN_THREADS = saved
+
+
+def _question_times(sc: Any, method: str, users: int, questions: int, seed: int) -> list[float]:
     types = list(USER_TYPES.values())
     ts = []
     for u in range(users):
@@ -176,7 +192,7 @@ def run(args: argparse.Namespace) -> int:
     core.warm_up()
     head = "| regions | vertices | robots | km | greedy ms | local ms | ILS-30 ms |"
     rule = "|---|---|---|---|---|---|---|"
-    threads = sorted({1, library.BUILD_THREADS})  # one column on a one-core machine
+    threads = sorted({1, planning.CORES})  # one column on a one-core machine
     if "default" in methods:
         head += "".join(f" library s, {n} thread{'s' * (n > 1)} |" for n in threads)
         rule += "---|" * len(threads)
@@ -188,7 +204,11 @@ def run(args: argparse.Namespace) -> int:
         if args.synthetic
         else f"GBR Green Zones nearest Townsville {TOWNSVILLE}"
     )
-    print(f"{where}; {args.solves} solves per solver, {args.users} users x {args.questions} questions per method")
+    plan_threads = args.plan_threads or planning.CORES
+    print(
+        f"{where}; {args.solves} solves per solver, {args.users} users x {args.questions} questions per method, "
+        f"each question planning on {plan_threads} thread{'s' * (plan_threads > 1)}"
+    )
     print(head)
     print(rule, flush=True)
     rows = []
@@ -222,7 +242,7 @@ def run(args: argparse.Namespace) -> int:
                     row["library_s"] = {n_: library_seconds(sc, n_) for n_ in threads}
                     line += " " + " | ".join(f"{t:.2f}" for t in row["library_s"].values()) + " |"
                 for method in methods:
-                    qt = question_times(sc, method, args.users, args.questions, args.seed)
+                    qt = question_times(sc, method, args.users, args.questions, args.seed, plan_threads)
                     row["question_s"][method] = qt
                     line += f" {_median_ms(qt):.1f} | {_p95_ms(qt):.1f} |"
                 rows.append(row)

@@ -59,9 +59,7 @@ def run(
                     out[index[fut.key]] = fut.result()
                     bar.update()
         elif workers > 1:
-            from .. import one_blas_thread
-
-            with ProcessPoolExecutor(max_workers=workers, initializer=one_blas_thread) as pool:
+            with ProcessPoolExecutor(max_workers=workers, initializer=one_core_worker) as pool:
                 futs = {pool.submit(trial, s): i for i, s in enumerate(specs)}
                 for fut in as_completed(futs):
                     out[futs[fut]] = fut.result()
@@ -73,6 +71,14 @@ def run(
     finally:
         bar.close()
     return [o for o in out if o is not None]
+
+
+def one_core_worker() -> None:
+    """Start a pool worker on one BLAS thread and one planning thread: the pool runs a trial per core."""
+    from .. import one_blas_thread
+
+    one_blas_thread()
+    learning.state.PLAN_THREADS = 1
 
 
 # -- CLI -------------------------------------------------------------------------------------------------------

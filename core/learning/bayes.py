@@ -214,14 +214,17 @@ def default(ctx: Context) -> list[Candidate]:
         return max_regret(ctx)
     if cfg.polish:
         name, opts = cfg.polish
-        polished = []
-        for best in ranked[: int(cfg.polish_top)]:
+        top = ranked[: int(cfg.polish_top)]
+
+        def polish(best: Candidate) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
             # From the candidate's own tours (for a plan from scratch the same tours as re-planning it), where
             # the polishing solver takes a start.
             start = best.tours if name in planning.WARM_STARTS else None
-            tours, phi = ctx.plan(best.w, solver=name, start=start, **opts)
-            if ctx.differs(phi):
-                polished.append(Candidate(best.w, tours, phi, 0.0))
+            return ctx.plan(best.w, solver=name, start=start, **opts)
+
+        # The polishes run side by side: on a big map they are most of a question.
+        plans = zip(top, ctx.map(polish, top), strict=True)
+        polished = [Candidate(best.w, tours, phi, 0.0) for best, (tours, phi) in plans if ctx.differs(phi)]
         if polished and cfg.ratio:  # better tours can raise a hypothesis' best reward: rescore the others too
             scale = reward_scale(samples, ctx.phi_current, out + polished)
             out = rescored(out)

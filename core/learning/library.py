@@ -17,7 +17,6 @@ same library (the app's prefetch process) can be handed it (:func:`adopt`) inste
 from __future__ import annotations
 
 import hashlib
-import os
 import threading
 from dataclasses import dataclass
 
@@ -26,6 +25,7 @@ from cachetools import LRUCache
 
 from .. import planning
 from ..scenario import Scenario
+from . import state
 from .posterior import prior_particles
 
 #: Iterations of the iterated local search each library plan gets after the fast planner (0: none; the learner
@@ -33,9 +33,6 @@ from .posterior import prior_particles
 POLISH_ITERATIONS = 0
 #: The library's random stream: one fixed library per scenario and size, whoever asks.
 LIBRARY_SEED = 20220401
-#: Threads the build plans on: every core this process may use. A new session's first question waits for the
-#: build, and the compiled planners release the GIL; the plans do not depend on the count.
-BUILD_THREADS = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 @dataclass(frozen=True)
@@ -69,7 +66,7 @@ def scenario_key(scenario: Scenario) -> bytes:
 def plan_library(scenario: Scenario, size: int) -> Library:
     """The scenario's library of ``size`` plans (cached): :func:`prior_draws` (one decay per region, decay
     shares shared by a person, the concentration of the region weights log-uniform), planned by the fast
-    planner (:func:`build`, on :data:`BUILD_THREADS` threads) and, when :data:`POLISH_ITERATIONS` is
+    planner (:func:`build`: a new session's first question waits for it) and, when :data:`POLISH_ITERATIONS` is
     positive, polished with that many iterations of the iterated local search."""
     key = (scenario_key(scenario), int(size))
     with _LOCK:
@@ -102,11 +99,12 @@ def prior_draws(scenario: Scenario, n: int, rng: np.random.Generator) -> np.ndar
     return prior_particles("decay", scenario.n_regions, G, n, rng, shared=1.0, beta=None, concentration=None).weights(G)
 
 
-def build(scenario: Scenario, size: int, *, threads: int = BUILD_THREADS) -> Library:
-    """Plan the library of :func:`plan_library` without its cache, on ``threads`` threads (the same library
-    on any number)."""
+def build(scenario: Scenario, size: int, *, threads: int | None = None) -> Library:
+    """Plan the library of :func:`plan_library` without its cache, on ``threads`` threads (default
+    :data:`core.learning.state.PLAN_THREADS`; the same library on any number)."""
     W = prior_draws(scenario, size, np.random.default_rng(LIBRARY_SEED))
-    plans = planning.solve_many(scenario, list(W), "local", seed=0, threads=threads)
+    n = state.PLAN_THREADS if threads is None else threads
+    plans = planning.solve_many(scenario, list(W), "local", seed=0, threads=n)
     if POLISH_ITERATIONS:
         plans = [
             planning.solve(scenario, w, solver="ils", seed=0, start=p.tours, iterations=POLISH_ITERATIONS)

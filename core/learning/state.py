@@ -9,7 +9,8 @@ Chebyshev centre of the consistent polytope, the paper's belief.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -32,6 +33,10 @@ P_CUT = 0.8
 TIE_BAND = 0.03
 #: Two feature vectors closer than this are the same tours as far as any reward can tell.
 FEATURE_ATOL = 1e-9
+#: Threads a question plans on (:meth:`Context.plan_many`, :meth:`Context.map`, a new map's plan library):
+#: every core, since a person or a script waits for the question. A process that already runs one session per
+#: core (the experiment runner's workers) sets 1. No question or plan depends on it.
+PLAN_THREADS = planning.CORES
 
 
 # -- state and queries ---------------------------------------------------------------------------------------
@@ -185,10 +190,22 @@ class Context:
         for i in todo:
             fresh.setdefault(keys[i][3], i)  # equal weights are planned once
         order = list(fresh.values())
-        plans = planning.solve_many(self.scenario, [ws[i] for i in order], self.solver, seed=0, start=start)
+        plans = planning.solve_many(
+            self.scenario, [ws[i] for i in order], self.solver, seed=0, start=start, threads=PLAN_THREADS
+        )
         for i, p in zip(order, plans, strict=True):
             self.cache[keys[i]] = (p.tours, p.features(self.scenario))
         return [self.cache[k] for k in keys]
+
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
+        """``[fn(x) for x in items]``, on :data:`PLAN_THREADS` threads when there are several: for planning
+        calls (:meth:`plan`), whose compiled planners release the GIL and whose plans depend on their
+        arguments alone, so the results are the same in any order."""
+        n = min(int(PLAN_THREADS), len(items))
+        if n <= 1:
+            return [fn(x) for x in items]
+        with ThreadPoolExecutor(max_workers=n, thread_name_prefix="tourpref-question") as pool:
+            return list(pool.map(fn, items))
 
     def candidate(self, w: np.ndarray, score_fn: Callable[[np.ndarray, np.ndarray], float]) -> Candidate:
         tours, phi = self.plan(w)

@@ -42,6 +42,7 @@ from ._compiled import BUDGET_RTOL, reachable, single_visit_lengths
 from .exact import EXACT_MAX_VERTICES
 from .plan import (
     BATCHED,
+    CORES,
     SOLVERS,
     InfeasiblePlan,
     Plan,
@@ -72,6 +73,7 @@ INTERACTIVE = ("greedy", "local", "ils", "default")
 
 __all__ = [
     "BUDGET_RTOL",
+    "CORES",
     "EXACT_MAX_VERTICES",
     "INTERACTIVE",
     "SOLVERS",

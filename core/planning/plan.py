@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -12,6 +13,11 @@ import numpy as np
 from ..features import features, tour_length, tour_lengths
 from ..scenario import Scenario
 from ._compiled import BUDGET_RTOL, EPS
+
+#: Every core this process may use: the thread count of the planning that a person waits for (a new map's
+#: plan library, a question's candidates). The compiled planners release the GIL, and a plan never depends on
+#: the count.
+CORES = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 class InfeasiblePlan(ValueError):

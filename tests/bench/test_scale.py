@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from core import planning
 from core.cli import main
-from core.learning import library
 
 
 def test_bench_scale_prints_a_row_per_map_and_writes_every_timing(tmp_path, capsys):
@@ -50,10 +50,13 @@ def test_bench_scale_prints_a_row_per_map_and_writes_every_timing(tmp_path, caps
         assert set(r["question_s"]) == {"default", "max-regret"} and all(
             1 <= len(v) <= 2 for v in r["question_s"].values()
         )
-        assert set(r["library_s"]) == {"1", str(library.BUILD_THREADS)} and all(t > 0 for t in r["library_s"].values())
+        assert set(r["library_s"]) == {"1", str(planning.CORES)} and all(t > 0 for t in r["library_s"].values())
 
 
-@pytest.mark.parametrize("flags", [["--sizes", "0"], ["--sizes", "a,b"], ["--budgets-km", "-5"], ["--solves", "0"]])
+@pytest.mark.parametrize(
+    "flags",
+    [["--sizes", "0"], ["--sizes", "a,b"], ["--budgets-km", "-5"], ["--solves", "0"], ["--plan-threads", "0"]],
+)
 def test_bench_scale_bad_flags_are_usage_errors(capsys, flags):
     with pytest.raises(SystemExit) as exc:
         main(["bench", "scale", *flags])

@@ -1,4 +1,5 @@
-"""The learner state and the context a generator sees: Algorithm 2's probable regions (``Context.flip_draws``)."""
+"""The learner state and the context a generator sees: Algorithm 2's probable regions (``Context.flip_draws``),
+planning on threads."""
 
 import numpy as np
 import pytest
@@ -6,6 +7,9 @@ import pytest
 from core.learning.bayes import DEFAULT_OPTIONS
 from core.learning.state import P_CUT, Context, LearnerState
 from core.scenario import synthetic
+from core.users import BoltzmannUser
+
+from .conftest import user_weights
 
 
 @pytest.fixture(scope="module")
@@ -57,3 +61,24 @@ def test_flip_draws_keep_empty_regions_for_the_caller_to_skip(scenario):
     empty = [poly.minimize(np.ones(scenario.n_features)) is None for poly, _ in draws]
     assert 0 < sum(empty) < 200
     assert all(poly.feasible() != e for (poly, _), e in zip(draws, empty, strict=True))
+
+
+def test_a_session_asks_the_same_questions_on_any_number_of_planning_threads(small, monkeypatch) -> None:
+    """The candidates (``Context.plan_many``), their polish (``Context.map``) and the plan library are planned
+    on ``PLAN_THREADS`` threads: one thread or more than there are plans gives every query bit for bit."""
+    from core import learning
+    from core.learning import library, state
+
+    user = BoltzmannUser(user_weights(small, 3), seed=4)
+
+    def session(threads: int) -> list[dict]:
+        monkeypatch.setattr(state, "PLAN_THREADS", threads)
+        monkeypatch.setattr(library, "_CACHE", type(library._CACHE)(maxsize=8))  # the library planned anew
+        s, asked = learning.start(small, "default", seed=11), []
+        for _ in range(3):
+            q = learning.propose(small, s)
+            asked.append(q.to_dict())
+            s = learning.record(small, s, q, user.choose(q.phi_current, q.phi_new))
+        return asked
+
+    assert session(1) == session(5)
