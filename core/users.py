@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.special import expit
 
 from .scenario import Scenario
 
@@ -153,8 +154,10 @@ def log_accept_probability(gain: np.ndarray | float, beta: float | np.ndarray = 
 
 
 def accept_probability(gain: np.ndarray | float, beta: float | np.ndarray = BETA) -> np.ndarray:
-    """``P(a Boltzmann user takes an option)`` whose reward exceeds the other's by ``gain`` (Definition 2)."""
-    return np.exp(log_accept_probability(gain, beta))
+    """``P(a Boltzmann user takes an option)`` whose reward exceeds the other's by ``gain`` (Definition 2):
+    ``sigmoid(beta gain)``, by scipy's logistic (stable for any gain, and a few times faster than the exponent
+    of the log form on a question's candidates x samples)."""
+    return np.asarray(expit(beta * np.asarray(gain, dtype=float)))
 
 
 def answer_probabilities(gain: np.ndarray | float, beta: float = BETA, band: float = 0.0) -> np.ndarray:

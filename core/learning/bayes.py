@@ -19,7 +19,7 @@ from .. import planning
 from ..scenario import Scenario
 from ..users import BETA, accept_probability
 from . import library, posterior
-from .paper import max_regret, mutual_information
+from .paper import information, max_regret
 from .posterior import ParticleCache
 from .state import Candidate, Context, LearnerState, estimate_of_kind, register
 
@@ -200,13 +200,12 @@ def default(ctx: Context) -> list[Candidate]:
         out += [Candidate(w, tours, phi, 0.0) for w, tours, phi in zip(lib.weights, lib.tours, lib.phis, strict=True)]
     scale = reward_scale(samples, ctx.phi_current, out) if cfg.ratio else np.ones(len(samples))
 
-    def score(phi: np.ndarray) -> float:
-        gain = samples @ (phi - ctx.phi_current)
-        value = expected_improvement(gain, betas, scale)
-        return value + float(cfg.info) * mutual_information(ctx.phi_current, phi, samples, betas)
-
     def rescored(cands: list[Candidate]) -> list[Candidate]:
-        return [Candidate(c.w, c.tours, c.phi, score(c.phi)) for c in cands]
+        if not cands:
+            return []
+        gains = gains_over(ctx.phi_current, cands, samples)
+        scores = expected_improvement(gains, betas, scale) + float(cfg.info) * information(gains, betas)
+        return [Candidate(c.w, c.tours, c.phi, float(v)) for c, v in zip(cands, scores, strict=True)]
 
     out = rescored(out)
     ranked = sorted((c for c in out if ctx.differs(c.phi)), key=lambda c: -c.score)
@@ -240,11 +239,19 @@ def reward_scale(samples: np.ndarray, phi_current: np.ndarray, cands: list[Candi
     return np.maximum((samples @ phis.T).max(axis=1), 1e-12)
 
 
-def expected_improvement(gain: np.ndarray, beta: float | np.ndarray = BETA, scale: float | np.ndarray = 1.0) -> float:
+def gains_over(phi_current: np.ndarray, cands: list[Candidate], samples: np.ndarray) -> np.ndarray:
+    """``(candidates, samples)``: each candidate's reward over T_curr under each weight sample."""
+    return (np.stack([c.phi for c in cands]) - phi_current) @ samples.T
+
+
+def expected_improvement(
+    gain: np.ndarray, beta: float | np.ndarray = BETA, scale: float | np.ndarray = 1.0
+) -> np.ndarray:
     """The change of T_curr a query is expected to bring, ``E_w[g / s P(accept | w)]``, from the gains ``g`` of
-    its T_new over T_curr under each weight sample (and that sample's beta), each in units of its ``scale``
-    ``s`` (:func:`reward_scale`; 1: raw reward): a proposal only pays if the user takes it."""
-    return float((gain / scale * accept_probability(gain, beta)).mean())
+    its T_new over T_curr under each weight sample (last axis; with that sample's beta), each in units of its
+    ``scale`` ``s`` (:func:`reward_scale`; 1: raw reward): a proposal only pays if the user takes it. One value
+    per query (a 0-d value for the gains of one)."""
+    return np.asarray((gain / scale * accept_probability(gain, beta)).mean(axis=-1))
 
 
 def lookahead(
@@ -268,13 +275,11 @@ def lookahead(
     phis = np.stack([ctx.phi_current] + [c.phi for c in cands])
     values = samples @ phis.T / np.reshape(scale, (-1, 1))  # (samples, pool)
     now = float(values.mean(axis=0).max())
-    out = []
-    for c in cands:
-        p_new = accept_probability(samples @ (c.phi - ctx.phi_current), betas)
-        kg = 0.0
-        for lik in (p_new, 1.0 - p_new):
-            total = float(lik.sum())
-            if total > 0:
-                kg += total / len(lik) * float((lik @ values / total).max())
-        out.append(Candidate(c.w, c.tours, c.phi, c.score + lam * (kg - now)))
-    return out
+    # An answer's probability times the best pool value under the samples reweighted by it is the best of the
+    # likelihood-weighted sums, lik @ values / M: one product for all candidates at once (the other answer's
+    # likelihood is 1 - p, so its sums are the column totals less the first's).
+    p_new = accept_probability(gains_over(ctx.phi_current, cands, samples), betas)  # (candidates, samples)
+    take = p_new @ values
+    keep = values.sum(axis=0) - take
+    kg = (take.max(axis=1) + keep.max(axis=1)) / len(samples)
+    return [Candidate(c.w, c.tours, c.phi, c.score + lam * (float(g) - now)) for c, g in zip(cands, kg, strict=True)]

@@ -148,13 +148,21 @@ def mutual_information(
 
     (1/M) sum_w sum_q P(q | w) log2( M P(q | w) / sum_w' P(q | w') )
     """
-    pa = accept_probability(samples @ (np.asarray(phi_a) - np.asarray(phi_b)), beta)  # P(choose a | w)
-    P = np.stack([pa, 1.0 - pa])  # (2, M)
-    M = samples.shape[0]
-    tot = P.sum(axis=1, keepdims=True)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        terms = np.where(P > 0, P * np.log2(M * P / tot), 0.0)
-    return float(terms.sum() / M)
+    return float(information(samples @ (np.asarray(phi_a) - np.asarray(phi_b)), beta))
+
+
+def information(gains: np.ndarray, beta: float | np.ndarray = BETA) -> np.ndarray:
+    """:func:`mutual_information` (bits) of queries given by the reward differences ``gains`` of their two
+    options under each of M weight samples (last axis; symmetric in which option is which), one value per
+    query: all of a question's candidates are scored in one pass."""
+    pa = accept_probability(gains, beta)  # P(choose the first option | w), (..., M)
+    M = pa.shape[-1]
+    total = 0.0
+    for p in (pa, 1.0 - pa):
+        tot = p.sum(axis=-1, keepdims=True)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            total = total + np.where(p > 0, p * np.log2(M * p / tot), 0.0).sum(axis=-1)
+    return np.asarray(total / M)
 
 
 @register("information-gain")

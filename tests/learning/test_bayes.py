@@ -87,6 +87,41 @@ def test_lookahead_values_what_an_answer_teaches():
     )
 
 
+def test_the_lookahead_of_a_pool_at_once_is_each_candidates_knowledge_gradient_by_its_definition():
+    """All candidates in one pass: each gets lam x (E_answer[max_j E[R_j / s | answer]] - max_j E[R_j / s]),
+    the expectations over the samples reweighted by the answer's likelihood, as written out here per answer."""
+    from types import SimpleNamespace
+
+    rng = np.random.default_rng(4)
+    samples, betas = rng.dirichlet(np.ones(6), size=300), rng.uniform(2.0, 200.0, size=300)
+    ctx = SimpleNamespace(phi_current=rng.uniform(0, 1, 6))
+    pool = [Candidate(np.ones(6) / 6, (), rng.uniform(0, 1.5, 6), float(rng.normal())) for _ in range(7)]
+    scale = rng.uniform(0.5, 2.0, size=300)
+    values = samples @ np.stack([ctx.phi_current] + [c.phi for c in pool]).T / scale[:, None]
+    now = values.mean(axis=0).max()
+    for c, got in zip(pool, bayes.lookahead(ctx, pool, samples, betas, 0.7, scale), strict=True):
+        take = 1.0 / (1.0 + np.exp(-betas * (samples @ (c.phi - ctx.phi_current))))
+        kg = sum(lik.mean() * np.average(values, axis=0, weights=lik).max() for lik in (take, 1.0 - take))
+        assert got.score == pytest.approx(c.score + 0.7 * (kg - now), abs=1e-12)
+
+
+def test_a_questions_candidates_are_scored_at_once_as_each_one_alone():
+    """Expected improvement and information of a batch of queries are those of each query on its own."""
+    from core.learning import paper
+
+    rng = np.random.default_rng(5)
+    samples, betas = rng.dirichlet(np.ones(5), size=200), rng.uniform(2.0, 200.0, size=200)
+    current, phis = rng.uniform(0, 1, 5), rng.uniform(0, 1.5, (9, 5))
+    gains = bayes.gains_over(current, [Candidate(phi, (), phi, 0.0) for phi in phis], samples)
+    scale = rng.uniform(0.5, 2.0, size=200)
+    batch_ei, batch_bits = bayes.expected_improvement(gains, betas, scale), paper.information(gains, betas)
+    for phi, ei, bits in zip(phis, batch_ei, batch_bits, strict=True):
+        gain = samples @ (phi - current)
+        take = 1.0 / (1.0 + np.exp(-betas * gain))
+        assert ei == pytest.approx(np.mean(gain / scale * take), abs=1e-12)
+        assert bits == pytest.approx(paper.mutual_information(current, phi, samples, betas), abs=1e-12)
+
+
 def test_default_options_are_replaced_not_changed():
     variant = bayes.DEFAULT_OPTIONS.replace(prior="simplex", lookahead=0)
     assert variant.prior == "simplex" and variant.lookahead == 0 and bayes.DEFAULT_OPTIONS.prior == "decay"

@@ -17,6 +17,18 @@ def test_mutual_information_prefers_a_query_that_splits_the_samples():
     assert 0 <= paper.mutual_information(a, split, samples) <= 1
 
 
+def test_mutual_information_is_the_entropy_of_the_answer_less_its_mean_entropy_given_the_weights():
+    """Eq. 4 equals H(mean p) - mean H(p) for a two-answer query (binary entropy H), whichever option is first."""
+    rng = np.random.default_rng(3)
+    samples, betas = rng.dirichlet(np.ones(4), size=250), rng.uniform(2.0, 200.0, size=250)
+    a, b = rng.uniform(0, 1, 4), rng.uniform(0, 1, 4)
+    p = 1.0 / (1.0 + np.exp(-betas * (samples @ (a - b))))
+    h = lambda q: -(q * np.log2(q) + (1 - q) * np.log2(1 - q))  # noqa: E731
+    expected = h(p.mean()) - np.mean(h(np.clip(p, 1e-300, 1 - 1e-16)))
+    assert paper.mutual_information(a, b, samples, betas) == pytest.approx(expected, abs=1e-9)
+    assert paper.mutual_information(b, a, samples, betas) == pytest.approx(expected, abs=1e-9)
+
+
 def test_the_deterministic_method_samples_only_after_the_vertex_the_midpoint_and_the_centre(monkeypatch) -> None:
     # Hit-and-run's burn-in grows as D^2: drawn for every question, it took seconds on a map of 161 regions.
     poly = Polytope(6, [[1.0, -1.0, 0.0, 0.0, 0.0, 0.0]])  # w_0 >= w_1
