@@ -39,10 +39,14 @@ class DefaultOptions:
     moves: int = 20  # Markov moves of every particle per tempering step of an answer (core.learning.posterior)
     thompson: int = 20  # candidates planned for single posterior samples, besides the posterior mean
     tempered: tuple[float, ...] = ()  # and for mean + t (sample - mean), each t, each sample (off: no consistent gain)
-    # Weight of the query's mutual information (bits, Biyik et al. 2019). 0.1 rather than a token 0.02: on big
-    # maps a focused person's value may sit in regions no question has touched, whose plans the expected
-    # improvement alone never asks about (docs/experiments.md, "Ablation").
-    info: float = 0.1
+    # Weight of the query's mutual information (bits, Biyik et al. 2019) against its expected improvement, which
+    # is in units of the reward ratio (``ratio``): a bit is worth 5 % of a hypothesis' best reward. Measured as 0.1
+    # against raw reward on maps whose best plans collect about 2 (the 17 zones, the 40 nearest Townsville), the
+    # same weight; in ratio units it means the same on every map, whatever its rewards (0.5 to 2.5 on the maps
+    # measured). Rather than a token 0.01: on big maps a focused person's value may sit in regions no question has
+    # touched, whose plans the expected improvement alone never asks about; twice as much costs hasty people
+    # their last answers (docs/experiments.md, "Ablation").
+    info: float = 0.05
     lookahead: float = 2.0  # weight of the one-step lookahead value over the candidate pool
     # Also plan every candidate's weights by a local-search descent from T_curr, the tours the person holds (off:
     # its gain is within noise over every table, for 20 % more time per question; docs/experiments.md, "Ablation").
