@@ -40,9 +40,9 @@ class DefaultOptions:
     thompson: int = 20  # candidates planned for single posterior samples, besides the posterior mean
     tempered: tuple[float, ...] = ()  # and for mean + t (sample - mean), each t, each sample (off: no consistent gain)
     # Weight of the query's mutual information (bits, Biyik et al. 2019) against its expected improvement, which
-    # is in units of the reward ratio (``ratio``): a bit is worth 5 % of a hypothesis' best reward. Measured as 0.1
-    # against raw reward on maps whose best plans collect about 2 (the 17 zones, the 40 nearest Townsville), the
-    # same weight; in ratio units it means the same on every map, whatever its rewards (0.5 to 2.5 on the maps
+    # is in units of the reward ratio (``ratio``): a bit is worth 5 % of a hypothesis' best reward. That is the
+    # weight measured as 0.1 against raw reward on maps whose best plans collect about 2 (the 17 zones, the 40
+    # nearest Townsville), in units that mean the same on every map whatever its rewards (0.5 to 2.5 on the maps
     # measured). Rather than a token 0.01: on big maps a focused person's value may sit in regions no question has
     # touched, whose plans the expected improvement alone never asks about; twice as much costs hasty people
     # their last answers (docs/experiments.md, "Ablation").
