@@ -204,14 +204,12 @@ def default(ctx: Context) -> list[Candidate]:
         out += [Candidate(w, tours, phi, 0.0) for w, tours, phi in zip(lib.weights, lib.tours, lib.phis, strict=True)]
     scale = reward_scale(samples, ctx.phi_current, out) if cfg.ratio else np.ones(len(samples))
 
-    def rescored(cands: list[Candidate]) -> list[Candidate]:
-        if not cands:
-            return []
-        gains = gains_over(ctx.phi_current, cands, samples)
+    def rescored(cands: list[Candidate], gains: np.ndarray) -> list[Candidate]:
         scores = expected_improvement(gains, betas, scale) + float(cfg.info) * information(gains, betas)
         return [Candidate(c.w, c.tours, c.phi, float(v)) for c, v in zip(cands, scores, strict=True)]
 
-    out = rescored(out)
+    gains = gains_over(ctx.phi_current, out, samples)  # the pool's, kept for the rescoring and the lookahead
+    out = rescored(out, gains)
     ranked = sorted((c for c in out if ctx.differs(c.phi)), key=lambda c: -c.score)
     if not ranked:
         return max_regret(ctx)
@@ -228,11 +226,14 @@ def default(ctx: Context) -> list[Candidate]:
         # The polishes run side by side: on a big map they are most of a question.
         plans = zip(top, ctx.map(polish, top), strict=True)
         polished = [Candidate(best.w, tours, phi, 0.0) for best, (tours, phi) in plans if ctx.differs(phi)]
-        if polished and cfg.ratio:  # better tours can raise a hypothesis' best reward: rescore the others too
-            scale = reward_scale(samples, ctx.phi_current, out + polished)
-            out = rescored(out)
-        out += rescored(polished)
-    return lookahead(ctx, out, samples, betas, float(cfg.lookahead), scale)
+        if polished:
+            if cfg.ratio:  # better tours can raise a hypothesis' best reward: rescore the others too
+                scale = reward_scale(samples, ctx.phi_current, out + polished)
+                out = rescored(out, gains)
+            polished_gains = gains_over(ctx.phi_current, polished, samples)
+            out += rescored(polished, polished_gains)
+            gains = np.concatenate([gains, polished_gains])
+    return lookahead(ctx, out, samples, betas, float(cfg.lookahead), scale, gains)
 
 
 def reward_scale(samples: np.ndarray, phi_current: np.ndarray, cands: list[Candidate]) -> np.ndarray:
@@ -265,6 +266,7 @@ def lookahead(
     betas: np.ndarray,
     lam: float,
     scale: float | np.ndarray = 1.0,
+    gains: np.ndarray | None = None,
 ) -> list[Candidate]:
     """Add ``lam`` x the knowledge gradient of each candidate to its score.
 
@@ -272,7 +274,8 @@ def lookahead(
     knowledge gradient is ``E_answer[max_j E[R(T_j) | answer]] - max_j E[R(T_j)]`` over the pool ``T_j``
     (the candidates and T_curr): the value of what the answer teaches about which tours to propose next.
     It is never negative; it is zero when no answer could change which tours look best. Rewards are in units
-    of each sample's ``scale``, as the expected improvement's.
+    of each sample's ``scale``, as the expected improvement's. ``gains``: the candidates' :func:`gains_over`
+    ``T_curr``, when the caller has them.
     """
     if lam == 0 or not cands:
         return cands
@@ -282,7 +285,9 @@ def lookahead(
     # An answer's probability times the best pool value under the samples reweighted by it is the best of the
     # likelihood-weighted sums, lik @ values / M: one product for all candidates at once (the other answer's
     # likelihood is 1 - p, so its sums are the column totals less the first's).
-    p_new = accept_probability(gains_over(ctx.phi_current, cands, samples), betas)  # (candidates, samples)
+    if gains is None:
+        gains = gains_over(ctx.phi_current, cands, samples)
+    p_new = accept_probability(gains, betas)  # (candidates, samples)
     take = p_new @ values
     keep = values.sum(axis=0) - take
     kg = (take.max(axis=1) + keep.max(axis=1)) / len(samples)
