@@ -3,6 +3,7 @@
 Modules follow the paper's concepts:
 
 - :mod:`core.scenario`    depot, regions, observation vertices, fleet, distances, synthetic scenarios
+- :mod:`core.geography`   the shoreline and routes over water that keep clear of it
 - :mod:`core.io`          scenarios read from files: GeoJSON regions and the built-in scenarios, Chao TOP instances
 - :mod:`core.features`    visit counts psi, basis functions r_ij, features phi(T)
 - :mod:`core.planning`    GTOP solvers (the paper's greedy Algorithm 1, the default local search, an exact MILP)
@@ -22,10 +23,12 @@ def warm_up() -> None:
     import numpy as np
 
     from . import planning
+    from .geography import water
     from .learning import posterior
     from .learning.polytope import Polytope
 
     planning.warm_up()
+    water.warm_up()
     Polytope(3, [[1.0, -1.0, 0.0]]).sample(2, np.random.default_rng(0), burn=1, thin=1)
     cuts = np.array([[0.2, -0.1, 0.0, -0.05, 0.1, 0.0]])
     posterior.particles("decay", 2, 3, cuts, 20.0, 8, 0, moves=2)

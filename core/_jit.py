@@ -38,6 +38,7 @@ _HERE = Path(__file__).resolve().parent
 #: The files that define kernels (relative to ``core``); their text decides the cache folder.
 KERNEL_SOURCES = (
     "_jit.py",
+    "geography/_visibility.py",
     "learning/moves.py",
     "learning/polytope.py",
     "planning/_compiled.py",

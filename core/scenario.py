@@ -21,9 +21,12 @@ point share its node, so a single depot is start ``L`` and end ``L + 1``, as in 
 the fleet (a distance matrix per robot would grow with the fleet and crowd every neighbour list with copies
 of the depot).
 
-Distances. Planar scenarios use Euclidean distance. Geographic scenarios (lon/lat in degrees) use the
-great-circle (haversine) distance in metres on a sphere of radius 6 371 008.8 m, everywhere: planner,
-reported tour lengths and maps.
+Distances. Planar scenarios use Euclidean distance. Geographic scenarios (lon/lat in degrees) travel by air
+or by water. By air (``routes`` is None), a leg is the great-circle (haversine) distance in metres on a sphere
+of radius 6 371 008.8 m. By water, a leg is the shortest path that keeps a safety margin off the shoreline
+(:mod:`core.geography.water`: great-circle legs between the turn points, the same sphere), and ``routes`` holds
+those lengths and paths. Either way one matrix serves the planner, the budgets, the reported lengths and the
+maps.
 
 Scenarios read from files live in :mod:`core.io` (GeoJSON regions and the built-in GBR and demo scenarios in
 :mod:`core.io.geojson`, the Chao TOP benchmark in :mod:`core.io.top`); :func:`synthetic` draws random ones.
@@ -35,10 +38,13 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from .geography.water import SeaRoutes
 
 #: The paper's decay set Gamma (Section V-A): a step function, a curved submodular one and the modular case.
 GAMMAS: tuple[float, ...] = (0.001, 0.5, 1.0)
@@ -95,6 +101,9 @@ class Scenario:
         True for lon/lat scenarios (haversine metres), false for planar ones (Euclidean).
     metadata:
         Source, licence and attribution text, and anything else a user of the scenario must see.
+    routes:
+        The water routes between the nodes (:class:`core.geography.water.SeaRoutes`), or None for straight
+        legs (air travel, planar scenarios).
     """
 
     name: str
@@ -108,6 +117,7 @@ class Scenario:
     gammas: tuple[float, ...] = GAMMAS
     geographic: bool = True
     metadata: Mapping[str, Any] = field(default_factory=dict)
+    routes: SeaRoutes | None = None
 
     def __post_init__(self) -> None:
         points = np.asarray(self.points, dtype=float).reshape(-1, 2)
@@ -168,6 +178,11 @@ class Scenario:
         if self.geographic:
             for label, arr in (("points", self.points), ("starts", self.starts), ("ends", self.ends)):
                 check_lonlat(arr, label)
+        if self.routes is not None:
+            if not self.geographic:
+                raise ScenarioError("water routes need a geographic scenario")
+            if self.routes.nodes.shape != self.nodes.shape or not np.allclose(self.routes.nodes, self.nodes):
+                raise ScenarioError("the water routes were computed for other nodes than this scenario's")
 
     # -- sizes -------------------------------------------------------------------------------------------
     @property
@@ -230,12 +245,25 @@ class Scenario:
         out.setflags(write=False)
         return out
 
+    @property
+    def travel(self) -> str:
+        """``"water"`` when legs follow :attr:`routes`, else ``"air"`` (straight legs; planar scenarios too)."""
+        return "air" if self.routes is None else "water"
+
     @cached_property
     def dist(self) -> np.ndarray:
-        """``(N, N)`` distance matrix over :attr:`nodes`, computed once per scenario."""
-        d = distance_matrix(self.nodes, geographic=self.geographic)
+        """``(N, N)`` distance matrix over :attr:`nodes`, computed once per scenario (the water routes' when
+        the scenario has them)."""
+        d = distance_matrix(self.nodes, geographic=self.geographic) if self.routes is None else self.routes.dist.view()
         d.setflags(write=False)
         return d
+
+    def path(self, nodes: Sequence[int]) -> np.ndarray:
+        """``(k, 2)`` coordinates of a tour through ``nodes`` as travelled: the nodes and, by water, the turn
+        points between them."""
+        if self.routes is not None:
+            return self.routes.path(nodes)
+        return self.nodes[np.asarray(list(nodes), dtype=np.int64)].copy()
 
     @cached_property
     def region_vertices(self) -> tuple[np.ndarray, ...]:
@@ -360,11 +388,12 @@ def build(
     gammas: Sequence[float] = GAMMAS,
     geographic: bool = True,
     metadata: Mapping[str, Any] | None = None,
+    routes: SeaRoutes | None = None,
 ) -> Scenario:
     """Assemble a scenario. Without ``budget`` every robot gets ``budget_factor`` x furthest-vertex distance.
 
     ``depot`` is every robot's start ``(lon, lat)`` or one per robot, ``(robots, 2)``; ``end`` likewise
-    (default: the tours are closed, each ends where it starts).
+    (default: the tours are closed, each ends where it starts). ``routes`` are water routes between the nodes.
     """
     robots = int(robots)
     if robots < 1:
@@ -383,6 +412,7 @@ def build(
         gammas=tuple(gammas),
         geographic=geographic,
         metadata=dict(metadata or {}),
+        routes=routes,
     )
     if budget is None:
         return scen.with_budget_factor(budget_factor)

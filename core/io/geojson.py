@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from ..geography import sea
+from ..geography.sea import Placement
 from ..scenario import VERTICES_PER_REGION, Region, Scenario, ScenarioError, as_pair, build, check_lonlat, haversine
 
 _NAME_KEYS = ("name", "Name", "NAME_LONG", "PERMIT_DES", "NAME", "title", "id")
@@ -31,6 +33,8 @@ def load_regions(
     vertices: tuple[int, int] = VERTICES_PER_REGION,
     name_property: str | None = None,
     max_regions: int | None = None,
+    place: Placement | None = None,
+    sample: bool = True,
 ) -> tuple[list[Region], np.ndarray, np.ndarray]:
     """Read regions of interest from a GeoJSON FeatureCollection and place observation vertices.
 
@@ -42,6 +46,10 @@ def load_regions(
     Invalid polygons (self-intersections) are repaired with shapely's ``make_valid``, keeping the polygonal
     part; a feature with nothing polygonal left is rejected naming the feature. Returns
     ``(regions, points, point_region)``.
+
+    With ``place`` (travel by water, :mod:`core.geography.sea`) vertices are sampled in each polygon less the
+    land, and Point vertices on land are moved to water; a region all on land is rejected naming it. Without
+    ``sample`` only the regions are read (their vertices come from a stored scenario).
     """
     import shapely
     from shapely.geometry import shape
@@ -87,6 +95,8 @@ def load_regions(
         check_lonlat(coords, label)
         if gtype in ("Point", "MultiPoint"):
             xy = coords[:, :2]
+            if place is not None and sample:
+                xy = place.place(xy, [f"{label}, point {j + 1}" for j in range(len(xy))])
         else:
             if not geom.is_valid:
                 # "structure": shells unioned, holes subtracted, collapsed rings dropped. The default "linework"
@@ -100,7 +110,15 @@ def load_regions(
                     raise ScenarioError(f"{label}: invalid polygon that cannot be repaired")
             if geom.area <= 0:
                 raise ScenarioError(f"{label}: polygon has zero area")
-            xy = _sample_in_polygon(geom, int(rng.integers(lo, hi + 1)), rng)
+            where = geom
+            if place is not None and sample:
+                where = _polygonal_part(place.water_part(geom))
+                if where is None or where.is_empty or where.area <= 0:
+                    raise ScenarioError(
+                        f"{label}: the region lies on land or within {place.shore.margin_m:g} m of the shore, where "
+                        "no boat can observe it: move it, or plan this scenario with travel 'air'"
+                    )
+            xy = _sample_in_polygon(where, int(rng.integers(lo, hi + 1)), rng) if sample else np.empty((0, 2))
         regions.append(Region(name=name, geometry=shapely.geometry.mapping(geom), properties=dict(props)))
         pts.append(xy)
         owner.append(np.full(len(xy), len(regions) - 1))
@@ -276,13 +294,23 @@ def from_geojson(
     name_property: str | None = None,
     metadata: Mapping[str, Any] | None = None,
     max_regions: int | None = None,
+    travel: str = "air",
+    margin_m: float = sea.MARGIN_M,
+    stored: bytes | None = None,
 ) -> Scenario:
     """A geographic scenario from a GeoJSON file of regions and a depot ``(lon, lat)``.
 
     The file may place the depot and each robot's start and end (:func:`split_depots`); ``depot`` is the
     fleet's depot, overriding the file's. A file placing points for robots ``1..K`` plans ``K`` robots
     (``robots``, if given, must agree); otherwise ``robots`` robots (default 1) share the depot.
+
+    ``travel`` is ``"air"`` (straight legs, the paper's setting) or ``"water"`` (routes that keep ``margin_m``
+    off the shoreline: :mod:`core.geography.sea`; the app's default for uploads); a water scenario too large for the shoreline is planned in straight lines and its
+    metadata says why (``metadata["travel"]``). ``stored`` (:func:`core.geography.sea.pack` of the same file,
+    depot and seed) rebuilds a water scenario without placing and routing again.
     """
+    if travel not in sea.TRAVEL:
+        raise ScenarioError(f"travel must be one of {list(sea.TRAVEL)}, got {travel!r}")
     data = _read_geojson(source)
     if depot is not None:
         depot = as_pair(depot, "depot").tolist()
@@ -296,24 +324,68 @@ def from_geojson(
             raise ScenarioError(f"the file places start and end points for {len(starts)} robots, not {robots}")
     else:
         starts, ends = np.repeat(starts, robots or 1, axis=0), np.repeat(ends, robots or 1, axis=0)
+    meta = dict(metadata or {})
+    kept = sea.unpack(stored) if stored is not None and travel == "water" else None
+    place: Placement | None = None
+    if travel == "water" and kept is None:
+        found = sea.placement(np.vstack([_positions(regions_fc), starts, ends]), margin_m=margin_m)
+        if isinstance(found, str):
+            meta["travel"] = sea.straight_note(found)
+        else:
+            place = found
+            starts, ends = _place_depots(place, starts, ends)
     regions, points, owner = load_regions(
-        regions_fc, seed=seed, vertices=vertices, name_property=name_property, max_regions=max_regions
+        regions_fc,
+        seed=seed,
+        vertices=vertices,
+        name_property=name_property,
+        max_regions=max_regions,
+        place=place,
+        sample=kept is None,
     )
+    if kept is not None:
+        points, owner, starts, ends = kept.points, kept.point_region, kept.starts, kept.ends
+        meta["travel"] = kept.note
     if name is None:
         name = Path(source).stem if isinstance(source, (str, Path)) else "uploaded regions"
+    parts = (name, regions, points, owner, starts)
+    fleet = {"end": ends, "robots": len(starts), "geographic": True}
+    if kept is not None:
+        return build(*parts, **fleet, budget=budget, budget_factor=budget_factor, metadata=meta, routes=kept.routes)
+    if place is None:
+        return build(*parts, **fleet, budget=budget, budget_factor=budget_factor, metadata=meta)
+    routed = sea.route(build(*parts, **fleet, budget=0.0, metadata=meta), place)
     return build(
-        name,
-        regions,
-        points,
-        owner,
-        starts,
-        end=ends,
-        robots=len(starts),
-        budget=budget,
-        budget_factor=budget_factor,
-        geographic=True,
-        metadata=metadata,
+        *parts, **fleet, budget=budget, budget_factor=budget_factor, metadata=routed.metadata, routes=routed.routes
     )
+
+
+def _place_depots(place: Placement, starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Starts and ends moved into water, each distinct point once, named by the robots that use it."""
+    both = np.vstack([starts, ends])
+    points, where = np.unique(both, axis=0, return_inverse=True)
+    where = where.reshape(-1)
+    m = len(starts)
+    labels = []
+    for u in range(len(points)):
+        uses = [f"robot {k % m + 1}'s {'start' if k < m else 'end'}" for k in np.flatnonzero(where == u)]
+        labels.append("the depot" if len(uses) == 2 * m else " and ".join(uses))
+    moved = place.place(points, labels)[where]
+    return moved[:m], moved[m:]
+
+
+def _positions(data: Any) -> np.ndarray:
+    """Every position of a FeatureCollection's geometries (malformed ones are left to the feature checks)."""
+    import shapely
+    from shapely.geometry import shape
+
+    out = []
+    for feat in data.get("features") or [] if isinstance(data, Mapping) else []:
+        try:
+            out.append(shapely.get_coordinates(shape(feat["geometry"]))[:, :2])
+        except Exception:  # named later by load_regions
+            continue
+    return np.vstack(out) if out else np.empty((0, 2))
 
 
 # -- the real-world and demo scenarios ----------------------------------------------------------------------
@@ -327,11 +399,20 @@ CARDWELL = (146.03, -18.27)
 GBR_ATTRIBUTION = "Data: (c) Great Barrier Reef Marine Park Authority 2020, licensed CC BY 4.0."
 
 
-def gbr17(*, robots: int = 2, seed: int = 0, budget_factor: float = 2.0, path: str | Path | None = None) -> Scenario:
+def gbr17(
+    *,
+    robots: int = 2,
+    seed: int = 0,
+    budget_factor: float = 2.0,
+    path: str | Path | None = None,
+    travel: str = "air",
+    margin_m: float = sea.MARGIN_M,
+) -> Scenario:
     """The real-world scenario: 17 GBR Marine National Park zones, depot at Cardwell.
 
     The budget is ``budget_factor`` x the distance to the furthest vertex (2 in the paper). The zones are the
     package's own copy unless ``path`` names another file (:class:`FileNotFoundError` if it does not exist).
+    ``travel`` as :func:`from_geojson`.
     """
     p = Path(path) if path is not None else GBR_17
     if not p.is_file():
@@ -344,6 +425,8 @@ def gbr17(*, robots: int = 2, seed: int = 0, budget_factor: float = 2.0, path: s
         budget_factor=budget_factor,
         name="GBR Cairns-Townsville (17 zones)",
         name_property="PERMIT_DES",
+        travel=travel,
+        margin_m=margin_m,
         metadata={
             "source": "Great Barrier Reef Marine Park zoning, Marine National Park (Green) zones",
             "attribution": GBR_ATTRIBUTION,
@@ -397,9 +480,11 @@ def green_zones(
     seed: int = 0,
     path: str | Path | None = None,
     depot: Sequence[float] = TOWNSVILLE,
+    travel: str = "air",
 ) -> Scenario:
     """The ``n`` GBR Green Zones nearest Townsville (or ``depot``), with ``robots`` robots of ``budget_km`` each:
-    the reef-scale scenarios of ``tourpref bench scale``. Raises :class:`FileNotFoundError` without the data."""
+    the reef-scale scenarios of ``tourpref bench scale``. Raises :class:`FileNotFoundError` without the data.
+    ``travel`` as :func:`gbr17`."""
     p = Path(path) if path is not None else GREEN_ZONES
     if not p.is_file():
         raise FileNotFoundError(f"GBR Green Zones not found at {p}")
@@ -412,6 +497,7 @@ def green_zones(
         seed=seed,
         name=f"GBR Green Zones nearest ({depot[0]:g}, {depot[1]:g}), {len(regions['features'])} zones",
         name_property="PERMIT_DES",
+        travel=travel,
         metadata={
             "source": "Great Barrier Reef Marine Park zoning, Marine National Park (Green) zones",
             "attribution": GBR_ATTRIBUTION,
@@ -432,8 +518,9 @@ def demo_upload() -> dict[str, Any]:
     return {**data, "depot": meta.get("depot", [145.7781, -16.9186]), "name": meta.get("name", "Cairns demo")}
 
 
-def demo(*, robots: int = 2, seed: int = 0, budget_factor: float = 2.0) -> Scenario:
-    """The built-in demo scenario that ships with the package (works without ``../shared``)."""
+def demo(*, robots: int = 2, seed: int = 0, budget_factor: float = 2.0, travel: str = "air") -> Scenario:
+    """The built-in demo scenario that ships with the package (works without ``../shared``); ``travel`` as
+    :func:`gbr17`."""
     data = demo_upload()
     return from_geojson(
         data,
@@ -443,6 +530,7 @@ def demo(*, robots: int = 2, seed: int = 0, budget_factor: float = 2.0) -> Scena
         budget_factor=budget_factor,
         name=data["name"],
         metadata=data.get("metadata", {}),
+        travel=travel,
     )
 
 

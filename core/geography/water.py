@@ -1,0 +1,326 @@
+"""Routes over water: the shortest path between every two nodes of a scenario that keeps clear of land.
+
+Land is the GSHHG shoreline (:mod:`core.geography.shoreline`) in the scenario's gnomonic plane
+(:mod:`core.geography.gnomonic`, where great circles are straight), simplified to ``tolerance_m`` and grown by
+a safety margin ``margin_m`` (:class:`Shore`). A channel narrower than twice the margin is closed; the
+tolerance is finer than the margin so that a channel opens or closes where the real shore does, to within it.
+
+A shortest path among polygons bends only at their convex corners (Lozano-Perez & Wesley, "An Algorithm for
+Planning Collision-Free Paths Among Polyhedral Obstacles", CACM 1979), and only where it is tangent to the land
+on both sides of the corner; corners deep in bays that no path enters are left out (:class:`_Land`). Only the
+polygons that some path crosses take part: start with those that cross a straight leg between two nodes, find
+every blocked pair's shortest path among their corners, tested against them only, add every polygon such a path
+crosses, and repeat until no path crosses land. Each round is a relaxation (less land than there is), so the
+final paths, which cross none, are shortest over all of it.
+
+Every distance is a shortest path in one graph whose edges are great-circle legs, so the matrix is symmetric
+and keeps the triangle inequality the local search relies on; a leg that no land blocks keeps its great-circle
+length. A node with no water route to another (a lake, an enclosed lagoon) is :data:`UNREACHABLE` from it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import shapely
+from scipy.sparse import coo_matrix
+from shapely.geometry import MultiPolygon
+
+from ..scenario import haversine
+from . import _visibility as K
+from .gnomonic import Gnomonic
+from .shore import MARGIN_M, TOLERANCE_M, Shore
+
+#: The smallest window of a ring searched for bays (then four times larger, up to the whole ring).
+BAY_WINDOW = 8
+#: The distance between two nodes with no water route between them, metres: larger than any budget.
+UNREACHABLE = 1e12
+#: Corners sit this far outside the grown land, metres, so a leg from one never touches it.
+CLEARANCE_M = 1.0
+#: Grid cell for the edge bins, metres.
+CELL_M = 2000.0
+
+
+@dataclass(frozen=True, eq=False)
+class SeaRoutes:
+    """The water routes between a scenario's nodes.
+
+    ``nodes`` are the ``(N, 2)`` lon/lat the routes join; ``dist`` their ``(N, N)`` water distances, metres.
+    The path from node ``i`` to node ``j > i`` turns at ``turns[offsets[i * N + j] : offsets[i * N + j + 1]]``
+    (lon/lat, in order from ``i``; none for a straight leg). ``stats`` says what the build did.
+    """
+
+    nodes: np.ndarray
+    dist: np.ndarray
+    offsets: np.ndarray
+    turns: np.ndarray
+    margin_m: float
+    tolerance_m: float
+    stats: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for arr in (self.nodes, self.dist, self.offsets, self.turns):
+            arr.setflags(write=False)
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.nodes)
+
+    def leg(self, i: int, j: int) -> np.ndarray:
+        """``(k, 2)`` lon/lat from node ``i`` to node ``j``: both ends and the turn points between."""
+        n = self.n_nodes
+        a, b = (i, j) if i < j else (j, i)
+        turns = self.turns[self.offsets[a * n + b] : self.offsets[a * n + b + 1]]
+        if i > j:
+            turns = turns[::-1]
+        return np.vstack([self.nodes[i], turns, self.nodes[j]])
+
+    def path(self, nodes: Sequence[int]) -> np.ndarray:
+        """The lon/lat polyline of a tour through ``nodes`` in order (turn points between the nodes)."""
+        nodes = [int(v) for v in nodes]
+        if not nodes:
+            return np.empty((0, 2))
+        if len(nodes) == 1:
+            return self.nodes[nodes].copy()
+        legs = [self.leg(a, b)[:-1] for a, b in zip(nodes[:-1], nodes[1:], strict=True)]
+        return np.vstack([*legs, self.nodes[nodes[-1]][None]])
+
+
+class _Land:
+    """The grown land as the kernels take it: each polygon's edges (the polygon is the unit in which land joins
+    the graph), and its convex corners that a shortest path may turn at, each with its ring neighbours and
+    pushed :data:`CLEARANCE_M` off the land.
+
+    A corner deep in a bay is left out (:meth:`_bays`): if the chord across a bay's mouth is clear of land and
+    the bay holds no node, a path that enters the bay must leave it through the mouth, and the chord between
+    the two crossings is shorter, so no shortest path turns inside it (islands in the bay included). Bays are looked
+    for at every scale, from a few vertices of a ring to the whole ring,
+    which leaves a reef coast's tens of thousands of corners at the headlands and islands that paths round."""
+
+    def __init__(self, shore_: Shore, nodes: np.ndarray) -> None:
+        rings, owner = [], []
+        for k, poly in enumerate(shore_.polygons):
+            for ring in (poly.exterior, *poly.interiors):
+                xy = np.asarray(ring.coords)[:-1]
+                if len(xy) >= 3:
+                    rings.append(np.ascontiguousarray(xy))
+                    owner.append(k)
+        self.n_chunks = len(shore_.polygons)
+        ex, ey, echunk, vx, prev, nxt, vown, convex = [], [], [], [], [], [], [], []
+        for xy, k in zip(rings, owner, strict=True):
+            nxt_xy, prv_xy = np.roll(xy, -1, axis=0), np.roll(xy, 1, axis=0)
+            ex.append(np.c_[xy[:, 0], nxt_xy[:, 0]])
+            ey.append(np.c_[xy[:, 1], nxt_xy[:, 1]])
+            echunk.append(np.full(len(xy), k))
+            a, b = xy - prv_xy, nxt_xy - xy
+            convex.append(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0] > 0)  # the land is on the left of every ring
+            # Out along the mean of the two edges' right normals (the water side of each).
+            na = np.c_[a[:, 1], -a[:, 0]] / np.maximum(np.hypot(a[:, 0], a[:, 1]), 1e-12)[:, None]
+            nb = np.c_[b[:, 1], -b[:, 0]] / np.maximum(np.hypot(b[:, 0], b[:, 1]), 1e-12)[:, None]
+            out = na + nb
+            out /= np.maximum(np.hypot(out[:, 0], out[:, 1]), 1e-12)[:, None]
+            vx.append(xy + CLEARANCE_M * out)
+            prev.append(prv_xy)
+            nxt.append(nxt_xy)
+            vown.append(np.full(len(xy), k))
+
+        def cat(items: list[np.ndarray], shape: tuple[int, ...], dtype: Any = float) -> np.ndarray:
+            return np.ascontiguousarray(np.concatenate(items), dtype=dtype) if items else np.empty(shape, dtype)
+
+        self.ex, self.ey = cat(ex, (0, 2)), cat(ey, (0, 2))
+        self.echunk = cat(echunk, (0,), np.int64)
+        self.grid = K.Grid(self.ex, self.ey, self.echunk, CELL_M)
+        keep = cat(convex, (0,), bool) & ~self._bays(rings, nodes)
+        self.vx, self.prev, self.nxt = cat(vx, (0, 2))[keep], cat(prev, (0, 2))[keep], cat(nxt, (0, 2))[keep]
+        self.owner = cat(vown, (0,), np.int64)[keep]
+        self.stats = {"vertices": float(len(keep)), "corners": float(keep.sum())}
+
+    def _bays(self, rings: list[np.ndarray], nodes: np.ndarray) -> np.ndarray:
+        """Per ring vertex, whether it lies strictly inside a bay that no shortest path enters (see the class)."""
+        ring_of, first, last = [], [], []
+        for r, xy in enumerate(rings):
+            n = len(xy)
+            found = [K.pockets(xy[:, 0], xy[:, 1], n, n, True)]
+            w = BAY_WINDOW
+            while w < n:
+                found.append(K.pockets(xy[:, 0], xy[:, 1], w, w // 2, False))
+                w *= 4
+            f = np.concatenate([p[0] for p in found])
+            last_ = np.concatenate([p[1] for p in found])
+            ring_of.append(np.full(len(f), r))
+            first.append(f)
+            last.append(last_)
+        sizes = np.array([len(xy) for xy in rings], dtype=np.int64)
+        base = np.r_[0, np.cumsum(sizes)]
+        out = np.zeros(int(base[-1]), dtype=bool)
+        if not rings:
+            return out
+        ring = np.concatenate(ring_of)
+        f, last_ = np.concatenate(first), np.concatenate(last)
+        if not len(f):
+            return out
+        allxy = np.concatenate(rings)
+        # The bay's outline: the ring from f to last (mod the ring's size), closed by the chord.
+        length = last_ - f + 1
+        pos = np.repeat(f - np.r_[0, np.cumsum(length)[:-1]], length) + np.arange(length.sum())
+        pos = base[np.repeat(ring, length)] + pos % np.repeat(sizes[ring], length)
+        coords = allxy[pos]
+        bays = shapely.polygons(shapely.linearrings(coords, indices=np.repeat(np.arange(len(f)), length)))
+        a = allxy[base[ring] + f % sizes[ring]]
+        b = allxy[base[ring] + last_ % sizes[ring]]
+        chord_clear = K.clear(a[:, 0], a[:, 1], b[:, 0], b[:, 1], *self.grid.args(), np.ones(self.n_chunks, bool))
+        # Water lies to the right of the ring, so a bay traced along the ring and back along its chord is clockwise.
+        water = shapely.is_valid(bays) & ~shapely.is_ccw(shapely.get_exterior_ring(bays)) & chord_clear
+        cand = np.flatnonzero(water)
+        hit, _ = shapely.STRtree(shapely.points(nodes)).query(bays[cand], predicate="contains_properly")
+        clean = np.ones(len(cand), dtype=bool)
+        clean[hit] = False
+        cand = cand[clean]
+        # Islands inside a clean bay are never rounded either.
+        _, inner = shapely.STRtree(shapely.points(allxy)).query(bays[cand], predicate="contains_properly")
+        out[inner] = True
+        # Mark the vertices strictly between each clean bay's ends (a difference array over each ring, twice
+        # round so that a bay may run past the ring's start).
+        for r in np.unique(ring[cand]):
+            sel = cand[ring[cand] == r]
+            n = int(sizes[r])
+            d = np.zeros(2 * n + 1, dtype=np.int64)
+            np.add.at(d, f[sel] % n + 1, 1)
+            np.add.at(d, f[sel] % n + (last_[sel] - f[sel]), -1)
+            inside = np.cumsum(d)[: 2 * n]
+            out[base[r] : base[r + 1]] |= (inside[:n] + inside[n:]) > 0
+        return out
+
+    def corners(self, included: np.ndarray) -> np.ndarray:
+        """The corners of the polygons ``included``."""
+        return np.flatnonzero(included[self.owner])
+
+
+def _visible(
+    gx: np.ndarray, land: _Land, cur: np.ndarray, n: int, included: np.ndarray, grid: tuple, j0: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The legs in sight between graph vertices ``i < j`` with ``j >= j0`` (the nodes, then land vertices
+    ``cur``), tangent at the corners they end at, against the chunks ``included``."""
+    g = len(gx)
+    is_corner = np.r_[np.zeros(n, bool), np.ones(len(cur), bool)]
+    prev = np.vstack([gx[:n], land.prev[cur]])
+    nxt = np.vstack([gx[:n], land.nxt[cur]])
+    args = (gx[:, 0].copy(), gx[:, 1].copy(), prev, nxt, is_corner, *grid, included)
+    rows = np.arange(g, dtype=np.int64)
+    cap = 256
+    count, found = K.visible(*args, rows, j0, cap)
+    over = np.flatnonzero(count > cap)
+    if len(over):  # rows that saw more than cap: ask again with room for all
+        c2, f2 = K.visible(*args, rows[over], j0, int(count[over].max()))
+        u_over = np.repeat(rows[over], c2)
+        v_over = f2[np.arange(f2.shape[1])[None, :] < c2[:, None]]
+        count[over] = 0
+    else:
+        u_over = v_over = np.empty(0, dtype=np.int64)
+    mask = np.arange(cap)[None, :] < np.minimum(count, cap)[:, None]
+    u = np.r_[np.repeat(rows, np.minimum(count, cap)), u_over]
+    v = np.r_[found[mask], v_over]
+    return u, v
+
+
+def routes(nodes: np.ndarray, shore_: Shore) -> SeaRoutes:
+    """Water routes between ``nodes`` (lon/lat, every one off the grown land: :meth:`Shore.to_water`)."""
+    t0 = time.perf_counter()
+    spent: dict[str, float] = {}
+    clock = [t0]
+
+    def tick(label: str) -> None:
+        now = time.perf_counter()
+        spent[label] = spent.get(label, 0.0) + now - clock[0]
+        clock[0] = now
+
+    ll = np.asarray(nodes, dtype=float).reshape(-1, 2)
+    n = len(ll)
+    xy = shore_.proj.forward(ll)
+    straight = haversine(ll[:, None, :], ll[None, :, :])
+    land = _Land(shore_, xy)
+    tick("land_s")
+    grid = land.grid.args()
+    every = np.ones(land.n_chunks, dtype=np.bool_)
+    blocked, hits = K.blocked_pairs(xy[:, 0].copy(), xy[:, 1].copy(), *grid, every)
+    included = hits.any(axis=0)
+    pi, pj = np.nonzero(blocked)
+    tick("straight_s")
+    dist = straight.copy()
+    offsets = np.zeros(n * n + 1, dtype=np.int64)
+    turns = np.empty((0, 2))
+    rounds = graph = edges = 0
+    if len(pi):
+        sources = np.unique(pi)
+        row = np.full(n, -1, dtype=np.int64)
+        row[sources] = np.arange(len(sources))
+        pi64, pj64 = pi.astype(np.int64), pj.astype(np.int64)
+        need = blocked[sources]  # each source's blocked pairs: the targets its search must reach
+        cur = np.empty(0, dtype=np.int64)  # the land vertices in the graph, in the order they joined
+        eu, ev = np.nonzero(np.triu(~blocked, 1))  # node pairs in sight of each other
+        added = included.copy()
+        while True:
+            rounds += 1
+            take = np.zeros(len(land.vx), dtype=bool)
+            take[land.corners(included)] = True
+            take[cur] = False
+            old = n + len(cur)
+            cur = np.r_[cur, np.flatnonzero(take)]
+            graph = n + len(cur)
+            gx = np.vstack([xy, land.vx[cur]])
+            if rounds > 1 and len(eu):  # the legs found before, against the land added since
+                keep = K.clear(gx[eu, 0], gx[eu, 1], gx[ev, 0], gx[ev, 1], *grid, added)
+                eu, ev = eu[keep], ev[keep]
+            u, v = _visible(gx, land, cur, n, included, grid, old)
+            eu, ev = np.r_[eu, u], np.r_[ev, v]
+            tick("visible_s")
+            gll = np.vstack([ll, shore_.proj.inverse(land.vx[cur])])
+            w = haversine(gll[eu], gll[ev])
+            csr = coo_matrix((np.r_[w, w], (np.r_[eu, ev], np.r_[ev, eu])), shape=(graph, graph)).tocsr()
+            edges = len(eu)
+            d, pred = K.shortest(csr.indptr.astype(np.int64), csr.indices.astype(np.int64), csr.data, sources, need)
+            tick("dijkstra_s")
+            off, items = K.trace(pred, row, pi64, pj64)
+            # Every leg of every path, tested against the chunks left out.
+            a, b = K.legs(pi64, pj64, off, items)
+            legs = np.unique(np.minimum(a, b) * graph + np.maximum(a, b))
+            a, b = legs // graph, legs % graph
+            _, added = K.crossings(gx[a, 0], gx[a, 1], gx[b, 0], gx[b, 1], *grid, ~included)
+            tick("check_s")
+            if not added.any():
+                break
+            included |= added
+        reach = np.isfinite(d[row[pi], pj])
+        dd = d[row[pi], pj]
+        dist[pi, pj] = np.where(reach, dd, UNREACHABLE)
+        dist[pj, pi] = dist[pi, pj]
+        counts = np.zeros(n * n + 1, dtype=np.int64)
+        counts[pi * n + pj + 1] = np.diff(off)
+        offsets = np.cumsum(counts)
+        turns = gll[items]  # np.nonzero gave the pairs in the order of pi * n + pj
+    np.fill_diagonal(dist, 0.0)
+    stats = {
+        "nodes": float(n),
+        "pairs": float(n * (n - 1) / 2),
+        "blocked": float(len(pi)),
+        "rounds": float(rounds),
+        "graph": float(graph),
+        "edges": float(edges),
+        "chunks": float(included.sum()),
+        **land.stats,
+        **spent,
+        "seconds": time.perf_counter() - t0,
+    }
+    return SeaRoutes(ll, dist, offsets, turns, shore_.margin_m, shore_.tolerance_m, stats)
+
+
+def warm_up() -> None:
+    """Compile the water-route kernels (or load them from the cache): routes around one square island."""
+    island = shapely.orient_polygons(MultiPolygon([shapely.box(-1000.0, -1000.0, 1000.0, 1000.0)]), exterior_cw=False)
+    proj = Gnomonic(0.0, 0.0)
+    nodes = proj.inverse(np.array([[-3000.0, 0.0], [3000.0, 0.0], [0.0, 3000.0]]))
+    routes(nodes, Shore(proj, island, MARGIN_M, TOLERANCE_M))
