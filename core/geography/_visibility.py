@@ -12,11 +12,12 @@ test lies off the land's boundary, so touching does not arise.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .._jit import JIT
 
-PARALLEL = {**JIT, "parallel": True}
+#: What :meth:`Grid.args` gives a kernel: edges, their chunks, the cell lists, the origin, cell size and shape.
+GridArgs = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float, float, int, int]
 
 
 class Grid:
@@ -32,7 +33,7 @@ class Grid:
         self.shape = np.maximum(np.ceil((hi - lo) / cell).astype(np.int64), 1)
         self.start, self.items = _bin(ex, ey, lo[0], lo[1], self.cell, int(self.shape[0]), int(self.shape[1]))
 
-    def args(self) -> tuple:
+    def args(self) -> GridArgs:
         return (
             self.ex,
             self.ey,
@@ -135,17 +136,18 @@ def _walk(ax, ay, bx, by, ex, ey, chunk, start, items, ox, oy, cell, nx, ny, mas
     return found
 
 
-@njit(**PARALLEL)
-def blocked_pairs(x, y, ex, ey, chunk, start, items, ox, oy, cell, nx, ny, mask):
-    """``(n, n)`` whether the segment between points ``i < j`` crosses a masked edge (upper triangle), and per
-    chunk whether it blocks any pair."""
+@njit(**JIT)
+def blocked_pairs(x, y, ex, ey, chunk, start, items, ox, oy, cell, nx, ny, mask, rows):
+    """For each ``i = rows[r]``, whether the segment to each point ``j > i`` crosses a masked edge (``out[r, j]``),
+    and the chunks that block any of them."""
     n = x.shape[0]
-    out = np.zeros((n, n), dtype=np.bool_)
-    hits = np.zeros((n, mask.shape[0]), dtype=np.bool_)
-    for i in prange(n):
+    out = np.zeros((rows.shape[0], n), dtype=np.bool_)
+    hits = np.zeros(mask.shape[0], dtype=np.bool_)
+    for r in range(rows.shape[0]):
+        i = rows[r]
         for j in range(i + 1, n):
-            if _walk(x[i], y[i], x[j], y[j], ex, ey, chunk, start, items, ox, oy, cell, nx, ny, mask, hits[i], False):
-                out[i, j] = True
+            if _walk(x[i], y[i], x[j], y[j], ex, ey, chunk, start, items, ox, oy, cell, nx, ny, mask, hits, False):
+                out[r, j] = True
     return out, hits
 
 
@@ -158,7 +160,7 @@ def _tangent(px, py, cx, cy, nx_, ny_, qx, qy):
     return o1 * o2 >= 0
 
 
-@njit(**PARALLEL)
+@njit(**JIT)
 def visible(x, y, prev, nxt, is_corner, ex, ey, chunk, start, items, ox, oy, cell, nx, ny, mask, rows, j0, cap):
     """Visibility among points: for each ``i = rows[r]``, the ``j > i`` with ``j >= j0`` such that the segment
     between them is tangent at either end that is a corner and crosses no masked edge. Returns ``(count,
@@ -168,7 +170,7 @@ def visible(x, y, prev, nxt, is_corner, ex, ey, chunk, start, items, ox, oy, cel
     found = np.empty((rows.shape[0], cap), dtype=np.int64)
     count = np.zeros(rows.shape[0], dtype=np.int64)
     none = np.zeros(0, dtype=np.bool_)
-    for r in prange(rows.shape[0]):
+    for r in range(rows.shape[0]):
         i = rows[r]
         k = 0
         for j in range(max(i + 1, j0), n):
@@ -184,13 +186,13 @@ def visible(x, y, prev, nxt, is_corner, ex, ey, chunk, start, items, ox, oy, cel
     return count, found
 
 
-@njit(**PARALLEL)
+@njit(**JIT)
 def clear(ax, ay, bx, by, ex, ey, chunk, start, items, ox, oy, cell, nx, ny, mask):
     """For each segment ``(a[s], b[s])`` whether it crosses no masked edge."""
     m = ax.shape[0]
     out = np.zeros(m, dtype=np.bool_)
     none = np.zeros(0, dtype=np.bool_)
-    for s in prange(m):
+    for s in range(m):
         hit = _walk(ax[s], ay[s], bx[s], by[s], ex, ey, chunk, start, items, ox, oy, cell, nx, ny, mask, none, True)
         out[s] = not hit
     return out
@@ -374,7 +376,7 @@ def _dijkstra(indptr, indices, weights, source, need, dist, pred, heap_d, heap_v
                     i = q
 
 
-@njit(**PARALLEL)
+@njit(**JIT)
 def shortest(indptr, indices, weights, sources, need):
     """Shortest paths from each source ``sources[k]`` until the vertices with ``need[k]`` are settled: distances
     to the vertices ``0 .. T - 1`` (``need`` is ``(S, T)``; infinite where not reached) and every vertex's
@@ -384,7 +386,7 @@ def shortest(indptr, indices, weights, sources, need):
     v = indptr.shape[0] - 1
     dist = np.empty((s, targets))
     pred = np.empty((s, v), dtype=np.int32)
-    for k in prange(s):
+    for k in range(s):
         d = np.empty(v)
         p = np.empty(v, dtype=np.int64)
         heap_d = np.empty(indices.shape[0] + 1)

@@ -41,9 +41,10 @@ class Placement:
     moves: list[dict[str, Any]]
 
     def place(self, lonlat: np.ndarray, labels: Sequence[str]) -> np.ndarray:
+        labels = list(labels)
         """The points moved off the land; raises :class:`ScenarioError` naming a point too far inland."""
         moved, metres = self.shore.to_water(lonlat)
-        for k in np.flatnonzero(metres > 0):
+        for k in map(int, np.flatnonzero(metres > 0)):
             if metres[k] > MAX_MOVE_M:
                 raise ScenarioError(
                     f"{labels[k]} at ({lonlat[k][0]:.5f}, {lonlat[k][1]:.5f}) is on land, {metres[k] / 1000:.1f} km "

@@ -20,8 +20,10 @@ length. A node with no water route to another (a lake, an enclosed lagoon) is :d
 
 from __future__ import annotations
 
+import os
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -200,8 +202,52 @@ class _Land:
         return np.flatnonzero(included[self.owner])
 
 
+def _parts(total: int, threads: int) -> list[np.ndarray]:
+    """The parts :func:`_split` makes of ``arange(total)``."""
+    rows = np.arange(total)
+    return [rows[k::threads] for k in range(threads)] if threads > 1 and total > 1 else [rows]
+
+
+def _split(rows: np.ndarray, threads: int, run: Callable[[np.ndarray], Any]) -> list[Any]:
+    """``run`` on interleaved parts of ``rows`` on threads of their own (the kernels release the GIL); rows
+    early in a triangle of pairs have more pairs, so parts take every ``threads``-th row."""
+    parts = [rows[k] for k in _parts(len(rows), threads)]
+    if len(parts) == 1:
+        return [run(parts[0])]
+    with ThreadPoolExecutor(len(parts)) as pool:
+        return list(pool.map(run, parts))
+
+
+def _clear(
+    gx: np.ndarray, eu: np.ndarray, ev: np.ndarray, grid: K.GridArgs, mask: np.ndarray, threads: int
+) -> np.ndarray:
+    """Whether each leg ``(eu[k], ev[k])`` between graph vertices crosses none of the chunks ``mask``."""
+
+    def run(k: np.ndarray) -> np.ndarray:
+        return K.clear(gx[eu[k], 0], gx[eu[k], 1], gx[ev[k], 0], gx[ev[k], 1], *grid, mask)
+
+    keep = np.empty(len(eu), dtype=bool)
+    for k, part in zip(_parts(len(eu), threads), _split(np.arange(len(eu)), threads, run), strict=True):
+        keep[k] = part
+    return keep
+
+
+def _shortest(csr: Any, sources: np.ndarray, need: np.ndarray, threads: int) -> tuple[np.ndarray, np.ndarray]:
+    """Distances from each source to the nodes and the predecessors of every vertex (:func:`K.shortest`)."""
+    indptr, indices = csr.indptr.astype(np.int64), csr.indices.astype(np.int64)
+
+    def run(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return K.shortest(indptr, indices, csr.data, sources[k], need[k])
+
+    d = np.empty(need.shape)
+    pred = np.empty((len(sources), csr.shape[0]), dtype=np.int32)
+    for k, (dk, pk) in zip(_parts(len(sources), threads), _split(np.arange(len(sources)), threads, run), strict=True):
+        d[k], pred[k] = dk, pk
+    return d, pred
+
+
 def _visible(
-    gx: np.ndarray, land: _Land, cur: np.ndarray, n: int, included: np.ndarray, grid: tuple, j0: int
+    gx: np.ndarray, land: _Land, cur: np.ndarray, n: int, included: np.ndarray, grid: K.GridArgs, j0: int, threads: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """The legs in sight between graph vertices ``i < j`` with ``j >= j0`` (the nodes, then land vertices
     ``cur``), tangent at the corners they end at, against the chunks ``included``."""
@@ -210,25 +256,29 @@ def _visible(
     prev = np.vstack([gx[:n], land.prev[cur]])
     nxt = np.vstack([gx[:n], land.nxt[cur]])
     args = (gx[:, 0].copy(), gx[:, 1].copy(), prev, nxt, is_corner, *grid, included)
-    rows = np.arange(g, dtype=np.int64)
     cap = 256
-    count, found = K.visible(*args, rows, j0, cap)
-    over = np.flatnonzero(count > cap)
-    if len(over):  # rows that saw more than cap: ask again with room for all
-        c2, f2 = K.visible(*args, rows[over], j0, int(count[over].max()))
-        u_over = np.repeat(rows[over], c2)
-        v_over = f2[np.arange(f2.shape[1])[None, :] < c2[:, None]]
-        count[over] = 0
-    else:
-        u_over = v_over = np.empty(0, dtype=np.int64)
-    mask = np.arange(cap)[None, :] < np.minimum(count, cap)[:, None]
-    u = np.r_[np.repeat(rows, np.minimum(count, cap)), u_over]
-    v = np.r_[found[mask], v_over]
-    return u, v
+
+    def run(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        count, found = K.visible(*args, rows, j0, cap)
+        over = np.flatnonzero(count > cap)
+        if len(over):  # rows that saw more than cap: ask again with room for all
+            c2, f2 = K.visible(*args, rows[over], j0, int(count[over].max()))
+            u_over = np.repeat(rows[over], c2)
+            v_over = f2[np.arange(f2.shape[1])[None, :] < c2[:, None]]
+            count[over] = 0
+        else:
+            u_over = v_over = np.empty(0, dtype=np.int64)
+        mask = np.arange(cap)[None, :] < np.minimum(count, cap)[:, None]
+        return np.r_[np.repeat(rows, np.minimum(count, cap)), u_over], np.r_[found[mask], v_over]
+
+    parts = _split(np.arange(g, dtype=np.int64), threads, run)
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
-def routes(nodes: np.ndarray, shore_: Shore) -> SeaRoutes:
-    """Water routes between ``nodes`` (lon/lat, every one off the grown land: :meth:`Shore.to_water`)."""
+def routes(nodes: np.ndarray, shore_: Shore, *, threads: int | None = None) -> SeaRoutes:
+    """Water routes between ``nodes`` (lon/lat, every one off the grown land: :meth:`Shore.to_water`), computed
+    on ``threads`` threads (default: one per core)."""
+    threads = max(1, int(threads or os.cpu_count() or 1))
     t0 = time.perf_counter()
     spent: dict[str, float] = {}
     clock = [t0]
@@ -246,8 +296,16 @@ def routes(nodes: np.ndarray, shore_: Shore) -> SeaRoutes:
     tick("land_s")
     grid = land.grid.args()
     every = np.ones(land.n_chunks, dtype=np.bool_)
-    blocked, hits = K.blocked_pairs(xy[:, 0].copy(), xy[:, 1].copy(), *grid, every)
-    included = hits.any(axis=0)
+    x, y = xy[:, 0].copy(), xy[:, 1].copy()
+    blocked = np.zeros((n, n), dtype=bool)
+    included = np.zeros(land.n_chunks, dtype=bool)
+    for rows, (part, hits) in zip(
+        _parts(n, threads),
+        _split(np.arange(n, dtype=np.int64), threads, lambda rows: K.blocked_pairs(x, y, *grid, every, rows)),
+        strict=True,
+    ):
+        blocked[rows] = part
+        included |= hits
     pi, pj = np.nonzero(blocked)
     tick("straight_s")
     dist = straight.copy()
@@ -273,16 +331,16 @@ def routes(nodes: np.ndarray, shore_: Shore) -> SeaRoutes:
             graph = n + len(cur)
             gx = np.vstack([xy, land.vx[cur]])
             if rounds > 1 and len(eu):  # the legs found before, against the land added since
-                keep = K.clear(gx[eu, 0], gx[eu, 1], gx[ev, 0], gx[ev, 1], *grid, added)
+                keep = _clear(gx, eu, ev, grid, added, threads)
                 eu, ev = eu[keep], ev[keep]
-            u, v = _visible(gx, land, cur, n, included, grid, old)
+            u, v = _visible(gx, land, cur, n, included, grid, old, threads)
             eu, ev = np.r_[eu, u], np.r_[ev, v]
             tick("visible_s")
             gll = np.vstack([ll, shore_.proj.inverse(land.vx[cur])])
             w = haversine(gll[eu], gll[ev])
             csr = coo_matrix((np.r_[w, w], (np.r_[eu, ev], np.r_[ev, eu])), shape=(graph, graph)).tocsr()
             edges = len(eu)
-            d, pred = K.shortest(csr.indptr.astype(np.int64), csr.indices.astype(np.int64), csr.data, sources, need)
+            d, pred = _shortest(csr, sources, need, threads)
             tick("dijkstra_s")
             off, items = K.trace(pred, row, pi64, pj64)
             # Every leg of every path, tested against the chunks left out.

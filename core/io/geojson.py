@@ -305,9 +305,10 @@ def from_geojson(
     (``robots``, if given, must agree); otherwise ``robots`` robots (default 1) share the depot.
 
     ``travel`` is ``"air"`` (straight legs, the paper's setting) or ``"water"`` (routes that keep ``margin_m``
-    off the shoreline: :mod:`core.geography.sea`; the app's default for uploads); a water scenario too large for the shoreline is planned in straight lines and its
-    metadata says why (``metadata["travel"]``). ``stored`` (:func:`core.geography.sea.pack` of the same file,
-    depot and seed) rebuilds a water scenario without placing and routing again.
+    off the shoreline: :mod:`core.geography.sea`; the app's default for uploads); a water scenario too large
+    for the shoreline is planned in straight lines and its metadata says why (``metadata["travel"]``).
+    ``stored`` (:func:`core.geography.sea.pack` of the same file, depot and seed) rebuilds a water scenario
+    without placing and routing again.
     """
     if travel not in sea.TRAVEL:
         raise ScenarioError(f"travel must be one of {list(sea.TRAVEL)}, got {travel!r}")
@@ -348,16 +349,29 @@ def from_geojson(
         meta["travel"] = kept.note
     if name is None:
         name = Path(source).stem if isinstance(source, (str, Path)) else "uploaded regions"
-    parts = (name, regions, points, owner, starts)
-    fleet = {"end": ends, "robots": len(starts), "geographic": True}
+
+    def assemble(budget_: Any, meta_: Mapping[str, Any], routes: Any = None) -> Scenario:
+        return build(
+            str(name),
+            regions,
+            points,
+            owner,
+            starts,
+            end=ends,
+            robots=len(starts),
+            budget=budget_,
+            budget_factor=budget_factor,
+            geographic=True,
+            metadata=meta_,
+            routes=routes,
+        )
+
     if kept is not None:
-        return build(*parts, **fleet, budget=budget, budget_factor=budget_factor, metadata=meta, routes=kept.routes)
+        return assemble(budget, meta, kept.routes)
     if place is None:
-        return build(*parts, **fleet, budget=budget, budget_factor=budget_factor, metadata=meta)
-    routed = sea.route(build(*parts, **fleet, budget=0.0, metadata=meta), place)
-    return build(
-        *parts, **fleet, budget=budget, budget_factor=budget_factor, metadata=routed.metadata, routes=routed.routes
-    )
+        return assemble(budget, meta)
+    routed = sea.route(assemble(0.0, meta), place)  # the budget rule needs the water distances
+    return assemble(budget, routed.metadata, routed.routes)
 
 
 def _place_depots(place: Placement, starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
