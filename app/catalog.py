@@ -27,6 +27,7 @@ from cachetools import LRUCache
 from shapely.geometry import mapping, shape
 
 from core import scenario as S
+from core.geography import sea
 from core.io import geojson as G
 
 from . import land
@@ -170,22 +171,33 @@ def parse_depot(value: Any) -> list[float]:
 
 
 def build_upload(
-    data: Mapping[str, Any], depot: Sequence[float] | None, *, name: str, seed: int, settings: Settings
+    data: Mapping[str, Any],
+    depot: Sequence[float] | None,
+    *,
+    name: str,
+    seed: int,
+    settings: Settings,
+    travel: str = "water",
+    margin_m: float = sea.MARGIN_M,
 ) -> tuple[S.Scenario, list[float]]:
     """Validate and build an uploaded scenario. Raises on bad input.
 
     Without per-robot start and end points in the file it has 1 robot and sessions choose their fleet; a file
     placing them for ``K`` robots fixes the fleet at ``K``. ``depot`` may be left out when the file has one.
 
-    Returns the scenario and the fleet depot to store with it, from which :meth:`Catalog.base` rebuilds the same
-    scenario: ``depot``, else the file's, else robot 1's start. The last only stands in: without a fleet depot
-    the file must place every robot's start, and then no start or end is the fleet depot. Robot 1's start in
-    place of the file's depot would move every robot that starts or ends at the fleet depot to robot 1's start.
+    ``travel`` and ``margin_m`` as :func:`core.io.geojson.from_geojson` (by water, the upload's points are placed in
+    water and routed: :mod:`core.geography.sea`). Returns the scenario and the fleet depot to store with it, from
+    which :meth:`Catalog.base` rebuilds the same scenario: ``depot``, else the file's, else robot 1's start. The
+    last only stands in: without a fleet depot the file must place every robot's start, and then no start or end is
+    the fleet depot. Robot 1's start in place of the file's depot would move every robot that starts or ends at the
+    fleet depot to robot 1's start.
     """
     precheck_upload(data, settings)
     check_robot_numbers(data, settings.max_robots)
     dep = None if depot is None else parse_depot(depot)
-    scenario = G.from_geojson(dict(data), dep, seed=seed, name=name, max_regions=settings.max_regions)
+    scenario = G.from_geojson(
+        dict(data), dep, seed=seed, name=name, max_regions=settings.max_regions, travel=travel, margin_m=margin_m
+    )
     if dep is None:
         dep = G.split_depots(data)[1].get("depot") or scenario.starts[0].tolist()
     return scenario, [float(x) for x in dep]
@@ -238,9 +250,10 @@ def base_nbytes(scenario: S.Scenario) -> int:
     it has been computed yet: a bound), plus its regions'
     geometry (about 128 bytes per position as tuples of floats, 512 per region for the rest). Measured with
     tracemalloc, distance matrix included: 21 kB for the demo, 0.47 MB for the 17 GBR zones, both within about
-    10 % of this."""
+    10 % of this. Water routes add their path index (8 bytes per pair of nodes) and turn points (16 each)."""
     regions = sum(128 * geometry_positions(r.geometry) + 512 for r in scenario.regions)
-    return fleet_nbytes(scenario) + regions
+    routes = 0 if scenario.routes is None else scenario.routes.offsets.nbytes + scenario.routes.turns.nbytes
+    return fleet_nbytes(scenario) + regions + routes
 
 
 def display_nbytes(fc: Mapping[str, Any]) -> int:
@@ -266,7 +279,9 @@ class Catalog:
     ``load_geojson(scenario_id)`` fetches an upload's GeoJSON when a scenario is first built in this process
     (the column is deferred, so rows arrive without it); without it the row's own attribute is read.
     ``load_land(row)`` likewise fetches the land stored with a scenario (:mod:`app.land`); without it the land
-    is the row's, or clipped from the scenario when the row has none.
+    is the row's, or clipped from the scenario when the row has none. ``load_water(row)`` fetches the stored
+    placement and routes of a scenario that travels by water (:func:`core.geography.sea.pack`), and a scenario
+    built without them (a built-in's first build) is handed to ``keep_water(row, record)`` to be stored.
 
     The caches are cachetools LRUs bounded in estimated bytes (``*_CACHE_BYTES``). They are not thread-safe and
     a lookup reorders them, so every access holds the lock; building a missing entry does not (two requests
@@ -277,9 +292,13 @@ class Catalog:
         self,
         load_geojson: Callable[[str], Any] | None = None,
         load_land: Callable[[Any], dict[str, Any]] | None = None,
+        load_water: Callable[[Any], bytes | None] | None = None,
+        keep_water: Callable[[Any, bytes], None] | None = None,
     ) -> None:
         self._load_geojson = load_geojson
         self._load_land = load_land
+        self._load_water = load_water
+        self._keep_water = keep_water
         self._lock = threading.Lock()
         self._base = _bytes_cache(BASE_CACHE_BYTES)  # row id -> _Sized(Scenario)
         self._fleet = _bytes_cache(FLEET_CACHE_BYTES)  # (row id, robots, budgets) -> _Sized(Scenario)
@@ -300,11 +319,21 @@ class Catalog:
         """The scenario of a ``ScenarioRow`` with its default fleet (1 robot, the paper's budget rule)."""
         hit = self._get(self._base, row.id)
         if hit is None:
+            travel = getattr(row, "travel", None) or "air"
+            margin = getattr(row, "margin_m", None) or sea.MARGIN_M
+            stored = None
+            if travel == "water":
+                stored = self._load_water(row) if self._load_water is not None else getattr(row, "water", None)
             if row.kind == "builtin":
-                hit = BUILTINS[row.builtin].build(robots=1, seed=row.seed)
+                build = BUILTINS[row.builtin].build
+                hit = build(robots=1, seed=row.seed, travel=travel, margin_m=margin, stored=stored)
             else:
                 data = self._load_geojson(row.id) if self._load_geojson is not None else row.geojson
-                hit = G.from_geojson(data, row.depot, seed=row.seed, name=row.name)
+                hit = G.from_geojson(
+                    data, row.depot, seed=row.seed, name=row.name, travel=travel, margin_m=margin, stored=stored
+                )
+            if stored is None and hit.routes is not None and self._keep_water is not None:
+                self._keep_water(row, sea.pack(hit))
             self._put(self._base, row.id, hit, base_nbytes(hit))
         return hit
 

@@ -1,9 +1,11 @@
 """The app's one conversion of core tours to the outside world: GeoJSON, GPX waypoints and CSV weights.
 
 Core tours are integer arrays of location indices per robot with the depots implicit (core.planning). Here they
-become a GeoJSON FeatureCollection: one ``LineString`` per robot (its start -> visits -> its end, lon/lat)
-carrying its length and budget in metres and the visited vertices, plus a ``Point`` for every distinct start
-or end point (``kind: "depot"``, with the robots that start and end there). The API returns exactly this and
+become a GeoJSON FeatureCollection: one ``LineString`` per robot (its start -> visits -> its end, lon/lat, as
+travelled: by water through the turn points of its routes, and with points along each great circle so that a
+map's straight lines follow it) carrying its length and budget in metres, the visited vertices and where its
+stops are among its coordinates, plus a ``Point`` for every distinct start or end point (``kind: "depot"``, with
+the robots that start and end there). The API returns exactly this and
 :mod:`app.maps` draws exactly this, so what a script reads is what the scientist saw. :func:`waypoints` is the
 same plan as the field team's table: every robot's stops in order with leg and cumulative distances.
 """
@@ -19,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from core.features import tour_lengths, visit_counts
+from core.geography.sphere import densify
 from core.scenario import Scenario
 
 #: Tours as the learner stores them (integer arrays) or as JSON gives them back (lists of vertex indices).
@@ -32,13 +35,40 @@ Vector = np.ndarray | Sequence[float]
 ROBOT_COLOURS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442")
 
 
+def route_nodes(scenario: Scenario, k: int, tour: np.ndarray) -> list[int]:
+    """Robot ``k``'s nodes in order: its start, the vertices it visits, its end."""
+    return [int(scenario.start_nodes[k]), *(int(v) for v in tour), int(scenario.end_nodes[k])]
+
+
+def travelled(scenario: Scenario, nodes: Sequence[int]) -> tuple[np.ndarray, list[np.ndarray]]:
+    """A tour through ``nodes`` as travelled: its stops and, between each two, the turn points of the leg."""
+    turns = [scenario.path([a, b])[1:-1] for a, b in zip(nodes[:-1], nodes[1:], strict=True)]
+    return scenario.nodes[list(nodes)], turns
+
+
+def drawn(scenario: Scenario, nodes: Sequence[int]) -> tuple[list[list[float]], list[int]]:
+    """The line a map draws for a tour through ``nodes`` (:func:`travelled`, each leg's great circle with a point
+    at least every :data:`core.geography.sphere.DRAW_STEP_M`), and the index of each stop in it."""
+    stops, turns = travelled(scenario, nodes)
+    parts, where, at = [], [], 0
+    for j, stop in enumerate(stops):
+        parts.append(stop[None])
+        where.append(at)
+        at += 1
+        if j < len(turns):
+            parts.append(turns[j])
+            at += len(turns[j])
+    line, moved = densify(np.vstack(parts))
+    return np.round(line, 6).tolist(), [int(moved[i]) for i in where]
+
+
 def tours_geojson(scenario: Scenario, tours: Tours) -> dict[str, Any]:
     """A FeatureCollection of the fleet's tours (see module docstring)."""
     arrs = [np.asarray(t, dtype=np.int64).reshape(-1) for t in tours]
     lengths = tour_lengths(scenario, arrs)
     feats: list[dict[str, Any]] = []
     for k, t in enumerate(arrs):
-        coords = [scenario.starts[k].tolist(), *scenario.points[t].tolist(), scenario.ends[k].tolist()]
+        coords, stops = drawn(scenario, route_nodes(scenario, k, t))
         feats.append(
             {
                 "type": "Feature",
@@ -51,6 +81,8 @@ def tours_geojson(scenario: Scenario, tours: Tours) -> dict[str, Any]:
                     "budget_m": round(float(scenario.budgets[k]), 1),
                     "vertices": [int(v) for v in t],
                     "regions": [int(scenario.point_region[v]) for v in t],
+                    "stops": stops,
+                    "travel": scenario.travel,
                 },
             }
         )
@@ -92,7 +124,7 @@ def depot_label(scenario: Scenario, starts: Sequence[int], ends: Sequence[int]) 
 def waypoints(scenario: Scenario, tours: Tours) -> list[list[dict[str, Any]]]:
     """Per robot, its stops in order: start, every visited vertex, end, each with ``lon``/``lat``, the region
     (None at the start and end), and the leg from the stop before and the distance so far in km (the planner's
-    metric: haversine on the mean-radius sphere)."""
+    metric: by water the route round land, by air the great circle)."""
     out = []
     for k, t in enumerate(tours):
         t = np.asarray(t, dtype=np.int64).reshape(-1)
@@ -157,7 +189,9 @@ def weights_csv(scenario: Scenario, w: Vector) -> str:
 def tours_gpx(scenario: Scenario, tours: Tours, name: str) -> str:
     """GPX 1.1: every visited vertex as a waypoint (named by robot, order and region) and one route per robot.
 
-    Waypoints are what a field team loads into a handheld; the routes keep the visiting order.
+    Waypoints are what a field team loads into a handheld; the routes keep the visiting order, with the stops
+    (``<type>stop</type>``) and between them the points the route passes (``<type>via</type>``: where a water
+    route turns round land, and along each great circle), so a robot that follows the route stays in water.
     """
     ns = "http://www.topografix.com/GPX/1/1"
     gpx = ET.Element("gpx", {"version": "1.1", "creator": "TourPref", "xmlns": ns})
@@ -166,11 +200,15 @@ def tours_gpx(scenario: Scenario, tours: Tours, name: str) -> str:
     if scenario.metadata.get("attribution"):
         ET.SubElement(meta, "copyright", {"author": str(scenario.metadata["attribution"])})
 
-    def point(tag: str, parent: ET.Element, lonlat: Vector, label: str, desc: str | None = None) -> None:
+    def point(
+        tag: str, parent: ET.Element, lonlat: Vector, label: str, desc: str | None = None, kind: str | None = None
+    ) -> None:
         el = ET.SubElement(parent, tag, {"lat": f"{lonlat[1]:.7f}", "lon": f"{lonlat[0]:.7f}"})
         ET.SubElement(el, "name").text = label
         if desc:
             ET.SubElement(el, "desc").text = desc
+        if kind:
+            ET.SubElement(el, "type").text = kind
 
     for xy, starts, ends in depot_points(scenario):
         point("wpt", gpx, xy, depot_label(scenario, starts, ends))
@@ -181,9 +219,20 @@ def tours_gpx(scenario: Scenario, tours: Tours, name: str) -> str:
     for k, t in enumerate(tours):
         rte = ET.SubElement(gpx, "rte")
         ET.SubElement(rte, "name").text = f"Robot {k + 1}"
-        point("rtept", rte, scenario.starts[k], "Depot" if scenario.single_depot else f"Start R{k + 1}")
-        for j, v in enumerate(t):
-            point("rtept", rte, scenario.points[v], f"R{k + 1}-{j + 1:02d}")
-        point("rtept", rte, scenario.ends[k], "Depot" if scenario.single_depot else f"End R{k + 1}")
+        nodes = route_nodes(scenario, k, np.asarray(t, dtype=np.int64).reshape(-1))
+        stops, turns = travelled(scenario, nodes)
+        names = [
+            "Depot" if scenario.single_depot else f"Start R{k + 1}",
+            *(f"R{k + 1}-{j + 1:02d}" for j in range(len(nodes) - 2)),
+            "Depot" if scenario.single_depot else f"End R{k + 1}",
+        ]
+        for j, stop in enumerate(stops):
+            point("rtept", rte, stop, names[j], kind="stop")
+            if j < len(turns):
+                # The leg's turn points, and points along each great circle, so that a plotter's straight lines
+                # stay on the route that keeps clear of land.
+                via, _ = densify(np.vstack([stop, turns[j], stops[j + 1]]))
+                for q in via[1:-1]:
+                    point("rtept", rte, q, "via", kind="via")
     ET.indent(gpx)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(gpx, encoding="unicode") + "\n"

@@ -302,9 +302,11 @@ def render(
                     opacity=0.9,
                     tooltip=folium.Tooltip(js_html_text(tip)),
                 ).add_to(m)
-                if len(coords) > 2:
+                # The visited points: a line drawn by water also passes turn points, which are not stops.
+                visited = [coords[i] for i in props["stops"][1:-1]] if "stops" in props else coords[1:-1]
+                if visited:
                     _points_layer(
-                        coords[1:-1],
+                        visited,
                         {"radius": 4, "color": props["colour"], "weight": 2, "fillColor": "#ffffff", "fillOpacity": 1},
                     ).add_to(m)
             elif props.get("kind") == "depot":

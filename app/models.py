@@ -16,7 +16,18 @@ from __future__ import annotations
 from datetime import UTC, datetime
 from typing import Any
 
-from sqlalchemy import JSON, DateTime, Float, ForeignKey, Integer, String, Text, TypeDecorator, UniqueConstraint
+from sqlalchemy import (
+    JSON,
+    DateTime,
+    Float,
+    ForeignKey,
+    Integer,
+    LargeBinary,
+    String,
+    Text,
+    TypeDecorator,
+    UniqueConstraint,
+)
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 
@@ -73,6 +84,13 @@ class ScenarioRow(Base):
     # created), a GeoJSON geometry; empty on rows stored before it was added, until first drawn. Deferred
     # like the upload: tens of kB that only a map needs.
     land: Mapped[dict | None] = mapped_column(JSON, nullable=True, deferred=True)
+    #: How its robots travel (core.geography.sea.TRAVEL): ``water`` keeps ``margin_m`` off the shoreline, ``air``
+    #: flies straight (the paper's setting; rows stored before travel was kept were planned so).
+    travel: Mapped[str] = mapped_column(String(8), default="water", server_default="air")
+    margin_m: Mapped[float | None] = mapped_column(Float, nullable=True)
+    #: The placement and water routes (core.geography.sea.pack) that rebuild it without routing again;
+    #: a built-in gets it when first built. Deferred: a megabyte on a map of hundreds of regions.
+    water: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True, deferred=True)
 
 
 class StudyRow(Base):

@@ -161,6 +161,17 @@ def scenario_upload_schema() -> dict[str, Any]:
                     "maximum": 2**31 - 1,
                     "description": "places the observation vertices (default 0)",
                 },
+                "travel": {
+                    "enum": ["water", "air", None],
+                    "description": "water (default): points are placed in water and every leg is the shortest path "
+                    "that keeps margin_m off the GSHHG shoreline; air: straight great-circle legs",
+                },
+                "margin_m": {
+                    "type": ["number", "null"],
+                    "minimum": 0,
+                    "maximum": 2000,
+                    "description": "the safety margin from the shore of water routes, metres (default 100)",
+                },
             },
         }
     )
@@ -176,6 +187,13 @@ class ScenarioOut(BaseModel):
     default_budget_m: float
     attribution: str | None
     gammas: list[float]
+    travel: Literal["water", "air"] = Field(description="water: legs keep margin_m off land; air: straight legs")
+    margin_m: float | None = Field(description="the safety margin of water routes, metres (None by air)")
+    travel_note: dict[str, Any] | None = Field(
+        default=None,
+        description="(upload and detail answers) mode; by water the points moved off land to water (what, from, "
+        "to, metres) and the vertices no water route reaches; by air why, if water was asked for",
+    )
 
 
 class ScenarioDetail(ScenarioOut):
@@ -188,6 +206,12 @@ class ScenarioDetail(ScenarioOut):
     )
     ends: list[list[float]] = Field(description="[lon, lat] where each robot ends, as starts")
     seed: int
+    dist_m: list[list[float]] | None = Field(
+        default=None,
+        description="by water, the distance in metres between every two nodes (the observation vertices in the "
+        "order of points, then the distinct starts, then the distinct ends); None by air, where a leg is the "
+        "great-circle distance",
+    )
 
 
 # -- sessions --------------------------------------------------------------------------------------------------

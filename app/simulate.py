@@ -21,6 +21,7 @@ import numpy as np
 
 from core import planning, users
 from core.cli import nonneg_float
+from core.geography.water import SeaRoutes
 from core.scenario import Region, Scenario, build
 
 
@@ -55,11 +56,34 @@ class Client:
 
 def scenario_from_api(detail: dict[str, Any], budgets: list[float]) -> Scenario:
     """The server's scenario rebuilt from its published vertices and start and end points (exact: no
-    re-sampling). One start row is the depot of any fleet; one per robot fixes the fleet."""
+    re-sampling), and by water its published distances. One start row is the depot of any fleet; one per robot
+    fixes the fleet."""
     pts = np.asarray([p[:2] for p in detail["points"]], dtype=float)
     owner = np.asarray([int(p[2]) for p in detail["points"]], dtype=np.int64)
     regions = [Region(name=n) for n in detail["region_names"]]
     starts, ends = detail["starts"], detail["ends"]
+    routes = None
+    if detail.get("dist_m") is not None:
+        nodes = build(
+            "nodes",
+            regions,
+            pts,
+            owner,
+            starts[0] if len(starts) == 1 else starts,
+            end=ends[0] if len(ends) == 1 else ends,
+            robots=len(starts),
+            budget=0.0,
+        ).nodes
+        n = len(nodes)
+        # Distances only: a tour drawn from this scenario is straight between its stops.
+        routes = SeaRoutes(
+            nodes,
+            np.asarray(detail["dist_m"], dtype=float),
+            np.zeros(n * n + 1, dtype=np.int64),
+            np.empty((0, 2)),
+            float(detail.get("margin_m") or 0.0),
+            0.0,
+        )
     return build(
         detail["name"],
         regions,
@@ -71,6 +95,7 @@ def scenario_from_api(detail: dict[str, Any], budgets: list[float]) -> Scenario:
         budget=budgets,
         gammas=detail["gammas"],
         geographic=True,
+        routes=routes,
     )
 
 

@@ -196,14 +196,21 @@ async def read_json_body(request: Request, limit: int) -> Any:
     dependencies=[Depends(limit_scenarios)],
 )
 async def create_scenario(request: Request, svc: Svc) -> dict[str, Any]:
-    """Upload regions: a GeoJSON FeatureCollection with ``depot: [lon, lat]`` (optional ``name``, ``seed``)."""
+    """Upload regions: a GeoJSON FeatureCollection with ``depot: [lon, lat]`` (optional ``name``, ``seed``,
+    ``travel``: ``water`` (default) or ``air``, and ``margin_m``). The answer's ``travel_note`` says which points
+    were moved off land to water, and by how much."""
     data = await read_json_body(request, svc.settings.max_upload_bytes)
     if not isinstance(data, dict):
         raise BadInput("expected a JSON object: a GeoJSON FeatureCollection with a 'depot' [lon, lat]")
     if "depot" not in data:
         raise BadInput("'depot' is missing: give the depot as [longitude, latitude]")
-    row = svc.create_scenario(data, data.get("depot"), name=data.get("name"), seed=data.get("seed"))
-    return svc.scenario_info(row)
+    row = svc.create_scenario(
+        data,
+        data.get("depot"),
+        name=data.get("name"),
+        seed=data.get("seed"),
+    )
+    return svc.scenario_info(row, note=True)
 
 
 # -- sessions ------------------------------------------------------------------------------------------------

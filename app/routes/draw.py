@@ -49,10 +49,18 @@ def start_drawn(
     budget_km: Annotated[list[str] | None, Form()] = None,
     questions: str = Form("10"),
     user_model: str = Form("noisy"),
+    travel: str = Form("water"),
 ) -> Response:
     svc = _svc(request)
     budget_km = budget_km or []
-    form = {"geojson": geojson, "name": name, "budget_km": budget_km, "questions": questions, "user_model": user_model}
+    form = {
+        "geojson": geojson,
+        "name": name,
+        "budget_km": budget_km,
+        "questions": questions,
+        "user_model": user_model,
+        "travel": travel,
+    }
     try:
         limit_sessions(request)  # over either limit, nothing else is looked at
         limit_scenarios(request)
@@ -73,6 +81,7 @@ def start_drawn(
             budgets=_budgets(budget_km, n_robots),
             questions=n_questions,
             user_model=user_model,
+            travel=travel,
         )
     except ServiceError as exc:
         ctx = _start_context(request, draw_error=exc.message, draw_form=form)

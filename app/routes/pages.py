@@ -28,7 +28,7 @@ from ..ratelimit import RateLimited, limit_scenarios, limit_sessions
 from ..services import Service
 from ..services.export import EXPORT_MEDIA_TYPES
 from ..services.results import DOWNLOADS
-from ..services.scenarios import parse_json
+from ..services.scenarios import parse_json, placement_sentence
 from ..services.sessions import METHOD_FOR_USER_MODEL
 from .files import attachment
 
@@ -123,7 +123,22 @@ def _start_context(request: Request, **extra: Any) -> dict[str, Any]:
 
 @router.get("/", response_class=HTMLResponse)
 def start_page(request: Request) -> HTMLResponse:
-    return _render(request, "start.html", **_start_context(request))
+    return _render(request, "start.html", **_start_context(request), placed=_placed(request))
+
+
+def _placed(request: Request) -> str | None:
+    """What placing the scenario just uploaded (``?scenario=``) in water did, in a sentence."""
+    scenario_id = request.query_params.get("scenario")
+    if not scenario_id:
+        return None
+    svc = _svc(request)
+    try:
+        row = svc.scenario_row(scenario_id)
+    except ServiceError:
+        return None
+    if row.kind != "upload":
+        return None
+    return placement_sentence(svc.scenario_info(row, note=True)["travel_note"])
 
 
 def _parse_budgets(text: str) -> list[float] | None:
@@ -195,10 +210,11 @@ async def upload_scenario(
     depot_lon: str = Form(""),
     depot_lat: str = Form(""),
     name: str = Form(""),
+    travel: str = Form("water"),
 ) -> Response:
     svc = _svc(request)
     limit = svc.settings.max_upload_bytes
-    form = {"depot_lon": depot_lon, "depot_lat": depot_lat, "name": name}
+    form = {"depot_lon": depot_lon, "depot_lat": depot_lat, "name": name, "travel": travel}
     try:
         limit_scenarios(request)
         declared = request.headers.get("content-length", "")
@@ -214,7 +230,7 @@ async def upload_scenario(
             depot = [float(depot_lon), float(depot_lat)]
         except ValueError:
             raise BadInput("place the depot: longitude and latitude must be numbers (click the map)") from None
-        row = svc.create_scenario(data, depot, name=name.strip() or (file.filename or None))
+        row = svc.create_scenario(data, depot, name=name.strip() or (file.filename or None), travel=travel)
     except ServiceError as exc:
         ctx = _start_context(request, upload_error=exc.message, upload_form=form)
         return _render(request, "start.html", status=exc.status, headers=_error_headers(exc), **ctx)

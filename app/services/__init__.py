@@ -42,7 +42,12 @@ class Service(Scenarios, Sessions, Loop, Results, Views, Admin, Studies):
     def __init__(self, settings: Settings, factory: sessionmaker[Session], catalog: Catalog | None = None) -> None:
         self.settings = settings
         self.factory = factory
-        self.catalog = catalog or Catalog(load_geojson=self._scenario_geojson, load_land=self._scenario_land)
+        self.catalog = catalog or Catalog(
+            load_geojson=self._scenario_geojson,
+            load_land=self._scenario_land,
+            load_water=self._scenario_water,
+            keep_water=self._keep_water,
+        )
         self.prefetch = Prefetch(settings.prefetch)
         self._rendered = LRUCache(RENDERED_CACHE_BYTES, getsizeof=maps_nbytes)
         self._cache_lock = threading.Lock()

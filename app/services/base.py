@@ -50,9 +50,16 @@ class ServiceBase:
         def scenario_row(self, scenario_id: str) -> ScenarioRow: ...  # .scenarios
         def basemap(self, row: ScenarioRow) -> maps.Basemap: ...  # .scenarios
         def default_budget(self, row: ScenarioRow) -> float: ...  # .scenarios
-        def create_scenario(
-            self, data: Any, depot: Any, *, name: str | None = None, seed: int | None = None
-        ) -> ScenarioRow: ...  # .scenarios
+        def create_scenario(  # .scenarios
+            self,
+            data: Any,
+            depot: Any,
+            *,
+            name: str | None = None,
+            seed: int | None = None,
+            travel: Any = None,
+            margin_m: Any = None,
+        ) -> ScenarioRow: ...
         def forget_scenario(self, scenario_id: str) -> None: ...  # .scenarios
         def scenario_file(self, row: ScenarioRow) -> Download: ...  # .scenarios
         def load(self, session_id: str) -> SessionRow: ...  # .sessions

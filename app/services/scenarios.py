@@ -17,6 +17,7 @@ from urllib.parse import quote
 from sqlalchemy import delete, select, update
 from sqlalchemy.exc import IntegrityError
 
+from core.geography import sea
 from core.io.geojson import regions_geojson
 from core.scenario import Scenario, ScenarioError
 
@@ -77,6 +78,62 @@ def listed(scen: Scenario) -> dict[str, Any]:
     }
 
 
+#: The safety margin an upload may ask for, metres.
+MARGIN_RANGE_M = (0.0, 2000.0)
+
+
+def check_travel(travel: Any, margin_m: Any) -> tuple[str, float]:
+    """An upload's travel mode and margin (defaults: water, :data:`core.geography.sea.MARGIN_M`), or BadInput."""
+    if travel is None:
+        travel = "water"
+    if travel not in sea.TRAVEL:
+        raise BadInput(f"travel must be one of {list(sea.TRAVEL)}, got {travel!r}")
+    if margin_m is None:
+        return str(travel), sea.MARGIN_M
+    lo, hi = MARGIN_RANGE_M
+    if isinstance(margin_m, bool) or not isinstance(margin_m, (int, float)) or not (lo <= margin_m <= hi):
+        raise BadInput(f"margin_m must be a number of metres from {lo:g} to {hi:g}, got {margin_m!r}")
+    return str(travel), float(margin_m)
+
+
+def travel_note(scen: Scenario) -> dict[str, Any]:
+    """How the scenario travels and what placing it in water did: the points moved off land (what, from, to,
+    metres), the vertices no water route reaches, or why it is planned in straight lines."""
+    note = dict(scen.metadata.get("travel") or {"mode": scen.travel})
+    if note.get("mode") == "water":
+        note.setdefault("moved", [])
+        note.setdefault("unreachable", [])
+    return note
+
+
+def placement_sentence(note: Mapping[str, Any]) -> str | None:
+    """:func:`travel_note` in words for a page: the points moved to water and how far, the points no water
+    route reaches, or why the scenario flies straight; None when there is nothing to say."""
+    if note.get("mode") != "water":
+        reason = note.get("reason")
+        return f"This scenario is planned in straight lines: {reason}." if reason else None
+    said = []
+    moved = list(note.get("moved") or [])
+    for m in moved[:4]:
+        said.append(
+            f"{m['what']} was on land or nearer the shore than {note.get('margin_m', 0):g} m and was moved "
+            f"{m['metres']:.0f} m to water"
+        )
+    if len(moved) > 4:
+        said.append(f"{len(moved) - 4} more points were moved to water")
+    far = list(note.get("unreachable") or [])
+    if far:
+        names = sorted({u["region"] for u in far})
+        said.append(
+            f"{len(far)} observation points have no water route from the start and are never visited "
+            f"({', '.join(names[:5])}{', ...' if len(names) > 5 else ''})"
+        )
+    if not said:
+        return None
+    text = "; ".join(said)
+    return text[0].upper() + text[1:] + "."
+
+
 def land_url(scenario_id: str) -> str:
     """Where the pages fetch a scenario's land (the route in app/routes/pages.py)."""
     return f"/land/{quote(scenario_id, safe='')}.geojson"
@@ -89,7 +146,8 @@ class Scenarios(ServiceBase):
             with self.factory() as db:
                 if db.get(ScenarioRow, b.key) is not None:
                     continue
-            scen = b.build(robots=1, seed=0)
+            # By water, so its points are placed in water (their number depends on it) and routed now, once.
+            scen = b.build(robots=1, seed=0, travel="water")
             row = ScenarioRow(
                 id=b.key,
                 kind="builtin",
@@ -104,6 +162,9 @@ class Scenarios(ServiceBase):
                 # Clipped when a map of it is first drawn (:meth:`_scenario_land`), not here: a server starts
                 # without reading the coastline (seconds), and a server that draws no map never does.
                 land=None,
+                travel=scen.travel,
+                margin_m=sea.MARGIN_M,
+                water=sea.pack(scen) if scen.routes is not None else None,
                 **listed(scen),
             )
             try:
@@ -115,6 +176,17 @@ class Scenarios(ServiceBase):
     def _scenario_geojson(self, scenario_id: str) -> Any:
         with self.factory() as db:
             return db.scalar(select(ScenarioRow.geojson).where(ScenarioRow.id == scenario_id))
+
+    def _scenario_water(self, row: ScenarioRow) -> bytes | None:
+        with self.factory() as db:
+            return db.scalar(select(ScenarioRow.water).where(ScenarioRow.id == row.id))
+
+    def _keep_water(self, row: ScenarioRow, record: bytes) -> None:
+        """Store the placement and routes of a scenario first built here (a built-in stored before they were)."""
+        with transaction(self.factory) as db:
+            db.execute(
+                update(ScenarioRow).where(ScenarioRow.id == row.id, ScenarioRow.water.is_(None)).values(water=record)
+            )
 
     def _scenario_land(self, row: ScenarioRow) -> dict[str, Any]:
         """The land stored with ``row``; a built-in, or a row stored before land was kept, gets it now (clipped
@@ -168,10 +240,20 @@ class Scenarios(ServiceBase):
         return row
 
     def create_scenario(
-        self, data: Any, depot: Any, *, name: str | None = None, seed: int | None = None
+        self,
+        data: Any,
+        depot: Any,
+        *,
+        name: str | None = None,
+        seed: int | None = None,
+        travel: Any = None,
+        margin_m: Any = None,
     ) -> ScenarioRow:
         """Validate an upload and store it (nothing is stored when any check fails), then start planning ahead
-        for the fleet a session on it asks for by default (:meth:`plan_ahead`)."""
+        for the fleet a session on it asks for by default (:meth:`plan_ahead`).
+
+        ``travel`` is ``"water"`` (the default: points placed in water, routes that keep ``margin_m`` metres off
+        the shore, :mod:`core.geography.sea`) or ``"air"`` (straight legs); either may also come in ``data``."""
         if not isinstance(data, Mapping):
             raise BadInput("expected a JSON object: a GeoJSON FeatureCollection with a 'depot' [lon, lat]")
         if name is not None and (not isinstance(name, str) or len(name) > 200):
@@ -180,10 +262,16 @@ class Scenarios(ServiceBase):
             seed = 0
         if isinstance(seed, bool) or not isinstance(seed, int) or not (0 <= seed < 2**31):
             raise BadInput("seed must be an integer in [0, 2^31)")
-        geojson = {k: v for k, v in data.items() if k not in ("depot", "name", "seed")}
+        # The upload may carry them (the REST body and a drawing do); the arguments, when given, decide.
+        travel, margin = check_travel(
+            data.get("travel") if travel is None else travel, data.get("margin_m") if margin_m is None else margin_m
+        )
+        geojson = {k: v for k, v in data.items() if k not in ("depot", "name", "seed", "travel", "margin_m")}
         label = (name or "").strip() or "Uploaded regions"
         try:
-            scen, fleet_depot = build_upload(geojson, depot, name=label, seed=seed, settings=self.settings)
+            scen, fleet_depot = build_upload(
+                geojson, depot, name=label, seed=seed, settings=self.settings, travel=travel, margin_m=margin
+            )
         except UploadTooLarge as exc:
             raise TooLarge(str(exc)) from None
         except ScenarioError as exc:
@@ -200,6 +288,9 @@ class Scenarios(ServiceBase):
             n_points=scen.n_points,
             attribution=None,
             land=land.land_of(scen),
+            travel=scen.travel,
+            margin_m=margin,
+            water=sea.pack(scen) if scen.routes is not None else None,
             **listed(scen),
         )
         with transaction(self.factory) as db:
@@ -250,9 +341,10 @@ class Scenarios(ServiceBase):
                 setattr(row, key, value)
         return row
 
-    def scenario_info(self, row: ScenarioRow, *, detail: bool = False) -> dict[str, Any]:
+    def scenario_info(self, row: ScenarioRow, *, detail: bool = False, note: bool = False) -> dict[str, Any]:
         """What the scenario list shows of ``row`` (from the row alone) and, with ``detail``, the scenario's
-        regions, observation vertices, start and end points and seed (from the scenario built)."""
+        regions, observation vertices, start and end points and seed (from the scenario built); with ``detail``
+        or ``note``, what placing it in water did (:func:`travel_note`)."""
         row = self._listed(row)
         # _listed fills in the listed fields; every row is stored with its depot.
         assert row.default_budget_m is not None and row.gammas is not None and row.depot is not None
@@ -266,7 +358,11 @@ class Scenarios(ServiceBase):
             "default_budget_m": round(row.default_budget_m, 1),
             "attribution": row.attribution,
             "gammas": [float(g) for g in row.gammas],
+            "travel": row.travel,
+            "margin_m": row.margin_m if row.travel == "water" else None,
         }
+        if detail or note:
+            out["travel_note"] = travel_note(self.catalog.base(row))
         if detail:
             base = self.catalog.base(row)
             out["region_names"] = base.region_names
@@ -276,4 +372,7 @@ class Scenarios(ServiceBase):
             ]
             out["starts"], out["ends"] = base.starts.tolist(), base.ends.tolist()
             out["seed"] = row.seed
+            # By water the distances cannot be recomputed from the points: they are published too, so a script
+            # rebuilds the very scenario the server plans on (app.simulate.scenario_from_api).
+            out["dist_m"] = base.dist.tolist() if base.routes is not None else None
         return out

@@ -173,6 +173,7 @@ class Sessions(ServiceBase):
         questions: int,
         user_model: str,
         label: str | None = None,
+        travel: str = "water",
     ) -> tuple[SessionRow, str]:
         """A scenario drawn on the start page (GeoJSON with its ``depot``, as an upload) and a session on it.
 
@@ -187,7 +188,7 @@ class Sessions(ServiceBase):
             raise BadInput(str(exc)) from None
         if data.get("depot") is None:
             raise BadInput("place the depot: click 'Place the depot', then the map")
-        row = self.create_scenario(data, data["depot"], name=name or "Drawn regions")
+        row = self.create_scenario(data, data["depot"], name=name or "Drawn regions", travel=travel)
         try:
             return self.create_session(
                 row.id, robots=robots, budgets=budgets, questions=questions, user_model=user_model, label=label

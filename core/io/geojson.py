@@ -329,7 +329,11 @@ def from_geojson(
     kept = sea.unpack(stored) if stored is not None and travel == "water" else None
     place: Placement | None = None
     if travel == "water" and kept is None:
-        found = sea.placement(np.vstack([_positions(regions_fc), starts, ends]), margin_m=margin_m)
+        # The regions are read (and checked) first, so that a bad feature is named before any point is placed.
+        checked, _, _ = load_regions(
+            regions_fc, name_property=name_property, max_regions=max_regions, vertices=vertices, sample=False
+        )
+        found = sea.placement(np.vstack([_positions(checked), starts, ends]), margin_m=margin_m)
         if isinstance(found, str):
             meta["travel"] = sea.straight_note(found)
         else:
@@ -388,18 +392,12 @@ def _place_depots(place: Placement, starts: np.ndarray, ends: np.ndarray) -> tup
     return moved[:m], moved[m:]
 
 
-def _positions(data: Any) -> np.ndarray:
-    """Every position of a FeatureCollection's geometries (malformed ones are left to the feature checks)."""
+def _positions(regions: Sequence[Region]) -> np.ndarray:
+    """Every position of the regions' geometries."""
     import shapely
     from shapely.geometry import shape
 
-    out = []
-    for feat in data.get("features") or [] if isinstance(data, Mapping) else []:
-        try:
-            out.append(shapely.get_coordinates(shape(feat["geometry"]))[:, :2])
-        except Exception:  # named later by load_regions
-            continue
-    return np.vstack(out) if out else np.empty((0, 2))
+    return np.vstack([shapely.get_coordinates(shape(r.geometry))[:, :2] for r in regions if r.geometry is not None])
 
 
 # -- the real-world and demo scenarios ----------------------------------------------------------------------
@@ -421,6 +419,7 @@ def gbr17(
     path: str | Path | None = None,
     travel: str = "air",
     margin_m: float = sea.MARGIN_M,
+    stored: bytes | None = None,
 ) -> Scenario:
     """The real-world scenario: 17 GBR Marine National Park zones, depot at Cardwell.
 
@@ -441,6 +440,7 @@ def gbr17(
         name_property="PERMIT_DES",
         travel=travel,
         margin_m=margin_m,
+        stored=stored,
         metadata={
             "source": "Great Barrier Reef Marine Park zoning, Marine National Park (Green) zones",
             "attribution": GBR_ATTRIBUTION,
@@ -532,7 +532,15 @@ def demo_upload() -> dict[str, Any]:
     return {**data, "depot": meta.get("depot", [145.7781, -16.9186]), "name": meta.get("name", "Cairns demo")}
 
 
-def demo(*, robots: int = 2, seed: int = 0, budget_factor: float = 2.0, travel: str = "air") -> Scenario:
+def demo(
+    *,
+    robots: int = 2,
+    seed: int = 0,
+    budget_factor: float = 2.0,
+    travel: str = "air",
+    margin_m: float = sea.MARGIN_M,
+    stored: bytes | None = None,
+) -> Scenario:
     """The built-in demo scenario that ships with the package (works without ``../shared``); ``travel`` as
     :func:`gbr17`."""
     data = demo_upload()
@@ -545,6 +553,8 @@ def demo(*, robots: int = 2, seed: int = 0, budget_factor: float = 2.0, travel: 
         name=data["name"],
         metadata=data.get("metadata", {}),
         travel=travel,
+        margin_m=margin_m,
+        stored=stored,
     )
 
 

@@ -49,7 +49,8 @@ def admin_export(srv: Server) -> dict:
 
 
 def small_upload(name: str = "Test reef", depot=(146.0, -18.0), **extra) -> dict:
-    """Three square regions near (146, -18) and a point region."""
+    """Three square regions near (146, -18) and a point region, planned in straight lines (travel 'air': some of
+    them lie on land near Ingham; the water routes' tests place their own regions at sea)."""
 
     def square(x: float, y: float, d: float = 0.05) -> dict:
         return {"type": "Polygon", "coordinates": [[[x, y], [x + d, y], [x + d, y + d], [x, y + d], [x, y]]]}
@@ -69,7 +70,28 @@ def small_upload(name: str = "Test reef", depot=(146.0, -18.0), **extra) -> dict
             "geometry": {"type": "Point", "coordinates": [146.2, -17.9]},
         }
     )
-    return {"type": "FeatureCollection", "features": feats, "depot": list(depot), **extra}
+    return {"type": "FeatureCollection", "features": feats, "depot": list(depot), "travel": "air", **extra}
+
+
+def sea_upload(name: str = "Green Island reefs") -> dict:
+    """Three square regions by Green Island off Cairns (one half on the island), a point region at sea and the
+    demo's depot in Cairns harbour, planned by water."""
+
+    def square(x: float, y: float, d: float = 0.04) -> dict:
+        return {"type": "Polygon", "coordinates": [[[x, y], [x + d, y], [x + d, y + d], [x, y + d], [x, y]]]}
+
+    feats = [
+        {"type": "Feature", "properties": {"name": f"{name} {i}"}, "geometry": square(145.95 + 0.06 * i, -16.78)}
+        for i in range(3)
+    ]
+    feats.append(
+        {
+            "type": "Feature",
+            "properties": {"name": "Buoy"},
+            "geometry": {"type": "Point", "coordinates": [146.05, -16.9]},
+        }
+    )
+    return {"type": "FeatureCollection", "features": feats, "depot": [145.7806, -16.9211], "travel": "water"}
 
 
 @pytest.fixture

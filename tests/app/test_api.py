@@ -67,8 +67,9 @@ def test_full_session_matches_core_replay(server: Server) -> None:
             assert tours == [list(map(int, t)) for t in tours_expected]
             for robot, (f, t, budget) in enumerate(zip(lines, tours, opt["budgets_m"], strict=True)):
                 coords = f["geometry"]["coordinates"]
-                assert coords[0] == coords[-1] == scen.starts[0].tolist()  # closed tours from the depot
-                assert coords[1:-1] == scen.points[t].tolist()
+                stops = [coords[i] for i in f["properties"]["stops"]]
+                assert np.allclose(stops[0], scen.starts[0]) and np.allclose(stops[-1], scen.starts[0])  # closed
+                assert np.allclose(stops[1:-1], scen.points[t], atol=1e-6)
                 length = tour_length(scen, np.array(t, dtype=int), robot)
                 assert f["properties"]["length_m"] == pytest.approx(length, abs=0.1)
                 assert f["properties"]["length_m"] <= budget + 0.1

@@ -11,7 +11,7 @@ from core import scenario as S
 from core.io import geojson as G
 from core.learning import library
 
-from .conftest import small_upload
+from .conftest import sea_upload, small_upload
 
 
 @pytest.fixture
@@ -61,14 +61,15 @@ def test_parse_depot_names_the_problem(depot, named) -> None:
         catalog.parse_depot(depot)
 
 
-def test_upload_is_rebuilt_exactly_from_its_stored_parts(make_service) -> None:
-    """What the upload built is what a fresh process rebuilds from the stored row (GeoJSON, depot, seed): a
-    restarted server asks the same questions on the same points. The seed is part of it: another seed places
-    other points."""
-    data = small_upload()
+@pytest.mark.parametrize("upload", [small_upload, sea_upload], ids=["air", "water"])
+def test_upload_is_rebuilt_exactly_from_its_stored_parts(make_service, upload) -> None:
+    """What the upload built is what a fresh process rebuilds from the stored row (GeoJSON, depot, seed, and by
+    water the placement and routes): a restarted server asks the same questions on the same points and
+    distances. The seed is part of it: another seed places other points."""
+    data = upload()
     depot = data.pop("depot")
     svc = make_service(TOURPREF_PREFETCH="0")
-    built, _ = catalog.build_upload(data, depot, name="x", seed=7, settings=svc.settings)
+    built, _ = catalog.build_upload(data, depot, name="x", seed=7, settings=svc.settings, travel=data["travel"])
     row = svc.create_scenario(data, depot, name="x", seed=7)
     restarted = make_service(TOURPREF_PREFETCH="0", data_dir=svc.settings.data_dir)  # new caches, same database
     assert restarted.catalog._get(restarted.catalog._base, row.id) is None
@@ -76,7 +77,10 @@ def test_upload_is_rebuilt_exactly_from_its_stored_parts(make_service) -> None:
     assert np.array_equal(rebuilt.points, built.points) and np.array_equal(rebuilt.dist, built.dist)
     assert np.array_equal(rebuilt.point_region, built.point_region) and np.array_equal(rebuilt.starts, built.starts)
     assert [r.name for r in rebuilt.regions] == [r.name for r in built.regions]
-    other, _ = catalog.build_upload(data, depot, name="x", seed=8, settings=svc.settings)
+    assert rebuilt.travel == built.travel == data["travel"]
+    if built.routes is not None:
+        assert np.array_equal(rebuilt.path([0, 1, 2]), built.path([0, 1, 2]))
+    other, _ = catalog.build_upload(data, depot, name="x", seed=8, settings=svc.settings, travel=data["travel"])
     assert len(other.points) != len(built.points) or not np.array_equal(other.points, built.points)
 
 
@@ -120,7 +124,7 @@ def test_an_upload_is_the_scenario_it_places_in_the_request_that_stores_it_and_a
     from the row: both are the fleet the file places, and the same scenario to every planner."""
     svc = make_service(tmp_path, TOURPREF_PREFETCH="0")
     data = small_upload()
-    data = {"type": "FeatureCollection", "features": data["features"] + points}
+    data = {"type": "FeatureCollection", "features": data["features"] + points, "travel": "air"}
     row = svc.create_scenario(data, depot, name="placed", seed=4)
     kept = svc.catalog._base[row.id].value  # the scenario the upload was checked with, not rebuilt
     rebuilt = make_service(tmp_path, TOURPREF_PREFETCH="0").catalog.base(svc.scenario_row(row.id))
@@ -169,7 +173,7 @@ def test_display_simplifies_a_finely_drawn_coastline(settings) -> None:
             }
         ],
     }
-    scen, _ = catalog.build_upload(data, [146.2, -18.0], name="round", seed=0, settings=settings)
+    scen, _ = catalog.build_upload(data, [146.2, -18.0], name="round", seed=0, settings=settings, travel="air")
     full, shown = G.regions_geojson(scen), catalog.display_regions(scen)
     before = len(full["features"][0]["geometry"]["coordinates"][0])
     after = len(shown["features"][0]["geometry"]["coordinates"][0])

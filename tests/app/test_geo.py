@@ -16,6 +16,7 @@ from core import scenario as S
 from core.features import features, tour_lengths
 from core.io import geojson as G
 from core.planning import solve
+from core.scenario import haversine
 
 NS = {"g": "http://www.topografix.com/GPX/1/1"}
 
@@ -39,9 +40,13 @@ def test_tours_geojson_round_trip_and_lengths(scen, tours) -> None:
         line = shape(f["geometry"])
         assert line.geom_type == "LineString" and line.is_valid
         coords = np.asarray(line.coords)
+        stops = f["properties"]["stops"]
+        assert stops[0] == 0 and stops[-1] == len(coords) - 1
         assert np.allclose(coords[0], scen.starts[0]) and np.allclose(coords[-1], scen.ends[0])
-        assert np.allclose(coords[1:-1], scen.points[t])
+        assert np.allclose(coords[stops[1:-1]], scen.points[t])
         assert f["properties"]["length_m"] == pytest.approx(length, abs=0.05)
+        # Drawn along each leg's great circle: the line is as long as the tour.
+        assert haversine(coords[:-1], coords[1:]).sum() == pytest.approx(length, abs=1.0)
         assert [scen.point_region[v] for v in t] == f["properties"]["regions"]
     (depot,) = [f for f in fc["features"] if f["properties"]["kind"] == "depot"]
     assert shape(depot["geometry"]).geom_type == "Point"
@@ -78,7 +83,16 @@ def test_gpx_waypoints_routes_and_escaping(scen, tours) -> None:
     assert float(first.get("lat")) == pytest.approx(scen.points[v, 1], abs=1e-7)
     assert first.find("g:desc", NS).text == scen.regions[scen.point_region[v]].name
     rtes = root.findall("g:rte", NS)
-    assert [len(r.findall("g:rtept", NS)) for r in rtes] == [len(t) + 2 for t in tours]
+    stops = [[p for p in r.findall("g:rtept", NS) if p.find("g:type", NS).text == "stop"] for r in rtes]
+    assert [len(s) for s in stops] == [len(t) + 2 for t in tours]
+    for k, (r, t) in enumerate(zip(stops, tours, strict=True)):
+        got = np.array([[float(p.get("lon")), float(p.get("lat"))] for p in r[1:-1]])
+        assert np.allclose(got, scen.points[t], atol=1e-7)
+        assert [p.find("g:name", NS).text for p in r[1:-1]] == [f"R{k + 1}-{j + 1:02d}" for j in range(len(t))]
+    # Between the stops, points along each great circle: the route is no longer than the tour, to a metre.
+    for r, length in zip(rtes, tour_lengths(scen, tours), strict=True):
+        line = np.array([[float(p.get("lon")), float(p.get("lat"))] for p in r.findall("g:rtept", NS)])
+        assert haversine(line[:-1], line[1:]).sum() == pytest.approx(length, abs=1.0)
 
 
 def test_a_mixed_fleet_exports_each_robots_start_and_end(scen) -> None:

@@ -56,10 +56,12 @@ def test_land_is_stored_with_an_upload_and_clipped_for_a_builtin_when_first_draw
     # An upload is clipped when it is created; the built-ins wait for their first map (a server starts fast).
     assert set(stored) == {"demo", "gbr17", row.id}
     assert stored[row.id] is not None and stored["demo"] is None and stored["gbr17"] is None
-    assert svc.land(svc.scenario_row("gbr17")) == land.land_of(G.gbr17())
+    assert svc.land(svc.scenario_row("gbr17")) == land.land_of(G.gbr17(travel="water"))
     fresh = make_service()  # another process: nothing cached, the clipped land read back from the database
     with fresh.factory() as db:
-        assert db.scalar(select(ScenarioRow.land).where(ScenarioRow.id == "gbr17")) == land.land_of(G.gbr17())
+        assert db.scalar(select(ScenarioRow.land).where(ScenarioRow.id == "gbr17")) == land.land_of(
+            G.gbr17(travel="water")
+        )
     # A row stored before land was kept (or whose land was cleared) gets it when its map is drawn, and keeps it.
     with svc.factory() as db, db.begin():
         db.execute(update(ScenarioRow).where(ScenarioRow.id == row.id).values(land=None))

@@ -130,7 +130,7 @@ def test_a_session_with_nothing_to_ask_converges(make_service) -> None:
             }
         ],
     }
-    row = svc.create_scenario(one_point, [146.0, -18.0], name="one")
+    row = svc.create_scenario(one_point, [146.0, -18.0], name="one", travel="air")
     sess, _ = svc.create_session(row.id, robots=1, questions=5, user_model="deterministic")
     cur = svc.current(sess)
     assert cur.done and cur.session.status == "converged"
