@@ -310,8 +310,8 @@ class Scenarios(ServiceBase):
 
     def scenario_file(self, row: ScenarioRow) -> Download:
         """The scenario as the GeoJSON ``POST /api/v1/scenarios`` takes: its regions, its start and end points
-        (Point features with a ``role``), ``depot``, ``name`` and ``seed``, so uploading it again rebuilds the same
-        scenario. A built-in's regions are written from the scenario (its geometry as loaded)."""
+        (Point features with a ``role``), ``depot``, ``name``, ``seed`` and how it travels, so uploading it again
+        rebuilds the same scenario. A built-in's regions are written from the scenario (its geometry as loaded)."""
         if row.kind == "upload":
             data = self._scenario_geojson(row.id)
         else:
@@ -320,7 +320,15 @@ class Scenarios(ServiceBase):
             for f in data["features"]:
                 f["properties"] = {"name": f["properties"]["name"]}
         assert row.depot is not None  # every row is stored with its depot
-        body = {**data, "depot": [float(x) for x in row.depot], "name": row.name, "seed": row.seed}
+        body = {
+            **data,
+            "depot": [float(x) for x in row.depot],
+            "name": row.name,
+            "seed": row.seed,
+            "travel": row.travel,
+        }
+        if row.travel == "water":
+            body["margin_m"] = row.margin_m
         if row.attribution:
             body["attribution"] = row.attribution
         return Download(json.dumps(body, indent=1), "application/geo+json", f"tourpref-scenario-{row.id}.geojson")

@@ -152,6 +152,13 @@ def add_trial_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--robots", type=positive_int, help="fleet size (default 2, or 4 with --synthetic)")
     p.add_argument(
+        "--travel",
+        choices=("air", "water"),
+        default="air",
+        help="air: straight great-circle legs (the paper's setting, the default); water: routes that keep 100 m "
+        "off the GSHHG shoreline, with the points placed in water (a real map only)",
+    )
+    p.add_argument(
         "--budget-factor",
         type=positive_float,
         default=2.0,
@@ -224,6 +231,8 @@ def trial_setup(
         parser.error("--depot only applies to --regions")
     if args.nearest is not None and args.synthetic is not None:
         parser.error("--nearest only applies to --regions or the GBR scenario")
+    if getattr(args, "travel", "air") == "water" and args.synthetic is not None:
+        parser.error("--travel water needs a real map (--regions or the GBR scenario), not --synthetic")
     for flag, name in (("--solver", args.solver), ("--tstar-solver", args.tstar_solver)):
         if name not in planning.SOLVERS:
             parser.error(f"{flag}: unknown solver {name!r}; choose one of {', '.join(sorted(planning.SOLVERS))}")
@@ -257,6 +266,7 @@ def trial_setup(
         budget_factor=args.budget_factor,
         scenario_seed=args.scenario_seed,
         nearest=args.nearest,
+        travel=getattr(args, "travel", "air"),
     )
     try:
         sspec.build()
@@ -289,6 +299,7 @@ def main(args: argparse.Namespace) -> int:
         "regions": len(sc.regions),
         "vertices": sc.n_points if args.synthetic is None else None,
         "robots": robots,
+        "travel": sc.travel,
         "budget_factor": args.budget_factor,
         "user_types": types,
         "trials": args.trials,

@@ -53,20 +53,29 @@ class ScenarioSpec:
     budget_factor: float
     scenario_seed: int
     nearest: int | None = None  # with regions: only the features nearest the depot (bigger real maps)
+    travel: str = "air"  # with regions: "water" routes round land (core.geography.sea); the paper flies straight
 
     def build(self, trial_seed: int | None = None) -> Scenario:
         if self.synthetic is not None:
             seed = self.scenario_seed if trial_seed is None else trial_seed
             return _synthetic(self.synthetic, self.robots, seed, self.budget_factor)
-        return _regions(self.regions, self.depot, self.robots, self.scenario_seed, self.budget_factor, self.nearest)
+        return _regions(
+            self.regions, self.depot, self.robots, self.scenario_seed, self.budget_factor, self.nearest, self.travel
+        )
 
 
 @lru_cache(maxsize=4)
 def _regions(
-    path: str, depot: tuple[float, float], robots: int, seed: int, factor: float, nearest: int | None
+    path: str,
+    depot: tuple[float, float],
+    robots: int,
+    seed: int,
+    factor: float,
+    nearest: int | None,
+    travel: str = "air",
 ) -> Scenario:
     source = path if nearest is None else nearest_features(path, depot, nearest)
-    return from_geojson(source, depot, robots=robots, seed=seed, budget_factor=factor)
+    return from_geojson(source, depot, robots=robots, seed=seed, budget_factor=factor, travel=travel)
 
 
 @lru_cache(maxsize=64)

@@ -48,7 +48,8 @@ def load_regions(
     ``(regions, points, point_region)``.
 
     With ``place`` (travel by water, :mod:`core.geography.sea`) vertices are sampled in each polygon less the
-    land, and Point vertices on land are moved to water; a region all on land is rejected naming it. Without
+    land, and Point vertices on land are moved to water, as are the vertices of a region all within the margin
+    of the shore; a region further inland is rejected naming it. Without
     ``sample`` only the regions are read (their vertices come from a stored scenario).
     """
     import shapely
@@ -112,13 +113,14 @@ def load_regions(
                 raise ScenarioError(f"{label}: polygon has zero area")
             where = geom
             if place is not None and sample:
-                where = _polygonal_part(place.water_part(geom))
-                if where is None or where.is_empty or where.area <= 0:
-                    raise ScenarioError(
-                        f"{label}: the region lies on land or within {place.shore.margin_m:g} m of the shore, where "
-                        "no boat can observe it: move it, or plan this scenario with travel 'air'"
-                    )
+                sea_part = _polygonal_part(place.water_part(geom))
+                # A region all within the margin of the shore keeps its points, moved just off it (refused, naming
+                # it, when they are further inland than a point is moved).
+                if sea_part is not None and not sea_part.is_empty and sea_part.area > 0:
+                    where = sea_part
             xy = _sample_in_polygon(where, int(rng.integers(lo, hi + 1)), rng) if sample else np.empty((0, 2))
+            if place is not None and sample and where is geom:
+                xy = place.place(xy, [f"{label}, point {j + 1}" for j in range(len(xy))])
         regions.append(Region(name=name, geometry=shapely.geometry.mapping(geom), properties=dict(props)))
         pts.append(xy)
         owner.append(np.full(len(xy), len(regions) - 1))

@@ -93,8 +93,18 @@ def test_a_region_on_land_is_refused_naming_it():
     fc, depot = _upload(
         [_square(146.0, -16.7, name="Sea zone"), _square(145.45, -17.27, name="Tableland")], [145.78, -16.90]
     )
-    with pytest.raises(S.ScenarioError, match=r"'Tableland'\): the region lies on land"):
+    with pytest.raises(S.ScenarioError, match=r"'Tableland'\), point 1 at .* is on land, .* km from water"):
         G.from_geojson(fc, depot, travel="water")
+
+
+def test_a_region_within_the_margin_of_the_shore_keeps_its_points_just_off_it():
+    """A real Green Zone, a small bay of Magnetic Island, lies all within the margin: its points are moved off."""
+    scen = G.green_zones(2, robots=1, budget_km=100.0, travel="water") if G.GREEN_ZONES.is_file() else None
+    if scen is None:
+        pytest.skip("the Green Zones are read from the shared data folder, absent here")
+    bay = scen.region_names.index("Magnetic Island - Alma Bay")
+    moved = [m for m in scen.metadata["travel"]["moved"] if "Alma Bay" in m["what"]]
+    assert len(moved) == len(scen.region_vertices[bay]) and all(0 < m["metres"] < sea.MAX_MOVE_M for m in moved)
 
 
 def test_a_point_region_on_land_too_far_inland_is_refused():

@@ -1,0 +1,105 @@
+"""Water routes on the reef: what building them costs and what they change.
+
+For the bundled 17 GBR zones (2 robots) and the Green Zones nearest Townsville (4 robots x 1500 km; read from
+the shared data by path, skipped without it), each built by air and by water:
+
+- the build by water, median of ``--repeat`` runs in one process (the shoreline's index is read once per
+  process, before the first run, and reported apart): growing the land, placing the points, routing;
+- the straight legs between nodes that land blocks, and water / straight over those legs;
+- a plan for uniform weights by each travel mode, its legs tested against the GSHHG full-resolution land (not
+  grown): how many cross it, and the length of those legs over land.
+
+    .venv/bin/python -m benchmarks.water --sizes 17,40,161 --repeat 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString
+
+from core import planning
+from core.geography import sea, shoreline
+from core.geography.shore import box_of
+from core.io import geojson as G
+from core.scenario import Scenario, haversine
+
+
+def build(size: int, travel: str) -> Scenario:
+    if size == 17:
+        return G.gbr17(robots=2, travel=travel)
+    return G.green_zones(size, robots=4, budget_km=1500.0, travel=travel)
+
+
+def over_land(scen: Scenario, tours: list[np.ndarray]) -> tuple[int, int, float]:
+    """Legs of the tours (as drawn: through their turn points) that cross the full-resolution land, of all, and
+    the kilometres of those legs that lie over land."""
+    place = sea.placement(scen.nodes)
+    assert isinstance(place, sea.Placement)
+    proj = place.shore.proj
+    parts = shoreline.pieces(box_of(scen.nodes))
+    land = shapely.union_all([shapely.transform(p, proj.forward) for lv in (1, 3) for p in parts[lv]])
+    shapely.prepare(land)
+    crossing = total = 0
+    km = 0.0
+    for k, t in enumerate(tours):
+        nodes = [int(scen.start_nodes[k]), *map(int, t), int(scen.end_nodes[k])]
+        for a, b in zip(nodes[:-1], nodes[1:], strict=True):
+            leg = LineString(proj.forward(scen.path([a, b])))
+            total += 1
+            if land.intersects(leg):
+                crossing += 1
+                km += leg.intersection(land).length / 1000
+    return crossing, total, km
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="benchmarks.water", description=__doc__.split("\n\n")[0])
+    p.add_argument("--sizes", default="17,40,161", help="comma list: 17 (the bundled zones) or N Green Zones")
+    p.add_argument("--repeat", type=int, default=3, help="builds per size (median reported)")
+    args = p.parse_args(argv)
+    sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
+    t = time.perf_counter()
+    shoreline._index()
+    print(f"shoreline index read once per process: {time.perf_counter() - t:.2f} s")
+    print(
+        f"{'zones':>5} {'nodes':>5} {'build s':>8} {'shore s':>8} {'route s':>8} {'blocked':>14} "
+        f"{'water/straight':>15} {'graph':>6} {'air: legs over land':>20} {'water':>10}"
+    )
+    for size in sizes:
+        try:
+            air = build(size, "air")
+        except FileNotFoundError as exc:
+            print(f"{size:>5} skipped: {exc}")
+            continue
+        times, route = [], []
+        for _ in range(max(1, args.repeat)):
+            t = time.perf_counter()
+            scen = build(size, "water")
+            times.append(time.perf_counter() - t)
+            assert scen.routes is not None
+            route.append(scen.routes.stats["seconds"])
+        r = scen.routes
+        assert r is not None
+        straight = haversine(r.nodes[:, None], r.nodes[None])
+        iu = np.triu_indices(len(r.nodes), 1)
+        blocked = r.dist[iu] > straight[iu] * (1 + 1e-9)
+        ratio = r.dist[iu][blocked] / straight[iu][blocked]
+        w = np.ones(scen.n_features)
+        a_cross, a_total, a_km = over_land(air, planning.solve(air, w, "default").tours)
+        w_cross, w_total, _ = over_land(scen, planning.solve(scen, w, "default").tours)
+        build_s, route_s = statistics.median(times), statistics.median(route)
+        print(
+            f"{size:>5} {len(r.nodes):>5} {build_s:>8.2f} {build_s - route_s:>8.2f} {route_s:>8.2f} "
+            f"{f'{blocked.sum()} ({blocked.mean():.0%})':>14} "
+            f"{f'{ratio.mean():.3f} / {ratio.max():.2f}':>15} {int(r.stats['graph']):>6} "
+            f"{f'{a_cross} of {a_total}, {a_km:.0f} km':>20} {f'{w_cross} of {w_total}':>10}"
+        )
+
+
+if __name__ == "__main__":
+    main()
