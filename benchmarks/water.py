@@ -3,8 +3,9 @@
 For the bundled 17 GBR zones (2 robots) and the Green Zones nearest Townsville (4 robots x 1500 km; read from
 the shared data by path, skipped without it), each built by air and by water:
 
-- the build by water, median of ``--repeat`` runs in one process (the shoreline's index is read once per
-  process, before the first run, and reported apart): growing the land, placing the points, routing;
+- the build by water, median of ``--repeat`` runs in one process (the kernels are loaded and the shoreline's
+  index is read once per process, before the first run; the index read is reported apart): reading the
+  regions, growing the land and placing the points ("shore"), then routing;
 - the straight legs between nodes that land blocks, and water / straight over those legs;
 - a plan for uniform weights by each travel mode, its legs tested against the GSHHG full-resolution land (not
   grown): how many cross it, and the length of those legs over land.
@@ -23,7 +24,7 @@ import shapely
 from shapely.geometry import LineString
 
 from core import planning
-from core.geography import sea, shoreline
+from core.geography import sea, shoreline, water
 from core.geography.shore import box_of
 from core.io import geojson as G
 from core.scenario import Scenario, haversine
@@ -63,6 +64,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--repeat", type=int, default=3, help="builds per size (median reported)")
     args = p.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
+    water.warm_up()  # the kernels are loaded from numba's cache (or compiled) before any timing
     t = time.perf_counter()
     shoreline._index()
     print(f"shoreline index read once per process: {time.perf_counter() - t:.2f} s")

@@ -59,9 +59,12 @@ class Shore:
         if not len(inside):
             return ll, moved
         xy = self.proj.forward(ll[inside])
-        boundary = self.land.boundary
+        polys = self.polygons
+        tree = shapely.STRtree(polys)
         for k, i in enumerate(inside):
             p = shapely.Point(xy[k])
+            # The polygon the point is in: its boundary holds the nearest water (the land's polygons are apart).
+            boundary = polys[int(tree.query(p, predicate="intersects")[0])].boundary
             for push in (2.0, 10.0, 50.0):  # out past the boundary; at a concave corner a small push falls short
                 q = boundary.interpolate(boundary.project(p))
                 d = np.array([q.x - p.x, q.y - p.y])

@@ -112,33 +112,29 @@ class _Land:
                     rings.append(np.ascontiguousarray(xy))
                     owner.append(k)
         self.n_chunks = len(shore_.polygons)
-        ex, ey, echunk, vx, prev, nxt, vown, convex = [], [], [], [], [], [], [], []
-        for xy, k in zip(rings, owner, strict=True):
-            nxt_xy, prv_xy = np.roll(xy, -1, axis=0), np.roll(xy, 1, axis=0)
-            ex.append(np.c_[xy[:, 0], nxt_xy[:, 0]])
-            ey.append(np.c_[xy[:, 1], nxt_xy[:, 1]])
-            echunk.append(np.full(len(xy), k))
-            a, b = xy - prv_xy, nxt_xy - xy
-            convex.append(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0] > 0)  # the land is on the left of every ring
-            # Out along the mean of the two edges' right normals (the water side of each).
-            na = np.c_[a[:, 1], -a[:, 0]] / np.maximum(np.hypot(a[:, 0], a[:, 1]), 1e-12)[:, None]
-            nb = np.c_[b[:, 1], -b[:, 0]] / np.maximum(np.hypot(b[:, 0], b[:, 1]), 1e-12)[:, None]
-            out = na + nb
-            out /= np.maximum(np.hypot(out[:, 0], out[:, 1]), 1e-12)[:, None]
-            vx.append(xy + CLEARANCE_M * out)
-            prev.append(prv_xy)
-            nxt.append(nxt_xy)
-            vown.append(np.full(len(xy), k))
-
-        def cat(items: list[np.ndarray], shape: tuple[int, ...], dtype: Any = float) -> np.ndarray:
-            return np.ascontiguousarray(np.concatenate(items), dtype=dtype) if items else np.empty(shape, dtype)
-
-        self.ex, self.ey = cat(ex, (0, 2)), cat(ey, (0, 2))
-        self.echunk = cat(echunk, (0,), np.int64)
+        sizes = np.array([len(r) for r in rings], dtype=np.int64)
+        start = np.r_[0, np.cumsum(sizes)[:-1]] if len(rings) else np.zeros(0, np.int64)
+        xy = np.concatenate(rings) if rings else np.empty((0, 2))
+        # Each vertex's neighbours on its own ring, over all rings at once.
+        ring_of = np.repeat(np.arange(len(rings)), sizes)
+        at = np.arange(len(xy)) - start[ring_of]
+        nxt = xy[start[ring_of] + (at + 1) % sizes[ring_of]]
+        prv = xy[start[ring_of] + (at - 1) % sizes[ring_of]]
+        self.ex = np.ascontiguousarray(np.c_[xy[:, 0], nxt[:, 0]])
+        self.ey = np.ascontiguousarray(np.c_[xy[:, 1], nxt[:, 1]])
+        self.echunk = np.asarray(owner, dtype=np.int64)[ring_of]
         self.grid = K.Grid(self.ex, self.ey, self.echunk, CELL_M)
-        keep = cat(convex, (0,), bool) & ~self._bays(rings, nodes)
-        self.vx, self.prev, self.nxt = cat(vx, (0, 2))[keep], cat(prev, (0, 2))[keep], cat(nxt, (0, 2))[keep]
-        self.owner = cat(vown, (0,), np.int64)[keep]
+        a, b = xy - prv, nxt - xy
+        convex = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0] > 0  # the land is on the left of every ring
+        # Out along the mean of the two edges' right normals (the water side of each).
+        na = np.c_[a[:, 1], -a[:, 0]] / np.maximum(np.hypot(a[:, 0], a[:, 1]), 1e-12)[:, None]
+        nb = np.c_[b[:, 1], -b[:, 0]] / np.maximum(np.hypot(b[:, 0], b[:, 1]), 1e-12)[:, None]
+        out = na + nb
+        out /= np.maximum(np.hypot(out[:, 0], out[:, 1]), 1e-12)[:, None]
+        keep = convex & ~self._bays(rings, nodes)
+        self.vx = np.ascontiguousarray((xy + CLEARANCE_M * out)[keep])
+        self.prev, self.nxt = np.ascontiguousarray(prv[keep]), np.ascontiguousarray(nxt[keep])
+        self.owner = self.echunk[keep]
         self.stats = {"vertices": float(len(keep)), "corners": float(keep.sum())}
 
     def _bays(self, rings: list[np.ndarray], nodes: np.ndarray) -> np.ndarray:
@@ -175,9 +171,15 @@ class _Land:
         a = allxy[base[ring] + f % sizes[ring]]
         b = allxy[base[ring] + last_ % sizes[ring]]
         chord_clear = K.clear(a[:, 0], a[:, 1], b[:, 0], b[:, 1], *self.grid.args(), np.ones(self.n_chunks, bool))
-        # Water lies to the right of the ring, so a bay traced along the ring and back along its chord is clockwise.
-        water = shapely.is_valid(bays) & ~shapely.is_ccw(shapely.get_exterior_ring(bays)) & chord_clear
-        cand = np.flatnonzero(water)
+        # Water lies to the right of the ring, so a bay traced along the ring and back along its chord is clockwise
+        # (a negative signed area, summed over each outline's edges).
+        x, y = coords[:, 0], coords[:, 1]
+        owner_ = np.repeat(np.arange(len(f)), length)
+        nxt_ = np.r_[np.arange(1, len(coords)), 0]
+        nxt_[np.cumsum(length) - 1] = np.cumsum(length) - length  # each outline closes on its first point
+        area = np.bincount(owner_, weights=x * y[nxt_] - x[nxt_] * y, minlength=len(f))
+        cand = np.flatnonzero((area < 0) & chord_clear)
+        cand = cand[shapely.is_valid(bays[cand])]
         hit, _ = shapely.STRtree(shapely.points(nodes)).query(bays[cand], predicate="contains_properly")
         clean = np.ones(len(cand), dtype=bool)
         clean[hit] = False
@@ -306,7 +308,13 @@ def routes(nodes: np.ndarray, shore_: Shore, *, threads: int | None = None) -> S
     ):
         blocked[rows] = part
         included |= hits
-    pi, pj = np.nonzero(blocked)
+    # Each blocked pair is searched from the end that comes first along the nodes' longer axis: every search
+    # then reaches only the nodes on one side of its source, half the graph on average, rather than all of it.
+    axis = np.linalg.svd(xy - xy.mean(axis=0), full_matrices=False)[2][0] if n > 1 else np.zeros(2)
+    rank = np.empty(n, dtype=np.int64)
+    rank[np.argsort(xy @ axis, kind="stable")] = np.arange(n)
+    both = blocked | blocked.T
+    pi, pj = np.nonzero(both & (rank[None, :] > rank[:, None]))
     tick("straight_s")
     dist = straight.copy()
     offsets = np.zeros(n * n + 1, dtype=np.int64)
@@ -317,7 +325,7 @@ def routes(nodes: np.ndarray, shore_: Shore, *, threads: int | None = None) -> S
         row = np.full(n, -1, dtype=np.int64)
         row[sources] = np.arange(len(sources))
         pi64, pj64 = pi.astype(np.int64), pj.astype(np.int64)
-        need = blocked[sources]  # each source's blocked pairs: the targets its search must reach
+        need = (both & (rank[None, :] > rank[:, None]))[sources]  # the targets each source's search must reach
         cur = np.empty(0, dtype=np.int64)  # the land vertices in the graph, in the order they joined
         eu, ev = np.nonzero(np.triu(~blocked, 1))  # node pairs in sight of each other
         added = included.copy()
@@ -356,10 +364,15 @@ def routes(nodes: np.ndarray, shore_: Shore, *, threads: int | None = None) -> S
         dd = d[row[pi], pj]
         dist[pi, pj] = np.where(reach, dd, UNREACHABLE)
         dist[pj, pi] = dist[pi, pj]
+        # Paths are kept from the lower node to the higher: a pair searched from its higher node is reversed.
+        lo, hi = np.minimum(pi, pj), np.maximum(pi, pj)
+        order = np.argsort(lo * n + hi, kind="stable")
+        chains = [items[off[p] : off[p + 1]] for p in order]
+        chains = [c if pi[p] < pj[p] else c[::-1] for c, p in zip(chains, order, strict=True)]
         counts = np.zeros(n * n + 1, dtype=np.int64)
-        counts[pi * n + pj + 1] = np.diff(off)
+        counts[lo[order] * n + hi[order] + 1] = [len(c) for c in chains]
         offsets = np.cumsum(counts)
-        turns = gll[items]  # np.nonzero gave the pairs in the order of pi * n + pj
+        turns = gll[np.concatenate(chains)] if chains else np.empty((0, 2))
     np.fill_diagonal(dist, 0.0)
     stats = {
         "nodes": float(n),
