@@ -59,7 +59,7 @@ def drawn(scenario: Scenario, nodes: Sequence[int]) -> tuple[list[list[float]], 
             parts.append(turns[j])
             at += len(turns[j])
     line, moved = densify(np.vstack(parts))
-    return np.round(line, 6).tolist(), [int(moved[i]) for i in where]
+    return line.tolist(), [int(moved[i]) for i in where]
 
 
 def tours_geojson(scenario: Scenario, tours: Tours) -> dict[str, Any]:

@@ -49,7 +49,7 @@ def start_drawn(
     budget_km: Annotated[list[str] | None, Form()] = None,
     questions: str = Form("10"),
     user_model: str = Form("noisy"),
-    travel: str = Form("water"),
+    travel: str = Form(""),
 ) -> Response:
     svc = _svc(request)
     budget_km = budget_km or []
@@ -81,7 +81,7 @@ def start_drawn(
             budgets=_budgets(budget_km, n_robots),
             questions=n_questions,
             user_model=user_model,
-            travel=travel,
+            travel=travel or None,  # without the form's choice, the drawing's own, else water
         )
     except ServiceError as exc:
         ctx = _start_context(request, draw_error=exc.message, draw_form=form)

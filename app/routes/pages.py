@@ -210,7 +210,7 @@ async def upload_scenario(
     depot_lon: str = Form(""),
     depot_lat: str = Form(""),
     name: str = Form(""),
-    travel: str = Form("water"),
+    travel: str = Form(""),
 ) -> Response:
     svc = _svc(request)
     limit = svc.settings.max_upload_bytes
@@ -230,7 +230,8 @@ async def upload_scenario(
             depot = [float(depot_lon), float(depot_lat)]
         except ValueError:
             raise BadInput("place the depot: longitude and latitude must be numbers (click the map)") from None
-        row = svc.create_scenario(data, depot, name=name.strip() or (file.filename or None), travel=travel)
+        # The form's choice; without one, the file's own ("travel" beside its features), else water.
+        row = svc.create_scenario(data, depot, name=name.strip() or (file.filename or None), travel=travel or None)
     except ServiceError as exc:
         ctx = _start_context(request, upload_error=exc.message, upload_form=form)
         return _render(request, "start.html", status=exc.status, headers=_error_headers(exc), **ctx)

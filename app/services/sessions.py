@@ -173,7 +173,7 @@ class Sessions(ServiceBase):
         questions: int,
         user_model: str,
         label: str | None = None,
-        travel: str = "water",
+        travel: str | None = None,
     ) -> tuple[SessionRow, str]:
         """A scenario drawn on the start page (GeoJSON with its ``depot``, as an upload) and a session on it.
 

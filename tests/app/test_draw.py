@@ -40,7 +40,8 @@ def drawing(*extra: dict, depot=(146.0, -18.0)) -> dict:
         {"type": "Feature", "properties": {"name": "North bank"}, "geometry": square(146.1, -17.9)},
         {"type": "Feature", "properties": {"name": "South bank"}, "geometry": square(146.2, -18.2)},
     ]
-    return {"type": "FeatureCollection", "features": feats + list(extra), "depot": list(depot)}
+    # By air: these regions lie partly on land near Ingham (tests/app/test_water.py draws at sea).
+    return {"type": "FeatureCollection", "features": feats + list(extra), "depot": list(depot), "travel": "air"}
 
 
 def post_drawing(c: httpx.Client, data: dict, budgets=("", ""), robots: int = 2, **form) -> httpx.Response:
@@ -150,7 +151,7 @@ def test_the_result_page_lists_every_robots_stops_with_distances(server: Server)
         k = line["properties"]["robot"]
         table = re.search(rf'data-testid="waypoints-{k}">(.*?)</table>', html, re.S).group(1)
         rows = [re.findall(r"<td>(.*?)</td>", tr) for tr in re.findall(r"<tr><td>.*?</tr>", table, re.S)]
-        coords = line["geometry"]["coordinates"]
+        coords = [line["geometry"]["coordinates"][i] for i in line["properties"]["stops"]]
         assert len(rows) == len(coords)  # start, every visit, end
         got = [float(x) for r in rows for x in r[2:4]]
         assert got == pytest.approx([x for xy in coords for x in xy], abs=1e-5)

@@ -43,7 +43,7 @@ def test_geojson_has_a_line_per_robot_from_the_depot_and_back(server: Server, an
     for f in lines:
         coords = f["geometry"]["coordinates"]
         assert coords[0] == coords[-1] == depot
-        assert len(coords) == len(f["properties"]["vertices"]) + 2
+        assert len(f["properties"]["stops"]) == len(f["properties"]["vertices"]) + 2  # the stops among the points
     assert [f["geometry"] for f in fc["features"] if f["properties"]["kind"] == "depot"] == [
         {"type": "Point", "coordinates": depot}
     ]
