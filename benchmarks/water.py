@@ -10,7 +10,12 @@ the shared data by path, skipped without it), each built by air and by water:
 - a plan for uniform weights by each travel mode, its legs tested against the GSHHG full-resolution land (not
   grown): how many cross it, and the length of those legs over land.
 
+With ``--sessions N`` it also times the default learner's questions on the 17 zones by air and by water: N
+Boltzmann users of the paper's design, each answering ``--answers`` questions in a session by air and one by
+water, the two interleaved (their order alternating user by user), medians per question.
+
     .venv/bin/python -m benchmarks.water --sizes 17,40,161 --repeat 3
+    .venv/bin/python -m benchmarks.water --sizes 17 --repeat 1 --sessions 16 --answers 10
 """
 
 from __future__ import annotations
@@ -23,11 +28,12 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString
 
-from core import planning
+from core import learning, planning
 from core.geography import sea, shoreline, water
 from core.geography.shore import box_of
 from core.io import geojson as G
 from core.scenario import Scenario, haversine
+from core.users import USER_TYPES, BoltzmannUser, design_weights
 
 
 def build(size: int, travel: str) -> Scenario:
@@ -58,10 +64,39 @@ def over_land(scen: Scenario, tours: list[np.ndarray]) -> tuple[int, int, float]
     return crossing, total, km
 
 
+def question_times(sessions: int, answers: int, seed: int = 0) -> None:
+    """Median time of a default-learner question on the 17 zones by air and by water, interleaved."""
+    scens = {"air": G.gbr17(robots=2), "water": G.gbr17(robots=2, travel="water")}
+    types = list(USER_TYPES.values())
+    times: dict[str, list[float]] = {"air": [], "water": []}
+    for i in range(sessions):
+        order = ("air", "water") if i % 2 == 0 else ("water", "air")
+        for travel in order:
+            scen = scens[travel]
+            ut = types[i % len(types)]
+            w = design_weights(scen, ut.sigma, ut.p, np.random.default_rng([seed, i]))
+            state = learning.start(scen, "default", seed=seed + i)
+            user = BoltzmannUser(w, seed=[seed, i])
+            for _ in range(answers):
+                t0 = time.perf_counter()
+                q = learning.propose(scen, state)
+                times[travel].append(1e3 * (time.perf_counter() - t0))
+                if q.converged or q.phi_new is None:
+                    break
+                state = learning.record(scen, state, q, user.choose(q.phi_current, q.phi_new))
+    air, wat = statistics.median(times["air"]), statistics.median(times["water"])
+    print(
+        f"default learner, 17 zones, {sessions} users x {answers} answers: median question {air:.1f} ms by air, "
+        f"{wat:.1f} ms by water ({len(times['air'])} and {len(times['water'])} questions); water / air {wat / air:.2f}"
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="benchmarks.water", description=__doc__.split("\n\n")[0])
     p.add_argument("--sizes", default="17,40,161", help="comma list: 17 (the bundled zones) or N Green Zones")
     p.add_argument("--repeat", type=int, default=3, help="builds per size (median reported)")
+    p.add_argument("--sessions", type=int, default=0, help="time questions on the 17 zones by air and by water")
+    p.add_argument("--answers", type=int, default=10, help="answers per session of --sessions")
     args = p.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
     water.warm_up()  # the kernels are loaded from numba's cache (or compiled) before any timing
@@ -101,6 +136,8 @@ def main(argv: list[str] | None = None) -> None:
             f"{f'{ratio.mean():.3f} / {ratio.max():.2f}':>15} {int(r.stats['graph']):>6} "
             f"{f'{a_cross} of {a_total}, {a_km:.0f} km':>20} {f'{w_cross} of {w_total}':>10}"
         )
+    if args.sessions > 0:
+        question_times(args.sessions, args.answers)
 
 
 if __name__ == "__main__":
