@@ -1,5 +1,6 @@
 # TourPref web app image (used by docker-compose.yml). The repository is installed editable so the app finds
-# templates/, static/, migrations/ and alembic.ini next to app/.
+# templates/, static/, migrations/ and alembic.ini next to app/. The product only: the developer tooling
+# (tools/: local servers, throw-away PostgreSQL, screenshots), benchmarks/ and tests/ stay out of the image.
 FROM python:3.11-slim
 WORKDIR /srv/tourpref
 COPY pyproject.toml README.md alembic.ini ./

@@ -20,7 +20,7 @@ import httpx
 import numpy as np
 
 from core import planning, users
-from core.cli import nonneg_float
+from core.arguments import nonneg_float
 from core.scenario import Region, Scenario, build
 
 
@@ -191,3 +191,23 @@ def _run(args: argparse.Namespace) -> int:
         print(f"tourpref simulate: {exc}")
         return 1
     return 0
+
+
+def participate(url: str, study_id: str, w_star: np.ndarray, answers: int, seed: int) -> None:
+    """Join the study ``study_id`` at ``url`` and answer ``answers`` questions as a Boltzmann user with weights
+    ``w_star`` (a study's participant; ``tourpref bench study`` and the docs' screenshots use it)."""
+    user = users.BoltzmannUser(w_star, seed=seed)
+    with httpx.Client(base_url=url, timeout=300) as c:
+        r = c.post(f"/api/v1/studies/{study_id}/sessions", json={"label": f"bench {seed}"})
+        r.raise_for_status()
+        sid, token = r.json()["id"], r.json()["token"]
+        auth = {"Authorization": f"Bearer {token}"}
+        for _ in range(answers):
+            q = c.get(f"/api/v1/sessions/{sid}/query", headers=auth).json()
+            if q["done"]:
+                return
+            inc = q["incumbent"]
+            new = "B" if inc == "A" else "A"
+            pick_new = user.choose(phi_of(q["options"][inc]), phi_of(q["options"][new]))
+            body = {"query_id": q["query_id"], "choice": new if pick_new else inc}
+            c.post(f"/api/v1/sessions/{sid}/answers", headers=auth, json=body).raise_for_status()

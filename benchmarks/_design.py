@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 
-from core.cli import positive_float, positive_int
+from core.arguments import positive_float, positive_int
 from core.experiments.trial import ScenarioSpec, TrialSpec
 from core.io.geojson import CARDWELL, GBR_17
 from core.users import USER_TYPES

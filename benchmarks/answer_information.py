@@ -27,7 +27,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from core.cli import nonneg_int, positive_int
+from core.arguments import nonneg_int, positive_int
 from core.experiments.runner import add_trial_arguments, run, trial_setup, trial_spec
 from core.experiments.trace import Trace, trace
 

@@ -249,7 +249,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--max-time and --workers must be at least 1")
     if args.url and not args.admin_token:
         p.error("--url needs --admin-token (the run exercises the admin export too)")
-    from app.local_server import Server
+    from tools.local_server import Server
 
     with tempfile.TemporaryDirectory() as tmp:
         srv = None

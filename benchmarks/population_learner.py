@@ -35,7 +35,7 @@ import time
 import numpy as np
 
 from core import learning, planning
-from core.cli import nonneg_float, positive_int
+from core.arguments import nonneg_float, positive_int
 from core.experiments.runner import add_trial_arguments, run, trial_setup, trial_spec
 from core.experiments.trial import TrialSpec, answer_steps, learner_options, start_session, strongest_plan, trial_user
 from core.features import features

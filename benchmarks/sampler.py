@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from core.cli import positive_int
+from core.arguments import positive_int
 from core.learning.polytope import CHAINS, Polytope
 
 

@@ -44,7 +44,7 @@ def chromium() -> Iterator[Any]:
     which must not outlive the module's tests."""
     from playwright.sync_api import sync_playwright
 
-    from app.screenshots import CHROMIUM, CHROMIUM_ARGS
+    from tools.screenshots import CHROMIUM, CHROMIUM_ARGS
 
     require_tool(CHROMIUM.is_file(), f"Debian's chromium is not installed at {CHROMIUM}")
     with sync_playwright() as p:
@@ -62,7 +62,7 @@ def postgres():
     """A real PostgreSQL server for the session (skips with a reason when none can be had)."""
     import os
 
-    from app.local_postgres import ExternalPostgres, PostgresServer, find_bin_dir
+    from tools.local_postgres import ExternalPostgres, PostgresServer, find_bin_dir
 
     url = os.environ.get("TOURPREF_TEST_POSTGRES_URL")
     if url:

@@ -13,11 +13,13 @@ from pathlib import Path
 
 import pytest
 
+from benchmarks import COMMANDS
 from core.cli import main as tourpref
 
 ROOT = Path(__file__).resolve().parents[1]
-#: The research scripts (``python -m benchmarks.NAME``); modules starting with ``_`` are what they share.
-SCRIPTS = {p.stem for p in (ROOT / "benchmarks").glob("*.py") if not p.stem.startswith("_")}
+#: The research scripts (``python -m benchmarks.NAME``); modules starting with ``_`` are what they share, and
+#: the modules of ``tourpref bench`` (``benchmarks.COMMANDS``) are tested in tests/bench/ and tests/reliability/.
+SCRIPTS = {p.stem for p in (ROOT / "benchmarks").glob("*.py") if not p.stem.startswith("_")} - COMMANDS
 
 
 def run(module: str, *args: str, timeout: float = 240, codes: tuple[int, ...] = (0,)) -> str:

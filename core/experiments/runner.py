@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import learning, planning
-from ..cli import nonneg_float, nonneg_int, positive_float, positive_int
+from ..arguments import nonneg_float, nonneg_int, positive_float, positive_int
 from ..io.geojson import CARDWELL, GBR_17
 from ..learning.baselines import BASELINES
 from ..learning.bayes import DEFAULT_OPTIONS

@@ -1,4 +1,4 @@
-"""Fixtures of the app tests: a real TourPref server (``app.local_server``: uvicorn in a subprocess on a
+"""Fixtures of the app tests: a real TourPref server (``tools.local_server``: uvicorn in a subprocess on a
 free port, a temporary SQLite file), an in-process Service, the demo's dimensions, a small upload, and Debian's
 headless Chromium (through Playwright) with a page that records script errors and axe-core's check of a page.
 """
@@ -11,8 +11,8 @@ from typing import TYPE_CHECKING
 
 import pytest
 
-from app.local_server import Server
 from core.io import geojson as G
+from tools.local_server import Server
 
 if TYPE_CHECKING:
     from app.services import Service

@@ -4,7 +4,7 @@ page, and a whole session can be started, answered and read by keyboard alone.
 
 from __future__ import annotations
 
-from app.local_server import Server
+from tools.local_server import Server
 
 from .conftest import ADMIN_TOKEN, axe_problems
 

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from app.config import MAX_COORDINATES, MAX_REGIONS, MAX_UPLOAD_BYTES
-from app.local_server import Server
 from app.simulate import scenario_from_api
 from core import learning
 from core.features import features, tour_length
 from tests.threads import run_in_threads
+from tools.local_server import Server
 
 from .conftest import ADMIN_TOKEN, DEMO_FEATURES, admin_export, small_upload
 

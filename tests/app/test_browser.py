@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from app.local_server import Server
+from tools.local_server import Server
 
 from .conftest import DEMO_REGIONS, small_upload
 

@@ -4,7 +4,7 @@ planned and shown; a bad drawing named on the page and given back; the result pa
 
 from __future__ import annotations
 
-from app.local_server import Server
+from tools.local_server import Server
 
 
 def click_map(pg, fx: float, fy: float) -> None:

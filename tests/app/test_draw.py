@@ -12,9 +12,9 @@ import httpx
 import numpy as np
 import pytest
 
-from app.local_server import Server
 from app.simulate import scenario_from_api
 from core.features import tour_length
+from tools.local_server import Server
 
 from .conftest import small_upload
 

@@ -10,9 +10,9 @@ from shapely.geometry import box, shape
 from sqlalchemy import select, update
 
 from app import land
-from app.local_server import Server
 from app.models import ScenarioRow
 from core.io import geojson as G
+from tools.local_server import Server
 
 from .conftest import small_upload
 

@@ -11,8 +11,8 @@ import xml.etree.ElementTree as ET
 import httpx
 import pytest
 
-from app.local_server import Server
 from core.io import geojson as G
+from tools.local_server import Server
 
 from .conftest import ADMIN_TOKEN, DEMO_FEATURES, DEMO_REGIONS, small_upload
 

@@ -19,8 +19,8 @@ import pytest
 from starlette.requests import Request
 
 from app.config import Settings, parse_rate
-from app.local_server import Server
 from app.ratelimit import RateLimited, RateLimiter, rate_limit
+from tools.local_server import Server
 
 from .conftest import small_upload
 

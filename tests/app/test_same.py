@@ -9,8 +9,8 @@ import json
 
 import pytest
 
-from app.local_server import Server
 from core import learning
+from tools.local_server import Server
 
 from .conftest import ADMIN_TOKEN, admin_export
 from .test_api import local_scenario, new_session

@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from app.config import ROOT
-from app.local_server import free_port, wait_until_serving
+from tools.local_server import free_port, wait_until_serving
 
 
 def cli_env(tmp_path: Path, **settings: str) -> dict[str, str]:

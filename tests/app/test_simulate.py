@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from app.cli import main
-from app.local_server import Server
 from app.simulate import run_session
+from tools.local_server import Server
 
 from .conftest import admin_export
 

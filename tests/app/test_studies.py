@@ -13,7 +13,7 @@ import httpx
 import numpy as np
 import pytest
 
-from app.local_server import Server
+from tools.local_server import Server
 
 from .conftest import ADMIN_TOKEN, DEMO_FEATURES, DEMO_REGIONS
 

@@ -4,7 +4,7 @@ their maps and everyone's share."""
 
 from __future__ import annotations
 
-from app.local_server import Server
+from tools.local_server import Server
 
 from .conftest import ADMIN_TOKEN, DEMO_REGIONS
 from .test_browser import assert_maps_rendered

@@ -6,8 +6,8 @@ import gpxpy
 import httpx
 import pytest
 
-from app.local_server import Server
 from app.routes.pages import SESSION_COOKIE
+from tools.local_server import Server
 
 from .test_api import new_session
 

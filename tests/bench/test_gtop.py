@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from core.cli import main
+from app.cli import main
 
 
 def test_bench_gtop_missing_data_exits_2(tmp_path, capsys):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from core.cli import main
+from app.cli import main
 
 
 def test_bench_queries_prints_a_line_per_method(capsys):

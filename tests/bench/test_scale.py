@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from app.cli import main
 from core import planning
-from core.cli import main
 
 
 def test_bench_scale_prints_a_row_per_map_and_writes_every_timing(tmp_path, capsys):

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.cli import main
+from app.cli import main
 from core.io import top
 
 HAS_VROOM = importlib.util.find_spec("vroom") is not None

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from app.local_server import Server
 from benchmarks.contract import CONTRACT_SERVER_ENV, SCHEMATHESIS, run_contract
 from tests.conftest import require_tool
+from tools.local_server import Server
 
 #: Seconds of generated cases; long enough for every phase to run and the stateful phase to walk the links.
 BUDGET_S = 60

@@ -1,8 +1,8 @@
 """Fixtures of the reliability tests: the app on SQLite *and* on a real PostgreSQL server.
 
 ``backend`` is parametrised over ``sqlite`` (a file in ``tmp_path``) and ``postgresql`` (a fresh database on
-the throw-away server of ``app/local_postgres.py``, skipped with a reason when PostgreSQL is not installed).
-``make_server`` starts real uvicorn servers (``app.local_server``, as the app tests do) on that database, and
+the throw-away server of ``tools/local_postgres.py``, skipped with a reason when PostgreSQL is not installed).
+``make_server`` starts real uvicorn servers (``tools.local_server``, as the app tests do) on that database, and
 :class:`Backend` counts what is stored, straight from the database, so a test can say "nothing was stored".
 """
 
@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 import sqlalchemy as sa
 
-from app.local_server import Server
 from tests.app.conftest import ADMIN_TOKEN
+from tools.local_server import Server
 
 TABLES = ("scenarios", "sessions", "queries", "answers")
 BACKENDS = ("sqlite", "postgresql")

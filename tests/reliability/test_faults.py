@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from app.config import MAX_COORDINATES, MAX_REGIONS, MAX_UPLOAD_BYTES, MAX_VERTICES
-from app.load import UserRun, replay, scenario_from_api
+from benchmarks.load import UserRun, replay, scenario_from_api
 from core import learning
 from core.learning.polytope import Polytope
 from tests.threads import run_in_threads

@@ -17,8 +17,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from app.local_server import Server
 from tests.app.conftest import ADMIN_TOKEN
+from tools.local_server import Server
 
 from .conftest import Backend, server_on
 from .hostile import FILE_DEFECTS, JSON, NOT_A_NUMBER, NUMBERS, TEXT, bad_sessions, bad_uploads, dumps, valid_session

@@ -15,7 +15,7 @@ import sys
 import httpx
 import pytest
 
-from app.load import run_load, verify
+from benchmarks.load import run_load, verify
 
 from .conftest import Backend
 
@@ -72,7 +72,7 @@ def test_green_zones_without_the_data_file_stop_with_a_sentence_before_any_serve
     missing = tmp_path / "green_zones.geojson"
     monkeypatch.setattr(core.io.geojson, "GREEN_ZONES", missing)
     started = []
-    monkeypatch.setattr("app.local_server.Server.start", lambda self, *a, **k: started.append(self))
+    monkeypatch.setattr("tools.local_server.Server.start", lambda self, *a, **k: started.append(self))
     with pytest.raises(SystemExit) if command == "load" else contextlib.nullcontext():
         rc = main(["bench", command, "--green-zones", "3"])
         assert rc == 2

@@ -1,5 +1,5 @@
 """The app on PostgreSQL (servers on several machines share one database server), on the real server of
-``app/local_postgres.py``.
+``tools/local_postgres.py``.
 
 The API, fault, load, security and hostile-input tests already run on PostgreSQL too (``backend``); this
 module covers what only PostgreSQL has: the URL forms, the migrated schema, several servers migrating one
@@ -11,8 +11,8 @@ from __future__ import annotations
 import httpx
 import sqlalchemy as sa
 
-from app.local_server import Server, free_port
 from tests.threads import run_in_threads
+from tools.local_server import Server, free_port
 
 from .conftest import Backend
 

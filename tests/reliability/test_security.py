@@ -16,9 +16,9 @@ import httpx
 import pytest
 
 from app.config import ROOT, Settings
-from app.local_server import Server
 from app.main import create_app
 from tests.app.conftest import ADMIN_TOKEN, small_upload
+from tools.local_server import Server
 
 from .conftest import Backend
 

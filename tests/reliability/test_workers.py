@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from app.local_server import Server
 from tests.app.conftest import DEMO_FEATURES
+from tools.local_server import Server
 
 from .conftest import Backend, make_backend, server_on
 

@@ -1,6 +1,6 @@
 """``tourpref bench study``: how fast a study's dashboard and ``GET /api/v1/studies/{id}`` answer with many people.
 
-It starts the real app (:mod:`app.local_server`, a temporary SQLite file, rate limits off so the setup
+It starts the real app (:mod:`tools.local_server`, a temporary SQLite file, rate limits off so the setup
 measures the app, not the limiter; prefetch off, since nobody looks at the questions) unless ``--url`` names
 a running server, creates a study through the REST API and has ``--participants`` simulated people join
 through the link and answer ``--answers`` questions each (Boltzmann users, ``w*`` drawn from the 8 user types
@@ -27,10 +27,9 @@ from typing import Any
 import httpx
 import numpy as np
 
+from app.simulate import participate, scenario_from_api
 from core import users
-
-from .local_server import serving
-from .simulate import phi_of, scenario_from_api
+from tools.local_server import serving
 
 #: The admin token of the server this command starts.
 BENCH_ADMIN_TOKEN = "bench-study-admin"
@@ -42,25 +41,6 @@ def _ms(xs: list[float]) -> str:
         f"median {statistics.median(a):8.1f} ms   p95 {np.percentile(a, 95):8.1f} ms   max {a.max():8.1f} ms"
         f"   ({len(a)} samples)"
     )
-
-
-def participate(url: str, study_id: str, w_star: np.ndarray, answers: int, seed: int) -> None:
-    """Join the study and answer ``answers`` questions as a Boltzmann user with weights ``w_star``."""
-    user = users.BoltzmannUser(w_star, seed=seed)
-    with httpx.Client(base_url=url, timeout=300) as c:
-        r = c.post(f"/api/v1/studies/{study_id}/sessions", json={"label": f"bench {seed}"})
-        r.raise_for_status()
-        sid, token = r.json()["id"], r.json()["token"]
-        auth = {"Authorization": f"Bearer {token}"}
-        for _ in range(answers):
-            q = c.get(f"/api/v1/sessions/{sid}/query", headers=auth).json()
-            if q["done"]:
-                return
-            inc = q["incumbent"]
-            new = "B" if inc == "A" else "A"
-            pick_new = user.choose(phi_of(q["options"][inc]), phi_of(q["options"][new]))
-            body = {"query_id": q["query_id"], "choice": new if pick_new else inc}
-            c.post(f"/api/v1/sessions/{sid}/answers", headers=auth, json=body).raise_for_status()
 
 
 def run_bench(

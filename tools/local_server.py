@@ -24,7 +24,7 @@ from pathlib import Path
 
 import httpx
 
-from .config import ROOT
+from app.config import ROOT
 
 #: How the server is started: uvicorn on the app factory (as in a deployment), or the ``tourpref serve``
 #: command line (which reads its own settings and prints its address).

@@ -11,10 +11,11 @@ from typing import Any
 
 import numpy as np
 
-from .. import planning
-from ..io.geojson import GBR_17, gbr17
-from ..scenario import Region, Scenario, build
-from . import BenchError, check_solvers
+from core import planning
+from core.io.geojson import GBR_17, gbr17
+from core.scenario import Region, Scenario, build
+
+from .common import BenchError, check_solvers
 
 
 def bench_gtop(args: argparse.Namespace) -> int:

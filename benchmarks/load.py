@@ -36,10 +36,9 @@ import httpx
 import numpy as np
 import sqlalchemy as sa
 
+from app.simulate import phi_of, scenario_from_api
 from core import learning, users
-from core.cli import positive_int
-
-from .simulate import phi_of, scenario_from_api
+from core.arguments import positive_int
 
 #: The started server's rate limits: off (see the module docstring).
 LIMITS_OFF = {"TOURPREF_RATE_SESSIONS": "off", "TOURPREF_RATE_SCENARIOS": "off"}
@@ -348,12 +347,12 @@ def add_bench_parser(bench: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.url and not args.database_url:
         args._parser.error("--url needs --database-url (the checks count the answers in the database)")
-    from .bench import missing_green_zones
+    from .app_latency import missing_green_zones
 
     if missing := missing_green_zones(args.green_zones):
         args._parser.error(missing)
 
-    from .local_server import Server  # the app on uvicorn in a subprocess
+    from tools.local_server import Server  # the app on uvicorn in a subprocess
 
     pg = srv = None
     tmp = tempfile.TemporaryDirectory(prefix="tourpref-load-")
@@ -362,7 +361,7 @@ def run(args: argparse.Namespace) -> int:
             base, db_url = args.url, args.database_url
         else:
             if args.database == "postgresql":
-                from .local_postgres import PostgresServer, find_bin_dir
+                from tools.local_postgres import PostgresServer, find_bin_dir
 
                 bin_dir = find_bin_dir()
                 if bin_dir is None:
@@ -376,7 +375,7 @@ def run(args: argparse.Namespace) -> int:
             base = srv.url
         scenario_id = "demo"
         if args.green_zones is not None:
-            from .bench import upload_green_zones
+            from .app_latency import upload_green_zones
 
             scenario_id = upload_green_zones(base, args.green_zones)
         detail = httpx.get(f"{base}/api/v1/scenarios/{scenario_id}", timeout=30).json()

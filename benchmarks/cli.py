@@ -27,10 +27,15 @@ Subcommands:
     The heuristics against the exact MILP on random small instances: how close they get, how often optimal.
 
 ``bench scale [--sizes 17,40,80,161] [--robots 2,4] [--budgets-km 400,1500] ...``
-    Solve and question times on the GBR Green Zones nearest Townsville, by map size (:mod:`core.bench.scale`).
+    Solve and question times on the GBR Green Zones nearest Townsville, by map size (:mod:`.scale`).
+
+``bench app``, ``bench load``, ``bench study``
+    The web app through real HTTP, a server in a subprocess (:mod:`.app_latency`, :mod:`.load`,
+    :mod:`.study`; each module's ``--help`` lists its flags).
 
 One module per subcommand: :mod:`.top`, :mod:`.gtop` (``gtop`` and ``exact``), :mod:`.queries`,
-:mod:`.scale`; this one builds the parser.
+:mod:`.scale`, :mod:`.app_latency`, :mod:`.load`, :mod:`.study`; this one builds the parser (the ``tourpref``
+console script, :mod:`app.cli`, finds it when the package is importable: a development install).
 
 Exit code 2 with a message naming the problem for bad flags, missing directories or files.
 """
@@ -39,17 +44,14 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from pathlib import Path
 
-from .. import planning
-from ..cli import positive_float, positive_int
-from ..scenario import ScenarioError
+from core.arguments import positive_float, positive_int
+from core.scenario import ScenarioError
 
-
-class BenchError(Exception):
-    """A benchmark cannot run; the message says why. The command exits with code 2."""
-
+from . import app_latency, gtop, load, queries, scale, study, top
+from .common import BenchError
 
 # -- argument types ------------------------------------------------------------------------------------------
 
@@ -74,10 +76,7 @@ def _names(text: str) -> list[str]:
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
-    """``tourpref bench`` and its core subcommands; returns its subparsers, to which the app adds ``load``."""
-    # The subcommands' modules import this one (BenchError, check_solvers), so they are imported here.
-    from . import gtop, queries, scale, top
-
+    """``tourpref bench`` and every subcommand; returns its subparsers."""
     p = sub.add_parser("bench", help="solver benchmarks (print measured figures)")
     bsub = p.add_subparsers(dest="bench", required=True, metavar="BENCH")
 
@@ -178,6 +177,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
     e.set_defaults(func=_run(gtop.bench_exact))
 
     scale.add_parser(bsub).set_defaults(func=_run(scale.run))
+    for module in (app_latency, load, study):  # the app through real HTTP: a server in a subprocess
+        module.add_bench_parser(bsub)
     return bsub
 
 
@@ -190,10 +191,3 @@ def _run(fn: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespac
             return 2
 
     return go
-
-
-def check_solvers(names: Sequence[str], extra: Sequence[str] = ()) -> None:
-    known = sorted({*planning.SOLVERS, *extra})
-    for n in names:
-        if n not in known:
-            raise BenchError(f"unknown solver {n!r}; choose from {', '.join(known)}")

@@ -32,12 +32,13 @@ from typing import Any
 
 import numpy as np
 
-from .. import learning, planning
-from ..io.geojson import GREEN_ZONES, TOWNSVILLE, green_zones
-from ..learning import library
-from ..scenario import ScenarioError, synthetic
-from ..users import USER_TYPES, BoltzmannUser, design_weights
-from . import BenchError
+from core import learning, planning
+from core.io.geojson import GREEN_ZONES, TOWNSVILLE, green_zones
+from core.learning import library
+from core.scenario import ScenarioError, synthetic
+from core.users import USER_TYPES, BoltzmannUser, design_weights
+
+from .common import BenchError
 
 #: Side of the square the ``--synthetic`` regions are drawn in (km).
 SYNTHETIC_EXTENT_KM = 600.0
@@ -70,7 +71,7 @@ def _float_list(text: str) -> list[float]:
 
 
 def add_parser(bsub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    from ..cli import positive_int
+    from core.arguments import positive_int
 
     s = bsub.add_parser("scale", help="solve and question times on the Green Zones nearest Townsville, by size")
     s.add_argument(

@@ -17,7 +17,7 @@ import tempfile
 import uuid
 from pathlib import Path
 
-from app.local_server import free_port
+from .local_server import free_port
 
 
 def find_bin_dir() -> Path | None:

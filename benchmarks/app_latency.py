@@ -1,6 +1,6 @@
 """``tourpref bench app``: time from an answer to the next pair, and the weight of the question page.
 
-It starts the real app (:mod:`app.local_server`: uvicorn in a subprocess, a temporary SQLite file unless ``--url``
+It starts the real app (:mod:`tools.local_server`: uvicorn in a subprocess, a temporary SQLite file unless ``--url``
 names a running server), runs simulated sessions through the REST API and measures, for every answer, the wall time
 from sending ``POST /answers`` to having the next ``GET /query`` (the next pair) back: what a scientist waits for
 after a click. The first query of a session (which includes planning ``T_curr = GTOP(1)``) is reported separately.
@@ -25,8 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from core import users
-
-from .local_server import serving
+from tools.local_server import serving
 
 
 def _percentile(xs: list[float], q: float) -> float:
@@ -78,9 +77,8 @@ def measure_latency(
     """
     import httpx
 
+    from app.simulate import phi_of, scenario_from_api
     from core import learning
-
-    from .simulate import phi_of, scenario_from_api
 
     out: dict[str, list[float]] = {"next_pair": [], "post": [], "get": [], "first": [], "core": []}
     ut = users.USER_TYPES[user_type]

@@ -18,9 +18,9 @@ from typing import Any
 import httpx
 import numpy as np
 
+from app.config import ROOT
 from core import users
 
-from .config import ROOT
 from .local_server import Server
 
 #: Debian's Chromium and the flags it runs headless with in a container (the browser tests launch it so too).
@@ -86,8 +86,7 @@ def result_page(server: Server, page: Any) -> None:
 @shot("study-dashboard")
 def study_dashboard(server: Server, page: Any) -> None:
     """A study on the demo scenario that eight simulated scientists (one per user type) have answered."""
-    from .bench_study import participate
-    from .simulate import scenario_from_api
+    from app.simulate import participate, scenario_from_api
 
     admin = {"Authorization": f"Bearer {ADMIN_TOKEN}"}
     body = {"scenario_id": "demo", "questions": 4, "label": "Cairns reef survey: what should the fleet visit?"}

@@ -10,11 +10,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import learning, planning
-from ..features import features
-from ..io.geojson import GBR_17, gbr17
-from ..users import USER_TYPES, BoltzmannUser, design_weights
-from . import BenchError
+from core import learning, planning
+from core.features import features
+from core.io.geojson import GBR_17, gbr17
+from core.users import USER_TYPES, BoltzmannUser, design_weights
+
+from .common import BenchError
 
 
 def bench_queries(args: argparse.Namespace) -> int:

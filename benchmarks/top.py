@@ -17,11 +17,12 @@ from typing import Any
 
 import numpy as np
 
-from .. import planning
-from ..features import tour_lengths
-from ..io import top
-from ..scenario import Scenario
-from . import BenchError, check_solvers
+from core import planning
+from core.features import tour_lengths
+from core.io import top
+from core.scenario import Scenario
+
+from .common import BenchError, check_solvers
 
 #: Scale from Chao's float distances to the integer durations vroom needs (1/1000 of a distance unit).
 VROOM_SCALE = 1000
