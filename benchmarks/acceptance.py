@@ -41,14 +41,14 @@ from ._design import add_design_arguments, design_specs
 COLUMNS = ("pacc", "taken", "eg", "g", "edt", "dt", "curr", "mean30", "mean300")
 
 
-def one_user(spec: TrialSpec) -> dict[str, list[float]]:
+def one_user(spec: TrialSpec, threads: int | None = None) -> dict[str, list[float]]:
     sc, w_star, (s_learn, s_user, _) = trial_user(spec)
     r_star = planning.solve(sc, w_star, solver="default", seed=0).reward
     ratio = lambda phi: float(phi @ w_star) / r_star  # noqa: E731
     out: dict[str, list[float]] = {c: [] for c in COLUMNS}
     opts = learner_options(spec.default_options)
     before_answer, user = start_session(spec, sc, w_star, s_learn, s_user, "default")
-    for step in answer_steps(sc, before_answer, user, spec.answers, opts):
+    for step in answer_steps(sc, before_answer, user, spec.answers, opts, threads):
         if step.converged:
             break
         q = step.query

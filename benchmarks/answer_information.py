@@ -39,9 +39,9 @@ def _early(answers: int) -> int:
     return min(EARLY, answers)
 
 
-def _trace(job: tuple) -> Trace:
+def _trace(job: tuple, threads: int | None = None) -> Trace:
     spec, library_size = job
-    return trace(spec, library_size)
+    return trace(spec, library_size, threads=threads)
 
 
 def bits_gathered(t: Trace, k: int) -> tuple[float, float | None]:

@@ -28,7 +28,7 @@ KS = (2, 5, 10, 20)
 COLUMNS = ("T_curr", "centre", "uniform mean", "posterior mean")
 
 
-def _trial(spec: TrialSpec) -> dict[str, float]:
+def _trial(spec: TrialSpec, threads: int | None = None) -> dict[str, float]:
     sc, w_star, (s_learn, s_user, _) = trial_user(spec)
     r_star = strongest_plan(spec, sc, w_star).reward
     ratio = lambda tours: float(features(sc, tours) @ w_star) / r_star  # noqa: E731
@@ -36,7 +36,7 @@ def _trial(spec: TrialSpec) -> dict[str, float]:
     ks = _ks(spec.answers)
     state, user = start_session(spec, sc, w_star, s_learn, s_user, "default")
     out: dict[str, float] = {}
-    for step in answer_steps(sc, state, user, spec.answers):
+    for step in answer_steps(sc, state, user, spec.answers, threads=threads):
         if step.converged:
             break  # never seen for default; the rows after it stay missing (NaN means)
         if step.k not in ks:

@@ -124,7 +124,7 @@ def session(
     return out
 
 
-def _tstar(job: tuple[TrialSpec, np.ndarray]) -> np.ndarray:
+def _tstar(job: tuple[TrialSpec, np.ndarray], threads: int | None = None) -> np.ndarray:
     spec, w = job
     sc = spec.scenario.build()
     return planning.solve(sc, w, solver=spec.tstar_solver, seed=0).features(sc)
@@ -132,6 +132,7 @@ def _tstar(job: tuple[TrialSpec, np.ndarray]) -> np.ndarray:
 
 def _person(
     job: tuple[TrialSpec, np.ndarray, np.ndarray, float, float, bool],
+    threads: int | None = None,
 ) -> tuple[list[float], list[float]]:
     """One trial's person through the population learner (whose population also holds the person with
     ``with_person``) and through the experiment's learner."""
@@ -145,7 +146,7 @@ def _person(
     pop = session(sc, W, phis, user, w_star, r_star, spec.answers, spec.beta, info, lookahead, spec.tstar_solver)
     state, user = start_session(spec, sc, w_star, s_learn, s_user, spec.methods[0])
     mine = [float(features(sc, state.tours()) @ w_star) / r_star]
-    for step in answer_steps(sc, state, user, spec.answers, learner_options(spec.default_options)):
+    for step in answer_steps(sc, state, user, spec.answers, learner_options(spec.default_options), threads):
         if not step.converged:
             state = step.state
         mine.append(float(features(sc, state.tours()) @ w_star) / r_star)

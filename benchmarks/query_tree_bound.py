@@ -54,7 +54,7 @@ from core.experiments.runner import parse_default_option, run
 from core.experiments.trial import ScenarioSpec, answer_steps, learner_options
 from core.features import features
 from core.io.geojson import CARDWELL, GBR_17
-from core.learning.bayes import DEFAULT_OPTIONS, DefaultOptions
+from core.learning.bayes import BAYES_OPTIONS, BayesOptions
 from core.learning.library import prior_draws
 from core.users import BETA, USER_TYPES, BoltzmannUser, accept_probability, design_weights
 
@@ -66,14 +66,16 @@ BETAS: dict[str, float | None] = {"det": None, "noisy": BETA, "noisy2": BETA}
 TREES: dict[str, int] = {"det": 0, "noisy": 0, "noisy2": 20}
 
 
-def _user_tours(job: tuple[ScenarioSpec, int | None, np.ndarray, int]) -> np.ndarray:
+def _user_tours(job: tuple[ScenarioSpec, int | None, np.ndarray, int], threads: int | None = None) -> np.ndarray:
     """Features of the experiment's T* for one user's weights: the best of ``seeds`` ILS-300 runs."""
     spec, scen_seed, w, seeds = job
     sc = spec.build(scen_seed)
     return planning.best_of(sc, w, "default", seeds=seeds).features(sc)
 
 
-def _learner_ratios(job: tuple[ScenarioSpec, int | None, np.ndarray, float, int, DefaultOptions]) -> np.ndarray:
+def _learner_ratios(
+    job: tuple[ScenarioSpec, int | None, np.ndarray, float, int, BayesOptions], threads: int | None = None
+) -> np.ndarray:
     """The default learner's (with ``options``) ratio to ``r_star`` after 0..max(DEPTHS) answers of one
     Boltzmann user (beta = 20) with weights ``w``; ``seed`` seeds both the learner and the answers."""
     spec, scen_seed, w, r_star, seed, options = job
@@ -82,7 +84,7 @@ def _learner_ratios(job: tuple[ScenarioSpec, int | None, np.ndarray, float, int,
     state = learning.start(sc, "default", seed=int(s_learn.generate_state(1)[0]))
     user = BoltzmannUser(w, beta=BETA, seed=int(s_user.generate_state(1)[0]))
     out = [float(features(sc, state.tours()) @ w)]
-    for step in answer_steps(sc, state, user, max(DEPTHS), options):
+    for step in answer_steps(sc, state, user, max(DEPTHS), options, threads):
         if not step.converged:
             state = step.state
         out.append(float(features(sc, state.tours()) @ w))
@@ -196,7 +198,7 @@ def instance(
     tstar_seeds: int = 1,
     learner: int = 0,
     population: str = "design",
-    options: DefaultOptions = DEFAULT_OPTIONS,
+    options: BayesOptions = BAYES_OPTIONS,
 ) -> dict[str, np.ndarray]:
     """Per depth k and column of the table, the held-out users' ratios for one scenario."""
     sc = spec.build(scen_seed)

@@ -145,23 +145,15 @@ def solve_times(sc: Any, solves: int, seed: int) -> dict[str, list[float]]:
 
 
 def library_seconds(sc: Any, threads: int) -> float:
-    """Seconds to plan the default learner's plan library for ``sc`` (uncached) on ``threads`` threads."""
+    """Seconds to plan the shipped learner's plan library for ``sc`` (uncached) on ``threads`` threads."""
     t0 = time.perf_counter()
-    library.build(sc, learning.DEFAULT_OPTIONS.library, threads=threads)
+    library.build(sc, learning.options_of("default").library, threads=threads)
     return time.perf_counter() - t0
 
 
 def question_times(sc: Any, method: str, users: int, questions: int, seed: int, threads: int) -> list[float]:
     """Seconds per ``propose`` over ``users`` simulated people answering ``questions`` questions each, each
-    question planning on ``threads`` threads (:data:`core.learning.state.PLAN_THREADS`)."""
-    saved, learning.state.PLAN_THREADS = learning.state.PLAN_THREADS, threads
-    try:
-        return _question_times(sc, method, users, questions, seed)
-    finally:
-        learning.state.PLAN_THREADS = saved
-
-
-def _question_times(sc: Any, method: str, users: int, questions: int, seed: int) -> list[float]:
+    question planning on ``threads`` threads (``propose(..., threads=)``)."""
     types = list(USER_TYPES.values())
     ts = []
     for u in range(users):
@@ -171,7 +163,7 @@ def _question_times(sc: Any, method: str, users: int, questions: int, seed: int)
         state = learning.start(sc, method, seed=seed + u)
         for _ in range(questions):
             t0 = time.perf_counter()
-            q = learning.propose(sc, state)
+            q = learning.propose(sc, state, threads=threads)
             ts.append(time.perf_counter() - t0)
             if q.converged or q.phi_new is None:  # the same per the learner contract
                 break

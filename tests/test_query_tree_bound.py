@@ -9,7 +9,7 @@ from benchmarks.query_tree_bound import DEPTHS, _learner_ratios, greedy_cover, m
 from core import learning
 from core.experiments.trial import ScenarioSpec
 from core.features import features
-from core.learning.bayes import DEFAULT_OPTIONS
+from core.learning.bayes import BAYES_OPTIONS
 
 
 def test_greedy_cover_starts_at_first_and_its_second_pick_is_the_best_pair():
@@ -83,16 +83,14 @@ def test_learner_sessions_start_at_the_trees_first_tours_and_replay_from_their_s
     spec = ScenarioSpec(None, None, 5, 2, 2.0, 0)
     sc = spec.build(11)
     w = np.random.default_rng(2).dirichlet(np.ones(sc.n_features))
-    got = _learner_ratios((spec, 11, w, 1.0, 7, DEFAULT_OPTIONS))
+    got = _learner_ratios((spec, 11, w, 1.0, 7, BAYES_OPTIONS))
     assert got.shape == (len(DEPTHS),)
     # k = 0 is T0, the first T_curr of every learner and the tree's root
     assert got[0] == pytest.approx(float(features(sc, learning.start(sc).tours()) @ w))
     assert np.array_equal(
-        got, _learner_ratios((spec, 11, w, 1.0, 7, DEFAULT_OPTIONS))
+        got, _learner_ratios((spec, 11, w, 1.0, 7, BAYES_OPTIONS))
     )  # a seeded session replays exactly
-    assert np.allclose(
-        _learner_ratios((spec, 11, w, 2.0, 7, DEFAULT_OPTIONS)), got / 2
-    )  # ratios to the given T* reward
+    assert np.allclose(_learner_ratios((spec, 11, w, 2.0, 7, BAYES_OPTIONS)), got / 2)  # ratios to the given T* reward
 
 
 def test_learner_column_is_paired_with_the_tree_on_the_same_users(monkeypatch, capsys):

@@ -22,7 +22,6 @@ from .. import learning, planning
 from ..arguments import nonneg_float, nonneg_int, positive_float, positive_int
 from ..io.geojson import CARDWELL, GBR_17
 from ..learning.baselines import BASELINES
-from ..learning.bayes import DEFAULT_OPTIONS
 from ..scenario import ScenarioError
 from ..users import BETA, USER_KINDS, USER_TYPES
 from .report import format_table, markdown_table, plot, summarise, write_csv
@@ -36,13 +35,15 @@ def run(
     workers: int = 1,
     dask: str | None = None,
     progress: bool = True,
-    trial: Callable[[Any], Any] = run_trial,
+    trial: Callable[[Any, int], Any] = run_trial,
 ) -> list[Any]:
     """Run trials serially, on local processes, or on a Dask cluster; results in spec order.
 
-    ``trial`` is what one trial computes (a picklable top-level function of its spec): the experiment's
-    :func:`run_trial` by default; the research scripts in ``benchmarks/`` pass their own measurement, built on
-    :func:`.trial.answer_steps`, and get the same pool, seeding and progress bar."""
+    ``trial`` is what one trial computes (a picklable top-level function of its spec and the number of threads
+    its questions plan on): the experiment's :func:`run_trial` by default; the research scripts in
+    ``benchmarks/`` pass their own measurement, built on :func:`.trial.answer_steps`, and get the same pool,
+    seeding and progress bar. Trials that run side by side, a process per core, plan on one thread each;
+    serial trials on every core. No result depends on it."""
     from tqdm import tqdm
 
     out: list[Any] = [None] * len(specs)
@@ -53,20 +54,20 @@ def run(
             from distributed import as_completed as dask_completed
 
             with Client(dask) as client:
-                futs = client.map(trial, list(specs), pure=False)
+                futs = client.map(trial, list(specs), [1] * len(specs), pure=False)
                 index = {f.key: i for i, f in enumerate(futs)}
                 for fut in dask_completed(futs):
                     out[index[fut.key]] = fut.result()
                     bar.update()
         elif workers > 1:
             with ProcessPoolExecutor(max_workers=workers, initializer=one_core_worker) as pool:
-                futs = {pool.submit(trial, s): i for i, s in enumerate(specs)}
+                futs = {pool.submit(trial, s, 1): i for i, s in enumerate(specs)}
                 for fut in as_completed(futs):
                     out[futs[fut]] = fut.result()
                     bar.update()
         else:
             for i, s in enumerate(specs):
-                out[i] = trial(s)
+                out[i] = trial(s, planning.CORES)
                 bar.update()
     finally:
         bar.close()
@@ -74,11 +75,10 @@ def run(
 
 
 def one_core_worker() -> None:
-    """Start a pool worker on one BLAS thread and one planning thread: the pool runs a trial per core."""
+    """Start a pool worker on one BLAS thread (and its trials plan on one thread): a trial per core."""
     from .. import one_blas_thread
 
     one_blas_thread()
-    learning.state.PLAN_THREADS = 1
 
 
 # -- CLI -------------------------------------------------------------------------------------------------------
@@ -98,7 +98,7 @@ def _depot(text: str) -> tuple[float, float]:
 
 def parse_default_option(text: str) -> tuple[str, str]:
     key, sep, value = text.partition("=")
-    names = list(DEFAULT_OPTIONS.to_dict())
+    names = list(learning.options_of("default").to_dict())
     if not sep or key not in names:
         raise argparse.ArgumentTypeError(
             f"--default-option must be KEY=JSON with KEY one of {', '.join(names)}, got {text!r}"
@@ -205,7 +205,7 @@ def add_trial_arguments(p: argparse.ArgumentParser) -> None:
         type=parse_default_option,
         action="append",
         default=[],
-        help="override one knob of the default learner (core.learning.bayes.DefaultOptions), e.g. "
+        help="override one knob of the default learner (core.learning.bayes.BayesOptions), e.g. "
         "'prior=\"simplex\"' or lookahead=0; repeatable, for ablations",
     )
 

@@ -57,9 +57,10 @@ class Trace:
     final_visits: np.ndarray
 
 
-def trace(spec: TrialSpec, library_size: int = 0) -> Trace:
+def trace(spec: TrialSpec, library_size: int = 0, *, threads: int | None = None) -> Trace:
     """Replay ``spec`` (one user kind, one trial, its single learner method) and record every question; with
-    ``library_size`` > 0 also the most bits any of that many plan-library plans would have carried as ``T_new``."""
+    ``library_size`` > 0 also the most bits any of that many plan-library plans would have carried as ``T_new``.
+    Each question plans on ``threads`` threads (default every core)."""
     (method,) = spec.methods
     sc, w_star, (s_learn, s_user, _) = trial_user(spec)
     options = learner_options(spec.default_options)
@@ -70,7 +71,8 @@ def trace(spec: TrialSpec, library_size: int = 0) -> Trace:
     start = float(features(sc, state.tours()) @ w_star) / r_star
     questions = []
     lib_phis = library.plan_library(sc, library_size).phis if library_size > 0 else None
-    for step in answer_steps(sc, state, user, spec.answers, options):
+    own = options if method == "default" else None  # the spec's options are the shipped learner's
+    for step in answer_steps(sc, state, user, spec.answers, own, threads):
         q = step.query
         bits = best = None
         if q.phi_new is not None:
@@ -98,7 +100,7 @@ def trace(spec: TrialSpec, library_size: int = 0) -> Trace:
             )
         )
         state = step.state
-    est = learning.estimate(sc, state, options).reshape(-1, G).sum(axis=1)
+    est = learning.estimate(sc, state, own).reshape(-1, G).sum(axis=1)
     return Trace(
         method=method,
         n_regions=sc.n_regions,

@@ -29,7 +29,7 @@ from .. import learning, planning
 from ..features import features
 from ..io.geojson import from_geojson, nearest_features
 from ..learning.baselines import BASELINES, baseline_weights
-from ..learning.bayes import DEFAULT_OPTIONS, DefaultOptions
+from ..learning.bayes import BayesOptions
 from ..scenario import Scenario, synthetic
 from ..users import BETA, SAME, BoltzmannUser, DeterministicUser, user_weights
 
@@ -87,7 +87,7 @@ class TrialSpec:
     tstar_solver: str
     user: str = "boltzmann"
     beta: float = BETA
-    #: Overrides of ``core.learning.bayes.DEFAULT_OPTIONS`` as (key, JSON text) pairs, for ablations of the
+    #: Overrides of ``core.learning.bayes.BAYES_OPTIONS`` as (key, JSON text) pairs, for ablations of the
     #: default learner.
     default_options: tuple[tuple[str, str], ...] = ()
     tstar_seeds: int = TSTAR_SEEDS
@@ -95,14 +95,15 @@ class TrialSpec:
     tie_band: float = 0.0
 
 
-def run_trial(spec: TrialSpec) -> dict[str, Any]:
-    """Run one simulated user through every method. Returns rows, timings and calibration counts."""
-    return _run_trial(spec, learner_options(spec.default_options))
+def run_trial(spec: TrialSpec, threads: int | None = None) -> dict[str, Any]:
+    """Run one simulated user through every method, each question planning on ``threads`` threads (default
+    every core). Returns rows, timings and calibration counts."""
+    return _run_trial(spec, learner_options(spec.default_options), threads)
 
 
-def learner_options(overrides: Sequence[tuple[str, str]]) -> DefaultOptions:
-    """The default learner's options with ``(key, JSON text)`` overrides applied."""
-    return DEFAULT_OPTIONS.replace(**{k: option_value(v) for k, v in overrides})
+def learner_options(overrides: Sequence[tuple[str, str]]) -> BayesOptions:
+    """The shipped learner's options (those ``default`` registered) with ``(key, JSON text)`` overrides applied."""
+    return learning.options_of("default").replace(**{k: option_value(v) for k, v in overrides})
 
 
 def option_value(text: str) -> Any:
@@ -167,16 +168,19 @@ def answer_steps(
     state: learning.LearnerState,
     user: Any,
     answers: int,
-    options: DefaultOptions = DEFAULT_OPTIONS,
+    options: Any = None,
+    threads: int | None = None,
 ) -> Iterator[Step]:
     """The question loop of every simulated session: propose, let ``user`` answer, record; ``answers`` times.
+    ``options``: the method's own unless given; ``threads``: the threads each question plans on (default every
+    core).
 
     Stops after a converged query (which is yielded, with ``choice=None``, so callers see why it stopped).
     The trial runner and the research scripts built on it iterate this one loop."""
     cache: dict = {}
     for k in range(1, answers + 1):
         t0 = time.perf_counter()
-        q = learning.propose(sc, state, cache=cache, options=options)
+        q = learning.propose(sc, state, cache=cache, options=options, threads=threads)
         seconds = time.perf_counter() - t0
         if q.converged:
             yield Step(k, q, None, state, seconds)
@@ -186,7 +190,7 @@ def answer_steps(
         yield Step(k, q, choice, state, seconds)
 
 
-def _run_trial(spec: TrialSpec, options: DefaultOptions) -> dict[str, Any]:
+def _run_trial(spec: TrialSpec, options: BayesOptions, threads: int | None) -> dict[str, Any]:
     sc, w_star, (s_learn, s_user, s_calib) = trial_user(spec)
     tstar = strongest_plan(spec, sc, w_star)
     r_star = float(tstar.reward)
@@ -210,7 +214,9 @@ def _run_trial(spec: TrialSpec, options: DefaultOptions) -> dict[str, Any]:
         rows.append(dict(base, method=method, answers=0, reward=r, ratio=r / r_star, converged=False))
         times = qtimes.setdefault(method, [])
         k = 0
-        for step in answer_steps(sc, state, user, spec.answers, options):
+        # The ablation's options are the shipped learner's; every other method keeps its own.
+        own = options if method == "default" else None
+        for step in answer_steps(sc, state, user, spec.answers, own, threads):
             times.append(step.seconds)
             if step.converged:
                 break

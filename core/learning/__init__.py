@@ -25,7 +25,7 @@ The learner state is plain, JSON-serialisable data::
   ``-d + e 1`` with ``d = phi(T_new) - phi(T_curr)``, ``e = TIE_BAND`` and ``1`` the all-ones vector: on the
   simplex ``(d + e 1) . w = d . w + e``, so together they say ``|d . w| <= e``. Every learner reads the cuts,
   so every learner handles the answer: the paper's polytope keeps the band (a deterministic user who says
-  "same" within a band no wider than ``e`` never loses its true weights), and the default learner's Boltzmann
+  "same" within a band no wider than ``e`` never loses its true weights), and the shipped learner's Boltzmann
   likelihood of the two cuts is the Rao-Kupper tie probability up to a constant
   (:func:`core.users.answer_probabilities`).
 * Inconsistent answers never make the loop fail: generators work on probable regions (which skip empty
@@ -39,14 +39,18 @@ the point estimate of its belief with it (``ESTIMATORS``, used by :func:`estimat
 Chebyshev centre.
 
 The modules: :mod:`.state` (state, queries, the registry), :mod:`.polytope` (the cut polyhedron and its LPs),
-:mod:`.paper` (the paper's learners), :mod:`.posterior` and :mod:`.bayes` (the project's ``default`` learner,
-a Bayesian posterior with the paper's one-decay-per-region user model), :mod:`.library` (a scenario's plans for
-draws of that learner's prior, some of its candidates; :func:`prepare` plans them ahead), :mod:`.baselines`
-(richer-input baselines).
+:mod:`.paper` (the paper's learners), :mod:`.posterior` and :mod:`.bayes` (the shipped learner, registered as
+``default``, a Bayesian posterior with the paper's one-decay-per-region user model), :mod:`.library` (a
+scenario's plans for draws of that learner's prior, some of its candidates; :func:`prepare` plans them ahead),
+:mod:`.baselines` (richer-input baselines). Each learner registers its own options (``OPTIONS``,
+:func:`options_of`); ``propose``, ``estimate`` and ``prepare`` take a variant of them and the number of
+threads to plan on as arguments.
 Importing this package registers every learner.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 
@@ -55,15 +59,16 @@ from ..features import features
 from ..scenario import Scenario
 from ..users import SAME
 from . import (
+    bayes,  # noqa: F401  (registers the shipped learner, `default`)
     library,
     paper,  # noqa: F401  (registers the paper's learners)
 )
-from .bayes import DEFAULT_OPTIONS, DefaultOptions
 from .library import Library
 from .state import (
     ESTIMATORS,
     FEATURE_ATOL,
     GENERATORS,
+    OPTIONS,
     PREPARERS,
     TIE_BAND,
     Context,
@@ -72,6 +77,7 @@ from .state import (
     Query,
     chebyshev_estimate,
     get,
+    options_of,
     register,
 )
 
@@ -80,6 +86,7 @@ __all__ = [
     "GENERATORS",
     "LearnerState",
     "Library",
+    "OPTIONS",
     "QUERY_SOLVER",
     "Query",
     "SAME",
@@ -87,6 +94,7 @@ __all__ = [
     "estimate",
     "estimate_kind",
     "get",
+    "options_of",
     "prepare",
     "propose",
     "record",
@@ -113,16 +121,23 @@ def start(scenario: Scenario, method: str = "default", seed: int = 0, solver: st
     )
 
 
-def prepare(scenario: Scenario, method: str = "default", options: DefaultOptions | None = None) -> Library | None:
+def prepare(
+    scenario: Scenario, method: str = "default", options: Any = None, *, threads: int | None = None
+) -> Library | None:
     """Do now the once-per-scenario work ``method``'s questions need (for ``default``: planning the scenario's
     plan library), so that its first question does not wait for it; nothing for the other methods. The work is
     cached per process and thread-safe: a question asked meanwhile waits for this build instead of repeating
-    it, so calling this changes no query, only when the time is spent.
+    it, so calling this changes no query, only when the time is spent. ``options``: the learner's own
+    (:func:`options_of`) unless given; ``threads``: how many threads to plan on (default every core).
 
     Returns what was built (picklable), or None: another process given it by :func:`adopt` skips the build."""
     get(method)
     fn = PREPARERS.get(method)
-    return None if fn is None else fn(scenario, DEFAULT_OPTIONS if options is None else options)
+    if fn is None:
+        return None
+    return fn(
+        scenario, options_of(method) if options is None else options, planning.CORES if threads is None else threads
+    )
 
 
 def adopt(prepared: Library) -> None:
@@ -136,13 +151,18 @@ def propose(
     solver: str | None = None,
     *,
     cache: dict | None = None,
-    options: DefaultOptions | None = None,
+    options: Any = None,
+    threads: int | None = None,
 ) -> Query:
     """The next query of ``state.method``; ``converged=True`` when no option differing from T_curr is found.
-    ``options`` are the default learner's knobs (:data:`DEFAULT_OPTIONS` unless given)."""
+    ``options`` are the method's knobs (those it registered, :func:`options_of`, unless given; a variant for
+    an ablation, e.g. ``options_of("default").replace(samples=200)``). ``threads``: how many threads the
+    question plans on (default every core; 1 in a process that runs one session per core). No query depends
+    on ``threads``."""
     if state.dim != scenario.n_features:
         raise ValueError(f"state has {state.dim} features, the scenario {scenario.n_features}")
-    ctx = Context(scenario, state, solver or state.solver, cache, DEFAULT_OPTIONS if options is None else options)
+    opts = options_of(state.method) if options is None else options
+    ctx = Context(scenario, state, solver or state.solver, cache, opts, threads=threads)
     tied = [a for a in state.answers if a["choice"] == SAME and not _differ(a["phi_current"], ctx.phi_current)]
     cands = [
         c
@@ -203,7 +223,7 @@ def _estimator_of(method: str) -> Estimator:
     return ESTIMATORS.get(method, chebyshev_estimate)
 
 
-def estimate(scenario: Scenario, state: LearnerState, options: DefaultOptions | None = None) -> np.ndarray:
+def estimate(scenario: Scenario, state: LearnerState, options: Any = None) -> np.ndarray:
     """The weight estimate shown to users and exported: the point estimate of the session learner's belief,
     as registered with its generator (:func:`register`).
 
@@ -212,4 +232,4 @@ def estimate(scenario: Scenario, state: LearnerState, options: DefaultOptions | 
     """
     if state.dim != scenario.n_features:
         raise ValueError(f"state has {state.dim} features, the scenario {scenario.n_features}")
-    return _estimator_of(state.method)(scenario, state, DEFAULT_OPTIONS if options is None else options)
+    return _estimator_of(state.method)(scenario, state, options_of(state.method) if options is None else options)

@@ -1,10 +1,12 @@
-"""The project's default learner: Bayesian, over the soft posterior of :mod:`core.learning.posterior` with
-the paper's one-decay-per-region user model (Section V-A), registered as ``default``.
+"""The project's shipped learner, "bayes": Bayesian, over the soft posterior of :mod:`core.learning.posterior`
+with the paper's one-decay-per-region user model (Section V-A). It is the method sessions get unless they ask
+for another, so it is registered under the public name ``default`` (the API's and the CLI's ``method``); in
+code it is named for what it is (:func:`bayes_queries`, :class:`BayesOptions`, :data:`BAYES_OPTIONS`).
 
 Candidates are planned for the posterior mean and posterior samples, each scored by its expected improvement
 under Boltzmann acceptance (the paper's Definition 2, with the person's beta inferred from their answers) plus a
 one-step lookahead; its estimate is
-the posterior mean (:func:`posterior_mean`). :class:`DefaultOptions` are its knobs.
+the posterior mean (:func:`posterior_mean`). :class:`BayesOptions` are its knobs, registered with it.
 """
 
 from __future__ import annotations
@@ -25,8 +27,8 @@ from .state import Candidate, Context, LearnerState, estimate_of_kind, register
 
 
 @dataclass(frozen=True)
-class DefaultOptions:
-    """Knobs of the default learner (docs/experiments.md measures them). Immutable and passed explicitly
+class BayesOptions:
+    """Knobs of the Bayesian learner (docs/experiments.md measures them). Immutable and passed explicitly
     (``propose(..., options=)``, ``estimate(..., options=)``), so trials running side by side in one process
     cannot change each other's learner; :meth:`replace` makes a variant for an ablation."""
 
@@ -69,14 +71,14 @@ class DefaultOptions:
 
     def __post_init__(self) -> None:
         if self.prior not in ("decay", "simplex"):
-            raise ValueError(f"default-learner option prior must be 'decay' or 'simplex', got {self.prior!r}")
+            raise ValueError(f"Bayesian-learner option prior must be 'decay' or 'simplex', got {self.prior!r}")
         for name in ("beta", "concentration", "beta_spread"):
             value = getattr(self, name)
             if value is not None and not (isinstance(value, (int, float)) and value > 0):
-                raise ValueError(f"default-learner option {name} must be a positive number or null, got {value!r}")
+                raise ValueError(f"Bayesian-learner option {name} must be a positive number or null, got {value!r}")
         for name in ("warm", "ratio"):
             if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"default-learner option {name} must be true or false, got {getattr(self, name)!r}")
+                raise ValueError(f"Bayesian-learner option {name} must be true or false, got {getattr(self, name)!r}")
         if (
             int(self.samples) < 1
             or int(self.moves) < 0
@@ -85,23 +87,25 @@ class DefaultOptions:
             or int(self.library) < 0
         ):
             raise ValueError(
-                "default-learner options samples >= 1, moves, thompson, polish_top and library >= 0 are needed"
+                "Bayesian-learner options samples >= 1, moves, thompson, polish_top and library >= 0 are needed"
             )
 
-    def replace(self, **overrides: Any) -> DefaultOptions:
+    def replace(self, **overrides: Any) -> BayesOptions:
         """These options with some knobs changed; an unknown knob is a clear error."""
         names = [f.name for f in dataclasses.fields(self)]
         unknown = set(overrides) - set(names)
         if unknown:
-            raise ValueError(f"unknown default-learner option(s) {sorted(unknown)}; choose from {names}")
+            raise ValueError(
+                f"unknown option(s) of the Bayesian learner ('default') {sorted(unknown)}; choose from {names}"
+            )
         return dataclasses.replace(self, **overrides)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
 
-#: The default learner as shipped.
-DEFAULT_OPTIONS = DefaultOptions()
+#: The Bayesian learner's options as shipped (what ``register`` gives every session of ``default``).
+BAYES_OPTIONS = BayesOptions()
 
 
 #: Particles of recent answer sequences, shared by every session of the process: the next question of a session
@@ -110,9 +114,9 @@ PARTICLES = ParticleCache(max_bytes=64 * 2**20)
 
 
 def posterior_samples(
-    scenario: Scenario, cuts: np.ndarray, seed: int, options: DefaultOptions = DEFAULT_OPTIONS
+    scenario: Scenario, cuts: np.ndarray, seed: int, options: BayesOptions = BAYES_OPTIONS
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The default learner's belief: weight samples (rows) from the posterior of ``options.prior`` given the
+    """The Bayesian learner's belief: weight samples (rows) from the posterior of ``options.prior`` given the
     recorded ``cuts`` in answer order (Boltzmann likelihood), and each sample's beta (``options.beta`` when it
     is known); a function of ``(seed, cuts, options)``."""
     cuts = np.asarray(cuts, dtype=float).reshape(-1, scenario.n_features)
@@ -136,8 +140,8 @@ def posterior_samples(
 
 
 @estimate_of_kind("posterior-mean")
-def posterior_mean(scenario: Scenario, state: LearnerState, options: DefaultOptions = DEFAULT_OPTIONS) -> np.ndarray:
-    """The default learner's estimate: its posterior mean, the weights it plans its own best tours for. The
+def posterior_mean(scenario: Scenario, state: LearnerState, options: BayesOptions = BAYES_OPTIONS) -> np.ndarray:
+    """The Bayesian learner's estimate: its posterior mean, the weights it plans its own best tours for. The
     random stream comes from the state (seed, step), so a rebuilt state gives the identical estimate.
 
     Why not the Chebyshev centre (docs/experiments.md, "Which weights to export"): with noisy answers the
@@ -147,16 +151,18 @@ def posterior_mean(scenario: Scenario, state: LearnerState, options: DefaultOpti
     return posterior_samples(scenario, state.polytope().cuts, state.seed, options)[0].mean(axis=0)
 
 
-def plan_ahead(scenario: Scenario, options: DefaultOptions = DEFAULT_OPTIONS) -> library.Library | None:
-    """The default learner's once-per-scenario work, done ahead of its first question: the scenario's plan
-    library (returned; None with the library off)."""
+def plan_ahead(
+    scenario: Scenario, options: BayesOptions = BAYES_OPTIONS, threads: int | None = None
+) -> library.Library | None:
+    """The Bayesian learner's once-per-scenario work, done ahead of its first question: the scenario's plan
+    library (returned; None with the library off), planned on ``threads`` threads (default every core)."""
     if not options.library:
         return None
-    return library.plan_library(scenario, int(options.library))
+    return library.plan_library(scenario, int(options.library), threads=threads)
 
 
-@register("default", estimate=posterior_mean, prepare=plan_ahead)
-def default(ctx: Context) -> list[Candidate]:
+@register("default", estimate=posterior_mean, prepare=plan_ahead, options=BAYES_OPTIONS)
+def bayes_queries(ctx: Context) -> list[Candidate]:
     """The project's learner: Bayesian, over a soft posterior with the paper's one-decay-per-region user model.
 
     Why (measured on the 17-zone scenario, docs/experiments.md): the paper's LP optimum is a vertex of P(Q)
@@ -166,7 +172,7 @@ def default(ctx: Context) -> list[Candidate]:
     * the belief is the posterior of the Boltzmann user model (:mod:`core.learning.posterior`), so contradictory
       answers only down-weight weights instead of emptying a polytope. Its prior is the paper's model of a
       scientist (Section V-A): each region's value follows one decay, with a person's decay shares unknown
-      but shared across regions (``DefaultOptions.prior``, ``.shared``);
+      but shared across regions (``BayesOptions.prior``, ``.shared``);
     * candidate tours are planned for the posterior mean (the Bayes plan: the reward is linear in ``w``, so
       the tours with the best expected reward are those for the mean weights) and for single posterior
       samples (Thompson-style diversity); optionally (``tempered``) also for points between the mean and
@@ -200,7 +206,7 @@ def default(ctx: Context) -> list[Candidate]:
     if cfg.warm and ctx.solver in planning.WARM_STARTS:
         out += ctx.candidates(weights, lambda w, phi: 0.0, start=ctx.current)
     if cfg.library:
-        lib = library.plan_library(ctx.scenario, int(cfg.library))
+        lib = library.plan_library(ctx.scenario, int(cfg.library), threads=ctx.threads)
         out += [Candidate(w, tours, phi, 0.0) for w, tours, phi in zip(lib.weights, lib.tours, lib.phis, strict=True)]
     scale = reward_scale(samples, ctx.phi_current, out) if cfg.ratio else np.ones(len(samples))
 

@@ -25,7 +25,6 @@ from cachetools import LRUCache
 
 from .. import planning
 from ..scenario import Scenario
-from . import state
 from .posterior import prior_particles
 
 #: Iterations of the iterated local search each library plan gets after the fast planner (0: none; the learner
@@ -63,11 +62,12 @@ def scenario_key(scenario: Scenario) -> bytes:
     return h.digest()
 
 
-def plan_library(scenario: Scenario, size: int) -> Library:
+def plan_library(scenario: Scenario, size: int, *, threads: int | None = None) -> Library:
     """The scenario's library of ``size`` plans (cached): :func:`prior_draws` (one decay per region, decay
     shares shared by a person, the concentration of the region weights log-uniform), planned by the fast
     planner (:func:`build`: a new session's first question waits for it) and, when :data:`POLISH_ITERATIONS` is
-    positive, polished with that many iterations of the iterated local search."""
+    positive, polished with that many iterations of the iterated local search. ``threads``: as in :func:`build`
+    (a library is the same on any number, so the cache ignores it)."""
     key = (scenario_key(scenario), int(size))
     with _LOCK:
         hit: Library | None = _CACHE.get(key)
@@ -78,7 +78,7 @@ def plan_library(scenario: Scenario, size: int) -> Library:
         with _LOCK:
             hit = _CACHE.get(key)
         if hit is None:
-            hit = build(scenario, int(size))
+            hit = build(scenario, int(size), threads=threads)
             with _LOCK:
                 _CACHE[key] = hit
                 _BUILDING.pop(key, None)
@@ -93,7 +93,7 @@ def adopt(lib: Library) -> None:
 
 
 def prior_draws(scenario: Scenario, n: int, rng: np.random.Generator) -> np.ndarray:
-    """``n`` people drawn from the default learner's prior as shipped: feature weights (rows), one decay per
+    """``n`` people drawn from the shipped learner's prior as shipped: feature weights (rows), one decay per
     region with a person's decay shares shared, the region weights' concentration and beta from their priors."""
     G = len(scenario.gammas)
     return prior_particles("decay", scenario.n_regions, G, n, rng, shared=1.0, beta=None, concentration=None).weights(G)
@@ -101,9 +101,9 @@ def prior_draws(scenario: Scenario, n: int, rng: np.random.Generator) -> np.ndar
 
 def build(scenario: Scenario, size: int, *, threads: int | None = None) -> Library:
     """Plan the library of :func:`plan_library` without its cache, on ``threads`` threads (default
-    :data:`core.learning.state.PLAN_THREADS`; the same library on any number)."""
+    every core; the same library on any number)."""
     W = prior_draws(scenario, size, np.random.default_rng(LIBRARY_SEED))
-    n = state.PLAN_THREADS if threads is None else threads
+    n = planning.CORES if threads is None else max(1, int(threads))
     plans = planning.solve_many(scenario, list(W), "local", seed=0, threads=n)
     if POLISH_ITERATIONS:
         plans = [

@@ -4,7 +4,9 @@
 A generator maps a :class:`Context` to a list of :class:`Candidate` plans with scores and is registered under
 a name (:func:`register`), like APReL's query optimisers; experiments and the app pick learners by that name.
 A generator may register the point estimate of its belief with it (``ESTIMATORS``); the others get the
-Chebyshev centre of the consistent polytope, the paper's belief.
+Chebyshev centre of the consistent polytope, the paper's belief. A generator with knobs registers its options
+too (``OPTIONS``: any immutable value, typically a frozen dataclass with ``replace`` and ``to_dict``); the
+registry and :class:`Context` pass them along without knowing what they are.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -20,10 +22,6 @@ from .. import planning
 from ..features import features
 from ..scenario import Scenario
 from .polytope import Polytope
-
-if TYPE_CHECKING:
-    from .bayes import DefaultOptions
-    from .library import Library
 
 #: Probability that a recorded cut is correct (Algorithm 2, Section V-A).
 P_CUT = 0.8
@@ -33,10 +31,6 @@ P_CUT = 0.8
 TIE_BAND = 0.03
 #: Two feature vectors closer than this are the same tours as far as any reward can tell.
 FEATURE_ATOL = 1e-9
-#: Threads a question plans on (:meth:`Context.plan_many`, :meth:`Context.map`, a new map's plan library):
-#: every core, since a person or a script waits for the question. A process that already runs one session per
-#: core (the experiment runner's workers) sets 1. No question or plan depends on it.
-PLAN_THREADS = planning.CORES
 
 
 # -- state and queries ---------------------------------------------------------------------------------------
@@ -143,15 +137,28 @@ class Candidate:
 
 
 class Context:
-    """What a generator sees: the scenario, state, its random stream and a (cached) planner."""
+    """What a generator sees: the scenario, state, its random stream, a (cached) planner, and the options the
+    session's learner registered (or the caller's variant of them), which only the learner reads.
+
+    ``threads``: how many threads a question plans on (:meth:`plan_many`, :meth:`map`); every core by default,
+    since a person or a script waits for the question; a process that already runs one session per core (the
+    experiment runner's workers) passes 1. No question or plan depends on it."""
 
     def __init__(
-        self, scenario: Scenario, state: LearnerState, solver: str, cache: dict | None, options: DefaultOptions
+        self,
+        scenario: Scenario,
+        state: LearnerState,
+        solver: str,
+        cache: dict | None,
+        options: Any = None,
+        *,
+        threads: int | None = None,
     ) -> None:
         self.scenario = scenario
         self.state = state
         self.solver = solver
         self.options = options
+        self.threads = planning.CORES if threads is None else max(1, int(threads))
         self.rng = np.random.default_rng([int(state.seed), int(state.step)])
         self.cache = {} if cache is None else cache
         self.current = state.tours()
@@ -191,17 +198,17 @@ class Context:
             fresh.setdefault(keys[i][3], i)  # equal weights are planned once
         order = list(fresh.values())
         plans = planning.solve_many(
-            self.scenario, [ws[i] for i in order], self.solver, seed=0, start=start, threads=PLAN_THREADS
+            self.scenario, [ws[i] for i in order], self.solver, seed=0, start=start, threads=self.threads
         )
         for i, p in zip(order, plans, strict=True):
             self.cache[keys[i]] = (p.tours, p.features(self.scenario))
         return [self.cache[k] for k in keys]
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
-        """``[fn(x) for x in items]``, on :data:`PLAN_THREADS` threads when there are several: for planning
+        """``[fn(x) for x in items]``, on :attr:`threads` threads when there are several: for planning
         calls (:meth:`plan`), whose compiled planners release the GIL and whose plans depend on their
         arguments alone, so the results are the same in any order."""
-        n = min(int(PLAN_THREADS), len(items))
+        n = min(self.threads, len(items))
         if n <= 1:
             return [fn(x) for x in items]
         with ThreadPoolExecutor(max_workers=n, thread_name_prefix="tourpref-question") as pool:
@@ -241,25 +248,31 @@ class Context:
 
 
 Generator = Callable[[Context], list[Candidate]]
-#: The point estimate of a learner's belief (shown to users and exported), a pure function of its state.
-Estimator = Callable[[Scenario, "LearnerState", "DefaultOptions"], np.ndarray]
+#: The point estimate of a learner's belief (shown to users and exported), a pure function of its state and
+#: the learner's options.
+Estimator = Callable[[Scenario, "LearnerState", Any], np.ndarray]
 GENERATORS: dict[str, Generator] = {}
 ESTIMATORS: dict[str, Estimator] = {}
-#: Once-per-scenario work of a generator, by name, that can be done ahead of its first question; it returns
-#: what it built (the plan library), which another process can adopt instead of building it again.
-Preparer = Callable[[Scenario, "DefaultOptions"], "Library | None"]
+#: Once-per-scenario work of a generator, by name, that can be done ahead of its first question, given its
+#: options and the threads to plan on; it returns what it built (picklable, e.g. a plan library), which
+#: another process can adopt instead of building it again, or None.
+Preparer = Callable[[Scenario, Any, int], Any]
 PREPARERS: dict[str, Preparer] = {}
+#: Each generator's options as registered (None for a learner without knobs).
+OPTIONS: dict[str, Any] = {}
 
 
 def register(
-    name: str, estimate: Estimator | None = None, prepare: Preparer | None = None
+    name: str, estimate: Estimator | None = None, prepare: Preparer | None = None, options: Any = None
 ) -> Callable[[Generator], Generator]:
     """Register a query generator under ``name``, with the estimate of its belief (default: the Chebyshev
-    centre of the consistent polytope) and, if it has any, its once-per-scenario work (``prepare``)."""
+    centre of the consistent polytope), its options (what :attr:`Context.options` holds unless a caller
+    passes a variant) and, if it has any, its once-per-scenario work (``prepare``)."""
 
     def deco(fn: Generator) -> Generator:
         GENERATORS[name] = fn
         ESTIMATORS[name] = estimate or chebyshev_estimate
+        OPTIONS[name] = options
         if prepare is not None:
             PREPARERS[name] = prepare
         else:
@@ -267,6 +280,12 @@ def register(
         return fn
 
     return deco
+
+
+def options_of(name: str) -> Any:
+    """The options ``name``'s generator registered (None when it has none); an unknown name is a clear error."""
+    get(name)
+    return OPTIONS.get(name)
 
 
 def get(name: str) -> Generator:
@@ -287,7 +306,7 @@ def estimate_of_kind(kind: str) -> Callable[[Estimator], Estimator]:
 
 
 @estimate_of_kind("chebyshev-centre")
-def chebyshev_estimate(scenario: Scenario, state: LearnerState, options: DefaultOptions | None = None) -> np.ndarray:
+def chebyshev_estimate(scenario: Scenario, state: LearnerState, options: Any = None) -> np.ndarray:
     """The Chebyshev centre of the consistent polytope (the paper's belief; never empty, so never None)."""
     cc = state.polytope().consistent().chebyshev_centre()
     assert cc is not None  # consistent() is never empty

@@ -252,7 +252,7 @@ def test_a_new_session_plans_its_learner_s_library_before_its_first_question(mak
         sess, _ = svc.create_session(
             "demo", robots=2, budgets=[budget * factor] * 2, questions=3, user_model="noisy", method=method, seed=5
         )
-        keys[method] = (library.scenario_key(svc.scenario_of(sess)), bayes.DEFAULT_OPTIONS.library)
+        keys[method] = (library.scenario_key(svc.scenario_of(sess)), bayes.BAYES_OPTIONS.library)
         if method == "default":
             first = sess
     svc.prefetch._prepare.submit(lambda: None).result(timeout=JOBS_TIMEOUT_S)  # its one thread is past both jobs
@@ -296,7 +296,7 @@ def test_an_upload_and_a_study_plan_the_fleet_their_sessions_are_likely_to_ask_f
 
     def planned(robots: int) -> bool:
         c = svc.check_settings(up.id, robots=robots, questions=1, user_model="noisy")
-        return (library.scenario_key(c.scenario), bayes.DEFAULT_OPTIONS.library) in library._CACHE
+        return (library.scenario_key(c.scenario), bayes.BAYES_OPTIONS.library) in library._CACHE
 
     assert planned(DEFAULT_ROBOTS) and not planned(3)
     svc.create_session(up.id, robots=DEFAULT_ROBOTS, questions=3, user_model="noisy", seed=1)

@@ -123,20 +123,20 @@ def test_a_questions_candidates_are_scored_at_once_as_each_one_alone():
 
 
 def test_default_options_are_replaced_not_changed():
-    variant = bayes.DEFAULT_OPTIONS.replace(prior="simplex", lookahead=0)
-    assert variant.prior == "simplex" and variant.lookahead == 0 and bayes.DEFAULT_OPTIONS.prior == "decay"
-    with pytest.raises(ValueError, match="unknown default-learner option"):
-        bayes.DEFAULT_OPTIONS.replace(nope=1)
+    variant = bayes.BAYES_OPTIONS.replace(prior="simplex", lookahead=0)
+    assert variant.prior == "simplex" and variant.lookahead == 0 and bayes.BAYES_OPTIONS.prior == "decay"
+    with pytest.raises(ValueError, match="unknown option.*of the Bayesian learner"):
+        bayes.BAYES_OPTIONS.replace(nope=1)
     with pytest.raises(ValueError, match="prior must be"):
-        bayes.DEFAULT_OPTIONS.replace(prior="flat")
+        bayes.BAYES_OPTIONS.replace(prior="flat")
 
 
 def test_learners_with_different_options_run_side_by_side_in_threads(small):
     """Two trials in threads of one process (a Dask worker) each get their own learner's options: the
     questions equal those of the same learners run one after the other."""
     variants = {
-        "decay": bayes.DEFAULT_OPTIONS.replace(samples=150, moves=5),
-        "simplex": bayes.DEFAULT_OPTIONS.replace(prior="simplex", samples=150, moves=5, lookahead=0),
+        "decay": bayes.BAYES_OPTIONS.replace(samples=150, moves=5),
+        "simplex": bayes.BAYES_OPTIONS.replace(prior="simplex", samples=150, moves=5, lookahead=0),
     }
 
     def session(name: str, out: dict) -> None:
@@ -171,7 +171,7 @@ def test_posterior_samples_follow_the_configured_prior_and_the_answers(small):
     cuts = state.polytope().cuts
     assert len(cuts) >= 3
     for prior in ("decay", "simplex"):
-        opts = bayes.DEFAULT_OPTIONS.replace(prior=prior, samples=200, moves=10)
+        opts = bayes.BAYES_OPTIONS.replace(prior=prior, samples=200, moves=10)
         w, _ = bayes.posterior_samples(small, cuts, 0, opts)
         w0, _ = bayes.posterior_samples(small, cuts[:0], 0, opts)
         assert w.shape == (200, small.n_features) and np.allclose(w.sum(axis=1), 1.0) and np.all(w >= 0)
@@ -188,7 +188,7 @@ def test_default_with_tempered_candidates_still_proposes_valid_queries(small):
     """The measured-but-off option (docs/diagnostics.md) keeps the generator contract."""
     w_star = user_weights(small, 5)
     user = BoltzmannUser(w_star, seed=5)
-    opts = bayes.DEFAULT_OPTIONS.replace(tempered=(0.3, 0.6), samples=100, moves=5)
+    opts = bayes.BAYES_OPTIONS.replace(tempered=(0.3, 0.6), samples=100, moves=5)
     state = learning.start(small, "default", seed=5, solver="greedy")
     for _ in range(3):
         q = learning.propose(small, state, options=opts)
@@ -208,10 +208,10 @@ def test_candidates_include_tours_at_least_as_good_as_t_curr_under_the_posterior
         held = planning.solve(scen, np.ones(scen.n_features), "ils", iterations=300).tours
         state = learning.LearnerState("default", seed, "local", scen.n_features, [t.tolist() for t in held])
         for warm in (True, False):
-            options = bayes.DEFAULT_OPTIONS.replace(warm=warm, samples=200, polish=None)
+            options = bayes.BAYES_OPTIONS.replace(warm=warm, samples=200, polish=None)
             ctx = learning.Context(scen, state, "local", None, options)
             mean = bayes.posterior_samples(scen, ctx.polytope.cuts, seed, options)[0].mean(axis=0)
-            pool = [c for c in bayes.default(ctx) if np.array_equal(c.w, mean)]
+            pool = [c for c in bayes.bayes_queries(ctx) if np.array_equal(c.w, mean)]
             best = max(float(c.phi @ mean) for c in pool)
             if warm:
                 assert best >= float(ctx.phi_current @ mean) - 1e-9
@@ -223,7 +223,7 @@ def test_candidates_include_tours_at_least_as_good_as_t_curr_under_the_posterior
 def test_a_polish_by_a_solver_without_warm_starts_still_proposes(small):
     """``polish`` may name any registered solver; one that builds from empty tours (the greedy) polishes from
     scratch instead of refusing the candidate's tours."""
-    options = bayes.DEFAULT_OPTIONS.replace(polish=("greedy", {}), samples=100, warm=True)
+    options = bayes.BAYES_OPTIONS.replace(polish=("greedy", {}), samples=100, warm=True)
     state = learning.start(small, "default", seed=3)
     q = learning.propose(small, state, options=options)
     assert not q.converged and q.new is not None
@@ -268,7 +268,7 @@ def test_default_with_ratio_scoring_still_proposes_valid_queries(small):
     phis = {}
     for ratio in (False, True):
         user = BoltzmannUser(w_star, seed=5)
-        opts = bayes.DEFAULT_OPTIONS.replace(ratio=ratio, samples=150, moves=5)
+        opts = bayes.BAYES_OPTIONS.replace(ratio=ratio, samples=150, moves=5)
         state = learning.start(small, "default", seed=5, solver="greedy")
         phis[ratio] = []
         for _ in range(4):
@@ -278,4 +278,4 @@ def test_default_with_ratio_scoring_still_proposes_valid_queries(small):
             state = learning.record(small, state, q, user.choose(q.phi_current, q.phi_new))
     assert not np.allclose(np.array(phis[False]), np.array(phis[True]))
     with pytest.raises(ValueError, match="ratio must be true or false"):
-        bayes.DEFAULT_OPTIONS.replace(ratio=1)
+        bayes.BAYES_OPTIONS.replace(ratio=1)

@@ -43,19 +43,19 @@ def test_library_is_planned_once_per_scenario_and_size(scen):
 
 
 def test_default_learner_offers_the_library_plans(scen):
-    options = bayes.DEFAULT_OPTIONS.replace(library=8, samples=100, moves=5)
+    options = bayes.BAYES_OPTIONS.replace(library=8, samples=100, moves=5)
     state = learning.start(scen, "default", seed=2)
     ctx = learning.Context(scen, state, state.solver, None, options)
-    pool = {c.phi.tobytes() for c in bayes.default(ctx)}
+    pool = {c.phi.tobytes() for c in bayes.bayes_queries(ctx)}
     lib = library.plan_library(scen, 8)
     assert all(phi.tobytes() in pool for phi in lib.phis)
     off = learning.Context(scen, state, state.solver, None, options.replace(library=0))
-    assert not all(phi.tobytes() in {c.phi.tobytes() for c in bayes.default(off)} for phi in lib.phis)
+    assert not all(phi.tobytes() in {c.phi.tobytes() for c in bayes.bayes_queries(off)} for phi in lib.phis)
     q = learning.propose(scen, state, options=options)
     assert not q.converged and not np.allclose(q.phi_new, q.phi_current)
     assert learning.propose(scen, state, options=options).phi_new.tobytes() == q.phi_new.tobytes()
     with pytest.raises(ValueError, match="library >= 0"):
-        bayes.DEFAULT_OPTIONS.replace(library=-1)
+        bayes.BAYES_OPTIONS.replace(library=-1)
 
 
 def test_sessions_asking_at_once_share_one_build(monkeypatch):
@@ -63,9 +63,9 @@ def test_sessions_asking_at_once_share_one_build(monkeypatch):
     builds = []
     real = library.build
 
-    def counted(*args):
+    def counted(*args, **kwargs):
         builds.append(args)
-        return real(*args)
+        return real(*args, **kwargs)
 
     monkeypatch.setattr(library, "build", counted)
     with ThreadPoolExecutor(4) as pool:
@@ -77,10 +77,10 @@ def test_prepare_plans_the_default_learner_s_library_ahead_and_nothing_for_other
     scen = synthetic(8, robots=2, seed=13)  # a scenario no other test has built a library for
     builds = []
     real = library.build
-    monkeypatch.setattr(library, "build", lambda *args: builds.append(args[1]) or real(*args))
+    monkeypatch.setattr(library, "build", lambda *args, **kw: builds.append(args[1]) or real(*args, **kw))
     assert learning.prepare(scen, "max-regret") is None
     assert builds == []  # the paper's learners have no once-per-scenario work
-    options = bayes.DEFAULT_OPTIONS.replace(library=10, samples=100, moves=5)
+    options = bayes.BAYES_OPTIONS.replace(library=10, samples=100, moves=5)
     built = learning.prepare(scen, "default", options)
     assert builds == [10] and built is library.plan_library(scen, 10)  # what it built, for another process
     state = learning.start(scen, "default", seed=4)
@@ -94,7 +94,7 @@ def test_prepare_plans_the_default_learner_s_library_ahead_and_nothing_for_other
 
 def _plan_elsewhere(size: int) -> library.Library:
     """In a spawned process: the library of the scenario below, planned there."""
-    return learning.prepare(synthetic(9, robots=2, seed=17), "default", bayes.DEFAULT_OPTIONS.replace(library=size))
+    return learning.prepare(synthetic(9, robots=2, seed=17), "default", bayes.BAYES_OPTIONS.replace(library=size))
 
 
 def test_a_library_planned_in_another_process_is_adopted_and_not_planned_again(monkeypatch):
@@ -114,7 +114,7 @@ def test_a_library_planned_in_another_process_is_adopted_and_not_planned_again(m
         for a, b in zip(ta, tb, strict=True)
     )
     builds = []
-    monkeypatch.setattr(library, "build", lambda *args: builds.append(args) or here)
+    monkeypatch.setattr(library, "build", lambda *args, **kw: builds.append(args) or here)
     learning.adopt(built)
     assert library.plan_library(scen, 14) is built and builds == []
     assert library.plan_library(scen, 15) is here and len(builds) == 1  # another size is another library

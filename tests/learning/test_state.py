@@ -4,7 +4,6 @@ planning on threads."""
 import numpy as np
 import pytest
 
-from core.learning.bayes import DEFAULT_OPTIONS
 from core.learning.state import P_CUT, Context, LearnerState
 from core.scenario import synthetic
 from core.users import BoltzmannUser
@@ -27,7 +26,7 @@ def _context(scenario, cuts, step=0, seed=5):
         cuts=[list(map(float, c)) for c in cuts],
         step=step,
     )
-    return Context(scenario, state, "greedy", None, DEFAULT_OPTIONS)
+    return Context(scenario, state, "greedy", None)  # max-regret has no options
 
 
 def test_flip_draws_flip_each_cut_with_probability_one_minus_p(scenario):
@@ -65,20 +64,46 @@ def test_flip_draws_keep_empty_regions_for_the_caller_to_skip(scenario):
 
 def test_a_session_asks_the_same_questions_on_any_number_of_planning_threads(small, monkeypatch) -> None:
     """The candidates (``Context.plan_many``), their polish (``Context.map``) and the plan library are planned
-    on ``PLAN_THREADS`` threads: one thread or more than there are plans gives every query bit for bit."""
+    on ``propose(..., threads=)`` threads: one thread or more than there are plans gives every query bit for bit."""
     from core import learning
-    from core.learning import library, state
+    from core.learning import library
 
     user = BoltzmannUser(user_weights(small, 3), seed=4)
 
     def session(threads: int) -> list[dict]:
-        monkeypatch.setattr(state, "PLAN_THREADS", threads)
         monkeypatch.setattr(library, "_CACHE", type(library._CACHE)(maxsize=8))  # the library planned anew
         s, asked = learning.start(small, "default", seed=11), []
         for _ in range(3):
-            q = learning.propose(small, s)
+            q = learning.propose(small, s, threads=threads)
             asked.append(q.to_dict())
             s = learning.record(small, s, q, user.choose(q.phi_current, q.phi_new))
         return asked
 
     assert session(1) == session(5)
+
+
+def test_each_learner_owns_its_options_and_the_registry_passes_them_along(small) -> None:
+    """``register(..., options=)`` is where a learner's knobs live: ``propose`` hands them (or a caller's
+    variant) to that learner's generator through ``Context.options``, which knows nothing of their type."""
+    from core import learning
+    from core.learning import bayes, state
+
+    assert learning.options_of("default") is bayes.BAYES_OPTIONS
+    assert learning.options_of("max-regret") is None
+    seen = []
+
+    @state.register("test-own-options", options=("mine", 3))
+    def own(ctx):
+        seen.append(ctx.options)
+        return learning.get("random-uniform")(ctx)
+
+    try:
+        s = learning.start(small, "test-own-options", seed=1)
+        learning.propose(small, s)
+        learning.propose(small, s, options=("variant", 4))
+        assert seen == [("mine", 3), ("variant", 4)]
+        with pytest.raises(ValueError, match="unknown query method"):
+            learning.options_of("no-such-learner")
+    finally:
+        for registry in (state.GENERATORS, state.ESTIMATORS, state.OPTIONS, state.PREPARERS):
+            registry.pop("test-own-options", None)
