@@ -9,10 +9,54 @@ Modules follow the paper's concepts:
 - :mod:`core.learning`    the learning loop and its learners registered by name: the cut polyhedron, the
   paper's learners, the default learner's Bayesian posterior, the richer-input baselines
 - :mod:`core.users`       simulated users
-- :mod:`core.experiments` the experiment runner; :mod:`core.bench` the solver and query benchmarks
+- :mod:`core.experiments` the experiment runner (the benchmarks live outside the package, in ``benchmarks/``)
+
+The notebook API is flat, here: ``core.demo()``, ``core.solve(...)``, ``core.start/propose/record/estimate``,
+``core.person(...)``, ``core.simulate(...)`` and the rest of :data:`core.api.__all__` (docs/notebook.md). They
+are loaded on first use, so ``import core`` stays cheap (no numba, no numpy) for the command line and the app.
 
 Nothing here imports a web framework or a database: ``app`` depends on ``core``, never the reverse.
 """
+
+from typing import Any
+
+#: The notebook API (:mod:`core.api`), loaded on first access.
+__all__ = [
+    "SAME",
+    "USER_KINDS",
+    "BoltzmannUser",
+    "DeterministicUser",
+    "LearnerState",
+    "Plan",
+    "Query",
+    "Scenario",
+    "SimulatedSession",
+    "demo",
+    "estimate",
+    "from_geojson",
+    "gbr17",
+    "one_blas_thread",
+    "person",
+    "propose",
+    "record",
+    "simulate",
+    "solve",
+    "start",
+    "synthetic",
+    "warm_up",
+]
+
+
+def __getattr__(name: str) -> Any:
+    if name in __all__:
+        from . import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'core' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})
 
 
 def warm_up() -> None:
