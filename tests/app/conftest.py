@@ -1,6 +1,8 @@
 """Fixtures of the app tests: a real TourPref server (``tools.local_server``: uvicorn in a subprocess on a
-free port, a temporary SQLite file), an in-process Service, the demo's dimensions, a small upload, and Debian's
-headless Chromium (through Playwright) with a page that records script errors and axe-core's check of a page.
+free port, a temporary SQLite file) where real server behaviour is at stake, the same app in the test's
+process (``tests.inprocess``: TestClient) where it is not, an in-process Service, the demo's dimensions, a
+small upload, and Debian's headless Chromium (through Playwright) with a page that records script errors and
+axe-core's check of a page.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from typing import TYPE_CHECKING
 import pytest
 
 from core.io import geojson as G
+from tests.inprocess import InProcessServer
 from tools.local_server import Server
 
 if TYPE_CHECKING:
@@ -42,7 +45,23 @@ def fresh_server(tmp_path: Path) -> Iterator[Server]:
     srv.stop()
 
 
-def admin_export(srv: Server) -> dict:
+@pytest.fixture
+def app_server(tmp_path: Path) -> Iterator[InProcessServer]:
+    """The app in this process on a fresh SQLite file, admin enabled (validation, 4xx, what is stored)."""
+    srv = InProcessServer(tmp_path / "app", {"TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN}).start()
+    yield srv
+    srv.stop()
+
+
+@pytest.fixture(scope="module")
+def module_app_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[InProcessServer]:
+    """Like ``app_server``, one per test module."""
+    srv = InProcessServer(tmp_path_factory.mktemp("app"), {"TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN}).start()
+    yield srv
+    srv.stop()
+
+
+def admin_export(srv: Server | InProcessServer) -> dict:
     r = srv.client(ADMIN_TOKEN).get("/api/v1/admin/export")
     assert r.status_code == 200, r.text
     return r.json()

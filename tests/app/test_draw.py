@@ -1,6 +1,6 @@
-"""Drawn scenarios and the field team's plan over HTTP on a real server (app/routes/draw.py, the scenario
-GeoJSON download, the result page's waypoint tables): a mixed fleet drawn with its own starts and ends, bad
-drawings refused with nothing stored."""
+"""Drawn scenarios and the field team's plan (app/routes/draw.py, the scenario GeoJSON download, the result
+page's waypoint tables): a mixed fleet drawn with its own starts and ends and bad drawings refused with nothing
+stored, and the result page: all in process (TestClient), no server behaviour is at stake here."""
 
 from __future__ import annotations
 
@@ -14,13 +14,9 @@ import pytest
 
 from app.simulate import scenario_from_api
 from core.features import tour_length
-from tools.local_server import Server
+from tests.inprocess import InProcessServer
 
 from .conftest import small_upload
-
-
-def client(srv: Server) -> httpx.Client:
-    return httpx.Client(base_url=srv.url, timeout=60, follow_redirects=False)
 
 
 def square(x: float, y: float, d: float = 0.05) -> dict:
@@ -48,12 +44,12 @@ def post_drawing(c: httpx.Client, data: dict, budgets=("", ""), robots: int = 2,
     return c.post("/draw", data={**body, "budget_km": list(budgets)})
 
 
-def scenario_count(srv: Server) -> int:
-    return len(httpx.get(srv.url + "/api/v1/scenarios").json())
+def scenario_count(srv: InProcessServer) -> int:
+    return len(srv.client().get("/api/v1/scenarios").json())
 
 
-def test_a_drawn_mixed_fleet_is_planned_from_each_robots_own_start(fresh_server: Server) -> None:
-    c = client(fresh_server)
+def test_a_drawn_mixed_fleet_is_planned_from_each_robots_own_start(app_server: InProcessServer) -> None:
+    c = app_server.client()
     start2, end2 = (146.4, -18.1), (146.35, -17.85)
     data = drawing(role(146.0, -18.0, "depot", 1), role(*start2, "start", 2), role(*end2, "end", 2))
     r = post_drawing(c, data, budgets=("120", "150"), name="My banks")
@@ -70,22 +66,22 @@ def test_a_drawn_mixed_fleet_is_planned_from_each_robots_own_start(fresh_server:
     depots = [f for f in tours["features"] if f["properties"]["kind"] == "depot"]
     assert sorted(f["properties"]["name"] for f in depots) == ["End R2", "Start R1; End R1", "Start R2"]
     # stored like an upload, downloadable as the GeoJSON it was drawn as, and uploading that rebuilds it
-    listed = httpx.get(fresh_server.url + "/api/v1/scenarios").json()
+    listed = c.get("/api/v1/scenarios").json()
     row = next(s for s in listed if s["name"] == "My banks")
     assert row["kind"] == "upload" and row["regions"] == 2 and row["depot"] == [146.0, -18.0]
     got = c.get(url + "/download/scenario.geojson")
     assert got.status_code == 200 and "attachment" in got.headers["content-disposition"]
     again = got.json()
-    assert again == httpx.get(f"{fresh_server.url}/api/v1/scenarios/{row['id']}/geojson").json()
+    assert again == c.get(f"/api/v1/scenarios/{row['id']}/geojson").json()
     assert [f["properties"] for f in again["features"][2:]] == [
         {"role": "depot", "robot": 1},
         {"role": "start", "robot": 2},
         {"role": "end", "robot": 2},
     ]
-    reupload = httpx.post(fresh_server.url + "/api/v1/scenarios", json=again)
+    reupload = c.post("/api/v1/scenarios", json=again)
     assert reupload.status_code == 201, reupload.text
-    a = httpx.get(f"{fresh_server.url}/api/v1/scenarios/{row['id']}").json()
-    b = httpx.get(f"{fresh_server.url}/api/v1/scenarios/{reupload.json()['id']}").json()
+    a = c.get(f"/api/v1/scenarios/{row['id']}").json()
+    b = c.get(f"/api/v1/scenarios/{reupload.json()['id']}").json()
     assert a["points"] == b["points"]
     assert a["starts"] == [[146.0, -18.0], list(start2)] and a["ends"] == [[146.0, -18.0], list(end2)]
     # a script rebuilds the mixed fleet from the published scenario: the same tour lengths as the server's
@@ -94,7 +90,7 @@ def test_a_drawn_mixed_fleet_is_planned_from_each_robots_own_start(fresh_server:
         got = tour_length(local, np.array(lines[k]["properties"]["vertices"], dtype=int), k - 1)
         assert got == pytest.approx(lines[k]["properties"]["length_m"], abs=0.1)
     # a session on it has the drawing's fleet: two robots, not three
-    r = httpx.post(fresh_server.url + "/api/v1/sessions", json={"scenario_id": row["id"], "robots": 3})
+    r = c.post("/api/v1/sessions", json={"scenario_id": row["id"], "robots": 3})
     assert r.status_code == 422 and "plan it with 2 robots, not 3" in r.json()["detail"]
 
 
@@ -125,21 +121,23 @@ def test_a_drawn_mixed_fleet_is_planned_from_each_robots_own_start(fresh_server:
         (drawing(), ("abc",), "robot 1: the budget must be a number of km"),
     ],
 )
-def test_bad_drawings_are_refused_on_the_page_and_store_nothing(fresh_server: Server, data, budgets, message) -> None:
-    c = client(fresh_server)
-    before = scenario_count(fresh_server)
+def test_bad_drawings_are_refused_on_the_page_and_store_nothing(
+    app_server: InProcessServer, data, budgets, message
+) -> None:
+    c = app_server.client()
+    before = scenario_count(app_server)
     r = post_drawing(c, data, budgets=budgets, robots=len(budgets))
     assert r.status_code in (413, 422), r.text
     assert 'data-testid="draw-error"' in r.text and message in html.unescape(r.text)
     assert "Authorization" not in r.text  # a page for a person
-    assert scenario_count(fresh_server) == before
+    assert scenario_count(app_server) == before
     # the drawing comes back to be corrected
     assert 'data-initial="' in r.text and "depot" in re.search(r'data-initial="([^"]*)"', r.text).group(1)
 
 
-def test_the_result_page_lists_every_robots_stops_with_distances(server: Server) -> None:
-    c = client(server)
-    up = httpx.post(server.url + "/api/v1/scenarios", json=small_upload("Plan reef"))
+def test_the_result_page_lists_every_robots_stops_with_distances(app_server: InProcessServer) -> None:
+    c = app_server.client()
+    up = c.post("/api/v1/scenarios", json=small_upload("Plan reef"))
     assert up.status_code == 201
     r = c.post("/start", data={"scenario_id": up.json()["id"], "robots": "2", "questions": "2", "user_model": "noisy"})
     url = r.headers["location"]

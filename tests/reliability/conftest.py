@@ -16,6 +16,7 @@ import pytest
 import sqlalchemy as sa
 
 from tests.app.conftest import ADMIN_TOKEN
+from tests.inprocess import InProcessServer
 from tools.local_server import Server
 
 TABLES = ("scenarios", "sessions", "queries", "answers")
@@ -82,12 +83,22 @@ def module_backend(request: pytest.FixtureRequest, tmp_path_factory: pytest.Temp
     b.dispose()
 
 
-def server_on(backend: Backend, data_dir: Path, *, workers: int = 1, admin: bool = True, **env: str) -> Server:
-    """A (not yet started) server on ``backend``'s database, data folder ``data_dir``."""
+def backend_env(backend: Backend, admin: bool = True, **env: str) -> dict[str, str]:
     full = {"TOURPREF_DATABASE_URL": backend.url, **env}
     if admin:
         full["TOURPREF_ADMIN_TOKEN"] = ADMIN_TOKEN
-    return Server(data_dir, full, workers=workers)
+    return full
+
+
+def server_on(backend: Backend, data_dir: Path, *, workers: int = 1, admin: bool = True, **env: str) -> Server:
+    """A (not yet started) server on ``backend``'s database, data folder ``data_dir``."""
+    return Server(data_dir, backend_env(backend, admin, **env), workers=workers)
+
+
+def app_on(backend: Backend, data_dir: Path, *, admin: bool = True, **env: str) -> InProcessServer:
+    """The app in this process (not yet started) on ``backend``'s database: for the tests where no real
+    server behaviour is at stake (``tests.inprocess``)."""
+    return InProcessServer(data_dir, backend_env(backend, admin, **env))
 
 
 @pytest.fixture
@@ -99,6 +110,21 @@ def make_server(tmp_path: Path) -> Iterator[Callable[..., Server]]:
         d = tmp_path / f"srv{len(started)}"
         d.mkdir()
         srv = server_on(backend, d, workers=workers, admin=admin, **env)
+        started.append(srv)
+        return srv.start()
+
+    yield make
+    for srv in started:
+        srv.stop()
+
+
+@pytest.fixture
+def make_app(tmp_path: Path) -> Iterator[Callable[..., InProcessServer]]:
+    """``make_app(backend, **env)`` -> the app started in this process (``app_on``), stopped at the end."""
+    started: list[InProcessServer] = []
+
+    def make(backend: Backend, *, admin: bool = True, **env: str) -> InProcessServer:
+        srv = app_on(backend, tmp_path / f"app{len(started)}", admin=admin, **env)
         started.append(srv)
         return srv.start()
 

@@ -35,7 +35,7 @@ A = "/api/v1/sessions/{}/answers"
 
 def start_session(srv, **body: Any) -> dict[str, Any]:
     body = {"scenario_id": "demo", "robots": 2, "questions": 6, "user_model": "noisy", **body}
-    r = httpx.post(srv.url + "/api/v1/sessions", json=body, timeout=60)
+    r = srv.client().post("/api/v1/sessions", json=body)
     assert r.status_code == 201, r.text
     return r.json()
 
@@ -208,40 +208,41 @@ def test_concurrent_duplicate_answers_store_one(backend: Backend, make_server) -
 
 
 @pytest.mark.parametrize("user_model", ["noisy", "deterministic"])
-def test_self_contradicting_person_never_gets_a_5xx(backend: Backend, make_server, user_model: str) -> None:
-    """A person who changes their mind: the cuts become inconsistent (the polyhedron loses its interior)."""
-    srv = make_server(backend)
+def test_self_contradicting_person_never_gets_a_5xx(backend: Backend, make_app, user_model: str) -> None:
+    """A person who changes their mind: the cuts become inconsistent (the polyhedron loses its interior). In
+    process: what the learner and the app make of the answers is at stake, not the server."""
+    srv = make_app(backend)
     created = start_session(srv, questions=20, seed=21, user_model=user_model)
-    sid, auth = created["id"], {"Authorization": f"Bearer {created['token']}"}
-    detail = httpx.get(f"{srv.url}/api/v1/scenarios/demo").json()
+    sid = created["id"]
+    detail = srv.get("/api/v1/scenarios/demo").json()
     run = UserRun(0, created=created)
     given: list[np.ndarray] = []  # the cuts this person's answers made
-    with httpx.Client(base_url=srv.url, headers=auth, timeout=60) as c:
-        while True:
-            r = c.get(Q.format(sid))
-            assert r.status_code == 200, r.text
-            q = r.json()
-            if q["done"]:
+    c = srv.client(created["token"])
+    while True:
+        r = c.get(Q.format(sid))
+        assert r.status_code == 200, r.text
+        q = r.json()
+        if q["done"]:
+            break
+        inc = q["incumbent"]
+        new = "B" if inc == "A" else "A"
+        phi = {s: np.asarray([f["value"] for f in q["options"][s]["features"]]) for s in "AB"}
+        # Three answers for more visits, then for fewer: a person changing their mind. Once an answer can
+        # leave no weights that agree with every answer so far, the person gives that one.
+        more = phi[new].sum() > phi[inc].sum()
+        choice = new if more == (q["question"] <= 3) else inc
+        for option in (new, inc):
+            other = inc if option == new else new
+            if not Polytope(len(phi[option]), given + [phi[option] - phi[other]]).has_interior():
+                choice = option
                 break
-            inc = q["incumbent"]
-            new = "B" if inc == "A" else "A"
-            phi = {s: np.asarray([f["value"] for f in q["options"][s]["features"]]) for s in "AB"}
-            # Three answers for more visits, then for fewer: a person changing their mind. Once an answer can
-            # leave no weights that agree with every answer so far, the person gives that one.
-            more = phi[new].sum() > phi[inc].sum()
-            choice = new if more == (q["question"] <= 3) else inc
-            for option in (new, inc):
-                other = inc if option == new else new
-                if not Polytope(len(phi[option]), given + [phi[option] - phi[other]]).has_interior():
-                    choice = option
-                    break
-            given.append(phi[choice] - phi[inc if choice == new else new])
-            r = c.post(A.format(sid), json={"query_id": q["query_id"], "choice": choice})
-            assert r.status_code == 201, r.text
-            run.answered.append((q, choice))
-        res = c.get(f"/api/v1/sessions/{sid}/result")
-        assert res.status_code == 200, res.text
-        res = res.json()
+        given.append(phi[choice] - phi[inc if choice == new else new])
+        r = c.post(A.format(sid), json={"query_id": q["query_id"], "choice": choice})
+        assert r.status_code == 201, r.text
+        run.answered.append((q, choice))
+    res = c.get(f"/api/v1/sessions/{sid}/result")
+    assert res.status_code == 200, res.text
+    res = res.json()
     state, converged = replay(detail, run)  # the server asked exactly what core asks, answer after answer
     cuts = state.polytope().cuts
     assert not state.polytope().has_interior(), "the answers were meant to contradict each other"

@@ -1,9 +1,10 @@
 """Hostile input at every endpoint, property-based with hypothesis, on SQLite and PostgreSQL.
 
 Malformed JSON, wrong types, NaN and infinities, coordinates out of range, empty and huge collections, NUL
-characters and lone surrogates, thrown at the REST API and at the page forms of one real uvicorn server per
+characters and lone surrogates, thrown at the REST API and at the page forms of one app per
 backend. Every example must get a 4xx with a message, never a 5xx, and store nothing: the rows of all four
-tables are counted in the database before and after each request.
+tables are counted in the database before and after each request. The app runs in the test's process
+(``tests.inprocess``, TestClient): what is at stake is the app's validation, not a server's.
 """
 
 from __future__ import annotations
@@ -18,9 +19,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tests.app.conftest import ADMIN_TOKEN
-from tools.local_server import Server
+from tests.inprocess import InProcessServer
 
-from .conftest import Backend, server_on
+from .conftest import Backend, app_on
 from .hostile import FILE_DEFECTS, JSON, NOT_A_NUMBER, NUMBERS, TEXT, bad_sessions, bad_uploads, dumps, valid_session
 
 SETTINGS = settings(
@@ -32,26 +33,26 @@ SETTINGS = settings(
 @pytest.fixture(scope="module")
 def hostile_server(
     module_backend: Backend, tmp_path_factory: pytest.TempPathFactory
-) -> Iterator[tuple[Server, Backend, dict]]:
+) -> Iterator[tuple[InProcessServer, Backend, dict]]:
     """One server per backend, with one session whose first question has been asked (for the answer routes)."""
     # Rate limits off: hypothesis sends far more uploads a minute than the default allows from one address,
     # and every one of them must reach the checks under test, not the limiter (tests/app/test_ratelimit.py).
-    srv = server_on(
+    srv = app_on(
         module_backend, tmp_path_factory.mktemp("hostile"), TOURPREF_RATE_SESSIONS="off", TOURPREF_RATE_SCENARIOS="off"
     ).start()
-    created = httpx.post(srv.url + "/api/v1/sessions", json=valid_session()).json()
-    q = httpx.get(
-        srv.url + f"/api/v1/sessions/{created['id']}/query", headers={"Authorization": f"Bearer {created['token']}"}
+    created = srv.post("/api/v1/sessions", json=valid_session()).json()
+    q = srv.get(
+        f"/api/v1/sessions/{created['id']}/query", headers={"Authorization": f"Bearer {created['token']}"}
     ).json()
     created["query_id"] = q["query_id"]
     yield srv, module_backend, created
     srv.stop()
 
 
-def refused(srv: Server, backend: Backend, method: str, path: str, **kw: Any) -> httpx.Response:
+def refused(srv: InProcessServer, backend: Backend, method: str, path: str, **kw: Any) -> httpx.Response:
     """Send one hostile request; it must get a 4xx with a message and leave the database as it was."""
     before = backend.counts()
-    r = httpx.request(method, srv.url + path, timeout=60, **kw)
+    r = srv.request(method, path, **kw)
     assert 400 <= r.status_code < 500, (method, path, r.status_code, r.text[:500])
     if r.headers.get("content-type", "").startswith("application/json"):
         detail = r.json()["detail"]
@@ -106,8 +107,8 @@ def test_bad_answers(hostile_server, body: Any) -> None:
         content=dumps(body),
         headers={**JSON_HEADERS, "Authorization": f"Bearer {created['token']}"},
     )
-    answered = httpx.get(
-        srv.url + f"/api/v1/sessions/{created['id']}", headers={"Authorization": f"Bearer {created['token']}"}
+    answered = srv.get(
+        f"/api/v1/sessions/{created['id']}", headers={"Authorization": f"Bearer {created['token']}"}
     ).json()["answered"]
     assert answered == 0
 
@@ -246,8 +247,8 @@ def test_bad_page_forms(hostile_server, query_id: str, choice: str, key: str, to
     )
     if r is None:  # a wrong question id gets the stale notice (a redirect, nothing recorded)
         before = backend.counts()
-        r = httpx.post(
-            srv.url + f"/s/{sid}/answer",
+        r = srv.post(
+            f"/s/{sid}/answer",
             data={"query_id": clean(query_id), "choice": clean(choice)},
             cookies={"tourpref_session": created["token"]},
         )

@@ -18,6 +18,7 @@ import pytest
 from app.config import ROOT, Settings
 from app.main import create_app
 from tests.app.conftest import ADMIN_TOKEN, small_upload
+from tests.inprocess import InProcessServer
 from tools.local_server import Server
 
 from .conftest import Backend
@@ -26,9 +27,9 @@ HOSTILE_ID = '<img src=x onerror="window.__pwned=4">'  # no slash: it must still
 HOSTILE = '<script>window.__pwned=1</script><img src=x onerror="window.__pwned=2">${window.__pwned=3}`'
 
 
-def new_session(url: str, **body) -> dict:
+def new_session(srv: Server | InProcessServer, **body) -> dict:
     body = {"scenario_id": "demo", "robots": 1, "questions": 3, "user_model": "deterministic", "seed": 1, **body}
-    r = httpx.post(url + "/api/v1/sessions", json=body, timeout=60)
+    r = srv.client().post("/api/v1/sessions", json=body)
     assert r.status_code == 201, r.text
     return r.json()
 
@@ -83,11 +84,11 @@ def test_tokens_come_from_secrets_and_are_compared_in_constant_time(tmp_path: Pa
         app.state.engine.dispose()
 
 
-def test_one_sessions_token_cannot_read_answer_or_export_another(backend: Backend, make_server) -> None:
-    srv = make_server(backend)
-    a, b = new_session(srv.url), new_session(srv.url)
-    as_a = httpx.Client(base_url=srv.url, headers={"Authorization": f"Bearer {a['token']}"}, timeout=60)
-    as_b = httpx.Client(base_url=srv.url, headers={"Authorization": f"Bearer {b['token']}"}, timeout=60)
+def test_one_sessions_token_cannot_read_answer_or_export_another(backend: Backend, make_app) -> None:
+    """In process: which token reads which session is the app's logic, not the server's."""
+    srv = make_app(backend)
+    a, b = new_session(srv), new_session(srv)
+    as_a, as_b = srv.client(a["token"]), srv.client(b["token"])
     qb = as_b.get(f"/api/v1/sessions/{b['id']}/query").json()
     before = backend.counts()
     missing = "0123456789abcdef"
@@ -104,7 +105,7 @@ def test_one_sessions_token_cannot_read_answer_or_export_another(backend: Backen
         assert wrong.status_code == absent.status_code == 404
         assert wrong.json() == absent.json()  # ids cannot be probed
         # Without any token: 401 for both, with the same body.
-        bare, bare_absent = (httpx.request(method, srv.url + path.format(x), json=body) for x in (b["id"], missing))
+        bare, bare_absent = (srv.request(method, path.format(x), json=body) for x in (b["id"], missing))
         assert bare.status_code == bare_absent.status_code == 401 and bare.json() == bare_absent.json()
     # The pages, with A's cookie on B's URLs: the same page as for an id that does not exist.
     cookie_a = {"tourpref_session": a["token"]}
@@ -116,23 +117,20 @@ def test_one_sessions_token_cannot_read_answer_or_export_another(backend: Backen
         ("GET", "/s/{}/download/weights.json", None),
         ("GET", "/s/{}/download/tours.gpx", None),
     ]
-    with httpx.Client(base_url=srv.url, cookies=cookie_a, timeout=60) as browser_a:
-        for method, path, form in pages:
-            wrong = browser_a.request(method, path.format(b["id"]), data=form)
-            absent = browser_a.request(method, path.format(missing), data=form)
-            assert wrong.status_code == absent.status_code == 404
-            assert wrong.text.replace(b["id"], "ID") == absent.text.replace(missing, "ID")
-            assert b["token"] not in wrong.text
-            bare, bare_absent = (httpx.request(method, srv.url + path.format(x), data=form) for x in (b["id"], missing))
-            assert bare.status_code == bare_absent.status_code == 401
-            assert bare.text.replace(b["id"], "ID") == bare_absent.text.replace(missing, "ID")
+    for method, path, form in pages:  # a browser with A's cookie
+        wrong = srv.request(method, path.format(b["id"]), data=form, cookies=cookie_a)
+        absent = srv.request(method, path.format(missing), data=form, cookies=cookie_a)
+        assert wrong.status_code == absent.status_code == 404
+        assert wrong.text.replace(b["id"], "ID") == absent.text.replace(missing, "ID")
+        assert b["token"] not in wrong.text
+        bare, bare_absent = (srv.request(method, path.format(x), data=form) for x in (b["id"], missing))
+        assert bare.status_code == bare_absent.status_code == 401
+        assert bare.text.replace(b["id"], "ID") == bare_absent.text.replace(missing, "ID")
     # A session token is not an admin token.
     assert as_a.get("/api/v1/admin/export").status_code == 401
     assert as_a.get("/api/v1/admin/export?format=csv").status_code == 401
     assert backend.counts() == before  # nothing answered, undone or even asked on B's behalf
     assert as_b.get(f"/api/v1/sessions/{b['id']}/query").json()["query_id"] == qb["query_id"]
-    as_a.close()
-    as_b.close()
 
 
 def test_admin_token_is_never_logged_or_rendered_and_required(backend: Backend, tmp_path: Path) -> None:
@@ -142,7 +140,7 @@ def test_admin_token_is_never_logged_or_rendered_and_required(backend: Backend, 
     ).start(timeout=300)
     url = srv.url
     try:
-        created = new_session(url, label="admin check")
+        created = new_session(srv, label="admin check")
         seen: list[str] = []
         # Without the token (or with a wrong one, or a session's): 401 on every admin route.
         for headers in (
@@ -236,7 +234,7 @@ def test_hostile_names_render_as_text_in_the_browser(backend: Backend, make_serv
     srv = make_server(backend)
     up = httpx.post(srv.url + "/api/v1/scenarios", json={**small_upload(name=HOSTILE), "name": HOSTILE})
     assert up.status_code == 201, up.text
-    created = new_session(srv.url, scenario_id=up.json()["id"], questions=1, label=HOSTILE)
+    created = new_session(srv, scenario_id=up.json()["id"], questions=1, label=HOSTILE)
     context = chromium.new_context()
     try:
         page = context.new_page()
