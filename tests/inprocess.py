@@ -67,6 +67,13 @@ class InProcessServer:
     def post(self, path: str, **kw: object) -> Response:
         return self.request("POST", path, **kw)
 
+    def new_client(self) -> TestClient:
+        """A client of its own, with its own cookie jar (a browser's), as ``httpx.Client(base_url=url)``."""
+        assert self._main is not None, "start() the server first"
+        c = TestClient(self._main.app, base_url=self.url, raise_server_exceptions=False, follow_redirects=False)
+        self._clients[f"new-{len(self._clients)}"] = c
+        return c
+
     def client(self, token: str | None = None) -> TestClient:
         """A client of the app (one per token, kept), as ``Server.client`` gives one: a 5xx is a response (not
         an exception), and redirects are not followed (httpx's default)."""

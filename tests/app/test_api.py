@@ -1,4 +1,6 @@
-"""The REST API (app/routes/api.py) on a real uvicorn server with a temporary SQLite file."""
+"""The REST API (app/routes/api.py) on a temporary SQLite file: a whole session replayed against core, two
+answers at once, a restart, and the admin export's log on a real uvicorn server; validation, 4xx answers,
+tokens and what is stored in process (``tests.inprocess``: TestClient), where no server behaviour is at stake."""
 
 from __future__ import annotations
 
@@ -14,13 +16,14 @@ from app.config import MAX_COORDINATES, MAX_REGIONS, MAX_UPLOAD_BYTES
 from app.simulate import scenario_from_api
 from core import learning
 from core.features import features, tour_length
+from tests.inprocess import InProcessServer
 from tests.threads import run_in_threads
 from tools.local_server import Server
 
 from .conftest import ADMIN_TOKEN, DEMO_FEATURES, admin_export, small_upload
 
 
-def new_session(srv: Server, **body) -> tuple[dict, object]:
+def new_session(srv: Server | InProcessServer, **body) -> tuple[dict, object]:
     body = {"scenario_id": "demo", "robots": 2, "questions": 3, "user_model": "deterministic", "seed": 5, **body}
     r = srv.client().post("/api/v1/sessions", json=body)
     assert r.status_code == 201, r.text
@@ -28,7 +31,7 @@ def new_session(srv: Server, **body) -> tuple[dict, object]:
     return created, srv.client(created["token"])
 
 
-def local_scenario(srv: Server, created: dict):
+def local_scenario(srv: Server | InProcessServer, created: dict):
     detail = srv.client().get(f"/api/v1/scenarios/{created['scenario_id']}").json()
     return scenario_from_api(detail, created["budgets_m"])
 
@@ -95,8 +98,8 @@ def test_full_session_matches_core_replay(server: Server) -> None:
     assert len(client.get(f"/api/v1/sessions/{sid}/result").json()["answers"]) == 4
 
 
-def test_stale_query_id_gets_409_and_records_nothing(server: Server) -> None:
-    created, client = new_session(server, questions=5)
+def test_stale_query_id_gets_409_and_records_nothing(module_app_server: InProcessServer) -> None:
+    created, client = new_session(module_app_server, questions=5)
     sid = created["id"]
     q1 = client.get(f"/api/v1/sessions/{sid}/query").json()
     assert (
@@ -169,7 +172,8 @@ def test_session_continues_after_server_restart(fresh_server: Server) -> None:
     assert [a["question"] for a in res["answers"]] == [1, 2, 3, 4] and res["status"] == "done"
 
 
-def test_tokens_are_isolated_between_sessions(server: Server) -> None:
+def test_tokens_are_isolated_between_sessions(module_app_server: InProcessServer) -> None:
+    server = module_app_server
     a, client_a = new_session(server)
     b, client_b = new_session(server)
     qb = client_b.get(f"/api/v1/sessions/{b['id']}/query").json()
@@ -232,7 +236,7 @@ def test_admin_export_json_and_csv(fresh_server: Server) -> None:
 
 
 def test_admin_disabled_without_token(tmp_path) -> None:
-    srv = Server(tmp_path).start()
+    srv = InProcessServer(tmp_path).start()
     try:
         r = srv.client("anything").get("/api/v1/admin/export")
         assert r.status_code == 403 and "TOURPREF_ADMIN_TOKEN" in r.json()["detail"]
@@ -270,7 +274,9 @@ BAD_SESSIONS = [
 
 
 @pytest.mark.parametrize("body,named", BAD_SESSIONS)
-def test_bad_session_bodies_are_4xx_with_a_message(fresh_server_module: Server, body: dict, named: str) -> None:
+def test_bad_session_bodies_are_4xx_with_a_message(
+    fresh_server_module: InProcessServer, body: dict, named: str
+) -> None:
     srv = fresh_server_module
     before = len(admin_export(srv)["sessions"])
     r = srv.client().post("/api/v1/sessions", json=body)
@@ -279,7 +285,7 @@ def test_bad_session_bodies_are_4xx_with_a_message(fresh_server_module: Server, 
     assert len(admin_export(srv)["sessions"]) == before
 
 
-def test_bad_answer_bodies(fresh_server_module: Server) -> None:
+def test_bad_answer_bodies(fresh_server_module: InProcessServer) -> None:
     srv = fresh_server_module
     created, client = new_session(srv)
     sid = created["id"]
@@ -362,7 +368,7 @@ BAD_UPLOADS = [
 
 @pytest.mark.parametrize("body,status,named", BAD_UPLOADS, ids=[f"{i}-{b[2]}" for i, b in enumerate(BAD_UPLOADS)])
 def test_bad_uploads_are_4xx_and_store_nothing(
-    fresh_server_module: Server, body: bytes, status: int, named: str
+    fresh_server_module: InProcessServer, body: bytes, status: int, named: str
 ) -> None:
     srv = fresh_server_module
     before = srv.client().get("/api/v1/scenarios").json()
@@ -377,7 +383,7 @@ def test_bad_uploads_are_4xx_and_store_nothing(
     db.close()
 
 
-def test_upload_then_session_on_it(fresh_server_module: Server) -> None:
+def test_upload_then_session_on_it(fresh_server_module: InProcessServer) -> None:
     srv = fresh_server_module
     r = srv.client().post("/api/v1/scenarios", json=small_upload(name="Lagoon", seed=3))
     assert r.status_code == 201, r.text
@@ -396,13 +402,14 @@ def test_upload_then_session_on_it(fresh_server_module: Server) -> None:
 
 @pytest.fixture(scope="module")
 def fresh_server_module(tmp_path_factory: pytest.TempPathFactory):
-    """A server for this module's counting tests (nothing else writes to it)."""
-    srv = Server(tmp_path_factory.mktemp("counting"), {"TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN}).start()
+    """The app in process for this module's counting tests (nothing else writes to it)."""
+    srv = InProcessServer(tmp_path_factory.mktemp("counting"), {"TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN}).start()
     yield srv
     srv.stop()
 
 
-def test_openapi_documents_every_endpoint(server: Server) -> None:
+def test_openapi_documents_every_endpoint(module_app_server: InProcessServer) -> None:
+    server = module_app_server
     spec = server.client().get("/openapi.json").json()
     paths = set(spec["paths"])
     assert {
@@ -424,10 +431,10 @@ def test_openapi_documents_every_endpoint(server: Server) -> None:
     assert r.status_code == 201 and r.json()["regions"] == len(media["example"]["features"]), r.text
 
 
-def test_ids_no_row_can_have_are_simply_not_found(server: Server) -> None:
+def test_ids_no_row_can_have_are_simply_not_found(module_app_server: InProcessServer) -> None:
     """A NUL character in an id (a valid JSON escape the database guard refuses to store) is an unknown id:
     404 for a session or scenario, 409 for a query_id, as the schema documents for unknown ids, not a 422."""
-    created, client = new_session(server)
+    created, client = new_session(module_app_server)
     sid = created["id"]
     headers = {"Content-Type": "application/json"}
     raw = b'{"choice": "A", "query_id": "ab\\ud8af\\udccfcd\\u0000"}'

@@ -1,4 +1,6 @@
-"""The HTML pages (app/routes/pages.py) over HTTP on a real server: forms, cookies, downloads, escaping, admin."""
+"""The HTML pages (app/routes/pages.py): forms, cookies, downloads, escaping, admin. In process
+(``tests.inprocess``: TestClient): what a page says and sets is the app's, no server behaviour is at stake
+(tests/app/test_browser.py drives the pages of a real server in a browser)."""
 
 from __future__ import annotations
 
@@ -12,7 +14,7 @@ import httpx
 import pytest
 
 from core.io import geojson as G
-from tools.local_server import Server
+from tests.inprocess import InProcessServer
 
 from .conftest import ADMIN_TOKEN, DEMO_FEATURES, DEMO_REGIONS, small_upload
 
@@ -20,8 +22,14 @@ HOSTILE = '<script>alert("x")</script>${alert(1)}`'
 HOSTILE_LABEL = "<img src=x onerror=alert(2)>"
 
 
-def browser(srv: Server) -> httpx.Client:
-    return httpx.Client(base_url=srv.url, timeout=60, follow_redirects=False)
+@pytest.fixture(scope="module")
+def server(module_app_server: InProcessServer) -> InProcessServer:
+    """This module's app: in process."""
+    return module_app_server
+
+
+def browser(srv: InProcessServer) -> httpx.Client:
+    return srv.new_client()  # a cookie jar of its own
 
 
 def start(c: httpx.Client, **form) -> str:
@@ -38,13 +46,13 @@ def current_form(html: str) -> str:
     return re.search(r'name="query_id" value="([0-9a-f]+)"', html).group(1)
 
 
-def test_start_page_offers_both_builtins_with_the_gbr_attribution(server: Server) -> None:
-    html = httpx.get(server.url + "/").text
+def test_start_page_offers_both_builtins_with_the_gbr_attribution(server: InProcessServer) -> None:
+    html = server.get("/").text
     assert 'value="demo"' in html and 'value="gbr17"' in html and "Upload" in html
     assert G.GBR_ATTRIBUTION in html
 
 
-def test_question_flow_with_undo_stale_notice_and_result(server: Server) -> None:
+def test_question_flow_with_undo_stale_notice_and_result(server: InProcessServer) -> None:
     c = browser(server)
     url = start(c, questions="3", label="Field trip")
     page = c.get(url)
@@ -77,7 +85,7 @@ def test_question_flow_with_undo_stale_notice_and_result(server: Server) -> None
     assert "method default" in html and "the average of the weights your" in html  # posterior mean, not a centre
 
 
-def test_downloads(server: Server) -> None:
+def test_downloads(server: InProcessServer) -> None:
     c = browser(server)
     url = start(c, questions="1")
     c.post(url + "/answer", data={"query_id": current_form(c.get(url).text), "choice": "B"})
@@ -96,10 +104,10 @@ def test_downloads(server: Server) -> None:
     assert len(gpx.findall("g:wpt", ns)) == visited + 1  # + the depot
     assert len(gpx.findall("g:rte", ns)) == 2
     assert c.get(url + "/download/secrets.txt").status_code == 404
-    assert httpx.get(server.url + url + "/download/weights.json").status_code == 401  # no cookie
+    assert server.get(url + "/download/weights.json").status_code == 401  # no cookie
 
 
-def test_session_url_needs_its_cookie_and_resumes_with_the_key(server: Server) -> None:
+def test_session_url_needs_its_cookie_and_resumes_with_the_key(server: InProcessServer) -> None:
     c = browser(server)
     url = start(c)
     other = browser(server)
@@ -118,7 +126,7 @@ def test_session_url_needs_its_cookie_and_resumes_with_the_key(server: Server) -
     assert "Question 1 of 3" in other.get(url).text
 
 
-def test_user_text_is_escaped_on_every_page(server: Server) -> None:
+def test_user_text_is_escaped_on_every_page(server: InProcessServer) -> None:
     c = browser(server)
     r = c.post(
         "/upload",
@@ -140,8 +148,8 @@ def test_user_text_is_escaped_on_every_page(server: Server) -> None:
     assert "&lt;img src=x onerror=alert(2)&gt;" in pages[1]
 
 
-def test_bad_upload_form_shows_message_and_stores_nothing(server: Server) -> None:
-    before = httpx.get(server.url + "/api/v1/scenarios").json()
+def test_bad_upload_form_shows_message_and_stores_nothing(server: InProcessServer) -> None:
+    before = server.get("/api/v1/scenarios").json()
     c = browser(server)
     cases = [
         ({"depot_lon": "146", "depot_lat": "-18"}, b"this is not json", "not valid JSON"),
@@ -157,10 +165,10 @@ def test_bad_upload_form_shows_message_and_stores_nothing(server: Server) -> Non
         r = c.post("/upload", data=form, files={"file": ("x.geojson", content, "application/json")})
         assert r.status_code == 422, r.text
         assert message in r.text and 'data-testid="upload-error"' in r.text
-    assert httpx.get(server.url + "/api/v1/scenarios").json() == before
+    assert server.get("/api/v1/scenarios").json() == before
 
 
-def test_bad_start_form_shows_message(server: Server) -> None:
+def test_bad_start_form_shows_message(server: InProcessServer) -> None:
     c = browser(server)
     r = c.post("/start", data={"scenario_id": "demo", "robots": "two", "questions": "3", "user_model": "noisy"})
     assert r.status_code == 422 and "whole numbers" in r.text
@@ -171,7 +179,7 @@ def test_bad_start_form_shows_message(server: Server) -> None:
     assert r.status_code == 422 and "budget" in r.text
 
 
-def test_admin_page(server: Server, tmp_path) -> None:
+def test_admin_page(server: InProcessServer, tmp_path) -> None:
     c = browser(server)
     start(c, label="Admin check <b>")
     r = c.get("/admin")
@@ -185,9 +193,9 @@ def test_admin_page(server: Server, tmp_path) -> None:
     assert "Admin check &lt;b&gt;" in html and ADMIN_TOKEN not in html
     assert json.loads(c.get("/admin/export.json").text)["sessions"]
     assert c.get("/admin/export.csv").text.startswith("session_id,")
-    disabled = Server(tmp_path).start()
+    disabled = InProcessServer(tmp_path).start()
     try:
-        r = httpx.get(disabled.url + "/admin")
+        r = disabled.get("/admin")
         assert r.status_code == 403 and "The admin page is switched off on this server" in r.text
     finally:
         disabled.stop()

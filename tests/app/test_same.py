@@ -1,5 +1,5 @@
-"""'About the same' answers through the REST API on a real server: stored, counted, replayed by core, exported,
-undoable, and anything but A, B or "same" refused."""
+"""'About the same' answers through the REST API and the form: stored, counted, replayed by core, exported,
+undoable, and anything but A, B or "same" refused; the app in process (``tests.inprocess``)."""
 
 from __future__ import annotations
 
@@ -10,15 +10,21 @@ import json
 import pytest
 
 from core import learning
-from tools.local_server import Server
+from tests.inprocess import InProcessServer
 
 from .conftest import ADMIN_TOKEN, admin_export
 from .test_api import local_scenario, new_session
 from .test_pages import browser, current_form, start
 
 
-def test_same_is_stored_counted_replayed_exported_and_undoable(fresh_server: Server) -> None:
-    srv = fresh_server
+@pytest.fixture(scope="module")
+def server(module_app_server: InProcessServer) -> InProcessServer:
+    """This module's app: in process."""
+    return module_app_server
+
+
+def test_same_is_stored_counted_replayed_exported_and_undoable(app_server: InProcessServer) -> None:
+    srv = app_server
     created, client = new_session(srv, questions=3, user_model="noisy")
     sid = created["id"]
     scen = local_scenario(srv, created)
@@ -61,7 +67,7 @@ def test_same_is_stored_counted_replayed_exported_and_undoable(fresh_server: Ser
 
 
 @pytest.mark.parametrize("choice", ["S", "Same", "SAME", "tie", "", "AB", None, 2])
-def test_any_other_choice_is_422_naming_choice_and_records_nothing(server: Server, choice) -> None:
+def test_any_other_choice_is_422_naming_choice_and_records_nothing(server: InProcessServer, choice) -> None:
     created, client = new_session(server)
     sid = created["id"]
     q = client.get(f"/api/v1/sessions/{sid}/query").json()
@@ -71,7 +77,7 @@ def test_any_other_choice_is_422_naming_choice_and_records_nothing(server: Serve
     assert client.get(f"/api/v1/sessions/{sid}/query").json()["query_id"] == q["query_id"]
 
 
-def test_the_form_answers_same_and_the_result_page_lists_it(server: Server) -> None:
+def test_the_form_answers_same_and_the_result_page_lists_it(server: InProcessServer) -> None:
     c = browser(server)
     url = start(c, questions="2")
     page = c.get(url)

@@ -1,4 +1,5 @@
-"""``GET /api/v1/sessions/{id}/tours``: the current best tours as GeoJSON or GPX 1.1, on a real uvicorn server."""
+"""``GET /api/v1/sessions/{id}/tours``: the current best tours as GeoJSON or GPX 1.1, the app in process
+(``tests.inprocess``: what the files hold is the app's, no server behaviour is at stake)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import httpx
 import pytest
 
 from app.routes.pages import SESSION_COOKIE
-from tools.local_server import Server
+from tests.inprocess import InProcessServer
 
 from .test_api import new_session
 
@@ -15,7 +16,13 @@ TOURS = "/api/v1/sessions/{}/tours"
 
 
 @pytest.fixture(scope="module")
-def answered(server: Server) -> tuple[dict, httpx.Client]:
+def server(module_app_server: InProcessServer) -> InProcessServer:
+    """This module's app: in process."""
+    return module_app_server
+
+
+@pytest.fixture(scope="module")
+def answered(server: InProcessServer) -> tuple[dict, httpx.Client]:
     """A 2-robot session with one answer recorded, so its best tours come from the learner, not the start."""
     created, client = new_session(server, robots=2, questions=3)
     sid = created["id"]
@@ -29,7 +36,7 @@ def lines_of(fc: dict) -> list[dict]:
     return [f for f in fc["features"] if f["geometry"]["type"] == "LineString"]
 
 
-def test_geojson_has_a_line_per_robot_from_the_depot_and_back(server: Server, answered) -> None:
+def test_geojson_has_a_line_per_robot_from_the_depot_and_back(server: InProcessServer, answered) -> None:
     created, client = answered
     sid = created["id"]
     r = client.get(TOURS.format(sid), params={"format": "geojson"})
@@ -52,12 +59,12 @@ def test_geojson_has_a_line_per_robot_from_the_depot_and_back(server: Server, an
     assert fc == {**result["tours"], "attribution": result["attribution"]} and fc["attribution"]
     assert client.get(TOURS.format(sid)).content == r.content
     # One implementation: the result page's download (cookie instead of bearer token) is the same file.
-    page = httpx.get(f"{server.url}/s/{sid}/download/tours.geojson", cookies={SESSION_COOKIE: created["token"]})
+    page = server.get(f"/s/{sid}/download/tours.geojson", cookies={SESSION_COOKIE: created["token"]})
     assert page.status_code == 200 and page.content == r.content
     assert page.headers["content-type"] == r.headers["content-type"]
 
 
-def test_gpx_has_one_route_per_robot_with_the_same_points(server: Server, answered) -> None:
+def test_gpx_has_one_route_per_robot_with_the_same_points(server: InProcessServer, answered) -> None:
     created, client = answered
     sid = created["id"]
     r = client.get(TOURS.format(sid), params={"format": "gpx"})
@@ -75,11 +82,11 @@ def test_gpx_has_one_route_per_robot_with_the_same_points(server: Server, answer
         for (lon, lat), (lon2, lat2) in zip(got, want, strict=True):
             assert lon == pytest.approx(lon2, abs=1e-7) and lat == pytest.approx(lat2, abs=1e-7)
     assert len(gpx.waypoints) == 1 + sum(len(line["properties"]["vertices"]) for line in lines)  # + the depot
-    page = httpx.get(f"{server.url}/s/{sid}/download/tours.gpx", cookies={SESSION_COOKIE: created["token"]})
+    page = server.get(f"/s/{sid}/download/tours.gpx", cookies={SESSION_COOKIE: created["token"]})
     assert page.status_code == 200 and page.content == r.content
 
 
-def test_tours_need_the_sessions_token_like_every_session_route(server: Server, answered) -> None:
+def test_tours_need_the_sessions_token_like_every_session_route(server: InProcessServer, answered) -> None:
     created, client = answered
     sid = created["id"]
     for fmt in ("geojson", "gpx"):
@@ -104,7 +111,7 @@ def test_a_bad_format_is_a_422_naming_it(answered) -> None:
         assert body["detail"].startswith("query.format:")
 
 
-def test_openapi_documents_both_media_types_and_the_errors(server: Server) -> None:
+def test_openapi_documents_both_media_types_and_the_errors(server: InProcessServer) -> None:
     op = server.client().get("/openapi.json").json()["paths"]["/api/v1/sessions/{session_id}/tours"]["get"]
     assert set(op["responses"]["200"]["content"]) == {"application/geo+json", "application/gpx+xml"}
     assert {"401", "404", "422"} <= set(op["responses"])
