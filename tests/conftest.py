@@ -28,6 +28,20 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     core.warm_up()
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark what needs a tool the fast loop goes without (pyproject.toml registers the markers): ``browser``
+    for every test that drives Chromium (the ``chromium`` fixture, directly or through ``page``), ``postgres``
+    for every test on a PostgreSQL server (the ``postgres`` fixture, or a backend parametrised to
+    ``postgresql``). ``slow`` is written on the tests themselves."""
+    for item in items:
+        names = set(getattr(item, "fixturenames", ()))
+        params = getattr(getattr(item, "callspec", None), "params", {})
+        if "chromium" in names:
+            item.add_marker(pytest.mark.browser)
+        if "postgres" in names or "postgresql" in params.values():
+            item.add_marker(pytest.mark.postgres)
+
+
 def require_tool(available: bool, reason: str) -> None:
     """Skip (on a developer's machine) or fail (under CI) the calling test when a tool is missing."""
     if available:
@@ -84,7 +98,7 @@ def registry():
     restored when the test ends: a test registers its own strategies inside, and no other test sees them."""
     from core import learning, planning
 
-    tables = (learning.GENERATORS, learning.ESTIMATORS, planning.SOLVERS)
+    tables = (learning.GENERATORS, learning.ESTIMATORS, learning.OPTIONS, learning.PREPARERS, planning.SOLVERS)
     saved = [dict(t) for t in tables]
     yield
     for table, before in zip(tables, saved, strict=True):

@@ -22,13 +22,13 @@ ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = {p.stem for p in (ROOT / "benchmarks").glob("*.py") if not p.stem.startswith("_")} - COMMANDS
 
 
-def run(module: str, *args: str, timeout: float = 240, codes: tuple[int, ...] = (0,)) -> str:
+def run(module: str, *args: str, timeout: float = 240) -> str:
     """Run ``python -m benchmarks.<module> args`` from the project root; its stdout, after asserting that it
-    exited with one of ``codes`` and without a traceback."""
+    exited with code 0 and without a traceback."""
     proc = subprocess.run(
         [sys.executable, "-m", f"benchmarks.{module}", *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout
     )
-    assert proc.returncode in codes and "Traceback" not in proc.stderr, (
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, (
         f"benchmarks.{module} exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr}"
     )
     return proc.stdout
@@ -58,26 +58,31 @@ def test_every_script_is_behind_a_doc_figure_and_every_cited_script_exists():
     assert cited == SCRIPTS
 
 
+@pytest.mark.slow
 def test_acceptance():
     out = run("acceptance", "--synthetic", "5", "--trials", "1", "--answers", "1", "--workers", "1")
     assert "P(acc)" in out
 
 
+@pytest.mark.slow
 def test_answer_information():
     out = run("answer_information", "--synthetic", "5", "--trials", "1", "--answers", "2", "--library", "5")
     assert "bits@2" in out and "to name" in out
 
 
+@pytest.mark.slow
 def test_query_tree_bound():
     out = run("query_tree_bound", "--synthetic", "5", "--users", "1", "--workers", "1")
     assert "best set" in out
 
 
+@pytest.mark.slow
 def test_population_learner():
     out = run("population_learner", "--trials", "1", "--answers", "2", "--population", "3", "--tstar-seeds", "1")
     assert "population learner" in out and "| 2 |" in out
 
 
+@pytest.mark.slow
 def test_estimates():
     out = run("estimates", "--synthetic", "5", "--trials", "1", "--answers", "2", "--workers", "1")
     assert out.startswith("8 users") and "posterior mean" in out
@@ -88,6 +93,7 @@ def test_sampler():
     assert "lag-1 autocorrelation" in out and "us per draw" in out
 
 
+@pytest.mark.slow
 def test_drops(tmp_path):
     assert (
         tourpref(
@@ -120,11 +126,13 @@ def test_drops(tmp_path):
     assert "random-uniform" in out
 
 
+@pytest.mark.slow
 def test_contract():
-    # 5 s of schemathesis may not reach every operation on a loaded machine, and the script then reports
-    # FAILED with exit 1; that verdict is its job (tests/contract/test_contract.py holds the API to it).
-    out = run("contract", "--max-time", "5", codes=(0, 1))
-    assert "operations reached (a 2xx):" in out and re.search(r"^contract: (OK|FAILED)$", out, re.M)
+    # A fixed seed (the same cases every run) and a budget that reaches every operation with room to spare on
+    # a loaded machine (5 s did, unloaded): the script must report OK. tests/contract/test_contract.py holds
+    # the API to the longer run's figures.
+    out = run("contract", "--max-time", "15", "--seed", "1")
+    assert "operations reached (a 2xx):" in out and re.search(r"^contract: OK$", out, re.M)
 
 
 @pytest.fixture

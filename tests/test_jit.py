@@ -6,6 +6,8 @@ import multiprocessing
 import shutil
 from pathlib import Path
 
+import pytest
+
 import core
 from core import _jit
 
@@ -40,6 +42,7 @@ def _read_only_verdicts(folder: str) -> int:
     return sum(not _jit._writable(Path(folder)) for _ in range(200))
 
 
+@pytest.mark.slow
 def test_processes_probing_the_cache_folder_together_all_find_it_writable(tmp_path):
     # Test workers, servers and prefetch processes start together and each picks the cache folder: a false
     # "read-only" sends one to a fallback folder where it compiles every kernel again (a minute under load).

@@ -93,6 +93,7 @@ def test_learner_sessions_start_at_the_trees_first_tours_and_replay_from_their_s
     assert np.allclose(_learner_ratios((spec, 11, w, 2.0, 7, BAYES_OPTIONS)), got / 2)  # ratios to the given T* reward
 
 
+@pytest.mark.slow
 def test_learner_column_is_paired_with_the_tree_on_the_same_users(monkeypatch, capsys):
     # one user per type in each half, all of them met by the learner: the paired tree column is the table's
     monkeypatch.setattr(
@@ -121,6 +122,7 @@ def _paired_column(out: str, column: int) -> list[str]:
     ]
 
 
+@pytest.mark.slow
 def test_a_tree_built_for_the_learners_prior_meets_the_same_held_out_people(monkeypatch, capsys):
     args = ["query_tree_bound", "--synthetic", "4", "--users", "1", "--workers", "1", "--learner", "1"]
     outs = {}
@@ -141,6 +143,7 @@ def test_a_negative_learner_count_is_a_clear_error(monkeypatch, capsys):
     assert exc.value.code == 2 and "--learner must be 0 or more, got -1" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_changed_learner_meets_the_same_people_and_the_same_trees(monkeypatch, capsys):
     args = ["query_tree_bound", "--synthetic", "4", "--users", "1", "--workers", "1", "--learner", "1"]
     outs = {}

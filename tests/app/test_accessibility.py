@@ -4,6 +4,8 @@ page, and a whole session can be started, answered and read by keyboard alone.
 
 from __future__ import annotations
 
+import pytest
+
 from tools.local_server import Server
 
 from .conftest import ADMIN_TOKEN, axe_problems
@@ -22,6 +24,7 @@ def focus_is_visible(page) -> bool:
     return page.evaluate("() => getComputedStyle(document.activeElement).outlineStyle !== 'none'")
 
 
+@pytest.mark.slow
 def test_every_page_has_no_serious_or_critical_axe_violation(server: Server, page, chromium) -> None:
     found: dict[str, list[str]] = {}
     page.goto(server.url + "/")
@@ -79,6 +82,7 @@ def test_every_page_has_no_serious_or_critical_axe_violation(server: Server, pag
     assert {name: problems for name, problems in found.items() if problems} == {}
 
 
+@pytest.mark.slow
 def test_a_whole_session_by_keyboard_alone(server: Server, page) -> None:
     page.goto(server.url + "/")
     tab_to(page, "input[name=scenario_id]")

@@ -47,6 +47,7 @@ def answer_all(client, sid: str, pick=lambda q: "A") -> list[dict]:
         shown.append(q)
 
 
+@pytest.mark.slow
 def test_full_session_matches_core_replay(server: Server) -> None:
     created, client = new_session(server, questions=4, user_model="deterministic")
     sid = created["id"]
@@ -143,6 +144,7 @@ def test_concurrent_double_submit_stores_one_answer(server: Server) -> None:
     assert len(client.get(f"/api/v1/sessions/{sid}/result").json()["answers"]) == 1
 
 
+@pytest.mark.slow
 def test_session_continues_after_server_restart(fresh_server: Server) -> None:
     srv = fresh_server
     up = srv.client().post("/api/v1/scenarios", json=small_upload(seed=11))
@@ -204,6 +206,7 @@ def test_tokens_are_isolated_between_sessions(module_app_server: InProcessServer
     assert client_a.get(f"/api/v1/sessions/{a['id']}").status_code == 200
 
 
+@pytest.mark.slow
 def test_admin_export_json_and_csv(fresh_server: Server) -> None:
     srv = fresh_server
     created, client = new_session(srv, questions=2, label="Dr. <Reef> & co")

@@ -30,6 +30,7 @@ def assert_maps_rendered(page, n: int) -> None:
         assert m.bounding_box()["height"] > 300
 
 
+@pytest.mark.slow
 def test_three_question_session_by_clicks_and_keys(server: Server, page) -> None:
     outside: list[str] = []
     page.on("request", lambda r: outside.append(r.url) if not r.url.startswith((server.url, "data:")) else None)
@@ -70,6 +71,7 @@ def test_three_question_session_by_clicks_and_keys(server: Server, page) -> None
     assert outside == [] and page.problems == []
 
 
+@pytest.mark.slow
 def test_gbr_attribution_is_shown(server: Server, page) -> None:
     from core.io import geojson as G
 
@@ -83,6 +85,7 @@ def test_gbr_attribution_is_shown(server: Server, page) -> None:
     assert page.problems == []
 
 
+@pytest.mark.slow
 def test_hostile_region_names_render_as_text(server: Server, page, tmp_path: Path) -> None:
     name = "<img src=x onerror=alert(1)><script>alert(2)</script>${alert(3)}"
     f = tmp_path / "regions.geojson"
@@ -120,6 +123,7 @@ def test_hostile_region_names_render_as_text(server: Server, page, tmp_path: Pat
     assert page.problems == []  # no alert dialog, no script error
 
 
+@pytest.mark.slow
 def test_openapi_page_renders_offline(server: Server, page) -> None:
     outside: list[str] = []
     page.on("request", lambda r: outside.append(r.url) if not r.url.startswith((server.url, "data:")) else None)
@@ -154,6 +158,7 @@ MAP_STATE = """() => [...document.querySelectorAll('.folium-map')].map(div => {
 })"""
 
 
+@pytest.mark.slow
 def test_land_is_drawn_under_both_maps_and_the_maps_move_together(server: Server, page) -> None:
     start_gbr(page, server.url)
     page.wait_for_function("() => document.querySelectorAll('.leaflet-land-pane path').length >= 2")
@@ -180,6 +185,7 @@ def test_land_is_drawn_under_both_maps_and_the_maps_move_together(server: Server
     assert page.problems == []
 
 
+@pytest.mark.slow
 def test_regions_where_the_plans_differ_are_highlighted_and_named(server: Server, page) -> None:
     start_gbr(page, server.url)
     differing = page.locator("table.visits tr.differs td:first-child").all_inner_texts()
@@ -200,6 +206,7 @@ def test_regions_where_the_plans_differ_are_highlighted_and_named(server: Server
     assert page.problems == []
 
 
+@pytest.mark.slow
 def test_phone_width_stacks_the_maps_and_keeps_them_usable(server: Server, chromium) -> None:
     ctx = chromium.new_context(viewport={"width": 390, "height": 844}, is_mobile=True, has_touch=True)
     page = ctx.new_page()
@@ -212,6 +219,7 @@ def test_phone_width_stacks_the_maps_and_keeps_them_usable(server: Server, chrom
     ctx.close()
 
 
+@pytest.mark.slow
 def test_key_s_answers_about_the_same(server: Server, page) -> None:
     page.goto(server.url + "/")
     page.check("input[name=scenario_id][value=demo]")

@@ -4,6 +4,8 @@ planned and shown; a bad drawing named on the page and given back; the result pa
 
 from __future__ import annotations
 
+import pytest
+
 from tools.local_server import Server
 
 
@@ -20,6 +22,7 @@ def draw_region(pg, corners: list[tuple[float, float]]) -> None:
     pg.click("[data-testid=draw-finish]")
 
 
+@pytest.mark.slow
 def test_a_mixed_fleet_drawn_by_mouse_is_planned_and_printable(server: Server, page) -> None:
     page.goto(server.url + "/")
     page.locator("#draw-form").scroll_into_view_if_needed()
@@ -82,6 +85,7 @@ def test_a_mixed_fleet_drawn_by_mouse_is_planned_and_printable(server: Server, p
     assert page.problems == []
 
 
+@pytest.mark.slow
 def test_a_bad_drawing_is_named_and_given_back(server: Server, page) -> None:
     page.goto(server.url + "/")
     page.locator("#draw-form").scroll_into_view_if_needed()

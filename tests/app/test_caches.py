@@ -63,6 +63,7 @@ def app(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[FastAPI, Tes
         yield application, client
 
 
+@pytest.mark.slow
 def test_every_cache_stays_within_its_bound_over_1000_sessions(app) -> None:
     application, client = app
     svc = application.state.service

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import httpx
 import numpy as np
+import pytest
 import shapely
 from shapely.geometry import box, shape
 from sqlalchemy import select, update
@@ -68,6 +69,7 @@ def test_land_is_stored_with_an_upload_and_clipped_for_a_builtin_when_first_draw
         assert db.scalar(select(ScenarioRow.land).where(ScenarioRow.id == row.id)) == stored[row.id]
 
 
+@pytest.mark.slow
 def test_the_land_route_serves_a_scenarios_land_for_browsers_to_keep(server: Server) -> None:
     r = httpx.get(server.url + "/land/gbr17.geojson")
     assert r.status_code == 200 and r.headers["content-type"] == "application/geo+json"

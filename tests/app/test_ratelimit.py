@@ -66,6 +66,7 @@ def retry_after(r: httpx.Response) -> int:
     return int(value)
 
 
+@pytest.mark.slow
 def test_the_fourth_session_from_one_address_is_refused_and_creates_nothing(limited: Server) -> None:
     with client_from(limited, "127.0.0.2") as c:
         for _ in range(3):

@@ -11,6 +11,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from app.config import ROOT
 from tools.local_server import free_port, wait_until_serving
 
@@ -27,6 +29,7 @@ def tourpref(args: list[str], env: dict[str, str]) -> subprocess.CompletedProces
     )
 
 
+@pytest.mark.slow
 def test_other_subcommands_never_read_the_serve_settings(tmp_path: Path) -> None:
     """Every subcommand's parser is built on each call: a bad TOURPREF_PORT is serve's business only."""
     env = cli_env(tmp_path, TOURPREF_PORT="abc", TOURPREF_HOST="")
@@ -36,6 +39,7 @@ def test_other_subcommands_never_read_the_serve_settings(tmp_path: Path) -> None
         assert "Traceback" not in done.stderr and "usage:" in done.stdout
 
 
+@pytest.mark.slow
 def test_serve_with_a_bad_port_variable_says_so_in_one_line(tmp_path: Path) -> None:
     done = tourpref(["serve"], cli_env(tmp_path, TOURPREF_PORT="abc"))
     assert done.returncode == 2
@@ -44,6 +48,7 @@ def test_serve_with_a_bad_port_variable_says_so_in_one_line(tmp_path: Path) -> N
     assert not (tmp_path / "tourpref.sqlite3").exists()  # it stopped before touching anything
 
 
+@pytest.mark.slow
 def test_serve_reports_every_bad_setting_and_a_bad_port_flag(tmp_path: Path) -> None:
     done = tourpref(["serve"], cli_env(tmp_path, TOURPREF_PORT="70000", TOURPREF_SOLVER="magic"))
     assert done.returncode == 2 and "Traceback" not in done.stderr
@@ -54,6 +59,7 @@ def test_serve_reports_every_bad_setting_and_a_bad_port_flag(tmp_path: Path) -> 
     assert done.returncode == 2 and done.stderr.strip() == "tourpref serve: --port must be in 1..65535, got 0"
 
 
+@pytest.mark.slow
 def test_serve_listens_where_the_settings_say_and_the_flag_wins(tmp_path: Path) -> None:
     """TOURPREF_PORT is used without --port; with --port the flag wins over the variable."""
     for flag in (False, True):

@@ -43,6 +43,7 @@ def answered_after(svc: Service, query_id: str, seconds: float) -> None:
         )
 
 
+@pytest.mark.slow
 def test_prefetched_queries_are_the_ones_computed_on_demand(make_service) -> None:
     svc = make_service()
     hits: list[bool] = []
@@ -101,6 +102,7 @@ def test_no_prefetch_for_a_client_that_never_pauses(make_service) -> None:
     assert len(scheduled) == 4  # the page's first question: both possible next queries are computed ahead
 
 
+@pytest.mark.slow
 def test_prefetch_disabled_computes_the_same_session(make_service, tmp_path) -> None:
     on = make_service(tmp_path / "on")
     off = make_service(tmp_path / "off", TOURPREF_PREFETCH="0")
@@ -238,6 +240,7 @@ def _has_library(key: tuple[bytes, int]) -> bool:
     return key in library._CACHE
 
 
+@pytest.mark.slow
 def test_a_new_session_plans_its_learner_s_library_before_its_first_question(make_service) -> None:
     from core.learning import bayes, library
 

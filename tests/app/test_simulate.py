@@ -14,6 +14,7 @@ from tools.local_server import Server
 from .conftest import admin_export
 
 
+@pytest.mark.slow
 def test_deterministic_user_never_loses_reward_and_reports_the_final_tours(server: Server) -> None:
     lines: list[str] = []
     out = run_session(

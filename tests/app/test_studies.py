@@ -61,6 +61,7 @@ def answered(server: Server) -> tuple[dict, list[dict]]:
     return s, people
 
 
+@pytest.mark.slow
 def test_creating_needs_the_admin_token_and_valid_settings(server: Server) -> None:
     r = httpx.post(server.url + "/api/v1/studies", json=STUDY)
     assert r.status_code == 401 and r.headers["www-authenticate"] == "Bearer"

@@ -4,6 +4,8 @@ their maps and everyone's share."""
 
 from __future__ import annotations
 
+import pytest
+
 from tools.local_server import Server
 
 from .conftest import ADMIN_TOKEN, DEMO_REGIONS
@@ -19,6 +21,7 @@ def watched(pg, server: Server):
     return pg
 
 
+@pytest.mark.slow
 def test_three_people_join_and_the_dashboard_shows_their_plan(server: Server, chromium) -> None:
     r = server.client(ADMIN_TOKEN).post(
         "/api/v1/studies",

@@ -39,6 +39,7 @@ def make_set(root: Path) -> tuple[Path, Path]:
     return root, ref
 
 
+@pytest.mark.slow
 def test_bench_top_on_a_generated_set(tmp_path, capsys):
     root, ref = make_set(tmp_path / "chao")
     out = tmp_path / "out.json"

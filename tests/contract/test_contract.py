@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from benchmarks.contract import CONTRACT_SERVER_ENV, SCHEMATHESIS, run_contract
 from tests.conftest import require_tool
 from tools.local_server import Server
@@ -17,6 +19,7 @@ from tools.local_server import Server
 BUDGET_S = 60
 
 
+@pytest.mark.slow
 def test_schemathesis_finds_nothing(tmp_path: Path) -> None:
     require_tool(SCHEMATHESIS.exists(), "schemathesis is not installed (the test extra)")
     srv = Server(tmp_path, CONTRACT_SERVER_ENV).start(timeout=300)

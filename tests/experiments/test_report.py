@@ -9,6 +9,7 @@ from core.experiments.report import format_table, read_csv
 from .conftest import result_rows
 
 
+@pytest.mark.slow
 def test_results_csv_reads_back_typed_and_bad_files_name_the_problem(serial, tmp_path):
     rows = read_csv(serial / "results.csv")
     raw = result_rows(serial)

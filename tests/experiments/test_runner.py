@@ -12,6 +12,7 @@ from ..conftest import GREEN_ZONES, needs_green_zones
 from .conftest import FAST, result_rows
 
 
+@pytest.mark.slow
 def test_outputs(serial):
     rows = result_rows(serial)
     # 5 methods x 2 user types x 2 trials x 4 answer counts
@@ -56,6 +57,7 @@ def test_reproducible_with_local_workers(serial, tmp_path):
     assert result_rows(tmp_path) == result_rows(serial)
 
 
+@pytest.mark.slow
 def test_dask_cluster_gives_the_same_results(serial, tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:

@@ -18,6 +18,7 @@ def spec(kind: str, trial: int, method: str = "default", answers: int = 5) -> Tr
     return TrialSpec(SCEN, kind, USER_KINDS.index(kind), trial, 3, (method,), answers, "greedy", "local")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["default", "max-regret"])
 def test_a_trace_is_the_experiment_s_own_session(method, tmp_path):
     """The ratios a trace shows are the rows the experiment writes for the same trials: the same person, seeds

@@ -11,6 +11,7 @@ from core.experiments.trial import ScenarioSpec, TrialSpec, trial_user
 from core.users import USER_TYPES
 
 
+@pytest.mark.slow
 def test_tstar_is_the_best_of_its_seeds_for_every_trial(tmp_path):
     """T* (and the richer-input baselines) come from ``planning.best_of`` over ``--tstar-seeds`` ILS runs: per
     trial, the stored T* reward is the best of those seeds, and more seeds never lower it."""

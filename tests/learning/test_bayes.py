@@ -16,6 +16,7 @@ from tests.threads import run_in_threads
 from .conftest import user_weights
 
 
+@pytest.mark.slow
 def test_default_learns_from_a_noisy_user(small):
     """8 answers of a Boltzmann user take the default learner's tours close to T* (the ILS plan for w*)."""
     first, last = [], []
@@ -40,6 +41,7 @@ def _share_of_best(scen, w, w_star, r_star: float) -> float:
     return float(features(scen, planning.solve(scen, w, "default").tours) @ w_star / r_star)
 
 
+@pytest.mark.slow
 def test_default_estimate_plans_what_the_person_values_and_is_rebuilt_exactly(small):
     """The weights shown and exported for a default session are its posterior mean: GTOP for them collects
     what the person values (on average >= 0.95 of T* after 12 noisy answers, 16 users, two per type), more than

@@ -62,6 +62,7 @@ def cuts():
     return rng.normal(0.0, 0.15, size=(3, 9))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shared", [None, 1.0])
 def test_decay_chains_match_importance_sampling(cuts, shared):
     rng = np.random.default_rng(0)
@@ -118,6 +119,7 @@ def test_contradictory_answers_keep_the_samples_on_the_simplex():
         assert np.all(np.isfinite(w)) and np.all(w >= 0) and np.allclose(w.sum(1), 1.0)
 
 
+@pytest.mark.slow
 def test_many_answers_match_importance_sampling():
     """Twelve answers, each one reweighting, resampling and moving the particles: the particle mean still
     matches importance sampling from the prior (where one long chain of updates could drift)."""
@@ -153,6 +155,7 @@ def test_the_cache_only_saves_work(beta, concentration):
     np.testing.assert_array_equal(draw(cuts[:3], cache), draw(cuts[:3]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("prior, beta_spread", [("decay", None), ("simplex", None), ("decay", 1.0), ("simplex", 1.0)])
 def test_inferred_beta_and_concentration_match_importance_sampling(prior, beta_spread):
     """With beta and the concentration unknown the particles carry both, and the joint posterior they sample
@@ -175,6 +178,7 @@ def test_inferred_beta_and_concentration_match_importance_sampling(prior, beta_s
     assert abs(p @ lb - lb.mean()) > 0.25
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("beta", [5.0, 100.0])
 def test_beta_is_recovered_within_a_factor_2_from_200_answers(beta):
     """A hasty and a careful person: 200 Boltzmann answers to random pairs of feature vectors of the size tours
@@ -190,6 +194,7 @@ def test_beta_is_recovered_within_a_factor_2_from_200_answers(beta):
     assert beta / 2 <= float(np.median(got.betas)) <= beta * 2
 
 
+@pytest.mark.slow
 def test_the_answers_tell_a_focused_person_from_one_whose_value_spreads():
     """The hierarchical prior learns how concentrated a person's region weights are: 150 answers of a person
     who values 2 of 10 regions put the posterior concentration well below 1, those of a person whose value

@@ -81,6 +81,7 @@ def test_every_learner_takes_same_answers(small, method):
     assert state.step >= 1 and all(a["choice"] == SAME for a in state.answers)
 
 
+@pytest.mark.slow
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(seed=st.integers(0, 10_000), band=st.sampled_from([0.0, 0.01, learning.TIE_BAND]))
 def test_the_tie_rule_never_removes_a_deterministic_tie_users_weights(small, seed, band):

@@ -53,6 +53,7 @@ def test_exact_matches_brute_force_with_a_start_and_end_per_robot(seed):
     assert plan.reward == pytest.approx(brute_force(scen, w), rel=1e-9, abs=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(14))
 def test_heuristics_are_feasible_and_never_beat_exact(seed):
     per_robot = seed >= 10

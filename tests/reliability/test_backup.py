@@ -41,6 +41,7 @@ def answers_in(db: sqlite3.Connection, sid: str) -> list[tuple[str, str, int]]:
     ]
 
 
+@pytest.mark.slow
 def test_backup_while_users_answer_has_every_answer_acknowledged_before_it(tmp_path: Path, make_server) -> None:
     backend = Backend("sqlite", f"sqlite:///{tmp_path / 'live' / 'tourpref.sqlite3'}")
     srv = make_server(backend)

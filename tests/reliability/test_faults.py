@@ -108,6 +108,7 @@ class Answerer(threading.Thread):
             return  # the server was killed
 
 
+@pytest.mark.slow
 def test_sigkill_mid_session_loses_no_acknowledged_answer(backend: Backend, make_server) -> None:
     srv = make_server(backend)
     users = [Answerer(srv.url, start_session(srv, questions=10, seed=100 + i), seed=i) for i in range(5)]
@@ -165,6 +166,7 @@ def test_sigkill_mid_session_loses_no_acknowledged_answer(backend: Backend, make
         assert check_consistent(backend, sid) == res["answered"] == len(u.acked)
 
 
+@pytest.mark.slow
 def test_concurrent_duplicate_answers_store_one(backend: Backend, make_server) -> None:
     srv = make_server(backend)
     created = start_session(srv, questions=3, seed=3)
@@ -207,6 +209,7 @@ def test_concurrent_duplicate_answers_store_one(backend: Backend, make_server) -
     assert check_consistent(backend, sid) == 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("user_model", ["noisy", "deterministic"])
 def test_self_contradicting_person_never_gets_a_5xx(backend: Backend, make_app, user_model: str) -> None:
     """A person who changes their mind: the cuts become inconsistent (the polyhedron loses its interior). In
@@ -284,6 +287,7 @@ def _raw_request(port: int, head: bytes, body: bytes = b"", timeout: float = 20)
     return b"".join(chunks)
 
 
+@pytest.mark.slow
 def test_huge_uploads_are_refused_before_any_heavy_work(backend: Backend, make_server) -> None:
     srv = make_server(backend)
     before = backend.counts()

@@ -22,6 +22,7 @@ from .conftest import Backend
 USERS, QUESTIONS = 10, 5
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("workers", [1, 2])
 def test_parallel_users_store_every_answer_once_and_match_core(backend: Backend, make_server, workers: int) -> None:
     srv = make_server(backend, workers=workers)
@@ -40,6 +41,7 @@ def test_parallel_users_store_every_answer_once_and_match_core(backend: Backend,
     assert backend.scalar("SELECT count(DISTINCT query_id) FROM answers") == verdict.answers_stored
 
 
+@pytest.mark.slow
 def test_bench_load_command_runs_and_checks_its_answers() -> None:
     """``tourpref bench load`` as a reader of docs/reliability.md runs it: its own server, its verdict last."""
     proc = subprocess.run(
@@ -52,6 +54,7 @@ def test_bench_load_command_runs_and_checks_its_answers() -> None:
     assert "stored answers: " in proc.stdout and proc.stdout.rstrip().endswith("OK")
 
 
+@pytest.mark.slow
 def test_bench_load_rejects_url_without_database_url() -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "app.cli", "bench", "load", "--url", "http://127.0.0.1:9"],

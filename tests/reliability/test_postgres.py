@@ -9,6 +9,7 @@ database at once, a password that never reaches a log, and a clear failure when 
 from __future__ import annotations
 
 import httpx
+import pytest
 import sqlalchemy as sa
 
 from tests.threads import run_in_threads
@@ -37,6 +38,7 @@ def _session_round(srv: Server) -> dict:
     return httpx.get(srv.url + f"/api/v1/sessions/{created['id']}/result", headers=auth).json()
 
 
+@pytest.mark.slow
 def test_plain_postgresql_urls_use_the_installed_driver(postgres, tmp_path) -> None:
     """``postgresql://`` and ``postgres://`` (no driver named) work: psycopg 3 is used, not psycopg2."""
     url = postgres.url()
@@ -61,6 +63,7 @@ def test_plain_postgresql_urls_use_the_installed_driver(postgres, tmp_path) -> N
         engine.dispose()
 
 
+@pytest.mark.slow
 def test_schema_on_postgresql_has_the_constraints_that_make_answers_unique(postgres, make_server) -> None:
     backend = Backend("postgresql", postgres.url())
     make_server(backend)  # migrates the empty database
@@ -82,6 +85,7 @@ def test_schema_on_postgresql_has_the_constraints_that_make_answers_unique(postg
     backend.dispose()
 
 
+@pytest.mark.slow
 def test_servers_starting_together_migrate_once(postgres, tmp_path) -> None:
     """Three servers on one fresh database, started at once: the advisory lock lets one migrate."""
     url = postgres.url()
@@ -119,6 +123,7 @@ def test_servers_starting_together_migrate_once(postgres, tmp_path) -> None:
         engine.dispose()
 
 
+@pytest.mark.slow
 def test_database_password_never_reaches_the_log(postgres, tmp_path) -> None:
     # The throw-away server trusts local connections, so any password is accepted: it only has to stay hidden.
     password = "pw-never-logged-5d1c"
@@ -133,6 +138,7 @@ def test_database_password_never_reaches_the_log(postgres, tmp_path) -> None:
     assert password not in srv.log.read_text()
 
 
+@pytest.mark.slow
 def test_an_unreachable_database_fails_at_start_with_a_message(tmp_path) -> None:
     url = f"postgresql://tourpref:secret-pw-77@127.0.0.1:{free_port()}/nothing"
     srv = Server(tmp_path, {"TOURPREF_DATABASE_URL": url})

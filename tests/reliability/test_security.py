@@ -133,6 +133,7 @@ def test_one_sessions_token_cannot_read_answer_or_export_another(backend: Backen
     assert as_b.get(f"/api/v1/sessions/{b['id']}/query").json()["query_id"] == qb["query_id"]
 
 
+@pytest.mark.slow
 def test_admin_token_is_never_logged_or_rendered_and_required(backend: Backend, tmp_path: Path) -> None:
     """``tourpref serve`` with access logs on: sign in, use every admin route; the token appears nowhere."""
     srv = Server(
@@ -196,6 +197,7 @@ def test_admin_token_is_never_logged_or_rendered_and_required(backend: Backend, 
     assert ADMIN_TOKEN not in text.replace(f"token={ADMIN_TOKEN}", "token=...")
 
 
+@pytest.mark.slow
 def test_no_path_from_user_input_reaches_the_file_system(backend: Backend, make_server) -> None:
     srv = make_server(backend)
     secret_text = (ROOT / "app" / "config.py").read_text().splitlines()[0]
@@ -228,6 +230,7 @@ def test_no_path_from_user_input_reaches_the_file_system(backend: Backend, make_
             assert not (base / (evil + suffix)).resolve().exists()
 
 
+@pytest.mark.slow
 def test_hostile_names_render_as_text_in_the_browser(backend: Backend, make_server, chromium) -> None:
     """Region, scenario and session texts (and a hostile session id in the URL) on the question, result,
     resume and admin pages: shown literally, never run (complements tests/app/test_browser.py)."""

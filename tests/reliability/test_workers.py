@@ -153,6 +153,7 @@ def reference(backend: Backend, request: pytest.FixtureRequest, tmp_path: Path) 
         ref_backend.dispose()
 
 
+@pytest.mark.slow
 def test_two_uvicorn_workers_give_the_same_results_as_one(backend: Backend, make_server, reference) -> None:
     srv = make_server(backend, workers=2)
     by_worker: dict[int, Conn] = {}
@@ -182,6 +183,7 @@ def test_two_uvicorn_workers_give_the_same_results_as_one(backend: Backend, make
     assert backend.scalar("SELECT count(*) FROM answers") == sum(len(r["answers"]) for r in got.values())
 
 
+@pytest.mark.slow
 def test_two_servers_on_one_database_alternate_requests(backend: Backend, make_server, reference) -> None:
     a, b = make_server(backend), make_server(backend)
     ca, cb = Conn(a.port), Conn(b.port)
