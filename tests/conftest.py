@@ -28,11 +28,46 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     core.warm_up()
 
 
+#: The modules that took longest in a whole run here (``scripts/test --durations=80``, summed per module),
+#: longest first: started first so that none of them is what the last process is still running.
+LONGEST_MODULES = (
+    "tests/reliability/test_load.py",
+    "tests/learning/test_posterior.py",
+    "tests/reliability/test_workers.py",
+    "tests/app/test_browser.py",
+    "tests/reliability/test_postgres.py",
+    "tests/contract/test_contract.py",
+    "tests/reliability/test_faults.py",
+    "tests/reliability/test_backup.py",
+    "tests/app/test_serve.py",
+    "tests/app/test_accessibility.py",
+    "tests/reliability/test_security.py",
+    "tests/test_query_tree_bound.py",
+    "tests/app/test_caches.py",
+    "tests/test_benchmarks.py",
+)
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """Mark what needs a tool the fast loop goes without (pyproject.toml registers the markers): ``browser``
     for every test that drives Chromium (the ``chromium`` fixture, directly or through ``page``), ``postgres``
     for every test on a PostgreSQL server (the ``postgres`` fixture, or a backend parametrised to
-    ``postgresql``). ``slow`` is written on the tests themselves."""
+    ``postgresql``). ``slow`` is written on the tests themselves.
+
+    The longest modules run first, :data:`LONGEST_MODULES` in that order and then those with the most slow
+    tests (a stable sort, so a module's tests stay together and in order): under ``--dist loadfile`` a long
+    module that starts last keeps one process busy while the others wait. The order changes no result."""
+    slow_in: dict[str, int] = {}
+    for item in items:
+        if item.get_closest_marker("slow") is not None:
+            slow_in[item.nodeid.split("::")[0]] = slow_in.get(item.nodeid.split("::")[0], 0) + 1
+
+    def key(item: pytest.Item) -> tuple[int, int]:
+        module = item.nodeid.split("::")[0]
+        first = LONGEST_MODULES.index(module) if module in LONGEST_MODULES else len(LONGEST_MODULES)
+        return first, -slow_in.get(module, 0)
+
+    items.sort(key=key)
     for item in items:
         names = set(getattr(item, "fixturenames", ()))
         params = getattr(getattr(item, "callspec", None), "params", {})

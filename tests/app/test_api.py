@@ -207,8 +207,9 @@ def test_tokens_are_isolated_between_sessions(module_app_server: InProcessServer
 
 
 @pytest.mark.slow
-def test_admin_export_json_and_csv(fresh_server: Server) -> None:
-    srv = fresh_server
+def test_admin_export_json_and_csv(server: Server) -> None:
+    """On the module's real server: the check that the token never reaches the server's log reads its log."""
+    srv = server
     created, client = new_session(srv, questions=2, label="Dr. <Reef> & co")
     answer_all(client, created["id"], pick=lambda q: "B")
     assert srv.client().get("/api/v1/admin/export").status_code == 401
@@ -226,14 +227,14 @@ def test_admin_export_json_and_csv(fresh_server: Server) -> None:
     import csv
     import io
 
-    rows = list(csv.DictReader(io.StringIO(r.text)))
+    rows = [row for row in csv.DictReader(io.StringIO(r.text)) if row["session_id"] == created["id"]]
     assert [row["choice"] for row in rows if row["record"] == "answer"] == ["B", "B"]
     weights = [float(row["weight"]) for row in rows if row["record"] == "weight"]
     assert weights == pytest.approx([w["weight"] for w in s["weights"]])
-    assert {row["estimate"] for row in rows if row["session_id"] == created["id"]} == {"chebyshev-centre"}
+    assert {row["estimate"] for row in rows} == {"chebyshev-centre"}
     # appended: earlier columns keep their places
     assert next(csv.reader(io.StringIO(r.text)))[-2:] == ["estimate", "study_id"]
-    assert {row["study_id"] for row in rows if row["session_id"] == created["id"]} == {""}  # not in a study
+    assert {row["study_id"] for row in rows} == {""}  # not in a study
     assert srv.client(ADMIN_TOKEN).get("/api/v1/admin/export", params={"format": "xml"}).status_code == 422
     assert ADMIN_TOKEN not in srv.log.read_text()
 

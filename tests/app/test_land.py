@@ -3,7 +3,6 @@ when it is created, served to the maps at /land/<scenario>.geojson."""
 
 from __future__ import annotations
 
-import httpx
 import numpy as np
 import pytest
 import shapely
@@ -13,7 +12,7 @@ from sqlalchemy import select, update
 from app import land
 from app.models import ScenarioRow
 from core.io import geojson as G
-from tools.local_server import Server
+from tests.inprocess import InProcessServer
 
 from .conftest import small_upload
 
@@ -69,35 +68,40 @@ def test_land_is_stored_with_an_upload_and_clipped_for_a_builtin_when_first_draw
         assert db.scalar(select(ScenarioRow.land).where(ScenarioRow.id == row.id)) == stored[row.id]
 
 
-@pytest.mark.slow
-def test_the_land_route_serves_a_scenarios_land_for_browsers_to_keep(server: Server) -> None:
-    r = httpx.get(server.url + "/land/gbr17.geojson")
+@pytest.fixture(scope="module")
+def server(module_app_server: InProcessServer) -> InProcessServer:
+    """The routes' app: in process (what the land route answers is the app's, no server behaviour)."""
+    return module_app_server
+
+
+def test_the_land_route_serves_a_scenarios_land_for_browsers_to_keep(server: InProcessServer) -> None:
+    r = server.get("/land/gbr17.geojson")
     assert r.status_code == 200 and r.headers["content-type"] == "application/geo+json"
     assert "max-age=" in r.headers["cache-control"]
     assert shape(r.json()).contains(shapely.Point(ISLAND))
-    missing = httpx.get(server.url + "/land/no-such-scenario.geojson")
+    missing = server.get("/land/no-such-scenario.geojson")
     assert missing.status_code == 404 and "no-such-scenario" in missing.text
 
 
-def test_a_map_without_a_scenario_gets_the_land_of_its_view(server: Server) -> None:
+def test_a_map_without_a_scenario_gets_the_land_of_its_view(server: InProcessServer) -> None:
     """The start page's drawing and upload maps: the land of the area shown, styled as on every map."""
     view = {"west": 145.9, "south": -18.6, "east": 146.6, "north": -18.0}
-    r = httpx.get(server.url + "/land.geojson", params=view)
+    r = server.get("/land.geojson", params=view)
     assert r.status_code == 200 and r.headers["content-type"] == "application/geo+json"
     feature = r.json()
     assert feature["properties"]["attribution"] == land.ATTRIBUTION and feature["properties"]["style"]["fillColor"]
     assert shape(feature["geometry"]).contains(shapely.Point(ISLAND))
     # Zoomed out over a continent: the land of the largest box at the view's centre (bounded work).
-    wide = httpx.get(server.url + "/land.geojson", params={"west": 100, "south": -45, "east": 160, "north": 0})
+    wide = server.get("/land.geojson", params={"west": 100, "south": -45, "east": 160, "north": 0})
     assert wide.status_code == 200
     drawn = shape(wide.json()["geometry"])
     assert drawn.contains(shapely.Point(130.0, -22.5))  # the middle of Australia
     x0, y0, x1, y1 = drawn.bounds
     assert max(x1 - x0, y1 - y0) <= land.MAX_EXTENT_DEG and not drawn.contains(shapely.Point(116.0, -32.0))
     for bad in ({**view, "west": 147.0}, {**view, "north": 95}, {**view, "east": "nan"}):
-        refused = httpx.get(server.url + "/land.geojson", params=bad)
+        refused = server.get("/land.geojson", params=bad)
         assert refused.status_code == 422 and "west < east" in refused.text, bad
-    missing = httpx.get(server.url + "/land.geojson", params={"west": 1, "south": 2, "east": 3})
+    missing = server.get("/land.geojson", params={"west": 1, "south": 2, "east": 3})
     assert missing.status_code == 422 and "north" in missing.text
 
 

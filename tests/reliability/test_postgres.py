@@ -12,42 +12,42 @@ import httpx
 import pytest
 import sqlalchemy as sa
 
+from tests.inprocess import InProcessServer
 from tests.threads import run_in_threads
 from tools.local_server import Server, free_port
 
 from .conftest import Backend
 
 
-def _session_round(srv: Server) -> dict:
+def _session_round(srv: Server | InProcessServer) -> dict:
     """Start a session, answer it to the end, return its result (everything through the API)."""
-    created = httpx.post(
-        srv.url + "/api/v1/sessions",
+    c = srv.client()
+    created = c.post(
+        "/api/v1/sessions",
         json={"scenario_id": "demo", "robots": 2, "questions": 3, "user_model": "noisy", "seed": 4},
     ).json()
     auth = {"Authorization": f"Bearer {created['token']}"}
     while True:
-        q = httpx.get(srv.url + f"/api/v1/sessions/{created['id']}/query", headers=auth).json()
+        q = c.get(f"/api/v1/sessions/{created['id']}/query", headers=auth).json()
         if q["done"]:
             break
-        r = httpx.post(
-            srv.url + f"/api/v1/sessions/{created['id']}/answers",
-            headers=auth,
-            json={"query_id": q["query_id"], "choice": "B"},
+        r = c.post(
+            f"/api/v1/sessions/{created['id']}/answers", headers=auth, json={"query_id": q["query_id"], "choice": "B"}
         )
         assert r.status_code == 201, r.text
-    return httpx.get(srv.url + f"/api/v1/sessions/{created['id']}/result", headers=auth).json()
+    return c.get(f"/api/v1/sessions/{created['id']}/result", headers=auth).json()
 
 
-@pytest.mark.slow
 def test_plain_postgresql_urls_use_the_installed_driver(postgres, tmp_path) -> None:
-    """``postgresql://`` and ``postgres://`` (no driver named) work: psycopg 3 is used, not psycopg2."""
+    """``postgresql://`` and ``postgres://`` (no driver named) work: psycopg 3 is used, not psycopg2. In
+    process: the URL is the app's settings and engine, no server behaviour is at stake."""
     url = postgres.url()
     plain = url.replace("postgresql+psycopg://", "postgresql://")
     results = []
     for i, form in enumerate((plain, plain.replace("postgresql://", "postgres://"))):
         d = tmp_path / f"s{i}"
         d.mkdir()
-        srv = Server(d, {"TOURPREF_DATABASE_URL": form}).start()
+        srv = InProcessServer(d, {"TOURPREF_DATABASE_URL": form}).start()
         try:
             results.append(_session_round(srv))
         finally:
