@@ -3,6 +3,7 @@
     .venv/bin/python -m benchmarks.contract                          # 150 s, one schemathesis worker
     .venv/bin/python -m benchmarks.contract --split                  # two processes: fuzzing | stateful
     .venv/bin/python -m benchmarks.contract --max-time 600
+    .venv/bin/python -m benchmarks.contract --phases examples,coverage --seed 1   # the same cases every run
     .venv/bin/python -m benchmarks.contract --url http://127.0.0.1:8000 --admin-token TOKEN
 
 The server gets a fresh SQLite folder (unless ``--url`` names one already running) and one session with the
@@ -241,12 +242,21 @@ def main(argv: list[str] | None = None) -> int:
         help="two schemathesis processes at once: examples+coverage+fuzzing, and stateful",
     )
     p.add_argument("--seed", type=int, default=None, help="schemathesis seed (default: random)")
+    p.add_argument(
+        "--phases",
+        default=None,
+        metavar="LIST",
+        help="only these schemathesis phases, e.g. examples,coverage: a finite run, with --seed the same cases on "
+        "any machine however loaded (default: every phase, fuzzing and stateful until --max-time)",
+    )
     p.add_argument("--url", default=None, help="a running server instead of a fresh one")
     p.add_argument("--admin-token", default=None, help="its admin token (with --url)")
     p.add_argument("--show", action="store_true", help="print schemathesis' own report too")
     args = p.parse_args(argv)
     if args.max_time < 1 or args.workers < 1:
         p.error("--max-time and --workers must be at least 1")
+    if args.phases and args.split:
+        p.error("--phases and --split are two ways to choose the phases; give one")
     if args.url and not args.admin_token:
         p.error("--url needs --admin-token (the run exercises the admin export too)")
     from tools.local_server import Server
@@ -260,7 +270,13 @@ def main(argv: list[str] | None = None) -> int:
             base, token = srv.url, CONTRACT_SERVER_ENV["TOURPREF_ADMIN_TOKEN"]
         try:
             report = run_contract(
-                base, token, max_time=args.max_time, workers=args.workers, split=args.split, seed=args.seed
+                base,
+                token,
+                max_time=args.max_time,
+                workers=args.workers,
+                split=args.split,
+                seed=args.seed,
+                extra=None if args.phases is None else ["--phases", args.phases],
             )
         finally:
             if srv is not None:

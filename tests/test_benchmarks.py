@@ -44,7 +44,7 @@ def test_benchmark_scripts_all_have_a_smoke_test():
         "sampler",
         "query_tree_bound",
         "population_learner",
-        "contract",
+        "contract",  # its smoke test is the contract test itself: tests/contract/test_contract.py runs the script
         "top_exact_small",
         "top_budgets",
     }
@@ -124,15 +124,6 @@ def test_drops(tmp_path):
     )
     out = run("drops", str(tmp_path), "--methods", "default,random-uniform", "--at", "1,2")
     assert "random-uniform" in out
-
-
-@pytest.mark.slow
-def test_contract():
-    # A fixed seed (the same cases every run) and a budget that reaches every operation with room to spare on
-    # a loaded machine (5 s did, unloaded): the script must report OK. tests/contract/test_contract.py holds
-    # the API to the longer run's figures.
-    out = run("contract", "--max-time", "15", "--seed", "1")
-    assert "operations reached (a 2xx):" in out and re.search(r"^contract: OK$", out, re.M)
 
 
 @pytest.fixture

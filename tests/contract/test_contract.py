@@ -1,34 +1,45 @@
 """The OpenAPI document is the contract: schemathesis (every check, the stateful phase included) against a real
 uvicorn server finds no failure, no server error, and reaches every operation with a 2xx.
 
-The budget here is short so the suite stays quick; ``python -m benchmarks.contract`` is the long run whose
-figures docs/reliability.md reports.
+The run is the research script's own, ``python -m benchmarks.contract`` as a reader of docs/reliability.md
+runs it (its server, its report, its verdict), so this is also that script's smoke test. The budget here is
+short so the suite stays quick; the long run's figures are the ones docs/reliability.md reports.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+import re
+import subprocess
+import sys
 
 import pytest
 
-from benchmarks.contract import CONTRACT_SERVER_ENV, SCHEMATHESIS, run_contract
+from benchmarks.contract import ROOT, SCHEMATHESIS
 from tests.conftest import require_tool
-from tools.local_server import Server
 
 #: Seconds of generated cases; long enough for every phase to run and the stateful phase to walk the links.
 BUDGET_S = 60
 
 
 @pytest.mark.slow
-def test_schemathesis_finds_nothing(tmp_path: Path) -> None:
+def test_schemathesis_finds_nothing() -> None:
     require_tool(SCHEMATHESIS.exists(), "schemathesis is not installed (the test extra)")
-    srv = Server(tmp_path, CONTRACT_SERVER_ENV).start(timeout=300)
-    try:
-        report = run_contract(srv.url, CONTRACT_SERVER_ENV["TOURPREF_ADMIN_TOKEN"], max_time=BUDGET_S, workers=1)
-    finally:
-        srv.stop()
-    summary = "\n".join(report.lines()) + "\n" + report.output[-6000:]
-    assert report.cases >= 200, summary
-    assert report.failures == 0 and report.errors == 0 and report.returncode == 0, summary
-    assert report.server_errors == 0, summary
-    assert len(report.operations) >= 9 and not report.unreached, summary
+    proc = subprocess.run(
+        [sys.executable, "-m", "benchmarks.contract", "--max-time", str(BUDGET_S), "--seed", "1", "--show"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=BUDGET_S + 600,
+    )
+    out = proc.stdout
+    summary = out[-8000:] + proc.stderr[-2000:]
+    head = re.search(r"^schemathesis: (\d+) cases in \d+ s, (\d+) failures, (\d+) errors, exit code (\d+)$", out, re.M)
+    assert head is not None, summary
+    cases, failures, errors, code = (int(x) for x in head.groups())
+    assert cases >= 200, summary
+    assert failures == 0 and errors == 0 and code == 0, summary
+    rows = re.findall(r"^(?:GET|POST|PUT|PATCH|DELETE) /\S+\s+\d+\s+\d+\s+\d+\s+(\d+)$", out, re.M)
+    assert len(rows) >= 9 and all(int(five) == 0 for five in rows), summary  # no server error on any operation
+    reached = re.search(r"^operations reached \(a 2xx\): (\d+) of (\d+)$", out, re.M)
+    assert reached is not None and reached.group(1) == reached.group(2), summary  # every operation
+    assert out.rstrip().endswith("contract: OK") and proc.returncode == 0, summary
