@@ -27,7 +27,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from core.cli import nonneg_int, positive_int
+from core.arguments import nonneg_int, positive_int
 from core.experiments.runner import add_trial_arguments, run, trial_setup, trial_spec
 from core.experiments.trace import Trace, trace
 
@@ -39,9 +39,9 @@ def _early(answers: int) -> int:
     return min(EARLY, answers)
 
 
-def _trace(job: tuple) -> Trace:
+def _trace(job: tuple, threads: int | None = None) -> Trace:
     spec, library_size = job
-    return trace(spec, library_size)
+    return trace(spec, library_size, threads=threads)
 
 
 def bits_gathered(t: Trace, k: int) -> tuple[float, float | None]:

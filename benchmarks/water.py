@@ -14,8 +14,8 @@ With ``--sessions N`` it also times the default learner's questions on the 17 zo
 Boltzmann users of the paper's design, each answering ``--answers`` questions in a session by air and one by
 water, the two interleaved (their order alternating user by user), medians per question.
 
-    .venv/bin/python -m benchmarks.water --sizes 17,40,161 --repeat 3
-    .venv/bin/python -m benchmarks.water --sizes 17 --repeat 1 --sessions 16 --answers 10
+    tourpref bench water --sizes 17,40,161 --repeat 3
+    tourpref bench water --sizes 17 --repeat 1 --sessions 16 --answers 10
 """
 
 from __future__ import annotations
@@ -91,13 +91,17 @@ def question_times(sessions: int, answers: int, seed: int = 0) -> None:
     )
 
 
-def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="benchmarks.water", description=__doc__.split("\n\n")[0])
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """``tourpref bench water``."""
+    p = sub.add_parser("water", help="water routes: build time, blocked legs, a plan's legs over land")
     p.add_argument("--sizes", default="17,40,161", help="comma list: 17 (the bundled zones) or N Green Zones")
     p.add_argument("--repeat", type=int, default=3, help="builds per size (median reported)")
     p.add_argument("--sessions", type=int, default=0, help="time questions on the 17 zones by air and by water")
     p.add_argument("--answers", type=int, default=10, help="answers per session of --sessions")
-    args = p.parse_args(argv)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
     sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
     water.warm_up()  # the kernels are loaded from numba's cache (or compiled) before any timing
     t = time.perf_counter()
@@ -138,7 +142,4 @@ def main(argv: list[str] | None = None) -> None:
         )
     if args.sessions > 0:
         question_times(args.sessions, args.answers)
-
-
-if __name__ == "__main__":
-    main()
+    return 0

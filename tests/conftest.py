@@ -28,6 +28,55 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     core.warm_up()
 
 
+#: The modules that took longest in a whole run here (``scripts/test --durations=80``, summed per module),
+#: longest first: started first so that none of them is what the last process is still running.
+LONGEST_MODULES = (
+    "tests/reliability/test_load.py",
+    "tests/learning/test_posterior.py",
+    "tests/reliability/test_workers.py",
+    "tests/app/test_browser.py",
+    "tests/reliability/test_postgres.py",
+    "tests/contract/test_contract.py",
+    "tests/reliability/test_faults.py",
+    "tests/reliability/test_backup.py",
+    "tests/app/test_serve.py",
+    "tests/app/test_accessibility.py",
+    "tests/reliability/test_security.py",
+    "tests/test_query_tree_bound.py",
+    "tests/app/test_caches.py",
+    "tests/test_benchmarks.py",
+)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark what needs a tool the fast loop goes without (pyproject.toml registers the markers): ``browser``
+    for every test that drives Chromium (the ``chromium`` fixture, directly or through ``page``), ``postgres``
+    for every test on a PostgreSQL server (the ``postgres`` fixture, or a backend parametrised to
+    ``postgresql``). ``slow`` is written on the tests themselves.
+
+    The longest modules run first, :data:`LONGEST_MODULES` in that order and then those with the most slow
+    tests (a stable sort, so a module's tests stay together and in order): under ``--dist loadfile`` a long
+    module that starts last keeps one process busy while the others wait. The order changes no result."""
+    slow_in: dict[str, int] = {}
+    for item in items:
+        if item.get_closest_marker("slow") is not None:
+            slow_in[item.nodeid.split("::")[0]] = slow_in.get(item.nodeid.split("::")[0], 0) + 1
+
+    def key(item: pytest.Item) -> tuple[int, int]:
+        module = item.nodeid.split("::")[0]
+        first = LONGEST_MODULES.index(module) if module in LONGEST_MODULES else len(LONGEST_MODULES)
+        return first, -slow_in.get(module, 0)
+
+    items.sort(key=key)
+    for item in items:
+        names = set(getattr(item, "fixturenames", ()))
+        params = getattr(getattr(item, "callspec", None), "params", {})
+        if "chromium" in names:
+            item.add_marker(pytest.mark.browser)
+        if "postgres" in names or "postgresql" in params.values():
+            item.add_marker(pytest.mark.postgres)
+
+
 def require_tool(available: bool, reason: str) -> None:
     """Skip (on a developer's machine) or fail (under CI) the calling test when a tool is missing."""
     if available:
@@ -44,7 +93,7 @@ def chromium() -> Iterator[Any]:
     which must not outlive the module's tests."""
     from playwright.sync_api import sync_playwright
 
-    from app.screenshots import CHROMIUM, CHROMIUM_ARGS
+    from tools.screenshots import CHROMIUM, CHROMIUM_ARGS
 
     require_tool(CHROMIUM.is_file(), f"Debian's chromium is not installed at {CHROMIUM}")
     with sync_playwright() as p:
@@ -62,7 +111,7 @@ def postgres():
     """A real PostgreSQL server for the session (skips with a reason when none can be had)."""
     import os
 
-    from app.local_postgres import ExternalPostgres, PostgresServer, find_bin_dir
+    from tools.local_postgres import ExternalPostgres, PostgresServer, find_bin_dir
 
     url = os.environ.get("TOURPREF_TEST_POSTGRES_URL")
     if url:
@@ -84,7 +133,7 @@ def registry():
     restored when the test ends: a test registers its own strategies inside, and no other test sees them."""
     from core import learning, planning
 
-    tables = (learning.GENERATORS, learning.ESTIMATORS, planning.SOLVERS)
+    tables = (learning.GENERATORS, learning.ESTIMATORS, learning.OPTIONS, learning.PREPARERS, planning.SOLVERS)
     saved = [dict(t) for t in tables]
     yield
     for table, before in zip(tables, saved, strict=True):

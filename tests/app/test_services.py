@@ -43,6 +43,7 @@ def answered_after(svc: Service, query_id: str, seconds: float) -> None:
         )
 
 
+@pytest.mark.slow
 def test_prefetched_queries_are_the_ones_computed_on_demand(make_service) -> None:
     svc = make_service()
     hits: list[bool] = []
@@ -101,6 +102,7 @@ def test_no_prefetch_for_a_client_that_never_pauses(make_service) -> None:
     assert len(scheduled) == 4  # the page's first question: both possible next queries are computed ahead
 
 
+@pytest.mark.slow
 def test_prefetch_disabled_computes_the_same_session(make_service, tmp_path) -> None:
     on = make_service(tmp_path / "on")
     off = make_service(tmp_path / "off", TOURPREF_PREFETCH="0")
@@ -238,6 +240,7 @@ def _has_library(key: tuple[bytes, int]) -> bool:
     return key in library._CACHE
 
 
+@pytest.mark.slow
 def test_a_new_session_plans_its_learner_s_library_before_its_first_question(make_service) -> None:
     from core.learning import bayes, library
 
@@ -252,7 +255,7 @@ def test_a_new_session_plans_its_learner_s_library_before_its_first_question(mak
         sess, _ = svc.create_session(
             "demo", robots=2, budgets=[budget * factor] * 2, questions=3, user_model="noisy", method=method, seed=5
         )
-        keys[method] = (library.scenario_key(svc.scenario_of(sess)), bayes.DEFAULT_OPTIONS.library)
+        keys[method] = (library.scenario_key(svc.scenario_of(sess)), bayes.BAYES_OPTIONS.library)
         if method == "default":
             first = sess
     svc.prefetch._prepare.submit(lambda: None).result(timeout=JOBS_TIMEOUT_S)  # its one thread is past both jobs
@@ -296,7 +299,7 @@ def test_an_upload_and_a_study_plan_the_fleet_their_sessions_are_likely_to_ask_f
 
     def planned(robots: int) -> bool:
         c = svc.check_settings(up.id, robots=robots, questions=1, user_model="noisy")
-        return (library.scenario_key(c.scenario), bayes.DEFAULT_OPTIONS.library) in library._CACHE
+        return (library.scenario_key(c.scenario), bayes.BAYES_OPTIONS.library) in library._CACHE
 
     assert planned(DEFAULT_ROBOTS) and not planned(3)
     svc.create_session(up.id, robots=DEFAULT_ROBOTS, questions=3, user_model="noisy", seed=1)

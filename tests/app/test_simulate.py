@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 from app.cli import main
-from app.local_server import Server
 from app.simulate import run_session
+from tools.local_server import Server
 
 from .conftest import admin_export
 
 
+@pytest.mark.slow
 def test_deterministic_user_never_loses_reward_and_reports_the_final_tours(server: Server) -> None:
     lines: list[str] = []
     out = run_session(

@@ -13,7 +13,7 @@ import httpx
 import numpy as np
 import pytest
 
-from app.local_server import Server
+from tools.local_server import Server
 
 from .conftest import ADMIN_TOKEN, DEMO_FEATURES, DEMO_REGIONS
 
@@ -61,6 +61,7 @@ def answered(server: Server) -> tuple[dict, list[dict]]:
     return s, people
 
 
+@pytest.mark.slow
 def test_creating_needs_the_admin_token_and_valid_settings(server: Server) -> None:
     r = httpx.post(server.url + "/api/v1/studies", json=STUDY)
     assert r.status_code == 401 and r.headers["www-authenticate"] == "Bearer"

@@ -4,7 +4,9 @@ their maps and everyone's share."""
 
 from __future__ import annotations
 
-from app.local_server import Server
+import pytest
+
+from tools.local_server import Server
 
 from .conftest import ADMIN_TOKEN, DEMO_REGIONS
 from .test_browser import assert_maps_rendered
@@ -19,6 +21,7 @@ def watched(pg, server: Server):
     return pg
 
 
+@pytest.mark.slow
 def test_three_people_join_and_the_dashboard_shows_their_plan(server: Server, chromium) -> None:
     r = server.client(ADMIN_TOKEN).post(
         "/api/v1/studies",

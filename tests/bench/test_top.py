@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.cli import main
+from app.cli import main
 from core.io import top
 
 HAS_VROOM = importlib.util.find_spec("vroom") is not None
@@ -39,6 +39,7 @@ def make_set(root: Path) -> tuple[Path, Path]:
     return root, ref
 
 
+@pytest.mark.slow
 def test_bench_top_on_a_generated_set(tmp_path, capsys):
     root, ref = make_set(tmp_path / "chao")
     out = tmp_path / "out.json"

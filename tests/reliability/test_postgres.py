@@ -1,5 +1,5 @@
 """The app on PostgreSQL (servers on several machines share one database server), on the real server of
-``app/local_postgres.py``.
+``tools/local_postgres.py``.
 
 The API, fault, load, security and hostile-input tests already run on PostgreSQL too (``backend``); this
 module covers what only PostgreSQL has: the URL forms, the migrated schema, several servers migrating one
@@ -9,43 +9,45 @@ database at once, a password that never reaches a log, and a clear failure when 
 from __future__ import annotations
 
 import httpx
+import pytest
 import sqlalchemy as sa
 
-from app.local_server import Server, free_port
+from tests.inprocess import InProcessServer
 from tests.threads import run_in_threads
+from tools.local_server import Server, free_port
 
 from .conftest import Backend
 
 
-def _session_round(srv: Server) -> dict:
+def _session_round(srv: Server | InProcessServer) -> dict:
     """Start a session, answer it to the end, return its result (everything through the API)."""
-    created = httpx.post(
-        srv.url + "/api/v1/sessions",
+    c = srv.client()
+    created = c.post(
+        "/api/v1/sessions",
         json={"scenario_id": "demo", "robots": 2, "questions": 3, "user_model": "noisy", "seed": 4},
     ).json()
     auth = {"Authorization": f"Bearer {created['token']}"}
     while True:
-        q = httpx.get(srv.url + f"/api/v1/sessions/{created['id']}/query", headers=auth).json()
+        q = c.get(f"/api/v1/sessions/{created['id']}/query", headers=auth).json()
         if q["done"]:
             break
-        r = httpx.post(
-            srv.url + f"/api/v1/sessions/{created['id']}/answers",
-            headers=auth,
-            json={"query_id": q["query_id"], "choice": "B"},
+        r = c.post(
+            f"/api/v1/sessions/{created['id']}/answers", headers=auth, json={"query_id": q["query_id"], "choice": "B"}
         )
         assert r.status_code == 201, r.text
-    return httpx.get(srv.url + f"/api/v1/sessions/{created['id']}/result", headers=auth).json()
+    return c.get(f"/api/v1/sessions/{created['id']}/result", headers=auth).json()
 
 
 def test_plain_postgresql_urls_use_the_installed_driver(postgres, tmp_path) -> None:
-    """``postgresql://`` and ``postgres://`` (no driver named) work: psycopg 3 is used, not psycopg2."""
+    """``postgresql://`` and ``postgres://`` (no driver named) work: psycopg 3 is used, not psycopg2. In
+    process: the URL is the app's settings and engine, no server behaviour is at stake."""
     url = postgres.url()
     plain = url.replace("postgresql+psycopg://", "postgresql://")
     results = []
     for i, form in enumerate((plain, plain.replace("postgresql://", "postgres://"))):
         d = tmp_path / f"s{i}"
         d.mkdir()
-        srv = Server(d, {"TOURPREF_DATABASE_URL": form}).start()
+        srv = InProcessServer(d, {"TOURPREF_DATABASE_URL": form}).start()
         try:
             results.append(_session_round(srv))
         finally:
@@ -61,6 +63,7 @@ def test_plain_postgresql_urls_use_the_installed_driver(postgres, tmp_path) -> N
         engine.dispose()
 
 
+@pytest.mark.slow
 def test_schema_on_postgresql_has_the_constraints_that_make_answers_unique(postgres, make_server) -> None:
     backend = Backend("postgresql", postgres.url())
     make_server(backend)  # migrates the empty database
@@ -82,6 +85,7 @@ def test_schema_on_postgresql_has_the_constraints_that_make_answers_unique(postg
     backend.dispose()
 
 
+@pytest.mark.slow
 def test_servers_starting_together_migrate_once(postgres, tmp_path) -> None:
     """Three servers on one fresh database, started at once: the advisory lock lets one migrate."""
     url = postgres.url()
@@ -119,6 +123,7 @@ def test_servers_starting_together_migrate_once(postgres, tmp_path) -> None:
         engine.dispose()
 
 
+@pytest.mark.slow
 def test_database_password_never_reaches_the_log(postgres, tmp_path) -> None:
     # The throw-away server trusts local connections, so any password is accepted: it only has to stay hidden.
     password = "pw-never-logged-5d1c"
@@ -133,6 +138,7 @@ def test_database_password_never_reaches_the_log(postgres, tmp_path) -> None:
     assert password not in srv.log.read_text()
 
 
+@pytest.mark.slow
 def test_an_unreachable_database_fails_at_start_with_a_message(tmp_path) -> None:
     url = f"postgresql://tourpref:secret-pw-77@127.0.0.1:{free_port()}/nothing"
     srv = Server(tmp_path, {"TOURPREF_DATABASE_URL": url})

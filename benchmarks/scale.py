@@ -32,12 +32,13 @@ from typing import Any
 
 import numpy as np
 
-from .. import learning, planning
-from ..io.geojson import GREEN_ZONES, TOWNSVILLE, green_zones
-from ..learning import library
-from ..scenario import ScenarioError, synthetic
-from ..users import USER_TYPES, BoltzmannUser, design_weights
-from . import BenchError
+from core import learning, planning
+from core.io.geojson import GREEN_ZONES, TOWNSVILLE, green_zones
+from core.learning import library
+from core.scenario import ScenarioError, synthetic
+from core.users import USER_TYPES, BoltzmannUser, design_weights
+
+from .common import BenchError
 
 #: Side of the square the ``--synthetic`` regions are drawn in (km).
 SYNTHETIC_EXTENT_KM = 600.0
@@ -70,7 +71,7 @@ def _float_list(text: str) -> list[float]:
 
 
 def add_parser(bsub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    from ..cli import positive_int
+    from core.arguments import positive_int
 
     s = bsub.add_parser("scale", help="solve and question times on the Green Zones nearest Townsville, by size")
     s.add_argument(
@@ -144,23 +145,15 @@ def solve_times(sc: Any, solves: int, seed: int) -> dict[str, list[float]]:
 
 
 def library_seconds(sc: Any, threads: int) -> float:
-    """Seconds to plan the default learner's plan library for ``sc`` (uncached) on ``threads`` threads."""
+    """Seconds to plan the shipped learner's plan library for ``sc`` (uncached) on ``threads`` threads."""
     t0 = time.perf_counter()
-    library.build(sc, learning.DEFAULT_OPTIONS.library, threads=threads)
+    library.build(sc, learning.options_of("default").library, threads=threads)
     return time.perf_counter() - t0
 
 
 def question_times(sc: Any, method: str, users: int, questions: int, seed: int, threads: int) -> list[float]:
     """Seconds per ``propose`` over ``users`` simulated people answering ``questions`` questions each, each
-    question planning on ``threads`` threads (:data:`core.learning.state.PLAN_THREADS`)."""
-    saved, learning.state.PLAN_THREADS = learning.state.PLAN_THREADS, threads
-    try:
-        return _question_times(sc, method, users, questions, seed)
-    finally:
-        learning.state.PLAN_THREADS = saved
-
-
-def _question_times(sc: Any, method: str, users: int, questions: int, seed: int) -> list[float]:
+    question planning on ``threads`` threads (``propose(..., threads=)``)."""
     types = list(USER_TYPES.values())
     ts = []
     for u in range(users):
@@ -170,7 +163,7 @@ def _question_times(sc: Any, method: str, users: int, questions: int, seed: int)
         state = learning.start(sc, method, seed=seed + u)
         for _ in range(questions):
             t0 = time.perf_counter()
-            q = learning.propose(sc, state)
+            q = learning.propose(sc, state, threads=threads)
             ts.append(time.perf_counter() - t0)
             if q.converged or q.phi_new is None:  # the same per the learner contract
                 break
