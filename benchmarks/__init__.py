@@ -15,4 +15,4 @@ Figures are printed, never asserted: speed is measured here, not in tests.
 """
 
 #: The modules of ``tourpref bench`` (every other public module here is a research script).
-COMMANDS = frozenset({"cli", "common", "top", "gtop", "queries", "scale", "app_latency", "load", "study"})
+COMMANDS = frozenset({"cli", "common", "top", "gtop", "queries", "scale", "water", "app_latency", "load", "study"})

@@ -35,6 +35,8 @@ from core.io import geojson as G
 from core.scenario import Scenario, haversine
 from core.users import USER_TYPES, BoltzmannUser, design_weights
 
+from .common import BenchError
+
 
 def build(size: int, travel: str) -> Scenario:
     if size == 17:
@@ -102,7 +104,10 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
+    try:
+        sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
+    except ValueError:
+        raise BenchError(f"--sizes must be whole numbers separated by commas, got {args.sizes!r}") from None
     water.warm_up()  # the kernels are loaded from numba's cache (or compiled) before any timing
     t = time.perf_counter()
     shoreline._index()

@@ -101,6 +101,7 @@ def test_hostile_region_names_render_as_text(server: Server, page, tmp_path: Pat
     page.fill("#depot-lon", "146.0")
     page.fill("#depot-lat", "-18.0")
     page.fill("#upload-form input[name=name]", name)
+    page.select_option("#upload-form select[name=travel]", "air")  # the regions lie partly on land near Ingham
     page.click("[data-testid=upload]")
     page.wait_for_url("**/?scenario=*")
     assert name in page.inner_text("#start-form")  # the name shown literally

@@ -47,6 +47,7 @@ def test_a_mixed_fleet_drawn_by_mouse_is_planned_and_printable(server: Server, p
     # 4 + 3 corners, the depot and robot 2's two points are on the map
     assert page.locator("#draw-map .leaflet-overlay-pane path").count() >= 2 + 3
     page.fill("#draw-form input[name=questions]", "2")
+    page.select_option("#draw-form select[name=travel]", "air")  # where the clicks fall, land or sea, is not the test
     page.click("[data-testid=draw-start]")
     page.wait_for_selector("[data-testid=progress]")
     assert page.inner_text("[data-testid=progress]") == "Question 1 of 2"
@@ -54,8 +55,8 @@ def test_a_mixed_fleet_drawn_by_mouse_is_planned_and_printable(server: Server, p
 
     url = page.url
     tours = page.request.get(url + "/download/tours.geojson").json()
-    lines = {
-        f["properties"]["robot"]: f["geometry"]["coordinates"]
+    lines = {  # each robot's stops (a line also has points along each leg's great circle)
+        f["properties"]["robot"]: [f["geometry"]["coordinates"][i] for i in f["properties"]["stops"]]
         for f in tours["features"]
         if f["properties"]["kind"] == "tour"
     }

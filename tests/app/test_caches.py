@@ -37,6 +37,7 @@ def point_upload(n: int, seed: int) -> dict:
         "type": "FeatureCollection",
         "depot": [146.05, -18.05],
         "name": f"{n} buoys",
+        "travel": "air",  # the square reaches the shore near Ingham; the caches do not depend on travel
         "features": [
             {
                 "type": "Feature",
