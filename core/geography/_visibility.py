@@ -323,7 +323,7 @@ def pockets(x, y, window, step, closed):
 @njit(**JIT)
 def _dijkstra(indptr, indices, weights, source, need, dist, pred, heap_d, heap_v):
     """One source's shortest paths (Dijkstra 1959, a binary heap with lazy deletion), stopping once every vertex
-    ``v`` with ``need[v]`` is settled."""
+    ``v`` with ``need[v]`` is settled. The vertices below ``need``'s length are the nodes; the others, corners."""
     dist[:] = np.inf
     pred[:] = -1
     done = np.zeros(dist.shape[0], dtype=np.bool_)
@@ -354,8 +354,13 @@ def _dijkstra(indptr, indices, weights, source, need, dist, pred, heap_d, heap_v
         if done[u]:
             continue
         done[u] = True
-        if u < need.shape[0] and need[u]:
-            left -= 1
+        if u < need.shape[0]:
+            if need[u]:
+                left -= 1
+            if u != source:
+                # A shortest path never turns at a node (it is no obstacle): nodes other than the source end
+                # paths, they do not carry them on, and their many legs in sight are not followed.
+                continue
         for p in range(indptr[u], indptr[u + 1]):
             v = indices[p]
             nd = d + weights[p]
