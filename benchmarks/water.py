@@ -10,7 +10,8 @@ the shared data by path, skipped without it), each built by air and by water:
 - a plan for uniform weights by each travel mode, its legs tested against the GSHHG full-resolution land (not
   grown): how many cross it, and the length of those legs over land.
 
-With ``--sessions N`` it also times the default learner's questions on the 17 zones by air and by water: N
+With ``--sessions N`` it also times the default learner's questions on ``--question-map`` (the 17 zones, or N
+Green Zones) by air and by water: N
 Boltzmann users of the paper's design, each answering ``--answers`` questions in a session by air and one by
 water, the two interleaved (their order alternating user by user), medians per question.
 
@@ -66,9 +67,9 @@ def over_land(scen: Scenario, tours: list[np.ndarray]) -> tuple[int, int, float]
     return crossing, total, km
 
 
-def question_times(sessions: int, answers: int, seed: int = 0) -> None:
-    """Median time of a default-learner question on the 17 zones by air and by water, interleaved."""
-    scens = {"air": G.gbr17(robots=2), "water": G.gbr17(robots=2, travel="water")}
+def question_times(size: int, sessions: int, answers: int, seed: int = 0) -> None:
+    """Median time of a default-learner question on a map by air and by water, interleaved."""
+    scens = {"air": build(size, "air"), "water": build(size, "water")}
     types = list(USER_TYPES.values())
     times: dict[str, list[float]] = {"air": [], "water": []}
     for i in range(sessions):
@@ -88,7 +89,7 @@ def question_times(sessions: int, answers: int, seed: int = 0) -> None:
                 state = learning.record(scen, state, q, user.choose(q.phi_current, q.phi_new))
     air, wat = statistics.median(times["air"]), statistics.median(times["water"])
     print(
-        f"default learner, 17 zones, {sessions} users x {answers} answers: median question {air:.1f} ms by air, "
+        f"default learner, {size} zones, {sessions} users x {answers} answers: median question {air:.1f} ms by air, "
         f"{wat:.1f} ms by water ({len(times['air'])} and {len(times['water'])} questions); water / air {wat / air:.2f}"
     )
 
@@ -98,7 +99,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser("water", help="water routes: build time, blocked legs, a plan's legs over land")
     p.add_argument("--sizes", default="17,40,161", help="comma list: 17 (the bundled zones) or N Green Zones")
     p.add_argument("--repeat", type=int, default=3, help="builds per size (median reported)")
-    p.add_argument("--sessions", type=int, default=0, help="time questions on the 17 zones by air and by water")
+    p.add_argument("--sessions", type=int, default=0, help="time questions by air and by water (on --question-map)")
+    p.add_argument("--question-map", type=int, default=17, help="the map of --sessions: 17 or N Green Zones")
     p.add_argument("--answers", type=int, default=10, help="answers per session of --sessions")
     return p
 
@@ -146,5 +148,5 @@ def run(args: argparse.Namespace) -> int:
             f"{f'{a_cross} of {a_total}, {a_km:.0f} km':>20} {f'{w_cross} of {w_total}':>10}"
         )
     if args.sessions > 0:
-        question_times(args.sessions, args.answers)
+        question_times(args.question_map, args.sessions, args.answers)
     return 0
