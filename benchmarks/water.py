@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from collections.abc import Sequence
 
 import numpy as np
 import shapely
@@ -45,7 +46,7 @@ def build(size: int, travel: str) -> Scenario:
     return G.green_zones(size, robots=4, budget_km=1500.0, travel=travel)
 
 
-def over_land(scen: Scenario, tours: list[np.ndarray]) -> tuple[int, int, float]:
+def over_land(scen: Scenario, tours: Sequence[np.ndarray]) -> tuple[int, int, float]:
     """Legs of the tours (as drawn: through their turn points) that cross the full-resolution land, of all, and
     the kilometres of those legs that lie over land."""
     place = sea.placement(scen.nodes)
