@@ -136,6 +136,11 @@ def _placed(request: Request) -> str | None:
         row = svc.scenario_row(scenario_id)
     except ServiceError:
         return None
+    return _placed_for(svc, row)
+
+
+def _placed_for(svc: Service, row: Any) -> str | None:
+    """:func:`placement_sentence` of an upload or a drawing (a built-in's depot is the project's own choice)."""
     if row.kind != "upload":
         return None
     return placement_sentence(svc.scenario_info(row, note=True)["travel_note"])
@@ -267,6 +272,8 @@ def question_page(request: Request, session_id: str, notice: str | None = None) 
         scenario_name=cur.session.scenario.name,
         attribution=cur.session.scenario.attribution,
         notice=NOTICES.get(notice or ""),
+        # Before the first answer on a drawn or uploaded map: what placing it in water did.
+        placed=_placed_for(svc, cur.session.scenario) if cur.session.answered == 0 else None,
         token=request.cookies.get(SESSION_COOKIE),
     )
 

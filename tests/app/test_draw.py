@@ -158,3 +158,39 @@ def test_the_result_page_lists_every_robots_stops_with_distances(app_server: InP
         totals = [float(r[5]) for r in rows]
         assert totals[-1] == pytest.approx(sum(legs), abs=0.02)
         assert totals[-1] == pytest.approx(line["properties"]["length_m"] / 1000, abs=0.01)
+
+
+def test_a_drawing_by_water_says_on_its_first_question_what_was_moved(app_server: InProcessServer) -> None:
+    """The depot clicked on the quay in Cairns is moved into the harbour, and the first question says so."""
+    c = app_server.client()
+
+    def box(x0: float, y0: float, x1: float, y1: float) -> dict:
+        return {"type": "Polygon", "coordinates": [[[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]]}
+
+    data = {
+        "type": "FeatureCollection",
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {"name": "Fitzroy north"},
+                "geometry": box(145.99, -16.90, 146.03, -16.87),
+            },
+            {
+                "type": "Feature",
+                "properties": {"name": "Fitzroy south"},
+                "geometry": box(145.98, -16.96, 146.02, -16.93),
+            },
+            {
+                "type": "Feature",
+                "properties": {"name": "Green Island"},
+                "geometry": box(145.95, -16.78, 145.99, -16.74),
+            },
+        ],
+        "depot": [145.7806, -16.9211],
+    }
+    r = post_drawing(c, data, budgets=("",), robots=1, travel="water")
+    assert r.status_code == 303, r.text
+    page = c.get(r.headers["location"])
+    assert page.status_code == 200 and "Question 1 of 3" in page.text
+    placed = re.search(r'data-testid="placed">(.*?)</p>', page.text, re.S).group(1)
+    assert html.unescape(placed).startswith("The depot was on land or nearer the shore than 100 m and was moved")
