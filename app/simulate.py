@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import argparse
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import httpx
@@ -62,29 +62,7 @@ def scenario_from_api(detail: dict[str, Any], budgets: list[float]) -> Scenario:
     owner = np.asarray([int(p[2]) for p in detail["points"]], dtype=np.int64)
     regions = [Region(name=n) for n in detail["region_names"]]
     starts, ends = detail["starts"], detail["ends"]
-    routes = None
-    if detail.get("dist_m") is not None:
-        nodes = build(
-            "nodes",
-            regions,
-            pts,
-            owner,
-            starts[0] if len(starts) == 1 else starts,
-            end=ends[0] if len(ends) == 1 else ends,
-            robots=len(starts),
-            budget=0.0,
-        ).nodes
-        n = len(nodes)
-        # Distances only: a tour drawn from this scenario is straight between its stops.
-        routes = SeaRoutes(
-            nodes,
-            np.asarray(detail["dist_m"], dtype=float),
-            np.zeros(n * n + 1, dtype=np.int64),
-            np.empty((0, 2)),
-            float(detail.get("margin_m") or 0.0),
-            0.0,
-        )
-    return build(
+    scen = build(
         detail["name"],
         regions,
         pts,
@@ -95,8 +73,20 @@ def scenario_from_api(detail: dict[str, Any], budgets: list[float]) -> Scenario:
         budget=budgets,
         gammas=detail["gammas"],
         geographic=True,
-        routes=routes,
     )
+    if detail.get("dist_m") is None:
+        return scen
+    n = scen.n_nodes
+    # Distances only: a tour drawn from this scenario is straight between its stops.
+    routes = SeaRoutes(
+        scen.nodes,
+        np.asarray(detail["dist_m"], dtype=float),
+        np.zeros(n * n + 1, dtype=np.int64),
+        np.empty((0, 2)),
+        float(detail.get("margin_m") or 0.0),
+        0.0,
+    )
+    return replace(scen, routes=routes)
 
 
 def phi_of(option: dict[str, Any]) -> np.ndarray:

@@ -61,9 +61,6 @@ class Placement:
             )
         return moved
 
-    def water_part(self, geometry: Any) -> Any:
-        return self.shore.water_part(geometry)
-
 
 def placement(
     positions: np.ndarray, *, margin_m: float = MARGIN_M, tolerance_m: float = TOLERANCE_M

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -34,7 +35,6 @@ def load_regions(
     name_property: str | None = None,
     max_regions: int | None = None,
     place: Placement | None = None,
-    sample: bool = True,
 ) -> tuple[list[Region], np.ndarray, np.ndarray]:
     """Read regions of interest from a GeoJSON FeatureCollection and place observation vertices.
 
@@ -49,9 +49,27 @@ def load_regions(
 
     With ``place`` (travel by water, :mod:`core.geography.sea`) vertices are sampled in each polygon less the
     land, and Point vertices on land are moved to water, as are the vertices of a region all within the margin
-    of the shore; a region further inland is rejected naming it. Without
-    ``sample`` only the regions are read (their vertices come from a stored scenario).
+    of the shore; a region further inland is rejected naming it.
     """
+    features = _read_features(source, name_property=name_property, max_regions=max_regions)
+    points, owner = _place_vertices(features, seed=seed, vertices=vertices, place=place)
+    return [f.region for f in features], points, owner
+
+
+@dataclass(frozen=True)
+class _Feature:
+    """A region as read (and repaired): the region, its shapely geometry, the label errors name it by."""
+
+    region: Region
+    geom: Any
+    label: str
+    points: bool  # a Point or MultiPoint feature: its positions are its vertices
+
+
+def _read_features(
+    source: str | Path | Mapping[str, Any], *, name_property: str | None, max_regions: int | None
+) -> list[_Feature]:
+    """The regions of a FeatureCollection, checked and repaired (see :func:`load_regions`)."""
     import shapely
     from shapely.geometry import shape
 
@@ -63,14 +81,7 @@ def load_regions(
         raise ScenarioError("the FeatureCollection has no features: at least one region is needed")
     if max_regions is not None and len(feats) > max_regions:
         raise ScenarioError(f"{len(feats)} regions given, at most {max_regions} are allowed")
-    lo, hi = int(vertices[0]), int(vertices[1])
-    if not (1 <= lo <= hi):
-        raise ScenarioError(f"vertices per region must satisfy 1 <= low <= high, got {vertices}")
-
-    rng = np.random.default_rng(seed)
-    regions: list[Region] = []
-    pts: list[np.ndarray] = []
-    owner: list[np.ndarray] = []
+    out: list[_Feature] = []
     for k, feat in enumerate(feats):
         label = f"feature {k}"
         if not isinstance(feat, Mapping) or feat.get("type") != "Feature":
@@ -94,11 +105,8 @@ def load_regions(
         if coords.size == 0:
             raise ScenarioError(f"{label}: empty geometry")
         check_lonlat(coords, label)
-        if gtype in ("Point", "MultiPoint"):
-            xy = coords[:, :2]
-            if place is not None and sample:
-                xy = place.place(xy, [f"{label}, point {j + 1}" for j in range(len(xy))])
-        else:
+        points = gtype in ("Point", "MultiPoint")
+        if not points:
             if not geom.is_valid:
                 # "structure": shells unioned, holes subtracted, collapsed rings dropped. The default "linework"
                 # method ran for minutes on a 600-position MultiPolygon of crossing rings (a request held that
@@ -111,20 +119,42 @@ def load_regions(
                     raise ScenarioError(f"{label}: invalid polygon that cannot be repaired")
             if geom.area <= 0:
                 raise ScenarioError(f"{label}: polygon has zero area")
-            where = geom
-            if place is not None and sample:
-                sea_part = _polygonal_part(place.water_part(geom))
+        region = Region(name=name, geometry=shapely.geometry.mapping(geom), properties=dict(props))
+        out.append(_Feature(region, geom, label, points))
+    return out
+
+
+def _place_vertices(
+    features: Sequence[_Feature], *, seed: int, vertices: tuple[int, int], place: Placement | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every region's observation vertices (see :func:`load_regions`) and the region of each."""
+    import shapely
+
+    lo, hi = int(vertices[0]), int(vertices[1])
+    if not (1 <= lo <= hi):
+        raise ScenarioError(f"vertices per region must satisfy 1 <= low <= high, got {vertices}")
+    rng = np.random.default_rng(seed)
+    pts: list[np.ndarray] = []
+    for f in features:
+        if f.points:
+            xy = shapely.get_coordinates(f.geom)[:, :2]
+        else:
+            where = f.geom
+            if place is not None:
+                sea_part = _polygonal_part(place.shore.water_part(f.geom))
                 # A region all within the margin of the shore keeps its points, moved just off it (refused, naming
                 # it, when they are further inland than a point is moved).
                 if sea_part is not None and not sea_part.is_empty and sea_part.area > 0:
                     where = sea_part
-            xy = _sample_in_polygon(where, int(rng.integers(lo, hi + 1)), rng) if sample else np.empty((0, 2))
-            if place is not None and sample and where is geom:
-                xy = place.place(xy, [f"{label}, point {j + 1}" for j in range(len(xy))])
-        regions.append(Region(name=name, geometry=shapely.geometry.mapping(geom), properties=dict(props)))
+            xy = _sample_in_polygon(where, int(rng.integers(lo, hi + 1)), rng)
+            if where is not f.geom:
+                pts.append(xy)
+                continue
+        if place is not None:
+            xy = place.place(xy, [f"{f.label}, point {j + 1}" for j in range(len(xy))])
         pts.append(xy)
-        owner.append(np.full(len(xy), len(regions) - 1))
-    return regions, np.vstack(pts), np.concatenate(owner)
+    owner = np.concatenate([np.full(len(xy), i) for i, xy in enumerate(pts)])
+    return np.vstack(pts), owner
 
 
 #: ``properties.role`` of a Point feature that places a start or end point instead of a region.
@@ -330,27 +360,18 @@ def from_geojson(
     meta = dict(metadata or {})
     kept = sea.unpack(stored) if stored is not None and travel == "water" else None
     place: Placement | None = None
+    features = _read_features(regions_fc, name_property=name_property, max_regions=max_regions)
+    regions = [f.region for f in features]
     if travel == "water" and kept is None:
-        # The regions are read (and checked) first, so that a bad feature is named before any point is placed.
-        checked, _, _ = load_regions(
-            regions_fc, name_property=name_property, max_regions=max_regions, vertices=vertices, sample=False
-        )
-        found = sea.placement(np.vstack([_positions(checked), starts, ends]), margin_m=margin_m)
+        found = sea.placement(np.vstack([_positions(regions), starts, ends]), margin_m=margin_m)
         if isinstance(found, str):
             meta["travel"] = sea.straight_note(found)
         else:
             place = found
             starts, ends = _place_depots(place, starts, ends)
-    regions, points, owner = load_regions(
-        regions_fc,
-        seed=seed,
-        vertices=vertices,
-        name_property=name_property,
-        max_regions=max_regions,
-        place=place,
-        sample=kept is None,
-    )
-    if kept is not None:
+    if kept is None:
+        points, owner = _place_vertices(features, seed=seed, vertices=vertices, place=place)
+    else:
         points, owner, starts, ends = kept.points, kept.point_region, kept.starts, kept.ends
         meta["travel"] = kept.note
     if name is None:
