@@ -266,16 +266,17 @@ def _cross(o, a, b, x, y):
 @njit(**JIT)
 def pockets(x, y, window, step, closed):
     """Bays of a ring: for windows of ``window`` consecutive vertices (every ``step``; the whole ring when
-    ``closed``), each pair of vertices that follow each other on the window's convex hull with others between
-    them on the ring. Returns ``(first, last)`` ring indices (``last`` may pass ``n``: indices run mod ``n``).
+    ``closed``), each edge of the window's convex hull whose two ends have others between them on the ring.
+    Returns ``(first, last)`` ring indices (``last`` may pass ``n``: indices run mod ``n``).
 
-    The hull of a simple chain meets its vertices in the chain's order (Melkman, "On-line construction of the
-    convex hull of a simple polyline", IPL 1987), so two hull vertices next in chain order bound a pocket
-    between the chain and the chord that joins them."""
+    Every vertex of the window lies on one side of a hull edge, so the chain between its ends and the chord
+    that joins them bound a simple pocket (of a closed ring, the arc between them with no other hull vertex).
+    An open chain's hull need not meet its vertices in the chain's order, so the edges are taken from the hull
+    itself; the caller keeps the pockets that are bays."""
     n = x.shape[0]
     starts = np.arange(0, n, step) if not closed else np.zeros(1, dtype=np.int64)
     m = n if closed else min(window, n)
-    first = np.empty(starts.shape[0] * m + 1, dtype=np.int64)
+    first = np.empty(2 * starts.shape[0] * m + 1, dtype=np.int64)
     last = np.empty_like(first)
     f = 0
     idx = np.empty(m, dtype=np.int64)
@@ -299,24 +300,35 @@ def pockets(x, y, window, step, closed):
                 h -= 1
             hull[h] = p
             h += 1
-        on = np.zeros(m, dtype=np.bool_)
+        # How many hull vertices lie at or before each window position, to ask whether an edge skips any.
+        upto = np.zeros(m + 1, dtype=np.int64)
         for t in range(h - 1):
-            on[hull[t]] = True
+            upto[hull[t] + 1] = 1
+        upto = np.cumsum(upto)
+        total = upto[m]
+        for t in range(h - 1):
+            lo, hi = min(hull[t], hull[t + 1]), max(hull[t], hull[t + 1])
+            if hi - lo < 2:
+                continue
+            between = upto[hi] - upto[lo + 1]
+            if between == 0 or not closed:
+                first[f] = s + lo
+                last[f] = s + hi
+                f += 1
+            elif closed and total - between == 2 and lo + m - hi > 1:  # the edge spans the ring's start
+                first[f] = s + hi
+                last[f] = s + lo + m
+                f += 1
+        # Hull vertices next to each other along the chain bound a pocket too when the chord between them is
+        # clear, whether or not it is a hull edge (the caller tests every pocket).
         prev = -1
-        head = -1
         for k in range(m):
-            if on[k]:
-                if head < 0:
-                    head = k
+            if upto[k + 1] > upto[k]:
                 if prev >= 0 and k - prev > 1:
                     first[f] = s + prev
                     last[f] = s + k
                     f += 1
                 prev = k
-        if closed and head >= 0 and head + m - prev > 1:
-            first[f] = s + prev
-            last[f] = s + head + m
-            f += 1
     return first[:f], last[:f]
 
 
@@ -327,12 +339,12 @@ def _dijkstra(indptr, indices, weights, source, need, dist, pred, heap_d, heap_v
     dist[:] = np.inf
     pred[:] = -1
     done = np.zeros(dist.shape[0], dtype=np.bool_)
+    t = need.shape[0]
     dist[source] = 0.0
-    size = 0
     heap_d[0], heap_v[0] = 0.0, source
     size = 1
     left = 0
-    for v in range(need.shape[0]):
+    for v in range(t):
         if need[v]:
             left += 1
     while size > 0 and left > 0:
@@ -354,7 +366,7 @@ def _dijkstra(indptr, indices, weights, source, need, dist, pred, heap_d, heap_v
         if done[u]:
             continue
         done[u] = True
-        if u < need.shape[0]:
+        if u < t:
             if need[u]:
                 left -= 1
             if u != source:
@@ -363,6 +375,8 @@ def _dijkstra(indptr, indices, weights, source, need, dist, pred, heap_d, heap_v
                 continue
         for p in range(indptr[u], indptr[u + 1]):
             v = indices[p]
+            if v < t and not need[v]:
+                continue  # a node no path is asked for ends nothing
             nd = d + weights[p]
             if nd < dist[v]:
                 dist[v] = nd
@@ -383,9 +397,9 @@ def _dijkstra(indptr, indices, weights, source, need, dist, pred, heap_d, heap_v
 
 @njit(**JIT)
 def shortest(indptr, indices, weights, sources, need):
-    """Shortest paths from each source ``sources[k]`` until the vertices with ``need[k]`` are settled: distances
-    to the vertices ``0 .. T - 1`` (``need`` is ``(S, T)``; infinite where not reached) and every vertex's
-    predecessor ``(S, V)`` (-1 where none)."""
+    """Shortest paths from each source ``sources[k]`` until the vertices with ``need[k]`` are settled
+    (:func:`_dijkstra`): distances to the vertices ``0 .. T - 1`` (``need`` is ``(S, T)``; infinite where not
+    reached) and every vertex's predecessor ``(S, V)`` (-1 where none)."""
     s = sources.shape[0]
     targets = need.shape[1]
     v = indptr.shape[0] - 1

@@ -10,8 +10,8 @@ Planning Collision-Free Paths Among Polyhedral Obstacles", CACM 1979), and only 
 on both sides of the corner; corners deep in bays that no path enters are left out (:class:`_Land`). Only the
 polygons that some path crosses take part: start with those that cross a straight leg between two nodes, find
 every blocked pair's shortest path among their corners, tested against them only, add every polygon such a path
-crosses, and repeat until no path crosses land. Each round is a relaxation (less land than there is), so the
-final paths, which cross none, are shortest over all of it.
+crosses, and search again for the pairs whose paths cross land, until none does. Each round is a relaxation
+(less land than there is), so a path that crosses none is shortest over all of it.
 
 Every distance is a shortest path in one graph whose edges are great-circle legs, so the matrix is symmetric
 and keeps the triangle inequality the local search relies on; a leg that no land blocks keeps its great-circle
@@ -161,31 +161,42 @@ class _Land:
         f, last_ = np.concatenate(first), np.concatenate(last)
         if not len(f):
             return out
+        # The same pocket is found in overlapping windows and at several scales: keep each once.
+        f0 = f % sizes[ring]
+        key = np.unique(np.c_[ring, f0, last_ - f + f0], axis=0)
+        ring, f, last_ = key[:, 0], key[:, 1], key[:, 2]
         allxy = np.concatenate(rings)
-        # The bay's outline: the ring from f to last (mod the ring's size), closed by the chord.
-        length = last_ - f + 1
-        pos = np.repeat(f - np.r_[0, np.cumsum(length)[:-1]], length) + np.arange(length.sum())
-        pos = base[np.repeat(ring, length)] + pos % np.repeat(sizes[ring], length)
-        coords = allxy[pos]
-        bays = shapely.polygons(shapely.linearrings(coords, indices=np.repeat(np.arange(len(f)), length)))
+        # Twice the signed area of each pocket (the ring from f to last, then the chord back), from running sums
+        # of the shoelace terms over each ring gone round twice. Water lies to the right of the ring, so a bay
+        # traced that way is clockwise: a negative area.
+        nxt = np.r_[np.arange(1, len(allxy)), 0]
+        nxt[base[1:] - 1] = base[:-1]  # each ring closes on its first vertex
+        x, y = allxy[:, 0], allxy[:, 1]
+        term = x * y[nxt] - x[nxt] * y
+        run = [np.r_[0.0, np.cumsum(np.tile(term[base[r] : base[r + 1]], 2))] for r in range(len(rings))]
+        at = np.r_[0, np.cumsum([len(q) for q in run])]
+        flat = np.concatenate(run)
         a = allxy[base[ring] + f % sizes[ring]]
         b = allxy[base[ring] + last_ % sizes[ring]]
-        chord_clear = K.clear(a[:, 0], a[:, 1], b[:, 0], b[:, 1], *self.grid.args(), np.ones(self.n_chunks, bool))
-        # Water lies to the right of the ring, so a bay traced along the ring and back along its chord is clockwise
-        # (a negative signed area, summed over each outline's edges).
-        x, y = coords[:, 0], coords[:, 1]
-        owner_ = np.repeat(np.arange(len(f)), length)
-        nxt_ = np.r_[np.arange(1, len(coords)), 0]
-        nxt_[np.cumsum(length) - 1] = np.cumsum(length) - length  # each outline closes on its first point
-        area = np.bincount(owner_, weights=x * y[nxt_] - x[nxt_] * y, minlength=len(f))
-        cand = np.flatnonzero((area < 0) & chord_clear)
-        cand = cand[shapely.is_valid(bays[cand])]
-        hit, _ = shapely.STRtree(shapely.points(nodes)).query(bays[cand], predicate="contains_properly")
+        area = flat[at[ring] + last_] - flat[at[ring] + f] + (b[:, 0] * a[:, 1] - a[:, 0] * b[:, 1])
+        cand = np.flatnonzero(area < 0)
+        chord_clear = K.clear(
+            a[cand, 0], a[cand, 1], b[cand, 0], b[cand, 1], *self.grid.args(), np.ones(self.n_chunks, bool)
+        )
+        cand = cand[chord_clear]
+        # The outlines of the bays left.
+        length = last_[cand] - f[cand] + 1
+        pos = np.repeat(f[cand] - np.r_[0, np.cumsum(length)[:-1]], length) + np.arange(length.sum())
+        pos = base[np.repeat(ring[cand], length)] + pos % np.repeat(sizes[ring[cand]], length)
+        bays = shapely.polygons(shapely.linearrings(allxy[pos], indices=np.repeat(np.arange(len(cand)), length)))
+        valid = shapely.is_valid(bays)
+        cand, bays = cand[valid], bays[valid]
+        hit, _ = shapely.STRtree(shapely.points(nodes)).query(bays, predicate="contains_properly")
         clean = np.ones(len(cand), dtype=bool)
         clean[hit] = False
-        cand = cand[clean]
+        cand, bays = cand[clean], bays[clean]
         # Islands inside a clean bay are never rounded either.
-        _, inner = shapely.STRtree(shapely.points(allxy)).query(bays[cand], predicate="contains_properly")
+        _, inner = shapely.STRtree(shapely.points(allxy)).query(bays, predicate="contains_properly")
         out[inner] = True
         # Mark the vertices strictly between each clean bay's ends (a difference array over each ring, twice
         # round so that a bay may run past the ring's start).
@@ -319,13 +330,12 @@ def routes(nodes: np.ndarray, shore_: Shore, *, threads: int | None = None) -> S
     dist = straight.copy()
     offsets = np.zeros(n * n + 1, dtype=np.int64)
     turns = np.empty((0, 2))
-    rounds = graph = edges = 0
+    rounds = graph = edges = searched = 0
     if len(pi):
-        sources = np.unique(pi)
-        row = np.full(n, -1, dtype=np.int64)
-        row[sources] = np.arange(len(sources))
         pi64, pj64 = pi.astype(np.int64), pj.astype(np.int64)
-        need = (both & (rank[None, :] > rank[:, None]))[sources]  # the targets each source's search must reach
+        pair_d = np.full(len(pi), np.inf)
+        found: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * len(pi)  # each pair's path, once fixed
+        active = np.arange(len(pi))  # the pairs whose paths may still cross land left out
         cur = np.empty(0, dtype=np.int64)  # the land vertices in the graph, in the order they joined
         eu, ev = np.nonzero(np.triu(~blocked, 1))  # node pairs in sight of each other
         added = included.copy()
@@ -348,27 +358,40 @@ def routes(nodes: np.ndarray, shore_: Shore, *, threads: int | None = None) -> S
             w = haversine(gll[eu], gll[ev])
             csr = coo_matrix((np.r_[w, w], (np.r_[eu, ev], np.r_[ev, eu])), shape=(graph, graph)).tocsr()
             edges = len(eu)
+            ai, aj = pi64[active], pj64[active]
+            searched += len(active)
+            sources = np.unique(ai)
+            row = np.full(n, -1, dtype=np.int64)
+            row[sources] = np.arange(len(sources))
+            need = np.zeros((len(sources), n), dtype=bool)  # the targets each source's search must reach
+            need[row[ai], aj] = True
             d, pred = _shortest(csr, sources, need, threads)
+            pair_d[active] = d[row[ai], aj]
             tick("dijkstra_s")
-            off, items = K.trace(pred, row, pi64, pj64)
-            # Every leg of every path, tested against the chunks left out.
-            a, b = K.legs(pi64, pj64, off, items)
-            legs = np.unique(np.minimum(a, b) * graph + np.maximum(a, b))
-            a, b = legs // graph, legs % graph
-            _, added = K.crossings(gx[a, 0], gx[a, 1], gx[b, 0], gx[b, 1], *grid, ~included)
+            off, items = K.trace(pred, row, ai, aj)
+            # Every leg of every path, tested against the land left out; a path that crosses none is shortest
+            # over all the land (it is shortest over part of it), so only the others are searched again.
+            a, b = K.legs(ai, aj, off, items)
+            keys, leg_of = np.unique(np.minimum(a, b) * graph + np.maximum(a, b), return_inverse=True)
+            crossed, added = K.crossings(
+                gx[keys // graph, 0], gx[keys // graph, 1], gx[keys % graph, 0], gx[keys % graph, 1], *grid, ~included
+            )
+            pair_of_leg = np.repeat(np.arange(len(active)), np.diff(off) + 1)
+            again = np.zeros(len(active), dtype=bool)
+            again[pair_of_leg[crossed[leg_of]]] = True
+            for k in np.flatnonzero(~again):
+                found[active[k]] = items[off[k] : off[k + 1]]
             tick("check_s")
             if not added.any():
                 break
             included |= added
-        reach = np.isfinite(d[row[pi], pj])
-        dd = d[row[pi], pj]
-        dist[pi, pj] = np.where(reach, dd, UNREACHABLE)
+            active = active[again]
+        dist[pi, pj] = np.where(np.isfinite(pair_d), pair_d, UNREACHABLE)
         dist[pj, pi] = dist[pi, pj]
         # Paths are kept from the lower node to the higher: a pair searched from its higher node is reversed.
         lo, hi = np.minimum(pi, pj), np.maximum(pi, pj)
         order = np.argsort(lo * n + hi, kind="stable")
-        chains = [items[off[p] : off[p + 1]] for p in order]
-        chains = [c if pi[p] < pj[p] else c[::-1] for c, p in zip(chains, order, strict=True)]
+        chains = [found[p] if pi[p] < pj[p] else found[p][::-1] for p in order]
         counts = np.zeros(n * n + 1, dtype=np.int64)
         counts[lo[order] * n + hi[order] + 1] = [len(c) for c in chains]
         offsets = np.cumsum(counts)
@@ -379,6 +402,7 @@ def routes(nodes: np.ndarray, shore_: Shore, *, threads: int | None = None) -> S
         "pairs": float(n * (n - 1) / 2),
         "blocked": float(len(pi)),
         "rounds": float(rounds),
+        "searched": float(searched),
         "graph": float(graph),
         "edges": float(edges),
         "chunks": float(included.sum()),
