@@ -1,9 +1,11 @@
 """The source tree's layout: the wheel holds the product only, ``tourpref bench`` finds the benchmarks in a
-development install and says how to get them otherwise, and no package imports itself in a circle."""
+development install and says how to get them otherwise, no package imports itself in a circle, and the docs'
+links reach the pages and sections they name."""
 
 from __future__ import annotations
 
 import ast
+import re
 import subprocess
 import sys
 import zipfile
@@ -132,3 +134,56 @@ def test_no_import_circle(scope):
     graph = _graph()
     found = [c for c in _cycles(graph) if any(m == scope or m.startswith(scope + ".") for m in c)]
     assert found == []
+
+
+#: The docs a reader opens from the repository's front page, and every page they link to.
+DOCS = (ROOT / "README.md", ROOT / "CONTRIBUTING.md", *sorted((ROOT / "docs").glob("*.md")))
+
+
+def test_the_experiments_page_stays_a_guide():
+    """docs/experiments.md is the page a newcomer reads (how to run, what the numbers mean, one table per
+    scenario); variants, ablations and diagnostics belong in docs/research-notes.md."""
+    assert len((ROOT / "docs" / "experiments.md").read_text().splitlines()) <= 400
+
+
+def _anchors(path: Path) -> set[str]:
+    """The heading anchors of a Markdown page as GitHub makes them (lower case, punctuation dropped, spaces to
+    hyphens, a repeated heading numbered), headings inside code blocks left out."""
+    out: set[str] = set()
+    seen: dict[str, int] = {}
+    fenced = False
+    for line in path.read_text().splitlines():
+        if line.startswith("```"):
+            fenced = not fenced
+        heading = re.match(r"#+ (.*)", line)
+        if fenced or not heading:
+            continue
+        slug = re.sub(r"[^\w\- ]", "", heading.group(1).strip().lower()).replace(" ", "-")
+        out.add(f"{slug}-{seen[slug]}" if slug in seen else slug)
+        seen[slug] = seen.get(slug, 0) + 1
+    return out
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=lambda p: p.name)
+def test_doc_links_point_at_pages_and_sections_that_exist(doc):
+    """A section moved from one page to another leaves no link behind to where it was."""
+    broken = []
+    for target in re.findall(r"\]\(([^)\s]+)\)", doc.read_text()):
+        if re.match(r"[a-z]+:", target):  # http:, https:, mailto:
+            continue
+        path, _, anchor = target.partition("#")
+        page = (doc.parent / path).resolve() if path else doc
+        if not page.exists() or (anchor and page.suffix == ".md" and anchor not in _anchors(page)):
+            broken.append(target)
+    assert broken == []
+
+
+def test_every_research_note_with_a_table_names_its_commit():
+    """docs/research-notes.md: each note (a ``###`` section) that prints a table says which commit measured it."""
+    text = (ROOT / "docs" / "research-notes.md").read_text()
+    missing = [
+        section.splitlines()[0]
+        for section in re.split(r"\n(?=### )", text)[1:]
+        if "\n|---" in section and not re.search(r"^Commit: .*`[0-9a-f]{7,40}`", section, re.M)
+    ]
+    assert missing == []

@@ -187,7 +187,7 @@ def test_posterior_samples_follow_the_configured_prior_and_the_answers(small):
 
 
 def test_default_with_tempered_candidates_still_proposes_valid_queries(small):
-    """The measured-but-off option (docs/diagnostics.md) keeps the generator contract."""
+    """The measured-but-off option (docs/research-notes.md) keeps the generator contract."""
     w_star = user_weights(small, 5)
     user = BoltzmannUser(w_star, seed=5)
     opts = bayes.BAYES_OPTIONS.replace(tempered=(0.3, 0.6), samples=100, moves=5)

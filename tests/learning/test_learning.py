@@ -118,7 +118,7 @@ def test_lp_bound_max_regret_converges_without_losing_reward(tiny, exact):
         assert np.all(np.diff(rewards) >= -1e-12)
         assert rewards[-1] <= opt + 1e-9
         reached += rewards[-1] >= opt - 1e-9
-    assert reached >= 12  # of 24: the bound is not exact, but usually enough (docs/diagnostics.md)
+    assert reached >= 12  # of 24: the bound is not exact, but usually enough (docs/research-notes.md)
 
 
 @pytest.mark.parametrize("method", ["max-regret-deterministic", "max-regret", "default"])
