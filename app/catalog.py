@@ -41,7 +41,7 @@ DISPLAY_DECIMALS = 5
 #: Bound of the fleet cache, in estimated bytes (:func:`fleet_nbytes`). An entry is one distinct (scenario,
 #: robots, budgets), so a client varying budgets adds one per session. It holds its own distance matrix,
 #: 8 (L + 2)^2 bytes for L vertices: 5 kB on the demo, 20 kB on the 17 GBR zones, 19 MB for the 1545 vertices
-#: of 500 regions (the upload cap), whose rebuild costs about half a second. 256 MiB keeps 13 of the largest
+#: of 500 regions (the upload cap), the matrix a rebuild would compute again. 256 MiB keeps 13 of the largest
 #: fleets, or over ten thousand GBR-sized ones.
 FLEET_CACHE_BYTES = 256 * 2**20
 
@@ -239,8 +239,8 @@ def geometry_positions(geometry: Any) -> int:
 
 def fleet_nbytes(scenario: S.Scenario) -> int:
     """Estimated memory of a cached fleet scenario: its distance matrix (computed before it is cached), node
-    and access arrays, and about 2 kB of objects. Its regions are the base scenario's, not counted again.
-    Measured with tracemalloc: 7 kB on the demo, 22 kB on the 17 GBR zones, both within 10 % of this."""
+    and access arrays, and about 2 kB of objects. Its regions are the base scenario's, not counted again. An
+    estimate of what grows with the scenario, so that the cache's bound costs nothing to keep."""
     nodes = scenario.n_nodes
     return 8 * nodes * nodes + 16 * nodes + scenario.access.size + 2048
 
@@ -248,9 +248,8 @@ def fleet_nbytes(scenario: S.Scenario) -> int:
 def base_nbytes(scenario: S.Scenario) -> int:
     """Estimated memory of a cached base scenario: what a fleet holds (its distance matrix counted whether or not
     it has been computed yet: a bound), plus its regions'
-    geometry (about 128 bytes per position as tuples of floats, 512 per region for the rest). Measured with
-    tracemalloc, distance matrix included: 21 kB for the demo, 0.47 MB for the 17 GBR zones, both within about
-    10 % of this. Water routes add their path index (8 bytes per pair of nodes) and turn points (16 each)."""
+    geometry (about 128 bytes per position as tuples of floats, 512 per region for the rest). Water routes add
+    their path index (8 bytes per pair of nodes) and turn points (16 each)."""
     regions = sum(128 * geometry_positions(r.geometry) + 512 for r in scenario.regions)
     routes = 0 if scenario.routes is None else scenario.routes.offsets.nbytes + scenario.routes.turns.nbytes
     return fleet_nbytes(scenario) + regions + routes
@@ -258,7 +257,7 @@ def base_nbytes(scenario: S.Scenario) -> int:
 
 def display_nbytes(fc: Mapping[str, Any]) -> int:
     """Estimated memory of display GeoJSON: about 160 bytes per position as lists of floats and 1 kB per
-    feature (tracemalloc: 15 kB for the demo, 84 kB for the 17 GBR zones, both within about 10 % of this)."""
+    feature."""
     return sum(160 * geometry_positions(f.get("geometry")) + 1024 for f in fc["features"])
 
 

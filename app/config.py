@@ -153,7 +153,7 @@ class Settings(BaseSettings):
 
     model_config = SettingsConfigDict(
         env_prefix=ENV_PREFIX,
-        env_ignore_empty=True,  # an exported but empty variable means "unset", as before (TOURPREF_ADMIN_TOKEN=)
+        env_ignore_empty=True,  # an exported but empty variable means "unset" (TOURPREF_ADMIN_TOKEN=: admin off)
         frozen=True,
         extra="forbid",  # a misspelt keyword in a test is an error, not a silently ignored setting
         populate_by_name=True,  # max_upload_bytes= works as a keyword beside its variable TOURPREF_MAX_UPLOAD
@@ -166,7 +166,8 @@ class Settings(BaseSettings):
     map_tiles: str | None = None
     max_upload_bytes: int = Field(MAX_UPLOAD_BYTES, ge=1000, validation_alias="TOURPREF_MAX_UPLOAD")
     #: The fast mode (the paper's greedy, then one local-search descent): the planner the experiments' learners
-    #: use, a few ms per plan on the 17 zones; ``greedy`` (Algorithm 1 alone) and the others are a session option.
+    #: use, fast enough to plan every candidate of a question (solve times: docs/benchmarks.md); ``greedy``
+    #: (Algorithm 1 alone) and the others are a session option.
     solver: str = "local"
     #: Compute both possible next queries while a question is shown (app.services.prefetch.Prefetch).
     prefetch: bool = True

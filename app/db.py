@@ -111,7 +111,7 @@ def transaction(factory: sessionmaker[Session]) -> Iterator[Session]:
     On SQLite the process's write transactions also take turns on a lock (every transaction here begins with
     a write, and SQLite has one writer at a time anyway): SQLite's busy handler is not first-come first-served,
     so with dozens of threads in each of several worker processes polling for the file lock, one writer could
-    lose for longer than the busy timeout ("database is locked", a 500, seen in the 2-worker load benchmark).
+    lose for longer than the busy timeout ("database is locked", a 500; docs/reliability.md).
     Queued on the lock, at most one writer per process polls.
     """
     lock = getattr(factory.kw.get("bind"), "tourpref_write_lock", None)

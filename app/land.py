@@ -47,16 +47,16 @@ def clip(bbox: Sequence[float], tolerance: float) -> dict[str, Any]:
     """The land inside ``bbox`` (lon0, lat0, lon1, lat1) as a GeoJSON geometry, simplified to ``tolerance``."""
     x0, y0, x1, y1 = (float(v) for v in bbox)
     parts = shoreline.pieces((x0, y0, x1, y1))
-    # Each piece is simplified before the union: the union of full-resolution shorelines (millions of points
-    # for a box the size of the reef) and one simplification of the result were most of a big upload's time
-    # (docs/app.md, "Land on the maps").
+    # Each piece is simplified before the union: a union of full-resolution shorelines (millions of points for
+    # a box the size of the reef) costs far more than one of simplified pieces (docs/app.md, "Land on the maps",
+    # measures it), and the land stays within twice the tolerance of the shore (tested).
     for lv, ps in parts.items():
         parts[lv] = list(shapely.simplify(np.array(ps, dtype=object), tolerance, preserve_topology=True))
     land = shapely.union_all(parts[1]).difference(shapely.union_all(parts[2])).union(shapely.union_all(parts[3]))
     land = shapely.set_precision(shapely.simplify(land, tolerance, preserve_topology=True), 10**-DECIMALS)
     land = land.intersection(box(x0, y0, x1, y1))
-    # The polygons of a valid overlay result do not overlap, so they make a valid MultiPolygon as they are
-    # (joining them again was a second of a big upload: 4101 pieces for the 161 Green Zones' box).
+    # The polygons of a valid overlay result do not overlap, so they make a valid MultiPolygon as they are, and
+    # joining them again would only cost a big upload time (docs/app.md, "Land on the maps").
     polys = [
         p
         for g in getattr(land, "geoms", [land])

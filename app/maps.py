@@ -280,8 +280,9 @@ def render(
         layer.add_to(m)
         if any(int(f["id"]) in differs for f in layer.data["features"]):
             _Names(layer).add_to(m)
-    # Few folium elements, many features: folium renders a Jinja template per element (about 1 ms each), so
-    # points are one GeoJSON layer each (all observation points; each robot's visits), never one per point.
+    # Few folium elements, many features: folium renders a Jinja template per element, a cost a layer per point
+    # would multiply by the points, so points are one GeoJSON layer each (all observation points; each robot's
+    # visits), never one per point.
     if points:
         _points_layer(
             points, {"radius": 2, "color": "#555", "weight": 1, "fillColor": "#555", "fillOpacity": 0.8}

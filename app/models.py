@@ -77,15 +77,18 @@ class ScenarioRow(Base):
     attribution: Mapped[str | None] = mapped_column(Text, nullable=True)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     # What the scenario list shows without building the scenario: a robot's default budget (metres, core's
-    # budget rule) and the decays. Empty on rows stored before they were added, until first listed.
+    # budget rule) and the decays. Nullable because migration 0002 added them to existing rows; the service
+    # fills such a row in when it first lists it.
     default_budget_m: Mapped[float | None] = mapped_column(Float, nullable=True)
     gammas: Mapped[list | None] = mapped_column(JSON, nullable=True)
     # The land drawn under its maps (app.land: the shoreline clipped to the scenario's extent when it is
-    # created), a GeoJSON geometry; empty on rows stored before it was added, until first drawn. Deferred
-    # like the upload: tens of kB that only a map needs.
+    # created), a GeoJSON geometry. Null until a map of it is first drawn for a built-in (so a server starts
+    # without reading the coastline) and for the rows migration 0004 found; then stored. Deferred like the
+    # upload: tens of kB that only a map needs.
     land: Mapped[dict | None] = mapped_column(JSON, nullable=True, deferred=True)
     #: How its robots travel (core.geography.sea.TRAVEL): ``water`` keeps ``margin_m`` off the shoreline, ``air``
-    #: flies straight (the paper's setting; rows stored before travel was kept were planned so).
+    #: flies straight (the paper's setting). The server default is ``air``: the rows migration 0006 found were
+    #: planned in straight lines, and their sessions' answers were given on those plans.
     travel: Mapped[str] = mapped_column(String(8), default="water", server_default="air")
     margin_m: Mapped[float | None] = mapped_column(Float, nullable=True)
     #: The placement and water routes (core.geography.sea.pack) that rebuild it without routing again;

@@ -82,10 +82,10 @@ def warm_up() -> None:
 def one_blas_thread() -> None:
     """Limit numpy's BLAS to one thread in this process.
 
-    A query multiplies matrices of a few hundred rows, where BLAS threads only spin: measured on the 17 zones,
-    they doubled the CPU time of a question (50 ms for 25 ms of wall time) and take the core that a
-    concurrent request or another experiment worker needs. Servers, experiment workers and the command line
-    call this; a library user keeps numpy's own setting.
+    A query multiplies matrices of a few hundred rows, where extra BLAS threads only spin: they add CPU time
+    without shortening the question and take the core that a concurrent request or another experiment worker
+    needs (docs/research-notes.md, "Speed"). Servers, experiment workers and the command line call this; a
+    library user keeps numpy's own setting.
     """
     import os
 

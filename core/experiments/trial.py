@@ -38,7 +38,7 @@ ALL_METHODS: tuple[str, ...] = LEARNERS + BASELINES
 #: Random queries per trial for the calibration figure (does the noisy user pick the better of two plans?).
 CALIBRATION_QUERIES = 20
 #: Runs of the T* solver per trial (seeds 0, 1, ...), the best kept: one iterated local search sometimes stalls
-#: well below another seed (docs/experiments.md, "How good is T*?"). The richer-input baselines get the same.
+#: well below another seed (docs/research-notes.md, "How good is T*?"). The richer-input baselines get the same.
 TSTAR_SEEDS = 4
 
 

@@ -102,8 +102,9 @@ __all__ = [
     "start",
 ]
 
-#: The planner queries use unless told otherwise: the fast mode (greedy + one local-search descent). A
-#: query of ``default`` plans about 15 candidates, so the ~0.5 s iterated local search would be too slow.
+#: The planner queries use unless told otherwise: the fast mode (greedy + one local-search descent). A query
+#: of ``default`` plans a candidate for its posterior mean and for each of 20 samples, so each plan must be fast;
+#: the iterated local search only polishes the best two (solve times: docs/benchmarks.md).
 QUERY_SOLVER = "local"
 
 

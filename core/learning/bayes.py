@@ -28,7 +28,7 @@ from .state import Candidate, Context, LearnerState, estimate_of_kind, register
 
 @dataclass(frozen=True)
 class BayesOptions:
-    """Knobs of the Bayesian learner (docs/experiments.md measures them). Immutable and passed explicitly
+    """Knobs of the Bayesian learner (docs/research-notes.md measures them). Immutable and passed explicitly
     (``propose(..., options=)``, ``estimate(..., options=)``), so trials running side by side in one process
     cannot change each other's learner; :meth:`replace` makes a variant for an ablation."""
 
@@ -42,27 +42,27 @@ class BayesOptions:
     thompson: int = 20  # candidates planned for single posterior samples, besides the posterior mean
     tempered: tuple[float, ...] = ()  # and for mean + t (sample - mean), each t, each sample (off: no consistent gain)
     # Weight of the query's mutual information (bits, Biyik et al. 2019) against its expected improvement, which
-    # is in units of the reward ratio (``ratio``): a bit is worth 5 % of a hypothesis' best reward. That is the
-    # weight measured as 0.1 against raw reward on maps whose best plans collect about 2 (the 17 zones, the 40
-    # nearest Townsville), in units that mean the same on every map whatever its rewards (0.5 to 2.5 on the maps
-    # measured). Rather than a token 0.01: on big maps a focused person's value may sit in regions no question has
-    # touched, whose plans the expected improvement alone never asks about; twice as much costs hasty people
-    # their last answers (docs/experiments.md, "Ablation").
+    # is in units of the reward ratio (``ratio``): a bit is worth this share of a hypothesis' best reward, which
+    # means the same on every map whatever its rewards. The term is what asks about regions no question has
+    # touched, where a focused person's value may sit on a big map; weighed much higher it spends the last
+    # answers of people who answer at random often on information instead of reward (docs/research-notes.md,
+    # "Information in units of the reward ratio").
     info: float = 0.05
     lookahead: float = 2.0  # weight of the one-step lookahead value over the candidate pool
-    # Also plan every candidate's weights by a local-search descent from T_curr, the tours the person holds (off:
-    # its gain is within noise over every table, for 20 % more time per question; docs/experiments.md, "Ablation").
+    # Also plan every candidate's weights by a local-search descent from T_curr, the tours the person holds. Off:
+    # a descent per candidate lengthens every question for a gain within noise (docs/research-notes.md, "The
+    # planner inside the learner").
     warm: bool = False
     # Re-plan the best candidates with the iterated local search, from their own tours (None: off). 100
-    # iterations rather than 30: the fast planner and a short polish leave reward on the table on synthetic maps
-    # with four robots (docs/experiments.md, "Ablation").
+    # iterations: on maps with four robots a shorter polish leaves reward on the table that the person would
+    # take (docs/research-notes.md, "The planner inside the learner").
     polish: tuple[str, dict[str, Any]] | None = ("ils", {"iterations": 100})
     polish_top: int = 2  # how many candidates are polished
     # Value a query's gains in units of each hypothesis' best reward over T_curr, the candidates and the plan
     # library (a stand-in for its R(T*)), i.e. in reward ratio, what the experiments measure, instead of raw
-    # reward, which weighs hypotheses whose total reward is large over those with a few reachable regions.
-    # With the library on it helps early answers on the synthetic maps and on held-out coasts; without the
-    # library it costs focused scientists (docs/experiments.md, "Ablation").
+    # reward, which weighs hypotheses whose total reward is large over those with a few reachable regions. Meant
+    # with the library (below), whose plans give a hypothesis whose value sits where no posterior plan goes a
+    # closer stand-in for its R(T*) (docs/research-notes.md, "Scoring in reward ratio", "The plan library").
     ratio: bool = True
     # Also offer the tours of the scenario's plan library, planned once for this many draws of the prior
     # (core.learning.library; 0: off): questions about regions the posterior has not found yet, the pool of
@@ -144,9 +144,9 @@ def posterior_mean(scenario: Scenario, state: LearnerState, options: BayesOption
     """The Bayesian learner's estimate: its posterior mean, the weights it plans its own best tours for. The
     random stream comes from the state (seed, step), so a rebuilt state gives the identical estimate.
 
-    Why not the Chebyshev centre (docs/experiments.md, "Which weights to export"): with noisy answers the
-    consistent polytope keeps the newest cuts that agree, not the most probable weights; on the 17 zones GTOP
-    for the centre after 20 answers reached 0.921 of ``T*``, GTOP for the posterior mean 0.986.
+    Why not the Chebyshev centre (docs/research-notes.md, "Which weights to export"): with noisy answers the
+    consistent polytope keeps the newest cuts that agree, not the most probable weights, so its centre plans
+    worse tours than the posterior mean, and the more answers the worse.
     """
     return posterior_samples(scenario, state.polytope().cuts, state.seed, options)[0].mean(axis=0)
 
@@ -165,9 +165,9 @@ def plan_ahead(
 def bayes_queries(ctx: Context) -> list[Candidate]:
     """The project's learner: Bayesian, over a soft posterior with the paper's one-decay-per-region user model.
 
-    Why (measured on the 17-zone scenario, docs/experiments.md): the paper's LP optimum is a vertex of P(Q)
-    with all weight on one or two basis functions, so T_new chases a single region, the user rejects it and
-    the reward ratio stays at its initial value. Here:
+    Why not the paper's method (docs/experiments.md, "Where and why the results differ from the paper"): its
+    LP optimum is a vertex of P(Q) with all weight on one or two basis functions, so T_new chases a single
+    region, the user rejects it and the reward ratio stays at its initial value. Here:
 
     * the belief is the posterior of the Boltzmann user model (:mod:`core.learning.posterior`), so contradictory
       answers only down-weight weights instead of emptying a polytope. Its prior is the paper's model of a
@@ -176,21 +176,21 @@ def bayes_queries(ctx: Context) -> list[Candidate]:
     * candidate tours are planned for the posterior mean (the Bayes plan: the reward is linear in ``w``, so
       the tours with the best expected reward are those for the mean weights) and for single posterior
       samples (Thompson-style diversity); optionally (``tempered``) also for points between the mean and
-      those samples, which docs/experiments.md measures: no consistent gain for 1.5x the query time, so off;
+      those samples (off: no consistent gain for longer questions; docs/research-notes.md, "Tempered
+      Thompson candidates");
       and (``library``) the plans of the scenario's plan library (:mod:`core.learning.library`): the
       tours of 200 people drawn from the prior, questions about regions the posterior has not found yet.
       With ``warm`` every candidate's weights are also planned by a descent from T_curr, so the pool holds,
-      for the posterior mean, tours at least as good as T_curr under it (off: no measured gain). The best two
-      are re-planned with 100 iterations of the iterated local search from their own tours (the fast planner
-      alone reaches about 0.93 of T* even with the true weights; ILS-30 left 0.018 of the ratio after 5
-      answers on the synthetic 2x maps);
+      for the posterior mean, tours at least as good as T_curr under it (off: no gain beyond noise). The best
+      two are re-planned with 100 iterations of the iterated local search from their own tours, since the fast
+      planner leaves reward on the table even for the true weights;
     * a candidate's score is the improvement the answer brings in expectation, ``E_w[g P(accept | w)]`` with
       ``g = (phi(T) - phi(T_curr)) . w`` and the Boltzmann acceptance, plus a mutual-information term
       (questions that tell the hypotheses apart, also about regions no answer has touched yet) and a one-step
       lookahead (:func:`lookahead`): how much better the best candidate of the pool is
       expected to be once the answer is known. A rejected query then still pays if it tells the pool apart.
-      The ablation in docs/experiments.md shows the prior carries the gain; the polish and the lookahead made
-      no difference there that 48 users can show;
+      The prior is what carries the gain (docs/research-notes.md, "Ablation of the default learner on 48
+      users");
     * when nothing differs from T_curr the paper's probable regions are the fallback.
     """
     cfg = ctx.options

@@ -148,9 +148,9 @@ class Polytope:
 
         ``chains`` independent chains start at the Chebyshev centre; each runs ``burn`` steps (default ``D^2``)
         before its first draw and ``thin`` steps (default ``D``) between draws, and the rows interleave the
-        chains (row ``i`` from chain ``i % chains``). One chain with burn-in ``5 D`` and thinning 2 gives
-        draws with lag-1 autocorrelation 0.98 and a fifth of the true
-        per-coordinate variance on the plain 51-simplex (docs/experiments.md, "The uniform sampler").
+        chains (row ``i`` from chain ``i % chains``). The defaults follow hit-and-run's mixing, of the order of
+        ``D^2`` steps per independent draw: a single short chain is far from uniform (docs/research-notes.md,
+        "The uniform sampler").
 
         Returns an ``(n, dim)`` array; an empty P gives shape ``(0, dim)``, a P without interior repeats its
         centre. Directions are Gaussian, projected onto ``sum = 0`` so every point stays on the simplex.

@@ -118,7 +118,9 @@ def prior_particles(
         if concentration is not None
         else np.log(CONCENTRATION_RANGE[0]) + rng.random(n) * (LOG_ALPHA_HI - LOG_ALPHA_LO)
     )
-    if concentration == 1.0:  # the uniform simplex, drawn as it always was (the same particles for a seed)
+    # The uniform simplex by Dirichlet(1), so runs told ``concentration=1`` keep their particles for a seed
+    # (the fixed-beta rows of docs/research-notes.md reproduce bit for bit).
+    if concentration == 1.0:
         v = rng.dirichlet(np.ones(dim), size=n)
     else:
         g = np.maximum(rng.standard_gamma(np.exp(la)[:, None], size=(n, dim)), 1e-300)

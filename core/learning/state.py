@@ -26,8 +26,9 @@ from .polytope import Polytope
 #: Probability that a recorded cut is correct (Algorithm 2, Section V-A).
 P_CUT = 0.8
 #: The learners' band of "about the same" (:data:`core.users.SAME`), in reward units (weights on the simplex):
-#: the answer says ``|R(T_new, w) - R(T_curr, w)| <= TIE_BAND``. About 2 % of the best tours' reward on the 17
-#: zones (1.5 to 1.9 there), where the gains of the default learner's queries range from 0.004 to 0.4.
+#: the answer says ``|R(T_new, w) - R(T_curr, w)| <= TIE_BAND``. Small against the best tours' reward, so
+#: "same" says only that the person cannot tell the plans apart: it cuts away the weights under which one plan
+#: is clearly better (its size on the 17 zones: docs/research-notes.md, "'About the same' answers, by learner").
 TIE_BAND = 0.03
 #: Two feature vectors closer than this are the same tours as far as any reward can tell.
 FEATURE_ATOL = 1e-9
