@@ -152,33 +152,35 @@ def blocked_pairs(x, y, ex, ey, chunk, start, items, ox, oy, cell, nx, ny, mask,
 
 
 @njit(**JIT)
-def _tangent(px, py, cx, cy, nx_, ny_, qx, qy):
-    """Whether the line from corner c towards q leaves both of c's ring neighbours on one side: only such a line
-    can be part of a shortest path that bends at c."""
-    o1 = _orient(cx, cy, qx, qy, px, py)
-    o2 = _orient(cx, cy, qx, qy, nx_, ny_)
-    return o1 * o2 >= 0
-
-
-@njit(**JIT)
-def visible(x, y, prev, nxt, is_corner, ex, ey, chunk, start, items, ox, oy, cell, nx, ny, mask, rows, j0, cap):
+def visible(x, y, prev, nxt, ex, ey, chunk, start, items, ox, oy, cell, nx, ny, mask, rows, j0, cap):
     """Visibility among points: for each ``i = rows[r]``, the ``j > i`` with ``j >= j0`` such that the segment
-    between them is tangent at either end that is a corner and crosses no masked edge. Returns ``(count,
+    between them is tangent at both ends and crosses no masked edge. A line is tangent at a corner when it
+    leaves both of the corner's ring neighbours (``prev``, ``nxt``) on one side: only such a line can be part of
+    a shortest path that bends there. A node, its own neighbours, is tangent every way. Returns ``(count,
     found)``: row ``r`` found ``count[r]`` of them, the first ``cap`` in ``found[r]`` (ask again for a row over).
     """
     n = x.shape[0]
+    # Each point's ring neighbours relative to it: the tangent tests below are then a few products a pair, with
+    # no branch, so that the loop over j runs on vector instructions.
+    px, py = prev[:, 0] - x, prev[:, 1] - y
+    qx, qy = nxt[:, 0] - x, nxt[:, 1] - y
     found = np.empty((rows.shape[0], cap), dtype=np.int64)
     count = np.zeros(rows.shape[0], dtype=np.int64)
     none = np.zeros(0, dtype=np.bool_)
+    ok = np.empty(n, dtype=np.bool_)
     for r in range(rows.shape[0]):
         i = rows[r]
+        lo = max(i + 1, j0)
+        for j in range(lo, n):
+            dx, dy = x[j] - x[i], y[j] - y[i]
+            at_i = (dx * py[i] - dy * px[i]) * (dx * qy[i] - dy * qx[i])
+            at_j = (dx * py[j] - dy * px[j]) * (dx * qy[j] - dy * qx[j])
+            ok[j] = (at_i >= 0.0) & (at_j >= 0.0)
         k = 0
-        for j in range(max(i + 1, j0), n):
-            if is_corner[i] and not _tangent(prev[i, 0], prev[i, 1], x[i], y[i], nxt[i, 0], nxt[i, 1], x[j], y[j]):
-                continue
-            if is_corner[j] and not _tangent(prev[j, 0], prev[j, 1], x[j], y[j], nxt[j, 0], nxt[j, 1], x[i], y[i]):
-                continue
-            if not _walk(x[i], y[i], x[j], y[j], ex, ey, chunk, start, items, ox, oy, cell, nx, ny, mask, none, True):
+        for j in range(lo, n):
+            if ok[j] and not _walk(
+                x[i], y[i], x[j], y[j], ex, ey, chunk, start, items, ox, oy, cell, nx, ny, mask, none, True
+            ):
                 if k < cap:
                     found[r, k] = j
                 k += 1

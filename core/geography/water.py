@@ -162,9 +162,12 @@ class _Land:
         if not len(f):
             return out
         # The same pocket is found in overlapping windows and at several scales: keep each once.
-        f0 = f % sizes[ring]
-        key = np.unique(np.c_[ring, f0, last_ - f + f0], axis=0)
-        ring, f, last_ = key[:, 0], key[:, 1], key[:, 2]
+        span = int(sizes.max()) + 1
+        key = np.unique((base[ring] + f % sizes[ring]) * span + (last_ - f))
+        at_, length_ = key // span, key % span
+        ring = np.searchsorted(base, at_, side="right") - 1
+        f = at_ - base[ring]
+        last_ = f + length_
         allxy = np.concatenate(rings)
         # Twice the signed area of each pocket (the ring from f to last, then the chord back), from running sums
         # of the shoelace terms over each ring gone round twice. Water lies to the right of the ring, so a bay
@@ -265,10 +268,9 @@ def _visible(
     """The legs in sight between graph vertices ``i < j`` with ``j >= j0`` (the nodes, then land vertices
     ``cur``), tangent at the corners they end at, against the chunks ``included``."""
     g = len(gx)
-    is_corner = np.r_[np.zeros(n, bool), np.ones(len(cur), bool)]
     prev = np.vstack([gx[:n], land.prev[cur]])
     nxt = np.vstack([gx[:n], land.nxt[cur]])
-    args = (gx[:, 0].copy(), gx[:, 1].copy(), prev, nxt, is_corner, *grid, included)
+    args = (gx[:, 0].copy(), gx[:, 1].copy(), prev, nxt, *grid, included)
     cap = 256
 
     def run(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
