@@ -3,9 +3,10 @@
 For the bundled 17 GBR zones (2 robots) and the Green Zones nearest Townsville (4 robots x 1500 km; read from
 the shared data by path, skipped without it), each built by air and by water:
 
-- the build by water, median of ``--repeat`` runs in one process (the kernels are loaded and the shoreline's
-  index is read once per process, before the first run; the index read is reported apart): reading the
-  regions, growing the land and placing the points ("shore"), then routing;
+- the build by air and by water, medians of ``--repeat`` runs each, interleaved, in one process (the kernels
+  are loaded and the shoreline's index is read once per process, before the first run; the index read is
+  reported apart). By water: reading the regions, growing the land and placing the points ("shore"), then
+  routing; by air, reading the regions and measuring straight legs (what water adds is the difference);
 - the straight legs between nodes that land blocks, and water / straight over those legs;
 - a plan for uniform weights by each travel mode, its legs tested against the GSHHG full-resolution land (not
   grown): how many cross it, and the length of those legs over land.
@@ -116,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
     shoreline._index()
     print(f"shoreline index read once per process: {time.perf_counter() - t:.2f} s")
     print(
-        f"{'zones':>5} {'nodes':>5} {'build s':>8} {'shore s':>8} {'route s':>8} {'blocked':>14} "
+        f"{'zones':>5} {'nodes':>5} {'air s':>6} {'build s':>8} {'shore s':>8} {'route s':>8} {'blocked':>14} "
         f"{'water/straight':>15} {'graph':>6} {'air: legs over land':>20} {'water':>10}"
     )
     for size in sizes:
@@ -125,8 +126,11 @@ def run(args: argparse.Namespace) -> int:
         except FileNotFoundError as exc:
             print(f"{size:>5} skipped: {exc}")
             continue
-        times, route = [], []
+        times, route, by_air = [], [], []
         for _ in range(max(1, args.repeat)):
+            t = time.perf_counter()
+            air = build(size, "air")
+            by_air.append(time.perf_counter() - t)
             t = time.perf_counter()
             scen = build(size, "water")
             times.append(time.perf_counter() - t)
@@ -143,7 +147,8 @@ def run(args: argparse.Namespace) -> int:
         w_cross, w_total, _ = over_land(scen, planning.solve(scen, w, "default").tours)
         build_s, route_s = statistics.median(times), statistics.median(route)
         print(
-            f"{size:>5} {len(r.nodes):>5} {build_s:>8.2f} {build_s - route_s:>8.2f} {route_s:>8.2f} "
+            f"{size:>5} {len(r.nodes):>5} {statistics.median(by_air):>6.2f} {build_s:>8.2f} {build_s - route_s:>8.2f} "
+            f"{route_s:>8.2f} "
             f"{f'{blocked.sum()} ({blocked.mean():.0%})':>14} "
             f"{f'{ratio.mean():.3f} / {ratio.max():.2f}':>15} {int(r.stats['graph']):>6} "
             f"{f'{a_cross} of {a_total}, {a_km:.0f} km':>20} {f'{w_cross} of {w_total}':>10}"
