@@ -36,7 +36,7 @@ from .db import make_engine, make_sessionmaker
 from .errors import AsciiJSONResponse, ServiceError, Unauthorized, error_body, http_error, validation_error
 from .limits import BodyLimit
 from .ratelimit import RateLimited, RateLimiter
-from .services import Service
+from .services import Services
 
 log = logging.getLogger("tourpref")
 
@@ -78,18 +78,18 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     migrate(settings)
     engine = make_engine(settings.database_url)
-    service = Service(settings, make_sessionmaker(engine))
-    service.ensure_builtins()
+    services = Services(settings, make_sessionmaker(engine))
+    services.scenarios.ensure_builtins()
     # Compile (or load) the planning and posterior kernels before the first request, then start the prefetch
     # process, which loads them from the cache just written. Requests run side by side: one BLAS thread each.
     core.one_blas_thread()
     core.warm_up()
-    service.prefetch.warm()
+    services.prefetch.warm()
 
     @asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
         yield
-        service.prefetch.close()
+        services.prefetch.close()
         engine.dispose()
 
     app = FastAPI(
@@ -107,7 +107,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # Bodies over the upload limit (plus a form's fields) get 413 before any parsing (bounded computation).
     app.add_middleware(BodyLimit, limit=settings.max_upload_bytes + UPLOAD_FORM_OVERHEAD)
     app.state.settings = settings
-    app.state.service = service
+    app.state.services = services  # what the routes call (app/routes/deps.py)
     app.state.engine = engine
     app.state.rate_limiter = RateLimiter()  # per process: docs/app.md, "Rate limits"
     app.state.templates = Jinja2Templates(directory=str(ROOT / "templates"))  # autoescape on for .html

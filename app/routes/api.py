@@ -17,9 +17,9 @@ from .. import schemas
 from ..errors import BadInput, TooLarge
 from ..models import SessionRow
 from ..ratelimit import limit_scenarios, limit_sessions
-from ..services import Service
 from ..services.scenarios import parse_json
 from ..services.sessions import session_summary
+from .deps import AdminDep, LoopDep, ResultsDep, ScenariosDep, SessionsDep
 from .files import attachment
 
 # Operation ids are the function names: the OpenAPI links below and generated clients refer to them.
@@ -76,21 +76,16 @@ def rate_limited(setting: str) -> dict[int | str, dict[str, Any]]:
     }
 
 
-def service(request: Request) -> Service:
-    return request.app.state.service
-
-
 def bearer(authorization: Annotated[str | None, Header()] = None) -> str | None:
     if authorization and authorization[:7].lower() == "bearer ":
         return authorization[7:].strip() or None
     return None
 
 
-def session_for(session_id: str, svc: Service = Depends(service), token: str | None = Depends(bearer)) -> SessionRow:
-    return svc.authenticate(session_id, token)
+def session_for(session_id: str, sessions: SessionsDep, token: Annotated[str | None, Depends(bearer)]) -> SessionRow:
+    return sessions.authenticate(session_id, token)
 
 
-Svc = Annotated[Service, Depends(service)]
 Sess = Annotated[SessionRow, Depends(session_for)]
 
 
@@ -115,17 +110,17 @@ Sess = Annotated[SessionRow, Depends(session_for)]
         }
     },
 )
-def list_scenarios(svc: Svc) -> list[dict[str, Any]]:
+def list_scenarios(scenarios: ScenariosDep) -> list[dict[str, Any]]:
     """Built-in scenarios (the GBR one only while its data is present) and uploads."""
-    return [svc.scenario_info(r) for r in svc.list_scenarios()]
+    return [scenarios.scenario_info(r) for r in scenarios.list_scenarios()]
 
 
 @router.get(
     "/scenarios/{scenario_id}", response_model=schemas.ScenarioDetail, tags=["scenarios"], responses=_errors(404)
 )
-def get_scenario(scenario_id: str, svc: Svc) -> dict[str, Any]:
+def get_scenario(scenario_id: str, scenarios: ScenariosDep) -> dict[str, Any]:
     """Regions (display GeoJSON), every observation vertex and the depot: enough to rebuild it exactly."""
-    return svc.scenario_info(svc.scenario_row(scenario_id), detail=True)
+    return scenarios.scenario_info(scenarios.scenario_row(scenario_id), detail=True)
 
 
 @router.get(
@@ -140,9 +135,9 @@ def get_scenario(scenario_id: str, svc: Svc) -> dict[str, Any]:
         **_errors(404),
     },
 )
-def get_scenario_geojson(scenario_id: str, svc: Svc) -> Response:
+def get_scenario_geojson(scenario_id: str, scenarios: ScenariosDep) -> Response:
     """The scenario as a GeoJSON file (a drawn scenario as drawn)."""
-    return attachment(svc.scenario_file(svc.scenario_row(scenario_id)))
+    return attachment(scenarios.scenario_file(scenarios.scenario_row(scenario_id)))
 
 
 async def read_json_body(request: Request, limit: int) -> Any:
@@ -195,22 +190,22 @@ async def read_json_body(request: Request, limit: int) -> Any:
     },
     dependencies=[Depends(limit_scenarios)],
 )
-async def create_scenario(request: Request, svc: Svc) -> dict[str, Any]:
+async def create_scenario(request: Request, scenarios: ScenariosDep) -> dict[str, Any]:
     """Upload regions: a GeoJSON FeatureCollection with ``depot: [lon, lat]`` (optional ``name``, ``seed``,
     ``travel``: ``water`` (default) or ``air``, and ``margin_m``). The answer's ``travel_note`` says which points
     were moved off land to water, and by how much."""
-    data = await read_json_body(request, svc.settings.max_upload_bytes)
+    data = await read_json_body(request, scenarios.settings.max_upload_bytes)
     if not isinstance(data, dict):
         raise BadInput("expected a JSON object: a GeoJSON FeatureCollection with a 'depot' [lon, lat]")
     if "depot" not in data:
         raise BadInput("'depot' is missing: give the depot as [longitude, latitude]")
-    row = svc.create_scenario(
+    row = scenarios.create_scenario(
         data,
         data.get("depot"),
         name=data.get("name"),
         seed=data.get("seed"),
     )
-    return svc.scenario_info(row, note=True)
+    return scenarios.scenario_info(row, note=True)
 
 
 # -- sessions ------------------------------------------------------------------------------------------------
@@ -226,9 +221,9 @@ async def create_scenario(request: Request, svc: Svc) -> dict[str, Any]:
     },
     dependencies=[Depends(limit_sessions)],
 )
-def create_session(body: schemas.SessionCreate, svc: Svc) -> dict[str, Any]:
+def create_session(body: schemas.SessionCreate, sessions: SessionsDep) -> dict[str, Any]:
     """Start a session; the returned token is needed (``Authorization: Bearer``) for everything about it."""
-    sess, token = svc.create_session(
+    sess, token = sessions.create_session(
         body.scenario_id,
         robots=body.robots,
         questions=body.questions,
@@ -267,9 +262,9 @@ def get_session(sess: Sess) -> dict[str, Any]:
         **_errors(401, 404),
     },
 )
-def get_query(sess: Sess, svc: Svc) -> JSONResponse:
+def get_query(sess: Sess, loop: LoopDep) -> JSONResponse:
     """The current question (the same one until it is answered), or ``{done: true}``."""
-    cur = svc.current(sess)
+    cur = loop.current(sess)
     if cur.done:
         return JSONResponse({"done": True, "status": cur.session.status, "answered": cur.session.answered})
     q = cur.query
@@ -294,9 +289,9 @@ def get_query(sess: Sess, svc: Svc) -> JSONResponse:
     tags=["sessions"],
     responses={201: {"links": _links(_SAME_SESSION, **_SESSION_OPS)}, **_errors(401, 404, 409, 422)},
 )
-def post_answer(body: schemas.AnswerIn, sess: Sess, svc: Svc) -> dict[str, Any]:
+def post_answer(body: schemas.AnswerIn, sess: Sess, loop: LoopDep) -> dict[str, Any]:
     """Record the choice for ``query_id``; a stale or repeated ``query_id`` gets 409 and records nothing."""
-    after = svc.answer(sess, body.query_id, body.choice)
+    after = loop.answer(sess, body.query_id, body.choice)
     return {"recorded": True, "question": after.answered, "answered": after.answered, "status": after.status}
 
 
@@ -306,17 +301,17 @@ def post_answer(body: schemas.AnswerIn, sess: Sess, svc: Svc) -> dict[str, Any]:
     tags=["sessions"],
     responses={200: {"links": _links(_SAME_SESSION, GetQuery="get_query")}, **_errors(401, 404, 409)},
 )
-def post_undo(sess: Sess, svc: Svc) -> dict[str, Any]:
+def post_undo(sess: Sess, loop: LoopDep) -> dict[str, Any]:
     """Take back the last answer."""
-    return session_summary(svc.undo(sess))
+    return session_summary(loop.undo(sess))
 
 
 @router.get(
     "/sessions/{session_id}/result", response_model=schemas.ResultOut, tags=["sessions"], responses=_errors(401, 404)
 )
-def get_result(sess: Sess, svc: Svc) -> dict[str, Any]:
+def get_result(sess: Sess, results: ResultsDep) -> dict[str, Any]:
     """Learned weights per region and decay, the final tours (T_curr) and the answers so far."""
-    return svc.result(sess)
+    return results.result(sess)
 
 
 #: The 200 answer of ``GET .../tours``: a file in either format (documented per media type).
@@ -343,9 +338,9 @@ _TOURS_CONTENT = {
         **_errors(401, 404, 422),
     },
 )
-def get_tours(sess: Sess, svc: Svc, format: Literal["geojson", "gpx"] = Query("geojson")) -> Response:  # noqa: A002 (as in admin export)
+def get_tours(sess: Sess, results: ResultsDep, format: Literal["geojson", "gpx"] = Query("geojson")) -> Response:  # noqa: A002 (as in admin export)
     """The current best tours (T_curr, as in the result) as GeoJSON or GPX 1.1: the result page's downloads."""
-    return attachment(svc.tours_file(sess, format))
+    return attachment(results.tours_file(sess, format))
 
 
 # -- admin ---------------------------------------------------------------------------------------------------
@@ -361,9 +356,13 @@ def get_tours(sess: Sess, svc: Svc, format: Literal["geojson", "gpx"] = Query("g
         **_errors(401, 403, 422),
     },
 )
-def admin_export(svc: Svc, token: str | None = Depends(bearer), format: Literal["json", "csv"] = Query("json")) -> Any:  # noqa: A002 (the documented name)
+def admin_export(
+    admin: AdminDep,
+    token: str | None = Depends(bearer),
+    format: Literal["json", "csv"] = Query("json"),  # noqa: A002 (the documented name)
+) -> Any:
     """Every session's learned weights, answers and timestamps (``Authorization: Bearer <admin token>``)."""
-    svc.check_admin(token)
+    admin.check_admin(token)
     if format == "csv":
-        return attachment(svc.export_file("csv"))
-    return JSONResponse({"sessions": svc.export()})
+        return attachment(admin.export_file("csv"))
+    return JSONResponse({"sessions": admin.export()})

@@ -17,7 +17,8 @@ from fastapi.responses import RedirectResponse, Response
 from ..errors import BadInput, ServiceError
 from ..ratelimit import limit_scenarios, limit_sessions
 from ..services.scenarios import parse_json
-from .pages import _error_headers, _render, _set_session_cookie, _start_context, _svc
+from .deps import SessionsDep
+from .pages import _error_headers, _render, _set_session_cookie, _start_context
 
 router = APIRouter(include_in_schema=False)
 
@@ -43,6 +44,7 @@ def _budgets(texts: list[str], robots: int) -> list[float] | None:
 @router.post("/draw")
 def start_drawn(
     request: Request,
+    sessions: SessionsDep,
     geojson: str = Form(""),
     name: str = Form(""),
     robots: str = Form("1"),
@@ -51,7 +53,6 @@ def start_drawn(
     user_model: str = Form("noisy"),
     travel: str = Form(""),
 ) -> Response:
-    svc = _svc(request)
     budget_km = budget_km or []
     form = {
         "geojson": geojson,
@@ -74,7 +75,7 @@ def start_drawn(
             n_robots, n_questions = int(robots), int(questions)
         except ValueError:
             raise BadInput("robots and questions must be whole numbers") from None
-        sess, token = svc.create_drawn_session(
+        sess, token = sessions.create_drawn_session(
             parse_json(geojson.encode("utf-8", "surrogatepass"), "drawing"),
             name=name.strip() or None,
             robots=n_robots,

@@ -1,10 +1,10 @@
-"""Files sent as downloads: a service's :class:`~app.services.results.Download` as an attachment response."""
+"""Files sent as downloads: a service's :class:`~app.services.types.Download` as an attachment response."""
 
 from __future__ import annotations
 
 from fastapi.responses import Response
 
-from ..services.results import Download
+from ..services.types import Download
 
 
 def attachment(file: Download) -> Response:

@@ -25,11 +25,10 @@ from ..config import DEFAULT_ROBOTS
 from ..errors import BadInput, Conflict, ServiceError, TooLarge
 from ..models import SessionRow
 from ..ratelimit import RateLimited, limit_scenarios, limit_sessions
-from ..services import Service
 from ..services.export import EXPORT_MEDIA_TYPES
 from ..services.results import DOWNLOADS
-from ..services.scenarios import parse_json, placement_sentence
-from ..services.sessions import METHOD_FOR_USER_MODEL
+from ..services.scenarios import METHOD_FOR_USER_MODEL, Scenarios, parse_json
+from .deps import AdminDep, LoopDep, ResultsDep, ScenariosDep, SessionsDep, ViewsDep, services
 from .files import attachment
 
 router = APIRouter(include_in_schema=False)
@@ -44,10 +43,6 @@ NOTICES = {
     "nothing": "There is no answer to undo.",
     "finished": "This session is finished.",
 }
-
-
-def _svc(request: Request) -> Service:
-    return request.app.state.service
 
 
 def _render(
@@ -66,7 +61,7 @@ def _error_headers(exc: ServiceError) -> dict[str, str] | None:
 
 
 def _session(request: Request, session_id: str) -> SessionRow:
-    return _svc(request).authenticate(session_id, request.cookies.get(SESSION_COOKIE))
+    return services(request).sessions.authenticate(session_id, request.cookies.get(SESSION_COOKIE))
 
 
 #: What the resume and admin pages say when they cannot open what was asked, in words for a person (the API's
@@ -90,7 +85,7 @@ def _resume_page(request: Request, session_id: str, exc: ServiceError, **ctx: An
 def _admin_page(request: Request, exc: ServiceError, *, tried: bool = False) -> HTMLResponse:
     """The admin sign-in (or, when admin is off, why not); ``tried``: a token was entered and is wrong."""
     message = "That admin token is not the one this server was given." if tried else ADMIN_MESSAGES.get(exc.status)
-    disabled = not _svc(request).settings.admin_token
+    disabled = not request.app.state.settings.admin_token
     return _render(request, "admin.html", status=exc.status, message=message, disabled=disabled, sessions=None)
 
 
@@ -102,48 +97,42 @@ def _set_session_cookie(response: Response, session_id: str, token: str) -> None
 
 # -- start page ----------------------------------------------------------------------------------------------
 def _start_context(request: Request, **extra: Any) -> dict[str, Any]:
-    svc = _svc(request)
-    scenarios = [svc.scenario_info(r) for r in svc.list_scenarios()]
+    """The start page (also as a refused form comes back to it): the scenarios and the forms' choices."""
+    service = services(request).scenarios
+    settings = service.settings
+    scenarios = [service.scenario_info(r) for r in service.list_scenarios()]
     return {
         "scenarios": scenarios,
         "selected": request.query_params.get("scenario") or (scenarios[0]["id"] if scenarios else None),
         "methods": sorted(learning.GENERATORS),
         "solvers": sorted(planning.INTERACTIVE),
-        "default_solver": svc.settings.solver,
+        "default_solver": settings.solver,
         "auto_methods": METHOD_FOR_USER_MODEL,
-        "max_robots": svc.settings.max_robots,
+        "max_robots": settings.max_robots,
         "default_robots": DEFAULT_ROBOTS,
         "robot_colours": geo.ROBOT_COLOURS,
-        "max_questions": svc.settings.max_questions,
-        "max_upload": svc.settings.max_upload_bytes,
+        "max_questions": settings.max_questions,
+        "max_upload": settings.max_upload_bytes,
         "form": {},
         **extra,
     }
 
 
 @router.get("/", response_class=HTMLResponse)
-def start_page(request: Request) -> HTMLResponse:
-    return _render(request, "start.html", **_start_context(request), placed=_placed(request))
+def start_page(request: Request, scenarios: ScenariosDep) -> HTMLResponse:
+    return _render(request, "start.html", **_start_context(request), placed=_placed(request, scenarios))
 
 
-def _placed(request: Request) -> str | None:
+def _placed(request: Request, scenarios: Scenarios) -> str | None:
     """What placing the scenario just uploaded (``?scenario=``) in water did, in a sentence."""
     scenario_id = request.query_params.get("scenario")
     if not scenario_id:
         return None
-    svc = _svc(request)
     try:
-        row = svc.scenario_row(scenario_id)
+        row = scenarios.scenario_row(scenario_id)
     except ServiceError:
         return None
-    return _placed_for(svc, row)
-
-
-def _placed_for(svc: Service, row: Any) -> str | None:
-    """:func:`placement_sentence` of an upload or a drawing (a built-in's depot is the project's own choice)."""
-    if row.kind != "upload":
-        return None
-    return placement_sentence(svc.scenario_info(row, note=True)["travel_note"])
+    return scenarios.placement(row)
 
 
 def _parse_budgets(text: str) -> list[float] | None:
@@ -161,6 +150,7 @@ def _parse_budgets(text: str) -> list[float] | None:
 @router.post("/start")
 def start_session(
     request: Request,
+    sessions: SessionsDep,
     scenario_id: str = Form(...),
     robots: str = Form("2"),
     budget_km: str = Form(""),
@@ -170,7 +160,6 @@ def start_session(
     solver: str = Form(""),
     label: str = Form(""),
 ) -> Response:
-    svc = _svc(request)
     form = {
         "scenario_id": scenario_id,
         "robots": robots,
@@ -189,7 +178,7 @@ def start_session(
             raise BadInput("robots and questions must be whole numbers") from None
         if len(label) > 200:
             raise BadInput("the note may have at most 200 characters")
-        sess, token = svc.create_session(
+        sess, token = sessions.create_session(
             scenario_id,
             robots=n_robots,
             questions=n_questions,
@@ -211,14 +200,14 @@ def start_session(
 @router.post("/upload")
 async def upload_scenario(
     request: Request,
+    scenarios: ScenariosDep,
     file: UploadFile,
     depot_lon: str = Form(""),
     depot_lat: str = Form(""),
     name: str = Form(""),
     travel: str = Form(""),
 ) -> Response:
-    svc = _svc(request)
-    limit = svc.settings.max_upload_bytes
+    limit = scenarios.settings.max_upload_bytes
     form = {"depot_lon": depot_lon, "depot_lat": depot_lat, "name": name, "travel": travel}
     try:
         limit_scenarios(request)
@@ -236,7 +225,9 @@ async def upload_scenario(
         except ValueError:
             raise BadInput("place the depot: longitude and latitude must be numbers (click the map)") from None
         # The form's choice; without one, the file's own ("travel" beside its features), else water.
-        row = svc.create_scenario(data, depot, name=name.strip() or (file.filename or None), travel=travel or None)
+        row = scenarios.create_scenario(
+            data, depot, name=name.strip() or (file.filename or None), travel=travel or None
+        )
     except ServiceError as exc:
         ctx = _start_context(request, upload_error=exc.message, upload_form=form)
         return _render(request, "start.html", status=exc.status, headers=_error_headers(exc), **ctx)
@@ -253,39 +244,31 @@ def _open_session(request: Request, session_id: str) -> SessionRow | Response:
 
 # -- question page -------------------------------------------------------------------------------------------
 @router.get("/s/{session_id}", response_class=HTMLResponse)
-def question_page(request: Request, session_id: str, notice: str | None = None) -> Response:
-    svc = _svc(request)
+def question_page(request: Request, session_id: str, views: ViewsDep, notice: str | None = None) -> Response:
     sess = _open_session(request, session_id)
     if isinstance(sess, Response):
         return sess
-    cur = svc.current(sess, browser=True)
-    if cur.done:
+    page = views.question_page(sess)
+    if page is None:  # the session is done
         return RedirectResponse(f"/s/{session_id}/result", status_code=303)
-    q = cur.query
-    assert q is not None  # not done
     return _render(
         request,
         "question.html",
-        session=cur.session,
-        query=q,
-        **svc.question_view(cur.session, q),
-        scenario_name=cur.session.scenario.name,
-        attribution=cur.session.scenario.attribution,
+        **page,
         notice=NOTICES.get(notice or ""),
-        # Before the first answer on a drawn or uploaded map: what placing it in water did.
-        placed=_placed_for(svc, cur.session.scenario) if cur.session.answered == 0 else None,
         token=request.cookies.get(SESSION_COOKIE),
     )
 
 
 @router.post("/s/{session_id}/answer")
-def answer_form(request: Request, session_id: str, query_id: str = Form(...), choice: str = Form(...)) -> Response:
-    svc = _svc(request)
+def answer_form(
+    request: Request, session_id: str, loop: LoopDep, query_id: str = Form(...), choice: str = Form(...)
+) -> Response:
     sess = _open_session(request, session_id)
     if isinstance(sess, Response):
         return sess
     try:
-        svc.answer(sess, query_id, choice)
+        loop.answer(sess, query_id, choice)
     except Conflict:
         return RedirectResponse(f"/s/{session_id}?notice=stale", status_code=303)
     except ServiceError as exc:
@@ -294,22 +277,21 @@ def answer_form(request: Request, session_id: str, query_id: str = Form(...), ch
 
 
 @router.post("/s/{session_id}/undo")
-def undo_form(request: Request, session_id: str) -> Response:
-    svc = _svc(request)
+def undo_form(request: Request, session_id: str, loop: LoopDep) -> Response:
     sess = _open_session(request, session_id)
     if isinstance(sess, Response):
         return sess
     try:
-        svc.undo(sess)
+        loop.undo(sess)
     except Conflict:
         return RedirectResponse(f"/s/{session_id}?notice=nothing", status_code=303)
     return RedirectResponse(f"/s/{session_id}?notice=undone", status_code=303)
 
 
 @router.post("/s/{session_id}/resume")
-def resume_form(request: Request, session_id: str, key: str = Form("")) -> Response:
+def resume_form(request: Request, session_id: str, sessions: SessionsDep, key: str = Form("")) -> Response:
     try:
-        _svc(request).authenticate(session_id, key.strip())
+        sessions.authenticate(session_id, key.strip())
     except ServiceError as exc:
         return _resume_page(request, session_id, exc)
     resp = RedirectResponse(f"/s/{session_id}", status_code=303)
@@ -319,8 +301,7 @@ def resume_form(request: Request, session_id: str, key: str = Form("")) -> Respo
 
 # -- result page ---------------------------------------------------------------------------------------------
 @router.get("/s/{session_id}/result", response_class=HTMLResponse)
-def result_page(request: Request, session_id: str) -> Response:
-    svc = _svc(request)
+def result_page(request: Request, session_id: str, views: ViewsDep) -> Response:
     sess = _open_session(request, session_id)
     if isinstance(sess, Response):
         return sess
@@ -328,7 +309,7 @@ def result_page(request: Request, session_id: str) -> Response:
         request,
         "result.html",
         session=sess,
-        **svc.result_view(sess),
+        **views.result_view(sess),
         scenario_name=sess.scenario.name,
         attribution=sess.scenario.attribution,
         token=request.cookies.get(SESSION_COOKIE),
@@ -336,14 +317,13 @@ def result_page(request: Request, session_id: str) -> Response:
 
 
 @router.get("/s/{session_id}/download/{name}")
-def download(request: Request, session_id: str, name: str) -> Response:
-    svc = _svc(request)
+def download(request: Request, session_id: str, name: str, results: ResultsDep) -> Response:
     if name not in DOWNLOADS:
         return PlainTextResponse(f"no download named {name!r}; choose one of {sorted(DOWNLOADS)}", status_code=404)
     sess = _open_session(request, session_id)
     if isinstance(sess, Response):
         return sess
-    return attachment(svc.session_file(sess, name))
+    return attachment(results.session_file(sess, name))
 
 
 # -- the land under the maps ---------------------------------------------------------------------------------
@@ -352,10 +332,10 @@ LAND_MAX_AGE_S = 86400
 
 
 @router.get("/land.geojson")
-def land_of_view(request: Request, west: float, south: float, east: float, north: float) -> Response:
+def land_of_view(scenarios: ScenariosDep, west: float, south: float, east: float, north: float) -> Response:
     """The land of a map view that shows no scenario yet (the start page's drawing and upload maps)."""
     try:
-        feature = _svc(request).view_land(west, south, east, north)
+        feature = scenarios.view_land(west, south, east, north)
     except ServiceError as exc:
         return PlainTextResponse(exc.message, status_code=exc.status)
     return JSONResponse(
@@ -364,29 +344,30 @@ def land_of_view(request: Request, west: float, south: float, east: float, north
 
 
 @router.get("/land/{scenario_id}.geojson")
-def land_file(request: Request, scenario_id: str) -> Response:
+def land_file(scenario_id: str, scenarios: ScenariosDep) -> Response:
     """The land drawn under a scenario's maps (GeoJSON geometry), fetched by every map of its pages."""
-    svc = _svc(request)
     try:
-        row = svc.scenario_row(scenario_id)
+        row = scenarios.scenario_row(scenario_id)
     except ServiceError as exc:
         return PlainTextResponse(exc.message, status_code=exc.status)
     return JSONResponse(
-        svc.land(row), media_type="application/geo+json", headers={"Cache-Control": f"public, max-age={LAND_MAX_AGE_S}"}
+        scenarios.land(row),
+        media_type="application/geo+json",
+        headers={"Cache-Control": f"public, max-age={LAND_MAX_AGE_S}"},
     )
 
 
 # -- admin page ----------------------------------------------------------------------------------------------
-def admin_context(svc: Service, **extra: Any) -> dict[str, Any]:
-    """The signed-in admin page: every session, every study and the new-study form's choices."""
+def admin_context(request: Request, **extra: Any) -> dict[str, Any]:
+    """The signed-in admin page (also as a refused study form comes back to it): every session, every study
+    and the new-study form's choices."""
+    settings = request.app.state.settings
     return {
-        "sessions": svc.all_sessions(),
-        "studies": [(st, svc.participants(st)) for st in svc.all_studies()],
-        "scenarios": [svc.scenario_info(r) for r in svc.list_scenarios()],
+        **services(request).views.admin_view(),
         "methods": sorted(learning.GENERATORS),
-        "max_robots": svc.settings.max_robots,
+        "max_robots": settings.max_robots,
         "default_robots": DEFAULT_ROBOTS,
-        "max_questions": svc.settings.max_questions,
+        "max_questions": settings.max_questions,
         "message": None,
         "disabled": False,
         "form": {},
@@ -394,21 +375,26 @@ def admin_context(svc: Service, **extra: Any) -> dict[str, Any]:
     }
 
 
+def _admin_refusal(request: Request) -> ServiceError | None:
+    """Why the admin cookie does not open the admin pages (401 or 403), or None when it does."""
+    try:
+        services(request).admin.check_admin(request.cookies.get(ADMIN_COOKIE))
+    except ServiceError as exc:
+        return exc
+    return None
+
+
 @router.get("/admin", response_class=HTMLResponse)
 def admin_page(request: Request) -> Response:
-    svc = _svc(request)
-    try:
-        svc.check_admin(request.cookies.get(ADMIN_COOKIE))
-    except ServiceError as exc:
+    if (exc := _admin_refusal(request)) is not None:
         return _admin_page(request, exc)
-    return _render(request, "admin.html", **admin_context(svc))
+    return _render(request, "admin.html", **admin_context(request))
 
 
 @router.post("/admin/login")
-def admin_login(request: Request, token: str = Form("")) -> Response:
-    svc = _svc(request)
+def admin_login(request: Request, admin: AdminDep, token: str = Form("")) -> Response:
     try:
-        svc.check_admin(token.strip())
+        admin.check_admin(token.strip())
     except ServiceError as exc:
         return _admin_page(request, exc, tried=exc.status == 401)
     resp = RedirectResponse("/admin", status_code=303)
@@ -417,12 +403,11 @@ def admin_login(request: Request, token: str = Form("")) -> Response:
 
 
 @router.get("/admin/export.{fmt}")
-def admin_export_page(request: Request, fmt: str) -> Response:
-    svc = _svc(request)
+def admin_export_page(request: Request, fmt: str, admin: AdminDep) -> Response:
     try:
-        svc.check_admin(request.cookies.get(ADMIN_COOKIE))
+        admin.check_admin(request.cookies.get(ADMIN_COOKIE))
     except ServiceError as exc:
         return _admin_page(request, exc)
     if fmt not in EXPORT_MEDIA_TYPES:
         return PlainTextResponse("export format must be json or csv", status_code=404)
-    return attachment(svc.export_file(fmt))
+    return attachment(admin.export_file(fmt))

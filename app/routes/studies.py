@@ -19,17 +19,16 @@ from .. import schemas
 from ..errors import BadInput, ServiceError
 from ..models import StudyRow
 from ..ratelimit import limit_sessions
-from ..services import Service
 from ..services.sessions import session_summary
-from ..services.studies import PLANS, STUDY_MEDIA_TYPES, study_summary
-from .api import _SESSION, _SESSION_OPS, _errors, _links, bearer, rate_limited, service
+from ..services.studies import PLANS, STUDY_MEDIA_TYPES, Studies, study_summary
+from .api import _SESSION, _SESSION_OPS, _errors, _links, bearer, rate_limited
+from .deps import StudiesDep, ViewsDep, services
 from .files import attachment
-from .pages import ADMIN_COOKIE, _admin_page, _error_headers, _render, _set_session_cookie, _svc, admin_context
+from .pages import _admin_page, _admin_refusal, _error_headers, _render, _set_session_cookie, admin_context
 
 router = APIRouter(prefix="/api/v1", generate_unique_id_function=lambda route: route.name, tags=["studies"])
 pages = APIRouter(include_in_schema=False)
 
-Svc = Annotated[Service, Depends(service)]
 Token = Annotated[str | None, Depends(bearer)]
 
 #: From a study to its admin operations: the same admin token as the request that created or read it.
@@ -43,8 +42,14 @@ def links(request: Request, study: StudyRow) -> dict[str, str]:
     return {"join_url": f"{base}/join/{study.id}", "qr_url": f"{base}/join/{study.id}/qr.png"}
 
 
-def out(request: Request, svc: Service, study: StudyRow) -> dict[str, Any]:
-    return {**study_summary(study, svc.participants(study)), **links(request, study)}
+def out(request: Request, studies: Studies, study: StudyRow) -> dict[str, Any]:
+    return {**study_summary(study, studies.participants(study)), **links(request, study)}
+
+
+def check_admin(request: Request, token: str | None) -> None:
+    """401 or 403 unless ``token`` is the admin token. Called first in the route's body, not as a dependency,
+    so that a request that fails validation gets its 422 whatever its token, as every admin route answers."""
+    services(request).admin.check_admin(token)
 
 
 @router.post(
@@ -61,10 +66,10 @@ def out(request: Request, svc: Service, study: StudyRow) -> dict[str, Any]:
         **_errors(401, 403, 404, 422),
     },
 )
-def create_study(body: schemas.StudyCreate, request: Request, svc: Svc, token: Token) -> dict[str, Any]:
+def create_study(body: schemas.StudyCreate, request: Request, studies: StudiesDep, token: Token) -> dict[str, Any]:
     """Create a study (admin token): the settings every participant's session gets, and its join link."""
-    svc.check_admin(token)
-    study = svc.create_study(
+    check_admin(request, token)
+    study = studies.create_study(
         body.scenario_id,
         label=body.label,
         robots=body.robots,
@@ -73,7 +78,7 @@ def create_study(body: schemas.StudyCreate, request: Request, svc: Svc, token: T
         budgets=body.budgets,
         method=body.method,
     )
-    return out(request, svc, study)
+    return out(request, studies, study)
 
 
 @router.get(
@@ -84,12 +89,12 @@ def create_study(body: schemas.StudyCreate, request: Request, svc: Svc, token: T
         **_errors(401, 403, 404),
     },
 )
-def get_study(study_id: str, request: Request, svc: Svc, token: Token) -> Response:
+def get_study(study_id: str, request: Request, studies: StudiesDep, token: Token) -> Response:
     """Every participant's progress, weights and shares, and the group's two plans (admin token)."""
-    svc.check_admin(token)
-    study = svc.study_row(study_id)
+    check_admin(request, token)
+    study = studies.study_row(study_id)
     # Sent as encoded once per change (the schema documents it), not validated and encoded per view.
-    return Response(svc.study_json(study, links(request, study)), media_type="application/json")
+    return Response(studies.study_json(study, links(request, study)), media_type="application/json")
 
 
 @router.post(
@@ -103,9 +108,9 @@ def get_study(study_id: str, request: Request, svc: Svc, token: Token) -> Respon
     },
     dependencies=[Depends(limit_sessions)],
 )
-def join_study(study_id: str, svc: Svc, body: schemas.StudyJoin | None = None) -> dict[str, Any]:
+def join_study(study_id: str, studies: StudiesDep, body: schemas.StudyJoin | None = None) -> dict[str, Any]:
     """Join: a session of one's own with the study's settings (no token; 409 once the study is closed)."""
-    sess, token = svc.join_study(study_id, label=body.label if body else None)
+    sess, token = studies.join_study(study_id, label=body.label if body else None)
     return {**session_summary(sess), "token": token}
 
 
@@ -114,10 +119,10 @@ def join_study(study_id: str, svc: Svc, body: schemas.StudyJoin | None = None) -
     response_model=schemas.StudyOut,
     responses={200: {"links": _links(_SAME_STUDY, GetStudy="get_study")}, **_errors(401, 403, 404)},
 )
-def close_study(study_id: str, request: Request, svc: Svc, token: Token) -> dict[str, Any]:
+def close_study(study_id: str, request: Request, studies: StudiesDep, token: Token) -> dict[str, Any]:
     """Refuse new participants from now on (admin token); sessions already started go on."""
-    svc.check_admin(token)
-    return out(request, svc, svc.close_study(study_id))
+    check_admin(request, token)
+    return out(request, studies, studies.close_study(study_id))
 
 
 _FILE_CONTENT = {
@@ -138,21 +143,22 @@ _FILE_CONTENT = {
 )
 def get_study_file(
     study_id: str,
-    svc: Svc,
+    request: Request,
+    studies: StudiesDep,
     token: Token,
     format: Literal["json", "csv", "geojson", "gpx"] = Query("json"),  # noqa: A002 (as in admin export)
     plan: Literal["consensus", "fair"] = Query("consensus"),
 ) -> Response:
     """Downloads (admin token): JSON, CSV, or a plan's tours as GeoJSON or GPX (409 before anyone answered)."""
-    svc.check_admin(token)
-    return attachment(svc.study_file(svc.study_row(study_id), format, plan))
+    check_admin(request, token)
+    return attachment(studies.study_file(studies.study_row(study_id), format, plan))
 
 
 # -- pages -----------------------------------------------------------------------------------------------------
 @pages.get("/join/{study_id}", response_class=HTMLResponse)
-def join_page(request: Request, study_id: str) -> HTMLResponse:
+def join_page(request: Request, study_id: str, studies: StudiesDep) -> HTMLResponse:
     try:
-        study = _svc(request).study_row(study_id)
+        study = studies.study_row(study_id)
     except ServiceError as exc:
         return _render(request, "join.html", status=exc.status, study=None, message=exc.message)
     status = 409 if study.status != "open" else 200
@@ -161,17 +167,16 @@ def join_page(request: Request, study_id: str) -> HTMLResponse:
 
 
 @pages.post("/join/{study_id}")
-def join_form(request: Request, study_id: str, label: str = Form("")) -> Response:
-    svc = _svc(request)
+def join_form(request: Request, study_id: str, studies: StudiesDep, label: str = Form("")) -> Response:
     try:
         limit_sessions(request)  # first: over the limit, nothing else is looked at
         if len(label) > 200:
             raise BadInput("your name or note may have at most 200 characters")
-        sess, token = svc.join_study(study_id, label=label)
+        sess, token = studies.join_study(study_id, label=label)
     except ServiceError as exc:
         study = None
         try:
-            study = svc.study_row(study_id)
+            study = studies.study_row(study_id)
         except ServiceError:
             pass
         headers = _error_headers(exc)
@@ -182,9 +187,9 @@ def join_form(request: Request, study_id: str, label: str = Form("")) -> Respons
 
 
 @pages.get("/join/{study_id}/qr.png")
-def join_qr(request: Request, study_id: str) -> Response:
+def join_qr(request: Request, study_id: str, studies: StudiesDep) -> Response:
     try:
-        study = _svc(request).study_row(study_id)
+        study = studies.study_row(study_id)
     except ServiceError as exc:
         return PlainTextResponse(exc.message, status_code=exc.status)
     buf = io.BytesIO()
@@ -192,19 +197,19 @@ def join_qr(request: Request, study_id: str) -> Response:
     return Response(buf.getvalue(), media_type="image/png")
 
 
-def _admin(request: Request) -> Service | Response:
-    svc = _svc(request)
-    try:
-        svc.check_admin(request.cookies.get(ADMIN_COOKIE))
-    except ServiceError as exc:
-        # Not signed in: the admin sign-in; admin switched off: the page that says so, in words.
-        return RedirectResponse("/admin", status_code=303) if exc.status == 401 else _admin_page(request, exc)
-    return svc
+def _not_admin(request: Request) -> Response | None:
+    """None when the admin cookie holds the admin token, else where the browser goes instead."""
+    exc = _admin_refusal(request)
+    if exc is None:
+        return None
+    # Not signed in: the admin sign-in; admin switched off: the page that says so, in words.
+    return RedirectResponse("/admin", status_code=303) if exc.status == 401 else _admin_page(request, exc)
 
 
 @pages.post("/admin/studies")
 def create_study_form(
     request: Request,
+    studies: StudiesDep,
     scenario_id: str = Form(...),
     label: str = Form(""),
     robots: str = Form("2"),
@@ -212,9 +217,8 @@ def create_study_form(
     user_model: str = Form("noisy"),
     method: str = Form(""),
 ) -> Response:
-    svc = _admin(request)
-    if isinstance(svc, Response):
-        return svc
+    if (refused := _not_admin(request)) is not None:
+        return refused
     form = {"scenario_id": scenario_id, "label": label, "robots": robots, "questions": questions}
     try:
         try:
@@ -223,7 +227,7 @@ def create_study_form(
             raise BadInput("robots and questions must be whole numbers") from None
         if len(label) > 200:
             raise BadInput("the label may have at most 200 characters")
-        study = svc.create_study(
+        study = studies.create_study(
             scenario_id,
             label=label,
             robots=n_robots,
@@ -233,52 +237,42 @@ def create_study_form(
         )
     except ServiceError as exc:
         return _render(
-            request, "admin.html", status=exc.status, **admin_context(svc, study_error=exc.message, form=form)
+            request, "admin.html", status=exc.status, **admin_context(request, study_error=exc.message, form=form)
         )
     return RedirectResponse(f"/admin/studies/{study.id}", status_code=303)
 
 
 @pages.get("/admin/studies/{study_id}", response_class=HTMLResponse)
-def dashboard(request: Request, study_id: str) -> Response:
-    svc = _admin(request)
-    if isinstance(svc, Response):
-        return svc
+def dashboard(request: Request, study_id: str, views: ViewsDep) -> Response:
+    if (refused := _not_admin(request)) is not None:
+        return refused
     try:
-        study = svc.study_row(study_id)
+        page = views.study_page(study_id)
     except ServiceError as exc:
         return PlainTextResponse(exc.message, status_code=exc.status)
-    return _render(
-        request,
-        "study.html",
-        study=study,
-        **svc.study_view(study),
-        links=links(request, study),
-        attribution=study.scenario.attribution,
-    )
+    return _render(request, "study.html", **page, links=links(request, page["study"]))
 
 
 @pages.post("/admin/studies/{study_id}/close")
-def close_form(request: Request, study_id: str) -> Response:
-    svc = _admin(request)
-    if isinstance(svc, Response):
-        return svc
+def close_form(request: Request, study_id: str, studies: StudiesDep) -> Response:
+    if (refused := _not_admin(request)) is not None:
+        return refused
     try:
-        svc.close_study(study_id)
+        studies.close_study(study_id)
     except ServiceError as exc:
         return PlainTextResponse(exc.message, status_code=exc.status)
     return RedirectResponse(f"/admin/studies/{study_id}", status_code=303)
 
 
 @pages.get("/admin/studies/{study_id}/consensus.{fmt}")
-def download_form(request: Request, study_id: str, fmt: str, plan: str = "consensus") -> Response:
-    svc = _admin(request)
-    if isinstance(svc, Response):
-        return svc
+def download_form(request: Request, study_id: str, fmt: str, studies: StudiesDep, plan: str = "consensus") -> Response:
+    if (refused := _not_admin(request)) is not None:
+        return refused
     if fmt not in STUDY_MEDIA_TYPES or plan not in PLANS:
         return PlainTextResponse(
             f"choose a format of {sorted(STUDY_MEDIA_TYPES)} and a plan of {list(PLANS)}", status_code=404
         )
     try:
-        return attachment(svc.study_file(svc.study_row(study_id), fmt, plan))
+        return attachment(studies.study_file(studies.study_row(study_id), fmt, plan))
     except ServiceError as exc:
         return PlainTextResponse(exc.message, status_code=exc.status)

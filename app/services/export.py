@@ -13,15 +13,17 @@ import json
 from typing import Any
 
 from sqlalchemy import select
+from sqlalchemy.orm import Session, sessionmaker
 
 from core import learning
 
 from .. import geo
+from ..config import Settings
 from ..errors import AdminDisabled, Unauthorized
 from ..models import SessionRow
-from .base import ServiceBase
-from .results import Download
-from .sessions import answer_dict, hash_token, session_summary
+from .results import Results
+from .sessions import Sessions, answer_dict, hash_token, session_summary
+from .types import Download
 
 #: The admin export's formats, with their media types.
 EXPORT_MEDIA_TYPES: dict[str, str] = {"json": "application/json", "csv": "text/csv; charset=utf-8"}
@@ -52,7 +54,17 @@ EXPORT_CSV_COLUMNS = [
 ]
 
 
-class Admin(ServiceBase):
+class Admin:
+    """The admin token and the export of every session."""
+
+    def __init__(
+        self, settings: Settings, factory: sessionmaker[Session], sessions: Sessions, results: Results
+    ) -> None:
+        self.settings = settings
+        self.factory = factory
+        self.sessions = sessions
+        self.results = results
+
     def check_admin(self, token: str | None) -> None:
         expected = self.settings.admin_token
         if not expected:
@@ -68,14 +80,14 @@ class Admin(ServiceBase):
         """Every session: settings, learned weights, answers with timestamps (undone ones marked)."""
         out = []
         for sess in self.all_sessions():
-            scen = self.scenario_of(sess)
+            scen = self.sessions.scenario_of(sess)
             out.append(
                 {
                     **session_summary(sess),
                     "scenario": sess.scenario.name,
-                    "weights": geo.weights_table(scen, self.weights(sess)),
+                    "weights": geo.weights_table(scen, self.results.weights(sess)),
                     "estimate": learning.estimate_kind(sess.method),
-                    "answers": [answer_dict(a) for a in self.answers(sess, include_undone=True)],
+                    "answers": [answer_dict(a) for a in self.sessions.answers(sess, include_undone=True)],
                 }
             )
         return out

@@ -10,13 +10,16 @@
 from __future__ import annotations
 
 import secrets
+import threading
 from dataclasses import dataclass
 from datetime import datetime
 from typing import cast
 
+from cachetools import LRUCache
 from sqlalchemy import select, update
 from sqlalchemy.engine import CursorResult  # what Session.execute returns for an UPDATE (typed as Result)
 from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session, sessionmaker
 
 from core import learning
 
@@ -24,9 +27,10 @@ from .. import maps
 from ..db import transaction, unstorable_text
 from ..errors import BadInput, Conflict
 from ..models import AnswerRow, QueryRow, SessionRow, utcnow
-from .base import ServiceBase
 from .pairs import NextPair, build_pair, maps_nbytes, render_maps
 from .prefetch import PREFETCH_MIN_THINK_S, Prefetch, next_pair
+from .scenarios import Scenarios
+from .sessions import Sessions
 
 #: Bound of the rendered-maps cache, in characters of map HTML and script (:func:`maps_nbytes`): the maps of
 #: a question are kept from when its query is stored (or first shown) so a reload draws nothing again. A
@@ -51,7 +55,21 @@ class CurrentQuery:
         return self.query is None
 
 
-class Loop(ServiceBase):
+class Loop:
+    """The question-and-answer loop of every session; keeps the questions' rendered maps (per process)."""
+
+    def __init__(
+        self, factory: sessionmaker[Session], prefetch: Prefetch, scenarios: Scenarios, sessions: Sessions
+    ) -> None:
+        self.factory = factory
+        self.prefetch = prefetch
+        self.scenarios = scenarios
+        self.sessions = sessions
+        #: Rendered maps by query id, bounded in characters (:data:`RENDERED_CACHE_BYTES`).
+        self._rendered: LRUCache[str, dict[str, maps.MapParts]] = LRUCache(RENDERED_CACHE_BYTES, getsizeof=maps_nbytes)
+        #: cachetools LRUs are not thread-safe (a lookup reorders them): every access to the cache holds this.
+        self._rendered_lock = threading.Lock()
+
     def current(self, sess: SessionRow, *, browser: bool = False) -> CurrentQuery:
         """The question to show now, computing and storing it when the session has none at its revision.
 
@@ -59,7 +77,7 @@ class Loop(ServiceBase):
         ahead from the first question on; an API client gets that only once it has paused before answering.
         """
         for _ in range(5):  # a concurrent answer may move the revision on while we compute; then go again
-            sess = self.load(sess.id)
+            sess = self.sessions.load(sess.id)
             if sess.status != "active":
                 return CurrentQuery(sess, None)
             with self.factory() as db:
@@ -71,7 +89,7 @@ class Loop(ServiceBase):
                     sess, q, self._last_answer(sess) if self.prefetch.enabled and sess.answered else None, browser
                 )
                 return CurrentQuery(sess, q)
-            scen = self.scenario_of(sess)
+            scen = self.sessions.scenario_of(sess)
             last = self._last_answer(sess) if self.prefetch.enabled and sess.answered else None
             pair = None
             if last is not None:  # the state is the one this answer produced (also after an undo)
@@ -129,7 +147,7 @@ class Loop(ServiceBase):
             return
         if last is not None and (last[0].created_at - last[1]).total_seconds() < PREFETCH_MIN_THINK_S:
             return
-        scen = self.scenario_of(sess)
+        scen = self.sessions.scenario_of(sess)
         for pick in (0, 1):
             self.prefetch.schedule(
                 Prefetch.key(sess.id, q.id, pick),
@@ -139,7 +157,7 @@ class Loop(ServiceBase):
                 sess.state,
                 q.payload,
                 pick,
-                self.basemap(sess.scenario),
+                self.scenarios.basemap(sess.scenario),
             )
 
     def _query_row(self, sess: SessionRow, pair: NextPair) -> QueryRow:
@@ -155,16 +173,18 @@ class Loop(ServiceBase):
 
     def question_maps(self, sess: SessionRow, q: QueryRow) -> dict[str, maps.MapParts]:
         """Both options' maps: rendered ahead by the prefetch process, or now (and kept for reloads)."""
-        with self._cache_lock:
+        with self._rendered_lock:
             hit = self._rendered.get(q.id)
         if hit is None:
-            hit = render_maps(self.basemap(sess.scenario), q.options, self.scenario_of(sess).points.tolist())
+            hit = render_maps(
+                self.scenarios.basemap(sess.scenario), q.options, self.sessions.scenario_of(sess).points.tolist()
+            )
             self._remember_maps(q.id, hit)
         return hit
 
     def _remember_maps(self, query_id: str, parts: dict[str, maps.MapParts]) -> None:
         nbytes = maps_nbytes(parts)
-        with self._cache_lock:
+        with self._rendered_lock:
             if nbytes <= self._rendered.maxsize:  # maps larger than the whole cache are drawn again on a reload
                 self._rendered[query_id] = parts
 
@@ -178,14 +198,14 @@ class Loop(ServiceBase):
                 if isinstance(query_id, str) and len(query_id) <= 40 and not unstorable_text(query_id)
                 else None
             )
-        sess = self.load(sess.id)
+        sess = self.sessions.load(sess.id)
         if q is None or q.session_id != sess.id:
             raise Conflict(f"query_id {query_id!r} was not asked in this session; GET the current query")
         if q.revision != sess.revision:
             raise Conflict(f"query_id {query_id!r} is not the current question (already answered or undone)")
         if sess.status != "active":
             raise Conflict("this session is finished; no more answers are taken (undo the last answer to change it)")
-        scen = self.scenario_of(sess)
+        scen = self.sessions.scenario_of(sess)
         state = learning.LearnerState.from_dict(sess.state)
         # core: 0 keeps T_curr, 1 takes T_new, SAME keeps T_curr with the band cuts
         pick = learning.SAME if choice == "same" else 0 if choice == q.incumbent_side else 1
@@ -216,12 +236,12 @@ class Loop(ServiceBase):
                 )
         except IntegrityError:
             raise Conflict(f"query_id {query_id!r} was already answered") from None
-        return self.load(sess.id)
+        return self.sessions.load(sess.id)
 
     def undo(self, sess: SessionRow) -> SessionRow:
         """Take back the last answer: the session returns to the state before it (the answer row is kept)."""
-        sess = self.load(sess.id)
-        active = self.answers(sess)
+        sess = self.sessions.load(sess.id)
+        active = self.sessions.answers(sess)
         if not active:
             raise Conflict("there is no answer to undo")
         last = active[-1]
@@ -241,4 +261,4 @@ class Loop(ServiceBase):
             if cast(CursorResult, res).rowcount != 1:
                 raise Conflict("the session changed meanwhile; reload and undo again")
             db.execute(update(AnswerRow).where(AnswerRow.id == last.id).values(undone_at=utcnow()))
-        return self.load(sess.id)
+        return self.sessions.load(sess.id)

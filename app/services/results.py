@@ -9,10 +9,11 @@ tours are the same file ``GET /api/v1/sessions/{id}/tours`` answers.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+import threading
 from typing import Any
 
 import numpy as np
+from cachetools import LRUCache
 
 from core import learning
 from core.features import features, tour_lengths
@@ -21,8 +22,9 @@ from core.users import region_weights
 from .. import geo
 from ..errors import BadInput, NotFound
 from ..models import SessionRow
-from .base import ServiceBase
-from .sessions import answer_dict
+from .scenarios import Scenarios
+from .sessions import Sessions, answer_dict
+from .types import Download
 
 #: Learned estimates kept, by count: one per (session, revision), a vector of 3 weights per region, at most
 #: 12 kB (500 regions), so 1024 take at most about 12 MB. Result pages and exports read them repeatedly.
@@ -40,31 +42,41 @@ DOWNLOADS: dict[str, str] = {
 }
 
 
-@dataclass(frozen=True)
-class Download:
-    """A file to download: its text, its media type and the name it is saved under."""
+class Results:
+    """Sessions' learned estimates (kept per process, by revision), results and files."""
 
-    body: str
-    media_type: str
-    filename: str
+    def __init__(self, scenarios: Scenarios, sessions: Sessions) -> None:
+        self.scenarios = scenarios
+        self.sessions = sessions
+        #: Learned estimates by (session id, revision), at most :data:`ESTIMATE_CACHE_SIZE`.
+        self._estimates: LRUCache[tuple[str, int], np.ndarray] = LRUCache(ESTIMATE_CACHE_SIZE)
+        #: cachetools LRUs are not thread-safe (a lookup reorders them): every access to the cache holds this.
+        self._estimates_lock = threading.Lock()
 
-
-class Results(ServiceBase):
     def weights(self, sess: SessionRow) -> np.ndarray:
         """The learned estimate, memoised per session revision."""
         key = (sess.id, int(sess.revision))
-        with self._cache_lock:
+        with self._estimates_lock:
             hit = self._estimates.get(key)
         if hit is None:
-            hit = learning.estimate(self.scenario_of(sess), learning.LearnerState.from_dict(sess.state))
-            with self._cache_lock:
+            hit = learning.estimate(self.sessions.scenario_of(sess), learning.LearnerState.from_dict(sess.state))
+            with self._estimates_lock:
                 self._estimates[key] = hit
         return hit.copy()
+
+    def weights_at(self, session_id: str, revision: int) -> np.ndarray:
+        """A session's learned weights at ``revision``; the session row (with its learner state) is read only on
+        a miss (a study's participants, whose revisions are read without their state)."""
+        with self._estimates_lock:
+            hit = self._estimates.get((session_id, revision))
+        if hit is not None:
+            return hit.copy()
+        return self.weights(self.sessions.load(session_id))
 
     def result(self, sess: SessionRow) -> dict[str, Any]:
         """:class:`app.schemas.ResultOut`: weights, each region's importance (the sum of its weights over the
         decays), the current best tours (T_curr) with their lengths, visits and features, and the answers."""
-        scen = self.scenario_of(sess)
+        scen = self.sessions.scenario_of(sess)
         state = learning.LearnerState.from_dict(sess.state)
         w = self.weights(sess)
         imp = region_weights(scen, w)
@@ -85,7 +97,7 @@ class Results(ServiceBase):
             "budgets_m": [round(float(b), 1) for b in scen.budgets],
             "visits": geo.visits_per_region(scen, tours),
             "features": geo.feature_list(scen, features(scen, tours)),
-            "answers": [answer_dict(a) for a in self.answers(sess)],
+            "answers": [answer_dict(a) for a in self.sessions.answers(sess)],
             "attribution": sess.scenario.attribution,
         }
 
@@ -98,7 +110,7 @@ class Results(ServiceBase):
         """
         if fmt not in TOUR_MEDIA_TYPES:
             raise BadInput(f"format must be one of {sorted(TOUR_MEDIA_TYPES)}, got {fmt!r}")
-        scen = self.scenario_of(sess)
+        scen = self.sessions.scenario_of(sess)
         tours = learning.LearnerState.from_dict(sess.state).tours()
         if fmt == "geojson":
             fc = geo.tours_geojson(scen, tours)
@@ -115,10 +127,10 @@ class Results(ServiceBase):
         if name not in DOWNLOADS:
             raise NotFound(f"no download named {name!r}; choose one of {sorted(DOWNLOADS)}")
         if name == "scenario.geojson":
-            return self.scenario_file(sess.scenario)
+            return self.scenarios.scenario_file(sess.scenario)
         if name.startswith("tours."):
             return self.tours_file(sess, name.removeprefix("tours."))
-        scen = self.scenario_of(sess)
+        scen = self.sessions.scenario_of(sess)
         w = self.weights(sess)
         body = (
             geo.weights_csv(scen, w)

@@ -5,30 +5,38 @@ anything is stored; a row stores the upload's GeoJSON, depot and seed, from whic
 rebuilds the scenario exactly on any worker. The row also keeps what the scenario list shows (the default
 budget and the decays), so listing builds no scenario: with many uploads, a list after a restart would
 otherwise build every one of them.
+
+A session's settings on a scenario are checked here too (:meth:`Scenarios.check_settings`: its fleet,
+learner and planner), for sessions and studies alike, and the once-per-fleet work they need is started ahead
+(:meth:`Scenarios.plan_ahead`), also for the fleet an upload's sessions ask for by default.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 from urllib.parse import quote
 
+import numpy as np
 from sqlalchemy import delete, select, update
 from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session, sessionmaker
 
+from core import learning, planning
 from core.geography import sea
 from core.io.geojson import regions_geojson
 from core.scenario import Scenario, ScenarioError
 
 from .. import land, maps
-from ..catalog import BUILTINS, UploadTooLarge, build_upload, new_scenario_id
-from ..config import DEFAULT_ROBOTS
+from ..catalog import BUILTINS, Catalog, UploadTooLarge, build_upload, new_scenario_id
+from ..config import DEFAULT_ROBOTS, MAX_BUDGET_M, Settings
 from ..db import transaction, unstorable_text
 from ..errors import BadInput, NotFound, TooLarge
 from ..models import ScenarioRow, SessionRow
-from .base import ServiceBase
-from .results import Download
+from .prefetch import Prefetch
+from .stored import stored_geojson
+from .types import Download, SessionSettings
 
 #: Deepest nesting of arrays and objects accepted in an upload (GeoJSON needs about 8).
 MAX_JSON_DEPTH = 32
@@ -36,6 +44,13 @@ MAX_JSON_DEPTH = 32
 #: The budget a session gets when it names none: this times the distance from the depot to the furthest
 #: vertex, for every robot (the paper's rule, Section V-A).
 DEFAULT_BUDGET_FACTOR = 2.0
+
+#: How the learner is chosen when a session names no method. A noisy person (the usual case) gets the
+#: project's learner, ``default``: it models Boltzmann noise and, unlike the paper's max-regret, keeps
+#: improving on the GBR scenario (docs/experiments.md). A deterministic person gets the paper's Section IV-A
+#: method, whose Proposition 1 is about exactly that user. Any generator can be named explicitly.
+METHOD_FOR_USER_MODEL = {"deterministic": "max-regret-deterministic", "noisy": "default"}
+USER_MODELS = tuple(METHOD_FOR_USER_MODEL)
 
 
 def parse_json(raw: bytes | bytearray, what: str) -> Any:
@@ -139,7 +154,18 @@ def land_url(scenario_id: str) -> str:
     return f"/land/{quote(scenario_id, safe='')}.geojson"
 
 
-class Scenarios(ServiceBase):
+class Scenarios:
+    """Scenario rows and the sessions' settings on them; builds scenarios through the catalog, plans ahead
+    through the prefetch."""
+
+    def __init__(
+        self, settings: Settings, factory: sessionmaker[Session], catalog: Catalog, prefetch: Prefetch
+    ) -> None:
+        self.settings = settings
+        self.factory = factory
+        self.catalog = catalog
+        self.prefetch = prefetch
+
     def ensure_builtins(self) -> None:
         """Insert a row for each built-in scenario (idempotent; safe with several workers)."""
         for b in BUILTINS.values():
@@ -159,8 +185,8 @@ class Scenarios(ServiceBase):
                 n_regions=scen.n_regions,
                 n_points=scen.n_points,
                 attribution=scen.metadata.get("attribution"),
-                # Clipped when a map of it is first drawn (:meth:`_scenario_land`), not here: a server starts
-                # without reading the coastline (seconds), and a server that draws no map never does.
+                # Clipped when a map of it is first drawn (:func:`.stored.stored_catalog`), not here: a server
+                # starts without reading the coastline (seconds), and a server that draws no map never does.
                 land=None,
                 travel=scen.travel,
                 margin_m=sea.MARGIN_M,
@@ -172,32 +198,6 @@ class Scenarios(ServiceBase):
                     db.add(row)
             except IntegrityError:
                 pass  # another worker inserted it first
-
-    def _scenario_geojson(self, scenario_id: str) -> Any:
-        with self.factory() as db:
-            return db.scalar(select(ScenarioRow.geojson).where(ScenarioRow.id == scenario_id))
-
-    def _scenario_water(self, row: ScenarioRow) -> bytes | None:
-        with self.factory() as db:
-            return db.scalar(select(ScenarioRow.water).where(ScenarioRow.id == row.id))
-
-    def _keep_water(self, row: ScenarioRow, record: bytes) -> None:
-        """Store the placement and routes of a scenario first built here (a built-in stored before they were)."""
-        with transaction(self.factory) as db:
-            db.execute(
-                update(ScenarioRow).where(ScenarioRow.id == row.id, ScenarioRow.water.is_(None)).values(water=record)
-            )
-
-    def _scenario_land(self, row: ScenarioRow) -> dict[str, Any]:
-        """The land stored with ``row``; a built-in, or a row stored before land was kept, gets it now (clipped
-        once, then stored)."""
-        with self.factory() as db:
-            stored = db.scalar(select(ScenarioRow.land).where(ScenarioRow.id == row.id))
-        if stored is None:
-            stored = land.land_of(self.catalog.base(row))
-            with transaction(self.factory) as db:
-                db.execute(update(ScenarioRow).where(ScenarioRow.id == row.id).values(land=stored))
-        return stored
 
     def land(self, row: ScenarioRow) -> dict[str, Any]:
         """The land under the scenario's maps, a GeoJSON geometry (:mod:`app.land`)."""
@@ -313,7 +313,7 @@ class Scenarios(ServiceBase):
         (Point features with a ``role``), ``depot``, ``name``, ``seed`` and how it travels, so uploading it again
         rebuilds the same scenario. A built-in's regions are written from the scenario (its geometry as loaded)."""
         if row.kind == "upload":
-            data = self._scenario_geojson(row.id)
+            data = stored_geojson(self.factory, row.id)
         else:
             base = self.catalog.base(row)
             data = regions_geojson(base)
@@ -339,6 +339,56 @@ class Scenarios(ServiceBase):
         assert budget is not None  # _listed fills it in
         return budget
 
+    def check_settings(
+        self,
+        scenario_id: str,
+        *,
+        robots: int,
+        questions: int,
+        user_model: str,
+        budgets: Sequence[float] | None = None,
+        method: str | None = None,
+        solver: str | None = None,
+    ) -> SessionSettings:
+        """A session's settings checked and completed (the scenario's default budget, the method for the user
+        model, the server's solver): BadInput or NotFound naming what is wrong. Studies check theirs here too."""
+        s = self.settings
+        if not (1 <= robots <= s.max_robots):
+            raise BadInput(f"robots must be between 1 and {s.max_robots}, got {robots}")
+        if not (1 <= questions <= s.max_questions):
+            raise BadInput(f"questions must be between 1 and {s.max_questions}, got {questions}")
+        if user_model not in USER_MODELS:
+            raise BadInput(f"user_model must be one of {list(USER_MODELS)}, got {user_model!r}")
+        method = method or METHOD_FOR_USER_MODEL[user_model]
+        if method not in learning.GENERATORS:
+            raise BadInput(f"unknown method {method!r}; choose one of {sorted(learning.GENERATORS)}")
+        solver = solver or s.solver
+        if solver not in planning.INTERACTIVE:
+            raise BadInput(f"unknown solver {solver!r}; sessions plan with one of {sorted(planning.INTERACTIVE)}")
+        row = self.scenario_row(scenario_id)
+        if budgets is None or len(budgets) == 0:
+            budgets = [self.default_budget(row)] * robots
+        elif len(budgets) == 1:
+            budgets = list(budgets) * robots
+        if len(budgets) != robots:
+            raise BadInput(f"{len(budgets)} budgets given for {robots} robots (give one, or one per robot)")
+        if any(not np.isfinite(b) or b <= 0 for b in budgets):
+            raise BadInput("every budget must be a positive number of metres")
+        if any(b > MAX_BUDGET_M for b in budgets):
+            raise BadInput(f"every budget must be at most {MAX_BUDGET_M:.0f} metres (twice round the Earth)")
+        try:
+            scen = self.catalog.for_fleet(row, robots, budgets)
+        except ScenarioError as exc:  # a scenario placing each robot's start fixes the number of robots
+            raise BadInput(str(exc)) from None
+        check_reachable(scen)
+        return SessionSettings(row, robots, [float(b) for b in budgets], questions, user_model, method, solver, scen)
+
+    def plan_ahead(self, c: SessionSettings) -> None:
+        """Start the once-per-fleet work of ``c``'s learner (the default learner's plan library) in the
+        background, once per scenario, fleet and method among the recent ones: a session with these
+        settings then finds it done, or waits for it instead of repeating it."""
+        self.prefetch.prepare((c.row.id, c.robots, tuple(c.budgets), c.method), c.scenario, c.method)
+
     def _listed(self, row: ScenarioRow) -> ScenarioRow:
         """``row`` with its listed fields; a row stored before they existed gets them now (built once)."""
         if row.default_budget_m is None or row.gammas is None:
@@ -348,6 +398,12 @@ class Scenarios(ServiceBase):
             for key, value in values.items():
                 setattr(row, key, value)
         return row
+
+    def placement(self, row: ScenarioRow) -> str | None:
+        """:func:`placement_sentence` of an upload or a drawing (a built-in's depot is the project's own choice)."""
+        if row.kind != "upload":
+            return None
+        return placement_sentence(self.scenario_info(row, note=True)["travel_note"])
 
     def scenario_info(self, row: ScenarioRow, *, detail: bool = False, note: bool = False) -> dict[str, Any]:
         """What the scenario list shows of ``row`` (from the row alone) and, with ``detail``, the scenario's
@@ -384,3 +440,18 @@ class Scenarios(ServiceBase):
             # rebuilds the very scenario the server plans on (app.simulate.scenario_from_api).
             out["dist_m"] = base.dist.tolist() if base.routes is not None else None
         return out
+
+
+def check_reachable(scen: Scenario) -> None:
+    """BadInput unless some robot can reach some observation point and come back within its budget.
+
+    Which points a robot can reach is the planner's own decision (its access sets, budgets with their
+    round-off slack); a fleet that can reach none would plan empty tours, and every question would be the same.
+    """
+    if planning.reachable(scen).any():
+        return
+    reach = planning.single_visit_lengths(scen)
+    raise BadInput(
+        f"no robot can reach any observation point: the nearest one is {reach.min() / 1000:.1f} km "
+        f"there and back, the largest budget is {scen.budgets.max() / 1000:.1f} km"
+    )

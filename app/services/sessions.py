@@ -1,4 +1,5 @@
-"""Sessions: starting one (its fleet, learner and planner checked), its bearer token, loading and summarising it.
+"""Sessions: starting one (its fleet, learner and planner checked by :meth:`.scenarios.Scenarios.check_settings`),
+its bearer token, loading and summarising it; a drawn scenario and its session in one step.
 
 Bearer tokens come from :mod:`secrets`; only their SHA-256 is stored and it is compared in constant time.
 An unknown session id and a wrong token give the same answer, so ids cannot be probed.
@@ -10,29 +11,20 @@ import hashlib
 import hmac
 import secrets
 from collections.abc import Sequence
-from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
-import numpy as np
 from sqlalchemy import select
+from sqlalchemy.orm import Session, sessionmaker
 
-from core import learning, planning
+from core import learning
 from core.scenario import Scenario, ScenarioError
 
-from ..catalog import check_drawing
-from ..config import MAX_BUDGET_M
+from ..catalog import Catalog, check_drawing
 from ..db import transaction, unstorable_text
 from ..errors import BadInput, NotFound, ServiceError, Unauthorized
-from ..models import AnswerRow, ScenarioRow, SessionRow
-from .base import ServiceBase
-
-#: How the learner is chosen when a session names no method. A noisy person (the usual case) gets the
-#: project's learner, ``default``: it models Boltzmann noise and, unlike the paper's max-regret, keeps
-#: improving on the GBR scenario (docs/experiments.md). A deterministic person gets the paper's Section IV-A
-#: method, whose Proposition 1 is about exactly that user. Any generator can be named explicitly.
-METHOD_FOR_USER_MODEL = {"deterministic": "max-regret-deterministic", "noisy": "default"}
-USER_MODELS = tuple(METHOD_FOR_USER_MODEL)
+from ..models import AnswerRow, SessionRow
+from .scenarios import Scenarios
 
 #: Same message for an unknown id and a wrong token (ids cannot be probed).
 NOT_FOUND = "no such session for this token"
@@ -46,64 +38,13 @@ def hash_token(token: str) -> str:
 _DUMMY_HASH = hash_token(secrets.token_urlsafe(24))
 
 
-@dataclass(frozen=True)
-class SessionSettings:
-    """A session's settings as checked and completed by :meth:`Sessions.check_settings`."""
+class Sessions:
+    """Session rows: started on a scenario's checked settings, authenticated by token, loaded, their answers."""
 
-    row: ScenarioRow
-    robots: int
-    budgets: list[float]
-    questions: int
-    user_model: str
-    method: str
-    solver: str
-    scenario: Scenario
-
-
-class Sessions(ServiceBase):
-    def check_settings(
-        self,
-        scenario_id: str,
-        *,
-        robots: int,
-        questions: int,
-        user_model: str,
-        budgets: Sequence[float] | None = None,
-        method: str | None = None,
-        solver: str | None = None,
-    ) -> SessionSettings:
-        """A session's settings checked and completed (the scenario's default budget, the method for the user
-        model, the server's solver): BadInput or NotFound naming what is wrong. Studies check theirs here too."""
-        s = self.settings
-        if not (1 <= robots <= s.max_robots):
-            raise BadInput(f"robots must be between 1 and {s.max_robots}, got {robots}")
-        if not (1 <= questions <= s.max_questions):
-            raise BadInput(f"questions must be between 1 and {s.max_questions}, got {questions}")
-        if user_model not in USER_MODELS:
-            raise BadInput(f"user_model must be one of {list(USER_MODELS)}, got {user_model!r}")
-        method = method or METHOD_FOR_USER_MODEL[user_model]
-        if method not in learning.GENERATORS:
-            raise BadInput(f"unknown method {method!r}; choose one of {sorted(learning.GENERATORS)}")
-        solver = solver or s.solver
-        if solver not in planning.INTERACTIVE:
-            raise BadInput(f"unknown solver {solver!r}; sessions plan with one of {sorted(planning.INTERACTIVE)}")
-        row = self.scenario_row(scenario_id)
-        if budgets is None or len(budgets) == 0:
-            budgets = [self.default_budget(row)] * robots
-        elif len(budgets) == 1:
-            budgets = list(budgets) * robots
-        if len(budgets) != robots:
-            raise BadInput(f"{len(budgets)} budgets given for {robots} robots (give one, or one per robot)")
-        if any(not np.isfinite(b) or b <= 0 for b in budgets):
-            raise BadInput("every budget must be a positive number of metres")
-        if any(b > MAX_BUDGET_M for b in budgets):
-            raise BadInput(f"every budget must be at most {MAX_BUDGET_M:.0f} metres (twice round the Earth)")
-        try:
-            scen = self.catalog.for_fleet(row, robots, budgets)
-        except ScenarioError as exc:  # a scenario placing each robot's start fixes the number of robots
-            raise BadInput(str(exc)) from None
-        check_reachable(scen)
-        return SessionSettings(row, robots, [float(b) for b in budgets], questions, user_model, method, solver, scen)
+    def __init__(self, factory: sessionmaker[Session], catalog: Catalog, scenarios: Scenarios) -> None:
+        self.factory = factory
+        self.catalog = catalog
+        self.scenarios = scenarios
 
     def create_session(
         self,
@@ -120,7 +61,7 @@ class Sessions(ServiceBase):
         study_id: str | None = None,
     ) -> tuple[SessionRow, str]:
         """A new session and its bearer token (returned once, stored only as a hash)."""
-        c = self.check_settings(
+        c = self.scenarios.check_settings(
             scenario_id,
             robots=robots,
             questions=questions,
@@ -154,14 +95,8 @@ class Sessions(ServiceBase):
         )
         with transaction(self.factory) as db:
             db.add(sess)
-        self.plan_ahead(c)  # e.g. the plan library, while the client asks for question 1
+        self.scenarios.plan_ahead(c)  # e.g. the plan library, while the client asks for question 1
         return self.load(sess.id), token
-
-    def plan_ahead(self, c: SessionSettings) -> None:
-        """Start the once-per-fleet work of ``c``'s learner (the default learner's plan library) in the
-        background, once per scenario, fleet and method among the recent ones: a session with these
-        settings then finds it done, or waits for it instead of repeating it."""
-        self.prefetch.prepare((c.row.id, c.robots, tuple(c.budgets), c.method), c.scenario, c.method)
 
     def create_drawn_session(
         self,
@@ -188,13 +123,13 @@ class Sessions(ServiceBase):
             raise BadInput(str(exc)) from None
         if data.get("depot") is None:
             raise BadInput("place the depot: click 'Place the depot', then the map")
-        row = self.create_scenario(data, data["depot"], name=name or "Drawn regions", travel=travel)
+        row = self.scenarios.create_scenario(data, data["depot"], name=name or "Drawn regions", travel=travel)
         try:
             return self.create_session(
                 row.id, robots=robots, budgets=budgets, questions=questions, user_model=user_model, label=label
             )
         except ServiceError:
-            self.forget_scenario(row.id)
+            self.scenarios.forget_scenario(row.id)
             raise
 
     def load(self, session_id: str) -> SessionRow:
@@ -226,21 +161,6 @@ class Sessions(ServiceBase):
             if not include_undone:
                 stmt = stmt.where(AnswerRow.undone_at.is_(None))
             return list(db.scalars(stmt.order_by(AnswerRow.id)).all())
-
-
-def check_reachable(scen: Scenario) -> None:
-    """BadInput unless some robot can reach some observation point and come back within its budget.
-
-    Which points a robot can reach is the planner's own decision (its access sets, budgets with their
-    round-off slack); a fleet that can reach none would plan empty tours, and every question would be the same.
-    """
-    if planning.reachable(scen).any():
-        return
-    reach = planning.single_visit_lengths(scen)
-    raise BadInput(
-        f"no robot can reach any observation point: the nearest one is {reach.min() / 1000:.1f} km "
-        f"there and back, the largest budget is {scen.budgets.max() / 1000:.1f} km"
-    )
 
 
 def iso(t: datetime | None) -> str | None:

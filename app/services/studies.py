@@ -2,8 +2,9 @@
 
 A study fixes a session's settings (scenario, fleet, questions, user model, method; the solver is the
 server's at creation) and hands out one link, ``/join/<id>``. Whoever opens it starts an ordinary session
-(:meth:`Sessions.create_session` with ``study_id``), so everything about sessions works for study sessions
-too. Joining counts against the sessions rate limit, like starting a session; a closed study refuses it (409).
+(:meth:`.sessions.Sessions.create_session` with ``study_id``), so everything about sessions works for study
+sessions too. Joining counts against the sessions rate limit, like starting a session; a closed study refuses
+it (409).
 
 What the dashboard and ``GET /api/v1/studies/{id}`` show is computed here (:mod:`core.consensus` does the
 science): each participant's learned weights and region importance, the consensus plan (``GTOP`` of the mean
@@ -22,11 +23,11 @@ import json
 import secrets
 import threading
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 import numpy as np
 from sqlalchemy import select, update
+from sqlalchemy.orm import Session, sessionmaker
 
 from core import consensus
 from core.features import tour_lengths
@@ -34,12 +35,14 @@ from core.scenario import Scenario
 from core.users import region_weights
 
 from .. import geo, maps
+from ..catalog import Catalog
 from ..db import transaction, unstorable_text
 from ..errors import BadInput, Conflict, NotFound
 from ..models import SessionRow, StudyRow
-from .base import ServiceBase
-from .results import TOUR_MEDIA_TYPES, Download
-from .sessions import iso
+from .results import TOUR_MEDIA_TYPES, Results
+from .scenarios import Scenarios
+from .sessions import Sessions, iso
+from .types import Computed, Download, Key
 
 #: The two plans a study offers, by the name the downloads use.
 PLANS = ("consensus", "fair")
@@ -65,9 +68,6 @@ STUDY_CSV_COLUMNS = [
 #: Studies whose computed view is kept per process (a few hundred participants each: a few MB at most).
 STUDY_CACHE_SIZE = 32
 
-#: A session's part of the cache key: what changes when it answers, undoes or finishes.
-Key = tuple[str, tuple[tuple[str, int, str], ...]]
-
 
 class Person(NamedTuple):
     """A participant as the computation sees them."""
@@ -79,21 +79,6 @@ class Person(NamedTuple):
     answered: int
     questions: int
     weights: np.ndarray
-
-
-@dataclass
-class Computed:
-    """A study's view at one key: the API's study body (without the per-request links) and its plans."""
-
-    key: Key
-    body: dict[str, Any]
-    best: dict[tuple[str, int], float]  # R_p(T*_p) by (session id, revision)
-    plans: dict[str, tuple[np.ndarray, ...]]
-    maps: dict[str, maps.MapParts] = field(default_factory=dict)
-    #: The API's answer as sent, by the study's links (they name the server as each request reached it).
-    answers: dict[str, bytes] = field(default_factory=dict)
-    #: What the dashboard lays out (:meth:`app.services.views.Views.study_view`), built on its first view.
-    view: dict[str, Any] | None = None
 
 
 def study_summary(study: StudyRow, participants: int) -> dict[str, Any]:
@@ -114,11 +99,26 @@ def study_summary(study: StudyRow, participants: int) -> dict[str, Any]:
     }
 
 
-class Studies(ServiceBase):
-    #: Computed views by study id, least recently computed first (at most STUDY_CACHE_SIZE).
-    _studies: dict[str, Computed]
-    #: Held while a view is computed or its maps rendered.
-    _study_lock: threading.Lock
+class Studies:
+    """Study rows, joining them, and their computed views (kept per process, one per change)."""
+
+    def __init__(
+        self,
+        factory: sessionmaker[Session],
+        catalog: Catalog,
+        scenarios: Scenarios,
+        sessions: Sessions,
+        results: Results,
+    ) -> None:
+        self.factory = factory
+        self.catalog = catalog
+        self.scenarios = scenarios
+        self.sessions = sessions
+        self.results = results
+        #: Computed views by study id, least recently computed first (at most STUDY_CACHE_SIZE).
+        self._studies: dict[str, Computed] = {}
+        #: Held while a view is computed or its maps rendered.
+        self._study_lock = threading.Lock()
 
     def create_study(
         self,
@@ -134,7 +134,7 @@ class Studies(ServiceBase):
         """A new open study; its settings are checked as a session's are (nothing is stored if one is bad)."""
         if not label.strip():
             raise BadInput("a study needs a label: say what it asks, e.g. 'Reef survey priorities 2027'")
-        c = self.check_settings(
+        c = self.scenarios.check_settings(
             scenario_id, robots=robots, questions=questions, user_model=user_model, budgets=budgets, method=method
         )
         study = StudyRow(
@@ -151,7 +151,7 @@ class Studies(ServiceBase):
         )
         with transaction(self.factory) as db:
             db.add(study)
-        self.plan_ahead(c)  # its participants' fleet, before the first of them joins
+        self.scenarios.plan_ahead(c)  # its participants' fleet, before the first of them joins
         return self.study_row(study.id)
 
     def study_row(self, study_id: str) -> StudyRow:
@@ -172,7 +172,7 @@ class Studies(ServiceBase):
         study = self.study_row(study_id)
         if study.status != "open":
             raise Conflict(f"the study {study.label!r} is closed: it takes no new participants")
-        return self.create_session(
+        return self.sessions.create_session(
             study.scenario_id,
             robots=study.robots,
             questions=study.questions,
@@ -226,7 +226,7 @@ class Studies(ServiceBase):
         people = []
         for sid, revision, status in key[1]:
             _, label, n_answered, questions = info[sid]
-            w = self._estimate(sid, revision)
+            w = self.results.weights_at(sid, revision)
             people.append(Person(sid, revision, status, label, int(n_answered), int(questions), w))
         voters = [p for p in people if p.answered > 0]
         best: dict[tuple[str, int], float] = {}
@@ -272,14 +272,6 @@ class Studies(ServiceBase):
         }
         return Computed(key, body, best, plans)
 
-    def _estimate(self, session_id: str, revision: int) -> np.ndarray:
-        """A participant's learned weights; the session row (with its learner state) is read only on a miss."""
-        with self._cache_lock:
-            hit = self._estimates.get((session_id, revision))
-        if hit is not None:
-            return hit.copy()
-        return self.weights(self.load(session_id))
-
     @staticmethod
     def _plan_out(scen: Scenario, plan: consensus.GroupPlan, rule: str, n: int, w: np.ndarray | None) -> dict[str, Any]:
         return {
@@ -316,7 +308,7 @@ class Studies(ServiceBase):
         done = self.study_computed(study)
         with self._study_lock:
             if not done.maps and done.body["consensus"] is not None:
-                base = self.basemap(study.scenario)
+                base = self.scenarios.basemap(study.scenario)
                 imp = done.body["consensus"]["importance"]
                 for name in PLANS:
                     done.maps[name] = maps.render(base, done.body[name]["tours"], importance=imp)

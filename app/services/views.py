@@ -1,7 +1,9 @@
-"""What the question, result and study pages show, built from a session's stored question, its result, or a
-study's computed view.
+"""What the question, result, study and admin pages show, built from a session's stored question, its result, a
+study's computed view, or the lists of sessions, studies and scenarios.
 
-The pages' templates only lay these out: per option its map, per robot its colour, length and budget, the
+:class:`Views` is the service the routes of these pages call: it asks the loop for the current question, the
+results for the result, the studies for their view, and puts together what the page shows. The pages'
+templates only lay these out: per option its map, per robot its colour, length and budget, the
 visits per region side by side and, above the maps, one sentence saying in words how plan B's visits differ
 from plan A's; on the result page the regions by importance with their weights per decay; on a study's
 dashboard the participants x regions heat map, the two group plans on maps and the shares.
@@ -16,7 +18,12 @@ from core import learning
 
 from .. import geo, maps
 from ..models import QueryRow, SessionRow, StudyRow
-from .base import ServiceBase
+from .export import Admin
+from .loop import Loop
+from .results import Results
+from .scenarios import Scenarios
+from .sessions import Sessions
+from .studies import Studies
 
 
 def robot_rows(lengths_m: Sequence[float], budgets_m: Sequence[float]) -> list[dict[str, Any]]:
@@ -78,10 +85,47 @@ def difference_sentence(visits_a: Sequence[Mapping[str, Any]], visits_b: Sequenc
     return f"Compared with plan A, plan B {listed}."
 
 
-class Views(ServiceBase):
+class Views:
+    """What the pages show, put together from the services that hold it."""
+
+    def __init__(
+        self,
+        scenarios: Scenarios,
+        sessions: Sessions,
+        loop: Loop,
+        results: Results,
+        admin: Admin,
+        studies: Studies,
+    ) -> None:
+        self.scenarios = scenarios
+        self.sessions = sessions
+        self.loop = loop
+        self.results = results
+        self.admin = admin
+        self.studies = studies
+
+    def question_page(self, sess: SessionRow) -> dict[str, Any] | None:
+        """What the question page shows of the current question (computed and stored when the session has none;
+        the next ones are computed ahead, a person will look at the maps), or None once the session is done."""
+        cur = self.loop.current(sess, browser=True)
+        if cur.done:
+            return None
+        q = cur.query
+        assert q is not None  # not done
+        scenario = cur.session.scenario
+        return {
+            "session": cur.session,
+            "query": q,
+            **self.question_view(cur.session, q),
+            "scenario_name": scenario.name,
+            "attribution": scenario.attribution,
+            # Before the first answer on a drawn or uploaded map: what placing it in water did.
+            "placed": self.scenarios.placement(scenario) if cur.session.answered == 0 else None,
+        }
+
     def question_view(self, sess: SessionRow, q: QueryRow) -> dict[str, Any]:
         """The question page's two options (map, robots, visits) and the visits per region side by side."""
-        parts = self.question_maps(sess, q)
+        parts = self.loop.question_maps(sess, q)
         options = [
             {
                 "side": side,
@@ -104,7 +148,7 @@ class Views(ServiceBase):
     def result_view(self, sess: SessionRow) -> dict[str, Any]:
         """The result page's result, its importance bars (largest first), decays, robots, map and the field
         team's plan (:func:`app.geo.waypoints`, one table per robot)."""
-        res = self.result(sess)
+        res = self.results.result(sess)
         importance = [r["importance"] for r in res["importance"]]
         top = max(importance) if importance else 0.0
         gammas = sorted({w["gamma"] for w in res["weights"]})
@@ -124,21 +168,35 @@ class Views(ServiceBase):
             ),
             key=lambda b: -b["importance"],
         )
-        the_map = maps.render(self.basemap(sess.scenario), res["tours"], importance=importance)
+        the_map = maps.render(self.scenarios.basemap(sess.scenario), res["tours"], importance=importance)
         robots = robot_rows(res["lengths_m"], res["budgets_m"])
         tours = learning.LearnerState.from_dict(sess.state).tours()
         plan = [
-            {**r, "stops": stops} for r, stops in zip(robots, geo.waypoints(self.scenario_of(sess), tours), strict=True)
+            {**r, "stops": stops}
+            for r, stops in zip(robots, geo.waypoints(self.sessions.scenario_of(sess), tours), strict=True)
         ]
         return {"result": res, "bars": bars, "gammas": gammas, "robots": robots, "map": the_map, "plan": plan}
+
+    def study_page(self, study_id: str) -> dict[str, Any]:
+        """The study dashboard of ``study_id`` (NotFound when there is none): the study and its view."""
+        study = self.studies.study_row(study_id)
+        return {"study": study, **self.study_view(study), "attribution": study.scenario.attribution}
 
     def study_view(self, study: StudyRow) -> dict[str, Any]:
         """The study dashboard: progress and importance per participant (heat map cells coloured on one scale
         for the whole table), each group plan with its map and robots, and the shares; built once per change."""
-        done, the_maps = self.study_maps(study)
+        done, the_maps = self.studies.study_maps(study)
         if done.view is None:
             done.view = self._study_view(study, done.body, the_maps)
         return done.view
+
+    def admin_view(self) -> dict[str, Any]:
+        """The signed-in admin page's lists: every session, every study with its participants, the scenarios."""
+        return {
+            "sessions": self.admin.all_sessions(),
+            "studies": [(st, self.studies.participants(st)) for st in self.studies.all_studies()],
+            "scenarios": [self.scenarios.scenario_info(r) for r in self.scenarios.list_scenarios()],
+        }
 
     @staticmethod
     def _study_view(study: StudyRow, body: dict[str, Any], the_maps: dict[str, maps.MapParts]) -> dict[str, Any]:

@@ -1,6 +1,6 @@
 """Fixtures of the app tests: a real TourPref server (``tools.local_server``: uvicorn in a subprocess on a
 free port, a temporary SQLite file) where real server behaviour is at stake, the same app in the test's
-process (``tests.inprocess``: TestClient) where it is not, an in-process Service, the demo's dimensions, a
+process (``tests.inprocess``: TestClient) where it is not, in-process services, the demo's dimensions, a
 small upload, and Debian's headless Chromium (through Playwright) with a page that records script errors and
 axe-core's check of a page.
 """
@@ -18,7 +18,7 @@ from tests.inprocess import InProcessServer
 from tools.local_server import Server
 
 if TYPE_CHECKING:
-    from app.services import Service
+    from app.services import Services
 
 ADMIN_TOKEN = "test-admin-token-7f3a"
 
@@ -114,23 +114,23 @@ def sea_upload(name: str = "Green Island reefs") -> dict:
 
 
 @pytest.fixture
-def make_service(tmp_path: Path) -> Iterator[Callable[..., Service]]:
-    """``make_service(data_dir=tmp_path, **env)`` -> an in-process Service on a migrated SQLite file, with the
-    built-ins inserted; its prefetch pool and database engine are closed at the end of the test."""
+def make_services(tmp_path: Path) -> Iterator[Callable[..., Services]]:
+    """``make_services(data_dir=tmp_path, **env)`` -> the app's services in process on a migrated SQLite file,
+    with the built-ins inserted; their prefetch pool and database engine are closed at the end of the test."""
     from app.config import Settings
     from app.db import make_engine, make_sessionmaker
     from app.main import migrate
-    from app.services import Service
+    from app.services import Services
 
-    made: list[tuple[Service, object]] = []
+    made: list[tuple[Services, object]] = []
 
-    def make(data_dir: Path | None = None, **env: str) -> Service:
+    def make(data_dir: Path | None = None, **env: str) -> Services:
         settings = Settings.from_env({"TOURPREF_DATA_DIR": str(data_dir or tmp_path), **env})
         migrate(settings)
         engine = make_engine(settings.database_url)
-        svc = Service(settings, make_sessionmaker(engine))
+        svc = Services(settings, make_sessionmaker(engine))
         made.append((svc, engine))
-        svc.ensure_builtins()
+        svc.scenarios.ensure_builtins()
         return svc
 
     yield make

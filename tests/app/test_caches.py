@@ -67,7 +67,7 @@ def app(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[FastAPI, Tes
 @pytest.mark.slow
 def test_every_cache_stays_within_its_bound_over_1000_sessions(app) -> None:
     application, client = app
-    svc = application.state.service
+    svc = application.state.services
     cat = svc.catalog
     up = client.post("/api/v1/scenarios", json=point_upload(POINTS, seed=0))
     assert up.status_code == 201, up.text
@@ -99,19 +99,19 @@ def test_every_cache_stays_within_its_bound_over_1000_sessions(app) -> None:
         "Catalog._base": (cat._base, catalog.BASE_CACHE_BYTES),
         "Catalog._fleet": (cat._fleet, catalog.FLEET_CACHE_BYTES),
         "Catalog._display": (cat._display, catalog.DISPLAY_CACHE_BYTES),
-        "Service._rendered": (svc._rendered, RENDERED_CACHE_BYTES),
-        "Service._estimates": (svc._estimates, ESTIMATE_CACHE_SIZE),
+        "Loop._rendered": (svc.loop._rendered, RENDERED_CACHE_BYTES),
+        "Results._estimates": (svc.results._estimates, ESTIMATE_CACHE_SIZE),
         "Prefetch._futures": (svc.prefetch._futures, PREFETCH_CACHE_SIZE),
     }
     for name, (cache, bound) in caches.items():
         assert cache.maxsize == bound, name
         assert len(cache) <= cache.currsize <= bound, name  # currsize is the count or the estimated bytes
-    assert scenario_id in cat._base and scenario_id in cat._display and len(svc._rendered) == 1
-    assert len(svc._estimates) == 30
+    assert scenario_id in cat._base and scenario_id in cat._display and len(svc.loop._rendered) == 1
+    assert len(svc.results._estimates) == 30
 
     # The fleet bound was reached: fleets were evicted and the cache is full to within one fleet's size.
     fleet = max(e.nbytes for e in cat._fleet.values())
-    assert fleet == catalog.fleet_nbytes(svc.scenario_of(svc.load(last["id"]))) > 700_000
+    assert fleet == catalog.fleet_nbytes(svc.sessions.scenario_of(svc.sessions.load(last["id"]))) > 700_000
     assert len(cat._fleet) < SESSIONS and cat._fleet.currsize > cat._fleet.maxsize - fleet
     print(
         f"\nfleet cache: {len(cat._fleet)} of {SESSIONS} fleets, {cat._fleet.currsize / 2**20:.1f} MiB "
@@ -150,16 +150,16 @@ def test_prefetch_keeps_at_most_its_bound_of_jobs() -> None:
         pf.close()
 
 
-def test_rendered_maps_are_bounded_in_bytes(make_service) -> None:
-    svc = make_service(TOURPREF_PREFETCH="0")
+def test_rendered_maps_are_bounded_in_bytes(make_services) -> None:
+    svc = make_services(TOURPREF_PREFETCH="0")
     pair = {"A": MapParts("<div>" + "a" * 2**20, "b" * 1000), "B": MapParts("<div>" + "c" * 2**20, "")}  # 2 MiB
     size = maps_nbytes(pair)
     for i in range(64):
-        svc._remember_maps(f"q{i}", pair)
-    assert svc._rendered.currsize <= RENDERED_CACHE_BYTES
-    assert len(svc._rendered) == RENDERED_CACHE_BYTES // size
-    assert "q63" in svc._rendered and "q0" not in svc._rendered  # the newest kept, the oldest evicted
+        svc.loop._remember_maps(f"q{i}", pair)
+    assert svc.loop._rendered.currsize <= RENDERED_CACHE_BYTES
+    assert len(svc.loop._rendered) == RENDERED_CACHE_BYTES // size
+    assert "q63" in svc.loop._rendered and "q0" not in svc.loop._rendered  # the newest kept, the oldest evicted
     # Maps larger than the whole cache are not kept (and evict nothing); the page draws them again.
     huge = {"A": MapParts("x" * RENDERED_CACHE_BYTES, ""), "B": MapParts("", "")}
-    svc._remember_maps("huge", huge)
-    assert "huge" not in svc._rendered and "q63" in svc._rendered
+    svc.loop._remember_maps("huge", huge)
+    assert "huge" not in svc.loop._rendered and "q63" in svc.loop._rendered

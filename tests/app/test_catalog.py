@@ -62,18 +62,18 @@ def test_parse_depot_names_the_problem(depot, named) -> None:
 
 
 @pytest.mark.parametrize("upload", [small_upload, sea_upload], ids=["air", "water"])
-def test_upload_is_rebuilt_exactly_from_its_stored_parts(make_service, upload) -> None:
+def test_upload_is_rebuilt_exactly_from_its_stored_parts(make_services, upload) -> None:
     """What the upload built is what a fresh process rebuilds from the stored row (GeoJSON, depot, seed, and by
     water the placement and routes): a restarted server asks the same questions on the same points and
     distances. The seed is part of it: another seed places other points."""
     data = upload()
     depot = data.pop("depot")
-    svc = make_service(TOURPREF_PREFETCH="0")
+    svc = make_services(TOURPREF_PREFETCH="0")
     built, _ = catalog.build_upload(data, depot, name="x", seed=7, settings=svc.settings, travel=data["travel"])
-    row = svc.create_scenario(data, depot, name="x", seed=7)
-    restarted = make_service(TOURPREF_PREFETCH="0", data_dir=svc.settings.data_dir)  # new caches, same database
+    row = svc.scenarios.create_scenario(data, depot, name="x", seed=7)
+    restarted = make_services(TOURPREF_PREFETCH="0", data_dir=svc.settings.data_dir)  # new caches, same database
     assert restarted.catalog._get(restarted.catalog._base, row.id) is None
-    rebuilt = restarted.catalog.base(restarted.scenario_row(row.id))
+    rebuilt = restarted.catalog.base(restarted.scenarios.scenario_row(row.id))
     assert np.array_equal(rebuilt.points, built.points) and np.array_equal(rebuilt.dist, built.dist)
     assert np.array_equal(rebuilt.point_region, built.point_region) and np.array_equal(rebuilt.starts, built.starts)
     assert [r.name for r in rebuilt.regions] == [r.name for r in built.regions]
@@ -118,16 +118,16 @@ def _point(lon: float, lat: float, role: str, robot: int | None = None) -> dict:
     ],
 )
 def test_an_upload_is_the_scenario_it_places_in_the_request_that_stores_it_and_after_a_restart(
-    make_service, tmp_path, points, depot, starts, ends
+    make_services, tmp_path, points, depot, starts, ends
 ) -> None:
     """The storing request keeps the scenario it built (:meth:`Catalog.adopt`) and another process rebuilds it
     from the row: both are the fleet the file places, and the same scenario to every planner."""
-    svc = make_service(tmp_path, TOURPREF_PREFETCH="0")
+    svc = make_services(tmp_path, TOURPREF_PREFETCH="0")
     data = small_upload()
     data = {"type": "FeatureCollection", "features": data["features"] + points, "travel": "air"}
-    row = svc.create_scenario(data, depot, name="placed", seed=4)
+    row = svc.scenarios.create_scenario(data, depot, name="placed", seed=4)
     kept = svc.catalog._base[row.id].value  # the scenario the upload was checked with, not rebuilt
-    rebuilt = make_service(tmp_path, TOURPREF_PREFETCH="0").catalog.base(svc.scenario_row(row.id))
+    rebuilt = make_services(tmp_path, TOURPREF_PREFETCH="0").catalog.base(svc.scenarios.scenario_row(row.id))
     for scen in (kept, rebuilt):
         assert scen.starts.tolist() == starts and scen.ends.tolist() == ends
     assert library.scenario_key(rebuilt) == library.scenario_key(kept)

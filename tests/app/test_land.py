@@ -48,16 +48,16 @@ def test_the_open_ocean_has_no_land() -> None:
     assert land.land_for(np.array([[-130.0, -40.0], [-129.9, -39.9]])) == {"type": "MultiPolygon", "coordinates": []}
 
 
-def test_land_is_stored_with_an_upload_and_clipped_for_a_builtin_when_first_drawn(make_service) -> None:
-    svc = make_service()
-    row = svc.create_scenario(small_upload(), [146.0, -18.0], name="upload")
+def test_land_is_stored_with_an_upload_and_clipped_for_a_builtin_when_first_drawn(make_services) -> None:
+    svc = make_services()
+    row = svc.scenarios.create_scenario(small_upload(), [146.0, -18.0], name="upload")
     with svc.factory() as db:
         stored = {r.id: r.land for r in db.scalars(select(ScenarioRow)).all()}
     # An upload is clipped when it is created; the built-ins wait for their first map (a server starts fast).
     assert set(stored) == {"demo", "gbr17", row.id}
     assert stored[row.id] is not None and stored["demo"] is None and stored["gbr17"] is None
-    assert svc.land(svc.scenario_row("gbr17")) == land.land_of(G.gbr17(travel="water"))
-    fresh = make_service()  # another process: nothing cached, the clipped land read back from the database
+    assert svc.scenarios.land(svc.scenarios.scenario_row("gbr17")) == land.land_of(G.gbr17(travel="water"))
+    fresh = make_services()  # another process: nothing cached, the clipped land read back from the database
     with fresh.factory() as db:
         assert db.scalar(select(ScenarioRow.land).where(ScenarioRow.id == "gbr17")) == land.land_of(
             G.gbr17(travel="water")
@@ -65,7 +65,7 @@ def test_land_is_stored_with_an_upload_and_clipped_for_a_builtin_when_first_draw
     # A row stored before land was kept (or whose land was cleared) gets it when its map is drawn, and keeps it.
     with svc.factory() as db, db.begin():
         db.execute(update(ScenarioRow).where(ScenarioRow.id == row.id).values(land=None))
-    assert fresh.land(fresh.scenario_row(row.id)) == stored[row.id]
+    assert fresh.scenarios.land(fresh.scenarios.scenario_row(row.id)) == stored[row.id]
     with fresh.factory() as db:
         assert db.scalar(select(ScenarioRow.land).where(ScenarioRow.id == row.id)) == stored[row.id]
 

@@ -281,20 +281,21 @@ def test_openapi_documents_the_study_routes_their_errors_and_links(server: Serve
     assert not any(p.startswith(("/join", "/admin/studies")) for p in paths)  # pages stay out of the API docs
 
 
-def test_the_view_is_computed_once_per_change(make_service) -> None:
-    svc = make_service(TOURPREF_PREFETCH="0")
-    st = svc.create_study("demo", label="cache", robots=2, questions=3, user_model="noisy")
-    sess, _ = svc.join_study(st.id)
-    cur = svc.current(sess)
-    svc.answer(cur.session, cur.query.id, "A")
-    first = svc.study_computed(st)
-    assert svc.study_computed(svc.study_row(st.id)) is first  # a view reads the cache
-    assert svc.study_view(st) is svc.study_view(st)  # the dashboard's layout too
-    cur = svc.current(svc.load(sess.id))
-    svc.answer(cur.session, cur.query.id, "B")
-    second = svc.study_computed(st)
+def test_the_view_is_computed_once_per_change(make_services) -> None:
+    svc = make_services(TOURPREF_PREFETCH="0")
+    st = svc.studies.create_study("demo", label="cache", robots=2, questions=3, user_model="noisy")
+    sess, _ = svc.studies.join_study(st.id)
+    cur = svc.loop.current(sess)
+    svc.loop.answer(cur.session, cur.query.id, "A")
+    first = svc.studies.study_computed(st)
+    assert svc.studies.study_computed(svc.studies.study_row(st.id)) is first  # a view reads the cache
+    assert svc.views.study_view(st) is svc.views.study_view(st)  # the dashboard's layout too
+    cur = svc.loop.current(svc.sessions.load(sess.id))
+    svc.loop.answer(cur.session, cur.query.id, "B")
+    second = svc.studies.study_computed(st)
     assert second is not first and second.body["sessions"][0]["answered"] == 2
     # The person's own best plan was planned again for their new weights; nobody else's was kept stale.
     assert set(second.best) == {(sess.id, 2)}
-    svc.close_study(st.id)
-    assert svc.study_computed(svc.study_row(st.id)) is not second  # the study's status is part of the key
+    svc.studies.close_study(st.id)
+    # The study's status is part of the key.
+    assert svc.studies.study_computed(svc.studies.study_row(st.id)) is not second

@@ -40,10 +40,10 @@ def _too_near(lines_lonlat, proj, land, margin):
     return int(shapely.dwithin(legs, land, margin * 0.999).sum())
 
 
-def test_an_upload_by_water_is_placed_in_water_and_says_what_moved(make_service) -> None:
-    svc = make_service(TOURPREF_PREFETCH="0")
-    row = svc.create_scenario(sea_upload(), [145.7806, -16.9211], name="reefs")
-    info = svc.scenario_info(row, note=True)
+def test_an_upload_by_water_is_placed_in_water_and_says_what_moved(make_services) -> None:
+    svc = make_services(TOURPREF_PREFETCH="0")
+    row = svc.scenarios.create_scenario(sea_upload(), [145.7806, -16.9211], name="reefs")
+    info = svc.scenarios.scenario_info(row, note=True)
     assert info["travel"] == "water" and info["margin_m"] == sea.MARGIN_M
     note = info["travel_note"]
     depot = [m for m in note["moved"] if m["what"] == "the depot"]
@@ -51,9 +51,9 @@ def test_an_upload_by_water_is_placed_in_water_and_says_what_moved(make_service)
     assert "the depot was on land" in placement_sentence(note).lower()
     with svc.factory() as db:
         assert db.scalar(select(ScenarioRow.water).where(ScenarioRow.id == row.id))  # stored with the row
-    detail = svc.scenario_info(row, detail=True)
+    detail = svc.scenarios.scenario_info(row, detail=True)
     assert len(detail["dist_m"]) == svc.catalog.base(row).n_nodes  # a script can rebuild the distances
-    again = json.loads(svc.scenario_file(row).body)
+    again = json.loads(svc.scenarios.scenario_file(row).body)
     assert again["travel"] == "water" and again["margin_m"] == sea.MARGIN_M
 
 
@@ -76,25 +76,25 @@ def test_an_upload_by_water_is_placed_in_water_and_says_what_moved(make_service)
     ],
     ids=["depot inland", "every point on land", "travel", "margin below 0", "margin not a number"],
 )
-def test_an_upload_that_cannot_sail_is_refused_naming_why_and_stores_nothing(make_service, change, message) -> None:
-    svc = make_service(TOURPREF_PREFETCH="0")
+def test_an_upload_that_cannot_sail_is_refused_naming_why_and_stores_nothing(make_services, change, message) -> None:
+    svc = make_services(TOURPREF_PREFETCH="0")
     before = _rows(svc)
     data = {**sea_upload(), **change}
     with pytest.raises(BadInput, match=message):
-        svc.create_scenario(data, data["depot"], name="bad")
+        svc.scenarios.create_scenario(data, data["depot"], name="bad")
     assert _rows(svc) == before
 
 
-def test_air_is_kept_when_asked_for(make_service) -> None:
-    svc = make_service(TOURPREF_PREFETCH="0")
-    row = svc.create_scenario({**sea_upload(), "travel": "air"}, [145.7806, -16.9211], name="flying")
+def test_air_is_kept_when_asked_for(make_services) -> None:
+    svc = make_services(TOURPREF_PREFETCH="0")
+    row = svc.scenarios.create_scenario({**sea_upload(), "travel": "air"}, [145.7806, -16.9211], name="flying")
     scen = svc.catalog.base(row)
     assert row.travel == "air" and scen.routes is None
-    assert svc.scenario_info(row)["margin_m"] is None
+    assert svc.scenarios.scenario_info(row)["margin_m"] is None
 
 
 def _first_question_lines(svc, sess):
-    cur = svc.current(sess)
+    cur = svc.loop.current(sess)
     assert cur.query is not None
     lines = []
     for opt in cur.query.options.values() if isinstance(cur.query.options, dict) else cur.query.options:
@@ -105,12 +105,12 @@ def _first_question_lines(svc, sess):
     return lines
 
 
-def test_questions_results_and_field_files_keep_clear_of_the_shore(make_service) -> None:
+def test_questions_results_and_field_files_keep_clear_of_the_shore(make_services) -> None:
     """An upload round Green Island and a drawing round Fitzroy Island: both options of the first question, the
     result's GeoJSON and GPX routes: no drawn leg comes within the margin of the GSHHG full-resolution land."""
-    svc = make_service(TOURPREF_PREFETCH="0")
-    row = svc.create_scenario(sea_upload(), [145.7806, -16.9211], name="reefs")
-    up, _ = svc.create_session(row.id, robots=2, questions=3, user_model="deterministic")
+    svc = make_services(TOURPREF_PREFETCH="0")
+    row = svc.scenarios.create_scenario(sea_upload(), [145.7806, -16.9211], name="reefs")
+    up, _ = svc.sessions.create_session(row.id, robots=2, questions=3, user_model="deterministic")
     drawing = {
         "type": "FeatureCollection",
         "features": [
@@ -137,21 +137,21 @@ def test_questions_results_and_field_files_keep_clear_of_the_shore(make_service)
         ],
         "depot": [145.7806, -16.9211],
     }
-    drawn, _ = svc.create_drawn_session(
+    drawn, _ = svc.sessions.create_drawn_session(
         drawing, name="drawn", robots=1, budgets=None, questions=3, user_model="deterministic"
     )
     for sess in (up, drawn):
-        scen = svc.scenario_of(sess)
+        scen = svc.sessions.scenario_of(sess)
         proj, land = _land_near(scen)
         margin = scen.routes.margin_m
         lines = _first_question_lines(svc, sess)
         assert lines and _too_near(lines, proj, land, margin) == 0
         straight = [scen.nodes[[a, b]] for a in range(scen.n_nodes) for b in range(a + 1, scen.n_nodes)]
         assert _too_near(straight, proj, land, 0.0) > 0  # the straight legs here do cross land
-        fc = json.loads(svc.tours_file(svc.load(sess.id), "geojson").body)
+        fc = json.loads(svc.results.tours_file(svc.sessions.load(sess.id), "geojson").body)
         result = [f["geometry"]["coordinates"] for f in fc["features"] if f["properties"]["kind"] == "tour"]
         assert _too_near(result, proj, land, margin) == 0
-        gpx = ET.fromstring(svc.tours_file(svc.load(sess.id), "gpx").body)
+        gpx = ET.fromstring(svc.results.tours_file(svc.sessions.load(sess.id), "gpx").body)
         routes = [
             [[float(p.get("lon")), float(p.get("lat"))] for p in r.findall("g:rtept", NS)]
             for r in gpx.findall("g:rte", NS)

@@ -22,7 +22,7 @@ from app.cli import main as cli
 from app.config import ROOT, Settings
 from app.db import make_engine, make_sessionmaker
 from app.main import migrate
-from app.services import Service
+from app.services import Services
 
 from .conftest import Backend
 from .test_faults import Answerer, start_session
@@ -100,19 +100,19 @@ def test_backup_while_users_answer_has_every_answer_acknowledged_before_it(tmp_p
         f"{after_backup} acknowledged when it finished, {n_total} at the end"
     )
 
-    # The backup is a working database: a fresh Service on a copy of it serves every session where it stopped.
+    # The backup is a working database: fresh services on a copy of it serve every session where it stopped.
     restored = tmp_path / "restored"
     restored.mkdir()
     shutil.copy(target, restored / "tourpref.sqlite3")
     settings = Settings.from_env({"TOURPREF_DATA_DIR": str(restored), "TOURPREF_PREFETCH": "0"})
     migrate(settings)
     engine = make_engine(settings.database_url)
-    svc = Service(settings, make_sessionmaker(engine))
+    svc = Services(settings, make_sessionmaker(engine))
     try:
         for u in users:
-            sess = svc.authenticate(u.created["id"], u.created["token"])  # the token hashes came along
-            assert [(a.query_id, a.choice, a.k) for a in svc.answers(sess)] == in_backup[sess.id]
-            cur = svc.current(sess)
+            sess = svc.sessions.authenticate(u.created["id"], u.created["token"])  # the token hashes came along
+            assert [(a.query_id, a.choice, a.k) for a in svc.sessions.answers(sess)] == in_backup[sess.id]
+            cur = svc.loop.current(sess)
             assert cur.done == (sess.status != "active")
             if not cur.done:
                 assert cur.query.k == sess.answered + 1
@@ -132,9 +132,9 @@ def live(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     settings = Settings.from_env()
     migrate(settings)
     engine = make_engine(settings.database_url)
-    svc = Service(settings, make_sessionmaker(engine))
-    svc.ensure_builtins()
-    svc.create_session("demo", robots=1, questions=2, user_model="noisy", seed=1)
+    svc = Services(settings, make_sessionmaker(engine))
+    svc.scenarios.ensure_builtins()
+    svc.sessions.create_session("demo", robots=1, questions=2, user_model="noisy", seed=1)
     engine.dispose()
     return data / "tourpref.sqlite3"
 

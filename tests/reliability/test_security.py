@@ -57,27 +57,27 @@ def test_tokens_come_from_secrets_and_are_compared_in_constant_time(tmp_path: Pa
     monkeypatch.setattr(sessions.hmac, "compare_digest", compare_digest)
     settings = Settings.from_env({"TOURPREF_DATA_DIR": str(tmp_path), "TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN})
     app = create_app(settings)
-    svc = app.state.service
+    svc = app.state.services
     try:
-        a, token_a = svc.create_session("demo", robots=1, questions=2, user_model="noisy", seed=1)
-        b, token_b = svc.create_session("demo", robots=1, questions=2, user_model="noisy", seed=1)
+        a, token_a = svc.sessions.create_session("demo", robots=1, questions=2, user_model="noisy", seed=1)
+        b, token_b = svc.sessions.create_session("demo", robots=1, questions=2, user_model="noisy", seed=1)
         assert made[-2:] == [token_a, token_b] and token_a != token_b
         assert len(token_a) >= 32  # 24 random bytes, URL-safe base64
         raw = (tmp_path / "tourpref.sqlite3").read_bytes() + b"".join(p.read_bytes() for p in tmp_path.glob("*-wal"))
         assert token_a.encode() not in raw and sessions.hash_token(token_a).encode() in raw
 
         compared.clear()
-        assert svc.authenticate(a.id, token_a).id == a.id
+        assert svc.sessions.authenticate(a.id, token_a).id == a.id
         for sid, tok in ((a.id, token_b), ("0" * 16, token_a), (a.id, token_a[:-1])):
             with pytest.raises(NotFound) as exc:
-                svc.authenticate(sid, tok)
+                svc.sessions.authenticate(sid, tok)
             assert exc.value.message == sessions.NOT_FOUND  # the same answer for a missing id and a wrong token
         assert len(compared) == 4  # once per check, including the unknown id (against a dummy hash)
         assert all(len(x) == len(y) == 64 for x, y in compared)
         compared.clear()
         with pytest.raises(Unauthorized):
-            svc.check_admin("not the admin token")
-        svc.check_admin(ADMIN_TOKEN)
+            svc.admin.check_admin("not the admin token")
+        svc.admin.check_admin(ADMIN_TOKEN)
         assert len(compared) == 2
     finally:
         svc.prefetch.close()  # create_app started the prefetch process; no lifespan runs here to stop it
