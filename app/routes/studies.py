@@ -47,8 +47,8 @@ def out(request: Request, studies: Studies, study: StudyRow) -> dict[str, Any]:
 
 
 def check_admin(request: Request, token: str | None) -> None:
-    """401 or 403 unless ``token`` is the admin token. Called first in the route's body, not as a dependency,
-    so that a request that fails validation gets its 422 whatever its token, as every admin route answers."""
+    """401 or 403 unless ``token`` is the admin token. Called first in the route's body, not as a dependency:
+    FastAPI runs dependencies before it validates the request, and a request that fails validation gets 422."""
     services(request).admin.check_admin(token)
 
 
