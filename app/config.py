@@ -14,6 +14,7 @@ variable                     default                                    meaning
 ``TOURPREF_PORT``            ``8000``                                   port ``tourpref serve`` binds (1..65535)
 ``TOURPREF_RATE_SESSIONS``   ``120/minute``                             new sessions per client address and process
 ``TOURPREF_RATE_SCENARIOS``  ``60/minute``                              scenario uploads per client address and process
+``TOURPREF_READY_DELAY``     ``0`` (seconds)                            a server's extra wait before it is ready (tests)
 ===========================  =========================================  ===============================================
 
 Settings are read once into a frozen :class:`Settings`; the app never reads the environment after start.
@@ -79,6 +80,7 @@ EXPECTED = {
     "prefetch": "0 or 1 (or true/false, yes/no, on/off)",
     "port": "an integer in 1..65535",
     "host": "an address to bind, such as 127.0.0.1 or 0.0.0.0",
+    "ready_delay": "a number of seconds in 0..600",
 }
 
 
@@ -178,6 +180,9 @@ class Settings(BaseSettings):
     #: process (app/ratelimit.py); None: no limit.
     rate_sessions: Rate = Field(DEFAULT_RATE_SESSIONS, validate_default=True)
     rate_scenarios: Rate = Field(DEFAULT_RATE_SCENARIOS, validate_default=True)
+    #: Seconds a server (``create_app(background=True)``) stays "starting" (503 + Retry-After) after its kernels
+    #: are loaded: a test's way to hold that window open without a fresh cache. 0 in production.
+    ready_delay: float = Field(0.0, ge=0.0, le=600.0)
     max_regions: int = MAX_REGIONS
     max_coordinates: int = MAX_COORDINATES
     max_vertices: int = MAX_VERTICES

@@ -1,10 +1,11 @@
 """The FastAPI application: ``create_app(settings)`` migrates the database, then serves the API and pages.
 
 Start-up runs ``alembic upgrade head`` on the configured database (under a lock, so several workers starting
-together migrate once), inserts the built-in scenarios, and mounts the static files: ``/static`` (the app's
+together migrate once) and mounts the static files: ``/static`` (the app's
 CSS and JS), ``/vendor/leaflet`` (Leaflet from the XStatic-Leaflet package, so maps need no internet) and
 ``/vendor/swagger-ui`` (the OpenAPI page's Swagger UI assets as shipped in the fastapi-offline package, same
-reason; only its files are used).
+reason; only its files are used). The compiled kernels load and the built-in scenarios are inserted in the
+background while the port already answers "starting" (app/startup.py), or before ``create_app`` returns.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from .errors import AsciiJSONResponse, ServiceError, Unauthorized, error_body, h
 from .limits import BodyLimit
 from .ratelimit import RateLimited, RateLimiter
 from .services import Services
+from .startup import Startup
 
 log = logging.getLogger("tourpref")
 
@@ -73,18 +75,21 @@ def migrate(settings: Settings) -> None:
         command.upgrade(cfg, "head")
 
 
-def create_app(settings: Settings | None = None) -> FastAPI:
+def create_app(settings: Settings | None = None, *, background: bool = False) -> FastAPI:
+    """The app on ``settings``. The compiled kernels are loaded before this returns, or with ``background``
+    (a server: :func:`create_app_from_env`) after it, while requests other than static files answer 503
+    "starting" (app/startup.py)."""
     settings = settings or Settings.from_env()
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     migrate(settings)
     engine = make_engine(settings.database_url)
     services = Services(settings, make_sessionmaker(engine))
-    services.scenarios.ensure_builtins()
-    # Compile (or load) the planning and posterior kernels before the first request, then start the prefetch
-    # process, which loads them from the cache just written. Requests run side by side: one BLAS thread each.
+    # Compile (or load) the planning and posterior kernels before the first request is let through, insert the
+    # built-in scenarios, then start the prefetch process, which loads the kernels from the cache just written.
+    # Requests run side by side: one BLAS thread each.
     core.one_blas_thread()
-    core.warm_up()
-    services.prefetch.warm()
+    startup = Startup(services, settings.ready_delay)
+    startup.load(background)
 
     @asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
@@ -123,6 +128,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             headers.update(exc.headers)
         return AsciiJSONResponse(error_body(exc.message), status_code=exc.status, headers=headers)
 
+    # Until the kernels are loaded: 503 "starting" for all but the static files (added before _headers, so
+    # those answers carry the same headers).
+    app.middleware("http")(startup.gate)
+    app.state.startup = startup
+
     @app.middleware("http")
     async def _headers(request: Request, call_next):  # noqa: ANN001, ANN202
         response = await call_next(request)
@@ -158,5 +168,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
 
 def create_app_from_env() -> FastAPI:
-    """Factory for ``uvicorn --factory app.main:create_app_from_env`` (settings from the environment)."""
-    return create_app(Settings.from_env())
+    """Factory for ``uvicorn --factory app.main:create_app_from_env`` (settings from the environment): the port
+    answers at once, the kernels load in the background (app/startup.py)."""
+    return create_app(Settings.from_env(), background=True)

@@ -40,14 +40,10 @@ def run(args: argparse.Namespace) -> int:
     if args.workers < 1:
         print(f"tourpref serve: --workers must be at least 1, got {args.workers}", file=sys.stderr)
         return 2
-    import time
-
-    import core
-
-    t0 = time.perf_counter()
-    core.warm_up()  # once here, so every worker loads the compiled kernels from the cache
-    print(f"TourPref: planning kernels ready in {time.perf_counter() - t0:.1f} s", flush=True)
     print(f"TourPref on http://{host}:{port}  settings: {settings!r}", flush=True)
+    # The port answers at once; pages say "starting" (503) until the kernels are loaded (app/startup.py). A
+    # first start compiles them, on every core; each worker (and its prefetch process) then loads the cache.
+    print("TourPref: loading the planning kernels (a first start compiles them: about a minute)", flush=True)
     uvicorn.run(
         "app.main:create_app_from_env", factory=True, host=host, port=port, workers=args.workers, log_level="info"
     )

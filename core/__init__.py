@@ -19,7 +19,14 @@ are loaded on first use, so ``import core`` stays cheap (no numba, no numpy) for
 Nothing here imports a web framework or a database: ``app`` depends on ``core``, never the reverse.
 """
 
+import os
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
+
+#: The folder that holds the ``core`` package (its child processes import it from there).
+_ROOT = str(Path(__file__).resolve().parent.parent)
 
 #: The notebook API (:mod:`core.api`), loaded on first access.
 __all__ = [
@@ -60,23 +67,123 @@ def __dir__() -> list[str]:
     return sorted({*globals(), *__all__})
 
 
-def warm_up() -> None:
+#: The parts of :func:`warm_up`, longest first (on a fresh install about 50, 17 and 11 s of one core): each
+#: compiles the kernels of files of its own, so they compile side by side in processes of their own.
+WARM_PARTS = ("planning", "water", "learning")
+
+#: Seconds between two calls of :func:`warm_up`'s ``progress`` while it compiles.
+PROGRESS_EVERY_S = 5.0
+
+
+def warm_up(processes: int = 1, progress: Callable[[float], None] | None = None) -> None:
     """Compile (or load from the on-disk cache, :mod:`core._jit`) every numba kernel of ``core``, so the first
     question a server answers does not wait for compilation. Tens of seconds on a fresh install, about a
-    second once the cache exists."""
+    second once the cache exists.
+
+    The first call on a fresh cache compiles under a file lock in the cache folder, then marks the cache
+    complete: processes starting together (a server's workers, its prefetch process, test workers) compile
+    once, the others wait and load the machine code. With ``processes`` > 1 the :data:`WARM_PARTS` compile in
+    that many processes of their own side by side (each writes its kernels to the cache), and this process
+    then loads them. ``progress(seconds so far)`` is called every :data:`PROGRESS_EVERY_S` while this process
+    compiles (never while it only waits or loads)."""
+    import numba
+
+    folder = Path(numba.config.CACHE_DIR)  # type: ignore[attr-defined]  # set by core._jit; numba's stubs omit it
+    done = folder / "complete"
+    if not done.exists():
+        with _exclusive(folder / "compile.lock"):
+            if not done.exists():
+                _compile(processes, progress)
+                done.touch()
+    for part in WARM_PARTS:
+        _warm_part(part)  # loads the machine code (or compiles what the cache lacks, as before the marker)
+
+
+def warm_processes() -> int:
+    """Processes for :func:`warm_up` on this machine: one per usable core, at most one per part."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(cores, len(WARM_PARTS)))
+
+
+@contextmanager
+def _exclusive(path: Path) -> Iterator[None]:
+    try:
+        import fcntl
+    except ImportError:  # no fcntl (Windows): each process compiles what it lacks, as numba alone would
+        yield
+        return
+    with open(path, "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)  # released by the system too if this process dies
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _compile(processes: int, progress: Callable[[float], None] | None) -> None:
+    import subprocess
+    import sys
+    import threading
+    import time
+
+    t0 = time.monotonic()
+    stop = threading.Event()
+
+    def tick() -> None:
+        while not stop.wait(PROGRESS_EVERY_S):
+            if progress is not None:
+                progress(time.monotonic() - t0)
+
+    ticker = threading.Thread(target=tick, name="tourpref-compile-progress", daemon=True)
+    ticker.start()
+    try:
+        if processes <= 1:
+            for part in WARM_PARTS:
+                _warm_part(part)
+            return
+        # Plain child processes (not a pool): a server stopped meanwhile never waits for them at exit.
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [_ROOT, os.environ.get("PYTHONPATH")]))}
+        pending = list(WARM_PARTS)
+        running: list[tuple[str, subprocess.Popen]] = []
+        while pending or running:
+            while pending and len(running) < processes:
+                part = pending.pop(0)
+                code = f"import core; core._warm_part({part!r})"
+                running.append((part, subprocess.Popen([sys.executable, "-c", code], env=env)))
+            time.sleep(0.1)
+            for part, proc in list(running):
+                if proc.poll() is not None:
+                    running.remove((part, proc))
+                    if proc.returncode != 0:
+                        for _, other in running:
+                            other.kill()
+                        raise RuntimeError(f"compiling the {part} kernels failed (exit {proc.returncode})")
+    finally:
+        stop.set()
+
+
+def _warm_part(part: str) -> None:
+    """Run one part of :data:`WARM_PARTS` on tiny inputs, compiling (or loading) its kernels."""
     import numpy as np
 
-    from . import planning
-    from .geography import water
-    from .learning import posterior
-    from .learning.polytope import Polytope
+    if part == "planning":
+        from . import planning
 
-    planning.warm_up()
-    water.warm_up()
-    Polytope(3, [[1.0, -1.0, 0.0]]).sample(2, np.random.default_rng(0), burn=1, thin=1)
-    cuts = np.array([[0.2, -0.1, 0.0, -0.05, 0.1, 0.0]])
-    posterior.particles("decay", 2, 3, cuts, 20.0, 8, 0, moves=2)
-    posterior.particles("simplex", 6, 1, cuts, 20.0, 8, 0, moves=2, shared=None)
+        planning.warm_up()
+    elif part == "water":
+        from .geography import water
+
+        water.warm_up()
+    elif part == "learning":
+        from .learning import posterior
+        from .learning.polytope import Polytope
+
+        Polytope(3, [[1.0, -1.0, 0.0]]).sample(2, np.random.default_rng(0), burn=1, thin=1)
+        cuts = np.array([[0.2, -0.1, 0.0, -0.05, 0.1, 0.0]])
+        posterior.particles("decay", 2, 3, cuts, 20.0, 8, 0, moves=2)
+        posterior.particles("simplex", 6, 1, cuts, 20.0, 8, 0, moves=2, shared=None)
+    else:
+        raise ValueError(f"no warm-up part {part!r} (one of {WARM_PARTS})")
 
 
 def one_blas_thread() -> None:
