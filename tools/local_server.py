@@ -39,7 +39,8 @@ def free_port() -> int:
 
 
 def wait_until_serving(url: str, proc: subprocess.Popen, timeout: float, log: Path) -> None:
-    """Until ``url`` answers ``GET /api/v1/scenarios`` with 200; RuntimeError (quoting ``log``) when the
+    """Until ``url`` answers ``GET /api/v1/scenarios`` with 200 (ready, not only listening: while the kernels
+    load, the port already answers 503 "starting", app/startup.py); RuntimeError (quoting ``log``) when the
     process exits first or ``timeout`` seconds pass."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:

@@ -9,8 +9,10 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
+import httpx
 import pytest
 
 from app.config import ROOT
@@ -81,3 +83,43 @@ def test_serve_listens_where_the_settings_say_and_the_flag_wins(tmp_path: Path) 
         finally:
             os.killpg(proc.pid, signal.SIGTERM)
             proc.wait(timeout=30)
+
+
+@pytest.mark.slow
+def test_serve_answers_at_once_with_503_then_serves_once_the_kernels_are_loaded(tmp_path: Path) -> None:
+    """The port answers while the kernels load: pages and API say 503 "starting" with Retry-After (static files
+    are served), then everything answers as usual. TOURPREF_READY_DELAY holds the window open (the kernels may
+    already be in the cache)."""
+    port = free_port()
+    url = f"http://127.0.0.1:{port}"
+    log = tmp_path / "serve.log"
+    with open(log, "w") as out:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "app.cli", "serve", "--port", str(port)],
+            cwd=ROOT,
+            env=cli_env(tmp_path / "data", TOURPREF_READY_DELAY="10"),
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+    try:
+        first = None
+        while first is None:
+            assert proc.poll() is None, log.read_text()
+            try:
+                first = httpx.get(url + "/api/v1/scenarios", timeout=5)
+            except httpx.TransportError:
+                time.sleep(0.1)
+        page = httpx.get(url + "/", timeout=5)
+        static = httpx.get(url + "/static/app.css", timeout=5)
+        assert first.status_code == 503 and first.headers["Retry-After"].isdigit(), first.text
+        assert first.json()["detail"].startswith("TourPref is starting: compiling the planning kernels")
+        assert page.status_code == 503 and page.headers["Retry-After"].isdigit()
+        assert "TourPref is starting" in page.text and page.headers["content-type"].startswith("text/html")
+        assert static.status_code == 200  # files need no kernel
+        wait_until_serving(url, proc, 300, log)
+        assert httpx.get(url + "/", timeout=30).status_code == 200
+        assert "TourPref: ready" in log.read_text()
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(timeout=30)
