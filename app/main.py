@@ -89,7 +89,9 @@ def create_app(settings: Settings | None = None, *, background: bool = False) ->
     # Requests run side by side: one BLAS thread each.
     core.one_blas_thread()
     startup = Startup(services, settings.ready_delay)
-    startup.load(background)
+    # In the background only when it is worth it: with the cache complete the kernels load in about a second,
+    # before the port opens, so no worker of several ever answers "starting" beside a ready one.
+    startup.load(background and (settings.ready_delay > 0 or not core.kernels_cached()))
 
     @asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:

@@ -6,7 +6,8 @@ seconds, on every core). Meanwhile every page and API request except the static 
 kernels (N s so far)"); a page reloads itself. No request reaches a route before the kernels of this process
 are loaded and its prefetch process has loaded them from the cache just written, so nothing ever runs on a
 half-compiled state. Several workers starting together compile once (core.warm_up's file lock): one compiles,
-the others wait for it and load the machine code.
+the others wait for it and load the machine code. With the cache already complete the kernels load in about
+a second before the port opens (app.main), so several workers never answer unevenly.
 """
 
 from __future__ import annotations

@@ -86,9 +86,7 @@ def warm_up(processes: int = 1, progress: Callable[[float], None] | None = None)
     that many processes of their own side by side (each writes its kernels to the cache), and this process
     then loads them. ``progress(seconds so far)`` is called every :data:`PROGRESS_EVERY_S` while this process
     compiles (never while it only waits or loads)."""
-    import numba
-
-    folder = Path(numba.config.CACHE_DIR)  # type: ignore[attr-defined]  # set by core._jit; numba's stubs omit it
+    folder = _cache_folder()
     done = folder / "complete"
     if not done.exists():
         with _exclusive(folder / "compile.lock"):
@@ -97,6 +95,18 @@ def warm_up(processes: int = 1, progress: Callable[[float], None] | None = None)
                 done.touch()
     for part in WARM_PARTS:
         _warm_part(part)  # loads the machine code (or compiles what the cache lacks, as before the marker)
+
+
+def kernels_cached() -> bool:
+    """Whether :func:`warm_up` has completed on the cache folder of these kernel sources: then it only loads
+    the machine code (about a second) instead of compiling."""
+    return (_cache_folder() / "complete").exists()
+
+
+def _cache_folder() -> Path:
+    from . import _jit  # sets numba's cache folder (one per hash of the kernel sources) when first imported
+
+    return Path(_jit.numba.config.CACHE_DIR)  # type: ignore[attr-defined]  # numba's stubs omit it
 
 
 def warm_processes() -> int:

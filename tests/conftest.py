@@ -25,7 +25,7 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     timeout. With the cache in place this takes about a second."""
     import core
 
-    core.warm_up()
+    core.warm_up(core.warm_processes())
 
 
 #: The modules that took longest in a whole run here (``scripts/test --durations=80``, summed per module),
