@@ -3,8 +3,14 @@ database only, so it does not matter which process serves which request.
 
 * ``uvicorn --workers 2``: each session's requests alternate between a connection held by one worker process
   and one held by the other (which process owns a connection is read from ``/proc``), on SQLite and
-  PostgreSQL; every question and the learned weights equal those of the same sessions on one process.
-* Two separate servers on one database, every request of a session sent to the other server than the last.
+  PostgreSQL; every question and the learned weights equal those of the same sessions in one process.
+* Two separate servers on one database (the two-worker server and a single-process one), every request of a
+  session sent to the other server than the last.
+
+One two-worker server and one single-process server per database, shared by the module's tests (each test
+makes sessions of its own). The reference, the same sessions in one process, is the app in the test's process
+(``tests.inprocess``) on a fresh database of the same kind: what one process answers is the app's, and the
+servers are what is at stake.
 """
 
 from __future__ import annotations
@@ -13,16 +19,19 @@ import http.client
 import json
 import os
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import pytest
 
 from tests.app.conftest import DEMO_FEATURES
+from tests.inprocess import InProcessServer
+from tests.threads import run_in_threads
 from tools.local_server import Server
 
-from .conftest import Backend, make_backend, server_on
+from .conftest import Backend, app_on, make_backend, server_on
 
 SEEDS = (11, 12)
 QUESTIONS = 4
@@ -50,6 +59,22 @@ class Conn:
 
     def close(self) -> None:
         self.http.close()
+
+
+class Caller(Protocol):
+    def call(self, method: str, path: str, body: Any = None, token: str | None = None) -> tuple[int, Any]: ...
+
+
+class AppConn:
+    """:meth:`Conn.call` on the app in this process (TestClient)."""
+
+    def __init__(self, srv: InProcessServer) -> None:
+        self.srv = srv
+
+    def call(self, method: str, path: str, body: Any = None, token: str | None = None) -> tuple[int, Any]:
+        headers = {"Authorization": f"Bearer {token}"} if token else {}
+        r = self.srv.request(method, path, json=body, headers=headers)
+        return r.status_code, json.loads(r.content or b"null")
 
 
 def _socket_inodes(pid: int) -> set[int]:
@@ -94,7 +119,7 @@ def chooser(seed: int):
     return choose
 
 
-def run_sessions(conns_for_step) -> dict[int, dict[str, Any]]:
+def run_sessions(conns_for_step: Callable[[int], Caller]) -> dict[int, dict[str, Any]]:
     """For each seed a session answered to the end; step k of a session uses ``conns_for_step(k)``."""
     out = {}
     for seed in SEEDS:
@@ -132,30 +157,37 @@ def run_sessions(conns_for_step) -> dict[int, dict[str, Any]]:
     return out
 
 
-_REFERENCE: dict[str, dict[int, dict[str, Any]]] = {}
-
-
-@pytest.fixture
-def reference(backend: Backend, request: pytest.FixtureRequest, tmp_path: Path) -> dict[int, dict[str, Any]]:
-    """The sessions on a single server process (its own fresh database of the same kind; once per kind)."""
-    if backend.name in _REFERENCE:
-        return _REFERENCE[backend.name]
-    ref_backend = make_backend(backend.name, request, tmp_path / "ref")
-    (tmp_path / "ref").mkdir(exist_ok=True)
-    srv = server_on(ref_backend, tmp_path / "ref").start()
-    conn = Conn(srv.port)
+@pytest.fixture(scope="module")
+def servers(module_backend: Backend, tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Server, Server]]:
+    """A two-worker server and a single-process one on ``module_backend``'s database, started together."""
+    two = server_on(module_backend, tmp_path_factory.mktemp("two-workers"), workers=2)
+    one = server_on(module_backend, tmp_path_factory.mktemp("one-process"))
     try:
-        _REFERENCE[backend.name] = run_sessions(lambda step: conn)
-        return _REFERENCE[backend.name]
+        run_in_threads(Server.start, [(two,), (one,)], timeout=300)
+        yield two, one
     finally:
-        conn.close()
+        two.stop()
+        one.stop()
+
+
+@pytest.fixture(scope="module")
+def reference(
+    module_backend: Backend, request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+) -> dict[int, dict[str, Any]]:
+    """The sessions in one process: the app in this process on a fresh database of the same kind."""
+    data = tmp_path_factory.mktemp(f"ref-{module_backend.name}")
+    ref_backend = make_backend(module_backend.name, request, data)
+    srv = app_on(ref_backend, data).start()
+    try:
+        return run_sessions(lambda step: AppConn(srv))
+    finally:
         srv.stop()
         ref_backend.dispose()
 
 
 @pytest.mark.slow
-def test_two_uvicorn_workers_give_the_same_results_as_one(backend: Backend, make_server, reference) -> None:
-    srv = make_server(backend, workers=2)
+def test_two_uvicorn_workers_give_the_same_results_as_one(module_backend: Backend, servers, reference) -> None:
+    srv = servers[0]
     by_worker: dict[int, Conn] = {}
     opened = []
     # Open connections until both worker processes hold one. Both accept from one shared socket, so while the
@@ -173,6 +205,7 @@ def test_two_uvicorn_workers_give_the_same_results_as_one(backend: Backend, make
             time.sleep(0.2)
     assert len(by_worker) == 2, "the second worker never accepted a connection"
     first, second = by_worker.values()
+    answers_before = module_backend.scalar("SELECT count(*) FROM answers")
     try:
         got = run_sessions(lambda step: first if step % 2 == 0 else second)  # every step on the other worker
         assert {owner_of(srv, first), owner_of(srv, second)} == set(by_worker)  # still the same two workers
@@ -180,12 +213,13 @@ def test_two_uvicorn_workers_give_the_same_results_as_one(backend: Backend, make
         for c in opened:
             c.close()
     assert got == reference
-    assert backend.scalar("SELECT count(*) FROM answers") == sum(len(r["answers"]) for r in got.values())
+    stored = module_backend.scalar("SELECT count(*) FROM answers") - answers_before
+    assert stored == sum(len(r["answers"]) for r in got.values())
 
 
 @pytest.mark.slow
-def test_two_servers_on_one_database_alternate_requests(backend: Backend, make_server, reference) -> None:
-    a, b = make_server(backend), make_server(backend)
+def test_two_servers_on_one_database_alternate_requests(servers, reference) -> None:
+    a, b = servers
     ca, cb = Conn(a.port), Conn(b.port)
     try:
         got = run_sessions(lambda step: ca if step % 2 == 0 else cb)
