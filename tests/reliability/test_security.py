@@ -1,7 +1,9 @@
 """Security: session tokens, admin token, escaping in a real browser, no file-system paths.
 
-Over real uvicorn servers on SQLite and PostgreSQL, except the in-process checks of how tokens are made and
-compared (they watch the real ``secrets`` and ``hmac`` functions being called, on a real SQLite file).
+Over one real server per database (``tourpref serve`` with its access log on, SQLite and PostgreSQL), shared
+by the module's server tests, the last of which reads the log the others wrote as well; except the in-process
+checks of how tokens are made and compared (they watch the real ``secrets`` and ``hmac`` functions being
+called, on a real SQLite file) and of which token reads which session (the app's logic).
 """
 
 from __future__ import annotations
@@ -9,6 +11,7 @@ from __future__ import annotations
 import hmac
 import re
 import secrets
+from collections.abc import Iterator
 from pathlib import Path
 from urllib.parse import quote
 
@@ -25,6 +28,18 @@ from .conftest import Backend
 
 HOSTILE_ID = '<img src=x onerror="window.__pwned=4">'  # no slash: it must still match /s/{id}
 HOSTILE = '<script>window.__pwned=1</script><img src=x onerror="window.__pwned=2">${window.__pwned=3}`'
+
+
+@pytest.fixture(scope="module")
+def served(module_backend: Backend, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    """``tourpref serve`` on the module's database (access log on, admin token set), for the server tests."""
+    srv = Server(
+        tmp_path_factory.mktemp("serve"),
+        {"TOURPREF_DATABASE_URL": module_backend.url, "TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN},
+        command="serve",
+    ).start(timeout=300)
+    yield srv
+    srv.stop()
 
 
 def new_session(srv: Server | InProcessServer, **body) -> dict:
@@ -134,72 +149,8 @@ def test_one_sessions_token_cannot_read_answer_or_export_another(backend: Backen
 
 
 @pytest.mark.slow
-def test_admin_token_is_never_logged_or_rendered_and_required(backend: Backend, tmp_path: Path) -> None:
-    """``tourpref serve`` with access logs on: sign in, use every admin route; the token appears nowhere."""
-    srv = Server(
-        tmp_path, {"TOURPREF_DATABASE_URL": backend.url, "TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN}, command="serve"
-    ).start(timeout=300)
-    url = srv.url
-    try:
-        created = new_session(srv, label="admin check")
-        seen: list[str] = []
-        # Without the token (or with a wrong one, or a session's): 401 on every admin route.
-        for headers in (
-            {},
-            {"Authorization": "Bearer wrong"},
-            {"Authorization": f"Bearer {created['token']}"},
-            {"Authorization": f"Basic {ADMIN_TOKEN}"},
-            {"Authorization": "Bearer"},
-        ):
-            for path in (
-                "/api/v1/admin/export",
-                "/api/v1/admin/export?format=csv",
-                f"/api/v1/admin/export?token={ADMIN_TOKEN}",
-            ):
-                r = httpx.get(url + path, headers=headers)
-                assert r.status_code == 401, (path, headers, r.status_code)
-                seen.append(r.text)
-        for path in ("/admin", "/admin/export.json", "/admin/export.csv"):
-            r = httpx.get(url + path, cookies={"tourpref_admin": "wrong"})
-            assert r.status_code == 401
-            seen.append(r.text)
-        # With it: everything works, and the token is in no response.
-        with httpx.Client(base_url=url, timeout=60) as browser:
-            r = browser.post("/admin/login", data={"token": ADMIN_TOKEN}, follow_redirects=True)
-            assert r.status_code == 200 and "admin check" in r.text
-            seen.append(r.text)
-            for path in (
-                "/admin",
-                "/admin/export.json",
-                "/admin/export.csv",
-                "/",
-                f"/s/{created['id']}",
-                "/docs",
-                "/openapi.json",
-            ):
-                r = browser.get(path)
-                assert r.status_code in (200, 401), path  # /s/<id> without its cookie: the resume page
-                seen.append(r.text)
-        for fmt in ("json", "csv"):
-            r = httpx.get(
-                url + f"/api/v1/admin/export?format={fmt}", headers={"Authorization": f"Bearer {ADMIN_TOKEN}"}
-            )
-            assert r.status_code == 200
-            seen.append(r.text)
-    finally:
-        srv.stop()
-    text = srv.log.read_text()
-    assert "GET /api/v1/admin/export" in text  # access logging was on
-    assert "admin_token=set" in text  # the settings line says whether, never what
-    for t in seen:
-        assert ADMIN_TOKEN not in t
-    # The one place it may occur is the query string the test itself sent (a token in a URL is not accepted).
-    assert ADMIN_TOKEN not in text.replace(f"token={ADMIN_TOKEN}", "token=...")
-
-
-@pytest.mark.slow
-def test_no_path_from_user_input_reaches_the_file_system(backend: Backend, make_server) -> None:
-    srv = make_server(backend)
+def test_no_path_from_user_input_reaches_the_file_system(served: Server) -> None:
+    srv = served
     secret_text = (ROOT / "app" / "config.py").read_text().splitlines()[0]
     before = sorted(p.name for p in srv.data_dir.iterdir())
     for path in (
@@ -231,10 +182,10 @@ def test_no_path_from_user_input_reaches_the_file_system(backend: Backend, make_
 
 
 @pytest.mark.slow
-def test_hostile_names_render_as_text_in_the_browser(backend: Backend, make_server, chromium) -> None:
+def test_hostile_names_render_as_text_in_the_browser(served: Server, chromium) -> None:
     """Region, scenario and session texts (and a hostile session id in the URL) on the question, result,
     resume and admin pages: shown literally, never run (complements tests/app/test_browser.py)."""
-    srv = make_server(backend)
+    srv = served
     up = httpx.post(srv.url + "/api/v1/scenarios", json={**small_upload(name=HOSTILE), "name": HOSTILE})
     assert up.status_code == 201, up.text
     created = new_session(srv, scenario_id=up.json()["id"], questions=1, label=HOSTILE)
@@ -270,3 +221,62 @@ def test_hostile_names_render_as_text_in_the_browser(backend: Backend, make_serv
     finally:
         context.close()
     assert re.search(r"<script>window\.__pwned", httpx.get(srv.url + "/").text) is None
+
+
+@pytest.mark.slow
+def test_admin_token_is_never_logged_or_rendered_and_required(served: Server) -> None:
+    """``tourpref serve`` with access logs on: sign in, use every admin route; the token appears nowhere. Last
+    of the module's server tests: its log holds theirs too (the browser's admin sign-in among them)."""
+    srv = served
+    url = srv.url
+    created = new_session(srv, label="admin check")
+    seen: list[str] = []
+    # Without the token (or with a wrong one, or a session's): 401 on every admin route.
+    for headers in (
+        {},
+        {"Authorization": "Bearer wrong"},
+        {"Authorization": f"Bearer {created['token']}"},
+        {"Authorization": f"Basic {ADMIN_TOKEN}"},
+        {"Authorization": "Bearer"},
+    ):
+        for path in (
+            "/api/v1/admin/export",
+            "/api/v1/admin/export?format=csv",
+            f"/api/v1/admin/export?token={ADMIN_TOKEN}",
+        ):
+            r = httpx.get(url + path, headers=headers)
+            assert r.status_code == 401, (path, headers, r.status_code)
+            seen.append(r.text)
+    for path in ("/admin", "/admin/export.json", "/admin/export.csv"):
+        r = httpx.get(url + path, cookies={"tourpref_admin": "wrong"})
+        assert r.status_code == 401
+        seen.append(r.text)
+    # With it: everything works, and the token is in no response.
+    with httpx.Client(base_url=url, timeout=60) as browser:
+        r = browser.post("/admin/login", data={"token": ADMIN_TOKEN}, follow_redirects=True)
+        assert r.status_code == 200 and "admin check" in r.text
+        seen.append(r.text)
+        for path in (
+            "/admin",
+            "/admin/export.json",
+            "/admin/export.csv",
+            "/",
+            f"/s/{created['id']}",
+            "/docs",
+            "/openapi.json",
+        ):
+            r = browser.get(path)
+            assert r.status_code in (200, 401), path  # /s/<id> without its cookie: the resume page
+            seen.append(r.text)
+    for fmt in ("json", "csv"):
+        r = httpx.get(url + f"/api/v1/admin/export?format={fmt}", headers={"Authorization": f"Bearer {ADMIN_TOKEN}"})
+        assert r.status_code == 200
+        seen.append(r.text)
+    # uvicorn's log handlers flush every line, and a request's access line is written before its response.
+    text = srv.log.read_text()
+    assert "GET /api/v1/admin/export" in text  # access logging was on
+    assert "admin_token=set" in text  # the settings line says whether, never what
+    for t in seen:
+        assert ADMIN_TOKEN not in t
+    # The one place it may occur is the query string the test itself sent (a token in a URL is not accepted).
+    assert ADMIN_TOKEN not in text.replace(f"token={ADMIN_TOKEN}", "token=...")
