@@ -5,6 +5,9 @@
 * A double click or a retried request (the same ``query_id`` many times at once) stores one answer.
 * A person contradicting themselves (an empty polyhedron) never gets a 5xx; the session goes on as core says.
 * Huge uploads are refused (413/422) before the server reads or builds them.
+
+The SIGKILL test has servers of its own (it kills one); the duplicate-answer and upload tests share one server
+per database (each counts what it stores itself).
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import socket
 import sqlite3
 import threading
 import time
+from collections.abc import Iterator
 from typing import Any
 
 import httpx
@@ -26,11 +30,20 @@ from benchmarks.load import UserRun, replay, scenario_from_api
 from core import learning
 from core.learning.polytope import Polytope
 from tests.threads import run_in_threads
+from tools.local_server import Server
 
-from .conftest import Backend
+from .conftest import Backend, server_on
 
 Q = "/api/v1/sessions/{}/query"
 A = "/api/v1/sessions/{}/answers"
+
+
+@pytest.fixture(scope="module")
+def module_server(module_backend: Backend, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    """One real server on the module's database, for the tests that need a server but not a fresh one."""
+    srv = server_on(module_backend, tmp_path_factory.mktemp("server")).start()
+    yield srv
+    srv.stop()
 
 
 def start_session(srv, **body: Any) -> dict[str, Any]:
@@ -167,8 +180,8 @@ def test_sigkill_mid_session_loses_no_acknowledged_answer(backend: Backend, make
 
 
 @pytest.mark.slow
-def test_concurrent_duplicate_answers_store_one(backend: Backend, make_server) -> None:
-    srv = make_server(backend)
+def test_concurrent_duplicate_answers_store_one(module_backend: Backend, module_server: Server) -> None:
+    backend, srv = module_backend, module_server
     created = start_session(srv, questions=3, seed=3)
     sid, auth = created["id"], {"Authorization": f"Bearer {created['token']}"}
     q = httpx.get(srv.url + Q.format(sid), headers=auth).json()
@@ -288,8 +301,8 @@ def _raw_request(port: int, head: bytes, body: bytes = b"", timeout: float = 20)
 
 
 @pytest.mark.slow
-def test_huge_uploads_are_refused_before_any_heavy_work(backend: Backend, make_server) -> None:
-    srv = make_server(backend)
+def test_huge_uploads_are_refused_before_any_heavy_work(module_backend: Backend, module_server: Server) -> None:
+    backend, srv = module_backend, module_server
     before = backend.counts()
     # 1. A declared gigabyte: answered 413 from the headers alone (the body is never sent, so a server that
     #    tried to read it would hang until the socket timeout instead of answering).
