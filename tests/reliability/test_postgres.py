@@ -12,6 +12,8 @@ import httpx
 import pytest
 import sqlalchemy as sa
 
+from app.config import Settings
+from app.main import migrate
 from tests.inprocess import InProcessServer
 from tests.threads import run_in_threads
 from tools.local_server import Server, free_port
@@ -63,10 +65,11 @@ def test_plain_postgresql_urls_use_the_installed_driver(postgres, tmp_path) -> N
         engine.dispose()
 
 
-@pytest.mark.slow
-def test_schema_on_postgresql_has_the_constraints_that_make_answers_unique(postgres, make_server) -> None:
+def test_schema_on_postgresql_has_the_constraints_that_make_answers_unique(postgres, tmp_path) -> None:
+    """The schema the migrations make on an empty database, as a server's start runs them (``migrate``, in
+    process: the tables are at stake, not the server)."""
     backend = Backend("postgresql", postgres.url())
-    make_server(backend)  # migrates the empty database
+    migrate(Settings.from_env({"TOURPREF_DATA_DIR": str(tmp_path), "TOURPREF_DATABASE_URL": backend.url}))
     insp = sa.inspect(backend.engine)
     assert set(insp.get_table_names()) >= {"scenarios", "sessions", "queries", "answers", "alembic_version"}
     uniques = {tuple(u["column_names"]) for u in insp.get_unique_constraints("queries")}
@@ -87,13 +90,14 @@ def test_schema_on_postgresql_has_the_constraints_that_make_answers_unique(postg
 
 @pytest.mark.slow
 def test_servers_starting_together_migrate_once(postgres, tmp_path) -> None:
-    """Three servers on one fresh database, started at once: the advisory lock lets one migrate."""
+    """Three servers on one fresh database, started at once: the advisory lock lets one migrate. (Without
+    their prefetch processes, which start after the migration and never touch it.)"""
     url = postgres.url()
     servers = []
     for i in range(3):
         d = tmp_path / f"s{i}"
         d.mkdir()
-        servers.append(Server(d, {"TOURPREF_DATABASE_URL": url}))
+        servers.append(Server(d, {"TOURPREF_DATABASE_URL": url, "TOURPREF_PREFETCH": "0"}))
     try:
         run_in_threads(Server.start, [(s,) for s in servers], timeout=300)
         # Every server serves the same database: a session made on one is answered on the others.
