@@ -1,6 +1,7 @@
-"""The REST API (app/routes/api.py) on a temporary SQLite file: a whole session replayed against core, two
-answers at once, a restart, and the admin export's log on a real uvicorn server; validation, 4xx answers,
-tokens and what is stored in process (``tests.inprocess``: TestClient), where no server behaviour is at stake."""
+"""The REST API (app/routes/api.py) on a temporary SQLite file: a restart on a real uvicorn server; a whole
+session replayed against core, two answers at once, the admin export, validation, 4xx answers, tokens and
+what is stored in process (``tests.inprocess``: TestClient), where no server behaviour is at stake. (That the
+admin token never reaches a real server's log is tests/reliability/test_security.py's, with access logs on.)"""
 
 from __future__ import annotations
 
@@ -47,8 +48,8 @@ def answer_all(client, sid: str, pick=lambda q: "A") -> list[dict]:
         shown.append(q)
 
 
-@pytest.mark.slow
-def test_full_session_matches_core_replay(server: Server) -> None:
+def test_full_session_matches_core_replay(module_app_server: InProcessServer) -> None:
+    server = module_app_server
     created, client = new_session(server, questions=4, user_model="deterministic")
     sid = created["id"]
     scen = local_scenario(server, created)
@@ -127,18 +128,21 @@ def test_stale_query_id_gets_409_and_records_nothing(module_app_server: InProces
     assert client.post(f"/api/v1/sessions/{sid}/undo").status_code == 409  # nothing left to undo
 
 
-def test_concurrent_double_submit_stores_one_answer(server: Server) -> None:
+def test_concurrent_double_submit_stores_one_answer(module_app_server: InProcessServer) -> None:
+    """Four requests at once, each from a client of its own (its own event loop thread, so the app serves them
+    side by side); on real servers and both databases in tests/reliability/test_faults.py."""
+    server = module_app_server
     created, client = new_session(server, questions=3)
     sid = created["id"]
     q = client.get(f"/api/v1/sessions/{sid}/query").json()
     barrier = threading.Barrier(4, timeout=60)
+    auth = {"Authorization": f"Bearer {created['token']}"}
 
     def submit() -> int:
-        with server.client(created["token"]) as c:
-            barrier.wait()
-            return c.post(
-                f"/api/v1/sessions/{sid}/answers", json={"query_id": q["query_id"], "choice": "B"}
-            ).status_code
+        barrier.wait()
+        return server.post(
+            f"/api/v1/sessions/{sid}/answers", json={"query_id": q["query_id"], "choice": "B"}, headers=auth
+        ).status_code
 
     codes = run_in_threads(submit, [()] * 4)
     assert sorted(codes) == [201, 409, 409, 409]
@@ -207,10 +211,8 @@ def test_tokens_are_isolated_between_sessions(module_app_server: InProcessServer
     assert client_a.get(f"/api/v1/sessions/{a['id']}").status_code == 200
 
 
-@pytest.mark.slow
-def test_admin_export_json_and_csv(server: Server) -> None:
-    """On the module's real server: the check that the token never reaches the server's log reads its log."""
-    srv = server
+def test_admin_export_json_and_csv(module_app_server: InProcessServer) -> None:
+    srv = module_app_server
     created, client = new_session(srv, questions=2, label="Dr. <Reef> & co")
     answer_all(client, created["id"], pick=lambda q: "B")
     assert srv.client().get("/api/v1/admin/export").status_code == 401
@@ -237,7 +239,6 @@ def test_admin_export_json_and_csv(server: Server) -> None:
     assert next(csv.reader(io.StringIO(r.text)))[-2:] == ["estimate", "study_id"]
     assert {row["study_id"] for row in rows} == {""}  # not in a study
     assert srv.client(ADMIN_TOKEN).get("/api/v1/admin/export", params={"format": "xml"}).status_code == 422
-    assert ADMIN_TOKEN not in srv.log.read_text()
 
 
 def test_admin_disabled_without_token(tmp_path) -> None:
