@@ -9,8 +9,6 @@ asserted.
 from __future__ import annotations
 
 import contextlib
-import subprocess
-import sys
 
 import httpx
 import pytest
@@ -42,27 +40,22 @@ def test_parallel_users_store_every_answer_once_and_match_core(backend: Backend,
 
 
 @pytest.mark.slow
-def test_bench_load_command_runs_and_checks_its_answers() -> None:
-    """``tourpref bench load`` as a reader of docs/reliability.md runs it: its own server, its verdict last."""
-    proc = subprocess.run(
-        [sys.executable, "-m", "app.cli", "bench", "load", "--users", "2", "--questions", "2"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "stored answers: " in proc.stdout and proc.stdout.rstrip().endswith("OK")
+def test_bench_load_command_runs_and_checks_its_answers(capsys) -> None:
+    """``tourpref bench load`` as a reader of docs/reliability.md runs it: its own server (a real one, in a
+    subprocess), its verdict last. The command itself runs in this process (``app.cli.main``)."""
+    from app.cli import main
+
+    assert main(["bench", "load", "--users", "2", "--questions", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "stored answers: " in out and out.rstrip().endswith("OK")
 
 
-@pytest.mark.slow
-def test_bench_load_rejects_url_without_database_url() -> None:
-    proc = subprocess.run(
-        [sys.executable, "-m", "app.cli", "bench", "load", "--url", "http://127.0.0.1:9"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    assert proc.returncode == 2 and "--url needs --database-url" in proc.stderr
+def test_bench_load_rejects_url_without_database_url(capsys) -> None:
+    from app.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["bench", "load", "--url", "http://127.0.0.1:9"])
+    assert exc.value.code == 2 and "--url needs --database-url" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("command", ["app", "load"])
