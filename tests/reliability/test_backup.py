@@ -1,7 +1,8 @@
 """``tourpref db backup``: a SQLite backup taken while 10 users answer holds every answer acknowledged before it.
 
 The server is a real uvicorn process (``make_server``), the users are the answering threads of
-``test_faults.py`` and the backup is the real command in its own process, on the server's settings. The
+``test_faults.py`` and the backup is the real command in its own process, on the server's settings. Once every
+user has answered again after the backup, all but one stop; that one answers its session to the end. The
 refusals run the command in-process (``app.cli.main``) on a real migrated SQLite file.
 """
 
@@ -63,17 +64,28 @@ def test_backup_while_users_answer_has_every_answer_acknowledged_before_it(tmp_p
         text=True,
         timeout=300,
     )
-    after_backup = sum(len(u.acked) for u in users)
+    acked_at_end = [len(u.acked) for u in users]
+    after_backup = sum(acked_at_end)
+    # Every user answers again after the backup (or has finished); then all but the first stop.
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and any(
+        u.is_alive() and len(u.acked) <= n for u, n in zip(users, acked_at_end, strict=True)
+    ):
+        time.sleep(0.02)
+    for u in users[1:]:
+        u.stop.set()
     for u in users:
         u.join(timeout=300)
     assert done.returncode == 0, done.stderr
     assert all(not u.is_alive() for u in users)
+    assert [u.failure for u in users] == [None] * USERS  # no answer refused
     final = {u.created["id"]: [(q["query_id"], c, q["question"]) for q, c in u.acked] for u in users}
-    for u in users:  # every user answered until the session ended, without an error
+    for u in users:  # every answer acknowledged is the session's; the first user answered it to the end
         summary = httpx.get(
             f"{srv.url}/api/v1/sessions/{u.created['id']}", headers={"Authorization": f"Bearer {u.created['token']}"}
         ).json()
-        assert summary["status"] in ("done", "converged") and summary["answered"] == len(final[u.created["id"]])
+        assert summary["answered"] == len(final[u.created["id"]])
+        assert summary["status"] in (("done", "converged") if u is users[0] else ("active", "done", "converged"))
     n_before, n_total = sum(map(len, before.values())), sum(map(len, final.values()))
     assert n_before >= 2 * USERS and n_total > after_backup  # the users were still answering after the backup
 

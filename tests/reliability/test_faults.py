@@ -85,7 +85,8 @@ def check_consistent(backend: Backend, sid: str) -> int:
 
 
 class Answerer(threading.Thread):
-    """A user answering as fast as they can until the server goes away."""
+    """A user answering as fast as they can until the session ends, the server goes away or ``stop`` is set
+    (checked before each question)."""
 
     def __init__(self, url: str, created: dict[str, Any], seed: int) -> None:
         super().__init__(daemon=True)
@@ -97,6 +98,7 @@ class Answerer(threading.Thread):
         #: What went wrong other than the server going away (checked by the test, in its own thread: an
         #: assert in this thread would only be a warning).
         self.failure: str | None = None
+        self.stop = threading.Event()
 
     def run(self) -> None:
         sid = self.created["id"]
@@ -104,7 +106,7 @@ class Answerer(threading.Thread):
             with httpx.Client(
                 base_url=self.url, timeout=30, headers={"Authorization": f"Bearer {self.created['token']}"}
             ) as c:
-                while True:
+                while not self.stop.is_set():
                     q = c.get(Q.format(sid)).json()
                     if q["done"]:
                         return
