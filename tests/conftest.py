@@ -56,7 +56,9 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
 
     The longest modules run first, :data:`LONGEST_MODULES` in that order and then those with the most slow
     tests (a stable sort, so a module's tests stay together and in order): under ``--dist loadfile`` a long
-    module that starts last keeps one process busy while the others wait. The order changes no result."""
+    module that starts last keeps one process busy while the others wait. xdist hands the modules out in this
+    order only with ``--no-loadscope-reorder`` (scripts/test passes it); by default it re-sorts them by their
+    number of tests, which puts the slow modules (a few tests each) last. The order changes no result."""
     slow_in: dict[str, int] = {}
     for item in items:
         if item.get_closest_marker("slow") is not None:
