@@ -1,7 +1,7 @@
 """Every in-process cache of the app has a size bound (cachetools LRUs) and evicted entries are rebuilt.
 
 The main test drives the real app in process (FastAPI's TestClient, a real SQLite file) through the REST API,
-so the caches can be read afterwards: 1000 sessions with distinct budgets, one fleet scenario each.
+so the caches can be read afterwards: 300 sessions with distinct budgets, one fleet scenario each.
 """
 
 from __future__ import annotations
@@ -23,10 +23,12 @@ from app.services.pairs import maps_nbytes
 from app.services.prefetch import PREFETCH_CACHE_SIZE, Prefetch
 from app.services.results import ESTIMATE_CACHE_SIZE
 
-SESSIONS = 1000
-#: Point regions of the upload: 302 nodes with the depots, so one fleet's distance matrix is 0.73 MB and
-#: 1000 distinct fleets are about three times FLEET_CACHE_BYTES (the bound is reached, not just respected).
-POINTS = 300
+SESSIONS = 300
+#: Point regions of the upload: 402 nodes with the depots, so one fleet's distance matrix is 1.3 MB and
+#: 300 distinct fleets are about one and a half times FLEET_CACHE_BYTES (the bound is reached, not just
+#: respected: about 200 fit, so the first hundred are evicted). The work is the distance matrices, about the
+#: same per byte whatever the number of points; the sessions' own work (rows, first tours) is per session.
+POINTS = 400
 
 
 def point_upload(n: int, seed: int) -> dict:
@@ -51,7 +53,7 @@ def point_upload(n: int, seed: int) -> dict:
 
 @pytest.fixture(scope="module")
 def app(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[FastAPI, TestClient]]:
-    # Rate limits off: 1,000 sessions from one address in a minute is the point here, not an attack.
+    # Rate limits off: 300 sessions from one address in a minute is the point here, not an attack.
     settings = Settings.from_env(
         {
             "TOURPREF_DATA_DIR": str(tmp_path_factory.mktemp("caches")),
@@ -65,7 +67,7 @@ def app(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[FastAPI, Tes
 
 
 @pytest.mark.slow
-def test_every_cache_stays_within_its_bound_over_1000_sessions(app) -> None:
+def test_every_cache_stays_within_its_bound_over_300_sessions(app) -> None:
     application, client = app
     svc = application.state.service
     cat = svc.catalog
@@ -111,7 +113,7 @@ def test_every_cache_stays_within_its_bound_over_1000_sessions(app) -> None:
 
     # The fleet bound was reached: fleets were evicted and the cache is full to within one fleet's size.
     fleet = max(e.nbytes for e in cat._fleet.values())
-    assert fleet == catalog.fleet_nbytes(svc.scenario_of(svc.load(last["id"]))) > 700_000
+    assert fleet == catalog.fleet_nbytes(svc.scenario_of(svc.load(last["id"]))) > 1_200_000
     assert len(cat._fleet) < SESSIONS and cat._fleet.currsize > cat._fleet.maxsize - fleet
     print(
         f"\nfleet cache: {len(cat._fleet)} of {SESSIONS} fleets, {cat._fleet.currsize / 2**20:.1f} MiB "
