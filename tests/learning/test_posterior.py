@@ -20,8 +20,10 @@ def _decay_prior_draws(R, G, n, rng, shared):
     if shared is None:
         c = rng.integers(G, size=(n, R))
     else:
+        # Each region's decay drawn from the draw's shares p, all at once: the first decay whose cumulative
+        # share exceeds a uniform number (what rng.choice(G, p=p) does one call at a time).
         p = rng.dirichlet(np.full(G, shared), size=n)
-        c = np.array([[rng.choice(G, p=pi) for _ in range(R)] for pi in p])
+        c = (p.cumsum(axis=1)[:, None, :] < rng.random((n, R))[:, :, None]).sum(axis=2).clip(max=G - 1)
     w = np.zeros((n, R, G))
     w[np.arange(n)[:, None], np.arange(R)[None, :], c] = v
     return w.reshape(n, R * G)
