@@ -29,9 +29,11 @@ DEMO_REGIONS = _DEMO.n_regions
 DEMO_FEATURES = _DEMO.n_features
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
-    """One server per test module, admin enabled."""
+    """One real server per test process (each xdist worker), admin enabled, shared by every module that needs a
+    real server but not a fresh one (the browser's pages, clients over HTTP): each test makes the sessions,
+    studies and uploads it looks at, and finds them by their ids."""
     srv = Server(tmp_path_factory.mktemp("tourpref"), {"TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN}).start()
     yield srv
     srv.stop()
