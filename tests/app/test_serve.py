@@ -34,13 +34,19 @@ def tourpref(args: list[str], env: dict[str, str]) -> subprocess.CompletedProces
 
 
 @pytest.mark.slow
-def test_other_subcommands_never_read_the_serve_settings(tmp_path: Path) -> None:
-    """Every subcommand's parser is built on each call: a bad TOURPREF_PORT is serve's business only."""
+def test_other_subcommands_never_read_the_serve_settings(tmp_path: Path, cli_in_process, capsys) -> None:
+    """Every subcommand's parser is built on each call: a bad TOURPREF_PORT is serve's business only. ``--help``
+    in a fresh process (it builds every subcommand's parser, so it imports what they import: a setting read at
+    import time would stop it), each subcommand's own help in process."""
     env = cli_env(tmp_path, TOURPREF_PORT="abc", TOURPREF_HOST="")
-    for args in (["experiment", "--help"], ["--help"], ["serve", "--help"]):
-        done = tourpref(args, env)
-        assert done.returncode == 0, (args, done.stderr)
-        assert "Traceback" not in done.stderr and "usage:" in done.stdout
+    done = tourpref(["--help"], env)
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr and "usage:" in done.stdout
+    for args in (["experiment", "--help"], ["serve", "--help"]):
+        code, calls = cli_in_process(args, TOURPREF_PORT="abc", TOURPREF_HOST="")
+        out = capsys.readouterr()
+        assert code == 0 and calls == [], (args, out.err)
+        assert "Traceback" not in out.err and "usage:" in out.out
 
 
 @pytest.mark.slow
@@ -53,9 +59,9 @@ def test_serve_with_a_bad_port_variable_says_so_in_one_line(tmp_path: Path) -> N
 
 
 @pytest.fixture
-def serve_in_process(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Callable[..., tuple[int, list[dict]]]:
-    """``serve(args, **settings)`` -> (exit code, the keyword arguments uvicorn.run was called with): ``tourpref
-    serve`` in this process on a hermetic environment, uvicorn's ``run`` recording instead of listening."""
+def cli_in_process(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Callable[..., tuple[object, list[dict]]]:
+    """``cli(args, **settings)`` -> (exit code, the keyword arguments uvicorn.run was called with): ``tourpref
+    args`` in this process on a hermetic environment, uvicorn's ``run`` recording instead of listening."""
     import uvicorn
 
     from app.cli import main
@@ -63,14 +69,23 @@ def serve_in_process(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Callabl
     calls: list[dict] = []
     monkeypatch.setattr(uvicorn, "run", lambda app, **kw: calls.append({"app": app, **kw}))
 
-    def serve(args: list[str], **settings: str) -> tuple[int, list[dict]]:
+    def cli(args: list[str], **settings: str) -> tuple[object, list[dict]]:
         for k in [k for k in os.environ if k.startswith("TOURPREF_")]:
             monkeypatch.delenv(k)
         for k, v in {"TOURPREF_DATA_DIR": str(tmp_path), **settings}.items():
             monkeypatch.setenv(k, v)
-        return main(["serve", *args]), calls
+        try:
+            return main(args), calls
+        except SystemExit as exc:  # argparse's --help and usage errors
+            return exc.code, calls
 
-    return serve
+    return cli
+
+
+@pytest.fixture
+def serve_in_process(cli_in_process) -> Callable[..., tuple[object, list[dict]]]:
+    """``serve(args, **settings)``: ``tourpref serve args`` through ``cli_in_process``."""
+    return lambda args, **settings: cli_in_process(["serve", *args], **settings)
 
 
 def test_serve_reports_every_bad_setting_and_a_bad_port_flag(serve_in_process, capsys) -> None:
