@@ -182,15 +182,17 @@ def test_inferred_beta_and_concentration_match_importance_sampling(prior, beta_s
 
 @pytest.mark.slow
 @pytest.mark.parametrize("beta", [5.0, 100.0])
-def test_beta_is_recovered_within_a_factor_2_from_200_answers(beta):
-    """A hasty and a careful person: 200 Boltzmann answers to random pairs of feature vectors of the size tours
-    produce; the posterior median of beta lies within a factor 2 of the truth."""
+def test_beta_is_recovered_within_a_factor_2_from_120_answers(beta):
+    """A hasty and a careful person: 120 Boltzmann answers to random pairs of feature vectors of the size tours
+    produce; the posterior median of beta lies within a factor 2 of the truth. (The prior's median, 20, is a
+    factor 4 and 5 away: a posterior that learned nothing fails both. Over seeds 1-3 and this one the medians
+    were 0.59-1.24 times the truth, as with 200 answers, 0.62-1.54, at a third of the time.)"""
     rng = np.random.default_rng(int(beta))
     R, G = 6, 3
     w_true = np.zeros((R, G))
     w_true[np.arange(R), rng.integers(G, size=R)] = rng.dirichlet(np.ones(R))
-    d = rng.normal(0.0, 0.4, size=(200, R * G))
-    prefers = rng.random(200) < 1.0 / (1.0 + np.exp(-beta * (d @ w_true.reshape(-1))))
+    d = rng.normal(0.0, 0.4, size=(120, R * G))
+    prefers = rng.random(120) < 1.0 / (1.0 + np.exp(-beta * (d @ w_true.reshape(-1))))
     cuts = np.where(prefers[:, None], d, -d)
     got = particles("decay", R, G, cuts, None, 300, 3, moves=10, concentration=None)
     assert beta / 2 <= float(np.median(got.betas)) <= beta * 2
@@ -198,9 +200,11 @@ def test_beta_is_recovered_within_a_factor_2_from_200_answers(beta):
 
 @pytest.mark.slow
 def test_the_answers_tell_a_focused_person_from_one_whose_value_spreads():
-    """The hierarchical prior learns how concentrated a person's region weights are: 150 answers of a person
+    """The hierarchical prior learns how concentrated a person's region weights are: 100 answers of a person
     who values 2 of 10 regions put the posterior concentration well below 1, those of a person whose value
-    spreads over all 10 well above it."""
+    spreads over all 10 well above it. (The prior's median, 0.71, fails both bounds. Over seeds 1-3 the medians
+    were 0.11-0.26 and 4.1-5.5, each a factor 2 inside its bound; with 150 answers 0.09-0.15 and 6.1-7.2, at
+    three times the time.)"""
     R, G = 10, 3
     medians = {}
     for name in ("focused", "spread"):
@@ -212,8 +216,8 @@ def test_the_answers_tell_a_focused_person_from_one_whose_value_spreads():
             v = rng.dirichlet(np.full(R, 20.0))
         w = np.zeros((R, G))
         w[np.arange(R), rng.integers(G, size=R)] = v
-        d = rng.normal(0.0, 0.4, size=(150, R * G))
-        prefers = rng.random(150) < 1.0 / (1.0 + np.exp(-BETA * (d @ w.reshape(-1))))
+        d = rng.normal(0.0, 0.4, size=(100, R * G))
+        prefers = rng.random(100) < 1.0 / (1.0 + np.exp(-BETA * (d @ w.reshape(-1))))
         got = particles("decay", R, G, np.where(prefers[:, None], d, -d), None, 300, 3, moves=10, concentration=None)
         medians[name] = float(np.median(np.exp(got.la)))
     assert medians["focused"] < 0.5 and medians["spread"] > 2.0
