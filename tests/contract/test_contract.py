@@ -18,7 +18,11 @@ from benchmarks.contract import ROOT, SCHEMATHESIS
 from tests.conftest import require_tool
 
 #: Seconds of generated cases; long enough for every phase to run and the stateful phase to walk the links.
-BUDGET_S = 60
+#: schemathesis splits the budget: coverage leaves two thirds to fuzzing and stateful, fuzzing half of what is
+#: left to stateful. Measured here: at 30 s every phase ran (stateful 69 scenarios, 23 links walked) and every
+#: operation got a 2xx in 1579 cases; at 40 s with two busy processes beside it (load 6), 428 cases, every
+#: operation reached, the answer and undo routes through the stateful phase's links.
+BUDGET_S = 40
 
 
 @pytest.mark.slow
