@@ -3,7 +3,8 @@
 
 The API, fault, load, security and hostile-input tests already run on PostgreSQL too (``backend``); this
 module covers what only PostgreSQL has: the URL forms, the migrated schema, several servers migrating one
-database at once, a password that never reaches a log, and a clear failure when the database is unreachable.
+database at once (with a password in their URL that never reaches a log), and a clear failure when the
+database is unreachable.
 """
 
 from __future__ import annotations
@@ -89,15 +90,20 @@ def test_schema_on_postgresql_has_the_constraints_that_make_answers_unique(postg
 
 
 @pytest.mark.slow
-def test_servers_starting_together_migrate_once(postgres, tmp_path) -> None:
-    """Three servers on one fresh database, started at once: the advisory lock lets one migrate. (Without
-    their prefetch processes, which start after the migration and never touch it.)"""
-    url = postgres.url()
+def test_servers_starting_together_migrate_once_and_never_log_the_password(postgres, tmp_path) -> None:
+    """Three servers on one fresh database, started at once: the advisory lock lets one migrate. Their URL
+    carries a password, which reaches no log and no export. (The first server runs as a deployment does, with
+    its prefetch process, whose output goes to the same log; the other two without theirs, which start after
+    the migration and never open the database.)"""
+    # The throw-away server trusts local connections, so any password is accepted: it only has to stay hidden.
+    password = "pw-never-logged-5d1c"
+    url = sa.engine.make_url(postgres.url()).set(password=password).render_as_string(hide_password=False)
     servers = []
     for i in range(3):
         d = tmp_path / f"s{i}"
         d.mkdir()
-        servers.append(Server(d, {"TOURPREF_DATABASE_URL": url, "TOURPREF_PREFETCH": "0"}))
+        env = {"TOURPREF_DATABASE_URL": url, "TOURPREF_ADMIN_TOKEN": "admin-for-export"}
+        servers.append(Server(d, env if i == 0 else {**env, "TOURPREF_PREFETCH": "0"}))
     try:
         run_in_threads(Server.start, [(s,) for s in servers], timeout=300)
         # Every server serves the same database: a session made on one is answered on the others.
@@ -114,9 +120,17 @@ def test_servers_starting_together_migrate_once(postgres, tmp_path) -> None:
                 == 201
             )
         assert httpx.get(servers[0].url + f"/api/v1/sessions/{created['id']}", headers=auth).json()["status"] == "done"
+        # A whole session and the admin export on the first server: the password is in no answer.
+        _session_round(servers[0])
+        export = httpx.get(
+            servers[0].url + "/api/v1/admin/export", headers={"Authorization": "Bearer admin-for-export"}
+        )
+        assert export.status_code == 200 and password not in export.text
     finally:
         for s in servers:
             s.stop()
+    for s in servers:
+        assert password not in s.log.read_text()
     engine = sa.create_engine(url)
     try:
         with engine.connect() as conn:
@@ -125,21 +139,6 @@ def test_servers_starting_together_migrate_once(postgres, tmp_path) -> None:
             assert conn.execute(sa.text("SELECT count(*) FROM scenarios WHERE id = 'demo'")).scalar() == 1
     finally:
         engine.dispose()
-
-
-@pytest.mark.slow
-def test_database_password_never_reaches_the_log(postgres, tmp_path) -> None:
-    # The throw-away server trusts local connections, so any password is accepted: it only has to stay hidden.
-    password = "pw-never-logged-5d1c"
-    url = sa.engine.make_url(postgres.url()).set(password=password).render_as_string(hide_password=False)
-    srv = Server(tmp_path, {"TOURPREF_DATABASE_URL": url, "TOURPREF_ADMIN_TOKEN": "admin-for-export"}).start()
-    try:
-        _session_round(srv)
-        export = httpx.get(srv.url + "/api/v1/admin/export", headers={"Authorization": "Bearer admin-for-export"})
-        assert export.status_code == 200 and password not in export.text
-    finally:
-        srv.stop()
-    assert password not in srv.log.read_text()
 
 
 @pytest.mark.slow
