@@ -28,23 +28,28 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     core.warm_up()
 
 
-#: The modules that took longest in a whole run here (``scripts/test --durations=80``, summed per module),
+#: The modules that took longest in a whole run here (``scripts/test``, wall time summed per module; a module
+#: that is first on its process to use the shared app server or PostgreSQL also pays for starting it),
 #: longest first: started first so that none of them is what the last process is still running.
 LONGEST_MODULES = (
     "tests/reliability/test_load.py",
-    "tests/learning/test_posterior.py",
+    "tests/reliability/test_faults.py",
     "tests/reliability/test_workers.py",
     "tests/app/test_browser.py",
-    "tests/reliability/test_postgres.py",
     "tests/contract/test_contract.py",
-    "tests/reliability/test_faults.py",
-    "tests/reliability/test_backup.py",
-    "tests/app/test_serve.py",
-    "tests/app/test_accessibility.py",
+    "tests/learning/test_posterior.py",
     "tests/reliability/test_security.py",
-    "tests/test_query_tree_bound.py",
-    "tests/app/test_caches.py",
+    "tests/app/test_accessibility.py",
     "tests/test_benchmarks.py",
+    "tests/app/test_services.py",
+    "tests/reliability/test_postgres.py",
+    "tests/reliability/test_backup.py",
+    "tests/app/test_api.py",
+    "tests/learning/test_bayes.py",
+    "tests/test_query_tree_bound.py",
+    "tests/app/test_serve.py",
+    "tests/app/test_studies_browser.py",
+    "tests/experiments/test_runner.py",
 )
 
 
