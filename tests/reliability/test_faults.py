@@ -126,7 +126,8 @@ class Answerer(threading.Thread):
 @pytest.mark.slow
 def test_sigkill_mid_session_loses_no_acknowledged_answer(backend: Backend, make_server) -> None:
     srv = make_server(backend)
-    users = [Answerer(srv.url, start_session(srv, questions=10, seed=100 + i), seed=i) for i in range(5)]
+    # Six questions each: the kill comes after 12 answers of the 30, so every user is in the middle of its session.
+    users = [Answerer(srv.url, start_session(srv, questions=6, seed=100 + i), seed=i) for i in range(5)]
     for u in users:
         u.start()
     deadline = time.monotonic() + 60

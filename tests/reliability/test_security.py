@@ -70,7 +70,10 @@ def test_tokens_come_from_secrets_and_are_compared_in_constant_time(tmp_path: Pa
 
     monkeypatch.setattr(sessions.secrets, "token_urlsafe", token_urlsafe)
     monkeypatch.setattr(sessions.hmac, "compare_digest", compare_digest)
-    settings = Settings.from_env({"TOURPREF_DATA_DIR": str(tmp_path), "TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN})
+    # No prefetch process: tokens are made and checked in the request's process.
+    settings = Settings.from_env(
+        {"TOURPREF_DATA_DIR": str(tmp_path), "TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN, "TOURPREF_PREFETCH": "0"}
+    )
     app = create_app(settings)
     svc = app.state.service
     try:
@@ -95,7 +98,7 @@ def test_tokens_come_from_secrets_and_are_compared_in_constant_time(tmp_path: Pa
         svc.check_admin(ADMIN_TOKEN)
         assert len(compared) == 2
     finally:
-        svc.prefetch.close()  # create_app started the prefetch process; no lifespan runs here to stop it
+        svc.prefetch.close()  # no lifespan runs here to close the service
         app.state.engine.dispose()
 
 
