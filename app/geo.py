@@ -1,4 +1,4 @@
-"""The app's one conversion of core tours to the outside world: GeoJSON, GPX waypoints and CSV weights.
+"""The app's one conversion of core tours to the outside world: GeoJSON, GPX, mission files and CSV weights.
 
 Core tours are integer arrays of location indices per robot with the depots implicit (core.planning). Here they
 become a GeoJSON FeatureCollection: one ``LineString`` per robot (its start -> visits -> its end, lon/lat, as
@@ -8,6 +8,13 @@ stops are among its coordinates, plus a ``Point`` for every distinct start or en
 the robots that start and end there). The API returns exactly this and
 :mod:`app.maps` draws exactly this, so what a script reads is what the scientist saw. :func:`waypoints` is the
 same plan as the field team's table: every robot's stops in order with leg and cumulative distances.
+
+What goes to the field is one list per robot, :func:`route_points`: its stops (start, visits, end) and between
+them the ``via`` points (the water route's turn points round land, and points along each great circle). The GPX
+routes are these points, and so is each robot's mission for its autopilot (:func:`mission_waypoints`, the
+``QGC WPL 110`` file ArduPilot's ground stations load, and :func:`mission_plan`, QGroundControl's ``.plan``):
+home at the robot's start, then a waypoint per point after it, so a boat going from one to the next keeps to
+the route the planner checked clear of land.
 """
 
 from __future__ import annotations
@@ -16,7 +23,7 @@ import csv
 import io
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -186,12 +193,49 @@ def weights_csv(scenario: Scenario, w: Vector) -> str:
     return buf.getvalue()
 
 
+class RoutePoint(NamedTuple):
+    """One point of a robot's route as exported: ``lon``/``lat``, ``kind`` ``stop`` (its start, a visited
+    vertex, its end) or ``via`` (a turn point round land, or a point along a leg's great circle), and a name."""
+
+    lon: float
+    lat: float
+    kind: str
+    name: str
+
+
+def route_points(scenario: Scenario, k: int, tour: np.ndarray | Sequence[int]) -> list[RoutePoint]:
+    """Robot ``k``'s route in order, as every export of one robot gives it: its start, then each leg's via
+    points (the turn points of its water route and, along each great circle, a point at least every
+    :data:`core.geography.sphere.DRAW_STEP_M`) and the stop it reaches, up to its end.
+
+    Between two consecutive points the route is a straight leg of at most ``DRAW_STEP_M``, so a plotter's or an
+    autopilot's straight line between them is within a metre of the great circle the planner checked clear of
+    land (the gap grows with the square of the leg: 60 m over 100 km at 20 degrees of latitude).
+    """
+    t = np.asarray(tour, dtype=np.int64).reshape(-1)
+    nodes = route_nodes(scenario, k, t)
+    stops, turns = travelled(scenario, nodes)
+    names = [
+        "Depot" if scenario.single_depot else f"Start R{k + 1}",
+        *(f"R{k + 1}-{j + 1:02d}" for j in range(len(nodes) - 2)),
+        "Depot" if scenario.single_depot else f"End R{k + 1}",
+    ]
+    out: list[RoutePoint] = []
+    for j, stop in enumerate(stops):
+        out.append(RoutePoint(float(stop[0]), float(stop[1]), "stop", names[j]))
+        if j < len(turns):
+            via, _ = densify(np.vstack([stop, turns[j], stops[j + 1]]))
+            out.extend(RoutePoint(float(q[0]), float(q[1]), "via", "via") for q in via[1:-1])
+    return out
+
+
 def tours_gpx(scenario: Scenario, tours: Tours, name: str) -> str:
     """GPX 1.1: every visited vertex as a waypoint (named by robot, order and region) and one route per robot.
 
     Waypoints are what a field team loads into a handheld; the routes keep the visiting order, with the stops
     (``<type>stop</type>``) and between them the points the route passes (``<type>via</type>``: where a water
-    route turns round land, and along each great circle), so a robot that follows the route stays in water.
+    route turns round land, and along each great circle), so a robot that follows the route stays in water
+    (:func:`route_points`).
     """
     ns = "http://www.topografix.com/GPX/1/1"
     gpx = ET.Element("gpx", {"version": "1.1", "creator": "TourPref", "xmlns": ns})
@@ -219,20 +263,75 @@ def tours_gpx(scenario: Scenario, tours: Tours, name: str) -> str:
     for k, t in enumerate(tours):
         rte = ET.SubElement(gpx, "rte")
         ET.SubElement(rte, "name").text = f"Robot {k + 1}"
-        nodes = route_nodes(scenario, k, np.asarray(t, dtype=np.int64).reshape(-1))
-        stops, turns = travelled(scenario, nodes)
-        names = [
-            "Depot" if scenario.single_depot else f"Start R{k + 1}",
-            *(f"R{k + 1}-{j + 1:02d}" for j in range(len(nodes) - 2)),
-            "Depot" if scenario.single_depot else f"End R{k + 1}",
-        ]
-        for j, stop in enumerate(stops):
-            point("rtept", rte, stop, names[j], kind="stop")
-            if j < len(turns):
-                # The leg's turn points, and points along each great circle, so that a plotter's straight lines
-                # stay on the route that keeps clear of land.
-                via, _ = densify(np.vstack([stop, turns[j], stops[j + 1]]))
-                for q in via[1:-1]:
-                    point("rtept", rte, q, "via", kind="via")
+        for p in route_points(scenario, k, np.asarray(t, dtype=np.int64)):
+            point("rtept", rte, (p.lon, p.lat), p.name, kind=p.kind)
     ET.indent(gpx)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(gpx, encoding="unicode") + "\n"
+
+
+# -- mission files for the boat's autopilot -------------------------------------------------------------------
+#: MAVLink numbers the mission files use (common.xml): MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL and
+#: MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_AUTOPILOT_ARDUPILOTMEGA and MAV_TYPE_SURFACE_BOAT.
+MAV_CMD_NAV_WAYPOINT = 16
+MAV_FRAME_GLOBAL = 0
+MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
+MAV_TYPE_SURFACE_BOAT = 11
+#: The speed a QGroundControl plan states (m/s): ArduPilot Rover's default WP_SPEED. The autopilot's own
+#: parameters decide how fast the boat goes; the plan's figure only feeds QGroundControl's time estimates.
+CRUISE_SPEED_M_S = 2.0
+
+
+def mission_items(scenario: Scenario, tours: Tours, robot: int) -> tuple[RoutePoint, list[RoutePoint]]:
+    """Robot ``robot`` (numbered from 1)'s mission: its home (its start) and the waypoints after it, every
+    point of :func:`route_points` but the start, via points included, so a boat that goes from waypoint to
+    waypoint keeps to the water route, and ends at the robot's end point."""
+    points = route_points(scenario, robot - 1, np.asarray(tours[robot - 1], dtype=np.int64))
+    return points[0], points[1:]
+
+
+def mission_waypoints(scenario: Scenario, tours: Tours, robot: int) -> str:
+    """The mission as a ``QGC WPL 110`` file (what ArduPilot's ground stations and pymavlink load): tab
+    separated, row 0 the home position (current 1, frame 0), then one MAV_CMD_NAV_WAYPOINT per point in
+    order, frame 3 (relative altitude), altitude 0, auto-continue 1, lat/lon with 8 decimals."""
+    home, items = mission_items(scenario, tours, robot)
+
+    def row(seq: int, current: int, frame: int, p: RoutePoint) -> str:
+        cols = [seq, current, frame, MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, f"{p.lat:.8f}", f"{p.lon:.8f}", 0, 1]
+        return "\t".join(str(c) for c in cols)
+
+    rows = [row(0, 1, MAV_FRAME_GLOBAL, home)]
+    rows += [row(i, 0, MAV_FRAME_GLOBAL_RELATIVE_ALT, p) for i, p in enumerate(items, start=1)]
+    return "QGC WPL 110\n" + "\n".join(rows) + "\n"
+
+
+def mission_plan(scenario: Scenario, tours: Tours, robot: int) -> dict[str, Any]:
+    """The mission as QGroundControl's ``.plan`` JSON (ArduPilot, a surface boat): the home position and one
+    ``SimpleItem`` waypoint (command 16, frame 3, altitude 0) per point in order, no fence, no rally points."""
+    home, items = mission_items(scenario, tours, robot)
+    return {
+        "fileType": "Plan",
+        "version": 1,
+        "groundStation": "QGroundControl",
+        "mission": {
+            "version": 2,
+            "firmwareType": MAV_AUTOPILOT_ARDUPILOTMEGA,
+            "vehicleType": MAV_TYPE_SURFACE_BOAT,
+            "cruiseSpeed": CRUISE_SPEED_M_S,
+            "hoverSpeed": CRUISE_SPEED_M_S,
+            "plannedHomePosition": [round(home.lat, 8), round(home.lon, 8), 0],
+            "items": [
+                {
+                    "type": "SimpleItem",
+                    "command": MAV_CMD_NAV_WAYPOINT,
+                    "frame": MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                    "params": [0, 0, 0, None, round(p.lat, 8), round(p.lon, 8), 0],
+                    "autoContinue": True,
+                    "doJumpId": i,
+                }
+                for i, p in enumerate(items, start=1)
+            ],
+        },
+        "geoFence": {"version": 2, "circles": [], "polygons": []},
+        "rallyPoints": {"version": 2, "points": []},
+    }

@@ -14,6 +14,7 @@ from fastapi import APIRouter, Depends, Header, Query, Request
 from fastapi.responses import JSONResponse, Response
 
 from .. import schemas
+from ..config import MAX_ROBOTS
 from ..errors import BadInput, TooLarge
 from ..models import SessionRow
 from ..ratelimit import limit_scenarios, limit_sessions
@@ -326,7 +327,30 @@ _TOURS_CONTENT = {
     "application/gpx+xml": {
         "schema": {"type": "string", "description": "GPX 1.1: a waypoint per visited vertex and one <rte> per robot."}
     },
+    "text/plain": {
+        "schema": {
+            "type": "string",
+            "description": "format=mavlink: robot `robot`'s mission as a QGC WPL 110 waypoint file (ArduPilot, "
+            "QGroundControl, MAVProxy): home at its start, then a MAV_CMD_NAV_WAYPOINT per route point (via points "
+            "over water included) up to its end.",
+        }
+    },
+    "application/json": {
+        "schema": {
+            "type": "object",
+            "description": "format=qgc-plan: the same mission as a QGroundControl .plan (ArduPilot, surface boat).",
+        }
+    },
 }
+
+#: ``robot`` of ``GET .../tours``: which robot's mission (the mission formats only).
+RobotQuery = Query(
+    None,
+    ge=1,
+    le=MAX_ROBOTS,
+    description="the robot (from 1) whose mission format=mavlink or format=qgc-plan is; required by those "
+    "two formats, refused by the others",
+)
 
 
 @router.get(
@@ -338,9 +362,15 @@ _TOURS_CONTENT = {
         **_errors(401, 404, 422),
     },
 )
-def get_tours(sess: Sess, results: ResultsDep, format: Literal["geojson", "gpx"] = Query("geojson")) -> Response:  # noqa: A002 (as in admin export)
-    """The current best tours (T_curr, as in the result) as GeoJSON or GPX 1.1: the result page's downloads."""
-    return attachment(results.tours_file(sess, format))
+def get_tours(
+    sess: Sess,
+    results: ResultsDep,
+    format: Literal["geojson", "gpx", "mavlink", "qgc-plan"] = Query("geojson"),  # noqa: A002 (as in admin export)
+    robot: int | None = RobotQuery,
+) -> Response:
+    """The current best tours (T_curr, as in the result) as GeoJSON or GPX 1.1, or one robot's mission for its
+    autopilot (``format=mavlink`` or ``qgc-plan`` with ``robot``): the result page's downloads."""
+    return attachment(results.tours_file(sess, format, robot))
 
 
 # -- admin ---------------------------------------------------------------------------------------------------

@@ -26,7 +26,7 @@ from ..errors import BadInput, Conflict, ServiceError, TooLarge
 from ..models import SessionRow
 from ..ratelimit import RateLimited, limit_scenarios, limit_sessions
 from ..services.export import EXPORT_MEDIA_TYPES
-from ..services.results import DOWNLOADS
+from ..services.results import DOWNLOADS, is_download
 from ..services.scenarios import METHOD_FOR_USER_MODEL, Scenarios, parse_json
 from .deps import AdminDep, LoopDep, ResultsDep, ScenariosDep, SessionsDep, ViewsDep, services
 from .files import attachment
@@ -318,8 +318,9 @@ def result_page(request: Request, session_id: str, views: ViewsDep) -> Response:
 
 @router.get("/s/{session_id}/download/{name}")
 def download(request: Request, session_id: str, name: str, results: ResultsDep) -> Response:
-    if name not in DOWNLOADS:
-        return PlainTextResponse(f"no download named {name!r}; choose one of {sorted(DOWNLOADS)}", status_code=404)
+    if not is_download(name):
+        choices = f"{sorted(DOWNLOADS)} or robot-<k>.waypoints / robot-<k>.plan"
+        return PlainTextResponse(f"no download named {name!r}; choose one of {choices}", status_code=404)
     sess = _open_session(request, session_id)
     if isinstance(sess, Response):
         return sess

@@ -21,7 +21,7 @@ from ..models import StudyRow
 from ..ratelimit import limit_sessions
 from ..services.sessions import session_summary
 from ..services.studies import PLANS, STUDY_MEDIA_TYPES, Studies, study_summary
-from .api import _SESSION, _SESSION_OPS, _errors, _links, bearer, rate_limited
+from .api import _SESSION, _SESSION_OPS, RobotQuery, _errors, _links, bearer, rate_limited
 from .deps import StudiesDep, ViewsDep, services
 from .files import attachment
 from .pages import _admin_page, _admin_refusal, _error_headers, _render, _set_session_cookie, admin_context
@@ -126,10 +126,16 @@ def close_study(study_id: str, request: Request, studies: StudiesDep, token: Tok
 
 
 _FILE_CONTENT = {
-    "application/json": {"schema": {"type": "object", "description": "the study as GET /studies/{id} gives it"}},
+    "application/json": {
+        "schema": {
+            "type": "object",
+            "description": "the study as GET /studies/{id} gives it (format=qgc-plan: a robot's QGroundControl plan)",
+        }
+    },
     "text/csv": {"schema": {"type": "string", "description": "a row per participant and weight, then the consensus"}},
     "application/geo+json": {"schema": {"type": "object", "description": "the plan's tours: a LineString per robot"}},
     "application/gpx+xml": {"schema": {"type": "string", "description": "GPX 1.1: waypoints and a route per robot"}},
+    "text/plain": {"schema": {"type": "string", "description": "format=mavlink: a robot's QGC WPL 110 mission"}},
 }
 
 
@@ -146,12 +152,14 @@ def get_study_file(
     request: Request,
     studies: StudiesDep,
     token: Token,
-    format: Literal["json", "csv", "geojson", "gpx"] = Query("json"),  # noqa: A002 (as in admin export)
+    format: Literal["json", "csv", "geojson", "gpx", "mavlink", "qgc-plan"] = Query("json"),  # noqa: A002
     plan: Literal["consensus", "fair"] = Query("consensus"),
+    robot: int | None = RobotQuery,
 ) -> Response:
-    """Downloads (admin token): JSON, CSV, or a plan's tours as GeoJSON or GPX (409 before anyone answered)."""
+    """Downloads (admin token): JSON, CSV, a plan's tours as GeoJSON or GPX, or one robot's mission
+    (``format=mavlink`` or ``qgc-plan`` with ``robot``); 409 before anyone answered."""
     check_admin(request, token)
-    return attachment(studies.study_file(studies.study_row(study_id), format, plan))
+    return attachment(studies.study_file(studies.study_row(study_id), format, plan, robot))
 
 
 # -- pages -----------------------------------------------------------------------------------------------------
@@ -265,7 +273,9 @@ def close_form(request: Request, study_id: str, studies: StudiesDep) -> Response
 
 
 @pages.get("/admin/studies/{study_id}/consensus.{fmt}")
-def download_form(request: Request, study_id: str, fmt: str, studies: StudiesDep, plan: str = "consensus") -> Response:
+def download_form(
+    request: Request, study_id: str, fmt: str, studies: StudiesDep, plan: str = "consensus", robot: str = ""
+) -> Response:
     if (refused := _not_admin(request)) is not None:
         return refused
     if fmt not in STUDY_MEDIA_TYPES or plan not in PLANS:
@@ -273,6 +283,9 @@ def download_form(request: Request, study_id: str, fmt: str, studies: StudiesDep
             f"choose a format of {sorted(STUDY_MEDIA_TYPES)} and a plan of {list(PLANS)}", status_code=404
         )
     try:
-        return attachment(studies.study_file(studies.study_row(study_id), fmt, plan))
+        if robot and not robot.isdigit():
+            raise BadInput(f"robot must be a robot's number (from 1), got {robot!r}")
+        number = int(robot) if robot else None
+        return attachment(studies.study_file(studies.study_row(study_id), fmt, plan, number))
     except ServiceError as exc:
         return PlainTextResponse(exc.message, status_code=exc.status)

@@ -39,18 +39,20 @@ from ..catalog import Catalog
 from ..db import transaction, unstorable_text
 from ..errors import BadInput, Conflict, NotFound
 from ..models import SessionRow, StudyRow
-from .results import TOUR_MEDIA_TYPES, Results
+from .results import MISSION_FORMATS, TOUR_FORMATS, TOUR_MEDIA_TYPES, Results, check_robot, tours_download
 from .scenarios import Scenarios
 from .sessions import Sessions, iso
 from .types import Computed, Download, Key
 
 #: The two plans a study offers, by the name the downloads use.
 PLANS = ("consensus", "fair")
-#: A study's files: the whole study (JSON), participants' weights and shares (CSV), a plan's tours.
+#: A study's files: the whole study (JSON), participants' weights and shares (CSV), a plan's tours (the fleet's
+#: GeoJSON and GPX, and per robot its mission: :data:`app.services.results.MISSION_FORMATS`).
 STUDY_MEDIA_TYPES: dict[str, str] = {
     "json": "application/json",
     "csv": "text/csv; charset=utf-8",
     **TOUR_MEDIA_TYPES,
+    **{fmt: media for fmt, (media, _) in MISSION_FORMATS.items()},
 }
 STUDY_CSV_COLUMNS = [
     "record",
@@ -315,13 +317,18 @@ class Studies:
         return done, done.maps
 
     # -- files ---------------------------------------------------------------------------------------------
-    def study_file(self, study: StudyRow, fmt: str, plan: str = "consensus") -> Download:
-        """The study as JSON, its participants as CSV, or a plan's tours as GeoJSON or GPX; 409 before anyone
-        has answered (there is no plan yet)."""
+    def study_file(self, study: StudyRow, fmt: str, plan: str = "consensus", robot: int | None = None) -> Download:
+        """The study as JSON, its participants as CSV, or a plan's tours as GeoJSON or GPX or one robot's
+        mission (``robot`` from 1); 409 before anyone has answered (there is no plan yet)."""
         if fmt not in STUDY_MEDIA_TYPES:
             raise BadInput(f"format must be one of {sorted(STUDY_MEDIA_TYPES)}, got {fmt!r}")
         if plan not in PLANS:
             raise BadInput(f"plan must be one of {list(PLANS)}, got {plan!r}")
+        scen = self.study_scenario(study)
+        if fmt in TOUR_FORMATS:
+            check_robot(scen, fmt, robot)  # a bad robot is named before the plan is computed
+        elif robot is not None:
+            raise BadInput(f"robot applies only to the missions {sorted(MISSION_FORMATS)}; format={fmt} is the study's")
         detail = self.study_detail(study)
         name = f"tourpref-study-{study.id}"
         if fmt == "json":
@@ -330,16 +337,19 @@ class Studies:
             return Download(study_csv(detail), STUDY_MEDIA_TYPES[fmt], f"{name}.csv")
         if detail[plan] is None:
             raise Conflict("no participant has answered yet: there is no plan to download")
-        scen = self.study_scenario(study)
-        if fmt == "geojson":
-            fc = {**detail[plan]["tours"], "plan": plan, "rule": detail[plan]["rule"], "study_id": study.id}
-            if study.scenario.attribution:
-                fc["attribution"] = study.scenario.attribution
-            body = json.dumps(fc, indent=2)
-        else:
-            tours = self.study_computed(study).plans[plan]
-            body = geo.tours_gpx(scen, tours, f"TourPref study {study.label}: {plan} plan")
-        return Download(body, STUDY_MEDIA_TYPES[fmt], f"{name}-{plan}.{fmt}")
+        extra: dict[str, Any] = {"plan": plan, "rule": detail[plan]["rule"], "study_id": study.id}
+        if study.scenario.attribution:
+            extra["attribution"] = study.scenario.attribution
+        return tours_download(
+            scen,
+            self.study_computed(study).plans[plan],
+            fmt,
+            robot=robot,
+            title=f"TourPref study {study.label}: {plan} plan",
+            stem=f"{name}-{plan}",
+            fleet_stem=f"{name}-{plan}",
+            geojson=extra,
+        )
 
 
 def _weights(scen: Scenario, w: np.ndarray) -> list[dict[str, Any]]:

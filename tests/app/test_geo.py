@@ -14,6 +14,7 @@ from shapely.geometry import shape
 from app import geo
 from core import scenario as S
 from core.features import features, tour_lengths
+from core.geography.sphere import DRAW_STEP_M
 from core.io import geojson as G
 from core.planning import solve
 from core.scenario import haversine
@@ -128,3 +129,169 @@ def test_a_mixed_fleet_exports_each_robots_start_and_end(scen) -> None:
         assert [s["stop"] for s in (stops[0], stops[-1])] == ["Start", "End"] and len(stops) == len(tours[k]) + 2
         assert stops[-1]["total_km"] == pytest.approx(tour_lengths(mixed, tours)[k] / 1000, abs=0.01)
         assert sum(s["leg_km"] for s in stops) == pytest.approx(stops[-1]["total_km"], abs=0.01 * len(stops))
+
+
+def test_gpx_parsed_by_gpxpy_has_each_robots_stops_in_order_and_the_stops_as_waypoints(scen, tours) -> None:
+    """What a GPX reader nobody here wrote sees: one route per robot, its points typed stop (named, in the
+    plan's order, from the robot's start to its end) or via, and a waypoint per visited vertex."""
+    import gpxpy
+
+    gpx = gpxpy.parse(geo.tours_gpx(scen, tours, "plan"))
+    assert gpx.version == "1.1" and [r.name for r in gpx.routes] == ["Robot 1", "Robot 2"]
+    for k, (route, t) in enumerate(zip(gpx.routes, tours, strict=True)):
+        assert {p.type for p in route.points} == {"stop", "via"} or all(p.type == "stop" for p in route.points)
+        stops = [p for p in route.points if p.type == "stop"]
+        want = np.vstack([scen.starts[k], scen.points[t], scen.ends[k]])
+        assert np.allclose([[p.longitude, p.latitude] for p in stops], want, atol=1e-7)
+        assert [p.name for p in stops[1:-1]] == [f"R{k + 1}-{j + 1:02d}" for j in range(len(t))]
+        assert all(p.name == "via" for p in route.points if p.type == "via")
+        assert [(p.longitude, p.latitude) for p in route.points] == [
+            (pytest.approx(p.lon, abs=1e-7), pytest.approx(p.lat, abs=1e-7)) for p in geo.route_points(scen, k, t)
+        ]
+    named = {w.name: (w.longitude, w.latitude) for w in gpx.waypoints}
+    for k, t in enumerate(tours):
+        for j, v in enumerate(t):
+            assert named[f"R{k + 1}-{j + 1:02d}"] == (
+                pytest.approx(scen.points[v, 0]),
+                pytest.approx(scen.points[v, 1]),
+            )
+
+
+@pytest.fixture(scope="module")
+def water() -> S.Scenario:
+    """The demo by water: its routes turn round the islands and the coast."""
+    return G.demo(robots=2, travel="water")
+
+
+def _mission_path(scen: S.Scenario, k: int, t) -> list[geo.RoutePoint]:
+    """The mission's waypoints as the plan gives them: every route point after the start."""
+    return geo.route_points(scen, k, t)[1:]
+
+
+def test_mavlink_waypoint_files_load_in_pymavlink_with_the_plans_path(scen, tours, tmp_path) -> None:
+    """Each robot's QGC WPL 110 file, loaded by pymavlink's own loader: home at the robot's start, then one
+    MAV_CMD_NAV_WAYPOINT per route point in order (via points included, the end last), frame 3, altitude 0."""
+    from pymavlink import mavwp
+
+    for k, t in enumerate(tours):
+        text = geo.mission_waypoints(scen, tours, k + 1)
+        assert text.startswith("QGC WPL 110\n") and all(len(r.split("\t")) == 12 for r in text.splitlines()[1:])
+        path = tmp_path / f"robot-{k + 1}.waypoints"
+        path.write_text(text)
+        loader = mavwp.MAVWPLoader()
+        want = _mission_path(scen, k, t)
+        assert loader.load(str(path)) == 1 + len(want)
+        home = loader.wp(0)
+        assert (home.seq, home.current, home.frame, home.command) == (0, 1, 0, 16)
+        assert (home.x, home.y) == (
+            pytest.approx(scen.starts[k][1], abs=1e-7),
+            pytest.approx(scen.starts[k][0], abs=1e-7),
+        )
+        got = [loader.wp(i) for i in range(1, loader.count())]
+        assert [w.seq for w in got] == list(range(1, len(want) + 1))
+        assert all((w.command, w.frame, w.current, w.autocontinue, w.z) == (16, 3, 0, 1, 0) for w in got)
+        assert np.allclose([[w.y, w.x] for w in got], [[p.lon, p.lat] for p in want], atol=1e-7)
+        assert (got[-1].y, got[-1].x) == (
+            pytest.approx(scen.ends[k][0], abs=1e-7),
+            pytest.approx(scen.ends[k][1], abs=1e-7),
+        )
+        # The plan's stops are among the waypoints, in the plan's order.
+        stops = [i for i, p in enumerate(want) if p.kind == "stop"]
+        assert np.allclose([[got[i].y, got[i].x] for i in stops], np.vstack([scen.points[t], scen.ends[k]]), atol=1e-7)
+
+
+#: QGroundControl's plan file as its documentation describes it (the keys and types this app writes).
+QGC_PLAN_SCHEMA = {
+    "type": "object",
+    "required": ["fileType", "version", "groundStation", "mission", "geoFence", "rallyPoints"],
+    "properties": {
+        "fileType": {"const": "Plan"},
+        "version": {"const": 1},
+        "groundStation": {"type": "string"},
+        "mission": {
+            "type": "object",
+            "required": [
+                "version",
+                "firmwareType",
+                "vehicleType",
+                "cruiseSpeed",
+                "hoverSpeed",
+                "plannedHomePosition",
+                "items",
+            ],
+            "properties": {
+                "version": {"const": 2},
+                "firmwareType": {"type": "integer"},
+                "vehicleType": {"type": "integer"},
+                "cruiseSpeed": {"type": "number", "exclusiveMinimum": 0},
+                "hoverSpeed": {"type": "number", "minimum": 0},
+                "plannedHomePosition": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
+                "items": {
+                    "type": "array",
+                    "items": {
+                        "type": "object",
+                        "required": ["type", "command", "frame", "params", "autoContinue", "doJumpId"],
+                        "properties": {
+                            "type": {"const": "SimpleItem"},
+                            "command": {"type": "integer"},
+                            "frame": {"type": "integer"},
+                            "params": {
+                                "type": "array",
+                                "minItems": 7,
+                                "maxItems": 7,
+                                "items": {"type": ["number", "null"]},
+                            },
+                            "autoContinue": {"type": "boolean"},
+                            "doJumpId": {"type": "integer", "minimum": 1},
+                        },
+                    },
+                },
+            },
+        },
+        "geoFence": {
+            "type": "object",
+            "required": ["version", "circles", "polygons"],
+            "properties": {"version": {"const": 2}, "circles": {"type": "array"}, "polygons": {"type": "array"}},
+        },
+        "rallyPoints": {
+            "type": "object",
+            "required": ["version", "points"],
+            "properties": {"version": {"const": 2}, "points": {"type": "array"}},
+        },
+    },
+}
+
+
+def test_qgc_plans_match_qgroundcontrols_format_and_the_plans_path(scen, tours) -> None:
+    import jsonschema
+
+    for k, t in enumerate(tours):
+        plan = json.loads(json.dumps(geo.mission_plan(scen, tours, k + 1)))  # as QGroundControl reads it
+        jsonschema.validate(plan, QGC_PLAN_SCHEMA)
+        mission = plan["mission"]
+        assert (plan["groundStation"], mission["firmwareType"], mission["vehicleType"]) == ("QGroundControl", 3, 11)
+        assert mission["plannedHomePosition"] == [pytest.approx(scen.starts[k][1]), pytest.approx(scen.starts[k][0]), 0]
+        items = mission["items"]
+        want = _mission_path(scen, k, t)
+        assert [i["doJumpId"] for i in items] == list(range(1, len(want) + 1))
+        assert all((i["command"], i["frame"], i["autoContinue"], i["params"][6]) == (16, 3, True, 0) for i in items)
+        assert np.allclose([[i["params"][5], i["params"][4]] for i in items], [[p.lon, p.lat] for p in want], atol=1e-7)
+
+
+def test_missions_keep_the_water_routes_turn_points(water) -> None:
+    """Where land blocks a leg the route goes round it: every turn point is a waypoint, no straight leg between
+    two consecutive waypoints is longer than the densified step, and the mission is as long as the tour."""
+    tours = solve(water, np.ones(water.n_features), solver="greedy").tours
+    n_turns = 0
+    for k, t in enumerate(tours):
+        home, items = geo.mission_items(water, tours, k + 1)
+        line = np.array([[home.lon, home.lat], *[[p.lon, p.lat] for p in items]])
+        legs = haversine(line[:-1], line[1:])
+        assert legs.max() <= DRAW_STEP_M + 1.0
+        assert legs.sum() == pytest.approx(tour_lengths(water, tours)[k], abs=1.0)
+        nodes = geo.route_nodes(water, k, t)
+        for a, b in zip(nodes[:-1], nodes[1:], strict=True):
+            for q in water.path([a, b])[1:-1]:  # a turn point round land
+                assert np.abs(line - q).sum(axis=1).min() < 1e-9
+                n_turns += 1
+    assert n_turns > 0  # the demo's routes by water do turn round land

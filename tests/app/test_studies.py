@@ -187,6 +187,42 @@ def test_downloads_of_the_consensus_plan(server: Server, answered) -> None:
     assert r.status_code == 409 and "no participant" in r.json()["detail"]
 
 
+def test_each_robots_mission_of_a_plan(server: Server, answered, tmp_path) -> None:
+    """format=mavlink / qgc-plan with robot=K: the plan's robot K as its autopilot loads it (pymavlink's loader),
+    the same points as the plan's GPX route; a missing or out-of-range robot is a 422 naming it."""
+    from pymavlink import mavwp
+
+    s, _ = answered
+    base = f"/api/v1/studies/{s['id']}/consensus"
+    admin = server.client(ADMIN_TOKEN)
+    for plan in ("consensus", "fair"):
+        gpx = gpxpy.parse(admin.get(base, params={"format": "gpx", "plan": plan}).text)
+        for k, route in enumerate(gpx.routes, start=1):
+            r = admin.get(base, params={"format": "mavlink", "plan": plan, "robot": k})
+            assert r.status_code == 200 and r.headers["content-type"] == "text/plain; charset=utf-8"
+            assert f'filename="tourpref-study-{s["id"]}-{plan}-robot-{k}.waypoints"' in r.headers["content-disposition"]
+            path = tmp_path / f"{plan}-{k}.waypoints"
+            path.write_bytes(r.content)
+            loader = mavwp.MAVWPLoader()
+            assert loader.load(str(path)) == len(route.points)
+            for i, p in enumerate(route.points):
+                assert (loader.wp(i).x, loader.wp(i).y) == (
+                    pytest.approx(p.latitude, abs=1e-7),
+                    pytest.approx(p.longitude, abs=1e-7),
+                )
+            qgc = admin.get(base, params={"format": "qgc-plan", "plan": plan, "robot": k})
+            assert qgc.status_code == 200 and qgc.headers["content-type"] == "application/json"
+            items = qgc.json()["mission"]["items"]
+            assert [i["params"][4] for i in items] == [pytest.approx(p.latitude, abs=1e-7) for p in route.points[1:]]
+    for params, said in (
+        ({"format": "mavlink"}, "robot is missing"),
+        ({"format": "qgc-plan", "robot": STUDY["robots"] + 1}, f"robot must be 1..{STUDY['robots']}"),
+        ({"format": "csv", "robot": 1}, "robot applies only to the missions"),
+    ):
+        r = admin.get(base, params=params)
+        assert r.status_code == 422 and said in r.json()["detail"], r.text
+
+
 def test_closing_refuses_new_participants_and_keeps_the_sessions(server: Server) -> None:
     s = create(server)
     p = join(server, s["id"]).json()
@@ -238,6 +274,12 @@ def test_dashboard_needs_the_admin_sign_in(server: Server, answered) -> None:
         assert (
             c.get(f"/admin/studies/{s['id']}/consensus.gpx").headers["content-type"].startswith("application/gpx+xml")
         )
+        for plan in ("consensus", "fair"):
+            link = f"/admin/studies/{s['id']}/consensus.mavlink?plan={plan}&amp;robot=2"
+            assert f'href="{link}"' in page.text and f'href="{link.replace("mavlink", "qgc-plan")}"' in page.text
+        mission = c.get(f"/admin/studies/{s['id']}/consensus.mavlink", params={"plan": "fair", "robot": "2"})
+        assert mission.status_code == 200 and mission.text.startswith("QGC WPL 110\n")
+        assert c.get(f"/admin/studies/{s['id']}/consensus.mavlink", params={"robot": "two"}).status_code == 422
         r = c.post("/admin/studies", data={"scenario_id": "demo", "label": "From the form", "robots": "9"})
         assert r.status_code == 422 and "robots" in r.text
         r = c.post("/admin/studies", data={"scenario_id": "demo", "label": "From the form", "questions": "3"})

@@ -1,16 +1,22 @@
-"""``GET /api/v1/sessions/{id}/tours``: the current best tours as GeoJSON or GPX 1.1, the app in process
-(``tests.inprocess``: what the files hold is the app's, no server behaviour is at stake)."""
+"""``GET /api/v1/sessions/{id}/tours``: the current best tours as GeoJSON or GPX 1.1, or one robot's mission for
+its autopilot (QGC WPL 110, QGroundControl plan), the app in process (``tests.inprocess``: what the files hold
+is the app's, no server behaviour is at stake)."""
 
 from __future__ import annotations
 
+import json
+
 import gpxpy
 import httpx
+import jsonschema
 import pytest
+from pymavlink import mavwp
 
 from app.routes.pages import SESSION_COOKIE
 from tests.inprocess import InProcessServer
 
 from .test_api import new_session
+from .test_geo import QGC_PLAN_SCHEMA
 
 TOURS = "/api/v1/sessions/{}/tours"
 
@@ -107,14 +113,99 @@ def test_a_bad_format_is_a_422_naming_it(answered) -> None:
         assert r.status_code == 422, r.text
         body = r.json()
         (err,) = body["errors"]
-        assert err["loc"] == ["query", "format"] and "geojson" in err["msg"] and "gpx" in err["msg"]
+        assert err["loc"] == ["query", "format"] and "geojson" in err["msg"] and "mavlink" in err["msg"]
         assert body["detail"].startswith("query.format:")
 
 
 def test_openapi_documents_both_media_types_and_the_errors(server: InProcessServer) -> None:
     op = server.client().get("/openapi.json").json()["paths"]["/api/v1/sessions/{session_id}/tours"]["get"]
-    assert set(op["responses"]["200"]["content"]) == {"application/geo+json", "application/gpx+xml"}
+    assert set(op["responses"]["200"]["content"]) == {
+        "application/geo+json",
+        "application/gpx+xml",
+        "text/plain",
+        "application/json",
+    }
     assert {"401", "404", "422"} <= set(op["responses"])
     assert op["responses"]["401"]["content"]["application/json"]["schema"] == {"$ref": "#/components/schemas/Error"}
     (fmt,) = [p for p in op["parameters"] if p["name"] == "format"]
-    assert fmt["schema"]["enum"] == ["geojson", "gpx"]
+    assert fmt["schema"]["enum"] == ["geojson", "gpx", "mavlink", "qgc-plan"]
+    (robot,) = [p for p in op["parameters"] if p["name"] == "robot"]
+    assert robot["required"] is False and "mission" in robot["description"]
+
+
+def test_each_robots_mission_loads_in_pymavlink_and_follows_its_route(
+    server: InProcessServer, answered, tmp_path
+) -> None:
+    """format=mavlink&robot=K: robot K's waypoint file, read by pymavlink's loader: home at the depot, then the
+    GPX route's points after its start (stops and via points), in order, the last one back at the depot."""
+    created, client = answered
+    sid = created["id"]
+    gpx = gpxpy.parse(client.get(TOURS.format(sid), params={"format": "gpx"}).text)
+    for k, route in enumerate(gpx.routes, start=1):
+        r = client.get(TOURS.format(sid), params={"format": "mavlink", "robot": k})
+        assert r.status_code == 200, r.text
+        assert r.headers["content-type"] == "text/plain; charset=utf-8"
+        assert r.headers["content-disposition"] == f'attachment; filename="tourpref-{sid}-robot-{k}.waypoints"'
+        path = tmp_path / f"robot-{k}.waypoints"
+        path.write_bytes(r.content)
+        loader = mavwp.MAVWPLoader()
+        assert loader.load(str(path)) == len(route.points)  # home + every point after the start
+        got = [loader.wp(i) for i in range(loader.count())]
+        for w, p in zip(got, route.points, strict=True):
+            assert w.x == pytest.approx(p.latitude, abs=1e-7) and w.y == pytest.approx(p.longitude, abs=1e-7)
+        assert [w.command for w in got] == [16] * len(got) and [w.frame for w in got[1:]] == [3] * (len(got) - 1)
+        page = server.get(f"/s/{sid}/download/robot-{k}.waypoints", cookies={SESSION_COOKIE: created["token"]})
+        assert page.status_code == 200 and page.content == r.content
+
+
+def test_each_robots_qgc_plan_matches_the_format_and_its_route(server: InProcessServer, answered) -> None:
+    created, client = answered
+    sid = created["id"]
+    gpx = gpxpy.parse(client.get(TOURS.format(sid), params={"format": "gpx"}).text)
+    for k, route in enumerate(gpx.routes, start=1):
+        r = client.get(TOURS.format(sid), params={"format": "qgc-plan", "robot": k})
+        assert r.status_code == 200, r.text
+        assert r.headers["content-type"] == "application/json"
+        assert r.headers["content-disposition"] == f'attachment; filename="tourpref-{sid}-robot-{k}.plan"'
+        plan = r.json()
+        jsonschema.validate(plan, QGC_PLAN_SCHEMA)
+        home, *rest = route.points
+        assert plan["mission"]["plannedHomePosition"][:2] == [
+            pytest.approx(home.latitude, abs=1e-7),
+            pytest.approx(home.longitude, abs=1e-7),
+        ]
+        items = plan["mission"]["items"]
+        assert len(items) == len(rest)
+        for item, p in zip(items, rest, strict=True):
+            assert item["params"][4:6] == [pytest.approx(p.latitude, abs=1e-7), pytest.approx(p.longitude, abs=1e-7)]
+        page = server.get(f"/s/{sid}/download/robot-{k}.plan", cookies={SESSION_COOKIE: created["token"]})
+        assert page.status_code == 200 and json.loads(page.content) == plan
+
+
+@pytest.mark.parametrize(
+    ("params", "status", "said"),
+    [
+        ({"format": "mavlink"}, 422, "robot is missing"),
+        ({"format": "qgc-plan", "robot": 3}, 422, "robot must be 1..2"),
+        ({"format": "mavlink", "robot": 0}, 422, "greater than or equal to 1"),
+        ({"format": "mavlink", "robot": "one"}, 422, "integer"),
+        ({"format": "gpx", "robot": 1}, 422, "robot applies only to the missions"),
+    ],
+)
+def test_a_missing_or_wrong_robot_is_a_422_naming_it(answered, params, status, said) -> None:
+    created, client = answered
+    r = client.get(TOURS.format(created["id"]), params=params)
+    assert r.status_code == status, r.text
+    assert "robot" in r.json()["detail"] and said in r.json()["detail"]
+
+
+def test_the_result_page_links_each_robots_missions(server: InProcessServer, answered) -> None:
+    created, _ = answered
+    sid = created["id"]
+    page = server.get(f"/s/{sid}/result", cookies={SESSION_COOKIE: created["token"]}).text
+    for k in (1, 2):
+        for ext in ("waypoints", "plan"):
+            assert f'href="/s/{sid}/download/robot-{k}.{ext}"' in page
+    cookies = {SESSION_COOKIE: created["token"]}
+    assert server.get(f"/s/{sid}/download/robot-3.plan", cookies=cookies).status_code == 422
+    assert server.get(f"/s/{sid}/download/robot-x.plan", cookies=cookies).status_code == 404
