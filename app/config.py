@@ -14,6 +14,7 @@ variable                     default                                    meaning
 ``TOURPREF_PORT``            ``8000``                                   port ``tourpref serve`` binds (1..65535)
 ``TOURPREF_RATE_SESSIONS``   ``120/minute``                             new sessions per client address and process
 ``TOURPREF_RATE_SCENARIOS``  ``60/minute``                              scenario uploads per client address and process
+``TOURPREF_PUBLIC_URL``      unset: the address the request came to     base of study join links and their QR codes
 ===========================  =========================================  ===============================================
 
 Settings are read once into a frozen :class:`Settings`; the app never reads the environment after start.
@@ -27,6 +28,7 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any
+from urllib.parse import urlsplit
 
 import limits
 from limits import RateLimitItem
@@ -79,6 +81,7 @@ EXPECTED = {
     "prefetch": "0 or 1 (or true/false, yes/no, on/off)",
     "port": "an integer in 1..65535",
     "host": "an address to bind, such as 127.0.0.1 or 0.0.0.0",
+    "public_url": "an absolute http(s) URL such as https://tourpref.example.org",
 }
 
 
@@ -178,6 +181,9 @@ class Settings(BaseSettings):
     #: process (app/ratelimit.py); None: no limit.
     rate_sessions: Rate = Field(DEFAULT_RATE_SESSIONS, validate_default=True)
     rate_scenarios: Rate = Field(DEFAULT_RATE_SCENARIOS, validate_default=True)
+    #: The address participants reach the app at (``https://tourpref.example.org``, a path prefix allowed; no
+    #: trailing slash): the base of study join links and QR codes. None: the address the admin's request used.
+    public_url: str | None = None
     max_regions: int = MAX_REGIONS
     max_coordinates: int = MAX_COORDINATES
     max_vertices: int = MAX_VERTICES
@@ -238,6 +244,16 @@ class Settings(BaseSettings):
     @classmethod
     def _empty_token_disables(cls, value: str | None) -> str | None:
         return value or None
+
+    @field_validator("public_url")
+    @classmethod
+    def _absolute_http_url(cls, value: str | None) -> str | None:
+        if value is None or not value.strip():
+            return None
+        parts = urlsplit(value.strip())
+        if parts.scheme not in ("http", "https") or not parts.hostname or parts.query or parts.fragment:
+            raise ValueError(EXPECTED["public_url"])
+        return value.strip().rstrip("/")
 
     @field_validator("map_tiles")
     @classmethod

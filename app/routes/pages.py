@@ -30,6 +30,7 @@ from ..services.results import DOWNLOADS, is_download
 from ..services.scenarios import METHOD_FOR_USER_MODEL, Scenarios, parse_json
 from .deps import AdminDep, LoopDep, ResultsDep, ScenariosDep, SessionsDep, ViewsDep, services
 from .files import attachment
+from .public import unreachable_warning
 
 router = APIRouter(include_in_schema=False)
 
@@ -369,6 +370,7 @@ def admin_context(request: Request, **extra: Any) -> dict[str, Any]:
         "max_robots": settings.max_robots,
         "default_robots": DEFAULT_ROBOTS,
         "max_questions": settings.max_questions,
+        "unreachable": unreachable_warning(request),
         "message": None,
         "disabled": False,
         "form": {},

@@ -25,6 +25,7 @@ from .api import _SESSION, _SESSION_OPS, RobotQuery, _errors, _links, bearer, ra
 from .deps import StudiesDep, ViewsDep, services
 from .files import attachment
 from .pages import _admin_page, _admin_refusal, _error_headers, _render, _set_session_cookie, admin_context
+from .public import public_base, unreachable_warning
 
 router = APIRouter(prefix="/api/v1", generate_unique_id_function=lambda route: route.name, tags=["studies"])
 pages = APIRouter(include_in_schema=False)
@@ -37,8 +38,8 @@ _SAME_STUDY = {"study_id": "$request.path.study_id", "header.authorization": "$r
 
 
 def links(request: Request, study: StudyRow) -> dict[str, str]:
-    """The study's join link and QR code as absolute URLs of this server (as the request reached it)."""
-    base = str(request.base_url).rstrip("/")
+    """The study's join link and QR code as absolute URLs (:func:`public_base`)."""
+    base = public_base(request)
     return {"join_url": f"{base}/join/{study.id}", "qr_url": f"{base}/join/{study.id}/qr.png"}
 
 
@@ -258,7 +259,9 @@ def dashboard(request: Request, study_id: str, views: ViewsDep) -> Response:
         page = views.study_page(study_id)
     except ServiceError as exc:
         return PlainTextResponse(exc.message, status_code=exc.status)
-    return _render(request, "study.html", **page, links=links(request, page["study"]))
+    return _render(
+        request, "study.html", **page, links=links(request, page["study"]), unreachable=unreachable_warning(request)
+    )
 
 
 @pages.post("/admin/studies/{study_id}/close")
