@@ -328,3 +328,102 @@ def render(
     root.render()
     # folium's header (page-wide CSS, 100vw widths) is not used: templates/base.html styles ``.folium-map``.
     return MapParts(html=root.html.render(), script=root.script.render())
+
+
+# -- the printed plan's map ------------------------------------------------------------------------------------
+#: Width of the printed map in SVG user units (CSS pixels): about the width of an A4 page inside its margins.
+PRINT_WIDTH = 680
+
+
+def static_svg(
+    regions: dict[str, Any],
+    land_geometry: dict[str, Any] | None,
+    tours: dict[str, Any],
+    importance: Sequence[float],
+    width: int = PRINT_WIDTH,
+) -> str:
+    """The result map as one inline SVG for the printed plan: land, regions shaded by ``importance``, each
+    robot's tour in its colour with its stops, and the start and end points, framed as the result map is
+    (:func:`bounds`, a margin round it). No script and no tiles: it prints as it is shown.
+
+    Plate carrée scaled by the cosine of the frame's middle latitude (true to shape at that latitude, which
+    is enough over a survey area). Land outside the frame is cut off before it is written.
+    """
+    from shapely.geometry import box, mapping, shape
+
+    (south, west), (north, east) = bounds(regions, tours)
+    pad_x, pad_y = max(0.08 * (east - west), 0.01), max(0.08 * (north - south), 0.01)
+    west, east, south, north = west - pad_x, east + pad_x, south - pad_y, north + pad_y
+    kx = float(np.cos(np.radians((south + north) / 2)))
+    scale = width / ((east - west) * kx)
+    height = round((north - south) * scale)
+
+    def pt(c: Sequence[float]) -> tuple[float, float]:
+        return (c[0] - west) * kx * scale, (north - c[1]) * scale
+
+    def xy(c: Sequence[float]) -> str:
+        x, y = pt(c)
+        return f"{x:.1f} {y:.1f}"
+
+    def rings(geom: dict[str, Any]) -> str:
+        kind, coords = geom["type"], geom.get("coordinates") or []
+        if kind == "GeometryCollection":
+            return "".join(rings(g) for g in geom["geometries"])
+        polys = [coords] if kind == "Polygon" else coords if kind == "MultiPolygon" else []
+        return "".join("M" + "L".join(xy(c) for c in ring) + "Z" for poly in polys for ring in poly)
+
+    parts = [
+        f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {width} {height}" width="100%" role="img" '
+        f'aria-labelledby="plan-map-title" class="plan-map" data-testid="plan-map">',
+        '<title id="plan-map-title">Map of the tours</title>',
+        f'<rect width="{width}" height="{height}" fill="#f4f8fb" stroke="#888"/>',
+    ]
+    if land_geometry:
+        frame = box(west, south, east, north)
+        cut = shape(land_geometry).intersection(frame).simplify(0.5 / scale)
+        if not cut.is_empty:
+            d = rings(mapping(cut))
+            parts.append(
+                f'<path d="{d}" fill="{LAND_STYLE["fillColor"]}" stroke="{LAND_STYLE["color"]}" '
+                'stroke-width="0.6" fill-rule="evenodd"/>'
+            )
+    top = max(importance) if len(importance) else 0.0
+    for f in regions["features"]:
+        i, geom = int(f["properties"]["index"]), f["geometry"]
+        fill = importance_colour(importance[i], top) if i < len(importance) else REGION_FILL
+        name = html.escape(str(f["properties"]["name"]))
+        if geom["type"] in ("Point", "MultiPoint"):
+            pts = [geom["coordinates"]] if geom["type"] == "Point" else geom["coordinates"]
+            for c in pts:
+                x, y = xy(c).split()
+                parts.append(
+                    f'<circle cx="{x}" cy="{y}" r="4" fill="{fill}" stroke="#22313f"><title>{name}</title></circle>'
+                )
+        else:
+            parts.append(
+                f'<path d="{rings(geom)}" fill="{fill}" fill-opacity="0.75" stroke="#22313f" '
+                f'stroke-width="0.8" fill-rule="evenodd"><title>{name}</title></path>'
+            )
+    lines = [f for f in tours["features"] if f["properties"]["kind"] == "tour"]
+    for f in reversed(lines):  # robot 1 on top
+        coords, colour = f["geometry"]["coordinates"], f["properties"]["colour"]
+        parts.append(
+            f'<polyline points="{" ".join(xy(c).replace(" ", ",") for c in coords)}" fill="none" '
+            f'stroke="{colour}" stroke-width="2.2" stroke-linejoin="round"/>'
+        )
+        for j in f["properties"]["stops"][1:-1]:
+            x, y = xy(coords[j]).split()
+            parts.append(f'<circle cx="{x}" cy="{y}" r="2.4" fill="#fff" stroke="{colour}" stroke-width="1.4"/>')
+    for f in tours["features"]:
+        if f["properties"]["kind"] == "depot":
+            dx, dy = pt(f["geometry"]["coordinates"])
+            label = html.escape(str(f["properties"]["name"]))
+            parts.append(
+                f'<rect x="{dx - 5:.1f}" y="{dy - 5:.1f}" width="10" height="10" fill="#000">'
+                f"<title>{label}</title></rect>"
+            )
+            parts.append(
+                f'<text x="{dx + 8:.1f}" y="{dy + 4:.1f}" font-size="12" font-family="sans-serif">{label}</text>'
+            )
+    parts.append("</svg>")
+    return "".join(parts)

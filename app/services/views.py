@@ -12,6 +12,7 @@ dashboard the participants x regions heat map, the two group plans on maps and t
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from datetime import date
 from typing import Any
 
 from core import learning
@@ -39,6 +40,9 @@ def robot_rows(lengths_m: Sequence[float], budgets_m: Sequence[float]) -> list[d
         for k, (length, budget) in enumerate(zip(lengths_m, budgets_m, strict=True))
     ]
 
+
+#: Regions the printed plan lists by learned importance, the most important first.
+PRINTED_TOP_REGIONS = 5
 
 #: Regions named in the sentence above the maps, largest changes first; the rest are counted.
 SENTENCE_REGIONS = 3
@@ -147,7 +151,8 @@ class Views:
 
     def result_view(self, sess: SessionRow) -> dict[str, Any]:
         """The result page's result, its importance bars (largest first), decays, robots, map and the field
-        team's plan (:func:`app.geo.waypoints`, one table per robot)."""
+        team's plan (:func:`app.geo.waypoints`, one table per robot), with what the printed plan adds above
+        the tables: the date, the top regions by learned importance and the map as a static SVG."""
         res = self.results.result(sess)
         importance = [r["importance"] for r in res["importance"]]
         top = max(importance) if importance else 0.0
@@ -175,7 +180,25 @@ class Views:
             {**r, "stops": stops}
             for r, stops in zip(robots, geo.waypoints(self.sessions.scenario_of(sess), tours), strict=True)
         ]
-        return {"result": res, "bars": bars, "gammas": gammas, "robots": robots, "map": the_map, "plan": plan}
+        printed = {
+            "date": date.today().isoformat(),
+            "top": bars[:PRINTED_TOP_REGIONS],
+            "map_svg": maps.static_svg(
+                self.scenarios.basemap(sess.scenario).regions,
+                self.scenarios.land(sess.scenario),
+                res["tours"],
+                importance,
+            ),
+        }
+        return {
+            "result": res,
+            "bars": bars,
+            "gammas": gammas,
+            "robots": robots,
+            "map": the_map,
+            "plan": plan,
+            "printed": printed,
+        }
 
     def study_page(self, study_id: str) -> dict[str, Any]:
         """The study dashboard of ``study_id`` (NotFound when there is none): the study and its view."""

@@ -209,3 +209,36 @@ def test_the_result_page_links_each_robots_missions(server: InProcessServer, ans
     cookies = {SESSION_COOKIE: created["token"]}
     assert server.get(f"/s/{sid}/download/robot-3.plan", cookies=cookies).status_code == 422
     assert server.get(f"/s/{sid}/download/robot-x.plan", cookies=cookies).status_code == 404
+
+
+def test_the_printed_plan_has_the_date_scenario_fleet_top_regions_and_a_map(server: InProcessServer, answered) -> None:
+    """Above the waypoint tables, for print: today's date, the scenario, each robot's budget, the regions by
+    learned importance (the result's, most important first) and the tours on a static SVG map."""
+    import datetime
+    import re
+    import xml.etree.ElementTree as ET
+
+    created, client = answered
+    sid = created["id"]
+    page = server.get(f"/s/{sid}/result", cookies={SESSION_COOKIE: created["token"]}).text
+    head = page[page.index('data-testid="plan-head"') :]
+    assert f'data-testid="plan-date">{datetime.date.today().isoformat()}<' in head
+    result = client.get(f"/api/v1/sessions/{sid}/result").json()
+    scenario = server.client().get(f"/api/v1/scenarios/{created['scenario_id']}").json()
+    assert re.search(r'data-testid="plan-scenario">\s*' + re.escape(scenario["name"]), head)
+    fleet = re.search(r'data-testid="plan-fleet">(.*?)</dd>', head, re.S).group(1)
+    assert fleet.startswith("2 robots:")
+    for k, budget in enumerate(result["budgets_m"], start=1):
+        assert f"R{k} {budget / 1000:.1f} km budget" in fleet
+    top = re.search(r'data-testid="plan-top-regions">(.*?)</dd>', head, re.S).group(1)
+    ranked = sorted(result["importance"], key=lambda r: -r["importance"])[:5]
+    assert re.findall(r"\d\. ([^(]+) \(", top) == [r["region"] for r in ranked]
+    svg = head[head.index("<svg") : head.index("</svg>") + 6]
+    root = ET.fromstring(svg)  # well-formed, standalone SVG
+    ns = {"s": "http://www.w3.org/2000/svg"}
+    lines = root.findall("s:polyline", ns)
+    assert sorted(line.get("stroke") for line in lines) == sorted(
+        f["properties"]["colour"] for f in result["tours"]["features"] if f["properties"]["kind"] == "tour"
+    )
+    assert root.find("s:path", ns) is not None  # land and regions
+    assert "<script" not in svg
