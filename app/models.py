@@ -18,6 +18,7 @@ from typing import Any
 
 from sqlalchemy import (
     JSON,
+    Boolean,
     DateTime,
     Float,
     ForeignKey,
@@ -27,6 +28,7 @@ from sqlalchemy import (
     Text,
     TypeDecorator,
     UniqueConstraint,
+    false,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
@@ -94,6 +96,11 @@ class ScenarioRow(Base):
     #: The placement and water routes (core.geography.sea.pack) that rebuild it without routing again;
     #: a built-in gets it when first built. Deferred: a megabyte on a map of hundreds of regions.
     water: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True, deferred=True)
+    #: Who sees an upload (app.services.scenarios): the SHA-256 of its owner's token (the token is never stored;
+    #: null for a built-in and the rows migration 0007 found), and ``published``, listed for everyone (set by the
+    #: admin; migration 0007 set it on every row it found, so nothing a lab relied on disappeared).
+    owner_hash: Mapped[str | None] = mapped_column(String(64), nullable=True, index=True)
+    published: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
 
 
 class StudyRow(Base):

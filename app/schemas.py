@@ -194,6 +194,23 @@ class ScenarioOut(BaseModel):
         description="(upload and detail answers) mode; by water the points moved off land to water (what, from, "
         "to, metres) and the vertices no water route reaches; by air why, if water was asked for",
     )
+    published: bool = Field(
+        default=False,
+        description="listed for everyone: a built-in, or an upload the admin published; otherwise the upload is "
+        "private to its owner token (X-TourPref-Owner) and the studies that use it",
+    )
+
+
+class ScenarioCreated(ScenarioOut):
+    owner_token: str = Field(
+        description="the owner token of this upload (private until the admin publishes it): send it as "
+        "'X-TourPref-Owner' to list, fetch and start sessions on it, and with later uploads to keep them under "
+        "the same token; it is returned only here (the server keeps its hash)"
+    )
+
+
+class PublishIn(Strict):
+    published: bool = Field(strict=True, description="true: listed for everyone; false: back to its owner only")
 
 
 class ScenarioDetail(ScenarioOut):

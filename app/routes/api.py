@@ -4,13 +4,17 @@ Every 4xx is :class:`app.schemas.Error` with the status of the :class:`~app.erro
 each operation documents every status it can return. The OpenAPI links say how a client walks a session: the
 ``id`` and ``token`` of ``POST /sessions`` open every session operation, ``query_id`` of ``GET .../query``
 answers it, an upload's ``id`` starts sessions on it.
+
+An upload is private to its ``owner_token`` (sent back as ``X-TourPref-Owner``; docs/app.md, "Who sees which
+scenario"): the scenario routes and ``POST /sessions`` see the built-ins, the published uploads and the
+caller's own, and answer 404 for another's, as for an unknown id. The admin publishes one (``/admin/scenarios``).
 """
 
 from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Depends, Header, Query, Request
+from fastapi import APIRouter, Cookie, Depends, Header, Query, Request
 from fastapi.responses import JSONResponse, Response
 
 from .. import schemas
@@ -20,6 +24,8 @@ from ..models import SessionRow
 from ..ratelimit import limit_scenarios, limit_sessions
 from ..services.scenarios import parse_json
 from ..services.sessions import session_summary
+from ..services.tokens import OWNER_COOKIE, OWNER_HEADER, access_of, owner_token
+from ..services.types import Access
 from .deps import AdminDep, LoopDep, ResultsDep, ScenariosDep, SessionsDep
 from .files import attachment
 
@@ -90,6 +96,38 @@ def session_for(session_id: str, sessions: SessionsDep, token: Annotated[str | N
 Sess = Annotated[SessionRow, Depends(session_for)]
 
 
+def presented_owner(
+    header: Annotated[
+        str | None,
+        Header(
+            alias=OWNER_HEADER,
+            description="your owner token (from POST /scenarios): your private uploads are listed and opened too; "
+            "the tourpref_owner cookie is accepted instead. An unknown or malformed token simply owns nothing.",
+        ),
+    ] = None,
+    cookie: Annotated[str | None, Cookie(alias=OWNER_COOKIE, include_in_schema=False)] = None,
+) -> str | None:
+    """The caller's owner token: the header, else the browser's cookie."""
+    return header or cookie
+
+
+def caller_access(
+    admin: AdminDep,
+    owner: Annotated[str | None, Depends(presented_owner)],
+    token: Annotated[str | None, Depends(bearer)],
+) -> Access:
+    """Which scenarios the caller sees: the built-ins, the published ones, its own; the admin's bearer token
+    (optional) sees every one."""
+    return access_of(owner, admin=admin.is_admin(token))
+
+
+Caller = Annotated[Access, Depends(caller_access)]
+
+
+def admin_only(admin: AdminDep, token: Annotated[str | None, Depends(bearer)]) -> None:
+    admin.check_admin(token)
+
+
 # -- scenarios -----------------------------------------------------------------------------------------------
 @router.get(
     "/scenarios",
@@ -111,17 +149,19 @@ Sess = Annotated[SessionRow, Depends(session_for)]
         }
     },
 )
-def list_scenarios(scenarios: ScenariosDep) -> list[dict[str, Any]]:
-    """Built-in scenarios (the GBR one only while its data is present) and uploads."""
-    return [scenarios.scenario_info(r) for r in scenarios.list_scenarios()]
+def list_scenarios(scenarios: ScenariosDep, access: Caller) -> list[dict[str, Any]]:
+    """Built-in scenarios (the GBR one only while its data is present), the published uploads and the caller's
+    own (those uploaded with the owner token sent as ``X-TourPref-Owner``); the admin's bearer token lists all."""
+    return [scenarios.scenario_info(r) for r in scenarios.list_scenarios(access)]
 
 
 @router.get(
     "/scenarios/{scenario_id}", response_model=schemas.ScenarioDetail, tags=["scenarios"], responses=_errors(404)
 )
-def get_scenario(scenario_id: str, scenarios: ScenariosDep) -> dict[str, Any]:
-    """Regions (display GeoJSON), every observation vertex and the depot: enough to rebuild it exactly."""
-    return scenarios.scenario_info(scenarios.scenario_row(scenario_id), detail=True)
+def get_scenario(scenario_id: str, scenarios: ScenariosDep, access: Caller) -> dict[str, Any]:
+    """Regions (display GeoJSON), every observation vertex and the depot: enough to rebuild it exactly.
+    Another's private upload is 404, as an unknown id (send your ``X-TourPref-Owner`` for your own)."""
+    return scenarios.scenario_info(scenarios.scenario_row(scenario_id, access), detail=True)
 
 
 @router.get(
@@ -136,9 +176,9 @@ def get_scenario(scenario_id: str, scenarios: ScenariosDep) -> dict[str, Any]:
         **_errors(404),
     },
 )
-def get_scenario_geojson(scenario_id: str, scenarios: ScenariosDep) -> Response:
-    """The scenario as a GeoJSON file (a drawn scenario as drawn)."""
-    return attachment(scenarios.scenario_file(scenarios.scenario_row(scenario_id)))
+def get_scenario_geojson(scenario_id: str, scenarios: ScenariosDep, access: Caller) -> Response:
+    """The scenario as a GeoJSON file (a drawn scenario as drawn); another's private upload is 404."""
+    return attachment(scenarios.scenario_file(scenarios.scenario_row(scenario_id, access)))
 
 
 async def read_json_body(request: Request, limit: int) -> Any:
@@ -159,7 +199,7 @@ async def read_json_body(request: Request, limit: int) -> Any:
 @router.post(
     "/scenarios",
     status_code=201,
-    response_model=schemas.ScenarioOut,
+    response_model=schemas.ScenarioCreated,
     tags=["scenarios"],
     openapi_extra={
         "requestBody": {
@@ -191,22 +231,25 @@ async def read_json_body(request: Request, limit: int) -> Any:
     },
     dependencies=[Depends(limit_scenarios)],
 )
-async def create_scenario(request: Request, scenarios: ScenariosDep) -> dict[str, Any]:
+async def create_scenario(
+    request: Request, scenarios: ScenariosDep, owner: Annotated[str | None, Depends(presented_owner)]
+) -> dict[str, Any]:
     """Upload regions: a GeoJSON FeatureCollection with ``depot: [lon, lat]`` (optional ``name``, ``seed``,
     ``travel``: ``water`` (default) or ``air``, and ``margin_m``). The answer's ``travel_note`` says which points
-    were moved off land to water, and by how much."""
+    were moved off land to water, and by how much.
+
+    The upload is private: listed and opened only with the answer's ``owner_token`` (send it as
+    ``X-TourPref-Owner``), and started on by the studies that use it, until the admin publishes it. Send your
+    owner token with the upload and the new one is stored under it too (the answer repeats it); without one,
+    or with one this server would not have made, a new token is made."""
     data = await read_json_body(request, scenarios.settings.max_upload_bytes)
     if not isinstance(data, dict):
         raise BadInput("expected a JSON object: a GeoJSON FeatureCollection with a 'depot' [lon, lat]")
     if "depot" not in data:
         raise BadInput("'depot' is missing: give the depot as [longitude, latitude]")
-    row = scenarios.create_scenario(
-        data,
-        data.get("depot"),
-        name=data.get("name"),
-        seed=data.get("seed"),
-    )
-    return scenarios.scenario_info(row, note=True)
+    token = owner_token(owner)
+    row = scenarios.create_scenario(data, data.get("depot"), name=data.get("name"), seed=data.get("seed"), owner=token)
+    return {**scenarios.scenario_info(row, note=True), "owner_token": token}
 
 
 # -- sessions ------------------------------------------------------------------------------------------------
@@ -222,8 +265,9 @@ async def create_scenario(request: Request, scenarios: ScenariosDep) -> dict[str
     },
     dependencies=[Depends(limit_sessions)],
 )
-def create_session(body: schemas.SessionCreate, sessions: SessionsDep) -> dict[str, Any]:
-    """Start a session; the returned token is needed (``Authorization: Bearer``) for everything about it."""
+def create_session(body: schemas.SessionCreate, sessions: SessionsDep, access: Caller) -> dict[str, Any]:
+    """Start a session; the returned token is needed (``Authorization: Bearer``) for everything about it.
+    Another's private upload is 404 (a study's participants join the study instead)."""
     sess, token = sessions.create_session(
         body.scenario_id,
         robots=body.robots,
@@ -234,6 +278,7 @@ def create_session(body: schemas.SessionCreate, sessions: SessionsDep) -> dict[s
         solver=body.solver,
         seed=body.seed,
         label=body.label,
+        access=access,
     )
     out = session_summary(sess)
     out["token"] = token
@@ -396,3 +441,28 @@ def admin_export(
     if format == "csv":
         return attachment(admin.export_file("csv"))
     return JSONResponse({"sessions": admin.export()})
+
+
+@router.get(
+    "/admin/scenarios",
+    tags=["admin"],
+    response_model=list[schemas.ScenarioOut],
+    responses=_errors(401, 403),
+    dependencies=[Depends(admin_only)],
+)
+def admin_scenarios(scenarios: ScenariosDep) -> list[dict[str, Any]]:
+    """Every scenario, private uploads included, with ``published`` (``Authorization: Bearer <admin token>``)."""
+    return [scenarios.scenario_info(r) for r in scenarios.list_scenarios()]
+
+
+@router.put(
+    "/admin/scenarios/{scenario_id}/published",
+    tags=["admin"],
+    response_model=schemas.ScenarioOut,
+    responses=_errors(401, 403, 404, 422),
+    dependencies=[Depends(admin_only)],
+)
+def publish_scenario(scenario_id: str, body: schemas.PublishIn, scenarios: ScenariosDep) -> dict[str, Any]:
+    """Publish an upload (``{"published": true}``: listed for everyone) or take it back (``false``: its owner's
+    and its studies' only); a built-in is always listed (422). ``Authorization: Bearer <admin token>``."""
+    return scenarios.scenario_info(scenarios.set_published(scenario_id, body.published))

@@ -18,7 +18,7 @@ from ..errors import BadInput, ServiceError
 from ..ratelimit import limit_scenarios, limit_sessions
 from ..services.scenarios import parse_json
 from .deps import SessionsDep
-from .pages import _error_headers, _render, _set_session_cookie, _start_context
+from .pages import _error_headers, _owner, _render, _set_owner_cookie, _set_session_cookie, _start_context
 
 router = APIRouter(include_in_schema=False)
 
@@ -54,6 +54,7 @@ def start_drawn(
     travel: str = Form(""),
 ) -> Response:
     budget_km = budget_km or []
+    owner = _owner(request)
     form = {
         "geojson": geojson,
         "name": name,
@@ -83,10 +84,12 @@ def start_drawn(
             questions=n_questions,
             user_model=user_model,
             travel=travel or None,  # without the form's choice, the drawing's own, else water
+            owner=owner,
         )
     except ServiceError as exc:
         ctx = _start_context(request, draw_error=exc.message, draw_form=form)
         return _render(request, "start.html", status=exc.status, headers=_error_headers(exc), **ctx)
     resp = RedirectResponse(f"/s/{sess.id}", status_code=303)
     _set_session_cookie(resp, sess.id, token)
+    _set_owner_cookie(resp, owner)  # the drawing is this browser's: listed on its start page
     return resp

@@ -6,8 +6,11 @@ A browser holds a session's token in an HttpOnly cookie scoped to the session's 
 session starts, so the session URL resumes where it stopped. Another browser resumes by entering the session
 key (shown on the pages) once. Forms post and redirect (303), so a reload never answers twice; a stale form
 (a double click, an old tab) gets the 409 of the service and a notice on the current question instead.
-The start and upload forms count against the same per-address rate limits as the API (app/ratelimit.py);
-over one, the start page comes back (429, ``Retry-After``) with the message and what was typed.
+A browser's uploads and drawings are its own (app/services/owners.py): the first one sets a year-long HttpOnly
+owner cookie (``tourpref_owner``, SameSite=Lax) that every later one reuses, and the start page lists the
+built-ins, the published scenarios and the ones of this cookie. The start and upload forms count against the
+same per-address rate limits as the API (app/ratelimit.py); over one, the start page comes back (429,
+``Retry-After``) with the message and what was typed.
 Every text is escaped by Jinja2's autoescape; map labels by :mod:`app.maps`.
 """
 
@@ -28,6 +31,8 @@ from ..ratelimit import RateLimited, limit_scenarios, limit_sessions
 from ..services.export import EXPORT_MEDIA_TYPES
 from ..services.results import DOWNLOADS, is_download
 from ..services.scenarios import METHOD_FOR_USER_MODEL, Scenarios, parse_json
+from ..services.tokens import OWNER_COOKIE, OWNER_COOKIE_MAX_AGE_S, access_of, owner_token
+from ..services.types import Access
 from .deps import AdminDep, LoopDep, ResultsDep, ScenariosDep, SessionsDep, ViewsDep, services
 from .files import attachment
 from .public import unreachable_warning
@@ -96,12 +101,27 @@ def _set_session_cookie(response: Response, session_id: str, token: str) -> None
     )
 
 
+def _access(request: Request) -> Access:
+    """Which scenarios this browser sees: the built-ins, the published ones and those of its owner cookie."""
+    return access_of(request.cookies.get(OWNER_COOKIE))
+
+
+def _owner(request: Request) -> str:
+    """The owner token this browser's next upload or drawing is stored under (its cookie's, else a new one)."""
+    return owner_token(request.cookies.get(OWNER_COOKIE))
+
+
+def _set_owner_cookie(response: Response, token: str) -> None:
+    response.set_cookie(OWNER_COOKIE, token, path="/", httponly=True, samesite="lax", max_age=OWNER_COOKIE_MAX_AGE_S)
+
+
 # -- start page ----------------------------------------------------------------------------------------------
 def _start_context(request: Request, **extra: Any) -> dict[str, Any]:
-    """The start page (also as a refused form comes back to it): the scenarios and the forms' choices."""
+    """The start page (also as a refused form comes back to it): the scenarios this browser sees and the forms'
+    choices."""
     service = services(request).scenarios
     settings = service.settings
-    scenarios = [service.scenario_info(r) for r in service.list_scenarios()]
+    scenarios = [service.scenario_info(r) for r in service.list_scenarios(_access(request))]
     return {
         "scenarios": scenarios,
         "selected": request.query_params.get("scenario") or (scenarios[0]["id"] if scenarios else None),
@@ -130,7 +150,7 @@ def _placed(request: Request, scenarios: Scenarios) -> str | None:
     if not scenario_id:
         return None
     try:
-        row = scenarios.scenario_row(scenario_id)
+        row = scenarios.scenario_row(scenario_id, _access(request))
     except ServiceError:
         return None
     return scenarios.placement(row)
@@ -188,6 +208,7 @@ def start_session(
             method=method or None,
             solver=solver or None,
             label=label.strip() or None,
+            access=_access(request),
         )
     except ServiceError as exc:
         ctx = _start_context(request, error=exc.message, form=form)
@@ -209,6 +230,7 @@ async def upload_scenario(
     travel: str = Form(""),
 ) -> Response:
     limit = scenarios.settings.max_upload_bytes
+    owner = _owner(request)
     form = {"depot_lon": depot_lon, "depot_lat": depot_lat, "name": name, "travel": travel}
     try:
         limit_scenarios(request)
@@ -227,12 +249,14 @@ async def upload_scenario(
             raise BadInput("place the depot: longitude and latitude must be numbers (click the map)") from None
         # The form's choice; without one, the file's own ("travel" beside its features), else water.
         row = scenarios.create_scenario(
-            data, depot, name=name.strip() or (file.filename or None), travel=travel or None
+            data, depot, name=name.strip() or (file.filename or None), travel=travel or None, owner=owner
         )
     except ServiceError as exc:
         ctx = _start_context(request, upload_error=exc.message, upload_form=form)
         return _render(request, "start.html", status=exc.status, headers=_error_headers(exc), **ctx)
-    return RedirectResponse(f"/?scenario={row.id}", status_code=303)
+    resp = RedirectResponse(f"/?scenario={row.id}", status_code=303)
+    _set_owner_cookie(resp, owner)
+    return resp
 
 
 def _open_session(request: Request, session_id: str) -> SessionRow | Response:
@@ -414,3 +438,20 @@ def admin_export_page(request: Request, fmt: str, admin: AdminDep) -> Response:
     if fmt not in EXPORT_MEDIA_TYPES:
         return PlainTextResponse("export format must be json or csv", status_code=404)
     return attachment(admin.export_file(fmt))
+
+
+@router.post("/admin/scenarios/{scenario_id}/publish")
+def admin_publish_form(
+    request: Request, scenario_id: str, scenarios: ScenariosDep, published: str = Form("")
+) -> Response:
+    """The admin page's publish and unpublish buttons (``published`` is ``true`` or ``false``)."""
+    if (refusal := _admin_refusal(request)) is not None:
+        return _admin_page(request, refusal)
+    try:
+        if published not in ("true", "false"):
+            raise BadInput(f"published must be 'true' or 'false', got {published!r}")
+        scenarios.set_published(scenario_id, published == "true")
+    except ServiceError as exc:
+        ctx = admin_context(request, scenario_error=exc.message)
+        return _render(request, "admin.html", status=exc.status, **ctx)
+    return RedirectResponse("/admin#scenarios", status_code=303)

@@ -22,7 +22,8 @@ from ..config import Settings
 from ..errors import AdminDisabled, Unauthorized
 from ..models import SessionRow
 from .results import Results
-from .sessions import Sessions, answer_dict, hash_token, session_summary
+from .sessions import Sessions, answer_dict, session_summary
+from .tokens import hash_token
 from .types import Download
 
 #: The admin export's formats, with their media types.
@@ -71,6 +72,12 @@ class Admin:
             raise AdminDisabled("admin is disabled: no TOURPREF_ADMIN_TOKEN is configured on this server")
         if not token or not hmac.compare_digest(hash_token(token), hash_token(expected)):
             raise Unauthorized("admin routes need 'Authorization: Bearer <admin token>'")
+
+    def is_admin(self, token: str | None) -> bool:
+        """Whether ``token`` is the admin token (False when admin is disabled): the scenario routes show the
+        admin every scenario."""
+        expected = self.settings.admin_token
+        return bool(expected and token and hmac.compare_digest(hash_token(token), hash_token(expected)))
 
     def all_sessions(self) -> list[SessionRow]:
         with self.factory() as db:

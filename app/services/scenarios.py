@@ -34,9 +34,11 @@ from ..config import DEFAULT_ROBOTS, MAX_BUDGET_M, Settings
 from ..db import transaction, unstorable_text
 from ..errors import BadInput, NotFound, TooLarge
 from ..models import ScenarioRow, SessionRow
+from .owners import visible, visible_clause
 from .prefetch import Prefetch
 from .stored import stored_geojson
-from .types import Download, SessionSettings
+from .tokens import hash_token
+from .types import TRUSTED, Access, Download, SessionSettings
 
 #: Deepest nesting of arrays and objects accepted in an upload (GeoJSON needs about 8).
 MAX_JSON_DEPTH = 32
@@ -220,24 +222,36 @@ class Scenarios:
         """What every map of the scenario draws under the tours: its regions, its land's address, the tiles."""
         return maps.Basemap(self.catalog.display(row), land_url(row.id), self.settings.map_tiles)
 
-    def list_scenarios(self) -> list[ScenarioRow]:
-        """Built-ins first (in :data:`BUILTINS` order), then uploads, newest first."""
+    def list_scenarios(self, access: Access = TRUSTED) -> list[ScenarioRow]:
+        """The scenarios ``access`` sees (:mod:`.owners`): built-ins first (in :data:`BUILTINS` order), then
+        uploads, newest first."""
         with self.factory() as db:
-            rows = db.scalars(select(ScenarioRow).order_by(ScenarioRow.created_at.desc())).all()
+            stmt = select(ScenarioRow).where(visible_clause(access)).order_by(ScenarioRow.created_at.desc())
+            rows = db.scalars(stmt).all()
         order = {key: i for i, key in enumerate(BUILTINS)}
         builtins = sorted(
             (r for r in rows if r.kind == "builtin" and r.builtin in order), key=lambda r: order[str(r.builtin)]
         )
         return builtins + [r for r in rows if r.kind == "upload"]
 
-    def scenario_row(self, scenario_id: str) -> ScenarioRow:
-        if unstorable_text(scenario_id):  # no row can have this id: not found, like any other unknown id
-            raise NotFound(f"no scenario with id {scenario_id!r}")
-        with self.factory() as db:
-            row = db.get(ScenarioRow, scenario_id)
-        if row is None:
+    def scenario_row(self, scenario_id: str, access: Access = TRUSTED) -> ScenarioRow:
+        """The scenario, or NotFound when there is none or ``access`` may not see it (the same answer)."""
+        row = None
+        if not unstorable_text(scenario_id):  # no row can have this id: not found, like any other unknown id
+            with self.factory() as db:
+                row = db.get(ScenarioRow, scenario_id)
+        if row is None or not visible(row, access):
             raise NotFound(f"no scenario with id {scenario_id!r}")
         return row
+
+    def set_published(self, scenario_id: str, published: bool) -> ScenarioRow:
+        """Publish an upload (listed for everyone) or take it back to its owner and its studies (the admin's)."""
+        row = self.scenario_row(scenario_id)
+        if row.kind != "upload":
+            raise BadInput(f"{scenario_id!r} is a built-in scenario: it is always listed, only uploads are published")
+        with transaction(self.factory) as db:
+            db.execute(update(ScenarioRow).where(ScenarioRow.id == row.id).values(published=published))
+        return self.scenario_row(row.id)
 
     def create_scenario(
         self,
@@ -248,9 +262,11 @@ class Scenarios:
         seed: int | None = None,
         travel: Any = None,
         margin_m: Any = None,
+        owner: str | None = None,
     ) -> ScenarioRow:
         """Validate an upload and store it (nothing is stored when any check fails), then start planning ahead
-        for the fleet a session on it asks for by default (:meth:`plan_ahead`).
+        for the fleet a session on it asks for by default (:meth:`plan_ahead`). It is private to ``owner`` (an
+        owner token, stored as its hash: :mod:`.owners`) until the admin publishes it.
 
         ``travel`` is ``"water"`` (the default: points placed in water, routes that keep ``margin_m`` metres off
         the shore, :mod:`core.geography.sea`) or ``"air"`` (straight legs); either may also come in ``data``."""
@@ -291,6 +307,8 @@ class Scenarios:
             travel=scen.travel,
             margin_m=margin,
             water=sea.pack(scen) if scen.routes is not None else None,
+            owner_hash=hash_token(owner) if owner else None,
+            published=False,
             **listed(scen),
         )
         with transaction(self.factory) as db:
@@ -349,9 +367,11 @@ class Scenarios:
         budgets: Sequence[float] | None = None,
         method: str | None = None,
         solver: str | None = None,
+        access: Access = TRUSTED,
     ) -> SessionSettings:
         """A session's settings checked and completed (the scenario's default budget, the method for the user
-        model, the server's solver): BadInput or NotFound naming what is wrong. Studies check theirs here too."""
+        model, the server's solver): BadInput or NotFound naming what is wrong (a scenario ``access`` may not
+        see is not found). Studies check theirs here too."""
         s = self.settings
         if not (1 <= robots <= s.max_robots):
             raise BadInput(f"robots must be between 1 and {s.max_robots}, got {robots}")
@@ -365,7 +385,7 @@ class Scenarios:
         solver = solver or s.solver
         if solver not in planning.INTERACTIVE:
             raise BadInput(f"unknown solver {solver!r}; sessions plan with one of {sorted(planning.INTERACTIVE)}")
-        row = self.scenario_row(scenario_id)
+        row = self.scenario_row(scenario_id, access)
         if budgets is None or len(budgets) == 0:
             budgets = [self.default_budget(row)] * robots
         elif len(budgets) == 1:
@@ -424,6 +444,7 @@ class Scenarios:
             "gammas": [float(g) for g in row.gammas],
             "travel": row.travel,
             "margin_m": row.margin_m if row.travel == "water" else None,
+            "published": row.kind == "builtin" or bool(row.published),
         }
         if detail or note:
             out["travel_note"] = travel_note(self.catalog.base(row))

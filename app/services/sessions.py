@@ -7,7 +7,6 @@ An unknown session id and a wrong token give the same answer, so ids cannot be p
 
 from __future__ import annotations
 
-import hashlib
 import hmac
 import secrets
 from collections.abc import Sequence
@@ -25,13 +24,11 @@ from ..db import transaction, unstorable_text
 from ..errors import BadInput, NotFound, ServiceError, Unauthorized
 from ..models import AnswerRow, SessionRow
 from .scenarios import Scenarios
+from .tokens import hash_token
+from .types import TRUSTED, Access
 
 #: Same message for an unknown id and a wrong token (ids cannot be probed).
 NOT_FOUND = "no such session for this token"
-
-
-def hash_token(token: str) -> str:
-    return hashlib.sha256(token.encode("utf-8", "surrogatepass")).hexdigest()
 
 
 #: Compared against when the session id does not exist, so both cases cost the same.
@@ -59,10 +56,13 @@ class Sessions:
         seed: int | None = None,
         label: str | None = None,
         study_id: str | None = None,
+        access: Access = TRUSTED,
     ) -> tuple[SessionRow, str]:
-        """A new session and its bearer token (returned once, stored only as a hash)."""
+        """A new session and its bearer token (returned once, stored only as a hash). ``access``: whose call it
+        is; a scenario it may not see is not found (the routes pass the caller's, a study's join no check)."""
         c = self.scenarios.check_settings(
             scenario_id,
+            access=access,
             robots=robots,
             questions=questions,
             user_model=user_model,
@@ -109,11 +109,13 @@ class Sessions:
         user_model: str,
         label: str | None = None,
         travel: str | None = None,
+        owner: str | None = None,
     ) -> tuple[SessionRow, str]:
         """A scenario drawn on the start page (GeoJSON with its ``depot``, as an upload) and a session on it.
 
-        The drawing is stored like an upload; when the session cannot start (a budget too short to reach any
-        region, say) the scenario is removed again, so a refused drawing leaves nothing behind.
+        The drawing is stored like an upload, private to ``owner`` (an owner token, :mod:`.tokens`); when the
+        session cannot start (a budget too short to reach any region, say) the scenario is removed again, so a
+        refused drawing leaves nothing behind.
         """
         if not isinstance(data, dict):
             raise BadInput("the drawing is not a GeoJSON FeatureCollection")
@@ -123,7 +125,9 @@ class Sessions:
             raise BadInput(str(exc)) from None
         if data.get("depot") is None:
             raise BadInput("place the depot: click 'Place the depot', then the map")
-        row = self.scenarios.create_scenario(data, data["depot"], name=name or "Drawn regions", travel=travel)
+        row = self.scenarios.create_scenario(
+            data, data["depot"], name=name or "Drawn regions", travel=travel, owner=owner
+        )
         try:
             return self.create_session(
                 row.id, robots=robots, budgets=budgets, questions=questions, user_model=user_model, label=label

@@ -18,6 +18,20 @@ from ..models import ScenarioRow
 
 
 @dataclass(frozen=True)
+class Access:
+    """Which scenarios a caller may list, fetch and start sessions on: the built-ins, the published ones, the
+    uploads stored under ``owner_hash`` (the hash of the caller's owner token) and, with ``everything``, all (the
+    admin; a study's participants, whose study fixes its scenario; the services' own calls)."""
+
+    owner_hash: str | None = None
+    everything: bool = False
+
+
+#: No check: the services' own calls (a study's join, a drawing's session on the drawing just stored).
+TRUSTED = Access(everything=True)
+
+
+@dataclass(frozen=True)
 class Download:
     """A file to download: its text, its media type and the name it is saved under."""
 

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from app.config import MAX_COORDINATES, MAX_REGIONS, MAX_UPLOAD_BYTES
+from app.services.tokens import OWNER_HEADER
 from app.simulate import scenario_from_api
 from core import learning
 from core.features import features, tour_length
@@ -23,9 +24,10 @@ from tools.local_server import Server
 from .conftest import ADMIN_TOKEN, DEMO_FEATURES, admin_export, small_upload
 
 
-def new_session(srv: Server | InProcessServer, **body) -> tuple[dict, object]:
+def new_session(srv: Server | InProcessServer, owner: str | None = None, **body) -> tuple[dict, object]:
+    """A session (on a private upload: ``owner``, its owner token)."""
     body = {"scenario_id": "demo", "robots": 2, "questions": 3, "user_model": "deterministic", "seed": 5, **body}
-    r = srv.client().post("/api/v1/sessions", json=body)
+    r = srv.client().post("/api/v1/sessions", json=body, headers={OWNER_HEADER: owner} if owner else None)
     assert r.status_code == 201, r.text
     created = r.json()
     return created, srv.client(created["token"])
@@ -150,9 +152,11 @@ def test_session_continues_after_server_restart(fresh_server: Server) -> None:
     srv = fresh_server
     up = srv.client().post("/api/v1/scenarios", json=small_upload(seed=11))
     assert up.status_code == 201, up.text
-    scenario_id = up.json()["id"]
-    before = srv.client().get(f"/api/v1/scenarios/{scenario_id}").json()
-    created, client = new_session(srv, scenario_id=scenario_id, questions=4, user_model="noisy", robots=1)
+    scenario_id, owner = up.json()["id"], {OWNER_HEADER: up.json()["owner_token"]}
+    before = srv.client().get(f"/api/v1/scenarios/{scenario_id}", headers=owner).json()
+    created, client = new_session(
+        srv, owner[OWNER_HEADER], scenario_id=scenario_id, questions=4, user_model="noisy", robots=1
+    )
     sid, token = created["id"], created["token"]
     for _ in range(2):
         q = client.get(f"/api/v1/sessions/{sid}/query").json()
@@ -165,7 +169,7 @@ def test_session_continues_after_server_restart(fresh_server: Server) -> None:
 
     srv.restart()  # SIGKILL, then a new process on the same SQLite file
     client = srv.client(token)
-    assert srv.client().get(f"/api/v1/scenarios/{scenario_id}").json() == before  # rebuilt exactly
+    assert srv.client().get(f"/api/v1/scenarios/{scenario_id}", headers=owner).json() == before  # rebuilt exactly
     q = client.get(f"/api/v1/sessions/{sid}/query").json()
     assert q["question"] == 3 and q["query_id"] == pending["query_id"] and q["options"] == pending["options"]
     assert client.get(f"/api/v1/sessions/{sid}/result").json()["answers"] == answers_before
@@ -393,13 +397,16 @@ def test_upload_then_session_on_it(fresh_server_module: InProcessServer) -> None
     r = srv.client().post("/api/v1/scenarios", json=small_upload(name="Lagoon", seed=3))
     assert r.status_code == 201, r.text
     info = r.json()
+    owner = {OWNER_HEADER: info["owner_token"]}
     assert info["regions"] == 4 and info["kind"] == "upload" and info["depot"] == [146.0, -18.0]
-    assert info["id"] in [s["id"] for s in srv.client().get("/api/v1/scenarios").json()]
-    detail = srv.client().get(f"/api/v1/scenarios/{info['id']}").json()
+    assert info["id"] in [s["id"] for s in srv.client().get("/api/v1/scenarios", headers=owner).json()]
+    detail = srv.client().get(f"/api/v1/scenarios/{info['id']}", headers=owner).json()
     assert detail["region_names"] == ["Lagoon 0", "Lagoon 1", "Lagoon 2", "Buoy"]
     assert len(detail["points"]) == info["vertices"] and all(math.isfinite(c) for p in detail["points"] for c in p)
     # 30 km each: the fleet cannot visit everything, so there is something to ask (at 40 km every robot can).
-    created, client = new_session(srv, scenario_id=info["id"], robots=3, budgets=[30_000], questions=2)
+    created, client = new_session(
+        srv, info["owner_token"], scenario_id=info["id"], robots=3, budgets=[30_000], questions=2
+    )
     assert created["budgets_m"] == [30_000.0] * 3
     shown = answer_all(client, created["id"])
     assert shown and all(length <= 30_000.1 for q in shown for o in q["options"].values() for length in o["lengths_m"])

@@ -71,7 +71,7 @@ def test_every_cache_stays_within_its_bound_over_1000_sessions(app) -> None:
     cat = svc.catalog
     up = client.post("/api/v1/scenarios", json=point_upload(POINTS, seed=0))
     assert up.status_code == 201, up.text
-    scenario_id = up.json()["id"]
+    scenario_id, owner = up.json()["id"], {"X-TourPref-Owner": up.json()["owner_token"]}
     created = []
     for i in range(SESSIONS):
         r = client.post(
@@ -84,13 +84,14 @@ def test_every_cache_stays_within_its_bound_over_1000_sessions(app) -> None:
                 "budgets": [9000.0 + i],
                 "seed": i,
             },
+            headers=owner,
         )  # distinct budgets: a fleet scenario of its own each
         assert r.status_code == 201, r.text
         created.append(r.json())
     # The other caches get entries too: results (estimates), the scenario's regions, a question page's maps.
     for c in created[-30:]:
         assert client.get(f"/api/v1/sessions/{c['id']}/result", headers=auth(c)).status_code == 200
-    assert client.get(f"/api/v1/scenarios/{scenario_id}").status_code == 200
+    assert client.get(f"/api/v1/scenarios/{scenario_id}", headers=owner).status_code == 200
     last = created[-1]
     page = client.get(f"/s/{last['id']}", headers={"Cookie": f"{SESSION_COOKIE}={last['token']}"})
     assert page.status_code == 200 and 'class="folium-map"' in page.text

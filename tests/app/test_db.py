@@ -22,7 +22,7 @@ def test_migration_matches_models_and_sqlite_pragmas(tmp_path) -> None:
         assert conn.execute(text("PRAGMA journal_mode")).scalar() == "wal"
         assert conn.execute(text("PRAGMA foreign_keys")).scalar() == 1
         assert conn.execute(text("PRAGMA synchronous")).scalar() == 2  # FULL
-        assert conn.execute(text("select version_num from alembic_version")).scalar() == "0006"
+        assert conn.execute(text("select version_num from alembic_version")).scalar() == "0007"
     engine.dispose()
 
 
@@ -92,4 +92,65 @@ def test_the_study_migration_keeps_every_session_question_and_answer(tmp_path) -
         counts = [conn.execute(text(f"select count(*) from {t}")).scalar() for t in ("sessions", "queries", "answers")]
         assert counts == [1, 1, 1]
         assert conn.execute(text("select study_id from sessions")).scalar() is None
+    engine.dispose()
+
+
+def test_the_owners_migration_keeps_every_earlier_scenario_listed(tmp_path) -> None:
+    """Upgrading a database made at 0006 adds ``owner_hash`` (null) and ``published`` in place: every scenario
+    stored before is published (listed for everyone, as it was), and its sessions are kept; a new upload is
+    private."""
+    from alembic import command
+    from alembic.config import Config
+
+    from app.config import ROOT
+    from app.services.owners import visible
+    from app.services.tokens import access_of
+
+    settings = Settings.from_env({"TOURPREF_DATA_DIR": str(tmp_path)})
+    cfg = Config(str(ROOT / "alembic.ini"))
+    cfg.set_main_option("script_location", str(ROOT / "migrations"))
+    cfg.attributes["database_url"] = settings.database_url
+    command.upgrade(cfg, "0006")
+    engine = make_engine(settings.database_url)
+    with engine.begin() as conn:
+        for sid, kind in (("u-old", "upload"), ("demo", "builtin")):
+            conn.execute(
+                text(
+                    "insert into scenarios (id, kind, name, seed, n_regions, n_points, created_at) "
+                    f"values ('{sid}', '{kind}', 'x', 0, 1, 1, '2026-01-01')"
+                )
+            )
+        conn.execute(
+            text(
+                "insert into sessions (id, token_hash, scenario_id, robots, budgets, questions, user_model, method, "
+                "solver, seed, status, revision, answered, state, initial_state, created_at, updated_at) values "
+                "('s', 'h', 'u-old', 1, '[1]', 2, 'noisy', 'default', 'local', 0, 'active', 0, 0, '{}', '{}', "
+                "'2026-01-01', '2026-01-01')"
+            )
+        )
+    engine.dispose()
+    migrate(settings)  # to head
+    engine = make_engine(settings.database_url)
+    with engine.connect() as conn:
+        assert conn.execute(text("select version_num from alembic_version")).scalar() == "0007"
+        rows = conn.execute(text("select id, owner_hash, published from scenarios order by id")).all()
+        assert [tuple(r) for r in rows] == [("demo", None, 1), ("u-old", None, 1)]
+        assert conn.execute(text("select count(*) from sessions")).scalar() == 1
+        assert compare_metadata(MigrationContext.configure(conn), Base.metadata) == []
+        conn.execute(
+            text(
+                "insert into scenarios (id, kind, name, seed, n_regions, n_points, created_at) "
+                "values ('u-new', 'upload', 'x', 0, 1, 1, '2026-01-02')"
+            )
+        )
+        assert conn.execute(text("select published from scenarios where id = 'u-new'")).scalar() == 0
+    engine.dispose()
+    from sqlalchemy.orm import sessionmaker
+
+    from app.models import ScenarioRow
+
+    engine = make_engine(settings.database_url)
+    with sessionmaker(engine)() as db:
+        anyone = access_of(None)
+        assert visible(db.get(ScenarioRow, "u-old"), anyone) and visible(db.get(ScenarioRow, "demo"), anyone)
     engine.dispose()

@@ -16,7 +16,7 @@ from app.simulate import scenario_from_api
 from core.features import tour_length
 from tests.inprocess import InProcessServer
 
-from .conftest import small_upload
+from .conftest import ADMIN_TOKEN, small_upload
 
 
 def square(x: float, y: float, d: float = 0.05) -> dict:
@@ -46,7 +46,8 @@ def post_drawing(c: httpx.Client, data: dict, budgets=("", ""), robots: int = 2,
 
 
 def scenario_count(srv: InProcessServer) -> int:
-    return len(srv.client().get("/api/v1/scenarios").json())
+    """Every scenario stored (the admin's list: a drawing is its browser's own)."""
+    return len(srv.client(ADMIN_TOKEN).get("/api/v1/admin/scenarios").json())
 
 
 def test_a_drawn_mixed_fleet_is_planned_from_each_robots_own_start(app_server: InProcessServer) -> None:
@@ -140,6 +141,7 @@ def test_the_result_page_lists_every_robots_stops_with_distances(app_server: InP
     c = app_server.client()
     up = c.post("/api/v1/scenarios", json=small_upload("Plan reef"))
     assert up.status_code == 201
+    c.cookies.set("tourpref_owner", up.json()["owner_token"])  # the upload's owner, as this browser
     r = c.post("/start", data={"scenario_id": up.json()["id"], "robots": "2", "questions": "2", "user_model": "noisy"})
     url = r.headers["location"]
     html = c.get(url + "/result").text

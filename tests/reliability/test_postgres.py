@@ -58,7 +58,7 @@ def test_plain_postgresql_urls_use_the_installed_driver(postgres, tmp_path) -> N
     try:
         with engine.connect() as conn:
             assert conn.execute(sa.text("SELECT count(*) FROM sessions")).scalar() == 2
-            assert conn.execute(sa.text("SELECT version_num FROM alembic_version")).scalar() == "0006"
+            assert conn.execute(sa.text("SELECT version_num FROM alembic_version")).scalar() == "0007"
     finally:
         engine.dispose()
 

@@ -27,9 +27,9 @@ HOSTILE_ID = '<img src=x onerror="window.__pwned=4">'  # no slash: it must still
 HOSTILE = '<script>window.__pwned=1</script><img src=x onerror="window.__pwned=2">${window.__pwned=3}`'
 
 
-def new_session(srv: Server | InProcessServer, **body) -> dict:
+def new_session(srv: Server | InProcessServer, owner: str | None = None, **body) -> dict:
     body = {"scenario_id": "demo", "robots": 1, "questions": 3, "user_model": "deterministic", "seed": 1, **body}
-    r = srv.client().post("/api/v1/sessions", json=body)
+    r = srv.client().post("/api/v1/sessions", json=body, headers={"X-TourPref-Owner": owner} if owner else None)
     assert r.status_code == 201, r.text
     return r.json()
 
@@ -237,7 +237,7 @@ def test_hostile_names_render_as_text_in_the_browser(backend: Backend, make_serv
     srv = make_server(backend)
     up = httpx.post(srv.url + "/api/v1/scenarios", json={**small_upload(name=HOSTILE), "name": HOSTILE})
     assert up.status_code == 201, up.text
-    created = new_session(srv, scenario_id=up.json()["id"], questions=1, label=HOSTILE)
+    created = new_session(srv, up.json()["owner_token"], scenario_id=up.json()["id"], questions=1, label=HOSTILE)
     context = chromium.new_context()
     try:
         page = context.new_page()
