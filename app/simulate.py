@@ -35,6 +35,8 @@ class Client:
 
     url: str
     token: str | None = None
+    #: An owner token (X-TourPref-Owner): sessions on that owner's private uploads.
+    owner: str | None = None
     timeout: float = 60.0
     latencies: list[float] = field(default_factory=list)
 
@@ -42,6 +44,8 @@ class Client:
         headers = {"Accept": "application/json"}
         if self.token:
             headers["Authorization"] = f"Bearer {self.token}"
+        if self.owner:
+            headers["X-TourPref-Owner"] = self.owner
         t0 = time.perf_counter()
         try:
             r = httpx.request(method, self.url.rstrip("/") + path, json=body, headers=headers, timeout=self.timeout)
@@ -105,12 +109,13 @@ def run_session(
     seed: int = 0,
     tie_band: float = 0.0,
     out: Any = print,
+    owner: str | None = None,
 ) -> dict[str, Any]:
     """One simulated session through the API; returns ratios per answer and the session id."""
     if user_type not in users.USER_TYPES:
         raise ValueError(f"unknown user type {user_type!r}; choose one of {sorted(users.USER_TYPES)}")
     ut = users.USER_TYPES[user_type]
-    client = Client(url)
+    client = Client(url, owner=owner)
     body: dict[str, Any] = {
         "scenario_id": scenario_id,
         "robots": robots,
@@ -172,6 +177,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--questions", type=int, default=10, help="questions to answer (default 10)")
     p.add_argument("--scenario", default="demo", help="scenario id from GET /api/v1/scenarios (default demo)")
+    p.add_argument("--owner", default=None, help="the owner token of a private upload given as --scenario")
     p.add_argument("--robots", type=int, default=2)
     p.add_argument("--user-model", choices=("deterministic", "noisy"), default="noisy")
     p.add_argument("--method", default=None, help="query generator (default: the server's choice for the user model)")
@@ -196,6 +202,7 @@ def _run(args: argparse.Namespace) -> int:
             user_type=args.user_type,
             questions=args.questions,
             scenario_id=args.scenario,
+            owner=args.owner,
             robots=args.robots,
             user_model=args.user_model,
             method=args.method,

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import secrets
 import statistics
 import time
 from pathlib import Path
@@ -26,6 +27,12 @@ import numpy as np
 
 from core import users
 from tools.local_server import serving
+
+#: The owner token the benchmark's upload is stored under and every client presents (a cookie, which the API
+#: takes too): the upload is private, as every upload is until the admin publishes it (app/services/tokens.py:
+#: the header, the cookie and the token's form, not imported here to keep the app out of this process).
+OWNER_HEADER, OWNER_COOKIE = "X-TourPref-Owner", "tourpref_owner"
+OWNER = secrets.token_urlsafe(32)
 
 
 def _percentile(xs: list[float], q: float) -> float:
@@ -50,7 +57,7 @@ def upload_green_zones(url: str, n: int, path: Path | None = None) -> str:
 
     fc = nearest_features(path or GREEN_ZONES, TOWNSVILLE, n)
     body = {**fc, "depot": list(TOWNSVILLE), "name": f"{n} Green Zones nearest Townsville"}
-    r = httpx.post(url + "/api/v1/scenarios", json=body, timeout=300)
+    r = httpx.post(url + "/api/v1/scenarios", json=body, headers={OWNER_HEADER: OWNER}, timeout=300)
     if r.status_code != 201:
         raise RuntimeError(f"upload of {n} Green Zones refused: {r.status_code} {r.text[:300]}")
     return r.json()["id"]
@@ -82,7 +89,7 @@ def measure_latency(
 
     out: dict[str, list[float]] = {"next_pair": [], "post": [], "get": [], "first": [], "core": []}
     ut = users.USER_TYPES[user_type]
-    with httpx.Client(base_url=url, timeout=120) as c:
+    with httpx.Client(base_url=url, timeout=120, cookies={OWNER_COOKIE: OWNER}) as c:
         detail = None
         for s in range(sessions):
             body = {
@@ -147,7 +154,7 @@ def measure_pages(
     import httpx
 
     times = []
-    with httpx.Client(base_url=url, timeout=120) as c:
+    with httpx.Client(base_url=url, timeout=120, cookies={OWNER_COOKIE: OWNER}) as c:
         r = c.post(
             "/start",
             data={
@@ -184,7 +191,9 @@ def page_weight(url: str, *, scenario: str, robots: int, method: str) -> list[tu
     """(path, bytes sent with gzip, bytes uncompressed) of a question page and everything it links."""
     import httpx
 
-    with httpx.Client(base_url=url, timeout=120, headers={"Accept-Encoding": "gzip"}) as c:
+    with httpx.Client(
+        base_url=url, timeout=120, headers={"Accept-Encoding": "gzip"}, cookies={OWNER_COOKIE: OWNER}
+    ) as c:
         r = c.post(
             "/start",
             data={

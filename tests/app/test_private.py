@@ -199,3 +199,11 @@ def test_a_study_runs_a_private_scenario_for_participants_without_the_token(app_
     assert browser.get(r.headers["location"]).status_code == 200
     # The scenario itself stays private to them.
     assert sid not in listed(app_server) and app_server.get(f"/api/v1/scenarios/{sid}").status_code == 404
+
+
+def test_the_benchmarks_owner_names_are_the_apps() -> None:
+    from app.services.tokens import owner_token
+    from benchmarks import app_latency
+
+    assert (app_latency.OWNER_HEADER, app_latency.OWNER_COOKIE) == (OWNER_HEADER, OWNER_COOKIE)
+    assert owner_token(app_latency.OWNER) == app_latency.OWNER  # reused, not replaced
