@@ -18,6 +18,7 @@ from typing import Any
 
 from sqlalchemy import (
     JSON,
+    Boolean,
     DateTime,
     Float,
     ForeignKey,
@@ -27,6 +28,7 @@ from sqlalchemy import (
     Text,
     TypeDecorator,
     UniqueConstraint,
+    false,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
@@ -77,20 +79,28 @@ class ScenarioRow(Base):
     attribution: Mapped[str | None] = mapped_column(Text, nullable=True)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     # What the scenario list shows without building the scenario: a robot's default budget (metres, core's
-    # budget rule) and the decays. Empty on rows stored before they were added, until first listed.
+    # budget rule) and the decays. Nullable because migration 0002 added them to existing rows; the service
+    # fills such a row in when it first lists it.
     default_budget_m: Mapped[float | None] = mapped_column(Float, nullable=True)
     gammas: Mapped[list | None] = mapped_column(JSON, nullable=True)
     # The land drawn under its maps (app.land: the shoreline clipped to the scenario's extent when it is
-    # created), a GeoJSON geometry; empty on rows stored before it was added, until first drawn. Deferred
-    # like the upload: tens of kB that only a map needs.
+    # created), a GeoJSON geometry. Null until a map of it is first drawn for a built-in (so a server starts
+    # without reading the coastline) and for the rows migration 0004 found; then stored. Deferred like the
+    # upload: tens of kB that only a map needs.
     land: Mapped[dict | None] = mapped_column(JSON, nullable=True, deferred=True)
     #: How its robots travel (core.geography.sea.TRAVEL): ``water`` keeps ``margin_m`` off the shoreline, ``air``
-    #: flies straight (the paper's setting; rows stored before travel was kept were planned so).
+    #: flies straight (the paper's setting). The server default is ``air``: the rows migration 0006 found were
+    #: planned in straight lines, and their sessions' answers were given on those plans.
     travel: Mapped[str] = mapped_column(String(8), default="water", server_default="air")
     margin_m: Mapped[float | None] = mapped_column(Float, nullable=True)
     #: The placement and water routes (core.geography.sea.pack) that rebuild it without routing again;
     #: a built-in gets it when first built. Deferred: a megabyte on a map of hundreds of regions.
     water: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True, deferred=True)
+    #: Who sees an upload (app.services.scenarios): the SHA-256 of its owner's token (the token is never stored;
+    #: null for a built-in and the rows migration 0007 found), and ``published``, listed for everyone (set by the
+    #: admin; migration 0007 set it on every row it found, so nothing a lab relied on disappeared).
+    owner_hash: Mapped[str | None] = mapped_column(String(64), nullable=True, index=True)
+    published: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
 
 
 class StudyRow(Base):

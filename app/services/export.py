@@ -13,15 +13,18 @@ import json
 from typing import Any
 
 from sqlalchemy import select
+from sqlalchemy.orm import Session, sessionmaker
 
 from core import learning
 
 from .. import geo
+from ..config import Settings
 from ..errors import AdminDisabled, Unauthorized
 from ..models import SessionRow
-from .base import ServiceBase
-from .results import Download
-from .sessions import answer_dict, hash_token, session_summary
+from .results import Results
+from .sessions import Sessions, answer_dict, session_summary
+from .tokens import hash_token
+from .types import Download
 
 #: The admin export's formats, with their media types.
 EXPORT_MEDIA_TYPES: dict[str, str] = {"json": "application/json", "csv": "text/csv; charset=utf-8"}
@@ -52,13 +55,29 @@ EXPORT_CSV_COLUMNS = [
 ]
 
 
-class Admin(ServiceBase):
+class Admin:
+    """The admin token and the export of every session."""
+
+    def __init__(
+        self, settings: Settings, factory: sessionmaker[Session], sessions: Sessions, results: Results
+    ) -> None:
+        self.settings = settings
+        self.factory = factory
+        self.sessions = sessions
+        self.results = results
+
     def check_admin(self, token: str | None) -> None:
         expected = self.settings.admin_token
         if not expected:
             raise AdminDisabled("admin is disabled: no TOURPREF_ADMIN_TOKEN is configured on this server")
         if not token or not hmac.compare_digest(hash_token(token), hash_token(expected)):
             raise Unauthorized("admin routes need 'Authorization: Bearer <admin token>'")
+
+    def is_admin(self, token: str | None) -> bool:
+        """Whether ``token`` is the admin token (False when admin is disabled): the scenario routes show the
+        admin every scenario."""
+        expected = self.settings.admin_token
+        return bool(expected and token and hmac.compare_digest(hash_token(token), hash_token(expected)))
 
     def all_sessions(self) -> list[SessionRow]:
         with self.factory() as db:
@@ -68,14 +87,14 @@ class Admin(ServiceBase):
         """Every session: settings, learned weights, answers with timestamps (undone ones marked)."""
         out = []
         for sess in self.all_sessions():
-            scen = self.scenario_of(sess)
+            scen = self.sessions.scenario_of(sess)
             out.append(
                 {
                     **session_summary(sess),
                     "scenario": sess.scenario.name,
-                    "weights": geo.weights_table(scen, self.weights(sess)),
+                    "weights": geo.weights_table(scen, self.results.weights(sess)),
                     "estimate": learning.estimate_kind(sess.method),
-                    "answers": [answer_dict(a) for a in self.answers(sess, include_undone=True)],
+                    "answers": [answer_dict(a) for a in self.sessions.answers(sess, include_undone=True)],
                 }
             )
         return out

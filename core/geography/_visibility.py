@@ -152,33 +152,35 @@ def blocked_pairs(x, y, ex, ey, chunk, start, items, ox, oy, cell, nx, ny, mask,
 
 
 @njit(**JIT)
-def _tangent(px, py, cx, cy, nx_, ny_, qx, qy):
-    """Whether the line from corner c towards q leaves both of c's ring neighbours on one side: only such a line
-    can be part of a shortest path that bends at c."""
-    o1 = _orient(cx, cy, qx, qy, px, py)
-    o2 = _orient(cx, cy, qx, qy, nx_, ny_)
-    return o1 * o2 >= 0
-
-
-@njit(**JIT)
-def visible(x, y, prev, nxt, is_corner, ex, ey, chunk, start, items, ox, oy, cell, nx, ny, mask, rows, j0, cap):
+def visible(x, y, prev, nxt, ex, ey, chunk, start, items, ox, oy, cell, nx, ny, mask, rows, j0, cap):
     """Visibility among points: for each ``i = rows[r]``, the ``j > i`` with ``j >= j0`` such that the segment
-    between them is tangent at either end that is a corner and crosses no masked edge. Returns ``(count,
+    between them is tangent at both ends and crosses no masked edge. A line is tangent at a corner when it
+    leaves both of the corner's ring neighbours (``prev``, ``nxt``) on one side: only such a line can be part of
+    a shortest path that bends there. A node, its own neighbours, is tangent every way. Returns ``(count,
     found)``: row ``r`` found ``count[r]`` of them, the first ``cap`` in ``found[r]`` (ask again for a row over).
     """
     n = x.shape[0]
+    # Each point's ring neighbours relative to it: the tangent tests below are then a few products a pair, with
+    # no branch, so that the loop over j runs on vector instructions.
+    px, py = prev[:, 0] - x, prev[:, 1] - y
+    qx, qy = nxt[:, 0] - x, nxt[:, 1] - y
     found = np.empty((rows.shape[0], cap), dtype=np.int64)
     count = np.zeros(rows.shape[0], dtype=np.int64)
     none = np.zeros(0, dtype=np.bool_)
+    ok = np.empty(n, dtype=np.bool_)
     for r in range(rows.shape[0]):
         i = rows[r]
+        lo = max(i + 1, j0)
+        for j in range(lo, n):
+            dx, dy = x[j] - x[i], y[j] - y[i]
+            at_i = (dx * py[i] - dy * px[i]) * (dx * qy[i] - dy * qx[i])
+            at_j = (dx * py[j] - dy * px[j]) * (dx * qy[j] - dy * qx[j])
+            ok[j] = (at_i >= 0.0) & (at_j >= 0.0)
         k = 0
-        for j in range(max(i + 1, j0), n):
-            if is_corner[i] and not _tangent(prev[i, 0], prev[i, 1], x[i], y[i], nxt[i, 0], nxt[i, 1], x[j], y[j]):
-                continue
-            if is_corner[j] and not _tangent(prev[j, 0], prev[j, 1], x[j], y[j], nxt[j, 0], nxt[j, 1], x[i], y[i]):
-                continue
-            if not _walk(x[i], y[i], x[j], y[j], ex, ey, chunk, start, items, ox, oy, cell, nx, ny, mask, none, True):
+        for j in range(lo, n):
+            if ok[j] and not _walk(
+                x[i], y[i], x[j], y[j], ex, ey, chunk, start, items, ox, oy, cell, nx, ny, mask, none, True
+            ):
                 if k < cap:
                     found[r, k] = j
                 k += 1
@@ -266,16 +268,17 @@ def _cross(o, a, b, x, y):
 @njit(**JIT)
 def pockets(x, y, window, step, closed):
     """Bays of a ring: for windows of ``window`` consecutive vertices (every ``step``; the whole ring when
-    ``closed``), each pair of vertices that follow each other on the window's convex hull with others between
-    them on the ring. Returns ``(first, last)`` ring indices (``last`` may pass ``n``: indices run mod ``n``).
+    ``closed``), each edge of the window's convex hull whose two ends have others between them on the ring.
+    Returns ``(first, last)`` ring indices (``last`` may pass ``n``: indices run mod ``n``).
 
-    The hull of a simple chain meets its vertices in the chain's order (Melkman, "On-line construction of the
-    convex hull of a simple polyline", IPL 1987), so two hull vertices next in chain order bound a pocket
-    between the chain and the chord that joins them."""
+    Every vertex of the window lies on one side of a hull edge, so the chain between its ends and the chord
+    that joins them bound a simple pocket (of a closed ring, the arc between them with no other hull vertex).
+    An open chain's hull need not meet its vertices in the chain's order, so the edges are taken from the hull
+    itself; the caller keeps the pockets that are bays."""
     n = x.shape[0]
     starts = np.arange(0, n, step) if not closed else np.zeros(1, dtype=np.int64)
     m = n if closed else min(window, n)
-    first = np.empty(starts.shape[0] * m + 1, dtype=np.int64)
+    first = np.empty(2 * starts.shape[0] * m + 1, dtype=np.int64)
     last = np.empty_like(first)
     f = 0
     idx = np.empty(m, dtype=np.int64)
@@ -299,24 +302,35 @@ def pockets(x, y, window, step, closed):
                 h -= 1
             hull[h] = p
             h += 1
-        on = np.zeros(m, dtype=np.bool_)
+        # How many hull vertices lie at or before each window position, to ask whether an edge skips any.
+        upto = np.zeros(m + 1, dtype=np.int64)
         for t in range(h - 1):
-            on[hull[t]] = True
+            upto[hull[t] + 1] = 1
+        upto = np.cumsum(upto)
+        total = upto[m]
+        for t in range(h - 1):
+            lo, hi = min(hull[t], hull[t + 1]), max(hull[t], hull[t + 1])
+            if hi - lo < 2:
+                continue
+            between = upto[hi] - upto[lo + 1]
+            if between == 0 or not closed:
+                first[f] = s + lo
+                last[f] = s + hi
+                f += 1
+            elif closed and total - between == 2 and lo + m - hi > 1:  # the edge spans the ring's start
+                first[f] = s + hi
+                last[f] = s + lo + m
+                f += 1
+        # Hull vertices next to each other along the chain bound a pocket too when the chord between them is
+        # clear, whether or not it is a hull edge (the caller tests every pocket).
         prev = -1
-        head = -1
         for k in range(m):
-            if on[k]:
-                if head < 0:
-                    head = k
+            if upto[k + 1] > upto[k]:
                 if prev >= 0 and k - prev > 1:
                     first[f] = s + prev
                     last[f] = s + k
                     f += 1
                 prev = k
-        if closed and head >= 0 and head + m - prev > 1:
-            first[f] = s + prev
-            last[f] = s + head + m
-            f += 1
     return first[:f], last[:f]
 
 
@@ -327,12 +341,12 @@ def _dijkstra(indptr, indices, weights, source, need, dist, pred, heap_d, heap_v
     dist[:] = np.inf
     pred[:] = -1
     done = np.zeros(dist.shape[0], dtype=np.bool_)
+    t = need.shape[0]
     dist[source] = 0.0
-    size = 0
     heap_d[0], heap_v[0] = 0.0, source
     size = 1
     left = 0
-    for v in range(need.shape[0]):
+    for v in range(t):
         if need[v]:
             left += 1
     while size > 0 and left > 0:
@@ -354,7 +368,7 @@ def _dijkstra(indptr, indices, weights, source, need, dist, pred, heap_d, heap_v
         if done[u]:
             continue
         done[u] = True
-        if u < need.shape[0]:
+        if u < t:
             if need[u]:
                 left -= 1
             if u != source:
@@ -363,6 +377,8 @@ def _dijkstra(indptr, indices, weights, source, need, dist, pred, heap_d, heap_v
                 continue
         for p in range(indptr[u], indptr[u + 1]):
             v = indices[p]
+            if v < t and not need[v]:
+                continue  # a node no path is asked for ends nothing
             nd = d + weights[p]
             if nd < dist[v]:
                 dist[v] = nd
@@ -383,9 +399,9 @@ def _dijkstra(indptr, indices, weights, source, need, dist, pred, heap_d, heap_v
 
 @njit(**JIT)
 def shortest(indptr, indices, weights, sources, need):
-    """Shortest paths from each source ``sources[k]`` until the vertices with ``need[k]`` are settled: distances
-    to the vertices ``0 .. T - 1`` (``need`` is ``(S, T)``; infinite where not reached) and every vertex's
-    predecessor ``(S, V)`` (-1 where none)."""
+    """Shortest paths from each source ``sources[k]`` until the vertices with ``need[k]`` are settled
+    (:func:`_dijkstra`): distances to the vertices ``0 .. T - 1`` (``need`` is ``(S, T)``; infinite where not
+    reached) and every vertex's predecessor ``(S, V)`` (-1 where none)."""
     s = sources.shape[0]
     targets = need.shape[1]
     v = indptr.shape[0] - 1

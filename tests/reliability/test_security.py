@@ -42,9 +42,9 @@ def served(module_backend: Backend, tmp_path_factory: pytest.TempPathFactory) ->
     srv.stop()
 
 
-def new_session(srv: Server | InProcessServer, **body) -> dict:
+def new_session(srv: Server | InProcessServer, owner: str | None = None, **body) -> dict:
     body = {"scenario_id": "demo", "robots": 1, "questions": 3, "user_model": "deterministic", "seed": 1, **body}
-    r = srv.client().post("/api/v1/sessions", json=body)
+    r = srv.client().post("/api/v1/sessions", json=body, headers={"X-TourPref-Owner": owner} if owner else None)
     assert r.status_code == 201, r.text
     return r.json()
 
@@ -75,27 +75,27 @@ def test_tokens_come_from_secrets_and_are_compared_in_constant_time(tmp_path: Pa
         {"TOURPREF_DATA_DIR": str(tmp_path), "TOURPREF_ADMIN_TOKEN": ADMIN_TOKEN, "TOURPREF_PREFETCH": "0"}
     )
     app = create_app(settings)
-    svc = app.state.service
+    svc = app.state.services
     try:
-        a, token_a = svc.create_session("demo", robots=1, questions=2, user_model="noisy", seed=1)
-        b, token_b = svc.create_session("demo", robots=1, questions=2, user_model="noisy", seed=1)
+        a, token_a = svc.sessions.create_session("demo", robots=1, questions=2, user_model="noisy", seed=1)
+        b, token_b = svc.sessions.create_session("demo", robots=1, questions=2, user_model="noisy", seed=1)
         assert made[-2:] == [token_a, token_b] and token_a != token_b
         assert len(token_a) >= 32  # 24 random bytes, URL-safe base64
         raw = (tmp_path / "tourpref.sqlite3").read_bytes() + b"".join(p.read_bytes() for p in tmp_path.glob("*-wal"))
         assert token_a.encode() not in raw and sessions.hash_token(token_a).encode() in raw
 
         compared.clear()
-        assert svc.authenticate(a.id, token_a).id == a.id
+        assert svc.sessions.authenticate(a.id, token_a).id == a.id
         for sid, tok in ((a.id, token_b), ("0" * 16, token_a), (a.id, token_a[:-1])):
             with pytest.raises(NotFound) as exc:
-                svc.authenticate(sid, tok)
+                svc.sessions.authenticate(sid, tok)
             assert exc.value.message == sessions.NOT_FOUND  # the same answer for a missing id and a wrong token
         assert len(compared) == 4  # once per check, including the unknown id (against a dummy hash)
         assert all(len(x) == len(y) == 64 for x, y in compared)
         compared.clear()
         with pytest.raises(Unauthorized):
-            svc.check_admin("not the admin token")
-        svc.check_admin(ADMIN_TOKEN)
+            svc.admin.check_admin("not the admin token")
+        svc.admin.check_admin(ADMIN_TOKEN)
         assert len(compared) == 2
     finally:
         svc.prefetch.close()  # no lifespan runs here to close the service
@@ -191,7 +191,7 @@ def test_hostile_names_render_as_text_in_the_browser(served: Server, chromium) -
     srv = served
     up = httpx.post(srv.url + "/api/v1/scenarios", json={**small_upload(name=HOSTILE), "name": HOSTILE})
     assert up.status_code == 201, up.text
-    created = new_session(srv, scenario_id=up.json()["id"], questions=1, label=HOSTILE)
+    created = new_session(srv, up.json()["owner_token"], scenario_id=up.json()["id"], questions=1, label=HOSTILE)
     context = chromium.new_context()
     try:
         page = context.new_page()
