@@ -15,6 +15,7 @@ variable                     default                                    meaning
 ``TOURPREF_RATE_SESSIONS``   ``120/minute``                             new sessions per client address and process
 ``TOURPREF_RATE_SCENARIOS``  ``60/minute``                              scenario uploads per client address and process
 ``TOURPREF_READY_DELAY``     ``0`` (seconds)                            a server's extra wait before it is ready (tests)
+``TOURPREF_PUBLIC_URL``      unset: the address the request came to     base of study join links and their QR codes
 ===========================  =========================================  ===============================================
 
 Settings are read once into a frozen :class:`Settings`; the app never reads the environment after start.
@@ -28,6 +29,7 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any
+from urllib.parse import urlsplit
 
 import limits
 from limits import RateLimitItem
@@ -81,6 +83,7 @@ EXPECTED = {
     "port": "an integer in 1..65535",
     "host": "an address to bind, such as 127.0.0.1 or 0.0.0.0",
     "ready_delay": "a number of seconds in 0..600",
+    "public_url": "an absolute http(s) URL such as https://tourpref.example.org",
 }
 
 
@@ -183,6 +186,9 @@ class Settings(BaseSettings):
     #: Seconds a server (``create_app(background=True)``) stays "starting" (503 + Retry-After) after its kernels
     #: are loaded: a test's way to hold that window open without a fresh cache. 0 in production.
     ready_delay: float = Field(0.0, ge=0.0, le=600.0)
+    #: The address participants reach the app at (``https://tourpref.example.org``, a path prefix allowed; no
+    #: trailing slash): the base of study join links and QR codes. None: the address the admin's request used.
+    public_url: str | None = None
     max_regions: int = MAX_REGIONS
     max_coordinates: int = MAX_COORDINATES
     max_vertices: int = MAX_VERTICES
@@ -243,6 +249,16 @@ class Settings(BaseSettings):
     @classmethod
     def _empty_token_disables(cls, value: str | None) -> str | None:
         return value or None
+
+    @field_validator("public_url")
+    @classmethod
+    def _absolute_http_url(cls, value: str | None) -> str | None:
+        if value is None or not value.strip():
+            return None
+        parts = urlsplit(value.strip())
+        if parts.scheme not in ("http", "https") or not parts.hostname or parts.query or parts.fragment:
+            raise ValueError(EXPECTED["public_url"])
+        return value.strip().rstrip("/")
 
     @field_validator("map_tiles")
     @classmethod

@@ -28,23 +28,28 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     core.warm_up(core.warm_processes())
 
 
-#: The modules that took longest in a whole run here (``scripts/test --durations=80``, summed per module),
+#: The modules that took longest in a whole run here (``scripts/test``, wall time summed per module; a module
+#: that is first on its process to use the shared app server or PostgreSQL also pays for starting it),
 #: longest first: started first so that none of them is what the last process is still running.
 LONGEST_MODULES = (
     "tests/reliability/test_load.py",
-    "tests/learning/test_posterior.py",
+    "tests/reliability/test_faults.py",
     "tests/reliability/test_workers.py",
     "tests/app/test_browser.py",
-    "tests/reliability/test_postgres.py",
     "tests/contract/test_contract.py",
-    "tests/reliability/test_faults.py",
-    "tests/reliability/test_backup.py",
-    "tests/app/test_serve.py",
-    "tests/app/test_accessibility.py",
+    "tests/learning/test_posterior.py",
     "tests/reliability/test_security.py",
-    "tests/test_query_tree_bound.py",
-    "tests/app/test_caches.py",
+    "tests/app/test_accessibility.py",
     "tests/test_benchmarks.py",
+    "tests/app/test_services.py",
+    "tests/reliability/test_postgres.py",
+    "tests/reliability/test_backup.py",
+    "tests/app/test_api.py",
+    "tests/learning/test_bayes.py",
+    "tests/test_query_tree_bound.py",
+    "tests/app/test_serve.py",
+    "tests/app/test_studies_browser.py",
+    "tests/experiments/test_runner.py",
 )
 
 
@@ -56,7 +61,9 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
 
     The longest modules run first, :data:`LONGEST_MODULES` in that order and then those with the most slow
     tests (a stable sort, so a module's tests stay together and in order): under ``--dist loadfile`` a long
-    module that starts last keeps one process busy while the others wait. The order changes no result."""
+    module that starts last keeps one process busy while the others wait. xdist hands the modules out in this
+    order only with ``--no-loadscope-reorder`` (scripts/test passes it); by default it re-sorts them by their
+    number of tests, which puts the slow modules (a few tests each) last. The order changes no result."""
     slow_in: dict[str, int] = {}
     for item in items:
         if item.get_closest_marker("slow") is not None:

@@ -1,6 +1,7 @@
-"""The REST API (app/routes/api.py) on a temporary SQLite file: a whole session replayed against core, two
-answers at once, a restart, and the admin export's log on a real uvicorn server; validation, 4xx answers,
-tokens and what is stored in process (``tests.inprocess``: TestClient), where no server behaviour is at stake."""
+"""The REST API (app/routes/api.py) on a temporary SQLite file: a restart on a real uvicorn server; a whole
+session replayed against core, two answers at once, the admin export, validation, 4xx answers, tokens and
+what is stored in process (``tests.inprocess``: TestClient), where no server behaviour is at stake. (That the
+admin token never reaches a real server's log is tests/reliability/test_security.py's, with access logs on.)"""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import numpy as np
 import pytest
 
 from app.config import MAX_COORDINATES, MAX_REGIONS, MAX_UPLOAD_BYTES
+from app.services.tokens import OWNER_HEADER
 from app.simulate import scenario_from_api
 from core import learning
 from core.features import features, tour_length
@@ -23,9 +25,10 @@ from tools.local_server import Server
 from .conftest import ADMIN_TOKEN, DEMO_FEATURES, admin_export, small_upload
 
 
-def new_session(srv: Server | InProcessServer, **body) -> tuple[dict, object]:
+def new_session(srv: Server | InProcessServer, owner: str | None = None, **body) -> tuple[dict, object]:
+    """A session (on a private upload: ``owner``, its owner token)."""
     body = {"scenario_id": "demo", "robots": 2, "questions": 3, "user_model": "deterministic", "seed": 5, **body}
-    r = srv.client().post("/api/v1/sessions", json=body)
+    r = srv.client().post("/api/v1/sessions", json=body, headers={OWNER_HEADER: owner} if owner else None)
     assert r.status_code == 201, r.text
     created = r.json()
     return created, srv.client(created["token"])
@@ -47,8 +50,8 @@ def answer_all(client, sid: str, pick=lambda q: "A") -> list[dict]:
         shown.append(q)
 
 
-@pytest.mark.slow
-def test_full_session_matches_core_replay(server: Server) -> None:
+def test_full_session_matches_core_replay(module_app_server: InProcessServer) -> None:
+    server = module_app_server
     created, client = new_session(server, questions=4, user_model="deterministic")
     sid = created["id"]
     scen = local_scenario(server, created)
@@ -127,18 +130,21 @@ def test_stale_query_id_gets_409_and_records_nothing(module_app_server: InProces
     assert client.post(f"/api/v1/sessions/{sid}/undo").status_code == 409  # nothing left to undo
 
 
-def test_concurrent_double_submit_stores_one_answer(server: Server) -> None:
+def test_concurrent_double_submit_stores_one_answer(module_app_server: InProcessServer) -> None:
+    """Four requests at once, each from a client of its own (its own event loop thread, so the app serves them
+    side by side); on real servers and both databases in tests/reliability/test_faults.py."""
+    server = module_app_server
     created, client = new_session(server, questions=3)
     sid = created["id"]
     q = client.get(f"/api/v1/sessions/{sid}/query").json()
     barrier = threading.Barrier(4, timeout=60)
+    auth = {"Authorization": f"Bearer {created['token']}"}
 
     def submit() -> int:
-        with server.client(created["token"]) as c:
-            barrier.wait()
-            return c.post(
-                f"/api/v1/sessions/{sid}/answers", json={"query_id": q["query_id"], "choice": "B"}
-            ).status_code
+        barrier.wait()
+        return server.post(
+            f"/api/v1/sessions/{sid}/answers", json={"query_id": q["query_id"], "choice": "B"}, headers=auth
+        ).status_code
 
     codes = run_in_threads(submit, [()] * 4)
     assert sorted(codes) == [201, 409, 409, 409]
@@ -150,9 +156,11 @@ def test_session_continues_after_server_restart(fresh_server: Server) -> None:
     srv = fresh_server
     up = srv.client().post("/api/v1/scenarios", json=small_upload(seed=11))
     assert up.status_code == 201, up.text
-    scenario_id = up.json()["id"]
-    before = srv.client().get(f"/api/v1/scenarios/{scenario_id}").json()
-    created, client = new_session(srv, scenario_id=scenario_id, questions=4, user_model="noisy", robots=1)
+    scenario_id, owner = up.json()["id"], {OWNER_HEADER: up.json()["owner_token"]}
+    before = srv.client().get(f"/api/v1/scenarios/{scenario_id}", headers=owner).json()
+    created, client = new_session(
+        srv, owner[OWNER_HEADER], scenario_id=scenario_id, questions=4, user_model="noisy", robots=1
+    )
     sid, token = created["id"], created["token"]
     for _ in range(2):
         q = client.get(f"/api/v1/sessions/{sid}/query").json()
@@ -165,7 +173,7 @@ def test_session_continues_after_server_restart(fresh_server: Server) -> None:
 
     srv.restart()  # SIGKILL, then a new process on the same SQLite file
     client = srv.client(token)
-    assert srv.client().get(f"/api/v1/scenarios/{scenario_id}").json() == before  # rebuilt exactly
+    assert srv.client().get(f"/api/v1/scenarios/{scenario_id}", headers=owner).json() == before  # rebuilt exactly
     q = client.get(f"/api/v1/sessions/{sid}/query").json()
     assert q["question"] == 3 and q["query_id"] == pending["query_id"] and q["options"] == pending["options"]
     assert client.get(f"/api/v1/sessions/{sid}/result").json()["answers"] == answers_before
@@ -207,10 +215,8 @@ def test_tokens_are_isolated_between_sessions(module_app_server: InProcessServer
     assert client_a.get(f"/api/v1/sessions/{a['id']}").status_code == 200
 
 
-@pytest.mark.slow
-def test_admin_export_json_and_csv(server: Server) -> None:
-    """On the module's real server: the check that the token never reaches the server's log reads its log."""
-    srv = server
+def test_admin_export_json_and_csv(module_app_server: InProcessServer) -> None:
+    srv = module_app_server
     created, client = new_session(srv, questions=2, label="Dr. <Reef> & co")
     answer_all(client, created["id"], pick=lambda q: "B")
     assert srv.client().get("/api/v1/admin/export").status_code == 401
@@ -237,7 +243,6 @@ def test_admin_export_json_and_csv(server: Server) -> None:
     assert next(csv.reader(io.StringIO(r.text)))[-2:] == ["estimate", "study_id"]
     assert {row["study_id"] for row in rows} == {""}  # not in a study
     assert srv.client(ADMIN_TOKEN).get("/api/v1/admin/export", params={"format": "xml"}).status_code == 422
-    assert ADMIN_TOKEN not in srv.log.read_text()
 
 
 def test_admin_disabled_without_token(tmp_path) -> None:
@@ -393,13 +398,16 @@ def test_upload_then_session_on_it(fresh_server_module: InProcessServer) -> None
     r = srv.client().post("/api/v1/scenarios", json=small_upload(name="Lagoon", seed=3))
     assert r.status_code == 201, r.text
     info = r.json()
+    owner = {OWNER_HEADER: info["owner_token"]}
     assert info["regions"] == 4 and info["kind"] == "upload" and info["depot"] == [146.0, -18.0]
-    assert info["id"] in [s["id"] for s in srv.client().get("/api/v1/scenarios").json()]
-    detail = srv.client().get(f"/api/v1/scenarios/{info['id']}").json()
+    assert info["id"] in [s["id"] for s in srv.client().get("/api/v1/scenarios", headers=owner).json()]
+    detail = srv.client().get(f"/api/v1/scenarios/{info['id']}", headers=owner).json()
     assert detail["region_names"] == ["Lagoon 0", "Lagoon 1", "Lagoon 2", "Buoy"]
     assert len(detail["points"]) == info["vertices"] and all(math.isfinite(c) for p in detail["points"] for c in p)
     # 30 km each: the fleet cannot visit everything, so there is something to ask (at 40 km every robot can).
-    created, client = new_session(srv, scenario_id=info["id"], robots=3, budgets=[30_000], questions=2)
+    created, client = new_session(
+        srv, info["owner_token"], scenario_id=info["id"], robots=3, budgets=[30_000], questions=2
+    )
     assert created["budgets_m"] == [30_000.0] * 3
     shown = answer_all(client, created["id"])
     assert shown and all(length <= 30_000.1 for q in shown for o in q["options"].values() for length in o["lengths_m"])

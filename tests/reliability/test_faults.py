@@ -5,6 +5,9 @@
 * A double click or a retried request (the same ``query_id`` many times at once) stores one answer.
 * A person contradicting themselves (an empty polyhedron) never gets a 5xx; the session goes on as core says.
 * Huge uploads are refused (413/422) before the server reads or builds them.
+
+The SIGKILL test has servers of its own (it kills one); the duplicate-answer and upload tests share one server
+per database (each counts what it stores itself).
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import socket
 import sqlite3
 import threading
 import time
+from collections.abc import Iterator
 from typing import Any
 
 import httpx
@@ -26,11 +30,20 @@ from benchmarks.load import UserRun, replay, scenario_from_api
 from core import learning
 from core.learning.polytope import Polytope
 from tests.threads import run_in_threads
+from tools.local_server import Server
 
-from .conftest import Backend
+from .conftest import Backend, server_on
 
 Q = "/api/v1/sessions/{}/query"
 A = "/api/v1/sessions/{}/answers"
+
+
+@pytest.fixture(scope="module")
+def module_server(module_backend: Backend, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    """One real server on the module's database, for the tests that need a server but not a fresh one."""
+    srv = server_on(module_backend, tmp_path_factory.mktemp("server")).start()
+    yield srv
+    srv.stop()
 
 
 def start_session(srv, **body: Any) -> dict[str, Any]:
@@ -72,7 +85,8 @@ def check_consistent(backend: Backend, sid: str) -> int:
 
 
 class Answerer(threading.Thread):
-    """A user answering as fast as they can until the server goes away."""
+    """A user answering as fast as they can until the session ends, the server goes away or ``stop`` is set
+    (checked before each question)."""
 
     def __init__(self, url: str, created: dict[str, Any], seed: int) -> None:
         super().__init__(daemon=True)
@@ -84,6 +98,7 @@ class Answerer(threading.Thread):
         #: What went wrong other than the server going away (checked by the test, in its own thread: an
         #: assert in this thread would only be a warning).
         self.failure: str | None = None
+        self.stop = threading.Event()
 
     def run(self) -> None:
         sid = self.created["id"]
@@ -91,7 +106,7 @@ class Answerer(threading.Thread):
             with httpx.Client(
                 base_url=self.url, timeout=30, headers={"Authorization": f"Bearer {self.created['token']}"}
             ) as c:
-                while True:
+                while not self.stop.is_set():
                     q = c.get(Q.format(sid)).json()
                     if q["done"]:
                         return
@@ -111,7 +126,8 @@ class Answerer(threading.Thread):
 @pytest.mark.slow
 def test_sigkill_mid_session_loses_no_acknowledged_answer(backend: Backend, make_server) -> None:
     srv = make_server(backend)
-    users = [Answerer(srv.url, start_session(srv, questions=10, seed=100 + i), seed=i) for i in range(5)]
+    # Six questions each: the kill comes after 12 answers of the 30, so every user is in the middle of its session.
+    users = [Answerer(srv.url, start_session(srv, questions=6, seed=100 + i), seed=i) for i in range(5)]
     for u in users:
         u.start()
     deadline = time.monotonic() + 60
@@ -167,8 +183,8 @@ def test_sigkill_mid_session_loses_no_acknowledged_answer(backend: Backend, make
 
 
 @pytest.mark.slow
-def test_concurrent_duplicate_answers_store_one(backend: Backend, make_server) -> None:
-    srv = make_server(backend)
+def test_concurrent_duplicate_answers_store_one(module_backend: Backend, module_server: Server) -> None:
+    backend, srv = module_backend, module_server
     created = start_session(srv, questions=3, seed=3)
     sid, auth = created["id"], {"Authorization": f"Bearer {created['token']}"}
     q = httpx.get(srv.url + Q.format(sid), headers=auth).json()
@@ -288,8 +304,8 @@ def _raw_request(port: int, head: bytes, body: bytes = b"", timeout: float = 20)
 
 
 @pytest.mark.slow
-def test_huge_uploads_are_refused_before_any_heavy_work(backend: Backend, make_server) -> None:
-    srv = make_server(backend)
+def test_huge_uploads_are_refused_before_any_heavy_work(module_backend: Backend, module_server: Server) -> None:
+    backend, srv = module_backend, module_server
     before = backend.counts()
     # 1. A declared gigabyte: answered 413 from the headers alone (the body is never sent, so a server that
     #    tried to read it would hang until the socket timeout instead of answering).
