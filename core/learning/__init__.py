@@ -7,6 +7,7 @@ The learner state is plain, JSON-serialisable data::
     state = start(scenario, method="default", seed=0, solver="default")   # T_curr = GTOP(w = 1)
     query = propose(scenario, state)             # -> Query; query.converged means nothing informative is left
     state = record(scenario, state, query, choice)   # 0: keeps T_curr, 1: prefers T_new, 2 (SAME): about the same
+    state = mark(scenario, state, region, "matters")   # or "not-of-interest"; None clears the region's mark
     w_hat = estimate(scenario, state)            # weight estimate shown to users and exported
     blob = state.to_dict(); state = LearnerState.from_dict(blob)   # store / rebuild exactly
 
@@ -30,6 +31,10 @@ The learner state is plain, JSON-serialisable data::
   (:func:`core.users.answer_probabilities`).
 * Inconsistent answers never make the loop fail: generators work on probable regions (which skip empty
   polyhedra) or on :meth:`.polytope.Polytope.consistent`, which always gives a non-empty polytope.
+* ``mark`` returns a new state with one region's mark set or cleared (the last mark on a region wins); it
+  changes neither ``step`` nor the cuts, and the next ``propose`` reads the marks. The shipped learner takes
+  them as soft evidence on the region's share of the weight; the paper's learners and the baselines ignore
+  them.
 * The final answer of a session is ``state.current`` (T_curr).
 
 Generators are registered by name (``GENERATORS``, :func:`register`, :func:`get`), like APReL's query
@@ -50,6 +55,7 @@ Importing this package registers every learner.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -68,6 +74,9 @@ from .state import (
     ESTIMATORS,
     FEATURE_ATOL,
     GENERATORS,
+    MARKS,
+    MATTERS,
+    NOT_OF_INTEREST,
     OPTIONS,
     PREPARERS,
     TIE_BAND,
@@ -86,6 +95,9 @@ __all__ = [
     "GENERATORS",
     "LearnerState",
     "Library",
+    "MARKS",
+    "MATTERS",
+    "NOT_OF_INTEREST",
     "OPTIONS",
     "QUERY_SOLVER",
     "Query",
@@ -94,6 +106,7 @@ __all__ = [
     "estimate",
     "estimate_kind",
     "get",
+    "mark",
     "options_of",
     "prepare",
     "propose",
@@ -204,7 +217,24 @@ def record(scenario: Scenario, state: LearnerState, query: Query, choice: int) -
             "phi_new": [float(x) for x in phi_n],
         }
     ]
-    return LearnerState(state.method, state.seed, state.solver, state.dim, current, cuts, answers, state.step + 1)
+    return LearnerState(
+        state.method, state.seed, state.solver, state.dim, current, cuts, answers, state.step + 1, dict(state.marks)
+    )
+
+
+def mark(scenario: Scenario, state: LearnerState, region: int, what: str | None) -> LearnerState:
+    """The state with region ``region``'s mark set to ``what`` (:data:`MATTERS` or :data:`NOT_OF_INTEREST`),
+    or cleared with ``None``; nothing else changes."""
+    if isinstance(region, bool) or not isinstance(region, (int, np.integer)) or not 0 <= region < scenario.n_regions:
+        raise ValueError(f"region must be an index in 0..{scenario.n_regions - 1}, got {region!r}")
+    if what is not None and what not in MARKS:
+        raise ValueError(f"a mark is one of {', '.join(MARKS)} (or None to clear it), got {what!r}")
+    marks = dict(state.marks)
+    if what is None:
+        marks.pop(int(region), None)
+    else:
+        marks[int(region)] = what
+    return dataclasses.replace(state, marks=marks)
 
 
 def _differ(a: object, b: np.ndarray) -> bool:

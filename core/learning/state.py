@@ -32,6 +32,9 @@ P_CUT = 0.8
 TIE_BAND = 0.03
 #: Two feature vectors closer than this are the same tours as far as any reward can tell.
 FEATURE_ATOL = 1e-9
+#: What a person may say about a region besides their answers: it matters to them, or it is not of interest.
+MATTERS, NOT_OF_INTEREST = "matters", "not-of-interest"
+MARKS = (MATTERS, NOT_OF_INTEREST)
 
 
 # -- state and queries ---------------------------------------------------------------------------------------
@@ -47,6 +50,9 @@ class LearnerState:
     cuts: list[list[float]] = field(default_factory=list)
     answers: list[dict[str, Any]] = field(default_factory=list)
     step: int = 0
+    #: The person's marks on regions, by region index (``MATTERS`` or ``NOT_OF_INTEREST``); an unmarked region
+    #: is unknown, not unimportant.
+    marks: dict[int, str] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -58,6 +64,7 @@ class LearnerState:
             "cuts": [[float(x) for x in c] for c in self.cuts],
             "answers": [dict(a) for a in self.answers],
             "step": int(self.step),
+            "marks": {str(int(r)): str(m) for r, m in sorted(self.marks.items())},
         }
 
     @classmethod
@@ -72,15 +79,29 @@ class LearnerState:
                 cuts=[[float(x) for x in c] for c in data.get("cuts", [])],
                 answers=[dict(a) for a in data.get("answers", [])],
                 step=int(data.get("step", 0)),
+                marks={int(r): _mark_word(m) for r, m in dict(data.get("marks", {})).items()},
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"not a learner state: {exc}") from None
+
+    def marks_vector(self, n_regions: int) -> np.ndarray:
+        """The marks as ``+1`` (matters), ``-1`` (not of interest) or ``0`` (unmarked) per region."""
+        out = np.zeros(n_regions)
+        for r, m in self.marks.items():
+            out[r] = 1.0 if m == MATTERS else -1.0
+        return out
 
     def tours(self) -> tuple[np.ndarray, ...]:
         return tuple(np.asarray(t, dtype=np.int64) for t in self.current)
 
     def polytope(self) -> Polytope:
         return Polytope(self.dim, np.asarray(self.cuts, dtype=float).reshape(-1, self.dim))
+
+
+def _mark_word(mark: object) -> str:
+    if mark not in MARKS:
+        raise ValueError(f"a mark is one of {', '.join(MARKS)}, got {mark!r}")
+    return str(mark)
 
 
 @dataclass(frozen=True)
