@@ -39,6 +39,17 @@ def nonneg_float(text: str) -> float:
     return v
 
 
+def probability(text: str) -> float:
+    """A number in [0, 1] (a share of slips)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a probability in [0, 1], got {text!r}") from None
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a probability in [0, 1], got {text!r}")
+    return v
+
+
 def positive_float(text: str) -> float:
     """A finite number > 0 (budgets factors, time limits in seconds)."""
     try:

@@ -10,6 +10,7 @@ Public API::
     user.choose(phi_current, phi_new) -> 0 (keeps T_curr), 1 (prefers T_new) or SAME ("about the same")
     BoltzmannUser.probability(phi_1, phi_2, w, beta)      # P(choose T_1), Definition 2 of the paper
     answer_probabilities(gain, beta, band)              # P(new), P(current), P(same): the tie model
+    choose_marks(scenario, w_star, k, rng, wrong=0.25)   # the regions a person marks, and how
 
 Both users answer "about the same" (:data:`SAME`) only with ``band > 0`` (a user-type option; 0, the paper's
 forced choice, by default): the deterministic one when the two rewards are within ``band`` of each other, the
@@ -219,3 +220,61 @@ class BoltzmannUser:
         gain = float((np.asarray(phi_new) - np.asarray(phi_current)) @ self.w_star)
         p_new, p_cur, _ = answer_probabilities(gain, self.beta, self.band)
         return 1 if u < p_new else 0 if u < p_new + p_cur else SAME
+
+
+#: A region is a person's favourite when its share of their weight is at least this many times the average
+#: share, and of little weight to them at most :data:`LOW_SHARE` times it (see :func:`choose_marks`).
+FAVOURITE_SHARE = 2.0
+LOW_SHARE = 0.5
+
+
+def choose_marks(
+    scenario: Scenario,
+    w: np.ndarray,
+    k: int,
+    rng: np.random.Generator,
+    *,
+    wrong: float = 0.0,
+    matters: float = 0.75,
+) -> list[tuple[int, str]]:
+    """The marks a simulated person with hidden weights ``w`` makes, in order: up to ``k`` of them, each on a
+    region not marked yet.
+
+    The model: a person marks regions they feel strongly about, and nothing in between. A mark says "matters"
+    with probability ``matters``, else "not of interest". A right "matters" goes to one of their favourites (a
+    share of at least :data:`FAVOURITE_SHARE` times the average), drawn in proportion to its share, so the top
+    region is the likeliest but one may be missed; a right "not of interest" to a region of little weight to
+    them (at most :data:`LOW_SHARE` times the average), drawn uniformly. With probability ``wrong`` a mark is
+    the opposite slip: "matters" on a region of little weight, or "not of interest" on a favourite. When the
+    regions a mark needs are used up the other word is tried; a person with nothing left to mark stops early.
+    """
+    from .learning.state import MATTERS, NOT_OF_INTEREST
+
+    if not 0.0 <= wrong <= 1.0 or not 0.0 <= matters <= 1.0:
+        raise ValueError(f"wrong and matters must be probabilities, got {wrong!r} and {matters!r}")
+    if k < 0:
+        raise ValueError(f"k must be >= 0, got {k!r}")
+    v = region_weights(scenario, w)
+    v = v / v.sum() if v.sum() > 0 else np.full(v.size, 1.0 / v.size)
+    R = v.size
+    favourite = v >= FAVOURITE_SHARE / R
+    low = v <= LOW_SHARE / R
+    marked = np.zeros(R, dtype=bool)
+    out: list[tuple[int, str]] = []
+    for _ in range(int(k)):
+        slip = rng.random() < wrong
+        says_matters = rng.random() < matters
+        pick = None
+        for word in (says_matters, not says_matters):
+            # "matters" is right on a favourite, "not of interest" on a region of little weight; a slip swaps them
+            pool = (favourite if word != slip else low) & ~marked
+            if pool.any():
+                idx = np.flatnonzero(pool)
+                p = v[idx] / v[idx].sum() if word and not slip and v[idx].sum() > 0 else None
+                pick = (int(rng.choice(idx, p=p)), MATTERS if word else NOT_OF_INTEREST)
+                break
+        if pick is None:
+            break
+        marked[pick[0]] = True
+        out.append(pick)
+    return out

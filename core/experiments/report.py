@@ -36,6 +36,10 @@ def summarise(results: Sequence[dict[str, Any]], methods: Sequence[str], answers
                     "mean": mean,
                     "ci95": [mean - half, mean + half],
                     "beat_tstar": float((vals > 1 + 1e-9).mean()) if n else float("nan"),
+                    # marks made by then (a mark is one interaction, like an answer)
+                    "marks": float(np.mean([r.get("marks", 0) for r in rows if r["method"] == m and r["answers"] == k]))
+                    if n
+                    else 0.0,
                 }
             )
         table[m] = per_k
@@ -133,7 +137,9 @@ def _colour(m: str) -> str:
     return palette.get(m, "C9")
 
 
-CSV_COLUMNS = ("method", "user_type", "trial", "answers", "ratio", "reward", "tstar_reward", "converged")
+CSV_COLUMNS = ("method", "user_type", "trial", "answers", "ratio", "reward", "tstar_reward", "converged", "marks")
+#: Columns a results.csv of an older version may lack, and their value then.
+OPTIONAL_COLUMNS = {"marks": "0"}
 
 
 def write_csv(results: Iterable[dict[str, Any]], path: Path) -> None:
@@ -149,15 +155,17 @@ def read_csv(path: Path) -> list[dict[str, Any]]:
     """The rows of a ``results.csv`` written by :func:`write_csv`, typed as they were written."""
     with Path(path).open(newline="") as fh:
         reader = csv.DictReader(fh)
-        missing = set(CSV_COLUMNS) - set(reader.fieldnames or ())
+        missing = set(CSV_COLUMNS) - set(reader.fieldnames or ()) - set(OPTIONAL_COLUMNS)
         if missing:
             raise ValueError(f"{path}: not a results.csv, missing columns {sorted(missing)}")
         rows = []
         for line, r in enumerate(reader, start=2):
             try:
+                r = {**OPTIONAL_COLUMNS, **r}
                 rows.append(
                     dict(
                         r,
+                        marks=int(r["marks"]),
                         trial=int(r["trial"]),
                         answers=int(r["answers"]),
                         ratio=float(r["ratio"]),
@@ -201,4 +209,7 @@ def format_table(summary: dict[str, Any], answers: int) -> str:
         cells = "".join(f"  {per_k[k]['mean']:.3f}±{(per_k[k]['ci95'][1] - per_k[k]['ci95'][0]) / 2:.3f}  " for k in ks)
         c = summary["shortfall_closed"][m]
         lines.append(f"{m:22s}{cells}  {c.get('5', float('nan')):8.2f}  {c.get(str(answers), float('nan')):8.2f}")
+    marks = [p["marks"] for per_k in summary["methods"].values() for p in per_k[-1:] if p["marks"]]
+    if marks:
+        lines.append(f"marks per person by the last answer: {max(marks):.2f} (each one interaction, like an answer)")
     return "\n".join(lines)

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import learning, planning
-from ..arguments import nonneg_float, nonneg_int, positive_float, positive_int
+from ..arguments import nonneg_float, nonneg_int, positive_float, positive_int, probability
 from ..io.geojson import CARDWELL, GBR_17
 from ..learning.baselines import BASELINES
 from ..scenario import ScenarioError
@@ -191,6 +191,28 @@ def add_trial_arguments(p: argparse.ArgumentParser) -> None:
         metavar="BAND",
         help="users answer 'about the same' when the rewards differ by at most BAND (the noisy user by the "
         "Rao-Kupper model); 0, the default: forced choice, as in the paper",
+    )
+    p.add_argument(
+        "--marks",
+        type=nonneg_int,
+        default=0,
+        metavar="K",
+        help="each person marks up to K regions 'matters' / 'not of interest' (core.users.choose_marks); "
+        "the same people, answers and learner seeds as without marks",
+    )
+    p.add_argument(
+        "--marks-wrong",
+        type=probability,
+        default=0.0,
+        metavar="P",
+        help="the chance that a mark is a slip (a favourite 'not of interest', a region of little weight "
+        "'matters'); default 0",
+    )
+    p.add_argument(
+        "--marks-at",
+        choices=("start", "spread"),
+        default="start",
+        help="start: every mark before the first question (default); spread: evenly over the answers",
     )
     p.add_argument("--seed", type=int, default=0, help="master seed (runs are reproducible from it)")
     p.add_argument("--scenario-seed", type=int, default=0, help="vertex placement seed for --regions")
@@ -376,4 +398,7 @@ def trial_spec(args: argparse.Namespace, sspec: ScenarioSpec, kind: str, trial: 
         default_options=tuple(args.default_option),
         tstar_seeds=args.tstar_seeds,
         tie_band=args.tie_band,
+        marks=args.marks,
+        marks_wrong=args.marks_wrong,
+        marks_at=args.marks_at,
     )

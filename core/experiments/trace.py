@@ -77,7 +77,7 @@ def trace(spec: TrialSpec, library_size: int = 0, *, threads: int | None = None)
         bits = best = None
         if q.phi_new is not None:
             # the default learner's belief before this answer (its own particles, when it is the learner traced)
-            samples, betas = bayes.posterior_samples(sc, state.polytope().cuts, state.seed, options)
+            samples, betas = bayes.state_samples(sc, state, options)
             bits = mutual_information(q.phi_current, q.phi_new, samples, betas)
             if lib_phis is not None:
                 best = max(mutual_information(q.phi_current, phi, samples, betas) for phi in lib_phis)

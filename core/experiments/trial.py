@@ -31,7 +31,7 @@ from ..io.geojson import from_geojson, nearest_features
 from ..learning.baselines import BASELINES, baseline_weights
 from ..learning.bayes import BayesOptions
 from ..scenario import Scenario, synthetic
-from ..users import BETA, SAME, BoltzmannUser, DeterministicUser, user_weights
+from ..users import BETA, SAME, BoltzmannUser, DeterministicUser, choose_marks, user_weights
 
 LEARNERS: tuple[str, ...] = ("default", "max-regret", "information-gain", "random-posterior", "random-uniform")
 ALL_METHODS: tuple[str, ...] = LEARNERS + BASELINES
@@ -102,6 +102,11 @@ class TrialSpec:
     tstar_seeds: int = TSTAR_SEEDS
     #: The users answer "about the same" when the rewards are within this band (0: forced choice, the paper's).
     tie_band: float = 0.0
+    #: How many regions each person marks (:func:`core.users.choose_marks`), the share of those marks that are
+    #: wrong, and when: all before the first question ("start") or spread evenly over the answers ("spread").
+    marks: int = 0
+    marks_wrong: float = 0.0
+    marks_at: str = "start"
 
 
 def run_trial(spec: TrialSpec, threads: int | None = None) -> dict[str, Any]:
@@ -129,6 +134,21 @@ def trial_user(spec: TrialSpec) -> tuple[Scenario, np.ndarray, tuple[np.random.S
     sc = spec.scenario.build(scen_seed)
     w_star = user_weights(sc, spec.user_type, np.random.default_rng(s_weights))
     return sc, w_star, (s_learn, s_user, s_calib)
+
+
+def trial_marks(spec: TrialSpec, sc: Scenario, w_star: np.ndarray) -> dict[int, list[tuple[int, str]]]:
+    """The marks the trial's person makes, by the answer they come before (1: before the first question), from
+    a stream of their own (the sixth child of the trial's seed), so that people, answers and learners are those
+    of the same trial without marks."""
+    if spec.marks <= 0:
+        return {}
+    ss = np.random.SeedSequence(spec.seed, spawn_key=(spec.type_index, spec.trial))
+    marks = choose_marks(sc, w_star, spec.marks, np.random.default_rng(ss.spawn(6)[5]), wrong=spec.marks_wrong)
+    out: dict[int, list[tuple[int, str]]] = {}
+    for j, m in enumerate(marks):
+        k = 1 if spec.marks_at == "start" else 1 + (j * spec.answers) // len(marks)
+        out.setdefault(k, []).append(m)
+    return out
 
 
 def strongest_plan(spec: TrialSpec, sc: Scenario, w: np.ndarray) -> planning.Plan:
@@ -179,15 +199,19 @@ def answer_steps(
     answers: int,
     options: Any = None,
     threads: int | None = None,
+    marks: dict[int, list[tuple[int, str]]] | None = None,
 ) -> Iterator[Step]:
     """The question loop of every simulated session: propose, let ``user`` answer, record; ``answers`` times.
     ``options``: the method's own unless given; ``threads``: the threads each question plans on (default every
-    core).
+    core); ``marks``: the person's marks on regions by the question they are made before (:func:`trial_marks`).
 
     Stops after a converged query (which is yielded, with ``choice=None``, so callers see why it stopped).
     The trial runner and the research scripts built on it iterate this one loop."""
     cache: dict = {}
+    marks = marks or {}
     for k in range(1, answers + 1):
+        for region, word in marks.get(k, ()):
+            state = learning.mark(sc, state, region, word)
         t0 = time.perf_counter()
         q = learning.propose(sc, state, cache=cache, options=options, threads=threads)
         seconds = time.perf_counter() - t0
@@ -207,6 +231,9 @@ def _run_trial(spec: TrialSpec, options: BayesOptions, threads: int | None) -> d
     qtimes: dict[str, list[float]] = {}
     same: dict[str, int] = {}
     base = dict(user_type=spec.user_type, trial=spec.trial, tstar_reward=r_star)
+    marks = trial_marks(spec, sc, w_star)
+    # Marks made by the time of each row's answer count (a mark counts as one interaction, like an answer).
+    made = np.cumsum([len(marks.get(k, ())) for k in range(spec.answers + 2)])
     for method in spec.methods:
         if method in BASELINES:
             # Richer-input baselines are planned with the T* solver: Reward+Decay is then T* itself (ratio 1).
@@ -214,28 +241,29 @@ def _run_trial(spec: TrialSpec, options: BayesOptions, threads: int | None) -> d
             plan = tstar if method == "reward-decay" else strongest_plan(spec, sc, w)
             r = float(features(sc, plan.tours) @ w_star)
             rows += [
-                dict(base, method=method, answers=k, reward=r, ratio=r / r_star, converged=False)
+                dict(base, method=method, answers=k, reward=r, ratio=r / r_star, converged=False, marks=0)
                 for k in range(spec.answers + 1)
             ]
             continue
         state, user = start_session(spec, sc, w_star, s_learn, s_user, method)
         r = float(features(sc, state.tours()) @ w_star)
-        rows.append(dict(base, method=method, answers=0, reward=r, ratio=r / r_star, converged=False))
+        rows.append(dict(base, method=method, answers=0, reward=r, ratio=r / r_star, converged=False, marks=0))
         times = qtimes.setdefault(method, [])
         k = 0
         # The ablation's options are the shipped learner's; every other method keeps its own.
         own = options if method == "default" else None
-        for step in answer_steps(sc, state, user, spec.answers, own, threads):
+        for step in answer_steps(sc, state, user, spec.answers, own, threads, marks):
             times.append(step.seconds)
             if step.converged:
                 break
             k = step.k
             same[method] = same.get(method, 0) + int(step.choice == SAME)
             r = float(features(sc, step.state.tours()) @ w_star)
-            rows.append(dict(base, method=method, answers=k, reward=r, ratio=r / r_star, converged=False))
+            row = dict(base, method=method, answers=k, reward=r, ratio=r / r_star, converged=False)
+            rows.append(dict(row, marks=int(made[k])))
         # A converged learner asks nothing more: T_curr stays, rows continue to the last answer count.
         rows += [
-            dict(base, method=method, answers=j, reward=r, ratio=r / r_star, converged=True)
+            dict(base, method=method, answers=j, reward=r, ratio=r / r_star, converged=True, marks=int(made[k]))
             for j in range(k + 1, spec.answers + 1)
         ]
     # Calibration: GTOP for two uniform random weights, does the noisy user pick the better one?

@@ -68,6 +68,10 @@ class BayesOptions:
     # (core.learning.library; 0: off): questions about regions the posterior has not found yet, the pool of
     # the clairvoyant reference with the learner's prior as its population.
     library: int = 200
+    # A mark's likelihood on its region's share (core.learning.posterior.MARK_SLOPE, MARK_SLIP): how sharply a
+    # mark says "above / below the average share", and the chance of a slip, which bounds a wrong mark's cost.
+    mark_slope: float = posterior.MARK_SLOPE
+    mark_slip: float = posterior.MARK_SLIP
 
     def __post_init__(self) -> None:
         if self.prior not in ("decay", "simplex"):
@@ -76,6 +80,10 @@ class BayesOptions:
             value = getattr(self, name)
             if value is not None and not (isinstance(value, (int, float)) and value > 0):
                 raise ValueError(f"Bayesian-learner option {name} must be a positive number or null, got {value!r}")
+        if not (isinstance(self.mark_slope, (int, float)) and self.mark_slope > 0):
+            raise ValueError(f"Bayesian-learner option mark_slope must be a positive number, got {self.mark_slope!r}")
+        if not (isinstance(self.mark_slip, (int, float)) and 0 < self.mark_slip < 0.5):
+            raise ValueError(f"Bayesian-learner option mark_slip must be in (0, 0.5), got {self.mark_slip!r}")
         for name in ("warm", "ratio"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"Bayesian-learner option {name} must be true or false, got {getattr(self, name)!r}")
@@ -114,11 +122,16 @@ PARTICLES = ParticleCache(max_bytes=64 * 2**20)
 
 
 def posterior_samples(
-    scenario: Scenario, cuts: np.ndarray, seed: int, options: BayesOptions = BAYES_OPTIONS
+    scenario: Scenario,
+    cuts: np.ndarray,
+    seed: int,
+    options: BayesOptions = BAYES_OPTIONS,
+    marks: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The Bayesian learner's belief: weight samples (rows) from the posterior of ``options.prior`` given the
-    recorded ``cuts`` in answer order (Boltzmann likelihood), and each sample's beta (``options.beta`` when it
-    is known); a function of ``(seed, cuts, options)``."""
+    recorded ``cuts`` in answer order (Boltzmann likelihood) and the person's ``marks`` (+1 / -1 / 0 per region,
+    :meth:`LearnerState.marks_vector`; the decay prior reads them), and each sample's beta (``options.beta`` when
+    it is known); a function of ``(seed, cuts, marks, options)``."""
     cuts = np.asarray(cuts, dtype=float).reshape(-1, scenario.n_features)
     prior = options.prior
     R, G = (scenario.n_regions, len(scenario.gammas)) if prior == "decay" else (scenario.n_features, 1)
@@ -135,8 +148,18 @@ def posterior_samples(
         concentration=options.concentration,
         beta_spread=options.beta_spread,
         cache=PARTICLES,
+        marks=posterior.Marks.of(marks, options.mark_slope, options.mark_slip),
     )
     return parts.weights(G), parts.betas
+
+
+def state_samples(
+    scenario: Scenario, state: LearnerState, options: BayesOptions = BAYES_OPTIONS
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`posterior_samples` of a session's state: its cuts and its marks."""
+    return posterior_samples(
+        scenario, state.polytope().cuts, state.seed, options, state.marks_vector(scenario.n_regions)
+    )
 
 
 @estimate_of_kind("posterior-mean")
@@ -148,7 +171,7 @@ def posterior_mean(scenario: Scenario, state: LearnerState, options: BayesOption
     consistent polytope keeps the newest cuts that agree, not the most probable weights, so its centre plans
     worse tours than the posterior mean, and the more answers the worse.
     """
-    return posterior_samples(scenario, state.polytope().cuts, state.seed, options)[0].mean(axis=0)
+    return state_samples(scenario, state, options)[0].mean(axis=0)
 
 
 def plan_ahead(
@@ -194,7 +217,7 @@ def bayes_queries(ctx: Context) -> list[Candidate]:
     * when nothing differs from T_curr the paper's probable regions are the fallback.
     """
     cfg = ctx.options
-    samples, betas = posterior_samples(ctx.scenario, ctx.polytope.cuts, ctx.state.seed, cfg)
+    samples, betas = state_samples(ctx.scenario, ctx.state, cfg)
     k = min(int(cfg.thompson), len(samples))
     mean = samples.mean(axis=0)
     picks = [samples[i] for i in ctx.rng.choice(len(samples), size=k, replace=False)]

@@ -111,6 +111,26 @@ def _log_dirichlet(x: np.ndarray, alpha: float) -> float:
 
 
 @njit(**JIT)
+def mark_ll(share: float, sign: float, n_regions: int, slope: float, slip: float) -> float:
+    """``log P(mark | share)`` of one region's mark (``sign`` +1: matters, -1: not of interest) given its share
+    of the weight: ``slip + (1 - 2 slip) sigmoid(sign slope log(n share))``, a logistic in the share relative to
+    the average ``1 / n``. ``slip`` bounds what a wrong mark can cost: the likelihood never falls below it."""
+    if share <= 0.0:
+        return np.log(slip) if sign > 0 else np.log(1.0 - slip)
+    z = sign * slope * np.log(n_regions * share)
+    return np.log(slip + (1.0 - 2.0 * slip) * np.exp(_logsig(z)))
+
+
+@njit(**JIT)
+def _marks_ll(x: np.ndarray, idx: np.ndarray, sign: np.ndarray, slope: float, slip: float, scale: float) -> float:
+    """The marks' log-likelihood of region weights ``x`` (marked regions ``idx`` with ``sign``)."""
+    total = 0.0
+    for m in range(idx.size):
+        total += mark_ll(x[idx[m]] * scale, sign[m], x.size, slope, slip)
+    return total
+
+
+@njit(**JIT)
 def _tempered_ll(s: np.ndarray, temp: np.ndarray, beta: float) -> float:
     ll = 0.0
     for k in range(s.size):
@@ -163,13 +183,16 @@ def _scale_move(
     temp: np.ndarray,
     beta: float,
     alpha: float,
+    marks: tuple[np.ndarray, np.ndarray, float, float, float],
+    ml: float,
     rng: np.random.Generator,
-) -> float:
+) -> tuple[float, float]:
     """A Metropolis move of weight ``x[r]`` on the log scale, for a Dirichlet(alpha) prior with small ``alpha``,
     where hit-and-run chords shrink to nothing: with ``x = g / sum(g)``, ``g_j ~ Gamma(alpha)``, the total
     ``sum(g)`` is drawn from its exact conditional (``Gamma(n alpha)``, independent of ``x``) and ``log g_r``
     takes a Gaussian step. ``col[k]`` is cut ``k``'s entry for ``x[r]``; the scores ``s`` are updated in place.
-    Returns the new log-likelihood."""
+    ``marks`` (marked regions, signs, slope, slip, temperature) and ``ml``, their tempered log-likelihood now,
+    enter the ratio. Returns the new log-likelihoods of the cuts and of the marks."""
     n = x.size
     total = rng.gamma(n * alpha)
     g = total * x[r]
@@ -179,13 +202,21 @@ def _scale_move(
     for k in range(s.size):
         sy[k] = (total * s[k] + delta * col[k]) / new_total
     lly = _tempered_ll(sy, temp, beta)
-    if np.log(rng.random()) < lly - ll + alpha * eps - delta:
+    idx, sign, slope, slip, mtemp = marks
+    mly = 0.0
+    if idx.size:
+        shrink = total / new_total
+        for m in range(idx.size):
+            share = x[idx[m]] * shrink + (delta / new_total if idx[m] == r else 0.0)
+            mly += mark_ll(share, sign[m], n, slope, slip)
+        mly *= mtemp
+    if np.log(rng.random()) < lly - ll + mly - ml + alpha * eps - delta:
         for j in range(n):
             x[j] *= total / new_total
         x[r] += delta / new_total
         s[:] = sy
-        return lly
-    return ll
+        return lly, mly
+    return ll, ml
 
 
 @njit(**JIT)
@@ -197,17 +228,19 @@ def _metropolis(
     ll: float,
     lly: float,
     alpha: float,
+    dml: float,
     rng: np.random.Generator,
-) -> float:
+) -> bool:
     """Accept the hit-and-run proposal ``y`` (scores ``sy``, log-likelihood ``lly``) for ``x`` (``s``, ``ll``)
-    with the Metropolis ratio of the tempered likelihood times the Dirichlet(alpha) prior; ``x`` and ``s`` take
-    the proposal in place when it is accepted. Returns the log-likelihood of the point kept."""
+    with the Metropolis ratio of the tempered likelihood times the Dirichlet(alpha) prior (and ``dml``, the
+    change of the marks' tempered log-likelihood); ``x`` and ``s`` take the proposal in place when it is
+    accepted. Returns whether it was."""
     prior = _log_dirichlet(y, alpha) - _log_dirichlet(x, alpha) if alpha != 1.0 else 0.0
-    if np.log(rng.random()) < lly - ll + prior:
+    if np.log(rng.random()) < lly - ll + dml + prior:
         x[:] = y
         s[:] = sy
-        return lly
-    return ll
+        return True
+    return False
 
 
 @njit(**JIT)
@@ -228,6 +261,11 @@ def decay_moves(
     shared: float,
     steps: int,
     rng: np.random.Generator,
+    mark_idx: np.ndarray,
+    mark_sign: np.ndarray,
+    mark_slope: float,
+    mark_slip: float,
+    mark_temp: float,
 ) -> None:
     """``steps`` rounds of (Gibbs update of one random region's decay, Metropolis hit-and-run move of the
     region weights) on every particle ``(v[i], c[i])``, invariant for the decay prior times
@@ -236,9 +274,12 @@ def decay_moves(
     index arrays of :func:`cut_structure`, so that each update reads only the cut entries that are not zero;
     ``shared <= 0`` means independent uniform decays. With ``beta_free`` / ``alpha_free`` each round also moves
     the particle's beta (prior :func:`log_beta_prior` with ``beta_spread``) / concentration; with the
-    concentration free, also one region weight on the log scale."""
+    concentration free, also one region weight on the log scale. The person's marks on regions ``mark_idx``
+    (``mark_sign`` +1 matters, -1 not of interest) multiply the target by ``prod mark_ll ** mark_temp``
+    (:func:`mark_ll`); the decays do not enter them."""
     N, R = v.shape
     K, _, G = cuts.shape
+    marks = (mark_idx, mark_sign, mark_slope, mark_slip, mark_temp)
     s = np.empty(K)
     sy = np.empty(K)
     y = np.empty(R)
@@ -250,6 +291,7 @@ def decay_moves(
         vi, ci = v[i], c[i]
         beta = np.exp(lb[i])
         ll = _decay_scores(vi, ci, cuts, cut_ptr, cut_regions, temp, beta, s)
+        ml = mark_temp * _marks_ll(vi, mark_idx, mark_sign, mark_slope, mark_slip, 1.0) if mark_idx.size else 0.0
         counts[:] = 0.0
         for r in range(R):
             counts[ci[r]] += 1.0
@@ -292,11 +334,13 @@ def decay_moves(
             alpha = np.exp(la[i])
             _hit_and_run(vi, y, u, rng)
             lly = _decay_scores(y, ci, cuts, cut_ptr, cut_regions, temp, beta, sy)
-            ll = _metropolis(vi, y, s, sy, ll, lly, alpha, rng)
+            mly = mark_temp * _marks_ll(y, mark_idx, mark_sign, mark_slope, mark_slip, 1.0) if mark_idx.size else 0.0
+            if _metropolis(vi, y, s, sy, ll, lly, alpha, mly - ml, rng):
+                ll, ml = lly, mly
             if alpha_free:
                 for k in range(K):
                     col[k] = cuts[k, r, ci[r]]
-                ll = _scale_move(vi, r, col, s, sy, ll, temp, beta, alpha, rng)
+                ll, ml = _scale_move(vi, r, col, s, sy, ll, temp, beta, alpha, marks, ml, rng)
             if beta_free or alpha_free:
                 ll = _hyper_moves(vi, s, ll, temp, lb, la, i, beta_free, alpha_free, beta_spread, rng)
                 beta = np.exp(lb[i])
@@ -325,6 +369,7 @@ def simplex_moves(
     s = np.empty(K)
     sy = np.empty(K)
     col = np.empty(K)
+    no_marks = (np.empty(0, dtype=np.int64), np.empty(0), 1.0, 0.5, 0.0)
     for i in range(N):
         xi = x[i]
         beta = np.exp(lb[i])
@@ -337,12 +382,13 @@ def simplex_moves(
             for k in range(K):
                 sy[k] = np.dot(cuts[k], y)
             lly = _tempered_ll(sy, temp, beta)
-            ll = _metropolis(xi, y, s, sy, ll, lly, alpha, rng)
+            if _metropolis(xi, y, s, sy, ll, lly, alpha, 0.0, rng):
+                ll = lly
             if alpha_free:
                 r = int(rng.integers(0, D))
                 for k in range(K):
                     col[k] = cuts[k, r]
-                ll = _scale_move(xi, r, col, s, sy, ll, temp, beta, alpha, rng)
+                ll = _scale_move(xi, r, col, s, sy, ll, temp, beta, alpha, no_marks, 0.0, rng)[0]
             if beta_free or alpha_free:
                 ll = _hyper_moves(xi, s, ll, temp, lb, la, i, beta_free, alpha_free, beta_spread, rng)
                 beta = np.exp(lb[i])

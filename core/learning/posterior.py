@@ -57,6 +57,46 @@ from .moves import (
 
 #: The effective sample size each tempering step keeps (a share of the particles).
 ESS_SHARE = 0.5
+#: A mark's likelihood (:func:`~core.learning.moves.mark_ll`): its slope in the log of the region's share
+#: relative to the average, and the chance that a mark says the opposite of what the weights say (a slip),
+#: which bounds the cost of a wrong one.
+MARK_SLOPE = 2.0
+MARK_SLIP = 0.05
+
+
+class Marks(NamedTuple):
+    """A person's marks as the posterior reads them: marked regions, their signs (+1 matters, -1 not of
+    interest), and the likelihood's slope and slip."""
+
+    idx: np.ndarray
+    sign: np.ndarray
+    slope: float = MARK_SLOPE
+    slip: float = MARK_SLIP
+
+    @classmethod
+    def of(
+        cls, marks: np.ndarray | Sequence[float] | None, slope: float = MARK_SLOPE, slip: float = MARK_SLIP
+    ) -> Marks:
+        """From a vector of +1 / -1 / 0 per region (``LearnerState.marks_vector``); None: no marks."""
+        vec = np.zeros(0) if marks is None else np.asarray(marks, dtype=float)
+        idx = np.flatnonzero(vec).astype(np.int64)
+        return cls(idx, np.sign(vec[idx]).astype(float), float(slope), float(slip))
+
+    def key(self) -> tuple:
+        return tuple(zip(self.idx.tolist(), self.sign.tolist(), strict=True)) + (self.slope, self.slip)
+
+    def loglik(self, v: np.ndarray) -> np.ndarray:
+        """Each particle's (rows of region weights ``v``) log-likelihood of the marks."""
+        if not self.idx.size:
+            return np.zeros(len(v))
+        share = v[:, self.idx]
+        with np.errstate(divide="ignore"):
+            z = self.sign * self.slope * np.log(v.shape[1] * share)
+        # the numpy twin of the kernels' mark_ll (a share of 0 gives z = -inf or +inf: slip or 1 - slip)
+        return np.log(self.slip + (1.0 - 2.0 * self.slip) * np.exp(log_accept_probability(z, 1.0))).sum(axis=1)
+
+
+NO_MARKS = Marks(np.empty(0, dtype=np.int64), np.empty(0))
 
 
 def cut_structure(cuts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -171,13 +211,15 @@ def add_cut(
     beta_free: bool = False,
     alpha_free: bool = False,
     beta_spread: float | None = None,
+    marks: Marks = NO_MARKS,
 ) -> Particles:
     """The particles after the last row of ``cuts`` (all cuts so far, the new one last) was answered.
 
     The new cut's likelihood enters in tempered steps: each takes the largest exponent increment that keeps
     the effective sample size at :data:`ESS_SHARE` of the particles (at least a small step), then resamples
     and moves the particles ``moves`` rounds under the posterior tempered so far (``beta_free`` /
-    ``alpha_free``: their beta / concentration too; ``beta_spread`` as for :func:`prior_particles`).
+    ``alpha_free``: their beta / concentration too; ``beta_spread`` as for :func:`prior_particles`), with
+    ``marks`` in the target (decay prior). With no cuts, the marks' likelihood is the one tempered in.
     """
     spread = -1.0 if beta_spread is None else float(beta_spread)
     cuts = np.asarray(cuts, dtype=float)
@@ -187,12 +229,15 @@ def add_cut(
     v, c, lb, la = (a.copy() for a in parts)
     R = v.shape[1] if not simplex else 0
     kernel_cuts = cuts if simplex else np.ascontiguousarray(cuts.reshape(K, R, n_gammas))
-    new = cuts[-1] if simplex else kernel_cuts[-1]
     structure = None if simplex else cut_structure(kernel_cuts)
     lam = 0.0
     while lam < 1.0:
-        score = v @ new if simplex else (v * new[np.arange(R)[None, :], c]).sum(axis=1)
-        ll = log_accept_probability(score, np.exp(lb))
+        if K == 0:  # the marks' stage (a decay prior's particles only)
+            ll = marks.loglik(v)
+        else:
+            new = cuts[-1] if simplex else kernel_cuts[-1]
+            score = v @ new if simplex else (v * new[np.arange(R)[None, :], c]).sum(axis=1)
+            ll = log_accept_probability(score, np.exp(lb))
         if _ess((1.0 - lam) * ll) >= ESS_SHARE * N:
             step = 1.0 - lam
         else:
@@ -211,7 +256,8 @@ def add_cut(
         lb, la = np.ascontiguousarray(lb[idx]), np.ascontiguousarray(la[idx])
         lam = min(1.0, lam + step)
         temp = np.ones(K)
-        temp[-1] = lam
+        if K:
+            temp[-1] = lam
         if simplex:
             simplex_moves(v, lb, la, kernel_cuts, temp, beta_free, alpha_free, spread, moves, rng)
         else:
@@ -230,6 +276,11 @@ def add_cut(
                 -1.0 if shared is None else float(shared),
                 moves,
                 rng,
+                marks.idx,
+                marks.sign,
+                marks.slope,
+                marks.slip,
+                1.0 if K else lam,
             )
     return Particles(v, c, lb, la)
 
@@ -248,9 +299,13 @@ def particles(
     concentration: float | None = 1.0,
     beta_spread: float | None = None,
     cache: ParticleCache | None = None,
+    marks: Marks = NO_MARKS,
 ) -> Particles:
     """``n`` particles of the posterior given the ``cuts`` in the order they were answered; ``beta`` and
     ``concentration`` ``None``: unknown, inferred from the answers (priors as in :func:`prior_particles`).
+    ``marks``: the person's marks on regions, soft evidence on their shares (decay prior only; the simplex
+    prior's particles ignore them), taken in after the prior draws and before the first cut, with the stream
+    ``default_rng([seed, 0, 1])``: without marks the particles are those of the cuts alone.
 
     The particles after cut ``j`` come from those after cut ``j - 1`` with the random stream
     ``default_rng([seed, j])`` (prior draws: ``j = 0``), so the result is a function of ``(seed, cuts)`` and
@@ -263,7 +318,13 @@ def particles(
     for name, value in (("beta", beta), ("concentration", concentration), ("beta_spread", beta_spread)):
         if value is not None and not float(value) > 0:
             raise ValueError(f"{name} must be positive or None (inferred), got {value!r}")
+    if prior == "simplex":
+        marks = NO_MARKS
+    elif marks.idx.size and (marks.idx.max() >= n_regions or marks.idx.min() < 0):
+        raise ValueError(f"a mark's region must be in 0..{n_regions - 1}, got {marks.idx.tolist()}")
     settings = (prior, n_regions, n_gammas, beta, int(n), int(seed), int(moves), shared, concentration, beta_spread)
+    if marks.idx.size:
+        settings += marks.key()
     start, parts = 0, None
     if cache is not None:
         start, parts = cache.longest_prefix(settings, cuts)
@@ -271,6 +332,19 @@ def particles(
         start = 0
         rng = np.random.default_rng([int(seed), 0])
         parts = prior_particles(prior, n_regions, n_gammas, int(n), rng, shared, beta, concentration, beta_spread)
+        if marks.idx.size:
+            parts = add_cut(
+                parts,
+                cuts[:0],
+                n_gammas,
+                np.random.default_rng([int(seed), 0, 1]),
+                moves=moves,
+                shared=shared,
+                beta_free=beta is None,
+                alpha_free=concentration is None,
+                beta_spread=beta_spread,
+                marks=marks,
+            )
         if cache is not None:
             cache.put(settings, cuts[:0], parts)
     for j in range(start + 1, len(cuts) + 1):
@@ -284,6 +358,7 @@ def particles(
             beta_free=beta is None,
             alpha_free=concentration is None,
             beta_spread=beta_spread,
+            marks=marks,
         )
         if cache is not None:
             cache.put(settings, cuts[:j], parts)
