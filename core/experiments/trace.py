@@ -20,7 +20,7 @@ from ..learning import bayes, library
 from ..learning.paper import mutual_information
 from ..learning.posterior import cut_structure
 from ..users import SAME
-from .trial import TrialSpec, answer_steps, learner_options, start_session, strongest_plan, trial_user
+from .trial import TrialSpec, answer_steps, learner_options, start_session, strongest_plan, trial_marks, trial_user
 
 #: Printed answer names: keep T_curr, take T_new, about the same.
 CHOICES = {0: "curr", 1: "new", SAME: "same"}
@@ -72,7 +72,7 @@ def trace(spec: TrialSpec, library_size: int = 0, *, threads: int | None = None)
     questions = []
     lib_phis = library.plan_library(sc, library_size).phis if library_size > 0 else None
     own = options if method == "default" else None  # the spec's options are the shipped learner's
-    for step in answer_steps(sc, state, user, spec.answers, own, threads):
+    for step in answer_steps(sc, state, user, spec.answers, own, threads, trial_marks(spec, sc, w_star)):
         q = step.query
         bits = best = None
         if q.phi_new is not None:

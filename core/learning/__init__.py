@@ -230,9 +230,8 @@ def mark(scenario: Scenario, state: LearnerState, region: int, what: str | None)
     if what is not None and what not in MARKS:
         raise ValueError(f"a mark is one of {', '.join(MARKS)} (or None to clear it), got {what!r}")
     marks = dict(state.marks)
-    if what is None:
-        marks.pop(int(region), None)
-    else:
+    marks.pop(int(region), None)  # a region marked again counts as marked now
+    if what is not None:
         marks[int(region)] = what
     return dataclasses.replace(state, marks=marks)
 

@@ -12,6 +12,7 @@ the posterior mean (:func:`posterior_mean`). :class:`BayesOptions` are its knobs
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -68,9 +69,8 @@ class BayesOptions:
     # (core.learning.library; 0: off): questions about regions the posterior has not found yet, the pool of
     # the clairvoyant reference with the learner's prior as its population.
     library: int = 200
-    # A mark's likelihood on its region's share (core.learning.posterior.MARK_SLOPE, MARK_SLIP): how sharply a
-    # mark says "above / below the average share", and the chance of a slip, which bounds a wrong mark's cost.
-    mark_slope: float = posterior.MARK_SLOPE
+    # The chance that a mark is made at random, not from the person's weights (core.learning.moves.marks_ll):
+    # what bounds the cost of a wrong mark.
     mark_slip: float = posterior.MARK_SLIP
 
     def __post_init__(self) -> None:
@@ -80,10 +80,8 @@ class BayesOptions:
             value = getattr(self, name)
             if value is not None and not (isinstance(value, (int, float)) and value > 0):
                 raise ValueError(f"Bayesian-learner option {name} must be a positive number or null, got {value!r}")
-        if not (isinstance(self.mark_slope, (int, float)) and self.mark_slope > 0):
-            raise ValueError(f"Bayesian-learner option mark_slope must be a positive number, got {self.mark_slope!r}")
-        if not (isinstance(self.mark_slip, (int, float)) and 0 < self.mark_slip < 0.5):
-            raise ValueError(f"Bayesian-learner option mark_slip must be in (0, 0.5), got {self.mark_slip!r}")
+        if not (isinstance(self.mark_slip, (int, float)) and 0 < self.mark_slip <= 1):
+            raise ValueError(f"Bayesian-learner option mark_slip must be in (0, 1], got {self.mark_slip!r}")
         for name in ("warm", "ratio"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"Bayesian-learner option {name} must be true or false, got {getattr(self, name)!r}")
@@ -126,12 +124,12 @@ def posterior_samples(
     cuts: np.ndarray,
     seed: int,
     options: BayesOptions = BAYES_OPTIONS,
-    marks: np.ndarray | None = None,
+    marks: Sequence[tuple[int, str]] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The Bayesian learner's belief: weight samples (rows) from the posterior of ``options.prior`` given the
-    recorded ``cuts`` in answer order (Boltzmann likelihood) and the person's ``marks`` (+1 / -1 / 0 per region,
-    :meth:`LearnerState.marks_vector`; the decay prior reads them), and each sample's beta (``options.beta`` when
-    it is known); a function of ``(seed, cuts, marks, options)``."""
+    recorded ``cuts`` in answer order (Boltzmann likelihood) and the person's ``marks`` (``(region, mark)`` in
+    the order made, ``LearnerState.marks.items()``; the decay prior reads them), and each sample's beta
+    (``options.beta`` when it is known); a function of ``(seed, cuts, marks, options)``."""
     cuts = np.asarray(cuts, dtype=float).reshape(-1, scenario.n_features)
     prior = options.prior
     R, G = (scenario.n_regions, len(scenario.gammas)) if prior == "decay" else (scenario.n_features, 1)
@@ -148,7 +146,7 @@ def posterior_samples(
         concentration=options.concentration,
         beta_spread=options.beta_spread,
         cache=PARTICLES,
-        marks=posterior.Marks.of(marks, options.mark_slope, options.mark_slip),
+        marks=posterior.Marks.of(marks, options.mark_slip),
     )
     return parts.weights(G), parts.betas
 
@@ -157,9 +155,7 @@ def state_samples(
     scenario: Scenario, state: LearnerState, options: BayesOptions = BAYES_OPTIONS
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`posterior_samples` of a session's state: its cuts and its marks."""
-    return posterior_samples(
-        scenario, state.polytope().cuts, state.seed, options, state.marks_vector(scenario.n_regions)
-    )
+    return posterior_samples(scenario, state.polytope().cuts, state.seed, options, list(state.marks.items()))
 
 
 @estimate_of_kind("posterior-mean")

@@ -111,22 +111,31 @@ def _log_dirichlet(x: np.ndarray, alpha: float) -> float:
 
 
 @njit(**JIT)
-def mark_ll(share: float, sign: float, n_regions: int, slope: float, slip: float) -> float:
-    """``log P(mark | share)`` of one region's mark (``sign`` +1: matters, -1: not of interest) given its share
-    of the weight: ``slip + (1 - 2 slip) sigmoid(sign slope log(n share))``, a logistic in the share relative to
-    the average ``1 / n``. ``slip`` bounds what a wrong mark can cost: the likelihood never falls below it."""
-    if share <= 0.0:
-        return np.log(slip) if sign > 0 else np.log(1.0 - slip)
-    z = sign * slope * np.log(n_regions * share)
-    return np.log(slip + (1.0 - 2.0 * slip) * np.exp(_logsig(z)))
+def marks_ll(
+    x: np.ndarray, idx: np.ndarray, sign: np.ndarray, slip: float, shrink: float = 1.0, r: int = -1, add: float = 0.0
+) -> float:
+    """``log P(marks | region weights)`` of a person's marks in the order made (``idx``, ``sign`` +1 matters,
+    -1 not of interest), for the weights ``x * shrink`` with ``add`` more on region ``r`` (a scale move's
+    proposal, without building it).
 
-
-@njit(**JIT)
-def _marks_ll(x: np.ndarray, idx: np.ndarray, sign: np.ndarray, slope: float, slip: float, scale: float) -> float:
-    """The marks' log-likelihood of region weights ``x`` (marked regions ``idx`` with ``sign``)."""
+    "Matters" marks name regions as Plackett-Luce lists do (Luce 1959; Plackett 1975): each names one of the
+    regions not named yet with probability in proportion to its share, ``x_r / (1 - shares named before)``. A
+    region is called not of interest with probability ``exp(-n x_r)`` (1 for a region worth nothing, 1/e for
+    one of average share). With probability ``slip`` a mark is made at random instead, which bounds what a
+    wrong mark can cost."""
+    n = x.size
     total = 0.0
+    named = 0.0
+    count = 0
     for m in range(idx.size):
-        total += mark_ll(x[idx[m]] * scale, sign[m], x.size, slope, slip)
+        share = x[idx[m]] * shrink + (add if idx[m] == r else 0.0)
+        if sign[m] > 0:
+            left = max(1.0 - named, 1e-300)
+            total += np.log(slip / (n - count) + (1.0 - slip) * min(share / left, 1.0))
+            named += share
+            count += 1
+        else:
+            total += np.log(slip + (1.0 - slip) * np.exp(-n * share))
     return total
 
 
@@ -183,7 +192,7 @@ def _scale_move(
     temp: np.ndarray,
     beta: float,
     alpha: float,
-    marks: tuple[np.ndarray, np.ndarray, float, float, float],
+    marks: tuple[np.ndarray, np.ndarray, float, float],
     ml: float,
     rng: np.random.Generator,
 ) -> tuple[float, float]:
@@ -191,7 +200,7 @@ def _scale_move(
     where hit-and-run chords shrink to nothing: with ``x = g / sum(g)``, ``g_j ~ Gamma(alpha)``, the total
     ``sum(g)`` is drawn from its exact conditional (``Gamma(n alpha)``, independent of ``x``) and ``log g_r``
     takes a Gaussian step. ``col[k]`` is cut ``k``'s entry for ``x[r]``; the scores ``s`` are updated in place.
-    ``marks`` (marked regions, signs, slope, slip, temperature) and ``ml``, their tempered log-likelihood now,
+    ``marks`` (marked regions, signs, slip, temperature) and ``ml``, their tempered log-likelihood now,
     enter the ratio. Returns the new log-likelihoods of the cuts and of the marks."""
     n = x.size
     total = rng.gamma(n * alpha)
@@ -202,14 +211,8 @@ def _scale_move(
     for k in range(s.size):
         sy[k] = (total * s[k] + delta * col[k]) / new_total
     lly = _tempered_ll(sy, temp, beta)
-    idx, sign, slope, slip, mtemp = marks
-    mly = 0.0
-    if idx.size:
-        shrink = total / new_total
-        for m in range(idx.size):
-            share = x[idx[m]] * shrink + (delta / new_total if idx[m] == r else 0.0)
-            mly += mark_ll(share, sign[m], n, slope, slip)
-        mly *= mtemp
+    idx, sign, slip, mtemp = marks
+    mly = mtemp * marks_ll(x, idx, sign, slip, total / new_total, r, delta / new_total) if idx.size else 0.0
     if np.log(rng.random()) < lly - ll + mly - ml + alpha * eps - delta:
         for j in range(n):
             x[j] *= total / new_total
@@ -263,7 +266,6 @@ def decay_moves(
     rng: np.random.Generator,
     mark_idx: np.ndarray,
     mark_sign: np.ndarray,
-    mark_slope: float,
     mark_slip: float,
     mark_temp: float,
 ) -> None:
@@ -275,11 +277,11 @@ def decay_moves(
     ``shared <= 0`` means independent uniform decays. With ``beta_free`` / ``alpha_free`` each round also moves
     the particle's beta (prior :func:`log_beta_prior` with ``beta_spread``) / concentration; with the
     concentration free, also one region weight on the log scale. The person's marks on regions ``mark_idx``
-    (``mark_sign`` +1 matters, -1 not of interest) multiply the target by ``prod mark_ll ** mark_temp``
-    (:func:`mark_ll`); the decays do not enter them."""
+    (``mark_sign`` +1 matters, -1 not of interest, in the order made) multiply the target by their likelihood
+    to the power ``mark_temp`` (:func:`marks_ll`); the decays do not enter them."""
     N, R = v.shape
     K, _, G = cuts.shape
-    marks = (mark_idx, mark_sign, mark_slope, mark_slip, mark_temp)
+    marks = (mark_idx, mark_sign, mark_slip, mark_temp)
     s = np.empty(K)
     sy = np.empty(K)
     y = np.empty(R)
@@ -291,7 +293,7 @@ def decay_moves(
         vi, ci = v[i], c[i]
         beta = np.exp(lb[i])
         ll = _decay_scores(vi, ci, cuts, cut_ptr, cut_regions, temp, beta, s)
-        ml = mark_temp * _marks_ll(vi, mark_idx, mark_sign, mark_slope, mark_slip, 1.0) if mark_idx.size else 0.0
+        ml = mark_temp * marks_ll(vi, mark_idx, mark_sign, mark_slip) if mark_idx.size else 0.0
         counts[:] = 0.0
         for r in range(R):
             counts[ci[r]] += 1.0
@@ -334,7 +336,7 @@ def decay_moves(
             alpha = np.exp(la[i])
             _hit_and_run(vi, y, u, rng)
             lly = _decay_scores(y, ci, cuts, cut_ptr, cut_regions, temp, beta, sy)
-            mly = mark_temp * _marks_ll(y, mark_idx, mark_sign, mark_slope, mark_slip, 1.0) if mark_idx.size else 0.0
+            mly = mark_temp * marks_ll(y, mark_idx, mark_sign, mark_slip) if mark_idx.size else 0.0
             if _metropolis(vi, y, s, sy, ll, lly, alpha, mly - ml, rng):
                 ll, ml = lly, mly
             if alpha_free:
@@ -369,7 +371,7 @@ def simplex_moves(
     s = np.empty(K)
     sy = np.empty(K)
     col = np.empty(K)
-    no_marks = (np.empty(0, dtype=np.int64), np.empty(0), 1.0, 0.5, 0.0)
+    no_marks = (np.empty(0, dtype=np.int64), np.empty(0), 0.5, 0.0)
     for i in range(N):
         xi = x[i]
         beta = np.exp(lb[i])

@@ -52,48 +52,40 @@ from .moves import (
     LOG_BETA_HI,
     LOG_BETA_LO,
     decay_moves,
+    marks_ll,
     simplex_moves,
 )
 
 #: The effective sample size each tempering step keeps (a share of the particles).
 ESS_SHARE = 0.5
-#: A mark's likelihood (:func:`~core.learning.moves.mark_ll`): its slope in the log of the region's share
-#: relative to the average, and the chance that a mark says the opposite of what the weights say (a slip),
-#: which bounds the cost of a wrong one.
-MARK_SLOPE = 2.0
-MARK_SLIP = 0.05
+#: The chance that a mark is made at random rather than from the person's weights
+#: (:func:`~core.learning.moves.marks_ll`): what bounds the cost of a wrong one.
+MARK_SLIP = 0.1
 
 
 class Marks(NamedTuple):
-    """A person's marks as the posterior reads them: marked regions, their signs (+1 matters, -1 not of
-    interest), and the likelihood's slope and slip."""
+    """A person's marks as the posterior reads them: marked regions in the order the marks were made, their
+    signs (+1 matters, -1 not of interest), and the likelihood's slip."""
 
     idx: np.ndarray
     sign: np.ndarray
-    slope: float = MARK_SLOPE
     slip: float = MARK_SLIP
 
     @classmethod
-    def of(
-        cls, marks: np.ndarray | Sequence[float] | None, slope: float = MARK_SLOPE, slip: float = MARK_SLIP
-    ) -> Marks:
-        """From a vector of +1 / -1 / 0 per region (``LearnerState.marks_vector``); None: no marks."""
-        vec = np.zeros(0) if marks is None else np.asarray(marks, dtype=float)
-        idx = np.flatnonzero(vec).astype(np.int64)
-        return cls(idx, np.sign(vec[idx]).astype(float), float(slope), float(slip))
+    def of(cls, marks: Sequence[tuple[int, str | float]] | None, slip: float = MARK_SLIP) -> Marks:
+        """From ``(region, mark)`` pairs in the order made, a mark being ``"matters"`` / +1 or
+        ``"not-of-interest"`` / -1 (``LearnerState.marks.items()``); None: no marks."""
+        pairs = list(marks or ())
+        idx = np.array([int(r) for r, _ in pairs], dtype=np.int64)
+        sign = np.array([1.0 if m in ("matters", 1, 1.0) else -1.0 for _, m in pairs], dtype=float)
+        return cls(idx, sign, float(slip))
 
     def key(self) -> tuple:
-        return tuple(zip(self.idx.tolist(), self.sign.tolist(), strict=True)) + (self.slope, self.slip)
+        return tuple(zip(self.idx.tolist(), self.sign.tolist(), strict=True)) + (self.slip,)
 
     def loglik(self, v: np.ndarray) -> np.ndarray:
-        """Each particle's (rows of region weights ``v``) log-likelihood of the marks."""
-        if not self.idx.size:
-            return np.zeros(len(v))
-        share = v[:, self.idx]
-        with np.errstate(divide="ignore"):
-            z = self.sign * self.slope * np.log(v.shape[1] * share)
-        # the numpy twin of the kernels' mark_ll (a share of 0 gives z = -inf or +inf: slip or 1 - slip)
-        return np.log(self.slip + (1.0 - 2.0 * self.slip) * np.exp(log_accept_probability(z, 1.0))).sum(axis=1)
+        """Each particle's (rows of region weights ``v``) log-likelihood of the marks (:func:`marks_ll`)."""
+        return np.array([marks_ll(row, self.idx, self.sign, self.slip) for row in v])
 
 
 NO_MARKS = Marks(np.empty(0, dtype=np.int64), np.empty(0))
@@ -219,7 +211,7 @@ def add_cut(
     the effective sample size at :data:`ESS_SHARE` of the particles (at least a small step), then resamples
     and moves the particles ``moves`` rounds under the posterior tempered so far (``beta_free`` /
     ``alpha_free``: their beta / concentration too; ``beta_spread`` as for :func:`prior_particles`), with
-    ``marks`` in the target (decay prior). With no cuts, the marks' likelihood is the one tempered in.
+    ``marks`` in the target (decay prior).
     """
     spread = -1.0 if beta_spread is None else float(beta_spread)
     cuts = np.asarray(cuts, dtype=float)
@@ -232,12 +224,9 @@ def add_cut(
     structure = None if simplex else cut_structure(kernel_cuts)
     lam = 0.0
     while lam < 1.0:
-        if K == 0:  # the marks' stage (a decay prior's particles only)
-            ll = marks.loglik(v)
-        else:
-            new = cuts[-1] if simplex else kernel_cuts[-1]
-            score = v @ new if simplex else (v * new[np.arange(R)[None, :], c]).sum(axis=1)
-            ll = log_accept_probability(score, np.exp(lb))
+        new = cuts[-1] if simplex else kernel_cuts[-1]
+        score = v @ new if simplex else (v * new[np.arange(R)[None, :], c]).sum(axis=1)
+        ll = log_accept_probability(score, np.exp(lb))
         if _ess((1.0 - lam) * ll) >= ESS_SHARE * N:
             step = 1.0 - lam
         else:
@@ -256,8 +245,7 @@ def add_cut(
         lb, la = np.ascontiguousarray(lb[idx]), np.ascontiguousarray(la[idx])
         lam = min(1.0, lam + step)
         temp = np.ones(K)
-        if K:
-            temp[-1] = lam
+        temp[-1] = lam
         if simplex:
             simplex_moves(v, lb, la, kernel_cuts, temp, beta_free, alpha_free, spread, moves, rng)
         else:
@@ -278,10 +266,95 @@ def add_cut(
                 rng,
                 marks.idx,
                 marks.sign,
-                marks.slope,
                 marks.slip,
-                1.0 if K else lam,
+                1.0,
             )
+    return Particles(v, c, lb, la)
+
+
+def add_marks(
+    parts: Particles,
+    marks: Marks,
+    n_gammas: int,
+    rng: np.random.Generator,
+    *,
+    moves: int,
+    shared: float | None,
+    beta_free: bool = False,
+    alpha_free: bool = False,
+    beta_spread: float | None = None,
+) -> Particles:
+    """Prior particles (decay prior) made particles of the prior times the marks' likelihood
+    (:func:`~core.learning.moves.marks_ll`), by importance resampling from a proposal that is close to it.
+
+    The proposal treats the "matters" marks as draws with replacement, ``prod_r (slip / n + (1 - slip) v_r)``,
+    which is conjugate to the Dirichlet prior: it expands into a mixture over which marks were made from the
+    weights, each term a Dirichlet with one more count on those regions, so particles are drawn from it
+    exactly (a particle's concentration resampled by the marks' marginal likelihood, the number of marks made
+    from the weights drawn from its mixture weights, then its region weights from that Dirichlet). Moves alone
+    would not get there: a sparse person's particles would have to grow a marked region's share from nothing
+    one small step at a time. The particles are then reweighted by the true likelihood over the proposal's and
+    resampled, and ``moves`` rounds of the Markov kernels under the whole target restore their diversity.
+    """
+    from scipy.special import gammaln
+
+    v, c, lb, la = (a.copy() for a in parts)
+    N, R = v.shape
+    up = marks.idx[marks.sign > 0]
+    m = up.size
+    if m:
+        # log weight of "s of the m marks came from the weights": C(m, s) (slip / n)^(m - s) (1 - slip)^s
+        # E[prod of s shares] = ... prod_{j < s} alpha / (n alpha + j)
+        alpha = np.exp(la)[:, None]
+        s_idx = np.arange(m + 1)
+        log_terms = (
+            gammaln(m + 1)
+            - gammaln(s_idx + 1)
+            - gammaln(m - s_idx + 1)
+            + (m - s_idx) * np.log(marks.slip / R)
+            + s_idx * np.log1p(-marks.slip)
+            + s_idx * np.log(alpha)
+            + gammaln(R * alpha)
+            - gammaln(R * alpha + s_idx)
+        )  # (N, m + 1)
+        top = log_terms.max(axis=1, keepdims=True)
+        evidence = (top[:, 0] + np.log(np.exp(log_terms - top).sum(axis=1))) if alpha_free else np.zeros(N)
+        keep = _systematic(np.exp(evidence - evidence.max()), rng)
+        c, lb, la, log_terms = c[keep], lb[keep], la[keep], log_terms[keep]
+        probs = np.exp(log_terms - log_terms.max(axis=1, keepdims=True))
+        probs /= probs.sum(axis=1, keepdims=True)
+        counts = (probs.cumsum(axis=1) < rng.random((N, 1))).sum(axis=1).clip(max=m)
+        shape = np.repeat(np.exp(la)[:, None], R, axis=1)
+        for i in range(N):
+            shape[i, rng.choice(up, size=int(counts[i]), replace=False)] += 1.0
+        g = np.maximum(rng.standard_gamma(shape), 1e-300)
+        v = g / g.sum(axis=1, keepdims=True)
+    logw = marks.loglik(v)
+    if m:
+        logw -= np.log(marks.slip / R + (1.0 - marks.slip) * v[:, up]).sum(axis=1)
+    keep = _systematic(np.exp(logw - logw.max()), rng)
+    v, c, lb, la = v[keep], c[keep], lb[keep], la[keep]
+    v, c, lb, la = (np.ascontiguousarray(a) for a in (v, c, lb, la))
+    none = np.zeros((0, R, n_gammas))
+    decay_moves(
+        v,
+        c,
+        lb,
+        la,
+        none,
+        *cut_structure(none),
+        np.ones(0),
+        beta_free,
+        alpha_free,
+        -1.0 if beta_spread is None else float(beta_spread),
+        -1.0 if shared is None else float(shared),
+        moves,
+        rng,
+        marks.idx,
+        marks.sign,
+        marks.slip,
+        1.0,
+    )
     return Particles(v, c, lb, la)
 
 
@@ -333,9 +406,9 @@ def particles(
         rng = np.random.default_rng([int(seed), 0])
         parts = prior_particles(prior, n_regions, n_gammas, int(n), rng, shared, beta, concentration, beta_spread)
         if marks.idx.size:
-            parts = add_cut(
+            parts = add_marks(
                 parts,
-                cuts[:0],
+                marks,
                 n_gammas,
                 np.random.default_rng([int(seed), 0, 1]),
                 moves=moves,
@@ -343,7 +416,6 @@ def particles(
                 beta_free=beta is None,
                 alpha_free=concentration is None,
                 beta_spread=beta_spread,
-                marks=marks,
             )
         if cache is not None:
             cache.put(settings, cuts[:0], parts)

@@ -50,8 +50,8 @@ class LearnerState:
     cuts: list[list[float]] = field(default_factory=list)
     answers: list[dict[str, Any]] = field(default_factory=list)
     step: int = 0
-    #: The person's marks on regions, by region index (``MATTERS`` or ``NOT_OF_INTEREST``); an unmarked region
-    #: is unknown, not unimportant.
+    #: The person's marks on regions, by region index (``MATTERS`` or ``NOT_OF_INTEREST``), in the order made
+    #: (a region marked again moves to the end); an unmarked region is unknown, not unimportant.
     marks: dict[int, str] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
@@ -64,7 +64,7 @@ class LearnerState:
             "cuts": [[float(x) for x in c] for c in self.cuts],
             "answers": [dict(a) for a in self.answers],
             "step": int(self.step),
-            "marks": {str(int(r)): str(m) for r, m in sorted(self.marks.items())},
+            "marks": [[int(r), str(m)] for r, m in self.marks.items()],
         }
 
     @classmethod
@@ -79,17 +79,10 @@ class LearnerState:
                 cuts=[[float(x) for x in c] for c in data.get("cuts", [])],
                 answers=[dict(a) for a in data.get("answers", [])],
                 step=int(data.get("step", 0)),
-                marks={int(r): _mark_word(m) for r, m in dict(data.get("marks", {})).items()},
+                marks={int(r): _mark_word(m) for r, m in data.get("marks", [])},
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"not a learner state: {exc}") from None
-
-    def marks_vector(self, n_regions: int) -> np.ndarray:
-        """The marks as ``+1`` (matters), ``-1`` (not of interest) or ``0`` (unmarked) per region."""
-        out = np.zeros(n_regions)
-        for r, m in self.marks.items():
-            out[r] = 1.0 if m == MATTERS else -1.0
-        return out
 
     def tours(self) -> tuple[np.ndarray, ...]:
         return tuple(np.asarray(t, dtype=np.int64) for t in self.current)
