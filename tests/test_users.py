@@ -130,3 +130,30 @@ def test_two_decay_users_split_each_region_evenly_over_two_decays(sc):
     for row in W:
         nz = row[row > 0]
         assert len(nz) == 2 and nz[0] == pytest.approx(nz[1])
+
+
+def test_marks_name_favourites_and_regions_of_little_weight_and_slips_swap_them(sc):
+    """A person's right marks: "matters" on favourites (at least twice the average share), "not of interest"
+    on regions of little weight; with every mark a slip the words swap; never a region twice; a person with
+    nothing left to mark stops; bad arguments are clear errors."""
+    from core.users import FAVOURITE_SHARE, LOW_SHARE, choose_marks, region_weights, user_weights
+
+    R = sc.n_regions
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        w = user_weights(sc, "focused", rng)
+        v = region_weights(sc, w) / region_weights(sc, w).sum()
+        for wrong, flip in ((0.0, False), (1.0, True)):
+            marks = choose_marks(sc, w, 6, rng, wrong=wrong)
+            regions = [r for r, _ in marks]
+            assert len(set(regions)) == len(regions) and 1 <= len(marks) <= 6
+            for r, word in marks:
+                favourite, low = v[r] >= FAVOURITE_SHARE / R, v[r] <= LOW_SHARE / R
+                assert favourite if (word == "matters") != flip else low, (seed, r, word, v[r])
+    w = np.zeros(sc.n_features)
+    w[0] = 1.0  # one favourite, every other region worth nothing
+    assert len(choose_marks(sc, w, R + 5, np.random.default_rng(0))) == R
+    with pytest.raises(ValueError, match="probabilities"):
+        choose_marks(sc, w, 1, np.random.default_rng(0), wrong=1.5)
+    with pytest.raises(ValueError, match="k must be"):
+        choose_marks(sc, w, -1, np.random.default_rng(0))

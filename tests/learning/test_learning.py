@@ -239,3 +239,39 @@ def test_no_test_strategy_outlives_its_test():
     leaked = [n for n in [*learning.GENERATORS, *learning.ESTIMATORS, *planning.SOLVERS] if n.startswith("test-")]
     assert leaked == []
     assert {"default", "max-regret", "random-uniform"} <= set(learning.GENERATORS) and "ils" in planning.SOLVERS
+
+
+def test_marks_are_kept_in_order_and_the_last_mark_of_a_region_wins(small):
+    """A mark sets or clears one region's mark, keeps the order in which the marks were made (a region marked
+    again moves to the end), survives a round trip, and a bad region or word is a clear error."""
+    state = learning.start(small, "default", seed=3, solver="greedy")
+    state = learning.mark(small, state, 2, learning.MATTERS)
+    state = learning.mark(small, state, 0, learning.NOT_OF_INTEREST)
+    state = learning.mark(small, state, 2, learning.NOT_OF_INTEREST)
+    assert list(state.marks.items()) == [(0, "not-of-interest"), (2, "not-of-interest")]
+    assert state.step == 0 and state.cuts == []
+    cleared = learning.mark(small, state, 0, None)
+    assert list(cleared.marks.items()) == [(2, "not-of-interest")]
+    rebuilt = learning.LearnerState.from_dict(json.loads(json.dumps(state.to_dict())))
+    assert list(rebuilt.marks.items()) == list(state.marks.items())
+    for region in (-1, small.n_regions, True, 1.0):
+        with pytest.raises(ValueError, match="region must be an index"):
+            learning.mark(small, state, region, learning.MATTERS)
+    with pytest.raises(ValueError, match="a mark is one of"):
+        learning.mark(small, state, 1, "important")
+    with pytest.raises(ValueError, match="a mark is one of"):
+        learning.LearnerState.from_dict({**state.to_dict(), "marks": [[1, "important"]]})
+
+
+def test_a_mark_changes_the_shipped_learners_estimate_and_not_the_papers(small):
+    """The shipped learner reads marks (a region marked as mattering gains in its estimate, one marked of no
+    interest loses); the paper's max-regret learner ignores them."""
+    for method, moves in (("default", True), ("max-regret", False)):
+        state = learning.start(small, method, seed=4, solver="greedy")
+        before = learning.estimate(small, state).reshape(small.n_regions, -1).sum(axis=1)
+        marked = learning.mark(small, learning.mark(small, state, 1, learning.MATTERS), 2, learning.NOT_OF_INTEREST)
+        after = learning.estimate(small, marked).reshape(small.n_regions, -1).sum(axis=1)
+        if moves:
+            assert after[1] > before[1] + 0.05 and after[2] < before[2] - 0.02
+        else:
+            np.testing.assert_array_equal(after, before)

@@ -221,3 +221,81 @@ def test_the_answers_tell_a_focused_person_from_one_whose_value_spreads():
         got = particles("decay", R, G, np.where(prefers[:, None], d, -d), None, 300, 3, moves=10, concentration=None)
         medians[name] = float(np.median(np.exp(got.la)))
     assert medians["focused"] < 0.5 and medians["spread"] > 2.0
+
+
+def _marks_loglik(v, marks, slip=0.1):
+    """The marks' log-likelihood written out independently of the kernels: "matters" marks as a Plackett-Luce
+    list with random slips, "not of interest" as exp(-n share), per draw (rows of region weights ``v``)."""
+    n = v.shape[1]
+    out = np.zeros(len(v))
+    named = np.zeros(len(v))
+    count = 0
+    for r, word in marks:
+        if word == "matters":
+            out += np.log(slip / (n - count) + (1 - slip) * np.minimum(v[:, r] / np.maximum(1 - named, 1e-300), 1.0))
+            named += v[:, r]
+            count += 1
+        else:
+            out += np.log(slip + (1 - slip) * np.exp(-n * v[:, r]))
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("with_cuts", [False, True])
+def test_marks_match_importance_sampling(with_cuts):
+    """Marks (two "matters" in order, one "not of interest") move the posterior as importance sampling from the
+    hierarchical prior says, alone and with answers; the check has teeth: the marks move the reference."""
+    from core.learning.posterior import Marks
+
+    rng = np.random.default_rng(5)
+    R, G = 4, 3
+    marks = [(2, "matters"), (0, "matters"), (3, "not-of-interest")]
+    w_true = np.zeros((R, G))
+    w_true[np.arange(R), rng.integers(G, size=R)] = [0.3, 0.1, 0.5, 0.1]
+    d = rng.normal(0.0, 0.3, size=(6 if with_cuts else 0, R * G))
+    cuts = d * np.sign(d @ w_true.reshape(-1))[:, None]
+    w, lb, la = _hierarchical_prior_draws("decay", R, G, 400_000, rng)
+    v = w.reshape(-1, R, G).sum(axis=2)
+    ll_cuts = -np.logaddexp(0.0, -np.exp(lb)[:, None] * (w @ cuts.T)).sum(axis=1)
+    ll = ll_cuts + _marks_loglik(v, marks)
+    p = np.exp(ll - ll.max())
+    p /= p.sum()
+    got = particles("decay", R, G, cuts, None, 4000, 6, concentration=None, marks=Marks.of(marks))
+    got_v = got.v.mean(axis=0)
+    assert np.abs(got_v - p @ v).max() < 0.02
+    assert abs(got.la.mean() - p @ la) < 0.15
+    assert np.abs(got.weights(G).mean(0) - p @ w).max() < 0.02
+    q = np.exp(ll_cuts - ll_cuts.max())
+    assert np.abs(p @ v - (q / q.sum()) @ v).max() > 0.08
+
+
+def test_without_marks_the_particles_are_those_of_the_answers_alone():
+    """No marks, or marks on the simplex prior (which ignores them): the very particles of the cuts alone."""
+    from core.learning.posterior import Marks
+
+    rng = np.random.default_rng(8)
+    cuts = rng.normal(0.0, 0.3, size=(3, 12))
+    plain = particles("decay", 4, 3, cuts, None, 200, 1, moves=3, concentration=None)
+    none = particles("decay", 4, 3, cuts, None, 200, 1, moves=3, concentration=None, marks=Marks.of([]))
+    for a, b in zip(plain, none, strict=True):
+        np.testing.assert_array_equal(a, b)
+    marked = Marks.of([(1, "matters")])
+    s1 = particles("simplex", 12, 1, cuts, None, 200, 1, moves=3, shared=None, concentration=None)
+    s2 = particles("simplex", 12, 1, cuts, None, 200, 1, moves=3, shared=None, concentration=None, marks=marked)
+    np.testing.assert_array_equal(s1.v, s2.v)
+    with pytest.raises(ValueError, match="region must be in 0..3"):
+        particles("decay", 4, 3, cuts, None, 20, 1, marks=Marks.of([(4, "matters")]))
+
+
+def test_the_cache_keeps_marked_and_unmarked_particles_apart():
+    from core.learning.posterior import Marks
+
+    rng = np.random.default_rng(9)
+    cuts = rng.normal(0.0, 0.3, size=(2, 12))
+    cache = ParticleCache()
+    plain = particles("decay", 4, 3, cuts, None, 100, 1, moves=3, concentration=None, cache=cache)
+    marks = Marks.of([(0, "matters")])
+    marked = particles("decay", 4, 3, cuts, None, 100, 1, moves=3, concentration=None, cache=cache, marks=marks)
+    fresh = particles("decay", 4, 3, cuts, None, 100, 1, moves=3, concentration=None, marks=marks)
+    np.testing.assert_array_equal(marked.v, fresh.v)
+    assert not np.array_equal(marked.v, plain.v)
