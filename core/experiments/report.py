@@ -67,8 +67,31 @@ def summarise(results: Sequence[dict[str, Any]], methods: Sequence[str], answers
         for m in methods
         if m in learning.GENERATORS
     }
+    repeats: dict[str, list[int]] = {}
+    coverage: dict[str, list[int]] = {}
+    for res in results:
+        for m, (n_rep, n_q) in res.get("repeats", {}).items():
+            acc = repeats.setdefault(m, [0, 0])
+            acc[0] += n_rep
+            acc[1] += n_q
+        for k, counts in res.get("coverage", {}).items():
+            acc = coverage.setdefault(k, [0, 0, 0, 0])
+            for i, x in enumerate(counts):
+                acc[i] += x
     return {
         "methods": table,
+        "repeated_trades": {m: {"repeats": a, "questions": b} for m, (a, b) in repeats.items()},
+        "coverage90": {
+            k: {
+                "held": a,
+                "regions": b,
+                "share": a / b if b else float("nan"),
+                "valued_held": c,
+                "valued": d,
+                "valued_share": c / d if d else float("nan"),
+            }
+            for k, (a, b, c, d) in coverage.items()
+        },
         "initial_ratio": float(r0),
         "shortfall_closed": closed,
         "beat_tstar_any_answer": {
@@ -209,6 +232,21 @@ def format_table(summary: dict[str, Any], answers: int) -> str:
         cells = "".join(f"  {per_k[k]['mean']:.3f}±{(per_k[k]['ci95'][1] - per_k[k]['ci95'][0]) / 2:.3f}  " for k in ks)
         c = summary["shortfall_closed"][m]
         lines.append(f"{m:22s}{cells}  {c.get('5', float('nan')):8.2f}  {c.get(str(answers), float('nan')):8.2f}")
+    rep = summary.get("repeated_trades", {})
+    if rep:
+        lines.append(
+            "questions repeating an earlier trade: "
+            + ", ".join(f"{m} {r['repeats']}/{r['questions']}" for m, r in rep.items() if r["questions"])
+        )
+    cov = summary.get("coverage90", {})
+    if cov:
+        lines.append(
+            "90% intervals of the region shares holding the true share (default): "
+            + ", ".join(
+                f"k={k} {c['share']:.3f} ({c['held']}/{c['regions']}; valued regions {c['valued_share']:.3f})"
+                for k, c in sorted(cov.items(), key=lambda x: int(x[0]))
+            )
+        )
     marks = [p["marks"] for per_k in summary["methods"].values() for p in per_k[-1:] if p["marks"]]
     if marks:
         lines.append(f"marks per person by the last answer: {max(marks):.2f} (each one interaction, like an answer)")

@@ -26,10 +26,10 @@ from typing import Any
 import numpy as np
 
 from .. import learning, planning
-from ..features import features
+from ..features import features, visit_counts
 from ..io.geojson import from_geojson, nearest_features
 from ..learning.baselines import BASELINES, baseline_weights
-from ..learning.bayes import BayesOptions
+from ..learning.bayes import BayesOptions, region_belief
 from ..scenario import Scenario, synthetic
 from ..users import BETA, SAME, BoltzmannUser, DeterministicUser, choose_marks, user_weights
 
@@ -37,6 +37,9 @@ LEARNERS: tuple[str, ...] = ("default", "max-regret", "information-gain", "rando
 ALL_METHODS: tuple[str, ...] = LEARNERS + BASELINES
 #: Random queries per trial for the calibration figure (does the noisy user pick the better of two plans?).
 CALIBRATION_QUERIES = 20
+#: Answer counts after which the shipped learner's 90 % intervals of the region shares are checked against the
+#: person's true shares (how often they hold them: the intervals' coverage).
+COVERAGE_AT = (0, 5, 10, 20)
 #: Runs of the T* solver per trial (seeds 0, 1, ...), the best kept: one iterated local search sometimes stalls
 #: well below another seed (docs/research-notes.md, "How good is T*?"). The richer-input baselines get the same.
 TSTAR_SEEDS = 4
@@ -223,6 +226,18 @@ def answer_steps(
         yield Step(k, q, choice, state, seconds)
 
 
+def _count_coverage(coverage: dict[str, list[int]], k: str, belief: Any, true_share: np.ndarray) -> None:
+    """Add to ``coverage[k]`` how many regions' intervals hold the true share, of how many, and the same for the
+    regions the person values (a share of at least a thousandth)."""
+    held = (belief.low <= true_share) & (true_share <= belief.high)
+    valued = true_share >= 1e-3
+    acc = coverage.setdefault(k, [0, 0, 0, 0])
+    acc[0] += int(held.sum())
+    acc[1] += int(held.size)
+    acc[2] += int((held & valued).sum())
+    acc[3] += int(valued.sum())
+
+
 def _run_trial(spec: TrialSpec, options: BayesOptions, threads: int | None) -> dict[str, Any]:
     sc, w_star, (s_learn, s_user, s_calib) = trial_user(spec)
     tstar = strongest_plan(spec, sc, w_star)
@@ -230,6 +245,11 @@ def _run_trial(spec: TrialSpec, options: BayesOptions, threads: int | None) -> d
     rows: list[dict[str, Any]] = []
     qtimes: dict[str, list[float]] = {}
     same: dict[str, int] = {}
+    # questions whose trade (the regions T_new visits more, the regions it visits less) was asked before, and
+    # how many were asked, per learner; the shipped learner's interval coverage as [held, regions] per count
+    repeats: dict[str, list[int]] = {}
+    coverage: dict[str, list[int]] = {}
+    true_share = w_star.reshape(sc.n_regions, -1).sum(axis=1) / w_star.sum()
     base = dict(user_type=spec.user_type, trial=spec.trial, tstar_reward=r_star)
     marks = trial_marks(spec, sc, w_star)
     # Marks made by the time of each row's answer count (a mark counts as one interaction, like an answer).
@@ -252,11 +272,27 @@ def _run_trial(spec: TrialSpec, options: BayesOptions, threads: int | None) -> d
         k = 0
         # The ablation's options are the shipped learner's; every other method keeps its own.
         own = options if method == "default" else None
+        if method == "default" and 0 in COVERAGE_AT:
+            first = state
+            for region, word in marks.get(1, ()):
+                first = learning.mark(sc, first, region, word)
+            _count_coverage(coverage, "0", region_belief(sc, first, options), true_share)
+        trades: set[tuple[tuple[int, ...], tuple[int, ...]]] = set()
+        rep = repeats.setdefault(method, [0, 0])
         for step in answer_steps(sc, state, user, spec.answers, own, threads, marks):
             times.append(step.seconds)
             if step.converged:
                 break
             k = step.k
+            q = step.query
+            assert q.new is not None
+            now, new = visit_counts(sc, q.current), visit_counts(sc, q.new)
+            trade = (tuple(np.flatnonzero(new > now).tolist()), tuple(np.flatnonzero(new < now).tolist()))
+            rep[0] += int(trade in trades)
+            rep[1] += 1
+            trades.add(trade)
+            if method == "default" and k in COVERAGE_AT:
+                _count_coverage(coverage, str(k), region_belief(sc, step.state, options), true_share)
             same[method] = same.get(method, 0) + int(step.choice == SAME)
             r = float(features(sc, step.state.tours()) @ w_star)
             row = dict(base, method=method, answers=k, reward=r, ratio=r / r_star, converged=False)
@@ -278,4 +314,11 @@ def _run_trial(spec: TrialSpec, options: BayesOptions, threads: int | None) -> d
         pick_a = rng.random() < BoltzmannUser.probability(fa, fb, w_star, spec.beta)
         agree += int(pick_a == (ra > rb))
         total += 1
-    return {"rows": rows, "query_times": qtimes, "calibration": (agree, total), "same_answers": same}
+    return {
+        "rows": rows,
+        "query_times": qtimes,
+        "calibration": (agree, total),
+        "same_answers": same,
+        "repeats": repeats,
+        "coverage": coverage,
+    }

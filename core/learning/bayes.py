@@ -170,6 +170,57 @@ def posterior_mean(scenario: Scenario, state: LearnerState, options: BayesOption
     return state_samples(scenario, state, options)[0].mean(axis=0)
 
 
+#: Shares below this (a thousandth of the weight) are shown, and taken, as 0.
+SHARE_FLOOR = 1e-3
+
+
+@dataclass(frozen=True)
+class RegionBelief:
+    """What the shipped learner knows about each region's share of a person's weight: the posterior mean, the
+    shortest interval holding ``level`` of the posterior (its lower end 0 below :data:`SHARE_FLOOR`), whether
+    any recorded answer involved the region (an
+    untouched region's belief is the prior's, moved only by marks and by what the answers say of the others)
+    and the person's mark (``""`` for none)."""
+
+    mean: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    touched: np.ndarray
+    marks: tuple[str, ...]
+    level: float
+
+
+def region_belief(
+    scenario: Scenario, state: LearnerState, options: BayesOptions = BAYES_OPTIONS, level: float = 0.9
+) -> RegionBelief:
+    """Each region's share of the weight under the shipped learner's posterior (its particles), with the
+    shortest interval holding ``level`` of it: where the learner is sure, where it guesses, and which regions
+    no answer has touched. The shortest interval, not the central one: a region worth nothing has its
+    posterior piled at 0, which a central interval would leave out."""
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must be in (0, 1), got {level!r}")
+    samples, _ = state_samples(scenario, state, options)
+    R = scenario.n_regions
+    shares = np.sort(samples.reshape(len(samples), R, -1).sum(axis=2), axis=0)
+    n = len(shares)
+    m = min(n, max(1, int(np.ceil(level * n))))
+    widths = shares[m - 1 :] - shares[: n - m + 1]
+    start = widths.argmin(axis=0)
+    cols = np.arange(R)
+    lo, hi = shares[start, cols], shares[start + m - 1, cols]
+    lo = np.where(lo < SHARE_FLOOR, 0.0, lo)
+    cuts = state.polytope().cuts.reshape(-1, R, len(scenario.gammas))
+    touched = np.any(cuts != 0.0, axis=(0, 2)) if len(cuts) else np.zeros(R, dtype=bool)
+    return RegionBelief(
+        mean=samples.reshape(n, R, -1).sum(axis=2).mean(axis=0),
+        low=lo,
+        high=hi,
+        touched=touched,
+        marks=tuple(state.marks.get(r, "") for r in range(R)),
+        level=float(level),
+    )
+
+
 def plan_ahead(
     scenario: Scenario, options: BayesOptions = BAYES_OPTIONS, threads: int | None = None
 ) -> library.Library | None:
