@@ -52,7 +52,8 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from core.arguments import positive_float, positive_int
+from core.arguments import nonneg_int, positive_float, positive_int
+from core.experiments.runner import _depot
 from core.scenario import ScenarioError
 
 from . import app_latency, gtop, load, queries, scale, study, top, water
@@ -171,6 +172,21 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
     q.add_argument(
         "--data", type=Path, default=None, metavar="GEOJSON", help="the 17-zone file (default: the copy in the package)"
     )
+    q.add_argument(
+        "--marks",
+        type=nonneg_int,
+        default=0,
+        metavar="K",
+        help="also time sessions whose person marks K regions before the first question (core.users."
+        "choose_marks), interleaved session by session with the same sessions unmarked",
+    )
+    q.add_argument(
+        "--nearest",
+        type=positive_int,
+        metavar="N",
+        help="with --data and --depot: the N regions of the file nearest the depot, 4 robots (a bigger real map)",
+    )
+    q.add_argument("--depot", type=_depot, metavar="LON,LAT", help="the depot for --nearest")
     q.set_defaults(func=_run(queries.bench_queries))
 
     e = bsub.add_parser("exact", help="heuristics against the exact MILP on random small instances")
