@@ -110,6 +110,30 @@ def test_tie_band_users_answer_same_and_the_run_counts_them(serial, tmp_path, ca
     assert forced["tie_band"] == 0 and set(forced["same_answers"].values()) == {0}
 
 
+def test_marks_keep_the_people_and_answers_and_the_run_reports_them(serial, tmp_path, capsys):
+    """With --marks every person marks regions before the first question: the rows count the marks, the
+    baselines and the start are those of the run without marks (the same people), the shipped learner's rows
+    change, and the summary reports interval coverage and repeated trades."""
+    assert main(["experiment", *FAST, "--marks", "2", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "marks per person by the last answer" in out and "90% intervals of the region shares" in out
+    base = {(r["method"], r["user_type"], r["trial"], r["answers"]): r for r in result_rows(serial)}
+    changed, per_person = 0, {}
+    for r in result_rows(tmp_path):
+        b = base[(r["method"], r["user_type"], r["trial"], r["answers"])]
+        if r["method"] in ("decay", "reward-decay") or r["answers"] == "0":
+            assert r["ratio"] == b["ratio"] and r["marks"] == "0"
+        else:  # every learner sees the same person's marks (at most 2; a person may have fewer to make)
+            per_person.setdefault((r["user_type"], r["trial"]), set()).add(int(r["marks"]))
+        changed += r["method"] == "default" and r["ratio"] != b["ratio"]
+    assert changed > 0
+    assert all(len(m) == 1 and 0 < m.pop() <= 2 for m in per_person.values())
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    cov = summary["coverage90"]
+    assert set(cov) == {"0"} and 0 < cov["0"]["held"] <= cov["0"]["regions"]
+    assert summary["repeated_trades"]["default"]["questions"] > 0
+
+
 @pytest.mark.parametrize(
     "flags, message",
     [
@@ -129,6 +153,9 @@ def test_tie_band_users_answer_same_and_the_run_counts_them(serial, tmp_path, ca
         (["--default-option", "prior=simplex"], "not JSON"),
         (["--synthetic", "5", "--nearest", "4"], "--nearest"),
         (["--beta", "0"], "--beta"),
+        (["--marks", "-1"], "--marks"),
+        (["--marks-wrong", "1.5"], "--marks-wrong"),
+        (["--marks-at", "end"], "--marks-at"),
     ],
 )
 def test_bad_flags_exit_2_naming_the_flag(flags, message, tmp_path, capsys):
