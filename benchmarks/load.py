@@ -3,6 +3,7 @@
     tourpref bench load                      # 50 users x 20 questions, SQLite, 1 worker
     tourpref bench load --database postgresql --workers 2
     tourpref bench load --url http://127.0.0.1:8000 --database-url sqlite:///data/tourpref.sqlite3
+    tourpref bench load --users 50 --questions 10 --method default --start-window 5 --think 5   # a workshop
 
 Each user is a thread with its own HTTP connection: it starts a session on the demo scenario, then asks for
 the next pair (``GET .../query``) and answers it (``POST .../answers``) as a Boltzmann user (beta = 20)
@@ -15,7 +16,10 @@ and solver, on the scenario rebuilt from ``GET /api/v1/scenarios/{id}``).
 ``run_load`` and ``verify`` are also what ``tests/reliability/test_load.py`` runs (10 users x 5 questions).
 Traffic goes to 127.0.0.1 only unless ``--url`` names another server.
 
-Every user starts its session from 127.0.0.1 in the same second (``--users 50``: 50 sessions at once, one
+With ``--start-window S`` the users start at times spread uniformly over ``S`` seconds, and with ``--think S``
+each takes ``S`` seconds (0.5 to 1.5 times, uniformly) to answer each question, as people in a room do; the
+latency of every question and that of each session's first question are reported apart. Otherwise every user
+starts its session from 127.0.0.1 in the same second (``--users 50``: 50 sessions at once, one
 scenario upload with ``--green-zones``). That is within the default rate limits (120 sessions and 60 uploads a
 minute per address, app/ratelimit.py), but the server started here runs with the limits off, so that any
 ``--users`` measures the app rather than the limiter; a server given with ``--url`` keeps its own limits.
@@ -38,7 +42,7 @@ import sqlalchemy as sa
 
 from app.simulate import phi_of, scenario_from_api
 from core import learning, users
-from core.arguments import positive_int
+from core.arguments import nonneg_float, positive_int
 
 #: The started server's rate limits: off (see the module docstring).
 LIMITS_OFF = {"TOURPREF_RATE_SESSIONS": "off", "TOURPREF_RATE_SCENARIOS": "off"}
@@ -53,7 +57,9 @@ class UserRun:
     #: Every question shown, in order, with the choice acknowledged (201) for it.
     answered: list[tuple[dict[str, Any], str]] = field(default_factory=list)
     final: dict[str, Any] | None = None  # the session's GET .../result at the end
-    latencies: dict[str, list[float]] = field(default_factory=lambda: {"create": [], "query": [], "answer": []})
+    latencies: dict[str, list[float]] = field(
+        default_factory=lambda: {"create": [], "first": [], "query": [], "answer": []}
+    )
     statuses: Counter = field(default_factory=Counter)
     error: str | None = None
 
@@ -96,7 +102,8 @@ class LoadReport:
         ]
         for kind, what in (
             ("create", "POST /sessions"),
-            ("query", "GET  .../query (computes the next pair)"),
+            ("first", "GET  .../query, each session's first"),
+            ("query", "GET  .../query, every question (computes the next pair)"),
             ("answer", "POST .../answers"),
         ):
             xs = np.asarray(self.latencies(kind)) * 1000
@@ -120,8 +127,11 @@ def _user(
     seed: int,
     timeout: float,
     barrier: threading.Barrier | None,
+    start_after: float = 0.0,
+    think: float = 0.0,
 ) -> None:
-    """One simulated scientist, start to finish (the thread body)."""
+    """One simulated scientist, start to finish (the thread body): starts ``start_after`` seconds after the
+    others are ready and thinks ``think`` seconds (0.5-1.5 times, uniformly) before each answer."""
     with httpx.Client(base_url=base_url, timeout=timeout) as http:
 
         def call(kind: str, method: str, path: str, body: Any = None) -> httpx.Response:
@@ -134,7 +144,8 @@ def _user(
         try:
             detail = http.get(f"/api/v1/scenarios/{scenario_id}").json()
             if barrier is not None:
-                barrier.wait()  # every user starts at once
+                barrier.wait()  # every user is ready
+            time.sleep(start_after)
             r = call(
                 "create",
                 "POST",
@@ -159,8 +170,12 @@ def _user(
             rng = np.random.default_rng([seed, 0x10AD])
             w_star = users.design_weights(scen, 0.5, (1 / 3, 1 / 3, 1 / 3), rng)
             person = users.BoltzmannUser(w_star, seed=int(rng.integers(2**31)))
+            pause = np.random.default_rng([seed, 0x7417])
             while True:
+                t0 = time.perf_counter()
                 r = call("query", "GET", f"/api/v1/sessions/{sid}/query")
+                if not run.answered and not run.latencies["first"]:
+                    run.latencies["first"].append(time.perf_counter() - t0)
                 if r.status_code != 200:
                     run.error = f"GET query: {r.status_code} {r.text[:200]}"
                     return
@@ -171,6 +186,8 @@ def _user(
                 new = "B" if inc == "A" else "A"
                 pick = person.choose(phi_of(q["options"][inc]), phi_of(q["options"][new]))
                 choice = new if pick else inc
+                if think > 0:
+                    time.sleep(think * pause.uniform(0.5, 1.5))
                 r = call(
                     "answer", "POST", f"/api/v1/sessions/{sid}/answers", {"query_id": q["query_id"], "choice": choice}
                 )
@@ -194,9 +211,13 @@ def run_load(
     method: str = "max-regret",
     seed: int = 0,
     timeout: float = 120.0,
+    start_window: float = 0.0,
+    think: float = 0.0,
 ) -> LoadReport:
-    """``users_n`` simulated users answering ``questions`` questions each, all in parallel."""
+    """``users_n`` simulated users answering ``questions`` questions each, all in parallel, starting within
+    ``start_window`` seconds and thinking ``think`` seconds a question (see the module docstring)."""
     runs = [UserRun(i) for i in range(users_n)]
+    starts = np.random.default_rng([seed, 0x57A7]).uniform(0.0, start_window, users_n) if start_window > 0 else None
     barrier = threading.Barrier(users_n + 1)
     threads = [
         threading.Thread(
@@ -212,6 +233,8 @@ def run_load(
                 seed * 100_003 + run.index,
                 timeout,
                 barrier,
+                0.0 if starts is None else float(starts[run.index]),
+                think,
             ),
             daemon=True,
         )
@@ -334,6 +357,20 @@ def add_bench_parser(bench: argparse._SubParsersAction) -> None:
     p.add_argument("--database-url", default=None, help="with --url: its database, for the stored-answer checks")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
+        "--start-window",
+        type=nonneg_float,
+        default=0.0,
+        metavar="S",
+        help="users start at times spread uniformly over S seconds (default 0: all at once)",
+    )
+    p.add_argument(
+        "--think",
+        type=nonneg_float,
+        default=0.0,
+        metavar="S",
+        help="seconds each user takes to answer a question, 0.5-1.5 times S uniformly (default 0: at once)",
+    )
+    p.add_argument(
         "--green-zones",
         type=positive_int,
         default=None,
@@ -384,6 +421,7 @@ def run(args: argparse.Namespace) -> int:
             f"workers {args.workers}  rate limits {'its own' if args.url else 'off'}  "
             f"users {args.users}  questions {args.questions}  "
             f"user model {args.user_model}  robots {args.robots}  method {args.method}  "
+            f"start window {args.start_window:g} s  think {args.think:g} s  "
             f"scenario {detail['name']} ({detail['regions']} regions)",
             flush=True,
         )
@@ -396,6 +434,8 @@ def run(args: argparse.Namespace) -> int:
             user_model=args.user_model,
             method=args.method,
             seed=args.seed,
+            start_window=args.start_window,
+            think=args.think,
         )
         for line in report.lines():
             print(line)

@@ -29,7 +29,7 @@ def bench_queries(args: argparse.Namespace) -> int:
     nearest, depot = getattr(args, "nearest", None), getattr(args, "depot", None)
     if (nearest is None) != (depot is None) or (nearest is not None and args.data is None):
         raise BenchError("--nearest N needs --data GEOJSON and --depot LON,LAT (and --depot needs --nearest)")
-    if nearest is None:
+    if nearest is None or depot is None:
         scen = gbr17(path=path)
     else:
         scen = from_geojson(nearest_features(path, depot, nearest), depot, robots=4, seed=0, budget_factor=2.0)
