@@ -5,7 +5,7 @@ shown (with both options) and every answer in order. ``sessions.state`` is the l
 active answer, a cache that spares a replay; the answers with their queries are the truth, and each answer
 keeps the state it produced so an undo goes back one step without recomputing.
 
-Concurrency: ``sessions.revision`` counts state changes (answers and undos). A query is asked at one revision
+Concurrency: ``sessions.revision`` counts state changes (answers, marks and undos). A query is asked at one revision
 (``UNIQUE(session_id, revision)``: two workers that compute the next pair at once store one), and an answer is
 accepted only by a compare-and-set ``UPDATE ... WHERE revision = <the query's revision>``, so a stale,
 repeated or concurrent ``query_id`` records nothing (409).
@@ -171,6 +171,9 @@ class QueryRow(Base):
     incumbent_side: Mapped[str] = mapped_column(String(1))  # "A" | "B"
     options: Mapped[dict] = mapped_column(JSON)  # {"A": {...}, "B": {...}} as the API returns them
     payload: Mapped[dict] = mapped_column(JSON)  # the core query, enough for core to record the answer
+    #: The marks the question was asked in the light of (``{"<region>": mark}``, the learner state's); null on
+    #: the rows migration 0008 found, asked without marks.
+    marks: Mapped[dict | None] = mapped_column(JSON, nullable=True)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
 
 
@@ -185,6 +188,28 @@ class AnswerRow(Base):
     k: Mapped[int] = mapped_column(Integer)
     choice: Mapped[str] = mapped_column(String(4))  # "A" | "B" | "same" as clicked
     preferred: Mapped[str] = mapped_column(String(10))  # "incumbent" | "new" | "same"
+    state_after: Mapped[dict] = mapped_column(JSON)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    undone_at: Mapped[datetime | None] = mapped_column(UTCDateTime, nullable=True)
+
+
+class MarkRow(Base):
+    """A mark in order: region ``region`` "matters", is "not-of-interest", or (``mark`` null) its mark cleared.
+
+    An event log rather than the current marks, so that an undo takes back the last action, answer or mark, in
+    the order they were made: ``revision`` is the session's revision the mark was made at (every answer and
+    mark moves it on, so it orders both), ``state_after`` the learner state it produced, and an undo stamps
+    ``undone_at`` and keeps the row, as for answers.
+    """
+
+    __tablename__ = "marks"
+    __table_args__ = (UniqueConstraint("session_id", "revision", name="uq_marks_session_revision"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    session_id: Mapped[str] = mapped_column(ForeignKey("sessions.id", ondelete="CASCADE"), index=True)
+    revision: Mapped[int] = mapped_column(Integer)
+    region: Mapped[int] = mapped_column(Integer)
+    mark: Mapped[str | None] = mapped_column(String(16), nullable=True)  # "matters" | "not-of-interest" | None
     state_after: Mapped[dict] = mapped_column(JSON)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     undone_at: Mapped[datetime | None] = mapped_column(UTCDateTime, nullable=True)

@@ -22,7 +22,7 @@ def test_migration_matches_models_and_sqlite_pragmas(tmp_path) -> None:
         assert conn.execute(text("PRAGMA journal_mode")).scalar() == "wal"
         assert conn.execute(text("PRAGMA foreign_keys")).scalar() == 1
         assert conn.execute(text("PRAGMA synchronous")).scalar() == 2  # FULL
-        assert conn.execute(text("select version_num from alembic_version")).scalar() == "0007"
+        assert conn.execute(text("select version_num from alembic_version")).scalar() == "0008"
     engine.dispose()
 
 
@@ -132,7 +132,7 @@ def test_the_owners_migration_keeps_every_earlier_scenario_listed(tmp_path) -> N
     migrate(settings)  # to head
     engine = make_engine(settings.database_url)
     with engine.connect() as conn:
-        assert conn.execute(text("select version_num from alembic_version")).scalar() == "0007"
+        assert conn.execute(text("select version_num from alembic_version")).scalar() == "0008"
         rows = conn.execute(text("select id, owner_hash, published from scenarios order by id")).all()
         assert [tuple(r) for r in rows] == [("demo", None, 1), ("u-old", None, 1)]
         assert conn.execute(text("select count(*) from sessions")).scalar() == 1
