@@ -300,6 +300,19 @@ class SessionCreate(Fleet):
     )
 
 
+class MarkOut(BaseModel):
+    region: int = Field(description="the region's index in the scenario's regions")
+    name: str = Field(description="the region's name")
+    mark: Literal["matters", "not-of-interest"]
+
+
+class MarkIn(Strict):
+    mark: Literal["matters", "not-of-interest"] = Field(
+        description='"matters": the region is why the person is here; "not-of-interest": they do not care about it '
+        "(DELETE the mark to say neither)"
+    )
+
+
 class SessionOut(BaseModel):
     id: str
     scenario_id: str
@@ -318,6 +331,7 @@ class SessionOut(BaseModel):
     created_at: str | None
     updated_at: str | None
     study_id: str | None = Field(description="the study the session was joined through (null: started on its own)")
+    marks: list[MarkOut] = Field(description="the person's current marks on regions, by region index")
 
 
 class SessionCreated(SessionOut):
@@ -435,6 +449,7 @@ class Participant(BaseModel):
         "them (null until they answer)"
     )
     fair_share: float | None = Field(description="the same under the fair plan")
+    marks: list[MarkOut] = Field(description="the participant's current marks on regions, by region index")
 
 
 class GroupPlanOut(BaseModel):

@@ -14,11 +14,11 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Cookie, Depends, Header, Query, Request
+from fastapi import APIRouter, Cookie, Depends, Header, Path, Query, Request
 from fastapi.responses import JSONResponse, Response
 
 from .. import schemas
-from ..config import MAX_ROBOTS
+from ..config import MAX_REGIONS, MAX_ROBOTS
 from ..errors import BadInput, TooLarge
 from ..models import SessionRow
 from ..ratelimit import limit_scenarios, limit_sessions
@@ -42,7 +42,8 @@ ERROR_MEANING = {
     401: "no bearer token, or not the right one for this route",
     403: "admin is disabled on this server (no admin token configured)",
     404: "no such resource (for sessions: no such session for this token, so ids cannot be probed)",
-    409: "the request conflicts with the session's state (a stale or repeated query_id, nothing to undo)",
+    409: "the request conflicts with the session's state (a stale or repeated query_id, nothing to undo, a mark on a "
+    "finished session)",
     413: "the body is larger than the upload limit",
     422: "the request is not valid: the body, a parameter or a value the scenario cannot take",
 }
@@ -64,6 +65,8 @@ _SESSION_OPS = {
     "Undo": "post_undo",
     "GetResult": "get_result",
     "GetTours": "get_tours",
+    "PutMark": "put_mark",
+    "DeleteMark": "delete_mark",
 }
 
 
@@ -286,9 +289,9 @@ def create_session(body: schemas.SessionCreate, sessions: SessionsDep, access: C
 
 
 @router.get("/sessions/{session_id}", response_model=schemas.SessionOut, tags=["sessions"], responses=_errors(401, 404))
-def get_session(sess: Sess) -> dict[str, Any]:
-    """The session's settings and progress."""
-    return session_summary(sess)
+def get_session(sess: Sess, sessions: SessionsDep) -> dict[str, Any]:
+    """The session's settings, progress and current marks."""
+    return sessions.summary(sess)
 
 
 @router.get(
@@ -348,8 +351,49 @@ def post_answer(body: schemas.AnswerIn, sess: Sess, loop: LoopDep) -> dict[str, 
     responses={200: {"links": _links(_SAME_SESSION, GetQuery="get_query")}, **_errors(401, 404, 409)},
 )
 def post_undo(sess: Sess, loop: LoopDep) -> dict[str, Any]:
-    """Take back the last answer."""
-    return session_summary(loop.undo(sess))
+    """Take back the last action, an answer or a mark, in the order they were made."""
+    return loop.sessions.summary(loop.undo(sess))
+
+
+#: ``{region}`` of the marks routes: the region's index in the scenario's ``regions`` list.
+RegionPath = Annotated[
+    int,
+    Path(
+        ge=0,
+        lt=MAX_REGIONS,
+        description="the region's index in the scenario's regions (GET /scenarios/{id}: region_names); an index "
+        "the session's scenario does not have is 422",
+    ),
+]
+
+
+@router.put(
+    "/sessions/{session_id}/marks/{region}",
+    response_model=schemas.SessionOut,
+    tags=["sessions"],
+    responses={
+        200: {"links": _links(_SAME_SESSION, GetQuery="get_query", Undo="post_undo")},
+        **_errors(401, 404, 409, 422),
+    },
+)
+def put_mark(region: RegionPath, body: schemas.MarkIn, sess: Sess, loop: LoopDep) -> dict[str, Any]:
+    """Mark a region "matters" or "not-of-interest" (the last mark on a region wins; the same mark again changes
+    nothing). The next question served is asked in the light of it; undo takes it back like an answer."""
+    return loop.sessions.summary(loop.mark(sess, region, body.mark))
+
+
+@router.delete(
+    "/sessions/{session_id}/marks/{region}",
+    response_model=schemas.SessionOut,
+    tags=["sessions"],
+    responses={
+        200: {"links": _links(_SAME_SESSION, GetQuery="get_query", Undo="post_undo")},
+        **_errors(401, 404, 409, 422),
+    },
+)
+def delete_mark(region: RegionPath, sess: Sess, loop: LoopDep) -> dict[str, Any]:
+    """Clear a region's mark (an unmarked region changes nothing); undo puts it back."""
+    return loop.sessions.summary(loop.mark(sess, region, None))
 
 
 @router.get(

@@ -1,7 +1,8 @@
 """The admin's view: its bearer token, every session, and the export of all of them as JSON or CSV.
 
-The export holds every session's settings, learned weights and answers with timestamps (undone ones
-marked); the CSV is the same in long form. The API and the admin page export the same files.
+The export holds every session's settings, learned weights, answers and marks with timestamps (undone ones
+marked; a cleared mark has a null ``mark``) and its current marks; the CSV is the same in long form (``record``
+``answer``, ``mark`` or ``weight``). The API and the admin page export the same files.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from ..config import Settings
 from ..errors import AdminDisabled, Unauthorized
 from ..models import SessionRow
 from .results import Results
-from .sessions import Sessions, answer_dict, session_summary
+from .sessions import Sessions, answer_dict, mark_dict
 from .tokens import hash_token
 from .types import Download
 
@@ -31,7 +32,8 @@ EXPORT_MEDIA_TYPES: dict[str, str] = {"json": "application/json", "csv": "text/c
 
 #: The export's CSV columns. ``estimate`` (which point estimate the weights are, as in the JSON export) and
 #: ``study_id`` (the study a session was joined through, empty otherwise) come last, so the columns before
-#: them keep the positions they had before they were added.
+#: them keep the positions they had before they were added; so do ``mark`` and ``marked_at`` (a mark's row: its
+#: ``region`` is the region's name, ``undone_at`` when it was taken back, ``mark`` empty for a cleared one).
 EXPORT_CSV_COLUMNS = [
     "session_id",
     "label",
@@ -52,6 +54,8 @@ EXPORT_CSV_COLUMNS = [
     "weight",
     "estimate",
     "study_id",
+    "mark",
+    "marked_at",
 ]
 
 
@@ -84,17 +88,20 @@ class Admin:
             return list(db.scalars(select(SessionRow).order_by(SessionRow.created_at)).all())
 
     def export(self) -> list[dict[str, Any]]:
-        """Every session: settings, learned weights, answers with timestamps (undone ones marked)."""
+        """Every session: settings, learned weights, answers and marks with timestamps (undone ones marked),
+        the current marks (``marks``) and every mark made in order (``mark_events``)."""
         out = []
         for sess in self.all_sessions():
             scen = self.sessions.scenario_of(sess)
+            names = [r.name for r in scen.regions]
             out.append(
                 {
-                    **session_summary(sess),
+                    **self.sessions.summary(sess),
                     "scenario": sess.scenario.name,
                     "weights": geo.weights_table(scen, self.results.weights(sess)),
                     "estimate": learning.estimate_kind(sess.method),
                     "answers": [answer_dict(a) for a in self.sessions.answers(sess, include_undone=True)],
+                    "mark_events": [mark_dict(m, names) for m in self.sessions.mark_events(sess)],
                 }
             )
         return out
@@ -130,7 +137,15 @@ class Admin:
                         "",
                         s["estimate"],
                         s["study_id"] or "",
+                        "",
+                        "",
                     ]
+                )
+            for m in s["mark_events"]:
+                out.writerow(
+                    head
+                    + ["mark", "", "", "", "", "", m["undone_at"] or "", m["name"], "", ""]
+                    + [s["estimate"], s["study_id"] or "", m["mark"] or "", m["marked_at"]]
                 )
             for w in s["weights"]:
                 out.writerow(
@@ -148,6 +163,8 @@ class Admin:
                         f"{w['weight']:.10g}",
                         s["estimate"],
                         s["study_id"] or "",
+                        "",
+                        "",
                     ]
                 )
         return buf.getvalue()

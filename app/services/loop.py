@@ -1,7 +1,12 @@
-"""The question-and-answer loop: the current question, an answer, an undo, and the maps a question shows.
+"""The question-and-answer loop: the current question, an answer, a mark, an undo, and the maps a question shows.
 
 * Every answer is one transaction that begins with a compare-and-set on ``sessions.revision`` (see
   :mod:`app.models`), so a stale, repeated or concurrent ``query_id`` records nothing and gets 409.
+* A mark on a region ("matters", "not-of-interest", or cleared) is a state change like an answer: it moves the
+  revision on, so the question asked before it is not served after it (the question at the new revision is
+  proposed from the state with the mark), and the questions prepared ahead are keyed on the marks too.
+* An undo takes back the last action, answer or mark, in the order they were made (each row keeps the state it
+  produced, and the revision it was made at orders them).
 * The next query is computed from the stored learner state (``propose`` is a pure function of it) and stored
   at the session's revision; two requests that compute it at once store one, the other reads it back.
 * Nothing about a session lives in this process: any worker, before or after a restart, serves any session.
@@ -26,7 +31,7 @@ from core import learning
 from .. import maps
 from ..db import transaction, unstorable_text
 from ..errors import BadInput, Conflict
-from ..models import AnswerRow, QueryRow, SessionRow, utcnow
+from ..models import AnswerRow, MarkRow, QueryRow, SessionRow, utcnow
 from .pairs import NextPair, build_pair, maps_nbytes, render_maps
 from .prefetch import PREFETCH_MIN_THINK_S, Prefetch, next_pair
 from .scenarios import Scenarios
@@ -92,9 +97,9 @@ class Loop:
             scen = self.sessions.scenario_of(sess)
             last = self._last_answer(sess) if self.prefetch.enabled and sess.answered else None
             pair = None
-            if last is not None:  # the state is the one this answer produced (also after an undo)
+            if last is not None:  # the state is the one this answer produced with the marks made since
                 pick = PREFERRED.index(last[0].preferred)
-                pair = self.prefetch.take(Prefetch.key(sess.id, last[0].query_id, pick))
+                pair = self.prefetch.take(Prefetch.key(sess.id, last[0].query_id, pick, _marks(sess)))
             if pair is None:
                 pair = build_pair(scen, sess.seed, learning.propose(scen, learning.LearnerState.from_dict(sess.state)))
             if pair.proposal.converged:
@@ -150,7 +155,7 @@ class Loop:
         scen = self.sessions.scenario_of(sess)
         for pick in (0, 1):
             self.prefetch.schedule(
-                Prefetch.key(sess.id, q.id, pick),
+                Prefetch.key(sess.id, q.id, pick, _marks(sess)),
                 next_pair,
                 scen,
                 sess.seed,
@@ -169,6 +174,7 @@ class Loop:
             incumbent_side=pair.incumbent,
             options=pair.options,
             payload=pair.proposal.to_dict(),
+            marks=_marks(sess),
         )
 
     def question_maps(self, sess: SessionRow, q: QueryRow) -> dict[str, maps.MapParts]:
@@ -238,21 +244,76 @@ class Loop:
             raise Conflict(f"query_id {query_id!r} was already answered") from None
         return self.sessions.load(sess.id)
 
+    def mark(self, sess: SessionRow, region: int, what: str | None) -> SessionRow:
+        """Mark region ``region`` (its index in the scenario's regions) ``what`` (``learning.MATTERS`` or
+        ``learning.NOT_OF_INTEREST``), or clear its mark (None): one transaction, as an answer. The last mark on
+        a region wins; a mark the region already has (or clearing an unmarked one) changes and stores nothing.
+        """
+        if what is not None and what not in learning.MARKS:
+            raise BadInput(f"mark must be one of {', '.join(map(repr, learning.MARKS))}, got {what!r}")
+        for _ in range(5):  # an answer or another mark may move the revision on meanwhile; a mark has no stale id
+            sess = self.sessions.load(sess.id)
+            scen = self.sessions.scenario_of(sess)
+            if isinstance(region, bool) or not 0 <= region < scen.n_regions:
+                raise BadInput(
+                    f"region must be the index of one of this scenario's {scen.n_regions} regions "
+                    f"(0..{scen.n_regions - 1}), got {region}"
+                )
+            if sess.status != "active":
+                raise Conflict("this session is finished; no more marks are taken (undo the last answer to change it)")
+            state = learning.LearnerState.from_dict(sess.state)
+            if state.marks.get(region) == what:
+                return sess
+            new_state = learning.mark(scen, state, region, what).to_dict()
+            with transaction(self.factory) as db:
+                res = db.execute(
+                    update(SessionRow)
+                    .where(SessionRow.id == sess.id, SessionRow.revision == sess.revision)
+                    .values(revision=sess.revision + 1, state=new_state, updated_at=utcnow())
+                )
+                won = cast(CursorResult, res).rowcount == 1
+                if won:
+                    db.add(
+                        MarkRow(
+                            session_id=sess.id, revision=sess.revision, region=region, mark=what, state_after=new_state
+                        )
+                    )
+            if won:
+                # The questions prepared for the question asked before the mark can no longer be answered.
+                self.prefetch.drop(sess.id)
+                return self.sessions.load(sess.id)
+        raise Conflict("the session is changing too quickly; mark again")
+
+    def _actions(self, sess: SessionRow) -> list[tuple[int, AnswerRow | MarkRow]]:
+        """The session's active answers and marks by the revision each was made at, in the order made."""
+        with self.factory() as db:
+            answers = db.execute(
+                select(QueryRow.revision, AnswerRow)
+                .join(QueryRow, QueryRow.id == AnswerRow.query_id)
+                .where(AnswerRow.session_id == sess.id, AnswerRow.undone_at.is_(None))
+            ).all()
+            marks = db.scalars(select(MarkRow).where(MarkRow.session_id == sess.id, MarkRow.undone_at.is_(None))).all()
+        actions: list[tuple[int, AnswerRow | MarkRow]] = [(int(r), a) for r, a in answers]
+        actions += [(m.revision, m) for m in marks]
+        return sorted(actions, key=lambda x: x[0])
+
     def undo(self, sess: SessionRow) -> SessionRow:
-        """Take back the last answer: the session returns to the state before it (the answer row is kept)."""
+        """Take back the last action, an answer or a mark: the session returns to the state before it (the row is
+        kept, stamped ``undone_at``)."""
         sess = self.sessions.load(sess.id)
-        active = self.sessions.answers(sess)
-        if not active:
-            raise Conflict("there is no answer to undo")
-        last = active[-1]
-        previous = active[-2].state_after if len(active) > 1 else sess.initial_state
+        actions = self._actions(sess)
+        if not actions:
+            raise Conflict("there is no answer or mark to undo")
+        last = actions[-1][1]
+        previous = actions[-2][1].state_after if len(actions) > 1 else sess.initial_state
+        is_answer = isinstance(last, AnswerRow)
         with transaction(self.factory) as db:
             res = db.execute(
                 update(SessionRow)
                 .where(SessionRow.id == sess.id, SessionRow.revision == sess.revision)
                 .values(
                     revision=sess.revision + 1,
-                    answered=sess.answered - 1,
+                    answered=sess.answered - (1 if is_answer else 0),
                     state=previous,
                     status="active",
                     updated_at=utcnow(),
@@ -260,5 +321,13 @@ class Loop:
             )
             if cast(CursorResult, res).rowcount != 1:
                 raise Conflict("the session changed meanwhile; reload and undo again")
-            db.execute(update(AnswerRow).where(AnswerRow.id == last.id).values(undone_at=utcnow()))
+            table = AnswerRow if is_answer else MarkRow
+            db.execute(update(table).where(table.id == last.id).values(undone_at=utcnow()))
+        if not is_answer:
+            self.prefetch.drop(sess.id)
         return self.sessions.load(sess.id)
+
+
+def _marks(sess: SessionRow) -> dict[str, str]:
+    """The session's current marks as its stored learner state holds them (``{"<region>": mark}``)."""
+    return dict(sess.state.get("marks", {}))

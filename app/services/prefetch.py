@@ -87,10 +87,25 @@ class Prefetch:
         self._prepared: LRUCache = LRUCache(PREPARED_FLEETS)  # under self._lock
 
     @staticmethod
-    def key(session_id: str, query_id: str, pick: int) -> str:
-        """The state after answering a stored query is fixed by (session, query, answer): a cheap exact key
-        (``pick`` as core records it: 0 keeps T_curr, 1 takes T_new, ``learning.SAME``)."""
-        return f"{session_id}:{query_id}:{int(pick)}"
+    def key(session_id: str, query_id: str, pick: int, marks: Mapping[str, str] | None = None) -> str:
+        """The state after answering a stored query is fixed by (session, query, answer) and the marks made since
+        (a mark changes nothing else): a cheap exact key (``pick`` as core records it: 0 keeps T_curr, 1 takes
+        T_new, ``learning.SAME``; ``marks`` as the stored state holds them, ``{"<region>": mark}``), so a
+        question prepared before a mark is never served after it. ``pick`` comes last (:meth:`take`)."""
+        signs = ",".join(
+            f"{r}{'+' if m == learning.MATTERS else '-'}"
+            for r, m in sorted((marks or {}).items(), key=lambda x: int(x[0]))
+        )
+        return f"{session_id}:{query_id}:{signs}:{int(pick)}"
+
+    def drop(self, session_id: str) -> None:
+        """Cancel and forget every job of ``session_id`` (its question was replaced: a mark, an undo)."""
+        prefix = f"{session_id}:"
+        with self._lock:
+            keys = [k for k in self._futures if k.startswith(prefix)]
+            futures = [self._futures.pop(k) for k in keys]
+        for fut in futures:
+            fut.cancel()
 
     def schedule(self, key: str, fn: Callable[..., Any], *args: Any) -> None:
         """Run ``fn(*args)`` (picklable: it may run in another process) unless ``key`` is known or busy."""

@@ -22,7 +22,7 @@ from core.scenario import Scenario, ScenarioError
 from ..catalog import Catalog, check_drawing
 from ..db import transaction, unstorable_text
 from ..errors import BadInput, NotFound, ServiceError, Unauthorized
-from ..models import AnswerRow, SessionRow
+from ..models import AnswerRow, MarkRow, SessionRow
 from .scenarios import Scenarios
 from .tokens import hash_token
 from .types import TRUSTED, Access
@@ -158,6 +158,19 @@ class Sessions:
     def scenario_of(self, sess: SessionRow) -> Scenario:
         return self.catalog.for_fleet(sess.scenario, sess.robots, sess.budgets)
 
+    def summary(self, sess: SessionRow) -> dict[str, Any]:
+        """:func:`session_summary` with the current marks named after their regions."""
+        return session_summary(sess, [r.name for r in self.scenario_of(sess).regions])
+
+    def mark_events(self, sess: SessionRow, *, include_undone: bool = True) -> list[MarkRow]:
+        """The session's marks in the order made (clears included); undone ones unless ``include_undone`` is
+        false."""
+        with self.factory() as db:
+            stmt = select(MarkRow).where(MarkRow.session_id == sess.id)
+            if not include_undone:
+                stmt = stmt.where(MarkRow.undone_at.is_(None))
+            return list(db.scalars(stmt.order_by(MarkRow.revision)).all())
+
     def answers(self, sess: SessionRow, *, include_undone: bool = False) -> list[AnswerRow]:
         """The session's answers in order; undone ones only with ``include_undone``."""
         with self.factory() as db:
@@ -184,8 +197,29 @@ def answer_dict(a: AnswerRow) -> dict[str, Any]:
     }
 
 
-def session_summary(sess: SessionRow) -> dict[str, Any]:
-    """A session's settings and progress (:class:`app.schemas.SessionOut`)."""
+def current_marks(state: dict[str, Any], region_names: Sequence[str] | None) -> list[dict[str, Any]]:
+    """The marks a stored learner state holds, by region index: ``{region, name, mark}`` each (the names are
+    needed only when there is a mark)."""
+    marks = sorted((int(r), str(m)) for r, m in dict(state.get("marks", {})).items())
+    if marks:
+        assert region_names is not None, "marks are named after their regions: pass the scenario's region names"
+    return [{"region": r, "name": region_names[r], "mark": m} for r, m in marks]  # type: ignore[index]
+
+
+def mark_dict(m: MarkRow, region_names: Sequence[str]) -> dict[str, Any]:
+    """A mark event as the admin export lists it (``mark`` null: the region's mark was cleared)."""
+    return {
+        "region": m.region,
+        "name": region_names[m.region] if 0 <= m.region < len(region_names) else None,
+        "mark": m.mark,
+        "marked_at": iso(m.created_at),
+        "undone_at": iso(m.undone_at),
+    }
+
+
+def session_summary(sess: SessionRow, region_names: Sequence[str] | None = None) -> dict[str, Any]:
+    """A session's settings, progress and current marks (:class:`app.schemas.SessionOut`); ``region_names``
+    (the scenario's) name the marks, and may be left out only for a session that has none (a new one)."""
     return {
         "id": sess.id,
         "scenario_id": sess.scenario_id,
@@ -202,4 +236,5 @@ def session_summary(sess: SessionRow) -> dict[str, Any]:
         "created_at": iso(sess.created_at),
         "updated_at": iso(sess.updated_at),
         "study_id": sess.study_id,
+        "marks": current_marks(sess.state, region_names),
     }

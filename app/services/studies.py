@@ -38,7 +38,7 @@ from .. import geo, maps
 from ..catalog import Catalog
 from ..db import transaction, unstorable_text
 from ..errors import BadInput, Conflict, NotFound
-from ..models import SessionRow, StudyRow
+from ..models import MarkRow, SessionRow, StudyRow
 from .results import MISSION_FORMATS, TOUR_FORMATS, TOUR_MEDIA_TYPES, Results, check_robot, tours_download
 from .scenarios import Scenarios
 from .sessions import Sessions, iso
@@ -225,6 +225,8 @@ class Studies:
         with self.factory() as db:
             cols = (SessionRow.id, SessionRow.label, SessionRow.answered, SessionRow.questions)
             info = {r[0]: r for r in db.execute(select(*cols).where(SessionRow.study_id == study.id))}
+        marks = self._current_marks(study)
+        names = [r.name for r in scen.regions]
         people = []
         for sid, revision, status in key[1]:
             _, label, n_answered, questions = info[sid]
@@ -267,12 +269,34 @@ class Studies:
                     "importance": [float(v) for v in region_weights(scen, w)],
                     "share": shares.get(sid, {}).get("share"),
                     "fair_share": shares.get(sid, {}).get("fair_share"),
+                    "marks": [
+                        {"region": r, "name": names[r], "mark": m} for r, m in sorted(marks.get(sid, {}).items())
+                    ],
                 }
                 for sid, _, status, label, n, q, w in people
             ],
             **group,
         }
         return Computed(key, body, best, plans)
+
+    def _current_marks(self, study: StudyRow) -> dict[str, dict[int, str]]:
+        """Each participant's current marks, region -> mark: their marks not undone, replayed in order (the
+        last on a region wins, a clear removes it), in one query rather than one learner state per person."""
+        with self.factory() as db:
+            rows = db.execute(
+                select(MarkRow.session_id, MarkRow.region, MarkRow.mark)
+                .join(SessionRow, SessionRow.id == MarkRow.session_id)
+                .where(SessionRow.study_id == study.id, MarkRow.undone_at.is_(None))
+                .order_by(MarkRow.session_id, MarkRow.revision)
+            ).all()
+        out: dict[str, dict[int, str]] = {}
+        for sid, region, mark in rows:
+            held = out.setdefault(sid, {})
+            if mark is None:
+                held.pop(int(region), None)
+            else:
+                held[int(region)] = mark
+        return out
 
     @staticmethod
     def _plan_out(scen: Scenario, plan: consensus.GroupPlan, rule: str, n: int, w: np.ndarray | None) -> dict[str, Any]:

@@ -23,7 +23,7 @@ from .export import Admin
 from .loop import Loop
 from .results import Results
 from .scenarios import Scenarios
-from .sessions import Sessions
+from .sessions import Sessions, current_marks
 from .studies import Studies
 
 
@@ -125,6 +125,18 @@ class Views:
             "attribution": scenario.attribution,
             # Before the first answer on a drawn or uploaded map: what placing it in water did.
             "placed": self.scenarios.placement(scenario) if cur.session.answered == 0 else None,
+            **self.marks_view(cur.session),
+        }
+
+    def marks_view(self, sess: SessionRow) -> dict[str, Any]:
+        """The person's marks as the pages list them (``marks``: region, name, mark) and every region with its
+        mark or None (``mark_regions``: the choices of the marks form)."""
+        names = [r.name for r in self.sessions.scenario_of(sess).regions]
+        marks = current_marks(sess.state, names)
+        held = {m["region"]: m["mark"] for m in marks}
+        return {
+            "marks": marks,
+            "mark_regions": [{"index": i, "name": n, "mark": held.get(i)} for i, n in enumerate(names)],
         }
 
     def question_view(self, sess: SessionRow, q: QueryRow) -> dict[str, Any]:

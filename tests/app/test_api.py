@@ -240,7 +240,7 @@ def test_admin_export_json_and_csv(module_app_server: InProcessServer) -> None:
     assert weights == pytest.approx([w["weight"] for w in s["weights"]])
     assert {row["estimate"] for row in rows} == {"chebyshev-centre"}
     # appended: earlier columns keep their places
-    assert next(csv.reader(io.StringIO(r.text)))[-2:] == ["estimate", "study_id"]
+    assert next(csv.reader(io.StringIO(r.text)))[-4:] == ["estimate", "study_id", "mark", "marked_at"]
     assert {row["study_id"] for row in rows} == {""}  # not in a study
     assert srv.client(ADMIN_TOKEN).get("/api/v1/admin/export", params={"format": "xml"}).status_code == 422
 
