@@ -45,9 +45,10 @@ ADMIN_COOKIE = "tourpref_admin"
 NOTICES = {
     "stale": "That answer was for a question that is no longer current (a double click, or another tab); "
     "nothing was recorded. Here is the current question.",
-    "undone": "Your last answer was taken back.",
-    "nothing": "There is no answer to undo.",
+    "undone": "Your last answer or mark was taken back.",
+    "nothing": "There is no answer or mark to undo.",
     "finished": "This session is finished.",
+    "marked": "Your marks are noted: the plans below are the question asked again in their light.",
 }
 
 
@@ -299,6 +300,25 @@ def answer_form(
     except ServiceError as exc:
         return PlainTextResponse(exc.message, status_code=exc.status)
     return RedirectResponse(f"/s/{session_id}", status_code=303)
+
+
+@router.post("/s/{session_id}/marks")
+def mark_form(
+    request: Request, session_id: str, loop: LoopDep, region: str = Form(...), mark: str = Form(...)
+) -> Response:
+    """The marks form of templates/_marks.html, for a page without script: ``mark`` is a mark word or ``none``."""
+    sess = _open_session(request, session_id)
+    if isinstance(sess, Response):
+        return sess
+    try:
+        if not region.isdigit():
+            raise BadInput(f"region must be a region's index, got {region!r}")
+        loop.mark(sess, int(region), None if mark == "none" else mark)
+    except Conflict:
+        return RedirectResponse(f"/s/{session_id}?notice=finished", status_code=303)
+    except ServiceError as exc:
+        return PlainTextResponse(exc.message, status_code=exc.status)
+    return RedirectResponse(f"/s/{session_id}?notice=marked#marks", status_code=303)
 
 
 @router.post("/s/{session_id}/undo")
