@@ -65,8 +65,6 @@ _SESSION_OPS = {
     "Undo": "post_undo",
     "GetResult": "get_result",
     "GetTours": "get_tours",
-    "PutMark": "put_mark",
-    "DeleteMark": "delete_mark",
 }
 
 
