@@ -20,7 +20,7 @@ from ..learning import bayes, library
 from ..learning.paper import mutual_information
 from ..learning.posterior import cut_structure
 from ..users import SAME
-from .trial import TrialSpec, answer_steps, learner_options, start_session, strongest_plan, trial_user
+from .trial import TrialSpec, answer_steps, learner_options, start_session, strongest_plan, trial_marks, trial_user
 
 #: Printed answer names: keep T_curr, take T_new, about the same.
 CHOICES = {0: "curr", 1: "new", SAME: "same"}
@@ -72,12 +72,12 @@ def trace(spec: TrialSpec, library_size: int = 0, *, threads: int | None = None)
     questions = []
     lib_phis = library.plan_library(sc, library_size).phis if library_size > 0 else None
     own = options if method == "default" else None  # the spec's options are the shipped learner's
-    for step in answer_steps(sc, state, user, spec.answers, own, threads):
+    for step in answer_steps(sc, state, user, spec.answers, own, threads, trial_marks(spec, sc, w_star)):
         q = step.query
         bits = best = None
         if q.phi_new is not None:
             # the default learner's belief before this answer (its own particles, when it is the learner traced)
-            samples, betas = bayes.posterior_samples(sc, state.polytope().cuts, state.seed, options)
+            samples, betas = bayes.state_samples(sc, state, options)
             bits = mutual_information(q.phi_current, q.phi_new, samples, betas)
             if lib_phis is not None:
                 best = max(mutual_information(q.phi_current, phi, samples, betas) for phi in lib_phis)
