@@ -171,8 +171,8 @@ class QueryRow(Base):
     incumbent_side: Mapped[str] = mapped_column(String(1))  # "A" | "B"
     options: Mapped[dict] = mapped_column(JSON)  # {"A": {...}, "B": {...}} as the API returns them
     payload: Mapped[dict] = mapped_column(JSON)  # the core query, enough for core to record the answer
-    #: The marks the question was asked in the light of (``{"<region>": mark}``, the learner state's); null on
-    #: the rows migration 0008 found, asked without marks.
+    #: The marks the question was asked in the light of (``[region, mark]`` pairs in the order made, as the
+    #: learner state holds them); null on the rows migration 0008 found, asked without marks.
     marks: Mapped[dict | None] = mapped_column(JSON, nullable=True)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
 

@@ -18,7 +18,7 @@ import secrets
 import threading
 from dataclasses import dataclass
 from datetime import datetime
-from typing import cast
+from typing import Any, cast
 
 from cachetools import LRUCache
 from sqlalchemy import select, update
@@ -328,6 +328,7 @@ class Loop:
         return self.sessions.load(sess.id)
 
 
-def _marks(sess: SessionRow) -> dict[str, str]:
-    """The session's current marks as its stored learner state holds them (``{"<region>": mark}``)."""
-    return dict(sess.state.get("marks", {}))
+def _marks(sess: SessionRow) -> list[list[Any]]:
+    """The session's current marks as its stored learner state holds them: ``[region, mark]`` pairs in the order
+    made (the order is the learner's evidence too)."""
+    return [[int(r), str(m)] for r, m in sess.state.get("marks", [])]

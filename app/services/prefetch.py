@@ -13,7 +13,7 @@ import multiprocessing
 import os
 import threading
 import time
-from collections.abc import Callable, Hashable, Mapping
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
 from typing import Any
 
@@ -87,15 +87,13 @@ class Prefetch:
         self._prepared: LRUCache = LRUCache(PREPARED_FLEETS)  # under self._lock
 
     @staticmethod
-    def key(session_id: str, query_id: str, pick: int, marks: Mapping[str, str] | None = None) -> str:
+    def key(session_id: str, query_id: str, pick: int, marks: Sequence[Sequence[Any]] = ()) -> str:
         """The state after answering a stored query is fixed by (session, query, answer) and the marks made since
         (a mark changes nothing else): a cheap exact key (``pick`` as core records it: 0 keeps T_curr, 1 takes
-        T_new, ``learning.SAME``; ``marks`` as the stored state holds them, ``{"<region>": mark}``), so a
-        question prepared before a mark is never served after it. ``pick`` comes last (:meth:`take`)."""
-        signs = ",".join(
-            f"{r}{'+' if m == learning.MATTERS else '-'}"
-            for r, m in sorted((marks or {}).items(), key=lambda x: int(x[0]))
-        )
+        T_new, ``learning.SAME``; ``marks`` as the stored state holds them, ``[region, mark]`` pairs in the
+        order made, which the learner reads too), so a question prepared before a mark is never served after
+        it. ``pick`` comes last (:meth:`take`)."""
+        signs = ",".join(f"{int(r)}{'+' if m == learning.MATTERS else '-'}" for r, m in marks)
         return f"{session_id}:{query_id}:{signs}:{int(pick)}"
 
     def drop(self, session_id: str) -> None:

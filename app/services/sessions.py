@@ -200,7 +200,7 @@ def answer_dict(a: AnswerRow) -> dict[str, Any]:
 def current_marks(state: dict[str, Any], region_names: Sequence[str] | None) -> list[dict[str, Any]]:
     """The marks a stored learner state holds, by region index: ``{region, name, mark}`` each (the names are
     needed only when there is a mark)."""
-    marks = sorted((int(r), str(m)) for r, m in dict(state.get("marks", {})).items())
+    marks = sorted((int(r), str(m)) for r, m in state.get("marks", []))
     if marks:
         assert region_names is not None, "marks are named after their regions: pass the scenario's region names"
     return [{"region": r, "name": region_names[r], "mark": m} for r, m in marks]  # type: ignore[index]

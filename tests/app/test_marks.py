@@ -129,7 +129,7 @@ def test_a_mark_replaces_the_question_asked_before_it(module_app_server) -> None
     assert r.status_code == 409
 
     ((stored_marks, payload),) = db_rows(srv, "select marks, payload from queries where id = ?", after["query_id"])
-    assert stored_marks == '{"4": "matters"}'
+    assert json.loads(stored_marks) == [[4, "matters"]]
     state = learning.mark(scen, learning.start(scen, method="default", seed=5, solver=created["solver"]), 4, "matters")
     expected = learning.propose(scen, state)
     got = learning.Query.from_dict(json.loads(payload))
@@ -361,7 +361,7 @@ def test_a_question_prepared_before_a_mark_is_not_served_after_it(make_services,
     svc.loop.answer(sess, first.id, first.incumbent_side)  # keeps T_curr
     marked = svc.loop.mark(sess, 5, learning.MATTERS)
     served = svc.loop.current(marked).query
-    assert served is not None and served.marks == {"5": learning.MATTERS}
+    assert served is not None and served.marks == [[5, learning.MATTERS]]
     state = learning.LearnerState.from_dict(svc.sessions.load(sess.id).state)
     assert state.marks == {5: learning.MATTERS}
     expected = learning.propose(scen, state)
@@ -381,22 +381,23 @@ def test_prepared_questions_are_keyed_on_the_marks() -> None:
         job.result(timeout=60)
 
     try:
-        before = Prefetch.key("s", "q", 1, {})
+        before = Prefetch.key("s", "q", 1, [])
         pf.schedule(before, lambda: "prepared without marks")
         finished(before)
-        assert Prefetch.key("s", "q", 1, {"3": learning.MATTERS}) != before
-        assert pf.take(Prefetch.key("s", "q", 1, {"3": learning.MATTERS})) is None
-        assert Prefetch.key("s", "q", 1, {"3": "matters", "10": "not-of-interest"}) == Prefetch.key(
-            "s", "q", 1, {"10": "not-of-interest", "3": "matters"}
+        assert Prefetch.key("s", "q", 1, [[3, learning.MATTERS]]) != before
+        assert pf.take(Prefetch.key("s", "q", 1, [[3, learning.MATTERS]])) is None
+        # The order the marks were made in is evidence too: the same marks in another order are another state.
+        assert Prefetch.key("s", "q", 1, [[3, "matters"], [10, "matters"]]) != Prefetch.key(
+            "s", "q", 1, [[10, "matters"], [3, "matters"]]
         )
-        assert Prefetch.key("s", "q", 1, {"3": "matters"}) != Prefetch.key("s", "q", 1, {"3": "not-of-interest"})
+        assert Prefetch.key("s", "q", 1, [[3, "matters"]]) != Prefetch.key("s", "q", 1, [[3, "not-of-interest"]])
         assert pf.take(before) == "prepared without marks"
         # A session's jobs are dropped together (a mark replaced its question).
-        pf.schedule(Prefetch.key("s", "q2", 0, {}), lambda: "a")
-        pf.schedule(Prefetch.key("t", "q", 0, {}), lambda: "b")
-        finished(Prefetch.key("t", "q", 0, {}))
+        pf.schedule(Prefetch.key("s", "q2", 0, []), lambda: "a")
+        pf.schedule(Prefetch.key("t", "q", 0, []), lambda: "b")
+        finished(Prefetch.key("t", "q", 0, []))
         pf.drop("s")
-        assert pf.take(Prefetch.key("s", "q2", 0, {})) is None
-        assert pf.take(Prefetch.key("t", "q", 0, {})) == "b"
+        assert pf.take(Prefetch.key("s", "q2", 0, [])) is None
+        assert pf.take(Prefetch.key("t", "q", 0, [])) == "b"
     finally:
         pf.close()
