@@ -3,7 +3,10 @@
 The client knows nothing the server does not publish: it reads the scenario's observation vertices from
 ``GET /api/v1/scenarios/{id}``, draws its hidden weights ``w*`` with :func:`core.users.design_weights`, starts
 a session, and answers each query from the options' features (``{region, gamma, value}``) with the
-deterministic or the Boltzmann user (with ``--tie-band``, one who answers "same" for close pairs). It prints
+deterministic or the Boltzmann user (with ``--tie-band``, one who answers "same" for close pairs). With
+``--marks K`` the person first marks up to K regions through the marks routes, chosen by
+:func:`core.users.choose_marks` (some of their favourites "matter", regions of little weight to them are "not of
+interest"; ``--wrong-marks`` the share of slips). It prints
 the reward ratio ``R(T_curr, w*) / R(T*, w*)`` after every answer (``T* = GTOP(w*)``, the best tours for the
 hidden weights, planned locally with the session's solver) and the final one.
 HTTP through httpx, the package's one HTTP client (``tourpref bench app`` and the load benchmark use it too).
@@ -20,7 +23,7 @@ import httpx
 import numpy as np
 
 from core import planning, users
-from core.arguments import nonneg_float
+from core.arguments import nonneg_float, nonneg_int, probability
 from core.geography.water import SeaRoutes
 from core.scenario import Region, Scenario, build
 
@@ -110,8 +113,12 @@ def run_session(
     tie_band: float = 0.0,
     out: Any = print,
     owner: str | None = None,
+    marks: int = 0,
+    wrong_marks: float = 0.0,
 ) -> dict[str, Any]:
-    """One simulated session through the API; returns ratios per answer and the session id."""
+    """One simulated session through the API; returns ratios per answer, the marks made and the session id.
+    ``marks``: how many regions the person marks before the first question (:func:`core.users.choose_marks`,
+    ``wrong_marks`` of them slips)."""
     if user_type not in users.USER_TYPES:
         raise ValueError(f"unknown user type {user_type!r}; choose one of {sorted(users.USER_TYPES)}")
     ut = users.USER_TYPES[user_type]
@@ -139,6 +146,12 @@ def run_session(
     ratios: list[float] = []
     sid = created["id"]
     out(f"session {sid}: {scen.name}, {robots} robots, method {created['method']}, user {user_type} ({user_model})")
+    # A stream of its own, so a run without marks draws the same person and answers as before marks existed.
+    made = users.choose_marks(scen, w_star, marks, np.random.default_rng([seed, 0x3A4C5]), wrong=wrong_marks)
+    for region, word in made:
+        client.call("PUT", f"/api/v1/sessions/{sid}/marks/{region}", {"mark": word})
+    if made:
+        out("  marks: " + ", ".join(f"{scen.regions[r].name} {word}" for r, word in made))
     while True:
         q = client.call("GET", f"/api/v1/sessions/{sid}/query")
         if q.get("done"):
@@ -159,6 +172,7 @@ def run_session(
     out(f"final reward ratio {final:.3f} after {res['answered']} answers ({res['status']})")
     return {
         "session": sid,
+        "marks": made,
         "ratios": ratios,
         "final": final,
         "answered": res["answered"],
@@ -189,6 +203,21 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="BAND",
         help='answer "same" when the two rewards differ by at most BAND (default 0: always pick a plan)',
     )
+    p.add_argument(
+        "--marks",
+        type=nonneg_int,
+        default=0,
+        metavar="K",
+        help='regions to mark before the first question ("matters" or "not-of-interest", as '
+        "core.users.choose_marks picks them for the hidden weights; default 0)",
+    )
+    p.add_argument(
+        "--wrong-marks",
+        type=probability,
+        default=0.0,
+        metavar="P",
+        help="the chance that a mark is a slip: 'matters' on a region of little weight, or the reverse (default 0)",
+    )
     p.set_defaults(func=_run)
 
 
@@ -208,6 +237,8 @@ def _run(args: argparse.Namespace) -> int:
             method=args.method,
             seed=args.seed,
             tie_band=args.tie_band,
+            marks=args.marks,
+            wrong_marks=args.wrong_marks,
         )
     except ApiError as exc:
         print(f"tourpref simulate: {exc}")

@@ -111,3 +111,26 @@ def test_bench_app_prints_its_figures(server: Server, capsys) -> None:
 def test_bench_app_bad_flags_are_named_before_any_server_starts(flags, named, capsys) -> None:
     assert main(["bench", "app", *flags]) == 2
     assert named in capsys.readouterr().out
+
+
+def test_a_user_who_marks_does_so_through_the_api_before_the_first_question(server: Server) -> None:
+    lines: list[str] = []
+    out = run_session(server.url, user_type="s0.5-step", questions=2, seed=3, marks=3, out=lines.append)
+    made = out["marks"]
+    assert 1 <= len(made) <= 3 and len({r for r, _ in made}) == len(made)
+    assert {word for _, word in made} <= {"matters", "not-of-interest"}
+    assert any(line.startswith("  marks: ") for line in lines)
+    (stored,) = [x for x in admin_export(server)["sessions"] if x["id"] == out["session"]]
+    assert [(e["region"], e["mark"]) for e in stored["mark_events"]] == [(r, w) for r, w in made]
+    assert sorted((m["region"], m["mark"]) for m in stored["marks"]) == sorted(made)
+    first_answer = min(a["answered_at"] for a in stored["answers"])
+    assert all(e["marked_at"] <= first_answer for e in stored["mark_events"])
+
+
+@pytest.mark.parametrize("value", ["-1", "1.5", "three"])
+def test_a_bad_marks_flag_is_named(value: str, capsys) -> None:
+    with pytest.raises(SystemExit) as exit_:  # argparse's usage error, as for every flag of the command line
+        main(["simulate", "--url", "http://127.0.0.1:9", "--marks", value])
+    assert exit_.value.code == 2
+    captured = capsys.readouterr()
+    assert "--marks" in captured.out + captured.err and value in captured.out + captured.err
