@@ -8,8 +8,8 @@ One service per concept, one module each, each taking what it uses in its constr
 * :mod:`.scenarios`: built-in rows, uploads, what the scenario list shows, a session's settings checked and
   its fleet planned ahead;
 * :mod:`.sessions`: starting a session, its token, loading it (uses the scenarios);
-* :mod:`.loop`: the current question, answers and undo (compare-and-set on the session's revision), the
-  questions' rendered maps (uses the scenarios and sessions);
+* :mod:`.loop`: the current question, answers, marks on regions and undo (compare-and-set on the session's
+  revision), the questions' rendered maps (uses the scenarios and sessions);
 * :mod:`.results`: the learned estimate, the result and a session's files (uses the scenarios and sessions);
 * :mod:`.export`: the admin token and the export of every session (uses the sessions and results);
 * :mod:`.studies`: studies (one join link for many sessions), the group's plans and their files (uses the
