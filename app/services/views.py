@@ -210,6 +210,7 @@ class Views:
             "map": the_map,
             "plan": plan,
             "printed": printed,
+            "marks": self.marks_view(sess)["marks"],
         }
 
     def study_page(self, study_id: str) -> dict[str, Any]:

@@ -297,6 +297,8 @@ def test_the_marks_form_works_without_script(module_app_server) -> None:
     assert r.status_code == 303 and r.headers["location"] == f"{page_url}?notice=marked#marks"
     page = browser.get(f"{page_url}?notice=marked").text
     assert 'data-region="3" data-mark="matters"' in page and "Your marks are noted" in page
+    names = region_names(srv)
+    assert f"Your marks: {names[3]} (matters)." in browser.get(f"{page_url}/result").text
     assert 'data-testid="undo" disabled' not in page  # on the first question: undo can take the mark back
     r = browser.post(f"{page_url}/marks", data={"region": "3", "mark": "none"})
     assert r.status_code == 303
