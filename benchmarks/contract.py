@@ -7,7 +7,9 @@
     .venv/bin/python -m benchmarks.contract --url http://127.0.0.1:8000 --admin-token TOKEN
 
 The server gets a fresh SQLite folder (unless ``--url`` names one already running) and one session with the
-most questions a session may have; its id and token, and the admin token, go to schemathesis through the
+most questions a session may have (and a second one that the marks operations mark: a mark replaces the current
+question, so marking the first would leave its answers only stale ``query_id``s); their ids and tokens, and the
+admin token, go to schemathesis through the
 environment that ``tests/contract/schemathesis.toml`` reads, so generated cases reach each operation's own
 logic instead of stopping at 401 or 404. The stateful phase walks the schema's OpenAPI links (an upload starts
 a session on it, a question is answered with its ``query_id``).
@@ -148,6 +150,8 @@ def run_contract(
     PHASE_GROUPS, at the same time), and read the summaries and HAR records."""
     created = httpx.post(f"{base_url}/api/v1/sessions", json={"scenario_id": "demo", "questions": 100}, timeout=60)
     created.raise_for_status()
+    marked = httpx.post(f"{base_url}/api/v1/sessions", json={"scenario_id": "demo", "questions": 100}, timeout=60)
+    marked.raise_for_status()
     # Two studies: one that stays open for every study operation, one that close_study may close.
     studies = []
     for label in ("contract study", "contract study to close"):
@@ -163,6 +167,8 @@ def run_contract(
         **os.environ,
         "CONTRACT_SESSION_ID": created.json()["id"],
         "CONTRACT_SESSION_TOKEN": created.json()["token"],
+        "CONTRACT_MARKS_SESSION_ID": marked.json()["id"],
+        "CONTRACT_MARKS_SESSION_TOKEN": marked.json()["token"],
         "CONTRACT_ADMIN_TOKEN": admin_token,
         "CONTRACT_STUDY_ID": studies[0],
         "CONTRACT_CLOSING_STUDY_ID": studies[1],
