@@ -154,3 +154,73 @@ def test_the_owners_migration_keeps_every_earlier_scenario_listed(tmp_path) -> N
         anyone = access_of(None)
         assert visible(db.get(ScenarioRow, "u-old"), anyone) and visible(db.get(ScenarioRow, "demo"), anyone)
     engine.dispose()
+
+
+def test_the_marks_migration_keeps_every_question_and_answer_and_goes_back(tmp_path) -> None:
+    """Upgrading a database made at 0007 adds the marks table and ``queries.marks`` (null: asked without marks)
+    in place, keeping every session, question and answer; downgrading takes both away again, keeping them too."""
+    from alembic import command
+    from alembic.config import Config
+
+    from app.config import ROOT
+
+    settings = Settings.from_env({"TOURPREF_DATA_DIR": str(tmp_path)})
+    cfg = Config(str(ROOT / "alembic.ini"))
+    cfg.set_main_option("script_location", str(ROOT / "migrations"))
+    cfg.attributes["database_url"] = settings.database_url
+    command.upgrade(cfg, "0007")
+    engine = make_engine(settings.database_url)
+    with engine.begin() as conn:
+        conn.execute(
+            text(
+                "insert into scenarios (id, kind, name, seed, n_regions, n_points, created_at) "
+                "values ('sc', 'upload', 'x', 0, 1, 1, '2026-01-01')"
+            )
+        )
+        conn.execute(
+            text(
+                "insert into sessions (id, token_hash, scenario_id, robots, budgets, questions, user_model, method, "
+                "solver, seed, status, revision, answered, state, initial_state, created_at, updated_at) values "
+                "('s', 'h', 'sc', 1, '[1]', 2, 'noisy', 'default', 'local', 0, 'active', 1, 1, '{}', '{}', "
+                "'2026-01-01', '2026-01-01')"
+            )
+        )
+        conn.execute(
+            text(
+                "insert into queries (id, session_id, k, revision, incumbent_side, options, payload, created_at) "
+                "values ('q', 's', 1, 0, 'A', '{}', '{}', '2026-01-01')"
+            )
+        )
+        conn.execute(
+            text(
+                "insert into answers (session_id, query_id, k, choice, preferred, state_after, created_at) "
+                "values ('s', 'q', 1, 'A', 'incumbent', '{}', '2026-01-01')"
+            )
+        )
+    engine.dispose()
+    migrate(settings)  # to head
+
+    def counts() -> list[int]:
+        engine = make_engine(settings.database_url)
+        with engine.connect() as conn:
+            got = [conn.execute(text(f"select count(*) from {t}")).scalar() for t in ("sessions", "queries", "answers")]
+        engine.dispose()
+        return got
+
+    engine = make_engine(settings.database_url)
+    with engine.begin() as conn:
+        assert conn.execute(text("select marks from queries")).scalar() is None
+        conn.execute(
+            text(
+                "insert into marks (session_id, revision, region, mark, state_after, created_at) "
+                "values ('s', 1, 0, 'matters', '{}', '2026-01-02')"
+            )
+        )
+    engine.dispose()
+    assert counts() == [1, 1, 1]
+    command.downgrade(cfg, "0007")
+    assert counts() == [1, 1, 1]
+    engine = make_engine(settings.database_url)
+    with engine.connect() as conn:
+        assert "marks" not in {r[0] for r in conn.execute(text("select name from sqlite_master where type='table'"))}
+    engine.dispose()

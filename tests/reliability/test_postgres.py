@@ -86,6 +86,10 @@ def test_schema_on_postgresql_has_the_constraints_that_make_answers_unique(postg
     assert set(session_fks.values()) == {"scenarios", "studies"}
     choice = {c["name"]: c["type"] for c in insp.get_columns("answers")}["choice"]
     assert choice.length == 4  # holds "same" (PostgreSQL enforces the length SQLite ignores)
+    # Marks: one per session revision, as questions, gone with their session; each question's marks beside it.
+    assert ("session_id", "revision") in {tuple(u["column_names"]) for u in insp.get_unique_constraints("marks")}
+    assert [fk["referred_table"] for fk in insp.get_foreign_keys("marks")] == ["sessions"]
+    assert "marks" in {c["name"] for c in insp.get_columns("queries")}
     backend.dispose()
 
 
