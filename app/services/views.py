@@ -129,14 +129,16 @@ class Views:
         }
 
     def marks_view(self, sess: SessionRow) -> dict[str, Any]:
-        """The person's marks as the pages list them (``marks``: region, name, mark) and every region with its
-        mark or None (``mark_regions``: the choices of the marks form)."""
+        """The person's marks as the pages list them (``marks``: region, name, mark), every region with its
+        mark or None (``mark_regions``: the choices of the marks form), and whether a mark can be undone
+        (``marks_undoable``: a clear is an action too, though it leaves no mark)."""
         names = [r.name for r in self.sessions.scenario_of(sess).regions]
         marks = current_marks(sess.state, names)
         held = {m["region"]: m["mark"] for m in marks}
         return {
             "marks": marks,
             "mark_regions": [{"index": i, "name": n, "mark": held.get(i)} for i, n in enumerate(names)],
+            "marks_undoable": bool(self.sessions.mark_events(sess, include_undone=False)),
         }
 
     def question_view(self, sess: SessionRow, q: QueryRow) -> dict[str, Any]:

@@ -302,12 +302,18 @@ def test_the_marks_form_works_without_script(module_app_server) -> None:
     assert 'data-testid="undo" disabled' not in page  # on the first question: undo can take the mark back
     r = browser.post(f"{page_url}/marks", data={"region": "3", "mark": "none"})
     assert r.status_code == 303
-    assert "No marks yet." in browser.get(page_url).text
+    page = browser.get(page_url).text
+    assert "No marks yet." in page and 'data-testid="undo" disabled' not in page  # the clear can be undone
+    assert browser.post(f"{page_url}/undo").status_code == 303
+    assert browser.post(f"{page_url}/undo").status_code == 303
+    assert 'data-testid="undo" disabled' in browser.get(page_url).text  # nothing left to undo
     for bad in ({"region": "8", "mark": "matters"}, {"region": "x", "mark": "matters"}, {"region": "1", "mark": "?"}):
         assert browser.post(f"{page_url}/marks", data=bad).status_code == 422
-    assert db_rows(srv, "select region, mark from marks where session_id = ? order by revision", sid) == [
-        (3, "matters"),
-        (3, None),
+    assert db_rows(
+        srv, "select region, mark, undone_at is null from marks where session_id = ? order by revision", sid
+    ) == [
+        (3, "matters", 0),
+        (3, None, 0),
     ]
     # Another browser, without the session's key, gets the resume page and marks nothing.
     r = srv.new_client().post(f"{page_url}/marks", data={"region": "1", "mark": "matters"})
