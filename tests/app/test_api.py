@@ -168,6 +168,10 @@ def test_session_continues_after_server_restart(fresh_server: Server) -> None:
             client.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": q["query_id"], "choice": "B"}).status_code
             == 201
         )
+    # A mark after the answers: the question pending at the restart is the one asked in its light.
+    r = client.put(f"/api/v1/sessions/{sid}/marks/1", json={"mark": "not-of-interest"})
+    assert r.status_code == 200, r.text
+    marks_before = r.json()["marks"]
     pending = client.get(f"/api/v1/sessions/{sid}/query").json()
     answers_before = client.get(f"/api/v1/sessions/{sid}/result").json()["answers"]
 
@@ -177,6 +181,11 @@ def test_session_continues_after_server_restart(fresh_server: Server) -> None:
     q = client.get(f"/api/v1/sessions/{sid}/query").json()
     assert q["question"] == 3 and q["query_id"] == pending["query_id"] and q["options"] == pending["options"]
     assert client.get(f"/api/v1/sessions/{sid}/result").json()["answers"] == answers_before
+    assert (
+        client.get(f"/api/v1/sessions/{sid}").json()["marks"]
+        == marks_before
+        == [{"region": 1, "name": before["region_names"][1], "mark": "not-of-interest"}]
+    )
     shown = answer_all(client, sid, pick=lambda q: "A")
     assert [s["question"] for s in shown] == [3, 4]
     res = client.get(f"/api/v1/sessions/{sid}/result").json()

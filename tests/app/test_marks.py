@@ -265,7 +265,8 @@ def test_the_admin_export_lists_every_mark_in_order(module_app_server) -> None:
 
 
 def test_marks_survive_a_new_app_on_the_same_database(tmp_path: Path) -> None:
-    """Resuming later (another process, after a restart) reads the marks from the database alone."""
+    """A new app on the same database reads the marks from it alone (a real server's restart is
+    tests/app/test_api.py's), and the page resumed in another browser with the session key lists them."""
     srv = InProcessServer(tmp_path / "app").start()
     created, client = new_session(srv)
     sid, token = created["id"], created["token"]
