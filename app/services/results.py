@@ -20,6 +20,7 @@ from cachetools import LRUCache
 
 from core import learning
 from core.features import features, tour_lengths
+from core.learning import bayes
 from core.scenario import Scenario
 from core.users import region_weights
 
@@ -109,6 +110,19 @@ def tours_download(
     return Download(body, TOUR_MEDIA_TYPES[fmt], f"{fleet_stem}.{fmt}")
 
 
+def _sureness(belief: bayes.RegionBelief | None, i: int) -> dict[str, Any]:
+    """How sure the shipped learner is of region ``i``'s share: its 90 % interval, whether any answer involved
+    the region and the person's mark; ``None`` values for learners without a posterior."""
+    if belief is None:
+        return {"share_low": None, "share_high": None, "answered": None, "mark": None}
+    return {
+        "share_low": round(float(belief.low[i]), 4),
+        "share_high": round(float(belief.high[i]), 4),
+        "answered": bool(belief.touched[i]),
+        "mark": belief.marks[i] or None,
+    }
+
+
 class Results:
     """Sessions' learned estimates (kept per process, by revision), results and files."""
 
@@ -148,6 +162,7 @@ class Results:
         w = self.weights(sess)
         imp = region_weights(scen, w)
         tours = state.tours()
+        belief = bayes.region_belief(scen, state) if sess.method == "default" else None
         return {
             "id": sess.id,
             "status": sess.status,
@@ -158,7 +173,10 @@ class Results:
             "questions": sess.questions,
             "weights": geo.weights_table(scen, w),
             "estimate": learning.estimate_kind(sess.method),
-            "importance": [{"region": r.name, "importance": float(v)} for r, v in zip(scen.regions, imp, strict=True)],
+            "importance": [
+                {"region": r.name, "importance": float(v), **_sureness(belief, i)}
+                for i, (r, v) in enumerate(zip(scen.regions, imp, strict=True))
+            ],
             "tours": geo.tours_geojson(scen, tours),
             "lengths_m": [round(float(x), 1) for x in tour_lengths(scen, tours)],
             "budgets_m": [round(float(b), 1) for b in scen.budgets],

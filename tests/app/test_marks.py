@@ -410,3 +410,26 @@ def test_prepared_questions_are_keyed_on_the_marks() -> None:
         assert pf.take(Prefetch.key("t", "q", 0, [])) == "b"
     finally:
         pf.close()
+
+
+def test_the_result_says_how_sure_the_learner_is_of_each_region(module_app_server) -> None:
+    """The shipped learner's result gives each region a 90 % interval of its share holding its importance,
+    whether an answer involved it yet, and the person's mark: before any answer no region is answered; after
+    one, the regions the question traded are; a paper learner's result has no intervals."""
+    srv = module_app_server
+    created, client = new_session(srv, questions=3, method="default")
+    sid = created["id"]
+    assert put(client, sid, 1).status_code == 200
+    res = client.get(f"/api/v1/sessions/{sid}/result").json()
+    for i, r in enumerate(res["importance"]):
+        assert 0.0 <= r["share_low"] <= r["importance"] + 1e-9 <= r["share_high"] + 2e-9 <= 1.0 + 2e-9
+        assert r["answered"] is False and r["mark"] == ("matters" if i == 1 else None)
+    q = client.get(f"/api/v1/sessions/{sid}/query").json()
+    a, b = q["options"]["A"]["visits"], q["options"]["B"]["visits"]
+    traded = {v["name"] for v, w in zip(a, b, strict=True) if v["visits"] != w["visits"]}
+    r = client.post(f"/api/v1/sessions/{sid}/answers", json={"query_id": q["query_id"], "choice": "B"})
+    assert r.status_code == 201, r.text
+    res = client.get(f"/api/v1/sessions/{sid}/result").json()
+    assert traded and {r["region"] for r in res["importance"] if r["answered"]} == traded
+    other, oc = new_session(srv, method="max-regret")
+    assert {r["share_low"] for r in oc.get(f"/api/v1/sessions/{other['id']}/result").json()["importance"]} == {None}
