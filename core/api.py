@@ -15,6 +15,7 @@ same objects, not copies.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -87,11 +88,13 @@ def simulate(
     method: str = "default",
     seed: int = 0,
     solver: str = QUERY_SOLVER,
+    marks: Sequence[tuple[int, str]] = (),
 ) -> SimulatedSession:
     """A simulated person answers ``answers`` questions of ``method``'s learner: the same loop as the
     experiments (:func:`core.experiments.trial.answer_steps`). The person is ``user`` (anything with
     ``choose(phi_current, phi_new)`` and ``w_star``) or, given only ``w_star``, a Boltzmann user with those
-    weights and ``seed``; the learner's seed is ``seed`` too."""
+    weights and ``seed``; the learner's seed is ``seed`` too. ``marks``: ``(region, "matters" |
+    "not-of-interest")`` the person says before the first question (e.g. :func:`core.users.choose_marks`)."""
     if user is None:
         if w_star is None:
             raise ValueError("simulate needs the person's weights w_star or a user")
@@ -102,7 +105,7 @@ def simulate(
     state = start(scenario, method=method, seed=seed, solver=solver)
     ratios = [float(features(scenario, state.tours()) @ w) / r_star]
     steps = []
-    for step in answer_steps(scenario, state, user, answers):
+    for step in answer_steps(scenario, state, user, answers, marks={1: list(marks)} if marks else None):
         steps.append(step)
         if step.converged:
             break

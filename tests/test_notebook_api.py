@@ -76,3 +76,11 @@ def test_simulate_takes_any_person_and_needs_one():
     assert run.state.method == "max-regret" and len(run.steps) <= 2
     with pytest.raises(ValueError, match="w_star"):
         core.simulate(sc)
+
+
+def test_a_simulated_person_who_marks_regions_hands_the_marks_to_the_learner():
+    scenario = core.gbr17()
+    w_star = core.person(scenario, "focused", seed=2)
+    run = core.simulate(scenario, w_star, answers=2, seed=0, marks=[(3, "matters"), (11, "not-of-interest")])
+    assert list(run.state.marks.items()) == [(3, "matters"), (11, "not-of-interest")]
+    assert all(list(s.state.marks) == [3, 11] for s in run.steps)
