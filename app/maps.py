@@ -8,7 +8,8 @@ The land is not written into the page: each map fetches it from the app (``/land
 of kB), which the browser then keeps, so the two maps of a question and every later question reuse it.
 
 Layers, bottom to top: land, regions (those the two plans of a question visit differently outlined in
-dashes), observation points, tours (earlier robots wider, underneath), the depot.
+dashes), the points to visit, tours (earlier robots wider, underneath; later ones dashed), the depot. A map
+is framed on what the tours visit (:func:`tour_frame`).
 
 Escaping: folium puts tooltip text into a JavaScript template literal and sets it as ``innerHTML`` without
 escaping, so every text that may come from a user (region names) goes through :func:`js_html_text`, which
@@ -129,6 +130,28 @@ def bounds(regions: dict[str, Any], *tours: dict[str, Any] | None) -> list[list[
     return [[min(ys), min(xs)], [max(ys), max(xs)]]
 
 
+def tour_frame(regions: dict[str, Any], *tours: dict[str, Any] | None) -> list[list[float]]:
+    """The frame of a map of plans: what the tours visit (their lines, starts and ends), so the regions no
+    robot reaches are drawn but do not shrink the tours to a strip. The regions and tours when the tours go
+    nowhere (every robot stays at its depot): a frame round one point would zoom in without end."""
+    visited = [t for t in tours if t and any(f["properties"].get("kind") == "tour" for f in t["features"])]
+    if visited:
+        (south, west), (north, east) = frame = bounds({"features": []}, *visited)
+        if north - south > 1e-4 or east - west > 1e-4:
+            return frame
+    return bounds(regions, *tours)
+
+
+#: Line patterns of the robots' tours after the first (Leaflet's dashArray), so two robots on one route show
+#: both, apart from their colours: robot 1 solid, robot 2 the first pattern, and so on round.
+ROBOT_DASHES = ("12 8", "2 7", "16 5 3 5")
+
+
+def robot_dash(robot: int) -> str | None:
+    """The dash pattern of robot ``robot``'s line (from 1); None: solid."""
+    return None if robot <= 1 else ROBOT_DASHES[(robot - 2) % len(ROBOT_DASHES)]
+
+
 def _points_layer(lonlats: Sequence[Sequence[float]], style: dict[str, Any]) -> folium.GeoJson:
     """One GeoJSON layer of circle markers at ``lonlats``."""
     fc = {
@@ -195,12 +218,14 @@ def _small_regions(
 
 class _Names(MacroElement):
     """Each feature's name beside it, always shown (a permanent tooltip bound to a whole folium layer opens on
-    one feature only). The names were escaped for HTML when the features were built (:func:`js_html_text`)."""
+    one feature only): right of a dot in the map's left half, left of it in the right half, so a name near the
+    map's edge is not cut off by it. The names were escaped for HTML when the features were built
+    (:func:`js_html_text`)."""
 
     _template = Template(
         """{% macro script(this, kwargs) %}
 {{ this.layer.get_name() }}.eachLayer(function (l) {
-  l.bindTooltip(l.feature.properties.name, {permanent: true, direction: "right", className: "region-name"});
+  l.bindTooltip(l.feature.properties.name, {permanent: true, direction: "auto", className: "region-name"});
 });
 {% endmacro %}"""
     )
@@ -236,9 +261,10 @@ def render(
 
     ``base.regions`` is :func:`core.io.geojson.regions_geojson` output, ``tours`` is
     :func:`app.geo.tours_geojson` output, ``importance`` (one value per region) colours the regions (result
-    page), ``differs`` are the indices of the regions to highlight; ``frame`` (default: the regions and tours)
-    is the ``[[south, west], [north, east]]`` the map shows first.
+    page), ``differs`` are the indices of the regions to highlight; ``frame`` (default: :func:`tour_frame`, what
+    the tours visit) is the ``[[south, west], [north, east]]`` the map shows first.
     """
+    frame = frame or tour_frame(base.regions, tours)
     tiles = tile_provider(base.tiles) if base.tiles else None
     # zoomSnap 0.25: fit the regions closely instead of jumping a whole zoom level out.
     m = folium.Map(tiles=tiles, control_scale=True, zoom_control=True, zoomSnap=0.25, zoomDelta=0.5)
@@ -276,7 +302,7 @@ def render(
         ),
         tooltip=folium.GeoJsonTooltip(fields=["label"], labels=False),
     ).add_to(m)
-    for layer in _small_regions(base.regions, feats, frame or bounds(base.regions, tours), differs, fills):
+    for layer in _small_regions(base.regions, feats, frame, differs, fills):
         layer.add_to(m)
         if any(int(f["id"]) in differs for f in layer.data["features"]):
             _Names(layer).add_to(m)
@@ -301,6 +327,7 @@ def render(
                     color=props["colour"],
                     weight=width,
                     opacity=0.9,
+                    dash_array=robot_dash(props["robot"]),
                     tooltip=folium.Tooltip(js_html_text(tip)),
                 ).add_to(m)
                 # The visited points: a line drawn by water also passes turn points, which are not stops.
@@ -322,7 +349,9 @@ def render(
                     fill_opacity=1,
                     tooltip=folium.Tooltip(js_html_text(props.get("name", "Depot"))),  # which robots start or end
                 ).add_to(m)
-    m.fit_bounds(frame or bounds(base.regions, tours), padding=(10, 10))
+    # More room on the right where region names are shown beside their dots, so a name at the frame's edge
+    # is not cut off by it.
+    m.fit_bounds(frame, padding_top_left=(16, 16), padding_bottom_right=(96 if differs else 16, 16))
     root = m.get_root()
     assert isinstance(root, folium.Figure)  # a Map is always placed in a Figure, which has html and script
     root.render()
@@ -344,14 +373,14 @@ def static_svg(
 ) -> str:
     """The result map as one inline SVG for the printed plan: land, regions shaded by ``importance``, each
     robot's tour in its colour with its stops, and the start and end points, framed as the result map is
-    (:func:`bounds`, a margin round it). No script and no tiles: it prints as it is shown.
+    (:func:`tour_frame`, a margin round it). No script and no tiles: it prints as it is shown.
 
     Plate carrée scaled by the cosine of the frame's middle latitude (true to shape at that latitude, which
     is enough over a survey area). Land outside the frame is cut off before it is written.
     """
     from shapely.geometry import box, mapping, shape
 
-    (south, west), (north, east) = bounds(regions, tours)
+    (south, west), (north, east) = tour_frame(regions, tours)
     pad_x, pad_y = max(0.08 * (east - west), 0.01), max(0.08 * (north - south), 0.01)
     west, east, south, north = west - pad_x, east + pad_x, south - pad_y, north + pad_y
     kx = float(np.cos(np.radians((south + north) / 2)))
@@ -407,9 +436,12 @@ def static_svg(
     lines = [f for f in tours["features"] if f["properties"]["kind"] == "tour"]
     for f in reversed(lines):  # robot 1 on top
         coords, colour = f["geometry"]["coordinates"], f["properties"]["colour"]
+        dash = robot_dash(f["properties"]["robot"])
         parts.append(
             f'<polyline points="{" ".join(xy(c).replace(" ", ",") for c in coords)}" fill="none" '
-            f'stroke="{colour}" stroke-width="2.2" stroke-linejoin="round"/>'
+            f'stroke="{colour}" stroke-width="2.2" stroke-linejoin="round"'
+            + (f' stroke-dasharray="{dash}"' if dash else "")
+            + "/>"
         )
         for j in f["properties"]["stops"][1:-1]:
             x, y = xy(coords[j]).split()

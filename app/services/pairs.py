@@ -67,9 +67,9 @@ def differing_regions(options: Mapping[str, Any]) -> list[int]:
 
 
 def render_maps(base: maps.Basemap, options: Mapping[str, Any], points: list) -> dict[str, maps.MapParts]:
-    """The question page's two maps, drawn from the options' GeoJSON: one frame for both (the regions and both
-    fleets' tours; the page then pans and zooms them together), the regions where they differ highlighted."""
-    frame = maps.bounds(base.regions, options["A"]["tours"], options["B"]["tours"])
+    """The question page's two maps, drawn from the options' GeoJSON: one frame for both (what both fleets'
+    tours visit; the page then pans and zooms them together), the regions where they differ highlighted."""
+    frame = maps.tour_frame(base.regions, options["A"]["tours"], options["B"]["tours"])
     differs = set(differing_regions(options))
     return {
         side: maps.render(base, options[side]["tours"], points=points, differs=differs, frame=frame)

@@ -96,3 +96,38 @@ def test_regions_where_the_plans_differ_are_outlined_in_dashes() -> None:
     parts = maps.render(base, None, differs={0, 3})
     assert '"dashArray": "6 4"' in parts.script and parts.script.count("(the plans differ here)") == 2
     assert '"dashArray": "6 4"' not in maps.render(base, None).script
+
+
+def _tour(robot: int, coords: list[list[float]]) -> dict:
+    props = {"kind": "tour", "robot": robot, "colour": geo.ROBOT_COLOURS[robot - 1], "length_m": 1.0, "budget_m": 2.0}
+    return {"type": "Feature", "properties": props, "geometry": {"type": "LineString", "coordinates": coords}}
+
+
+def test_a_map_is_framed_on_what_the_tours_visit_not_on_every_region() -> None:
+    scen = G.demo()
+    regions = display_regions(scen)
+    everything = maps.bounds(regions)
+    # A tour through a corner of the map: the frame is that tour's box, far smaller than all the regions'.
+    (s, w), _ = everything
+    tours = {"type": "FeatureCollection", "features": [_tour(1, [[w, s], [w + 0.05, s + 0.04], [w, s]])]}
+    assert maps.tour_frame(regions, tours) == [[s, w], [s + 0.04, w + 0.05]]
+    # Both options of a question share one frame: the box of both their tours.
+    other = {"type": "FeatureCollection", "features": [_tour(1, [[w, s], [w + 0.1, s + 0.01], [w, s]])]}
+    assert maps.tour_frame(regions, tours, other) == [[s, w], [s + 0.04, w + 0.1]]
+    # Tours that go nowhere (a robot that stays at its depot) fall back to the regions round them.
+    idle = {"type": "FeatureCollection", "features": [_tour(1, [[w, s], [w, s]])]}
+    assert maps.tour_frame(regions, idle) == everything
+    assert maps.tour_frame(regions, None) == everything
+
+
+def test_robot_lines_after_the_first_are_dashed_on_the_maps_and_the_printed_plan() -> None:
+    assert maps.robot_dash(1) is None
+    assert len({maps.robot_dash(k) for k in range(2, 2 + len(maps.ROBOT_DASHES))}) == len(maps.ROBOT_DASHES)
+    assert "6 4" not in maps.ROBOT_DASHES  # the pattern of a region where the plans differ
+    scen = G.demo(robots=2)
+    tours = solve(scen, np.ones(scen.n_features), solver="greedy").tours
+    fc = geo.tours_geojson(scen, tours)
+    script = maps.render(maps.Basemap(display_regions(scen), None), fc).script
+    assert script.count(f'"dashArray": "{maps.robot_dash(2)}"') == 1
+    svg = maps.static_svg(display_regions(scen), None, fc, [1.0] * scen.n_regions)
+    assert svg.count(f'stroke-dasharray="{maps.robot_dash(2)}"') == 1
