@@ -38,6 +38,7 @@ from .errors import AsciiJSONResponse, ServiceError, Unauthorized, error_body, h
 from .limits import BodyLimit
 from .ratelimit import RateLimited, RateLimiter
 from .services import Services
+from .services.views import to_minute
 from .startup import Startup
 
 log = logging.getLogger("tourpref")
@@ -118,6 +119,7 @@ def create_app(settings: Settings | None = None, *, background: bool = False) ->
     app.state.engine = engine
     app.state.rate_limiter = RateLimiter()  # per process: docs/app.md, "Rate limits"
     app.state.templates = Jinja2Templates(directory=str(ROOT / "templates"))  # autoescape on for .html
+    app.state.templates.env.filters["minute"] = to_minute  # timestamps as people read them
 
     # Starlette types every handler as taking Exception; it calls each only with the class it is registered for.
     app.add_exception_handler(RequestValidationError, validation_error)  # type: ignore[arg-type]

@@ -141,19 +141,25 @@ def _start_context(request: Request, **extra: Any) -> dict[str, Any]:
 
 @router.get("/", response_class=HTMLResponse)
 def start_page(request: Request, scenarios: ScenariosDep) -> HTMLResponse:
-    return _render(request, "start.html", **_start_context(request), placed=_placed(request, scenarios))
+    return _render(request, "start.html", **_start_context(request), **_uploaded(request, scenarios))
 
 
-def _placed(request: Request, scenarios: Scenarios) -> str | None:
-    """What placing the scenario just uploaded (``?scenario=``) in water did, in a sentence."""
+def _uploaded(request: Request, scenarios: Scenarios) -> dict[str, Any]:
+    """What the start page says of the scenario just uploaded (``?scenario=``): what was read from it, what
+    placing it in water did, and a warning of points on land; nothing for a built-in or another's upload."""
     scenario_id = request.query_params.get("scenario")
+    said: dict[str, Any] = {"uploaded": None, "placed": None, "land_warning": None}
     if not scenario_id:
-        return None
+        return said
     try:
         row = scenarios.scenario_row(scenario_id, _access(request))
     except ServiceError:
-        return None
-    return scenarios.placement(row)
+        return said
+    return {
+        "uploaded": scenarios.upload_summary(row),
+        "placed": scenarios.placement(row),
+        "land_warning": scenarios.land_warning(row),
+    }
 
 
 def _parse_budgets(text: str) -> list[float] | None:

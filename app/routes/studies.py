@@ -24,7 +24,15 @@ from ..services.studies import PLANS, STUDY_MEDIA_TYPES, Studies, study_summary
 from .api import _SESSION, _SESSION_OPS, RobotQuery, _errors, _links, bearer, rate_limited
 from .deps import StudiesDep, ViewsDep, services
 from .files import attachment
-from .pages import _admin_page, _admin_refusal, _error_headers, _render, _set_session_cookie, admin_context
+from .pages import (
+    _admin_page,
+    _admin_refusal,
+    _error_headers,
+    _parse_budgets,
+    _render,
+    _set_session_cookie,
+    admin_context,
+)
 from .public import public_base, unreachable_warning
 
 router = APIRouter(prefix="/api/v1", generate_unique_id_function=lambda route: route.name, tags=["studies"])
@@ -225,10 +233,19 @@ def create_study_form(
     questions: str = Form("10"),
     user_model: str = Form("noisy"),
     method: str = Form(""),
+    budget_km: str = Form(""),
 ) -> Response:
     if (refused := _not_admin(request)) is not None:
         return refused
-    form = {"scenario_id": scenario_id, "label": label, "robots": robots, "questions": questions}
+    form = {
+        "scenario_id": scenario_id,
+        "label": label,
+        "robots": robots,
+        "questions": questions,
+        "user_model": user_model,
+        "method": method,
+        "budget_km": budget_km,
+    }
     try:
         try:
             n_robots, n_questions = int(robots), int(questions)
@@ -242,6 +259,7 @@ def create_study_form(
             robots=n_robots,
             questions=n_questions,
             user_model=user_model,
+            budgets=_parse_budgets(budget_km),  # in km, as the start page takes them
             method=method or None,
         )
     except ServiceError as exc:

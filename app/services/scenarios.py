@@ -142,13 +142,17 @@ def placement_sentence(note: Mapping[str, Any]) -> str | None:
     if far:
         names = sorted({u["region"] for u in far})
         said.append(
-            f"{len(far)} observation points have no water route from the start and are never visited "
+            f"{len(far)} points to visit have no water route from the start and are never visited "
             f"({', '.join(names[:5])}{', ...' if len(names) > 5 else ''})"
         )
     if not said:
         return None
     text = "; ".join(said)
     return text[0].upper() + text[1:] + "."
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
 
 
 def land_url(scenario_id: str) -> str:
@@ -424,6 +428,51 @@ class Scenarios:
         if row.kind != "upload":
             return None
         return placement_sentence(self.scenario_info(row, note=True)["travel_note"])
+
+    def upload_summary(self, row: ScenarioRow) -> str | None:
+        """What was read from an upload or a drawing, in a sentence for the page it returns to: its regions,
+        points to visit, fleet and default budget, and how it travels. None for a built-in."""
+        if row.kind != "upload":
+            return None
+        info = self.scenario_info(row)
+        base = self.catalog.base(row)
+        fleet = (
+            "robots start and end at the depot"
+            if base.single_depot
+            else f"{_count(base.n_robots, 'robot')} with the start and end points the file gives (a session on it "
+            f"has {base.n_robots})"
+        )
+        how = f"travelling by water ({info['margin_m']:g} m off land)" if row.travel == "water" else "in straight lines"
+        return (
+            f"Read “{row.name}”: {_count(info['regions'], 'region')}, {_count(info['vertices'], 'point')} to visit; "
+            f"{fleet}, {info['default_budget_m'] / 1000:.0f} km per robot unless you give a budget (twice the "
+            f"distance to the furthest point), {how}. It is listed for this browser only; start a session on it below."
+        )
+
+    def land_warning(self, row: ScenarioRow) -> str | None:
+        """A warning when points to visit of an upload planned in straight lines lie on the land of its maps
+        (by water such points are moved to water or refused, :func:`placement_sentence`); None otherwise."""
+        if row.kind != "upload" or row.travel == "water":
+            return None
+        import shapely
+        from shapely.geometry import shape
+
+        geometry = self.land(row)
+        if not geometry or not geometry.get("coordinates", geometry.get("geometries")):
+            return None
+        base = self.catalog.base(row)
+        ground = shape(geometry)
+        shapely.prepare(ground)
+        on = shapely.contains_xy(ground, base.points[:, 0], base.points[:, 1])
+        if not on.any():
+            return None
+        names = sorted({base.regions[int(r)].name for r in base.point_region[on]})
+        listed_names = ", ".join(names[:4]) + (", ..." if len(names) > 4 else "")
+        return (
+            f"{int(on.sum())} of the {len(on)} points to visit lie on land ({listed_names}). The robots are planned "
+            "in straight lines, so they will be visited as they are; if the robots are boats, upload the map with "
+            "travel by water, which moves points near the shore to water and refuses those inland."
+        )
 
     def scenario_info(self, row: ScenarioRow, *, detail: bool = False, note: bool = False) -> dict[str, Any]:
         """What the scenario list shows of ``row`` (from the row alone) and, with ``detail``, the scenario's

@@ -12,10 +12,13 @@ dashboard the participants x regions heat map, the two group plans on maps and t
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from datetime import date
+from datetime import date, datetime
 from typing import Any
 
+import numpy as np
+
 from core import learning
+from core.scenario import Scenario
 
 from .. import geo, maps
 from ..models import QueryRow, SessionRow, StudyRow
@@ -25,6 +28,14 @@ from .results import Results
 from .scenarios import Scenarios
 from .sessions import Sessions
 from .studies import Studies
+
+
+def to_minute(value: str | datetime | None) -> str:
+    """A timestamp (a datetime or the API's ISO 8601 text) to the minute, in UTC: "2026-12-25 14:50 UTC"."""
+    if value is None:
+        return ""
+    t = value if isinstance(value, datetime) else datetime.fromisoformat(value.replace("Z", "+00:00"))
+    return t.strftime("%Y-%m-%d %H:%M") + " UTC"
 
 
 def robot_rows(lengths_m: Sequence[float], budgets_m: Sequence[float]) -> list[dict[str, Any]]:
@@ -89,6 +100,83 @@ def difference_sentence(visits_a: Sequence[Mapping[str, Any]], visits_b: Sequenc
     return f"Compared with plan A, plan B {listed}."
 
 
+def shared_stops(tours: Mapping[str, Any]) -> list[str]:
+    """Per pair of robots whose tours (:func:`app.geo.tours_geojson`) stop at the same points, in words:
+    "robot 2 repeats 29 of robot 1's 30 stops"."""
+    stops = {
+        int(f["properties"]["robot"]): set(f["properties"]["vertices"])
+        for f in tours["features"]
+        if f["properties"].get("kind") == "tour"
+    }
+    said = []
+    for i in sorted(stops):
+        for j in sorted(stops):
+            if j > i and (common := len(stops[i] & stops[j])):
+                said.append(f"robot {j} repeats {common} of robot {i}'s {len(stops[i])} stops")
+    return said
+
+
+def repeat_worth(scenario: Scenario, w: np.ndarray) -> tuple[float, float] | None:
+    """What a region's second and third visit add, against its first, under the weights ``w`` (region-major,
+    one per decay): ``sum_ij w_ij gamma_j^c / sum_ij w_ij`` for c = 1, 2, the regions counted by their weight
+    (:func:`core.features.gain_table`'s columns, summed). None when every weight is zero."""
+    table = np.asarray(w, dtype=float).reshape(scenario.n_regions, len(scenario.gammas))
+    g = np.asarray(scenario.gammas, dtype=float)
+    first = float(table.sum())
+    if first <= 0:
+        return None
+    return float((table @ g).sum() / first), float((table @ g**2).sum() / first)
+
+
+def repeat_sentence(
+    plans: Mapping[str, Mapping[str, Any]], visits: Mapping[str, Sequence[Mapping[str, Any]]], worth: Any, answered: int
+) -> str | None:
+    """One line on repeated visits, or None when no robot shares a stop and no region is visited twice.
+
+    ``plans``: each plan's tours by its name ("plan A", or "" for the result's single plan); ``visits`` its
+    visits per region; ``worth``: :func:`repeat_worth` of the person's learned weights (``answered`` answers
+    so far; before the first one it is the learner's starting guess)."""
+    shared = [
+        f"{name + ': ' if name else ''}{', '.join(pairs)}" for name, t in plans.items() if (pairs := shared_stops(t))
+    ]
+    again = any(int(v["visits"]) > 1 for vs in visits.values() for v in vs)
+    if not shared and not again:
+        return None
+    head = (
+        "; ".join(shared)[:1].upper() + "; ".join(shared)[1:] + " (each robot's stop is a visit of its own)."
+        if shared
+        else "Some regions are visited more than once."
+    )
+    if worth is None:
+        return head
+    second, third = worth
+    whose = "To you, from your answers so far," if answered else "Before your first answer TourPref assumes that"
+    return (
+        f"{head} {whose} a region's second visit is worth about {100 * second:.0f} % of its first, "
+        f"and a third about {100 * third:.0f} %."
+    )
+
+
+#: How each decay's share of a region's importance is named on the result page, by its gamma: what a repeat
+#: visit of the region is worth in that part.
+DECAY_WORDS = {
+    0.001: "only the first visit counts",
+    0.5: "each visit worth half the one before",
+    1.0: "every visit counts the same",
+}
+#: The colours of the decays' parts of an importance bar, darkest for the first decay (colour-blind safe blues
+#: of one hue, told apart by lightness).
+DECAY_COLOURS = ("#08306b", "#3a7dbf", "#a9cde9")
+
+
+def decay_words(gamma: float) -> str:
+    """The words for a decay: those of :data:`DECAY_WORDS`, else "visit k worth gamma^(k-1) of the first"."""
+    for g, words in DECAY_WORDS.items():
+        if abs(g - gamma) < 1e-9:
+            return words
+    return f"each visit worth {gamma:g} times the one before"
+
+
 class Views:
     """What the pages show, put together from the services that hold it."""
 
@@ -143,10 +231,17 @@ class Views:
             {"name": a["name"], "vertices": a["vertices"], "A": a["visits"], "B": b["visits"]}
             for a, b in zip(q.options["A"]["visits"], q.options["B"]["visits"], strict=True)
         ]
+        explain = repeat_sentence(
+            {f"plan {side}": q.options[side]["tours"] for side in ("A", "B")},
+            {side: q.options[side]["visits"] for side in ("A", "B")},
+            repeat_worth(self.sessions.scenario_of(sess), self.results.weights(sess)),
+            sess.answered,
+        )
         return {
             "options": options,
             "visits": visits,
             "differences": difference_sentence(q.options["A"]["visits"], q.options["B"]["visits"]),
+            "explain": explain,
         }
 
     def result_view(self, sess: SessionRow) -> dict[str, Any]:
@@ -160,21 +255,36 @@ class Views:
         by_region: dict[int, dict[float, float]] = {}
         for w in res["weights"]:
             by_region.setdefault(w["region_index"], {})[w["gamma"]] = w["weight"]
-        bars = sorted(
-            (
+        bars = []
+        for i, r in enumerate(res["importance"]):
+            weights = [by_region[i].get(g, 0.0) for g in gammas]
+            bars.append(
                 {
                     "name": r["region"],
                     "importance": r["importance"],
                     "share": (r["importance"] / top if top > 0 else 0),
                     "colour": maps.importance_colour(r["importance"], top),
-                    "decays": [by_region[i].get(g, 0.0) for g in gammas],
+                    "decays": weights,
+                    # each decay's part of the bar, as a share of the longest bar's length
+                    "parts": [
+                        {"share": (d / top if top > 0 else 0), "colour": DECAY_COLOURS[j % len(DECAY_COLOURS)]}
+                        for j, d in enumerate(weights)
+                    ],
                 }
-                for i, r in enumerate(res["importance"])
-            ),
-            key=lambda b: -b["importance"],
-        )
+            )
+        bars.sort(key=lambda b: -b["importance"])
+        decays = [
+            {"gamma": g, "words": decay_words(g), "colour": DECAY_COLOURS[j % len(DECAY_COLOURS)]}
+            for j, g in enumerate(gammas)
+        ]
         the_map = maps.render(self.scenarios.basemap(sess.scenario), res["tours"], importance=importance)
         robots = robot_rows(res["lengths_m"], res["budgets_m"])
+        explain = repeat_sentence(
+            {"": res["tours"]},
+            {"": res["visits"]},
+            repeat_worth(self.sessions.scenario_of(sess), self.results.weights(sess)),
+            sess.answered,
+        )
         tours = learning.LearnerState.from_dict(sess.state).tours()
         plan = [
             {**r, "stops": stops}
@@ -194,6 +304,8 @@ class Views:
             "result": res,
             "bars": bars,
             "gammas": gammas,
+            "decays": decays,
+            "explain": explain,
             "robots": robots,
             "map": the_map,
             "plan": plan,
