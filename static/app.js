@@ -1,5 +1,5 @@
-// TourPref pages: keys A/B/S, the busy indicator, the two question maps moving together, printing the plan,
-// and the depot picker of the upload form. No framework.
+// TourPref pages: keys A/B/S, the busy indicator, the two question maps moving together (and switched on a
+// narrow screen), printing the plan, and the depot picker of the upload form. No framework.
 (function () {
   "use strict";
   var busy = document.getElementById("busy");
@@ -45,6 +45,7 @@
       if (m && typeof m.setView === "function") maps.push(m);
     });
     if (maps.length < 2) return;
+    planToggle(maps);
     var following = false;
     maps.forEach(function (src) {
       src.on("move moveend zoomend", function () {
@@ -57,6 +58,24 @@
       });
     });
   });
+
+  // A narrow screen shows the question's two maps in one place, one at a time (static/app.css), switched by
+  // the Plan A / Plan B buttons. Both maps keep their size while hidden, so they stay at one frame.
+  function planToggle(maps) {
+    var pair = document.querySelector(".pair[data-sync-maps]");
+    var toggle = document.querySelector(".plan-toggle");
+    if (!pair || !toggle) return;
+    var buttons = toggle.querySelectorAll("button[data-show]");
+    function show(side) {
+      pair.dataset.show = side;
+      buttons.forEach(function (b) { b.setAttribute("aria-pressed", b.dataset.show === side ? "true" : "false"); });
+      maps.forEach(function (m) { m.invalidateSize({ animate: false }); });
+    }
+    buttons.forEach(function (b) { b.addEventListener("click", function () { show(b.dataset.show); }); });
+    pair.classList.add("toggled");
+    toggle.classList.add("ready");
+    show("A");
+  }
 
   // Upload form: preview the chosen regions and place the depot by clicking the map.
   var file = document.getElementById("upload-file");
@@ -92,6 +111,39 @@
         if (lon.value && lat.value && isFinite(+lon.value) && isFinite(+lat.value)) place(L.latLng(+lat.value, +lon.value));
       };
       reader.readAsText(f);
+    });
+  }
+
+  // The upload is sent without leaving the page, so a refused one keeps the chosen file, the preview and the
+  // depot: the server's message (the page it answers with) is shown in the form, and an accepted upload goes
+  // on to the start page that confirms it. Without fetch the form posts as usual.
+  var uploadForm = document.getElementById("upload-form");
+  if (uploadForm && window.fetch && window.FormData && window.DOMParser) {
+    uploadForm.addEventListener("submit", function (ev) {
+      ev.preventDefault();
+      var button = uploadForm.querySelector("button[type=submit]");
+      button.disabled = true;
+      function refused(text) {
+        var p = uploadForm.querySelector("[data-testid=upload-error]");
+        if (!p) {
+          p = document.createElement("p");
+          p.className = "error";
+          p.setAttribute("role", "alert");
+          p.dataset.testid = "upload-error";
+          uploadForm.insertBefore(p, uploadForm.querySelector(".grid"));
+        }
+        p.textContent = text;
+        button.disabled = false;
+      }
+      fetch(uploadForm.action, { method: "POST", body: new FormData(uploadForm), credentials: "same-origin" })
+        .then(function (r) {
+          if (r.ok && r.redirected) { window.location.assign(r.url); return null; }
+          return r.text().then(function (html) {
+            var said = new DOMParser().parseFromString(html, "text/html").querySelector("[data-testid=upload-error]");
+            refused(said ? said.textContent : "The upload was refused (HTTP " + r.status + ").");
+          });
+        })
+        .catch(function () { refused("The upload did not reach the server: check the connection and try again."); });
     });
   }
 })();

@@ -40,6 +40,7 @@ LONGEST_MODULES = (
     "tests/learning/test_posterior.py",
     "tests/reliability/test_security.py",
     "tests/app/test_accessibility.py",
+    "tests/app/test_layout_browser.py",
     "tests/test_benchmarks.py",
     "tests/app/test_services.py",
     "tests/reliability/test_postgres.py",

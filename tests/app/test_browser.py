@@ -208,19 +208,6 @@ def test_regions_where_the_plans_differ_are_highlighted_and_named(server: Server
 
 
 @pytest.mark.slow
-def test_phone_width_stacks_the_maps_and_keeps_them_usable(server: Server, chromium) -> None:
-    ctx = chromium.new_context(viewport={"width": 390, "height": 844}, is_mobile=True, has_touch=True)
-    page = ctx.new_page()
-    start_gbr(page, server.url)
-    page.wait_for_function("() => document.querySelectorAll('.leaflet-land-pane path').length >= 2")
-    boxes = [page.locator(".folium-map").nth(i).bounding_box() for i in range(2)]
-    assert all(b["width"] <= 390 and b["height"] >= 300 for b in boxes)
-    assert boxes[1]["y"] >= boxes[0]["y"] + boxes[0]["height"]  # one under the other
-    assert page.evaluate("() => document.documentElement.scrollWidth") <= 390  # nothing wider than the screen
-    ctx.close()
-
-
-@pytest.mark.slow
 def test_key_s_answers_about_the_same(server: Server, page) -> None:
     page.goto(server.url + "/")
     page.check("input[name=scenario_id][value=demo]")
@@ -235,5 +222,6 @@ def test_key_s_answers_about_the_same(server: Server, page) -> None:
     from playwright.sync_api import expect
 
     # waited for, not counted at once: the answers list can be parsed after the title shows
-    expect(page.locator("text=about the same (kept the current plan)")).to_have_count(2, timeout=30_000)
+    answers = page.locator("[data-testid=answers] li", has_text="about the same")
+    expect(answers).to_have_count(2, timeout=30_000)
     assert page.problems == []

@@ -16,7 +16,7 @@ import pytest
 from core.io import geojson as G
 from tests.inprocess import InProcessServer
 
-from .conftest import ADMIN_TOKEN, DEMO_FEATURES, DEMO_REGIONS, small_upload
+from .conftest import ADMIN_TOKEN, DEMO_FEATURES, DEMO_REGIONS, sea_upload, small_upload
 
 HOSTILE = '<script>alert("x")</script>${alert(1)}`'
 HOSTILE_LABEL = "<img src=x onerror=alert(2)>"
@@ -199,3 +199,108 @@ def test_admin_page(server: InProcessServer, tmp_path) -> None:
         assert r.status_code == 403 and "The admin page is switched off on this server" in r.text
     finally:
         disabled.stop()
+
+
+def _upload(c: httpx.Client, data: dict, **form: str) -> httpx.Response:
+    fields = {"depot_lon": str(data["depot"][0]), "depot_lat": str(data["depot"][1]), **form}
+    body = {k: v for k, v in data.items() if k != "depot"}
+    return c.post("/upload", data=fields, files={"file": ("regions.geojson", json.dumps(body), "application/geo+json")})
+
+
+def test_an_upload_is_confirmed_with_what_was_read_and_points_on_land_are_named(server: InProcessServer) -> None:
+    c = browser(server)
+    r = _upload(c, small_upload(name="Ingham"), name="Ingham sites", travel="air")
+    assert r.status_code == 303, r.text
+    html = c.get(r.headers["location"]).text
+    said = re.search(r'data-testid="uploaded">(.*?)</p>', html).group(1)
+    info = c.get(f"/api/v1/scenarios/{r.headers['location'].split('scenario=')[1]}").json()  # its owner's
+    assert said.startswith(f"Read “Ingham sites”: 4 regions, {info['vertices']} points to visit; ")
+    assert f"{info['default_budget_m'] / 1000:.0f} km per robot unless you give a budget" in said
+    assert "in straight lines" in said
+    # Two of the squares lie on the coast near Ingham: flown to in straight lines, they are named as on land.
+    warning = re.search(r'data-testid="land-warning">(.*?)</p>', html).group(1)
+    assert "lie on land (" in warning and "Ingham 0" in warning and "Buoy" not in warning
+    # By water the same page says so and warns of nothing (points on land are moved or refused instead).
+    r = _upload(c, sea_upload(), name="Green Island")
+    html = c.get(r.headers["location"]).text
+    assert "travelling by water (100 m off land)" in html and 'data-testid="land-warning"' not in html
+    # Another browser is told nothing about it.
+    assert 'data-testid="uploaded"' not in browser(server).get(r.headers["location"]).text
+
+
+def test_an_upload_far_inland_by_water_is_refused_naming_the_feature(server: InProcessServer) -> None:
+    """Regions in the middle of Australia, 1,800 km from Cairns, sailed to from Cairns harbour."""
+    before = server.get("/api/v1/scenarios").json()
+
+    def square(x: float, y: float) -> dict:
+        return {
+            "type": "Polygon",
+            "coordinates": [[[x, y], [x + 0.05, y], [x + 0.05, y + 0.05], [x, y + 0.05], [x, y]]],
+        }
+
+    inland = {
+        "type": "FeatureCollection",
+        "features": [
+            {"type": "Feature", "properties": {"name": "Uluru"}, "geometry": square(131.0, -25.35)},
+            {"type": "Feature", "properties": {"name": "Alice Springs"}, "geometry": square(133.87, -23.7)},
+        ],
+        "depot": [145.7806, -16.9211],
+    }
+    c = browser(server)
+    r = _upload(c, inland, name="Outback", travel="water")
+    assert r.status_code == 422
+    error = re.search(r'data-testid="upload-error">(.*?)</p>', r.text).group(1)
+    assert "feature 0 (&#39;Uluru&#39;)" in error and "is on land" in error and "travel &#39;air&#39;" in error
+    assert 'value="Outback"' in r.text and 'value="145.7806"' in r.text  # what was typed comes back
+    api = server.post("/api/v1/scenarios", json={**inland, "travel": "water"})
+    assert api.status_code == 422 and "feature 0 ('Uluru')" in api.json()["detail"]
+    assert server.get("/api/v1/scenarios").json() == before
+
+
+def test_pages_speak_of_points_to_visit_budgets_in_km_and_plain_answers(server: InProcessServer) -> None:
+    start_page = server.get("/").text
+    for jargon in ("paper budget", "observation points", "sometimes uncertain", "(deterministic)", "paper rule"):
+        assert jargon not in start_page
+    assert "points to visit" in start_page and "How far each robot may travel on its tour" in start_page
+    assert "Will you be sure of every answer?" in start_page and "one careless click misleads" in start_page
+    c = browser(server)
+    url = start(c, questions="2", robots="2")
+    question = c.get(url).text
+    assert "A visit is one robot stopping at one point of the region" in question
+    assert question.count('class="key-advice"') == 4  # the lead and the three buttons, hidden on touch screens
+    for choice in ("B", "same"):
+        c.post(url + "/answer", data={"query_id": current_form(c.get(url).text), "choice": choice})
+    result = c.get(url + "/result").text
+    answers = re.findall(r"<li>(Question \d: .*?)</li>", result)
+    assert [re.sub(r"\d{4}-\d\d-\d\d \d\d:\d\d UTC", "T", a) for a in answers] == [
+        "Question 1: you preferred plan B, at T",
+        "Question 2: about the same, at T",
+    ]
+    assert "took the new plan" not in result and "kept the current plan" not in result
+    # The importance bars are split by decay, as their caption says, with the decays named in words.
+    assert 'data-testid="decay-key"' in result and "each visit worth half the one before" in result
+    bar = re.search(r'<span class="bar" role="img".*?</span></span>', result, flags=re.S).group(0)
+    assert bar.count('class="part"') == len(G.demo().gammas)
+
+
+def test_the_study_form_takes_budgets_and_the_dashboard_names_its_participants(server: InProcessServer) -> None:
+    c = browser(server)
+    assert c.post("/admin/login", data={"token": ADMIN_TOKEN}).status_code == 303
+    form = {"scenario_id": "demo", "label": "Budgets", "robots": "2", "questions": "1", "user_model": "noisy"}
+    r = c.post("/admin/studies", data={**form, "budget_km": "far"})
+    assert r.status_code == 422 and "budget must be a number of km" in r.text and 'value="far"' in r.text
+    r = c.post("/admin/studies", data={**form, "budget_km": "150, 90"})
+    assert r.status_code == 303, r.text
+    study_id = r.headers["location"].rsplit("/", 1)[1]
+    assert server.client(ADMIN_TOKEN).get(f"/api/v1/studies/{study_id}").json()["budgets_m"] == [150000.0, 90000.0]
+    for body in ({"label": "Dr Reef"}, {}):
+        joined = server.post(f"/api/v1/studies/{study_id}/sessions", json=body).json()
+        with server.client(joined["token"]) as p:
+            q = p.get(f"/api/v1/sessions/{joined['id']}/query").json()
+            p.post(f"/api/v1/sessions/{joined['id']}/answers", json={"query_id": q["query_id"], "choice": "A"})
+    page = c.get(f"/admin/studies/{study_id}").text
+    assert re.findall(r'data-testid="participant-name">(.*?)</td>', page) == ["Dr Reef", "participant 2"]
+    assert "R<sub>p" not in page and "as well as a plan made for them alone" in page
+    # The shares come before the regions' columns, in view without scrolling the table sideways.
+    head = re.search(r"<thead>(.*?)</thead>", page[page.index('data-testid="heat-map"') :]).group(1)
+    assert head.index("Share of the consensus plan") < head.index('class="region"')

@@ -85,7 +85,7 @@ def test_the_form_answers_same_and_the_result_page_lists_it(server: InProcessSer
     r = c.post(url + "/answer", data={"query_id": current_form(page.text), "choice": "same"})
     assert r.status_code == 303
     assert "Question 2 of 2" in c.get(url).text
-    assert "about the same (kept the current plan)" in c.get(url + "/result").text
+    assert "Question 1: about the same, at " in c.get(url + "/result").text
     r = c.post(url + "/answer", data={"query_id": current_form(c.get(url).text), "choice": "tie"})
     assert r.status_code == 422 and "choice" in r.text
     assert "Question 2 of 2" in c.get(url).text
