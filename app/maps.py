@@ -350,8 +350,8 @@ def render(
                     tooltip=folium.Tooltip(js_html_text(props.get("name", "Depot"))),  # which robots start or end
                 ).add_to(m)
     # More room on the right where region names are shown beside their dots, so a name at the frame's edge
-    # is not cut off by it.
-    m.fit_bounds(frame, padding_top_left=(16, 16), padding_bottom_right=(96 if differs else 16, 16))
+    # is not cut off by it, and at the foot, where the scale and the attribution lie over the map.
+    m.fit_bounds(frame, padding_top_left=(16, 16), padding_bottom_right=(96 if differs else 16, 40))
     root = m.get_root()
     assert isinstance(root, folium.Figure)  # a Map is always placed in a Figure, which has html and script
     root.render()

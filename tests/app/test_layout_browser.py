@@ -25,8 +25,9 @@ SIZES: dict[str, tuple[dict[str, int], bool]] = {
     "phone": ({"width": 390, "height": 844}, True),
 }
 
-#: A page's map has drawn its regions and tours (Leaflet's SVG paths).
-MAP_DRAWN = ".folium-map.leaflet-container .leaflet-overlay-pane path"
+#: A page's map has drawn its regions and tours (Leaflet's SVG paths): one in view, since a region outside the
+#: frame is an empty path.
+MAP_DRAWN = ".folium-map.leaflet-container .leaflet-overlay-pane path >> visible=true"
 
 
 @dataclass

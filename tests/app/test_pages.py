@@ -299,7 +299,7 @@ def test_the_study_form_takes_budgets_and_the_dashboard_names_its_participants(s
             q = p.get(f"/api/v1/sessions/{joined['id']}/query").json()
             p.post(f"/api/v1/sessions/{joined['id']}/answers", json={"query_id": q["query_id"], "choice": "A"})
     page = c.get(f"/admin/studies/{study_id}").text
-    assert re.findall(r'data-testid="participant-name">(.*?)</td>', page) == ["Dr Reef", "participant 2"]
+    assert re.findall(r'data-testid="participant-name"[^>]*>(.*?)</td>', page) == ["Dr Reef", "participant 2"]
     assert "R<sub>p" not in page and "as well as a plan made for them alone" in page
     # The shares come before the regions' columns, in view without scrolling the table sideways.
     head = re.search(r"<thead>(.*?)</thead>", page[page.index('data-testid="heat-map"') :]).group(1)
