@@ -1,9 +1,11 @@
 """The docs' screenshots of the app's pages, taken in Debian's Chromium (headless, through Playwright, from the
 test extra) from a real server on a temporary SQLite file: ``scripts/screenshots [NAME ...] [--out docs/img]``.
 
-Each screenshot is a function registered in :data:`SHOTS` by name; it gets the running server and a fresh
-desktop-sized browser page, puts the app in the state it shows (through the pages, or the REST API as a script
-would) and leaves the browser on the page to capture. Add a page's screenshot by registering one more function.
+Each screenshot is a function registered in :data:`SHOTS` by name, with the screen it is taken on (a desktop, the
+whole page; or a phone, touch and all, its first screen: what a person sees before scrolling); it gets the running
+server and a fresh browser page of that size, puts the app in the state it shows (through the pages, or the REST
+API as a script would) and leaves the browser on the page to capture. Add a page's screenshot by registering one
+more function.
 :data:`CHROMIUM` and :data:`CHROMIUM_ARGS` are the browser the tests use too.
 """
 
@@ -12,6 +14,7 @@ from __future__ import annotations
 import argparse
 import tempfile
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -36,25 +39,49 @@ CHROMIUM_ARGS = [
     "--disable-sync",
 ]
 ADMIN_TOKEN = "screenshots-admin"
-#: A desktop screen (the docs' pictures): width, height.
-VIEWPORT = (1440, 1000)
-#: The maps are drawn: regions and tours, and the land (fetched after the page, clipped on a first view).
-MAP_DRAWN = ".folium-map.leaflet-container .leaflet-overlay-pane path"
+
+
+@dataclass(frozen=True)
+class Screen:
+    """Where a screenshot is taken: the viewport in CSS pixels, whether it is a phone (touch, a mobile browser,
+    twice the pixels) and whether the whole page is captured or only its first screen (a page with a bar fixed
+    at the foot of the screen, which a whole-page picture shows across the middle of the page)."""
+
+    width: int
+    height: int
+    phone: bool = False
+    whole_page: bool = True
+
+
+#: A desktop screen (the docs' pictures) and a phone's (the size of a common one, 390 x 844 CSS pixels).
+DESKTOP = Screen(1440, 1000)
+DESKTOP_FIRST_SCREEN = Screen(1440, 1000, whole_page=False)
+PHONE = Screen(390, 844, phone=True, whole_page=False)
+#: The desktop's width and height, as the tests' browser uses it.
+VIEWPORT = (DESKTOP.width, DESKTOP.height)
+#: The maps are drawn: regions and tours (a path in view: a region outside the frame is an empty one), and the
+#: land (fetched after the page, clipped on a first view).
+MAP_DRAWN = ".folium-map.leaflet-container .leaflet-overlay-pane path >> visible=true"
 LAND_DRAWN = ".folium-map.leaflet-container .leaflet-land-pane path"
 
 #: name -> function(server, page) that leaves the page showing what to capture.
 SHOTS: dict[str, Callable[[Server, Any], None]] = {}
+#: name -> the screen its picture is taken on.
+SCREENS: dict[str, Screen] = {}
 
 
-def shot(name: str) -> Callable[[Callable[[Server, Any], None]], Callable[[Server, Any], None]]:
+def shot(
+    name: str, screen: Screen = DESKTOP
+) -> Callable[[Callable[[Server, Any], None]], Callable[[Server, Any], None]]:
     def register(fn: Callable[[Server, Any], None]) -> Callable[[Server, Any], None]:
         SHOTS[name] = fn
+        SCREENS[name] = screen
         return fn
 
     return register
 
 
-@shot("question")
+@shot("question", DESKTOP_FIRST_SCREEN)
 def question_page(server: Server, page: Any) -> None:
     """The first question of a 5-question session on the 17 GBR zones with 2 robots."""
     page.goto(server.url + "/")
@@ -83,6 +110,18 @@ def result_page(server: Server, page: Any) -> None:
     page.wait_for_selector(LAND_DRAWN, timeout=120_000)
 
 
+@shot("question-phone", PHONE)
+def question_phone(server: Server, page: Any) -> None:
+    """The first question on a phone: plan A's map, the switch to plan B above it, the answers at the foot."""
+    question_page(server, page)
+
+
+@shot("result-phone", PHONE)
+def result_phone(server: Server, page: Any) -> None:
+    """The result on a phone, after the same answers as the desktop's."""
+    result_page(server, page)
+
+
 @shot("study-dashboard")
 def study_dashboard(server: Server, page: Any) -> None:
     """A study on the demo scenario that eight simulated scientists (one per user type) have answered."""
@@ -108,7 +147,8 @@ def study_dashboard(server: Server, page: Any) -> None:
 
 
 def take(names: list[str], out: Path) -> list[Path]:
-    """Take the named screenshots into ``out`` (``<name>.png``, the full page); their paths."""
+    """Take the named screenshots into ``out`` (``<name>.png``: the whole page or its first screen, as its
+    :class:`Screen` says); their paths."""
     from playwright.sync_api import sync_playwright
 
     if not CHROMIUM.is_file():
@@ -123,11 +163,17 @@ def take(names: list[str], out: Path) -> list[Path]:
                 browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
                 try:
                     for name in names:
-                        ctx = browser.new_context(viewport={"width": VIEWPORT[0], "height": VIEWPORT[1]})
+                        screen = SCREENS[name]
+                        ctx = browser.new_context(
+                            viewport={"width": screen.width, "height": screen.height},
+                            is_mobile=screen.phone,
+                            has_touch=screen.phone,
+                            device_scale_factor=2 if screen.phone else 1,
+                        )
                         page = ctx.new_page()
                         SHOTS[name](server, page)
                         path = out / f"{name}.png"
-                        page.screenshot(path=str(path), full_page=True)
+                        page.screenshot(path=str(path), full_page=screen.whole_page)
                         ctx.close()
                         done.append(path)
                 finally:
