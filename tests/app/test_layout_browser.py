@@ -138,6 +138,15 @@ def test_page_fits_the_screen_and_passes_axe(site: Site, open_page, name: str, s
     # window's width must be the screen's as well as the page no wider than the window.
     widths = tab.evaluate("() => [document.documentElement.scrollWidth, window.innerWidth]")
     assert widths[0] <= widths[1] == SIZES[size][0]["width"], f"{name} at {size}: {widths} px (page, window)"
+    if name == "study":
+        # Region names whole (wrapped, not cut) and, on a desktop, the shares in view without scrolling the table.
+        cut = tab.evaluate(
+            "() => [...document.querySelectorAll('th.region')].filter(th => th.scrollWidth > th.clientWidth).length"
+        )
+        assert cut == 0
+        if size == "desktop":
+            share = tab.locator("[data-testid=fair-share]").first.bounding_box()
+            assert share["x"] + share["width"] <= widths[1]
     assert axe_problems(tab) == []
     # The resume page answers 401 (the browser has no key), which the console reports; nothing else may fail.
     assert [p for p in tab.problems if not (name == "resume" and "401" in p)] == []
@@ -178,6 +187,12 @@ MAP_FRAMES = """() => [...document.querySelectorAll('.folium-map')].map(div => {
 })"""
 
 
+#: The names beside the regions where the plans differ that reach past their map's edge (and are cut off by it).
+NAMES_OUTSIDE = """() => [...document.querySelectorAll('.leaflet-tooltip.region-name')].filter(t => {
+    const r = t.getBoundingClientRect(), m = t.closest('.folium-map').getBoundingClientRect();
+    return r.left < m.left || r.right > m.right || r.top < m.top || r.bottom > m.bottom; }).map(t => t.textContent)"""
+
+
 @pytest.mark.slow
 def test_phone_shows_one_plan_at_a_time_at_one_frame_without_key_advice(site: Site, open_page) -> None:
     tab = open_page("phone", f"/s/{site.question[0]}")
@@ -192,6 +207,7 @@ def test_phone_shows_one_plan_at_a_time_at_one_frame_without_key_advice(site: Si
     frames = tab.evaluate(MAP_FRAMES)
     assert [f["visible"] for f in frames] == [False, True]
     assert frames[0]["centre"] == frames[1]["centre"] and frames[0]["zoom"] == frames[1]["zoom"]
+    assert tab.evaluate(NAMES_OUTSIDE) == []  # a phone's narrow map leaves the least room for them
     # A touch screen has no keys A, B and S: no advice about them is shown.
     shown = tab.evaluate("() => [...document.querySelectorAll('kbd, .key-advice')].filter(e => e.offsetParent)")
     assert shown == []
@@ -218,6 +234,7 @@ def test_desktop_maps_are_framed_on_the_tours_and_show_the_keys(site: Site, open
     )
     assert frames[0]["zoom"] > all_regions, (frames[0]["zoom"], all_regions)
     assert tab.locator("kbd").first.is_visible()  # a keyboard's keys are advised on a desktop
+    assert tab.evaluate(NAMES_OUTSIDE) == []
     # Two robots' lines are told apart where they overlap: every robot after the first is dashed.
     dashes = tab.evaluate(
         """() => { const map = window[document.querySelector('.folium-map').id], out = [];
