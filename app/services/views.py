@@ -284,6 +284,10 @@ class Views:
                         {"share": (d / top if top > 0 else 0), "colour": DECAY_COLOURS[j % len(DECAY_COLOURS)]}
                         for j, d in enumerate(weights)
                     ],
+                    # how sure the shipped learner is (None for the paper's learners, which keep no posterior)
+                    "low": r.get("share_low"),
+                    "high": r.get("share_high"),
+                    "answered": r.get("answered"),
                 }
             )
         bars.sort(key=lambda b: -b["importance"])

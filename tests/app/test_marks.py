@@ -20,7 +20,7 @@ from core.learning.state import Candidate, Context
 from tests.inprocess import InProcessServer
 
 from .conftest import ADMIN_TOKEN, DEMO_REGIONS, admin_export, small_upload
-from .test_api import local_scenario, new_session
+from .test_api import answer_all, local_scenario, new_session
 
 
 def db_rows(srv: InProcessServer, sql: str, *args: object) -> list[tuple]:
@@ -433,3 +433,16 @@ def test_the_result_says_how_sure_the_learner_is_of_each_region(module_app_serve
     assert traded and {r["region"] for r in res["importance"] if r["answered"]} == traded
     other, oc = new_session(srv, method="max-regret")
     assert {r["share_low"] for r in oc.get(f"/api/v1/sessions/{other['id']}/result").json()["importance"]} == {None}
+
+
+def test_the_result_page_shows_how_sure_the_learner_is(module_app_server) -> None:
+    """The result page of a session of the shipped learner puts each region's 90 % range after its value, calls
+    a region no answer has traded a guess, and says what the ranges mean."""
+    from .test_pages import browser, current_form, start
+
+    c = browser(module_app_server)
+    url = start(c, questions="1")
+    c.post(url + "/answer", data={"query_id": current_form(c.get(url).text), "choice": "B"})
+    page = c.get(url + "/result").text
+    assert page.count('data-testid="bar-sure"') == DEMO_REGIONS and 'data-testid="sure-note"' in page
+    assert "90 % sure:" in page
