@@ -20,7 +20,7 @@ from core.learning.state import Candidate, Context
 from tests.inprocess import InProcessServer
 
 from .conftest import ADMIN_TOKEN, DEMO_REGIONS, admin_export, small_upload
-from .test_api import answer_all, local_scenario, new_session
+from .test_api import local_scenario, new_session
 
 
 def db_rows(srv: InProcessServer, sql: str, *args: object) -> list[tuple]:
