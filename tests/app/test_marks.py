@@ -446,3 +446,22 @@ def test_the_result_page_shows_how_sure_the_learner_is(module_app_server) -> Non
     page = c.get(url + "/result").text
     assert page.count('data-testid="bar-sure"') == DEMO_REGIONS and 'data-testid="sure-note"' in page
     assert "90 % sure:" in page
+
+
+def test_the_question_page_names_the_regions_no_answer_has_traded(module_app_server) -> None:
+    """Before the first answer every region of the visits table is "no answer yet"; after an answer, exactly
+    the regions the answered question traded are not."""
+    import re
+
+    from .test_pages import browser, current_form, start
+
+    c = browser(module_app_server)
+    url = start(c, questions="3")
+    html = c.get(url).text
+    assert html.count('data-testid="unasked"') == DEMO_REGIONS
+    rows = re.findall(r'<tr class="(differs)?"><td>([^<]+)', html)
+    traded = {name.strip() for cls, name in rows if cls}
+    c.post(url + "/answer", data={"query_id": current_form(html), "choice": "B"})
+    html = c.get(url).text
+    unasked = {name.strip() for name in re.findall(r'<td>([^<]+) <span class="small" data-testid="unasked">', html)}
+    assert traded and len(unasked) == DEMO_REGIONS - len(traded) and not traded & unasked
