@@ -11,18 +11,35 @@ FastAPI's default 422 handler echoes the offending input, and Starlette encodes 
 escaping: an input holding a lone surrogate (``"\\ud800"`` is valid JSON) makes the *error response* raise
 ``UnicodeEncodeError``, a 500; one holding ``Infinity`` cannot be written as strict JSON. These responses
 escape everything outside ASCII, write non-finite numbers as strings and do not echo the input.
+
+A database that cannot be reached (restarting, failing over, out of connections) is a 503 with ``Retry-After``
+in the same shape, on pages as an HTML page (:func:`database_error`): the request did not complete, and the
+client may send it again. Any other database error stays a 500.
 """
 
 from __future__ import annotations
 
+import html
 import json
+import logging
 import math
 from typing import Any
 
 from fastapi import Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse, Response
+from fastapi.responses import HTMLResponse, JSONResponse, Response
+from sqlalchemy import exc as sa_exc
 from starlette.exceptions import HTTPException as StarletteHTTPException
+
+try:
+    import psycopg
+except ImportError:  # pragma: no cover - SQLite-only installs
+    psycopg = None  # type: ignore[assignment]
+
+log = logging.getLogger("tourpref")
+
+#: Seconds a client is asked to wait before it tries again while the database cannot be reached.
+DB_RETRY_AFTER_S = 2
 
 
 class ServiceError(Exception):
@@ -134,3 +151,55 @@ async def http_error(request: Request, exc: StarletteHTTPException) -> Response:
     if status < 400:
         return Response(status_code=status, headers=headers)
     return AsciiJSONResponse(error_body(detail), status_code=status, headers=headers)
+
+
+#: The exception classes :func:`database_error` is registered for (it answers 503 only for those that
+#: :func:`database_unavailable` says are the database being out of reach, and lets the rest be a 500).
+DATABASE_ERRORS: tuple[type[Exception], ...] = (sa_exc.DBAPIError, sa_exc.TimeoutError) + (
+    (psycopg.OperationalError, psycopg.InterfaceError) if psycopg is not None else ()
+)
+
+
+def database_unavailable(exc: BaseException) -> bool:
+    """Whether ``exc`` says the database is out of reach rather than that the request is at fault.
+
+    The pool's timeout (no connection free in time), a connection SQLAlchemy found dead and invalidated,
+    and psycopg's ``OperationalError`` (connection refused or lost, the server shutting down or starting up,
+    too many connections, a statement cancelled by the statement timeout) and ``InterfaceError`` (a closed
+    connection) are; an integrity or programming error, or any SQLite error, is not.
+    """
+    if isinstance(exc, sa_exc.TimeoutError):
+        return True
+    cause: BaseException | None = exc
+    if isinstance(exc, sa_exc.DBAPIError):
+        if exc.connection_invalidated:
+            return True
+        cause = exc.orig
+    return psycopg is not None and isinstance(cause, (psycopg.OperationalError, psycopg.InterfaceError))
+
+
+UNAVAILABLE_MESSAGE = (
+    f"TourPref cannot reach its database right now (it may be restarting); try again in {DB_RETRY_AFTER_S} s."
+)
+
+
+async def database_error(request: Request, exc: Exception) -> Response:
+    """503 with ``Retry-After`` when the database is out of reach (:func:`database_unavailable`): JSON in the
+    one error shape under ``/api/``, a page that reloads itself (a GET) elsewhere. Other errors are re-raised,
+    a 500 as before. A write that failed this way was rolled back (``app.db.transaction``), so nothing of it
+    is stored and nothing was acknowledged."""
+    if not database_unavailable(exc):
+        raise exc
+    log.warning("database unavailable (%s %s): %s", request.method, request.url.path, type(exc).__name__)
+    headers = {"Retry-After": str(DB_RETRY_AFTER_S), "Cache-Control": "no-store"}
+    if request.url.path.startswith("/api/"):
+        return AsciiJSONResponse(error_body(UNAVAILABLE_MESSAGE), status_code=503, headers=headers)
+    refresh = f'<meta http-equiv="refresh" content="{DB_RETRY_AFTER_S}">' if request.method == "GET" else ""
+    again = f"This page reloads itself in {DB_RETRY_AFTER_S} s." if refresh else "Go back and send it again."
+    page = (
+        f'<!doctype html><html lang="en"><head><meta charset="utf-8">{refresh}'
+        "<title>TourPref is briefly unavailable</title></head>"
+        f"<body><main><h1>TourPref is briefly unavailable</h1><p>{html.escape(UNAVAILABLE_MESSAGE)}</p>"
+        f"<p>{again}</p></main></body></html>"
+    )
+    return HTMLResponse(page, status_code=503, headers=headers)

@@ -33,8 +33,17 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 import core
 
 from .config import ROOT, Settings
-from .db import make_engine, make_sessionmaker
-from .errors import AsciiJSONResponse, ServiceError, Unauthorized, error_body, http_error, validation_error
+from .db import START_WAIT_S, make_engine, make_sessionmaker, until_reachable
+from .errors import (
+    DATABASE_ERRORS,
+    AsciiJSONResponse,
+    ServiceError,
+    Unauthorized,
+    database_error,
+    error_body,
+    http_error,
+    validation_error,
+)
 from .limits import BodyLimit
 from .ratelimit import RateLimited, RateLimiter
 from .services import Services
@@ -82,7 +91,9 @@ def create_app(settings: Settings | None = None, *, background: bool = False) ->
     "starting" (app/startup.py)."""
     settings = settings or Settings.from_env()
     settings.data_dir.mkdir(parents=True, exist_ok=True)
-    migrate(settings)
+    # A database restarting while a worker starts is waited for; uvicorn's supervisor stops every worker when
+    # one fails to start, so failing at once would turn a short outage into a server that stays down.
+    until_reachable(lambda: migrate(settings), START_WAIT_S, "migrating the database")
     engine = make_engine(settings.database_url)
     services = Services(settings, make_sessionmaker(engine))
     # Compile (or load) the planning and posterior kernels before the first request is let through, insert the
@@ -124,6 +135,8 @@ def create_app(settings: Settings | None = None, *, background: bool = False) ->
     # Starlette types every handler as taking Exception; it calls each only with the class it is registered for.
     app.add_exception_handler(RequestValidationError, validation_error)  # type: ignore[arg-type]
     app.add_exception_handler(StarletteHTTPException, http_error)  # type: ignore[arg-type]
+    for cls in DATABASE_ERRORS:  # the database out of reach: 503 + Retry-After (anything else stays a 500)
+        app.add_exception_handler(cls, database_error)
 
     @app.exception_handler(ServiceError)
     async def _service_error(_request: Request, exc: ServiceError) -> JSONResponse:
