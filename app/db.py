@@ -9,23 +9,50 @@ for it within the busy timeout (a read-then-write transaction could fail instead
 
 Any other SQLAlchemy URL (PostgreSQL: ``postgresql+psycopg://user:pw@host/db``) is used as given, except that
 ``postgresql://`` and ``postgres://`` get the installed psycopg driver (:func:`normalise_url`).
+
+On PostgreSQL a request never waits long for a database that is gone (:func:`postgres_connect_args`): a
+connection attempt gives up after :data:`PG_CONNECT_TIMEOUT_S`, a statement after :data:`PG_STATEMENT_TIMEOUT_MS`,
+TCP keepalives find a server that vanished mid-statement, and a request waits at most :data:`POOL_TIMEOUT_S` for
+a free connection. Each connection is pinged as it leaves the pool, and SQLAlchemy invalidates the pool's
+connections when one is found dead, so the pool recovers by itself once the database is back. Those failures
+answer 503 with ``Retry-After`` (:func:`app.errors.database_unavailable`).
 """
 
 from __future__ import annotations
 
+import logging
 import threading
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
+from typing import TypeVar
 
 from sqlalchemy import Engine, create_engine, event
-from sqlalchemy.engine import make_url
+from sqlalchemy.engine import URL, make_url
 from sqlalchemy.orm import Session, sessionmaker
 
-from .errors import BadInput
+from .errors import BadInput, database_unavailable
+
+log = logging.getLogger("tourpref")
+
+T = TypeVar("T")
 
 #: How long a SQLite writer waits for the lock before giving up, in milliseconds.
 SQLITE_BUSY_TIMEOUT_MS = 30_000
+
+#: PostgreSQL: seconds a new connection may take (an unreachable host fails in this time, not minutes).
+PG_CONNECT_TIMEOUT_S = 5
+
+#: PostgreSQL: longest statement, in milliseconds (the server cancels it; the request is a 503).
+PG_STATEMENT_TIMEOUT_MS = 20_000
+
+#: Seconds a request waits for a free connection from the pool before it is answered 503.
+POOL_TIMEOUT_S = 10.0
+
+#: Seconds a starting server waits for its database to answer before it gives up (a restart of the database
+#: while a worker starts is survived; a wrong address still stops the server with the connection error).
+START_WAIT_S = 15.0
 
 
 def unstorable_text(value: object) -> bool:
@@ -68,12 +95,30 @@ def normalise_url(url: str) -> str:
     return url
 
 
+def postgres_connect_args(parsed: URL) -> dict[str, object]:
+    """libpq settings that bound every wait on the server (see the module docstring); one the URL sets
+    itself (``?connect_timeout=``, ``?options=``, ...) is left as the URL says."""
+    defaults: dict[str, object] = {
+        "connect_timeout": PG_CONNECT_TIMEOUT_S,
+        "options": f"-c statement_timeout={PG_STATEMENT_TIMEOUT_MS}",
+        # A server gone without a word (a host or network failure) is noticed in about 11 s, not the kernel's
+        # two hours of keepalive or fifteen minutes of retransmissions.
+        "keepalives": 1,
+        "keepalives_idle": 5,
+        "keepalives_interval": 2,
+        "keepalives_count": 3,
+        "tcp_user_timeout": 15_000,
+    }
+    return {k: v for k, v in defaults.items() if k not in parsed.query}
+
+
 def make_engine(url: str) -> Engine:
     """An engine for ``url``; for SQLite the parent folder is created and the pragmas above are set."""
     url = normalise_url(url)
     parsed = make_url(url)
     if parsed.get_backend_name() != "sqlite":
-        engine = create_engine(url, pool_pre_ping=True)
+        extra = {"connect_args": postgres_connect_args(parsed)} if parsed.get_backend_name() == "postgresql" else {}
+        engine = create_engine(url, pool_pre_ping=True, pool_timeout=POOL_TIMEOUT_S, **extra)
         event.listen(engine, "before_cursor_execute", _reject_unstorable_text)
         return engine
     if parsed.database and parsed.database != ":memory:":
@@ -119,3 +164,19 @@ def transaction(factory: sessionmaker[Session]) -> Iterator[Session]:
         with factory() as db:
             with db.begin():
                 yield db
+
+
+def until_reachable(fn: Callable[[], T], seconds: float | None, what: str) -> T:
+    """``fn()``, called again every couple of seconds while it fails because the database is out of reach
+    (:func:`app.errors.database_unavailable`), for at most ``seconds`` (None: until it is back); then its
+    last error is raised. Any other error is raised at once."""
+    deadline = None if seconds is None else time.monotonic() + seconds
+    while True:
+        try:
+            return fn()
+        except Exception as exc:
+            if not database_unavailable(exc) or (deadline is not None and time.monotonic() >= deadline):
+                raise
+            log.warning("%s: the database is unreachable (%s); trying again", what, type(exc).__name__)
+            print(f"TourPref: {what}: waiting for the database ({exc.__class__.__name__})", flush=True)
+            time.sleep(2.0)

@@ -91,8 +91,8 @@ def create_app(settings: Settings | None = None, *, background: bool = False) ->
     "starting" (app/startup.py)."""
     settings = settings or Settings.from_env()
     settings.data_dir.mkdir(parents=True, exist_ok=True)
-    # A database restarting while a worker starts is waited for; uvicorn's supervisor stops every worker when
-    # one fails to start, so failing at once would turn a short outage into a server that stays down.
+    # A database restarting while a worker starts is waited for, briefly: failing at once, a single process
+    # would exit for good and a supervised worker would be started again and again, a traceback each time.
     until_reachable(lambda: migrate(settings), START_WAIT_S, "migrating the database")
     engine = make_engine(settings.database_url)
     services = Services(settings, make_sessionmaker(engine))

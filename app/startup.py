@@ -23,6 +23,7 @@ from fastapi.responses import HTMLResponse, Response
 
 import core
 
+from .db import START_WAIT_S, until_reachable
 from .errors import AsciiJSONResponse, error_body
 from .services import Services
 
@@ -65,7 +66,13 @@ class Startup:
         try:
             # Compiles on every core when this process is the first (the others wait and load the cache).
             core.warm_up(core.warm_processes() if background else 1, _progress if background else None)
-            self._services.scenarios.ensure_builtins()
+            # The database may go away after the migration: wait for it (in the background for as long as it
+            # takes, the port answering "starting"), rather than stay failed once it is back.
+            until_reachable(
+                self._services.scenarios.ensure_builtins,
+                None if background else START_WAIT_S,
+                "inserting the built-in scenarios",
+            )
             self._services.prefetch.warm()
             if self._delay:
                 time.sleep(self._delay)  # TOURPREF_READY_DELAY: tests hold the "starting" window open

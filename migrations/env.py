@@ -31,6 +31,8 @@ def run_migrations_online() -> None:
             context.configure(connection=connection, target_metadata=target_metadata, render_as_batch=True)
             with context.begin_transaction():
                 if connection.dialect.name == "postgresql":
+                    # A migration (and the wait for another worker's) may take longer than a request's statement.
+                    connection.exec_driver_sql("SET LOCAL statement_timeout = 0")
                     # several workers may start at once: one migrates, the others wait (released at commit)
                     connection.exec_driver_sql("SELECT pg_advisory_xact_lock(7201604)")
                 context.run_migrations()
