@@ -13,7 +13,9 @@ stored exactly once and nothing else is, and that every session's learned weight
 answers through ``core`` alone (``core.learning`` start / propose / record with the session's method, seed
 and solver, on the scenario rebuilt from ``GET /api/v1/scenarios/{id}``).
 
-``run_load`` and ``verify`` are also what ``tests/reliability/test_load.py`` runs (10 users x 5 questions).
+``run_load`` and ``verify`` are also what ``tests/reliability/test_load.py`` runs (10 users x 5 questions), and,
+with ``retry_unavailable`` (a user waits ``Retry-After`` and sends a 503'd request again, as a client should
+while the database restarts), ``tests/reliability/test_outage.py``; every response is in ``UserRun.calls``.
 Traffic goes to 127.0.0.1 only unless ``--url`` names another server.
 
 With ``--start-window S`` the users start at times spread uniformly over ``S`` seconds, and with ``--think S``
@@ -32,6 +34,7 @@ import tempfile
 import threading
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,6 +51,18 @@ from core.arguments import nonneg_float, positive_int
 LIMITS_OFF = {"TOURPREF_RATE_SESSIONS": "off", "TOURPREF_RATE_SCENARIOS": "off"}
 
 
+@dataclass(frozen=True)
+class Call:
+    """One response a user got: when its request was sent (``time.monotonic``), how long it took, its status
+    and its ``Retry-After`` header (None without one)."""
+
+    kind: str
+    sent: float
+    seconds: float
+    status: int
+    retry_after: str | None
+
+
 @dataclass
 class UserRun:
     """What one simulated user saw and did."""
@@ -58,9 +73,13 @@ class UserRun:
     answered: list[tuple[dict[str, Any], str]] = field(default_factory=list)
     final: dict[str, Any] | None = None  # the session's GET .../result at the end
     latencies: dict[str, list[float]] = field(
-        default_factory=lambda: {"create": [], "first": [], "query": [], "answer": []}
+        default_factory=lambda: {"create": [], "first": [], "query": [], "answer": [], "result": []}
     )
     statuses: Counter = field(default_factory=Counter)
+    calls: list[Call] = field(default_factory=list)
+    #: Answers refused with a 503 that the database had stored all the same (the commit went through, its
+    #: acknowledgement did not: the retry found the question answered); they are in ``answered`` too.
+    stored_unacknowledged: int = 0
     error: str | None = None
 
 
@@ -70,6 +89,8 @@ class LoadReport:
     questions: int
     wall_s: float
     runs: list[UserRun]
+    #: The users sent 503s (with Retry-After) again: those are then not counted as server errors.
+    retry_unavailable: bool = False
 
     @property
     def statuses(self) -> Counter:
@@ -80,7 +101,9 @@ class LoadReport:
 
     @property
     def server_errors(self) -> int:
-        return sum(n for code, n in self.statuses.items() if code >= 500)
+        return sum(
+            n for code, n in self.statuses.items() if code >= 500 and not (code == 503 and self.retry_unavailable)
+        )
 
     @property
     def answers(self) -> int:
@@ -129,17 +152,28 @@ def _user(
     barrier: threading.Barrier | None,
     start_after: float = 0.0,
     think: float = 0.0,
+    retry_unavailable: bool = False,
 ) -> None:
     """One simulated scientist, start to finish (the thread body): starts ``start_after`` seconds after the
-    others are ready and thinks ``think`` seconds (0.5-1.5 times, uniformly) before each answer."""
+    others are ready and thinks ``think`` seconds (0.5-1.5 times, uniformly) before each answer; with
+    ``retry_unavailable`` a 503 with ``Retry-After`` is sent again after that many seconds."""
     with httpx.Client(base_url=base_url, timeout=timeout) as http:
+        refused = False  # the last call() met a 503 before its final response
 
         def call(kind: str, method: str, path: str, body: Any = None) -> httpx.Response:
-            t0 = time.perf_counter()
-            r = http.request(method, path, json=body)
-            run.latencies[kind].append(time.perf_counter() - t0)
-            run.statuses[r.status_code] += 1
-            return r
+            nonlocal refused
+            refused = False
+            while True:
+                sent, t0 = time.monotonic(), time.perf_counter()
+                r = http.request(method, path, json=body)
+                run.latencies[kind].append(time.perf_counter() - t0)
+                run.statuses[r.status_code] += 1
+                wait = r.headers.get("Retry-After")
+                run.calls.append(Call(kind, sent, time.perf_counter() - t0, r.status_code, wait))
+                if not (retry_unavailable and r.status_code == 503 and wait is not None):
+                    return r
+                refused = True
+                time.sleep(float(wait))
 
         try:
             detail = http.get(f"/api/v1/scenarios/{scenario_id}").json()
@@ -191,13 +225,21 @@ def _user(
                 r = call(
                     "answer", "POST", f"/api/v1/sessions/{sid}/answers", {"query_id": q["query_id"], "choice": choice}
                 )
-                if r.status_code != 201:
+                if r.status_code == 409 and refused and _moved_past(call, sid, q):
+                    run.stored_unacknowledged += 1  # stored by the refused try (see UserRun)
+                elif r.status_code != 201:
                     run.error = f"POST answers: {r.status_code} {r.text[:200]}"
                     return
                 run.answered.append((q, choice))
-            run.final = http.get(f"/api/v1/sessions/{sid}/result").json()
+            run.final = call("result", "GET", f"/api/v1/sessions/{sid}/result").json()
         except Exception as exc:  # noqa: BLE001 (reported, never swallowed: verify() fails on it)
             run.error = f"{type(exc).__name__}: {exc}"
+
+
+def _moved_past(call: Callable[..., httpx.Response], sid: str, q: dict[str, Any]) -> bool:
+    """Whether the session has gone past question ``q``: an answer to it refused with a 503 was stored."""
+    r = call("query", "GET", f"/api/v1/sessions/{sid}/query")
+    return r.status_code == 200 and (r.json()["done"] or r.json()["question"] > q["question"])
 
 
 def run_load(
@@ -213,9 +255,11 @@ def run_load(
     timeout: float = 120.0,
     start_window: float = 0.0,
     think: float = 0.0,
+    retry_unavailable: bool = False,
 ) -> LoadReport:
     """``users_n`` simulated users answering ``questions`` questions each, all in parallel, starting within
-    ``start_window`` seconds and thinking ``think`` seconds a question (see the module docstring)."""
+    ``start_window`` seconds and thinking ``think`` seconds a question (see the module docstring); with
+    ``retry_unavailable`` they send a request refused with 503 again after its ``Retry-After``."""
     runs = [UserRun(i) for i in range(users_n)]
     starts = np.random.default_rng([seed, 0x57A7]).uniform(0.0, start_window, users_n) if start_window > 0 else None
     barrier = threading.Barrier(users_n + 1)
@@ -235,6 +279,7 @@ def run_load(
                 barrier,
                 0.0 if starts is None else float(starts[run.index]),
                 think,
+                retry_unavailable,
             ),
             daemon=True,
         )
@@ -246,7 +291,7 @@ def run_load(
     t0 = time.perf_counter()
     for t in threads:
         t.join()
-    return LoadReport(users_n, questions, time.perf_counter() - t0, runs)
+    return LoadReport(users_n, questions, time.perf_counter() - t0, runs, retry_unavailable)
 
 
 def replay(detail: dict[str, Any], run: UserRun) -> tuple[learning.LearnerState, bool]:

@@ -47,11 +47,20 @@ class PostgresServer:
 
     def start(self) -> PostgresServer:
         self._cmd(str(self.bin_dir / "initdb"), "-D", str(self.data), "-A", "trust", "-U", "tourpref", "-E", "UTF8")
+        self.resume()
+        return self
+
+    def resume(self) -> None:
+        """Start the server on its data folder and port (again, after :meth:`halt`), once it accepts connections."""
         opts = f"-p {self.port} -h 127.0.0.1 -k {self.root} -c fsync=off -c max_connections=200"
         self._cmd(
             str(self.bin_dir / "pg_ctl"), "-D", str(self.data), "-o", opts, "-l", str(self.root / "log"), "-w", "start"
         )
-        return self
+
+    def halt(self) -> None:
+        """Stop the server as an operator's restart does (``-m fast``: sessions are cut, transactions rolled
+        back), keeping its data for :meth:`resume`."""
+        self._cmd(str(self.bin_dir / "pg_ctl"), "-D", str(self.data), "-m", "fast", "-w", "stop")
 
     def stop(self) -> None:
         try:
