@@ -218,15 +218,20 @@ class Loop:
         new_state = learning.record(scen, state, learning.Query.from_dict(dict(q.payload)), pick).to_dict()
         answered = sess.answered + 1
         status = "done" if answered >= sess.questions else "active"
+        values = {
+            "revision": q.revision + 1,
+            "answered": answered,
+            "state": new_state,
+            "status": status,
+            "updated_at": utcnow(),
+        }
         try:
             with transaction(self.factory) as db:
                 # The compare-and-set comes first: it takes the write lock and decides who wins a race.
                 res = db.execute(
                     update(SessionRow)
                     .where(SessionRow.id == sess.id, SessionRow.revision == q.revision)
-                    .values(
-                        revision=q.revision + 1, answered=answered, state=new_state, status=status, updated_at=utcnow()
-                    )
+                    .values(**values)
                 )
                 if cast(CursorResult, res).rowcount != 1:
                     raise Conflict(f"query_id {query_id!r} is not the current question (already answered)")
@@ -242,7 +247,11 @@ class Loop:
                 )
         except IntegrityError:
             raise Conflict(f"query_id {query_id!r} was already answered") from None
-        return self.sessions.load(sess.id)
+        # The row as just committed, without reading it back: a database lost after the commit would make a
+        # stored answer look refused (503) to the person who gave it.
+        for name, value in values.items():
+            setattr(sess, name, value)
+        return sess
 
     def mark(self, sess: SessionRow, region: int, what: str | None) -> SessionRow:
         """Mark region ``region`` (its index in the scenario's regions) ``what`` (``learning.MATTERS`` or
