@@ -44,6 +44,7 @@ LONGEST_MODULES = (
     "tests/test_benchmarks.py",
     "tests/app/test_services.py",
     "tests/reliability/test_postgres.py",
+    "tests/reliability/test_outage.py",
     "tests/reliability/test_backup.py",
     "tests/app/test_api.py",
     "tests/learning/test_bayes.py",

@@ -3,14 +3,13 @@ restart) and started again on the same data folder and port, under two uvicorn w
 
 Every acknowledged answer is kept exactly once and nothing is half-written; while the database is away each
 request is answered at once with 503 and ``Retry-After`` in the one error shape (pages too), never a 500 and
-never a hang; service is back within seconds of the database. The PostgreSQL server is this test's own (it
+never a hang; service is back within seconds of the database, and a server started while it is away waits
+for it and then serves (as a worker uvicorn starts again would). The PostgreSQL server is this test's own (it
 is stopped midway), not the session's shared one.
 """
 
 from __future__ import annotations
 
-import os
-import signal
 import threading
 import time
 from dataclasses import dataclass
@@ -36,7 +35,7 @@ OUTAGE_S = 3.0
 #: The issue's bounds: no request waits longer than this, and service is back this soon after the database.
 LONGEST_REQUEST_S = 30.0
 RECOVERY_S = 5.0
-#: What a worker starting without its database prints (app.db.until_reachable).
+#: What a server starting without its database prints (app.db.until_reachable).
 WAITING = "migrating the database: waiting for the database"
 
 
@@ -55,11 +54,14 @@ def test_a_database_restart_mid_session_keeps_every_acknowledged_answer(tmp_path
         # they add seconds of start-up on two cores.
         env = {"TOURPREF_DATABASE_URL": backend.url, "TOURPREF_PREFETCH": "0", **LIMITS_OFF}
         srv = Server(tmp_path, env, workers=2)
+        (tmp_path / "late").mkdir()
+        late = Server(tmp_path / "late", env)
         try:
             srv.start(timeout=120)
-            outage = restart_database_under_load(srv, pg, backend)
+            outage = restart_database_under_load(srv, late, pg, backend)
         finally:
             srv.stop()
+            late.stop()
         check(outage, backend)
     finally:
         backend.dispose()
@@ -77,8 +79,9 @@ class Outage:
     page: httpx.Response
 
 
-def restart_database_under_load(srv: Server, pg: PostgresServer, backend: Backend) -> Outage:
-    """Users answering; the database stopped once each is mid-session, started again :data:`OUTAGE_S` later."""
+def restart_database_under_load(srv: Server, late: Server, pg: PostgresServer, backend: Backend) -> Outage:
+    """Users answering; the database stopped once each is mid-session, started again :data:`OUTAGE_S` later
+    (and once ``late``, a server started meanwhile, has found it away)."""
     detail = httpx.get(srv.url + "/api/v1/scenarios/demo", timeout=30).json()
     reports: list[LoadReport] = []
     users = threading.Thread(
@@ -97,24 +100,20 @@ def restart_database_under_load(srv: Server, pg: PostgresServer, backend: Backen
     down = time.monotonic()
     api = httpx.get(srv.url + "/api/v1/scenarios/demo", timeout=LONGEST_REQUEST_S)
     page = httpx.get(srv.url + "/", timeout=LONGEST_REQUEST_S)
-    # A worker that dies now is started again by uvicorn while the database is away: it must wait for it
-    # (uvicorn stops every worker when a new one fails to start).
-    workers = worker_pids(srv)
-    assert len(workers) == 2, workers
-    os.kill(workers[0], signal.SIGKILL)
-    # Down for OUTAGE_S, and until the new worker has found the database away (it takes seconds to import).
-    while time.monotonic() - down < OUTAGE_S or WAITING not in srv.log.read_text():
-        assert time.monotonic() - down < 60, "the restarted worker never tried the database"
+    # A server (or a worker uvicorn starts again) starting now waits for the database, then serves.
+    starting = threading.Thread(target=late.start, kwargs={"timeout": 120}, daemon=True)
+    starting.start()
+    while time.monotonic() - down < OUTAGE_S or not (late.log.exists() and WAITING in late.log.read_text()):
+        assert time.monotonic() - down < 60 and starting.is_alive(), "the late server never tried the database"
         time.sleep(0.1)
     pg.resume()
     up = time.monotonic()
     back = first_success(srv.url + "/api/v1/scenarios", up + RECOVERY_S + 5)
     users.join(timeout=180)
     assert not users.is_alive(), "the users did not finish"
-    # The worker started during the outage is serving beside the other one.
-    assert srv.proc is not None and srv.proc.poll() is None, srv.log.read_text()
-    now = worker_pids(srv)
-    assert len(now) == 2 and workers[0] not in now and workers[1] in now, (workers, now)
+    starting.join(timeout=120)
+    assert late.proc is not None and late.proc.poll() is None, late.log.read_text()
+    assert httpx.get(late.url + "/api/v1/scenarios", timeout=30).status_code == 200
     return Outage(reports[0], detail, down, up, back, api, page)
 
 
@@ -150,16 +149,10 @@ def check(o: Outage, backend: Backend) -> None:
     print(
         f"outage {o.up - o.down:.1f} s: {len(refused)} responses 503, "
         f"{sum(o.down <= c.sent <= o.up for c in calls)} user requests sent meanwhile, "
-        f"longest request {longest:.2f} s, first success {o.back - o.up:.2f} s after the database was back, "
+        f"longest request {longest:.2f} s, first success {o.back - o.up:.2f} s after the database was back "
+        f"(a user's: {min(c.sent + c.seconds for c in calls if c.sent >= o.up and c.status < 300) - o.up:.2f} s), "
         f"{sum(r.stored_unacknowledged for r in o.report.runs)} answers stored though refused"
     )
-
-
-def worker_pids(srv: Server) -> list[int]:
-    """The uvicorn worker processes under the server's supervisor (multiprocessing's spawned children)."""
-    assert srv.proc is not None
-    kids = [int(x) for x in Path(f"/proc/{srv.proc.pid}/task/{srv.proc.pid}/children").read_text().split()]
-    return [k for k in kids if b"spawn_main" in Path(f"/proc/{k}/cmdline").read_bytes()]
 
 
 def first_success(url: str, deadline: float) -> float:
