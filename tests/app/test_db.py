@@ -224,3 +224,70 @@ def test_the_marks_migration_keeps_every_question_and_answer_and_goes_back(tmp_p
     with engine.connect() as conn:
         assert "marks" not in {r[0] for r in conn.execute(text("select name from sqlite_master where type='table'"))}
     engine.dispose()
+
+
+def test_postgresql_engines_bound_every_wait_and_keep_what_the_url_says(postgres) -> None:
+    """The statement timeout reaches the server and the pool waits a bounded time; a URL's own setting wins."""
+    from app.db import PG_STATEMENT_TIMEOUT_MS, POOL_TIMEOUT_S
+
+    url = postgres.url()
+    engine = make_engine(url)
+    own = make_engine(url + "?options=-c%20statement_timeout%3D1234")
+    try:
+        with engine.connect() as conn:
+            assert conn.execute(text("SHOW statement_timeout")).scalar() == f"{PG_STATEMENT_TIMEOUT_MS // 1000}s"
+        with own.connect() as conn:
+            assert conn.execute(text("SHOW statement_timeout")).scalar() == "1234ms"
+        assert engine.pool.timeout() == POOL_TIMEOUT_S  # type: ignore[attr-defined]  # QueuePool's
+    finally:
+        engine.dispose()
+        own.dispose()
+
+
+def test_an_unreachable_database_is_told_apart_from_a_bad_request(postgres, tmp_path) -> None:
+    """Real failures on a real server: refused, cut off by the server, cancelled by the statement timeout and
+    the pool's timeout are the database out of reach (a 503); a constraint or a missing table is not (a 500).
+    A connection the server cut is replaced at the next checkout: the pool recovers by itself."""
+    import pytest
+    import sqlalchemy as sa
+    from sqlalchemy.exc import DBAPIError
+
+    from app.errors import database_unavailable
+    from tools.local_server import free_port
+
+    def error_of(engine: sa.Engine, *sql: str) -> BaseException:
+        with pytest.raises((DBAPIError, sa.exc.TimeoutError)) as info:
+            with engine.connect() as conn:
+                for s in sql:
+                    conn.execute(text(s))
+        return info.value
+
+    gone = make_engine(f"postgresql://tourpref@127.0.0.1:{free_port()}/nothing")
+    assert database_unavailable(error_of(gone))
+    engine = make_engine(postgres.url())
+    try:
+        assert database_unavailable(error_of(engine, "SET statement_timeout = 50", "SELECT pg_sleep(2)"))
+        assert not database_unavailable(error_of(engine, "SELECT * FROM no_such_table"))
+        assert not database_unavailable(
+            error_of(engine, "CREATE TEMP TABLE t (x int PRIMARY KEY)", "INSERT INTO t VALUES (1), (1)")
+        )
+        with engine.connect() as victim:
+            pid = victim.execute(text("SELECT pg_backend_pid()")).scalar()
+            with engine.connect() as other:
+                other.execute(text("SELECT pg_terminate_backend(:p)"), {"p": pid})
+            with pytest.raises(DBAPIError) as cut:
+                victim.execute(text("SELECT 1"))
+        assert cut.value.connection_invalidated and database_unavailable(cut.value)
+        with engine.connect() as conn:
+            assert conn.execute(text("SELECT 1")).scalar() == 1
+    finally:
+        engine.dispose()
+    small = sa.create_engine(postgres.url(), pool_size=1, max_overflow=0, pool_timeout=0.1)
+    try:
+        with small.connect():
+            assert database_unavailable(error_of(small))
+    finally:
+        small.dispose()
+    sqlite = make_engine(f"sqlite:///{tmp_path / 'x.sqlite3'}")
+    assert not database_unavailable(error_of(sqlite, "SELECT * FROM no_such_table"))
+    sqlite.dispose()
