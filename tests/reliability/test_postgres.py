@@ -12,8 +12,10 @@ from __future__ import annotations
 import httpx
 import pytest
 import sqlalchemy as sa
+from alembic.config import Config
+from alembic.script import ScriptDirectory
 
-from app.config import Settings
+from app.config import ROOT, Settings
 from app.main import migrate
 from tests.inprocess import InProcessServer
 from tests.threads import run_in_threads
@@ -61,7 +63,8 @@ def test_plain_postgresql_urls_use_the_installed_driver(postgres, tmp_path) -> N
     try:
         with engine.connect() as conn:
             assert conn.execute(sa.text("SELECT count(*) FROM sessions")).scalar() == 2
-            assert conn.execute(sa.text("SELECT version_num FROM alembic_version")).scalar() == "0007"
+            head = ScriptDirectory.from_config(Config(str(ROOT / "alembic.ini"))).get_current_head()
+            assert conn.execute(sa.text("SELECT version_num FROM alembic_version")).scalar() == head
     finally:
         engine.dispose()
 
