@@ -189,9 +189,9 @@ def test_land_is_drawn_under_both_maps_and_the_maps_move_together(server: Server
 @pytest.mark.slow
 def test_regions_where_the_plans_differ_are_highlighted_and_named(server: Server, page) -> None:
     start_gbr(page, server.url)
-    differing = page.locator("table.visits tr.differs td:first-child").all_inner_texts()
+    differing = page.locator("table.visits tr.differs td:first-child .region-name").all_inner_texts()
     sentence = page.inner_text("[data-testid=differences]")
-    names = page.locator("table.visits tbody td:first-child").all_inner_texts()
+    names = page.locator("table.visits tbody td:first-child .region-name").all_inner_texts()
     if differing:
         assert sentence.startswith("Compared with plan A, plan B ")
         named = [n for n in names if n in sentence]

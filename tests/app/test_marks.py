@@ -459,9 +459,11 @@ def test_the_question_page_names_the_regions_no_answer_has_traded(module_app_ser
     url = start(c, questions="3")
     html = c.get(url).text
     assert html.count('data-testid="unasked"') == DEMO_REGIONS
-    rows = re.findall(r'<tr class="(differs)?"><td>([^<]+)', html)
+    rows = re.findall(r'<tr class="(differs)?"><td><span class="region-name">([^<]+)', html)
     traded = {name.strip() for cls, name in rows if cls}
     c.post(url + "/answer", data={"query_id": current_form(html), "choice": "B"})
     html = c.get(url).text
-    unasked = {name.strip() for name in re.findall(r'<td>([^<]+) <span class="small" data-testid="unasked">', html)}
+    unasked = set(
+        re.findall(r'<span class="region-name">([^<]+)</span> <span class="small" data-testid="unasked">', html)
+    )
     assert traded and len(unasked) == DEMO_REGIONS - len(traded) and not traded & unasked

@@ -21,8 +21,9 @@ from tests.conftest import require_tool
 #: schemathesis splits the budget: coverage leaves two thirds to fuzzing and stateful, fuzzing half of what is
 #: left to stateful. Measured here: at 30 s every phase ran (stateful 69 scenarios, 23 links walked) and every
 #: operation got a 2xx in 1579 cases; at 40 s with two busy processes beside it (load 6), 428 cases, every
-#: operation reached, the answer and undo routes through the stateful phase's links.
-BUDGET_S = 40
+#: operation reached, the answer and undo routes through the stateful phase's links; with the marks' operations
+#: added, 40 s at load 7 left the admin's publishing unreached (no 2xx), so 60.
+BUDGET_S = 60
 
 
 @pytest.mark.slow

@@ -41,6 +41,8 @@ def test_the_tables_report_the_shortfall_closed_after_the_last_answer(serial):
     )
     printed = [line.split() for line in format_table(summary, 3).splitlines()]
     assert printed[0][-1] == "closed@3"
-    assert [float(r[-1]) for r in printed[1:]] == pytest.approx(
+    methods = printed[1 : 1 + len(summary["methods"])]  # the lines after them: repeats, coverage, marks
+    assert [r[0] for r in methods] == list(summary["methods"])
+    assert [float(r[-1]) for r in methods] == pytest.approx(
         [summary["shortfall_closed"][m]["3"] for m in summary["methods"]], abs=0.005
     )
