@@ -185,13 +185,14 @@ def _warm_part(part: str) -> None:
 
         water.warm_up()
     elif part == "learning":
-        from .learning import posterior
+        from .learning import posterior, scoring
         from .learning.polytope import Polytope
 
         Polytope(3, [[1.0, -1.0, 0.0]]).sample(2, np.random.default_rng(0), burn=1, thin=1)
         cuts = np.array([[0.2, -0.1, 0.0, -0.05, 0.1, 0.0]])
         posterior.particles("decay", 2, 3, cuts, 20.0, 8, 0, moves=2)
         posterior.particles("simplex", 6, 1, cuts, 20.0, 8, 0, moves=2, shared=None)
+        scoring.warm_up()
     else:
         raise ValueError(f"no warm-up part {part!r} (one of {WARM_PARTS})")
 

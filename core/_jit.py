@@ -41,6 +41,7 @@ KERNEL_SOURCES = (
     "geography/_visibility.py",
     "learning/moves.py",
     "learning/polytope.py",
+    "learning/scoring.py",
     "planning/_compiled.py",
     "planning/greedy.py",
     "planning/fleet.py",
