@@ -21,8 +21,8 @@ import numpy as np
 from .. import planning
 from ..scenario import Scenario
 from ..users import BETA, accept_probability
-from . import library, posterior
-from .paper import information, max_regret
+from . import library, posterior, scoring
+from .paper import max_regret
 from .posterior import ParticleCache
 from .state import Candidate, Context, LearnerState, estimate_of_kind, register
 
@@ -278,14 +278,19 @@ def bayes_queries(ctx: Context) -> list[Candidate]:
     if cfg.library:
         lib = library.plan_library(ctx.scenario, int(cfg.library), threads=ctx.threads)
         out += [Candidate(w, tours, phi, 0.0) for w, tours, phi in zip(lib.weights, lib.tours, lib.phis, strict=True)]
-    scale = reward_scale(samples, ctx.phi_current, out) if cfg.ratio else np.ones(len(samples))
+    # Every term of a score reads the same gains and acceptance probabilities: they are computed once for the
+    # pool (the kernels of core.learning.scoring), and so is every sample's reward of T_curr and the pool,
+    # which the reward scale and the lookahead share.
+    rewards = _rewards(samples, ctx.phi_current, out)  # (samples, 1 + candidates)
+    scale = np.maximum(rewards.max(axis=1), 1e-12) if cfg.ratio else np.ones(len(samples))
+    gains = gains_over(ctx.phi_current, out, samples)  # (candidates, samples)
+    p, ei, bits = scoring.scores(gains, betas, scale)
+    info = float(cfg.info)
 
-    def rescored(cands: list[Candidate], gains: np.ndarray) -> list[Candidate]:
-        scores = expected_improvement(gains, betas, scale) + float(cfg.info) * information(gains, betas)
-        return [Candidate(c.w, c.tours, c.phi, float(v)) for c, v in zip(cands, scores, strict=True)]
+    def scored(cands: list[Candidate], ei: np.ndarray, bits: np.ndarray) -> list[Candidate]:
+        return [Candidate(c.w, c.tours, c.phi, float(v)) for c, v in zip(cands, ei + info * bits, strict=True)]
 
-    gains = gains_over(ctx.phi_current, out, samples)  # the pool's, kept for the rescoring and the lookahead
-    out = rescored(out, gains)
+    out = scored(out, ei, bits)
     ranked = sorted((c for c in out if ctx.differs(c.phi)), key=lambda c: -c.score)
     if not ranked:
         return max_regret(ctx)
@@ -303,21 +308,32 @@ def bayes_queries(ctx: Context) -> list[Candidate]:
         plans = zip(top, ctx.map(polish, top), strict=True)
         polished = [Candidate(best.w, tours, phi, 0.0) for best, (tours, phi) in plans if ctx.differs(phi)]
         if polished:
+            # One product for the whole pool again rather than two columns more: a matrix product's last bits
+            # depend on its shape, and these are the rewards the scale and the lookahead were defined on.
+            rewards = _rewards(samples, ctx.phi_current, out + polished)
             if cfg.ratio:  # better tours can raise a hypothesis' best reward: rescore the others too
-                scale = reward_scale(samples, ctx.phi_current, out + polished)
-                out = rescored(out, gains)
-            polished_gains = gains_over(ctx.phi_current, polished, samples)
-            out += rescored(polished, polished_gains)
-            gains = np.concatenate([gains, polished_gains])
-    return lookahead(ctx, out, samples, betas, float(cfg.lookahead), scale, gains)
+                scale = np.maximum(rewards.max(axis=1), 1e-12)
+                scoring.improvement_rows(gains, p, scale, ei)  # the information does not depend on the scale
+                out = scored(out, ei, bits)
+            polished_p, polished_ei, polished_bits = scoring.scores(
+                gains_over(ctx.phi_current, polished, samples), betas, scale
+            )
+            out += scored(polished, polished_ei, polished_bits)
+            p = np.concatenate([p, polished_p])
+    return _add_lookahead(out, rewards, scale, p, float(cfg.lookahead))
+
+
+def _rewards(samples: np.ndarray, phi_current: np.ndarray, cands: list[Candidate]) -> np.ndarray:
+    """``(samples, 1 + candidates)``: each weight sample's reward of ``T_curr`` (first column) and of each
+    candidate."""
+    return samples @ np.stack([phi_current] + [c.phi for c in cands]).T
 
 
 def reward_scale(samples: np.ndarray, phi_current: np.ndarray, cands: list[Candidate]) -> np.ndarray:
     """Each weight sample's best reward over ``T_curr`` and the candidates: its stand-in for ``R(T*)``, so that
     gains divided by it are in units of the reward ratio (planning ``T*`` for every sample would take one
     GTOP solve per particle; the candidates include plans for single samples and the posterior mean)."""
-    phis = np.stack([phi_current] + [c.phi for c in cands])
-    return np.maximum((samples @ phis.T).max(axis=1), 1e-12)
+    return np.maximum(_rewards(samples, phi_current, cands).max(axis=1), 1e-12)
 
 
 def gains_over(phi_current: np.ndarray, cands: list[Candidate], samples: np.ndarray) -> np.ndarray:
@@ -355,16 +371,26 @@ def lookahead(
     """
     if lam == 0 or not cands:
         return cands
-    phis = np.stack([ctx.phi_current] + [c.phi for c in cands])
-    values = samples @ phis.T / np.reshape(scale, (-1, 1))  # (samples, pool)
-    now = float(values.mean(axis=0).max())
+    if gains is None:
+        gains = gains_over(ctx.phi_current, cands, samples)
+    rewards = _rewards(samples, ctx.phi_current, cands)
+    return _add_lookahead(cands, rewards, scale, accept_probability(gains, betas), lam)
+
+
+def _add_lookahead(
+    cands: list[Candidate], rewards: np.ndarray, scale: float | np.ndarray, p_new: np.ndarray, lam: float
+) -> list[Candidate]:
+    """:func:`lookahead` from the samples' ``rewards`` of T_curr and the candidates (:func:`_rewards`) and the
+    candidates' acceptance probabilities ``p_new`` (candidates, samples)."""
+    if lam == 0 or not cands:
+        return cands
+    values = rewards / np.reshape(scale, (-1, 1))  # (samples, pool)
+    totals = values.sum(axis=0)
+    now = float((totals / len(values)).max())  # the pool's best expected value, values.mean(axis=0).max()
     # An answer's probability times the best pool value under the samples reweighted by it is the best of the
     # likelihood-weighted sums, lik @ values / M: one product for all candidates at once (the other answer's
     # likelihood is 1 - p, so its sums are the column totals less the first's).
-    if gains is None:
-        gains = gains_over(ctx.phi_current, cands, samples)
-    p_new = accept_probability(gains, betas)  # (candidates, samples)
     take = p_new @ values
-    keep = values.sum(axis=0) - take
-    kg = (take.max(axis=1) + keep.max(axis=1)) / len(samples)
+    keep = totals - take
+    kg = (take.max(axis=1) + keep.max(axis=1)) / len(values)
     return [Candidate(c.w, c.tours, c.phi, c.score + lam * (float(g) - now)) for c, g in zip(cands, kg, strict=True)]
