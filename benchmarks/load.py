@@ -157,7 +157,10 @@ def _user(
     """One simulated scientist, start to finish (the thread body): starts ``start_after`` seconds after the
     others are ready and thinks ``think`` seconds (0.5-1.5 times, uniformly) before each answer; with
     ``retry_unavailable`` a 503 with ``Retry-After`` is sent again after that many seconds."""
-    with httpx.Client(base_url=base_url, timeout=timeout) as http:
+    from .app_latency import OWNER, OWNER_HEADER
+
+    # the owner token of the benchmark's upload: its scenario is private to it (the built-ins ignore it)
+    with httpx.Client(base_url=base_url, timeout=timeout, headers={OWNER_HEADER: OWNER}) as http:
         refused = False  # the last call() met a 503 before its final response
 
         def call(kind: str, method: str, path: str, body: Any = None) -> httpx.Response:
@@ -460,7 +463,9 @@ def run(args: argparse.Namespace) -> int:
             from .app_latency import upload_green_zones
 
             scenario_id = upload_green_zones(base, args.green_zones)
-        detail = httpx.get(f"{base}/api/v1/scenarios/{scenario_id}", timeout=30).json()
+        from .app_latency import OWNER, OWNER_HEADER
+
+        detail = httpx.get(f"{base}/api/v1/scenarios/{scenario_id}", timeout=30, headers={OWNER_HEADER: OWNER}).json()
         print(
             f"server {base}  database {args.database if not args.url else db_url.split(':')[0]}  "
             f"workers {args.workers}  rate limits {'its own' if args.url else 'off'}  "
