@@ -20,79 +20,7 @@ import numpy as np
 from numba import njit
 
 from .._jit import JIT
-
-#: numpy sums blocks of at most this many values with eight accumulators (``PW_BLOCKSIZE``), larger ones by halves.
-PAIRWISE_BLOCK = 128
-
-
-@njit(**JIT)
-def _block_sum(a: np.ndarray, lo: int, n: int) -> float:
-    """``a[lo:lo + n].sum()`` for ``n <=`` :data:`PAIRWISE_BLOCK` as numpy adds it: in order below 8 values,
-    else with eight accumulators, then the rest in order."""
-    if n < 8:
-        res = 0.0
-        for i in range(lo, lo + n):
-            res += a[i]
-        return res
-    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-    i = lo + 8
-    stop = lo + n - n % 8
-    while i < stop:
-        r0 += a[i]
-        r1 += a[i + 1]
-        r2 += a[i + 2]
-        r3 += a[i + 3]
-        r4 += a[i + 4]
-        r5 += a[i + 5]
-        r6 += a[i + 6]
-        r7 += a[i + 7]
-        i += 8
-    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < lo + n:
-        res += a[i]
-        i += 1
-    return res
-
-
-@njit(**JIT)
-def pairwise_sum(a: np.ndarray, stack: np.ndarray, partial: np.ndarray) -> float:
-    """``a.sum()`` added as numpy adds a contiguous row (``pairwise_sum`` of its ``loops_utils``: blocks of
-    :data:`PAIRWISE_BLOCK`, larger runs split in halves of a multiple of 8; started from the identity 0), so a
-    score is numpy's to the last bit: a candidate tied with another (the same tours found twice, their gains
-    an ulp apart from matrix products of different shapes) stays tied, or not, exactly as it did, and the same
-    one is chosen.
-
-    numpy recurses; here the recursion is a loop over an explicit ``stack`` (rows ``lo, n, phase``, int64)
-    with the left halves' sums in ``partial``, both of at least 64 rows (the depth is ``log2(n)``): numba's
-    cache of a self-recursive kernel crashes when loaded (numba issue 6061)."""
-    n = a.size
-    if n <= PAIRWISE_BLOCK:
-        return 0.0 + _block_sum(a, 0, n)
-    top = 0
-    stack[0, 0], stack[0, 1], stack[0, 2] = 0, n, 0
-    done = 0.0  # the sum of the run last finished
-    while top >= 0:
-        lo, m, phase = stack[top, 0], stack[top, 1], stack[top, 2]
-        if m <= PAIRWISE_BLOCK:
-            done = _block_sum(a, lo, m)
-            top -= 1
-            continue
-        half = m // 2
-        half -= half % 8
-        if phase == 0:  # its left half first
-            stack[top, 2] = 1
-            top += 1
-            stack[top, 0], stack[top, 1], stack[top, 2] = lo, half, 0
-        elif phase == 1:  # the left half's sum kept, then its right half
-            partial[top] = done
-            stack[top, 2] = 2
-            top += 1
-            stack[top, 0], stack[top, 1], stack[top, 2] = lo + half, m - half, 0
-        else:
-            done = partial[top] + done
-            top -= 1
-    return 0.0 + done
+from ..planning._compiled import pairwise_sum
 
 
 @njit(**JIT)
@@ -108,13 +36,11 @@ def score_rows(
       ``q``, the mutual information of Biyik et al. 2019, Eq. 4 (:func:`core.learning.paper.information`);
       a term whose probability is 0 counts 0.
 
-    Each sum is numpy's (:func:`pairwise_sum`) over the terms numpy would compute, so the results are those
-    of the numpy definitions bit for bit."""
+    Each sum is numpy's (:func:`core.planning._compiled.pairwise_sum`, from numpy's identity 0) over the terms
+    numpy would compute, so the results are those of the numpy definitions bit for bit."""
     C, M = gains.shape
     terms = np.empty(M)
     keep = np.empty(M)
-    stack = np.empty((64, 3), dtype=np.int64)
-    partial = np.empty(64)
     for c in range(C):
         pc = p[c]
         for m in range(M):
@@ -123,14 +49,14 @@ def score_rows(
             pc[m] = pm
             keep[m] = 1.0 - pm
             terms[m] = g / scale[m] * pm
-        ei[c] = pairwise_sum(terms, stack, partial) / M
+        ei[c] = (0.0 + pairwise_sum(terms, 0, M)) / M
         total = 0.0
         for probs in (pc, keep):
-            tot = pairwise_sum(probs, stack, partial)
+            tot = 0.0 + pairwise_sum(probs, 0, M)
             for m in range(M):
                 q = probs[m]
                 terms[m] = q * np.log2(M * q / tot) if q > 0 else 0.0
-            total = total + pairwise_sum(terms, stack, partial)
+            total = total + (0.0 + pairwise_sum(terms, 0, M))
         bits[c] = total / M
 
 
@@ -141,12 +67,10 @@ def improvement_rows(gains: np.ndarray, p: np.ndarray, scale: np.ndarray, ei: np
     best reward), without the exponentials."""
     C, M = gains.shape
     terms = np.empty(M)
-    stack = np.empty((64, 3), dtype=np.int64)
-    partial = np.empty(64)
     for c in range(C):
         for m in range(M):
             terms[m] = gains[c, m] / scale[m] * p[c, m]
-        ei[c] = pairwise_sum(terms, stack, partial) / M
+        ei[c] = (0.0 + pairwise_sum(terms, 0, M)) / M
 
 
 def per_sample(value: float | np.ndarray, M: int) -> np.ndarray:
