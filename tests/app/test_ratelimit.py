@@ -214,12 +214,10 @@ def test_openapi_documents_429_with_retry_after_on_the_limited_routes(limited: S
         assert answer["content"]["application/json"]["schema"] == {"$ref": "#/components/schemas/Error"}
         assert answer["headers"]["Retry-After"]["schema"] == {"type": "integer", "minimum": 1}
         assert "429" not in spec["paths"][path].get("get", {}).get("responses", {})
-    assert all(
-        "429" not in op["responses"]
-        for p, ops in spec["paths"].items()
-        for m, op in ops.items()
-        if not (p in limited_routes and m == "post")
-    )
+    others = [
+        op for p, ops in spec["paths"].items() for m, op in ops.items() if not (p in limited_routes and m == "post")
+    ]
+    assert len(others) >= 10 and all("429" not in op["responses"] for op in others)
 
 
 # -- the limiter and its settings, in this process --------------------------------------------------------------

@@ -50,7 +50,8 @@ def test_a_tie_band_user_answers_same_through_the_api(server: Server) -> None:
         out=lines.append,
     )
     assert out["answered"] >= 1 and len(set(out["ratios"])) == 1
-    assert all("chose about the same" in line for line in lines if line.startswith("  answers") and "chose" in line)
+    answered = [line for line in lines if line.startswith("  answers") and "chose" in line]
+    assert len(answered) == out["answered"] and all("chose about the same" in line for line in answered)
     (stored,) = [x for x in admin_export(server)["sessions"] if x["id"] == out["session"]]
     assert [a["choice"] for a in stored["answers"]] == ["same"] * out["answered"]
 
