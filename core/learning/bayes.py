@@ -22,6 +22,7 @@ from .. import planning
 from ..scenario import Scenario
 from ..users import BETA, accept_probability
 from . import library, posterior, scoring
+from .marks import MARK_SLIP, Marks
 from .paper import max_regret
 from .posterior import ParticleCache
 from .state import Candidate, Context, LearnerState, estimate_of_kind, register
@@ -71,7 +72,7 @@ class BayesOptions:
     library: int = 200
     # The chance that a mark is made at random, not from the person's weights (core.learning.moves.marks_ll):
     # what bounds the cost of a wrong mark.
-    mark_slip: float = posterior.MARK_SLIP
+    mark_slip: float = MARK_SLIP
 
     def __post_init__(self) -> None:
         if self.prior not in ("decay", "simplex"):
@@ -146,7 +147,7 @@ def posterior_samples(
         concentration=options.concentration,
         beta_spread=options.beta_spread,
         cache=PARTICLES,
-        marks=posterior.Marks.of(marks, options.mark_slip),
+        marks=Marks.of(marks, options.mark_slip),
     )
     return parts.weights(G), parts.betas
 

@@ -44,6 +44,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..users import log_accept_probability
+from .marks import NO_MARKS, Marks
 from .moves import (
     CONCENTRATION_RANGE,
     LOG_ALPHA_HI,
@@ -52,43 +53,11 @@ from .moves import (
     LOG_BETA_HI,
     LOG_BETA_LO,
     decay_moves,
-    marks_ll,
     simplex_moves,
 )
 
 #: The effective sample size each tempering step keeps (a share of the particles).
 ESS_SHARE = 0.5
-#: The chance that a mark is made at random rather than from the person's weights
-#: (:func:`~core.learning.moves.marks_ll`): what bounds the cost of a wrong one.
-MARK_SLIP = 0.1
-
-
-class Marks(NamedTuple):
-    """A person's marks as the posterior reads them: marked regions in the order the marks were made, their
-    signs (+1 matters, -1 not of interest), and the likelihood's slip."""
-
-    idx: np.ndarray
-    sign: np.ndarray
-    slip: float = MARK_SLIP
-
-    @classmethod
-    def of(cls, marks: Sequence[tuple[int, str | float]] | None, slip: float = MARK_SLIP) -> Marks:
-        """From ``(region, mark)`` pairs in the order made, a mark being ``"matters"`` / +1 or
-        ``"not-of-interest"`` / -1 (``LearnerState.marks.items()``); None: no marks."""
-        pairs = list(marks or ())
-        idx = np.array([int(r) for r, _ in pairs], dtype=np.int64)
-        sign = np.array([1.0 if m in ("matters", 1, 1.0) else -1.0 for _, m in pairs], dtype=float)
-        return cls(idx, sign, float(slip))
-
-    def key(self) -> tuple:
-        return tuple(zip(self.idx.tolist(), self.sign.tolist(), strict=True)) + (self.slip,)
-
-    def loglik(self, v: np.ndarray) -> np.ndarray:
-        """Each particle's (rows of region weights ``v``) log-likelihood of the marks (:func:`marks_ll`)."""
-        return np.array([marks_ll(row, self.idx, self.sign, self.slip) for row in v])
-
-
-NO_MARKS = Marks(np.empty(0, dtype=np.int64), np.empty(0))
 
 
 def cut_structure(cuts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

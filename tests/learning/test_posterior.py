@@ -245,7 +245,7 @@ def _marks_loglik(v, marks, slip=0.1):
 def test_marks_match_importance_sampling(with_cuts):
     """Marks (two "matters" in order, one "not of interest") move the posterior as importance sampling from the
     hierarchical prior says, alone and with answers; the check has teeth: the marks move the reference."""
-    from core.learning.posterior import Marks
+    from core.learning.marks import Marks
 
     rng = np.random.default_rng(5)
     R, G = 4, 3
@@ -271,7 +271,7 @@ def test_marks_match_importance_sampling(with_cuts):
 
 def test_without_marks_the_particles_are_those_of_the_answers_alone():
     """No marks, or marks on the simplex prior (which ignores them): the very particles of the cuts alone."""
-    from core.learning.posterior import Marks
+    from core.learning.marks import Marks
 
     rng = np.random.default_rng(8)
     cuts = rng.normal(0.0, 0.3, size=(3, 12))
@@ -288,7 +288,7 @@ def test_without_marks_the_particles_are_those_of_the_answers_alone():
 
 
 def test_the_cache_keeps_marked_and_unmarked_particles_apart():
-    from core.learning.posterior import Marks
+    from core.learning.marks import Marks
 
     rng = np.random.default_rng(9)
     cuts = rng.normal(0.0, 0.3, size=(2, 12))
