@@ -241,14 +241,7 @@ class Views:
             }
             for side in ("A", "B")
         ]
-        # the regions some recorded answer traded: of the others the learner knows only what it assumed
-        cuts = np.asarray(sess.state.get("cuts", []), dtype=float)
-        scen = self.sessions.scenario_of(sess)
-        asked = (
-            np.any(cuts.reshape(len(cuts), scen.n_regions, -1) != 0.0, axis=(0, 2))
-            if len(cuts)
-            else np.zeros(scen.n_regions, dtype=bool)
-        )
+        asked = learning.LearnerState.from_dict(sess.state).answered_regions(len(q.options["A"]["visits"]))
         visits = [
             {"name": a["name"], "vertices": a["vertices"], "A": a["visits"], "B": b["visits"], "asked": bool(asked[i])}
             for i, (a, b) in enumerate(zip(q.options["A"]["visits"], q.options["B"]["visits"], strict=True))

@@ -18,7 +18,6 @@ from .. import learning
 from ..features import features, visit_counts
 from ..learning import bayes, library
 from ..learning.paper import mutual_information
-from ..learning.posterior import cut_structure
 from ..users import SAME
 from .trial import TrialSpec, answer_steps, learner_options, start_session, strongest_plan, trial_marks, trial_user
 
@@ -83,8 +82,6 @@ def trace(spec: TrialSpec, library_size: int = 0, *, threads: int | None = None)
                 best = max(mutual_information(q.phi_current, phi, samples, betas) for phi in lib_phis)
         now = visit_counts(sc, q.current)
         new = None if q.new is None else visit_counts(sc, q.new)
-        # regions in no cut: the posterior's own index of which regions each cut involves
-        region_ptr = cut_structure(step.state.polytope().cuts.reshape(-1, sc.n_regions, G))[2]
         questions.append(
             Question(
                 k=step.k,
@@ -93,7 +90,7 @@ def trace(spec: TrialSpec, library_size: int = 0, *, threads: int | None = None)
                 choice=step.choice,
                 added=() if new is None else tuple(int(r) for r in np.nonzero(new > now)[0]),
                 dropped=() if new is None else tuple(int(r) for r in np.nonzero(new < now)[0]),
-                untouched=int((np.diff(region_ptr) == 0).sum()),
+                untouched=int((~step.state.answered_regions(sc.n_regions)).sum()),
                 after=float(features(sc, step.state.tours()) @ w_star) / r_star,
                 bits=bits,
                 best_bits=best,

@@ -210,8 +210,7 @@ def region_belief(
     cols = np.arange(R)
     lo, hi = shares[start, cols], shares[start + m - 1, cols]
     lo = np.where(lo < SHARE_FLOOR, 0.0, lo)
-    cuts = state.polytope().cuts.reshape(-1, R, len(scenario.gammas))
-    touched = np.any(cuts != 0.0, axis=(0, 2)) if len(cuts) else np.zeros(R, dtype=bool)
+    touched = state.answered_regions(R)
     return RegionBelief(
         mean=samples.reshape(n, R, -1).sum(axis=2).mean(axis=0),
         low=lo,

@@ -84,6 +84,14 @@ class LearnerState:
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"not a learner state: {exc}") from None
 
+    def answered_regions(self, n_regions: int) -> np.ndarray:
+        """Which regions some recorded answer traded (a cut with weight on them), per region: of the others the
+        learner knows only what its prior and the marks say."""
+        cuts = np.asarray(self.cuts, dtype=float)
+        if not len(cuts):
+            return np.zeros(n_regions, dtype=bool)
+        return np.any(cuts.reshape(len(cuts), n_regions, -1) != 0.0, axis=(0, 2))
+
     def tours(self) -> tuple[np.ndarray, ...]:
         return tuple(np.asarray(t, dtype=np.int64) for t in self.current)
 
